@@ -1,0 +1,1 @@
+"""Offline MPC planner (CasADi) that maps an on-road drive onto a compact test track, the plan file format and the planner node."""

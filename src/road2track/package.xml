@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>road2track</name>
+  <version>0.1.0</version>
+  <description>The road2track umbrella CLI (plan, demo, msdv, report, record, replay), MCAP record and replay, bringup parameters.</description>
+  <maintainer email="dev@road2track.org">road2track developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>road2track_interfaces</exec_depend>
+  <exec_depend>motion_sickness</exec_depend>
+  <exec_depend>mpc_planner_node</exec_depend>
+  <exec_depend>can_bridge_node</exec_depend>
+  <exec_depend>misc_logger_node</exec_depend>
+  <exec_depend>msdv_monitor_node</exec_depend>
+  <exec_depend>vehicle_sim_node</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

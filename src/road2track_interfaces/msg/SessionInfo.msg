@@ -1,0 +1,6 @@
+# Session metadata stamped into every message of a run.
+string participant_id
+string condition            # e.g. on-road, test-track
+uint32 session_number
+float64 planned_duration_s
+string run_id
