@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>road2track_ros</exec_depend>
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>motion_sickness</exec_depend>
   <exec_depend>mpc_planner_node</exec_depend>

@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/NdrtCount.msg"
   "msg/Plan.msg"
   "msg/PlanPoint.msg"
+  "msg/PlanTarget.msg"
   "msg/SessionInfo.msg"
   "msg/VehicleState.msg"
   "srv/SubmitMisc.srv"

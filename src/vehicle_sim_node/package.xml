@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>road2track_ros</exec_depend>
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>can_bridge_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -1,1 +1,1 @@
-"""MISC logger: experimenter ratings, minute prompts, NDRT counts, carry-forward rules and the stop rule."""
+"""MISC logger: experimenter ratings, minute prompts, NDRT counts and the stop rule."""

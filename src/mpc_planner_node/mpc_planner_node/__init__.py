@@ -1,1 +1,4 @@
-"""Offline MPC planner (CasADi) that maps an on-road drive onto a compact test track, the plan file format and the planner node."""
+"""Offline MPC planner (CasADi) that maps an on-road drive onto a compact test track.
+
+Also the plan file format and the planner node.
+"""

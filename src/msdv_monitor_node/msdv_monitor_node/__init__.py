@@ -1,1 +1,1 @@
-"""Live running MSDV (ISO 2631-1) from the vehicle state topic, and the experimenter's watch view."""
+"""Live running MSDV (ISO 2631-1) from the vehicle state topic, and the watch view."""

@@ -1,1 +1,1 @@
-"""The road2track umbrella CLI (plan, demo, msdv, report, record, replay), MCAP record and replay, bringup parameters."""
+"""The road2track umbrella CLI, MCAP record and replay, and the bringup parameters."""

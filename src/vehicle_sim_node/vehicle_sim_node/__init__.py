@@ -1,1 +1,1 @@
-"""A simulated vehicle on the CAN bus: path follower on the bicycle model and the 50 Hz vehicle bus."""
+"""A simulated vehicle on the CAN bus: bicycle-model path follower and 50 Hz bus."""

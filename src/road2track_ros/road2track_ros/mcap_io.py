@@ -1,0 +1,226 @@
+"""MCAP files of the suite, written and read without rclpy (profile ``ros2``, ``cdr`` messages).
+
+Message definitions are embedded as ``ros2msg`` schemas exactly as rosbag2 writes them: the
+type's own ``.msg`` text, then one block per nested type, each headed by a line of 80 ``=`` and
+``MSG: pkg/Type``.  Any reader (rosbags, the mcap CLI, Foxglove) can decode the files.
+
+``Writer`` takes either plain Python values (dicts or objects with the message's field names,
+encoded by mcap-ros2-support) or already-serialized CDR bytes (the recorder's fast path).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+import os
+from pathlib import Path
+import re
+from typing import Any
+
+from mcap.writer import CompressionType
+from mcap.writer import Writer as _McapWriter
+from mcap_ros2._dynamic import serialize_dynamic
+
+PRIMITIVES = {
+    'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
+    'uint32', 'int64', 'uint64', 'string', 'wstring',
+}
+SEPARATOR = '=' * 80
+
+
+class Error(Exception):
+    """Base of this module's errors."""
+
+
+class SchemaError(Error, LookupError):
+    """A message type or its definition cannot be found."""
+
+
+def normalize_type(type_name: str) -> str:
+    """Return ``pkg/msg/Type`` for ``pkg/Type`` or ``pkg/msg/Type``."""
+    parts = type_name.split('/')
+    if len(parts) == 2:
+        return f'{parts[0]}/msg/{parts[1]}'
+    if len(parts) == 3:
+        return type_name
+    raise SchemaError(f'expected a message type like "pkg/msg/Type", got {type_name!r}')
+
+
+def _share_dirs() -> list[Path]:
+    dirs = []
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if prefix:
+            dirs.append(Path(prefix) / 'share')
+    return dirs
+
+
+def _msg_text(full_type: str) -> str:
+    pkg, kind, name = full_type.split('/')
+    for share in _share_dirs():
+        path = share / pkg / kind / f'{name}.msg'
+        if path.is_file():
+            return path.read_text()
+    raise SchemaError(
+        f'no definition of {full_type} on AMENT_PREFIX_PATH '
+        f'(looked for share/{pkg}/{kind}/{name}.msg); run scripts/setup.sh')
+
+
+def _field_types(text: str, own_pkg: str) -> list[str]:
+    out = []
+    for raw in text.splitlines():
+        line = raw.split('#', 1)[0].strip()
+        if not line:
+            continue
+        tokens = line.split()
+        if len(tokens) < 2 or '=' in tokens[1] or '=' in tokens[0]:
+            continue  # constant
+        base = re.sub(r'\[.*\]$', '', tokens[0])
+        base = re.sub(r'<=\d+$', '', base)
+        if base in PRIMITIVES or base.startswith(('string<', 'wstring<')):
+            continue
+        if base == 'Header':
+            out.append('std_msgs/msg/Header')
+        elif '/' in base:
+            out.append(normalize_type(base))
+        else:
+            out.append(f'{own_pkg}/msg/{base}')
+    return out
+
+
+def message_definition(type_name: str) -> str:
+    """Return the ``ros2msg`` schema text of ``type_name`` with every nested definition."""
+    root = normalize_type(type_name)
+    root_text = _msg_text(root)
+    seen: list[str] = []
+    texts: dict[str, str] = {}
+
+    def visit(full: str, text: str) -> None:
+        for dep in _field_types(text, full.split('/')[0]):
+            if dep not in texts:
+                texts[dep] = _msg_text(dep)
+                seen.append(dep)
+                visit(dep, texts[dep])
+
+    visit(root, root_text)
+    blocks = [root_text.rstrip('\n')]
+    for dep in seen:
+        pkg, _, name = dep.split('/')
+        blocks.append(f'{SEPARATOR}\nMSG: {pkg}/{name}\n{texts[dep].rstrip(chr(10))}')
+    return '\n'.join(blocks) + '\n'
+
+
+class Writer:
+    """An MCAP file with the ``ros2`` profile, zstd-compressed chunks, embedded definitions.
+
+    Use as a context manager; :meth:`close` is safe to call twice.
+
+    :param path: file to create (parent folders are created).
+    :param chunk_size: bytes per chunk; smaller chunks lose less on a crash.
+    :param compression: ``'zstd'``, ``'lz4'`` or ``'none'``.
+    :param metadata: ``{name: {key: value}}`` records written at the start.
+    """
+
+    def __init__(self, path: str | os.PathLike, chunk_size: int = 1024 * 1024,
+                 compression: str = 'zstd',
+                 metadata: dict[str, dict[str, str]] | None = None) -> None:
+        comp = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
+                'none': CompressionType.NONE}.get(compression)
+        if comp is None:
+            raise ValueError(f'compression: expected zstd, lz4 or none, got {compression!r}')
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, 'wb')  # noqa: SIM115 - closed in close()
+        self._writer = _McapWriter(self._file, chunk_size=chunk_size, compression=comp)
+        self._writer.start(profile='ros2', library='road2track')
+        self._schemas: dict[str, int] = {}
+        self._encoders: dict[str, Any] = {}
+        self._channels: dict[str, tuple[int, str]] = {}
+        self._sequence: dict[int, int] = {}
+        self._closed = False
+        for name, data in (metadata or {}).items():
+            self.add_metadata(name, data)
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """Write one metadata record (values are converted to strings)."""
+        self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+
+    def _schema(self, type_name: str) -> int:
+        full = normalize_type(type_name)
+        if full not in self._schemas:
+            text = message_definition(full)
+            self._schemas[full] = self._writer.register_schema(
+                name=full, encoding='ros2msg', data=text.encode())
+            self._encoders[full] = serialize_dynamic(full, text)[full]
+        return self._schemas[full]
+
+    def channel(self, topic: str, type_name: str, qos_yaml: str = '') -> int:
+        """Register ``topic`` with ``type_name`` (once) and return its channel id.
+
+        :raises ValueError: the topic was registered with another type.
+        """
+        full = normalize_type(type_name)
+        if topic in self._channels:
+            cid, known = self._channels[topic]
+            if known != full:
+                raise ValueError(f'topic {topic}: registered as {known}, now given {full}')
+            return cid
+        meta = {'offered_qos_profiles': qos_yaml} if qos_yaml else {}
+        cid = self._writer.register_channel(
+            topic=topic, message_encoding='cdr', schema_id=self._schema(full), metadata=meta)
+        self._channels[topic] = (cid, full)
+        self._sequence[cid] = 0
+        return cid
+
+    def write(self, topic: str, type_name: str, message: Any, log_time_ns: int,
+              publish_time_ns: int | None = None) -> None:
+        """Write ``message`` (dict/object, or CDR ``bytes``) on ``topic`` at ``log_time_ns``."""
+        cid = self.channel(topic, type_name)
+        if isinstance(message, (bytes, bytearray, memoryview)):
+            data = bytes(message)
+        else:
+            data = self._encoders[normalize_type(type_name)](message)
+        seq = self._sequence[cid]
+        self._sequence[cid] = seq + 1
+        self._writer.add_message(
+            channel_id=cid, log_time=int(log_time_ns),
+            publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
+            data=data, sequence=seq)
+
+    def close(self) -> None:
+        """Finish the file (summary, index) and close it."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> Writer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
+                  ) -> Iterator[tuple[str, Any, int]]:
+    """Yield ``(topic, message, log_time_ns)`` from a suite MCAP file, decoded in file order.
+
+    :raises FileNotFoundError: ``path`` does not exist.
+    """
+    from mcap_ros2.reader import read_ros2_messages
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f'no such MCAP file: {path}')
+    for m in read_ros2_messages(str(path), topics=list(topics) if topics else None):
+        yield m.channel.topic, m.ros_msg, m.log_time_ns
+
+
+def read_metadata(path: str | os.PathLike) -> dict[str, dict[str, str]]:
+    """Return every metadata record of an MCAP file as ``{name: {key: value}}``."""
+    from mcap.reader import make_reader
+
+    with open(path, 'rb') as f:
+        reader = make_reader(f)
+        return {m.name: dict(m.metadata) for m in reader.iter_metadata()}

@@ -1,0 +1,35 @@
+"""Topic and service names shared by the suite's nodes.
+
+Names are relative, so a whole graph can be pushed into a namespace (``--ros-args -r __ns:=/car``)
+and any single name remapped (``-r vehicle/state:=/other``). ``/diagnostics`` is absolute, as in
+the ROS diagnostics convention.
+"""
+
+# Planner
+PLAN = 'plan'                      # road2track_interfaces/Plan, transient local
+PLAN_PATH = 'plan/path'            # nav_msgs/Path, transient local (visualisation)
+PLAN_TARGET = 'plan/target'        # road2track_interfaces/PlanTarget at the plan rate
+PLANNER_START = 'planner/start'    # std_srvs/Trigger
+PLANNER_STOP = 'planner/stop'      # std_srvs/Trigger
+
+# Vehicle bus (CAN bridge)
+VEHICLE_STATE = 'vehicle/state'    # road2track_interfaces/VehicleState, 50 Hz
+CAN_RX = 'can/rx'                  # road2track_interfaces/CanFrame, every frame received
+CAN_TX = 'can/tx'                  # road2track_interfaces/CanFrame, every frame sent
+
+# Motion sickness
+MSDV_STATE = 'msdv/state'          # road2track_interfaces/MsdvState
+MSDV_RESET = 'msdv/reset'          # std_srvs/Trigger
+
+# Experimenter input
+MISC_RATING = 'misc/rating'        # road2track_interfaces/MiscRating (accepted ratings)
+MISC_KEYPAD = 'misc/keypad'        # road2track_interfaces/MiscRating from the CAN keypad
+MISC_PROMPT = 'misc/prompt'        # road2track_interfaces/MiscPrompt
+MISC_SUBMIT = 'misc/submit'        # road2track_interfaces/SubmitMisc (service)
+NDRT_COUNT = 'misc/ndrt'           # road2track_interfaces/NdrtCount
+SESSION = 'session'                # road2track_interfaces/SessionInfo, transient local
+
+# Run control
+ABORT = 'abort'                    # road2track_interfaces/Abort
+
+DIAGNOSTICS = '/diagnostics'       # diagnostic_msgs/DiagnosticArray
