@@ -40,6 +40,9 @@ if [ ! -x "$VENV/bin/python" ]; then
   rm -rf "$STAMPS"
 fi
 mkdir -p "$STAMPS"
+# One setup at a time (concurrent test runs would otherwise build the workspace together).
+exec 9> "$VENV/.road2track-setup.lock"
+flock 9
 PYVER=$("$VENV/bin/python" -c 'import sys; print("%d%d" % sys.version_info[:2])')
 PYDOT=${PYVER:0:1}.${PYVER:1}
 SITE=$VENV/lib/python$PYDOT/site-packages

@@ -2,34 +2,41 @@
 
 import argparse
 import importlib
+import pkgutil
 import sys
 
-# name -> (module, help).  Each module has ``add_arguments(parser)`` and ``run(args) -> int``;
-# modules are imported only when their command runs, so ``road2track --help`` stays fast.
-COMMANDS = {}
+from road2track import commands
 
 
-def build_parser():
+def _command_modules():
+    """Yield every command module of :mod:`road2track.commands`, sorted by name."""
+    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda i: i.name):
+        if not info.name.startswith('_'):
+            yield importlib.import_module(f'{commands.__name__}.{info.name}')
+
+
+def build_parser() -> argparse.ArgumentParser:
     """Return the top-level argument parser with one sub-parser per command."""
     parser = argparse.ArgumentParser(
         prog='road2track',
-        description='Recreate an on-road motion-sickness exposure on a compact test track.')
+        description='Recreate an on-road motion-sickness exposure on a compact test track: '
+                    'plan it, drive it, record it, and report it.')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
-    for name, (module, help_text) in COMMANDS.items():
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        importlib.import_module(module).add_arguments(p)
+    for module in _command_modules():
+        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
     return parser
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
     """Run the command named in ``argv`` and return its exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 0
-    module = importlib.import_module(COMMANDS[args.command][0])
-    return module.run(args)
+    return int(args._run(args) or 0)
 
 
 if __name__ == '__main__':
