@@ -2,8 +2,9 @@
 
 On Jazzy ``rclpy.init()`` returns None, so ``with rclpy.init():`` from rolling does not work; this
 is the init / try spin / except KeyboardInterrupt, ExternalShutdownException / finally
-destroy_node + try_shutdown sequence, with one more thing: a node constructor that raises a
-configuration error prints that error (not a traceback) and exits with status 2.
+destroy_node + try_shutdown sequence, with two more things: discovery is limited to this machine
+(see :mod:`road2track_ros.domains`), and a node constructor that raises a configuration error
+prints that error (not a traceback) and exits with status 2.
 """
 
 from collections.abc import Callable
@@ -12,6 +13,8 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+
+from road2track_ros.domains import apply_vehicle_discovery
 
 #: Exit status for a configuration error (bad parameter, missing file).
 EXIT_CONFIG = 2
@@ -26,6 +29,8 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     :param multithreaded: spin with a :class:`MultiThreadedExecutor`.
     :returns: process exit status.
     """
+    # The vehicle graph never discovers anything beyond this machine (road2track_ros.domains).
+    apply_vehicle_discovery()
     rclpy.init(args=args)
     node = None
     try:
