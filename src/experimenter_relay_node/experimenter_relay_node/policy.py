@@ -1,0 +1,79 @@
+"""What the experimenter relay forwards, in which direction, and how it checks MISC input.
+
+Plain Python (no rclpy): the node maps these rows onto subscriptions and publishers.
+
+Vehicle -> experimenter (one way, re-published byte for byte): status only. Nothing in
+:data:`RELAYED` can command the vehicle, and the relay subscribes to nothing on the experimenter
+side except, when enabled, MISC input on :data:`MISC_INPUT_TOPIC`, which it forwards only as a
+MISC rating through the logger's ``misc/submit`` service, after :func:`check_misc_input`.
+"""
+
+from dataclasses import dataclass
+
+#: The only experimenter-side topic the relay ever subscribes to (and only when enabled).
+MISC_INPUT_TOPIC = 'misc/input'
+
+#: Topics, types and QoS names (road2track_ros.qos) relayed from the vehicle graph.
+RELAYED: tuple[tuple[str, str, str], ...] = (
+    ('msdv/state', 'road2track_interfaces/msg/MsdvState', 'STATUS'),
+    ('misc/rating', 'road2track_interfaces/msg/MiscRating', 'EVENTS'),
+    ('misc/prompt', 'road2track_interfaces/msg/MiscPrompt', 'EVENTS'),
+    ('misc/ndrt', 'road2track_interfaces/msg/NdrtCount', 'EVENTS'),
+    ('session', 'road2track_interfaces/msg/SessionInfo', 'LATCHED'),
+    ('abort', 'road2track_interfaces/msg/Abort', 'EVENTS'),
+    ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'STATUS'),
+)
+
+#: Topics that must never appear in :data:`RELAYED` in either direction: they command the car.
+FORBIDDEN = frozenset({'plan', 'plan/target', 'can/tx', 'vehicle/engage', 'vehicle/stop'})
+
+
+class RelayConfigError(ValueError):
+    """The relay's configuration would break the safety boundary or is malformed."""
+
+
+@dataclass(frozen=True)
+class RelaySettings:
+    """Settings of the relay node (validated on construction).
+
+    :param vehicle_domain_id: domain of the vehicle graph (localhost discovery).
+    :param experimenter_domain_id: domain of the experimenter's laptop (subnet discovery).
+    :param misc_input_enabled: accept MISC ratings from the experimenter domain.
+    :param topics: the subset of :data:`RELAYED` topic names to relay (default all).
+    """
+
+    vehicle_domain_id: int
+    experimenter_domain_id: int
+    misc_input_enabled: bool = False
+    topics: tuple[str, ...] = tuple(t for t, _, _ in RELAYED)
+
+    def __post_init__(self) -> None:
+        for name in ('vehicle_domain_id', 'experimenter_domain_id'):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 101:
+                raise RelayConfigError(f'{name}: expected a domain id in 0..101, got {v!r}')
+        if self.vehicle_domain_id == self.experimenter_domain_id:
+            raise RelayConfigError(
+                f'experimenter domain {self.experimenter_domain_id} is the vehicle domain; '
+                'the two must differ')
+        known = {t for t, _, _ in RELAYED}
+        for t in self.topics:
+            if t in FORBIDDEN:
+                raise RelayConfigError(f'topic {t!r} commands the vehicle and is never relayed')
+            if t not in known:
+                raise RelayConfigError(
+                    f'topic {t!r} is not relayable; expected some of {sorted(known)}')
+
+    def rows(self) -> list[tuple[str, str, str]]:
+        """Return the :data:`RELAYED` rows selected by :attr:`topics`."""
+        return [r for r in RELAYED if r[0] in self.topics]
+
+
+def check_misc_input(value: object) -> int:
+    """Return ``value`` as a MISC level if it is an integer 0..10.
+
+    :raises ValueError: anything else (with what was received).
+    """
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 10:
+        raise ValueError(f'MISC input: expected an integer 0..10, got {value!r}')
+    return value
