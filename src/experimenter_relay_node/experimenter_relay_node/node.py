@@ -75,7 +75,8 @@ class ExperimenterSide(Node):
     """The relay's node on the experimenter domain: publishers and the optional MISC input."""
 
     def __init__(self, context: Context, vehicle: VehicleSide) -> None:
-        super().__init__('experimenter_relay', context=context, use_global_arguments=False)
+        super().__init__('experimenter_relay_out', context=context,
+                         use_global_arguments=False)
         self._vehicle = vehicle
         self.rejected_inputs = 0
         self.forwarded_inputs = 0
