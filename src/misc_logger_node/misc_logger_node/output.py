@@ -1,0 +1,274 @@
+"""Files of a run: an fsync'ed event log during the run, series and summary at the end.
+
+For run id ``R`` in the output directory:
+
+``R_events.jsonl``
+    One JSON object per event (start, prompt, rating, ndrt, abort, notice, end), written and
+    fsync'ed as it happens, so a crash or power cut loses nothing already entered.
+    :func:`rebuild_from_events` turns it back into a series and a summary.
+``R_ratings.csv``
+    Every accepted rating as it is entered (fsync'ed per line).
+``R_misc.csv``
+    The per-minute series (``minute, prompt_time_s, misc, source, rating_time_s``), written
+    atomically at the end of the run.
+``R_summary.csv`` / ``R_summary.json``
+    MISC_max, time to MISC_max, NDRT count, outcome, ... (atomic, at the end). The JSON also holds
+    the series and the settings.
+
+Every CSV row starts with the session columns (participant_id, condition, session_number,
+run_id), so runs concatenate into one table.
+"""
+
+import csv
+import io
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from misc_logger_node.session import Event, LoggerSettings, SessionMeta
+from motion_sickness import misc as rules
+
+SESSION_COLUMNS = ('participant_id', 'condition', 'session_number', 'run_id')
+SERIES_COLUMNS = SESSION_COLUMNS + ('minute', 'prompt_time_s', 'misc', 'source',
+                                    'rating_time_s')
+RATING_COLUMNS = SESSION_COLUMNS + ('run_time_s', 'wall_time_s', 'misc', 'role', 'channel',
+                                    'minute')
+SUMMARY_COLUMNS = SESSION_COLUMNS + (
+    'planned_duration_s', 'duration_s', 'outcome', 'end_reason', 'misc_max',
+    'time_to_misc_max_s', 'series_max', 'minute_of_series_max', 'ndrt_count', 'n_ratings',
+    'n_prompts', 'n_prompts_answered', 'reached_stop_level', 'terminated')
+
+
+class OutputError(OSError):
+    """An output file cannot be written, or a run's files exist already."""
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file, fsync and rename (never half a file)."""
+    path = Path(path)
+    tmp = path.with_name(f'.{path.name}.tmp{os.getpid()}')
+    with open(tmp, 'w', encoding='utf-8', newline='') as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _csv_text(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator='\n')
+    w.writeheader()
+    for row in rows:
+        w.writerow({k: _cell(row.get(k)) for k in columns})
+    return buf.getvalue()
+
+
+def _cell(v: Any) -> Any:
+    if v is None:
+        return ''
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
+    if isinstance(v, float):
+        return f'{v:.3f}'
+    return v
+
+
+def series_rows(meta: SessionMeta, series: list[rules.MinuteValue]) -> list[dict[str, Any]]:
+    """Return the series CSV rows (session columns first)."""
+    s = _session_cells(meta)
+    return [dict(s, minute=m.minute, prompt_time_s=m.prompt_time_s, misc=m.value,
+                 source=m.source, rating_time_s=m.rating_time_s) for m in series]
+
+
+def _session_cells(meta: SessionMeta) -> dict[str, Any]:
+    return {'participant_id': meta.participant_id, 'condition': meta.condition,
+            'session_number': meta.session_number, 'run_id': meta.run_id}
+
+
+def write_results(folder: Path, meta: SessionMeta, settings: LoggerSettings,
+                  series: list[rules.MinuteValue], summary: rules.MiscSummary,
+                  extra: dict[str, Any] | None = None) -> dict[str, Path]:
+    """Write ``R_misc.csv``, ``R_summary.csv`` and ``R_summary.json`` atomically.
+
+    :returns: ``{'series': path, 'summary_csv': path, 'summary_json': path}``.
+    """
+    folder = Path(folder)
+    rid = meta.run_id
+    paths = {'series': folder / f'{rid}_misc.csv',
+             'summary_csv': folder / f'{rid}_summary.csv',
+             'summary_json': folder / f'{rid}_summary.json'}
+    atomic_write_text(paths['series'], _csv_text(SERIES_COLUMNS, series_rows(meta, series)))
+    srow = dict(_session_cells(meta), **summary.to_dict())
+    atomic_write_text(paths['summary_csv'], _csv_text(SUMMARY_COLUMNS, [srow]))
+    doc = {'session': meta.to_dict(), 'summary': summary.to_dict(),
+           'series': [{'minute': m.minute, 'prompt_time_s': m.prompt_time_s, 'misc': m.value,
+                       'source': m.source, 'rating_time_s': m.rating_time_s} for m in series],
+           'settings': settings_dict(settings)}
+    if extra:
+        doc.update(extra)
+    atomic_write_text(paths['summary_json'], json.dumps(doc, indent=2) + '\n')
+    return paths
+
+
+def settings_dict(settings: LoggerSettings) -> dict[str, Any]:
+    """Return the settings as a plain dict."""
+    return {k: getattr(settings, k) for k in settings.__dataclass_fields__}
+
+
+class RunRecorder:
+    """A session sink writing the run's files (see the module docstring).
+
+    :param folder: output directory (created if missing).
+    :param settings: the session's settings (recorded in the event log and summary).
+    :raises OutputError: the directory cannot be created or written.
+    """
+
+    def __init__(self, folder: str | os.PathLike, settings: LoggerSettings) -> None:
+        self.folder = Path(folder).expanduser()
+        self.settings = settings
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise OutputError(f'output directory {self.folder}: cannot create it ({e})') from e
+        if not os.access(self.folder, os.W_OK):
+            raise OutputError(f'output directory {self.folder}: not writable')
+        self.meta: SessionMeta | None = None
+        self.paths: dict[str, Path] = {}
+        self._events = None
+        self._ratings = None
+
+    def bind(self, meta: SessionMeta) -> None:
+        """Open the run's incremental files for ``meta`` (at the start event).
+
+        :raises OutputError: files of this run id exist already (a run is never overwritten).
+        """
+        self.meta = meta
+        rid = meta.run_id
+        self.paths = {'events': self.folder / f'{rid}_events.jsonl',
+                      'ratings': self.folder / f'{rid}_ratings.csv'}
+        for p in self.paths.values():
+            if p.exists():
+                raise OutputError(f'{p} exists: run id {rid!r} was used before; choose another '
+                                  'session.run_id (a run is never overwritten)')
+        try:
+            # 'x': fail rather than overwrite; line buffering + fsync per line.
+            self._events = open(self.paths['events'], 'x', encoding='utf-8', buffering=1)
+            self._ratings = open(self.paths['ratings'], 'x', encoding='utf-8', buffering=1,
+                                 newline='')
+        except OSError as e:
+            raise OutputError(f'cannot create the files of run {rid} in {self.folder}: {e}') from e
+        self._ratings.write(','.join(RATING_COLUMNS) + '\n')
+        self._sync(self._ratings)
+        _fsync_dir(self.folder)
+
+    @staticmethod
+    def _sync(f) -> None:
+        f.flush()
+        os.fsync(f.fileno())
+
+    def __call__(self, event: Event) -> None:
+        """Record one event (the session calls this)."""
+        if self._events is None:
+            return
+        d = event.to_dict()
+        d.pop('series', None)
+        if event.kind == 'start':
+            d['session'] = self.meta.to_dict()
+            d['settings'] = settings_dict(self.settings)
+        self._events.write(json.dumps(d, sort_keys=True) + '\n')
+        self._sync(self._events)
+        if event.kind == 'rating':
+            row = dict(_session_cells(self.meta), run_time_s=event.run_time_s,
+                       wall_time_s=event.wall_time_s, misc=event.value, role=event.role,
+                       channel=event.channel, minute=event.minute)
+            buf = io.StringIO()
+            csv.DictWriter(buf, fieldnames=list(RATING_COLUMNS), lineterminator='\n').writerow(
+                {k: _cell(row[k]) for k in RATING_COLUMNS})
+            self._ratings.write(buf.getvalue())
+            self._sync(self._ratings)
+        elif event.kind == 'end':
+            self.paths.update(write_results(self.folder, self.meta, self.settings,
+                                            event.series, event.summary))
+
+    def close(self) -> None:
+        """Close the incremental files (safe to call twice)."""
+        for name in ('_events', '_ratings'):
+            f = getattr(self, name)
+            if f is not None:
+                f.close()
+                setattr(self, name, None)
+
+
+def read_events(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """Read an event log; a torn last line (power cut mid-write) is skipped.
+
+    :raises OutputError: the file cannot be read or a line other than the last is not JSON.
+    """
+    try:
+        lines = Path(path).read_text(encoding='utf-8').splitlines()
+    except OSError as e:
+        raise OutputError(f'cannot read event log {path}: {e}') from e
+    out = []
+    for i, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError as e:
+            if i == len(lines) - 1:
+                break
+            raise OutputError(f'{path}: line {i + 1} is not JSON ({e})') from e
+    return out
+
+
+def rebuild_from_events(path: str | os.PathLike) -> tuple[SessionMeta, LoggerSettings,
+                                                          list[rules.MinuteValue],
+                                                          rules.MiscSummary]:
+    """Recompute series and summary from an event log (e.g. after a crash).
+
+    A log without an ``end`` event is taken to end at its last event (reason ``shutdown``).
+
+    :raises OutputError: not an event log of this logger.
+    """
+    events = read_events(path)
+    start = next((e for e in events if e.get('kind') == 'start' and 'session' in e), None)
+    if start is None:
+        raise OutputError(f'{path}: expected an event log with a start event (session and '
+                          'settings); is this a MISC logger *_events.jsonl file?')
+    s = start['session']
+    fields = LoggerSettings.__dataclass_fields__
+    settings = LoggerSettings(**{k: v for k, v in start.get('settings', {}).items()
+                                 if k in fields})
+    meta = SessionMeta(s['participant_id'], s['condition'], int(s['session_number']),
+                       float(s['planned_duration_s']), s['run_id'],
+                       participant_id_pattern=r'.+', conditions=(s['condition'],))
+    ratings = [rules.Rating(e['run_time_s'], e['value'], e.get('channel', ''))
+               for e in events if e.get('kind') == 'rating']
+    prompts = [e['run_time_s'] for e in events if e.get('kind') == 'prompt']
+    ndrt = max((e.get('count', 0) for e in events if e.get('kind') == 'ndrt'), default=0)
+    end = next((e for e in events if e.get('kind') == 'end'), None)
+    if end is not None:
+        end_s, reason = end['run_time_s'], end['end_reason']
+    else:
+        end_s = max((e['run_time_s'] for e in events if e.get('run_time_s') is not None),
+                    default=0.0)
+        reason = rules.END_SHUTDOWN
+    cfg = settings.series_config(meta.planned_duration_s)
+    series = rules.minute_series(ratings, end_s, cfg, prompts)
+    summary = rules.summarize(ratings, series, end_s, reason, cfg, ndrt)
+    return meta, settings, series, summary

@@ -1,0 +1,662 @@
+"""The MISC logging session: prompts, ratings, NDRT counts and the stop rule (no rclpy).
+
+:class:`MiscSession` is a state machine driven by an injectable :class:`Clock`; the node feeds it
+key presses, keypad ratings and service calls and calls :meth:`MiscSession.tick` a few times a
+second, and turns the :class:`Event` objects it emits into messages, files and screen lines. Tests
+drive it with a :class:`FakeClock` and run an hour-long session in milliseconds.
+
+Rules (see also :mod:`motion_sickness.misc` for the per-minute series):
+
+* The run starts with prompt 0; prompt k is due ``k * period_s`` after the start on the
+  **monotonic** clock, so a wall-clock jump (NTP, daylight saving, manual set) never moves a
+  prompt. Jumps are reported as notices; message stamps follow the wall clock.
+* A rating within ``window_s`` after the latest prompt answers it (role ``prompt``); any other
+  rating is a self-report (role ``self_report``). Both are kept; the series decides.
+* A rating >= ``stop_level`` ends the run (abort, source ``misc``); so does the stop key
+  (pressed twice within ``stop_confirm_s``, source ``stop_key``) and an abort from elsewhere.
+* After the last planned prompt's window closes the run is complete.
+* Keyboard: the same key again within ``debounce_s`` is a key bounce (ignored); two different
+  keys within ``chord_s`` are "two keys at once" (both refused). A rating key is taken
+  ``chord_s`` after it was pressed, time-stamped at the press.
+* Nothing is refused or ignored without a ``notice`` event saying what and why.
+"""
+
+import bisect
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+import datetime as _dt
+import math
+import re
+import time
+from typing import Any, Protocol
+
+from motion_sickness import misc as rules
+
+#: Input channels (``MiscRating.header.frame_id`` of the published ratings).
+CHANNEL_KEYBOARD = 'keyboard'
+CHANNEL_KEYPAD = 'keypad'
+CHANNEL_SERVICE = 'service'
+CHANNELS = (CHANNEL_KEYBOARD, CHANNEL_KEYPAD, CHANNEL_SERVICE)
+
+#: Roles of an accepted rating.
+ROLE_PROMPT = 'prompt'
+ROLE_SELF_REPORT = 'self_report'
+
+#: Abort sources (``Abort.SOURCE_*`` by name).
+ABORT_MISC = 'misc'
+ABORT_STOP_KEY = 'stop_key'
+
+#: Keyboard map: keys 0-9 are MISC 0-9.
+KEY_TEN = 't'             # MISC 10
+KEYS_NDRT = ('n', ' ')    # one NDRT event
+KEY_STOP = 's'            # stop the run (press twice)
+KEY_HELP = '0-9 = MISC 0-9, t = MISC 10, n/space = NDRT event, s s = stop the run'
+
+DEFAULT_PARTICIPANT_PATTERN = r'^P\d{2,3}$'
+DEFAULT_CONDITIONS = ('on-road', 'test-track', 'generated')
+_RUN_ID_RE = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$')
+
+
+class Error(Exception):
+    """Base of the misc_logger_node errors."""
+
+
+class ConfigError(Error, ValueError):
+    """A setting or session parameter is invalid."""
+
+
+class Clock(Protocol):
+    """Where the session gets its time from."""
+
+    def monotonic(self) -> float:
+        """Return seconds on a clock that never jumps (run time, prompts)."""
+
+    def time(self) -> float:
+        """Return wall-clock seconds since the epoch (stamps, file names)."""
+
+
+class SystemClock:
+    """The machine's clocks (``time.monotonic`` and ``time.time``)."""
+
+    def monotonic(self) -> float:
+        """Return ``time.monotonic()``."""
+        return time.monotonic()
+
+    def time(self) -> float:
+        """Return ``time.time()``."""
+        return time.time()
+
+
+class FakeClock:
+    """A clock for tests and simulations: advances only when told to."""
+
+    def __init__(self, wall_start: float = 1.8e9, mono_start: float = 1000.0) -> None:
+        self._mono = float(mono_start)
+        self._wall = float(wall_start)
+
+    def monotonic(self) -> float:
+        """Return the fake monotonic time."""
+        return self._mono
+
+    def time(self) -> float:
+        """Return the fake wall time."""
+        return self._wall
+
+    def advance(self, dt_s: float) -> None:
+        """Move both clocks forward by ``dt_s``."""
+        if dt_s < 0:
+            raise ValueError(f'advance: expected dt_s >= 0, got {dt_s}')
+        self._mono += dt_s
+        self._wall += dt_s
+
+    def jump_wall(self, dt_s: float) -> None:
+        """Step only the wall clock (an NTP correction, a manual clock set)."""
+        self._wall += dt_s
+
+    def step_monotonic(self, dt_s: float) -> None:
+        """Step only the monotonic clock (negative: a broken clock source)."""
+        self._mono += dt_s
+
+
+@dataclass(frozen=True)
+class SessionMeta:
+    """Session metadata stamped into every message and output.
+
+    :param participant_id: e.g. ``P07``; must match ``participant_id_pattern``.
+    :param condition: e.g. ``on-road`` or ``test-track``; must be one of ``conditions``.
+    :param session_number: 1, 2, ... (the paper had two sessions per participant).
+    :param planned_duration_s: planned ride length [s].
+    :param run_id: unique name of the run (file-name safe); ``''`` makes one from the others
+        and the start time.
+    :param participant_id_pattern: regular expression the participant id must match in full.
+    :param conditions: allowed conditions.
+    """
+
+    participant_id: str
+    condition: str
+    session_number: int
+    planned_duration_s: float
+    run_id: str = ''
+    participant_id_pattern: str = DEFAULT_PARTICIPANT_PATTERN
+    conditions: tuple[str, ...] = DEFAULT_CONDITIONS
+
+    def __post_init__(self) -> None:
+        try:
+            pattern = re.compile(self.participant_id_pattern)
+        except re.error as e:
+            raise ConfigError(f'participant_id_pattern {self.participant_id_pattern!r} is not a '
+                              f'regular expression: {e}') from e
+        if not isinstance(self.participant_id, str) or not pattern.fullmatch(self.participant_id):
+            raise ConfigError(f'participant id: expected the format {self.participant_id_pattern}'
+                              f' (e.g. P07), got {self.participant_id!r}')
+        object.__setattr__(self, 'conditions', tuple(self.conditions))
+        if self.condition not in self.conditions:
+            raise ConfigError(f'condition: expected one of {list(self.conditions)}, '
+                              f'got {self.condition!r}')
+        if (isinstance(self.session_number, bool) or not isinstance(self.session_number, int)
+                or self.session_number < 1):
+            raise ConfigError(f'session number: expected an integer >= 1, '
+                              f'got {self.session_number!r}')
+        d = self.planned_duration_s
+        if (isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d)
+                or d <= 0):
+            raise ConfigError(f'planned duration: expected seconds > 0, got {d!r}')
+        object.__setattr__(self, 'planned_duration_s', float(d))
+        if self.run_id and not _RUN_ID_RE.match(self.run_id):
+            raise ConfigError(f'run id: expected letters, digits, ".", "_" or "-" (a file name), '
+                              f'got {self.run_id!r}')
+
+    def with_run_id(self, wall_time_s: float) -> 'SessionMeta':
+        """Return a copy with ``run_id`` set (``<pid>-s<n>-<condition>-<UTC start>``)."""
+        if self.run_id:
+            return self
+        stamp = _dt.datetime.fromtimestamp(wall_time_s, _dt.UTC).strftime('%Y%m%dT%H%M%SZ')
+        cond = re.sub(r'[^A-Za-z0-9.-]+', '-', self.condition)
+        rid = f'{self.participant_id}-s{self.session_number}-{cond}-{stamp}'
+        return SessionMeta(self.participant_id, self.condition, self.session_number,
+                           self.planned_duration_s, rid, self.participant_id_pattern,
+                           self.conditions)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the fields of ``SessionInfo`` (participant, condition, number, duration, id)."""
+        return {'participant_id': self.participant_id, 'condition': self.condition,
+                'session_number': self.session_number,
+                'planned_duration_s': self.planned_duration_s, 'run_id': self.run_id}
+
+
+@dataclass(frozen=True)
+class LoggerSettings:
+    """Timing and input-handling settings of the session.
+
+    :param period_s: time between prompts [s].
+    :param window_s: a rating this soon after a prompt answers it [s].
+    :param stop_level: a rating at or above it ends the run.
+    :param debounce_s: the same key again within this time is a bounce [s].
+    :param chord_s: two different keys within this time are "two keys at once" [s].
+    :param stop_confirm_s: the stop key must be pressed again within this time [s]; 0 = once.
+    :param clock_jump_threshold_s: a wall-clock step larger than this is reported [s].
+    :param stall_threshold_s: ticks further apart than this are reported as a stall [s].
+    """
+
+    period_s: float = 60.0
+    window_s: float = 20.0
+    stop_level: int = 6
+    debounce_s: float = 0.25
+    chord_s: float = 0.08
+    stop_confirm_s: float = 3.0
+    clock_jump_threshold_s: float = 1.0
+    stall_threshold_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ('debounce_s', 'chord_s', 'stop_confirm_s', 'clock_jump_threshold_s',
+                     'stall_threshold_s'):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v < 0:
+                raise ConfigError(f'{name}: expected seconds >= 0, got {v!r}')
+        if self.chord_s >= self.debounce_s > 0:
+            raise ConfigError(f'chord_s ({self.chord_s}) must be shorter than debounce_s '
+                              f'({self.debounce_s})')
+        try:
+            rules.SeriesConfig(period_s=self.period_s, window_s=self.window_s,
+                               planned_duration_s=0.0, stop_level=self.stop_level)
+        except rules.MiscError as e:
+            raise ConfigError(str(e)) from e
+
+    def series_config(self, planned_duration_s: float) -> rules.SeriesConfig:
+        """Return the :class:`motion_sickness.misc.SeriesConfig` for a planned duration."""
+        return rules.SeriesConfig(period_s=self.period_s, window_s=self.window_s,
+                                  planned_duration_s=planned_duration_s,
+                                  stop_level=self.stop_level)
+
+
+@dataclass
+class Event:
+    """Something that happened in the session (one line of the event log).
+
+    ``kind`` is one of ``start``, ``prompt``, ``rating``, ``ndrt``, ``abort``,
+    ``external_abort``, ``end``, ``notice``. The other fields are set where they apply.
+    """
+
+    kind: str
+    run_time_s: float | None
+    wall_time_s: float
+    text: str = ''
+    level: str | None = None          # notice: info / warning / error
+    value: int | None = None          # rating
+    role: str | None = None           # rating: prompt / self_report
+    channel: str | None = None        # rating, ndrt: keyboard / keypad / service
+    minute: int | None = None         # rating, prompt
+    count: int | None = None          # ndrt: total so far
+    source: str | None = None         # abort: misc / stop_key; external_abort: sender
+    late_s: float | None = None       # prompt: how late it was issued
+    window_s: float | None = None     # prompt
+    end_reason: str | None = None     # end
+    series: list[rules.MinuteValue] | None = field(default=None, repr=False)
+    summary: rules.MiscSummary | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the set fields as a JSON-ready dict."""
+        d = {}
+        for k, v in asdict(self).items():
+            if v is None or (k == 'text' and v == ''):
+                continue
+            d[k] = v
+        if self.summary is not None:
+            d['summary'] = self.summary.to_dict()
+        return d
+
+
+Sink = Callable[[Event], None]
+
+
+@dataclass
+class _PendingKey:
+    key: str
+    value: int | None     # None = NDRT
+    t_mono: float
+
+
+class MiscSession:
+    """One run of the MISC protocol.
+
+    :param meta: session metadata (a run id is made at :meth:`start` if empty).
+    :param settings: timing and input handling.
+    :param clock: the time source (default: the system clocks).
+    :param sinks: called with every :class:`Event`, in order.
+    """
+
+    def __init__(self, meta: SessionMeta, settings: LoggerSettings | None = None,
+                 clock: Clock | None = None, sinks: list[Sink] | None = None) -> None:
+        self.meta = meta
+        self.settings = settings or LoggerSettings()
+        self.series_config = self.settings.series_config(meta.planned_duration_s)
+        self.clock = clock or SystemClock()
+        self.sinks: list[Sink] = list(sinks or [])
+        self.ratings: list[rules.Rating] = []
+        self.prompt_times: list[float] = []
+        self.ndrt_count = 0
+        self.last_rating: rules.Rating | None = None
+        self.end_event: Event | None = None
+        self.notices: list[Event] = []
+        self._t0_mono: float | None = None
+        self._last_mono: float | None = None
+        self._mono_went_back = False
+        self._wall_offset: float | None = None
+        self._pending: _PendingKey | None = None
+        self._burst_until = -math.inf           # keys before this are part of a refused chord
+        self._last_key: tuple[str, float] | None = None
+        self._last_keypad: tuple[int, float] | None = None
+        self._stop_armed_until = -math.inf
+
+    # -- state -----------------------------------------------------------------------------
+    @property
+    def started(self) -> bool:
+        """True once :meth:`start` ran."""
+        return self._t0_mono is not None
+
+    @property
+    def running(self) -> bool:
+        """True between :meth:`start` and the end of the run."""
+        return self.started and self.end_event is None
+
+    @property
+    def ended(self) -> bool:
+        """True once the run has ended (completed, terminated or shut down)."""
+        return self.end_event is not None
+
+    def run_time(self) -> float | None:
+        """Return the run time now [s], ``None`` before the start, frozen at the end."""
+        if self._t0_mono is None:
+            return None
+        if self.end_event is not None:
+            return self.end_event.run_time_s
+        return self._mono() - self._t0_mono
+
+    @property
+    def next_prompt_index(self) -> int:
+        """Index of the next prompt to issue."""
+        return len(self.prompt_times)
+
+    def time_to_next_prompt(self) -> float | None:
+        """Return seconds until the next prompt, ``None`` if no further prompt is planned."""
+        t = self.run_time()
+        if t is None or not self.running or self.next_prompt_index > self._last_prompt_index():
+            return None
+        return max(0.0, self.next_prompt_index * self.settings.period_s - t)
+
+    def current_minute(self) -> int | None:
+        """Return the index of the latest prompt issued (``None`` before the start)."""
+        return len(self.prompt_times) - 1 if self.prompt_times else None
+
+    def in_window(self) -> bool:
+        """True while the latest prompt can still be answered."""
+        t = self.run_time()
+        return (t is not None and bool(self.prompt_times)
+                and t <= self.prompt_times[-1] + self.settings.window_s)
+
+    @property
+    def stop_armed(self) -> bool:
+        """True while a second press of the stop key would stop the run."""
+        return self.running and self._mono() <= self._stop_armed_until
+
+    # -- time ------------------------------------------------------------------------------
+    def _mono(self) -> float:
+        """Return a monotonic time that never goes back (reports a clock that does)."""
+        m = self.clock.monotonic()
+        if self._last_mono is not None and m < self._last_mono:
+            if not self._mono_went_back:
+                self._mono_went_back = True
+                self._notice('warning', f'monotonic clock went back by {self._last_mono - m:.3f}'
+                                        ' s; holding run time until it catches up', check=False)
+            return self._last_mono
+        self._mono_went_back = False
+        self._last_mono = m
+        return m
+
+    def _check_clocks(self) -> None:
+        """Report a wall-clock step or a stall (ticks too far apart)."""
+        last = self._last_mono
+        m = self._mono()
+        wall = self.clock.time()
+        offset = wall - m
+        if self._wall_offset is not None:
+            jump = offset - self._wall_offset
+            if abs(jump) > self.settings.clock_jump_threshold_s:
+                self._notice('warning', f'wall clock jumped by {jump:+.1f} s; run time and '
+                                        'prompts follow the monotonic clock, stamps the wall '
+                                        'clock', check=False)
+                self._wall_offset = offset
+        else:
+            self._wall_offset = offset
+        if (self.running and last is not None
+                and m - last > self.settings.stall_threshold_s):
+            self._notice('warning', f'no update for {m - last:.1f} s (process stalled or '
+                                    'machine suspended); late prompts follow', check=False)
+
+    def _emit(self, event: Event) -> Event:
+        for sink in self.sinks:
+            sink(event)
+        return event
+
+    def _event(self, kind: str, **kw: Any) -> Event:
+        return Event(kind=kind, run_time_s=self.run_time(), wall_time_s=self.clock.time(), **kw)
+
+    def _notice(self, level: str, text: str, check: bool = True) -> Event:
+        if check:
+            self._check_clocks()
+        ev = self._event('notice', level=level, text=text)
+        self.notices.append(ev)
+        del self.notices[:-50]
+        return self._emit(ev)
+
+    def _last_prompt_index(self) -> int:
+        return self.series_config.planned_minutes
+
+    def _end_time(self) -> float:
+        """Run time at which a run that is not aborted completes."""
+        last_prompt = self._last_prompt_index() * self.settings.period_s
+        return max(self.meta.planned_duration_s, last_prompt + self.settings.window_s)
+
+    # -- run control -----------------------------------------------------------------------
+    def start(self) -> Event:
+        """Start the run now: make the run id, emit ``start`` and prompt 0.
+
+        :raises Error: the run was started before.
+        """
+        if self.started:
+            raise Error('start: the run has already been started')
+        self._check_clocks()
+        self.meta = self.meta.with_run_id(self.clock.time())
+        self._t0_mono = self._mono()
+        ev = self._emit(self._event('start', text=f'run {self.meta.run_id} started'))
+        self.tick()
+        return ev
+
+    def tick(self) -> None:
+        """Advance the session: take pending keys, issue due prompts, complete the run."""
+        if not self.running:
+            return
+        self._check_clocks()
+        if self._pending is not None and self._mono() - self._pending.t_mono >= \
+                self.settings.chord_s:
+            self._commit_pending()
+        if not self.running:
+            return
+        t = self.run_time()
+        due = []
+        while (self.next_prompt_index + len(due) <= self._last_prompt_index()
+               and (self.next_prompt_index + len(due)) * self.settings.period_s <= t + 1e-9):
+            due.append(self.next_prompt_index + len(due))
+        for k in due:
+            late = t - k * self.settings.period_s
+            self.prompt_times.append(t)
+            text = f'prompt {k}: beep, ask for the MISC rating'
+            if late > self.settings.stall_threshold_s:
+                text += f' (issued {late:.1f} s late)'
+                self._notice('warning', f'prompt {k} was due at {k * self.settings.period_s:.0f}'
+                                        f' s and is issued {late:.1f} s late', check=False)
+            self._emit(self._event('prompt', minute=k, late_s=late,
+                                   window_s=self.settings.window_s, text=text))
+        if t >= self._end_time():
+            self._end(rules.END_PLANNED_DURATION, 'planned duration reached')
+
+    def stop(self, source: str = ABORT_STOP_KEY,
+             reason: str = 'participant asked to stop') -> bool:
+        """End the run now with an abort (the stop key, or an operator request).
+
+        :returns: True if the run was running.
+        """
+        if not self.running:
+            self._notice('warning', f'stop ({reason}) ignored: {self._not_running_reason()}')
+            return False
+        self._check_clocks()
+        self._emit(self._event('abort', source=source, text=reason))
+        self._end(rules.END_STOP_KEY if source == ABORT_STOP_KEY else rules.END_ABORT, reason)
+        return True
+
+    def external_abort(self, sender: str, reason: str) -> bool:
+        """End the run because another node published an abort (not re-published).
+
+        :returns: True if the run was running.
+        """
+        if not self.running:
+            self._notice('info', f'abort from {sender} ({reason}) while '
+                                 f'{self._not_running_reason()}')
+            return False
+        self._check_clocks()
+        self._emit(self._event('external_abort', source=sender, text=reason))
+        self._end(rules.END_ABORT, f'abort from {sender}: {reason}')
+        return True
+
+    def shutdown(self) -> None:
+        """End a running run because the logger is shutting down (outcome ``incomplete``)."""
+        if self.running:
+            if self._pending is not None:
+                self._commit_pending()
+        if self.running:
+            self._end(rules.END_SHUTDOWN, 'logger shut down before the planned end')
+
+    def _end(self, end_reason: str, text: str) -> None:
+        t = self.run_time()
+        series = rules.minute_series(self.ratings, t, self.series_config, self.prompt_times)
+        summary = rules.summarize(self.ratings, series, t, end_reason, self.series_config,
+                                  self.ndrt_count)
+        ev = self._event('end', end_reason=end_reason, text=f'run ended: {text} '
+                         f'({summary.outcome})', series=series, summary=summary)
+        self.end_event = ev
+        self._pending = None
+        self._emit(ev)
+
+    def _not_running_reason(self) -> str:
+        return 'the run has not started' if not self.started else 'the run has ended'
+
+    # -- input -----------------------------------------------------------------------------
+    def submit(self, value: Any, channel: str = CHANNEL_SERVICE) -> tuple[bool, str]:
+        """Enter a rating (keypad, service; the keyboard goes through :meth:`key`).
+
+        :returns: ``(accepted, message)``; a refused rating has a notice with the message.
+        """
+        if channel not in CHANNELS:
+            msg = f'rating {value!r} refused: unknown channel {channel!r} (expected {CHANNELS})'
+            self._notice('error', msg)
+            return False, msg
+        self._check_clocks()
+        try:
+            v = rules.check_misc_value(value)
+        except rules.MiscError as e:
+            msg = f'rating from {channel} refused: {e}'
+            self._notice('error', msg, check=False)
+            return False, msg
+        if channel == CHANNEL_KEYPAD:
+            now = self._mono()
+            last = self._last_keypad
+            self._last_keypad = (v, now)
+            if last is not None and last[0] == v and now - last[1] < self.settings.debounce_s:
+                msg = (f'keypad MISC {v} ignored: same value {now - last[1]:.3f} s after the '
+                       'previous one (bounce)')
+                self._notice('warning', msg, check=False)
+                return False, msg
+        return self._accept(v, channel, self._mono())
+
+    def _accept(self, value: int, channel: str, t_mono: float) -> tuple[bool, str]:
+        if not self.running:
+            msg = f'MISC {value} from {channel} not logged: {self._not_running_reason()}'
+            self._notice('error', msg, check=False)
+            return False, msg
+        t = max(0.0, t_mono - self._t0_mono)
+        # The prompt at or before the press (a key pressed just before a prompt is not its
+        # answer even if it is taken after the prompt was issued).
+        k = bisect.bisect_right(self.prompt_times, t + 1e-9) - 1
+        minute = k if k >= 0 else None
+        role = ROLE_PROMPT if (k >= 0 and t <= self.prompt_times[k] + self.settings.window_s) \
+            else ROLE_SELF_REPORT
+        rating = rules.Rating(t, value, channel)
+        self.ratings.append(rating)
+        self.last_rating = rating
+        what = f'answer to prompt {minute}' if role == ROLE_PROMPT else 'self-report'
+        ev = Event(kind='rating', run_time_s=t, wall_time_s=self.clock.time(), value=value,
+                   role=role, channel=channel, minute=minute,
+                   text=f'MISC {value} ({what}, {channel})')
+        self._emit(ev)
+        if value >= self.settings.stop_level:
+            reason = f'MISC {value} reached the stop level {self.settings.stop_level}'
+            self._emit(self._event('abort', source=ABORT_MISC, text=reason))
+            self._end(rules.END_STOP_LEVEL, reason)
+        return True, ev.text
+
+    def ndrt(self, channel: str = CHANNEL_SERVICE) -> bool:
+        """Count one NDRT event (keyboard goes through :meth:`key`)."""
+        self._check_clocks()
+        return self._count_ndrt(channel)
+
+    def _count_ndrt(self, channel: str) -> bool:
+        if not self.running:
+            self._notice('error', f'NDRT event from {channel} not counted: '
+                                  f'{self._not_running_reason()}', check=False)
+            return False
+        self.ndrt_count += 1
+        self._emit(self._event('ndrt', count=self.ndrt_count, channel=channel,
+                               text=f'NDRT event {self.ndrt_count}'))
+        return True
+
+    def key(self, ch: str) -> None:
+        """Handle one key press of the experimenter's keyboard (time-stamped now)."""
+        self._check_clocks()
+        now = self._mono()
+        if ch == KEY_STOP or ch == KEY_STOP.upper():
+            self._stop_key(now)
+            return
+        if ch.isdigit() and len(ch) == 1:
+            value: int | None = int(ch)
+        elif ch in (KEY_TEN, KEY_TEN.upper()):
+            value = 10
+        elif ch in KEYS_NDRT:
+            value = None
+        else:
+            self._notice('warning', f'key {ch!r} is not a command ({KEY_HELP})', check=False)
+            return
+        key = 'n' if value is None else ch.lower()
+        if not self.running:
+            what = 'NDRT event' if value is None else f'MISC {value}'
+            self._notice('error', f'{what} from keyboard not '
+                                  f'{"counted" if value is None else "logged"}: '
+                                  f'{self._not_running_reason()}', check=False)
+            return
+        last = self._last_key
+        self._last_key = (key, now)
+        if last is not None and last[0] == key and now - last[1] < self.settings.debounce_s:
+            self._notice('warning', f'key {ch!r} ignored: pressed again after '
+                                    f'{(now - last[1]) * 1e3:.0f} ms (key bounce)', check=False)
+            return
+        if self._pending is not None and now - self._pending.t_mono < self.settings.chord_s:
+            first = self._pending.key
+            self._pending = None
+            self._burst_until = now + self.settings.chord_s
+            self._notice('error', f'two keys at once ({first!r} and {ch!r}): neither taken, '
+                                  'enter the rating again', check=False)
+            return
+        if now < self._burst_until:
+            self._burst_until = now + self.settings.chord_s
+            self._notice('error', f'key {ch!r} refused: part of several keys at once',
+                         check=False)
+            return
+        if self._pending is not None:
+            self._commit_pending()
+        self._pending = _PendingKey(key, value, now)
+        if self.settings.chord_s == 0:
+            self._commit_pending()
+
+    def _commit_pending(self) -> None:
+        p, self._pending = self._pending, None
+        if p is None:
+            return
+        if p.value is None:
+            self._count_ndrt(CHANNEL_KEYBOARD)
+        else:
+            self._accept(p.value, CHANNEL_KEYBOARD, p.t_mono)
+
+    def _stop_key(self, now: float) -> None:
+        if not self.running:
+            self._notice('warning', f'stop key ignored: {self._not_running_reason()}',
+                         check=False)
+            return
+        if self._pending is not None:
+            self._commit_pending()
+            if not self.running:
+                return
+        if self.settings.stop_confirm_s <= 0 or now <= self._stop_armed_until:
+            if self._last_key is not None and self._last_key[0] == KEY_STOP and \
+                    now - self._last_key[1] < self.settings.debounce_s:
+                self._notice('warning', 'stop key pressed again within '
+                                        f'{self.settings.debounce_s * 1e3:.0f} ms (key bounce); '
+                                        'press it once more to stop', check=False)
+                self._last_key = (KEY_STOP, now)
+                return
+            self._stop_armed_until = -math.inf
+            self.stop(ABORT_STOP_KEY, 'stop key: participant asked to stop')
+            return
+        self._stop_armed_until = now + self.settings.stop_confirm_s
+        self._last_key = (KEY_STOP, now)
+        self._notice('info', f'press s again within {self.settings.stop_confirm_s:.0f} s '
+                             'to STOP the run', check=False)
