@@ -1,0 +1,648 @@
+"""The bridge core (no ROS): bus I/O thread, plan streaming, stop logic, diagnostics.
+
+:class:`BridgeCore` owns the CAN bus.  A receive thread decodes every frame with
+:class:`~can_bridge_node.decoder.BusDecoder`, supervises timeouts and reconnects with backoff
+when the interface goes away.  :meth:`BridgeCore.tick` (called at ``stream.rate_hz``) streams
+the verified plan to the vehicle's path follower as a window ahead of the vehicle's progress,
+sends the command frame (engage / stop / speed request) and the heartbeat, and checks every
+frame against the safety limits before sending it.
+
+Stop logic: a stop request is *latched* (sent on every tick, engage withdrawn, streaming
+stopped) on an abort, when the bus or the vehicle state is lost or the plan is lost after the
+vehicle was engaged, when a frame would break a safety limit, and at the end of the plan.  Only
+:meth:`BridgeCore.rearm` clears it.  The node turns the reported stop into an ``abort`` message.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+import math
+import threading
+import time
+from typing import Any
+
+import can
+import numpy as np
+
+from can_bridge_node.codec import Codec, suite_codec
+from can_bridge_node.decoder import BusDecoder, DecodedState, KeypadEvent
+from can_bridge_node.errors import ConfigError, SafetyError, TransportError
+from can_bridge_node.mapping import VehicleMapping, load_mapping
+from can_bridge_node.plan import PlanData, content_sha256, normalize_sha256
+from can_bridge_node.safety import SafetyLimits
+from can_bridge_node.transport import BusSettings, close_bus, open_bus
+
+#: StopReason values of the R2T_Command frame
+STOP_REASONS = {'none': 0, 'abort': 1, 'plan_lost': 2, 'bus_lost': 3, 'safety_limit': 4,
+                'operator': 5, 'plan_end': 6}
+#: BridgeState values of the R2T_Heartbeat frame
+BRIDGE_STATES = {'init': 0, 'waiting_plan': 1, 'ready': 2, 'streaming': 3, 'stopping': 4,
+                 'fault': 5}
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class StreamSettings:
+    """How the plan is streamed to the path follower.
+
+    :param lookahead_s: window of plan time ahead of the vehicle's progress [s].
+    :param rate_hz: streaming / command frame rate [Hz].
+    :param max_new_points_per_tick: points entering the window sent per tick at most.
+    :param refresh_points_per_tick: points of the window re-sent per tick (round robin), so a
+        follower that missed a frame gets it again.
+    :param heartbeat_rate_hz: heartbeat frame rate [Hz].
+    """
+
+    lookahead_s: float = 8.0
+    rate_hz: float = 20.0
+    max_new_points_per_tick: int = 40
+    refresh_points_per_tick: int = 4
+    heartbeat_rate_hz: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not 0.5 <= self.lookahead_s <= 120:
+            raise ConfigError(f'stream.lookahead_s: expected 0.5..120 s, got {self.lookahead_s}')
+        if not 1 <= self.rate_hz <= 200:
+            raise ConfigError(f'stream.rate_hz: expected 1..200 Hz, got {self.rate_hz}')
+        if not 1 <= self.max_new_points_per_tick <= 1000:
+            raise ConfigError(f'stream.max_new_points_per_tick: expected 1..1000, got '
+                              f'{self.max_new_points_per_tick}')
+        if not 0 <= self.refresh_points_per_tick <= 1000:
+            raise ConfigError(f'stream.refresh_points_per_tick: expected 0..1000, got '
+                              f'{self.refresh_points_per_tick}')
+        if not 0.1 <= self.heartbeat_rate_hz <= 100:
+            raise ConfigError(f'stream.heartbeat_rate_hz: expected 0.1..100 Hz, got '
+                              f'{self.heartbeat_rate_hz}')
+
+
+@dataclass(frozen=True)
+class BridgeSettings:
+    """Everything the bridge core needs; the node maps its parameters onto this once.
+
+    :param bus: transport settings.
+    :param mapping: vehicle-bus mapping file (bundled name or path).
+    :param dbc: DBC overriding the mapping's ``dbc`` entry ('' = the mapping's).
+    :param stream: streaming settings.
+    :param safety: safety limits.
+    :param expected_sha256: the only plan SHA-256 the bridge streams ('' = see below).
+    :param allow_unverified_plan: with no expected hash, stream any self-consistent plan
+        (demo / simulation only).
+    :param require_planner_target: engage only while the planner publishes ``plan/target``.
+    :param target_timeout_s: ``plan/target`` silence that counts as the plan lost [s].
+    :param bus_silence_s: no frame at all for this long is reported as a silent bus [s].
+    :param reconnect_min_s: first reconnect delay [s] (doubles up to ``reconnect_max_s``).
+    :param reconnect_max_s: largest reconnect delay [s].
+    """
+
+    bus: BusSettings = field(default_factory=BusSettings)
+    mapping: str = 'mapping_road2track.yaml'
+    dbc: str = ''
+    stream: StreamSettings = field(default_factory=StreamSettings)
+    safety: SafetyLimits = field(default_factory=SafetyLimits)
+    expected_sha256: str = ''
+    allow_unverified_plan: bool = False
+    require_planner_target: bool = True
+    target_timeout_s: float = 0.5
+    bus_silence_s: float = 0.25
+    reconnect_min_s: float = 0.1
+    reconnect_max_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'expected_sha256',
+                           normalize_sha256(self.expected_sha256, 'plan.expected_sha256'))
+        for k in ('target_timeout_s', 'bus_silence_s', 'reconnect_min_s', 'reconnect_max_s'):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f'{k}: expected a number > 0 s, got {v!r}')
+        if self.reconnect_max_s < self.reconnect_min_s:
+            raise ConfigError(f'reconnect_max_s ({self.reconnect_max_s}) must be >= '
+                              f'reconnect_min_s ({self.reconnect_min_s})')
+
+
+@dataclass
+class DiagStatus:
+    """One diagnostic status (maps 1:1 to diagnostic_msgs/DiagnosticStatus)."""
+
+    name: str
+    level: int
+    message: str
+    values: dict[str, str]
+
+
+def _noop(*_: Any) -> None:
+    return None
+
+
+class BridgeCore:
+    """See the module docstring.
+
+    Callbacks (all optional; called from the receive thread or from :meth:`tick`):
+
+    :param on_state: ``(DecodedState)`` for every decoded vehicle state.
+    :param on_keypad: ``(KeypadEvent)`` for every keypad rating.
+    :param on_frame: ``(can.Message, is_rx)`` for every frame received or sent.
+    :param on_event: ``(level, text)`` on every fault / state change (log it, publish diag).
+    :param on_stop: ``(reason, text)`` when a stop request is latched (not for an abort).
+    :raises ConfigError: bad mapping, DBC or settings.
+    """
+
+    def __init__(self, settings: BridgeSettings,
+                 on_state: Callable[[DecodedState], None] = _noop,
+                 on_keypad: Callable[[KeypadEvent], None] = _noop,
+                 on_frame: Callable[[can.Message, bool], None] | None = None,
+                 on_event: Callable[[int, str], None] = _noop,
+                 on_stop: Callable[[str, str], None] = _noop,
+                 mapping: VehicleMapping | None = None) -> None:
+        self.settings = settings
+        self.mapping = mapping or load_mapping(settings.mapping, dbc=settings.dbc or None)
+        self.decoder = BusDecoder(self.mapping)
+        self.tx_codec: Codec = suite_codec()
+        self.on_state, self.on_keypad, self.on_frame = on_state, on_keypad, on_frame
+        self.on_event, self.on_stop = on_event, on_stop
+        self.counts: Counter[str] = Counter({k: 0 for k in (
+            'tx_frames', 'tx_errors', 'connects', 'reconnects', 'interface_down',
+            'plans_accepted', 'plans_rejected', 'safety_violations', 'stops_latched')})
+        self._lock = threading.RLock()
+        self._tx_lock = threading.Lock()
+        self._bus: can.BusABC | None = None
+        self._broken = False
+        self._connected = False
+        self._bus_error = ''
+        self._stop_evt = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._tx_counter: dict[str, int] = {}
+        # plan and streaming state
+        self.plan: PlanData | None = None
+        self.last_rejection = ''
+        self.progress = 0
+        self.window_end = -1
+        self._sent_hi = -1
+        self._refresh_next = 0
+        self._target_index: int | None = None
+        self._target_time = -math.inf
+        self._state: DecodedState | None = None
+        self._state_time = -math.inf
+        self.engaged = False
+        self._was_engaged = False
+        self.stop_reason = 'none'
+        self.stop_text = ''
+        self._last_hb = -math.inf
+        self._silent = False
+        self._diag_snapshot: Counter[str] = Counter()
+        self.sent_log: list[tuple[int, bytes]] | None = None
+
+    # -- lifecycle --------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the receive thread (it opens the bus and keeps it open)."""
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._rx_loop, name='can-bridge-rx',
+                                            daemon=True)
+            self._thread.start()
+
+    def close(self) -> None:
+        """Stop the receive thread and close the bus (safe twice)."""
+        self._stop_evt.set()
+        if self._thread is not None:
+            self._thread.join(3)
+            self._thread = None
+        with self._tx_lock:
+            close_bus(self._bus)
+            self._bus = None
+
+    def __enter__(self) -> BridgeCore:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    @property
+    def connected(self) -> bool:
+        """True while the bus is open and working."""
+        return self._connected and not self._broken
+
+    # -- receive thread ---------------------------------------------------------------------
+    def _rx_loop(self) -> None:
+        s = self.settings
+        backoff = s.reconnect_min_s
+        good_since_open = False
+        while not self._stop_evt.is_set():
+            if self._bus is None or self._broken:
+                with self._tx_lock:
+                    close_bus(self._bus)
+                    self._bus = None
+                    self._connected = False
+                try:
+                    bus = open_bus(s.bus)
+                except TransportError as e:
+                    self._set_bus_error(str(e))
+                    self._supervise(time.monotonic())
+                    self._stop_evt.wait(backoff)
+                    backoff = min(2 * backoff, s.reconnect_max_s)
+                    continue
+                with self._tx_lock:
+                    self._bus = bus
+                    self._broken = False
+                    self._connected = True
+                self.counts['reconnects' if self.counts['connects'] else 'connects'] += 1
+                if self.counts['connects'] and self.counts['reconnects']:
+                    self.on_event(OK, f'CAN bus {s.bus.describe()} reconnected')
+                self.decoder.reset_timeouts()
+                good_since_open = False
+                self._bus_error = ''
+            try:
+                msg = self._bus.recv(0.02)
+            except Exception as e:  # noqa: BLE001 - any backend failure means the bus is gone
+                self.counts['interface_down'] += 1
+                self._broken = True
+                self._set_bus_error(f'interface down: {type(e).__name__}: {e}')
+                if not good_since_open:
+                    self._stop_evt.wait(backoff)
+                    backoff = min(2 * backoff, s.reconnect_max_s)
+                continue
+            now = time.monotonic()
+            if msg is not None:
+                if not good_since_open:
+                    good_since_open = True
+                    backoff = s.reconnect_min_s
+                self._handle(msg, now)
+            self._supervise(now)
+
+    def _set_bus_error(self, text: str) -> None:
+        if text != self._bus_error:
+            self._bus_error = text
+            self.on_event(ERROR, f'CAN bus {self.settings.bus.describe()}: {text}')
+
+    def _handle(self, msg: can.Message, now: float) -> None:
+        if self.on_frame is not None:
+            self.on_frame(msg, True)
+        out = self.decoder.feed(msg.arbitration_id, msg.data, msg.timestamp,
+                                is_error_frame=msg.is_error_frame, rx_time=now)
+        if isinstance(out, DecodedState):
+            with self._lock:
+                self._state = out
+                self._state_time = now
+            self.on_state(out)
+        elif isinstance(out, KeypadEvent):
+            self.on_keypad(out)
+
+    def _supervise(self, now: float) -> None:
+        for name in self.decoder.check_timeouts(now):
+            self.on_event(ERROR if name == self.mapping.trigger else WARN,
+                          f'{name}: no valid frame for '
+                          f'{self.mapping.messages[name].timeout_s:g} s (timeout)')
+        silent = now - self.decoder.last_rx_time > self.settings.bus_silence_s
+        if silent and not self._silent:
+            self.on_event(ERROR, f'CAN bus silent: no frame for {self.settings.bus_silence_s:g} s')
+        self._silent = silent
+        with self._lock:
+            if self._was_engaged and self.stop_reason == 'none' and not self._vehicle_ok():
+                self._latch('bus_lost', self._bus_problem())
+
+    def _vehicle_ok(self) -> bool:
+        return self.connected and self.mapping.trigger not in self.decoder.timed_out() and \
+            self.decoder.healthy_trigger()
+
+    def _bus_problem(self) -> str:
+        if not self.connected:
+            return self._bus_error or 'CAN interface down'
+        if self._silent:
+            return f'CAN bus silent for more than {self.settings.bus_silence_s:g} s'
+        return (f'no valid {self.mapping.trigger} frame for '
+                f'{self.mapping.messages[self.mapping.trigger].timeout_s:g} s '
+                f'(last error: {self.decoder.last_error or "none"})')
+
+    # -- inputs from the suite ----------------------------------------------------------------
+    def offer_plan(self, plan: PlanData) -> tuple[bool, str]:
+        """Verify a plan and make it the one streamed.
+
+        The plan is accepted if its recomputed content hash (when plan_io is installed) equals
+        its ``sha256`` field and that equals the expected SHA-256; with no expected hash only if
+        ``allow_unverified_plan``.  A plan identical to the current one is a no-op.  While the
+        vehicle is engaged a different plan is always rejected.
+
+        :returns: ``(accepted, reason)``.
+        """
+        s = self.settings
+        with self._lock:
+            if self.plan is not None and plan.sha256 == self.plan.sha256:
+                return True, 'same plan as the one loaded'
+            reason = ''
+            recomputed = content_sha256(plan)
+            if recomputed is not None and recomputed != plan.sha256:
+                reason = (f'plan {plan.plan_id!r}: its sha256 field {plan.sha256[:12]}... does '
+                          f'not match its points ({recomputed[:12]}...)')
+            elif s.expected_sha256 and plan.sha256 != s.expected_sha256:
+                reason = (f'plan {plan.plan_id!r} has SHA-256 {plan.sha256[:12]}..., expected '
+                          f'{s.expected_sha256[:12]}... (plan.expected_sha256)')
+            elif not s.expected_sha256 and not s.allow_unverified_plan:
+                reason = (f'plan {plan.plan_id!r} not streamed: no plan.expected_sha256 / '
+                          f'plan.expected_file is set (and plan.allow_unverified is false)')
+            elif self.engaged:
+                reason = f'plan {plan.plan_id!r} rejected: the vehicle is engaged on another plan'
+            elif len(plan) > 65535:
+                reason = f'plan {plan.plan_id!r} has {len(plan)} points; at most 65535 fit'
+            if not reason:
+                try:
+                    for i in range(len(plan)):
+                        self._check_point(plan, i)
+                except SafetyError as e:
+                    reason = f'plan {plan.plan_id!r} breaks a safety limit: {e}'
+            if reason:
+                self.counts['plans_rejected'] += 1
+                self.last_rejection = reason
+                self.on_event(ERROR, reason)
+                return False, reason
+            self.plan = plan
+            self.counts['plans_accepted'] += 1
+            self.progress, self.window_end, self._sent_hi, self._refresh_next = 0, -1, -1, 0
+            self.on_event(OK, f'plan {plan.plan_id!r} ({len(plan)} points, SHA-256 '
+                              f'{plan.sha256[:12]}...) accepted')
+            return True, 'accepted'
+
+    def on_target(self, index: int, now: float | None = None) -> None:
+        """The planner's current target index (``plan/target``): arms engagement."""
+        with self._lock:
+            self._target_index = int(index)
+            self._target_time = time.monotonic() if now is None else now
+
+    def on_abort(self, text: str) -> None:
+        """An ``abort`` came in: latch a stop request (no abort is echoed)."""
+        with self._lock:
+            if self.stop_reason in ('none', 'plan_end'):
+                self._latch('abort', text or 'abort received', echo=False)
+
+    def request_stop(self, text: str = 'operator request') -> None:
+        """Latch an operator stop request."""
+        with self._lock:
+            self._latch('operator', text)
+
+    def rearm(self) -> str:
+        """Clear a latched stop so the vehicle may be engaged again (operator action).
+
+        :returns: what happened, for the operator.
+        """
+        with self._lock:
+            old = self.stop_reason
+            self.stop_reason, self.stop_text = 'none', ''
+            self.engaged = self._was_engaged = False
+            self.progress, self.window_end, self._sent_hi = 0, -1, -1
+            self.on_event(OK, f'stop ({old}) cleared by the operator; waiting to engage')
+            return f'stop {old!r} cleared'
+
+    def _latch(self, reason: str, text: str, echo: bool = True) -> None:
+        if self.stop_reason != 'none' and self.stop_reason != 'plan_end':
+            return
+        self.stop_reason, self.stop_text = reason, text
+        self.engaged = False
+        self.counts['stops_latched'] += 1
+        self.on_event(OK if reason == 'plan_end' else ERROR,
+                      f'stop request latched ({reason}): {text}')
+        if echo:
+            self.on_stop(reason, text)
+
+    # -- streaming ----------------------------------------------------------------------------
+    def _check_point(self, plan: PlanData, i: int) -> None:
+        lim = self.settings.safety
+        what = f'plan point {i}'
+        lim.check_position(float(plan.x_m[i]), float(plan.y_m[i]), what)
+        lim.check_speed(float(plan.v_mps[i]), what)
+        lim.check_accel(float(plan.ax_mps2[i]), float(plan.ay_mps2[i]), what)
+
+    def _check_frame(self, name: str, data: bytes) -> None:
+        """Decode what is about to be sent and check the decoded values (quantised)."""
+        frame_id = self.tx_codec.message(name).frame_id
+        _, v, _ = self.tx_codec.decode(frame_id, data)
+        lim = self.settings.safety
+        what = f'{name} frame'
+        if name == 'R2T_PathPos':
+            lim.check_position(v['PosX'], v['PosY'], f'{what} (point {int(v["PointIndex"])})')
+        elif name == 'R2T_PathVel':
+            lim.check_speed(v['Speed'], f'{what} (point {int(v["PointIndex"])})')
+        elif name == 'R2T_Command':
+            lim.check_speed(v['SpeedRequest'], f'{what} speed request')
+            if v['EngageRequest'] and v['StopRequest']:
+                raise SafetyError(f'{what}: engage and stop requested together')
+
+    def _encode(self, name: str, signals: dict[str, float]) -> tuple[int, bytes]:
+        c = self._tx_counter.get(name, 0)
+        data = self.tx_codec.encode(name, signals, counter=c)
+        self._tx_counter[name] = (c + 1) % 16
+        return self.tx_codec.message(name).frame_id, data
+
+    def _update_progress(self, now: float) -> None:
+        plan = self.plan
+        n = len(plan)
+        st = self._state if now - self._state_time < 0.5 else None
+        idx = None
+        if st is not None and 'follow_index' in st.extra and st.extra.get('engaged', 0) >= 1:
+            idx = int(st.extra['follow_index'])
+        elif st is not None and st.has_pose:
+            lo = max(0, self.progress - 10)
+            hi = min(n, max(self.window_end, self.progress) + 50)
+            d2 = (plan.x_m[lo:hi] - st.values['x_m']) ** 2 + \
+                 (plan.y_m[lo:hi] - st.values['y_m']) ** 2
+            idx = lo + int(np.argmin(d2))
+        elif self._target_index is not None:
+            idx = self._target_index
+        if idx is not None:
+            self.progress = max(self.progress, min(max(idx, 0), n - 1))
+
+    def tick(self, now: float | None = None) -> list[tuple[int, bytes]]:
+        """Build and send this cycle's frames (path window, command, heartbeat).
+
+        :returns: the ``(can id, payload)`` frames sent (or attempted while the bus is down).
+        """
+        now = time.monotonic() if now is None else now
+        s = self.settings
+        frames: list[tuple[int, bytes]] = []
+        with self._lock:
+            plan = self.plan
+            armed = (not s.require_planner_target) or (now - self._target_time
+                                                       <= s.target_timeout_s)
+            if plan is not None:
+                self._update_progress(now)
+            if self.stop_reason == 'none':
+                if self._was_engaged and not self._vehicle_ok():
+                    self._latch('bus_lost', self._bus_problem())
+                elif self._was_engaged and not armed:
+                    self._latch('plan_lost', f'no plan/target from the planner for '
+                                             f'{s.target_timeout_s:g} s')
+                elif plan is not None and self._was_engaged and self.progress >= len(plan) - 1:
+                    self._latch('plan_end', f'end of plan {plan.plan_id!r} reached')
+            can_engage = (plan is not None and self.stop_reason == 'none' and armed
+                          and self._vehicle_ok())
+            self.engaged = can_engage
+            if can_engage:
+                self._was_engaged = True
+                try:
+                    frames += self._path_frames(plan)
+                except SafetyError as e:
+                    frames = []
+                    self.counts['safety_violations'] += 1
+                    self._latch('safety_limit', str(e))
+            frames.append(self._command_frame(plan))
+            if now - self._last_hb >= 1.0 / s.stream.heartbeat_rate_hz:
+                self._last_hb = now
+                frames.append(self._heartbeat_frame(plan))
+        self._send(frames)
+        return frames
+
+    def _path_frames(self, plan: PlanData) -> list[tuple[int, bytes]]:
+        st = self.settings.stream
+        n = len(plan)
+        ahead = int(math.ceil(st.lookahead_s / plan.ts_s)) if plan.ts_s > 0 else 80
+        self.window_end = min(n - 1, self.progress + ahead)
+        start = max(self._sent_hi + 1, self.progress)
+        new = list(range(start, min(self.window_end, start + st.max_new_points_per_tick - 1) + 1))
+        refresh: list[int] = []
+        lo, hi = self.progress, max(self._sent_hi, self.progress - 1)
+        if st.refresh_points_per_tick and hi >= lo:
+            k = max(self._refresh_next, lo)
+            for _ in range(min(st.refresh_points_per_tick, hi - lo + 1)):
+                if k > hi:
+                    k = lo
+                refresh.append(k)
+                k += 1
+            self._refresh_next = k
+        frames = []
+        for i in new + refresh:
+            self._check_point(plan, i)
+            for name, sig in (
+                    ('R2T_PathPos', {'PointIndex': i, 'PosX': float(plan.x_m[i]),
+                                     'PosY': float(plan.y_m[i])}),
+                    ('R2T_PathVel', {'PointIndex': i, 'Heading': _wrap(float(plan.psi_rad[i])),
+                                     'Speed': float(plan.v_mps[i]),
+                                     'StopPoint': int(bool(plan.stop[i]))})):
+                fid, data = self._encode(name, sig)
+                self._check_frame(name, data)
+                frames.append((fid, data))
+        if new:
+            self._sent_hi = new[-1]
+        return frames
+
+    def _command_frame(self, plan: PlanData | None) -> tuple[int, bytes]:
+        stop = self.stop_reason != 'none'
+        speed = 0.0
+        if plan is not None and self.engaged and not stop:
+            speed = float(plan.v_mps[self.progress])
+        sig = {'EngageRequest': int(self.engaged and not stop), 'StopRequest': int(stop),
+               'StopReason': STOP_REASONS[self.stop_reason], 'SpeedRequest': speed,
+               'ProgressIndex': self.progress if plan is not None else 0,
+               'WindowEndIndex': max(self.window_end, 0)}
+        fid, data = self._encode('R2T_Command', sig)
+        try:
+            self._check_frame('R2T_Command', data)
+        except SafetyError as e:  # never send it; send a plain stop request instead
+            self.counts['safety_violations'] += 1
+            self._latch('safety_limit', str(e))
+            fid, data = self._encode('R2T_Command', {
+                'StopRequest': 1, 'StopReason': STOP_REASONS['safety_limit']})
+        return fid, data
+
+    def _heartbeat_frame(self, plan: PlanData | None) -> tuple[int, bytes]:
+        return self._encode('R2T_Heartbeat', {
+            'BridgeState': BRIDGE_STATES[self.state],
+            'PlanHash': plan.hash32 if plan is not None else 0,
+            'PlanLength': len(plan) if plan is not None else 0})
+
+    def _send(self, frames: list[tuple[int, bytes]]) -> None:
+        with self._tx_lock:
+            bus = self._bus
+            for fid, data in frames:
+                msg = can.Message(arbitration_id=fid, data=data, is_extended_id=False,
+                                  timestamp=time.time())
+                if bus is None or self._broken:
+                    self.counts['tx_errors'] += 1
+                    continue
+                try:
+                    bus.send(msg, timeout=0.01)
+                except Exception as e:  # noqa: BLE001 - any backend failure: bus is gone
+                    self.counts['tx_errors'] += 1
+                    self._broken = True
+                    self._set_bus_error(f'send failed: {type(e).__name__}: {e}')
+                    continue
+                self.counts['tx_frames'] += 1
+                if self.sent_log is not None:
+                    self.sent_log.append((fid, bytes(data)))
+                if self.on_frame is not None:
+                    self.on_frame(msg, False)
+
+    # -- status -------------------------------------------------------------------------------
+    @property
+    def state(self) -> str:
+        """``waiting_plan``, ``ready``, ``streaming``, ``stopping`` or ``fault``."""
+        if not self.connected:
+            return 'fault'
+        if self.stop_reason != 'none':
+            return 'stopping'
+        if self.plan is None:
+            return 'waiting_plan'
+        return 'streaming' if self.engaged else 'ready'
+
+    def diagnostics(self) -> list[DiagStatus]:
+        """Return the bridge's diagnostic statuses (bus, vehicle state, plan stream)."""
+        d = self.decoder.counts
+        new = Counter({k: d[k] - self._diag_snapshot[k] for k in d})
+        self._diag_snapshot = Counter(d)
+        s = self.settings
+        # bus
+        if not self.connected:
+            lvl, text = ERROR, self._bus_error or 'not connected'
+        elif self._silent:
+            lvl, text = ERROR, f'bus silent (no frame for {s.bus_silence_s:g} s)'
+        elif new['bus_off']:
+            lvl, text = ERROR, f'bus-off reported ({new["bus_off"]} since last report)'
+        elif new['error_frames']:
+            lvl, text = WARN, f'{new["error_frames"]} error frames since last report'
+        else:
+            lvl, text = OK, f'connected ({s.bus.describe()})'
+        bus_vals = {'interface': s.bus.describe(), 'connected': str(self.connected),
+                    **{k: str(v) for k, v in self.counts.items()
+                       if k in ('tx_frames', 'tx_errors', 'connects', 'reconnects',
+                                'interface_down')},
+                    **{k: str(d[k]) for k in ('frames_rx', 'error_frames', 'bus_off')},
+                    'last_error': self._bus_error}
+        out = [DiagStatus('can_bridge: bus', lvl, text, bus_vals)]
+        # vehicle state
+        timed_out = self.decoder.timed_out()
+        bad = {k: new[k] for k in ('dlc_errors', 'crc_errors', 'counter_errors', 'range_errors',
+                                   'decode_errors') if new[k]}
+        if self.mapping.trigger in timed_out:
+            lvl, text = ERROR, f'no valid {self.mapping.trigger} (vehicle state lost)'
+        elif timed_out:
+            lvl, text = WARN, f'timed out: {", ".join(timed_out)}'
+        elif bad:
+            lvl, text = WARN, 'rejected frames: ' + ', '.join(f'{v} {k}' for k, v in bad.items())
+        else:
+            lvl, text = OK, 'vehicle state valid'
+        vals = {k: str(v) for k, v in d.items()}
+        vals.update(timed_out=','.join(timed_out), last_error=self.decoder.last_error,
+                    mapping=self.mapping.source, trigger=self.mapping.trigger)
+        out.append(DiagStatus('can_bridge: vehicle state', lvl, text, vals))
+        # plan stream
+        plan = self.plan
+        if self.stop_reason not in ('none', 'plan_end'):
+            lvl, text = ERROR, f'stop requested ({self.stop_reason}): {self.stop_text}'
+        elif self.stop_reason == 'plan_end':
+            lvl, text = OK, 'plan completed; stop requested'
+        elif plan is None:
+            lvl, text = WARN, self.last_rejection or 'waiting for a verified plan'
+        else:
+            lvl, text = OK, f'{self.state}: {plan.plan_id}'
+        vals = {'state': self.state, 'plan_id': plan.plan_id if plan else '',
+                'plan_sha256': plan.sha256 if plan else '',
+                'expected_sha256': s.expected_sha256, 'progress_index': str(self.progress),
+                'window_end_index': str(self.window_end), 'engaged': str(self.engaged),
+                'stop_reason': self.stop_reason, 'stop_text': self.stop_text,
+                'last_rejection': self.last_rejection,
+                **{k: str(self.counts[k]) for k in ('plans_accepted', 'plans_rejected',
+                                                    'safety_violations', 'stops_latched')}}
+        out.append(DiagStatus('can_bridge: plan stream', lvl, text, vals))
+        return out
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi

@@ -1,0 +1,260 @@
+"""The receive side of the bridge: checked frames -> vehicle states and keypad ratings.
+
+:class:`BusDecoder` is fed every received frame.  Frames of messages the mapping does not list
+are counted as ignored without decoding (a production bus carries many).  A listed message is
+checked — DLC, CRC, signal ranges (:meth:`Codec.decode`), then its alive counter — and a frame
+that fails any check is counted by kind and never used.  Each accepted frame of the trigger
+message produces one :class:`DecodedState` stamped with that frame's time stamp, combining the
+latest accepted values of the other listed messages if they are fresh (else those fields are
+NaN and counted as stale).  Timeouts are supervised on the receiver's monotonic clock.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+import math
+import time
+
+from can_bridge_node.errors import FrameError
+from can_bridge_node.mapping import EXTRA_FIELDS, FIELDS, POSE, VehicleMapping
+
+#: SocketCAN error-frame class bits (linux/can/error.h), in the frame's CAN id
+CAN_ERR_TX_TIMEOUT = 0x001
+CAN_ERR_LOSTARB = 0x002
+CAN_ERR_CRTL = 0x004
+CAN_ERR_PROT = 0x008
+CAN_ERR_TRX = 0x010
+CAN_ERR_ACK = 0x020
+CAN_ERR_BUSOFF = 0x040
+CAN_ERR_BUSERROR = 0x080
+CAN_ERR_RESTARTED = 0x100
+
+#: the counter keys of :attr:`BusDecoder.counts`, with what they mean
+COUNT_KEYS = {
+    'frames_rx': 'frames received (all ids, error frames included)',
+    'frames_accepted': 'frames of listed messages that passed every check',
+    'ignored': 'frames of ids the mapping does not list (not decoded)',
+    'dlc_errors': 'frames with a data length other than the DBC length',
+    'crc_errors': 'frames whose CRC does not match',
+    'counter_errors': 'frames with a repeated or out-of-window alive counter',
+    'range_errors': 'frames with a signal outside its DBC range',
+    'decode_errors': 'frames cantools could not decode',
+    'frames_lost': 'frames missing between accepted alive-counter values',
+    'error_frames': 'CAN error frames',
+    'bus_off': 'error frames reporting bus-off',
+    'states': 'vehicle states produced',
+    'stale_fields': 'state fields left NaN because their message was stale',
+    'keypad_events': 'keypad ratings accepted',
+    'keypad_repeats': 'keypad frames repeating an accepted press (same counter)',
+    'timeouts': 'message timeouts (a listed message stopped arriving)',
+}
+
+
+@dataclass
+class DecodedState:
+    """One vehicle state in SI units (REP 103), plain Python.
+
+    :param stamp_s: the trigger frame's bus time stamp [s].
+    :param sequence: running frame sequence (alive-counter steps, lost frames included).
+    :param values: VehicleState field -> value (NaN where not mapped or stale).
+    :param has_pose: x_m, y_m, heading_rad are valid.
+    :param extra: path-follower feedback (``follow_index``, ``engaged``, ...), when mapped.
+    """
+
+    stamp_s: float
+    sequence: int
+    values: dict[str, float]
+    has_pose: bool
+    extra: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class KeypadEvent:
+    """One MISC rating entered on the CAN keypad."""
+
+    stamp_s: float
+    value: int
+    counter: int | None
+
+
+@dataclass
+class _MsgState:
+    counter: int | None = None
+    signals: dict[str, float] | None = None
+    stamp_s: float = -math.inf
+    rx_time: float = -math.inf
+    timed_out: bool = False
+    seen: bool = False
+
+
+class BusDecoder:
+    """Stateful decoder of one vehicle bus (see the module docstring).
+
+    :param mapping: the loaded YAML mapping (codec, trigger, timing, fields).
+    """
+
+    def __init__(self, mapping: VehicleMapping) -> None:
+        self.mapping = mapping
+        self.codec = mapping.codec
+        self.counts: Counter[str] = Counter({k: 0 for k in COUNT_KEYS})
+        #: per-kind count of the last rejection reasons, for diagnostics
+        self.last_error: str = ''
+        self._msgs = {name: _MsgState() for name in mapping.messages}
+        self._ids: dict[int, str] = {mapping.codec.message(n).frame_id: n
+                                     for n in mapping.messages}
+        self._keypad_id = None
+        self._keypad_counter: int | None = None
+        if mapping.keypad is not None:
+            self._keypad_id = mapping.codec.message(mapping.keypad.message).frame_id
+        self._sequence = 0
+        self._by_msg: dict[str, list] = {}
+        for f in mapping.fields.values():
+            self._by_msg.setdefault(f.message, []).append(f)
+        self.last_rx_time = -math.inf
+        self.last_accepted_time = -math.inf
+        self._epoch = time.monotonic()
+
+    # -- frames -----------------------------------------------------------------------------
+    def feed(self, frame_id: int, data: bytes | bytearray, stamp_s: float,
+             is_error_frame: bool = False, rx_time: float | None = None
+             ) -> DecodedState | KeypadEvent | None:
+        """Check and use one received frame.
+
+        :param frame_id: CAN id.
+        :param data: payload.
+        :param stamp_s: the frame's bus time stamp [s] (becomes the state's stamp).
+        :param is_error_frame: a CAN error frame (counted, bus-off detected, never decoded).
+        :param rx_time: receiver's monotonic time [s]; default ``time.monotonic()``.
+        :returns: a state (trigger message), a keypad event, or None.
+        """
+        now = time.monotonic() if rx_time is None else rx_time
+        c = self.counts
+        c['frames_rx'] += 1
+        self.last_rx_time = now
+        if is_error_frame:
+            c['error_frames'] += 1
+            if frame_id & CAN_ERR_BUSOFF:
+                c['bus_off'] += 1
+                self.last_error = 'bus-off reported by the CAN controller'
+            else:
+                self.last_error = f'error frame class 0x{frame_id:03X}'
+            return None
+        if frame_id == self._keypad_id:
+            return self._keypad(frame_id, data, stamp_s)
+        name = self._ids.get(frame_id)
+        if name is None:
+            c['ignored'] += 1
+            return None
+        try:
+            _, signals, counter = self.codec.decode(frame_id, data)
+        except FrameError as e:
+            c[f'{e.kind}_errors'] += 1
+            self.last_error = str(e)
+            return None
+        st = self._msgs[name]
+        step = 1
+        if counter is not None and st.counter is not None and not st.timed_out:
+            mod = self.codec.counter_modulo(name)
+            step = (counter - st.counter) % mod
+            if step == 0 or step > self.mapping.messages[name].protection.max_counter_jump:
+                c['counter_errors'] += 1
+                self.last_error = (f'{name}: alive counter {st.counter} -> {counter} '
+                                   f'({"repeated" if step == 0 else f"jump of {step}"})')
+                st.counter = counter  # resynchronise on the next consecutive frame
+                return None
+            c['frames_lost'] += step - 1
+        st.counter = counter
+        st.signals = signals
+        st.stamp_s = stamp_s
+        st.rx_time = now
+        st.timed_out = False
+        st.seen = True
+        c['frames_accepted'] += 1
+        self.last_accepted_time = now
+        if name != self.mapping.trigger:
+            return None
+        self._sequence += step
+        return self._state(stamp_s)
+
+    def _keypad(self, frame_id: int, data: bytes | bytearray, stamp_s: float
+                ) -> KeypadEvent | None:
+        c = self.counts
+        try:
+            _, signals, counter = self.codec.decode(frame_id, data)
+        except FrameError as e:
+            c[f'{e.kind}_errors'] += 1
+            self.last_error = f'keypad: {e}'
+            return None
+        if counter is not None and counter == self._keypad_counter:
+            c['keypad_repeats'] += 1
+            return None
+        value = signals[self.mapping.keypad.signal]
+        if value != int(value) or not 0 <= value <= 10:
+            c['range_errors'] += 1
+            self.last_error = f'keypad: MISC value {value} is not an integer 0..10'
+            return None
+        self._keypad_counter = counter
+        c['keypad_events'] += 1
+        return KeypadEvent(stamp_s=stamp_s, value=int(value), counter=counter)
+
+    def _state(self, stamp_s: float) -> DecodedState:
+        values = {f: math.nan for f in FIELDS}
+        extra: dict[str, float] = {}
+        for name, fmaps in self._by_msg.items():
+            st = self._msgs[name]
+            timing = self.mapping.messages[name]
+            fresh = (st.signals is not None and not st.timed_out
+                     and abs(stamp_s - st.stamp_s) <= timing.timeout_s)
+            for f in fmaps:
+                target = extra if f.field in EXTRA_FIELDS else values
+                if fresh:
+                    target[f.field] = f.value(st.signals)
+                elif f.field in FIELDS:
+                    self.counts['stale_fields'] += 1
+        has_pose = self.mapping.has_pose and all(math.isfinite(values[k]) for k in POSE)
+        self.counts['states'] += 1
+        return DecodedState(stamp_s=stamp_s, sequence=self._sequence, values=values,
+                            has_pose=has_pose, extra=extra)
+
+    # -- supervision ------------------------------------------------------------------------
+    def check_timeouts(self, now: float | None = None) -> list[str]:
+        """Mark listed messages with no accepted frame within their timeout.
+
+        A message that was never received times out too, counted from the decoder's creation
+        or the last :meth:`reset_timeouts`.
+
+        :returns: the messages that timed out since the last call (each counted once).
+        """
+        now = time.monotonic() if now is None else now
+        out = []
+        for name, st in self._msgs.items():
+            if st.timed_out:
+                continue
+            ref = st.rx_time if st.seen else self._epoch
+            if now - ref > self.mapping.messages[name].timeout_s:
+                st.timed_out = True
+                self.counts['timeouts'] += 1
+                out.append(name)
+        return out
+
+    def reset_timeouts(self, now: float | None = None) -> None:
+        """Start timeout supervision afresh (after (re)connecting the bus)."""
+        self._epoch = time.monotonic() if now is None else now
+        for st in self._msgs.values():
+            st.seen = False
+            st.timed_out = False
+            st.counter = None
+
+    def timed_out(self) -> list[str]:
+        """Return the listed messages currently timed out."""
+        return [n for n, st in self._msgs.items() if st.timed_out]
+
+    def healthy(self) -> bool:
+        """True if every listed message has arrived and none is timed out."""
+        return all(st.seen and not st.timed_out for st in self._msgs.values())
+
+    def healthy_trigger(self) -> bool:
+        """True if the trigger message has arrived since (re)connecting and is not timed out."""
+        st = self._msgs[self.mapping.trigger]
+        return st.seen and not st.timed_out

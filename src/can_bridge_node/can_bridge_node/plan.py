@@ -1,0 +1,110 @@
+"""The plan as the bridge streams it: arrays from a ``Plan`` message, identity and hash.
+
+The plan's SHA-256 is the planner's (``mpc_planner_node.plan_io.TrackPlan.sha256``, over the
+canonical point data).  :func:`content_sha256` recomputes it from the points with plan_io when
+that module is installed, so a message whose ``sha256`` field does not match its own points is
+caught too; :func:`expected_sha256_of_file` loads a plan file to get the hash to expect.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import os
+import re
+from typing import Any
+
+import numpy as np
+
+from can_bridge_node.errors import ConfigError
+
+_HEX64 = re.compile(r'^[0-9a-f]{64}$')
+
+
+@dataclass(frozen=True)
+class PlanData:
+    """A plan's points as arrays (track frame, SI), with its id and SHA-256."""
+
+    plan_id: str
+    sha256: str
+    ts_s: float
+    t_s: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    psi_rad: np.ndarray
+    v_mps: np.ndarray
+    ax_mps2: np.ndarray
+    ay_mps2: np.ndarray
+    curvature_1pm: np.ndarray
+    stop: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    @property
+    def hash32(self) -> int:
+        """The first 32 bits of the SHA-256 (sent in the heartbeat frame)."""
+        return int(self.sha256[:8], 16) if _HEX64.match(self.sha256) else 0
+
+
+def normalize_sha256(value: str, where: str) -> str:
+    """Return ``value`` as 64 lower-case hex digits, or '' for ''.
+
+    :raises ConfigError: anything else.
+    """
+    v = (value or '').strip().lower()
+    if v and not _HEX64.match(v):
+        raise ConfigError(f'{where}: expected 64 hex digits (a SHA-256), got {value!r}')
+    return v
+
+
+def plan_from_msg(msg: Any) -> PlanData:
+    """Build :class:`PlanData` from a ``road2track_interfaces/Plan`` message (or look-alike).
+
+    :raises ConfigError: no points, or non-finite values.
+    """
+    pts = list(msg.points)
+    if not pts:
+        raise ConfigError(f'plan {msg.plan_id!r} has no points')
+
+    def arr(name: str, dtype: Any = float) -> np.ndarray:
+        return np.array([getattr(p, name) for p in pts], dtype=dtype)
+
+    cols = {k: arr(k) for k in ('t_s', 'x_m', 'y_m', 'psi_rad', 'v_mps', 'ax_mps2', 'ay_mps2',
+                                'curvature_1pm')}
+    for k, a in cols.items():
+        if not np.all(np.isfinite(a)):
+            raise ConfigError(f'plan {msg.plan_id!r}: {k} has non-finite values')
+    return PlanData(plan_id=str(msg.plan_id), sha256=str(msg.sha256).strip().lower(),
+                    ts_s=float(msg.ts_s), stop=arr('stop', bool), **cols)
+
+
+def content_sha256(plan: PlanData) -> str | None:
+    """Recompute the plan's SHA-256 from its points with ``mpc_planner_node.plan_io``.
+
+    :returns: the hex digest, or None when plan_io is not available.
+    """
+    try:
+        from mpc_planner_node.plan_io import TrackPlan
+    except ImportError:
+        return None
+    tp = TrackPlan(t_s=plan.t_s, x_m=plan.x_m, y_m=plan.y_m, psi_rad=plan.psi_rad,
+                   v_mps=plan.v_mps, ax_mps2=plan.ax_mps2, ay_mps2=plan.ay_mps2,
+                   curvature_1pm=plan.curvature_1pm, stop=plan.stop, ts_s=plan.ts_s,
+                   plan_id=plan.plan_id)
+    return str(tp.sha256).lower()
+
+
+def expected_sha256_of_file(path: str | os.PathLike) -> str:
+    """Return the SHA-256 of the plan file at ``path`` (plan MCAP or CSV), via plan_io.
+
+    :raises ConfigError: plan_io is not installed, or the file cannot be loaded.
+    """
+    try:
+        from mpc_planner_node.plan_io import load_plan
+    except ImportError as e:
+        raise ConfigError('plan.expected_file needs mpc_planner_node.plan_io, which is not '
+                          'installed; give plan.expected_sha256 instead') from e
+    try:
+        return str(load_plan(path).sha256).lower()
+    except Exception as e:  # plan_io raises its own errors for bad files
+        raise ConfigError(f'plan.expected_file {path}: cannot load: {e}') from e
