@@ -50,6 +50,7 @@ ABORT_STOP_KEY = 'stop_key'
 KEY_TEN = 't'             # MISC 10
 KEYS_NDRT = ('n', ' ')    # one NDRT event
 KEY_STOP = 's'            # stop the run (press twice)
+KEYS_START = ('\r', '\n')  # start the run (when it does not start by itself)
 KEY_HELP = '0-9 = MISC 0-9, t = MISC 10, n/space = NDRT event, s s = stop the run'
 
 DEFAULT_PARTICIPANT_PATTERN = r'^P\d{2,3}$'
@@ -402,6 +403,10 @@ class MiscSession:
     def _event(self, kind: str, **kw: Any) -> Event:
         return Event(kind=kind, run_time_s=self.run_time(), wall_time_s=self.clock.time(), **kw)
 
+    def notice(self, level: str, text: str) -> Event:
+        """Emit a ``notice`` (``info``/``warning``/``error``) from outside, e.g. the node."""
+        return self._notice(level, text)
+
     def _notice(self, level: str, text: str, check: bool = True) -> Event:
         if check:
             self._check_clocks()
@@ -580,10 +585,20 @@ class MiscSession:
                                text=f'NDRT event {self.ndrt_count}'))
         return True
 
-    def key(self, ch: str) -> None:
-        """Handle one key press of the experimenter's keyboard (time-stamped now)."""
+    def key(self, ch: str, at: float | None = None) -> None:
+        """Handle one key press of the experimenter's keyboard.
+
+        :param ch: the key (one character).
+        :param at: when it was pressed, on this session's monotonic clock (default: now); a
+            reader thread passes the time it read the key, so a late drain is not a chord.
+        """
         self._check_clocks()
         now = self._mono()
+        if at is not None:
+            now = min(now, max(at, self._t0_mono if self._t0_mono is not None else at))
+        if not self.started and ch in KEYS_START:
+            self.start()
+            return
         if ch == KEY_STOP or ch == KEY_STOP.upper():
             self._stop_key(now)
             return

@@ -1,0 +1,377 @@
+"""ROS 2 node of the MISC logger: parameters in, ratings/prompts/NDRT/abort/session out.
+
+The rules live in :mod:`misc_logger_node.session` (no rclpy); this node feeds it the keyboard
+(terminal UI), ``misc/keypad`` and the ``misc/submit`` service, ticks it at ``tick.rate_hz``, and
+turns its events into messages, beeps, log lines and the run's files.
+"""
+
+import os
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+
+from misc_logger_node.beep import Beeper
+from misc_logger_node.output import RunRecorder
+from misc_logger_node.session import (
+    ABORT_MISC,
+    ABORT_STOP_KEY,
+    CHANNEL_KEYPAD,
+    CHANNEL_SERVICE,
+    DEFAULT_CONDITIONS,
+    DEFAULT_PARTICIPANT_PATTERN,
+    ROLE_PROMPT,
+    ConfigError,
+    Event,
+    LoggerSettings,
+    MiscSession,
+    SessionMeta,
+)
+from misc_logger_node.tui import TerminalUI, render
+from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, SessionInfo
+from road2track_interfaces.srv import SubmitMisc
+from road2track_ros import names, qos
+from road2track_ros.node_main import run_node
+from road2track_ros.params import Param, check_ranges, declare_all
+from road2track_ros.stamps import from_stamp
+
+PARAMS = [
+    Param('session.participant_id', '', 'Participant id, e.g. P07 (required; must match '
+          'session.participant_id_pattern).', read_only=True),
+    Param('session.participant_id_pattern', DEFAULT_PARTICIPANT_PATTERN,
+          'Regular expression the participant id must match in full.', read_only=True),
+    Param('session.condition', '', 'Condition of this run (required), one of '
+          'session.conditions, e.g. on-road or test-track.', read_only=True),
+    Param('session.conditions', list(DEFAULT_CONDITIONS), 'Allowed conditions.',
+          read_only=True),
+    Param('session.session_number', 1, 'Session number of this participant (1, 2, ...).',
+          read_only=True, min_value=1, max_value=1000),
+    Param('session.planned_duration_s', 1500.0, 'Planned ride length [s]; prompts run to it '
+          'and the series is filled to it.', read_only=True, min_value=1.0, max_value=86400.0),
+    Param('session.run_id', '', 'Run id (file-name safe); empty = '
+          '<participant>-s<session>-<condition>-<UTC start>.', read_only=True),
+    Param('prompt.period_s', 60.0, 'Time between MISC prompts [s].', read_only=True,
+          min_value=1.0, max_value=3600.0),
+    Param('prompt.window_s', 20.0, 'A rating within this time after a prompt answers it [s] '
+          '(< prompt.period_s).', read_only=True, min_value=0.1, max_value=3600.0),
+    Param('stop.level', 6, 'A MISC rating at or above this level aborts and ends the run.',
+          read_only=True, min_value=1, max_value=10),
+    Param('stop.confirm_s', 3.0, 'The stop key must be pressed again within this time [s]; '
+          '0 = a single press stops.', read_only=True, min_value=0.0, max_value=30.0),
+    Param('input.debounce_s', 0.25, 'The same key (or keypad value) again within this time is '
+          'a bounce and ignored [s].', read_only=True, min_value=0.0, max_value=5.0),
+    Param('input.chord_s', 0.08, 'Two different keys within this time are refused as two keys '
+          'at once [s] (< input.debounce_s).', read_only=True, min_value=0.0, max_value=1.0),
+    Param('clock.jump_threshold_s', 1.0, 'Report a wall-clock step larger than this [s].',
+          read_only=True, min_value=0.0, max_value=3600.0),
+    Param('clock.stall_threshold_s', 2.0, 'Report ticks further apart than this [s].',
+          read_only=True, min_value=0.1, max_value=3600.0),
+    Param('output.dir', '~/road2track/misc', 'Directory for the run files (event log, series '
+          'CSV, summary CSV/JSON); created if missing.', read_only=True),
+    Param('ui.mode', 'auto', 'Terminal UI: auto (if stdin and stdout are a terminal), terminal '
+          '(required), none.', read_only=True),
+    Param('beep.mode', 'auto', 'Prompt beep: auto (audio player if present, else terminal '
+          'bell), sound, bell, none.', read_only=True),
+    Param('beep.command', '', 'Player command with {wav}, e.g. "paplay --device=cabin {wav}"; '
+          'empty = first of paplay, pw-play, aplay, afplay.', read_only=True),
+    Param('beep.wav', '', 'WAV file for the beep; empty = a generated 880 Hz tone.',
+          read_only=True),
+    Param('run.autostart', True, 'Start the run when the node starts; false = on Enter in the '
+          'terminal UI.', read_only=True),
+    Param('run.exit_on_end', False, 'Shut the node down once the run has ended and its files '
+          'are written.', read_only=True),
+    Param('tick.rate_hz', 20.0, 'Rate of the session update (prompts, key handling) [Hz].',
+          read_only=True, min_value=2.0, max_value=200.0),
+]
+
+#: ``ui.mode`` values ('on'/'off' would be parsed as booleans by ``-p name:=value``).
+UI_MODES = ('auto', 'terminal', 'none')
+
+_ROLE_TO_SOURCE = {ROLE_PROMPT: MiscRating.SOURCE_PROMPT}
+_ABORT_SOURCE = {ABORT_MISC: Abort.SOURCE_MISC, ABORT_STOP_KEY: Abort.SOURCE_STOP_KEY}
+_ABORT_NAMES = {Abort.SOURCE_MISC: 'misc', Abort.SOURCE_STOP_KEY: 'stop key',
+                Abort.SOURCE_BRIDGE: 'can bridge', Abort.SOURCE_OPERATOR: 'operator'}
+
+
+class MiscLoggerNode(Node):
+    """The MISC logger node (see the package README for topics and parameters)."""
+
+    def __init__(self) -> None:
+        super().__init__('misc_logger')
+        self._params = {p.name: p for p in PARAMS}
+        try:
+            v = declare_all(self, PARAMS)
+        except (InvalidParameterTypeException, InvalidParameterValueException) as e:
+            raise ConfigError(str(e)) from e
+        self.add_on_set_parameters_callback(lambda ch: check_ranges(self._params, ch))
+        self._ui = None
+        self._beeper = None
+        self._recorder = None
+        self._session = None
+        self._closed = False
+        if not v['session.participant_id']:
+            raise ConfigError('session.participant_id is required (e.g. -p '
+                              'session.participant_id:=P07)')
+        if not v['session.condition']:
+            raise ConfigError('session.condition is required, one of '
+                              f'{list(v["session.conditions"])}')
+        settings = LoggerSettings(
+            period_s=v['prompt.period_s'], window_s=v['prompt.window_s'],
+            stop_level=v['stop.level'], debounce_s=v['input.debounce_s'],
+            chord_s=v['input.chord_s'], stop_confirm_s=v['stop.confirm_s'],
+            clock_jump_threshold_s=v['clock.jump_threshold_s'],
+            stall_threshold_s=v['clock.stall_threshold_s'])
+        meta = SessionMeta(
+            participant_id=v['session.participant_id'], condition=v['session.condition'],
+            session_number=v['session.session_number'],
+            planned_duration_s=v['session.planned_duration_s'], run_id=v['session.run_id'],
+            participant_id_pattern=v['session.participant_id_pattern'],
+            conditions=tuple(v['session.conditions']))
+        meta = meta.with_run_id(self.get_clock().now().nanoseconds * 1e-9)
+        self._exit_on_end = v['run.exit_on_end']
+        ui_mode = v['ui.mode']
+        if ui_mode not in UI_MODES:
+            raise ConfigError(f'ui.mode: expected one of {list(UI_MODES)}, got {ui_mode!r}')
+        tty_ok = os.isatty(sys.stdin.fileno()) and os.isatty(sys.stdout.fileno())
+        if ui_mode == 'terminal' and not tty_ok:
+            raise ConfigError('ui.mode terminal: stdin and stdout must be a terminal (run it in '
+                              'one, or set ui.mode:=none and use misc/keypad or misc/submit)')
+        self._beep_note = ''
+        self._beeper = Beeper(v['beep.mode'], bell=self._bell, command=v['beep.command'],
+                              wav=v['beep.wav'], on_message=self._beep_message)
+        self._beep_note = ('beep: ' + ('audio ' + self._beeper.argv[0] if self._beeper.uses_sound
+                                       else 'none' if v['beep.mode'] == 'none'
+                                       else 'terminal bell'))
+        try:
+            # Files last: a configuration error must not leave a run id behind.
+            self._recorder = RunRecorder(v['output.dir'], settings)
+            self._recorder.bind(meta)
+            if ui_mode == 'terminal' or (ui_mode == 'auto' and tty_ok):
+                self._ui = TerminalUI(sys.stdin.fileno(), sys.stdout.fileno())
+        except BaseException:
+            self.close()
+            raise
+
+        self._pub_rating = self.create_publisher(MiscRating, names.MISC_RATING, qos.EVENTS)
+        self._pub_prompt = self.create_publisher(MiscPrompt, names.MISC_PROMPT, qos.EVENTS)
+        self._pub_ndrt = self.create_publisher(NdrtCount, names.NDRT_COUNT, qos.EVENTS)
+        self._pub_abort = self.create_publisher(Abort, names.ABORT, qos.EVENTS)
+        self._pub_session = self.create_publisher(SessionInfo, names.SESSION, qos.LATCHED)
+        self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
+        self._session = MiscSession(meta, settings, sinks=[self._recorder, self._on_event])
+        self._session_msg = SessionInfo(**meta.to_dict())
+        self._node_start_s = self.get_clock().now().nanoseconds * 1e-9
+        self.create_subscription(MiscRating, names.MISC_KEYPAD, self._on_keypad, qos.EVENTS)
+        self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS)
+        self.create_service(SubmitMisc, names.MISC_SUBMIT, self._on_submit)
+        self._tick_count = 0
+        self._tick_rate = v['tick.rate_hz']
+        self.create_timer(1.0 / self._tick_rate, self._on_tick)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._pub_session.publish(self._session_msg)
+        self.get_logger().info(
+            f'MISC logger for {meta.participant_id} ({meta.condition}, session '
+            f'{meta.session_number}), run {meta.run_id}; files in {self._recorder.folder}; '
+            f'{self._beep_note}; terminal UI {"on" if self._ui else "off"}')
+        if v['run.autostart']:
+            self._session.start()
+        self._redraw()
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _bell(self) -> None:
+        if self._ui is not None:
+            self._ui.bell()
+            return
+        try:
+            sys.stderr.write('\a')
+            sys.stderr.flush()
+        except (OSError, ValueError):
+            pass
+
+    def _beep_message(self, text: str) -> None:
+        self.get_logger().warning(text)
+        if self._session is not None:
+            self._session.notice('warning', text)
+        self._beep_note = 'beep: ' + text
+
+    def _header(self, msg, frame_id: str = '') -> None:
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = frame_id
+
+    def _publish(self, pub, msg) -> None:
+        try:
+            pub.publish(msg)
+        except Exception as e:  # noqa: BLE001 - context shut down while closing
+            self.get_logger().error(f'could not publish on {pub.topic_name}: {e}')
+
+    def _redraw(self) -> None:
+        if self._ui is not None and self._session is not None:
+            self._ui.draw(render(self._session, beep_note=self._beep_note))
+
+    # -- session events -> messages ----------------------------------------------------------
+    def _on_event(self, ev: Event) -> None:
+        log = self.get_logger()
+        t = ev.run_time_s if ev.run_time_s is not None else 0.0
+        if ev.kind == 'start':
+            self._publish(self._pub_session, self._session_msg)
+            log.info(ev.text)
+        elif ev.kind == 'prompt':
+            msg = MiscPrompt(minute_index=ev.minute, run_time_s=t, window_s=ev.window_s,
+                             session=self._session_msg)
+            self._header(msg)
+            self._publish(self._pub_prompt, msg)
+            self._beeper.beep()
+            log.info(ev.text)
+        elif ev.kind == 'rating':
+            msg = MiscRating(value=ev.value,
+                             source=_ROLE_TO_SOURCE.get(ev.role, MiscRating.SOURCE_SELF_REPORT),
+                             run_time_s=t, minute_index=max(0, ev.minute or 0),
+                             session=self._session_msg)
+            self._header(msg, ev.channel or '')
+            self._publish(self._pub_rating, msg)
+            log.info(f'{ev.text} at {t:.1f} s')
+        elif ev.kind == 'ndrt':
+            msg = NdrtCount(count=ev.count, run_time_s=t, session=self._session_msg)
+            self._header(msg, ev.channel or '')
+            self._publish(self._pub_ndrt, msg)
+            log.info(f'{ev.text} at {t:.1f} s')
+        elif ev.kind == 'abort':
+            msg = Abort(source=_ABORT_SOURCE.get(ev.source, Abort.SOURCE_OPERATOR),
+                        reason=ev.text, session=self._session_msg)
+            self._header(msg)
+            self._publish(self._pub_abort, msg)
+            log.warning(f'ABORT: {ev.text}')
+        elif ev.kind == 'external_abort':
+            log.warning(f'run ended by an abort from {ev.source}: {ev.text}')
+        elif ev.kind == 'end':
+            s = ev.summary
+            log.info(f'{ev.text}: MISC_max {s.misc_max}, time to MISC_max '
+                     f'{s.time_to_misc_max_s} s, NDRT {s.ndrt_count}; files '
+                     f'{", ".join(str(p) for p in self._recorder.paths.values())}')
+            self._publish_diagnostics()
+            if self._exit_on_end:
+                rclpy.try_shutdown()
+        elif ev.kind == 'notice':
+            level = {'error': log.error, 'warning': log.warning}.get(ev.level, log.info)
+            level(ev.text)
+        self._redraw()
+
+    # -- inputs ----------------------------------------------------------------------------
+    def _on_tick(self) -> None:
+        if self._ui is not None:
+            for key, t in self._ui.drain():
+                self._session.key(key, at=t)
+        self._session.tick()
+        self._tick_count += 1
+        if self._tick_count % max(1, int(self._tick_rate / 5)) == 0:
+            self._redraw()
+
+    def _stale(self, stamp, what: str) -> bool:
+        """True (with a notice) if a message was stamped before this node started."""
+        t = from_stamp(stamp)
+        if 0.0 < t < self._node_start_s - 1.0:
+            self._session.notice('warning', f'{what} stamped {self._node_start_s - t:.1f} s '
+                                             'before the logger started: ignored (a stale '
+                                             'message kept by a transient-local publisher)')
+            return True
+        return False
+
+    def _on_keypad(self, msg: MiscRating) -> None:
+        if self._stale(msg.header.stamp, f'keypad MISC {msg.value}'):
+            return
+        self._session.submit(int(msg.value), CHANNEL_KEYPAD)
+
+    def _on_submit(self, request: SubmitMisc.Request, response: SubmitMisc.Response):
+        if request.source == MiscRating.SOURCE_CARRIED:
+            response.accepted = False
+            response.message = ('source SOURCE_CARRIED refused: carried values are made by '
+                                'the series rules, never entered')
+            self._session.notice('error', f'service MISC {request.value}: {response.message}')
+            return response
+        if request.source > MiscRating.SOURCE_CARRIED:
+            response.accepted = False
+            response.message = (f'source {request.source} refused: expected a '
+                                'MiscRating.SOURCE_* value 0-3')
+            self._session.notice('error', f'service MISC {request.value}: {response.message}')
+            return response
+        channel = CHANNEL_KEYPAD if request.source == MiscRating.SOURCE_KEYPAD \
+            else CHANNEL_SERVICE
+        response.accepted, response.message = self._session.submit(int(request.value), channel)
+        return response
+
+    def _on_abort(self, msg: Abort) -> None:
+        own = msg.session.run_id == self._session.meta.run_id and \
+            msg.source in (Abort.SOURCE_MISC, Abort.SOURCE_STOP_KEY)
+        if own:
+            return
+        sender = _ABORT_NAMES.get(msg.source, f'source {msg.source}')
+        if msg.session.run_id and msg.session.run_id != self._session.meta.run_id:
+            self._session.notice('warning', f'abort from {sender} for another run '
+                                             f'({msg.session.run_id}) ignored: {msg.reason}')
+            return
+        if self._stale(msg.header.stamp, f'abort from {sender}'):
+            return
+        self._session.external_abort(sender, msg.reason)
+
+    def _publish_diagnostics(self) -> None:
+        s = self._session
+        if s is None:
+            return
+        recent = [e for e in s.notices[-10:] if e.level in ('warning', 'error')
+                  and e.run_time_s is not None and s.run_time() is not None
+                  and s.run_time() - e.run_time_s < 10.0]
+        level = DiagnosticStatus.WARN if recent else DiagnosticStatus.OK
+        if s.ended:
+            state = f'ended: {s.end_event.summary.outcome} ({s.end_event.end_reason})'
+        elif s.running:
+            state = f'running, minute {s.current_minute()}'
+        else:
+            state = 'waiting for the start'
+        last = s.last_rating.value if s.last_rating else None
+        status = DiagnosticStatus(
+            level=level, name=f'misc_logger: {s.meta.run_id}',
+            message=f'{state}; last MISC {last if last is not None else "-"}'
+                    + (f'; {recent[-1].text}' if recent else ''),
+            hardware_id=s.meta.participant_id,
+            values=[KeyValue(key=k, value=str(val)) for k, val in (
+                ('run_time_s', f'{s.run_time() or 0.0:.1f}'), ('ratings', len(s.ratings)),
+                ('prompts', len(s.prompt_times)), ('ndrt_count', s.ndrt_count),
+                ('last_misc', last), ('output_dir', self._recorder.folder))])
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self._publish(self._pub_diag, arr)
+
+    def close(self) -> None:
+        """End a running run (files written, outcome incomplete) and restore the terminal."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self._session is not None:
+                if self._ui is not None:
+                    for key, t in self._ui.drain():
+                        self._session.key(key, at=t)
+                self._session.shutdown()
+        finally:
+            if self._ui is not None:
+                self._ui.close()
+            if self._beeper is not None:
+                self._beeper.close()
+            if self._recorder is not None:
+                self._recorder.close()
+
+    def destroy_node(self) -> None:
+        """Close (if not done) and destroy."""
+        self.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the MISC logger node."""
+    return run_node(MiscLoggerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""The node over DDS: service and keypad ratings are published, MISC 6 publishes an abort."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+rclpy = pytest.importorskip('rclpy')
+
+
+def _spin_until(node, cond, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    while not cond() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return cond()
+
+
+@pytest.fixture
+def logger_process(tmp_path):
+    cmd = [sys.executable, '-m', 'misc_logger_node.node', '--ros-args',
+           '-p', 'session.participant_id:=P42', '-p', 'session.condition:=test-track',
+           '-p', 'session.session_number:=2', '-p', 'session.run_id:=ros-test',
+           '-p', 'session.planned_duration_s:=600.0', '-p', f'output.dir:={tmp_path}',
+           '-p', 'ui.mode:=none', '-p', 'beep.mode:=none']
+    proc = subprocess.Popen(cmd, env=os.environ, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    yield proc, tmp_path
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_service_rating_is_published_and_misc6_aborts(logger_process):
+    from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, SessionInfo
+    from road2track_interfaces.srv import SubmitMisc
+    from road2track_ros import names, qos
+
+    proc, out = logger_process
+    rclpy.init()
+    try:
+        node = rclpy.create_node('misc_logger_test')
+        ratings, aborts, prompts, sessions = [], [], [], []
+        node.create_subscription(MiscRating, names.MISC_RATING, ratings.append, qos.EVENTS)
+        node.create_subscription(Abort, names.ABORT, aborts.append, qos.EVENTS)
+        node.create_subscription(MiscPrompt, names.MISC_PROMPT, prompts.append, qos.EVENTS)
+        node.create_subscription(SessionInfo, names.SESSION, sessions.append, qos.LATCHED)
+        keypad = node.create_publisher(MiscRating, names.MISC_KEYPAD, qos.EVENTS)
+        client = node.create_client(SubmitMisc, names.MISC_SUBMIT)
+        assert client.wait_for_service(timeout_sec=30.0), 'misc/submit never appeared'
+
+        def call(value, source=MiscRating.SOURCE_SERVICE):
+            fut = client.call_async(SubmitMisc.Request(value=value, source=source))
+            assert _spin_until(node, fut.done), 'no service response'
+            return fut.result()
+
+        assert _spin_until(node, lambda: sessions and prompts)
+        assert sessions[0].participant_id == 'P42' and sessions[0].run_id == 'ros-test'
+        assert prompts[0].minute_index == 0 and prompts[0].session.session_number == 2
+
+        res = call(3)
+        assert res.accepted, res.message
+        assert _spin_until(node, lambda: len(ratings) >= 1)
+        r = ratings[0]
+        assert (r.value, r.source, r.minute_index) == (3, MiscRating.SOURCE_PROMPT, 0)
+        assert r.header.frame_id == 'service' and r.session.condition == 'test-track'
+
+        bad = call(11)
+        assert not bad.accepted and 'expected an integer 0-10' in bad.message
+        carried = call(2, MiscRating.SOURCE_CARRIED)
+        assert not carried.accepted and 'carried' in carried.message
+
+        msg = MiscRating(value=4, source=MiscRating.SOURCE_KEYPAD)
+        msg.header.stamp = node.get_clock().now().to_msg()
+        keypad.publish(msg)
+        assert _spin_until(node, lambda: len(ratings) >= 2)
+        assert ratings[1].value == 4 and ratings[1].header.frame_id == 'keypad'
+
+        assert call(6).accepted
+        assert _spin_until(node, lambda: aborts)
+        assert aborts[0].source == Abort.SOURCE_MISC and '6' in aborts[0].reason
+        assert aborts[0].session.run_id == 'ros-test'
+        assert [x.value for x in ratings] == [3, 4, 6]
+        late = call(2)
+        assert not late.accepted and 'ended' in late.message
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+    deadline = time.monotonic() + 10
+    while not (out / 'ros-test_summary.json').exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    doc = json.loads((out / 'ros-test_summary.json').read_text())
+    assert doc['summary']['misc_max'] == 6 and doc['summary']['outcome'] == 'terminated'
+    assert doc['summary']['end_reason'] == 'misc_stop_level'
+    rows = list(csv.DictReader(open(out / 'ros-test_misc.csv')))
+    assert len(rows) == 11 and rows[0]['misc'] == '6' and rows[0]['source'] == 'prompt'
+    assert {r['source'] for r in rows[1:]} == {'filled'}
+    log = (out / 'ros-test_events.jsonl').read_text()
+    assert 'expected an integer 0-10' in log and 'carried' in log
+
+
+def test_missing_participant_id_exits_2_with_a_clear_message(tmp_path):
+    out = subprocess.run([sys.executable, '-m', 'misc_logger_node.node', '--ros-args',
+                          '-p', 'session.condition:=on-road', '-p', f'output.dir:={tmp_path}',
+                          '-p', 'ui.mode:=none'],
+                         env=os.environ, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert 'session.participant_id is required' in out.stderr
+    assert not list(tmp_path.iterdir())
