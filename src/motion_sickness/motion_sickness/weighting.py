@@ -67,7 +67,7 @@ FS_MAX_HZ = 1000.0
 _INV_SQRT2 = 1.0 / math.sqrt(2.0)
 _FIT_UPPER = 0.3      # magnitude fit on 0 .. 0.3 fs
 _MATCHED_BELOW = 0.01  # sections whose frequencies are < fs/100 are matched
-_N_LOG = 100
+_N_LOG = 300
 _EXTRA_ZEROS = 2       # extra fitted zeros for a section that carries the derivative
 
 
@@ -140,7 +140,7 @@ def check_fs(fs_hz: float) -> float:
     if not math.isfinite(fs) or fs < FS_MIN_HZ * (1 - 1e-9) or fs > FS_MAX_HZ * (1 + 1e-9):
         raise SampleRateError(
             f'sample rate: expected {FS_MIN_HZ:g} Hz to {FS_MAX_HZ:g} Hz (the range the digital '
-            f'weightings are designed for), got {fs_hz!r} Hz')
+            f'weightings are designed for), got {float(fs_hz):g} Hz')
     return fs
 
 
@@ -304,22 +304,56 @@ def _fit_section(num: np.ndarray, den: np.ndarray, fs: float, extra: int = 0
         b = -b
     if extra == 0:
         return [(b, a)]
-    # split: the main biquad keeps the two zeros nearest z = 1 (or the zeros at z = 1),
-    # the rest become FIR sections (poles at z = 0)
-    roots = np.roots(b) if len(b) > 1 else np.array([])
-    order = np.argsort(np.abs(roots - 1.0))
-    roots = roots[order]
-    gain = b[0]
-    groups = [roots[:2]] + [roots[i:i + 2] for i in range(2, len(roots), 2)]
-    out = []
-    for i, g in enumerate(groups):
-        bb = np.real(np.poly(g)) if len(g) else np.array([1.0])
-        bb = np.pad(bb, (0, 3 - len(bb)))
-        if i == 0:
-            out.append((bb * gain, a))
+    # split: the main biquad keeps the zeros at z = 1 and, to fill two zeros, real roots (or one
+    # conjugate pair); the other roots (closed under conjugation) become FIR sections
+    rest = list(inside) if deg > 0 else []
+    main = [1.0] * m
+    reals = sorted((r for r in rest if abs(r.imag) < 1e-12), key=lambda r: -abs(r))
+    pairs = [r for r in rest if r.imag > 1e-12]
+    while len(main) < 2 and (reals or pairs):
+        if 2 - len(main) == 1 or not pairs:
+            r = reals.pop(0)
+            main.append(r.real)
         else:
-            out.append((bb, np.array([1.0, 0.0, 0.0])))
+            r = pairs.pop(0)
+            main.extend([r, np.conj(r)])
+    fir_groups: list[list[complex]] = [[p, np.conj(p)] for p in pairs]
+    while reals:
+        fir_groups.append([reals.pop(0).real] + ([reals.pop(0).real] if reals else []))
+    gain = core[0]
+    out = [(np.pad(np.real(np.poly(main)) * gain, (0, 3 - len(main) - 1)), a)]
+    for g in fir_groups:
+        out.append((np.pad(np.real(np.poly(g)), (0, 3 - len(g) - 1)), np.array([1.0, 0.0, 0.0])))
+    # the sign check above was done on b; apply it to the split too
+    h_split = np.prod([_digital_resp(bb, aa, f_ref, fs) for bb, aa in out], axis=0)[0]
+    if np.real(_digital_resp(b, a_full, f_ref, fs)[0] / h_split) < 0:
+        out[0] = (-out[0][0], a)
     return out
+
+
+def _best_fit(num: np.ndarray, den: np.ndarray, fs: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Fit with 0 and with :data:`_EXTRA_ZEROS` extra zeros; keep the one with less error."""
+    poly, _ = _zeros_at_origin(num)
+    f_char = np.abs(np.concatenate([np.roots(np.trim_zeros(den, 'f')), np.roots(poly)]))
+    f_char = f_char[f_char > 0] / (2 * np.pi)
+    f_lo = min(float(np.min(f_char)) / 20 if len(f_char) else 1e-3, 1e-3 * fs)
+    f = np.geomspace(f_lo, _FIT_UPPER * fs, 400)
+    ha = np.abs(_section_resp(num, den, f))
+    best, best_err = None, math.inf
+    for extra in (0, _EXTRA_ZEROS):
+        try:
+            sections = _fit_section(num, den, fs, extra)
+        except ConfigError:
+            continue
+        hd = np.ones(len(f), dtype=complex)
+        for b, a in sections:
+            hd = hd * _digital_resp(b, a, f, fs)
+        err = float(np.max(np.abs(np.abs(hd) / ha - 1)))
+        if err < best_err:
+            best, best_err = sections, err
+    if best is None:
+        raise ConfigError(f'cannot realise a weighting section at fs = {fs:g} Hz')
+    return best
 
 
 @lru_cache(maxsize=256)
@@ -336,7 +370,7 @@ def _design_cached(name: str, fs: float, rotational: bool) -> tuple[tuple[float,
         elif n_zeros == n_poles and np.max(f_char) < _MATCHED_BELOW * fs:
             sections = [_matched_section(num, den, fs)]
         else:
-            sections = _fit_section(num, den, fs, extra=_EXTRA_ZEROS if m == 1 else 0)
+            sections = _best_fit(num, den, fs)
         for b, a in sections:
             rows.append(tuple(float(v) for v in (*b, *a)))
     return tuple(rows)
@@ -367,7 +401,11 @@ def digital_response(sos: np.ndarray, f_hz: np.ndarray | float, fs_hz: float) ->
 
 
 def third_octave_bands(f_lo_hz: float = 0.02, f_hi_hz: float = 2.0) -> np.ndarray:
-    """Return the exact one-third-octave band centres ``10^(n/10)`` Hz within the limits."""
-    n_lo = math.ceil(10 * math.log10(f_lo_hz) - 1e-9)
-    n_hi = math.floor(10 * math.log10(f_hi_hz) + 1e-9)
+    """Return the exact one-third-octave band centres ``10^(n/10)`` Hz within the limits.
+
+    The limits are nominal band names (0.02 Hz is the band at 10^-1.7 = 0.01995 Hz), so bands
+    within 2 % of a limit are included.
+    """
+    n_lo = math.ceil(10 * math.log10(f_lo_hz * 0.98))
+    n_hi = math.floor(10 * math.log10(f_hi_hz * 1.02))
     return 10.0 ** (np.arange(n_lo, n_hi + 1) / 10.0)
