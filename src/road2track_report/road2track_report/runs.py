@@ -1,0 +1,694 @@
+"""Finding, loading and grouping the suite's recordings for the report.
+
+A *run* is one MCAP file written by the recorder (or several, when the recorder split one run
+into parts: they share the ``run_id`` and are merged).  Its identity (participant, condition,
+session, planned duration) comes from the metadata record ``road2track.session``; where that
+record is missing it is taken from the ``session`` topic or from the ``session`` field the MISC
+logger stamps into its messages, and the run is listed as such.
+
+Nothing is skipped silently: every file that cannot be used, and every run that is used only in
+part, gives a :class:`RunProblem` that the report lists with its consequence.
+
+Topics are matched by their name's end, so ``/vehicle/state``, ``vehicle/state`` and
+``/car/vehicle/state`` are all the vehicle state.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from road2track_report import InputError
+
+CONDITIONS = ('generated', 'test-track', 'on-road')
+"""The three cases of the paper, in the order of its table."""
+
+_CONDITION_ALIASES = {
+    'on-road': 'on-road', 'onroad': 'on-road', 'on_road': 'on-road', 'road': 'on-road',
+    'test-track': 'test-track', 'testtrack': 'test-track', 'test_track': 'test-track',
+    'track': 'test-track', 'generated': 'generated', 'simulated': 'generated',
+}
+
+TOPIC_KEYS = ('vehicle/state', 'misc/rating', 'misc/prompt', 'misc/ndrt', 'abort', 'plan',
+              'session')
+"""The topics the report reads (relative names; matched by suffix)."""
+
+VEHICLE_FIELDS = {
+    'ax': 'ax_mps2', 'ay': 'ay_mps2', 'az': 'az_mps2', 'roll_rate': 'roll_rate_radps',
+    'pitch_rate': 'pitch_rate_radps', 'yaw_rate': 'yaw_rate_radps', 'speed': 'speed_mps',
+}
+"""Report channel name -> VehicleState field."""
+
+ABORT_SOURCES = {0: 'MISC reached the stop level', 1: 'stop key / participant asked',
+                 2: 'bus or plan lost', 3: 'operator'}
+MISC_SOURCE_CARRIED = 4
+
+
+def normalize_condition(value: str) -> str | None:
+    """Return ``'on-road'``, ``'test-track'`` or ``'generated'`` for a condition string."""
+    key = str(value).strip().lower().replace(' ', '-')
+    return _CONDITION_ALIASES.get(key)
+
+
+@dataclass
+class RunProblem:
+    """One thing wrong with a file or run, as listed in the report.
+
+    :param path: the file (or files, joined by ``; ``).
+    :param participant_id: the participant, where known.
+    :param condition: the condition, where known.
+    :param kind: a short key: ``unreadable``, ``truncated``, ``no-metadata``,
+        ``unknown-condition``, ``no-vehicle-state``, ``partial``, ``aborted``, ``gap``,
+        ``no-misc``, ``no-planned-duration``, ``duplicate``, ``split``, ``plan``,
+        ``unpaired``.
+    :param detail: what was found, in one sentence.
+    :param consequence: what the report did about it.
+    """
+
+    path: str
+    participant_id: str | None
+    condition: str | None
+    kind: str
+    detail: str
+    consequence: str
+
+    def as_row(self) -> dict[str, str]:
+        """Return the problem as a CSV/HTML row."""
+        return {'file': self.path, 'participant': self.participant_id or '',
+                'condition': self.condition or '', 'problem': self.kind,
+                'detail': self.detail, 'consequence': self.consequence}
+
+
+@dataclass
+class VehicleSeries:
+    """The decoded ``vehicle/state`` of a run: time [s] from the run start and SI channels."""
+
+    t: np.ndarray
+    channels: dict[str, np.ndarray]
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the run start to the last sample [s]."""
+        return float(self.t[-1]) if self.t.size else 0.0
+
+
+@dataclass(frozen=True)
+class Rating:
+    """One MISC rating: ``t_s`` is the run time, ``source`` the MiscRating source constant."""
+
+    t_s: float
+    minute_index: int
+    value: int
+    source: int
+
+
+@dataclass(frozen=True)
+class AbortEvent:
+    """An abort request at run time ``t_s``."""
+
+    t_s: float
+    source: int
+    reason: str
+
+    def describe(self) -> str:
+        """One phrase: when and why."""
+        why = ABORT_SOURCES.get(self.source, f'source {self.source}')
+        return f'aborted at {self.t_s:.0f} s ({why}{": " + self.reason if self.reason else ""})'
+
+
+@dataclass
+class PlanSeries:
+    """The generated case: a plan's samples [s, m/s, m/s^2, rad/s]."""
+
+    t: np.ndarray
+    speed: np.ndarray
+    ax: np.ndarray
+    ay: np.ndarray
+    yaw_rate: np.ndarray
+    stop: np.ndarray
+    plan_id: str
+    sha256: str
+    source: str
+
+
+@dataclass
+class Run:
+    """One recorded run of one participant in one condition."""
+
+    paths: list[Path]
+    participant_id: str
+    condition: str
+    session_number: int | None
+    run_id: str
+    planned_duration_s: float | None
+    metadata: dict[str, dict[str, str]]
+    identity_source: str
+    vehicle: VehicleSeries | None = None
+    ratings: list[Rating] = field(default_factory=list)
+    prompts: list[tuple[float, int, float]] = field(default_factory=list)
+    ndrt: list[tuple[float, int]] = field(default_factory=list)
+    aborts: list[AbortEvent] = field(default_factory=list)
+    plan: PlanSeries | None = None
+    truncated: bool = False
+    gaps: list[tuple[float, float]] = field(default_factory=list)
+    start_abs_s: float = 0.0
+
+    @property
+    def label(self) -> str:
+        """``participant / condition`` for the report."""
+        return f'{self.participant_id} / {self.condition}'
+
+    @property
+    def path_text(self) -> str:
+        """The run's files, joined by ``; ``."""
+        return '; '.join(str(p) for p in self.paths)
+
+    @property
+    def duration_s(self) -> float:
+        """Length of the recording: the last vehicle sample or event [s]."""
+        ends = [0.0]
+        if self.vehicle is not None:
+            ends.append(self.vehicle.duration_s)
+        ends += [r.t_s for r in self.ratings] + [t for t, _ in self.ndrt]
+        ends += [p[0] for p in self.prompts] + [a.t_s for a in self.aborts]
+        return float(max(ends))
+
+    @property
+    def abort(self) -> AbortEvent | None:
+        """The first abort request, if any."""
+        return min(self.aborts, key=lambda a: a.t_s) if self.aborts else None
+
+    @property
+    def ndrt_final(self) -> int | None:
+        """The NDRT count at the end of the run (the running total of the last message)."""
+        return self.ndrt[-1][1] if self.ndrt else None
+
+
+@dataclass
+class Study:
+    """Every run found, grouped, with the problems met on the way."""
+
+    runs: list[Run]
+    problems: list[RunProblem]
+    plan: PlanSeries | None
+    files: list[Path]
+
+    def by_condition(self, condition: str) -> list[Run]:
+        """The runs of one condition, sorted by participant."""
+        return sorted((r for r in self.runs if r.condition == condition),
+                      key=lambda r: natural_key(r.participant_id))
+
+    def participants(self) -> list[str]:
+        """Every participant with at least one run, naturally sorted."""
+        return sorted({r.participant_id for r in self.runs}, key=natural_key)
+
+    def run(self, participant_id: str, condition: str) -> Run | None:
+        """The run of ``participant_id`` in ``condition``, or None."""
+        for r in self.runs:
+            if r.participant_id == participant_id and r.condition == condition:
+                return r
+        return None
+
+    def paired_participants(self) -> list[str]:
+        """Participants with both an on-road and a test-track run."""
+        road = {r.participant_id for r in self.by_condition('on-road')}
+        track = {r.participant_id for r in self.by_condition('test-track')}
+        return sorted(road & track, key=natural_key)
+
+
+def natural_key(text: str) -> list[Any]:
+    """Sort key putting ``P2`` before ``P10``."""
+    import re
+
+    return [int(part) if part.isdigit() else part.lower()
+            for part in re.split(r'(\d+)', str(text))]
+
+
+def find_mcap_files(paths: Iterable[str | os.PathLike]) -> list[Path]:
+    """Expand files and folders (searched recursively) into a sorted list of ``.mcap`` files.
+
+    :raises InputError: a path does not exist, a file is not ``.mcap``, or nothing was found.
+    """
+    out: list[Path] = []
+    given = [Path(p) for p in paths]
+    if not given:
+        raise InputError('no runs given: expected MCAP files or folders of them')
+    for p in given:
+        if p.is_dir():
+            found = sorted(q for q in p.rglob('*.mcap') if q.is_file())
+            out.extend(found)
+        elif p.is_file():
+            if p.suffix.lower() != '.mcap':
+                raise InputError(f'{p}: expected an .mcap recording (give a plan with --plan)')
+            out.append(p)
+        else:
+            raise InputError(f'{p}: no such file or folder')
+    unique = sorted({q.resolve(): q for q in out}.values(), key=lambda q: str(q))
+    if not unique:
+        raise InputError('no .mcap files found in ' + ', '.join(str(p) for p in given))
+    return unique
+
+
+def _match_topics(topics: Iterable[str]) -> dict[str, str]:
+    """Map each key of :data:`TOPIC_KEYS` to the file's topic ending with it (shortest wins)."""
+    out: dict[str, str] = {}
+    for topic in sorted(set(topics), key=len):
+        bare = topic.lstrip('/')
+        for key in TOPIC_KEYS:
+            if key not in out and (bare == key or bare.endswith('/' + key)):
+                out[key] = topic
+    return out
+
+
+@dataclass
+class _Raw:
+    metadata: dict[str, dict[str, str]]
+    messages: dict[str, list[tuple[Any, int]]]
+    truncated: bool
+    error: str
+
+
+def _read_indexed(path: Path) -> _Raw:
+    from mcap.reader import make_reader
+
+    from road2track_ros.mcap_io import read_messages, read_metadata
+
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    if summary is None:
+        raise ValueError('no summary section')
+    topics = _match_topics(c.topic for c in summary.channels.values())
+    by_topic = {v: k for k, v in topics.items()}
+    messages: dict[str, list[tuple[Any, int]]] = defaultdict(list)
+    if by_topic:
+        for topic, msg, log_ns in read_messages(path, topics=list(by_topic)):
+            messages[by_topic[topic]].append((msg, log_ns))
+    return _Raw(read_metadata(path), dict(messages), False, '')
+
+
+def _read_stream(path: Path) -> _Raw:
+    """Read a damaged file record by record, keeping everything before the damage."""
+    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap_ros2.decoder import DecoderFactory
+
+    metadata: dict[str, dict[str, str]] = {}
+    messages: dict[str, list[tuple[Any, int]]] = defaultdict(list)
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
+    decoders: dict[int, Any] = {}
+    factory = DecoderFactory()
+    error = ''
+    with open(path, 'rb') as f:
+        reader = StreamReader(f, record_size_limit=1 << 30)
+        try:
+            for record in reader.records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Metadata):
+                    metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, Message):
+                    ch = channels.get(record.channel_id)
+                    if ch is None:
+                        continue
+                    key = _match_topics([ch.topic]).get
+                    found = [k for k in TOPIC_KEYS if key(k)]
+                    if not found:
+                        continue
+                    if ch.id not in decoders:
+                        decoders[ch.id] = factory.decoder_for(ch.message_encoding,
+                                                              schemas.get(ch.schema_id))
+                    if decoders[ch.id] is None:
+                        continue
+                    messages[found[0]].append((decoders[ch.id](record.data), record.log_time))
+        except Exception as e:  # noqa: BLE001 - any damage ends the readable part
+            error = f'{type(e).__name__}: {e}'
+    if not error:
+        error = 'summary section missing'
+    return _Raw(metadata, dict(messages), True, error)
+
+
+def _read_file(path: Path) -> _Raw:
+    try:
+        return _read_indexed(path)
+    except Exception:  # noqa: BLE001 - fall back to the record-by-record reader
+        return _read_stream(path)
+
+
+def _stamp_s(msg: Any, log_ns: int) -> float:
+    stamp = getattr(getattr(msg, 'header', None), 'stamp', None)
+    if stamp is not None and (stamp.sec or stamp.nanosec):
+        return stamp.sec + stamp.nanosec * 1e-9
+    return log_ns * 1e-9
+
+
+def _session_from(raw: _Raw) -> tuple[dict[str, str], str] | None:
+    meta = raw.metadata.get('road2track.session')
+    if meta and meta.get('participant_id') and meta.get('condition'):
+        return dict(meta), 'metadata'
+    for key in ('session', 'misc/rating', 'misc/prompt', 'misc/ndrt', 'abort'):
+        for msg, _ in raw.messages.get(key, []):
+            info = msg if key == 'session' else getattr(msg, 'session', None)
+            if info is not None and getattr(info, 'participant_id', '') and \
+                    getattr(info, 'condition', ''):
+                return ({'participant_id': info.participant_id, 'condition': info.condition,
+                         'session_number': str(info.session_number),
+                         'planned_duration_s': str(info.planned_duration_s),
+                         'run_id': info.run_id}, f'topic {key}')
+    return None
+
+
+def _float_or_none(text: str | None) -> float | None:
+    try:
+        value = float(text) if text not in (None, '') else None
+    except ValueError:
+        return None
+    return value if value is not None and math.isfinite(value) and value > 0 else None
+
+
+def _int_or_none(text: str | None) -> int | None:
+    try:
+        return int(float(text)) if text not in (None, '') else None
+    except ValueError:
+        return None
+
+
+def plan_from_message(msg: Any, source: str) -> PlanSeries:
+    """Turn a ``road2track_interfaces/Plan`` message (decoded) into a :class:`PlanSeries`.
+
+    :raises InputError: the plan has fewer than two points.
+    """
+    pts = list(msg.points)
+    if len(pts) < 2:
+        raise InputError(f'{source}: the plan has {len(pts)} points, expected at least two')
+    col = {name: np.array([getattr(p, name) for p in pts], dtype=float)
+           for name in ('t_s', 'v_mps', 'ax_mps2', 'ay_mps2', 'curvature_1pm')}
+    stop = np.array([bool(p.stop) for p in pts])
+    return PlanSeries(t=col['t_s'] - col['t_s'][0], speed=col['v_mps'], ax=col['ax_mps2'],
+                      ay=col['ay_mps2'], yaw_rate=col['v_mps'] * col['curvature_1pm'],
+                      stop=stop, plan_id=str(msg.plan_id), sha256=str(msg.sha256),
+                      source=source)
+
+
+def load_plan_file(path: str | os.PathLike) -> PlanSeries:
+    """Load the generated case from a plan file (MCAP or CSV, via ``mpc_planner_node.plan_io``).
+
+    The yaw rate of the generated case is ``v * curvature``.
+
+    :raises InputError: the file does not exist or is not a plan.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f'--plan {path}: no such file')
+    try:
+        from mpc_planner_node.plan_io import load_plan
+    except ImportError:
+        load_plan = None
+    if load_plan is None:
+        if path.suffix.lower() != '.mcap':
+            raise InputError(f'--plan {path}: reading CSV plans needs mpc_planner_node.plan_io, '
+                             'which is not installed')
+        raw = _read_file(path)
+        msgs = raw.messages.get('plan', [])
+        if not msgs:
+            raise InputError(f'--plan {path}: no plan topic in the file')
+        return plan_from_message(msgs[-1][0], str(path))
+    try:
+        plan = load_plan(path)
+    except (OSError, ValueError, KeyError, LookupError) as e:
+        raise InputError(f'--plan {path}: not a readable plan ({e})') from e
+    t = np.asarray(plan.t_s, dtype=float)
+    v = np.asarray(plan.v_mps, dtype=float)
+    return PlanSeries(t=t - t[0], speed=v, ax=np.asarray(plan.ax_mps2, dtype=float),
+                      ay=np.asarray(plan.ay_mps2, dtype=float),
+                      yaw_rate=v * np.asarray(plan.curvature_1pm, dtype=float),
+                      stop=np.asarray(plan.stop, dtype=bool), plan_id=str(plan.plan_id),
+                      sha256=str(plan.sha256), source=str(path))
+
+
+def _vehicle(raw: _Raw, t0: float | None) -> tuple[VehicleSeries | None, float]:
+    msgs = raw.messages.get('vehicle/state', [])
+    if not msgs:
+        return None, (t0 if t0 is not None else 0.0)
+    t = np.array([_stamp_s(m, ns) for m, ns in msgs])
+    cols = {name: np.array([float(getattr(m, fld, math.nan)) for m, _ in msgs])
+            for name, fld in VEHICLE_FIELDS.items()}
+    order = np.argsort(t, kind='stable')
+    t = t[order]
+    cols = {k: v[order] for k, v in cols.items()}
+    keep = np.concatenate([[True], np.diff(t) > 0])  # drop repeated stamps
+    start = t[0] if t0 is None else t0
+    keep &= t >= start - 1e-9
+    return VehicleSeries(t=t[keep] - start, channels={k: v[keep] for k, v in cols.items()}), start
+
+
+def _run_start(raw: _Raw) -> float | None:
+    """Absolute time [s] of the run start, from the logger's messages (stamp - run_time_s)."""
+    for key in ('misc/prompt', 'misc/rating', 'misc/ndrt'):
+        for msg, ns in raw.messages.get(key, []):
+            rt = float(getattr(msg, 'run_time_s', math.nan))
+            if math.isfinite(rt):
+                return _stamp_s(msg, ns) - rt
+    return None
+
+
+def load_run(path: Path, problems: list[RunProblem]) -> Run | None:
+    """Load one file; append what is wrong with it to ``problems``; None if unusable."""
+    try:
+        raw = _read_file(path)
+    except OSError as e:
+        problems.append(RunProblem(str(path), None, None, 'unreadable', str(e), 'not used'))
+        return None
+    if raw.truncated and not raw.messages and not raw.metadata:
+        problems.append(RunProblem(str(path), None, None, 'unreadable',
+                                   f'not a readable MCAP file ({raw.error})', 'not used'))
+        return None
+    ident = _session_from(raw)
+    if ident is None:
+        problems.append(RunProblem(
+            str(path), None, None, 'no-metadata',
+            'no road2track.session metadata record and no session information in any message',
+            'not used: participant and condition unknown'))
+        return None
+    meta, ident_source = ident
+    condition = normalize_condition(meta.get('condition', ''))
+    pid = str(meta['participant_id'])
+    if condition is None:
+        problems.append(RunProblem(
+            str(path), pid, meta.get('condition'), 'unknown-condition',
+            f'condition {meta.get("condition")!r} is none of {", ".join(CONDITIONS)}',
+            'not used'))
+        return None
+    if ident_source != 'metadata':
+        problems.append(RunProblem(
+            str(path), pid, condition, 'no-metadata',
+            f'no road2track.session metadata record; identity taken from the {ident_source}',
+            'used'))
+    t0 = _run_start(raw)
+    vehicle, start = _vehicle(raw, t0)
+    run = Run(paths=[path], participant_id=pid, condition=condition,
+              session_number=_int_or_none(meta.get('session_number')),
+              run_id=str(meta.get('run_id') or path.stem),
+              planned_duration_s=_float_or_none(meta.get('planned_duration_s')),
+              metadata=raw.metadata, identity_source=ident_source, vehicle=vehicle,
+              truncated=raw.truncated, start_abs_s=start)
+    for msg, ns in raw.messages.get('misc/rating', []):
+        rt = float(getattr(msg, 'run_time_s', math.nan))
+        run.ratings.append(Rating(t_s=rt if math.isfinite(rt) else _stamp_s(msg, ns) - start,
+                                  minute_index=int(msg.minute_index), value=int(msg.value),
+                                  source=int(msg.source)))
+    for msg, _ns in raw.messages.get('misc/prompt', []):
+        run.prompts.append((float(msg.run_time_s), int(msg.minute_index),
+                            float(getattr(msg, 'window_s', math.nan))))
+    for msg, _ns in raw.messages.get('misc/ndrt', []):
+        run.ndrt.append((float(msg.run_time_s), int(msg.count)))
+    for msg, ns in raw.messages.get('abort', []):
+        run.aborts.append(AbortEvent(_stamp_s(msg, ns) - start, int(msg.source),
+                                     str(msg.reason)))
+    run.ratings.sort(key=lambda r: r.t_s)
+    run.ndrt.sort()
+    plans = raw.messages.get('plan', [])
+    if plans:
+        try:
+            run.plan = plan_from_message(plans[-1][0], f'{path} (topic plan)')
+        except InputError as e:
+            problems.append(RunProblem(str(path), pid, condition, 'plan', str(e),
+                                       'recorded plan not used'))
+    if raw.truncated:
+        problems.append(RunProblem(
+            str(path), pid, condition, 'truncated',
+            f'file damaged or not closed ({raw.error}); recovered {run.duration_s:.0f} s',
+            'the readable part is used'))
+    return run
+
+
+def _merge(parts: list[Run]) -> Run:
+    """Merge the parts of a split recording on their absolute time stamps."""
+    parts = sorted(parts, key=lambda r: r.start_abs_s)
+    first = parts[0]
+    base = first.start_abs_s
+    with_vehicle = [p for p in parts if p.vehicle is not None]
+    if with_vehicle:
+        t = np.concatenate([p.vehicle.t + (p.start_abs_s - base) for p in with_vehicle])
+        cols = {k: np.concatenate([p.vehicle.channels[k] for p in with_vehicle])
+                for k in VEHICLE_FIELDS}
+        order = np.argsort(t, kind='stable')
+        t = t[order]
+        keep = np.concatenate([[True], np.diff(t) > 0])
+        first.vehicle = VehicleSeries(t[keep], {k: v[order][keep] for k, v in cols.items()})
+    for p in parts[1:]:
+        first.paths += p.paths
+        first.ratings += p.ratings
+        first.prompts += p.prompts
+        first.ndrt += p.ndrt
+        first.aborts += [AbortEvent(a.t_s + p.start_abs_s - base, a.source, a.reason)
+                         for a in p.aborts]
+        first.truncated |= p.truncated
+        first.plan = first.plan or p.plan
+    first.ratings.sort(key=lambda r: r.t_s)
+    first.ndrt.sort()
+    return first
+
+
+def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | None = None,
+            max_gap_s: float = 1.0, partial_tolerance_s: float = 5.0) -> Study:
+    """Load every run under ``paths``, group them and list what is missing or partial.
+
+    :param paths: MCAP files or folders of them.
+    :param plan_path: the plan file (the generated case); without it, the plan recorded in the
+        test-track runs is used, and failing that the runs of condition ``generated``.
+    :param max_gap_s: vehicle-state gaps longer than this are listed [s].
+    :param partial_tolerance_s: a run ending more than this before its planned duration is
+        partial (or aborted) [s].
+    :raises InputError: a path does not exist, or nothing usable was found.
+    """
+    files = find_mcap_files(paths)
+    problems: list[RunProblem] = []
+    loaded = [r for r in (load_run(p, problems) for p in files) if r is not None]
+    # Split recordings: same run id in several files.
+    by_id: dict[tuple[str, str, str], list[Run]] = defaultdict(list)
+    for r in loaded:
+        by_id[(r.participant_id, r.condition, r.run_id)].append(r)
+    merged = []
+    for parts in by_id.values():
+        if len(parts) > 1:
+            problems.append(RunProblem(
+                '; '.join(str(p.paths[0]) for p in parts), parts[0].participant_id,
+                parts[0].condition, 'split',
+                f'run {parts[0].run_id} is in {len(parts)} files', 'merged into one run'))
+        merged.append(_merge(parts) if len(parts) > 1 else parts[0])
+    # Several runs of one participant in one condition: keep the longest.
+    groups: dict[tuple[str, str], list[Run]] = defaultdict(list)
+    for r in merged:
+        groups[(r.participant_id, r.condition)].append(r)
+    runs = []
+    for (pid, cond), group in groups.items():
+        group.sort(key=lambda r: (r.vehicle.duration_s if r.vehicle else 0.0, r.duration_s),
+                   reverse=True)
+        runs.append(group[0])
+        for other in group[1:]:
+            problems.append(RunProblem(
+                other.path_text, pid, cond, 'duplicate',
+                f'{len(group)} runs of {pid} in {cond} (run ids '
+                f'{", ".join(g.run_id for g in group)})',
+                f'not used; the longest run {group[0].run_id} is used'))
+    for r in runs:
+        _check_run(r, problems, max_gap_s, partial_tolerance_s)
+    plan = _choose_plan(plan_path, runs, problems)
+    runs.sort(key=lambda r: (natural_key(r.participant_id), CONDITIONS.index(r.condition)))
+    if not runs and plan is None:
+        raise InputError('no usable run found in ' + ', '.join(str(p) for p in files)
+                         + ': ' + '; '.join(f'{p.path}: {p.detail}' for p in problems))
+    study = Study(runs=runs, problems=problems, plan=plan, files=files)
+    for pid in study.participants():
+        have = {r.condition for r in runs if r.participant_id == pid}
+        missing = [c for c in ('on-road', 'test-track') if c not in have]
+        if missing and have - {'generated'}:
+            problems.append(RunProblem('', pid, ', '.join(missing), 'unpaired',
+                                       f'no {" and no ".join(missing)} run of {pid}',
+                                       'left out of the paired analyses (MISC_max fit, '
+                                       'Wilcoxon, ANOVA)'))
+    return study
+
+
+def _check_run(r: Run, problems: list[RunProblem], max_gap_s: float,
+               tolerance_s: float) -> None:
+    if r.vehicle is None or r.vehicle.t.size < 2:
+        r.vehicle = None
+        problems.append(RunProblem(r.path_text, r.participant_id, r.condition,
+                                   'no-vehicle-state', 'no vehicle/state messages',
+                                   'no MSDV, spectra or time traces; MISC and NDRT used'))
+    else:
+        dt = np.diff(r.vehicle.t)
+        rate = 1.0 / float(np.median(dt)) if dt.size else 0.0
+        big = np.flatnonzero(dt > max_gap_s)
+        r.gaps = [(float(r.vehicle.t[i]), float(dt[i])) for i in big]
+        if r.gaps:
+            text = ', '.join(f'{g:.1f} s at {t:.0f} s' for t, g in r.gaps[:5])
+            more = f' and {len(r.gaps) - 5} more' if len(r.gaps) > 5 else ''
+            problems.append(RunProblem(r.path_text, r.participant_id, r.condition, 'gap',
+                                       f'vehicle/state gaps: {text}{more} (bus rate '
+                                       f'{rate:.0f} Hz)', 'gaps interpolated; listed'))
+    if not r.ratings:
+        problems.append(RunProblem(r.path_text, r.participant_id, r.condition, 'no-misc',
+                                   'no misc/rating messages', 'no MISC series for this run'))
+    if r.planned_duration_s is None:
+        problems.append(RunProblem(r.path_text, r.participant_id, r.condition,
+                                   'no-planned-duration',
+                                   'planned_duration_s missing in the session record',
+                                   'completeness not checked; MISC filled to the last rating'))
+        return
+    end = r.vehicle.duration_s if r.vehicle is not None else r.duration_s
+    if end < r.planned_duration_s - tolerance_s:
+        if r.abort is not None and r.abort.t_s <= end + tolerance_s:
+            problems.append(RunProblem(
+                r.path_text, r.participant_id, r.condition, 'aborted',
+                f'{r.abort.describe()} of {r.planned_duration_s:.0f} s planned',
+                'MISC filled to the planned duration (last rating); MSDV up to the abort, '
+                'left out of the full-run MSDV comparison'))
+        else:
+            problems.append(RunProblem(
+                r.path_text, r.participant_id, r.condition, 'partial',
+                f'recording ends at {end:.0f} s of {r.planned_duration_s:.0f} s planned '
+                'without an abort', 'left out of the full-run MSDV comparison; '
+                'MISC filled to the planned duration'))
+
+
+def is_complete(r: Run, tolerance_s: float = 5.0) -> bool:
+    """True if the run has vehicle data covering its planned duration (within tolerance)."""
+    return (r.vehicle is not None and r.planned_duration_s is not None
+            and r.vehicle.duration_s >= r.planned_duration_s - tolerance_s)
+
+
+def _choose_plan(plan_path: str | os.PathLike | None, runs: list[Run],
+                 problems: list[RunProblem]) -> PlanSeries | None:
+    if plan_path is not None:
+        plan = load_plan_file(plan_path)
+        for r in runs:
+            if r.plan is not None and r.plan.sha256 and plan.sha256 and \
+                    r.plan.sha256 != plan.sha256:
+                problems.append(RunProblem(
+                    r.path_text, r.participant_id, r.condition, 'plan',
+                    f'recorded plan {r.plan.plan_id} ({r.plan.sha256[:12]}) differs from '
+                    f'--plan {plan.plan_id} ({plan.sha256[:12]})',
+                    'the run is used; the generated case is the --plan file'))
+        return plan
+    recorded = [r.plan for r in runs if r.condition == 'test-track' and r.plan is not None]
+    if recorded:
+        shas = {p.sha256 for p in recorded}
+        if len(shas) > 1:
+            problems.append(RunProblem(
+                '', None, 'test-track', 'plan',
+                f'the test-track runs recorded {len(shas)} different plans',
+                f'the generated case is the plan of {recorded[0].source}'))
+        return recorded[0]
+    return None
