@@ -1,0 +1,125 @@
+"""``road2track msdv`` on CSV and MCAP files (the command lives in road2track.commands.msdv)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from motion_sickness import weighting as W
+from motion_sickness.msdv import compute_msdv
+from road2track import cli
+
+
+def write_csv(path, t, cols):
+    names = list(cols)
+    with open(path, 'w') as f:
+        f.write(','.join(['t'] + names) + '\n')
+        for i in range(len(t)):
+            f.write(','.join([repr(float(t[i]))] + [repr(float(cols[n][i])) for n in names]))
+            f.write('\n')
+
+
+def run_cli(capsys, *argv):
+    code = cli.main(['msdv', *argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_csv_json_matches_library(tmp_path, capsys):
+    fs = 50.0
+    t = np.arange(int(300 * fs)) / fs
+    ax = 0.8 * np.sin(2 * np.pi * 0.2 * t)
+    ay = 1.2 * np.sin(2 * np.pi * 0.1 * t + 0.3)
+    yaw = 0.05 * np.sin(2 * np.pi * 0.15 * t)
+    p = tmp_path / 'drive.csv'
+    write_csv(p, t, {'ax': ax, 'ay': ay, 'yaw_rate': yaw})
+    code, out, _ = run_cli(capsys, str(p), '--json')
+    assert code == 0
+    d = json.loads(out)
+    ref = compute_msdv(t, {'x': ax, 'y': ay, 'yaw': yaw}).to_dict()
+    assert set(d) == {'duration_s', 'axes', 'msdv_total'} and set(d['axes']) == {'x', 'y', 'yaw'}
+    for a in ('x', 'y', 'yaw'):
+        assert d['axes'][a]['msdv'] == pytest.approx(ref['axes'][a]['msdv'], rel=1e-12)
+    assert d['msdv_total'] == pytest.approx(ref['msdv_total'], rel=1e-12)
+    assert d['duration_s'] == pytest.approx(300.0)
+    code, out, _ = run_cli(capsys, str(p))
+    assert code == 0 and 'total' in out and 'm/s^1.5' in out and 'rad/s^1.5' in out
+
+
+def test_csv_options_and_errors(tmp_path, capsys):
+    fs = 20.0
+    t = np.arange(2000) / fs
+    p = tmp_path / 'a.csv'
+    write_csv(p, t, {'ax': np.sin(t), 'az': np.cos(t)})
+    code, out, _ = run_cli(capsys, str(p), '--json', '--axes', 'z', '--weighting', 'z=wk',
+                           '-k', 'z=1.4')
+    d = json.loads(out)
+    assert code == 0 and list(d['axes']) == ['z']
+    assert d['msdv_total'] == pytest.approx(1.4 * d['axes']['z']['msdv'])
+    code, out, _ = run_cli(capsys, str(p))
+    assert 'vomiting incidence' in out
+    code, _, err = run_cli(capsys, str(p), '--axes', 'yaw')
+    assert code == 2 and "'yaw' is not in" in err
+    code, _, err = run_cli(capsys, str(p), '--weighting', 'x=w9')
+    assert code == 2 and 'weighting' in err
+    g = tmp_path / 'g.csv'
+    g.write_text('t,ax_g\n0,1\n0.1,1\n')
+    code, _, err = run_cli(capsys, str(g))
+    assert code == 2 and "unknown column 'ax_g'" in err
+    code, _, err = run_cli(capsys, str(tmp_path / 'missing.csv'))
+    assert code == 2 and 'no such file' in err
+
+
+def test_non_uniform_csv_is_resampled_and_gap_refused(tmp_path, capsys):
+    rng = np.random.default_rng(5)
+    fs = 50.0
+    t = np.arange(int(200 * fs)) / fs
+    tj = t + rng.uniform(-0.006, 0.006, len(t))  # 30 % jitter: not uniform
+    tj[0] = 0.0
+    x = np.sin(2 * np.pi * 0.2 * tj)
+    p = tmp_path / 'j.csv'
+    write_csv(p, tj, {'ax': x})
+    code, out, _ = run_cli(capsys, str(p), '--json')
+    assert code == 0
+    expected = abs(W.analog_response('wf', 0.2)) / math.sqrt(2) * math.sqrt(200.0)
+    assert json.loads(out)['axes']['x']['msdv'] == pytest.approx(expected, rel=0.02)
+    tg = np.concatenate([t[:100], t[100:] + 2.0])
+    write_csv(p, tg, {'ax': x})
+    code, _, err = run_cli(capsys, str(p))
+    assert code == 2 and 'gap' in err
+
+
+def test_mcap_vehicle_state(tmp_path, capsys):
+    from road2track_ros.mcap_io import Writer
+
+    fs = 50.0
+    n = int(120 * fs)
+    t0 = 1_700_000_000.0
+    ax = 0.5 * np.sin(2 * np.pi * 0.2 * np.arange(n) / fs)
+    path = tmp_path / 'run.mcap'
+    with Writer(path) as w:
+        for i in range(n):
+            ts = t0 + i / fs
+            sec = int(ts)
+            msg = {'header': {'stamp': {'sec': sec, 'nanosec': int(round((ts - sec) * 1e9))},
+                              'frame_id': 'base_link'},
+                   'ax_mps2': float(ax[i]), 'ay_mps2': 0.1, 'az_mps2': float('nan'),
+                   'roll_rate_radps': float('nan'), 'pitch_rate_radps': float('nan'),
+                   'yaw_rate_radps': 0.01, 'speed_mps': 5.0, 'steering_angle_rad': 0.0,
+                   'has_pose': False, 'x_m': 0.0, 'y_m': 0.0, 'heading_rad': 0.0,
+                   'sequence': i}
+            w.write('/vehicle/state', 'road2track_interfaces/msg/VehicleState', msg,
+                    int(ts * 1e9))
+    code, out, _ = run_cli(capsys, str(path), '--json')
+    assert code == 0
+    d = json.loads(out)
+    assert set(d['axes']) == {'x', 'y', 'yaw'}
+    t = np.arange(n) / fs
+    ref = compute_msdv(t, {'x': ax})
+    assert d['axes']['x']['msdv'] == pytest.approx(ref.axes['x'].msdv, rel=1e-6)
+    assert d['axes']['y']['msdv'] < 1e-6  # a constant: no exposure
+    code, out, _ = run_cli(capsys, str(path))
+    assert 'not reported in the record: z, roll, pitch' in out
+    code, _, err = run_cli(capsys, str(path), '--topic', 'other/state')
+    assert code == 2 and "no topic 'other/state'" in err

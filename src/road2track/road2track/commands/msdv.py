@@ -1,0 +1,196 @@
+"""``road2track msdv FILE``: MSDV per axis and total of a CSV or MCAP record (ISO 2631-1).
+
+FILE is a CSV (header ``t`` [s] and any of ``ax, ay, az`` [m/s^2], ``roll_rate, pitch_rate,
+yaw_rate`` [rad/s]) or an MCAP recorded by the suite (topic ``vehicle/state``, any namespace; the
+time base is ``header.stamp``).  A record whose time stamps are not uniform (CAN time stamps
+jitter) is linearly interpolated onto a uniform grid at its mean rate (``--fs`` to choose);
+a gap longer than ``--max-gap`` seconds is refused.  MCAP axes the vehicle does not report (all
+NaN) are left out; a partly-NaN axis is an error.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+import json
+import math
+from pathlib import Path
+import sys
+
+NAME = 'msdv'
+HELP = 'MSDV per axis (ISO 2631-1, Wf) and MSDV_total of a CSV or MCAP record'
+
+#: VehicleState field -> MSDV axis.
+STATE_FIELDS = {'ax_mps2': 'x', 'ay_mps2': 'y', 'az_mps2': 'z', 'roll_rate_radps': 'roll',
+                'pitch_rate_radps': 'pitch', 'yaw_rate_radps': 'yaw'}
+UNITS = {'x': 'm/s^1.5', 'y': 'm/s^1.5', 'z': 'm/s^1.5', 'roll': 'rad/s^1.5',
+         'pitch': 'rad/s^1.5', 'yaw': 'rad/s^1.5'}
+RMS_UNITS = {'x': 'm/s^2', 'y': 'm/s^2', 'z': 'm/s^2', 'roll': 'rad/s^2', 'pitch': 'rad/s^2',
+             'yaw': 'rad/s^2'}
+
+
+@dataclass
+class Record:
+    """A loaded record: uniform time stamps, signals by axis, and how it was obtained."""
+
+    t: object
+    signals: dict
+    source: str
+    resampled: bool
+    omitted: list
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this command's arguments to ``parser``."""
+    parser.add_argument('file', metavar='FILE', help='CSV or MCAP (.mcap) record')
+    parser.add_argument('--json', action='store_true',
+                        help='print one JSON object {"duration_s", "axes", "msdv_total"}')
+    parser.add_argument('--axes', default='',
+                        help='comma-separated axes to use (x,y,z,roll,pitch,yaw); default: all '
+                             'in the file')
+    parser.add_argument('--weighting', action='append', default=[], metavar='AXIS=NAME',
+                        help='weighting of an axis (wf, wd, wk, wc, we, none); default wf; '
+                             'repeatable')
+    parser.add_argument('-k', action='append', default=[], metavar='AXIS=VALUE',
+                        help='k factor of an axis in MSDV_total; default 1; repeatable')
+    parser.add_argument('--fs', type=float, default=None,
+                        help='rate [Hz] to resample a non-uniform record to (default: its mean)')
+    parser.add_argument('--max-gap', type=float, default=0.5, metavar='S',
+                        help='refuse time gaps longer than this when resampling [s] (0.5)')
+    parser.add_argument('--topic', default='vehicle/state',
+                        help='MCAP topic with VehicleState (default vehicle/state, any namespace)')
+
+
+def _pairs(items: list[str], what: str) -> dict[str, str]:
+    out = {}
+    for item in items:
+        if '=' not in item:
+            raise ValueError(f'{what}: expected AXIS=VALUE, got {item!r}')
+        key, value = item.split('=', 1)
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _mcap_topics(path: Path) -> list[str]:
+    from mcap.reader import make_reader
+
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    if summary is None:
+        return []
+    return sorted({c.topic for c in summary.channels.values()})
+
+
+def load_mcap(path: Path, topic: str = 'vehicle/state') -> tuple[object, dict, list]:
+    """Return ``(t, signals, omitted_axes)`` from the VehicleState messages of an MCAP file."""
+    import numpy as np
+
+    from motion_sickness.errors import InputError
+    from road2track_ros.mcap_io import read_messages
+
+    want = topic.strip('/')
+    topics = [tp for tp in _mcap_topics(path)
+              if tp.strip('/') == want or tp.endswith('/' + want)]
+    if not topics:
+        raise InputError(f'{path}: no topic {topic!r} in the file (topics: '
+                         f'{", ".join(_mcap_topics(path)) or "none"})')
+    if len(topics) > 1:
+        raise InputError(f'{path}: several topics match {topic!r}: {", ".join(topics)}; '
+                         f'choose one with --topic')
+    t, cols = [], {f: [] for f in STATE_FIELDS}
+    for _, msg, log_ns in read_messages(path, topics):
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        t.append(stamp if stamp > 0 else log_ns * 1e-9)
+        for f in STATE_FIELDS:
+            cols[f].append(getattr(msg, f))
+    if len(t) < 2:
+        raise InputError(f'{path}: expected VehicleState messages on {topics[0]}, got {len(t)}')
+    t_arr = np.array(t)
+    order = np.argsort(t_arr, kind='stable')
+    if np.any(order != np.arange(len(order))):
+        raise InputError(f'{path}: VehicleState header stamps are not in recording order '
+                         f'(time going backwards); the record needs checking')
+    signals, omitted = {}, []
+    for f, axis in STATE_FIELDS.items():
+        x = np.array(cols[f], dtype=float)
+        bad = ~np.isfinite(x)
+        if bad.all():
+            omitted.append(axis)
+        elif bad.any():
+            raise InputError(f'{path}: {f} has {int(bad.sum())} non-finite samples of '
+                             f'{len(x)} (first at t = {t_arr[np.argmax(bad)]:.6g} s)')
+        else:
+            signals[axis] = x
+    return t_arr, signals, omitted
+
+
+def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.5,
+                topic: str = 'vehicle/state') -> Record:
+    """Load a CSV or MCAP record and make it uniform (see the module doc)."""
+    from motion_sickness.io import is_uniform, load_csv, resample_uniform
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f'no such file: {path}')
+    with open(path, 'rb') as f:
+        magic = f.read(8)
+    if path.suffix.lower() == '.mcap' or magic.startswith(b'\x89MCAP'):
+        t, signals, omitted = load_mcap(path, topic)
+        source = 'mcap'
+    else:
+        t, signals = load_csv(path)
+        omitted = []
+        source = 'csv'
+    resampled = False
+    if fs is not None or not is_uniform(t):
+        t, signals = resample_uniform(t, signals, fs=fs, max_gap_s=max_gap_s)
+        resampled = True
+    return Record(t, signals, source, resampled, omitted)
+
+
+def _fmt(v: float) -> str:
+    return f'{v:.4g}' if math.isfinite(v) else str(v)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Compute and print the MSDV of ``args.file``; 0 on success, 2 on bad input."""
+    from motion_sickness.errors import Error
+    from motion_sickness.msdv import AXES, MsdvConfig, compute_msdv
+
+    try:
+        record = load_record(args.file, args.fs, args.max_gap, args.topic)
+        signals = record.signals
+        if args.axes:
+            wanted = [a.strip() for a in args.axes.split(',') if a.strip()]
+            for a in wanted:
+                if a not in AXES:
+                    raise ValueError(f'--axes: expected names from {", ".join(AXES)}, got {a!r}')
+                if a not in signals:
+                    raise ValueError(f'--axes: {a!r} is not in {args.file} (it has '
+                                     f'{", ".join(signals) or "no axes"})')
+            signals = {a: signals[a] for a in wanted}
+        if not signals:
+            raise ValueError(f'{args.file}: no signal columns to evaluate')
+        k = {a: float(v) for a, v in _pairs(args.k, '-k').items()}
+        config = MsdvConfig(weighting=_pairs(args.weighting, '--weighting'), k=k)
+        result = compute_msdv(record.t, signals, config)
+    except (Error, ValueError, OSError) as e:
+        print(f'road2track msdv: {e}', file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(result.to_dict()))
+        return 0
+    note = ' (resampled to a uniform grid)' if record.resampled else ''
+    print(f'{args.file}: {record.source}, {result.duration_s:.2f} s at {result.fs_hz:g} Hz{note}')
+    if record.omitted:
+        print(f'not reported in the record: {", ".join(record.omitted)}')
+    print(f'{"axis":<6} {"weighting":<9} {"k":>5} {"MSDV":>10} {"unit":<10} '
+          f'{"rms":>10} {"unit":<8}')
+    for a, r in result.axes.items():
+        print(f'{a:<6} {r.weighting:<9} {r.k:>5g} {_fmt(r.msdv):>10} {UNITS[a]:<10} '
+              f'{_fmt(r.rms):>10} {RMS_UNITS[a]:<8}')
+    print(f'{"total":<6} {"":<9} {"":>5} {_fmt(result.msdv_total):>10}')
+    if result.vomiting_incidence_pct is not None:
+        print(f'vomiting incidence (ISO 2631-1 Annex D, Km = {config.km:.3g}): '
+              f'{result.vomiting_incidence_pct:.3g} %')
+    return 0
