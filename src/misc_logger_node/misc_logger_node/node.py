@@ -212,6 +212,13 @@ class MiscLoggerNode(Node):
 
     # -- session events -> messages ----------------------------------------------------------
     def _on_event(self, ev: Event) -> None:
+        try:
+            self._handle_event(ev)
+        except Exception as e:  # noqa: BLE001 - never lose the run over a display/publish bug
+            self.get_logger().error(f'handling the {ev.kind} event {ev.text!r} failed: '
+                                    f'{type(e).__name__}: {e} (the event is in the event log)')
+
+    def _handle_event(self, ev: Event) -> None:
         log = self.get_logger()
         t = ev.run_time_s if ev.run_time_s is not None else 0.0
         if ev.kind == 'start':
@@ -254,8 +261,13 @@ class MiscLoggerNode(Node):
             if self._exit_on_end:
                 rclpy.try_shutdown()
         elif ev.kind == 'notice':
-            level = {'error': log.error, 'warning': log.warning}.get(ev.level, log.info)
-            level(ev.text)
+            # One call site per severity: rclpy refuses a severity change at one call site.
+            if ev.level == 'error':
+                log.error(ev.text)
+            elif ev.level == 'warning':
+                log.warning(ev.text)
+            else:
+                log.info(ev.text)
         self._redraw()
 
     # -- inputs ----------------------------------------------------------------------------
