@@ -13,6 +13,9 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <!-- pip: python-can, python-can-remote, cantools (requirements/suite.txt) -->
 
   <test_depend>python3-pytest</test_depend>
 

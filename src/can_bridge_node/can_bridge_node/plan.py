@@ -84,14 +84,22 @@ def content_sha256(plan: PlanData) -> str | None:
     :returns: the hex digest, or None when plan_io is not available.
     """
     try:
-        from mpc_planner_node.plan_io import TrackPlan
+        from mpc_planner_node.plan_io import points_sha256
     except ImportError:
         return None
-    tp = TrackPlan(t_s=plan.t_s, x_m=plan.x_m, y_m=plan.y_m, psi_rad=plan.psi_rad,
-                   v_mps=plan.v_mps, ax_mps2=plan.ax_mps2, ay_mps2=plan.ay_mps2,
-                   curvature_1pm=plan.curvature_1pm, stop=plan.stop, ts_s=plan.ts_s,
-                   plan_id=plan.plan_id)
-    return str(tp.sha256).lower()
+    return str(points_sha256(plan.t_s, plan.x_m, plan.y_m, plan.psi_rad, plan.v_mps,
+                             plan.ax_mps2, plan.ay_mps2, plan.curvature_1pm, plan.stop)).lower()
+
+
+def plan_from_track(tp: Any) -> PlanData:
+    """Build :class:`PlanData` from a ``mpc_planner_node.plan_io.TrackPlan``."""
+    return PlanData(plan_id=str(tp.plan_id), sha256=str(tp.sha256).lower(), ts_s=float(tp.ts_s),
+                    t_s=np.asarray(tp.t_s, float), x_m=np.asarray(tp.x_m, float),
+                    y_m=np.asarray(tp.y_m, float), psi_rad=np.asarray(tp.psi_rad, float),
+                    v_mps=np.asarray(tp.v_mps, float), ax_mps2=np.asarray(tp.ax_mps2, float),
+                    ay_mps2=np.asarray(tp.ay_mps2, float),
+                    curvature_1pm=np.asarray(tp.curvature_1pm, float),
+                    stop=np.asarray(tp.stop, bool))
 
 
 def expected_sha256_of_file(path: str | os.PathLike) -> str:

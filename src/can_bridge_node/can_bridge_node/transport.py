@@ -135,6 +135,83 @@ def close_bus(bus: can.BusABC | None) -> None:
     bus._is_shutdown = True
 
 
+def _server_classes() -> tuple[type, type]:
+    """Return python-can-remote's server and handler classes, made quiet and leak-free.
+
+    The library's per-client send thread dies with a traceback when a client vanishes (a
+    killed process, a pulled cable) and then never shuts its virtual bus down, so the bus
+    keeps queueing frames nobody reads.  These subclasses end the client quietly and always
+    shut its bus down; the protocol itself is the library's.
+    """
+    import logging
+
+    from can_remote import server as srv
+    from can_remote.websocket import WebSocket, get_accept_key
+
+    log = logging.getLogger('can_bridge_node.transport')
+
+    class Protocol(srv.RemoteServerProtocol):
+        def _send_to_client(self) -> None:
+            try:
+                while self.running:
+                    msg = self.bus.recv(0.1)
+                    if msg is not None:
+                        self.send_msg(msg)
+            except Exception as e:  # noqa: BLE001 - the client is gone
+                log.debug('client connection lost: %s', e)
+            finally:
+                self.running = False
+                self.bus.shutdown()
+
+        def run(self) -> None:
+            try:
+                super().run()
+            except Exception as e:  # noqa: BLE001
+                log.debug('client connection ended: %s', e)
+
+        def terminate(self, exc: BaseException) -> None:
+            try:
+                super().terminate(exc)
+            except OSError:
+                pass
+
+    class Handler(srv.ClientRequestHandler):
+        def start_websocket(self) -> None:
+            self.send_response(101)
+            self.send_header('Upgrade', 'WebSocket')
+            self.send_header('Connection', 'Upgrade')
+            self.send_header('Sec-WebSocket-Accept',
+                             get_accept_key(self.headers['Sec-WebSocket-Key']))
+            offered = [p.strip() for p in
+                       self.headers.get('Sec-WebSocket-Protocol', 'can.json.v1').split(',')]
+            name = 'can.binary+json.v1' if 'can.binary+json.v1' in offered else 'can.json.v1'
+            self.send_header('Sec-WebSocket-Protocol', name)
+            self.end_headers()
+            try:
+                protocol = Protocol(self.server.config, WebSocket(None, name, sock=self.request))
+            except Exception as e:  # noqa: BLE001 - a bad bus request
+                log.warning('client %s refused: %s', self.address_string(), e)
+                return
+            self.server.clients.append(protocol)
+            try:
+                protocol.run()
+            finally:
+                self.server.clients.remove(protocol)
+
+    class Server(srv.RemoteServer):
+        def __init__(self, host: str, port: int, **config: Any) -> None:
+            import http.server
+
+            self.config = config
+            self.clients = []
+            http.server.HTTPServer.__init__(self, (host, port), Handler)
+
+        def handle_error(self, request: Any, client_address: Any) -> None:
+            log.debug('client %s: connection error', client_address)
+
+    return Server, Handler
+
+
 class RemoteServer:
     """A python-can-remote server over a virtual bus, serving in a background thread.
 
@@ -142,13 +219,13 @@ class RemoteServer:
     """
 
     def __init__(self, host: str, port: int, channel: str) -> None:
-        from can_remote import RemoteServer as _Server
-
+        server_cls, _ = _server_classes()
         self.host = host
         self.channel = channel
         try:
-            self._server = _Server(host=host, port=port, interface='virtual', channel=channel,
-                                   ignore_config=True, receive_own_messages=False)
+            self._server = server_cls(host, port, interface='virtual', channel=channel,
+                                      ignore_config=True, receive_own_messages=False,
+                                      preserve_timestamps=False)
         except OSError as e:
             raise TransportError(f'cannot serve the CAN bus on {host}:{port}: {e}') from e
         self.port = self._server.server_port
@@ -157,6 +234,14 @@ class RemoteServer:
                                         name=f'can-remote-{self.port}', daemon=True)
         self._thread.start()
         self._closed = False
+
+    def serve_forever(self) -> None:
+        """Block until :meth:`close` is called from another thread (or Ctrl-C)."""
+        try:
+            while not self._closed and self._thread.is_alive():
+                self._thread.join(0.5)
+        finally:
+            self.close()
 
     @property
     def url(self) -> str:
@@ -178,6 +263,9 @@ class RemoteServer:
             proto.running = False
             try:
                 proto._ws.close(1001, 'server shutting down')
+            except OSError:
+                pass
+            try:
                 proto._ws.socket.shutdown(2)
             except OSError:
                 pass

@@ -5,13 +5,13 @@ description: road2track simulated vehicle bus, 50 Hz
 dbc: road2track.dbc
 trigger: VEH_Accel          # one VehicleState per accepted VEH_Accel frame (sent last in a cycle)
 messages:
-  VEH_Accel: {period_s: 0.02, timeout_s: 0.1,
+  VEH_Accel: {period_s: 0.02, timeout_s: 0.25,
               protection: {counter: Counter, crc: CRC, algorithm: crc8_h2f, data_id: 0x00}}
-  VEH_Rates: {period_s: 0.02, timeout_s: 0.1,
+  VEH_Rates: {period_s: 0.02, timeout_s: 0.25,
               protection: {counter: Counter, crc: CRC, algorithm: crc8_h2f, data_id: 0x01}}
-  VEH_Speed: {period_s: 0.02, timeout_s: 0.1,
+  VEH_Speed: {period_s: 0.02, timeout_s: 0.25,
               protection: {counter: Counter, crc: CRC, algorithm: crc8_h2f, data_id: 0x02}}
-  VEH_Pose:  {period_s: 0.02, timeout_s: 0.1,
+  VEH_Pose:  {period_s: 0.02, timeout_s: 0.25,
               protection: {counter: Counter, crc: CRC, algorithm: crc8_h2f, data_id: 0x03}}
 fields:
   ax_mps2:            {message: VEH_Accel, signal: AccelX}

@@ -14,11 +14,11 @@ trigger: ESP_02
 messages:
   ESP_02:
     period_s: 0.02
-    timeout_s: 0.1
+    timeout_s: 0.2
     protection: {counter: COUNTER, crc: CHECKSUM, algorithm: crc8_h2f, data_id: 0xAA}
   ESP_21:
     period_s: 0.02
-    timeout_s: 0.1
+    timeout_s: 0.2
     protection:
       counter: COUNTER
       crc: CHECKSUM
@@ -27,7 +27,7 @@ messages:
                  0x97, 0x19, 0x3C, 0xC9, 0xF1, 0x98, 0xD6, 0x61]
   LWI_01:
     period_s: 0.01
-    timeout_s: 0.1
+    timeout_s: 0.2
     protection: {counter: COUNTER, crc: CHECKSUM, algorithm: crc8_h2f, data_id: 0x86}
 fields:
   ax_mps2:        {message: ESP_02, signal: ESP_Laengsbeschl}           # DBC unit m/s^2

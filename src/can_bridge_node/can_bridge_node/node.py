@@ -1,0 +1,256 @@
+"""The CAN bridge node: parameters in, topics out; all logic in :mod:`can_bridge_node.bridge`."""
+
+from __future__ import annotations
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from can_bridge_node.bridge import BridgeCore, BridgeSettings, StreamSettings
+from can_bridge_node.decoder import DecodedState, KeypadEvent
+from can_bridge_node.errors import ConfigError
+from can_bridge_node.plan import expected_sha256_of_file, normalize_sha256, plan_from_msg
+from can_bridge_node.safety import SafetyLimits
+from can_bridge_node.transport import DEFAULT_REMOTE_URL, BusSettings
+from road2track_interfaces.msg import (
+    Abort,
+    CanFrame,
+    MiscRating,
+    Plan,
+    PlanTarget,
+    SessionInfo,
+    VehicleState,
+)
+from road2track_ros import names, qos
+from road2track_ros.node_main import run_node
+from road2track_ros.params import Param, check_ranges, declare_all
+from road2track_ros.stamps import to_stamp
+
+REARM = 'can_bridge/rearm'      # std_srvs/Trigger: clear a latched stop (operator)
+STOP = 'can_bridge/stop'        # std_srvs/Trigger: latch an operator stop
+
+RO = True
+PARAMS = [
+    Param('bus.interface', 'remote', 'CAN backend: socketcan (can0 on the car, vcan0 in tests), '
+          'virtual, or remote (python-can-remote server on loopback)', RO),
+    Param('bus.channel', 'vcan0', 'SocketCAN / virtual channel name (unused for remote)', RO),
+    Param('bus.bitrate', 500000, 'nominal CAN bit rate [bit/s]', RO, 10000, 8000000),
+    Param('bus.fd', False, 'use CAN FD frames', RO),
+    Param('bus.remote_url', DEFAULT_REMOTE_URL, 'python-can-remote server URL (bus.interface '
+          'remote); start the server with: road2track can serve', RO),
+    Param('mapping.file', 'mapping_road2track.yaml', 'YAML mapping from DBC signals to the '
+          'vehicle state: a bundled name (mapping_road2track.yaml, mapping_vw_mqb.yaml) or a '
+          'path', RO),
+    Param('mapping.dbc', '', "DBC overriding the mapping's dbc entry (path, bundled name or "
+          "opendbc:NAME.dbc); empty: the mapping's", RO),
+    Param('plan.expected_sha256', '', 'SHA-256 (64 hex digits) of the only plan the bridge '
+          'streams; any other plan on the plan topic is rejected and reported', RO),
+    Param('plan.expected_file', '', 'plan file (MCAP or CSV) whose SHA-256 is the expected one '
+          '(alternative to plan.expected_sha256)', RO),
+    Param('plan.allow_unverified', False, 'with no expected plan, stream any self-consistent '
+          'plan (simulation and demo only; never on the test vehicle)', RO),
+    Param('stream.lookahead_s', 8.0, 'plan time streamed ahead of the vehicle progress [s]',
+          RO, 0.5, 120.0),
+    Param('stream.rate_hz', 20.0, 'rate of path streaming and command frames [Hz]', RO,
+          1.0, 200.0),
+    Param('stream.max_new_points_per_tick', 40, 'new plan points sent per cycle at most', RO,
+          1, 1000),
+    Param('stream.refresh_points_per_tick', 4, 'window points re-sent per cycle (round robin)',
+          RO, 0, 1000),
+    Param('stream.heartbeat_rate_hz', 10.0, 'heartbeat frame rate [Hz]', RO, 0.1, 100.0),
+    Param('safety.max_speed_mps', 11.1, 'largest speed ever sent [m/s] (paper: 11.1)', RO,
+          0.1, 60.0),
+    Param('safety.max_abs_ax_mps2', 4.1, 'largest |longitudinal acceleration| of a streamed '
+          'plan point [m/s^2]', RO, 0.1, 20.0),
+    Param('safety.max_abs_ay_mps2', 4.5, 'largest |lateral acceleration| of a streamed plan '
+          'point [m/s^2]', RO, 0.1, 20.0),
+    Param('safety.x_min_m', 0.0, 'track bound, X minimum [m] (track frame)', RO),
+    Param('safety.x_max_m', 175.0, 'track bound, X maximum [m]', RO),
+    Param('safety.y_min_m', 0.0, 'track bound, Y minimum [m]', RO),
+    Param('safety.y_max_m', 70.0, 'track bound, Y maximum [m]', RO),
+    Param('safety.margin_m', 0.0, 'distance every streamed point keeps inside the bounds [m]',
+          RO, 0.0, 30.0),
+    Param('engage.require_planner_target', True, 'engage only while the planner publishes '
+          'plan/target (planner/start); its silence after engaging stops the vehicle', RO),
+    Param('engage.target_timeout_s', 0.5, 'plan/target silence that counts as plan lost [s]',
+          RO, 0.05, 10.0),
+    Param('supervision.bus_silence_s', 0.25, 'no frame at all for this long: bus silent [s]',
+          RO, 0.02, 10.0),
+    Param('supervision.reconnect_min_s', 0.1, 'first reconnect delay [s] (doubles)', RO,
+          0.01, 10.0),
+    Param('supervision.reconnect_max_s', 2.0, 'largest reconnect delay [s]', RO, 0.01, 60.0),
+    Param('publish.frames', True, 'publish every received / sent frame on can/rx, can/tx', RO),
+    Param('publish.diagnostics_rate_hz', 1.0, 'periodic /diagnostics rate [Hz] (faults are '
+          'also published at once)', RO, 0.1, 50.0),
+]
+
+
+def settings_from_params(v: dict) -> BridgeSettings:
+    """Map the declared parameter values onto :class:`BridgeSettings`.
+
+    :raises ConfigError: inconsistent values (e.g. both expected hash and file, and they differ).
+    """
+    expected = normalize_sha256(v['plan.expected_sha256'], 'plan.expected_sha256')
+    if v['plan.expected_file']:
+        from_file = expected_sha256_of_file(v['plan.expected_file'])
+        if expected and expected != from_file:
+            raise ConfigError(f'plan.expected_sha256 {expected[:12]}... and plan.expected_file '
+                              f'({from_file[:12]}...) name different plans')
+        expected = from_file
+    return BridgeSettings(
+        bus=BusSettings(interface=v['bus.interface'], channel=v['bus.channel'],
+                        bitrate=v['bus.bitrate'], fd=v['bus.fd'],
+                        remote_url=v['bus.remote_url']),
+        mapping=v['mapping.file'], dbc=v['mapping.dbc'],
+        stream=StreamSettings(
+            lookahead_s=v['stream.lookahead_s'], rate_hz=v['stream.rate_hz'],
+            max_new_points_per_tick=v['stream.max_new_points_per_tick'],
+            refresh_points_per_tick=v['stream.refresh_points_per_tick'],
+            heartbeat_rate_hz=v['stream.heartbeat_rate_hz']),
+        safety=SafetyLimits(**{k.split('.', 1)[1]: float(v[k]) for k in v
+                               if k.startswith('safety.')}),
+        expected_sha256=expected, allow_unverified_plan=v['plan.allow_unverified'],
+        require_planner_target=v['engage.require_planner_target'],
+        target_timeout_s=v['engage.target_timeout_s'],
+        bus_silence_s=v['supervision.bus_silence_s'],
+        reconnect_min_s=v['supervision.reconnect_min_s'],
+        reconnect_max_s=v['supervision.reconnect_max_s'])
+
+
+class CanBridgeNode(Node):
+    """Bridge between the suite's topics and the CAN bus (see the package README)."""
+
+    def __init__(self) -> None:
+        super().__init__('can_bridge_node')
+        v = declare_all(self, PARAMS)
+        self.add_on_set_parameters_callback(
+            lambda changes: check_ranges({p.name: p for p in PARAMS}, changes))
+        settings = settings_from_params(v)
+        self._frame_id = (settings.bus.channel if settings.bus.interface != 'remote'
+                          else 'remote')
+        self._session = SessionInfo()
+        self._pub_state = self.create_publisher(VehicleState, names.VEHICLE_STATE, qos.STREAM)
+        self._pub_rx = self.create_publisher(CanFrame, names.CAN_RX, qos.STREAM)
+        self._pub_tx = self.create_publisher(CanFrame, names.CAN_TX, qos.STREAM)
+        self._pub_keypad = self.create_publisher(MiscRating, names.MISC_KEYPAD, qos.EVENTS)
+        self._pub_abort = self.create_publisher(Abort, names.ABORT, qos.EVENTS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
+        self.core = BridgeCore(
+            settings, on_state=self._on_state, on_keypad=self._on_keypad,
+            on_frame=self._on_frame if v['publish.frames'] else None,
+            on_event=self._on_event, on_stop=self._on_stop)
+        self.create_subscription(Plan, names.PLAN, self._on_plan, qos.LATCHED)
+        self.create_subscription(PlanTarget, names.PLAN_TARGET, self._on_target, qos.STREAM)
+        self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS)
+        self.create_subscription(SessionInfo, names.SESSION, self._on_session, qos.LATCHED)
+        self.create_service(Trigger, REARM, self._srv_rearm)
+        self.create_service(Trigger, STOP, self._srv_stop)
+        self.create_timer(1.0 / settings.stream.rate_hz, self.core.tick)
+        self.create_timer(1.0 / v['publish.diagnostics_rate_hz'], self.publish_diagnostics)
+        self._diag_due = False
+        self.create_timer(0.05, self._maybe_diag)
+        self.core.start()
+        self.get_logger().info(
+            f'CAN bridge on {settings.bus.describe()}, mapping {self.core.mapping.source}, '
+            f'expected plan {settings.expected_sha256[:12] or "(none)"}')
+
+    # -- bus -> topics ------------------------------------------------------------------------
+    def _on_state(self, st: DecodedState) -> None:
+        m = VehicleState()
+        m.header.stamp = to_stamp(st.stamp_s)
+        m.header.frame_id = 'base_link'
+        for k, val in st.values.items():
+            setattr(m, k, float(val))
+        m.has_pose = st.has_pose
+        if not st.has_pose:
+            m.x_m = m.y_m = m.heading_rad = math.nan
+        m.sequence = st.sequence % 2**32
+        self._pub_state.publish(m)
+
+    def _on_keypad(self, ev: KeypadEvent) -> None:
+        m = MiscRating(value=ev.value, source=MiscRating.SOURCE_KEYPAD, session=self._session)
+        m.header.stamp = to_stamp(ev.stamp_s)
+        m.header.frame_id = 'keypad'
+        self._pub_keypad.publish(m)
+
+    def _on_frame(self, msg, is_rx: bool) -> None:
+        f = CanFrame(id=msg.arbitration_id, is_extended_id=msg.is_extended_id, is_fd=msg.is_fd,
+                     is_error_frame=msg.is_error_frame, is_remote_frame=msg.is_remote_frame,
+                     is_rx=is_rx, dlc=msg.dlc, data=bytes(msg.data))
+        f.header.stamp = to_stamp(msg.timestamp)
+        f.header.frame_id = self._frame_id
+        (self._pub_rx if is_rx else self._pub_tx).publish(f)
+
+    def _on_event(self, level: int, text: str) -> None:
+        log = self.get_logger()
+        (log.error if level >= 2 else log.warning if level == 1 else log.info)(text)
+        self._diag_due = True
+
+    def _on_stop(self, reason: str, text: str) -> None:
+        a = Abort(source=Abort.SOURCE_BRIDGE, reason=f'{reason}: {text}', session=self._session)
+        a.header.stamp = self.get_clock().now().to_msg()
+        self._pub_abort.publish(a)
+
+    # -- topics -> bus ------------------------------------------------------------------------
+    def _on_plan(self, msg: Plan) -> None:
+        try:
+            plan = plan_from_msg(msg)
+        except ConfigError as e:
+            self.core.counts['plans_rejected'] += 1
+            self.core.last_rejection = str(e)
+            self._on_event(2, str(e))
+            return
+        self.core.offer_plan(plan)
+
+    def _on_target(self, msg: PlanTarget) -> None:
+        plan = self.core.plan
+        if plan is not None and msg.plan_id == plan.plan_id:
+            self.core.on_target(msg.index)
+
+    def _on_abort(self, msg: Abort) -> None:
+        self.core.on_abort(f'abort from source {msg.source}: {msg.reason}')
+
+    def _on_session(self, msg: SessionInfo) -> None:
+        self._session = msg
+
+    def _srv_rearm(self, _req, resp):
+        resp.message = self.core.rearm()
+        resp.success = True
+        return resp
+
+    def _srv_stop(self, _req, resp):
+        self.core.request_stop('operator stop service')
+        resp.success, resp.message = True, 'stop requested'
+        return resp
+
+    # -- diagnostics --------------------------------------------------------------------------
+    def _maybe_diag(self) -> None:
+        if self._diag_due:
+            self._diag_due = False
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self) -> None:
+        """Publish the core's statuses on /diagnostics."""
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        for d in self.core.diagnostics():
+            arr.status.append(DiagnosticStatus(
+                level=bytes([d.level]), name=d.name, message=d.message,
+                hardware_id=self.core.settings.bus.describe(),
+                values=[KeyValue(key=k, value=str(val)) for k, val in d.values.items()]))
+        self._pub_diag.publish(arr)
+
+    def close(self) -> None:
+        """Stop the bus thread and close the bus (called by run_node on shutdown)."""
+        self.core.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node (``ros2 run can_bridge_node can_bridge_node``)."""
+    return run_node(CanBridgeNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

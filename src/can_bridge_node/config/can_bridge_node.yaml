@@ -1,0 +1,64 @@
+# can_bridge_node parameters (ROS params file). Every parameter is read-only: set it at
+# start-up (--params-file this.yaml or --ros-args -p name:=value).
+can_bridge_node:
+  ros__parameters:
+    # CAN backend: socketcan (can0 on the car, vcan0 in tests), virtual, or remote (python-can-remote server on loopback)
+    bus.interface: 'remote'
+    # SocketCAN / virtual channel name (unused for remote)
+    bus.channel: 'vcan0'
+    # nominal CAN bit rate [bit/s]
+    bus.bitrate: 500000
+    # use CAN FD frames
+    bus.fd: false
+    # python-can-remote server URL (bus.interface remote); start the server with: road2track can serve
+    bus.remote_url: 'ws://127.0.0.1:54701/'
+    # YAML mapping from DBC signals to the vehicle state: a bundled name (mapping_road2track.yaml, mapping_vw_mqb.yaml) or a path
+    mapping.file: 'mapping_road2track.yaml'
+    # DBC overriding the mapping's dbc entry (path, bundled name or opendbc:NAME.dbc); empty: the mapping's
+    mapping.dbc: ''
+    # SHA-256 (64 hex digits) of the only plan the bridge streams; any other plan on the plan topic is rejected and reported
+    plan.expected_sha256: ''
+    # plan file (MCAP or CSV) whose SHA-256 is the expected one (alternative to plan.expected_sha256)
+    plan.expected_file: ''
+    # with no expected plan, stream any self-consistent plan (simulation and demo only; never on the test vehicle)
+    plan.allow_unverified: false
+    # plan time streamed ahead of the vehicle progress [s]
+    stream.lookahead_s: 8.0
+    # rate of path streaming and command frames [Hz]
+    stream.rate_hz: 20.0
+    # new plan points sent per cycle at most
+    stream.max_new_points_per_tick: 40
+    # window points re-sent per cycle (round robin)
+    stream.refresh_points_per_tick: 4
+    # heartbeat frame rate [Hz]
+    stream.heartbeat_rate_hz: 10.0
+    # largest speed ever sent [m/s] (paper: 11.1)
+    safety.max_speed_mps: 11.1
+    # largest |longitudinal acceleration| of a streamed plan point [m/s^2]
+    safety.max_abs_ax_mps2: 4.1
+    # largest |lateral acceleration| of a streamed plan point [m/s^2]
+    safety.max_abs_ay_mps2: 4.5
+    # track bound, X minimum [m] (track frame)
+    safety.x_min_m: 0.0
+    # track bound, X maximum [m]
+    safety.x_max_m: 175.0
+    # track bound, Y minimum [m]
+    safety.y_min_m: 0.0
+    # track bound, Y maximum [m]
+    safety.y_max_m: 70.0
+    # distance every streamed point keeps inside the bounds [m]
+    safety.margin_m: 0.0
+    # engage only while the planner publishes plan/target (planner/start); its silence after engaging stops the vehicle
+    engage.require_planner_target: true
+    # plan/target silence that counts as plan lost [s]
+    engage.target_timeout_s: 0.5
+    # no frame at all for this long: bus silent [s]
+    supervision.bus_silence_s: 0.25
+    # first reconnect delay [s] (doubles)
+    supervision.reconnect_min_s: 0.1
+    # largest reconnect delay [s]
+    supervision.reconnect_max_s: 2.0
+    # publish every received / sent frame on can/rx, can/tx
+    publish.frames: true
+    # periodic /diagnostics rate [Hz] (faults are also published at once)
+    publish.diagnostics_rate_hz: 1.0

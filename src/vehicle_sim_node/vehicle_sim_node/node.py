@@ -1,0 +1,143 @@
+"""The simulated-vehicle node: parameters in, a vehicle on the CAN bus out.
+
+All behaviour is in :mod:`vehicle_sim_node.sim` (vehicle + path follower) and
+:mod:`vehicle_sim_node.runner` (real-time bus loop); the node maps parameters, publishes
+``/diagnostics`` about the simulated follower, and ``sim/truth`` (the noise-free state).
+"""
+
+from __future__ import annotations
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+
+from can_bridge_node.transport import DEFAULT_REMOTE_URL, BusSettings
+from mpc_planner_node.model import IDELTA, IPSI, IR, IVX, IX, IY, VehicleParams
+from road2track_interfaces.msg import VehicleState
+from road2track_ros import names, qos
+from road2track_ros.node_main import run_node
+from road2track_ros.params import Param, check_ranges, declare_all
+from vehicle_sim_node.runner import SimRunner
+from vehicle_sim_node.sim import SimSettings
+
+SIM_TRUTH = 'sim/truth'   # road2track_interfaces/VehicleState, noise-free, 10 Hz
+
+RO = True
+_D = SimSettings()
+PARAMS = [
+    Param('bus.interface', 'remote', 'CAN backend: socketcan, virtual or remote', RO),
+    Param('bus.channel', 'vcan0', 'SocketCAN / virtual channel name', RO),
+    Param('bus.remote_url', DEFAULT_REMOTE_URL, 'python-can-remote server URL', RO),
+    Param('sim.rate_hz', _D.rate_hz, 'vehicle bus rate and simulation step [Hz]', RO, 1, 1000),
+    Param('sim.x0_m', _D.x0_m, 'start position X, track frame [m]', RO),
+    Param('sim.y0_m', _D.y0_m, 'start position Y, track frame [m]', RO),
+    Param('sim.psi0_rad', _D.psi0_rad, 'start heading, counter-clockwise from +X [rad]', RO),
+    Param('follower.min_speed_mps', _D.min_speed_mps, "the follower's minimum speed while "
+          'driving (commanded stops excepted) [m/s]', RO, 0.1, 5.0),
+    Param('follower.lookahead_min_m', _D.lookahead_min_m, 'pure-pursuit look-ahead at '
+          'standstill [m]', RO, 0.5, 20.0),
+    Param('follower.lookahead_time_s', _D.lookahead_time_s, 'pure-pursuit look-ahead per m/s '
+          '[s]', RO, 0.0, 5.0),
+    Param('follower.speed_gain_1ps', _D.speed_gain_1ps, 'speed controller gain [1/s]', RO,
+          0.01, 20.0),
+    Param('follower.stop_decel_mps2', _D.stop_decel_mps2, 'deceleration on a stop request '
+          '[m/s^2]', RO, 0.1, 10.0),
+    Param('follower.command_timeout_s', _D.command_timeout_s, 'command frame silence after '
+          'which the follower stops by itself [s]', RO, 0.02, 10.0),
+    Param('noise.accel_mps2', _D.noise_accel_mps2, 'accelerometer noise, 1 sigma [m/s^2]', RO,
+          0.0, 5.0),
+    Param('noise.rate_radps', _D.noise_rate_radps, 'gyro noise, 1 sigma [rad/s]', RO, 0.0, 1.0),
+    Param('noise.speed_mps', _D.noise_speed_mps, 'speed noise, 1 sigma [m/s]', RO, 0.0, 2.0),
+    Param('noise.pos_m', _D.noise_pos_m, 'position noise, 1 sigma [m]', RO, 0.0, 5.0),
+    Param('noise.heading_rad', _D.noise_heading_rad, 'heading noise, 1 sigma [rad]', RO,
+          0.0, 1.0),
+    Param('noise.seed', _D.seed, 'random seed of the sensor noise', RO),
+] + [Param(f'vehicle.{k}', float(val), f'bicycle model: {k.rsplit("_", 1)[0]} '
+           f'[{k.rsplit("_", 1)[1]}] (default VW e-Golf)', RO)
+     for k, val in VehicleParams().__dict__.items()]
+
+
+def settings_from_params(v: dict) -> tuple[BusSettings, SimSettings]:
+    """Map the parameter values onto the bus and simulator settings."""
+    bus = BusSettings(interface=v['bus.interface'], channel=v['bus.channel'],
+                      remote_url=v['bus.remote_url'])
+    veh = VehicleParams(**{k.split('.', 1)[1]: v[k] for k in v if k.startswith('vehicle.')})
+    sim = SimSettings(
+        rate_hz=v['sim.rate_hz'], x0_m=v['sim.x0_m'], y0_m=v['sim.y0_m'],
+        psi0_rad=v['sim.psi0_rad'], min_speed_mps=v['follower.min_speed_mps'],
+        lookahead_min_m=v['follower.lookahead_min_m'],
+        lookahead_time_s=v['follower.lookahead_time_s'],
+        speed_gain_1ps=v['follower.speed_gain_1ps'],
+        stop_decel_mps2=v['follower.stop_decel_mps2'],
+        command_timeout_s=v['follower.command_timeout_s'],
+        noise_accel_mps2=v['noise.accel_mps2'], noise_rate_radps=v['noise.rate_radps'],
+        noise_speed_mps=v['noise.speed_mps'], noise_pos_m=v['noise.pos_m'],
+        noise_heading_rad=v['noise.heading_rad'], seed=v['noise.seed'], vehicle=veh)
+    return bus, sim
+
+
+class VehicleSimNode(Node):
+    """A simulated test vehicle on the CAN bus (see the package README)."""
+
+    def __init__(self) -> None:
+        super().__init__('vehicle_sim_node')
+        v = declare_all(self, PARAMS)
+        self.add_on_set_parameters_callback(
+            lambda changes: check_ranges({p.name: p for p in PARAMS}, changes))
+        bus, sim = settings_from_params(v)
+        self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
+        self._pub_truth = self.create_publisher(VehicleState, SIM_TRUTH, qos.STREAM)
+        self.runner = SimRunner(bus, sim).start()
+        self.create_timer(1.0, self._diag)
+        self.create_timer(0.1, self._truth)
+        self.get_logger().info(f'simulated vehicle on {bus.describe()} at '
+                               f'({sim.x0_m}, {sim.y0_m}) m, {sim.rate_hz:g} Hz')
+
+    def _truth(self) -> None:
+        with self.runner.lock:
+            x = self.runner.sim.x.copy()
+            ax, ay = self.runner.sim.meas_ax, self.runner.sim.meas_ay
+        m = VehicleState(ax_mps2=ax, ay_mps2=ay, az_mps2=0.0, roll_rate_radps=0.0,
+                         pitch_rate_radps=0.0, yaw_rate_radps=float(x[IR]),
+                         speed_mps=float(x[IVX]), steering_angle_rad=float(x[IDELTA]),
+                         has_pose=True, x_m=float(x[IX]), y_m=float(x[IY]),
+                         heading_rad=math.remainder(float(x[IPSI]), 2 * math.pi))
+        m.header.stamp = self.get_clock().now().to_msg()
+        m.header.frame_id = 'track'
+        self._pub_truth.publish(m)
+
+    def _diag(self) -> None:
+        r = self.runner
+        with r.lock:
+            s = r.sim
+            vals = {'engaged': s.engaged, 'stop_request': s.stop_request,
+                    'follow_index': s.follow_index, 'path_points': len(s.path),
+                    'speed_mps': round(float(s.x[IVX]), 3), 'x_m': round(float(s.x[IX]), 2),
+                    'y_m': round(float(s.x[IY]), 2), 'steps': r.steps, 'overruns': r.overruns,
+                    'tx_errors': r.tx_errors, 'last_error': r.last_error, **s.rx_counts}
+            fault = s.fault
+        bad = s.rx_counts['crc_errors'] + s.rx_counts['dlc_errors']
+        level = 2 if r.last_error else 1 if (fault or bad) else 0
+        text = r.last_error or ('follower fault: end of streamed path' if fault else
+                                f'{bad} bad frames from the suite' if bad else 'running')
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status.append(DiagnosticStatus(
+            level=bytes([level]), name='vehicle_sim: follower', message=text,
+            hardware_id=r.bus_settings.describe(),
+            values=[KeyValue(key=k, value=str(val)) for k, val in vals.items()]))
+        self._pub_diag.publish(arr)
+
+    def close(self) -> None:
+        """Stop the simulation thread (called by run_node on shutdown)."""
+        self.runner.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node (``ros2 run vehicle_sim_node vehicle_sim_node``)."""
+    return run_node(VehicleSimNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,328 @@
+"""A simulated vehicle with its own path follower, on the suite's CAN interface (no ROS).
+
+:class:`VehicleSim` plays the role of the test vehicle: it receives the bridge's frames
+(path points, command, heartbeat; CRC and alive counter checked, bad frames counted and
+ignored), follows the streamed path with a pure-pursuit steering controller and a speed
+controller, and produces the 50 Hz vehicle-bus frames with sensor noise.
+
+Dynamics: the paper's bicycle model (:mod:`mpc_planner_node.model`, RK4) whenever
+``vx >= dynamic_min_speed_mps``; below that (starting from and coming to a standstill, where
+the model's slip angles divide by ``vx``) a kinematic single-track model.  The follower keeps
+``vx >= min_speed_mps`` (the paper's 1 m/s) except for commanded stops: a stop request, a plan
+standstill point, a stale command frame or the end of the streamed path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from can_bridge_node.codec import Codec, suite_codec
+from can_bridge_node.errors import FrameError, UnknownFrameError
+from mpc_planner_node.model import (
+    IAX,
+    IDELTA,
+    IPSI,
+    IR,
+    IVX,
+    IVY,
+    IX,
+    IY,
+    VehicleParams,
+    bicycle_rhs,
+    min_stable_substeps,
+    rk4_step,
+)
+
+
+class Error(Exception):
+    """Base of the simulator's errors."""
+
+
+class ConfigError(Error, ValueError):
+    """A simulator setting is out of range."""
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Settings of the simulated vehicle and its path follower (SI units).
+
+    :param rate_hz: vehicle-bus frame rate and simulation step [Hz].
+    :param x0_m: start position X [m] (paper: 15).
+    :param y0_m: start position Y [m] (paper: 65).
+    :param psi0_rad: start heading [rad].
+    :param min_speed_mps: the follower's minimum speed while driving [m/s] (paper: 1).
+    :param dynamic_min_speed_mps: below this the kinematic model is used [m/s].
+    :param lookahead_min_m: pure-pursuit look-ahead at standstill [m].
+    :param lookahead_time_s: pure-pursuit look-ahead per m/s of speed [s].
+    :param speed_gain_1ps: speed controller gain [1/s].
+    :param ax_min_mps2: strongest deceleration [m/s^2] (paper: -4.1).
+    :param ax_max_mps2: strongest acceleration [m/s^2] (paper: 2.5).
+    :param jerk_max_mps3: largest |jerk| of the actuator [m/s^3].
+    :param steer_max_rad: road-wheel steering limit [rad] (paper: 20 deg).
+    :param steer_rate_max_radps: steering rate limit [rad/s].
+    :param stop_decel_mps2: deceleration for a stop request [m/s^2].
+    :param command_timeout_s: command frame silence after which the follower stops [s].
+    :param noise_accel_mps2: accelerometer noise (1 sigma) [m/s^2].
+    :param noise_rate_radps: gyro noise [rad/s].
+    :param noise_speed_mps: speed noise [m/s].
+    :param noise_pos_m: position noise [m].
+    :param noise_heading_rad: heading noise [rad].
+    :param seed: random seed of the noise.
+    :param vehicle: bicycle-model parameters.
+    """
+
+    rate_hz: float = 50.0
+    x0_m: float = 15.0
+    y0_m: float = 65.0
+    psi0_rad: float = 0.0
+    min_speed_mps: float = 1.0
+    dynamic_min_speed_mps: float = 0.9
+    lookahead_min_m: float = 2.5
+    lookahead_time_s: float = 0.6
+    speed_gain_1ps: float = 1.5
+    ax_min_mps2: float = -4.1
+    ax_max_mps2: float = 2.5
+    jerk_max_mps3: float = 10.0
+    steer_max_rad: float = math.radians(20.0)
+    steer_rate_max_radps: float = math.radians(40.0)
+    stop_decel_mps2: float = 2.5
+    command_timeout_s: float = 0.3
+    noise_accel_mps2: float = 0.05
+    noise_rate_radps: float = 0.002
+    noise_speed_mps: float = 0.01
+    noise_pos_m: float = 0.02
+    noise_heading_rad: float = 0.002
+    seed: int = 1
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.rate_hz <= 1000:
+            raise ConfigError(f'rate_hz: expected 1..1000 Hz, got {self.rate_hz}')
+        for k in ('min_speed_mps', 'dynamic_min_speed_mps', 'lookahead_min_m',
+                  'speed_gain_1ps', 'ax_max_mps2', 'jerk_max_mps3', 'steer_max_rad',
+                  'steer_rate_max_radps', 'stop_decel_mps2', 'command_timeout_s'):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f'{k}: expected a number > 0, got {v!r}')
+        if not self.ax_min_mps2 < 0:
+            raise ConfigError(f'ax_min_mps2: expected < 0, got {self.ax_min_mps2}')
+        for k in ('lookahead_time_s', 'noise_accel_mps2', 'noise_rate_radps', 'noise_speed_mps',
+                  'noise_pos_m', 'noise_heading_rad'):
+            if not getattr(self, k) >= 0:
+                raise ConfigError(f'{k}: expected >= 0, got {getattr(self, k)!r}')
+
+
+@dataclass
+class PathPoint:
+    """One path point as received (both halves merged)."""
+
+    x: float = math.nan
+    y: float = math.nan
+    heading: float = math.nan
+    speed: float = math.nan
+    stop: bool = False
+
+    @property
+    def complete(self) -> bool:
+        """True once both frames of the point arrived."""
+        return math.isfinite(self.x) and math.isfinite(self.speed)
+
+
+class VehicleSim:
+    """The simulated vehicle (see the module docstring).
+
+    :param settings: simulator settings.
+    :param codec: the suite's codec (default :func:`suite_codec`).
+    """
+
+    def __init__(self, settings: SimSettings | None = None, codec: Codec | None = None) -> None:
+        self.s = settings or SimSettings()
+        self.codec = codec or suite_codec()
+        self.p = self.s.vehicle
+        self.dt = 1.0 / self.s.rate_hz
+        self.substeps = max(2, min_stable_substeps(self.p, self.s.dynamic_min_speed_mps, self.dt))
+        self.x = np.zeros(8)
+        self.x[IX], self.x[IY], self.x[IPSI] = self.s.x0_m, self.s.y0_m, self.s.psi0_rad
+        self.t = 0.0
+        self.path: dict[int, PathPoint] = {}
+        self.follow_index = 0
+        self.engage_request = False
+        self.stop_request = False
+        self.stop_reason = 0
+        self._cmd_time = -math.inf
+        self.rx_counts = {'frames': 0, 'crc_errors': 0, 'dlc_errors': 0, 'other_errors': 0,
+                          'counter_errors': 0, 'ignored': 0}
+        self._last_counter: dict[str, int] = {}
+        self._tx_counter: dict[str, int] = {}
+        self._rng = np.random.default_rng(self.s.seed)
+        self.meas_ax = 0.0
+        self.meas_ay = 0.0
+        self.fault = False
+        self.max_cross_track_m = 0.0
+        self.engaged = False
+
+    # -- frames in ------------------------------------------------------------------------------
+    def on_frame(self, frame_id: int, data: bytes | bytearray) -> None:
+        """Use one frame from the suite (bad CRC / DLC / counter: counted, ignored)."""
+        self.rx_counts['frames'] += 1
+        try:
+            name, v, counter = self.codec.decode(frame_id, data)
+        except UnknownFrameError:
+            self.rx_counts['ignored'] += 1
+            return
+        except FrameError as e:
+            key = f'{e.kind}_errors'
+            self.rx_counts[key if key in self.rx_counts else 'other_errors'] += 1
+            return
+        if not name.startswith('R2T_') or name == 'R2T_Keypad':
+            self.rx_counts['ignored'] += 1
+            return
+        last = self._last_counter.get(name)
+        self._last_counter[name] = counter
+        if last is not None and counter == last:
+            self.rx_counts['counter_errors'] += 1
+            return
+        if name == 'R2T_Command':
+            self.engage_request = bool(v['EngageRequest'])
+            self.stop_request = bool(v['StopRequest'])
+            self.stop_reason = int(v['StopReason'])
+            self._cmd_time = self.t
+        elif name == 'R2T_PathPos':
+            pt = self.path.setdefault(int(v['PointIndex']), PathPoint())
+            pt.x, pt.y = v['PosX'], v['PosY']
+        elif name == 'R2T_PathVel':
+            pt = self.path.setdefault(int(v['PointIndex']), PathPoint())
+            pt.heading, pt.speed, pt.stop = v['Heading'], v['Speed'], bool(v['StopPoint'])
+
+    # -- follower -------------------------------------------------------------------------------
+    def _follow(self) -> tuple[float, float]:
+        """Return (steering command [rad], speed target [m/s])."""
+        x, y, psi, v = self.x[IX], self.x[IY], self.x[IPSI], max(self.x[IVX], 0.0)
+        pts = self.path
+        cmd_fresh = self.t - self._cmd_time <= self.s.command_timeout_s
+        drive = self.engage_request and not self.stop_request and cmd_fresh
+        self.engaged = drive
+        if not pts:
+            return self.x[IDELTA], 0.0
+        # nearest complete point, searched forward from the current index
+        best, best_d = self.follow_index, math.inf
+        for i in range(max(0, self.follow_index - 5), self.follow_index + 40):
+            pt = pts.get(i)
+            if pt is None or not pt.complete:
+                continue
+            d = (pt.x - x) ** 2 + (pt.y - y) ** 2
+            if d < best_d:
+                best, best_d = i, d
+        if not math.isfinite(best_d):
+            self.fault = True
+            return self.x[IDELTA], 0.0
+        self.follow_index = best
+        if drive:
+            self.max_cross_track_m = max(self.max_cross_track_m, math.sqrt(best_d))
+        ld = self.s.lookahead_min_m + self.s.lookahead_time_s * v
+        target, i = None, best
+        while True:
+            pt = pts.get(i)
+            if pt is None or not pt.complete:
+                break
+            target = pt
+            if (pt.x - x) ** 2 + (pt.y - y) ** 2 >= ld * ld:
+                break
+            i += 1
+        end_of_path = pts.get(best + 1) is None
+        self.fault = end_of_path and drive
+        dx, dy = target.x - x, target.y - y
+        alpha = math.atan2(dy, dx) - psi
+        dist = max(math.hypot(dx, dy), 1e-3)
+        delta = math.atan2(2.0 * self.p.wheelbase_m * math.sin(alpha), dist)
+        ref = pts[best]
+        ahead = pts.get(best + 3, ref)
+        v_ref = ahead.speed if ahead.complete else ref.speed
+        if not drive or end_of_path:
+            return delta, 0.0
+        if ref.stop or (ahead.complete and ahead.stop and ahead.speed < self.s.min_speed_mps):
+            return delta, 0.0  # the plan's standstill
+        return delta, max(v_ref, self.s.min_speed_mps)
+
+    # -- dynamics -------------------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance the vehicle by one step of ``1 / rate_hz``."""
+        s, p, dt, x = self.s, self.p, self.dt, self.x
+        delta_cmd, v_ref = self._follow()
+        delta_cmd = float(np.clip(delta_cmd, -s.steer_max_rad, s.steer_max_rad))
+        v = x[IVX]
+        if v_ref <= 0.0:
+            ax_cmd = -min(s.stop_decel_mps2, v / dt) if self.stop_request or not self.engaged \
+                else -min(s.stop_decel_mps2, max(v, 0.0) / dt)
+            if v <= 0.05:
+                ax_cmd = 0.0
+        else:
+            ax_cmd = s.speed_gain_1ps * (v_ref - v)
+        ax_cmd = float(np.clip(ax_cmd, s.ax_min_mps2, s.ax_max_mps2))
+        dax = float(np.clip((ax_cmd - x[IAX]) / dt, -s.jerk_max_mps3, s.jerk_max_mps3))
+        ddelta = float(np.clip((delta_cmd - x[IDELTA]) / dt, -s.steer_rate_max_radps,
+                               s.steer_rate_max_radps))
+        u = np.array([ddelta, dax])
+        if v >= s.dynamic_min_speed_mps:
+            rhs = bicycle_rhs(x, u, p)
+            self.meas_ax = float(rhs[IVX] - x[IVY] * x[IR])
+            self.meas_ay = float(rhs[IVY] + x[IVX] * x[IR])
+            self.x = rk4_step(x, u, p, dt, substeps=self.substeps)
+        else:
+            nx = x.copy()
+            nx[IDELTA] = x[IDELTA] + ddelta * dt
+            nx[IAX] = x[IAX] + dax * dt
+            if v <= 0.0 and nx[IAX] < 0:
+                nx[IAX] = 0.0
+            r = max(v, 0.0) * math.tan(x[IDELTA]) / p.wheelbase_m
+            nx[IX] = x[IX] + v * math.cos(x[IPSI]) * dt
+            nx[IY] = x[IY] + v * math.sin(x[IPSI]) * dt
+            nx[IPSI] = x[IPSI] + r * dt
+            nx[IVX] = max(0.0, v + x[IAX] * dt)
+            nx[IVY] = p.lr_m * r
+            nx[IR] = r
+            self.meas_ax = float(x[IAX]) if v > 0 or x[IAX] > 0 else 0.0
+            self.meas_ay = float(v * r)
+            self.x = nx
+        self.t += dt
+
+    # -- frames out -----------------------------------------------------------------------------
+    def _encode(self, name: str, sig: dict[str, float]) -> tuple[int, bytes]:
+        c = self._tx_counter.get(name, 0)
+        self._tx_counter[name] = (c + 1) % 16
+        m = self.codec.message(name)
+        clipped = {}
+        for k, val in sig.items():
+            s = m.get_signal_by_name(k)
+            clipped[k] = float(np.clip(val, s.minimum, s.maximum))
+        return m.frame_id, self.codec.encode(name, clipped, counter=c)
+
+    def frames(self) -> list[tuple[int, bytes]]:
+        """Return this step's vehicle-bus frames: speed, rates, pose, then accel (trigger)."""
+        x, s, n = self.x, self.s, self._rng.normal
+        v = float(x[IVX])
+        return [
+            self._encode('VEH_Speed', {
+                'Speed': max(0.0, v + n(0, s.noise_speed_mps)) if v > 0.01 else 0.0,
+                'SteeringAngle': float(x[IDELTA]), 'FollowIndex': self.follow_index,
+                'Engaged': int(self.engaged), 'Standstill': int(v < 0.05),
+                'StopActive': int(self.stop_request), 'FollowerFault': int(self.fault)}),
+            self._encode('VEH_Rates', {
+                'RollRate': n(0, s.noise_rate_radps), 'PitchRate': n(0, s.noise_rate_radps),
+                'YawRate': float(x[IR]) + n(0, s.noise_rate_radps)}),
+            self._encode('VEH_Pose', {
+                'PosX': float(x[IX]) + n(0, s.noise_pos_m),
+                'PosY': float(x[IY]) + n(0, s.noise_pos_m),
+                'Heading': _wrap(float(x[IPSI]) + n(0, s.noise_heading_rad))}),
+            self._encode('VEH_Accel', {
+                'AccelX': self.meas_ax + n(0, s.noise_accel_mps2),
+                'AccelY': self.meas_ay + n(0, s.noise_accel_mps2),
+                'AccelZ': n(0, s.noise_accel_mps2)}),
+        ]
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
