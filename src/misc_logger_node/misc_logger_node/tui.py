@@ -80,6 +80,9 @@ def render(session: MiscSession, width: int = 80, n_notices: int = 6,
         s = session.end_event.summary
         lines.append((f'MISC_max {s.misc_max if s.misc_max is not None else "-"}   time to '
                       f'MISC_max {_mmss(s.time_to_misc_max_s)}   NDRT {s.ndrt_count}', 'bold'))
+        series = ' '.join('-' if m.value is None else str(m.value)
+                          for m in session.end_event.series)
+        lines.append((f'per minute: {series}'[:width], None))
     else:
         lines.append(('', None))
     lines.append((rule, 'dim'))

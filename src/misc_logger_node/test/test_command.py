@@ -1,0 +1,62 @@
+"""``road2track misc summary``: series and summary from event logs, crash recovery."""
+
+import json
+
+import pytest
+
+from misc_logger_node.output import RunRecorder
+from misc_logger_node.session import FakeClock, LoggerSettings, MiscSession, SessionMeta
+
+cli = pytest.importorskip('road2track.cli')
+
+
+def make_run(folder, run_id, answers, end_with=None):
+    rec = RunRecorder(folder, LoggerSettings())
+    rec.bind(SessionMeta('P11', 'on-road', 2, 600.0, run_id=run_id))
+    clock = FakeClock()
+    s = MiscSession(rec.meta, LoggerSettings(), clock, sinks=[rec])
+    s.start()
+    for k, v in answers:
+        while s.run_time() < 60.0 * k + 2.0:
+            clock.advance(1.0)
+            s.tick()
+        s.submit(v, 'keypad')
+    if end_with == 'stop':
+        s.stop()
+    rec.close()
+    return folder / f'{run_id}_events.jsonl'
+
+
+def test_summary_of_a_crashed_run_and_write_its_files(tmp_path, capsys):
+    log = make_run(tmp_path, 'crashed', [(0, 0), (1, 1), (3, 2)])
+    assert cli.main(['misc', 'summary', str(log), '--series']) == 0
+    out = capsys.readouterr().out
+    assert 'crashed: P11 on-road session 2: incomplete (shutdown)' in out
+    assert 'MISC_max 2 at 182 s' in out and '3/4 prompts answered' in out
+    assert '0 1 1 2 2 2 2 2 2 2 2' in out
+    assert cli.main(['misc', 'summary', str(tmp_path), '--write']) == 0
+    doc = json.loads((tmp_path / 'crashed_summary.json').read_text())
+    assert doc['rebuilt_from'] == 'crashed_events.jsonl'
+    assert doc['summary']['outcome'] == 'incomplete'
+    assert (tmp_path / 'crashed_misc.csv').read_text().count('\n') == 12
+    # a second --write never overwrites
+    assert cli.main(['misc', 'summary', str(log), '--write']) == 0
+    assert 'exist already' in capsys.readouterr().err
+
+
+def test_summary_json_of_a_stopped_run(tmp_path, capsys):
+    make_run(tmp_path, 'stopped', [(0, 1), (1, 4)], end_with='stop')
+    assert cli.main(['misc', 'summary', str(tmp_path), '--json']) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc['summary']['outcome'] == 'terminated' and doc['summary']['misc_max'] == 4
+    assert [m['misc'] for m in doc['series']] == [1, 4] + [4] * 9
+    assert doc['series'][2]['source'] == 'filled'
+
+
+def test_summary_of_bad_input(tmp_path, capsys):
+    assert cli.main(['misc', 'summary', str(tmp_path / 'nope.jsonl')]) == 2
+    assert 'no such file' in capsys.readouterr().err
+    bad = tmp_path / 'x_events.jsonl'
+    bad.write_text('{"kind": "notice"}\n')
+    assert cli.main(['misc', 'summary', str(bad)]) == 1
+    assert 'expected an event log with a start event' in capsys.readouterr().err
