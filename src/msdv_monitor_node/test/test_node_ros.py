@@ -1,4 +1,4 @@
-"""The monitor as a process over DDS: a known sine in, the MSDV |Wf| predicts out; reset; errors."""
+"""The monitor as a process over DDS: a known sine in, the predicted MSDV out; reset; errors."""
 
 import math
 import os
@@ -66,11 +66,12 @@ def vehicle_state(t, ax, ay, yaw):
 
 def test_sine_msdv_reset_and_diagnostics(ros):
     from diagnostic_msgs.msg import DiagnosticArray
+    from std_srvs.srv import Trigger
+
     from motion_sickness import weighting as W
     from motion_sickness.msdv import compute_msdv
     from road2track_interfaces.msg import MsdvState, VehicleState
     from road2track_ros import names, qos
-    from std_srvs.srv import Trigger
 
     proc = start('axes:=["x", "y", "yaw"]', 'publish.rate_hz:=5.0', 'k.y:=2.0')
     try:
@@ -137,6 +138,7 @@ def test_sine_msdv_reset_and_diagnostics(ros):
 
 def test_wrong_input_rate_is_an_error_in_diagnostics(ros):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
     from road2track_interfaces.msg import MsdvState, VehicleState
     from road2track_ros import names, qos
 
