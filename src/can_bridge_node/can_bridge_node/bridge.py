@@ -218,6 +218,35 @@ class BridgeCore:
     def __exit__(self, *exc: Any) -> None:
         self.close()
 
+    def attach(self, bus: can.BusABC) -> None:
+        """Use an already open bus and drive reception with :meth:`poll` (no thread).
+
+        For lock-step simulations, replays and benchmarks: together with ``tick(now)`` the
+        whole bridge then runs on the caller's clock.
+        """
+        with self._tx_lock:
+            self._bus = bus
+            self._broken = False
+            self._connected = True
+        self.counts['connects'] += 1
+
+    def poll(self, now: float | None = None, max_frames: int = 100000) -> int:
+        """Handle every frame waiting on an attached bus, then supervise timeouts.
+
+        :param now: the caller's monotonic time [s] (default ``time.monotonic()``).
+        :returns: number of frames handled.
+        """
+        now = time.monotonic() if now is None else now
+        n = 0
+        while n < max_frames:
+            msg = self._bus.recv(0.0)
+            if msg is None:
+                break
+            self._handle(msg, now)
+            n += 1
+        self._supervise(now)
+        return n
+
     @property
     def connected(self) -> bool:
         """True while the bus is open and working."""

@@ -3,7 +3,9 @@
 :class:`BusDecoder` is fed every received frame.  Frames of messages the mapping does not list
 are counted as ignored without decoding (a production bus carries many).  A listed message is
 checked — DLC, CRC, signal ranges (:meth:`Codec.decode`), then its alive counter — and a frame
-that fails any check is counted by kind and never used.  Each accepted frame of the trigger
+that fails any check is counted by kind and never used.  After start-up, a timeout or a
+counter error a message's counter is resynchronised: its first frame only seeds the counter,
+the next one in sequence is used.  Each accepted frame of the trigger
 message produces one :class:`DecodedState` stamped with that frame's time stamp, combining the
 latest accepted values of the other listed messages if they are fresh (else those fields are
 NaN and counted as stale).  Timeouts are supervised on the receiver's monotonic clock.
@@ -41,6 +43,7 @@ COUNT_KEYS = {
     'range_errors': 'frames with a signal outside its DBC range',
     'decode_errors': 'frames cantools could not decode',
     'frames_lost': 'frames missing between accepted alive-counter values',
+    'resync_frames': 'frames used only to (re)synchronise the alive counter',
     'error_frames': 'CAN error frames',
     'bus_off': 'error frames reporting bus-off',
     'states': 'vehicle states produced',
@@ -86,6 +89,7 @@ class _MsgState:
     rx_time: float = -math.inf
     timed_out: bool = False
     seen: bool = False
+    synced: bool = False
 
 
 class BusDecoder:
@@ -154,16 +158,27 @@ class BusDecoder:
             return None
         st = self._msgs[name]
         step = 1
-        if counter is not None and st.counter is not None and not st.timed_out:
+        if counter is not None:
             mod = self.codec.counter_modulo(name)
-            step = (counter - st.counter) % mod
-            if step == 0 or step > self.mapping.messages[name].protection.max_counter_jump:
-                c['counter_errors'] += 1
-                self.last_error = (f'{name}: alive counter {st.counter} -> {counter} '
-                                   f'({"repeated" if step == 0 else f"jump of {step}"})')
-                st.counter = counter  # resynchronise on the next consecutive frame
-                return None
-            c['frames_lost'] += step - 1
+            if not st.synced:
+                # (re)synchronisation after start, a timeout or a counter error: a frame is
+                # accepted only once it follows its predecessor by exactly one step, so a
+                # sender with a frozen counter never gets a frame through
+                if st.counter is None or (counter - st.counter) % mod != 1:
+                    st.counter = counter
+                    c['resync_frames'] += 1
+                    return None
+                st.synced = True
+            else:
+                step = (counter - st.counter) % mod
+                if step == 0 or step > self.mapping.messages[name].protection.max_counter_jump:
+                    c['counter_errors'] += 1
+                    self.last_error = (f'{name}: alive counter {st.counter} -> {counter} '
+                                       f'({"repeated" if step == 0 else f"jump of {step}"})')
+                    st.counter = counter
+                    st.synced = False
+                    return None
+                c['frames_lost'] += step - 1
         st.counter = counter
         st.signals = signals
         st.stamp_s = stamp_s
@@ -234,6 +249,7 @@ class BusDecoder:
             ref = st.rx_time if st.seen else self._epoch
             if now - ref > self.mapping.messages[name].timeout_s:
                 st.timed_out = True
+                st.synced = False
                 self.counts['timeouts'] += 1
                 out.append(name)
         return out
@@ -245,6 +261,7 @@ class BusDecoder:
             st.seen = False
             st.timed_out = False
             st.counter = None
+            st.synced = False
 
     def timed_out(self) -> list[str]:
         """Return the listed messages currently timed out."""

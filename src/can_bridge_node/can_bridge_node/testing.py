@@ -1,0 +1,71 @@
+"""Small helpers for tests, benchmarks and demos: synthetic plans inside the track."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from can_bridge_node.plan import PlanData
+
+
+def _sha(cols: dict, stop: np.ndarray) -> str:
+    try:
+        from mpc_planner_node.plan_io import points_sha256
+    except ImportError:  # pragma: no cover - plan_io ships with the suite
+        import hashlib
+
+        return hashlib.sha256(np.concatenate([*cols.values(), stop]).tobytes()).hexdigest()
+    return points_sha256(*cols.values(), stop)
+
+
+def circle_plan(n: int = 600, ts_s: float = 0.1, v_mps: float = 3.0, cx_m: float = 60.0,
+                cy_m: float = 40.0, radius_m: float = 20.0, plan_id: str = 'circle',
+                stop_at: tuple[int, int] | None = None) -> PlanData:
+    """Return a counter-clockwise circle plan starting at its lowest point heading +X.
+
+    :param stop_at: ``(first, last)`` indices of a standstill (speed 0, ``stop`` true).
+    """
+    t = np.arange(n) * ts_s
+    v = np.full(n, float(v_mps))
+    if stop_at is not None:
+        a, b = stop_at
+        v[a:b + 1] = 0.0
+    s = np.concatenate([[0.0], np.cumsum(v[:-1] * ts_s)])
+    th = s / radius_m - math.pi / 2
+    cols = {
+        't_s': t, 'x_m': cx_m + radius_m * np.cos(th), 'y_m': cy_m + radius_m * np.sin(th),
+        'psi_rad': th + math.pi / 2, 'v_mps': v, 'ax_mps2': np.zeros(n),
+        'ay_mps2': v ** 2 / radius_m, 'curvature_1pm': np.full(n, 1.0 / radius_m)}
+    stop = v == 0.0
+    return PlanData(plan_id=plan_id, sha256=_sha(cols, stop), ts_s=ts_s, stop=stop, **cols)
+
+
+def with_changes(plan: PlanData, **cols: np.ndarray) -> PlanData:
+    """Return a copy of ``plan`` with some columns replaced and a matching SHA-256."""
+    d = {k: getattr(plan, k) for k in ('t_s', 'x_m', 'y_m', 'psi_rad', 'v_mps', 'ax_mps2',
+                                       'ay_mps2', 'curvature_1pm')}
+    d.update({k: v for k, v in cols.items() if k != 'stop'})
+    stop = cols.get('stop', plan.stop)
+    return PlanData(plan_id=plan.plan_id, sha256=_sha(d, stop), ts_s=plan.ts_s, stop=stop, **d)
+
+
+class FakePoint:
+    """A ``PlanPoint`` look-alike (for :func:`plan_from_msg` without ROS)."""
+
+    def __init__(self, **kw: float) -> None:
+        self.__dict__.update(kw)
+
+
+class FakePlanMsg:
+    """A ``Plan`` message look-alike built from :class:`PlanData`."""
+
+    def __init__(self, plan: PlanData, sha256: str | None = None) -> None:
+        self.plan_id = plan.plan_id
+        self.sha256 = plan.sha256 if sha256 is None else sha256
+        self.ts_s = plan.ts_s
+        self.points = [FakePoint(t_s=plan.t_s[i], x_m=plan.x_m[i], y_m=plan.y_m[i],
+                                 psi_rad=plan.psi_rad[i], v_mps=plan.v_mps[i],
+                                 ax_mps2=plan.ax_mps2[i], ay_mps2=plan.ay_mps2[i],
+                                 curvature_1pm=plan.curvature_1pm[i], stop=bool(plan.stop[i]))
+                       for i in range(len(plan))]

@@ -1,0 +1,280 @@
+"""The bridge core in lock-step with the simulated vehicle on a virtual bus (no ROS, no thread).
+
+Time is simulated: every 20 ms the vehicle steps and sends its 50 Hz frames, every 50 ms the
+bridge ticks; frames travel through python-can virtual buses, so the loop is deterministic.
+"""
+
+import itertools
+
+import can
+import numpy as np
+import pytest
+
+from can_bridge_node.bridge import STOP_REASONS, BridgeCore, BridgeSettings, StreamSettings
+from can_bridge_node.codec import suite_codec
+from can_bridge_node.safety import SafetyLimits
+from can_bridge_node.testing import circle_plan, with_changes
+from vehicle_sim_node.sim import SimSettings, VehicleSim
+
+_ids = itertools.count()
+C = suite_codec()
+
+
+class Loop:
+    def __init__(self, plan=None, require_target=False, sim=None, **kw):
+        ch = f'bridge-test-{next(_ids)}'
+        self.car_bus = can.Bus(interface='virtual', channel=ch, ignore_config=True,
+                               preserve_timestamps=True)
+        self.core_bus = can.Bus(interface='virtual', channel=ch, ignore_config=True,
+                                preserve_timestamps=True)
+        self.plan = plan
+        self.events, self.stops = [], []
+        kw.setdefault('allow_unverified_plan', True)
+        self.core = BridgeCore(BridgeSettings(require_planner_target=require_target, **kw),
+                               on_event=lambda lvl, text: self.events.append((lvl, text)),
+                               on_stop=lambda r, text: self.stops.append(r))
+        self.core.sent_log = []
+        self.core.attach(self.core_bus)
+        if sim is None and plan is not None:
+            sim = SimSettings(x0_m=float(plan.x_m[0]), y0_m=float(plan.y_m[0]),
+                              psi0_rad=float(plan.psi_rad[0]))
+        self.sim = VehicleSim(sim or SimSettings())
+        self.t = 0.0
+        self.k = 0
+        self.silent = False
+        self.corrupt = None
+        self.states = []
+        self.core.on_state = self.states.append
+        self.speeds = []
+
+    def run(self, seconds, target=None):
+        for _ in range(int(round(seconds * 50))):
+            self.k += 1
+            self.t = self.k * 0.02
+            for m in iter(lambda: self.car_bus.recv(0.0), None):
+                self.sim.on_frame(m.arbitration_id, m.data)
+            self.sim.step()
+            self.speeds.append(self.sim.x[2])
+            if not self.silent:
+                for fid, data in self.sim.frames():
+                    if self.corrupt is not None:
+                        data = self.corrupt(fid, data)
+                    self.car_bus.send(can.Message(arbitration_id=fid, data=data,
+                                                  is_extended_id=False, timestamp=self.t))
+            self.core.poll(self.t)
+            if target is not None:
+                self.core.on_target(target(self.t), self.t)
+            if self.k % 2 == 0 and self.k % 5 in (0, 2):   # ~20 Hz: at 40 ms / 60 ms steps
+                self.core.tick(self.t)
+        return self
+
+    def sent(self, name):
+        fid = C.message(name).frame_id
+        return [C.decode(f, d)[1] for f, d in self.core.sent_log if f == fid]
+
+    def close(self):
+        self.core.close()
+        self.car_bus.shutdown()
+
+
+@pytest.fixture()
+def loop_factory():
+    loops = []
+
+    def make(*a, **kw):
+        loops.append(Loop(*a, **kw))
+        return loops[-1]
+
+    yield make
+    for lp in loops:
+        lp.close()
+
+
+def test_closed_loop_follows_the_plan_inside_the_track(loop_factory):
+    plan = circle_plan(n=400, v_mps=3.0)
+    lp = loop_factory(plan)
+    assert lp.core.offer_plan(plan)[0]
+    lp.run(25.0)
+    sim = lp.sim
+    assert lp.core.state == 'streaming' and lp.core.engaged
+    assert lp.core.progress > 150                      # ~20 s of plan driven
+    assert sim.max_cross_track_m < 0.6
+    x, y = sim.x[0], sim.x[1]
+    assert 0 < x < 175 and 0 < y < 70
+    v = np.array(lp.speeds[200:])                      # after the start from standstill
+    assert v.min() >= 1.0 and abs(np.median(v) - 3.0) < 0.2
+    # the follower got every point of the window before it needed it
+    assert max(sim.path) >= lp.core.progress + 60
+    # the decoded states are the simulated vehicle (within the sensor noise)
+    st = lp.states[-1]
+    assert st.values['x_m'] == pytest.approx(sim.x[0], abs=0.2)
+    assert st.values['speed_mps'] == pytest.approx(sim.x[2], abs=0.1)
+    assert st.values['ay_mps2'] == pytest.approx(9.0 / 20.0, abs=0.25)
+    assert lp.core.decoder.counts['crc_errors'] == 0
+
+
+def test_window_streams_ahead_of_progress_with_refresh(loop_factory):
+    plan = circle_plan(n=400, ts_s=0.1)
+    lp = loop_factory(plan, stream=StreamSettings(lookahead_s=3.0, max_new_points_per_tick=10,
+                                                  refresh_points_per_tick=2))
+    lp.core.offer_plan(plan)
+    lp.run(6.0)
+    pos = lp.sent('R2T_PathPos')
+    vel = lp.sent('R2T_PathVel')
+    idx = [int(p['PointIndex']) for p in pos]
+    assert idx == [int(v['PointIndex']) for v in vel]          # both halves of every point
+    cmd = lp.sent('R2T_Command')[-1]
+    prog, end = int(cmd['ProgressIndex']), int(cmd['WindowEndIndex'])
+    assert end == prog + 30                                    # 3 s at 0.1 s
+    assert max(idx) == end and min(idx[-4:]) >= prog            # nothing behind is sent
+    i = idx.index(42)
+    assert pos[i]['PosX'] == pytest.approx(plan.x_m[42], abs=0.003)
+    assert vel[i]['Heading'] == pytest.approx(plan.psi_rad[42], abs=1e-4)
+    assert len(idx) > len(set(idx))                            # refreshed points re-sent
+    # every sent frame carries a running alive counter and a valid CRC (C.decode checked it)
+    counters = [C.decode(f, d)[2] for f, d in lp.core.sent_log if f == 0x210]
+    assert all((b - a) % 16 == 1 for a, b in zip(counters, counters[1:], strict=False))
+
+
+def test_plan_with_wrong_hash_is_rejected_counted_and_reported(loop_factory):
+    plan = circle_plan()
+    other = with_changes(plan, v_mps=plan.v_mps * 0.9)
+    lp = loop_factory(plan, allow_unverified_plan=False, expected_sha256=plan.sha256)
+    ok, why = lp.core.offer_plan(other)
+    assert not ok and 'expected' in why
+    assert lp.core.counts['plans_rejected'] == 1 and lp.core.plan is None
+    diag = {d.name: d for d in lp.core.diagnostics()}['can_bridge: plan stream']
+    assert diag.level == 1 and diag.values['plans_rejected'] == '1'
+    assert 'SHA-256' in diag.values['last_rejection']
+    lp.run(1.0)
+    assert lp.sent('R2T_PathPos') == []                       # nothing streamed
+    assert lp.core.offer_plan(plan)[0]                        # the expected one is accepted
+    # a message whose sha256 field lies about its points is caught too
+    forged = with_changes(plan, x_m=plan.x_m + 1.0)
+    object.__setattr__(forged, 'sha256', plan.sha256)
+    lp2 = loop_factory(plan, allow_unverified_plan=False, expected_sha256=plan.sha256)
+    ok, why = lp2.core.offer_plan(forged)
+    assert not ok and 'does not match its points' in why
+
+
+def test_without_expected_hash_nothing_is_streamed_by_default(loop_factory):
+    plan = circle_plan()
+    lp = loop_factory(plan, allow_unverified_plan=False)
+    ok, why = lp.core.offer_plan(plan)
+    assert not ok and 'plan.expected_sha256' in why
+
+
+def test_point_beyond_track_is_never_sent_and_stops_the_vehicle(loop_factory):
+    plan = circle_plan(n=400)
+    x = plan.x_m.copy()
+    x[120] = 176.0                                            # off the 175 m track
+    bad = with_changes(plan, x_m=x)
+    lp = loop_factory(bad)
+    ok, why = lp.core.offer_plan(bad)                         # refused up front
+    assert not ok and 'X = 176.000' in why
+    # a plan that is fine against its own limits but not the bridge's, checked frame by frame
+    lp2 = loop_factory(plan, safety=SafetyLimits(max_speed_mps=2.5))
+    ok, why = lp2.core.offer_plan(plan)
+    assert not ok and 'speed 3.000 m/s' in why
+
+
+def test_frame_check_stops_instead_of_sending(loop_factory):
+    plan = circle_plan(n=400)
+    lp = loop_factory(plan)
+    lp.core.offer_plan(plan)
+    lp.run(2.0)
+    # the limits tighten under the running stream (e.g. a bug elsewhere): next frame refused
+    object.__setattr__(lp.core.settings, 'safety', SafetyLimits(max_speed_mps=2.0))
+    n_pos = len(lp.sent('R2T_PathPos'))
+    lp.run(1.0)
+    assert lp.core.stop_reason == 'safety_limit' and lp.stops == ['safety_limit']
+    assert len(lp.sent('R2T_PathPos')) == n_pos               # no further path frame
+    cmds = lp.sent('R2T_Command')
+    assert cmds[-1]['StopRequest'] == 1 and cmds[-1]['SpeedRequest'] == 0
+    assert all(c['SpeedRequest'] <= 2.0 + 1e-9 for c in cmds[-10:])
+
+
+def test_abort_latches_a_stop_request_and_the_vehicle_stops(loop_factory):
+    plan = circle_plan(n=600)
+    lp = loop_factory(plan)
+    lp.core.offer_plan(plan)
+    lp.run(6.0)
+    assert lp.sim.x[2] > 2.5
+    lp.core.on_abort('MISC 6 reached')
+    lp.run(3.0)
+    cmd = lp.sent('R2T_Command')[-1]
+    assert cmd['StopRequest'] == 1 and cmd['EngageRequest'] == 0
+    assert cmd['StopReason'] == STOP_REASONS['abort']
+    assert lp.sim.x[2] < 0.05 and lp.stops == []              # an abort is not echoed
+    lp.run(1.0)
+    assert lp.core.stop_reason == 'abort'                     # latched until rearm
+    lp.core.rearm()
+    lp.run(1.0)
+    assert lp.sent('R2T_Command')[-1]['EngageRequest'] == 1
+
+
+def test_planner_target_arms_and_its_loss_stops(loop_factory):
+    plan = circle_plan(n=600)
+    lp = loop_factory(plan, require_target=True)
+    lp.core.offer_plan(plan)
+    lp.run(1.0)
+    assert not lp.core.engaged                                # no plan/target yet
+    lp.run(4.0, target=lambda t: int(t * 10) % 600)
+    assert lp.core.engaged
+    lp.run(1.0)                                               # the planner went quiet
+    assert lp.core.stop_reason == 'plan_lost' and lp.stops == ['plan_lost']
+    assert lp.sent('R2T_Command')[-1]['StopReason'] == STOP_REASONS['plan_lost']
+
+
+def test_silent_bus_gives_diagnostic_and_stop_request(loop_factory):
+    plan = circle_plan(n=600)
+    lp = loop_factory(plan)
+    lp.core.offer_plan(plan)
+    lp.run(4.0)
+    lp.silent = True
+    lp.run(1.0)
+    assert lp.core.stop_reason == 'bus_lost' and lp.stops == ['bus_lost']
+    diags = {d.name: d for d in lp.core.diagnostics()}
+    assert diags['can_bridge: bus'].level == 2 and 'silent' in diags['can_bridge: bus'].message
+    assert diags['can_bridge: vehicle state'].level == 2
+    assert any('silent' in t for _, t in lp.events)
+    assert lp.sent('R2T_Command')[-1]['StopRequest'] == 1
+    lp.run(3.0)
+    assert lp.sim.x[2] < 0.05                                 # the vehicle heard it and stopped
+
+
+@pytest.mark.parametrize('fault, counter_key', [
+    (lambda fid, d: bytes([d[0] ^ 0x5A]) + d[1:], 'crc_errors'),
+    (lambda fid, d: d[:6], 'dlc_errors'),
+    (lambda fid, d: d[:1] + bytes([d[1] & 0xF0]) + d[2:], 'counter_errors'),  # frozen counter
+])
+def test_corrupted_frames_are_counted_and_persistent_corruption_stops(loop_factory, fault,
+                                                                      counter_key):
+    plan = circle_plan(n=600)
+    lp = loop_factory(plan)
+    lp.core.offer_plan(plan)
+    lp.run(4.0)
+    n_states = len(lp.states)
+    if counter_key == 'counter_errors':
+        # a frozen counter must keep a valid CRC: recompute it like a faulty ECU would
+        from can_bridge_node.crc import frame_crc
+
+        def fault(fid, d, _f=fault):  # noqa: F811
+            d = bytearray(_f(fid, d))
+            d[0] = frame_crc(d, 0, d[1] & 0x0F, [fid & 0xFF])
+            return bytes(d)
+    # one corrupted trigger frame: counted, reported, no stop
+    lp.corrupt = lambda fid, d: fault(fid, d) if fid == 0x300 and lp.k == 201 else d
+    lp.run(0.2)
+    assert lp.core.decoder.counts[counter_key] >= 1
+    assert lp.core.stop_reason == 'none'
+    diag = {d.name: d for d in lp.core.diagnostics()}['can_bridge: vehicle state']
+    assert diag.level == 1 and counter_key in diag.message
+    # every frame corrupted: no state comes through, the vehicle state times out -> stop
+    lp.corrupt = fault
+    before = len(lp.states)
+    lp.run(1.0)
+    assert len(lp.states) - before <= 1                       # malformed frames give no state
+    assert lp.core.stop_reason == 'bus_lost' and lp.stops == ['bus_lost']
+    assert 'VEH_Accel' in lp.core.stop_text
+    assert n_states > 150
