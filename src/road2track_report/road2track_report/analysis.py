@@ -399,23 +399,24 @@ def _event_window(prepared: dict[tuple[str, str], Prepared], generated: Prepared
     align_rows = [{'case': 'on-road', 'method': 'reference', 'shift_s': 0.0,
                    'reference_departure_s': anchor, 'departure_s': anchor,
                    'detail': f'reference: departure at {anchor:.1f} s of {example} on-road'}]
-    cases = [('on-road', ref, sig.Alignment(0.0, 'reference', anchor, anchor, ''))]
+    cases = [('on-road', ref, [sig.Alignment(0.0, 'reference', anchor, anchor, '')])]
     others = [('test-track', prepared.get((example, 'test-track'))), ('generated', generated)]
     for name, p in others:
         if p is None:
             continue
-        al = sig.align_on_standstills(ref.t, ref.proc['y'], ref.stops, anchor, p.t,
-                                      p.proc.get('y', np.zeros_like(p.t)), p.stops,
-                                      settings.event_duration_s, settings.max_offset_s,
-                                      settings.snap_s)
-        cases.append((name, p, al))
-        align_rows.append({'case': name, 'method': al.method, 'shift_s': al.shift_s,
-                           'reference_departure_s': al.reference_departure_s,
-                           'departure_s': al.departure_s, 'detail': al.detail})
-    for name, p, al in cases:
+        als = sig.align_piecewise(ref.t, ref.proc['y'], ref.stops, anchor, p.t,
+                                  p.proc.get('y', np.zeros_like(p.t)), p.stops,
+                                  float(t_hi - anchor), settings.max_offset_s, settings.snap_s)
+        cases.append((name, p, als))
+        for al in als:
+            align_rows.append({'case': name, 'method': al.method, 'shift_s': al.shift_s,
+                               'reference_departure_s': al.reference_departure_s,
+                               'departure_s': al.departure_s, 'detail': al.detail})
+    for name, p, als in cases:
+        shift = sig.shift_at(grid, als)
         for axis, label in (('x', 'ax_mps2'), ('y', 'ay_mps2'), ('yaw', 'yaw_rate_radps')):
             if axis in p.proc:
-                data[f'{name}_{label}'] = np.interp(grid + al.shift_s, p.t, p.proc[axis],
+                data[f'{name}_{label}'] = np.interp(grid + shift, p.t, p.proc[axis],
                                                     left=np.nan, right=np.nan)
     return pd.DataFrame(data), pd.DataFrame(align_rows)
 

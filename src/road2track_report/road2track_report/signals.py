@@ -153,6 +153,8 @@ class Alignment:
     :param reference_departure_s: the reference's departure used (reference time), or NaN.
     :param departure_s: the signal's matching departure (its own time), or NaN.
     :param detail: one sentence for the report.
+    :param reference_stop_start_s: start of the reference standstill (the shift changes
+        linearly over the standstill, where the vehicle does not move), or NaN.
     """
 
     shift_s: float
@@ -160,6 +162,7 @@ class Alignment:
     reference_departure_s: float
     departure_s: float
     detail: str
+    reference_stop_start_s: float = float('nan')
 
 
 def xcorr_lag(t_ref: np.ndarray, x_ref: np.ndarray, t_other: np.ndarray, x_other: np.ndarray,
@@ -236,6 +239,64 @@ def align_on_standstills(ref_t: np.ndarray, ref_ay: np.ndarray,
     return Alignment(0.0, 'none', float(anchor_s), float('nan'),
                      'no common standstill and no lateral acceleration to correlate; '
                      'not shifted')
+
+
+def align_piecewise(ref_t: np.ndarray, ref_ay: np.ndarray, ref_stops: list[tuple[float, float]],
+                    anchor_s: float, other_t: np.ndarray, other_ay: np.ndarray,
+                    other_stops: list[tuple[float, float]], window_s: float,
+                    max_offset_s: float = 60.0, snap_s: float = 10.0) -> list[Alignment]:
+    """Synchronise on every standstill of the event window, one shift per departure.
+
+    The first shift comes from :func:`align_on_standstills` at ``anchor_s``; each later
+    reference departure within ``[anchor_s, anchor_s + window_s]`` is matched to the other
+    signal's departure nearest to it under the previous shift (within ``snap_s``), so delays
+    that accumulate along the run (the track holding standstills longer, traffic on the road)
+    are taken out at every stop.  A departure without a match keeps the previous shift
+    (method ``'carried'``).
+
+    :returns: one :class:`Alignment` per reference departure in the window, in time order.
+    """
+    first = align_on_standstills(ref_t, ref_ay, ref_stops, anchor_s, other_t, other_ay,
+                                 other_stops, window_s, max_offset_s, snap_s)
+    out = [first]
+    departures = np.array([end for _, end in other_stops], dtype=float)
+    shift = first.shift_s
+    for ref_start, ref_dep in ref_stops:
+        if ref_dep <= anchor_s + 1e-9 or ref_dep > anchor_s + window_s:
+            continue
+        guess = ref_dep + shift
+        j = int(np.argmin(np.abs(departures - guess))) if departures.size else -1
+        if j >= 0 and abs(departures[j] - guess) <= snap_s:
+            shift = float(departures[j] - ref_dep)
+            out.append(Alignment(shift, 'standstill', float(ref_dep), float(departures[j]),
+                                 f'departure at {departures[j]:.1f} s aligned on the reference '
+                                 f'departure at {ref_dep:.1f} s (shift {shift:+.1f} s)',
+                                 float(ref_start)))
+        else:
+            out.append(Alignment(shift, 'carried', float(ref_dep), float('nan'),
+                                 f'no departure within {snap_s:g} s of the reference departure '
+                                 f'at {ref_dep:.1f} s; previous shift {shift:+.1f} s kept',
+                                 float(ref_start)))
+    return out
+
+
+def shift_at(t_ref: np.ndarray, alignments: list[Alignment]) -> np.ndarray:
+    """The shift [s] at each reference time (the other signal's time is ``t_ref + shift``).
+
+    Before the first departure the first shift holds; at every later standstill the shift
+    moves linearly from the previous to the new value while the reference stands still, so the
+    mapping is continuous and the moving parts are shifted rigidly.
+    """
+    t_ref = np.asarray(t_ref, dtype=float)
+    knots_t = [alignments[0].reference_departure_s]
+    knots_s = [alignments[0].shift_s]
+    for al in alignments[1:]:
+        start = al.reference_stop_start_s
+        if not np.isfinite(start) or start <= knots_t[-1]:
+            start = max(knots_t[-1], al.reference_departure_s - 1e-6)
+        knots_t += [start, al.reference_departure_s]
+        knots_s += [knots_s[-1], al.shift_s]
+    return np.interp(t_ref, knots_t, knots_s)
 
 
 def pick_anchor(ref_stops: list[tuple[float, float]], event_start_s: float | None) -> float:
