@@ -7,6 +7,7 @@ turns its events into messages, beeps, log lines and the run's files.
 
 import os
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import rclpy
@@ -35,7 +36,6 @@ from road2track_interfaces.srv import SubmitMisc
 from road2track_ros import names, qos
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
-from road2track_ros.stamps import from_stamp
 
 PARAMS = [
     Param('session.participant_id', '', 'Participant id, e.g. P07 (required; must match '
@@ -162,7 +162,7 @@ class MiscLoggerNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
         self._session = MiscSession(meta, settings, sinks=[self._recorder, self._on_event])
         self._session_msg = SessionInfo(**meta.to_dict())
-        self._node_start_s = self.get_clock().now().nanoseconds * 1e-9
+        self._node_start_s = time.time()
         self.create_subscription(MiscRating, names.MISC_KEYPAD, self._on_keypad, qos.EVENTS)
         self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS)
         self.create_service(SubmitMisc, names.MISC_SUBMIT, self._on_submit)
@@ -280,18 +280,29 @@ class MiscLoggerNode(Node):
         if self._tick_count % max(1, int(self._tick_rate / 5)) == 0:
             self._redraw()
 
-    def _stale(self, stamp, what: str) -> bool:
-        """True (with a notice) if a message was stamped before this node started."""
-        t = from_stamp(stamp)
+    def _stale(self, info, what: str) -> bool:
+        """True (with a notice) if a message was published before this node started.
+
+        Keypad ratings and aborts are transient local: a new logger would otherwise be handed
+        the last run's messages. The DDS source time stamp (the publisher's clock when it
+        published; one clock on the vehicle PC) tells them apart.
+        """
+        src_ns = info.get('source_timestamp', 0) if isinstance(info, dict) else 0
+        t = src_ns * 1e-9
         if 0.0 < t < self._node_start_s - 1.0:
-            self._session.notice('warning', f'{what} stamped {self._node_start_s - t:.1f} s '
-                                             'before the logger started: ignored (a stale '
-                                             'message kept by a transient-local publisher)')
+            self._session.notice('warning', f'{what} published {self._node_start_s - t:.1f} s '
+                                            'before the logger started: ignored (a stale '
+                                            'message replayed by a transient-local publisher)')
             return True
         return False
 
-    def _on_keypad(self, msg: MiscRating) -> None:
-        if self._stale(msg.header.stamp, f'keypad MISC {msg.value}'):
+    def _on_keypad(self, msg: MiscRating, info: dict) -> None:
+        what = f'keypad MISC {msg.value}'
+        if msg.session.run_id and msg.session.run_id != self._session.meta.run_id:
+            self._session.notice('warning', f'{what} for another run ({msg.session.run_id}) '
+                                            'ignored')
+            return
+        if self._stale(info, what):
             return
         self._session.submit(int(msg.value), CHANNEL_KEYPAD)
 
@@ -313,7 +324,7 @@ class MiscLoggerNode(Node):
         response.accepted, response.message = self._session.submit(int(request.value), channel)
         return response
 
-    def _on_abort(self, msg: Abort) -> None:
+    def _on_abort(self, msg: Abort, info: dict) -> None:
         own = msg.session.run_id == self._session.meta.run_id and \
             msg.source in (Abort.SOURCE_MISC, Abort.SOURCE_STOP_KEY)
         if own:
@@ -323,7 +334,7 @@ class MiscLoggerNode(Node):
             self._session.notice('warning', f'abort from {sender} for another run '
                                              f'({msg.session.run_id}) ignored: {msg.reason}')
             return
-        if self._stale(msg.header.stamp, f'abort from {sender}'):
+        if self._stale(info, f'abort from {sender}'):
             return
         self._session.external_abort(sender, msg.reason)
 

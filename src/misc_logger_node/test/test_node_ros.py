@@ -21,16 +21,17 @@ def _spin_until(node, cond, timeout=20.0):
     return cond()
 
 
-@pytest.fixture
-def logger_process(tmp_path):
+def start_logger(out, run_id='ros-test', *extra):
     cmd = [sys.executable, '-m', 'misc_logger_node.node', '--ros-args',
            '-p', 'session.participant_id:=P42', '-p', 'session.condition:=test-track',
-           '-p', 'session.session_number:=2', '-p', 'session.run_id:=ros-test',
-           '-p', 'session.planned_duration_s:=600.0', '-p', f'output.dir:={tmp_path}',
-           '-p', 'ui.mode:=none', '-p', 'beep.mode:=none']
-    proc = subprocess.Popen(cmd, env=os.environ, stdout=subprocess.PIPE,
+           '-p', 'session.session_number:=2', '-p', f'session.run_id:={run_id}',
+           '-p', 'session.planned_duration_s:=600.0', '-p', f'output.dir:={out}',
+           '-p', 'ui.mode:=none', '-p', 'beep.mode:=none', *extra]
+    return subprocess.Popen(cmd, env=os.environ, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    yield proc, tmp_path
+
+
+def stop(proc):
     if proc.poll() is None:
         proc.terminate()
         try:
@@ -40,21 +41,32 @@ def logger_process(tmp_path):
             proc.wait()
 
 
-def test_service_rating_is_published_and_misc6_aborts(logger_process):
+@pytest.fixture
+def ros_node():
+    rclpy.init()
+    node = rclpy.create_node('misc_logger_test')
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
     from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, SessionInfo
     from road2track_interfaces.srv import SubmitMisc
     from road2track_ros import names, qos
 
-    proc, out = logger_process
-    rclpy.init()
+    node, out = ros_node, tmp_path
+    keypad = node.create_publisher(MiscRating, names.MISC_KEYPAD, qos.EVENTS)
+    # a keypad rating of an earlier run, kept by the transient-local publisher
+    keypad.publish(MiscRating(value=9, source=MiscRating.SOURCE_KEYPAD))
+    time.sleep(1.5)
+    proc = start_logger(out)
     try:
-        node = rclpy.create_node('misc_logger_test')
         ratings, aborts, prompts, sessions = [], [], [], []
         node.create_subscription(MiscRating, names.MISC_RATING, ratings.append, qos.EVENTS)
         node.create_subscription(Abort, names.ABORT, aborts.append, qos.EVENTS)
         node.create_subscription(MiscPrompt, names.MISC_PROMPT, prompts.append, qos.EVENTS)
         node.create_subscription(SessionInfo, names.SESSION, sessions.append, qos.LATCHED)
-        keypad = node.create_publisher(MiscRating, names.MISC_KEYPAD, qos.EVENTS)
         client = node.create_client(SubmitMisc, names.MISC_SUBMIT)
         assert client.wait_for_service(timeout_sec=30.0), 'misc/submit never appeared'
 
@@ -92,9 +104,8 @@ def test_service_rating_is_published_and_misc6_aborts(logger_process):
         assert [x.value for x in ratings] == [3, 4, 6]
         late = call(2)
         assert not late.accepted and 'ended' in late.message
-        node.destroy_node()
     finally:
-        rclpy.try_shutdown()
+        stop(proc)
 
     deadline = time.monotonic() + 10
     while not (out / 'ros-test_summary.json').exists() and time.monotonic() < deadline:
@@ -107,6 +118,29 @@ def test_service_rating_is_published_and_misc6_aborts(logger_process):
     assert {r['source'] for r in rows[1:]} == {'filled'}
     log = (out / 'ros-test_events.jsonl').read_text()
     assert 'expected an integer 0-10' in log and 'carried' in log
+    assert 'keypad MISC 9 published' in log and 'stale' in log
+
+
+def test_bridge_abort_ends_the_run_and_is_not_republished(ros_node, tmp_path):
+    from road2track_interfaces.msg import Abort, SessionInfo
+    from road2track_ros import names, qos
+
+    node = ros_node
+    aborts, sessions = [], []
+    node.create_subscription(Abort, names.ABORT, aborts.append, qos.EVENTS)
+    node.create_subscription(SessionInfo, names.SESSION, sessions.append, qos.LATCHED)
+    pub = node.create_publisher(Abort, names.ABORT, qos.EVENTS)
+    proc = start_logger(tmp_path, 'bridge-abort', '-p', 'run.exit_on_end:=true')
+    try:
+        assert _spin_until(node, lambda: sessions)
+        pub.publish(Abort(source=Abort.SOURCE_BRIDGE, reason='vehicle bus lost'))
+        assert proc.wait(timeout=20) == 0
+    finally:
+        stop(proc)
+    doc = json.loads((tmp_path / 'bridge-abort_summary.json').read_text())
+    assert doc['summary']['end_reason'] == 'abort' and doc['summary']['outcome'] == 'terminated'
+    _spin_until(node, lambda: len(aborts) > 1, timeout=1.0)
+    assert [a.source for a in aborts] == [Abort.SOURCE_BRIDGE]
 
 
 def test_missing_participant_id_exits_2_with_a_clear_message(tmp_path):
