@@ -14,6 +14,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>motion_sickness</exec_depend>
+  <exec_depend>python3-rich</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

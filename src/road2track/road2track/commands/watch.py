@@ -1,0 +1,121 @@
+"""``road2track watch``: the experimenter's live terminal view of a run.
+
+Subscribes ``msdv/state`` (running MSDV per axis), ``misc/rating`` (the latest MISC) and
+``/diagnostics`` (the CAN bridge's bus status and every other node's) and redraws at ``--rate``
+(default 2 Hz) with rich.  ``--once`` prints one frame (after the first ``msdv/state`` or at the
+end of ``--duration``) and exits: 0 if MSDV arrived, 1 if not.  ``--domain-id`` picks the ROS
+domain (default: ``ROS_DOMAIN_ID``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+NAME = 'watch'
+HELP = 'live terminal view: MSDV per axis, latest MISC, bus and node status'
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this command's arguments to ``parser``."""
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS domain id to watch (default: $ROS_DOMAIN_ID or 0)')
+    parser.add_argument('--namespace', default='',
+                        help='namespace of the suite\'s topics, e.g. /car (default: none)')
+    parser.add_argument('--rate', type=float, default=2.0,
+                        help='screen refreshes per second (default 2; at least 1)')
+    parser.add_argument('--duration', type=float, default=None, metavar='S',
+                        help='exit after S seconds (with --once: wait at most S s, default 10)')
+    parser.add_argument('--once', action='store_true',
+                        help='print one frame and exit (0 if msdv/state arrived, else 1)')
+    parser.add_argument('--stale', type=float, default=3.0, metavar='S',
+                        help='mark inputs older than S seconds as stale (default 3)')
+
+
+def _topic(ns: str, name: str) -> str:
+    if name.startswith('/') or not ns:
+        return name
+    return ns.rstrip('/') + '/' + name
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the watch view until Ctrl-C, ``--duration`` or (``--once``) one frame."""
+    if args.rate < 1.0:
+        print('road2track watch: --rate must be at least 1 per second', file=sys.stderr)
+        return 2
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        print(f'road2track watch: --domain-id expected 0-232, got {args.domain_id}',
+              file=sys.stderr)
+        return 2
+    from diagnostic_msgs.msg import DiagnosticArray
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rich.console import Console
+    from rich.live import Live
+
+    from msdv_monitor_node.watch_view import AxisView, WatchModel, render
+    from road2track_interfaces.msg import MiscRating, MsdvState
+    from road2track_ros import names, qos
+
+    domain = args.domain_id
+    if domain is None:
+        domain = int(os.environ.get('ROS_DOMAIN_ID', '0') or 0)
+    model = WatchModel(domain_id=domain, stale_s=args.stale)
+
+    def on_msdv(m: MsdvState) -> None:
+        model.set_msdv([AxisView(a.axis, a.weighting, a.k, a.msdv, a.rms) for a in m.axes],
+                       m.msdv_total, m.duration_s, m.samples, m.rejected_samples, m.restarts)
+
+    def on_misc(m: MiscRating) -> None:
+        s = m.session
+        model.set_misc(m.value, m.source, m.minute_index, m.run_time_s,
+                       f'{s.participant_id} {s.condition} run {s.run_id}'.strip())
+
+    def on_diag(m: DiagnosticArray) -> None:
+        for st in m.status:
+            level = st.level if isinstance(st.level, int) else int.from_bytes(st.level, 'little')
+            model.set_status(st.name, level, st.message, {kv.key: kv.value for kv in st.values})
+
+    rclpy.init(args=[], domain_id=domain)
+    node = None
+    console = Console()
+    try:
+        node = rclpy.create_node('road2track_watch')
+        node.create_subscription(MsdvState, _topic(args.namespace, names.MSDV_STATE), on_msdv,
+                                 qos.STATUS)
+        node.create_subscription(MiscRating, _topic(args.namespace, names.MISC_RATING), on_misc,
+                                 qos.EVENTS)
+        node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, on_diag, qos.STATUS)
+        start = time.monotonic()
+        if args.once:
+            limit = args.duration if args.duration is not None else 10.0
+            while model.msdv_received is None and time.monotonic() - start < limit:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            # a moment more for the 1 Hz diagnostics and the latched ratings
+            settle = time.monotonic() + min(1.5, max(0.0, limit - (time.monotonic() - start)))
+            while time.monotonic() < settle:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            console.print(render(model))
+            if model.msdv_received is None:
+                print(f'road2track watch: no msdv/state on domain {domain} within {limit:g} s',
+                      file=sys.stderr)
+                return 1
+            return 0
+        period = 1.0 / args.rate
+        with Live(render(model), console=console, refresh_per_second=args.rate,
+                  screen=False) as live:
+            next_draw = time.monotonic()
+            while args.duration is None or time.monotonic() - start < args.duration:
+                rclpy.spin_once(node, timeout_sec=min(0.05, period))
+                if time.monotonic() >= next_draw:
+                    live.update(render(model))
+                    next_draw += period
+        return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
