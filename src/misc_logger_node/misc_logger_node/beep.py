@@ -122,16 +122,32 @@ class Beeper:
         self.bell()
         return 'bell'
 
-    def _check_previous(self) -> None:
+    def poll(self) -> str | None:
+        """Check the last beep's player; if it failed, ring the bell now and fall back.
+
+        Call this a few times a second, so a beep the audio could not play (no sound server,
+        no device) is replaced by the bell within a fraction of a second, not lost.
+
+        :returns: ``'bell'`` if the bell replaced a failed beep, else ``None``.
+        """
+        if self.argv is not None and self._check_previous():
+            self.bell()
+            return 'bell'
+        return None
+
+    def _check_previous(self) -> bool:
+        """Reap the last player; return True if it failed (and fall back to the bell)."""
         p = self._proc
         if p is None:
-            return
+            return False
         rc = p.poll()
         if rc is None:
-            return          # still playing: let it
+            return False    # still playing: let it
         self._proc = None
         if rc != 0:
             self._fall_back(f'audio player {self.argv[0]} exited with status {rc}')
+            return True
+        return False
 
     def _fall_back(self, why: str) -> None:
         self.argv = None

@@ -31,6 +31,7 @@ from misc_logger_node.session import (
     SessionMeta,
 )
 from misc_logger_node.tui import TerminalUI, render
+from motion_sickness.misc import END_ABORT, END_STOP_KEY
 from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, SessionInfo
 from road2track_interfaces.srv import SubmitMisc
 from road2track_ros import names, qos
@@ -111,6 +112,7 @@ class MiscLoggerNode(Node):
         self._recorder = None
         self._session = None
         self._closed = False
+        self._own_aborts: set[tuple[int, int, str]] = set()
         if not v['session.participant_id']:
             raise ConfigError('session.participant_id is required (e.g. -p '
                               'session.participant_id:=P07)')
@@ -248,6 +250,7 @@ class MiscLoggerNode(Node):
             msg = Abort(source=_ABORT_SOURCE.get(ev.source, Abort.SOURCE_OPERATOR),
                         reason=ev.text, session=self._session_msg)
             self._header(msg)
+            self._own_aborts.add((msg.header.stamp.sec, msg.header.stamp.nanosec, msg.reason))
             self._publish(self._pub_abort, msg)
             log.warning(f'ABORT: {ev.text}')
         elif ev.kind == 'external_abort':
@@ -276,6 +279,7 @@ class MiscLoggerNode(Node):
             for key, t in self._ui.drain():
                 self._session.key(key, at=t)
         self._session.tick()
+        self._beeper.poll()
         self._tick_count += 1
         if self._tick_count % max(1, int(self._tick_rate / 5)) == 0:
             self._redraw()
@@ -325,10 +329,9 @@ class MiscLoggerNode(Node):
         return response
 
     def _on_abort(self, msg: Abort, info: dict) -> None:
-        own = msg.session.run_id == self._session.meta.run_id and \
-            msg.source in (Abort.SOURCE_MISC, Abort.SOURCE_STOP_KEY)
-        if own:
-            return
+        if (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.reason) in self._own_aborts:
+            return      # our own abort, heard back
+
         sender = _ABORT_NAMES.get(msg.source, f'source {msg.source}')
         if msg.session.run_id and msg.session.run_id != self._session.meta.run_id:
             self._session.notice('warning', f'abort from {sender} for another run '
@@ -336,7 +339,8 @@ class MiscLoggerNode(Node):
             return
         if self._stale(info, f'abort from {sender}'):
             return
-        self._session.external_abort(sender, msg.reason)
+        end_reason = END_STOP_KEY if msg.source == Abort.SOURCE_STOP_KEY else END_ABORT
+        self._session.external_abort(sender, msg.reason, end_reason)
 
     def _publish_diagnostics(self) -> None:
         s = self._session

@@ -480,9 +480,14 @@ class MiscSession:
         self._end(rules.END_STOP_KEY if source == ABORT_STOP_KEY else rules.END_ABORT, reason)
         return True
 
-    def external_abort(self, sender: str, reason: str) -> bool:
+    def external_abort(self, sender: str, reason: str,
+                       end_reason: str = rules.END_ABORT) -> bool:
         """End the run because another node published an abort (not re-published).
 
+        :param sender: who sent it (for the messages).
+        :param reason: its reason text.
+        :param end_reason: ``END_ABORT``, or ``END_STOP_KEY`` for a stop button elsewhere
+            (e.g. on the CAN keypad).
         :returns: True if the run was running.
         """
         if not self.running:
@@ -490,19 +495,22 @@ class MiscSession:
                                  f'{self._not_running_reason()}')
             return False
         self._check_clocks()
+        rules.outcome_of(end_reason)
         self._emit(self._event('external_abort', source=sender, text=reason))
-        self._end(rules.END_ABORT, f'abort from {sender}: {reason}')
+        self._end(end_reason, f'abort from {sender}: {reason}')
         return True
 
     def shutdown(self) -> None:
         """End a running run because the logger is shutting down (outcome ``incomplete``)."""
         if self.running:
-            if self._pending is not None:
-                self._commit_pending()
-        if self.running:
             self._end(rules.END_SHUTDOWN, 'logger shut down before the planned end')
 
     def _end(self, end_reason: str, text: str) -> None:
+        if self._pending is not None:
+            # A key pressed before the end is still taken (it may itself end the run).
+            self._commit_pending()
+            if self.end_event is not None:
+                return
         t = self.run_time()
         series = rules.minute_series(self.ratings, t, self.series_config, self.prompt_times)
         summary = rules.summarize(self.ratings, series, t, end_reason, self.series_config,

@@ -30,7 +30,9 @@ def test_failing_player_falls_back_to_the_bell_and_says_so():
                on_message=messages.append)
     assert b.beep() == 'sound'
     b._proc.wait()
-    assert b.beep() == 'bell' and bells == [1]
+    assert b.poll() == 'bell' and bells == [1]        # the failed beep is replaced at once
+    assert b.poll() is None
+    assert b.beep() == 'bell' and bells == [1, 1]
     assert messages and 'exited with status 1' in messages[0] and 'terminal bell' in messages[0]
     assert b.beep() == 'bell' and len(messages) == 1
     b.close()

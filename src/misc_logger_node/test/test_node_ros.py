@@ -121,7 +121,9 @@ def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
     assert 'keypad MISC 9 published' in log and 'stale' in log
 
 
-def test_bridge_abort_ends_the_run_and_is_not_republished(ros_node, tmp_path):
+@pytest.mark.parametrize('source, end_reason', [(2, 'abort'), (1, 'stop_key')])
+def test_abort_from_elsewhere_ends_the_run_and_is_not_republished(ros_node, tmp_path, source,
+                                                                 end_reason):
     from road2track_interfaces.msg import Abort, SessionInfo
     from road2track_ros import names, qos
 
@@ -133,14 +135,15 @@ def test_bridge_abort_ends_the_run_and_is_not_republished(ros_node, tmp_path):
     proc = start_logger(tmp_path, 'bridge-abort', '-p', 'run.exit_on_end:=true')
     try:
         assert _spin_until(node, lambda: sessions)
-        pub.publish(Abort(source=Abort.SOURCE_BRIDGE, reason='vehicle bus lost'))
+        pub.publish(Abort(source=source, reason='from the test', session=sessions[0]))
         assert proc.wait(timeout=20) == 0
     finally:
         stop(proc)
     doc = json.loads((tmp_path / 'bridge-abort_summary.json').read_text())
-    assert doc['summary']['end_reason'] == 'abort' and doc['summary']['outcome'] == 'terminated'
+    assert doc['summary']['end_reason'] == end_reason
+    assert doc['summary']['outcome'] == 'terminated'
     _spin_until(node, lambda: len(aborts) > 1, timeout=1.0)
-    assert [a.source for a in aborts] == [Abort.SOURCE_BRIDGE]
+    assert [a.source for a in aborts] == [source]
 
 
 def test_missing_participant_id_exits_2_with_a_clear_message(tmp_path):

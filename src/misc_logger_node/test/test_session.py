@@ -411,3 +411,25 @@ def test_rebuild_after_a_crash_with_a_torn_last_line(tmp_path):
     _, _, series, summary = rebuild_from_events(path)
     assert summary.outcome == 'incomplete' and summary.end_reason == 'shutdown'
     assert [m.value for m in series[:3]] == [1, 3, 3] and len(series) == 26
+
+
+def test_key_pressed_just_before_the_end_is_still_taken():
+    s = Script(SessionMeta('P07', 'test-track', 1, 60.0, run_id='short'))
+    s.session.start()
+    s.until(79.96, step=0.01)              # the run completes at 80 s (last window)
+    s.session.key('4')
+    s.clock.advance(0.05)
+    s.session.tick()                        # ends the run while the key is pending
+    assert s.end() is not None
+    assert [(r.value, r.role, r.minute) for r in s.kinds('rating')] == [(4, 'prompt', 1)]
+    assert s.end().series[1].value == 4
+
+
+def test_pending_key_is_taken_before_an_external_abort():
+    s = Script()
+    s.session.start()
+    s.until(30.0)
+    s.session.key('2')
+    s.session.external_abort('can bridge', 'bus lost')
+    assert [r.value for r in s.kinds('rating')] == [2]
+    assert s.end().summary.misc_max == 2
