@@ -241,12 +241,30 @@ def _prepare(t: np.ndarray, signals: Mapping[str, Any], config: MsdvConfig
 
 
 def _weighted(x: np.ndarray, sos: np.ndarray, config: MsdvConfig) -> np.ndarray:
-    if config.initial_state == 'steady':
-        zi = signal.sosfilt_zi(sos) * x[0]
+    """Filter ``x`` (1-D, or 2-D with time along the last axis) from the configured state."""
+    zi = signal.sosfilt_zi(sos)
+    if x.ndim == 1:
+        zi = zi * x[0] if config.initial_state == 'steady' else np.zeros_like(zi)
     else:
-        zi = np.zeros((len(sos), 2))
-    y, _ = signal.sosfilt(sos, x, zi=zi)
+        x0 = x[:, 0] if config.initial_state == 'steady' else np.zeros(x.shape[0])
+        zi = zi[:, None, :] * x0[None, :, None]
+    y, _ = signal.sosfilt(sos, x, axis=-1, zi=zi)
     return y
+
+
+def _weighted_all(arrays: Mapping[str, np.ndarray], fs: float, config: MsdvConfig
+                  ) -> dict[str, np.ndarray]:
+    """Weight every axis; axes that share a filter are filtered together (one 2-D call)."""
+    groups: dict[tuple[str, bool], list[str]] = {}
+    for axis in arrays:
+        groups.setdefault((config.weighting[axis], axis in ROTATIONAL_AXES), []).append(axis)
+    out: dict[str, np.ndarray] = {}
+    for (name, rot), axes in groups.items():
+        sos = _w.design_sos(name, fs, rot)
+        y = _weighted(np.stack([arrays[a] for a in axes]), sos, config)
+        for i, a in enumerate(axes):
+            out[a] = y[i]
+    return {a: out[a] for a in arrays}
 
 
 def compute_msdv(t: np.ndarray, signals: Mapping[str, Any], config: MsdvConfig | None = None
@@ -267,8 +285,7 @@ def compute_msdv(t: np.ndarray, signals: Mapping[str, Any], config: MsdvConfig |
     n = len(t)
     axes: dict[str, AxisResult] = {}
     msdvs: dict[str, float] = {}
-    for axis, x in arrays.items():
-        y = _weighted(x, config.sos(axis, fs), config)
+    for axis, y in _weighted_all(arrays, fs, config).items():
         ss = float(np.dot(y, y))
         msdvs[axis] = math.sqrt(ss * period)
         axes[axis] = AxisResult(axis, config.weighting[axis], config.k[axis], msdvs[axis],
@@ -285,8 +302,7 @@ def msdv_over_time(t: np.ndarray, signals: Mapping[str, Any], config: MsdvConfig
     period = 1.0 / fs
     out: dict[str, np.ndarray] = {}
     total_sq = np.zeros(len(t))
-    for axis, x in arrays.items():
-        y = _weighted(x, config.sos(axis, fs), config)
+    for axis, y in _weighted_all(arrays, fs, config).items():
         cum = np.cumsum(y * y) * period
         out[axis] = np.sqrt(cum)
         total_sq += config.k[axis] ** 2 * cum

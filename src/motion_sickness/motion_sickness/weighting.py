@@ -39,15 +39,28 @@ section (each analog second-order section becomes one digital biquad):
   the poles fixed, ``|N(e^jwT)|^2`` is a cosine polynomial, linear in its coefficients; it is
   fitted by least squares to ``|W_analog|^2 |D|^2`` (relative error, exact at DC, zeros of the
   analog section at ``s = 0`` kept as zeros at ``z = 1``) on ``0 .. 0.3 fs`` and spectrally
-  factored into a minimum-phase numerator.
+  factored into a minimum-phase numerator.  The fit is tried with the section's own two zeros
+  and with two more (an extra FIR biquad, poles at ``z = 0``); the one with the smaller error
+  is kept.
 
 Why not the bilinear transform: its frequency warping is a *multiplicative* error in the steep
-roll-off above f2; for Wf at 10 Hz it is -44 % at 2 Hz and pre-warping a section only moves the
-exact point, so it cannot meet 0.5 %.  Measured with this design (``benchmarks/bench_msdv.py``
-prints the table): worst |Wf| error over the one-third-octave bands 0.02-2 Hz is below 0.1 %
-at 10 Hz and far smaller at higher rates.  The price is phase: the digital filter is minimum
-phase with the analog magnitude, so it lags the analog phase by up to ~0.7 sample at 2 Hz (at
-10 Hz); MSDV, rms and amplitude spectra depend on magnitude only.
+roll-off above f2, and pre-warping a section only moves the exact point.  Measured worst |Wf|
+error over the one-third-octave bands 0.02-2 Hz (``benchmarks/bench_msdv.py`` prints the table):
+
+=======  ============  ===========  ===========================
+fs [Hz]  this design   rotational   bilinear, pre-warped/section
+=======  ============  ===========  ===========================
+10       1.3e-4        1.8e-4       0.42
+50       1.0e-5        1.8e-5       0.020
+100      3.0e-6        4.9e-6       0.0049
+1000     3e-8          5e-8         4.9e-5
+=======  ============  ===========  ===========================
+
+The price is phase: the digital filter has the analog magnitude with minimum phase, and its
+output runs a constant ~1.5 samples *ahead* of the analog-weighted signal (30 ms at 50 Hz,
+0.15 s at 10 Hz) -- a pure time shift.  MSDV, rms and amplitude spectra depend on the magnitude
+only.  Wd, Wk, Wc, We: worst error 3e-4 over 0.5 Hz to min(80 Hz, 0.3 fs) for every rate
+(see ``test/test_weighting.py``).
 """
 
 from __future__ import annotations
