@@ -433,3 +433,30 @@ def test_pending_key_is_taken_before_an_external_abort():
     s.session.external_abort('can bridge', 'bus lost')
     assert [r.value for r in s.kinds('rating')] == [2]
     assert s.end().summary.misc_max == 2
+
+
+@pytest.mark.parametrize('seed', range(12))
+def test_every_key_press_is_taken_or_has_a_notice(seed):
+    import random
+    rng = random.Random(seed)
+    s = Script(SessionMeta('P07', 'test-track', 1, 600.0, run_id=f'fuzz{seed}'))
+    s.session.start()
+    pressed = 0
+    for _ in range(300):
+        ch = rng.choice('0123455555ttn n')
+        if ch in '5t' and rng.random() < 0.8:
+            ch = rng.choice('0123')         # keep most runs going past the stop level
+        s.session.key(ch)
+        pressed += 1
+        s.clock.advance(rng.choice([0.0, 0.01, 0.05, 0.1, 0.3, 1.0, 7.0]))
+        s.session.tick()
+    s.clock.advance(1.0)
+    s.session.tick()
+    s.session.shutdown()
+    texts = s.notices()
+    taken = sum(1 for e in s.events if e.kind in ('rating', 'ndrt') and e.channel == 'keyboard')
+    one_key = sum(1 for t in texts if 'key bounce' in t or 'part of several keys' in t
+                  or 'from keyboard not' in t)
+    two_keys = sum(1 for t in texts if 'two keys at once' in t)
+    assert pressed == taken + one_key + 2 * two_keys, (pressed, taken, one_key, two_keys)
+    assert taken and one_key                        # not a vacuous count
