@@ -27,6 +27,8 @@ table { border-collapse: collapse; margin: 8px 0 12px; font-size: 0.86em; }
 th, td { border: 1px solid #bbb; padding: 3px 7px; text-align: right; }
 th { background: #e8edf5; }
 td.text, th.text { text-align: left; }
+td { white-space: nowrap; }
+td.text { white-space: normal; }
 tr.matched td { background: #f0f0f0; }
 .summary { background: #f5f8fc; border: 1px solid #c6d3e6; padding: 8px 16px; }
 .problems td { background: #fff6e5; }
@@ -54,8 +56,8 @@ def fmt(value: Any, digits: int = 3) -> str:
         return html.escape(str(value))
     if not math.isfinite(v):
         return ''
-    if v == 0:
-        return '0'
+    if v == int(v) and abs(v) < 1e6:
+        return str(int(v))
     mag = math.floor(math.log10(abs(v)))
     if mag < -3 or mag >= 6:
         return f'{v:.{max(digits - 1, 0)}e}'
@@ -63,7 +65,7 @@ def fmt(value: Any, digits: int = 3) -> str:
 
 
 def fmt_p(p: Any) -> str:
-    """Format a p-value the APA way (``< .001``, ``.53``)."""
+    """Format a p-value the APA way for a table cell (``&lt; .001``, ``.530``)."""
     try:
         v = float(p)
     except (TypeError, ValueError):
@@ -73,6 +75,25 @@ def fmt_p(p: Any) -> str:
     if v < 0.001:
         return '&lt; .001'
     return f'{v:.3f}'.lstrip('0') if v < 1 else '1'
+
+
+def p_text(p: Any) -> str:
+    """``p &lt; .001`` or ``p = .042`` for running text."""
+    cell = fmt_p(p)
+    if not cell:
+        return 'p n/a'
+    return f'p {cell}' if cell.startswith('&lt;') else f'p = {cell}'
+
+
+def fmt_df(v: Any) -> str:
+    """Degrees of freedom: an integer where whole, else one decimal."""
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return ''
+    if not math.isfinite(x):
+        return ''
+    return str(int(round(x))) if abs(x - round(x)) < 1e-9 else f'{x:.1f}'
 
 
 def fmt_pct(v: Any) -> str:
@@ -106,7 +127,8 @@ def table(df: pd.DataFrame, columns: Sequence[tuple[str, str, Callable[[Any], st
 
 def csv_link(name: str, folder: str) -> str:
     """Link to ``folder/name.csv``."""
-    return f'<a class="csv" href="{html.escape(folder)}/{html.escape(name)}.csv">[CSV]</a>'
+    return (f'<a class="csv" href="{html.escape(folder)}/{html.escape(name)}.csv">'
+            f'[{html.escape(name)}.csv]</a>')
 
 
 def figure_html(name: str, png: bytes | None, caption: str, folder: str,
@@ -187,19 +209,19 @@ def summary_items(a: Analysis) -> list[str]:
     for _, t in a.tests.iterrows():
         if t['test'] == 'Mann-Whitney U':
             out.append(f'{html.escape(t["variable"])}: Mann-Whitney U = {fmt(t["statistic"])}, '
-                       f'p = {fmt_p(t["p"])}, r = {fmt(t["r_rank_biserial"], 2)} '
+                       f'{p_text(t["p"])}, r = {fmt(t["r_rank_biserial"], 2)} '
                        f'(n = {int(t["n_test_track"])} track, {int(t["n_on_road"])} road; '
                        f'means {fmt(t["mean_test_track"])} vs {fmt(t["mean_on_road"])}).')
     for _, r in a.anova.iterrows():
-        out.append(f'rm-ANOVA MISC, {html.escape(r["effect"])}: F({fmt(r["df1"])}, '
-                   f'{fmt(r["df2"])}) = {fmt(r["F"])}, p = {fmt_p(r["p"])}'
-                   f'{", p(GG) = " + fmt_p(r["p_gg"]) if math.isfinite(r["p_gg"]) else ""}, '
+        gg = f', Greenhouse-Geisser {p_text(r["p_gg"])}' if math.isfinite(r['p_gg']) else ''
+        out.append(f'rm-ANOVA MISC, {html.escape(r["effect"])}: F({fmt_df(r["df1"])}, '
+                   f'{fmt_df(r["df2"])}) = {fmt(r["F"])}, {p_text(r["p"])}{gg}, '
                    f'partial &eta;<sup>2</sup> = {fmt(r["eta2_partial"], 2)}.')
     if a.misc_fit:
         f = a.misc_fit
         out.append(f'MISC<sub>max</sub> test-track = a &times; on-road: a = {fmt(f["a"])} '
                    f'(95 % CI {fmt(f["a_ci_low"])} to {fmt(f["a_ci_high"])}), adjusted '
-                   f'R<sup>2</sup> = {fmt(f["r2_adj"], 2)}, p = {fmt_p(f["p"])}, '
+                   f'R<sup>2</sup> = {fmt(f["r2_adj"], 2)}, {p_text(f["p"])}, '
                    f'n = {int(f["n"])}.')
     for _, r in a.ndrt_summary.iterrows():
         if r['n'] > 0:

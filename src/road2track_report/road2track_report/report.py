@@ -224,16 +224,22 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
         header += '<ul>' + ''.join(f'<li class="note">{html.escape(n)}</li>'
                                    for n in a.notes) + '</ul>'
     sections = []
-    sections.append(('runs', 'Runs by participant and condition',
-                     R.csv_link('runs', folder) + R.table(tables['runs'], [
-                         ('participant', 'participant', None),
-                         ('condition', 'condition', None), ('session', 'session', f3),
-                         ('run_id', 'run id', None), ('duration_s', 'duration [s]', f3),
-                         ('planned_duration_s', 'planned [s]', f3),
-                         ('complete', 'complete', R.fmt), ('ended', 'ended early', None),
-                         ('vehicle_rate_hz', 'bus rate [Hz]', f3),
-                         ('misc_ratings', 'MISC ratings', f3), ('ndrt_count', 'NDRT', f3),
-                         ('identity_from', 'identity from', None), ('file', 'file', None)])))
+    runs_df = tables['runs'].assign(file=[Path(f.split('; ')[0]).name for f in
+                                          tables['runs']['file']])
+    runs_table = R.table(runs_df, [
+        ('participant', 'participant', None), ('condition', 'condition', None),
+        ('session', 'session', f3),
+        ('duration_s', 'duration [s]', f3), ('planned_duration_s', 'planned [s]', f3),
+        ('complete', 'complete', R.fmt), ('ended', 'ended early', None),
+        ('vehicle_rate_hz', 'bus rate [Hz]', f3), ('misc_ratings', 'MISC ratings', f3),
+        ('ndrt_count', 'NDRT', f3), ('identity_from', 'identity from', None),
+        ('file', 'file', None)])
+    n_complete = int(tables['runs'].complete.sum()) if len(tables['runs']) else 0
+    sections.append(('runs', 'Runs by participant and condition', (
+        f'<p>{len(study.runs)} run(s), {n_complete} complete (vehicle data to the planned '
+        'duration). Full paths in the CSV.' + R.csv_link('runs', folder) + '</p>'
+        f'<details{" open" if len(study.runs) <= 24 else ""}><summary>Every run</summary>'
+        + runs_table + '</details>')))
     if study.problems:
         body = ('<p>Runs that could not be used, or were used only in part. Nothing is left out '
                 'without a line here.</p>' + R.csv_link('problems', folder)
@@ -301,7 +307,7 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
                     f'95 % CI {f3(f["a_ci_low"])} to {f3(f["a_ci_high"])}), p = {p(f["p"])}, '
                     f'adjusted R<sup>2</sup> = {f3(f["r2_adj"], 2)} (uncentred, R<sup>2</sup> = '
                     f'{f3(f["r2"], 2)}; centred R<sup>2</sup> = {f3(f["r2_centered"], 2)}), '
-                    f'n = {int(f["n"])}.</p>')
+                     f'n = {int(f["n"])}.</p>')
     dup = R.table(a.duplicates, [('on_road_misc_max', 'MISC_max on-road', f3),
                                  ('test_track_misc_max', 'MISC_max test-track', f3),
                                  ('count', 'participants', f3)]) if len(a.duplicates) else ''
@@ -318,7 +324,8 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
         ('mean_test_track', 'mean track', f3), ('mean_on_road', 'mean road', f3),
         ('difference_pct', 'track vs road', R.fmt_pct)])
     anova = R.table(a.anova, [
-        ('effect', 'effect', None), ('F', 'F', f3), ('df1', 'df1', f3), ('df2', 'df2', f3),
+        ('effect', 'effect', None), ('F', 'F', f3), ('df1', 'df1', R.fmt_df),
+        ('df2', 'df2', R.fmt_df),
         ('p', 'p', p), ('p_gg', 'p (Greenhouse-Geisser)', p), ('eps_gg', 'epsilon', f3),
         ('eta2_partial', 'partial eta^2', f3), ('n_subjects', 'participants', f3),
         ('library', 'computed with', None)]) if len(a.anova) else \

@@ -120,7 +120,8 @@ class AbortEvent:
     def describe(self) -> str:
         """One phrase: when and why."""
         why = ABORT_SOURCES.get(self.source, f'source {self.source}')
-        return f'aborted at {self.t_s:.0f} s ({why}{": " + self.reason if self.reason else ""})'
+        reason = f': {self.reason}' if self.reason and self.source != 0 else ''
+        return f'aborted at {self.t_s:.0f} s ({why}{reason})'
 
 
 @dataclass
@@ -604,7 +605,8 @@ def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | N
     for r in runs:
         _check_run(r, problems, max_gap_s, partial_tolerance_s)
     plan = _choose_plan(plan_path, runs, problems)
-    runs.sort(key=lambda r: (natural_key(r.participant_id), CONDITIONS.index(r.condition)))
+    order = ('on-road', 'test-track', 'generated')
+    runs.sort(key=lambda r: (natural_key(r.participant_id), order.index(r.condition)))
     if not runs and plan is None:
         raise InputError('no usable run found in ' + ', '.join(str(p) for p in files)
                          + ': ' + '; '.join(f'{p.path}: {p.detail}' for p in problems))

@@ -1,0 +1,108 @@
+"""``road2track report``: the study report (HTML + CSV, optionally PDF) from the recordings.
+
+``road2track report RUNS... -o report.html [--plan PLAN] [--pdf]`` reads MCAP recordings (files
+or folders of them), groups them by participant and condition from their metadata, and writes
+the paper's results: MSDV table, synchronised time traces, spectra, MSDV and MISC over time,
+MISC_max correlation, the statistical tests and NDRT counts.  Missing or partial runs are listed
+in the report.  ``--demo-study DIR`` first writes a small synthetic study with known effects
+into DIR and reports on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+NAME = 'report'
+HELP = "write the study report (the paper's results) from MCAP recordings"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the report's arguments."""
+    parser.add_argument('runs', nargs='*', metavar='RUNS',
+                        help='MCAP recordings, or folders searched recursively for *.mcap')
+    parser.add_argument('-o', '--output', default='report.html',
+                        help='HTML file to write; CSV and PNG files go to <stem>_files/ beside '
+                             'it (default %(default)s)')
+    parser.add_argument('--plan', default=None,
+                        help='plan file (MCAP or CSV) of the generated case (default: the plan '
+                             'recorded in the test-track runs)')
+    parser.add_argument('--pdf', action='store_true',
+                        help='also write <stem>.pdf (headless Chromium, else matplotlib)')
+    parser.add_argument('--participant', default=None, metavar='ID',
+                        help='participant of the one-run table, time traces and spectra '
+                             '(default: the first with complete runs in both conditions)')
+    parser.add_argument('--event-start', type=float, default=None, metavar='S',
+                        help='on-road time [s] near which the event window starts (default: '
+                             'the first standstill departure)')
+    parser.add_argument('--event-duration', type=float, default=120.0, metavar='S',
+                        help='length of the event window [s] (default %(default)s)')
+    parser.add_argument('--fs', type=float, default=10.0, metavar='HZ',
+                        help='analysis rate [Hz] (default %(default)s, the paper\'s filter rate)')
+    parser.add_argument('--no-lowpass', action='store_true',
+                        help="skip the paper's zero-phase low-pass before MSDV and time traces")
+    parser.add_argument('--total-axes', default='x,y', metavar='AXES',
+                        help='axes of the study-wide MSDV_total (default %(default)s, as the '
+                             'paper); any of x,y,z,roll,pitch,yaw')
+    parser.add_argument('--complete-tolerance', type=float, default=5.0, metavar='S',
+                        help='a run ending at most this before its planned duration is '
+                             'complete [s] (default %(default)s)')
+    parser.add_argument('--title', default=None, help='title of the report')
+    parser.add_argument('--demo-study', default=None, metavar='DIR',
+                        help='first write a synthetic study with known effects into DIR '
+                             '(8 participants, 5-minute runs, problem runs included) and '
+                             'report on it')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write the report; 0 on success, 2 on bad input."""
+    from road2track_report import Error
+    from road2track_report.analysis import Settings
+    from road2track_report.report import build_report
+
+    try:
+        runs = list(args.runs)
+        plan = args.plan
+        if args.demo_study:
+            from road2track_report.study import StudySpec, generate_study
+
+            truth = generate_study(args.demo_study, StudySpec(problems=True))
+            print(f'demo study written to {args.demo_study} ({len(truth.run_paths)} runs; '
+                  f'built in: test-track MSDV {100 * (truth.spec.track_ratio - 1):+.0f} % '
+                  'against on-road)')
+            runs.append(args.demo_study)
+        if not runs:
+            print('road2track report: give MCAP files or folders (or --demo-study DIR)',
+                  file=sys.stderr)
+            return 2
+        axes = tuple(a.strip() for a in args.total_axes.split(',') if a.strip())
+        settings = Settings(fs_hz=args.fs, lowpass=not args.no_lowpass, total_axes=axes,
+                            example_participant=args.participant,
+                            event_start_s=args.event_start,
+                            event_duration_s=args.event_duration,
+                            complete_tolerance_s=args.complete_tolerance)
+        result = build_report(runs, args.output, plan=plan, settings=settings, pdf=args.pdf,
+                              title=args.title)
+    except (Error, ValueError, OSError) as e:
+        print(f'road2track report: {e}', file=sys.stderr)
+        return 2
+    s = result.summary
+    print(f'report   {result.html_path}')
+    print(f'tables   {result.folder}/ ({len(result.csv_files)} CSV, '
+          f'{len(result.figure_files)} figures, summary.json)')
+    if result.pdf_path is not None:
+        print(f'pdf      {result.pdf_path} ({result.pdf_method})')
+    print(f'runs     {s["runs"]["on-road"]} on-road, {s["runs"]["test-track"]} test-track; '
+          f'{len(s["paired_participants"])} paired participants')
+    total = s['msdv_mean'].get('total', {})
+    if total.get('on-road') is not None and total.get('test-track') is not None:
+        pct = total.get('test-track_pct')
+        print(f'MSDV     test-track {total["test-track"]:.3g}, on-road {total["on-road"]:.3g} '
+              f'm/s^1.5' + (f' ({pct:+.1f} %)' if pct is not None else ''))
+    problems = s['problems']
+    if problems:
+        print(f'problems {len(problems)} (listed in the report):')
+        for p in problems:
+            who = ' / '.join(x for x in (p['participant'], p['condition']) if x) or p['file']
+            print(f'  {p["problem"]:18s} {who}: {p["detail"]}')
+    return 0
