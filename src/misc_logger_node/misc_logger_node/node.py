@@ -136,7 +136,10 @@ class MiscLoggerNode(Node):
         ui_mode = v['ui.mode']
         if ui_mode not in UI_MODES:
             raise ConfigError(f'ui.mode: expected one of {list(UI_MODES)}, got {ui_mode!r}')
-        tty_ok = os.isatty(sys.stdin.fileno()) and os.isatty(sys.stdout.fileno())
+        try:
+            tty_ok = os.isatty(sys.stdin.fileno()) and os.isatty(sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError):   # stdin/stdout closed or replaced
+            tty_ok = False
         if ui_mode == 'terminal' and not tty_ok:
             raise ConfigError('ui.mode terminal: stdin and stdout must be a terminal (run it in '
                               'one, or set ui.mode:=none and use misc/keypad or misc/submit)')

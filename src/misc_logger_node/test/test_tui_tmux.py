@@ -106,6 +106,29 @@ def test_terminal_ui_keys_ratings_ndrt_chord_and_stop(tmp_path):
     assert [e['channel'] for e in events if e['kind'] == 'rating'] == ['keyboard']
 
 
+@pytest.mark.skipif(TMUX is None, reason='tmux is not installed (apt-get install tmux)')
+def test_practice_command_runs_the_ui_without_ros(tmp_path):
+    cmd = [sys.executable, '-m', 'road2track.cli', 'misc', 'practice', '--out', str(tmp_path),
+           '--participant', 'P99', '--period', '2', '--window', '1', '--duration', '4',
+           '--beep', 'none']
+    tmux = Tmux()
+    try:
+        tmux.run('new-session', '-d', '-s', 'misc', '-x', '110', '-y', '32',
+                 ' '.join(f"'{c}'" for c in cmd) + '; sleep 30')
+        tmux.wait_for(r'RUNNING')
+        tmux.keys('2')
+        tmux.wait_for(r'last MISC\s+2\b')
+        screen = tmux.wait_for(r'RUN ENDED: COMPLETED \(planned_duration\)')
+        assert 'per minute: 2 2 2' in screen, screen
+        tmux.keys('C-c')
+        tmux.wait_for(r'practice run files: ')
+    finally:
+        tmux.kill()
+    (summary,) = tmp_path.glob('P99-*_summary.json')
+    doc = json.loads(summary.read_text())
+    assert doc['summary']['outcome'] == 'completed' and doc['summary']['misc_max'] == 2
+
+
 def test_render_shows_elapsed_next_prompt_last_rating_and_ndrt():
     clock = FakeClock()
     s = MiscSession(SessionMeta('P01', 'test-track', 1, 300.0, run_id='r1'),
