@@ -185,10 +185,10 @@ def run(args: argparse.Namespace) -> int:
     if record.omitted:
         print(f'not reported in the record: {", ".join(record.omitted)}')
     print(f'{"axis":<6} {"weighting":<9} {"k":>5} {"MSDV":>10} {"unit":<10} '
-          f'{"rms":>10} {"unit":<8}')
+          f'{"rms":>10} unit')
     for a, r in result.axes.items():
         print(f'{a:<6} {r.weighting:<9} {r.k:>5g} {_fmt(r.msdv):>10} {UNITS[a]:<10} '
-              f'{_fmt(r.rms):>10} {RMS_UNITS[a]:<8}')
+              f'{_fmt(r.rms):>10} {RMS_UNITS[a]}')
     print(f'{"total":<6} {"":<9} {"":>5} {_fmt(result.msdv_total):>10}')
     if result.vomiting_incidence_pct is not None:
         print(f'vomiting incidence (ISO 2631-1 Annex D, Km = {config.km:.3g}): '
