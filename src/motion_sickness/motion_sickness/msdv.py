@@ -385,7 +385,8 @@ class StreamingMsdv:
         self._rej_early = 0
         self._restarts = 0
         self._gap_time = 0.0
-        self._win_start: float | None = None
+        self._last_offered: float | None = None
+        self._win_start = 0.0
         self._win_dts: list[float] = []
         self._rate = 0.0
         self._failed = ''
@@ -441,19 +442,19 @@ class StreamingMsdv:
                 raise InputError(f'sample: expected {len(self.axes)} values '
                                  f'({", ".join(self.axes)}), got {len(x)}')
         t = float(t)
+        if not math.isfinite(t):
+            self._rej_nonfinite += 1
+            return False
+        self._observe(t)
         for v in x:
             if not math.isfinite(v):
                 self._rej_nonfinite += 1
                 return False
-        if not math.isfinite(t):
-            self._rej_nonfinite += 1
-            return False
         last = self._last_t
         if last is None:
             self._init_state(x)
             self._filter(x)
             self._accept(t, x)
-            self._win_start = t
             return True
         dt = t - last
         if dt <= 0.0:
@@ -462,7 +463,6 @@ class StreamingMsdv:
         if dt < 0.5 * self.period_s:
             self._rej_early += 1
             return False
-        self._check_rate(t, dt)
         if dt > self._gap_s:
             self._restarts += 1
             self._gap_time += dt
@@ -484,10 +484,22 @@ class StreamingMsdv:
         self._last_x = x
         self._accepted += 1
 
-    def _check_rate(self, t: float, dt: float) -> None:
+    def _observe(self, t: float) -> None:
+        """Track the arrival rate over every offered time stamp (rejected ones too)."""
+        last = self._last_offered
+        if last is None:
+            self._last_offered = self._win_start = t
+            return
+        if t <= last:
+            return
+        dt = t - last
+        self._last_offered = t
         if dt <= self._gap_s:
             self._win_dts.append(dt)
-        if self._win_start is None or t - self._win_start < self.config.rate_window_s:
+        else:
+            self._win_start, self._win_dts = t, []  # a gap starts a new window
+            return
+        if t - self._win_start < self.config.rate_window_s:
             return
         dts = self._win_dts
         self._win_start = t

@@ -208,6 +208,26 @@ def test_stream_sample_rate_mismatch_is_an_error_until_reset():
     assert s.push(0.0, [0.0]) and not s.stats().failed
 
 
+@pytest.mark.parametrize('rate', [100.0, 40.0])
+def test_stream_rate_mismatch_detected_whatever_the_rejections(rate):
+    # at 100 Hz half the samples arrive "early" and are rejected: still a rate error
+    s = StreamingMsdv(50.0, ('x',), MsdvConfig(rate_window_s=2.0))
+    with pytest.raises(SampleRateError, match=f'arrives at {rate:g} Hz'):
+        for i in range(1000):
+            s.push(i / rate, [0.0])
+
+
+def test_stream_lost_frames_and_nan_are_not_a_rate_error():
+    s = StreamingMsdv(50.0, ('x',), MsdvConfig(rate_window_s=2.0))
+    for i in range(2000):
+        if i % 10 == 3:
+            continue  # 10 % of frames lost
+        s.push(i / 50.0, [float('nan')] if i % 10 == 5 else [0.1])
+    st = s.stats()
+    assert not st.failed and st.input_rate_hz == pytest.approx(50.0)
+    assert st.filled == 400 and st.rejected_nonfinite == 200
+
+
 def test_stream_input_validation():
     with pytest.raises(ConfigError, match='each axis once'):
         StreamingMsdv(50.0, ('x', 'x'))
