@@ -36,7 +36,8 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'misc_logger_node = misc_logger_node.node:main'
+            'misc_logger_node = misc_logger_node.node:main',
+            'scripted_participant = misc_logger_node.participant_node:main',
         ],
     },
 )

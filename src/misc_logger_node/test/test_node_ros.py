@@ -154,3 +154,34 @@ def test_missing_participant_id_exits_2_with_a_clear_message(tmp_path):
     assert out.returncode == 2
     assert 'session.participant_id is required' in out.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_scripted_participant_node_answers_and_a_high_msdv_aborts(ros_node, tmp_path):
+    from road2track_interfaces.msg import Abort, MiscRating, MsdvState, SessionInfo
+    from road2track_ros import names, qos
+
+    node = ros_node
+    ratings, aborts, sessions = [], [], []
+    node.create_subscription(MiscRating, names.MISC_RATING, ratings.append, qos.EVENTS)
+    node.create_subscription(Abort, names.ABORT, aborts.append, qos.EVENTS)
+    node.create_subscription(SessionInfo, names.SESSION, sessions.append, qos.LATCHED)
+    msdv = node.create_publisher(MsdvState, names.MSDV_STATE, qos.STATUS)
+    logger = start_logger(tmp_path, 'scripted', '-p', 'prompt.period_s:=4.0',
+                          '-p', 'prompt.window_s:=3.0')
+    participant = subprocess.Popen(
+        [sys.executable, '-m', 'misc_logger_node.participant_node', '--ros-args',
+         '-p', 'participant.profile:=high', '-p', 'participant.answer_delay_s:=0.5'],
+        env=os.environ, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert _spin_until(node, lambda: sessions)
+        assert _spin_until(node, lambda: ratings, timeout=30.0), 'no answer to prompt 0/1'
+        assert ratings[0].value == 0 and ratings[0].header.frame_id == 'service'
+        deadline = time.monotonic() + 30.0
+        while not aborts and time.monotonic() < deadline:
+            msdv.publish(MsdvState(msdv_total=30.0))     # 'high': MISC 7 at MSDV 30
+            _spin_until(node, lambda: aborts, timeout=0.2)
+        assert aborts and aborts[0].source == Abort.SOURCE_MISC
+        assert ratings[-1].value == 7 and ratings[-1].source == MiscRating.SOURCE_PROMPT
+    finally:
+        stop(participant)
+        stop(logger)
