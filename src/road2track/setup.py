@@ -36,7 +36,9 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'road2track = road2track.cli:main'
+            'road2track = road2track.cli:main',
+            'recorder_node = road2track.recorder_node:main',
+            'player_node = road2track.player_node:main',
         ],
     },
 )

@@ -185,6 +185,44 @@ class Writer:
             publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
             data=data, sequence=seq)
 
+    def write_channel(self, channel_id: int, data: bytes, log_time_ns: int,
+                      publish_time_ns: int | None = None) -> None:
+        """Write CDR ``data`` on a channel from :meth:`channel` (the recorder's fast path)."""
+        seq = self._sequence[channel_id]
+        self._sequence[channel_id] = seq + 1
+        self._writer.add_message(
+            channel_id=channel_id, log_time=log_time_ns,
+            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+            data=data, sequence=seq)
+
+    def flush(self, fsync: bool = True) -> None:
+        """Close the open chunk, write it out and (by default) ``fsync`` the file.
+
+        Everything written before this call survives a crash or power loss afterwards: the
+        file then reads with a streaming reader, and :func:`recover` rebuilds its index.
+        """
+        self._writer.flush()
+        if fsync:
+            os.fsync(self._file.fileno())
+
+    @property
+    def bytes_written(self) -> int:
+        """Bytes of the file written so far (the open chunk not included)."""
+        return self._file.tell()
+
+    def abandon(self) -> None:
+        """Close the file without finishing it (after a write error such as a full disk).
+
+        The file keeps what reached the disk; :func:`recover` makes it indexed again.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:
+            pass
+
     def close(self) -> None:
         """Finish the file (summary, index) and close it."""
         if self._closed:
@@ -224,3 +262,126 @@ def read_metadata(path: str | os.PathLike) -> dict[str, dict[str, str]]:
     with open(path, 'rb') as f:
         reader = make_reader(f)
         return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+
+
+def qos_profiles_yaml(profiles: Iterable[dict[str, Any]]) -> str:
+    """Return rosbag2's ``offered_qos_profiles`` channel metadata for ``profiles``.
+
+    Each profile is a dict with ``history`` (``keep_last``/``keep_all``), ``depth``,
+    ``reliability`` (``reliable``/``best_effort``) and ``durability``
+    (``volatile``/``transient_local``); the time fields are written as rosbag2 writes
+    "unspecified" (0 s, 0 ns) unless given as ``(sec, nsec)``.
+    """
+    lines = []
+    for p in profiles:
+        lines.append(f"- history: {p.get('history', 'keep_last')}")
+        lines.append(f"  depth: {int(p.get('depth', 10))}")
+        lines.append(f"  reliability: {p.get('reliability', 'reliable')}")
+        lines.append(f"  durability: {p.get('durability', 'volatile')}")
+        for key in ('deadline', 'lifespan'):
+            sec, nsec = p.get(key, (0, 0))
+            lines += [f'  {key}:', f'    sec: {int(sec)}', f'    nsec: {int(nsec)}']
+        lines.append(f"  liveliness: {p.get('liveliness', 'automatic')}")
+        sec, nsec = p.get('liveliness_lease_duration', (0, 0))
+        lines += ['  liveliness_lease_duration:', f'    sec: {int(sec)}', f'    nsec: {int(nsec)}']
+        lines.append('  avoid_ros_namespace_conventions: false')
+    return '\n'.join(lines) + ('\n' if lines else '')
+
+
+def is_complete(path: str | os.PathLike) -> bool:
+    """Return True if ``path`` ends with an MCAP footer and magic (closed cleanly)."""
+    path = Path(path)
+    with open(path, 'rb') as f:
+        if path.stat().st_size < 8 + 9 + 20 + 8:
+            return False
+        f.seek(-(9 + 20 + 8), os.SEEK_END)
+        tail = f.read()
+    return tail[:1] == b'\x02' and tail[-8:] == b'\x89MCAP0\r\n'
+
+
+def recover(src: str | os.PathLike, dst: str | os.PathLike) -> dict[str, Any]:
+    """Rewrite a truncated MCAP file (crash, power loss, full disk) as a complete one.
+
+    Reads ``src`` record by record (schemas, channels, metadata, attachments, the messages of
+    every complete chunk) up to the first damaged or missing record, and writes them to ``dst``
+    with a fresh summary and index. ``src`` is never modified.
+
+    :returns: ``{"messages", "channels", "metadata", "first_time_ns", "last_time_ns",
+        "complete", "stopped_at"}``: ``complete`` is True if ``src`` needed no repair;
+        ``stopped_at`` says why reading stopped (``"footer"`` or the error met).
+    :raises FileNotFoundError: ``src`` does not exist.
+    :raises ValueError: ``src`` and ``dst`` are the same file, or ``src`` is not MCAP.
+    """
+    from mcap.exceptions import InvalidMagic
+    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+
+    src, dst = Path(src), Path(dst)
+    if not src.is_file():
+        raise FileNotFoundError(f'no such MCAP file: {src}')
+    if dst.exists() and dst.resolve() == src.resolve():
+        raise ValueError(f'recover: output {dst} must differ from the input')
+    result: dict[str, Any] = {'messages': 0, 'channels': 0, 'metadata': 0, 'first_time_ns': None,
+                              'last_time_ns': None, 'complete': False, 'stopped_at': ''}
+    profile = 'ros2'
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.with_name(dst.name + '.partial')
+    with open(src, 'rb') as fin, open(tmp, 'wb') as fout:
+        writer = _McapWriter(fout, compression=CompressionType.ZSTD)
+        started = False
+        schema_ids: dict[int, int] = {}
+        channel_ids: dict[int, int] = {}
+        try:
+            for record in StreamReader(fin, validate_crcs=True).records:
+                if not started:
+                    profile = getattr(record, 'profile', profile)
+                    writer.start(profile=profile, library='road2track recover')
+                    started = True
+                if isinstance(record, Schema):
+                    if record.id not in schema_ids:
+                        schema_ids[record.id] = writer.register_schema(
+                            record.name, record.encoding, record.data)
+                elif isinstance(record, Channel):
+                    if record.id not in channel_ids:
+                        channel_ids[record.id] = writer.register_channel(
+                            record.topic, record.message_encoding,
+                            schema_ids.get(record.schema_id, 0), dict(record.metadata))
+                        result['channels'] += 1
+                elif isinstance(record, Message):
+                    cid = channel_ids.get(record.channel_id)
+                    if cid is None:
+                        continue
+                    writer.add_message(cid, record.log_time, record.data, record.publish_time,
+                                       record.sequence)
+                    result['messages'] += 1
+                    t = record.log_time
+                    if result['first_time_ns'] is None or t < result['first_time_ns']:
+                        result['first_time_ns'] = t
+                    if result['last_time_ns'] is None or t > result['last_time_ns']:
+                        result['last_time_ns'] = t
+                elif isinstance(record, Metadata):
+                    writer.add_metadata(record.name, dict(record.metadata))
+                    result['metadata'] += 1
+                elif isinstance(record, Attachment):
+                    writer.add_attachment(record.create_time, record.log_time, record.name,
+                                          record.media_type, record.data)
+                elif isinstance(record, Footer):
+                    result['complete'] = True
+                    result['stopped_at'] = 'footer'
+        except InvalidMagic as e:
+            if not started:
+                fout.close()
+                tmp.unlink(missing_ok=True)
+                raise ValueError(f'recover: {src} is not an MCAP file ({e})') from e
+            result['stopped_at'] = f'damaged end: {type(e).__name__}: {e}'
+        except Exception as e:  # noqa: BLE001 - any damage ends the readable part
+            result['stopped_at'] = f'truncated: {type(e).__name__}: {e}'.rstrip(': ')
+        if not started:
+            fout.close()
+            tmp.unlink(missing_ok=True)
+            raise ValueError(f'recover: {src} holds no MCAP header')
+        writer.finish()
+        fout.flush()
+        os.fsync(fout.fileno())
+    os.replace(tmp, dst)
+    return result

@@ -1,0 +1,272 @@
+"""ROS 2 player node: a recording's topics back onto the graph, its CAN frames onto a bus.
+
+Messages are published as recorded (the CDR bytes, with the recorded type and QoS: latched
+topics stay latched) at recorded timing scaled by ``rate``. With ``can.interface`` set, the
+recorded ``can/rx`` frames go onto that bus at the same timing, and the topics a CAN bridge
+derives from the bus (``vehicle/state``, ``can/rx``, ``can/tx``, ``misc/keypad``) are not
+published, so a bridge on that bus produces them afresh and can be compared with the recording.
+The timing and frame handling live in :mod:`road2track.replay` (no rclpy).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from road2track import replay as core
+from road2track.recorder_node import _message_class
+from road2track_ros import names
+from road2track_ros.node_main import run_node
+from road2track_ros.params import Param, declare_all
+
+#: Topics a CAN bridge derives from the bus: not published while frames are replayed.
+BUS_DERIVED_TOPICS = (names.VEHICLE_STATE, names.CAN_RX, names.CAN_TX, names.MISC_KEYPAD)
+#: Topics that describe the recorded processes rather than the run; replayed only if asked.
+DEFAULT_EXCLUDE = ('/rosout', '/parameter_events')
+
+PARAMS = [
+    Param('bag.path', '', 'MCAP recording to play (required).', read_only=True),
+    Param('rate', 1.0, 'Time scale: 2.0 plays twice as fast; 0 = as fast as possible.',
+          read_only=True, min_value=0.0, max_value=1000.0),
+    Param('topics', [''], 'Topics to publish (names or re:<regex>); empty = every recorded '
+          'topic except /rosout and /parameter_events.', read_only=True),
+    Param('exclude_topics', [''], 'Topics never published (names or re:<regex>).',
+          read_only=True),
+    Param('start_delay_s', 1.0, 'Wait this long after creating the publishers, so that '
+          'subscribers are discovered before the first message [s].', read_only=True,
+          min_value=0.0, max_value=60.0),
+    Param('can.interface', '', 'Replay the recorded CAN frames onto this bus: socketcan, '
+          'virtual or remote; empty = no CAN replay.', read_only=True),
+    Param('can.channel', 'vcan0', 'Bus channel (socketcan: vcan0, can0; virtual: any name).',
+          read_only=True),
+    Param('can.remote_url', 'ws://127.0.0.1:54701/', 'python-can-remote server (remote bus).',
+          read_only=True),
+    Param('can.topics', ['can/rx'], 'Recorded CanFrame topics whose frames go onto the bus.',
+          read_only=True),
+    Param('can.only_rx', True, 'Send only frames the suite had received (what the vehicle '
+          'sent), not the suite\'s own.', read_only=True),
+    Param('can.time_source', 'log', 'Frame timing from the recorder\'s receive time (log, in '
+          'step with the topics) or the frame\'s own stamp (stamp).', read_only=True),
+    Param('can.publish_bus_topics', False, 'Also publish the recorded bus-derived topics '
+          '(vehicle/state, can/rx, can/tx, misc/keypad) while replaying onto a bus.',
+          read_only=True),
+]
+
+
+def qos_from_recorded(qos_yaml: str) -> QoSProfile:
+    """Return the publisher QoS for a channel's recorded ``offered_qos_profiles``."""
+    q = core.parse_qos(qos_yaml)
+    latched = q.get('durability') == 'transient_local'
+    return QoSProfile(
+        depth=max(1, int(q.get('depth', 10))) if latched else max(1000, int(q.get('depth', 0))),
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=(ReliabilityPolicy.BEST_EFFORT if q.get('reliability') == 'best_effort'
+                     else ReliabilityPolicy.RELIABLE),
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class PlayerNode(Node):
+    """Publish a recording at recorded timing (and put its CAN frames on a bus)."""
+
+    def __init__(self, overrides: dict[str, Any] | None = None,
+                 node_name: str = 'player', bus: Any = None, autostart: bool = False,
+                 shutdown_when_done: bool = False) -> None:
+        super().__init__(node_name, parameter_overrides=[
+            Parameter(k, value=v) for k, v in (overrides or {}).items()])
+        v = declare_all(self, PARAMS)
+        if not v['bag.path']:
+            raise core.ReplayError('bag.path: expected the MCAP file to play, got ""')
+        self.path = v['bag.path']
+        self.rate = float(v['rate'])
+        recorded = core.topics_of(self.path)  # FileNotFoundError names the file
+        include = [t for t in v['topics'] if t]
+        exclude = [t for t in v['exclude_topics'] if t]
+        for t in include:
+            if not t.startswith('re:') and t.lstrip('/') not in {
+                    r.lstrip('/') for r in recorded}:
+                raise core.ReplayError(f'topics: {t} is not in {self.path} (recorded: '
+                                       f'{", ".join(sorted(recorded))})')
+        from road2track.recorder import topic_matches
+
+        self._can_topics = {t.lstrip('/') for t in v['can.topics'] if t}
+        self._only_rx = bool(v['can.only_rx'])
+        self._decode = core.FrameDecoder(v['can.time_source'])
+        self._bus = bus
+        self._owns_bus = False
+        iface = v['can.interface']
+        if bus is None and iface:
+            self._bus = self._open_bus(iface, v['can.channel'], v['can.remote_url'])
+            self._owns_bus = True
+        replay_can = self._bus is not None
+        if replay_can and not self._can_topics & {t.lstrip('/') for t in recorded}:
+            raise core.ReplayError(f'can.topics: none of {sorted(self._can_topics)} is in '
+                                   f'{self.path}; nothing to put on the bus')
+        skip_bus = replay_can and not v['can.publish_bus_topics']
+        self._publishers: dict[str, Any] = {}
+        self._selected: set[str] = set()
+        for topic, type_name in sorted(recorded.items()):
+            bare = topic.lstrip('/')
+            if replay_can and bare in self._can_topics:
+                self._selected.add(topic)
+            if not include and topic in DEFAULT_EXCLUDE:
+                continue
+            if not topic_matches(topic, include, exclude):
+                continue
+            if skip_bus and bare in BUS_DERIVED_TOPICS:
+                continue
+            try:
+                msg_type = _message_class(type_name)
+            except (ImportError, AttributeError) as e:
+                self.get_logger().warn(f'not publishing {topic}: type {type_name} is not '
+                                       f'installed here ({e})')
+                continue
+            self._selected.add(topic)
+            self._publishers[topic] = (msg_type, None)
+        self._qos: dict[str, str] = {}
+        self._start_delay = float(v['start_delay_s'])
+        self._done = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.pacer = core.Pacer(self.rate)
+        self.published = 0
+        self.frames_sent = 0
+        self.frame_errors = 0
+        self.max_lateness_s = 0.0
+        self.damage = ''
+        self.progress: tuple[float, float] = (0.0, 0.0)  # (played, total) recorded seconds
+        self._shutdown_when_done = shutdown_when_done
+        self._create_publishers()
+        if autostart:
+            self.start()
+
+    def _open_bus(self, interface: str, channel: str, url: str) -> Any:
+        try:
+            from can_bridge_node.transport import BusSettings, open_bus
+        except ImportError:  # the bridge package is not installed: plain python-can
+            import can
+
+            if interface == 'remote':
+                return can.Bus(interface='remote', channel=url, ignore_config=True)
+            return can.Bus(interface=interface, channel=channel, ignore_config=True)
+        return open_bus(BusSettings(interface=interface, channel=channel, remote_url=url))
+
+    def _create_publishers(self) -> None:
+        from mcap.reader import make_reader
+
+        from road2track_ros import mcap_io
+
+        qos_yaml: dict[str, str] = {}
+        if mcap_io.is_complete(self.path):
+            with open(self.path, 'rb') as f:
+                summary = make_reader(f).get_summary()
+            for c in (summary.channels.values() if summary else []):
+                qos_yaml[c.topic] = c.metadata.get('offered_qos_profiles', '')
+        for topic, (msg_type, _) in list(self._publishers.items()):
+            profile = qos_from_recorded(qos_yaml.get(topic, ''))
+            self._publishers[topic] = (msg_type, self.create_publisher(msg_type, topic,
+                                                                       profile))
+        self.get_logger().info(
+            f'playing {self.path} at rate {self.rate:g}: {len(self._publishers)} topics'
+            + (f', CAN frames of {", ".join(sorted(self._can_topics))} onto the bus'
+               if self._bus is not None else ''))
+
+    def start(self) -> None:
+        """Start playing in a background thread."""
+        self._thread = threading.Thread(target=self._play, name='player', daemon=True)
+        self._thread.start()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait for the end of the recording; return True if it has been played."""
+        return self._done.wait(timeout)
+
+    def stop(self) -> None:
+        """Stop playing (the current wait returns at once)."""
+        self.pacer.stop()
+
+    def _play(self) -> None:
+        try:
+            time.sleep(self._start_delay)
+            total = self._recorded_span()
+            first = None
+            for m in core.iter_raw(self.path, topics=self._selected, on_damage=self._damaged):
+                late = self.pacer.wait(m.log_time_ns)
+                if late < 0:
+                    break
+                self.max_lateness_s = max(self.max_lateness_s, late)
+                first = m.log_time_ns if first is None else first
+                self.progress = ((m.log_time_ns - first) * 1e-9, total)
+                bare = m.topic.lstrip('/')
+                if self._bus is not None and bare in self._can_topics:
+                    self._send_frame(m)
+                pub = self._publishers.get(m.topic)
+                if pub is not None:
+                    pub[1].publish(m.data)
+                    self.published += 1
+        except Exception as e:  # noqa: BLE001 - reported, then the player ends
+            self.get_logger().error(f'replay stopped: {type(e).__name__}: {e}')
+            self.damage = self.damage or f'{type(e).__name__}: {e}'
+        finally:
+            self._done.set()
+            self.get_logger().info(
+                f'played {self.published} messages and {self.frames_sent} CAN frames '
+                f'(max lateness {self.max_lateness_s * 1e3:.1f} ms)')
+            if self._shutdown_when_done:
+                self.context.try_shutdown()
+
+    def _send_frame(self, m: core.RawMessage) -> None:
+        import can
+
+        frame = self._decode(m)
+        if frame.is_error_frame or (self._only_rx and not frame.is_rx):
+            return
+        try:
+            self._bus.send(frame.to_can(), timeout=0.2)
+            self.frames_sent += 1
+        except (can.CanError, OSError, ValueError) as e:
+            self.frame_errors += 1
+            if self.frame_errors in (1, 10, 100, 1000):
+                self.get_logger().warn(f'CAN frame 0x{frame.arbitration_id:X} not sent '
+                                       f'({self.frame_errors} so far): {e}')
+
+    def _recorded_span(self) -> float:
+        from mcap.reader import make_reader
+
+        from road2track_ros import mcap_io
+
+        if not mcap_io.is_complete(self.path):
+            return 0.0
+        with open(self.path, 'rb') as f:
+            summary = make_reader(f).get_summary()
+        st = summary.statistics if summary else None
+        return (st.message_end_time - st.message_start_time) * 1e-9 if st else 0.0
+
+    def _damaged(self, text: str) -> None:
+        self.damage = text
+        self.get_logger().warn(text)
+
+    def close(self) -> None:
+        """Stop playing and close the bus; safe twice."""
+        self.stop()
+        if self._thread is not None:
+            self._thread.join(2.0)
+        if self._owns_bus and self._bus is not None:
+            try:
+                from can_bridge_node.transport import close_bus
+            except ImportError:
+                self._bus.shutdown()
+            else:
+                close_bus(self._bus)
+            self._bus = None
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the player node (``ros2 run road2track player_node``); it ends with the recording."""
+    return run_node(lambda: PlayerNode(autostart=True, shutdown_when_done=True), args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

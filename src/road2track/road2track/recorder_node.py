@@ -1,0 +1,407 @@
+"""ROS 2 recorder node: every (or the chosen) topic to one crash-safe MCAP file per run.
+
+Topics are discovered every ``discovery.interval_s`` and subscribed raw (the CDR bytes are
+written as they came) with QoS matched to their publishers: reliable if every publisher is,
+transient local if every publisher is (so the latched ``plan`` and ``session`` are recorded even
+when they were published before the recorder started). The writing, crash safety, splitting and
+back-pressure accounting live in :mod:`road2track.recorder` (no rclpy); this node feeds it,
+fills the session metadata from its parameters and the ``session`` topic, collects the other
+nodes' parameters into ``road2track.parameters``, and reports on ``/diagnostics``.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+import importlib
+import time
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from road2track import recorder as core
+from road2track_interfaces.msg import SessionInfo
+from road2track_ros import mcap_io, names, qos
+from road2track_ros.node_main import run_node
+from road2track_ros.params import Param, declare_all
+
+PARAMS = [
+    Param('output.path', '', 'MCAP file to write; empty = recordings/road2track_<UTC '
+          'start>.mcap below the working directory. With splitting, run.mcap becomes '
+          'run_000.mcap, run_001.mcap, ...', read_only=True),
+    Param('topics', [''], 'Topics to record (names or re:<regex>); empty = every topic.',
+          read_only=True),
+    Param('exclude_topics', [''], 'Topics never recorded (names or re:<regex>).',
+          read_only=True),
+    Param('include_hidden_topics', False, 'Also record hidden topics (a name part starting '
+          'with _).', read_only=True),
+    Param('discovery.interval_s', 1.0, 'How often new topics and nodes are looked for [s].',
+          read_only=True, min_value=0.05, max_value=60.0),
+    Param('qos.depth', 1000, 'Subscription queue depth (at least the publisher\'s) [messages].',
+          read_only=True, min_value=1, max_value=1_000_000),
+    Param('storage.compression', 'zstd', 'Chunk compression: zstd, lz4 or none.',
+          read_only=True),
+    Param('storage.chunk_interval_s', 0.5, 'The open chunk is written and fsync-ed at least '
+          'this often; the most a crash or power loss can lose [s].', read_only=True,
+          min_value=0.05, max_value=1.0),
+    Param('storage.chunk_size_bytes', 4 * 1024 * 1024, 'A chunk is also written when it grows '
+          'beyond this [bytes].', read_only=True, min_value=4096, max_value=1 << 30),
+    Param('storage.fsync', True, 'fsync every chunk (only a throw-away disk may turn it off).',
+          read_only=True),
+    Param('storage.max_bag_size_bytes', 0, 'Split to a new file beyond this size [bytes]; '
+          '0 = never.', read_only=True, min_value=0, max_value=1 << 50),
+    Param('storage.max_bag_duration_s', 0.0, 'Split to a new file after this long [s]; '
+          '0 = never.', read_only=True, min_value=0.0, max_value=1e7),
+    Param('queue.warn_messages', 20_000, 'Report back-pressure when this many messages wait '
+          'to be written [messages].', read_only=True, min_value=1, max_value=100_000_000),
+    Param('queue.max_messages', 2_000_000, 'Beyond this many waiting messages new ones are '
+          'dropped (counted and reported) rather than exhausting the memory [messages].',
+          read_only=True, min_value=1, max_value=100_000_000),
+    Param('session.participant_id', '', 'Participant id for the session metadata (the '
+          'session topic, if published, is used where this is empty).', read_only=True),
+    Param('session.condition', '', 'Condition: on-road, test-track or generated.',
+          read_only=True),
+    Param('session.session_number', 0, 'Session number of the participant (0 = unknown).',
+          read_only=True, min_value=0, max_value=100_000),
+    Param('session.run_id', '', 'Run id for the session metadata.', read_only=True),
+    Param('session.planned_duration_s', 0.0, 'Planned ride length [s] (0 = unknown).',
+          read_only=True, min_value=0.0, max_value=1e6),
+    Param('parameters.collect', True, 'Ask every other node for its parameters once and '
+          'write them into the road2track.parameters metadata.', read_only=True),
+    Param('diagnostics.period_s', 1.0, 'Status on /diagnostics this often [s].',
+          read_only=True, min_value=0.1, max_value=60.0),
+    Param('status.log_period_s', 0.0, 'Log a one-line status this often [s]; 0 = never.',
+          read_only=True, min_value=0.0, max_value=3600.0),
+]
+
+#: Drain at most this many further messages per callback (keeps other callbacks served).
+DRAIN_MAX = 5000
+
+
+def _message_class(type_name: str) -> type:
+    """Return the Python class of ``pkg/msg/Type`` (ImportError/AttributeError if missing)."""
+    pkg, kind, name = mcap_io.normalize_type(type_name).split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+def _qos_dict(profile: Any) -> dict[str, Any]:
+    """Return a rclpy QoSProfile as the dict :func:`mcap_io.qos_profiles_yaml` takes."""
+    def dur(d: Any) -> tuple[int, int]:
+        ns = int(getattr(d, 'nanoseconds', 0))
+        return ns // 1_000_000_000, ns % 1_000_000_000
+
+    return {
+        'history': 'keep_all' if profile.history == HistoryPolicy.KEEP_ALL else 'keep_last',
+        'depth': profile.depth,
+        'reliability': ('reliable' if profile.reliability == ReliabilityPolicy.RELIABLE
+                        else 'best_effort'),
+        'durability': ('transient_local' if profile.durability
+                       == DurabilityPolicy.TRANSIENT_LOCAL else 'volatile'),
+        'deadline': dur(profile.deadline), 'lifespan': dur(profile.lifespan),
+        'liveliness_lease_duration': dur(profile.liveliness_lease_duration),
+    }
+
+
+def _parameter_value(value: Any) -> Any:
+    """Return the Python value of an ``rcl_interfaces/ParameterValue``."""
+    t = value.type
+    fields = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value',
+              5: 'byte_array_value', 6: 'bool_array_value', 7: 'integer_array_value',
+              8: 'double_array_value', 9: 'string_array_value'}
+    if t not in fields:
+        return ''
+    v = getattr(value, fields[t])
+    return list(v) if t >= 5 else v
+
+
+class RecorderNode(Node):
+    """Subscribe to the graph's topics and hand their CDR bytes to :class:`McapRecorder`."""
+
+    def __init__(self, overrides: dict[str, Any] | None = None,
+                 node_name: str = 'recorder') -> None:
+        super().__init__(node_name, parameter_overrides=[
+            Parameter(k, value=v) for k, v in (overrides or {}).items()])
+        self._params = {p.name: p for p in PARAMS}
+        v = declare_all(self, PARAMS)
+        self._values = v
+        self._include = [t for t in v['topics'] if t]
+        self._exclude = [t for t in v['exclude_topics'] if t]
+        self._hidden = bool(v['include_hidden_topics'])
+        self._depth = int(v['qos.depth'])
+        output = v['output.path'] or str(core.default_output_path())
+        settings = core.RecorderSettings(
+            output=output, compression=v['storage.compression'],
+            chunk_interval_s=float(v['storage.chunk_interval_s']),
+            chunk_size_bytes=int(v['storage.chunk_size_bytes']), fsync=bool(v['storage.fsync']),
+            max_file_bytes=int(v['storage.max_bag_size_bytes']),
+            max_file_duration_s=float(v['storage.max_bag_duration_s']),
+            queue_warn_messages=int(v['queue.warn_messages']),
+            queue_max_messages=int(v['queue.max_messages']))
+        self._session_params = {
+            'participant_id': v['session.participant_id'], 'condition': v['session.condition'],
+            'session_number': int(v['session.session_number']), 'run_id': v['session.run_id'],
+            'planned_duration_s': float(v['session.planned_duration_s'])}
+        if self._session_params['condition'] and (
+                self._session_params['condition'] not in core.CONDITIONS):
+            self.get_logger().warn(
+                f'session.condition {self._session_params["condition"]!r} is none of '
+                f'{", ".join(core.CONDITIONS)}; recorded as given')
+        self._start_utc = core.utc_now_iso()
+        self._session = core.session_record(**self._session_params,
+                                            start_time_utc=self._start_utc)
+        self._parameters: dict[str, str] = core.flatten_parameters(
+            {self.get_fully_qualified_name().lstrip('/'): {
+                k: [x for x in val if x] if isinstance(val, list) else val
+                for k, val in v.items()}})
+        metadata = {
+            core.SESSION_RECORD: self._session,
+            core.PARAMETERS_RECORD: dict(self._parameters),
+            core.RECORDER_RECORD: {
+                'library': 'road2track recorder_node', 'suite_version': core.suite_version(),
+                'chunk_interval_s': str(settings.chunk_interval_s),
+                'compression': settings.compression, 'topics': ','.join(self._include) or '*',
+                'exclude_topics': ','.join(self._exclude),
+                'log_time': 'receive time, system clock [ns since epoch]'},
+        }
+        self._rec = core.McapRecorder(settings, metadata=metadata, on_event=self._on_event)
+        self._subs: dict[str, Any] = {}
+        self._skipped: set[str] = set()
+        self._session_topic = self.resolve_topic_name(names.SESSION)
+        self._collect = bool(v['parameters.collect'])
+        self._asked: set[str] = {self.get_fully_qualified_name()}
+        self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
+        self._last_stats = self._rec.stats()
+        self._last_stats_t = time.monotonic()
+        self._rate = 0.0
+        self._discover()
+        self._discovery_timer = self.create_timer(float(v['discovery.interval_s']),
+                                                  self._discover)
+        self._diag_timer = self.create_timer(float(v['diagnostics.period_s']), self._diagnose)
+        period = float(v['status.log_period_s'])
+        self._status_timer = self.create_timer(period, self._log_status) if period else None
+        self.get_logger().info(f'recording to {self._rec.current_file} '
+                               f'({"all topics" if not self._include else self._include})')
+
+    # --- discovery -----------------------------------------------------------------------
+
+    def _wanted(self, topic: str) -> bool:
+        if not self._hidden and any(part.startswith('_') for part in topic.split('/')):
+            return False
+        return core.topic_matches(topic, self._include, self._exclude)
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._skipped or not self._wanted(topic):
+                continue
+            if len(types) != 1:
+                self._skip(topic, f'offered with {len(types)} types {types}')
+                continue
+            pubs = self.get_publishers_info_by_topic(topic)
+            if not pubs:
+                continue  # only subscribers so far; the publisher's QoS is not known yet
+            self._subscribe(topic, types[0], [p.qos_profile for p in pubs])
+        if self._collect:
+            self._collect_parameters()
+
+    def _skip(self, topic: str, why: str) -> None:
+        self._skipped.add(topic)
+        self.get_logger().warn(f'not recording {topic}: {why}')
+
+    def _subscribe(self, topic: str, type_name: str, offered: list[Any]) -> None:
+        try:
+            msg_type = _message_class(type_name)
+            mcap_io.message_definition(type_name)
+        except (ImportError, AttributeError, mcap_io.Error) as e:
+            self._skip(topic, f'type {type_name} is not installed here ({e})')
+            return
+        reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+        latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+        depth = max([self._depth] + [int(p.depth) for p in offered])
+        profile = QoSProfile(
+            depth=depth, history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                        else DurabilityPolicy.VOLATILE))
+        self._rec.add_topic(topic, type_name,
+                            mcap_io.qos_profiles_yaml(_qos_dict(p) for p in offered))
+        sub = self.create_subscription(msg_type, topic, partial(self._on_raw, topic), profile,
+                                       raw=True)
+        self._subs[topic] = sub
+        self.get_logger().info(
+            f'recording {topic} [{type_name}] ({"reliable" if reliable else "best effort"}'
+            f'{", transient local" if latched else ""})')
+
+    # --- messages ------------------------------------------------------------------------
+
+    def _on_raw(self, topic: str, data: bytes, info: Any) -> None:
+        put = self._rec.put
+        put(topic, data, time.time_ns(), info.get('source_timestamp'))
+        if topic == self._session_topic:
+            self._on_session(data)
+        sub = self._subs.get(topic)
+        if sub is None:
+            return
+        # The executor hands over one message per wake-up; take what else has arrived now.
+        handle, msg_type = sub.handle, sub.msg_type
+        for _ in range(DRAIN_MAX):
+            with handle:
+                got = handle.take_message(msg_type, True)
+            if got is None:
+                break
+            put(topic, got[0], time.time_ns(), got[1].get('source_timestamp'))
+            if topic == self._session_topic:
+                self._on_session(got[0])
+
+    def _on_session(self, data: bytes) -> None:
+        try:
+            msg = deserialize_message(data, SessionInfo)
+        except Exception as e:  # noqa: BLE001 - a bad message must not stop the recording
+            self.get_logger().warn(f'cannot decode the session message: {e}')
+            return
+        topic_values = {'participant_id': msg.participant_id, 'condition': msg.condition,
+                        'session_number': int(msg.session_number), 'run_id': msg.run_id,
+                        'planned_duration_s': float(msg.planned_duration_s)}
+        merged = dict(self._session_params)
+        for key, value in topic_values.items():
+            if value in ('', 0, 0.0):
+                continue
+            given = self._session_params[key]
+            if given not in ('', 0, 0.0) and given != value:
+                self.get_logger().warn(
+                    f'session.{key}: parameter says {given!r}, the session topic {value!r}; '
+                    f'recording the topic\'s value')
+            merged[key] = value
+        record = core.session_record(**merged, start_time_utc=self._start_utc)
+        if record != self._session:
+            self._session = record
+            self._rec.add_metadata(core.SESSION_RECORD, record)
+            self.get_logger().info(
+                f'session: {record["participant_id"]} {record["condition"]} '
+                f'#{record["session_number"]} run {record["run_id"]}')
+
+    # --- other nodes' parameters ---------------------------------------------------------
+
+    def _collect_parameters(self) -> None:
+        from rcl_interfaces.srv import GetParameters, ListParameters
+
+        for name, ns in self.get_node_names_and_namespaces():
+            fqn = (ns.rstrip('/') + '/' + name) if ns != '/' else '/' + name
+            if fqn in self._asked:
+                continue
+            self._asked.add(fqn)
+            list_client = self.create_client(ListParameters, f'{fqn}/list_parameters')
+            get_client = self.create_client(GetParameters, f'{fqn}/get_parameters')
+            if not list_client.service_is_ready():
+                # ask again on a later round, when the node's services are up
+                self._asked.discard(fqn)
+                self.destroy_client(list_client)
+                self.destroy_client(get_client)
+                continue
+            future = list_client.call_async(ListParameters.Request())
+            future.add_done_callback(
+                partial(self._on_parameter_names, fqn, list_client, get_client))
+
+    def _on_parameter_names(self, fqn: str, list_client: Any, get_client: Any,
+                            future: Any) -> None:
+        from rcl_interfaces.srv import GetParameters
+
+        self.destroy_client(list_client)
+        result = future.result()
+        if result is None:
+            self.destroy_client(get_client)
+            return
+        names_ = list(result.result.names)
+        if not names_:
+            self.destroy_client(get_client)
+            return
+        get_future = get_client.call_async(GetParameters.Request(names=names_))
+        get_future.add_done_callback(partial(self._on_parameter_values, fqn, names_, get_client))
+
+    def _on_parameter_values(self, fqn: str, names_: list[str], get_client: Any,
+                             future: Any) -> None:
+        self.destroy_client(get_client)
+        result = future.result()
+        if result is None:
+            return
+        values = {n: _parameter_value(v) for n, v in zip(names_, result.values, strict=False)}
+        self._parameters.update(core.flatten_parameters({fqn.lstrip('/'): values}))
+        self._rec.add_metadata(core.PARAMETERS_RECORD, dict(sorted(self._parameters.items())))
+        self.get_logger().info(f'parameters of {fqn} recorded ({len(values)})')
+
+    # --- status --------------------------------------------------------------------------
+
+    def _on_event(self, level: str, text: str) -> None:
+        if not self.context.ok():  # shutting down: rosout is gone, the console is not
+            import sys
+
+            print(f'[{level.upper()}] [{self.get_name()}]: {text}', file=sys.stderr)
+            return
+        log = self.get_logger()
+        {'info': log.info, 'warn': log.warn}.get(level, log.error)(text)
+
+    def stats(self) -> core.RecorderStats:
+        """Return the recorder's counters."""
+        return self._rec.stats()
+
+    def _diagnose(self) -> None:
+        s = self._rec.stats()
+        now = time.monotonic()
+        dt = now - self._last_stats_t
+        if dt > 0:
+            self._rate = (s.written - self._last_stats.written) / dt
+        self._last_stats, self._last_stats_t = s, now
+        level, text = DiagnosticStatus.OK, f'recording, {self._rate:.0f} messages/s'
+        if s.dropped:
+            level, text = DiagnosticStatus.WARN, f'{s.dropped} messages lost so far'
+        if s.queued >= self._rec.settings.queue_warn_messages:
+            level, text = DiagnosticStatus.WARN, f'back-pressure: {s.queued} messages wait'
+        if self._rec.current_file is None:
+            level, text = DiagnosticStatus.ERROR, s.last_error or 'not writing'
+        elif s.last_flush_age_s > 3 * self._rec.settings.chunk_interval_s + 1.0:
+            level = DiagnosticStatus.ERROR
+            text = f'no chunk written for {s.last_flush_age_s:.1f} s (disk stalled?)'
+        values = {'file': str(self._rec.current_file or ''), 'topics': len(self._subs),
+                  'received': s.received, 'written': s.written, 'queued': s.queued,
+                  'queue_high_water': s.queue_high_water,
+                  'dropped_queue_full': s.dropped_queue_full,
+                  'dropped_write_error': s.dropped_write_error, 'files': len(s.files),
+                  'disk_full': s.disk_full, 'messages_per_s': round(self._rate, 1),
+                  'last_error': s.last_error}
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [DiagnosticStatus(
+            level=level, name=f'{self.get_name()}: recorder', message=text,
+            hardware_id=str(self._rec.current_file or ''),
+            values=[KeyValue(key=k, value=str(val)) for k, val in values.items()])]
+        self._diag_pub.publish(msg)
+
+    def _log_status(self) -> None:
+        s = self._rec.stats()
+        self._on_event('info',
+            f'{len(self._subs)} topics, {s.written} messages written, {s.queued} queued, '
+            f'{s.dropped} lost, {self._rate:.0f}/s -> {self._rec.current_file}')
+
+    def close(self) -> core.RecorderStats:
+        """Write what is queued, finish the file(s) with their index; safe twice."""
+        for timer in (self._discovery_timer, self._diag_timer, self._status_timer):
+            if timer is not None:
+                timer.cancel()
+        s = self._rec.close()
+        if s.dropped:
+            self._on_event('error', f'{s.dropped} of {s.received} messages were not written '
+                                    f'({s.dropped_queue_full} queue full, '
+                                    f'{s.dropped_write_error} write errors)')
+        self._on_event('info', f'{s.written} messages in {", ".join(s.files)}')
+        return s
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the recorder node (``ros2 run road2track recorder_node``)."""
+    return run_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
