@@ -98,7 +98,9 @@ def test_mcap_vehicle_state(tmp_path, capsys):
     t0 = 1_700_000_000.0
     ax = 0.5 * np.sin(2 * np.pi * 0.2 * np.arange(n) / fs)
     path = tmp_path / 'run.mcap'
-    with Writer(path) as w:
+    meta = {'road2track.session': {'participant_id': 'P33', 'condition': 'test-track',
+                                   'session_number': '2', 'run_id': 'r33'}}
+    with Writer(path, metadata=meta) as w:
         for i in range(n):
             ts = t0 + i / fs
             sec = int(ts)
@@ -121,5 +123,31 @@ def test_mcap_vehicle_state(tmp_path, capsys):
     assert d['axes']['y']['msdv'] < 1e-6  # a constant: no exposure
     code, out, _ = run_cli(capsys, str(path))
     assert 'not reported in the record: z, roll, pitch' in out
+    assert 'session: participant_id P33, condition test-track' in out
     code, _, err = run_cli(capsys, str(path), '--topic', 'other/state')
     assert code == 2 and "no topic 'other/state'" in err
+
+
+def test_series_and_lowpass(tmp_path, capsys):
+    from motion_sickness.filters import paper_lowpass
+    from motion_sickness.msdv import msdv_over_time
+
+    fs = 10.0
+    t = np.arange(1200) / fs
+    ax = np.sin(2 * np.pi * 0.05 * t) + 0.3 * np.sin(2 * np.pi * 1.5 * t)
+    p = tmp_path / 'r.csv'
+    write_csv(p, t, {'ax': ax})
+    out_csv = tmp_path / 'series.csv'
+    code, out, _ = run_cli(capsys, str(p), '--json', '--lowpass', '--series', str(out_csv))
+    assert code == 0
+    d = json.loads(out)
+    ref = compute_msdv(t, {'x': paper_lowpass(ax, fs)})
+    assert d['axes']['x']['msdv'] == pytest.approx(ref.axes['x'].msdv, rel=1e-12)
+    rows = np.loadtxt(out_csv, delimiter=',', skiprows=1)
+    assert out_csv.read_text().splitlines()[0] == 't_s,msdv_x,msdv_total'
+    assert rows.shape == (120, 3) and rows[-1, 0] == pytest.approx(120.0)
+    series = msdv_over_time(t, {'x': paper_lowpass(ax, fs)})
+    assert rows[59, 1] == pytest.approx(series.axes['x'][599], rel=1e-5)
+    assert rows[-1, 2] == pytest.approx(d['msdv_total'], rel=1e-5)
+    code, out, _ = run_cli(capsys, str(p), '--json')
+    assert json.loads(out)['axes']['x']['msdv'] > d['axes']['x']['msdv']  # 1.5 Hz removed

@@ -5,7 +5,9 @@ yaw_rate`` [rad/s]) or an MCAP recorded by the suite (topic ``vehicle/state``, a
 time base is ``header.stamp``).  A record whose time stamps are not uniform (CAN time stamps
 jitter) is linearly interpolated onto a uniform grid at its mean rate (``--fs`` to choose);
 a gap longer than ``--max-gap`` seconds is refused.  MCAP axes the vehicle does not report (all
-NaN) are left out; a partly-NaN axis is an error.
+NaN) are left out; a partly-NaN axis is an error; the recorder's ``road2track.session``
+metadata is printed.  ``--lowpass`` applies the paper's zero-phase low-pass to every signal
+first; ``--series FILE`` writes the cumulative MSDV once per second.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ class Record:
     source: str
     resampled: bool
     omitted: list
+    session: dict
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,6 +62,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='refuse time gaps longer than this when resampling [s] (0.5)')
     parser.add_argument('--topic', default='vehicle/state',
                         help='MCAP topic with VehicleState (default vehicle/state, any namespace)')
+    parser.add_argument('--lowpass', action='store_true',
+                        help="apply the paper's zero-phase low-pass (0.05/2 Hz, 0.01/160 dB) to "
+                             'every signal first, as the paper does before its MSDV table')
+    parser.add_argument('--series', metavar='CSV', default=None,
+                        help='also write the cumulative MSDV per axis and total over time '
+                             '(one row per second) to this CSV file')
 
 
 def _pairs(items: list[str], what: str) -> dict[str, str]:
@@ -134,9 +143,13 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
         raise FileNotFoundError(f'no such file: {path}')
     with open(path, 'rb') as f:
         magic = f.read(8)
+    session: dict = {}
     if path.suffix.lower() == '.mcap' or magic.startswith(b'\x89MCAP'):
+        from road2track_ros.mcap_io import read_metadata
+
         t, signals, omitted = load_mcap(path, topic)
         source = 'mcap'
+        session = read_metadata(path).get('road2track.session', {})
     else:
         t, signals = load_csv(path)
         omitted = []
@@ -145,7 +158,23 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
     if fs is not None or not is_uniform(t):
         t, signals = resample_uniform(t, signals, fs=fs, max_gap_s=max_gap_s)
         resampled = True
-    return Record(t, signals, source, resampled, omitted)
+    return Record(t, signals, source, resampled, omitted, session)
+
+
+def _write_series(path: str, series) -> None:
+    """Write the cumulative MSDV once per second (and at the last sample) to ``path``."""
+    import numpy as np
+
+    t = series.t - series.t[0]
+    fs = (len(t) - 1) / t[-1] if t[-1] > 0 else 1.0
+    step = max(1, int(round(fs)))
+    idx = np.unique(np.concatenate([np.arange(step - 1, len(t), step), [len(t) - 1]]))
+    axes = list(series.axes)
+    with open(path, 'w') as f:
+        f.write(','.join(['t_s'] + [f'msdv_{a}' for a in axes] + ['msdv_total']) + '\n')
+        for i in idx:
+            vals = [t[i] + 1.0 / fs] + [series.axes[a][i] for a in axes] + [series.total[i]]
+            f.write(','.join(f'{v:.6g}' for v in vals) + '\n')
 
 
 def _fmt(v: float) -> str:
@@ -155,7 +184,8 @@ def _fmt(v: float) -> str:
 def run(args: argparse.Namespace) -> int:
     """Compute and print the MSDV of ``args.file``; 0 on success, 2 on bad input."""
     from motion_sickness.errors import Error
-    from motion_sickness.msdv import AXES, MsdvConfig, compute_msdv
+    from motion_sickness.filters import paper_lowpass
+    from motion_sickness.msdv import AXES, MsdvConfig, compute_msdv, msdv_over_time
 
     try:
         record = load_record(args.file, args.fs, args.max_gap, args.topic)
@@ -171,9 +201,19 @@ def run(args: argparse.Namespace) -> int:
             signals = {a: signals[a] for a in wanted}
         if not signals:
             raise ValueError(f'{args.file}: no signal columns to evaluate')
-        k = {a: float(v) for a, v in _pairs(args.k, '-k').items()}
+        k = {}
+        for a, v in _pairs(args.k, '-k').items():
+            try:
+                k[a] = float(v)
+            except ValueError as e:
+                raise ValueError(f'-k {a}: expected a number, got {v!r}') from e
         config = MsdvConfig(weighting=_pairs(args.weighting, '--weighting'), k=k)
+        if args.lowpass:
+            fs = 1.0 / ((record.t[-1] - record.t[0]) / (len(record.t) - 1))
+            signals = {a: paper_lowpass(x, fs) for a, x in signals.items()}
         result = compute_msdv(record.t, signals, config)
+        if args.series:
+            _write_series(args.series, msdv_over_time(record.t, signals, config))
     except (Error, ValueError, OSError) as e:
         print(f'road2track msdv: {e}', file=sys.stderr)
         return 2
@@ -181,7 +221,12 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(result.to_dict()))
         return 0
     note = ' (resampled to a uniform grid)' if record.resampled else ''
+    if args.lowpass:
+        note += ", paper's zero-phase low-pass applied"
     print(f'{args.file}: {record.source}, {result.duration_s:.2f} s at {result.fs_hz:g} Hz{note}')
+    if record.session:
+        print('session: ' + ', '.join(f'{k} {record.session[k]}' for k in (
+            'participant_id', 'condition', 'session_number', 'run_id') if k in record.session))
     if record.omitted:
         print(f'not reported in the record: {", ".join(record.omitted)}')
     print(f'{"axis":<6} {"weighting":<9} {"k":>5} {"MSDV":>10} {"unit":<10} '
