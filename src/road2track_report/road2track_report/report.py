@@ -401,13 +401,17 @@ def _method_html(a: Analysis) -> str:
             '</details>')
 
 
-def write_pdf(result: ReportResult, title: str) -> tuple[Path, str]:
+def write_pdf(result: ReportResult, title: str,
+              chromium: str | None = 'auto') -> tuple[Path, str]:
     """Write ``<stem>.pdf`` next to the HTML; return (path, method).
 
+    :param chromium: the Chromium executable; ``'auto'``: :func:`find_chromium`; None: use
+        matplotlib only.
     :raises Error: neither Chromium nor matplotlib could write the PDF.
     """
     pdf_path = result.html_path.with_suffix('.pdf')
-    chromium = find_chromium()
+    if chromium == 'auto':
+        chromium = find_chromium()
     if chromium is not None:
         with tempfile.TemporaryDirectory(prefix='r2t-chromium-') as profile:
             cmd = chromium_args(chromium, profile) + [
@@ -423,7 +427,7 @@ def write_pdf(result: ReportResult, title: str) -> tuple[Path, str]:
         _pdf_matplotlib(result, pdf_path, title)
     except (OSError, ValueError) as e:
         raise Error(f'cannot write {pdf_path}: {e}') from e
-    return pdf_path, 'matplotlib PdfPages (figures and summary; no Chromium found)'
+    return pdf_path, 'matplotlib PdfPages (summary and figures; no usable Chromium)'
 
 
 def _pdf_matplotlib(result: ReportResult, pdf_path: Path, title: str) -> None:

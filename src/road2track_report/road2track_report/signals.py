@@ -113,7 +113,7 @@ def find_standstills(t: np.ndarray, speed: np.ndarray, v_stop_mps: float = 0.3,
     """Return ``(start_s, departure_s)`` of every standstill (speed below ``v_stop_mps``).
 
     The departure is the moment the vehicle starts to move: the last sample at or below the
-    standstill's speed floor (its lowest speed plus ``0.1 v_stop_mps``) before the speed
+    standstill's speed floor (its lowest speed plus ``0.03 v_stop_mps``) before the speed
     reaches ``v_stop_mps`` again, so that it does not depend on how fast the vehicle then
     accelerates (the track is driven at a third of the road's speed).  A signal ending at a
     standstill gives its last sample.
@@ -135,7 +135,7 @@ def find_standstills(t: np.ndarray, speed: np.ndarray, v_stop_mps: float = 0.3,
     ends = np.flatnonzero(edges == -1)  # index of the first moving sample after the stop
     out = []
     for s, e in zip(starts, ends, strict=True):
-        floor = float(np.nanmin(v[s:e])) + 0.1 * v_stop_mps
+        floor = float(np.nanmin(v[s:e])) + 0.03 * v_stop_mps
         low = np.flatnonzero(v[s:e] <= floor)
         t_start = t[s + low[0]]
         t_go = t[s + low[-1]] if e < t.size else t[-1]
