@@ -112,6 +112,7 @@ class MiscLoggerNode(Node):
         self._recorder = None
         self._session = None
         self._closed = False
+        self._alert = ''
         self._own_aborts: set[tuple[int, int, str]] = set()
         if not v['session.participant_id']:
             raise ConfigError('session.participant_id is required (e.g. -p '
@@ -151,7 +152,8 @@ class MiscLoggerNode(Node):
                                        else 'terminal bell'))
         try:
             # Files last: a configuration error must not leave a run id behind.
-            self._recorder = RunRecorder(v['output.dir'], settings)
+            self._recorder = RunRecorder(v['output.dir'], settings,
+                                         on_error=self._file_error)
             self._recorder.bind(meta)
             if ui_mode == 'terminal' or (ui_mode == 'auto' and tty_ok):
                 self._ui = TerminalUI(sys.stdin.fileno(), sys.stdout.fileno())
@@ -195,6 +197,11 @@ class MiscLoggerNode(Node):
         except (OSError, ValueError):
             pass
 
+    def _file_error(self, text: str) -> None:
+        # Not a session notice: that would be written to the failing file again.
+        self.get_logger().error(text)
+        self._alert = f'FILE ERROR: {text}'
+
     def _beep_message(self, text: str) -> None:
         self.get_logger().warning(text)
         if self._session is not None:
@@ -213,7 +220,7 @@ class MiscLoggerNode(Node):
 
     def _redraw(self) -> None:
         if self._ui is not None and self._session is not None:
-            self._ui.draw(render(self._session, beep_note=self._beep_note))
+            self._ui.draw(render(self._session, beep_note=self._beep_note, alert=self._alert))
 
     # -- session events -> messages ----------------------------------------------------------
     def _on_event(self, ev: Event) -> None:
@@ -353,6 +360,8 @@ class MiscLoggerNode(Node):
                   and e.run_time_s is not None and s.run_time() is not None
                   and s.run_time() - e.run_time_s < 10.0]
         level = DiagnosticStatus.WARN if recent else DiagnosticStatus.OK
+        if self._alert:
+            level = DiagnosticStatus.ERROR
         if s.ended:
             state = f'ended: {s.end_event.summary.outcome} ({s.end_event.end_reason})'
         elif s.running:
@@ -363,12 +372,14 @@ class MiscLoggerNode(Node):
         status = DiagnosticStatus(
             level=level, name=f'misc_logger: {s.meta.run_id}',
             message=f'{state}; last MISC {last if last is not None else "-"}'
+                    + (f'; {self._alert}' if self._alert else '')
                     + (f'; {recent[-1].text}' if recent else ''),
             hardware_id=s.meta.participant_id,
             values=[KeyValue(key=k, value=str(val)) for k, val in (
                 ('run_time_s', f'{s.run_time() or 0.0:.1f}'), ('ratings', len(s.ratings)),
                 ('prompts', len(s.prompt_times)), ('ndrt_count', s.ndrt_count),
-                ('last_misc', last), ('output_dir', self._recorder.folder))])
+                ('last_misc', last), ('output_dir', self._recorder.folder),
+                ('file_errors', self._recorder.errors))])
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
         self._publish(self._pub_diag, arr)

@@ -19,6 +19,7 @@ Every CSV row starts with the session columns (participant_id, condition, sessio
 run_id), so runs concatenate into one table.
 """
 
+from collections.abc import Callable
 import csv
 import io
 import json
@@ -121,8 +122,19 @@ def write_results(folder: Path, meta: SessionMeta, settings: LoggerSettings,
            'settings': settings_dict(settings)}
     if extra:
         doc.update(extra)
-    atomic_write_text(paths['summary_json'], json.dumps(doc, indent=2) + '\n')
+    atomic_write_text(paths['summary_json'], json.dumps(_rounded(doc), indent=2) + '\n')
     return paths
+
+
+def _rounded(obj: Any, ndigits: int = 3) -> Any:
+    """Round the floats of a JSON document to ``ndigits`` (run times to the millisecond)."""
+    if isinstance(obj, float):
+        return round(obj, ndigits)
+    if isinstance(obj, dict):
+        return {k: _rounded(v, ndigits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_rounded(v, ndigits) for v in obj]
+    return obj
 
 
 def settings_dict(settings: LoggerSettings) -> dict[str, Any]:
@@ -133,14 +145,22 @@ def settings_dict(settings: LoggerSettings) -> dict[str, Any]:
 class RunRecorder:
     """A session sink writing the run's files (see the module docstring).
 
+    A write that fails during the run (disk full, USB stick pulled) does not stop the session:
+    the error goes to ``on_error`` (and :attr:`errors` counts them), the ratings still go out as
+    messages, and the recorder keeps trying with the next event.
+
     :param folder: output directory (created if missing).
     :param settings: the session's settings (recorded in the event log and summary).
+    :param on_error: called with a message when writing a file fails.
     :raises OutputError: the directory cannot be created or written.
     """
 
-    def __init__(self, folder: str | os.PathLike, settings: LoggerSettings) -> None:
+    def __init__(self, folder: str | os.PathLike, settings: LoggerSettings,
+                 on_error: Callable[[str], None] | None = None) -> None:
         self.folder = Path(folder).expanduser()
         self.settings = settings
+        self.on_error = on_error
+        self.errors = 0
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
         except OSError as e:
@@ -182,9 +202,21 @@ class RunRecorder:
         os.fsync(f.fileno())
 
     def __call__(self, event: Event) -> None:
-        """Record one event (the session calls this)."""
+        """Record one event (the session calls this); a write failure goes to ``on_error``."""
         if self._events is None:
             return
+        try:
+            self._record(event)
+        except (OSError, ValueError) as e:     # ValueError: a file closed under us
+            self.errors += 1
+            msg = (f'writing the run files failed ({type(e).__name__}: {e}); the {event.kind} '
+                   'event is only in the published messages')
+            if self.on_error is not None:
+                self.on_error(msg)
+            else:
+                raise OutputError(msg) from e
+
+    def _record(self, event: Event) -> None:
         d = event.to_dict()
         d.pop('series', None)
         if event.kind == 'start':

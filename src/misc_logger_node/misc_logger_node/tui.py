@@ -31,8 +31,11 @@ def _mmss(seconds: float | None) -> str:
 
 
 def render(session: MiscSession, width: int = 80, n_notices: int = 6,
-           beep_note: str = '') -> list[tuple[str, str | None]]:
-    """Return the screen as ``(text, style)`` lines for the session's current state."""
+           beep_note: str = '', alert: str = '') -> list[tuple[str, str | None]]:
+    """Return the screen as ``(text, style)`` lines for the session's current state.
+
+    :param alert: a line shown in red under the title (e.g. a file error), if not empty.
+    """
     m = session.meta
     rule = '-' * min(width, 78)
     lines: list[tuple[str, str | None]] = [
@@ -40,6 +43,8 @@ def render(session: MiscSession, width: int = 80, n_notices: int = 6,
          f'run {m.run_id}', 'bold'),
         (rule, 'dim'),
     ]
+    if alert:
+        lines.insert(1, (alert[:width], 'alert'))
     t = session.run_time()
     planned = m.planned_duration_s
     if not session.started:

@@ -460,3 +460,18 @@ def test_every_key_press_is_taken_or_has_a_notice(seed):
     two_keys = sum(1 for t in texts if 'two keys at once' in t)
     assert pressed == taken + one_key + 2 * two_keys, (pressed, taken, one_key, two_keys)
     assert taken and one_key                        # not a vacuous count
+
+
+def test_recorder_write_failure_does_not_stop_the_session(tmp_path):
+    errors = []
+    rec = RunRecorder(tmp_path, LoggerSettings(), on_error=errors.append)
+    rec.bind(META)
+    s = Script(sinks=[rec])
+    s.session.start()
+    answered(s, [(0, 1)])
+    rec._events.close()                          # as if the disk went away
+    answered(s, [(1, 2)])
+    assert [r.value for r in s.kinds('rating')] == [1, 2]
+    assert rec.errors >= 1 and 'writing the run files failed' in errors[0]
+    assert 'rating event is only in the published messages' in ' '.join(errors)
+    rec.close()
