@@ -89,6 +89,12 @@ def _cell(v: Any) -> Any:
     return v
 
 
+def summary_csv_text(runs: list[tuple[SessionMeta, rules.MiscSummary]]) -> str:
+    """Return the summary CSV (header + one row per run, session columns first)."""
+    return _csv_text(SUMMARY_COLUMNS, [dict(_session_cells(meta), **summary.to_dict())
+                                       for meta, summary in runs])
+
+
 def series_rows(meta: SessionMeta, series: list[rules.MinuteValue]) -> list[dict[str, Any]]:
     """Return the series CSV rows (session columns first)."""
     s = _session_cells(meta)
@@ -114,8 +120,7 @@ def write_results(folder: Path, meta: SessionMeta, settings: LoggerSettings,
              'summary_csv': folder / f'{rid}_summary.csv',
              'summary_json': folder / f'{rid}_summary.json'}
     atomic_write_text(paths['series'], _csv_text(SERIES_COLUMNS, series_rows(meta, series)))
-    srow = dict(_session_cells(meta), **summary.to_dict())
-    atomic_write_text(paths['summary_csv'], _csv_text(SUMMARY_COLUMNS, [srow]))
+    atomic_write_text(paths['summary_csv'], summary_csv_text([(meta, summary)]))
     doc = {'session': meta.to_dict(), 'summary': summary.to_dict(),
            'series': [{'minute': m.minute, 'prompt_time_s': m.prompt_time_s, 'misc': m.value,
                        'source': m.source, 'rating_time_s': m.rating_time_s} for m in series],

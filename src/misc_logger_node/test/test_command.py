@@ -60,3 +60,17 @@ def test_summary_of_bad_input(tmp_path, capsys):
     bad.write_text('{"kind": "notice"}\n')
     assert cli.main(['misc', 'summary', str(bad)]) == 1
     assert 'expected an event log with a start event' in capsys.readouterr().err
+
+
+def test_summary_csv_study_table(tmp_path, capsys):
+    make_run(tmp_path, 'run-a', [(0, 1), (1, 4)], end_with='stop')
+    make_run(tmp_path, 'run-b', [(0, 0)])
+    out = tmp_path / 'study.csv'
+    assert cli.main(['misc', 'summary', str(tmp_path), '--csv', str(out)]) == 0
+    import csv
+    rows = list(csv.DictReader(open(out)))
+    assert [(r['run_id'], r['misc_max'], r['outcome']) for r in rows] == [
+        ('run-a', '4', 'terminated'), ('run-b', '0', 'incomplete')]
+    assert rows[0]['participant_id'] == 'P11' and rows[0]['session_number'] == '2'
+    assert cli.main(['misc', 'summary', str(tmp_path), '--csv', str(out)]) == 2
+    assert 'exists' in capsys.readouterr().err

@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help='*_events.jsonl files, or directories holding them')
     s.add_argument('--json', action='store_true', help='print JSON (one object per run)')
     s.add_argument('--series', action='store_true', help='also print each per-minute series')
+    s.add_argument('--csv', metavar='OUT', default='',
+                   help='also write one summary row per run to OUT (a study table; the session '
+                        'columns first); OUT must not exist')
     s.add_argument('--write', action='store_true',
                    help='write the missing *_misc.csv / *_summary.csv / *_summary.json of a run '
                         '(existing files are never overwritten)')
@@ -73,7 +76,13 @@ def _event_logs(paths: list[str]) -> list[Path]:
 
 
 def _summary(args: argparse.Namespace) -> int:
-    from misc_logger_node.output import OutputError, rebuild_from_events, write_results
+    from misc_logger_node.output import (
+        OutputError,
+        atomic_write_text,
+        rebuild_from_events,
+        summary_csv_text,
+        write_results,
+    )
     from motion_sickness.misc import MiscError
 
     try:
@@ -81,8 +90,12 @@ def _summary(args: argparse.Namespace) -> int:
     except FileNotFoundError as e:
         print(f'road2track misc: {e}', file=sys.stderr)
         return 2
+    if args.csv and Path(args.csv).exists():
+        print(f'road2track misc: {args.csv} exists; choose a new file', file=sys.stderr)
+        return 2
     status = 0
     docs = []
+    table = []
     for path in logs:
         try:
             meta, settings, series, summary = rebuild_from_events(path)
@@ -91,6 +104,7 @@ def _summary(args: argparse.Namespace) -> int:
             status = 1
             continue
         d = summary.to_dict()
+        table.append((meta, summary))
         doc = {'file': str(path), 'session': meta.to_dict(), 'summary': d}
         if args.series or args.json:
             doc['series'] = [{'minute': m.minute, 'misc': m.value, 'source': m.source}
@@ -119,6 +133,9 @@ def _summary(args: argparse.Namespace) -> int:
                 print('  ' + ' '.join('-' if m.value is None else str(m.value) for m in series))
     if args.json:
         print(json.dumps(docs if len(docs) != 1 else docs[0], indent=2))
+    if args.csv:
+        atomic_write_text(Path(args.csv), summary_csv_text(table))
+        print(f'wrote {args.csv} ({len(table)} runs)', file=sys.stderr)
     return status
 
 
