@@ -213,6 +213,8 @@ class MiscLoggerNode(Node):
         msg.header.frame_id = frame_id
 
     def _publish(self, pub, msg) -> None:
+        if not self.context.ok():
+            return      # shutting down (Ctrl-C, SIGTERM): the files still get everything
         try:
             pub.publish(msg)
         except Exception as e:  # noqa: BLE001 - context shut down while closing
