@@ -16,6 +16,7 @@ import time
 import tty
 
 from misc_logger_node.session import KEY_HELP, MiscSession
+from motion_sickness import misc as rules
 
 #: Line styles understood by :class:`TerminalUI`.
 STYLES = {None: '', 'bold': '\x1b[1m', 'reverse': '\x1b[7m', 'alert': '\x1b[1;37;41m',
@@ -88,6 +89,8 @@ def render(session: MiscSession, width: int = 80, n_notices: int = 6,
         series = ' '.join('-' if m.value is None else str(m.value)
                           for m in session.end_event.series)
         lines.append((f'per minute: {series}'[:width], None))
+    elif session.running and session.prompt_times:
+        lines.append((f'per minute so far: {_series_so_far(session)}'[:width], None))
     else:
         lines.append(('', None))
     lines.append((rule, 'dim'))
@@ -101,6 +104,15 @@ def render(session: MiscSession, width: int = 80, n_notices: int = 6,
     if beep_note:
         lines.append((beep_note[:width], 'dim'))
     return lines
+
+
+def _series_so_far(session: MiscSession) -> str:
+    """Return the per-minute values of the prompts issued so far ('-' = missing)."""
+    t = session.run_time()
+    series = rules.minute_series(session.ratings, t, session.series_config,
+                                 session.prompt_times)
+    return ' '.join('-' if m.value is None else str(m.value) for m in series
+                    if m.source != rules.SOURCE_FILLED and m.prompt_time_s <= t)
 
 
 class TerminalUI:

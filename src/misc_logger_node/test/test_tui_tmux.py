@@ -150,6 +150,7 @@ def test_render_shows_elapsed_next_prompt_last_rating_and_ndrt():
     s.tick()
     text = '\n'.join(t for t, _ in render(s))
     assert 'PROMPT 1: ASK FOR MISC NOW' in text
+    assert 'per minute so far: - 2' in text          # minute 0 unanswered, minute 1 self-report
 
 
 def test_split_keys_keeps_escape_sequences_whole():
