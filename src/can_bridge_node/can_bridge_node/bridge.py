@@ -256,7 +256,7 @@ class BridgeCore:
     def _rx_loop(self) -> None:
         s = self.settings
         backoff = s.reconnect_min_s
-        good_since_open = False
+        good_since_open = fresh_open = False
         while not self._stop_evt.is_set():
             if self._bus is None or self._broken:
                 with self._tx_lock:
@@ -275,22 +275,26 @@ class BridgeCore:
                     self._bus = bus
                     self._broken = False
                     self._connected = True
-                self.counts['reconnects' if self.counts['connects'] else 'connects'] += 1
-                if self.counts['connects'] and self.counts['reconnects']:
-                    self.on_event(OK, f'CAN bus {s.bus.describe()} reconnected')
                 self.decoder.reset_timeouts()
                 good_since_open = False
-                self._bus_error = ''
+                fresh_open = True
             try:
                 msg = self._bus.recv(0.02)
             except Exception as e:  # noqa: BLE001 - any backend failure means the bus is gone
-                self.counts['interface_down'] += 1
+                if not fresh_open or not self._bus_error:
+                    self.counts['interface_down'] += 1
                 self._broken = True
                 self._set_bus_error(f'interface down: {type(e).__name__}: {e}')
                 if not good_since_open:
                     self._stop_evt.wait(backoff)
                     backoff = min(2 * backoff, s.reconnect_max_s)
                 continue
+            if fresh_open:  # the (re)opened bus works: a socket on a down interface opens too
+                fresh_open = False
+                self.counts['reconnects' if self.counts['connects'] else 'connects'] += 1
+                if self.counts['reconnects']:
+                    self.on_event(OK, f'CAN bus {s.bus.describe()} reconnected')
+                self._bus_error = ''
             now = time.monotonic()
             if msg is not None:
                 if not good_since_open:
@@ -639,7 +643,9 @@ class BridgeCore:
         timed_out = self.decoder.timed_out()
         bad = {k: new[k] for k in ('dlc_errors', 'crc_errors', 'counter_errors', 'range_errors',
                                    'decode_errors') if new[k]}
-        if self.mapping.trigger in timed_out:
+        if not self.connected:
+            lvl, text = ERROR, 'no vehicle state: the CAN bus is down'
+        elif self.mapping.trigger in timed_out or not self.decoder.healthy_trigger():
             lvl, text = ERROR, f'no valid {self.mapping.trigger} (vehicle state lost)'
         elif timed_out:
             lvl, text = WARN, f'timed out: {", ".join(timed_out)}'

@@ -1,0 +1,243 @@
+"""vcan scenarios, run on a machine (or qemu guest) with SocketCAN ``vcan0``; no ROS.
+
+Prints one line ``RESULT {json}`` with what it measured; ``test_vcan.py`` runs this script
+natively or through the vcanvm harness and asserts on the result.  Independent tools do the
+capturing and replaying: ``candump -L`` records the wire, ``canplayer`` replays a log, and the
+captured frames are decoded with cantools straight from the DBC file.
+
+1. closed loop: bridge core + simulated vehicle on vcan0 for a few seconds;
+2. wire check: every frame the bridge meant to send is on the wire, byte for byte, and decodes
+   (cantools) to the plan's points; the bridge's vehicle states equal the offline decode of the
+   captured vehicle frames;
+3. interface down mid-run (``ip link set vcan0 down``): diagnosed, stop request after it is up;
+4. replay: a recorded log replayed onto vcan0 with canplayer gives the same vehicle states as
+   decoding the log offline.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+import time
+
+import can
+import cantools
+
+from can_bridge_node.bridge import BridgeCore, BridgeSettings, StreamSettings
+from can_bridge_node.codec import resolve_dbc
+from can_bridge_node.logs import decode_frames, read_log, write_candump_log
+from can_bridge_node.mapping import load_mapping, mapping_from_dict
+from can_bridge_node.testing import circle_plan
+from can_bridge_node.transport import BusSettings
+from vehicle_sim_node.runner import SimRunner
+from vehicle_sim_node.sim import SimSettings
+
+CH = os.environ.get('ROAD2TRACK_VCAN', 'vcan0')
+SLOW = float(os.environ.get('ROAD2TRACK_VCAN_SLOW', '1'))   # time scale (the VM is slower)
+TX_IDS = {0x200, 0x201, 0x210, 0x211}
+VEH_IDS = {0x300, 0x301, 0x302, 0x303}
+
+
+def wait_until(pred, timeout):
+    t = time.monotonic() + timeout
+    while time.monotonic() < t:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return pred()
+
+
+def start_candump(path):
+    f = open(path, 'w')  # noqa: SIM115 - closed by stop_candump
+    p = subprocess.Popen(['candump', '-L', f'{CH},0:0,#FFFFFFFF'], stdout=f,
+                         stderr=subprocess.PIPE)
+    time.sleep(0.3 * SLOW)
+    return p, f
+
+
+def stop_candump(p, f):
+    time.sleep(0.2 * SLOW)
+    p.terminate()
+    p.wait(5)
+    f.close()
+
+
+def scaled_mapping():
+    """The suite's mapping with timeouts stretched by SLOW (the guest runs ~15x slower)."""
+    import yaml
+
+    from can_bridge_node.codec import data_path
+
+    doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
+    for m in doc['messages'].values():
+        m['period_s'] = 0.02 * SLOW
+        m['timeout_s'] = m['timeout_s'] * SLOW
+    return mapping_from_dict(doc, where='mapping_road2track.yaml (scaled)',
+                             base_dir=data_path('road2track.dbc').parent)
+
+
+def closed_loop(tmp: Path) -> dict:
+    out: dict = {}
+    plan = circle_plan(n=600, v_mps=3.0)
+    bus = BusSettings(interface='socketcan', channel=CH)
+    sim_settings = SimSettings(x0_m=float(plan.x_m[0]), y0_m=float(plan.y_m[0]),
+                               psi0_rad=float(plan.psi_rad[0]), rate_hz=50.0 / SLOW)
+    states, events = [], []
+    settings = BridgeSettings(bus=bus, allow_unverified_plan=True, require_planner_target=False,
+                              stream=StreamSettings(rate_hz=10.0, lookahead_s=6.0),
+                              bus_silence_s=0.5 * SLOW, reconnect_min_s=0.05,
+                              reconnect_max_s=0.4)
+    mapping = scaled_mapping()
+    core = BridgeCore(settings, on_state=states.append,
+                      on_event=lambda lvl, text: events.append(text), mapping=mapping)
+    core.sent_log = []
+    cap = tmp / 'wire.log'
+    dump = start_candump(cap)
+    runner = SimRunner(bus, sim_settings).start()
+    core.start()
+    t_stream = 6.0 * SLOW
+    try:
+        if not wait_until(lambda: core.decoder.healthy_trigger(), 5 * SLOW):
+            out['error'] = f'no vehicle state from the simulated vehicle; events: {events[-5:]}'
+            return out
+        out['plan_accepted'] = core.offer_plan(plan)[0]
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < t_stream:
+            core.tick()
+            time.sleep(0.1)
+        with runner.lock:
+            sim = runner.sim
+            out['sim_x_m'], out['sim_y_m'], out['sim_v_mps'] = map(float, sim.x[:3])
+            out['max_cross_track_m'] = sim.max_cross_track_m
+            out['sim_path_points'] = len(sim.path)
+            out['sim_rx_errors'] = {k: v for k, v in sim.rx_counts.items() if k != 'frames'}
+        out['progress'] = core.progress
+        out['engaged'] = core.engaged
+        out['states'] = len(states)
+        out['sim_overruns'] = runner.overruns
+        out['decoder'] = dict(core.decoder.counts)
+        # interface goes away mid-run, comes back: diagnosed, stop request afterwards
+        n_sent = len(core.sent_log)
+        stop_candump(*dump)      # candump exits when the interface goes down
+        dump = None
+        subprocess.run(['ip', 'link', 'set', CH, 'down'], check=True)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 1.5 * SLOW:
+            core.tick()
+            time.sleep(0.1)
+        out['down_diag'] = {d.name: (d.level, d.message) for d in core.diagnostics()}
+        out['stop_reason_down'] = core.stop_reason
+        subprocess.run(['ip', 'link', 'set', CH, 'up'], check=True)
+        dump = start_candump(tmp / 'after.log')
+        wait_until(lambda: core.connected and len(core.sent_log) > n_sent + 3, 5 * SLOW)
+        for _ in range(5):
+            core.tick()
+            time.sleep(0.1)
+        out['reconnected'] = core.connected
+        out['counts'] = dict(core.counts)
+        out['stop_reason'] = core.stop_reason
+        out['events_tail'] = events[-8:]
+    finally:
+        core.close()
+        runner.close()
+        if dump is not None:
+            stop_candump(*dump)
+    # --- wire check: what the bridge meant to send is what candump saw -------------------
+    wire = [m for m in read_log(cap)]
+    wire_tx = [(m.arbitration_id, bytes(m.data)) for m in wire if m.arbitration_id in TX_IDS]
+    meant = [(f, d) for f, d in core.sent_log[:n_sent]]
+    out['tx_meant'] = len(meant)
+    out['tx_on_wire'] = len(wire_tx)
+    out['tx_identical'] = wire_tx == meant
+    db = cantools.database.load_file(str(resolve_dbc('road2track.dbc')))
+    worst = 0.0
+    n_pts = 0
+    for fid, data in wire_tx:
+        if fid == 0x210:
+            v = db.decode_message(fid, data)
+            i = int(v['PointIndex'])
+            worst = max(worst, abs(v['PosX'] - plan.x_m[i]), abs(v['PosY'] - plan.y_m[i]))
+            n_pts += 1
+    out['wire_points'] = n_pts
+    out['wire_point_max_err_m'] = worst
+    after = [m for m in read_log(tmp / 'after.log') if m.arbitration_id == 0x200]
+    cmd = [db.decode_message(m.arbitration_id, m.data, decode_choices=False) for m in after]
+    out['cmds_after_up'] = len(cmd)
+    out['last_cmd_stop'] = int(cmd[-1]['StopRequest']) if cmd else None
+    out['last_cmd_reason'] = int(cmd[-1]['StopReason']) if cmd else None
+    # the bridge's states == offline decode of the captured vehicle frames (during streaming)
+    veh = [m for m in wire if m.arbitration_id in VEH_IDS]
+    offline = decode_frames(veh, mapping).states
+    by_seq_off = {round(s.stamp_s, 6): s for s in offline}
+    matched = mism = 0
+    for s in states:
+        o = by_seq_off.get(round(s.stamp_s, 6))
+        if o is None:
+            continue
+        matched += 1
+        if any(not (math.isnan(a) and math.isnan(o.values[k])) and a != o.values[k]
+               for k, a in s.values.items()):
+            mism += 1
+    out['states_matched_offline'] = matched
+    out['states_mismatched'] = mism
+    write_candump_log(veh[:400], tmp / 'vehicle.log', channel=CH)
+    return out
+
+
+def replay(tmp: Path) -> dict:
+    log = tmp / 'vehicle.log'
+    offline = decode_frames(read_log(log), load_mapping('mapping_road2track.yaml')).states
+    from can_bridge_node.decoder import BusDecoder, DecodedState
+
+    dec = BusDecoder(load_mapping('mapping_road2track.yaml'))
+    bus = can.Bus(interface='socketcan', channel=CH, ignore_config=True)
+    live = []
+    try:
+        player = subprocess.Popen(['canplayer', '-I', str(log), f'{CH}={CH}'],
+                                  stderr=subprocess.PIPE)
+        t_end = time.monotonic() + 20 * SLOW
+        while time.monotonic() < t_end:
+            m = bus.recv(0.5 * SLOW)
+            if m is None:
+                if player.poll() is not None:
+                    break
+                continue
+            r = dec.feed(m.arbitration_id, m.data, m.timestamp)
+            if isinstance(r, DecodedState):
+                live.append(r)
+        player.wait(5)
+    finally:
+        bus.shutdown()
+    same = len(live) == len(offline) and all(
+        all((math.isnan(a) and math.isnan(b.values[k])) or a == b.values[k]
+            for k, a in s.values.items()) for s, b in zip(live, offline, strict=False))
+    return {'replay_offline_states': len(offline), 'replay_live_states': len(live),
+            'replay_same_values': same,
+            'replay_lost_or_errors': {k: v for k, v in dec.counts.items()
+                                      if k.endswith('errors') or k == 'frames_lost'}}
+
+
+def main() -> int:
+    tmp = Path(tempfile.mkdtemp(prefix='r2t-vcan-'))
+    res = {'channel': CH, 'in_vm': os.environ.get('VCANVM') == '1'}
+    t0 = time.monotonic()
+    try:
+        res.update(closed_loop(tmp))
+        if 'error' not in res:
+            res.update(replay(tmp))
+    except Exception as e:  # report, do not hide: the test prints it
+        import traceback
+
+        res['error'] = f'{type(e).__name__}: {e}\n{traceback.format_exc()}'
+    res['wall_s'] = round(time.monotonic() - t0, 1)
+    print('RESULT ' + json.dumps(res, default=str), flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
