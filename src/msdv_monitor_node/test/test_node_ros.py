@@ -84,7 +84,7 @@ def test_sine_msdv_reset_and_diagnostics(ros):
         pub = ros.create_publisher(VehicleState, names.VEHICLE_STATE, qos.STREAM)
         assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and states), \
             'monitor never came up'
-        fs, seconds = 50.0, 300.0
+        fs, seconds = 50.0, 120.0
         n = int(fs * seconds)
         t0 = 1_700_000_000.0
         t = np.arange(n) / fs
@@ -96,9 +96,9 @@ def test_sine_msdv_reset_and_diagnostics(ros):
             pub.publish(vehicle_state(t0 + t[i], ax[i], ay[i], yaw[i]))
             if i == 1000:  # one bad sample: rejected and counted
                 pub.publish(vehicle_state(t0 + t[i] + 0.01, float('nan'), 0.0, 0.0))
-            if i % 25 == 0:  # pace the burst: the STREAM history is 200 deep
+            if i % 20 == 0:  # pace the burst (~1000/s): the STREAM history is 200 deep
                 rclpy.spin_once(ros, timeout_sec=0.0)
-                time.sleep(0.01)
+                time.sleep(0.02)
         assert spin_until(ros, lambda: states and states[-1].samples == n), \
             f'got {states[-1].samples if states else None} of {n} samples'
         last = states[-1]
@@ -109,7 +109,7 @@ def test_sine_msdv_reset_and_diagnostics(ros):
             assert got[a].msdv == pytest.approx(ref.axes[a].msdv, rel=1e-9)
             assert got[a].weighting == 'wf'
         # the (faded-in) sine gives what |Wf| predicts (the envelope lags by the group delay:
-        # -0.4 % over 300 s)
+        # -0.6 % over 120 s)
         expect_x = abs(W.analog_response('wf', 0.2)) / math.sqrt(2) * math.sqrt(
             np.sum(env ** 2) / fs)
         assert got['x'].msdv == pytest.approx(expect_x, rel=0.01)
