@@ -446,6 +446,7 @@ class McapRecorder:
         too_long = (s.max_file_duration_s
                     and self._clock_ns() - self._file_started_ns >= s.max_file_duration_s * 1e9)
         if too_big or too_long:
+            self._flush()
             self._finish_file(final=False)
             self._open_next_file()
 
@@ -558,14 +559,14 @@ class McapRecorder:
         interval = self.settings.chunk_interval_s
         while True:
             stopping = self._stop
-            self._drain()
             self._check_queue()
+            self._maybe_split()
+            self._drain()
             now = time.monotonic()
             if self._writer is None and now >= self._next_retry and not stopping:
                 self._open_next_file()
             if now - self._last_flush >= interval or self._pending_metadata:
                 self._flush()
-                self._maybe_split()
             if stopping and not self._queue:
                 break
             if not self._queue:

@@ -80,7 +80,7 @@ def iter_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
             return
         reader = NonSeekingReader(f)
         try:
-            for schema, channel, msg in reader.iter_messages():
+            for schema, channel, msg in reader.iter_messages(log_time_order=False):
                 if keep(channel.topic):
                     yield _raw(schema, channel, msg)
         except Exception as e:  # noqa: BLE001 - the damaged end of a crashed recording

@@ -1,0 +1,136 @@
+"""``road2track record``: record topics to one crash-safe MCAP file, or repair a cut-off one."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+NAME = 'record'
+HELP = ('Record topics (all by default) to a crash-safe MCAP file with the session metadata; '
+        '--recover FILE repairs a file cut short by a crash or power loss.')
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the command's options."""
+    parser.add_argument('topics', nargs='*', metavar='TOPIC',
+                        help='topics to record (names or re:<regex>); default every topic')
+    parser.add_argument('-o', '--output', metavar='FILE.mcap',
+                        help='file to write (default recordings/road2track_<UTC>.mcap); '
+                             'with --recover, the repaired file (default FILE.recovered.mcap)')
+    parser.add_argument('-x', '--exclude', action='append', default=[], metavar='TOPIC',
+                        help='topic never recorded (repeatable; name or re:<regex>)')
+    parser.add_argument('--split-size', type=float, default=0.0, metavar='MB',
+                        help='start a new file (FILE_000.mcap, FILE_001.mcap, ...) beyond this '
+                             'size [MB]')
+    parser.add_argument('--split-duration', type=float, default=0.0, metavar='S',
+                        help='start a new file after this many seconds')
+    parser.add_argument('--duration', type=float, default=0.0, metavar='S',
+                        help='stop after this many seconds (default: until Ctrl-C)')
+    g = parser.add_argument_group('session metadata (road2track.session; the session topic '
+                                  'fills what is not given)')
+    g.add_argument('--participant', default='', metavar='ID', help='participant id, e.g. P33')
+    g.add_argument('--condition', default='', help='on-road, test-track or generated')
+    g.add_argument('--session-number', type=int, default=0, metavar='N')
+    g.add_argument('--run-id', default='', metavar='ID')
+    g.add_argument('--planned-duration', type=float, default=0.0, metavar='S',
+                   help='planned ride length [s]')
+    s = parser.add_argument_group('storage')
+    s.add_argument('--chunk-interval', type=float, default=0.5, metavar='S',
+                   help='write and fsync a chunk at least this often; the most a crash can '
+                        'lose [s] (0.05-1.0, default 0.5)')
+    s.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd')
+    s.add_argument('--no-fsync', action='store_true',
+                   help='do not fsync chunks (only on a throw-away disk)')
+    s.add_argument('--params-file', action='append', default=[], metavar='YAML',
+                   help='ROS parameters file for the recorder node (repeatable)')
+    parser.add_argument('--recover', metavar='FILE',
+                        help='rewrite FILE (cut short by kill -9, a crash or power loss) as a '
+                             'complete indexed MCAP file; FILE itself is not changed')
+    parser.add_argument('-q', '--quiet', action='store_true', help='no progress lines')
+
+
+def _recover(args: argparse.Namespace) -> int:
+    from road2track.recorder import recover
+
+    try:
+        r = recover(args.recover, args.output)
+    except (OSError, ValueError) as e:
+        print(f'road2track record --recover: {e}', file=sys.stderr)
+        return 1
+    span = ''
+    if r['first_time_ns'] is not None:
+        span = f', {(r["last_time_ns"] - r["first_time_ns"]) * 1e-9:.1f} s'
+    state = 'was complete' if r['complete'] else f'was cut short ({r["stopped_at"]})'
+    print(f'{args.recover} {state}: {r["messages"]} messages on {r["channels"]} topics'
+          f'{span}, {r["metadata"]} metadata records -> {r["output"]}')
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """Record until Ctrl-C (or ``--duration``), or repair a file with ``--recover``."""
+    if args.recover:
+        return _recover(args)
+    import time
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from road2track.recorder import ConfigError
+    from road2track.recorder_node import RecorderNode
+    from road2track_ros.domains import apply_vehicle_discovery
+
+    overrides = {
+        'topics': list(args.topics) or [''], 'exclude_topics': list(args.exclude) or [''],
+        'storage.max_bag_size_bytes': int(args.split_size * 1e6),
+        'storage.max_bag_duration_s': float(args.split_duration),
+        'storage.chunk_interval_s': float(args.chunk_interval),
+        'storage.compression': args.compression, 'storage.fsync': not args.no_fsync,
+        'session.participant_id': args.participant, 'session.condition': args.condition,
+        'session.session_number': int(args.session_number), 'session.run_id': args.run_id,
+        'session.planned_duration_s': float(args.planned_duration),
+    }
+    if args.output:
+        overrides['output.path'] = args.output
+    ros_args = ['--ros-args']
+    for f in args.params_file:
+        ros_args += ['--params-file', f]
+    apply_vehicle_discovery()
+    rclpy.init(args=ros_args if len(ros_args) > 1 else None)
+    node = None
+    try:
+        try:
+            node = RecorderNode(overrides)
+        except (ValueError, OSError, ConfigError) as e:
+            print(f'road2track record: {e}', file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        start = time.monotonic()
+        next_print = start + 5.0
+        last_written = 0
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
+            now = time.monotonic()
+            if args.duration and now - start >= args.duration:
+                break
+            if not args.quiet and now >= next_print:
+                s = node.stats()
+                print(f'[record] {now - start:6.0f} s  {s.written} messages '
+                      f'({(s.written - last_written) / 5.0:.0f}/s), {s.queued} queued, '
+                      f'{s.dropped} lost -> {s.files[-1] if s.files else "-"}',
+                      file=sys.stderr)
+                last_written = s.written
+                next_print += 5.0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        stats = None
+        if node is not None:
+            stats = node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if stats is None:
+        return 2
+    for f in stats.files:
+        print(f)
+    return 1 if stats.dropped else 0

@@ -1,0 +1,162 @@
+"""``road2track replay``: play a recording's topics (and its CAN frames onto a bus)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+NAME = 'replay'
+HELP = ('Play an MCAP recording at recorded timing: its topics onto the ROS graph and, with '
+        '--can, its raw CAN frames onto a bus (vcan0, can0, or the remote default bus).')
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the command's options."""
+    parser.add_argument('file', metavar='FILE.mcap', help='recording to play')
+    parser.add_argument('--rate', type=float, default=1.0, metavar='R',
+                        help='time scale: 2 plays twice as fast, 0 as fast as possible')
+    parser.add_argument('--topics', nargs='+', default=[], metavar='TOPIC',
+                        help='publish only these topics (default: every recorded topic but '
+                             '/rosout and /parameter_events)')
+    parser.add_argument('-x', '--exclude', action='append', default=[], metavar='TOPIC',
+                        help='topic not published (repeatable; name or re:<regex>)')
+    parser.add_argument('--no-topics', action='store_true',
+                        help='publish no topics (with --can: only the frames go out)')
+    parser.add_argument('--can', metavar='CHANNEL',
+                        help='put the recorded can/rx frames onto this bus: a SocketCAN '
+                             'channel (vcan0, can0), "remote" (the suite\'s default bus, '
+                             'ws://127.0.0.1:54701/) or virtual:NAME. The topics a bridge '
+                             'derives from the bus (vehicle/state, can/rx, can/tx, '
+                             'misc/keypad) are then not published')
+    parser.add_argument('--can-url', default='ws://127.0.0.1:54701/', metavar='URL',
+                        help='python-can-remote server for --can remote')
+    parser.add_argument('--can-topic', action='append', default=[], metavar='TOPIC',
+                        help='CanFrame topic(s) whose frames go onto the bus (default can/rx)')
+    parser.add_argument('--can-time', choices=('log', 'stamp'), default='log',
+                        help='frame timing: recorder receive time (default, in step with the '
+                             'topics) or the frames\' bus time stamps')
+    parser.add_argument('--publish-bus-topics', action='store_true',
+                        help='with --can, publish the recorded bus-derived topics as well')
+    parser.add_argument('--delay', type=float, default=1.0, metavar='S',
+                        help='wait after creating publishers so subscribers connect [s]')
+    parser.add_argument('--list', action='store_true',
+                        help='list the recording\'s topics, message counts and metadata; '
+                             'play nothing')
+    parser.add_argument('-q', '--quiet', action='store_true', help='no progress lines')
+
+
+def can_target(spec: str, url: str) -> tuple[str, str, str]:
+    """Return ``(interface, channel, url)`` for a ``--can`` value.
+
+    :raises ValueError: ``virtual:`` without a name.
+    """
+    if spec == 'remote':
+        return 'remote', 'remote', url
+    if spec.startswith('virtual:'):
+        name = spec.split(':', 1)[1]
+        if not name:
+            raise ValueError('--can virtual:NAME: expected a channel name after "virtual:"')
+        return 'virtual', name, url
+    return 'socketcan', spec, url
+
+
+def _list(path: str) -> int:
+    from collections import Counter
+
+    from road2track.replay import iter_raw
+    from road2track_ros import mcap_io
+
+    counts: Counter[str] = Counter()
+    types: dict[str, str] = {}
+    first = last = None
+    damage: list[str] = []
+    for m in iter_raw(path, on_damage=damage.append):
+        counts[m.topic] += 1
+        types[m.topic] = m.type_name
+        first = m.log_time_ns if first is None else min(first, m.log_time_ns)
+        last = m.log_time_ns if last is None else max(last, m.log_time_ns)
+    span = (last - first) * 1e-9 if first is not None else 0.0
+    print(f'{path}: {sum(counts.values())} messages, {span:.1f} s'
+          + ('' if mcap_io.is_complete(path) else '  (NOT closed cleanly: '
+             + (damage[0] if damage else 'no index') + ')'))
+    for topic in sorted(types):
+        print(f'  {topic:32s} {counts[topic]:8d}  {types[topic]}')
+    if mcap_io.is_complete(path):
+        for name, record in mcap_io.read_metadata(path).items():
+            if name != 'road2track.parameters':
+                print(f'  [{name}] ' + ', '.join(f'{k}={v}' for k, v in record.items()))
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """Play the recording to its end (or Ctrl-C)."""
+    import os
+
+    if not os.path.isfile(args.file):
+        print(f'road2track replay: no such file: {args.file}', file=sys.stderr)
+        return 2
+    if args.list:
+        return _list(args.file)
+    import time
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from road2track.player_node import PlayerNode
+    from road2track_ros.domains import apply_vehicle_discovery
+
+    overrides = {'bag.path': args.file, 'rate': float(args.rate),
+                 'topics': list(args.topics) or [''],
+                 'exclude_topics': list(args.exclude) + (['re:.*'] if args.no_topics else [])
+                 or [''],
+                 'start_delay_s': float(args.delay),
+                 'can.publish_bus_topics': bool(args.publish_bus_topics),
+                 'can.time_source': args.can_time}
+    if args.can:
+        try:
+            iface, channel, url = can_target(args.can, args.can_url)
+        except ValueError as e:
+            print(f'road2track replay: {e}', file=sys.stderr)
+            return 2
+        overrides.update({'can.interface': iface, 'can.channel': channel,
+                          'can.remote_url': url})
+        if args.can_topic:
+            overrides['can.topics'] = list(args.can_topic)
+    apply_vehicle_discovery()
+    rclpy.init()
+    node = None
+    try:
+        try:
+            node = PlayerNode(overrides)
+        except (ValueError, OSError, KeyError) as e:
+            print(f'road2track replay: {e}', file=sys.stderr)
+            return 2
+        node.start()
+        next_print = time.monotonic() + 2.0
+        while rclpy.ok() and not node.wait(0.1):
+            rclpy.spin_once(node, timeout_sec=0.0)
+            if not args.quiet and time.monotonic() >= next_print:
+                played, total = node.progress
+                print(f'[replay] {played:7.1f} / {total:.1f} s  {node.published} messages, '
+                      f'{node.frames_sent} CAN frames', file=sys.stderr)
+                next_print += 2.0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        summary = None
+        if node is not None:
+            summary = (node.published, node.frames_sent, node.frame_errors, node.damage,
+                       node.max_lateness_s)
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if summary is None:
+        return 2
+    published, frames, errors, damage, late = summary
+    print(f'replayed {published} messages and {frames} CAN frames from {args.file} '
+          f'(max lateness {late * 1e3:.1f} ms)')
+    if errors:
+        print(f'road2track replay: {errors} CAN frames could not be sent', file=sys.stderr)
+    if damage:
+        print(f'road2track replay: {damage}', file=sys.stderr)
+    return 1 if errors else 0

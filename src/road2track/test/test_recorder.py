@@ -1,0 +1,318 @@
+"""The recorder core (no ROS): MCAP layout, crash safety, splitting, back-pressure, disk full."""
+
+import os
+from pathlib import Path
+import time
+
+from mcap.reader import NonSeekingReader, make_reader
+from mcap_ros2._dynamic import serialize_dynamic
+import pytest
+from rosbags.highlevel import AnyReader
+
+from road2track import recorder as rec
+from road2track_ros import mcap_io
+
+CAN = 'road2track_interfaces/msg/CanFrame'
+VS = 'road2track_interfaces/msg/VehicleState'
+
+
+def _encoder(type_name):
+    return serialize_dynamic(type_name, mcap_io.message_definition(type_name))[type_name]
+
+
+ENC_CAN = _encoder(CAN)
+ENC_VS = _encoder(VS)
+
+
+def can_bytes(i):
+    return ENC_CAN({'header': {'stamp': {'sec': i // 100, 'nanosec': (i % 100) * 10_000_000},
+                               'frame_id': 'vcan0'},
+                    'id': 0x100 + i % 16, 'is_extended_id': False, 'is_fd': False,
+                    'is_error_frame': False, 'is_remote_frame': False, 'is_rx': True, 'dlc': 8,
+                    'data': bytes([(i + k) % 256 for k in range(8)])})
+
+
+def vs_bytes(i):
+    return ENC_VS({'header': {'stamp': {'sec': 0, 'nanosec': 0}, 'frame_id': 'base_link'},
+                   'ax_mps2': 0.01 * i, 'ay_mps2': -0.02 * i, 'az_mps2': float('nan'),
+                   'roll_rate_radps': 0.0, 'pitch_rate_radps': 0.0, 'yaw_rate_radps': 0.001 * i,
+                   'speed_mps': 5.0, 'steering_angle_rad': 0.0, 'has_pose': False, 'x_m': 0.0,
+                   'y_m': 0.0, 'heading_rad': 0.0, 'sequence': i})
+
+
+def rosbags_messages(path):
+    with AnyReader([Path(path)]) as reader:
+        out = []
+        for conn, t, raw in reader.messages():
+            out.append((conn.topic, t, reader.deserialize(raw, conn.msgtype)))
+        return out, {c.topic: c.msgtype for c in reader.connections}
+
+
+def streaming_messages(path):
+    """Messages a streaming reader gets from a (possibly cut-off) file, up to the damage."""
+    out = []
+    with open(path, 'rb') as f:
+        try:
+            for _schema, channel, msg in NonSeekingReader(f).iter_messages(log_time_order=False):
+                out.append((channel.topic, msg.log_time))
+        except Exception:  # noqa: BLE001 - the cut-off end
+            pass
+    return out
+
+
+def make(tmp_path, name='run.mcap', events=None, **kw):
+    settings = rec.RecorderSettings(output=str(tmp_path / name), **kw)
+    meta = {rec.SESSION_RECORD: rec.session_record('P33', 'test-track', 2, 'P33-s2', 300.0)}
+    r = rec.McapRecorder(settings, metadata=meta,
+                         on_event=(lambda lvl, txt: events.append((lvl, txt)))
+                         if events is not None else None)
+    r.add_topic('/can/rx', CAN, mcap_io.qos_profiles_yaml(
+        [{'depth': 200, 'reliability': 'reliable', 'durability': 'volatile'}]))
+    r.add_topic('/vehicle/state', VS)
+    return r
+
+
+def test_file_is_ros2_mcap_with_definitions_zstd_and_session(tmp_path):
+    r = make(tmp_path)
+    t0 = 1_700_000_000_000_000_000
+    for i in range(500):
+        r.put('/can/rx', can_bytes(i), t0 + i * 10_000_000)
+        if i % 5 == 0:
+            r.put('/vehicle/state', vs_bytes(i), t0 + i * 10_000_000 + 1)
+    stats = r.close()
+    path = tmp_path / 'run.mcap'
+    assert stats.received == stats.written == 600 and stats.dropped == 0
+    assert stats.files == [str(path)]
+    assert mcap_io.is_complete(path)
+
+    with open(path, 'rb') as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == 'ros2'
+        summary = reader.get_summary()
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert set(schemas) == {CAN, VS}
+        assert all(s.encoding == 'ros2msg' for s in schemas.values())
+        assert 'MSG: std_msgs/Header' in schemas[CAN].data.decode()
+        assert {ci.compression for ci in summary.chunk_indexes} == {'zstd'}
+        counts = {summary.channels[c].topic: n
+                  for c, n in summary.statistics.channel_message_counts.items()}
+        assert counts == {'/can/rx': 500, '/vehicle/state': 100}
+        qos = {c.topic: c.metadata.get('offered_qos_profiles', '')
+               for c in summary.channels.values()}
+        assert 'depth: 200' in qos['/can/rx']
+
+    msgs, types = rosbags_messages(path)
+    assert types == {'/can/rx': CAN, '/vehicle/state': VS}
+    can = [m for topic, _, m in msgs if topic == '/can/rx']
+    assert [m.id for m in can[:3]] == [0x100, 0x101, 0x102]
+    assert bytes(can[7].data) == bytes([(7 + k) % 256 for k in range(8)])
+    vs = [m for topic, _, m in msgs if topic == '/vehicle/state']
+    assert vs[-1].sequence == 495 and vs[-1].ax_mps2 == pytest.approx(4.95)
+
+    meta = mcap_io.read_metadata(path)
+    session = meta[rec.SESSION_RECORD]
+    assert session['participant_id'] == 'P33' and session['condition'] == 'test-track'
+    assert session['session_number'] == '2' and float(session['planned_duration_s']) == 300.0
+    assert set(rec.SESSION_KEYS) <= set(session)
+    assert meta['road2track.recorder.end']['written'] == '600'
+
+
+def test_topics_without_messages_are_listed(tmp_path):
+    r = make(tmp_path)
+    r.put('/can/rx', can_bytes(0), 1_000)
+    r.close()
+    with open(tmp_path / 'run.mcap', 'rb') as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert topics == {'/can/rx', '/vehicle/state'}
+
+
+def test_open_file_is_durable_within_the_chunk_interval(tmp_path):
+    """What a kill -9 or power loss leaves: every message older than one interval is there."""
+    r = make(tmp_path, chunk_interval_s=0.2)
+    sent = []
+    start = time.monotonic()
+    i = 0
+    while time.monotonic() - start < 1.5:
+        t = time.time_ns()
+        r.put('/can/rx', can_bytes(i), t)
+        sent.append(t)
+        i += 1
+        time.sleep(0.002)
+    time.sleep(0.45)  # > 2 intervals: everything sent must now be on disk
+    snapshot = tmp_path / 'snapshot.mcap'
+    snapshot.write_bytes((tmp_path / 'run.mcap').read_bytes())  # the file as a crash leaves it
+    r.close()
+    assert not mcap_io.is_complete(snapshot)
+    on_disk = streaming_messages(snapshot)
+    assert len(on_disk) == len(sent)
+    result = rec.recover(snapshot)
+    assert result['messages'] == len(sent) and not result['complete']
+    assert mcap_io.read_metadata(result['output'])[rec.SESSION_RECORD]['participant_id'] == 'P33'
+    msgs, _ = rosbags_messages(result['output'])
+    assert [t for _, t, _ in msgs] == sent
+
+
+@pytest.mark.parametrize('fraction', [0.15, 0.5, 0.77, 0.99])
+def test_recover_truncated_file_keeps_every_complete_chunk(tmp_path, fraction):
+    r = make(tmp_path, chunk_size_bytes=4096)
+    for i in range(3000):
+        r.put('/can/rx', can_bytes(i), 1_000_000 + i * 1000)
+    r.close()
+    data = (tmp_path / 'run.mcap').read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:int(len(data) * fraction)])
+    result = rec.recover(cut, tmp_path / 'fixed.mcap')
+    assert not result['complete'] and result['stopped_at'].startswith('truncated')
+    assert result['output'] == str(tmp_path / 'fixed.mcap')
+    msgs, types = rosbags_messages(tmp_path / 'fixed.mcap')
+    # a prefix of what was written, nothing invented, nothing reordered
+    assert [t for _, t, _ in msgs] == [1_000_000 + i * 1000 for i in range(len(msgs))]
+    assert len(msgs) == result['messages'] == len(streaming_messages(cut))
+    assert len(msgs) >= int(3000 * fraction) - 400  # at most about one chunk lost
+    assert types == {'/can/rx': CAN, '/vehicle/state': VS}
+    assert mcap_io.is_complete(tmp_path / 'fixed.mcap')
+
+
+def test_recover_complete_file_and_bad_inputs(tmp_path):
+    r = make(tmp_path)
+    r.put('/can/rx', can_bytes(1), 5)
+    r.close()
+    result = rec.recover(tmp_path / 'run.mcap', tmp_path / 'copy.mcap')
+    assert result['complete'] and result['messages'] == 1
+    with pytest.raises(ValueError, match='must differ'):
+        rec.recover(tmp_path / 'run.mcap', tmp_path / 'run.mcap')
+    (tmp_path / 'notes.txt').write_text('not a recording')
+    with pytest.raises(ValueError, match='not an MCAP file'):
+        rec.recover(tmp_path / 'notes.txt', tmp_path / 'x.mcap')
+    with pytest.raises(FileNotFoundError, match='nothere.mcap'):
+        rec.recover(tmp_path / 'nothere.mcap')
+
+
+def test_split_by_size_numbers_files_and_loses_nothing(tmp_path):
+    r = make(tmp_path, max_file_bytes=64 * 1024, chunk_size_bytes=8192, chunk_interval_s=0.05,
+             compression='none')
+    n = 6000
+    for i in range(n):
+        r.put('/can/rx', can_bytes(i), 1_000 + i)
+        if i % 500 == 0:
+            time.sleep(0.06)  # let chunks (and size checks) happen
+    stats = r.close()
+    files = [Path(f) for f in stats.files]
+    assert len(files) >= 2
+    assert [f.name for f in files] == [f'run_{k:03d}.mcap' for k in range(len(files))]
+    total = []
+    for f in files:
+        assert mcap_io.is_complete(f)
+        assert mcap_io.read_metadata(f)[rec.SESSION_RECORD]['run_id'] == 'P33-s2'
+        msgs, _ = rosbags_messages(f)
+        total += [t for _, t, _ in msgs]
+    assert total == [1_000 + i for i in range(n)]
+    assert not (tmp_path / 'run.mcap').exists()
+
+
+def test_split_by_duration(tmp_path):
+    clock = [0]
+    settings = rec.RecorderSettings(output=str(tmp_path / 'd.mcap'), max_file_duration_s=2.0,
+                                    chunk_interval_s=0.05)
+    r = rec.McapRecorder(settings, clock_ns=lambda: clock[0])
+    r.add_topic('/can/rx', CAN)
+    for second in range(5):
+        clock[0] = second * 1_000_000_000
+        for i in range(10):
+            r.put('/can/rx', can_bytes(i), clock[0] + i)
+        time.sleep(0.15)
+    stats = r.close()
+    assert [Path(f).name for f in stats.files] == ['d_000.mcap', 'd_001.mcap', 'd_002.mcap']
+    counts = [len(rosbags_messages(f)[0]) for f in stats.files]
+    assert counts == [20, 20, 10]
+
+
+def test_disk_full_is_reported_and_recording_resumes(tmp_path):
+    """The second split file lands on /dev/full (a real ENOSPC from the kernel)."""
+    if not os.path.exists('/dev/full'):
+        pytest.skip('no /dev/full on this system')
+    (tmp_path / 'run_001.mcap').symlink_to('/dev/full')
+    events = []
+    r = make(tmp_path, events=events, max_file_bytes=64 * 1024, chunk_size_bytes=8192,
+             chunk_interval_s=0.05, disk_retry_s=0.2, compression='none')
+    i = 0
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        r.put('/can/rx', can_bytes(i), 1_000 + i)
+        i += 1
+        if i % 200 == 0:
+            time.sleep(0.01)
+            s = r.stats()
+            if len(s.files) >= 2 and s.written > 3000:
+                break
+    stats = r.close()
+    errors = [t for lvl, t in events if lvl == 'error']
+    assert any('disk full' in t and 'run_001.mcap' in t for t in errors), events
+    assert any('continues in' in t and 'run_002.mcap' in t for _, t in events), events
+    assert 'disk full' in stats.last_error and not stats.disk_full  # resumed
+    # the file on the full disk is not listed as written; the next one is
+    assert stats.files[:2] == [str(tmp_path / 'run_000.mcap'), str(tmp_path / 'run_002.mcap')]
+    assert stats.dropped_write_error > 0
+    assert stats.received == stats.written + stats.dropped
+    # every message reported as written is readable, before and after the full disk
+    readable = sum(len(rosbags_messages(f)[0]) for f in stats.files
+                   if Path(f).resolve() != Path('/dev/full'))
+    assert readable == stats.written
+
+
+def test_full_queue_drops_are_counted_and_reported(tmp_path):
+    events = []
+    r = make(tmp_path, events=events, queue_warn_messages=50, queue_max_messages=100)
+    data = can_bytes(0)
+    for i in range(200_000):
+        r.put('/can/rx', data, i)
+    stats = r.close()
+    assert stats.dropped_queue_full > 0
+    assert stats.received == 200_000 == stats.written + stats.dropped_queue_full
+    assert any(lvl == 'warn' and 'back-pressure' in t for lvl, t in events)
+    assert any(lvl == 'error' and 'dropped' in t for lvl, t in events)
+    assert len(rosbags_messages(tmp_path / 'run.mcap')[0]) == stats.written
+
+
+def test_session_metadata_update_supersedes(tmp_path):
+    r = make(tmp_path)
+    r.put('/can/rx', can_bytes(0), 1)
+    r.add_metadata(rec.SESSION_RECORD, rec.session_record('P07', 'on-road', 1, 'P07-s1', 1500))
+    r.close()
+    assert mcap_io.read_metadata(tmp_path / 'run.mcap')[rec.SESSION_RECORD][
+        'participant_id'] == 'P07'
+
+
+def test_first_file_that_cannot_be_created_raises(tmp_path):
+    blocker = tmp_path / 'file'
+    blocker.write_text('')
+    with pytest.raises(OSError, match='cannot create'):
+        rec.McapRecorder(rec.RecorderSettings(output=str(blocker / 'sub' / 'x.mcap')))
+
+
+@pytest.mark.parametrize('kw, message', [
+    ({'output': ''}, 'output'),
+    ({'compression': 'gzip'}, 'compression'),
+    ({'chunk_interval_s': 2.0}, 'chunk_interval_s'),
+    ({'max_file_bytes': 10}, 'max_file_bytes'),
+    ({'max_file_duration_s': 0.5}, 'max_file_duration_s'),
+    ({'queue_max_messages': 5, 'queue_warn_messages': 10}, 'queue_max_messages'),
+])
+def test_settings_errors_name_the_setting(kw, message):
+    args = {'output': 'x.mcap', **kw}
+    with pytest.raises(rec.ConfigError, match=message):
+        rec.RecorderSettings(**args)
+
+
+def test_helpers():
+    assert rec.split_path('/d/run.mcap', 3) == Path('/d/run_003.mcap')
+    assert rec.split_path('/d/run', 0) == Path('/d/run_000.mcap')
+    assert rec.topic_matches('/can/rx', [], [])
+    assert rec.topic_matches('/can/rx', ['can/rx'], [])
+    assert not rec.topic_matches('/can/tx', ['can/rx'], [])
+    assert not rec.topic_matches('/can/rx', [], ['re:/can/.*'])
+    assert rec.topic_matches('/misc/rating', ['re:/misc/.*'], ['/misc/ndrt'])
+    assert rec.flatten_parameters({'a': {'b': 1, 'c': [1, 2]}, 'd': 'x'}) == {
+        'a.b': '1', 'a.c': '[1, 2]', 'd': 'x'}
+    with pytest.raises(rec.ConfigError, match='planned_duration_s'):
+        rec.session_record(planned_duration_s=-1)
