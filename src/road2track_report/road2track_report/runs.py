@@ -410,19 +410,8 @@ def load_plan_file(path: str | os.PathLike) -> PlanSeries:
     path = Path(path)
     if not path.is_file():
         raise InputError(f'--plan {path}: no such file')
-    try:
-        from mpc_planner_node.plan_io import load_plan
-    except ImportError:
-        load_plan = None
-    if load_plan is None:
-        if path.suffix.lower() != '.mcap':
-            raise InputError(f'--plan {path}: reading CSV plans needs mpc_planner_node.plan_io, '
-                             'which is not installed')
-        raw = _read_file(path)
-        msgs = raw.messages.get('plan', [])
-        if not msgs:
-            raise InputError(f'--plan {path}: no plan topic in the file')
-        return plan_from_message(msgs[-1][0], str(path))
+    from mpc_planner_node.plan_io import load_plan
+
     try:
         plan = load_plan(path)
     except (OSError, ValueError, KeyError, LookupError) as e:
@@ -498,7 +487,7 @@ def load_run(path: Path, problems: list[RunProblem]) -> Run | None:
     vehicle, start = _vehicle(raw, t0)
     run = Run(paths=[path], participant_id=pid, condition=condition,
               session_number=_int_or_none(meta.get('session_number')),
-              run_id=str(meta.get('run_id') or path.stem),
+              run_id=str(meta.get('run_id') or _split_stem(path)),
               planned_duration_s=_float_or_none(meta.get('planned_duration_s')),
               metadata=raw.metadata, identity_source=ident_source, vehicle=vehicle,
               truncated=raw.truncated, start_abs_s=start)
@@ -524,12 +513,39 @@ def load_run(path: Path, problems: list[RunProblem]) -> Run | None:
         except InputError as e:
             problems.append(RunProblem(str(path), pid, condition, 'plan', str(e),
                                        'recorded plan not used'))
+    _check_recorder(raw, path, pid, condition, problems)
     if raw.truncated:
         problems.append(RunProblem(
             str(path), pid, condition, 'truncated',
             f'file damaged or not closed ({raw.error}); recovered {run.duration_s:.0f} s',
             'the readable part is used'))
     return run
+
+
+def _split_stem(path: Path) -> str:
+    """``run`` for the recorder's split files ``run_000.mcap``, ``run_001.mcap``, ..."""
+    import re
+
+    m = re.fullmatch(r'(.+)_\d{3}', path.stem)
+    return m.group(1) if m else path.stem
+
+
+def _check_recorder(raw: _Raw, path: Path, pid: str, condition: str,
+                    problems: list[RunProblem]) -> None:
+    """List what the recorder itself reported: dropped messages, a file it did not finish."""
+    end = raw.metadata.get('road2track.recorder.end')
+    if end is not None:
+        dropped = _int_or_none(end.get('dropped')) or 0
+        if dropped > 0:
+            problems.append(RunProblem(
+                str(path), pid, condition, 'recorder-dropped',
+                f'the recorder dropped {dropped} message(s) (queue full or write error); '
+                f'{end.get("written", "?")} written', 'used; gaps are listed separately'))
+    elif 'road2track.recorder' in raw.metadata and not raw.truncated:
+        problems.append(RunProblem(
+            str(path), pid, condition, 'unfinished',
+            'the recorder did not finish this file (killed, or rewritten by record --recover)',
+            'used; check the end of the run'))
 
 
 def _merge(parts: list[Run]) -> Run:

@@ -365,29 +365,13 @@ def _plan_points(gen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def _write_plan(path: Path, pts: dict[str, np.ndarray], plan_id: str) -> dict:
-    """Write the plan file (via mpc_planner_node.plan_io where present); return the message."""
-    n = pts['t_s'].size
-    points = [{k: (bool(pts[k][i]) if k == 'stop' else float(pts[k][i])) for k in pts}
-              for i in range(n)]
-    sha = ''
-    try:
-        from mpc_planner_node import plan_io
-    except ImportError:
-        plan_io = None
-    if plan_io is not None and hasattr(plan_io, 'TrackPlan') and hasattr(plan_io, 'save_plan'):
-        plan = plan_io.TrackPlan(
-            **{k: np.asarray(v) for k, v in pts.items()}, ts_s=0.1, plan_id=plan_id)
-        plan_io.save_plan(plan, path)
-        sha = plan.sha256
-        msg = plan_io.plan_to_msg_dict(plan)
-        return msg
-    from road2track_ros.mcap_io import Writer
+    """Write the plan file with ``mpc_planner_node.plan_io``; return the Plan message dict."""
+    from mpc_planner_node import plan_io
 
-    msg = {'header': _header(EPOCH_S, 'track'), 'plan_id': plan_id, 'sha256': sha,
-           'ts_s': 0.1, 'points': points}
-    with Writer(path, metadata={'road2track.plan': {'plan_id': plan_id, 'points': str(n)}}) as w:
-        w.write('/plan', 'road2track_interfaces/msg/Plan', msg, int(EPOCH_S * 1e9))
-    return msg
+    plan = plan_io.TrackPlan(**{k: np.asarray(v) for k, v in pts.items()}, ts_s=0.1,
+                             plan_id=plan_id)
+    plan_io.save_plan(plan, path)
+    return plan_io.plan_to_msg_dict(plan, stamp_s=EPOCH_S)
 
 
 # --- the study -----------------------------------------------------------------------------

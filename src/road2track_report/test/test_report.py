@@ -235,3 +235,41 @@ def test_html_renders_in_headless_chromium(report, tmp_path):
     pdf, method = write_pdf(report, 'test')
     assert method.startswith('chromium')
     assert pdf.read_bytes()[:5] == b'%PDF-'
+
+
+def test_command_line(study, tmp_path, capsys):
+    from road2track.cli import main
+
+    files = [str(study.run_paths[(p, c)]) for p in ('P02', 'P03', 'P04')
+             for c in ('on-road', 'test-track')]
+    out = tmp_path / 'cli' / 'r.html'
+    rc = main(['report', *files, '--plan', str(study.plan_path), '-o', str(out),
+               '--participant', 'P03', '--no-lowpass', '--total-axes', 'x,y,yaw',
+               '--event-start', '60', '--event-duration', '60'])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert f'report   {out}' in text and 'MSDV     test-track' in text
+    summary = json.loads((tmp_path / 'cli' / 'r_files' / 'summary.json').read_text())
+    assert summary['example_participant'] == 'P03'
+    assert summary['settings']['lowpass'] is False
+    assert summary['settings']['total_axes'] == ['x', 'y', 'yaw']
+    assert summary['runs'] == {'on-road': 3, 'test-track': 3}
+    # The event window starts at the on-road departure nearest to 60 s.
+    road = np.array(study.stop_departures[('P03', 'on-road')])
+    anchor = summary['alignment'][0]['reference_departure_s']
+    assert anchor == pytest.approx(road[np.argmin(np.abs(road - 60.0))], abs=0.5)
+
+
+def test_command_line_errors(tmp_path, capsys):
+    from road2track.cli import main
+
+    assert main(['report', str(tmp_path / 'missing.mcap')]) == 2
+    assert 'no such file or folder' in capsys.readouterr().err
+    assert main(['report']) == 2
+    assert 'give MCAP files' in capsys.readouterr().err
+    assert main(['report', str(tmp_path), '-o', str(tmp_path / 'r.txt')]) == 2
+    assert 'expected an .html file name' in capsys.readouterr().err
+    assert main(['report', str(tmp_path), '-o', str(tmp_path / 'r.html')]) == 2
+    assert 'no .mcap files' in capsys.readouterr().err
+    assert main(['report', str(tmp_path), '--total-axes', 'x,w']) == 2
+    assert 'total_axes' in capsys.readouterr().err

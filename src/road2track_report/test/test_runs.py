@@ -177,3 +177,90 @@ def test_nothing_usable_is_an_error_naming_the_files(tmp_path):
     ('generated', 'generated'), ('lab', None)])
 def test_normalize_condition(text, expected):
     assert normalize_condition(text) == expected
+
+
+def _cdr(type_name, msg):
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from road2track_ros.mcap_io import message_definition, normalize_type
+
+    full = normalize_type(type_name)
+    return serialize_dynamic(full, message_definition(full))[full](msg)
+
+
+def test_recorder_output_split_over_files_reads_as_one_run(tmp_path):
+    """Files written by road2track's own recorder (split by size) are one complete run."""
+    from road2track.recorder import McapRecorder, RecorderSettings, session_record
+
+    meta = {'road2track.session': session_record('P9', 'test-track', 2, '', 60.0)}
+    rec = McapRecorder(RecorderSettings(output=str(tmp_path / 'rec' / 'run.mcap'),
+                                        max_file_bytes=65536, chunk_size_bytes=8192,
+                                        fsync=False), metadata=meta)
+    rec.add_topic('/vehicle/state', VS)
+    rec.add_topic('/misc/rating', 'road2track_interfaces/msg/MiscRating')
+    session = _session('P9', 'test-track', '', 60.0)
+    for i in range(3001):  # 60 s at 50 Hz
+        t = T0 + i * 0.02
+        data = _cdr(VS, {'header': {'stamp': _stamp(t), 'frame_id': 'base_link'},
+                         'ax_mps2': float(np.sin(i / 50)), 'ay_mps2': 0.1, 'az_mps2': 0.0,
+                         'roll_rate_radps': 0.0, 'pitch_rate_radps': 0.0,
+                         'yaw_rate_radps': 0.0, 'speed_mps': 2.0, 'steering_angle_rad': 0.0,
+                         'has_pose': True, 'x_m': float(i), 'y_m': 0.0, 'heading_rad': 0.0,
+                         'sequence': i % 16})
+        rec.put('/vehicle/state', data, int(t * 1e9))
+        if i in (0, 2600):
+            rec.put('/misc/rating', _cdr('road2track_interfaces/msg/MiscRating', {
+                'header': {'stamp': _stamp(t), 'frame_id': ''}, 'value': 1 if i else 0,
+                'source': 0, 'run_time_s': i * 0.02, 'minute_index': int(i * 0.02 // 60),
+                'session': session}), int(t * 1e9))
+    stats = rec.close()
+    assert len(stats.files) > 1  # really split
+    study = collect([tmp_path / 'rec'])
+    assert [r.label for r in study.runs] == ['P9 / test-track']
+    run = study.runs[0]
+    assert len(run.paths) == len(stats.files)
+    assert run.vehicle.t.size == 3001
+    assert run.vehicle.duration_s == pytest.approx(60.0)
+    assert [r.value for r in run.ratings] == [0, 1]
+    assert {p.kind for p in study.problems} == {'split', 'unpaired'}
+
+
+def test_recorder_reports_are_listed(tmp_path):
+    write_run(tmp_path / 'drop.mcap', 'P1', 'on-road')
+    write_run(tmp_path / 'kill.mcap', 'P1', 'test-track')
+    # Add the recorder's own records as it writes them (a finished and an unfinished file).
+    from mcap.writer import Writer as RawWriter
+
+    for name, records in (('drop.mcap', {'road2track.recorder': {'x': '1'},
+                                         'road2track.recorder.end': {'written': '900',
+                                                                     'dropped': '12'}}),
+                          ('kill.mcap', {'road2track.recorder': {'x': '1'}})):
+        src = tmp_path / name
+        out = tmp_path / 'with' / name
+        out.parent.mkdir(exist_ok=True)
+        from mcap.reader import make_reader
+
+        with open(src, 'rb') as f, open(out, 'wb') as g:
+            reader = make_reader(f)
+            w = RawWriter(g)
+            w.start(profile='ros2')
+            schemas, channels = {}, {}
+            for md in reader.iter_metadata():
+                w.add_metadata(md.name, md.metadata)
+            for k, v in records.items():
+                w.add_metadata(k, v)
+            for schema, channel, message in reader.iter_messages():
+                if schema.id not in schemas:
+                    schemas[schema.id] = w.register_schema(schema.name, schema.encoding,
+                                                           schema.data)
+                if channel.id not in channels:
+                    channels[channel.id] = w.register_channel(
+                        channel.topic, channel.message_encoding, schemas[schema.id])
+                w.add_message(channels[channel.id], message.log_time, message.data,
+                              message.publish_time)
+            w.finish()
+    study = collect([tmp_path / 'with'])
+    by = {p.kind: p for p in study.problems}
+    assert 'dropped 12 message(s)' in by['recorder-dropped'].detail
+    assert by['unfinished'].participant_id == 'P1'
+    assert by['unfinished'].condition == 'test-track'

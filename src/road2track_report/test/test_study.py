@@ -1,0 +1,39 @@
+import pytest
+
+from road2track_report import InputError
+from road2track_report.runs import collect
+from road2track_report.study import StudySpec, generate_study
+
+
+@pytest.mark.parametrize('field, value', [
+    ('participants', 1), ('duration_s', 30.0), ('vehicle_rate_hz', 5.0),
+    ('track_ratio', 0.0), ('misc_slope', 0.0), ('noise_mps2', -1.0),
+    ('road_misc_max', (0, 11)), ('road_misc_max', ()),
+])
+def test_spec_rejects_bad_values_naming_them(field, value):
+    with pytest.raises(InputError, match=f'StudySpec.{field}'):
+        StudySpec(**{field: value})
+
+
+def test_study_is_reproducible_and_readable(tmp_path):
+    spec = StudySpec(participants=2, duration_s=150.0, vehicle_rate_hz=10.0,
+                     road_misc_max=(2, 6), seed=5)
+    a = generate_study(tmp_path / 'a', spec)
+    b = generate_study(tmp_path / 'b', spec)
+    assert a.misc_max == b.misc_max and a.road_gain == b.road_gain
+    assert a.stop_departures == b.stop_departures
+    for key, path in a.run_paths.items():
+        assert path.read_bytes() == (tmp_path / 'b' / path.relative_to(tmp_path / 'a')
+                                     ).read_bytes(), key
+    study = collect([tmp_path / 'a' / 'runs'], plan_path=a.plan_path)
+    assert study.paired_participants() == ['P01', 'P02']
+    assert study.plan is not None and study.plan.plan_id == 'study-seed5'
+    # The test-track runs carry the plan they drove, the same as the plan file.
+    track = study.run('P01', 'test-track')
+    assert track.plan.sha256 == study.plan.sha256
+    # MISC 6 aborts the run (participant 2 reaches it on the road).
+    assert ('P02', 'on-road') in a.aborted
+    run = study.run('P02', 'on-road')
+    assert run.abort is not None and run.abort.source == 0
+    assert run.vehicle.duration_s < spec.duration_s
+    assert a.misc_max[('P02', 'on-road')] == 6 and a.misc_max[('P01', 'on-road')] == 2
