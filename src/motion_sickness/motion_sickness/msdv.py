@@ -39,7 +39,9 @@ number:
   (``rejected_nonfinite``); the interval it leaves is bridged like a missing sample;
 * a time stamp not after the last accepted one is **rejected and counted**
   (``rejected_backwards``); one less than half a sample interval after it is **rejected and
-  counted** (``rejected_early``);
+  counted** (``rejected_early``); a jump *back* by more than ``gap_s`` is a clock reset (bridge
+  restart, replay from the start) and **restarts** the filters there (``restarts``,
+  ``back_jumps``) instead of rejecting everything until the old time is reached again;
 * an interval of 1.5 to ``gap_s`` sample intervals (lost frames) is bridged by **linear
   interpolation** of the missing samples (``filled``); they count as exposure time;
 * an interval longer than ``gap_s`` is a **gap**: the filters **restart** in steady state at the
@@ -326,7 +328,8 @@ class StreamStats:
     rejected_nonfinite: int
     rejected_backwards: int
     rejected_early: int
-    restarts: int
+    restarts: int             # filter restarts (gaps and clock jumps back)
+    back_jumps: int           # restarts because time jumped back by more than gap_s
     gap_time_s: float
     input_rate_hz: float      # median input rate over the last rate window (0 before)
     failed: str               # '' or the sample-rate error message
@@ -384,6 +387,7 @@ class StreamingMsdv:
         self._rej_back = 0
         self._rej_early = 0
         self._restarts = 0
+        self._back_jumps = 0
         self._gap_time = 0.0
         self._last_offered: float | None = None
         self._win_start = 0.0
@@ -458,6 +462,13 @@ class StreamingMsdv:
             return True
         dt = t - last
         if dt <= 0.0:
+            if -dt > self._gap_s:  # the clock was reset (bridge restart, replay): restart
+                self._restarts += 1
+                self._back_jumps += 1
+                self._init_state(x)
+                self._filter(x)
+                self._accept(t, x)
+                return True
             self._rej_back += 1
             return False
         if dt < 0.5 * self.period_s:
@@ -491,6 +502,9 @@ class StreamingMsdv:
             self._last_offered = self._win_start = t
             return
         if t <= last:
+            if t < last - self._gap_s:  # clock reset: measure afresh
+                self._last_offered = self._win_start = t
+                self._win_dts = []
             return
         dt = t - last
         self._last_offered = t
@@ -526,7 +540,8 @@ class StreamingMsdv:
     def stats(self) -> StreamStats:
         """Return the bad-input counters."""
         return StreamStats(self._n, self._accepted, self._filled, self._rej_nonfinite,
-                           self._rej_back, self._rej_early, self._restarts, self._gap_time,
+                           self._rej_back, self._rej_early, self._restarts, self._back_jumps,
+                           self._gap_time,
                            self._rate, self._failed)
 
     def msdv(self) -> dict[str, float]:

@@ -181,6 +181,20 @@ def test_stream_rejects_time_going_backwards_and_early():
     assert s.duration_s == pytest.approx(0.06)
 
 
+def test_stream_restarts_after_clock_reset():
+    t, sig = six_axis(seconds=40)
+    cut = 1000
+    t_reset = np.concatenate([t[:cut], t[cut:] - 500.0])  # the clock jumps back 500 s
+    s = StreamingMsdv(50.0, ('x',), MsdvConfig(rate_window_s=5.0))
+    for ti, xi in zip(t_reset, sig['x'], strict=True):
+        assert s.push(ti, [xi])
+    a = compute_msdv(t[:cut], {'x': sig['x'][:cut]}).axes['x'].msdv
+    b = compute_msdv(t[cut:], {'x': sig['x'][cut:]}).axes['x'].msdv
+    st = s.stats()
+    assert (st.restarts, st.back_jumps, st.rejected) == (1, 1, 0) and not st.failed
+    assert s.result().axes['x'].msdv == pytest.approx(math.hypot(a, b), rel=1e-9)
+
+
 def test_stream_restarts_after_gap():
     t, sig = six_axis(seconds=40)
     cut = 1000
