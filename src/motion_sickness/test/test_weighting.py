@@ -75,3 +75,18 @@ def test_bad_names_and_rates():
     with pytest.raises(SampleRateError):
         W.design_sos('wf', float('nan'))
     assert W.check_weighting(' WF ') == 'wf'
+
+
+def test_every_rate_in_range_designs_stable_accurate_filters():
+    rates = np.unique(np.concatenate([np.geomspace(10, 1000, 17), [12.5, 25, 33.333, 64, 256]]))
+    for fs in rates:
+        for name in W.WEIGHTING_NAMES:
+            f = W.third_octave_bands(0.02, 2.0) if name == 'wf' else \
+                W.third_octave_bands(0.5, min(80.0, 0.3 * fs))
+            for rot in (False, True):
+                sos = W.design_sos(name, fs, rot)
+                for row in sos:
+                    assert np.all(np.abs(np.roots(row[3:])) < 1.0), (name, fs, rot)
+                err = np.abs(W.digital_response(sos, f, fs)) / np.abs(
+                    W.analog_response(name, f, rot)) - 1
+                assert np.max(np.abs(err)) < 0.005, (name, fs, rot)
