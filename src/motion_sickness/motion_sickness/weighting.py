@@ -78,10 +78,10 @@ FS_MIN_HZ = 10.0
 FS_MAX_HZ = 1000.0
 
 _INV_SQRT2 = 1.0 / math.sqrt(2.0)
-_FIT_UPPER = 0.3      # magnitude fit on 0 .. 0.3 fs
-_MATCHED_BELOW = 0.01  # sections whose frequencies are < fs/100 are matched
-_N_LOG = 300
-_EXTRA_ZEROS = 2       # extra fitted zeros for a section that carries the derivative
+_FIT_UPPER = 0.3       # magnitude fit on 0 .. 0.3 fs
+_MATCHED_BELOW = 0.01  # sections with as many zeros as poles, all below fs/100, are matched
+_N_LOG = 300           # log-spaced fit points (resolve slow sections), besides 1500 linear ones
+_EXTRA_ZEROS = 2       # extra fitted zeros tried for every fitted section
 
 
 @dataclass(frozen=True)
