@@ -109,18 +109,24 @@ class DecodeResult:
     decoder: BusDecoder
 
     def consistency(self) -> dict[str, float]:
-        """Sign check of the mapping: correlation of a_y with speed * yaw rate while turning.
+        """Sign check of the mapping: a_y against speed * yaw rate while turning.
 
-        In a turn ``a_y ~= v r`` for any car, so a negative correlation means a sign in the
-        mapping (a_y or the yaw rate) is wrong.  NaN when the log has too little turning.
+        In a turn ``a_y ~= v r`` for any car, so the least-squares slope ``k`` of
+        ``a_y = k v r`` is close to +1; a negative slope means a sign in the mapping (a_y or
+        the yaw rate) is wrong.  NaN when the log has too little turning (|v r| > 0.3 m/s^2).
+
+        :returns: ``{'slope': k, 'same_sign': fraction of samples with equal signs,
+            'samples': n}``.
         """
         ay = np.array([s.values['ay_mps2'] for s in self.states])
         vr = np.array([s.values['speed_mps'] * s.values['yaw_rate_radps'] for s in self.states])
-        ok = np.isfinite(ay) & np.isfinite(vr) & (np.abs(vr) > 0.5)
-        if ok.sum() < 10:
-            return {'ay_vs_v_r_corr': math.nan, 'samples': float(ok.sum())}
-        c = float(np.corrcoef(ay[ok], vr[ok])[0, 1])
-        return {'ay_vs_v_r_corr': c, 'samples': float(ok.sum())}
+        ok = np.isfinite(ay) & np.isfinite(vr) & (np.abs(vr) > 0.3)
+        n = int(ok.sum())
+        if n < 10:
+            return {'slope': math.nan, 'same_sign': math.nan, 'samples': float(n)}
+        slope = float(np.sum(ay[ok] * vr[ok]) / np.sum(vr[ok] ** 2))
+        same = float(np.mean(np.sign(ay[ok]) == np.sign(vr[ok])))
+        return {'slope': slope, 'same_sign': same, 'samples': float(n)}
 
 
 def decode_frames(frames: Iterable[can.Message], mapping: VehicleMapping) -> DecodeResult:

@@ -72,13 +72,14 @@ def _decode(args: argparse.Namespace) -> int:
     if result.decoder.last_error:
         print(f'last rejected: {result.decoder.last_error}')
     cons = result.consistency()
-    corr = cons['ay_vs_v_r_corr']
-    if math.isnan(corr):
+    k = cons['slope']
+    if math.isnan(k):
         print('sign check: too little turning in the log to check the signs of a_y and r')
     else:
-        verdict = 'OK' if corr > 0.5 else 'WRONG SIGN?' if corr < -0.5 else 'unclear'
-        print(f'sign check: corr(a_y, v*r) = {corr:+.3f} over {int(cons["samples"])} turning '
-              f'samples: {verdict}')
+        verdict = ('OK' if 0.5 < k < 1.5 else 'WRONG SIGN of a_y or yaw rate?' if k < -0.5
+                   else 'unclear (check units and scale)')
+        print(f'sign check: a_y = {k:+.2f} * v * r over {int(cons["samples"])} turning samples '
+              f'({100 * cons["same_sign"]:.0f} % same sign): {verdict}')
     if args.csv:
         n = write_states_csv(result.states, args.csv)
         print(f'wrote {n} rows to {args.csv}')

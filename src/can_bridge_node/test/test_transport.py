@@ -1,0 +1,114 @@
+"""Transport: backends, the remote server, and the bridge thread across a vanished server."""
+
+import time
+
+import can
+import pytest
+
+from can_bridge_node.bridge import BridgeCore, BridgeSettings
+from can_bridge_node.errors import ConfigError, TransportError
+from can_bridge_node.testing import circle_plan
+from can_bridge_node.transport import (
+    BACKENDS,
+    BusSettings,
+    close_bus,
+    open_bus,
+    start_remote_server,
+)
+from vehicle_sim_node.runner import SimRunner
+from vehicle_sim_node.sim import SimSettings
+
+
+def wait(pred, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_backend_registry_and_setting_errors():
+    assert set(BACKENDS) == {'socketcan', 'virtual', 'remote'}
+    with pytest.raises(ConfigError, match='bus.interface'):
+        BusSettings(interface='pcan')
+    with pytest.raises(ConfigError, match='remote_url'):
+        BusSettings(interface='remote', remote_url='127.0.0.1:1')
+    with pytest.raises(TransportError, match='road2track can serve'):
+        open_bus(BusSettings(interface='remote', remote_url='ws://127.0.0.1:9/'))
+
+
+@pytest.mark.parametrize('interface', ['virtual', 'remote'])
+def test_frames_cross_each_backend(interface):
+    srv = start_remote_server(port=0) if interface == 'remote' else None
+    s = BusSettings(interface=interface, channel=f'tr-{interface}',
+                    remote_url=srv.url if srv else 'ws://127.0.0.1:1/')
+    a, b = open_bus(s), open_bus(s)
+    try:
+        time.sleep(0.1)
+        a.send(can.Message(arbitration_id=0x123, data=b'\x01\x02', is_extended_id=False))
+        m = b.recv(2.0)
+        assert m is not None and m.arbitration_id == 0x123 and bytes(m.data) == b'\x01\x02'
+        assert abs(m.timestamp - time.time()) < 1.0           # bus time, epoch seconds
+    finally:
+        close_bus(a)
+        close_bus(b)
+        close_bus(b)                                          # safe twice
+        if srv:
+            srv.close()
+
+
+def test_server_drops_vanished_clients():
+    with start_remote_server(port=0) as srv:
+        a = open_bus(BusSettings(interface='remote', remote_url=srv.url))
+        assert wait(lambda: srv.clients == 1, 2)
+        a.socket.close()                                      # the client process died
+        assert wait(lambda: srv.clients == 0, 3)
+        close_bus(a)
+
+
+def test_interface_gone_mid_run_reconnects_and_the_stop_request_reaches_the_vehicle():
+    srv = start_remote_server(port=0)
+    port = srv.port
+    bus = BusSettings(interface='remote', remote_url=srv.url)
+    plan = circle_plan(n=600)
+    events, stops = [], []
+    core = BridgeCore(BridgeSettings(bus=bus, allow_unverified_plan=True,
+                                     require_planner_target=False, reconnect_min_s=0.05,
+                                     reconnect_max_s=0.3),
+                      on_event=lambda lvl, t: events.append((lvl, t)),
+                      on_stop=lambda r, t: stops.append(r))
+    runner = SimRunner(bus, SimSettings(x0_m=float(plan.x_m[0]), y0_m=float(plan.y_m[0])))
+    try:
+        runner.start()
+        core.start()
+        assert wait(core.decoder.healthy_trigger, 5)
+        assert core.offer_plan(plan)[0]
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 3.0:
+            core.tick()
+            time.sleep(0.05)
+        assert core.engaged and runner.sim.x[2] > 1.5
+        srv.close()                                           # the interface is gone
+        assert wait(lambda: not core.connected, 3)
+        for _ in range(6):
+            core.tick()
+            time.sleep(0.05)
+        assert core.stop_reason == 'bus_lost' and stops == ['bus_lost']
+        diag = {d.name: d for d in core.diagnostics()}
+        assert diag['can_bridge: bus'].level == 2
+        assert core.counts['interface_down'] >= 1
+        assert any(lvl == 2 and 'interface down' in t for lvl, t in events)
+        srv = start_remote_server(port=port)                  # back again
+        assert wait(lambda: core.connected and core.counts['reconnects'] >= 1, 5)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 3.0:
+            core.tick()
+            time.sleep(0.05)
+        assert runner.sim.stop_request and runner.sim.stop_reason == 3   # bus_lost
+        assert runner.sim.x[2] < 0.5
+        assert {d.name: d for d in core.diagnostics()}['can_bridge: bus'].level == 0
+    finally:
+        core.close()
+        runner.close()
+        srv.close()

@@ -1,0 +1,160 @@
+"""The simulated vehicle: path following on the bicycle model, stops, frame checks, bus frames."""
+
+import math
+
+import numpy as np
+import pytest
+
+from can_bridge_node.codec import suite_codec
+from can_bridge_node.decoder import BusDecoder
+from can_bridge_node.mapping import load_mapping
+from can_bridge_node.testing import circle_plan
+from vehicle_sim_node.sim import ConfigError, SimSettings, VehicleSim
+
+C = suite_codec()
+
+
+class Feeder:
+    """Plays the bridge: sends the plan's points and a command frame at 20 Hz."""
+
+    def __init__(self, sim, plan):
+        self.sim, self.plan, self.k = sim, plan, 0
+        self.counters = {}
+        self.stop = False
+        self.engage = True
+        self.mute = False
+
+    def send(self, name, sig):
+        c = self.counters.get(name, 0)
+        self.counters[name] = (c + 1) % 16
+        m = C.message(name)
+        self.sim.on_frame(m.frame_id, C.encode(name, sig, counter=c))
+
+    def points(self, lo, hi):
+        p = self.plan
+        for i in range(lo, min(hi, len(p))):
+            self.send('R2T_PathPos', {'PointIndex': i, 'PosX': p.x_m[i], 'PosY': p.y_m[i]})
+            self.send('R2T_PathVel', {'PointIndex': i,
+                                      'Heading': math.remainder(p.psi_rad[i], 2 * math.pi),
+                                      'Speed': p.v_mps[i], 'StopPoint': int(p.stop[i])})
+
+    def run(self, seconds):
+        out = []
+        for _ in range(int(seconds * 50)):
+            self.k += 1
+            if self.k % 3 == 0 and not self.mute:
+                self.send('R2T_Command', {'EngageRequest': int(self.engage and not self.stop),
+                                          'StopRequest': int(self.stop)})
+            self.sim.step()
+            out.append(self.sim.x.copy())
+        return np.array(out)
+
+
+def make(plan, **kw):
+    sim = VehicleSim(SimSettings(x0_m=float(plan.x_m[0]), y0_m=float(plan.y_m[0]),
+                                 psi0_rad=float(plan.psi_rad[0]), **kw))
+    f = Feeder(sim, plan)
+    f.points(0, len(plan))
+    return sim, f
+
+
+def test_follows_a_circle_at_plan_speed_on_the_bicycle_model():
+    plan = circle_plan(n=500, v_mps=4.0, radius_m=15.0)
+    sim, f = make(plan)
+    xs = f.run(30.0)
+    v = xs[300:, 2]
+    assert v.min() > 3.5 and abs(v.mean() - 4.0) < 0.1
+    assert sim.max_cross_track_m < 0.8        # nearest point, incl. the start transient
+    r = xs[300:, 5]
+    assert np.mean(r) == pytest.approx(4.0 / 15.0, rel=0.08)      # yaw rate v / R
+    assert np.all(np.abs(xs[300:, 3]) < 0.5)                        # vy: the dynamic model
+    assert sim.meas_ay == pytest.approx(16.0 / 15.0, rel=0.1)       # a_y = v^2 / R
+    d = np.hypot(xs[:, 0] - 60.0, xs[:, 1] - 40.0)
+    assert np.all(np.abs(d[300:] - 15.0) < 0.5)
+
+
+def test_keeps_minimum_speed_except_at_commanded_standstill():
+    plan = circle_plan(n=600, v_mps=0.6, stop_at=(200, 260))    # 0.6 m/s in the plan
+    sim, f = make(plan)
+    xs = f.run(9.0)
+    v = xs[250:, 2]                                               # after the start
+    assert v.min() >= 0.98 and v.max() < 1.05                     # paper: >= 1 m/s driving
+    # drive on until the standstill of the plan: the follower stops there
+    f.run(30.0)
+    xs = f.run(1.0)
+    assert sim.follow_index < 205 and xs[-1, 2] < 0.05
+
+
+def test_stop_request_brings_the_vehicle_to_standstill_and_it_stays():
+    plan = circle_plan(n=600, v_mps=5.0)
+    sim, f = make(plan)
+    f.run(8.0)
+    assert sim.x[2] > 4.5
+    f.stop = True
+    xs = f.run(4.0)
+    assert xs[-1, 2] < 0.01
+    stopped = np.argmax(xs[:, 2] < 0.01)
+    decel = np.diff(xs[:stopped, 2]) * 50
+    assert decel.min() > -4.2                                     # within the actuator bound
+    xs = f.run(2.0)
+    assert np.all(xs[:, 2] < 0.01)                                # no creeping off
+
+
+def test_stale_command_stops_the_vehicle_by_itself():
+    plan = circle_plan(n=600, v_mps=3.0)
+    sim, f = make(plan)
+    f.run(6.0)
+    f.mute = True                                                 # the bridge went quiet
+    xs = f.run(3.0)
+    assert not sim.engaged and xs[-1, 2] < 0.05
+
+
+def test_end_of_streamed_path_stops_with_follower_fault():
+    plan = circle_plan(n=600, v_mps=3.0)
+    sim = VehicleSim(SimSettings(x0_m=float(plan.x_m[0]), y0_m=float(plan.y_m[0])))
+    f = Feeder(sim, plan)
+    f.points(0, 60)                                               # only 6 s of path
+    f.run(14.0)
+    assert sim.x[2] < 0.05 and sim.fault
+    speed = [C.decode(fid, d)[1] for fid, d in sim.frames() if fid == 0x302][0]
+    assert speed['FollowerFault'] == 1 and speed['Standstill'] == 1
+
+
+def test_bad_frames_from_the_suite_are_counted_and_ignored():
+    plan = circle_plan(n=100)
+    sim = VehicleSim(SimSettings())
+    good = C.encode('R2T_Command', {'EngageRequest': 1}, counter=1)
+    sim.on_frame(0x200, bytes([good[0] ^ 1]) + good[1:])
+    sim.on_frame(0x200, good[:4])
+    sim.on_frame(0x7AB, bytes(8))
+    assert not sim.engage_request
+    assert sim.rx_counts['crc_errors'] == 1 and sim.rx_counts['dlc_errors'] == 1
+    assert sim.rx_counts['ignored'] == 1
+    assert plan is not None
+
+
+def test_bus_frames_decode_through_the_bridge_mapping_with_noise():
+    plan = circle_plan(n=500, v_mps=3.0)
+    sim, f = make(plan)
+    dec = BusDecoder(load_mapping('mapping_road2track.yaml'))
+    states = []
+    for k in range(400):
+        f.run(0.02)
+        for fid, data in sim.frames():
+            r = dec.feed(fid, data, k * 0.02, rx_time=k * 0.02)
+            if r is not None:
+                states.append((r, sim.x.copy()))
+    assert len(states) == 399 and dec.counts['crc_errors'] == 0
+    err_x = [s.values['x_m'] - x[0] for s, x in states[200:]]
+    err_r = [s.values['yaw_rate_radps'] - x[5] for s, x in states[200:]]
+    assert 0.005 < np.std(err_x) < 0.05                           # 2 cm position noise
+    assert 0.0005 < np.std(err_r) < 0.005
+    assert states[-1][0].extra['follow_index'] == sim.follow_index
+    assert math.isfinite(states[-1][0].values['az_mps2'])
+
+
+def test_settings_are_validated():
+    with pytest.raises(ConfigError, match='rate_hz'):
+        SimSettings(rate_hz=0)
+    with pytest.raises(ConfigError, match='ax_min_mps2'):
+        SimSettings(ax_min_mps2=1.0)
