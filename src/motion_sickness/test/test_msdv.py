@@ -259,3 +259,21 @@ def test_vomiting_incidence():
     assert vomiting_incidence(30.0) == pytest.approx(10.0)
     with pytest.raises(InputError):
         vomiting_incidence(-1.0)
+
+
+@pytest.mark.parametrize('fs', [10.0, 50.0])
+@pytest.mark.parametrize('rotational', [False, True])
+def test_broadband_msdv_matches_analog_definition(fs, rotational):
+    # many sines from 0.02 to 3 Hz with random phases: the analog MSDV is known exactly
+    rng = np.random.default_rng(11)
+    seconds = 1200.0
+    t = np.arange(int(fs * seconds)) / fs
+    freqs = np.geomspace(0.02, 3.0, 40)
+    amps = rng.uniform(0.1, 1.0, len(freqs))
+    x = sum(a * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+            for a, f in zip(amps, freqs, strict=True))
+    axis = 'yaw' if rotational else 'y'
+    gain = np.abs(W.analog_response('wf', freqs, rotational))
+    expected = math.sqrt(seconds * np.sum((amps * gain) ** 2) / 2)
+    got = compute_msdv(t, {axis: x}).axes[axis].msdv
+    assert got == pytest.approx(expected, rel=0.01)
