@@ -276,4 +276,4 @@ def test_broadband_msdv_matches_analog_definition(fs, rotational):
     gain = np.abs(W.analog_response('wf', freqs, rotational))
     expected = math.sqrt(seconds * np.sum((amps * gain) ** 2) / 2)
     got = compute_msdv(t, {axis: x}).axes[axis].msdv
-    assert got == pytest.approx(expected, rel=0.01)
+    assert got == pytest.approx(expected, rel=0.005)  # measured 0.03-0.12 %
