@@ -274,10 +274,12 @@ class _Raw:
     messages: dict[str, list[tuple[Any, int]]]
     truncated: bool
     error: str
+    vehicle: tuple[np.ndarray, dict[str, np.ndarray]] | None = None  # fast path: t, fields
 
 
 def _read_indexed(path: Path) -> _Raw:
     from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
 
     from road2track_ros.mcap_io import read_messages, read_metadata
 
@@ -286,12 +288,35 @@ def _read_indexed(path: Path) -> _Raw:
     if summary is None:
         raise ValueError('no summary section')
     topics = _match_topics(c.topic for c in summary.channels.values())
+    vehicle_topic = topics.pop('vehicle/state', None)
     by_topic = {v: k for k, v in topics.items()}
     messages: dict[str, list[tuple[Any, int]]] = defaultdict(list)
     if by_topic:
         for topic, msg, log_ns in read_messages(path, topics=list(by_topic)):
             messages[by_topic[topic]].append((msg, log_ns))
-    return _Raw(read_metadata(path), dict(messages), False, '')
+    vehicle = None
+    if vehicle_topic is not None:
+        # The 50 Hz topic: raw bytes, decoded at once (road2track_report.cdr).
+        from road2track_report import cdr
+
+        datas, logs, decoder = [], [], None
+        with open(path, 'rb') as f:
+            for schema, channel, message in make_reader(f).iter_messages(
+                    topics=[vehicle_topic]):
+                if decoder is None:
+                    decoder = DecoderFactory().decoder_for(channel.message_encoding, schema)
+                datas.append(message.data)
+                logs.append(message.log_time)
+        if decoder is not None:
+            fast = cdr.decode(datas, decoder)
+            if fast is None:
+                messages['vehicle/state'] = [(decoder(d), ns) for d, ns in
+                                             zip(datas, logs, strict=True)]
+            else:
+                t, cols = fast
+                log_s = np.asarray(logs, dtype=float) * 1e-9
+                vehicle = (np.where(t != 0.0, t, log_s), cols)
+    return _Raw(read_metadata(path), dict(messages), False, '', vehicle)
 
 
 def _read_stream(path: Path) -> _Raw:
@@ -426,12 +451,16 @@ def load_plan_file(path: str | os.PathLike) -> PlanSeries:
 
 
 def _vehicle(raw: _Raw, t0: float | None) -> tuple[VehicleSeries | None, float]:
-    msgs = raw.messages.get('vehicle/state', [])
-    if not msgs:
+    if raw.vehicle is not None:
+        t, fields = raw.vehicle
+        cols = {name: fields[fld] for name, fld in VEHICLE_FIELDS.items()}
+    else:
+        msgs = raw.messages.get('vehicle/state', [])
+        t = np.array([_stamp_s(m, ns) for m, ns in msgs])
+        cols = {name: np.array([float(getattr(m, fld, math.nan)) for m, _ in msgs])
+                for name, fld in VEHICLE_FIELDS.items()}
+    if t.size == 0:
         return None, (t0 if t0 is not None else 0.0)
-    t = np.array([_stamp_s(m, ns) for m, ns in msgs])
-    cols = {name: np.array([float(getattr(m, fld, math.nan)) for m, _ in msgs])
-            for name, fld in VEHICLE_FIELDS.items()}
     order = np.argsort(t, kind='stable')
     t = t[order]
     cols = {k: v[order] for k, v in cols.items()}
