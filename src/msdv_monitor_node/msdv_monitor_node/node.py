@@ -9,6 +9,7 @@ of a run (also done automatically when ``session`` announces a new run id).
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -77,6 +78,8 @@ class MsdvMonitorNode(Node):
             rate_window_s=v['input.rate_window_s'])
         self._stream = StreamingMsdv(v['input.fs_hz'], axes, config)
         self._fields = [FIELDS[a] for a in self._stream.axes]
+        self._nonfinite = {a: 0 for a in self._stream.axes}
+        self._prev_nonfinite = dict(self._nonfinite)
         self._stale_s = float(v['input.stale_s'])
         self._reset_on_session = bool(v['reset_on_new_session'])
         self._run_id: str | None = None
@@ -89,7 +92,6 @@ class MsdvMonitorNode(Node):
         self._input_rate = 0.0
         self._prev_rejected = 0
         self._prev_restarts = 0
-        self._reset_wall = time.time()
 
         self._pub_state = self.create_publisher(MsdvState, names.MSDV_STATE, qos.STATUS)
         self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
@@ -115,6 +117,9 @@ class MsdvMonitorNode(Node):
             self._refused_after_error += 1
             return
         values = [getattr(msg, f) for f in self._fields]
+        for axis, v in zip(self._stream.axes, values, strict=True):
+            if not math.isfinite(v):
+                self._nonfinite[axis] += 1
         try:
             if self._stream.push(t, values):
                 self._last_stamp = t
@@ -146,8 +151,9 @@ class MsdvMonitorNode(Node):
         self._refused_after_error = 0
         self._prev_rejected = 0
         self._prev_restarts = 0
+        self._nonfinite = {a: 0 for a in self._stream.axes}
+        self._prev_nonfinite = dict(self._nonfinite)
         self._last_stamp = 0.0
-        self._reset_wall = time.time()
         self.get_logger().info(f'MSDV reset: {why}')
         self._publish_state()
 
@@ -199,7 +205,12 @@ class MsdvMonitorNode(Node):
             problems.append(f'no {names.VEHICLE_STATE} for {silent:.1f} s')
         if rejected > self._prev_rejected:
             level = max(level, DiagnosticStatus.WARN)
-            problems.append(f'{rejected - self._prev_rejected} samples rejected')
+            bad = [f'{FIELDS[a]} x{n - self._prev_nonfinite[a]}'
+                   for a, n in self._nonfinite.items() if n > self._prev_nonfinite[a]]
+            why = f' (not finite: {", ".join(bad)}; is the axis reported by this vehicle?)' \
+                if bad else ''
+            problems.append(f'{rejected - self._prev_rejected} samples rejected{why}')
+        self._prev_nonfinite = dict(self._nonfinite)
         if st.restarts > self._prev_restarts:
             level = max(level, DiagnosticStatus.WARN)
             problems.append(f'input gap: filters restarted ({st.restarts} so far)')
@@ -226,7 +237,8 @@ class MsdvMonitorNode(Node):
             ('gap_time_s', f'{st.gap_time_s:.2f}'),
             ('duration_s', f'{res.duration_s:.2f}'),
             ('msdv_total', f'{res.msdv_total:.6g}'),
-        ] + [(f'msdv_{a}', f'{m:.6g}') for a, m in msdv.items()]
+        ] + [(f'msdv_{a}', f'{m:.6g}') for a, m in msdv.items()] \
+          + [(f'nonfinite_{a}', n) for a, n in self._nonfinite.items()]
         status = DiagnosticStatus(
             level=level, name='msdv_monitor', message=message,
             hardware_id=self.get_fully_qualified_name(),

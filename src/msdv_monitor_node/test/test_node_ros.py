@@ -122,6 +122,7 @@ def test_sine_msdv_reset_and_diagnostics(ros):
         assert spin_until(ros, lambda: any(
             {kv.key: kv.value for kv in d.values}.get('rejected_nonfinite') == '1'
             for d in diags))
+        assert any('not finite: ax_mps2 x1' in d.message for d in diags)
 
         client = ros.create_client(Trigger, names.MSDV_RESET)
         assert client.wait_for_service(timeout_sec=10.0)
