@@ -107,7 +107,7 @@ class PlayerNode(Node):
             raise core.ReplayError(f'can.topics: none of {sorted(self._can_topics)} is in '
                                    f'{self.path}; nothing to put on the bus')
         skip_bus = replay_can and not v['can.publish_bus_topics']
-        self._publishers: dict[str, Any] = {}
+        self._pubs: dict[str, Any] = {}
         self._selected: set[str] = set()
         for topic, type_name in sorted(recorded.items()):
             bare = topic.lstrip('/')
@@ -126,7 +126,7 @@ class PlayerNode(Node):
                                        f'installed here ({e})')
                 continue
             self._selected.add(topic)
-            self._publishers[topic] = (msg_type, None)
+            self._pubs[topic] = (msg_type, None)
         self._qos: dict[str, str] = {}
         self._start_delay = float(v['start_delay_s'])
         self._done = threading.Event()
@@ -165,12 +165,12 @@ class PlayerNode(Node):
                 summary = make_reader(f).get_summary()
             for c in (summary.channels.values() if summary else []):
                 qos_yaml[c.topic] = c.metadata.get('offered_qos_profiles', '')
-        for topic, (msg_type, _) in list(self._publishers.items()):
+        for topic, (msg_type, _) in list(self._pubs.items()):
             profile = qos_from_recorded(qos_yaml.get(topic, ''))
-            self._publishers[topic] = (msg_type, self.create_publisher(msg_type, topic,
+            self._pubs[topic] = (msg_type, self.create_publisher(msg_type, topic,
                                                                        profile))
         self.get_logger().info(
-            f'playing {self.path} at rate {self.rate:g}: {len(self._publishers)} topics'
+            f'playing {self.path} at rate {self.rate:g}: {len(self._pubs)} topics'
             + (f', CAN frames of {", ".join(sorted(self._can_topics))} onto the bus'
                if self._bus is not None else ''))
 
@@ -202,7 +202,7 @@ class PlayerNode(Node):
                 bare = m.topic.lstrip('/')
                 if self._bus is not None and bare in self._can_topics:
                     self._send_frame(m)
-                pub = self._publishers.get(m.topic)
+                pub = self._pubs.get(m.topic)
                 if pub is not None:
                     pub[1].publish(m.data)
                     self.published += 1

@@ -152,13 +152,13 @@ class RecorderNode(Node):
         self._start_utc = core.utc_now_iso()
         self._session = core.session_record(**self._session_params,
                                             start_time_utc=self._start_utc)
-        self._parameters: dict[str, str] = core.flatten_parameters(
+        self._collected: dict[str, str] = core.flatten_parameters(
             {self.get_fully_qualified_name().lstrip('/'): {
                 k: [x for x in val if x] if isinstance(val, list) else val
                 for k, val in v.items()}})
         metadata = {
             core.SESSION_RECORD: self._session,
-            core.PARAMETERS_RECORD: dict(self._parameters),
+            core.PARAMETERS_RECORD: dict(self._collected),
             core.RECORDER_RECORD: {
                 'library': 'road2track recorder_node', 'suite_version': core.suite_version(),
                 'chunk_interval_s': str(settings.chunk_interval_s),
@@ -327,8 +327,8 @@ class RecorderNode(Node):
         if result is None:
             return
         values = {n: _parameter_value(v) for n, v in zip(names_, result.values, strict=False)}
-        self._parameters.update(core.flatten_parameters({fqn.lstrip('/'): values}))
-        self._rec.add_metadata(core.PARAMETERS_RECORD, dict(sorted(self._parameters.items())))
+        self._collected.update(core.flatten_parameters({fqn.lstrip('/'): values}))
+        self._rec.add_metadata(core.PARAMETERS_RECORD, dict(sorted(self._collected.items())))
         self.get_logger().info(f'parameters of {fqn} recorded ({len(values)})')
 
     # --- status --------------------------------------------------------------------------

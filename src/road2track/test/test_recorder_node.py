@@ -1,0 +1,169 @@
+"""The recorder node over DDS: QoS matching, session metadata, parameters, and kill -9."""
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+from mcap.reader import NonSeekingReader
+import pytest
+from rosbags.highlevel import AnyReader
+
+from road2track_ros import mcap_io
+
+pytestmark = pytest.mark.ros
+
+BIN = Path(sys.executable).parent
+
+# Publishes the latched session at once, then can/rx frames at RATE Hz whose data is the
+# sequence number (so gaps are visible), and prints "sent <seq> <time_ns>" every frame.
+PUB = textwrap.dedent('''
+    import struct, sys, time, rclpy
+    from road2track_interfaces.msg import CanFrame, SessionInfo
+    from road2track_ros import qos
+    rate, duration = float(sys.argv[1]), float(sys.argv[2])
+    rclpy.init()
+    node = rclpy.create_node('pubnode')
+    node.declare_parameter('test.gain', 2.5)
+    session = node.create_publisher(SessionInfo, 'session', qos.LATCHED)
+    can = node.create_publisher(CanFrame, 'can/rx', qos.STREAM)
+    session.publish(SessionInfo(participant_id='P33', condition='test-track', session_number=2,
+                                run_id='P33-s2-test', planned_duration_s=300.0))
+    print('ready', flush=True)
+    t0 = time.monotonic()
+    seq = 0
+    while time.monotonic() - t0 < duration:
+        m = CanFrame(id=0x120, is_rx=True, dlc=4, data=struct.pack('<I', seq))
+        m.header.frame_id = 'vcan0'
+        now = time.time_ns()
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(now, 1_000_000_000)
+        can.publish(m)
+        seq += 1
+        rclpy.spin_once(node, timeout_sec=0)
+        time.sleep(max(0.0, t0 + seq / rate - time.monotonic()))
+    print('done', seq, flush=True)
+    time.sleep(1.0)
+''')
+
+
+def start_publisher(rate, duration):
+    p = subprocess.Popen([sys.executable, '-c', PUB, str(rate), str(duration)],
+                         stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == 'ready'
+    return p
+
+
+def start_recorder(path, *extra):
+    return subprocess.Popen(
+        [str(BIN / 'recorder_node'), '--ros-args', '-p', f'output.path:={path}',
+         '-p', 'discovery.interval_s:=0.2', *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def wait_for_messages(path, minimum, timeout=20.0):
+    """Wait until a streaming reader sees ``minimum`` can/rx messages in the open file."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and len(seqs_streaming(path)) >= minimum:
+            return
+        time.sleep(0.2)
+    raise AssertionError(f'recorder wrote fewer than {minimum} messages in {timeout} s')
+
+
+def seqs_streaming(path):
+    out = []
+    with open(path, 'rb') as f:
+        try:
+            for _s, ch, msg in NonSeekingReader(f).iter_messages(log_time_order=False):
+                if ch.topic == '/can/rx':
+                    out.append(msg.log_time)
+        except Exception:  # noqa: BLE001 - the end of an open or cut-off file
+            pass
+    return out
+
+
+def read_rosbags(path):
+    with AnyReader([Path(path)]) as reader:
+        msgs = [(c.topic, t, reader.deserialize(raw, c.msgtype))
+                for c, t, raw in reader.messages()]
+        return msgs, {c.topic for c in reader.connections}
+
+
+def test_records_latched_session_stream_and_parameters(tmp_path):
+    path = tmp_path / 'run.mcap'
+    pub = start_publisher(rate=100, duration=8)
+    try:
+        time.sleep(0.5)  # the session is published before the recorder exists
+        recorder = start_recorder(path, '-p', 'session.condition:=test-track')
+        try:
+            wait_for_messages(path, 150)
+        finally:
+            recorder.send_signal(signal.SIGINT)
+            out, _ = recorder.communicate(timeout=30)
+    finally:
+        pub.kill()
+        pub.wait()
+    assert recorder.returncode == 0, out
+    assert mcap_io.is_complete(path), out
+    msgs, topics = read_rosbags(path)
+    assert {'/can/rx', '/session', '/rosout'} <= topics
+    sessions = [m for t, _, m in msgs if t == '/session']
+    assert len(sessions) == 1 and sessions[0].participant_id == 'P33'  # transient local
+    seqs = [int.from_bytes(bytes(m.data), 'little') for t, _, m in msgs if t == '/can/rx']
+    assert len(seqs) >= 150
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # nothing lost once subscribed
+    meta = mcap_io.read_metadata(path)
+    session = meta['road2track.session']
+    assert session['participant_id'] == 'P33' and session['run_id'] == 'P33-s2-test'
+    assert session['condition'] == 'test-track' and session['session_number'] == '2'
+    assert session['suite_version'] and session['start_time_utc'].endswith('Z')
+    params = meta['road2track.parameters']
+    assert params['pubnode.test.gain'] == '2.5'
+    assert params['recorder.output.path'] == str(path)
+
+
+def test_kill_9_loses_at_most_one_second_and_recovers(tmp_path):
+    path = tmp_path / 'crash.mcap'
+    pub = start_publisher(rate=100, duration=12)
+    recorder = start_recorder(path, '-p', 'storage.chunk_interval_s:=0.5')
+    try:
+        wait_for_messages(path, 200)
+        time.sleep(1.0)
+        t_kill = time.time_ns()
+        recorder.send_signal(signal.SIGKILL)
+        recorder.wait(timeout=10)
+    finally:
+        recorder.kill()
+        pub.kill()
+        pub.wait()
+    assert not mcap_io.is_complete(path)
+    on_disk = seqs_streaming(path)  # readable as it is, up to the cut
+    assert on_disk and t_kill - on_disk[-1] <= 1_000_000_000
+
+    fixed = tmp_path / 'fixed.mcap'
+    out = subprocess.run([str(BIN / 'road2track'), 'record', '--recover', str(path), '-o',
+                          str(fixed)], capture_output=True, text=True, timeout=60,
+                         env=os.environ)
+    assert out.returncode == 0, out.stderr
+    assert 'cut short' in out.stdout and str(fixed) in out.stdout
+    msgs, topics = read_rosbags(fixed)
+    can = [(t, m) for topic, t, m in msgs if topic == '/can/rx']
+    assert len(can) == len(on_disk)
+    last_log = can[-1][0]
+    assert t_kill - last_log <= 1_000_000_000, f'{(t_kill - last_log) / 1e9:.2f} s lost'
+    seqs = [int.from_bytes(bytes(m.data), 'little') for _, m in can]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
+    meta = mcap_io.read_metadata(fixed)
+    assert meta['road2track.session']['participant_id'] == 'P33'
+
+
+def test_bad_parameter_is_a_clear_error(tmp_path):
+    out = subprocess.run([str(BIN / 'recorder_node'), '--ros-args', '-p',
+                          f'output.path:={tmp_path / "x.mcap"}', '-p',
+                          'storage.compression:=gzip'],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert 'compression' in out.stderr and 'gzip' in out.stderr
