@@ -134,6 +134,11 @@ class MsdvConfig:
         if not (isinstance(self.km, (int, float)) and math.isfinite(self.km) and self.km >= 0):
             raise ConfigError(f'km: expected a finite number >= 0, got {self.km!r}')
 
+    def __hash__(self) -> int:
+        return hash((tuple(self.weighting.items()), tuple(self.k.items()), self.initial_state,
+                     self.max_jitter, self.gap_s, self.rate_tolerance, self.rate_window_s,
+                     self.km))
+
     def sos(self, axis: str, fs_hz: float) -> np.ndarray:
         """Return the digital weighting filter of ``axis`` at ``fs_hz`` (sos rows)."""
         return _w.design_sos(self.weighting[_check_axis(axis)], fs_hz, axis in ROTATIONAL_AXES)

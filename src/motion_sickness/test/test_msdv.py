@@ -147,6 +147,10 @@ def test_config_validation():
     with pytest.raises(ConfigError, match='gap_s'):
         MsdvConfig(gap_s=0)
     assert MsdvConfig(weighting={'x': 'WD'}).weighting['x'] == 'wd'
+    a, b = MsdvConfig(k={'x': 2}), MsdvConfig(k={'x': 2.0})
+    assert a == b and hash(a) == hash(b) and a != MsdvConfig()
+    with pytest.raises(TypeError):
+        a.k['x'] = 3.0  # read-only
 
 
 def test_stream_rejects_nonfinite_and_bridges_like_interpolation():
