@@ -124,6 +124,13 @@ def test_mcap_vehicle_state(tmp_path, capsys):
     code, out, _ = run_cli(capsys, str(path))
     assert 'not reported in the record: z, roll, pitch' in out
     assert 'session: participant_id P33, condition test-track' in out
+    # the offline number equals the live monitor's on the same messages
+    from motion_sickness.msdv import StreamingMsdv
+
+    s = StreamingMsdv(50.0, ('x', 'y', 'yaw'))
+    for i in range(n):
+        s.push(t0 + i / fs, [ax[i], 0.1, 0.01])
+    assert d['axes']['x']['msdv'] == pytest.approx(s.result().axes['x'].msdv, rel=1e-6)
     code, _, err = run_cli(capsys, str(path), '--topic', 'other/state')
     assert code == 2 and "no topic 'other/state'" in err
 
@@ -151,3 +158,31 @@ def test_series_and_lowpass(tmp_path, capsys):
     assert rows[-1, 2] == pytest.approx(d['msdv_total'], rel=1e-5)
     code, out, _ = run_cli(capsys, str(p), '--json')
     assert json.loads(out)['axes']['x']['msdv'] > d['axes']['x']['msdv']  # 1.5 Hz removed
+
+
+def test_nan_samples_are_bridged_like_the_monitor(tmp_path, capsys):
+    from motion_sickness.msdv import StreamingMsdv
+
+    fs = 50.0
+    t = np.arange(6000) / fs
+    ax = np.sin(2 * np.pi * 0.2 * t)
+    ay = 0.5 * np.cos(2 * np.pi * 0.1 * t)
+    ax_bad = ax.copy()
+    ax_bad[[500, 501, 3000]] = np.nan
+    p = tmp_path / 'nan.csv'
+    write_csv(p, t, {'ax': ax_bad, 'ay': ay})
+    code, out, _ = run_cli(capsys, str(p), '--json')
+    assert code == 0
+    d = json.loads(out)
+    s = StreamingMsdv(fs, ('x', 'y'))
+    for i in range(len(t)):
+        s.push(t[i], [ax_bad[i], ay[i]])
+    live = s.result()
+    assert s.stats().rejected_nonfinite == 3 and s.stats().filled == 3
+    for a in ('x', 'y'):
+        assert d['axes'][a]['msdv'] == pytest.approx(live.axes[a].msdv, rel=1e-9)
+    code, out, _ = run_cli(capsys, str(p))
+    assert '3 samples with NaN/inf dropped' in out
+    code, out, _ = run_cli(capsys, str(p), '--json', '--axes', 'y')  # x not used: nothing dropped
+    assert json.loads(out)['axes']['y']['msdv'] == pytest.approx(
+        compute_msdv(t, {'y': ay}).axes['y'].msdv, rel=1e-12)

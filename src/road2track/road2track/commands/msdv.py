@@ -5,9 +5,10 @@ yaw_rate`` [rad/s]) or an MCAP recorded by the suite (topic ``vehicle/state``, a
 time base is ``header.stamp``).  A record whose time stamps are not uniform (CAN time stamps
 jitter) is linearly interpolated onto a uniform grid at its mean rate (``--fs`` to choose);
 a gap longer than ``--max-gap`` seconds is refused.  MCAP axes the vehicle does not report (all
-NaN) are left out; a partly-NaN axis is an error; the recorder's ``road2track.session``
-metadata is printed.  ``--lowpass`` applies the paper's zero-phase low-pass to every signal
-first; ``--series FILE`` writes the cumulative MSDV once per second.
+NaN) are left out.  A sample with NaN/inf in a used axis is dropped and bridged by linear
+interpolation, as the live monitor does.  The recorder's ``road2track.session`` metadata is
+printed.  ``--lowpass`` applies the paper's zero-phase low-pass to every signal first;
+``--series FILE`` writes the cumulative MSDV once per second.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ class Record:
     resampled: bool
     omitted: list
     session: dict
+    dropped: int = 0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -125,18 +127,25 @@ def load_mcap(path: Path, topic: str = 'vehicle/state') -> tuple[object, dict, l
         bad = ~np.isfinite(x)
         if bad.all():
             omitted.append(axis)
-        elif bad.any():
-            raise InputError(f'{path}: {f} has {int(bad.sum())} non-finite samples of '
-                             f'{len(x)} (first at t = {t_arr[np.argmax(bad)]:.6g} s)')
         else:
-            signals[axis] = x
+            signals[axis] = x  # isolated NaN/inf samples are handled by load_record
     return t_arr, signals, omitted
 
 
 def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.5,
-                topic: str = 'vehicle/state') -> Record:
-    """Load a CSV or MCAP record and make it uniform (see the module doc)."""
+                topic: str = 'vehicle/state', axes: list[str] | None = None) -> Record:
+    """Load a CSV or MCAP record and make it uniform (see the module doc).
+
+    :param axes: keep only these axes (default: all in the file).
+    :raises ValueError: an axis asked for is unknown or not in the file.
+
+    Samples with NaN/inf in a kept axis are dropped and bridged by linear interpolation, the
+    live monitor's policy, so the offline number is the one the experimenter saw.
+    """
+    import numpy as np
+
     from motion_sickness.io import is_uniform, load_csv, resample_uniform
+    from motion_sickness.msdv import AXES
 
     path = Path(path)
     if not path.is_file():
@@ -154,11 +163,26 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
         t, signals = load_csv(path)
         omitted = []
         source = 'csv'
+    if axes:
+        for a in axes:
+            if a not in AXES:
+                raise ValueError(f'--axes: expected names from {", ".join(AXES)}, got {a!r}')
+            if a not in signals:
+                raise ValueError(f'--axes: {a!r} is not in {path} (it has '
+                                 f'{", ".join(signals) or "no axes"})')
+        signals = {a: signals[a] for a in axes}
+    good = np.ones(len(t), dtype=bool)
+    for x in signals.values():
+        good &= np.isfinite(x)
+    dropped = int((~good).sum())
+    if dropped:
+        t = np.asarray(t)[good]
+        signals = {a: np.asarray(x)[good] for a, x in signals.items()}
     resampled = False
-    if fs is not None or not is_uniform(t):
+    if fs is not None or dropped or not is_uniform(t):
         t, signals = resample_uniform(t, signals, fs=fs, max_gap_s=max_gap_s)
         resampled = True
-    return Record(t, signals, source, resampled, omitted, session)
+    return Record(t, signals, source, resampled, omitted, session, dropped)
 
 
 def _write_series(path: str, series) -> None:
@@ -185,20 +209,12 @@ def run(args: argparse.Namespace) -> int:
     """Compute and print the MSDV of ``args.file``; 0 on success, 2 on bad input."""
     from motion_sickness.errors import Error
     from motion_sickness.filters import paper_lowpass
-    from motion_sickness.msdv import AXES, MsdvConfig, compute_msdv, msdv_over_time
+    from motion_sickness.msdv import MsdvConfig, compute_msdv, msdv_over_time
 
     try:
-        record = load_record(args.file, args.fs, args.max_gap, args.topic)
+        wanted = [a.strip() for a in args.axes.split(',') if a.strip()] or None
+        record = load_record(args.file, args.fs, args.max_gap, args.topic, wanted)
         signals = record.signals
-        if args.axes:
-            wanted = [a.strip() for a in args.axes.split(',') if a.strip()]
-            for a in wanted:
-                if a not in AXES:
-                    raise ValueError(f'--axes: expected names from {", ".join(AXES)}, got {a!r}')
-                if a not in signals:
-                    raise ValueError(f'--axes: {a!r} is not in {args.file} (it has '
-                                     f'{", ".join(signals) or "no axes"})')
-            signals = {a: signals[a] for a in wanted}
         if not signals:
             raise ValueError(f'{args.file}: no signal columns to evaluate')
         k = {}
@@ -227,6 +243,9 @@ def run(args: argparse.Namespace) -> int:
     if record.session:
         print('session: ' + ', '.join(f'{k} {record.session[k]}' for k in (
             'participant_id', 'condition', 'session_number', 'run_id') if k in record.session))
+    if record.dropped:
+        print(f'{record.dropped} samples with NaN/inf dropped and bridged by interpolation '
+              f'(the live monitor\'s policy)')
     if record.omitted:
         print(f'not reported in the record: {", ".join(record.omitted)}')
     print(f'{"axis":<6} {"weighting":<9} {"k":>5} {"MSDV":>10} {"unit":<10} '
