@@ -59,7 +59,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('-k', action='append', default=[], metavar='AXIS=VALUE',
                         help='k factor of an axis in MSDV_total; default 1; repeatable')
     parser.add_argument('--fs', type=float, default=None,
-                        help='rate [Hz] to resample a non-uniform record to (default: its mean)')
+                        help='rate [Hz] to resample a non-uniform record to (default: its mean; '
+                             'linear interpolation, not an anti-aliased decimation)')
     parser.add_argument('--max-gap', type=float, default=0.5, metavar='S',
                         help='refuse time gaps longer than this when resampling [s] (0.5)')
     parser.add_argument('--topic', default='vehicle/state',
