@@ -159,11 +159,15 @@ class BridgeCore:
         self.mapping = mapping or load_mapping(settings.mapping, dbc=settings.dbc or None)
         self.decoder = BusDecoder(self.mapping)
         self.tx_codec: Codec = suite_codec()
-        self.on_state, self.on_keypad, self.on_frame = on_state, on_keypad, on_frame
-        self.on_event, self.on_stop = on_event, on_stop
+        self.on_state = self._guard(on_state)
+        self.on_keypad = self._guard(on_keypad)
+        self.on_frame = self._guard(on_frame) if on_frame is not None else None
+        self.on_event, self.on_stop = self._guard(on_event), self._guard(on_stop)
         self.counts: Counter[str] = Counter({k: 0 for k in (
             'tx_frames', 'tx_errors', 'connects', 'reconnects', 'interface_down',
-            'plans_accepted', 'plans_rejected', 'safety_violations', 'stops_latched')})
+            'plans_accepted', 'plans_rejected', 'safety_violations', 'stops_latched',
+            'callback_errors')})
+        self.last_callback_error = ''
         self._lock = threading.RLock()
         self._tx_lock = threading.Lock()
         self._bus: can.BusABC | None = None
@@ -192,6 +196,16 @@ class BridgeCore:
         self._silent = False
         self._diag_snapshot: Counter[str] = Counter()
         self.sent_log: list[tuple[int, bytes]] | None = None
+
+    def _guard(self, fn: Callable[..., None]) -> Callable[..., None]:
+        """Wrap a user callback: an exception in it is counted, never kills the bus thread."""
+        def call(*args: Any) -> None:
+            try:
+                fn(*args)
+            except Exception as e:  # noqa: BLE001 - the bridge must keep supervising the bus
+                self.counts['callback_errors'] += 1
+                self.last_callback_error = f'{getattr(fn, "__name__", fn)}: {e!r}'
+        return call
 
     # -- lifecycle --------------------------------------------------------------------------
     def start(self) -> None:
@@ -635,7 +649,7 @@ class BridgeCore:
         bus_vals = {'interface': s.bus.describe(), 'connected': str(self.connected),
                     **{k: str(v) for k, v in self.counts.items()
                        if k in ('tx_frames', 'tx_errors', 'connects', 'reconnects',
-                                'interface_down')},
+                                'interface_down', 'callback_errors')},
                     **{k: str(d[k]) for k in ('frames_rx', 'error_frames', 'bus_off')},
                     'last_error': self._bus_error}
         out = [DiagStatus('can_bridge: bus', lvl, text, bus_vals)]

@@ -184,8 +184,14 @@ class CanBridgeNode(Node):
         (self._pub_rx if is_rx else self._pub_tx).publish(f)
 
     def _on_event(self, level: int, text: str) -> None:
+        # one call site per severity: rclpy refuses a severity change at the same call site
         log = self.get_logger()
-        (log.error if level >= 2 else log.warning if level == 1 else log.info)(text)
+        if level >= 2:
+            log.error(text)
+        elif level == 1:
+            log.warning(text)
+        else:
+            log.info(text)
         self._diag_due = True
 
     def _on_stop(self, reason: str, text: str) -> None:

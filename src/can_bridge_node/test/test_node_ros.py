@@ -1,0 +1,228 @@
+"""The bridge and simulated-vehicle nodes over DDS on the default (remote) bus.
+
+One run checks the node end to end: plan verification (a wrong plan is rejected and reported),
+closed loop behind ``plan/target``, topics that match the frames an independent python-can
+client captures on the bus, the keypad, and an ``abort`` turning into stop-request frames.
+"""
+
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+rclpy = pytest.importorskip('rclpy')
+
+
+def spin_until(node, cond, timeout):
+    end = time.monotonic() + timeout
+    while not cond() and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return cond()
+
+
+def spin_for(node, seconds, every=None):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.02)
+        if every:
+            every()
+
+
+def stop(proc):
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.stdout.read() if proc.stdout else ''
+
+
+class Capture(threading.Thread):
+    """An independent client of the remote bus recording every frame."""
+
+    def __init__(self, url):
+        super().__init__(daemon=True)
+        from can_bridge_node.transport import BusSettings, open_bus
+
+        self.bus = open_bus(BusSettings(interface='remote', remote_url=url))
+        self.frames = []
+        self.running = True
+
+    def run(self):
+        while self.running:
+            m = self.bus.recv(0.1)
+            if m is not None:
+                self.frames.append(m)
+
+
+def align(wire, topic, n=40):
+    """Return where ``topic`` starts in ``wire`` (frames repeat with a 4-bit counter, so
+    match a run of ``n`` frames, not one)."""
+    for i in range(len(wire) - n + 1):
+        if wire[i:i + n] == topic[:n]:
+            return i
+    raise AssertionError('the topic frames do not appear on the wire')
+
+
+def plan_msg(plan):
+    from road2track_interfaces.msg import Plan, PlanPoint
+
+    m = Plan(plan_id=plan.plan_id, sha256=plan.sha256, ts_s=plan.ts_s)
+    m.header.frame_id = 'track'
+    m.points = [PlanPoint(t_s=float(plan.t_s[i]), x_m=float(plan.x_m[i]),
+                          y_m=float(plan.y_m[i]), psi_rad=float(plan.psi_rad[i]),
+                          v_mps=float(plan.v_mps[i]), ax_mps2=float(plan.ax_mps2[i]),
+                          ay_mps2=float(plan.ay_mps2[i]),
+                          curvature_1pm=float(plan.curvature_1pm[i]), stop=bool(plan.stop[i]))
+                for i in range(len(plan))]
+    return m
+
+
+def test_bridge_node_end_to_end_on_the_remote_bus():
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from can_bridge_node.codec import suite_codec
+    from can_bridge_node.logs import decode_frames
+    from can_bridge_node.mapping import load_mapping
+    from can_bridge_node.testing import circle_plan, with_changes
+    from can_bridge_node.transport import start_remote_server
+    from road2track_interfaces.msg import Abort, CanFrame, MiscRating, PlanTarget, VehicleState
+    from road2track_ros import names, qos
+    from road2track_ros.stamps import from_stamp
+
+    plan = circle_plan(n=900, v_mps=3.0, plan_id='ros-circle')
+    wrong = with_changes(plan, v_mps=plan.v_mps * 0.5)
+    srv = start_remote_server(port=0)
+    exe = os.path.dirname(sys.executable)
+    bridge = subprocess.Popen(
+        [os.path.join(exe, 'can_bridge_node'), '--ros-args', '-p', f'bus.remote_url:={srv.url}',
+         '-p', f'plan.expected_sha256:={plan.sha256}', '-p', 'publish.diagnostics_rate_hz:=4.0'],
+        env=os.environ, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    sim = subprocess.Popen(
+        [os.path.join(exe, 'vehicle_sim_node'), '--ros-args', '-p', f'bus.remote_url:={srv.url}',
+         '-p', f'sim.x0_m:={plan.x_m[0]}', '-p', f'sim.y0_m:={plan.y_m[0]}'],
+        env=os.environ, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    cap = Capture(srv.url)
+    cap.start()
+    rclpy.init()
+    node = rclpy.create_node('can_bridge_test')
+    got = {'state': [], 'tx': [], 'rx': [], 'diag': [], 'keypad': [], 'abort': []}
+    node.create_subscription(VehicleState, names.VEHICLE_STATE, got['state'].append, qos.STREAM)
+    node.create_subscription(CanFrame, names.CAN_TX, got['tx'].append, qos.STREAM)
+    node.create_subscription(CanFrame, names.CAN_RX, got['rx'].append, qos.STREAM)
+    node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, got['diag'].append, qos.STATUS)
+    node.create_subscription(MiscRating, names.MISC_KEYPAD, got['keypad'].append, qos.EVENTS)
+    node.create_subscription(Abort, names.ABORT, got['abort'].append, qos.EVENTS)
+    pub_plan = node.create_publisher(type(plan_msg(plan)), names.PLAN, qos.LATCHED)
+    pub_target = node.create_publisher(PlanTarget, names.PLAN_TARGET, qos.STREAM)
+    pub_abort = node.create_publisher(Abort, names.ABORT, qos.EVENTS)
+    C = suite_codec()
+
+    def status(name):
+        for arr in reversed(got['diag']):
+            for s in arr.status:
+                if s.name == name:
+                    return s
+        return None
+
+    t_start = [None]
+
+    def target():
+        if t_start[0] is None:
+            t_start[0] = time.monotonic()
+        i = min(int((time.monotonic() - t_start[0]) / plan.ts_s), len(plan) - 1)
+        pub_target.publish(PlanTarget(plan_id=plan.plan_id, index=i))
+
+    try:
+        assert spin_until(node, lambda: len(got['state']) > 20, 40), stop(bridge) + stop(sim)
+        # a plan with another hash is rejected, counted and reported
+        pub_plan.publish(plan_msg(wrong))
+        assert spin_until(node, lambda: (status('can_bridge: plan stream') is not None and
+                                         'expected' in status('can_bridge: plan stream')
+                                         .message), 15)
+        vals = {kv.key: kv.value for kv in status('can_bridge: plan stream').values}
+        assert vals['plans_rejected'] == '1' and vals['plan_id'] == ''
+        # the expected plan, then the planner's targets: the vehicle drives
+        pub_plan.publish(plan_msg(plan))
+        spin_for(node, 1.0)
+        last_target = [0.0]
+
+        def targets():
+            if time.monotonic() - last_target[0] >= 0.1:
+                last_target[0] = time.monotonic()
+                target()
+
+        spin_for(node, 10.0, targets)
+        st = got['state'][-1]
+        ps = status('can_bridge: plan stream')
+        why = f'{ps.message} {[(kv.key, kv.value) for kv in ps.values]}'
+        assert st.has_pose and 0 < st.x_m < 175 and 0 < st.y_m < 70
+        assert abs(st.speed_mps - 3.0) < 0.4, why + stop(bridge)
+        d = math.hypot(st.x_m - 60.0, st.y_m - 40.0)
+        assert abs(d - 20.0) < 0.8                          # on the planned circle
+        ps = {kv.key: kv.value for kv in status('can_bridge: plan stream').values}
+        assert ps['state'] == 'streaming' and int(ps['progress_index']) > 40
+        # keypad frame from the bus -> misc/keypad
+        cap.bus.send(__import__('can').Message(
+            arbitration_id=0x320, data=C.encode('R2T_Keypad', {'MiscValue': 4}, counter=1),
+            is_extended_id=False))
+        assert spin_until(node, lambda: got['keypad'], 5)
+        k = got['keypad'][0]
+        assert k.value == 4 and k.source == MiscRating.SOURCE_KEYPAD
+        # an abort -> stop request frames on the wire, the vehicle stops
+        pub_abort.publish(Abort(source=Abort.SOURCE_MISC, reason='MISC 6'))
+        spin_for(node, 4.0, targets)
+        assert got['state'][-1].speed_mps < 0.1
+    finally:
+        out_b, out_s = stop(bridge), stop(sim)
+        cap.running = False
+        cap.join(2)
+        from can_bridge_node.transport import close_bus
+
+        close_bus(cap.bus)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        srv.close()
+    # the bridge's own stop is not echoed for an abort, but it is on the wire
+    wire = cap.frames
+    cmds = [C.decode(m.arbitration_id, m.data)[1] for m in wire if m.arbitration_id == 0x200]
+    assert cmds[-1]['StopRequest'] == 1 and cmds[-1]['StopReason'] == 1, out_b
+    assert any(c['EngageRequest'] == 1 for c in cmds)
+    assert all(a.source != Abort.SOURCE_BRIDGE for a in got['abort'])
+    # can/tx carries exactly the frames on the wire (order and bytes), can/rx what was received
+    tx_ids = {0x200, 0x201, 0x210, 0x211}
+    wire_tx = [(m.arbitration_id, bytes(m.data)) for m in wire if m.arbitration_id in tx_ids]
+    topic_tx = [(f.id, bytes(f.data)) for f in got['tx']]
+    assert len(topic_tx) > 200 and not any(f.is_rx for f in got['tx'])
+    i = align(wire_tx, topic_tx)
+    assert wire_tx[i:i + len(topic_tx)] == topic_tx
+    wire_rx = [(m.arbitration_id, bytes(m.data)) for m in wire if m.arbitration_id >= 0x300]
+    topic_rx = [(f.id, bytes(f.data)) for f in got['rx'] if f.id != 0x320]
+    assert [f.id for f in got['rx']].count(0x320) == 1 and all(f.is_rx for f in got['rx'])
+    # (the capture client sent the keypad frame itself, so it is not in its capture)
+    j = align(wire_rx, topic_rx)
+    n = min(len(topic_rx), len(wire_rx) - j)
+    assert n > 1000 and wire_rx[j:j + n] == topic_rx[:n]
+    # vehicle/state == the captured vehicle frames decoded offline, stamped with frame time
+    veh = [m for m in wire if 0x300 <= m.arbitration_id <= 0x303]
+    offline = decode_frames(veh, load_mapping('mapping_road2track.yaml')).states
+    by_stamp = {round(s.stamp_s, 6): s for s in offline}
+    matched = 0
+    for st in got['state'][-200:]:
+        o = by_stamp.get(round(from_stamp(st.header.stamp), 6))
+        if o is None:
+            continue
+        matched += 1
+        assert st.ax_mps2 == pytest.approx(o.values['ax_mps2'])
+        assert st.yaw_rate_radps == pytest.approx(o.values['yaw_rate_radps'])
+        assert st.x_m == pytest.approx(o.values['x_m'])
+    assert matched > 150
+    assert 'configuration error' not in out_b + out_s
