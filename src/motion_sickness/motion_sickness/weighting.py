@@ -400,7 +400,8 @@ def design_sos(name: str, fs_hz: float, rotational: bool = False) -> np.ndarray:
     :raises SampleRateError: unsupported sample rate.
     """
     key = check_weighting(name)
-    fs = check_fs(fs_hz)
+    # rates from time stamps carry float noise (49.99999999997 Hz): one design per rate
+    fs = float(f'{check_fs(fs_hz):.9g}')
     return np.array(_design_cached(key, fs, bool(rotational)), dtype=float)
 
 
