@@ -229,18 +229,28 @@ def analyse(study: Study, settings: Settings | None = None) -> Analysis:
         if p is not None:
             prepared[(run.participant_id, run.condition)] = p
     generated = None
+    sim = study.by_condition('generated')
+    used_sim = None
     if study.plan is not None:
         generated = prepare_plan(study.plan, settings)
     else:
-        sim = study.by_condition('generated')
-        if sim:
-            generated = prepare_run(sim[0], settings)
+        for run in sim:
+            generated = prepare_run(run, settings)
             if generated is not None:
-                notes.append(f'The generated case is the simulated run {sim[0].path_text} '
+                used_sim = run
+                notes.append(f'The generated case is the simulated run {run.path_text} '
                              '(no plan file given and none recorded in the test-track runs).')
+                break
         if generated is None:
             notes.append('No plan: the generated case is left out (give --plan, or record the '
                          'plan topic in the test-track runs).')
+    for run in sim:
+        if run is not used_sim:
+            why = 'the plan is the generated case' if study.plan is not None else \
+                'another generated run is the generated case'
+            study.problems.append(_problem(run, 'generated-run',
+                                           'a run of condition "generated" (a simulated drive)',
+                                           f'not used: {why}'))
     example = _pick_example(study, prepared, settings, notes)
     msdv_runs = _msdv_runs(prepared, generated, settings)
     table_one = _table_one(msdv_runs, example)
@@ -506,7 +516,16 @@ def _misc(study: Study, settings: Settings, notes: list[str]) -> tuple[pd.DataFr
         if run.condition == 'generated' or not run.ratings:
             continue
         entered = [msc.Rating(r.t_s, r.value) for r in run.ratings
-                   if r.source != 4 and math.isfinite(r.t_s) and r.t_s >= 0]
+                   if r.source != 4 and math.isfinite(r.t_s) and r.t_s >= 0
+                   and 0 <= r.value <= 10]
+        bad = [r for r in run.ratings if r.source != 4 and not (
+            math.isfinite(r.t_s) and r.t_s >= 0 and 0 <= r.value <= 10)]
+        if bad:
+            study.problems.append(_problem(
+                run, 'misc', f'{len(bad)} rating(s) with a negative run time or a value outside '
+                f'0-10 (first: {bad[0].value} at {bad[0].t_s:.1f} s)', 'those ratings not used'))
+        if not entered:
+            continue
         end_s = run.duration_s
         if run.abort is not None:
             end_s = max(run.abort.t_s, max((r.t_s for r in entered), default=0.0))

@@ -138,8 +138,8 @@ def rm_anova(data, dv: str, within: Sequence[str], subject: str) -> list[dict[st
                          'eta2_partial': _np2(f, d1, d2), 'n_subjects': float(len(complete)),
                          'library': f'pingouin {pg.__version__}'})
         return rows
-    except (ImportError, ValueError, KeyError, AttributeError, TypeError):
-        pass
+    except Exception as e:  # noqa: BLE001 - any pingouin failure: statsmodels instead
+        why = f' (pingouin failed: {type(e).__name__})'
     import statsmodels
     from statsmodels.stats.anova import AnovaRM
 
@@ -149,7 +149,7 @@ def rm_anova(data, dv: str, within: Sequence[str], subject: str) -> list[dict[st
         rows.append({'effect': str(effect).replace(':', ' x '), 'F': f, 'df1': d1, 'df2': d2,
                      'p': float(r['Pr > F']), 'p_gg': math.nan, 'eps_gg': math.nan,
                      'eta2_partial': _np2(f, d1, d2), 'n_subjects': float(len(complete)),
-                     'library': f'statsmodels {statsmodels.__version__} AnovaRM'})
+                     'library': f'statsmodels {statsmodels.__version__} AnovaRM{why}'})
     return rows
 
 

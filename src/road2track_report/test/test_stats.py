@@ -118,3 +118,15 @@ def test_describe_and_percent_difference():
     assert d == {'n': 3.0, 'mean': 2.0, 'sd': 1.0, 'median': 2.0, 'min': 1.0, 'max': 3.0}
     assert stats.percent_difference(88.0, 100.0) == pytest.approx(-12.0)
     assert math.isnan(stats.percent_difference(1.0, 0.0))
+
+
+def test_rm_anova_falls_back_to_statsmodels_where_pingouin_cannot():
+    # Two subjects: pingouin's sphericity test divides by zero; statsmodels still answers.
+    df = _misc_frame(0.5, 0.0, n=2)
+    rows = stats.rm_anova(df, 'misc', ['minute', 'condition'], 'participant')
+    by = {r['effect']: r for r in rows}
+    assert by['minute']['library'].startswith('statsmodels')
+    assert 'pingouin failed' in by['minute']['library']
+    assert by['minute']['df1'] == 5 and by['minute']['df2'] == 5
+    assert math.isnan(by['minute']['p_gg'])
+    assert 0 < by['minute']['eta2_partial'] < 1

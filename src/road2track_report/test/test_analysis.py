@@ -1,0 +1,92 @@
+import math
+
+import numpy as np
+import pytest
+
+from road2track_report import InputError
+from road2track_report.analysis import Settings, analyse
+from road2track_report.runs import collect
+from road2track_report.study import StudySpec, generate_study
+from road2track_ros.mcap_io import Writer
+
+T0 = 1_795_000_000.0
+
+
+def _stamp(t):
+    sec = int(math.floor(t))
+    return {'sec': sec, 'nanosec': int(round((t - sec) * 1e9)) % 1_000_000_000}
+
+
+def _write(path, pid, cond, ratings=(), duration=150.0, rate=10.0):
+    session = {'participant_id': pid, 'condition': cond, 'session_number': 1,
+               'planned_duration_s': duration, 'run_id': f'{pid}-{cond}'}
+    meta = {'road2track.session': {k: str(v) for k, v in session.items()}}
+    with Writer(path, metadata=meta) as w:
+        for t_r, value in ratings:
+            w.write('/misc/rating', 'road2track_interfaces/msg/MiscRating',
+                    {'header': {'stamp': _stamp(T0 + max(t_r, 0.0)), 'frame_id': ''},
+                     'value': value, 'source': 0, 'run_time_s': t_r, 'minute_index': 0,
+                     'session': session}, int((T0 + max(t_r, 0.0)) * 1e9))
+        for t in np.arange(0.0, duration + 1e-9, 1.0 / rate):
+            w.write('/vehicle/state', 'road2track_interfaces/msg/VehicleState', {
+                'header': {'stamp': _stamp(T0 + t), 'frame_id': 'sim'},
+                'ax_mps2': 0.8 * math.sin(t / 3.0), 'ay_mps2': math.sin(t / 5.0),
+                'az_mps2': float('nan'), 'roll_rate_radps': float('nan'),
+                'pitch_rate_radps': float('nan'), 'yaw_rate_radps': 0.1 * math.sin(t / 5.0),
+                'speed_mps': 0.0 if t < 5 else 3.0, 'steering_angle_rad': 0.0,
+                'has_pose': False, 'x_m': 0.0, 'y_m': 0.0, 'heading_rad': 0.0,
+                'sequence': 0}, int((T0 + t) * 1e9))
+    return path
+
+
+@pytest.fixture(scope='module')
+def small(tmp_path_factory):
+    folder = tmp_path_factory.mktemp('small')
+    spec = StudySpec(participants=2, duration_s=150.0, vehicle_rate_hz=10.0, seed=3,
+                     road_misc_max=(1, 3))
+    return generate_study(folder, spec)
+
+
+def test_a_generated_run_is_listed_when_the_plan_is_the_generated_case(small, tmp_path):
+    sim = _write(tmp_path / 'sim.mcap', 'SIM', 'generated')
+    study = collect([small.folder / 'runs', sim], plan_path=small.plan_path)
+    a = analyse(study)
+    listed = [p for p in study.problems if p.kind == 'generated-run']
+    assert len(listed) == 1 and listed[0].consequence.startswith('not used')
+    assert a.generated is not None and a.generated.participant == 'plan'
+
+
+def test_a_generated_run_is_the_generated_case_without_a_plan(small, tmp_path):
+    sim = _write(tmp_path / 'sim.mcap', 'SIM', 'generated')
+    road = [small.run_paths[(p, 'on-road')] for p in small.participants]
+    study = collect([*road, sim])
+    assert study.plan is None
+    a = analyse(study)
+    assert a.generated is not None and a.generated.condition == 'generated'
+    assert any('simulated run' in n for n in a.notes)
+    assert not [p for p in study.problems if p.kind == 'generated-run']
+    gen_total = a.table_one[a.table_one.axis == 'total'].generated.iloc[0]
+    assert np.isfinite(gen_total)
+
+
+def test_bad_ratings_are_listed_and_left_out(tmp_path):
+    path = _write(tmp_path / 'r.mcap', 'P1', 'on-road',
+                  ratings=((-3.0, 2), (3.0, 1), (70.0, 11), (125.0, 3)))
+    study = collect([path])
+    a = analyse(study)
+    bad = [p for p in study.problems if p.kind == 'misc']
+    assert len(bad) == 1 and '2 rating(s)' in bad[0].detail
+    assert a.misc_runs.misc_max.iloc[0] == 3
+
+
+def test_example_participant_must_exist(small):
+    study = collect([small.folder / 'runs'], plan_path=small.plan_path)
+    with pytest.raises(InputError, match='--participant P77: no run'):
+        analyse(study, Settings(example_participant='P77'))
+    a = analyse(study, Settings(example_participant='P02', lowpass=False))
+    assert a.example == 'P02'
+    b = analyse(study, Settings(example_participant='P02'))
+    # The paper's low-pass takes energy out: MSDV with it is lower.
+    one = a.table_one.set_index('axis')
+    two = b.table_one.set_index('axis')
+    assert two.loc['total', 'on-road'] < one.loc['total', 'on-road']
