@@ -68,13 +68,14 @@ def test_duplicate_counts():
     assert sum(n for *_, n in out) == 7
 
 
-def _misc_frame(time_effect: float, cond_effect: float, n: int = 10, seed: int = 3):
+def _misc_frame(time_effect: float, cond_effect: float, n: int = 10, seed: int = 3,
+                minutes: int = 6):
     rng = np.random.default_rng(seed)
     rows = []
     for s in range(n):
         base = rng.normal(0, 0.7)
         for cond in ('on-road', 'test-track'):
-            for m in range(6):
+            for m in range(minutes):
                 rows.append((f'P{s}', cond, m, base + time_effect * m
                              + (cond_effect if cond == 'on-road' else 0.0)
                              + rng.normal(0, 0.4)))
@@ -121,12 +122,12 @@ def test_describe_and_percent_difference():
 
 
 def test_rm_anova_falls_back_to_statsmodels_where_pingouin_cannot():
-    # Two subjects: pingouin's sphericity test divides by zero; statsmodels still answers.
-    df = _misc_frame(0.5, 0.0, n=2)
+    # Two subjects, three minutes: pingouin's sphericity test divides by zero.
+    df = _misc_frame(0.5, 0.0, n=2, minutes=3)
     rows = stats.rm_anova(df, 'misc', ['minute', 'condition'], 'participant')
     by = {r['effect']: r for r in rows}
     assert by['minute']['library'].startswith('statsmodels')
     assert 'pingouin failed' in by['minute']['library']
-    assert by['minute']['df1'] == 5 and by['minute']['df2'] == 5
+    assert by['minute']['df1'] == 2 and by['minute']['df2'] == 2
     assert math.isnan(by['minute']['p_gg'])
     assert 0 < by['minute']['eta2_partial'] < 1
