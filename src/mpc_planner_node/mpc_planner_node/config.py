@@ -1,0 +1,397 @@
+"""Planner configuration: the paper's values as defaults, overridable from a YAML file.
+
+The YAML file has one section per dataclass below (all keys optional)::
+
+    vehicle:    {m_kg: 1615.0, izz_kgm2: 2500.0, lf_m: 1.05, lr_m: 1.58,
+                 cf_npr: 90000.0, cr_npr: 90000.0}
+    track:      {length_x_m: 175.0, width_y_m: 70.0, margin_m: 1.0}
+    weights:    {ax: 300.0, ay: 500.0, x: 0.05, y: 0.25, ddelta: 0.2, dax: 0.2}
+    bounds:     {vx_min_mps: 1.0, vx_max_mps: 11.1, delta_max_deg: 20.0, ax_min_mps2: -4.1,
+                 ax_max_mps2: 2.5, ddelta_max_degps: 14.4, dax_min_mps3: -4.1,
+                 dax_max_mps3: 2.3}
+    mpc:        {ts_s: 0.1, horizon: 90, substeps: 10, x_init: [15, 65, 2, 0, 0, 0, 0, 0]}
+    standstill: {enabled: true, speed_threshold_mps: 0.3, min_duration_s: 1.0, ...}
+    solver:     {method: rti, qp_solver: hpipm, compile: true, ...}
+
+Every value is checked when the file is read; an unknown key, a wrong type or an infeasible
+combination (start outside the track, a track too small to turn in) is a :class:`ConfigError`
+naming the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+import math
+from pathlib import Path
+from typing import Any
+
+from mpc_planner_node.model import ConfigError, VehicleParams
+
+__all__ = [
+    'Bounds', 'ConfigError', 'MpcSettings', 'PlannerConfig', 'SolverSettings',
+    'StandstillSettings', 'Track', 'Weights', 'load_config',
+]
+
+
+def _check_number(section: str, name: str, value: Any, lo: float | None = None,
+                  hi: float | None = None, lo_open: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f'{section}.{name}: expected a number, got {value!r}')
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f'{section}.{name}: expected a finite number, got {value!r}')
+    if lo is not None and (value <= lo if lo_open else value < lo):
+        op = '>' if lo_open else '>='
+        raise ConfigError(f'{section}.{name}: expected {op} {lo}, got {value}')
+    if hi is not None and value > hi:
+        raise ConfigError(f'{section}.{name}: expected <= {hi}, got {value}')
+    return value
+
+
+def _from_dict(cls: type, section: str, data: dict[str, Any] | None) -> Any:
+    data = dict(data or {})
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(f'{section}: unknown key(s) {unknown}; expected some of {sorted(known)}')
+    return cls(**data)
+
+
+@dataclass(frozen=True)
+class Track:
+    """The test area: a rectangle ``[0, length_x_m] x [0, width_y_m]`` in the track frame.
+
+    :param length_x_m: extent along X [m] (paper: 175).
+    :param width_y_m: extent along Y [m] (paper: 70).
+    :param margin_m: every plan point keeps at least this distance from the edges [m]; the
+        paper's bounds are the edges themselves (margin 0); 1 m keeps the car body inside.
+    """
+
+    length_x_m: float = 175.0
+    width_y_m: float = 70.0
+    margin_m: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'length_x_m',
+                           _check_number('track', 'length_x_m', self.length_x_m, 0, lo_open=True))
+        object.__setattr__(self, 'width_y_m',
+                           _check_number('track', 'width_y_m', self.width_y_m, 0, lo_open=True))
+        object.__setattr__(self, 'margin_m',
+                           _check_number('track', 'margin_m', self.margin_m, 0))
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        """``(X_centre, Y_centre)`` [m]."""
+        return self.length_x_m / 2, self.width_y_m / 2
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Cost weights (paper, Table "Weight settings").
+
+    ``ax`` and ``ay`` are the constant parts ``w_c,ax``, ``w_c,ay`` of the adaptive acceleration
+    weights, ``x`` and ``y`` the constants ``w_c,X``, ``w_c,Y`` of the adaptive position weights,
+    ``ddelta`` and ``dax`` the input weights.  The paper prints the input terms linearly
+    (``w * ddelta``); a linear input cost is unbounded below, so the planner uses the squared form
+    ``w * ddelta^2`` (ddelta in rad/s, dax in m/s^3).
+    """
+
+    ax: float = 300.0
+    ay: float = 500.0
+    x: float = 0.05
+    y: float = 0.25
+    ddelta: float = 0.2
+    dax: float = 0.2
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name,
+                               _check_number('weights', f.name, getattr(self, f.name), 0))
+        if self.ddelta <= 0 or self.dax <= 0:
+            raise ConfigError('weights.ddelta and weights.dax: expected > 0 (the QP needs a '
+                              f'positive input weight), got {self.ddelta}, {self.dax}')
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """State and input bounds (paper, section "Cost function")."""
+
+    vx_min_mps: float = 1.0
+    vx_max_mps: float = 11.1
+    delta_max_deg: float = 20.0
+    ax_min_mps2: float = -4.1
+    ax_max_mps2: float = 2.5
+    ddelta_max_degps: float = 14.4
+    dax_min_mps3: float = -4.1
+    dax_max_mps3: float = 2.3
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name,
+                               _check_number('bounds', f.name, getattr(self, f.name)))
+        if not 0 < self.vx_min_mps < self.vx_max_mps:
+            raise ConfigError('bounds: expected 0 < vx_min_mps < vx_max_mps, got '
+                              f'{self.vx_min_mps}, {self.vx_max_mps}')
+        if not 0 < self.delta_max_deg < 60:
+            raise ConfigError(f'bounds.delta_max_deg: expected in (0, 60), got '
+                              f'{self.delta_max_deg}')
+        if not self.ax_min_mps2 < 0 < self.ax_max_mps2:
+            raise ConfigError('bounds: expected ax_min_mps2 < 0 < ax_max_mps2, got '
+                              f'{self.ax_min_mps2}, {self.ax_max_mps2}')
+        if not self.ddelta_max_degps > 0:
+            raise ConfigError(f'bounds.ddelta_max_degps: expected > 0, got '
+                              f'{self.ddelta_max_degps}')
+        if not self.dax_min_mps3 < 0 < self.dax_max_mps3:
+            raise ConfigError('bounds: expected dax_min_mps3 < 0 < dax_max_mps3, got '
+                              f'{self.dax_min_mps3}, {self.dax_max_mps3}')
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """Horizon, sampling time, integration and initial state.
+
+    :param ts_s: MPC sampling time and plan time step [s] (paper: 0.1).
+    :param horizon: prediction horizon Np in steps (paper: 90).
+    :param substeps: RK4 sub-steps per ``ts_s`` (the lateral dynamics are stiff at 1 m/s).
+    :param x_init: initial state ``[X, Y, vx, vy, psi, r, delta, ax]`` (paper:
+        ``[15, 65, 2, 0, 0, 0, 0, 0]``, the top-left corner heading along +X).
+    """
+
+    ts_s: float = 0.1
+    horizon: int = 90
+    substeps: int = 10
+    x_init: tuple[float, ...] = (15.0, 65.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'ts_s', _check_number('mpc', 'ts_s', self.ts_s, 0.005, 1.0))
+        for name in ('horizon', 'substeps'):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f'mpc.{name}: expected an integer >= 1, got {v!r}')
+        if self.horizon < 5:
+            raise ConfigError(f'mpc.horizon: expected >= 5 steps, got {self.horizon}')
+        xi = tuple(self.x_init)
+        if len(xi) != 8:
+            raise ConfigError(f'mpc.x_init: expected 8 values [X, Y, vx, vy, psi, r, delta, ax],'
+                              f' got {len(xi)}')
+        object.__setattr__(self, 'x_init',
+                           tuple(_check_number('mpc', f'x_init[{i}]', v) for i, v in
+                                 enumerate(xi)))
+
+
+@dataclass(frozen=True)
+class StandstillSettings:
+    """Standstill handling (paper, section "Standstill sections").
+
+    A stop is a stretch of at least ``min_duration_s`` where the reference speed is below
+    ``speed_threshold_mps``.  The desired deceleration (acceleration) is the mean reference
+    ``ax`` over the braking (pulling-away) phase, i.e. the contiguous stretch before (after) the
+    stop where the reference speed is above the threshold and the reference ``|ax|`` above
+    ``phase_ax_mps2``, limited to ``[min_rate_mps2, max(|bounds|)]``; ``default_*`` is used when
+    no such phase exists.
+
+    :param enabled: insert stops at all.
+    :param speed_threshold_mps: reference speed below which the car counts as standing [m/s].
+    :param min_duration_s: shortest standstill that is reproduced [s].
+    :param phase_ax_mps2: |ax| above which the reference is braking / pulling away [m/s^2].
+    :param min_rate_mps2: smallest desired deceleration/acceleration used [m/s^2].
+    :param default_decel_mps2: desired deceleration when the reference shows none [m/s^2].
+    :param default_accel_mps2: desired acceleration when the reference shows none [m/s^2].
+    """
+
+    enabled: bool = True
+    speed_threshold_mps: float = 0.3
+    min_duration_s: float = 1.0
+    phase_ax_mps2: float = 0.2
+    min_rate_mps2: float = 0.5
+    default_decel_mps2: float = 1.5
+    default_accel_mps2: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ConfigError(f'standstill.enabled: expected true/false, got {self.enabled!r}')
+        for f in fields(self):
+            if f.name != 'enabled':
+                object.__setattr__(self, f.name, _check_number(
+                    'standstill', f.name, getattr(self, f.name), 0, lo_open=True))
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """How each MPC step is solved.
+
+    :param method: ``'rti'`` (real-time iteration: one Gauss-Newton SQP step per MPC step with a
+        structure-exploiting QP, the fast default) or ``'ipopt'`` (the nonlinear problem solved to
+        convergence at every step, warm-started; slow, for comparison).
+    :param qp_solver: CasADi conic plugin for ``rti``: ``'hpipm'`` (Riccati interior point,
+        default), ``'qpoases'``, ``'daqp'`` or ``'osqp'``.
+    :param compile: generate C for the linearisation and compile it with the system C compiler,
+        cached by content under ``cache_dir``; without a compiler it falls back to CasADi's
+        virtual machine (about 3x slower).
+    :param cache_dir: folder for compiled functions (``~`` is expanded).
+    :param init_iterations: SQP iterations at the first step and after every inserted stop
+        (cold starts); later steps do one.
+    :param tighten_m: QP position bounds are pulled in by this much beyond the track margin, so
+        the plant (which the linearised prediction approximates) stays inside [m].
+    :param tighten_mps: QP speed floor is raised by this much above ``bounds.vx_min_mps`` [m/s].
+    :param norm4_cap: cap on ``i_norm^4`` in the adaptive weights (the position weight
+        ``w/(1 - i_norm^4) - w`` is infinite at the edge and negative beyond).
+    :param ipopt_max_iter: iteration limit of one IPOPT solve.
+    :param terminal_inset_m: the last predicted position should lie this far inside the
+        position bounds [m]; ``None``: two minimum turning radii (see
+        :func:`mpc_planner_node.ocp.terminal_inset`).  Not in the paper: it keeps the slow car
+        from entering a corner it cannot turn out of.
+    :param terminal_weight: weight of the soft terminal penalty [1/m^2] (0 disables it).
+    """
+
+    method: str = 'rti'
+    qp_solver: str = 'hpipm'
+    compile: bool = True
+    cache_dir: str = '~/.cache/road2track'
+    init_iterations: int = 15
+    tighten_m: float = 0.1
+    tighten_mps: float = 0.02
+    norm4_cap: float = 0.99
+    ipopt_max_iter: int = 200
+    terminal_inset_m: float | None = None
+    terminal_weight: float = 100.0
+
+    def __post_init__(self) -> None:
+        if self.method not in ('rti', 'ipopt'):
+            raise ConfigError(f"solver.method: expected 'rti' or 'ipopt', got {self.method!r}")
+        if self.qp_solver not in ('hpipm', 'qpoases', 'daqp', 'osqp'):
+            raise ConfigError("solver.qp_solver: expected one of 'hpipm', 'qpoases', 'daqp', "
+                              f"'osqp', got {self.qp_solver!r}")
+        if not isinstance(self.compile, bool):
+            raise ConfigError(f'solver.compile: expected true/false, got {self.compile!r}')
+        for name in ('init_iterations', 'ipopt_max_iter'):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f'solver.{name}: expected an integer >= 1, got {v!r}')
+        object.__setattr__(self, 'tighten_m', _check_number('solver', 'tighten_m',
+                                                           self.tighten_m, 0, 5))
+        object.__setattr__(self, 'tighten_mps', _check_number('solver', 'tighten_mps',
+                                                             self.tighten_mps, 0, 1))
+        if self.terminal_inset_m is not None:
+            object.__setattr__(self, 'terminal_inset_m', _check_number(
+                'solver', 'terminal_inset_m', self.terminal_inset_m, 0))
+        object.__setattr__(self, 'terminal_weight', _check_number(
+            'solver', 'terminal_weight', self.terminal_weight, 0))
+        object.__setattr__(self, 'norm4_cap', _check_number('solver', 'norm4_cap',
+                                                           self.norm4_cap, 0.5, 0.9999))
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """The whole planner configuration (see the module docstring for the YAML layout).
+
+    :raises ConfigError: the combination is infeasible: the start pose outside the track (with
+        its margin), the initial speed outside the bounds, or a track too small to turn in.
+    """
+
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    track: Track = field(default_factory=Track)
+    weights: Weights = field(default_factory=Weights)
+    bounds: Bounds = field(default_factory=Bounds)
+    mpc: MpcSettings = field(default_factory=MpcSettings)
+    standstill: StandstillSettings = field(default_factory=StandstillSettings)
+    solver: SolverSettings = field(default_factory=SolverSettings)
+
+    def __post_init__(self) -> None:
+        t, b = self.track, self.bounds
+        x0 = self.mpc.x_init
+        lo = t.margin_m
+        r_min = self.vehicle.wheelbase_m / math.tan(math.radians(b.delta_max_deg))
+        need = 2 * t.margin_m + 2 * r_min
+        for name, size in (('length_x_m', t.length_x_m), ('width_y_m', t.width_y_m)):
+            if size < need:
+                raise ConfigError(
+                    f'track.{name}: the track is too small: {size} m, but turning at the '
+                    f'steering limit ({b.delta_max_deg} deg, radius {r_min:.1f} m) with the '
+                    f'{t.margin_m} m margin needs at least {need:.1f} m')
+        if not (lo <= x0[0] <= t.length_x_m - lo and lo <= x0[1] <= t.width_y_m - lo):
+            raise ConfigError(
+                f'mpc.x_init: the start ({x0[0]}, {x0[1]}) m is outside the track '
+                f'[{lo}, {t.length_x_m - lo}] x [{lo}, {t.width_y_m - lo}] m (edges minus margin)')
+        if not b.vx_min_mps <= x0[2] <= b.vx_max_mps:
+            raise ConfigError(f'mpc.x_init: initial speed {x0[2]} m/s is outside the bounds '
+                              f'[{b.vx_min_mps}, {b.vx_max_mps}] m/s')
+        if abs(x0[6]) > math.radians(b.delta_max_deg) + 1e-12:
+            raise ConfigError(f'mpc.x_init: initial steering {x0[6]} rad exceeds '
+                              f'bounds.delta_max_deg = {b.delta_max_deg} deg')
+        if not b.ax_min_mps2 <= x0[7] <= b.ax_max_mps2:
+            raise ConfigError(f'mpc.x_init: initial ax {x0[7]} m/s^2 is outside '
+                              f'[{b.ax_min_mps2}, {b.ax_max_mps2}]')
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> PlannerConfig:
+        """Build from a nested mapping (the YAML layout); missing keys keep the defaults.
+
+        :raises ConfigError: an unknown section or key, or a bad value.
+        """
+        data = dict(data or {})
+        sections = {'vehicle': VehicleParams, 'track': Track, 'weights': Weights,
+                    'bounds': Bounds, 'mpc': MpcSettings, 'standstill': StandstillSettings,
+                    'solver': SolverSettings}
+        unknown = sorted(set(data) - set(sections))
+        if unknown:
+            raise ConfigError(f'planner config: unknown section(s) {unknown}; expected some of '
+                              f'{sorted(sections)}')
+        kwargs = {}
+        for name, klass in sections.items():
+            value = data.get(name)
+            if value is not None and not isinstance(value, dict):
+                raise ConfigError(f'{name}: expected a mapping, got {type(value).__name__}')
+            if name == 'vehicle':
+                kwargs[name] = VehicleParams.from_dict(value)
+            else:
+                if name == 'mpc' and value and 'x_init' in value:
+                    value = dict(value, x_init=tuple(value['x_init']))
+                kwargs[name] = _from_dict(klass, name, value)
+        return cls(**kwargs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the nested mapping (YAML layout) of every value."""
+        out = {}
+        for f in fields(self):
+            d = asdict(getattr(self, f.name))
+            if 'x_init' in d:
+                d['x_init'] = list(d['x_init'])
+            out[f.name] = d
+        return out
+
+    def to_yaml(self) -> str:
+        """Return the configuration as YAML text (round-trips through :func:`load_config`)."""
+        import yaml
+
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+
+def load_config(path: str | Path | None) -> PlannerConfig:
+    """Read a planner YAML file (``None``: the defaults).
+
+    The file may also be a ROS params file for the planner (``mpc_planner_node:
+    ros__parameters: {planner: {...}}``) or have the sections under a top-level ``planner:``.
+
+    :raises FileNotFoundError: the file does not exist.
+    :raises ConfigError: the YAML is malformed or a value is bad (named in the message).
+    """
+    if path is None:
+        return PlannerConfig()
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f'planner config not found: {path}')
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise ConfigError(f'{path}: not valid YAML: {e}') from e
+    if not isinstance(data, dict):
+        raise ConfigError(f'{path}: expected a mapping of sections, got {type(data).__name__}')
+    if 'planner' in data and isinstance(data['planner'], dict):
+        data = data['planner']
+    try:
+        return PlannerConfig.from_dict(data)
+    except ConfigError as e:
+        raise ConfigError(f'{path}: {e}') from e

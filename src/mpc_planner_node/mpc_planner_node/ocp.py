@@ -1,0 +1,551 @@
+"""The paper's optimal control problem, built once in CasADi, and the per-step solvers.
+
+Decision variables, in the stage-interleaved order the structured QP solver needs::
+
+    z = [x_0, u_0, x_1, u_1, ..., x_{N-1}, u_{N-1}, x_N]      (x: 8 states, u: 2 inputs)
+
+Cost (paper, section "Cost function", with the squared input terms), for k = 0..N::
+
+    J = sum_k  w_ax,k (ax_k - ax_ref,k)^2 + w_ay,k (ay_k - ay_ref,k)^2
+             + w_X,k (X_k - X_c)^2 + w_Y,k (Y_k - Y_c)^2
+             + w_ddelta ddelta_k^2 + w_dax dax_k^2                  (inputs for k < N)
+    ay_k   = vx_k^2 delta_k / (lf + lr)
+    i_norm = (i - i_c) / i_c,  c_i = 1 - 0.99 i_norm^8,  w_aj,k = c_X c_Y w_c,aj
+    w_i,k  = w_c,i / (1 - i_norm^4) - w_c,i        (i_norm^4 capped at ``norm4_cap``)
+
+written as a sum of squared residuals ``||r(z)||^2`` so that the Gauss-Newton Hessian
+``J_r^T J_r`` is positive semi-definite.  The dynamics are the RK4-discretised bicycle model
+(:mod:`mpc_planner_node.model`), with the vehicle parameters as a runtime parameter, so one
+compiled function serves every vehicle.
+
+:class:`RtiSolver` does one Gauss-Newton SQP step per MPC step (the real-time iteration):
+linearise around the shifted previous solution (one compiled CasADi call returning the QP
+matrices), solve the QP (HPIPM by default), take the full step.  :class:`IpoptSolver` solves the
+same problem to convergence with IPOPT at every step (exact Hessian), for comparison.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import hashlib
+import math
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import tempfile
+import time
+from typing import Any
+
+import numpy as np
+
+from mpc_planner_node.config import PlannerConfig
+from mpc_planner_node.model import NU, NX, Error, VehicleParams, rk4_step
+
+NZS = NX + NU  # variables per stage
+NPC = 12  # length of the cost parameter vector
+#: Version of the generated code; part of the compiled-function cache key.
+CODE_VERSION = 4
+
+
+class SolverError(Error, RuntimeError):
+    """A solver could not be built (missing plugin, compilation failure)."""
+
+
+def vehicle_vector(p: VehicleParams) -> np.ndarray:
+    """Return the vehicle parameters as the runtime parameter vector of the compiled functions."""
+    return np.array([p.m_kg, p.izz_kgm2, p.lf_m, p.lr_m, p.cf_npr, p.cr_npr])
+
+
+def cost_vector(cfg: PlannerConfig) -> np.ndarray:
+    """Return ``[w_ax, w_ay, w_X, w_Y, w_ddelta, w_dax, X_c, Y_c, norm4_cap, w_T, hx, hy]``.
+
+    ``hx``, ``hy``: half-sizes of the terminal box (see :func:`terminal_inset`).
+    """
+    w = cfg.weights
+    xc, yc = cfg.track.centre
+    inset = terminal_inset(cfg) + cfg.track.margin_m + cfg.solver.tighten_m
+    return np.array([w.ax, w.ay, w.x, w.y, w.ddelta, w.dax, xc, yc, cfg.solver.norm4_cap,
+                     cfg.solver.terminal_weight, xc - inset, yc - inset])
+
+
+def bounds_vectors(cfg: PlannerConfig, relaxed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(lbz, ubz)`` for the decision vector (the initial state is set per step).
+
+    Positions are limited to the track minus the margin and ``solver.tighten_m``; the speed floor
+    is raised by ``solver.tighten_mps``.  ``relaxed`` drops the tightening (a retry after a
+    failed QP).
+    """
+    n = cfg.mpc.horizon
+    b, t, s = cfg.bounds, cfg.track, cfg.solver
+    tm = 0.0 if relaxed else s.tighten_m
+    tv = 0.0 if relaxed else s.tighten_mps
+    pad = t.margin_m + tm
+    dmax = math.radians(b.delta_max_deg)
+    ddmax = math.radians(b.ddelta_max_degps)
+    inf = np.inf
+    xl = np.array([pad, pad, b.vx_min_mps + tv, -inf, -inf, -inf, -dmax, b.ax_min_mps2])
+    xu = np.array([t.length_x_m - pad, t.width_y_m - pad, b.vx_max_mps, inf, inf, inf, dmax,
+                   b.ax_max_mps2])
+    ul = np.array([-ddmax, b.dax_min_mps3])
+    uu = np.array([ddmax, b.dax_max_mps3])
+    xl_n, xu_n = xl, xu
+    lbz = np.concatenate([np.tile(np.concatenate([xl, ul]), n), xl_n])
+    ubz = np.concatenate([np.tile(np.concatenate([xu, uu]), n), xu_n])
+    return lbz, ubz
+
+
+def terminal_inset(cfg: PlannerConfig) -> float:
+    """Return how far inside the position bounds the last predicted state should be [m].
+
+    ``solver.terminal_inset_m``, or by default two minimum turning radii (capped so the terminal
+    box keeps at least 1 m): from there the car can turn in any direction without reaching an
+    edge.  Without it, a slow car (9 s of horizon is only 9 m at 1 m/s) can drive into a corner it
+    cannot turn out of at the speed floor, and every later problem is infeasible.  It enters the
+    cost as a soft terminal penalty ``w_T * max(0, |i_N - i_c| - (i_c - margin - inset))^2``
+    (``solver.terminal_weight``), so it never makes a problem infeasible.
+    """
+    s, t = cfg.solver, cfg.track
+    if s.terminal_inset_m is not None:
+        inset = s.terminal_inset_m
+    else:
+        r_min = cfg.vehicle.wheelbase_m / math.tan(math.radians(cfg.bounds.delta_max_deg))
+        inset = 2 * r_min
+    half = min(t.length_x_m, t.width_y_m) / 2 - t.margin_m - s.tighten_m - 0.5
+    return float(max(0.0, min(inset, half)))
+
+
+def _symbolic_parts(cfg: PlannerConfig):
+    """Return the CasADi building blocks: stage dynamics, stage residuals and their sizes."""
+    import casadi as ca
+
+    x = ca.SX.sym('x', NX)
+    u = ca.SX.sym('u', NU)
+    pv = ca.SX.sym('pv', 6)
+    pc = ca.SX.sym('pc', NPC)
+    ref = ca.SX.sym('ref', 2)
+    veh = _SymVehicle(pv)
+    xn = rk4_step(x, u, veh, cfg.mpc.ts_s, cfg.mpc.substeps, lib=ca)
+    f = ca.Function('f', [x, u, pv], [xn], ['x', 'u', 'pv'], ['xn'])
+    w_ax, w_ay, w_x, w_y, w_dd, w_da, xc, yc, cap, w_t, hx, hy = (pc[i] for i in range(NPC))
+    nx_ = (x[0] - xc) / xc
+    ny_ = (x[1] - yc) / yc
+    nx2, ny2 = nx_ * nx_, ny_ * ny_
+    nx4 = ca.fmin(nx2 * nx2, cap)
+    ny4 = ca.fmin(ny2 * ny2, cap)
+    cx = 1 - 0.99 * nx4 * nx4
+    cy = 1 - 0.99 * ny4 * ny4
+    ay = x[2] ** 2 * x[6] / (pv[2] + pv[3])
+    r_state = ca.vertcat(
+        ca.sqrt(cx * cy * w_ax) * (x[7] - ref[0]),
+        ca.sqrt(cx * cy * w_ay) * (ay - ref[1]),
+        nx2 * ca.sqrt(w_x / (1 - nx4)) * (x[0] - xc),
+        ny2 * ca.sqrt(w_y / (1 - ny4)) * (x[1] - yc),
+    )
+    r_input = ca.vertcat(ca.sqrt(w_dd) * u[0], ca.sqrt(w_da) * u[1])
+    r_term = ca.sqrt(w_t) * ca.vertcat(ca.fmax(0, ca.fabs(x[0] - xc) - hx),
+                                       ca.fmax(0, ca.fabs(x[1] - yc) - hy))
+    rs = ca.Function('rs', [x, ref, pv, pc], [r_state])
+    ri = ca.Function('ri', [u, pc], [r_input])
+    rt = ca.Function('rt', [x, pc], [r_term])
+    return f, rs, ri, rt
+
+
+class _SymVehicle:
+    """Vehicle parameters as CasADi symbols, duck-typing :class:`VehicleParams`."""
+
+    def __init__(self, pv: Any) -> None:
+        self.m_kg, self.izz_kgm2, self.lf_m, self.lr_m, self.cf_npr, self.cr_npr = (
+            pv[i] for i in range(6))
+
+    @property
+    def wheelbase_m(self) -> Any:
+        return self.lf_m + self.lr_m
+
+
+def build_qp_function(cfg: PlannerConfig):
+    """Return the CasADi function ``lin(z, x0, ref, pv, pc) -> (H, g, A, b, cost)``.
+
+    ``ref`` is ``2 x (N+1)`` (ax_ref; ay_ref).  The QP in the step ``dz`` is::
+
+        min 1/2 dz' H dz + g' dz   s.t.   A dz = b,  lbz - z <= dz <= ubz - z
+
+    with ``A`` the dynamics' Jacobian (gap rows ``f(x_k, u_k) - x_{k+1}``) and ``b`` minus the
+    gaps; the initial-state row is handled by fixing ``dx_0`` through the bounds.
+    """
+    import casadi as ca
+
+    n = cfg.mpc.horizon
+    f, rs, ri, rt = _symbolic_parts(cfg)
+    z = ca.MX.sym('z', n * NZS + NX)
+    x0 = ca.MX.sym('x0', NX)
+    ref = ca.MX.sym('ref', 2, n + 1)
+    pv = ca.MX.sym('pv', 6)
+    pc = ca.MX.sym('pc', NPC)
+    stages = ca.reshape(z[:n * NZS], NZS, n)
+    xs = stages[:NX, :]
+    us = stages[NX:, :]
+    xall = ca.horzcat(xs, z[n * NZS:])
+    xnext = ca.horzcat(xs[:, 1:], z[n * NZS:])
+    gaps = f.map(n, 'serial')(xs, us, ca.repmat(pv, 1, n)) - xnext
+    gap = ca.vec(gaps)
+    res_x = rs.map(n + 1, 'serial')(xall, ref, ca.repmat(pv, 1, n + 1), ca.repmat(pc, 1, n + 1))
+    res_u = ri.map(n, 'serial')(us, ca.repmat(pc, 1, n))
+    r = ca.vertcat(ca.vec(res_x), ca.vec(res_u), rt(z[n * NZS:], pc))
+    jr = ca.jacobian(r, z)
+    ja = ca.jacobian(gap, z)
+    hess = ca.mtimes(jr.T, jr) * 2
+    grad = ca.mtimes(jr.T, r) * 2
+    cost = ca.sumsqr(r)
+    _ = x0  # the initial state enters through the bounds; kept as an input for a stable API
+    return ca.Function('r2t_lin', [z, x0, ref, pv, pc], [hess, grad, ja, -gap, cost],
+                       ['z', 'x0', 'ref', 'pv', 'pc'], ['H', 'g', 'A', 'b', 'cost'])
+
+
+def build_step_function(cfg: PlannerConfig):
+    """Return the compiled-or-not plant step ``f(x, u, pv) -> x_next`` (RK4, ``substeps``)."""
+    return _symbolic_parts(cfg)[0]
+
+
+def _compile(fun, cfg: PlannerConfig) -> Any:
+    """Generate C for ``fun``, compile it (cached by content) and return the loaded function.
+
+    Returns ``fun`` unchanged (CasADi's virtual machine) when no C compiler is found.
+    """
+    import casadi as ca
+
+    cc = shutil.which(os.environ.get('CC', 'gcc')) or shutil.which('cc')
+    if cc is None:
+        return fun
+    cache = Path(os.path.expanduser(cfg.solver.cache_dir))
+    with tempfile.TemporaryDirectory() as tmp:
+        name = f'{fun.name()}.c'
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            fun.generate(name, {'with_header': False})
+        finally:
+            os.chdir(cwd)
+        src = Path(tmp) / name
+        key = hashlib.sha256(src.read_bytes() + f'{ca.__version__}:{CODE_VERSION}'.encode()
+                             ).hexdigest()[:20]
+        lib = cache / f'{fun.name()}_{key}.so'
+        if not lib.is_file():
+            cache.mkdir(parents=True, exist_ok=True)
+            part = lib.with_suffix(f'.{os.getpid()}.part')
+            cmd = [cc, '-O2', '-fPIC', '-shared', '-o', str(part), str(src), '-lm']
+            try:
+                subprocess.run(cmd, check=True, capture_output=True, timeout=600)
+            except (OSError, subprocess.SubprocessError) as e:
+                detail = getattr(e, 'stderr', b'') or b''
+                raise SolverError(f'compiling {fun.name()} with {cc} failed: {e} '
+                                  f'{detail.decode(errors="replace")[:500]}') from e
+            os.replace(part, lib)
+    return ca.external(fun.name(), str(lib))
+
+
+@dataclass
+class StepStats:
+    """What one MPC step cost and how it went."""
+
+    ok: bool
+    qp_status: str
+    t_lin_s: float
+    t_qp_s: float
+    iterations: int
+    retried: bool = False
+    fallback: bool = False
+
+
+class RtiSolver:
+    """Real-time-iteration SQP for the paper's MPC (see the module docstring).
+
+    :param cfg: planner configuration.
+    :raises SolverError: the QP plugin is missing or the compilation failed.
+    """
+
+    def __init__(self, cfg: PlannerConfig) -> None:
+        import casadi as ca
+
+        self.cfg = cfg
+        self.n = cfg.mpc.horizon
+        self.nz = self.n * NZS + NX
+        t0 = time.perf_counter()
+        lin = build_qp_function(cfg)
+        step = build_step_function(cfg)
+        if cfg.solver.compile:
+            lin = _compile(lin, cfg)
+            step = _compile(step, cfg)
+        self._lin = lin
+        self._f = step
+        self.build_time_s = time.perf_counter() - t0
+        self.pv = vehicle_vector(cfg.vehicle)
+        self.pc = cost_vector(cfg)
+        self.lbz, self.ubz = bounds_vectors(cfg)
+        self.lbz_relaxed, self.ubz_relaxed = bounds_vectors(cfg, relaxed=True)
+        z0 = np.zeros(self.nz)
+        h_sp = lin.sparsity_out(0)
+        a_sp = lin.sparsity_out(2)
+        opts: dict[str, Any] = {'error_on_fail': False}
+        name = cfg.solver.qp_solver
+        if name == 'hpipm':
+            opts.update({'N': self.n, 'nx': [NX] * (self.n + 1), 'nu': [NU] * self.n + [0],
+                         'ng': [0] * (self.n + 1),
+                         'hpipm': {'iter_max': 100, 'mode': 'balance', 'warm_start': 0,
+                                   'res_g_max': 1e-6, 'res_b_max': 1e-8, 'res_d_max': 1e-8,
+                                   'res_m_max': 1e-8}})
+        elif name == 'qpoases':
+            opts.update({'printLevel': 'none', 'sparse': True})
+        elif name == 'osqp':
+            opts.update({'osqp': {'verbose': False, 'eps_abs': 1e-6, 'eps_rel': 1e-6,
+                                  'max_iter': 20000}, 'warm_start_primal': True})
+        try:
+            self._qp = ca.conic('r2t_qp', name, {'h': h_sp, 'a': a_sp}, opts)
+        except RuntimeError as e:
+            raise SolverError(f'cannot create the {name} QP solver: {e}') from e
+        self.z = z0
+        self.cold = True
+        self._ipopt: IpoptSolver | None = None
+        self._last_fallback = False
+
+    def simulate(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Return the plant state after one ``ts_s`` from ``x`` under ``u`` (compiled RK4)."""
+        return np.asarray(self._f(x, u, self.pv)).ravel()
+
+    def reset(self, x0: np.ndarray) -> None:
+        """Start from scratch at ``x0`` (cold start).
+
+        The initial guess is a feasible-ish rollout: steering and ``ax`` are brought back to
+        zero at the input limits, the speed is held, so the first linearisation is sane.
+        """
+        b = self.cfg.bounds
+        ts = self.cfg.mpc.ts_s
+        ddmax = math.radians(b.ddelta_max_degps)
+        z = np.empty(self.nz)
+        x = np.asarray(x0, dtype=float).copy()
+        for k in range(self.n):
+            u = np.array([np.clip(-x[6] / ts, -ddmax, ddmax),
+                          np.clip(-x[7] / ts, b.dax_min_mps3, b.dax_max_mps3)])
+            z[k * NZS:k * NZS + NX] = x
+            z[k * NZS + NX:(k + 1) * NZS] = u
+            x = self.simulate(x, u)
+            x[2] = min(max(x[2], b.vx_min_mps), b.vx_max_mps)
+        z[self.n * NZS:] = x
+        self.z = z
+        self.cold = True
+
+    def shift(self) -> None:
+        """Shift the last solution one stage forward (the next step's warm start)."""
+        n, z = self.n, self.z
+        new = np.empty_like(z)
+        new[:(n - 1) * NZS] = z[NZS:n * NZS]
+        new[(n - 1) * NZS:(n - 1) * NZS + NX] = z[n * NZS:]
+        u_last = z[(n - 1) * NZS + NX:n * NZS]
+        new[(n - 1) * NZS + NX:n * NZS] = u_last
+        new[n * NZS:] = self.simulate(z[n * NZS:], u_last)
+        self.z = new
+
+    def _qp_step(self, x0: np.ndarray, ref: np.ndarray, relaxed: bool
+                 ) -> tuple[bool, str, float, float]:
+        z = self.z
+        z[:NX] = x0
+        t0 = time.perf_counter()
+        h, g, a, b, _ = self._lin(z, x0, ref, self.pv, self.pc)
+        t1 = time.perf_counter()
+        lb = (self.lbz_relaxed if relaxed else self.lbz) - z
+        ub = (self.ubz_relaxed if relaxed else self.ubz) - z
+        lb[:NX] = 0.0
+        ub[:NX] = 0.0
+        b_np = np.asarray(b).ravel()
+        if not np.all(np.isfinite(b_np)):
+            return False, 'non-finite linearisation', t1 - t0, 0.0
+        try:
+            sol = self._qp(h=h, g=g, a=a, lba=b_np, uba=b_np, lbx=lb, ubx=ub)
+        except RuntimeError as e:  # CasADi refuses an ill-posed QP
+            return False, f'QP error: {str(e).splitlines()[-1][:120]}', t1 - t0, 0.0
+        t2 = time.perf_counter()
+        stats = self._qp.stats()
+        ok = bool(stats.get('success', False))
+        status = str(stats.get('return_status', ''))
+        if ok:
+            dz = np.asarray(sol['x']).ravel()
+            if not np.all(np.isfinite(dz)):
+                ok, status = False, 'non-finite step'
+            else:
+                self.z = z + dz
+        return ok, status, t1 - t0, t2 - t1
+
+    def _helper(self) -> IpoptSolver:
+        if self._ipopt is None:
+            self._ipopt = IpoptSolver(self.cfg)
+        return self._ipopt
+
+    def step(self, x0: np.ndarray, ref: np.ndarray) -> StepStats:
+        """Solve the MPC problem at plant state ``x0`` for reference ``ref`` (2 x N+1).
+
+        Warm (the usual case): one SQP iteration.  Cold (after :meth:`reset`: the first step,
+        after every inserted stop and after a fallback): up to ``solver.init_iterations`` SQP
+        iterations from a rollout.  A failed QP is retried with the relaxed bounds; if that
+        fails, IPOPT solves the problem from the same guess; if that fails too the previous
+        solution (shifted) is kept, the step is reported as a fallback and the next step starts
+        cold.
+        """
+        if self._last_fallback:
+            self.reset(x0)
+        t_lin = t_qp = 0.0
+        z_keep = self.z.copy()
+        z_keep[:NX] = x0
+        iters = self.cfg.solver.init_iterations if self.cold else 1
+        ok, status, retried = False, '', False
+        done = 0
+        for _ in range(iters):
+            z_before = self.z.copy()
+            ok, status, tl, tq = self._qp_step(x0, ref, relaxed=False)
+            t_lin += tl
+            t_qp += tq
+            if not ok:
+                retried = True
+                self.z = z_before
+                ok, st2, tl, tq = self._qp_step(x0, ref, relaxed=True)
+                status = f'{status}; relaxed: {st2}'
+                t_lin += tl
+                t_qp += tq
+            done += 1
+            if not ok:
+                self.z = z_before
+                break
+            if self.cold and np.max(np.abs(self.z - z_before)) < 1e-4:
+                break
+        if not ok:
+            ok, st2, tq = self._helper().solve_from(z_keep, x0, ref)
+            t_qp += tq
+            status = f'qp {status}; ipopt: {st2}'
+            if ok:
+                self.z = self._ipopt.z.copy()
+        fallback = not ok
+        self._last_fallback = fallback
+        if fallback:
+            self.z = z_keep
+        else:
+            self.cold = False
+        return StepStats(ok=ok, qp_status=status, t_lin_s=t_lin, t_qp_s=t_qp,
+                         iterations=done, retried=retried, fallback=fallback)
+
+    @property
+    def u0(self) -> np.ndarray:
+        """The first input of the current solution."""
+        return self.z[NX:NZS].copy()
+
+    def predicted_states(self) -> np.ndarray:
+        """Return the predicted states, shape ``(N+1, 8)``."""
+        n = self.n
+        xs = self.z[:n * NZS].reshape(n, NZS)[:, :NX]
+        return np.vstack([xs, self.z[n * NZS:]])
+
+
+class IpoptSolver(RtiSolver):
+    """The same problem solved to convergence by IPOPT at every step (exact Hessian).
+
+    Warm-started from the shifted previous solution; for comparison with the RTI.
+    """
+
+    def __init__(self, cfg: PlannerConfig) -> None:
+        import casadi as ca
+
+        self.cfg = cfg
+        self.n = n = cfg.mpc.horizon
+        self.nz = n * NZS + NX
+        t0 = time.perf_counter()
+        f, rs, ri, rt = _symbolic_parts(cfg)
+        step = build_step_function(cfg)
+        self._f = _compile(step, cfg) if cfg.solver.compile else step
+        z = ca.MX.sym('z', self.nz)
+        par = ca.MX.sym('p', 2 * (n + 1) + 6 + NPC)
+        ref = ca.reshape(par[:2 * (n + 1)], 2, n + 1)
+        pv = par[2 * (n + 1):2 * (n + 1) + 6]
+        pc = par[2 * (n + 1) + 6:]
+        stages = ca.reshape(z[:n * NZS], NZS, n)
+        xs, us = stages[:NX, :], stages[NX:, :]
+        xall = ca.horzcat(xs, z[n * NZS:])
+        xnext = ca.horzcat(xs[:, 1:], z[n * NZS:])
+        gaps = f.map(n, 'serial')(xs, us, ca.repmat(pv, 1, n)) - xnext
+        res_x = rs.map(n + 1, 'serial')(xall, ref, ca.repmat(pv, 1, n + 1),
+                                        ca.repmat(pc, 1, n + 1))
+        res_u = ri.map(n, 'serial')(us, ca.repmat(pc, 1, n))
+        cost = ca.sumsqr(res_x) + ca.sumsqr(res_u) + ca.sumsqr(rt(z[n * NZS:], pc))
+        nlp = {'x': z, 'p': par, 'f': cost, 'g': ca.vec(gaps)}
+        opts = {'ipopt': {'print_level': 0, 'max_iter': cfg.solver.ipopt_max_iter,
+                          'tol': 1e-6, 'warm_start_init_point': 'yes',
+                          'mu_init': 1e-3, 'sb': 'yes', 'max_cpu_time': 5.0},
+                'print_time': False, 'error_on_fail': False}
+        self._nlp = ca.nlpsol('r2t_ipopt', 'ipopt', nlp, opts)
+        self.build_time_s = time.perf_counter() - t0
+        self.pv = vehicle_vector(cfg.vehicle)
+        self.pc = cost_vector(cfg)
+        self.lbz, self.ubz = bounds_vectors(cfg)
+        self.lbz_relaxed, self.ubz_relaxed = bounds_vectors(cfg, relaxed=True)
+        self.z = np.zeros(self.nz)
+        self._lam_g = np.zeros(n * NX)
+        self._lam_x = np.zeros(self.nz)
+        self.cold = True
+        self.last_iterations = 0
+
+    def solve_from(self, z_init: np.ndarray, x0: np.ndarray, ref: np.ndarray,
+                   lam: bool = False) -> tuple[bool, str, float]:
+        """Solve from the guess ``z_init``; on success ``self.z`` holds the solution.
+
+        :param lam: warm-start the multipliers from the previous solve as well.
+        :returns: ``(ok, IPOPT return status, seconds)``.
+        """
+        par = np.concatenate([np.asarray(ref, dtype=float).ravel(order='F'), self.pv, self.pc])
+        lb = self.lbz.copy()
+        ub = self.ubz.copy()
+        lb[:NX] = x0
+        ub[:NX] = x0
+        z0 = np.clip(np.asarray(z_init, dtype=float), lb, ub)
+        kw = {'lam_g0': self._lam_g, 'lam_x0': self._lam_x} if lam else {}
+        t0 = time.perf_counter()
+        sol = self._nlp(x0=z0, p=par, lbx=lb, ubx=ub, lbg=0, ubg=0, **kw)
+        dt = time.perf_counter() - t0
+        stats = self._nlp.stats()
+        ok = bool(stats.get('success', False))
+        self.last_iterations = int(stats.get('iter_count', 0))
+        if ok:
+            self.z = np.asarray(sol['x']).ravel()
+            self._lam_g = np.asarray(sol['lam_g']).ravel()
+            self._lam_x = np.asarray(sol['lam_x']).ravel()
+        return ok, str(stats.get('return_status', '')), dt
+
+    def step(self, x0: np.ndarray, ref: np.ndarray) -> StepStats:
+        """Solve the nonlinear problem at ``x0`` to convergence from the shifted solution.
+
+        A failed solve is retried once from a fresh rollout; if that fails too the previous
+        solution is kept (fallback).
+        """
+        z_keep = self.z.copy()
+        ok, status, dt = self.solve_from(z_keep, x0, ref, lam=not self.cold)
+        retried = False
+        if not ok:
+            retried = True
+            RtiSolver.reset(self, x0)
+            ok, status, dt2 = self.solve_from(self.z, x0, ref)
+            dt += dt2
+        if ok:
+            self.cold = False
+        else:
+            self.z = z_keep
+            self.z[:NX] = x0
+        return StepStats(ok=ok, qp_status=status, t_lin_s=0.0, t_qp_s=dt,
+                         iterations=self.last_iterations, retried=retried, fallback=not ok)
+
+
+def make_solver(cfg: PlannerConfig) -> RtiSolver:
+    """Return the solver ``cfg.solver.method`` names."""
+    if cfg.solver.method == 'ipopt':
+        return IpoptSolver(cfg)
+    return RtiSolver(cfg)
+
+
+def plant_step(x: np.ndarray, u: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
+    """Pure-numpy plant step (no CasADi); same result as the compiled one."""
+    return rk4_step(x, u, cfg.vehicle, cfg.mpc.ts_s, cfg.mpc.substeps)

@@ -1,0 +1,349 @@
+"""The receding-horizon planner: a preprocessed reference in, a track plan out.
+
+At every step ``k`` (time ``k Ts``) the MPC (:mod:`mpc_planner_node.ocp`) is solved at the
+simulated car's state for the reference over the next ``Np`` steps, the first input is applied
+to the bicycle model for one ``Ts`` (RK4), the solution is shifted as the next warm start.  The
+plan is that closed-loop trajectory on the constant ``Ts`` grid, time-aligned with the
+reference.
+
+Standstills (paper, section "Standstill sections"): the MPC keeps ``vx >= 1 m/s``, so stops
+found in the reference (:func:`mpc_planner_node.reference.find_stops`) are inserted: when the car
+at speed ``v0`` is ``t_d = round(v0 / a_desired, 1)`` before the reference comes to rest, it
+brakes at the constant ``a = -v0 / t_d`` along the path the MPC has just predicted, stands for
+the reference's standstill, then pulls away at ``a = v_end / round(v_end / a_desired, 1)`` along
+the rest of that path (``v_end = v0``, less if the predicted path is too short), and the MPC
+resumes from there with a cold start.  Speed and distance follow
+``v(t+1) = v(t) + a T``, ``s(t+1) = s(t) + v(t) T + a T^2 / 2`` (the exact constant-acceleration
+kinematics; the paper prints ``v(t+1) T`` in the distance, which double-counts the acceleration
+term), and ``s`` is interpolated on the predicted path for ``X, Y, psi``.
+
+Failed steps: a failed QP is retried with the un-tightened bounds; if that fails the previous
+solution's next input is applied (fallback).  Both are counted in :class:`PlanStats`.  After
+planning every point is checked against the track (with the margin) and the speed bounds
+(:func:`check_plan`); the violations are returned, never hidden.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+import math
+import time
+
+import numpy as np
+
+from mpc_planner_node.config import PlannerConfig
+from mpc_planner_node.model import IAX, IDELTA, IPSI, IR, IVX, IVY, IX, IY, NX
+from mpc_planner_node.plan_io import TrackPlan
+from mpc_planner_node.reference import Reference, StopEvent, find_stops
+
+#: Phase codes of plan points.
+PHASE_MPC, PHASE_BRAKE, PHASE_STOP, PHASE_PULL_AWAY = 0, 1, 2, 3
+PHASE_NAMES = ('mpc', 'brake', 'stop', 'pull_away')
+
+ProgressFn = Callable[[int, int], None]
+
+
+@dataclass
+class PlanStats:
+    """How the planning went (part of the report)."""
+
+    n_points: int = 0
+    mpc_steps: int = 0
+    failed_steps: int = 0
+    retried_steps: int = 0
+    fallback_steps: int = 0
+    stops_found: int = 0
+    stops_inserted: int = 0
+    step_time_s: list[float] = field(default_factory=list)
+    lin_time_s: list[float] = field(default_factory=list)
+    qp_time_s: list[float] = field(default_factory=list)
+    build_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    solver: str = ''
+    violations: list[str] = field(default_factory=list)
+    #: ``(t_s, what, solver status)`` of every retried or failed step
+    events: list[tuple[float, str, str]] = field(default_factory=list)
+
+    def summary(self) -> dict:
+        """Return a JSON-able summary (times in ms)."""
+        def pct(a: list[float], q: float) -> float | None:
+            return float(np.percentile(a, q) * 1e3) if a else None
+
+        d = {k: v for k, v in asdict(self).items()
+             if k not in ('step_time_s', 'lin_time_s', 'qp_time_s')}
+        d.update({
+            'step_ms_median': pct(self.step_time_s, 50), 'step_ms_p95': pct(self.step_time_s, 95),
+            'step_ms_max': pct(self.step_time_s, 100),
+            'linearise_ms_median': pct(self.lin_time_s, 50),
+            'qp_ms_median': pct(self.qp_time_s, 50),
+        })
+        return d
+
+
+@dataclass
+class PlanResult:
+    """A plan, the reference it tracks on the same grid, and the statistics."""
+
+    plan: TrackPlan
+    ax_ref: np.ndarray
+    ay_ref: np.ndarray
+    phase: np.ndarray
+    states: np.ndarray
+    stats: PlanStats
+    stops: list[StopEvent]
+
+
+def _ref_window(ax: np.ndarray, ay: np.ndarray, k: int, n: int) -> np.ndarray:
+    """Return the 2 x (n+1) reference from step k, padded with zeros past the end."""
+    out = np.zeros((2, n + 1))
+    m = max(0, min(n + 1, len(ax) - k))
+    out[0, :m] = ax[k:k + m]
+    out[1, :m] = ay[k:k + m]
+    return out
+
+
+def _stop_profile(v0: float, v1: float, a_desired: float, ts: float) -> tuple[np.ndarray, float]:
+    """Return the speeds after each step of a constant-acceleration change ``v0 -> v1``.
+
+    ``t = round(|v1 - v0| / a_desired, 1)`` (a multiple of ``ts``, at least one step), then
+    ``a = (v1 - v0) / t``.
+    """
+    dur = max(ts, round(abs(v1 - v0) / a_desired / ts) * ts)
+    steps = int(round(dur / ts))
+    a = (v1 - v0) / dur
+    v = v0 + a * ts * np.arange(1, steps + 1)
+    v[-1] = v1
+    return v, a
+
+
+class _PathOnPrediction:
+    """The MPC's predicted path, parametrised by arc length."""
+
+    def __init__(self, pred: np.ndarray) -> None:
+        xy = pred[:, [IX, IY]]
+        ds = np.hypot(*np.diff(xy, axis=0).T)
+        keep = np.concatenate([[True], ds > 1e-9])
+        self.pred = pred[keep]
+        self.s = np.concatenate([[0.0], np.cumsum(ds[ds > 1e-9])])
+        self.psi = np.unwrap(self.pred[:, IPSI])
+
+    @property
+    def length(self) -> float:
+        return float(self.s[-1])
+
+    def at(self, s: float) -> np.ndarray:
+        """Return the interpolated predicted state at arc length ``s`` (extrapolated straight)."""
+        p = self.pred
+        if s <= self.s[-1] or len(self.s) < 2:
+            out = np.array([np.interp(s, self.s, p[:, i]) for i in range(NX)])
+            out[IPSI] = np.interp(s, self.s, self.psi)
+            return out
+        out = p[-1].copy()
+        extra = s - self.s[-1]
+        out[IX] += extra * math.cos(self.psi[-1])
+        out[IY] += extra * math.sin(self.psi[-1])
+        out[IPSI] = self.psi[-1]
+        return out
+
+
+def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | None = None,
+                   solver=None, plan_id: str = 'plan') -> PlanResult:
+    """Plan ``ref`` (already preprocessed to ``cfg.mpc.ts_s``) onto the track.
+
+    :param ref: output of :func:`mpc_planner_node.reference.preprocess` (or ``average``).
+    :param cfg: planner configuration.
+    :param progress: called as ``progress(done_steps, total_steps)`` now and then.
+    :param solver: a prebuilt solver from :func:`mpc_planner_node.ocp.make_solver` (reuse
+        between plans); built from ``cfg`` when ``None``.
+    :param plan_id: id written into the plan.
+    :raises mpc_planner_node.reference.ReferenceError: the reference grid differs from ``Ts``.
+    """
+    from mpc_planner_node.ocp import make_solver
+    from mpc_planner_node.reference import ReferenceError
+
+    ts = cfg.mpc.ts_s
+    n = cfg.mpc.horizon
+    if abs(float(ref.t_s[1] - ref.t_s[0]) - ts) > 1e-9:
+        raise ReferenceError(f'plan_reference: the reference step is '
+                             f'{ref.t_s[1] - ref.t_s[0]:g} s, the planner step {ts:g} s; '
+                             'preprocess the reference first')
+    t_wall = time.perf_counter()
+    if solver is None:
+        solver = make_solver(cfg)
+    stats = PlanStats(solver=cfg.solver.method + (
+        f'/{cfg.solver.qp_solver}' if cfg.solver.method == 'rti' else ''),
+        build_time_s=getattr(solver, 'build_time_s', 0.0))
+    b = cfg.bounds
+    wheelbase = cfg.vehicle.wheelbase_m
+    stops = find_stops(ref, cfg.standstill, decel_max_mps2=-b.ax_min_mps2,
+                       accel_max_mps2=b.ax_max_mps2)
+    stats.stops_found = len(stops)
+    total = len(ref.t_s)
+    ax_ref, ay_ref = ref.ax_mps2, ref.ay_mps2
+    states = np.zeros((total, NX))
+    phase = np.zeros(total, dtype=np.int8)
+    pt_ax = np.zeros(total)
+    pt_ay = np.zeros(total)
+    pt_v = np.zeros(total)
+    pt_curv = np.zeros(total)
+    x = np.array(cfg.mpc.x_init, dtype=float)
+    solver.reset(x)
+    k = 0
+    next_stop = 0
+    last_progress = -1
+    while k < total:
+        # skip stops that are already behind us (too close to the start to be inserted)
+        while next_stop < len(stops) and stops[next_stop].t_start_s < k * ts - 1e-9:
+            next_stop += 1
+        t0 = time.perf_counter()
+        st = solver.step(x, _ref_window(ax_ref, ay_ref, k, n))
+        stats.step_time_s.append(time.perf_counter() - t0)
+        stats.lin_time_s.append(st.t_lin_s)
+        stats.qp_time_s.append(st.t_qp_s)
+        stats.mpc_steps += 1
+        stats.retried_steps += int(st.retried)
+        stats.fallback_steps += int(st.fallback)
+        stats.failed_steps += int(not st.ok)
+        if st.retried or not st.ok:
+            what = 'fallback' if st.fallback else 'retried'
+            stats.events.append((round(k * ts, 3), what, st.qp_status))
+        states[k] = x
+        pt_v[k] = x[IVX]
+        pt_ax[k] = x[IAX]
+        pt_ay[k] = x[IVX] ** 2 * x[IDELTA] / wheelbase
+        pt_curv[k] = x[IDELTA] / wheelbase
+        begin_stop = False
+        if next_stop < len(stops):
+            ev = stops[next_stop]
+            v0 = float(x[IVX])
+            t_brake = max(ts, round(v0 / ev.decel_mps2 / ts) * ts)
+            begin_stop = k * ts + t_brake >= ev.t_start_s - 1e-9
+        if begin_stop:
+            k = _insert_stop(k, x, stops[next_stop], solver, cfg, states, phase, pt_v, pt_ax,
+                             pt_ay, pt_curv, total)
+            stats.stops_inserted += 1
+            next_stop += 1
+            if k < total:
+                x = states[k].copy()
+                solver.reset(x)
+        else:
+            u0 = solver.u0
+            x = solver.simulate(x, u0)
+            solver.shift()
+            k += 1
+        if progress is not None and k // 50 != last_progress:
+            last_progress = k // 50
+            progress(min(k, total), total)
+    stats.n_points = total
+    plan = TrackPlan(
+        t_s=np.arange(total) * ts, x_m=states[:, IX], y_m=states[:, IY],
+        psi_rad=states[:, IPSI], v_mps=pt_v, ax_mps2=pt_ax, ay_mps2=pt_ay,
+        curvature_1pm=pt_curv, stop=phase == PHASE_STOP, ts_s=ts, plan_id=plan_id,
+        extras={'phase': phase.astype(float), 'ax_ref': ax_ref.copy(), 'ay_ref': ay_ref.copy(),
+                'vy': states[:, IVY], 'yaw_rate': states[:, IR],
+                'delta': states[:, IDELTA]})
+    stats.violations = check_plan(plan, phase, cfg)
+    stats.wall_time_s = time.perf_counter() - t_wall
+    if progress is not None:
+        progress(total, total)
+    return PlanResult(plan=plan, ax_ref=ax_ref, ay_ref=ay_ref, phase=phase, states=states,
+                      stats=stats, stops=stops)
+
+
+def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfig,
+                 states: np.ndarray, phase: np.ndarray, pt_v: np.ndarray, pt_ax: np.ndarray,
+                 pt_ay: np.ndarray, pt_curv: np.ndarray, total: int) -> int:
+    """Fill the brake / stand / pull-away points after point ``k``; return the resume index."""
+    ts = cfg.mpc.ts_s
+    wheelbase = cfg.vehicle.wheelbase_m
+    path = _PathOnPrediction(solver.predicted_states())
+    v0 = float(x[IVX])
+    v_brake, a_brake = _stop_profile(v0, 0.0, ev.decel_mps2, ts)
+    d_brake = v0 ** 2 / (2 * abs(a_brake))
+    # pull away to v0 if the rest of the predicted path is long enough, else to what fits
+    room = path.length - d_brake
+    v_end = v0
+    if v_end ** 2 / (2 * ev.accel_mps2) > room:
+        v_end = math.sqrt(max(room, 0.0) * 2 * ev.accel_mps2)
+    v_end = min(max(v_end, cfg.bounds.vx_min_mps + cfg.solver.tighten_mps),
+                cfg.bounds.vx_max_mps)
+    v_pull, a_pull = _stop_profile(0.0, v_end, ev.accel_mps2, ts)
+    t_rest_start = (k + len(v_brake)) * ts
+    n_stand = max(0, int(round((ev.t_end_s - t_rest_start) / ts)))
+    s = 0.0
+    v_prev = v0
+    idx = k
+
+    def put(v: float, a: float, ph: int) -> None:
+        nonlocal idx, s, v_prev
+        idx += 1
+        if idx >= total:
+            return
+        s_new = s + v_prev * ts + 0.5 * a * ts * ts if ph != PHASE_STOP else s
+        s = max(s, s_new)
+        v_prev = v
+        p = path.at(s)
+        states[idx] = p
+        states[idx, IVX] = v
+        scale = v / max(float(p[IVX]), 1e-6)
+        states[idx, IVY] = p[IVY] * scale
+        states[idx, IR] = p[IR] * scale
+        states[idx, IAX] = a
+        phase[idx] = ph
+        pt_v[idx] = v
+        pt_ax[idx] = a
+        pt_curv[idx] = p[IDELTA] / wheelbase
+        pt_ay[idx] = v * v * pt_curv[idx]
+
+    for v in v_brake:
+        put(float(v), a_brake, PHASE_BRAKE)
+    for _ in range(n_stand):
+        put(0.0, 0.0, PHASE_STOP)
+    for v in v_pull:
+        put(float(v), a_pull, PHASE_PULL_AWAY)
+    # the state the MPC resumes from: the last pull-away point (still accelerating, a_pull)
+    resume = idx if idx < total else total
+    if resume < total:
+        states[resume, IAX] = min(a_pull, cfg.bounds.ax_max_mps2)
+    return resume
+
+
+def check_plan(plan: TrackPlan, phase: np.ndarray, cfg: PlannerConfig) -> list[str]:
+    """Return the guarantee violations of ``plan`` (empty when it is fine).
+
+    Checked: every point inside the track minus the margin; speed within the bounds while the
+    MPC drives (brake / stand / pull-away points go below the floor by design, and must be
+    within ``[0, vx_max]``); a constant-rate time grid; finite values.
+    """
+    t = cfg.track
+    m = t.margin_m
+    out = []
+    eps = 1e-6
+    arrays = {'t': plan.t_s, 'X': plan.x_m, 'Y': plan.y_m, 'psi': plan.psi_rad,
+              'v': plan.v_mps, 'ax': plan.ax_mps2, 'ay': plan.ay_mps2}
+    for name, arr in arrays.items():
+        if not np.all(np.isfinite(arr)):
+            out.append(f'{name} has non-finite values')
+    for name, arr, lo, hi in (('X', plan.x_m, m, t.length_x_m - m),
+                              ('Y', plan.y_m, m, t.width_y_m - m)):
+        bad = np.flatnonzero((arr < lo - eps) | (arr > hi + eps))
+        if bad.size:
+            i = int(bad[0])
+            out.append(f'{bad.size} point(s) with {name} outside [{lo:g}, {hi:g}] m '
+                       f'(first at t = {plan.t_s[i]:.1f} s: {arr[i]:.3f} m)')
+    b = cfg.bounds
+    driving = phase == PHASE_MPC
+    v = plan.v_mps
+    bad = np.flatnonzero(driving & ((v < b.vx_min_mps - eps) | (v > b.vx_max_mps + eps)))
+    if bad.size:
+        i = int(bad[0])
+        out.append(f'{bad.size} driving point(s) with speed outside [{b.vx_min_mps:g}, '
+                   f'{b.vx_max_mps:g}] m/s (first at t = {plan.t_s[i]:.1f} s: {v[i]:.3f} m/s)')
+    bad = np.flatnonzero(~driving & ((v < -eps) | (v > b.vx_max_mps + eps)))
+    if bad.size:
+        out.append(f'{bad.size} stop-profile point(s) with speed outside [0, {b.vx_max_mps:g}]')
+    dt = np.diff(plan.t_s)
+    if dt.size and np.max(np.abs(dt - plan.ts_s)) > 1e-9:
+        out.append('the time grid is not constant')
+    return out

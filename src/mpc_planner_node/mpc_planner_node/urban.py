@@ -1,0 +1,146 @@
+"""A seeded synthetic urban drive: the reference for tests, benchmarks and the demo.
+
+City driving at up to 50 km/h, built block by block: pull away, cruise along gently curving
+streets, then one event per block -- a stop at a junction or light (braking to standstill,
+waiting, pulling away), a 90-degree turn at a junction (slowing to ~5 m/s), a roundabout
+(right-left-right), or a long bend at cruise speed.  Speed is smoothed to a realistic jerk;
+``ax = dv/dt``, ``ay = v^2 kappa``, ``yaw_rate = v kappa``; a little sensor noise is added so the
+planner's low-pass matters.  The same ``seed`` and ``duration_s`` always give the same drive.
+
+:func:`urban_drive` returns a :class:`UrbanDrive` (50 Hz arrays); :func:`write_csv` writes it in
+the planner's reference CSV format (``t, ax, ay, v, yaw_rate``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from pathlib import Path
+
+import numpy as np
+
+from mpc_planner_node.model import ConfigError
+
+
+@dataclass(frozen=True)
+class UrbanDrive:
+    """A synthetic drive sampled at ``fs_hz``; SI units, REP 103 (ay > 0 turning left)."""
+
+    t_s: np.ndarray
+    ax_mps2: np.ndarray
+    ay_mps2: np.ndarray
+    v_mps: np.ndarray
+    yaw_rate_radps: np.ndarray
+    fs_hz: float
+    seed: int
+    #: (start, end) times of the standstills [s]
+    stops: tuple[tuple[float, float], ...]
+
+
+def _ramp(v0: float, v1: float, a: float, dt: float) -> np.ndarray:
+    n = max(1, int(math.ceil(abs(v1 - v0) / a / dt)))
+    return np.linspace(v0, v1, n + 1)[1:]
+
+
+def urban_drive(duration_s: float = 300.0, seed: int = 1, fs_hz: float = 50.0,
+                noise_mps2: float = 0.05, max_speed_mps: float = 13.9) -> UrbanDrive:
+    """Return a synthetic urban drive of ``duration_s`` seconds.
+
+    :param duration_s: length of the drive [s] (> 10).
+    :param seed: random seed; the drive is a pure function of the arguments.
+    :param fs_hz: sample rate [Hz] (the vehicle bus runs at 50 Hz).
+    :param noise_mps2: standard deviation of the white noise added to ax and ay [m/s^2].
+    :param max_speed_mps: urban speed limit [m/s] (50 km/h = 13.9 m/s).
+    :raises ConfigError: an argument is out of range.
+    """
+    if not duration_s > 10:
+        raise ConfigError(f'duration_s: expected > 10 s, got {duration_s!r}')
+    if not fs_hz >= 10:
+        raise ConfigError(f'fs_hz: expected >= 10 Hz, got {fs_hz!r}')
+    if not 5 <= max_speed_mps <= 20:
+        raise ConfigError(f'max_speed_mps: expected in [5, 20] m/s, got {max_speed_mps!r}')
+    rng = np.random.default_rng(seed)
+    dt = 1.0 / fs_hz
+    n_total = int(round(duration_s * fs_hz)) + 1
+    v_parts: list[np.ndarray] = []
+    k_parts: list[np.ndarray] = []
+    stops: list[tuple[int, int]] = []
+    n = 0
+    v = 0.0
+
+    def add(vs: np.ndarray, ks: np.ndarray | float = 0.0) -> None:
+        nonlocal n, v
+        ks = np.broadcast_to(np.asarray(ks, dtype=float), vs.shape)
+        v_parts.append(vs)
+        k_parts.append(np.array(ks))
+        n += len(vs)
+        v = float(vs[-1])
+
+    def turn(angle: float, v_turn: float, kmax: float) -> None:
+        # curvature bump kmax sin^2(pi t / T) with integral v * kmax * T / 2 = angle
+        big_t = 2 * abs(angle) / (v_turn * kmax)
+        m = max(2, int(round(big_t / dt)))
+        tt = (np.arange(m) + 0.5) / m
+        add(np.full(m, v_turn), math.copysign(kmax, angle) * np.sin(np.pi * tt) ** 2)
+
+    # start from standstill, a few seconds waiting
+    wait = int(rng.uniform(2, 4) * fs_hz)
+    add(np.zeros(wait))
+    stops.append((0, wait))
+    while n < n_total:
+        cruise = rng.uniform(0.6, 1.0) * max_speed_mps
+        add(_ramp(v, cruise, rng.uniform(1.0, 2.0), dt))
+        # cruise with gentle street curvature
+        t_cruise = rng.uniform(6, 20)
+        m = int(t_cruise * fs_hz)
+        tt = np.arange(m) * dt
+        kap = (rng.choice([-1.0, 1.0]) * rng.uniform(0.004, 0.015)
+               * np.sin(2 * np.pi * tt / rng.uniform(10, 25)))
+        add(np.full(m, cruise) + 0.4 * np.sin(2 * np.pi * tt / rng.uniform(5, 12)), kap)
+        event = rng.choice(['stop', 'turn', 'roundabout', 'bend'], p=[0.25, 0.3, 0.25, 0.2])
+        if event == 'stop':
+            add(_ramp(v, 0.0, rng.uniform(1.0, 2.5), dt))
+            m = int(rng.uniform(5, 25) * fs_hz)
+            stops.append((n, n + m))
+            add(np.zeros(m))
+        elif event == 'turn':
+            v_turn = rng.uniform(4.0, 6.0)
+            add(_ramp(v, v_turn, rng.uniform(1.5, 2.5), dt))
+            sign = rng.choice([-1.0, 1.0])
+            turn(sign * math.pi / 2, v_turn, kmax=rng.uniform(0.07, 0.1))
+        elif event == 'roundabout':
+            v_rb = rng.uniform(4.5, 6.0)
+            add(_ramp(v, v_rb, rng.uniform(1.5, 2.5), dt))
+            turn(-0.5, v_rb, 0.06)
+            turn(rng.uniform(1.5, 4.0), v_rb, 0.07)
+            turn(-0.5, v_rb, 0.06)
+        else:
+            turn(rng.choice([-1.0, 1.0]) * rng.uniform(0.8, 1.6), v, rng.uniform(0.015, 0.03))
+    vs = np.concatenate(v_parts)[:n_total]
+    ks = np.concatenate(k_parts)[:n_total]
+    # a 1 s moving average gives realistic jerk; the inside of a standstill stays exactly zero
+    w = int(fs_hz)
+    kernel = np.ones(w) / w
+    vs_s = np.convolve(np.pad(vs, (w // 2, w - 1 - w // 2), mode='edge'), kernel, mode='valid')
+    vs_s = np.maximum(vs_s, 0.0)
+    ks_s = np.convolve(np.pad(ks, (w // 2, w - 1 - w // 2), mode='edge'), kernel, mode='valid')
+    t = np.arange(n_total) * dt
+    ax = np.gradient(vs_s, dt)
+    ay = vs_s ** 2 * ks_s
+    yaw = vs_s * ks_s
+    ax = ax + rng.normal(0, noise_mps2, n_total)
+    ay = ay + rng.normal(0, noise_mps2, n_total)
+    stop_times = tuple((a * dt, min(b, n_total - 1) * dt) for a, b in stops if a < n_total)
+    return UrbanDrive(t_s=t, ax_mps2=ax, ay_mps2=ay, v_mps=vs_s, yaw_rate_radps=yaw,
+                      fs_hz=float(fs_hz), seed=int(seed), stops=stop_times)
+
+
+def write_csv(drive: UrbanDrive, path: str | Path) -> Path:
+    """Write ``drive`` as a reference CSV (``t, ax, ay, v, yaw_rate``; SI) and return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = np.column_stack([drive.t_s, drive.ax_mps2, drive.ay_mps2, drive.v_mps,
+                            drive.yaw_rate_radps])
+    header = f'# synthetic urban drive, seed {drive.seed}, {drive.fs_hz:g} Hz\nt,ax,ay,v,yaw_rate'
+    np.savetxt(path, data, delimiter=',', fmt='%.6f', header=header, comments='')
+    return path
