@@ -151,6 +151,7 @@ class Analysis:
     anova: pd.DataFrame
     ndrt_runs: pd.DataFrame
     ndrt_summary: pd.DataFrame
+    speed_summary: pd.DataFrame = field(default_factory=pd.DataFrame)
     notes: list[str] = field(default_factory=list)
 
 
@@ -268,7 +269,7 @@ def analyse(study: Study, settings: Settings | None = None) -> Analysis:
     return Analysis(settings, study, example, prepared, generated, msdv_runs, table_one,
                     table_mean, event, alignments, spectra, msdv_time, misc_series, misc_runs,
                     misc_mean, misc_pairs, misc_fit, duplicates, tests, anova, ndrt_runs,
-                    ndrt_summary, notes)
+                    ndrt_summary, _speed(prepared, generated), notes)
 
 
 def _problem(run: Run, kind: str, detail: str, consequence: str):
@@ -655,6 +656,20 @@ def _anova(series: pd.DataFrame, study: Study, notes: list[str]) -> pd.DataFrame
         notes.append(f'Repeated-measures ANOVA left out: {e}.')
         return pd.DataFrame(columns=cols)
     return pd.DataFrame(rows, columns=cols)
+
+
+def _speed(prepared: dict[tuple[str, str], Prepared],
+           generated: Prepared | None) -> pd.DataFrame:
+    """Mean speed per run (the paper: 2.9 m/s on the track against 8.8 m/s on the road)."""
+    rows = []
+    for cond in CASES:
+        items = [p for p in prepared.values() if p.condition == cond]
+        if cond == 'generated' and generated is not None:
+            items = [generated]
+        d = stats.describe([float(np.mean(p.speed)) for p in items])
+        rows.append({'condition': cond, 'n': d['n'], 'mean_speed_mps': d['mean'],
+                     'sd_mps': d['sd']})
+    return pd.DataFrame(rows)
 
 
 def _ndrt(study: Study) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -223,6 +223,20 @@ def summary_items(a: Analysis) -> list[str]:
                    f'(95 % CI {fmt(f["a_ci_low"])} to {fmt(f["a_ci_high"])}), adjusted '
                    f'R<sup>2</sup> = {fmt(f["r2_adj"], 2)}, {p_text(f["p"])}, '
                    f'n = {int(f["n"])}.')
+    sp = a.speed_summary
+    if len(sp):
+        parts = [f'{c} {fmt(r["mean_speed_mps"])}'
+                 + (f' &plusmn; {fmt(r["sd_mps"], 2)}' if math.isfinite(r['sd_mps']) else '')
+                 for c, (_, r) in zip(sp.condition, sp.iterrows(), strict=True)
+                 if r['n'] > 0]
+        if parts:
+            out.append('Mean speed [m/s]: ' + ', '.join(parts) + '.')
+    mr = a.misc_runs
+    if len(mr):
+        stops = [f'{c} {int(mr[(mr.condition == c)].reached_stop_level.sum())} of '
+                 f'{int((mr.condition == c).sum())}' for c in ('on-road', 'test-track')]
+        out.append(f'Runs reaching the MISC stop level ({a.settings.misc_stop_level}): '
+                   + ', '.join(stops) + '.')
     for _, r in a.ndrt_summary.iterrows():
         if r['n'] > 0:
             out.append(f'NDRT count {r["condition"]}: mean {fmt(r["mean"])} (SD '

@@ -23,6 +23,7 @@ import subprocess
 import tempfile
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from road2track_report import Error, InputError
@@ -82,12 +83,14 @@ def _runs_table(study: Study, tolerance_s: float) -> pd.DataFrame:
             'ended': r.abort.describe() if r.abort else '',
             'vehicle_rate_hz': round((r.vehicle.t.size - 1) / r.vehicle.duration_s, 1)
             if r.vehicle is not None and r.vehicle.duration_s > 0 else math.nan,
+            'mean_speed_mps': float(np.nanmean(r.vehicle.channels['speed']))
+            if r.vehicle is not None else math.nan,
             'misc_ratings': len(r.ratings), 'ndrt_count': r.ndrt_final,
             'identity_from': r.identity_source, 'file': r.path_text})
     return pd.DataFrame(rows, columns=[
         'participant', 'condition', 'session', 'run_id', 'duration_s', 'planned_duration_s',
-        'complete', 'ended', 'vehicle_rate_hz', 'misc_ratings', 'ndrt_count', 'identity_from',
-        'file'])
+        'complete', 'ended', 'vehicle_rate_hz', 'mean_speed_mps', 'misc_ratings', 'ndrt_count',
+        'identity_from', 'file'])
 
 
 def _problems_table(study: Study) -> pd.DataFrame:
@@ -135,6 +138,7 @@ def summary_of(a: Analysis) -> dict[str, Any]:
         'misc_max_pairs': a.misc_pairs.to_dict(orient='records'),
         'misc_max_duplicates': a.duplicates.to_dict(orient='records'),
         'ndrt': a.ndrt_summary.to_dict(orient='records'),
+        'speed': a.speed_summary.to_dict(orient='records'),
         'alignment': a.alignments.to_dict(orient='records'),
         'problems': [p.as_row() for p in a.study.problems],
         'notes': list(a.notes),
@@ -176,7 +180,7 @@ def build_report(runs: list[str | os.PathLike], output: str | os.PathLike = 'rep
         'misc_max_pairs': a.misc_pairs, 'misc_max_duplicates': a.duplicates,
         'misc_max_fit': pd.DataFrame([a.misc_fit]) if a.misc_fit else pd.DataFrame(),
         'tests': a.tests, 'anova': a.anova, 'ndrt_runs': a.ndrt_runs,
-        'ndrt_summary': a.ndrt_summary,
+        'ndrt_summary': a.ndrt_summary, 'speed_summary': a.speed_summary,
     }
     csv_files = {}
     for name, df in tables.items():
@@ -231,7 +235,8 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
         ('session', 'session', f3),
         ('duration_s', 'duration [s]', f3), ('planned_duration_s', 'planned [s]', f3),
         ('complete', 'complete', R.fmt), ('ended', 'ended early', None),
-        ('vehicle_rate_hz', 'bus rate [Hz]', f3), ('misc_ratings', 'MISC ratings', f3),
+        ('vehicle_rate_hz', 'bus rate [Hz]', f3), ('mean_speed_mps', 'mean speed [m/s]', f3),
+        ('misc_ratings', 'MISC ratings', f3),
         ('ndrt_count', 'NDRT', f3), ('identity_from', 'identity from', None),
         ('file', 'file', None)])
     n_complete = int(tables['runs'].complete.sum()) if len(tables['runs']) else 0

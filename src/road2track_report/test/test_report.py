@@ -273,3 +273,14 @@ def test_command_line_errors(tmp_path, capsys):
     assert 'no .mcap files' in capsys.readouterr().err
     assert main(['report', str(tmp_path), '--total-axes', 'x,w']) == 2
     assert 'total_axes' in capsys.readouterr().err
+
+
+def test_runs_table_speeds_show_the_slower_track(study, report):
+    runs = pd.read_csv(report.csv_files['runs']).set_index(['participant', 'condition'])
+    for pid in _complete(study):
+        ratio = runs.loc[(pid, 'test-track'), 'mean_speed_mps'] / \
+            runs.loc[(pid, 'on-road'), 'mean_speed_mps']
+        assert ratio == pytest.approx(SPEC.track_speed_ratio, rel=0.1), pid
+    assert not runs.loc[('P92', 'test-track'), 'complete']
+    speed = report.analysis.speed_summary.set_index('condition')
+    assert speed.loc['generated', 'n'] == 1
