@@ -323,10 +323,9 @@ class BridgeCore:
             self.on_event(ERROR, f'CAN bus {self.settings.bus.describe()}: {text}')
 
     def _handle(self, msg: can.Message, now: float) -> None:
-        if self.on_frame is not None:
-            self.on_frame(msg, True)
         out = self.decoder.feed(msg.arbitration_id, msg.data, msg.timestamp,
                                 is_error_frame=msg.is_error_frame, rx_time=now)
+        # the state first: it is what the latency target is about; the raw frame after it
         if isinstance(out, DecodedState):
             with self._lock:
                 self._state = out
@@ -334,6 +333,8 @@ class BridgeCore:
             self.on_state(out)
         elif isinstance(out, KeypadEvent):
             self.on_keypad(out)
+        if self.on_frame is not None:
+            self.on_frame(msg, True)
 
     def _supervise(self, now: float) -> None:
         for name in self.decoder.check_timeouts(now):

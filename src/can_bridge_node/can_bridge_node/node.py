@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -255,6 +256,9 @@ class CanBridgeNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the node (``ros2 run can_bridge_node can_bridge_node``)."""
+    # The bus thread must get the GIL within well under a millisecond when a frame arrives
+    # (frame-to-topic p99 < 5 ms); CPython's default switch interval is 5 ms.
+    sys.setswitchinterval(0.0005)
     return run_node(CanBridgeNode, args)
 
 
