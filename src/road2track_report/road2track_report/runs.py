@@ -480,8 +480,13 @@ def _run_start(raw: _Raw) -> float | None:
     return None
 
 
-def load_run(path: Path, problems: list[RunProblem]) -> Run | None:
-    """Load one file; append what is wrong with it to ``problems``; None if unusable."""
+def load_run(path: Path, problems: list[RunProblem],
+             plans: list[PlanSeries] | None = None) -> Run | None:
+    """Load one file; append what is wrong with it to ``problems``; None if unusable.
+
+    A plan file among the runs (a ``road2track.plan`` record or a ``plan`` topic, and no
+    session) is appended to ``plans`` instead.
+    """
     try:
         raw = _read_file(path)
     except OSError as e:
@@ -492,6 +497,14 @@ def load_run(path: Path, problems: list[RunProblem]) -> Run | None:
                                    f'not a readable MCAP file ({raw.error})', 'not used'))
         return None
     ident = _session_from(raw)
+    if ident is None and raw.messages.get('plan') and plans is not None and (
+            'road2track.plan' in raw.metadata or not raw.messages.get('vehicle/state')):
+        try:
+            plans.append(plan_from_message(raw.messages['plan'][-1][0], str(path)))
+            return None
+        except InputError as e:
+            problems.append(RunProblem(str(path), None, None, 'plan', str(e), 'not used'))
+            return None
     if ident is None:
         problems.append(RunProblem(
             str(path), None, None, 'no-metadata',
@@ -619,7 +632,8 @@ def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | N
     """
     files = find_mcap_files(paths)
     problems: list[RunProblem] = []
-    loaded = [r for r in (load_run(p, problems) for p in files) if r is not None]
+    found_plans: list[PlanSeries] = []
+    loaded = [r for r in (load_run(p, problems, found_plans) for p in files) if r is not None]
     # Split recordings: same run id in several files.
     by_id: dict[tuple[str, str, str], list[Run]] = defaultdict(list)
     for r in loaded:
@@ -649,7 +663,7 @@ def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | N
                 f'not used; the longest run {group[0].run_id} is used'))
     for r in runs:
         _check_run(r, problems, max_gap_s, partial_tolerance_s)
-    plan = _choose_plan(plan_path, runs, problems)
+    plan = _choose_plan(plan_path, runs, problems, found_plans)
     order = ('on-road', 'test-track', 'generated')
     runs.sort(key=lambda r: (natural_key(r.participant_id), order.index(r.condition)))
     if not runs and plan is None:
@@ -717,25 +731,29 @@ def is_complete(r: Run, tolerance_s: float = 5.0) -> bool:
 
 
 def _choose_plan(plan_path: str | os.PathLike | None, runs: list[Run],
-                 problems: list[RunProblem]) -> PlanSeries | None:
-    if plan_path is not None:
-        plan = load_plan_file(plan_path)
-        for r in runs:
-            if r.plan is not None and r.plan.sha256 and plan.sha256 and \
-                    r.plan.sha256 != plan.sha256:
-                problems.append(RunProblem(
-                    r.path_text, r.participant_id, r.condition, 'plan',
-                    f'recorded plan {r.plan.plan_id} ({r.plan.sha256[:12]}) differs from '
-                    f'--plan {plan.plan_id} ({plan.sha256[:12]})',
-                    'the run is used; the generated case is the --plan file'))
-        return plan
+                 problems: list[RunProblem], found: list[PlanSeries]) -> PlanSeries | None:
+    """The generated case: ``--plan``, else a plan file among the runs, else a recorded plan."""
     recorded = [r.plan for r in runs if r.condition == 'test-track' and r.plan is not None]
-    if recorded:
-        shas = {p.sha256 for p in recorded}
-        if len(shas) > 1:
+    if plan_path is not None:
+        plan, origin = load_plan_file(plan_path), '--plan'
+    elif found:
+        plan, origin = found[0], 'the plan file'
+    elif recorded:
+        plan, origin = recorded[0], 'the recorded plan'
+    else:
+        return None
+    for other in found:
+        if other is not plan and other.sha256 != plan.sha256:
             problems.append(RunProblem(
-                '', None, 'test-track', 'plan',
-                f'the test-track runs recorded {len(shas)} different plans',
-                f'the generated case is the plan of {recorded[0].source}'))
-        return recorded[0]
-    return None
+                other.source, None, None, 'plan',
+                f'plan file {other.plan_id} ({other.sha256[:12]}) among the runs differs from '
+                f'{origin} {plan.plan_id} ({plan.sha256[:12]})',
+                f'not used; the generated case is {plan.source}'))
+    for r in runs:
+        if r.plan is not None and r.plan is not plan and r.plan.sha256 != plan.sha256:
+            problems.append(RunProblem(
+                r.path_text, r.participant_id, r.condition, 'plan',
+                f'recorded plan {r.plan.plan_id} ({r.plan.sha256[:12]}) differs from '
+                f'{origin} {plan.plan_id} ({plan.sha256[:12]})',
+                f'the run is used; the generated case is {plan.source}'))
+    return plan

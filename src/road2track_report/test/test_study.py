@@ -37,3 +37,18 @@ def test_study_is_reproducible_and_readable(tmp_path):
     assert run.abort is not None and run.abort.source == 0
     assert run.vehicle.duration_s < spec.duration_s
     assert a.misc_max[('P02', 'on-road')] == 6 and a.misc_max[('P01', 'on-road')] == 2
+
+
+def test_a_plan_file_among_the_runs_is_the_generated_case(tmp_path):
+    spec = StudySpec(participants=2, duration_s=150.0, vehicle_rate_hz=10.0, seed=8)
+    truth = generate_study(tmp_path / 's', spec)
+    study = collect([tmp_path / 's'])  # the folder holds plan.mcap next to runs/
+    assert study.plan is not None and study.plan.source == str(truth.plan_path)
+    assert not [p for p in study.problems if p.kind in ('no-metadata', 'plan')]
+    # Another plan in the folder (a different seed) is listed, not silently mixed in.
+    other = generate_study(tmp_path / 'o', StudySpec(participants=2, duration_s=150.0,
+                                                     vehicle_rate_hz=10.0, seed=9))
+    (tmp_path / 's' / 'old_plan.mcap').write_bytes(other.plan_path.read_bytes())
+    study = collect([tmp_path / 's'], plan_path=truth.plan_path)
+    listed = [p for p in study.problems if p.kind == 'plan']
+    assert len(listed) == 1 and 'old_plan.mcap' in listed[0].path
