@@ -236,6 +236,7 @@ class MiscLoggerNode(Node):
         log = self.get_logger()
         t = ev.run_time_s if ev.run_time_s is not None else 0.0
         if ev.kind == 'start':
+            self._session_msg.state = 'running'
             self._publish(self._pub_session, self._session_msg)
             log.info(ev.text)
         elif ev.kind == 'prompt':
@@ -249,7 +250,7 @@ class MiscLoggerNode(Node):
             msg = MiscRating(value=ev.value,
                              source=_ROLE_TO_SOURCE.get(ev.role, MiscRating.SOURCE_SELF_REPORT),
                              run_time_s=t, minute_index=max(0, ev.minute or 0),
-                             session=self._session_msg)
+                             channel=ev.channel or '', session=self._session_msg)
             self._header(msg, ev.channel or '')
             self._publish(self._pub_rating, msg)
             log.info(f'{ev.text} at {t:.1f} s')
@@ -269,6 +270,10 @@ class MiscLoggerNode(Node):
             log.warning(f'run ended by an abort from {ev.source}: {ev.text}')
         elif ev.kind == 'end':
             s = ev.summary
+            # The latched session now says how the run ended (recorded, relayed, reported).
+            self._session_msg.state = s.outcome
+            self._session_msg.end_reason = s.end_reason
+            self._publish(self._pub_session, self._session_msg)
             log.info(f'{ev.text}: MISC_max {s.misc_max}, time to MISC_max '
                      f'{s.time_to_misc_max_s} s, NDRT {s.ndrt_count}; files '
                      f'{", ".join(str(p) for p in self._recorder.paths.values())}')

@@ -85,6 +85,7 @@ def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
         r = ratings[0]
         assert (r.value, r.source, r.minute_index) == (3, MiscRating.SOURCE_PROMPT, 0)
         assert r.header.frame_id == 'service' and r.session.condition == 'test-track'
+        assert r.channel == 'service' and r.session.state == 'running'
 
         bad = call(11)
         assert not bad.accepted and 'expected an integer 0-10' in bad.message
@@ -102,6 +103,10 @@ def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
         assert aborts[0].source == Abort.SOURCE_MISC and '6' in aborts[0].reason
         assert aborts[0].session.run_id == 'ros-test'
         assert [x.value for x in ratings] == [3, 4, 6]
+        assert ratings[1].channel == 'keypad'
+        # the latched session says how the run ended
+        assert _spin_until(node, lambda: sessions[-1].state == 'terminated')
+        assert sessions[-1].end_reason == 'misc_stop_level'
         late = call(2)
         assert not late.accepted and 'ended' in late.message
     finally:

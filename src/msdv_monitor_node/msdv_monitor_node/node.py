@@ -173,6 +173,10 @@ class MsdvMonitorNode(Node):
         msg.samples = st.accepted
         msg.rejected_samples = st.rejected + self._refused_after_error
         msg.restarts = st.restarts
+        msg.valid = not self._rate_error
+        msg.status = self._rate_error
+        vi = res.vomiting_incidence_pct
+        msg.vomiting_incidence_pct = float('nan') if vi is None else float(vi)
         return msg
 
     def _publish_state(self) -> None:

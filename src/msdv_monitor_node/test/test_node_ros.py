@@ -158,6 +158,10 @@ def test_wrong_input_rate_is_an_error_in_diagnostics(ros):
         assert spin_until(ros, lambda: any(d.level == DiagnosticStatus.ERROR for d in diags))
         err = [d for d in diags if d.level == DiagnosticStatus.ERROR][-1]
         assert 'sample-rate mismatch' in err.message and '25 Hz' in err.message
+        n = len(states)
+        assert spin_until(ros, lambda: len(states) > n)
+        assert not states[-1].valid and 'sample-rate mismatch' in states[-1].status
+        assert states[0].valid and states[0].status == ''
     finally:
         stop(proc)
 

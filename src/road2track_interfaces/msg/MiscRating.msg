@@ -9,4 +9,5 @@ uint8 value                 # 0-10
 uint8 source
 float64 run_time_s          # time since the run started [s]
 uint32 minute_index         # minute of the run the rating belongs to (0 = start)
+string channel              # where it was entered: keyboard, keypad, service
 SessionInfo session
