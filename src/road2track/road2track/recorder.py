@@ -499,14 +499,16 @@ class McapRecorder:
         per_topic: dict[str, int] = {}
         cids = self._writer_cids
         try:
-            while taken < budget and q:
-                topic, data, log_ns, pub_ns = q[0]
-                if w is None:
+            if w is None:  # not writing (full disk): count what cannot be written
+                while taken < budget and q:
                     q.popleft()
                     taken += 1
-                    with self._lock:
-                        self._stats.dropped_write_error += 1
-                    continue
+                with self._lock:
+                    self._stats.dropped_write_error += taken
+                return taken
+            write, popleft, get = w.write_channel, q.popleft, per_topic.get
+            while taken < budget and q:
+                topic, data, log_ns, pub_ns = q[0]
                 cid = cids.get(topic)
                 if cid is None:
                     with self._lock:
@@ -514,10 +516,10 @@ class McapRecorder:
                     if not type_name:
                         raise ConfigError(f'topic {topic}: message queued before add_topic()')
                     cid = cids[topic] = w.channel(topic, type_name, qos)
-                w.write_channel(cid, data, log_ns, pub_ns)
-                q.popleft()
+                write(cid, data, log_ns, pub_ns)
+                popleft()
                 taken += 1
-                per_topic[topic] = per_topic.get(topic, 0) + 1
+                per_topic[topic] = get(topic, 0) + 1
         except OSError as e:
             with self._lock:  # this batch was in the chunk that could not be written
                 self._stats.dropped_write_error += sum(per_topic.values())

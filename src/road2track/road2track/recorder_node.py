@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from functools import partial
 import importlib
+import sys
 import time
 from typing import Any
 
@@ -77,8 +78,14 @@ PARAMS = [
           read_only=True, min_value=0.0, max_value=3600.0),
 ]
 
-#: Drain at most this many further messages per callback (keeps other callbacks served).
+#: Take at most this many messages of one topic in a row (keeps the other topics served).
 DRAIN_MAX = 5000
+#: The taker thread sleeps this long when no topic had a message [s].
+POLL_S = 0.001
+
+
+def _never_called(msg: Any) -> None:
+    """Stand-in callback: the recorder's subscriptions are taken by :class:`_Taker`."""
 
 
 def _message_class(type_name: str) -> type:
@@ -117,6 +124,66 @@ def _parameter_value(value: Any) -> Any:
     return list(v) if t >= 5 else v
 
 
+class _Taker:
+    """Take raw messages from the recorder's subscriptions in one thread, in batches.
+
+    An rclpy executor costs far more per wake-up than taking a message does, and at 20 kHz it
+    wakes up for nearly every message. The subscriptions therefore live on a helper node that
+    no executor spins; this thread takes whatever has arrived on every topic, then sleeps
+    :data:`POLL_S` when there was nothing.
+
+    :param put: ``put(topic, cdr_bytes, log_time_ns, publish_time_ns)``.
+    :param on_special: topics whose bytes are also handed to a callback (the session).
+    """
+
+    def __init__(self, put: Any, on_special: dict[str, Any]) -> None:
+        import threading
+
+        self._put = put
+        self._special = on_special
+        self._subs: tuple[tuple[str, Any], ...] = ()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='recorder-taker', daemon=True)
+        self._thread.start()
+
+    def add(self, topic: str, sub: Any) -> None:
+        """Start taking from ``sub`` (copy-on-write: the thread never sees a half update)."""
+        self._subs = (*self._subs, (topic, sub))
+
+    def _run(self) -> None:
+        put, now_ns = self._put, time.time_ns
+        while not self._stop.is_set():
+            got = 0
+            for topic, sub in self._subs:
+                special = self._special.get(topic)
+                handle, msg_type = sub.handle, sub.msg_type
+                n = 0
+                try:
+                    with handle:
+                        take = handle.take_message
+                        while n < DRAIN_MAX:
+                            msg = take(msg_type, True)
+                            if msg is None:
+                                break
+                            put(topic, msg[0], now_ns(), msg[1].get('source_timestamp'))
+                            n += 1
+                            if special is not None:
+                                special(msg[0])
+                except Exception:  # noqa: BLE001 - a destroyed subscription at shutdown
+                    if self._stop.is_set():
+                        return
+                    raise
+                got += n
+            if not got:
+                self._stop.wait(POLL_S)
+
+    def close(self) -> None:
+        """Stop taking; safe twice."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(5.0)
+
+
 class RecorderNode(Node):
     """Subscribe to the graph's topics and hand their CDR bytes to :class:`McapRecorder`."""
 
@@ -124,7 +191,9 @@ class RecorderNode(Node):
                  node_name: str = 'recorder') -> None:
         super().__init__(node_name, parameter_overrides=[
             Parameter(k, value=v) for k, v in (overrides or {}).items()])
-        self._params = {p.name: p for p in PARAMS}
+        # The writer thread must not keep the subscriptions waiting for the GIL for the
+        # default 5 ms (a 20 kHz stream with a 200-deep queue has 10 ms of slack).
+        sys.setswitchinterval(min(sys.getswitchinterval(), 0.001))
         v = declare_all(self, PARAMS)
         self._values = v
         self._include = [t for t in v['topics'] if t]
@@ -168,10 +237,16 @@ class RecorderNode(Node):
         }
         self._rec = core.McapRecorder(settings, metadata=metadata, on_event=self._on_event)
         self._subs: dict[str, Any] = {}
+        self._raw_node = Node(f'{node_name}_subscriptions', context=self.context,
+                              namespace=self.get_namespace(), enable_rosout=False,
+                              start_parameter_services=False)
         self._skipped: set[str] = set()
         self._session_topic = self.resolve_topic_name(names.SESSION)
         self._collect = bool(v['parameters.collect'])
-        self._asked: set[str] = {self.get_fully_qualified_name()}
+        self._asked: set[str] = {self.get_fully_qualified_name(),
+                                 self._raw_node.get_fully_qualified_name()}
+        self._ask_rounds: dict[str, int] = {}
+        self._taker = _Taker(self._rec.put, {self._session_topic: self._on_session})
         self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
         self._last_stats = self._rec.stats()
         self._last_stats_t = time.monotonic()
@@ -227,33 +302,15 @@ class RecorderNode(Node):
                         else DurabilityPolicy.VOLATILE))
         self._rec.add_topic(topic, type_name,
                             mcap_io.qos_profiles_yaml(_qos_dict(p) for p in offered))
-        sub = self.create_subscription(msg_type, topic, partial(self._on_raw, topic), profile,
-                                       raw=True)
+        sub = self._raw_node.create_subscription(msg_type, topic, _never_called, profile,
+                                                 raw=True)
         self._subs[topic] = sub
+        self._taker.add(topic, sub)
         self.get_logger().info(
             f'recording {topic} [{type_name}] ({"reliable" if reliable else "best effort"}'
             f'{", transient local" if latched else ""})')
 
     # --- messages ------------------------------------------------------------------------
-
-    def _on_raw(self, topic: str, data: bytes, info: Any) -> None:
-        put = self._rec.put
-        put(topic, data, time.time_ns(), info.get('source_timestamp'))
-        if topic == self._session_topic:
-            self._on_session(data)
-        sub = self._subs.get(topic)
-        if sub is None:
-            return
-        # The executor hands over one message per wake-up; take what else has arrived now.
-        handle, msg_type = sub.handle, sub.msg_type
-        for _ in range(DRAIN_MAX):
-            with handle:
-                got = handle.take_message(msg_type, True)
-            if got is None:
-                break
-            put(topic, got[0], time.time_ns(), got[1].get('source_timestamp'))
-            if topic == self._session_topic:
-                self._on_session(got[0])
 
     def _on_session(self, data: bytes) -> None:
         try:
@@ -295,8 +352,10 @@ class RecorderNode(Node):
             list_client = self.create_client(ListParameters, f'{fqn}/list_parameters')
             get_client = self.create_client(GetParameters, f'{fqn}/get_parameters')
             if not list_client.service_is_ready():
-                # ask again on a later round, when the node's services are up
-                self._asked.discard(fqn)
+                # ask again on a later round, when the node's services are up (10 rounds)
+                rounds = self._ask_rounds[fqn] = self._ask_rounds.get(fqn, 0) + 1
+                if rounds < 10:
+                    self._asked.discard(fqn)
                 self.destroy_client(list_client)
                 self.destroy_client(get_client)
                 continue
@@ -389,6 +448,10 @@ class RecorderNode(Node):
         for timer in (self._discovery_timer, self._diag_timer, self._status_timer):
             if timer is not None:
                 timer.cancel()
+        self._taker.close()
+        if self._raw_node is not None:
+            self._raw_node.destroy_node()
+            self._raw_node = None
         s = self._rec.close()
         if s.dropped:
             self._on_event('error', f'{s.dropped} of {s.received} messages were not written '

@@ -1,0 +1,120 @@
+"""``road2track plan``: turn on-road drives into a track plan, with a fidelity report."""
+
+import argparse
+import sys
+
+NAME = 'plan'
+HELP = ('plan on-road reference drive(s) (CSV t,ax,ay[,v,yaw_rate] or suite MCAP) onto the '
+        'test track with the paper\'s MPC; writes the plan, a report and a figure')
+
+EXIT_OK, EXIT_VIOLATIONS, EXIT_INPUT = 0, 1, 2
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the command's options."""
+    parser.add_argument('references', nargs='*', metavar='REFERENCE',
+                        help='reference drive(s): CSV with columns t, ax, ay[, v, yaw_rate] '
+                             '(SI) or an MCAP recorded by the suite (topic vehicle/state); '
+                             'several are aligned and averaged')
+    parser.add_argument('-o', '--output', metavar='PLAN.mcap',
+                        help='plan file to write (MCAP, topic "plan")')
+    parser.add_argument('--csv', metavar='PLAN.csv', help='also write the plan as CSV')
+    parser.add_argument('--config', metavar='FILE',
+                        help='planner YAML (vehicle, track, weights, bounds, mpc, standstill, '
+                             'solver); default: the paper\'s values')
+    parser.add_argument('--report', metavar='REPORT.json', help='write the report as JSON')
+    parser.add_argument('--figure', metavar='FIG.png',
+                        help='figure to write (default: next to the plan, .png)')
+    parser.add_argument('--no-figure', action='store_true', help='do not draw the figure')
+    parser.add_argument('--align', choices=('xcorr', 'time'), default='xcorr',
+                        help='how several references are aligned before averaging '
+                             '(default: cross-correlation of ay)')
+    parser.add_argument('--solver', choices=('rti', 'ipopt'),
+                        help='override solver.method of the config')
+    parser.add_argument('--plan-id', help='plan id (default: first reference name + UTC time)')
+    parser.add_argument('--duration', type=float, metavar='S',
+                        help='plan only the first S seconds of the reference')
+    parser.add_argument('--allow-violations', action='store_true',
+                        help='write the plan even if a point breaks a guarantee (track margin, '
+                             'speed bounds); exit status stays 1')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.add_argument('--make-urban-reference', metavar='CSV',
+                        help='instead of planning: write the seeded synthetic urban drive as '
+                             'a reference CSV (see --urban-duration, --urban-seed)')
+    parser.add_argument('--urban-duration', type=float, default=300.0, metavar='S',
+                        help='length of the synthetic drive [s] (default 300)')
+    parser.add_argument('--urban-seed', type=int, default=1, help='seed of the synthetic drive')
+
+
+def _progress_bar(quiet: bool):
+    if quiet:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=1, unit='step', desc='planning', file=sys.stderr, dynamic_ncols=True,
+               bar_format='{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} '
+                          '[{elapsed}<{remaining} remaining, {rate_fmt}]')
+
+    def update(done: int, total: int) -> None:
+        if bar.total != total:
+            bar.reset(total=total)  # restarts the clock: solver build time is not counted
+        bar.update(done - bar.n)
+
+    return update, bar.close
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; 0 ok, 1 guarantee violations, 2 bad input or configuration."""
+    from pathlib import Path
+
+    from mpc_planner_node.model import Error as PlannerError
+
+    if args.make_urban_reference:
+        from mpc_planner_node.urban import urban_drive, write_csv
+
+        try:
+            d = urban_drive(args.urban_duration, seed=args.urban_seed)
+        except PlannerError as e:
+            print(f'road2track plan: {e}', file=sys.stderr)
+            return EXIT_INPUT
+        path = write_csv(d, args.make_urban_reference)
+        print(f'wrote {path} ({args.urban_duration:g} s, seed {args.urban_seed}, '
+              f'{len(d.stops)} standstills)')
+        return EXIT_OK
+    if not args.references or not args.output:
+        print('road2track plan: expected REFERENCE... and -o PLAN.mcap', file=sys.stderr)
+        return EXIT_INPUT
+    import dataclasses
+
+    from mpc_planner_node.config import load_config
+    from mpc_planner_node.fidelity import format_report
+    from mpc_planner_node.pipeline import plan_files, write_outputs
+
+    try:
+        cfg = load_config(args.config)
+        if args.solver:
+            cfg = dataclasses.replace(
+                cfg, solver=dataclasses.replace(cfg.solver, method=args.solver))
+        update, close = _progress_bar(args.quiet)
+        try:
+            out = plan_files(args.references, cfg=cfg, align=args.align, plan_id=args.plan_id,
+                             progress=update, max_duration_s=args.duration)
+        finally:
+            close()
+    except (PlannerError, OSError, ValueError) as e:
+        print(f'road2track plan: {e}', file=sys.stderr)
+        return EXIT_INPUT
+    print(format_report(out.report))
+    violations = out.report['violations']
+    if violations and not args.allow_violations:
+        print('road2track plan: the plan breaks a guarantee; not written (use '
+              '--allow-violations to write it anyway for inspection)', file=sys.stderr)
+        if args.report:
+            Path(args.report).write_text(__import__('json').dumps(out.report, indent=2))
+        return EXIT_VIOLATIONS
+    figure = None if args.no_figure else (args.figure or Path(args.output).with_suffix('.png'))
+    written = write_outputs(out, args.output, csv_path=args.csv, report_path=args.report,
+                            figure_path=figure)
+    for p in written:
+        print(f'wrote {p}')
+    return EXIT_VIOLATIONS if violations else EXIT_OK
