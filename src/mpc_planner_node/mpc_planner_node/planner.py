@@ -189,6 +189,8 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     pt_curv = np.zeros(total)
     x = np.array(cfg.mpc.x_init, dtype=float)
     solver.reset(x)
+    if progress is not None:
+        progress(0, total)
     k = 0
     next_stop = 0
     last_progress = -1
