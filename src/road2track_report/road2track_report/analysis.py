@@ -535,7 +535,15 @@ def _misc(study: Study, settings: Settings, notes: list[str]) -> tuple[pd.DataFr
         windows = [w for _, _, w in run.prompts if math.isfinite(w) and
                    0 < w < settings.misc_period_s]
         window = windows[0] if windows else settings.misc_window_s
-        config = msc.SeriesConfig(period_s=settings.misc_period_s, window_s=window,
+        period = settings.misc_period_s
+        starts = sorted({t for t, _, _ in run.prompts})
+        if len(starts) >= 3:
+            seen = float(np.median(np.diff(starts)))
+            if abs(seen - period) > 0.5 and seen > window:
+                notes.append(f'{run.label}: prompts every {seen:.1f} s (not '
+                             f'{period:g} s); its MISC series uses {seen:.1f} s minutes.')
+                period = seen
+        config = msc.SeriesConfig(period_s=period, window_s=window,
                                   planned_duration_s=planned,
                                   stop_level=settings.misc_stop_level)
         prompt_times = _prompt_times(run)

@@ -17,11 +17,17 @@ def _stamp(t):
     return {'sec': sec, 'nanosec': int(round((t - sec) * 1e9)) % 1_000_000_000}
 
 
-def _write(path, pid, cond, ratings=(), duration=150.0, rate=10.0):
+def _write(path, pid, cond, ratings=(), duration=150.0, rate=10.0, prompt_every=None,
+           planned=None):
     session = {'participant_id': pid, 'condition': cond, 'session_number': 1,
-               'planned_duration_s': duration, 'run_id': f'{pid}-{cond}'}
+               'planned_duration_s': planned or duration, 'run_id': f'{pid}-{cond}'}
     meta = {'road2track.session': {k: str(v) for k, v in session.items()}}
     with Writer(path, metadata=meta) as w:
+        for k, t_p in enumerate(np.arange(0.0, duration + 1e-9, prompt_every or 1e9)):
+            w.write('/misc/prompt', 'road2track_interfaces/msg/MiscPrompt',
+                    {'header': {'stamp': _stamp(T0 + t_p), 'frame_id': ''}, 'minute_index': k,
+                     'run_time_s': float(t_p), 'window_s': 10.0, 'session': session},
+                    int((T0 + t_p) * 1e9))
         for t_r, value in ratings:
             w.write('/misc/rating', 'road2track_interfaces/msg/MiscRating',
                     {'header': {'stamp': _stamp(T0 + max(t_r, 0.0)), 'frame_id': ''},
@@ -90,3 +96,29 @@ def test_example_participant_must_exist(small):
     one = a.table_one.set_index('axis')
     two = b.table_one.set_index('axis')
     assert two.loc['total', 'on-road'] < one.loc['total', 'on-road']
+
+
+def test_the_prompt_period_is_taken_from_the_recorded_prompts(tmp_path):
+    path = _write(tmp_path / 'r.mcap', 'P1', 'on-road', prompt_every=30.0,
+                  ratings=((2.0, 0), (32.0, 1), (62.0, 2), (92.0, 3), (122.0, 4)))
+    a = analyse(collect([path]))
+    series = a.misc_series.sort_values('minute')
+    assert list(series.misc[:5]) == [0, 1, 2, 3, 4]  # one value per 30 s prompt
+    assert list(series.source[:5]) == ['prompt'] * 5
+    assert any('prompts every 30.0 s' in n for n in a.notes)
+
+
+def test_very_short_runs_do_not_break_the_report(small, tmp_path):
+    from road2track_report.report import build_report
+
+    tiny = _write(tmp_path / 'in' / 'tiny.mcap', 'P9', 'test-track', duration=0.3,
+                  planned=150.0)
+    one = _write(tmp_path / 'in' / 'one.mcap', 'P9', 'on-road', duration=2.0, planned=150.0)
+    res = build_report([small.folder / 'runs', tiny, one], tmp_path / 'r.html',
+                       plan=small.plan_path)
+    kinds = {(p.participant_id, p.kind) for p in res.analysis.study.problems}
+    assert ('P9', 'partial') in kinds
+    signal = [p for p in res.analysis.study.problems if p.kind == 'signal']
+    assert signal and all(p.participant_id == 'P9' for p in signal)
+    assert res.html_path.is_file()
+    assert res.analysis.example in small.participants
