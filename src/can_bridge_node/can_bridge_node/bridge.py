@@ -94,6 +94,8 @@ class BridgeSettings:
     :param bus_silence_s: no frame at all for this long is reported as a silent bus [s].
     :param reconnect_min_s: first reconnect delay [s] (doubles up to ``reconnect_max_s``).
     :param reconnect_max_s: largest reconnect delay [s].
+    :param pose_tolerance_m: a reported vehicle position this far outside the track bounds
+        latches a safety stop [m] (only where the bus reports a pose).
     """
 
     bus: BusSettings = field(default_factory=BusSettings)
@@ -108,11 +110,13 @@ class BridgeSettings:
     bus_silence_s: float = 0.25
     reconnect_min_s: float = 0.1
     reconnect_max_s: float = 2.0
+    pose_tolerance_m: float = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'expected_sha256',
                            normalize_sha256(self.expected_sha256, 'plan.expected_sha256'))
-        for k in ('target_timeout_s', 'bus_silence_s', 'reconnect_min_s', 'reconnect_max_s'):
+        for k in ('target_timeout_s', 'bus_silence_s', 'reconnect_min_s', 'reconnect_max_s',
+                  'pose_tolerance_m'):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f'{k}: expected a number > 0 s, got {v!r}')
@@ -348,6 +352,17 @@ class BridgeCore:
         with self._lock:
             if self._was_engaged and self.stop_reason == 'none' and not self._vehicle_ok():
                 self._latch('bus_lost', self._bus_problem())
+            st = self._state
+            if self._was_engaged and self.stop_reason == 'none' and st is not None and \
+                    st.has_pose and now - self._state_time < 0.5:
+                lim = self.settings.safety
+                tol = self.settings.pose_tolerance_m
+                x, y = st.values['x_m'], st.values['y_m']
+                if not (lim.x_min_m - tol <= x <= lim.x_max_m + tol
+                        and lim.y_min_m - tol <= y <= lim.y_max_m + tol):
+                    self.counts['safety_violations'] += 1
+                    self._latch('safety_limit', f'vehicle at ({x:.2f}, {y:.2f}) m is more than '
+                                                f'{tol:g} m outside the track bounds')
 
     def _vehicle_ok(self) -> bool:
         return self.connected and self.mapping.trigger not in self.decoder.timed_out() and \

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import math
 import time
 
+from can_bridge_node.codec import suite_codec
 from can_bridge_node.errors import FrameError
 from can_bridge_node.mapping import EXTRA_FIELDS, FIELDS, POSE, VehicleMapping
 
@@ -96,9 +97,12 @@ class BusDecoder:
     """Stateful decoder of one vehicle bus (see the module docstring).
 
     :param mapping: the loaded YAML mapping (codec, trigger, timing, fields).
+    :param suite_keypad: when the mapping has no keypad section, decode the suite's keypad
+        frame (``R2T_Keypad`` of road2track.dbc) anyway, unless the mapping's DBC uses its id
+        (so a production DBC such as VW MQB still gets the experimenter's keypad).
     """
 
-    def __init__(self, mapping: VehicleMapping) -> None:
+    def __init__(self, mapping: VehicleMapping, suite_keypad: bool = True) -> None:
         self.mapping = mapping
         self.codec = mapping.codec
         self.counts: Counter[str] = Counter({k: 0 for k in COUNT_KEYS})
@@ -109,8 +113,17 @@ class BusDecoder:
                                      for n in mapping.messages}
         self._keypad_id = None
         self._keypad_counter: int | None = None
+        self._keypad_codec = mapping.codec
+        self._keypad_signal = ''
         if mapping.keypad is not None:
             self._keypad_id = mapping.codec.message(mapping.keypad.message).frame_id
+            self._keypad_signal = mapping.keypad.signal
+        elif suite_keypad:
+            suite = suite_codec()
+            kid = suite.message('R2T_Keypad').frame_id
+            if not mapping.codec.has(kid):
+                self._keypad_id, self._keypad_codec = kid, suite
+                self._keypad_signal = 'MiscValue'
         self._sequence = 0
         self._by_msg: dict[str, list] = {}
         for f in mapping.fields.values():
@@ -196,7 +209,7 @@ class BusDecoder:
                 ) -> KeypadEvent | None:
         c = self.counts
         try:
-            _, signals, counter = self.codec.decode(frame_id, data)
+            _, signals, counter = self._keypad_codec.decode(frame_id, data)
         except FrameError as e:
             c[f'{e.kind}_errors'] += 1
             self.last_error = f'keypad: {e}'
@@ -204,7 +217,7 @@ class BusDecoder:
         if counter is not None and counter == self._keypad_counter:
             c['keypad_repeats'] += 1
             return None
-        value = signals[self.mapping.keypad.signal]
+        value = signals[self._keypad_signal]
         if value != int(value) or not 0 <= value <= 10:
             c['range_errors'] += 1
             self.last_error = f'keypad: MISC value {value} is not an integer 0..10'

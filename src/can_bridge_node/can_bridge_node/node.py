@@ -73,6 +73,8 @@ PARAMS = [
     Param('safety.y_max_m', 70.0, 'track bound, Y maximum [m]', RO),
     Param('safety.margin_m', 0.0, 'distance every streamed point keeps inside the bounds [m]',
           RO, 0.0, 30.0),
+    Param('safety.pose_tolerance_m', 1.0, 'a reported vehicle position this far outside the '
+          'track bounds stops the vehicle [m] (buses that report a pose)', RO, 0.0, 50.0),
     Param('engage.require_planner_target', True, 'engage only while the planner publishes '
           'plan/target (planner/start); its silence after engaging stops the vehicle', RO),
     Param('engage.target_timeout_s', 0.5, 'plan/target silence that counts as plan lost [s]',
@@ -111,7 +113,8 @@ def settings_from_params(v: dict) -> BridgeSettings:
             refresh_points_per_tick=v['stream.refresh_points_per_tick'],
             heartbeat_rate_hz=v['stream.heartbeat_rate_hz']),
         safety=SafetyLimits(**{k.split('.', 1)[1]: float(v[k]) for k in v
-                               if k.startswith('safety.')}),
+                               if k.startswith('safety.') and k != 'safety.pose_tolerance_m'}),
+        pose_tolerance_m=v['safety.pose_tolerance_m'],
         expected_sha256=expected, allow_unverified_plan=v['plan.allow_unverified'],
         require_planner_target=v['engage.require_planner_target'],
         target_timeout_s=v['engage.target_timeout_s'],

@@ -48,6 +48,8 @@ can_bridge_node:
     safety.y_max_m: 70.0
     # distance every streamed point keeps inside the bounds [m]
     safety.margin_m: 0.0
+    # a reported vehicle position this far outside the track bounds stops the vehicle [m] (buses that report a pose)
+    safety.pose_tolerance_m: 1.0
     # engage only while the planner publishes plan/target (planner/start); its silence after engaging stops the vehicle
     engage.require_planner_target: true
     # plan/target silence that counts as plan lost [s]

@@ -194,6 +194,19 @@ def test_frame_check_stops_instead_of_sending(loop_factory):
     assert all(c['SpeedRequest'] <= 2.0 + 1e-9 for c in cmds[-10:])
 
 
+def test_vehicle_leaving_the_track_stops_it(loop_factory):
+    # a plan along the lower edge; the simulated vehicle is put 1.5 m outside the track
+    plan = circle_plan(n=600, cy_m=21.0, radius_m=20.0)          # lowest point at Y = 1 m
+    lp = loop_factory(plan)
+    lp.core.offer_plan(plan)
+    lp.run(3.0)
+    assert lp.core.engaged
+    lp.sim.x[1] = -1.5
+    lp.run(0.2)
+    assert lp.core.stop_reason == 'safety_limit' and 'outside the track' in lp.core.stop_text
+    assert lp.sent('R2T_Command')[-1]['StopRequest'] == 1
+
+
 def test_abort_latches_a_stop_request_and_the_vehicle_stops(loop_factory):
     plan = circle_plan(n=600)
     lp = loop_factory(plan)

@@ -70,6 +70,14 @@ def test_vw_mqb_wrong_checksum_and_frozen_counter_are_rejected(mqb):
     assert dec.counts['counter_errors'] == 1
 
 
+def test_suite_keypad_is_decoded_next_to_a_production_dbc():
+    from can_bridge_node.codec import suite_codec
+
+    dec = BusDecoder(load_mapping('mapping_vw_mqb.yaml'))
+    ev = dec.feed(0x320, suite_codec().encode('R2T_Keypad', {'MiscValue': 7}, counter=3), 2.0)
+    assert ev.value == 7 and dec.counts['keypad_events'] == 1
+
+
 def test_other_production_frames_are_ignored_not_decoded(mqb):
     dec = BusDecoder(load_mapping('mapping_vw_mqb.yaml'))
     fid, data = mqb_frame(mqb, 'ESP_05', 0, {})

@@ -112,3 +112,53 @@ def test_interface_gone_mid_run_reconnects_and_the_stop_request_reaches_the_vehi
         core.close()
         runner.close()
         srv.close()
+
+
+def test_road2track_can_serve_serves_until_terminated():
+    import os
+    import signal
+    import socket
+    import subprocess
+    import sys
+
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    exe = os.path.join(os.path.dirname(sys.executable), 'road2track')
+    p = subprocess.Popen([exe, 'can', 'serve', '--port', str(port)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        assert f'ws://127.0.0.1:{port}/' in p.stdout.readline()
+        s = BusSettings(interface='remote', remote_url=f'ws://127.0.0.1:{port}/')
+        a, b = open_bus(s), open_bus(s)
+        time.sleep(0.2)
+        a.send(can.Message(arbitration_id=0x42, data=b'\x07', is_extended_id=False))
+        assert b.recv(3.0).arbitration_id == 0x42
+        close_bus(a)
+        close_bus(b)
+        # the port is taken now: a second server says so and exits 2
+        r = subprocess.run([exe, 'can', 'serve', '--port', str(port)], capture_output=True,
+                           text=True, timeout=30)
+        assert r.returncode == 2 and 'cannot serve' in r.stderr
+    finally:
+        p.send_signal(signal.SIGINT)
+        assert p.wait(10) == 0
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('args, message', [
+    (['-p', 'bus.interface:=pcan'], 'bus.interface: expected one of'),
+    (['-p', 'plan.expected_sha256:=abc'], 'expected 64 hex digits'),
+    (['-p', 'mapping.file:=/nonexistent.yaml'], 'no such file'),
+    (['-p', 'plan.expected_file:=/nonexistent.mcap'], 'plan.expected_file'),
+])
+def test_bridge_node_config_errors_exit_2_with_the_reason(args, message):
+    import os
+    import subprocess
+    import sys
+
+    exe = os.path.join(os.path.dirname(sys.executable), 'can_bridge_node')
+    r = subprocess.run([exe, '--ros-args', *args], capture_output=True, text=True, timeout=60,
+                       env=os.environ)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert message in r.stderr
