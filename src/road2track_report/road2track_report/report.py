@@ -150,7 +150,7 @@ def summary_of(a: Analysis) -> dict[str, Any]:
 
 def build_report(runs: list[str | os.PathLike], output: str | os.PathLike = 'report.html',
                  plan: str | os.PathLike | None = None, settings: Settings | None = None,
-                 pdf: bool = False, title: str | None = None) -> ReportResult:
+                 pdf: bool = False, title: str | None = None, jobs: int = 1) -> ReportResult:
     """Load ``runs``, analyse them and write the report.
 
     :param runs: MCAP files or folders of them.
@@ -159,6 +159,8 @@ def build_report(runs: list[str | os.PathLike], output: str | os.PathLike = 'rep
     :param settings: analysis settings (:class:`~road2track_report.analysis.Settings`).
     :param pdf: also write ``<stem>.pdf``.
     :param title: the report's title.
+    :param jobs: processes loading the files (0: automatic; see
+        :func:`road2track_report.runs.collect`).
     :raises InputError: no usable runs, a path that does not exist, bad settings.
     :raises OSError: the output cannot be written.
     """
@@ -166,7 +168,8 @@ def build_report(runs: list[str | os.PathLike], output: str | os.PathLike = 'rep
     html_path = Path(output)
     if html_path.suffix.lower() not in ('.html', '.htm'):
         raise InputError(f'-o {html_path}: expected an .html file name')
-    study = collect(runs, plan_path=plan, partial_tolerance_s=settings.complete_tolerance_s)
+    study = collect(runs, plan_path=plan, partial_tolerance_s=settings.complete_tolerance_s,
+                    jobs=jobs)
     a = analyse(study, settings)
     folder = html_path.parent / f'{html_path.stem}_files'
     folder.mkdir(parents=True, exist_ok=True)

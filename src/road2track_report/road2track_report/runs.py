@@ -618,22 +618,53 @@ def _merge(parts: list[Run]) -> Run:
     return first
 
 
+def _load_one(path: Path) -> tuple[Run | None, list[RunProblem], list[PlanSeries]]:
+    problems: list[RunProblem] = []
+    plans: list[PlanSeries] = []
+    return load_run(path, problems, plans), problems, plans
+
+
+def _load_all(files: list[Path], jobs: int
+              ) -> list[tuple[Run | None, list[RunProblem], list[PlanSeries]]]:
+    """Load the files, in ``jobs`` processes where that pays (many files); in file order."""
+    if jobs == 0:
+        jobs = min(8, os.cpu_count() or 1) if len(files) >= 8 else 1
+    if jobs <= 1 or len(files) < 2:
+        return [_load_one(p) for p in files]
+    import concurrent.futures as cf
+    import multiprocessing
+
+    ctx = multiprocessing.get_context('spawn')  # no fork of a threaded parent
+    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(files)), mp_context=ctx) as pool:
+        return list(pool.map(_load_one, files, chunksize=1))
+
+
 def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | None = None,
-            max_gap_s: float = 1.0, partial_tolerance_s: float = 5.0) -> Study:
+            max_gap_s: float = 1.0, partial_tolerance_s: float = 5.0, jobs: int = 1) -> Study:
     """Load every run under ``paths``, group them and list what is missing or partial.
 
     :param paths: MCAP files or folders of them.
-    :param plan_path: the plan file (the generated case); without it, the plan recorded in the
-        test-track runs is used, and failing that the runs of condition ``generated``.
+    :param plan_path: the plan file (the generated case); without it, a plan file among
+        ``paths``, then the plan recorded in the test-track runs, then a run of condition
+        ``generated``.
     :param max_gap_s: vehicle-state gaps longer than this are listed [s].
     :param partial_tolerance_s: a run ending more than this before its planned duration is
         partial (or aborted) [s].
-    :raises InputError: a path does not exist, or nothing usable was found.
+    :param jobs: processes loading files at once; 0: one per core (up to 8) for 8 files or
+        more.
+    :raises InputError: a path does not exist, or nothing usable was found, or ``jobs`` < 0.
     """
+    if jobs < 0:
+        raise InputError(f'jobs: expected 0 (automatic) or a positive number, got {jobs}')
     files = find_mcap_files(paths)
     problems: list[RunProblem] = []
     found_plans: list[PlanSeries] = []
-    loaded = [r for r in (load_run(p, problems, found_plans) for p in files) if r is not None]
+    loaded = []
+    for run, run_problems, plans in _load_all(files, jobs):
+        problems += run_problems
+        found_plans += plans
+        if run is not None:
+            loaded.append(run)
     # Split recordings: same run id in several files.
     by_id: dict[tuple[str, str, str], list[Run]] = defaultdict(list)
     for r in loaded:

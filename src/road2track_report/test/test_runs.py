@@ -264,3 +264,18 @@ def test_recorder_reports_are_listed(tmp_path):
     assert 'dropped 12 message(s)' in by['recorder-dropped'].detail
     assert by['unfinished'].participant_id == 'P1'
     assert by['unfinished'].condition == 'test-track'
+
+
+def test_loading_in_processes_gives_the_same_study(tmp_path):
+    write_run(tmp_path / 'a.mcap', 'P1', 'on-road')
+    write_run(tmp_path / 'b.mcap', 'P1', 'test-track', t_end=30.0)
+    write_run(tmp_path / 'c.mcap', metadata=False)
+    one = collect([tmp_path], jobs=1)
+    two = collect([tmp_path], jobs=2)
+    assert [r.label for r in one.runs] == [r.label for r in two.runs]
+    assert [p.as_row() for p in one.problems] == [p.as_row() for p in two.problems]
+    for a, b in zip(one.runs, two.runs, strict=True):
+        assert np.array_equal(a.vehicle.t, b.vehicle.t)
+        assert a.ratings == b.ratings
+    with pytest.raises(InputError, match='jobs'):
+        collect([tmp_path], jobs=-1)

@@ -47,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--complete-tolerance', type=float, default=5.0, metavar='S',
                         help='a run ending at most this before its planned duration is '
                              'complete [s] (default %(default)s)')
+    parser.add_argument('--jobs', type=int, default=0, metavar='N',
+                        help='processes reading the recordings (default 0: one per core, up '
+                             'to 8, for 8 files or more)')
     parser.add_argument('--title', default=None, help='title of the report')
     parser.add_argument('--demo-study', default=None, metavar='DIR',
                         help='first write a synthetic study with known effects into DIR '
@@ -82,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
                             event_duration_s=args.event_duration,
                             complete_tolerance_s=args.complete_tolerance)
         result = build_report(runs, args.output, plan=plan, settings=settings, pdf=args.pdf,
-                              title=args.title)
+                              title=args.title, jobs=args.jobs)
     except (Error, ValueError, OSError) as e:
         print(f'road2track report: {e}', file=sys.stderr)
         return 2
