@@ -403,6 +403,10 @@ def _event_window(prepared: dict[tuple[str, str], Prepared], generated: Prepared
                      f'{settings.min_stop_s} s) to synchronise on.')
         return empty
     anchor = sig.pick_anchor(ref.stops, settings.event_start_s)
+    if settings.event_start_s is not None and abs(anchor - settings.event_start_s) > 30.0:
+        notes.append(f'Event window: no standstill of the on-road run near '
+                     f'{settings.event_start_s:g} s; it starts at the nearest departure, '
+                     f'{anchor:.0f} s.')
     t_lo = max(anchor - settings.event_pre_s, float(ref.t[0]))
     t_hi = min(anchor + settings.event_duration_s, float(ref.t[-1]))
     grid = ref.t[(ref.t >= t_lo - 1e-9) & (ref.t <= t_hi + 1e-9)]

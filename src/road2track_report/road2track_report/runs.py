@@ -513,7 +513,7 @@ def load_run(path: Path, problems: list[RunProblem],
         return None
     meta, ident_source = ident
     condition = normalize_condition(meta.get('condition', ''))
-    pid = str(meta['participant_id'])
+    pid = str(meta['participant_id']).strip()
     if condition is None:
         problems.append(RunProblem(
             str(path), pid, meta.get('condition'), 'unknown-condition',
