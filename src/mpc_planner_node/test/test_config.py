@@ -1,0 +1,75 @@
+import math
+from pathlib import Path
+
+import pytest
+
+from mpc_planner_node.config import ConfigError, PlannerConfig, load_config
+
+PKG = Path(__file__).resolve().parents[1]
+
+
+def test_defaults_are_the_papers_values():
+    c = PlannerConfig()
+    assert (c.track.length_x_m, c.track.width_y_m) == (175.0, 70.0)
+    w = c.weights
+    assert (w.ax, w.ay, w.x, w.y, w.ddelta, w.dax) == (300, 500, 0.05, 0.25, 0.2, 0.2)
+    b = c.bounds
+    assert (b.vx_min_mps, b.vx_max_mps, b.delta_max_deg) == (1.0, 11.1, 20.0)
+    assert (b.ax_min_mps2, b.ax_max_mps2) == (-4.1, 2.5)
+    assert (b.ddelta_max_degps, b.dax_min_mps3, b.dax_max_mps3) == (14.4, -4.1, 2.3)
+    assert c.mpc.x_init == (15, 65, 2, 0, 0, 0, 0, 0)
+    assert (c.mpc.horizon, c.mpc.ts_s) == (90, 0.1)
+
+
+def test_bundled_yaml_is_the_defaults_and_round_trips(tmp_path):
+    assert load_config(PKG / 'config' / 'planner.yaml') == PlannerConfig()
+    c = PlannerConfig.from_dict({'track': {'margin_m': 2.0}, 'weights': {'ay': 800}})
+    f = tmp_path / 'c.yaml'
+    f.write_text(c.to_yaml())
+    assert load_config(f) == c
+    assert load_config(f).weights.ay == 800 and load_config(f).weights.ax == 300
+
+
+def test_sections_under_planner_key(tmp_path):
+    f = tmp_path / 'c.yaml'
+    f.write_text('planner:\n  mpc:\n    horizon: 40\n')
+    assert load_config(f).mpc.horizon == 40
+
+
+@pytest.mark.parametrize('data, match', [
+    ({'track': {'width_y_m': 12.0}}, 'too small'),
+    ({'mpc': {'x_init': [-3, 65, 2, 0, 0, 0, 0, 0]}}, 'outside the track'),
+    ({'mpc': {'x_init': [15, 69.5, 2, 0, 0, 0, 0, 0]}}, 'outside the track'),
+    ({'mpc': {'x_init': [15, 65, 0.5, 0, 0, 0, 0, 0]}}, 'initial speed'),
+    ({'mpc': {'x_init': [15, 65, 2]}}, 'x_init'),
+    ({'bounds': {'vx_min_mps': 12.0}}, 'vx_min_mps'),
+    ({'weights': {'ddelta': 0.0}}, 'ddelta'),
+    ({'weights': {'ax': 'lots'}}, 'weights.ax'),
+    ({'solver': {'method': 'forces'}}, 'solver.method'),
+    ({'solver': {'qp_solver': 'gurobi'}}, 'qp_solver'),
+    ({'mpc': {'horizon': 0}}, 'horizon'),
+    ({'trak': {}}, 'unknown section'),
+    ({'track': {'lenght_x_m': 100}}, 'unknown key'),
+])
+def test_bad_configs_name_the_problem(data, match):
+    with pytest.raises(ConfigError, match=match):
+        PlannerConfig.from_dict(data)
+
+
+def test_bad_yaml_file(tmp_path):
+    f = tmp_path / 'bad.yaml'
+    f.write_text('track: [1, 2\n')
+    with pytest.raises(ConfigError, match='YAML'):
+        load_config(f)
+    with pytest.raises(FileNotFoundError):
+        load_config(tmp_path / 'missing.yaml')
+
+
+def test_minimum_track_follows_the_turning_radius():
+    r = 2.63 / math.tan(math.radians(20))
+    need = 2 * 1.0 + 2 * r
+    PlannerConfig.from_dict({'track': {'width_y_m': need + 0.1},
+                             'mpc': {'x_init': [15, need / 2, 2, 0, 0, 0, 0, 0]}})
+    with pytest.raises(ConfigError, match='too small'):
+        PlannerConfig.from_dict({'track': {'width_y_m': need - 0.1},
+                                 'mpc': {'x_init': [15, need / 2, 2, 0, 0, 0, 0, 0]}})

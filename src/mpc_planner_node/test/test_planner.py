@@ -1,0 +1,158 @@
+"""The acceptance test: plan a few minutes of an urban drive and check every guarantee."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mpc_planner_node.config import PlannerConfig
+from mpc_planner_node.fidelity import fidelity_report, format_report, plot
+from mpc_planner_node.model import IAX, IDELTA, IVX, rk4_step
+from mpc_planner_node.planner import (
+    PHASE_BRAKE,
+    PHASE_MPC,
+    PHASE_PULL_AWAY,
+    PHASE_STOP,
+    _stop_profile,
+    check_plan,
+)
+from mpc_planner_node.reference import Reference, preprocess
+from mpc_planner_node.urban import urban_drive
+
+DURATION_S = 180.0
+SEED = 2  # three standstills in the first 180 s
+
+
+@pytest.fixture(scope='module')
+def planned():
+    from mpc_planner_node.planner import plan_reference
+    d = urban_drive(DURATION_S, seed=SEED)
+    ref = preprocess(Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps, d.yaw_rate_radps,
+                               sources=('urban',)), 0.1)
+    cfg = PlannerConfig()
+    seen = []
+    result = plan_reference(ref, cfg, progress=lambda a, b: seen.append((a, b)))
+    return cfg, ref, result, seen
+
+
+def test_plan_is_inside_the_track_with_margin(planned):
+    cfg, _, r, _ = planned
+    p, m = r.plan, cfg.track.margin_m
+    assert p.x_m.min() >= m and p.x_m.max() <= cfg.track.length_x_m - m
+    assert p.y_m.min() >= m and p.y_m.max() <= cfg.track.width_y_m - m
+    assert r.stats.violations == []
+    assert check_plan(p, r.phase, cfg) == []
+
+
+def test_state_and_input_bounds(planned):
+    cfg, _, r, _ = planned
+    b = cfg.bounds
+    driving = r.phase == PHASE_MPC
+    v = r.plan.v_mps
+    assert v[driving].min() >= b.vx_min_mps - 1e-6 and v.max() <= b.vx_max_mps + 1e-6
+    assert np.abs(r.states[:, IDELTA]).max() <= math.radians(b.delta_max_deg) + 1e-6
+    ax = r.states[driving, IAX]
+    assert ax.min() >= b.ax_min_mps2 - 1e-6 and ax.max() <= b.ax_max_mps2 + 1e-6
+    # steering rate and jerk between consecutive MPC points respect the input bounds
+    both = driving[:-1] & driving[1:]
+    ddelta = np.diff(r.states[:, IDELTA])[both] / 0.1
+    dax = np.diff(r.states[:, IAX])[both] / 0.1
+    assert np.abs(ddelta).max() <= math.radians(b.ddelta_max_degps) + 1e-6
+    assert dax.min() >= b.dax_min_mps3 - 1e-6 and dax.max() <= b.dax_max_mps3 + 1e-6
+
+
+def test_constant_time_grid_aligned_with_the_reference(planned):
+    _, ref, r, _ = planned
+    np.testing.assert_allclose(np.diff(r.plan.t_s), 0.1, atol=1e-12)
+    assert len(r.plan) == len(ref.t_s) == int(DURATION_S / 0.1) + 1
+
+
+def test_no_failed_steps_and_the_time_is_measured(planned):
+    _, _, r, seen = planned
+    s = r.stats
+    assert s.failed_steps == 0 and s.fallback_steps == 0
+    assert s.mpc_steps == len(s.step_time_s) > 0
+    assert seen[0] == (0, len(r.plan)) and seen[-1] == (len(r.plan), len(r.plan))
+
+
+def test_msdv_y_within_15_percent_of_the_reference(planned):
+    cfg, _, r, _ = planned
+    rep = fidelity_report(r, cfg, ['urban'])
+    assert rep['msdv_mps1_5']['y']['difference_pct'] < 15.0, format_report(rep)
+    assert rep['msdv_mps1_5']['x']['generated'] > 0
+    assert rep['track']['min_edge_distance_m'] >= cfg.track.margin_m
+    assert rep['tracking_rms']['ay_mps2'] < 0.5
+
+
+def test_standstills_are_inserted_as_the_paper_describes(planned):
+    cfg, ref, r, _ = planned
+    assert r.stats.stops_found >= 1 and r.stats.stops_inserted == r.stats.stops_found
+    ev = r.stops[0]
+    stop = np.flatnonzero(r.phase == PHASE_STOP)
+    assert stop.size and np.all(r.plan.v_mps[stop] == 0) and np.all(r.plan.stop[stop])
+    # the car stands still (same point) and for the reference's standstill (to 0.1 s)
+    first = stop[stop < ev.t_end_s * 10 + 5]
+    assert np.ptp(r.plan.x_m[first]) < 1e-9 and np.ptp(r.plan.y_m[first]) < 1e-9
+    t_rest = r.plan.t_s[first[0]]
+    assert abs(t_rest - ev.t_start_s) <= 0.15
+    assert abs(r.plan.t_s[first[-1]] + 0.1 - ev.t_end_s) <= 0.15
+    # constant deceleration before, constant acceleration after
+    brake = np.flatnonzero(r.phase == PHASE_BRAKE)
+    pull = np.flatnonzero(r.phase == PHASE_PULL_AWAY)
+    assert brake.size and pull.size
+    b0 = brake[brake < first[0]]
+    assert np.ptp(r.plan.ax_mps2[b0]) < 1e-9 and r.plan.ax_mps2[b0[0]] < 0
+    dv = np.diff(r.plan.v_mps[np.r_[b0[0] - 1, b0]])
+    np.testing.assert_allclose(dv, r.plan.ax_mps2[b0[0]] * 0.1, atol=1e-9)
+    # distance travelled while braking matches the speed profile (v T + a T^2 / 2)
+    xy = np.c_[r.plan.x_m, r.plan.y_m]
+    seg = np.r_[b0[0] - 1, b0]
+    travelled = np.sum(np.hypot(*np.diff(xy[seg], axis=0).T))
+    v0 = r.plan.v_mps[b0[0] - 1]
+    assert travelled == pytest.approx(v0 ** 2 / (2 * -r.plan.ax_mps2[b0[0]]), rel=0.05)
+
+
+def test_mpc_points_follow_the_vehicle_model(planned):
+    cfg, _, r, _ = planned
+    k = int(np.flatnonzero((r.phase[:-1] == PHASE_MPC) & (r.phase[1:] == PHASE_MPC))[100])
+    x0, x1 = r.states[k], r.states[k + 1]
+    u = np.array([(x1[IDELTA] - x0[IDELTA]) / 0.1, (x1[IAX] - x0[IAX]) / 0.1])
+    np.testing.assert_allclose(rk4_step(x0, u, cfg.vehicle, 0.1), x1, atol=1e-6)
+    assert x1[IVX] >= 1.0
+
+
+def test_figure(planned, tmp_path):
+    cfg, _, r, _ = planned
+    path = plot(r, cfg, tmp_path / 'fig.png')
+    assert path.stat().st_size > 20_000 and path.read_bytes()[:4] == b'\x89PNG'
+
+
+def test_stop_profile_rounds_the_time_to_the_step():
+    v, a = _stop_profile(3.0, 0.0, 1.4, 0.1)   # 3 / 1.4 = 2.14 s -> 2.1 s, a = -1.4286
+    assert len(v) == 21 and v[-1] == 0.0
+    assert a == pytest.approx(-3.0 / 2.1)
+    np.testing.assert_allclose(np.diff(np.r_[3.0, v]), a * 0.1, atol=1e-12)
+    v, a = _stop_profile(0.0, 0.04, 1.0, 0.1)  # tiny change: at least one step
+    assert len(v) == 1 and a == pytest.approx(0.4)
+
+
+def test_ipopt_and_rti_agree_on_a_short_drive():
+    from mpc_planner_node.ocp import IpoptSolver, RtiSolver
+    from mpc_planner_node.planner import _ref_window
+    cfg = PlannerConfig.from_dict({'mpc': {'horizon': 30}})
+    d = urban_drive(60, seed=3)
+    ref = preprocess(Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps), 0.1)
+    ax, ay = ref.ax_mps2[100:], ref.ay_mps2[100:]
+    x = np.array(cfg.mpc.x_init)
+    rti, ipo = RtiSolver(cfg), IpoptSolver(cfg)
+    rti.reset(x)
+    ipo.reset(x)
+    xr, xi = x.copy(), x.copy()
+    for k in range(15):
+        w = _ref_window(ax, ay, k, 30)
+        assert rti.step(xr, w).ok and ipo.step(xi, w).ok
+        xr, xi = rti.simulate(xr, rti.u0), ipo.simulate(xi, ipo.u0)
+        rti.shift()
+        ipo.shift()
+    assert np.hypot(xr[0] - xi[0], xr[1] - xi[1]) < 0.5
+    assert abs(xr[IAX] - xi[IAX]) < 0.2
