@@ -148,7 +148,8 @@ class BridgeCore:
     :param on_keypad: ``(KeypadEvent)`` for every keypad rating.
     :param on_frame: ``(can.Message, is_rx)`` for every frame received or sent.
     :param on_event: ``(level, text)`` on every fault / state change (log it, publish diag).
-    :param on_stop: ``(reason, text)`` when a stop request is latched (not for an abort).
+    :param on_stop: ``(reason, text)`` when a stop request is latched (not for an incoming
+        abort, nor for the normal end of the plan).
     :raises ConfigError: bad mapping, DBC or settings.
     """
 
@@ -534,7 +535,8 @@ class BridgeCore:
                     self._latch('plan_lost', f'no plan/target from the planner for '
                                              f'{s.target_timeout_s:g} s')
                 elif plan is not None and self._was_engaged and self.progress >= len(plan) - 1:
-                    self._latch('plan_end', f'end of plan {plan.plan_id!r} reached')
+                    # a normal finish: stop the vehicle, but it is not an abort of the run
+                    self._latch('plan_end', f'end of plan {plan.plan_id!r} reached', echo=False)
             can_engage = (plan is not None and self.stop_reason == 'none' and armed
                           and self._vehicle_ok())
             self.engaged = can_engage

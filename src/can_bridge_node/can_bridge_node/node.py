@@ -199,7 +199,8 @@ class CanBridgeNode(Node):
         self._diag_due = True
 
     def _on_stop(self, reason: str, text: str) -> None:
-        a = Abort(source=Abort.SOURCE_BRIDGE, reason=f'{reason}: {text}', session=self._session)
+        source = Abort.SOURCE_OPERATOR if reason == 'operator' else Abort.SOURCE_BRIDGE
+        a = Abort(source=source, reason=f'{reason}: {text}', session=self._session)
         a.header.stamp = self.get_clock().now().to_msg()
         self._pub_abort.publish(a)
 

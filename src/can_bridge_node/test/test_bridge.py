@@ -194,6 +194,38 @@ def test_frame_check_stops_instead_of_sending(loop_factory):
     assert all(c['SpeedRequest'] <= 2.0 + 1e-9 for c in cmds[-10:])
 
 
+def test_bus_off_and_error_frames_are_counted_and_diagnosed(loop_factory):
+    from can_bridge_node.decoder import CAN_ERR_BUSOFF, CAN_ERR_CRTL
+
+    plan = circle_plan(n=600)
+    lp = loop_factory(plan)
+    lp.core.offer_plan(plan)
+    lp.run(2.0)
+    lp.core.diagnostics()                                       # reset the "since last" window
+    for cls in (CAN_ERR_CRTL, CAN_ERR_BUSOFF):
+        lp.car_bus.send(can.Message(arbitration_id=cls, is_error_frame=True, data=bytes(8),
+                                    is_extended_id=False, timestamp=lp.t))
+    lp.run(0.1)
+    bus = {d.name: d for d in lp.core.diagnostics()}['can_bridge: bus']
+    assert bus.level == 2 and 'bus-off' in bus.message
+    assert bus.values['error_frames'] == '2' and bus.values['bus_off'] == '1'
+    lp.run(0.5)
+    assert {d.name: d for d in lp.core.diagnostics()}['can_bridge: bus'].level == 0
+    assert lp.core.stop_reason == 'none'           # the controller recovered; frames flow on
+
+
+def test_end_of_plan_stops_the_vehicle_without_an_abort(loop_factory):
+    plan = circle_plan(n=120, v_mps=3.0)
+    lp = loop_factory(plan)
+    lp.core.offer_plan(plan)
+    lp.run(20.0)
+    assert lp.core.stop_reason == 'plan_end' and lp.stops == []
+    assert lp.sent('R2T_Command')[-1]['StopReason'] == STOP_REASONS['plan_end']
+    assert lp.sim.x[2] < 0.05
+    diag = {d.name: d for d in lp.core.diagnostics()}['can_bridge: plan stream']
+    assert diag.level == 0 and 'completed' in diag.message
+
+
 def test_vehicle_leaving_the_track_stops_it(loop_factory):
     # a plan along the lower edge; the simulated vehicle is put 1.5 m outside the track
     plan = circle_plan(n=600, cy_m=21.0, radius_m=20.0)          # lowest point at Y = 1 m

@@ -136,3 +136,31 @@ def test_missing_mapping_file_is_a_clear_error(tmp_path):
     (tmp_path / 'bad.yaml').write_text('fields: [1, 2\n')
     with pytest.raises(ConfigError, match='cannot read YAML'):
         load_mapping(tmp_path / 'bad.yaml')
+
+
+def test_cli_decodes_a_vw_mqb_left_turn_and_the_sign_check_agrees(mqb, tmp_path, capsys):
+    """A steady left turn at 36 km/h, 0.2 g: yaw rate positive (sign bit 0, as openpilot)."""
+    import can
+
+    from can_bridge_node.logs import write_candump_log
+    from road2track.cli import main as cli
+
+    v, ay = 10.0, 0.2 * G0
+    r_deg = math.degrees(ay / v)
+    frames, t = [], 1000.0
+    for k in range(60):
+        for name, vals in (('ESP_21', {'ESP_v_Signal': v * 3.6}),
+                           ('ESP_02', {'ESP_Querbeschleunigung': 0.2, 'ESP_Gierrate': r_deg,
+                                       'ESP_VZ_Gierrate': 0, 'ESP_Laengsbeschl': 0.0})):
+            fid, data = mqb_frame(mqb, name, k % 16, vals)
+            t += 0.01
+            frames.append(can.Message(timestamp=t, arbitration_id=fid, data=data,
+                                      is_extended_id=False))
+    log = tmp_path / 'left.log'
+    write_candump_log(frames, log)
+    assert cli(['can', 'decode', str(log), '--mapping', 'mapping_vw_mqb.yaml',
+                '--csv', str(tmp_path / 's.csv')]) == 0
+    out = capsys.readouterr().out
+    assert 'states   59' in out and 'crc_errors       0' in out
+    sign = [ln for ln in out.splitlines() if ln.startswith('sign check')][0]
+    assert sign.endswith(': OK'), sign
