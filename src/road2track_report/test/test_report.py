@@ -284,3 +284,21 @@ def test_runs_table_speeds_show_the_slower_track(study, report):
     assert not runs.loc[('P92', 'test-track'), 'complete']
     speed = report.analysis.speed_summary.set_index('condition')
     assert speed.loc['generated', 'n'] == 1
+
+
+def test_other_built_in_effects_are_found_too(tmp_path):
+    """No MSDV difference and a MISC_max slope of 0.5: the report must say so, not -12 %."""
+    spec = StudySpec(participants=8, duration_s=180.0, vehicle_rate_hz=10.0, track_ratio=1.0,
+                     generated_ratio=1.0, misc_slope=0.5, road_misc_max=(0, 2, 4, 6, 2, 4, 5, 3),
+                     seed=21)
+    truth = generate_study(tmp_path / 'study', spec)
+    res = build_report([tmp_path / 'study'], tmp_path / 'r.html')
+    a = res.analysis
+    gains = [truth.road_gain[p] for p in _complete(truth)]
+    expected = 100 * (1.0 / np.mean(gains) - 1)  # about 0 %
+    assert _row(a.table_mean, 'total')['test-track_pct'] == pytest.approx(expected, abs=1.5)
+    mw = a.tests.set_index('variable').loc['MSDV_total (x, y), complete runs']
+    assert mw['p'] > 0.2
+    assert a.misc_fit['a'] == pytest.approx(0.5, abs=0.15)
+    misc = a.tests.set_index('variable').loc['MISC_max, paired']
+    assert misc['r_rank_biserial'] < -0.5  # the track is now clearly less sickening
