@@ -452,7 +452,8 @@ class BridgeCore:
             old = self.stop_reason
             self.stop_reason, self.stop_text = 'none', ''
             self.engaged = self._was_engaged = False
-            self.progress, self.window_end, self._sent_hi = 0, -1, -1
+            # resume where the vehicle stopped: keep the progress, stream the window afresh
+            self.window_end, self._sent_hi = -1, self.progress - 1
             self.on_event(OK, f'stop ({old}) cleared by the operator; waiting to engage')
             return f'stop {old!r} cleared'
 

@@ -253,9 +253,15 @@ def test_abort_latches_a_stop_request_and_the_vehicle_stops(loop_factory):
     assert lp.sim.x[2] < 0.05 and lp.stops == []              # an abort is not echoed
     lp.run(1.0)
     assert lp.core.stop_reason == 'abort'                     # latched until rearm
+    stopped_at = lp.core.progress
+    n_pos = len(lp.sent('R2T_PathPos'))
     lp.core.rearm()
-    lp.run(1.0)
-    assert lp.sent('R2T_Command')[-1]['EngageRequest'] == 1
+    lp.run(3.0)
+    cmd = lp.sent('R2T_Command')[-1]
+    assert cmd['EngageRequest'] == 1 and cmd['StopRequest'] == 0
+    assert int(cmd['ProgressIndex']) >= stopped_at                 # resumes, not from 0
+    resent = [int(p['PointIndex']) for p in lp.sent('R2T_PathPos')[n_pos:]]
+    assert min(resent) >= stopped_at and lp.sim.x[2] > 1.0
 
 
 def test_planner_target_arms_and_its_loss_stops(loop_factory):
