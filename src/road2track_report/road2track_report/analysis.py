@@ -69,6 +69,8 @@ class Settings:
     :param misc_period_s: time between MISC prompts [s].
     :param misc_window_s: answer window after a prompt, where the prompts do not carry one [s].
     :param misc_stop_level: the MISC level that ends a run.
+    :param spectra_fs_hz: rate of the measured runs' spectra [Hz] (the paper's go to 20 Hz:
+        give 50 for the bus rate); None: ``fs_hz``. The plan's spectrum stays at its rate.
     """
 
     fs_hz: float = 10.0
@@ -86,6 +88,7 @@ class Settings:
     misc_period_s: float = 60.0
     misc_window_s: float = 20.0
     misc_stop_level: int = 6
+    spectra_fs_hz: float | None = None
 
     def __post_init__(self) -> None:
         """Validate; raise :class:`InputError` naming the first bad value."""
@@ -105,6 +108,9 @@ class Settings:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f'{name}: expected a number >= 0, got {v!r}')
+        if self.spectra_fs_hz is not None and not 10.0 <= self.spectra_fs_hz <= 1000.0:
+            raise InputError(f'spectra_fs_hz: expected 10 to 1000 Hz, got '
+                             f'{self.spectra_fs_hz!r}')
         if self.misc_window_s >= self.misc_period_s:
             raise InputError(f'misc_window_s: expected less than misc_period_s '
                              f'({self.misc_period_s} s), got {self.misc_window_s}')
@@ -257,7 +263,7 @@ def analyse(study: Study, settings: Settings | None = None) -> Analysis:
     table_one = _table_one(msdv_runs, example)
     table_mean = _table_mean(msdv_runs)
     event, alignments = _event_window(prepared, generated, example, settings, notes)
-    spectra = _spectra(prepared, generated, example, notes)
+    spectra = _spectra(prepared, generated, example, notes, study, settings)
     msdv_time = _msdv_time(prepared, generated, settings)
     misc_series, misc_runs = _misc(study, settings, notes)
     misc_mean = _misc_mean(misc_series)
@@ -437,24 +443,35 @@ def _event_window(prepared: dict[tuple[str, str], Prepared], generated: Prepared
 
 
 def _spectra(prepared: dict[tuple[str, str], Prepared], generated: Prepared | None,
-             example: str | None, notes: list[str]) -> pd.DataFrame:
+             example: str | None, notes: list[str], study: Study | None = None,
+             settings: Settings | None = None) -> pd.DataFrame:
     from motion_sickness.spectra import amplitude_spectrum, weighted_amplitude_spectrum
 
     cfg = _msdv_config()
     rows = []
-    cases = [('generated', generated)]
+    cases: list[tuple[str, tuple[np.ndarray, dict[str, np.ndarray]] | None]] = [
+        ('generated', (generated.t, generated.raw) if generated is not None else None)]
+    rate = settings.spectra_fs_hz if settings is not None else None
     if example is not None:
-        cases += [('test-track', prepared.get((example, 'test-track'))),
-                  ('on-road', prepared.get((example, 'on-road')))]
-    for name, p in cases:
-        if p is None:
+        for cond in ('test-track', 'on-road'):
+            p = prepared.get((example, cond))
+            run = study.run(example, cond) if study is not None else None
+            if p is not None and rate and rate != settings.fs_hz and run is not None:
+                channels = {a: run.vehicle.channels[AXIS_CHANNEL[a]] for a in TABLE_AXES}
+                res = sig.resample_block_average(run.vehicle.t, channels, rate)
+                cases.append((cond, (res.t, res.values)))
+            else:
+                cases.append((cond, (p.t, p.raw) if p is not None else None))
+    for name, data in cases:
+        if data is None:
             continue
+        t, raw = data
+        fs = 1.0 / float(np.median(np.diff(t)))
         for axis in TABLE_AXES:
-            if axis not in p.raw:
+            if axis not in raw:
                 continue
-            x = p.raw[axis]
+            x = raw[axis]
             rot = axis in ROTATIONAL
-            fs = 1.0 / float(np.median(np.diff(p.t)))
             f, a_raw = amplitude_spectrum(x, fs, differentiate=rot)
             _, a_w = weighted_amplitude_spectrum(x, fs, weighting=cfg.weighting[axis],
                                                  rotational=rot)

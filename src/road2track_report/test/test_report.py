@@ -245,7 +245,7 @@ def test_command_line(study, tmp_path, capsys):
     out = tmp_path / 'cli' / 'r.html'
     rc = main(['report', *files, '--plan', str(study.plan_path), '-o', str(out),
                '--participant', 'P03', '--no-lowpass', '--total-axes', 'x,y,yaw',
-               '--event-start', '60', '--event-duration', '60'])
+               '--event-start', '60', '--event-duration', '60', '--spectra-fs', '25'])
     text = capsys.readouterr().out
     assert rc == 0, text
     assert f'report   {out}' in text and 'MSDV     test-track' in text
@@ -254,6 +254,10 @@ def test_command_line(study, tmp_path, capsys):
     assert summary['settings']['lowpass'] is False
     assert summary['settings']['total_axes'] == ['x', 'y', 'yaw']
     assert summary['runs'] == {'on-road': 3, 'test-track': 3}
+    spectra = pd.read_csv(tmp_path / 'cli' / 'r_files' / 'spectra.csv')
+    top = spectra.groupby('case').f_hz.max()
+    assert top['on-road'] == pytest.approx(12.5, abs=0.01)  # the 25 Hz bus' whole band
+    assert top['generated'] == pytest.approx(5.0, abs=0.01)  # the plan at 10 Hz
     # The event window starts at the on-road departure nearest to 60 s.
     road = np.array(study.stop_departures[('P03', 'on-road')])
     anchor = summary['alignment'][0]['reference_departure_s']

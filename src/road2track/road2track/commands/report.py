@@ -39,6 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='length of the event window [s] (default %(default)s)')
     parser.add_argument('--fs', type=float, default=10.0, metavar='HZ',
                         help='analysis rate [Hz] (default %(default)s, the paper\'s filter rate)')
+    parser.add_argument('--spectra-fs', type=float, default=None, metavar='HZ',
+                        help='rate of the measured runs\' spectra [Hz] (default: --fs; 50 '
+                             'shows the bus\' whole band, as the paper\'s figures)')
     parser.add_argument('--no-lowpass', action='store_true',
                         help="skip the paper's zero-phase low-pass before MSDV and time traces")
     parser.add_argument('--total-axes', default='x,y', metavar='AXES',
@@ -83,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
                             example_participant=args.participant,
                             event_start_s=args.event_start,
                             event_duration_s=args.event_duration,
-                            complete_tolerance_s=args.complete_tolerance)
+                            complete_tolerance_s=args.complete_tolerance,
+                            spectra_fs_hz=args.spectra_fs)
         result = build_report(runs, args.output, plan=plan, settings=settings, pdf=args.pdf,
                               title=args.title, jobs=args.jobs)
     except (Error, ValueError, OSError) as e:
