@@ -15,7 +15,8 @@ unit, scale, offset and sign (a constant or a separate sign-bit signal)::
                        sign_signal: ESP_VZ_Gierrate, negative_when: 1}
 
 ``value = sign * (to_si(unit) * raw_physical * scale + offset)``; ``unit`` defaults to the DBC
-signal's unit, and the conversion to the field's SI unit is looked up in :data:`UNITS`.
+signal's unit, and the conversion to the field's SI unit is looked up in :data:`UNITS`.  A field
+may name a qualifier signal (``invalid_signal``, ``invalid_when``) that makes it NaN.
 """
 
 from __future__ import annotations
@@ -75,6 +76,8 @@ class FieldMap:
     :param sign: +1 or -1.
     :param sign_signal: signal whose value ``negative_when`` flips the sign.
     :param negative_when: value of ``sign_signal`` meaning negative.
+    :param invalid_signal: qualifier signal whose value ``invalid_when`` makes the field NaN.
+    :param invalid_when: value of ``invalid_signal`` meaning invalid.
     """
 
     field: str
@@ -85,9 +88,16 @@ class FieldMap:
     sign: float = 1.0
     sign_signal: str | None = None
     negative_when: float = 1.0
+    invalid_signal: str | None = None
+    invalid_when: float = 1.0
 
     def value(self, signals: Mapping[str, float]) -> float:
-        """Return the SI value of this field from a decoded message's signals."""
+        """Return the SI value of this field from a decoded message's signals.
+
+        NaN when the message's qualifier signal ``invalid_signal`` says the value is invalid.
+        """
+        if self.invalid_signal is not None and signals[self.invalid_signal] == self.invalid_when:
+            return math.nan
         v = self.sign * (signals[self.signal] * self.factor + self.offset)
         if self.sign_signal is not None and signals[self.sign_signal] == self.negative_when:
             v = -v
@@ -251,7 +261,7 @@ def _field(fname: str, fdoc: Any, w: str, names: dict[str, Any],
     if not isinstance(fdoc, dict):
         raise ConfigError(f'{w}: expected {{message: ..., signal: ...}}, got {fdoc!r}')
     bad = sorted(set(fdoc) - {'message', 'signal', 'unit', 'scale', 'offset', 'sign',
-                              'sign_signal', 'negative_when'})
+                              'sign_signal', 'negative_when', 'invalid_signal', 'invalid_when'})
     if bad:
         raise ConfigError(f'{w}: unknown key(s) {bad}')
     msg, sig = fdoc.get('message'), fdoc.get('signal')
@@ -279,7 +289,13 @@ def _field(fname: str, fdoc: Any, w: str, names: dict[str, Any],
     sign_signal = fdoc.get('sign_signal')
     if sign_signal is not None and sign_signal not in sigs:
         raise ConfigError(f'{w}.sign_signal: message {msg} has no signal {sign_signal!r}')
+    invalid_signal = fdoc.get('invalid_signal')
+    if invalid_signal is not None and invalid_signal not in sigs:
+        raise ConfigError(f'{w}.invalid_signal: message {msg} has no signal '
+                          f'{invalid_signal!r}')
     return FieldMap(field=fname, message=msg, signal=sig,
                     factor=factor * _num(fdoc, 'scale', 1.0, w),
                     offset=_num(fdoc, 'offset', 0.0, w), sign=float(sign),
-                    sign_signal=sign_signal, negative_when=_num(fdoc, 'negative_when', 1, w))
+                    sign_signal=sign_signal, negative_when=_num(fdoc, 'negative_when', 1, w),
+                    invalid_signal=invalid_signal,
+                    invalid_when=_num(fdoc, 'invalid_when', 1, w))

@@ -37,7 +37,8 @@ PARAMS = [
     Param('bus.interface', 'remote', 'CAN backend: socketcan (can0 on the car, vcan0 in tests), '
           'virtual, or remote (python-can-remote server on loopback)', RO),
     Param('bus.channel', 'vcan0', 'SocketCAN / virtual channel name (unused for remote)', RO),
-    Param('bus.bitrate', 500000, 'nominal CAN bit rate [bit/s]', RO, 10000, 8000000),
+    Param('bus.bitrate', 500000, 'nominal CAN bit rate [bit/s] (SocketCAN: set by the system '
+          'with ip link; recorded and sent in the remote bus request)', RO, 10000, 8000000),
     Param('bus.fd', False, 'use CAN FD frames', RO),
     Param('bus.remote_url', DEFAULT_REMOTE_URL, 'python-can-remote server URL (bus.interface '
           'remote); start the server with: road2track can serve', RO),

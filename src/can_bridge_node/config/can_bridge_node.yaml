@@ -6,7 +6,7 @@ can_bridge_node:
     bus.interface: 'remote'
     # SocketCAN / virtual channel name (unused for remote)
     bus.channel: 'vcan0'
-    # nominal CAN bit rate [bit/s]
+    # nominal CAN bit rate [bit/s] (SocketCAN: set by the system with ip link; recorded and sent in the remote bus request)
     bus.bitrate: 500000
     # use CAN FD frames
     bus.fd: false

@@ -130,6 +130,31 @@ def test_mapping_errors_name_what_is_wrong(doc, match):
         mapping_from_dict(doc, where='m.yaml')
 
 
+def test_qualifier_signal_makes_a_field_nan_not_a_wrong_value():
+    doc = variant(ax_mps2={'message': 'VEH_Accel', 'signal': 'AccelX'},
+                  speed_mps={'message': 'VEH_Speed', 'signal': 'Speed',
+                             'invalid_signal': 'FollowerFault', 'invalid_when': 1})
+    for name, did in (('VEH_Accel', 0), ('VEH_Rates', 1), ('VEH_Speed', 2)):
+        doc['messages'][name] = {'protection': {'data_id': did}}
+    dec = BusDecoder(mapping_from_dict(doc))
+    from can_bridge_node.codec import suite_codec
+
+    c = suite_codec()
+    out = []
+    for k, fault in enumerate((0, 0, 1)):
+        for name, sig in (('VEH_Rates', {}), ('VEH_Speed', {'Speed': 4.0,
+                                                            'FollowerFault': fault}),
+                          ('VEH_Accel', {'AccelX': 1.0})):
+            r = dec.feed(c.message(name).frame_id, c.encode(name, sig, counter=k), k * 0.02,
+                         rx_time=k * 0.02)
+            out += [r] if r is not None else []
+    assert out[0].values['speed_mps'] == pytest.approx(4.0)
+    assert math.isnan(out[1].values['speed_mps']) and out[1].values['ax_mps2'] == 1.0
+    with pytest.raises(ConfigError, match="no signal 'QBit'"):
+        mapping_from_dict(variant(speed_mps={'message': 'VEH_Speed', 'signal': 'Speed',
+                                             'invalid_signal': 'QBit'}))
+
+
 def test_missing_mapping_file_is_a_clear_error(tmp_path):
     with pytest.raises(ConfigError, match='no such file'):
         load_mapping(tmp_path / 'nope.yaml')
