@@ -320,47 +320,63 @@ def _read_indexed(path: Path) -> _Raw:
 
 
 def _read_stream(path: Path) -> _Raw:
-    """Read a damaged file record by record, keeping everything before the damage."""
+    """Read a file record by record (no index needed), keeping everything before any damage."""
     from mcap.records import Channel, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
     from mcap_ros2.decoder import DecoderFactory
 
+    from road2track_report import cdr
+
     metadata: dict[str, dict[str, str]] = {}
     messages: dict[str, list[tuple[Any, int]]] = defaultdict(list)
     schemas: dict[int, Any] = {}
-    channels: dict[int, Any] = {}
+    keys: dict[int, str | None] = {}
     decoders: dict[int, Any] = {}
+    vehicle_data: list[bytes] = []
+    vehicle_logs: list[int] = []
+    vehicle_decoder = None
     factory = DecoderFactory()
     error = ''
     with open(path, 'rb') as f:
         reader = StreamReader(f, record_size_limit=1 << 30)
         try:
             for record in reader.records:
-                if isinstance(record, Schema):
+                if isinstance(record, Message):
+                    key = keys.get(record.channel_id)
+                    if key is None:
+                        continue
+                    if key == 'vehicle/state':
+                        vehicle_data.append(record.data)
+                        vehicle_logs.append(record.log_time)
+                    else:
+                        messages[key].append((decoders[record.channel_id](record.data),
+                                              record.log_time))
+                elif isinstance(record, Schema):
                     schemas[record.id] = record
                 elif isinstance(record, Channel):
-                    channels[record.id] = record
+                    found = _match_topics([record.topic])
+                    decoder = factory.decoder_for(record.message_encoding,
+                                                  schemas.get(record.schema_id))
+                    key = next(iter(found), None) if decoder is not None else None
+                    keys[record.id] = key
+                    decoders[record.id] = decoder
+                    if key == 'vehicle/state':
+                        vehicle_decoder = decoder
                 elif isinstance(record, Metadata):
                     metadata[record.name] = dict(record.metadata)
-                elif isinstance(record, Message):
-                    ch = channels.get(record.channel_id)
-                    if ch is None:
-                        continue
-                    key = _match_topics([ch.topic]).get
-                    found = [k for k in TOPIC_KEYS if key(k)]
-                    if not found:
-                        continue
-                    if ch.id not in decoders:
-                        decoders[ch.id] = factory.decoder_for(ch.message_encoding,
-                                                              schemas.get(ch.schema_id))
-                    if decoders[ch.id] is None:
-                        continue
-                    messages[found[0]].append((decoders[ch.id](record.data), record.log_time))
         except Exception as e:  # noqa: BLE001 - any damage ends the readable part
             error = f'{type(e).__name__}: {e}'
-    if not error:
-        error = 'summary section missing'
-    return _Raw(metadata, dict(messages), True, error)
+    vehicle = None
+    if vehicle_data and vehicle_decoder is not None:
+        fast = cdr.decode(vehicle_data, vehicle_decoder)
+        if fast is None:
+            messages['vehicle/state'] = [(vehicle_decoder(d), ns) for d, ns in
+                                         zip(vehicle_data, vehicle_logs, strict=True)]
+        else:
+            t, cols = fast
+            log_s = np.asarray(vehicle_logs, dtype=float) * 1e-9
+            vehicle = (np.where(t != 0.0, t, log_s), cols)
+    return _Raw(metadata, dict(messages), bool(error), error, vehicle)
 
 
 def _read_file(path: Path) -> _Raw:
@@ -492,7 +508,7 @@ def load_run(path: Path, problems: list[RunProblem],
     except OSError as e:
         problems.append(RunProblem(str(path), None, None, 'unreadable', str(e), 'not used'))
         return None
-    if raw.truncated and not raw.messages and not raw.metadata:
+    if raw.truncated and not raw.messages and not raw.metadata and raw.vehicle is None:
         problems.append(RunProblem(str(path), None, None, 'unreadable',
                                    f'not a readable MCAP file ({raw.error})', 'not used'))
         return None
