@@ -141,6 +141,7 @@ def throughput(url: str, frames: int) -> dict:
 
 def latency(url: str, seconds: float) -> dict:
     """Play the 50 Hz bus into the bridge node; measure frame stamp -> vehicle/state receipt."""
+    from diagnostic_msgs.msg import DiagnosticArray
     import rclpy
 
     from road2track_interfaces.msg import VehicleState
@@ -156,11 +157,18 @@ def latency(url: str, seconds: float) -> dict:
     rclpy.init()
     node = rclpy.create_node('bench_can_latency')
     lat: list[float] = []
+    inside: dict[str, str] = {}
 
     def on_state(m: VehicleState) -> None:
         lat.append(time.time() - from_stamp(m.header.stamp))
 
+    def on_diag(arr: DiagnosticArray) -> None:
+        for st in arr.status:
+            if st.name == 'can_bridge: vehicle state':
+                inside.update({kv.key: kv.value for kv in st.values})
+
     node.create_subscription(VehicleState, names.VEHICLE_STATE, on_state, qos.STREAM)
+    node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, on_diag, qos.STATUS)
     cycles = int(seconds * 50)
     try:
         snd = None
@@ -179,7 +187,7 @@ def latency(url: str, seconds: float) -> dict:
         end = time.monotonic() + seconds + 10
         while snd.poll() is None and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.01)
-        for _ in range(50):
+        for _ in range(150):
             rclpy.spin_once(node, timeout_sec=0.01)
         b50, b99, bmax, _ = (float(x) for x in base.communicate(timeout=30)[0].split())
     finally:
@@ -192,7 +200,9 @@ def latency(url: str, seconds: float) -> dict:
     a = np.array(lat[5:]) * 1e3                               # skip the counter resync
     return {'states': len(lat), 'expected': cycles - 1, 'p50_ms': float(np.percentile(a, 50)),
             'p99_ms': float(np.percentile(a, 99)), 'max_ms': float(a.max()),
-            'raw_p50_ms': b50, 'raw_p99_ms': b99, 'raw_max_ms': bmax}
+            'raw_p50_ms': b50, 'raw_p99_ms': b99, 'raw_max_ms': bmax,
+            'in_p50_ms': inside.get('latency_p50_ms', 'nan'),
+            'in_p99_ms': inside.get('latency_p99_ms', 'nan')}
 
 
 def main() -> int:
@@ -217,6 +227,8 @@ def main() -> int:
               f'p50 {lt["p50_ms"]:.2f} ms, p99 {lt["p99_ms"]:.2f} ms, max {lt["max_ms"]:.2f} ms '
               f'over {lt["states"]}/{lt["expected"]} states  [target p99 < 5 ms: '
               f'{"MET" if lt["p99_ms"] < 5 else "NOT MET"}]')
+        print(f'  inside the bridge (frame stamp -> published, from its /diagnostics): p50 '
+              f'{lt["in_p50_ms"]} ms, p99 {lt["in_p99_ms"]} ms')
         print(f'  for comparison, a bare python-can client on the same bus (no decode, no ROS): '
               f'p50 {lt["raw_p50_ms"]:.2f} ms, p99 {lt["raw_p99_ms"]:.2f} ms, max '
               f'{lt["raw_max_ms"]:.2f} ms')

@@ -15,7 +15,7 @@ vehicle was engaged, when a frame would break a safety limit, and at the end of 
 
 from __future__ import annotations
 
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 import math
@@ -201,6 +201,7 @@ class BridgeCore:
         self._silent = False
         self._diag_snapshot: Counter[str] = Counter()
         self.sent_log: list[tuple[int, bytes]] | None = None
+        self._latency: deque[float] = deque(maxlen=500)
 
     def _guard(self, fn: Callable[..., None]) -> Callable[..., None]:
         """Wrap a user callback: an exception in it is counted, never kills the bus thread."""
@@ -336,6 +337,8 @@ class BridgeCore:
                 self._state = out
                 self._state_time = now
             self.on_state(out)
+            # frame time stamp -> state handed on (published), on the PC's clock
+            self._latency.append(time.time() - msg.timestamp)
         elif isinstance(out, KeypadEvent):
             self.on_keypad(out)
         if self.on_frame is not None:
@@ -648,6 +651,17 @@ class BridgeCore:
             return 'waiting_plan'
         return 'streaming' if self.engaged else 'ready'
 
+    def latency_ms(self) -> dict[str, str]:
+        """Frame time stamp to state published, over the last 500 states [ms].
+
+        Meaningful where the bus time stamps are on this PC's clock (SocketCAN, the remote bus).
+        """
+        if not self._latency:
+            return {'latency_p50_ms': '', 'latency_p99_ms': ''}
+        a = np.array(self._latency) * 1e3
+        return {'latency_p50_ms': f'{np.percentile(a, 50):.3f}',
+                'latency_p99_ms': f'{np.percentile(a, 99):.3f}'}
+
     def diagnostics(self) -> list[DiagStatus]:
         """Return the bridge's diagnostic statuses (bus, vehicle state, plan stream)."""
         d = self.decoder.counts
@@ -687,6 +701,7 @@ class BridgeCore:
         else:
             lvl, text = OK, 'vehicle state valid'
         vals = {k: str(v) for k, v in d.items()}
+        vals.update(self.latency_ms())
         vals.update(timed_out=','.join(timed_out), last_error=self.decoder.last_error,
                     mapping=self.mapping.source, trigger=self.mapping.trigger)
         out.append(DiagStatus('can_bridge: vehicle state', lvl, text, vals))
