@@ -1,0 +1,1 @@
+"""Bringup: start the suite's nodes as processes with their parameters (a Python "launch")."""

@@ -1,0 +1,70 @@
+"""``road2track demo``: watch the whole method work, from an on-road drive to the MSDV table."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+
+NAME = 'demo'
+HELP = ('Recreate a bundled on-road drive on the 175 m x 70 m track in closed loop (planner, '
+        'CAN bridge, simulated vehicle, MSDV monitor, scripted MISC participant, recorder) and '
+        'print the paper-style MSDV table')
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the command's options."""
+    parser.add_argument('--duration', type=float, default=180.0, metavar='S',
+                        help='length of the on-road drive to recreate [s] (default 180; the '
+                             'drive runs in real time)')
+    parser.add_argument('--seed', type=int, default=1,
+                        help='seed of the synthetic urban on-road drive (default 1)')
+    parser.add_argument('--drive', type=Path, metavar='FILE.mcap',
+                        help='use this on-road recording (vehicle/state) instead of the '
+                             'synthetic drive; its first --duration seconds')
+    parser.add_argument('-o', '--output', type=Path, metavar='DIR',
+                        help='folder for the run (default road2track_demo/<UTC time>)')
+    parser.add_argument('--profile', default='medium',
+                        help='susceptibility profile of the scripted participant')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the demo and print the table, the figure and the MCAP path."""
+    from road2track import demo
+
+    why = demo._env_ok()
+    if why:
+        print(f'road2track demo: {why}', file=sys.stderr)
+        return 2
+    try:
+        settings = demo.DemoSettings(out_dir=args.output or demo.default_out_dir(),
+                                     duration_s=args.duration, seed=args.seed, drive=args.drive,
+                                     profile=args.profile)
+    except (ValueError, OSError) as e:
+        print(f'road2track demo: {e}', file=sys.stderr)
+        return 2
+
+    def progress(text: str) -> None:
+        print(text, flush=True)
+
+    try:
+        result = demo.run_demo(settings, progress)
+    except demo.DemoError as e:
+        print(f'road2track demo: {e}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('road2track demo: interrupted; the nodes were stopped', file=sys.stderr)
+        return 130
+    print()
+    print('MSDV per axis (ISO 2631-1 Wf, paper low-pass, 10 Hz), participant '
+          f'{demo.PARTICIPANT}:')
+    print(result.table_text)
+    for note in result.notes:
+        print(f'note: {note}')
+    print()
+    print(f'driven path on the track: {result.figure}')
+    print(f'recording (MCAP):         {result.run}')
+    print(f'plan:                     {result.plan}')
+    print(f'on-road drive:            {result.onroad}')
+    print(f'everything:               {result.out_dir} ({result.drive["total_s"]:.0f} s)')
+    return 0 if result.drive.get('finished') else 1

@@ -1,0 +1,496 @@
+"""The closed-loop demo: an on-road drive recreated on the 175 m x 70 m track, end to end.
+
+Steps (each printed as it happens):
+
+1. **On-road drive**: the seeded synthetic urban drive of :mod:`road2track.onroad` written as a
+   suite recording (``onroad.mcap``), or the first ``duration_s`` of a real on-road recording.
+2. **Plan** it onto the track with :mod:`mpc_planner_node.pipeline` (the paper's MPC):
+   ``plan.mcap``, ``plan_report.json``, ``plan.png``.
+3. **Drive** it in closed loop: the CAN bus (a python-can-remote server on loopback), the
+   simulated vehicle, the CAN bridge (streaming only this plan's SHA-256), the planner node,
+   the MSDV monitor, the MISC logger with a scripted participant, and the recorder
+   (``run.mcap``), started as processes with the parameter files of ``config/demo``. The drive
+   runs in real time: the bridge, the vehicle bus and the planner's targets are clocked by the
+   wall clock, as on the vehicle (only planning and analysis run faster than real time).
+4. **Compare**: the paper's MSDV table (generated / % / simulated test-track / % / on-road, by
+   :mod:`road2track_report.analysis`, the same numbers ``road2track report`` gives) and the
+   figure of the driven path on the track (``path.png``).
+
+:func:`run_demo` does it all and returns a :class:`DemoResult`. The rclpy parts are imported
+inside the functions that need them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+import json
+import math
+import os
+from pathlib import Path
+import socket
+import time
+from typing import Any
+
+from road2track.bringup.launch import Launcher, LaunchError, NodeSpec, config_dir
+
+#: Participant id of the demo (on-road drive and simulated test-track run).
+PARTICIPANT = 'P00'
+
+
+class Error(Exception):
+    """Base of the demo's errors."""
+
+
+class DemoError(Error, RuntimeError):
+    """The demo could not finish (a component missing or failing); the message says which."""
+
+
+@dataclass(frozen=True)
+class DemoSettings:
+    """What the demo does.
+
+    :param out_dir: folder for every file of the run.
+    :param duration_s: length of the on-road drive to recreate [s] (20-1800).
+    :param seed: seed of the synthetic on-road drive.
+    :param drive: a real on-road recording (MCAP with ``vehicle/state``) instead of the
+        synthetic drive; its first ``duration_s`` are used.
+    :param profile: susceptibility profile of the scripted participant.
+    :param extra_time_s: the drive may last this much longer than the plan before the demo
+        gives up [s] (stops take longer on the track).
+    :param start_timeout_s: time allowed for the nodes to come up [s].
+    """
+
+    out_dir: Path
+    duration_s: float = 180.0
+    seed: int = 1
+    drive: Path | None = None
+    profile: str = 'medium'
+    extra_time_s: float = 60.0
+    start_timeout_s: float = 60.0
+
+    def __post_init__(self) -> None:
+        if not 20.0 <= self.duration_s <= 1800.0:
+            raise ValueError(f'duration_s: expected 20-1800 s, got {self.duration_s}')
+        if self.drive is not None and not Path(self.drive).is_file():
+            raise FileNotFoundError(f'drive: no such recording: {self.drive}')
+        if self.extra_time_s < 0 or self.start_timeout_s <= 0:
+            raise ValueError('extra_time_s must be >= 0 and start_timeout_s > 0, got '
+                             f'{self.extra_time_s}, {self.start_timeout_s}')
+
+
+@dataclass
+class DemoResult:
+    """Everything the demo produced."""
+
+    out_dir: Path
+    onroad: Path
+    plan: Path
+    run: Path
+    figure: Path
+    table: Any = None
+    table_text: str = ''
+    drive: dict[str, Any] = field(default_factory=dict)
+    files: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def summary(self) -> dict[str, Any]:
+        """Return a JSON-ready summary (paths, drive statistics, the table)."""
+        table = [] if self.table is None else json.loads(self.table.to_json(orient='records'))
+        return {'files': self.files, 'drive': self.drive, 'msdv_table': table,
+                'notes': self.notes}
+
+
+Progress = Callable[[str], None]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def trim_recording(src: Path, dst: Path, duration_s: float) -> Path:
+    """Copy the first ``duration_s`` of a recording (from its first ``vehicle/state``).
+
+    Metadata records are copied; the session's ``planned_duration_s`` becomes ``duration_s``.
+    """
+    from road2track.replay import iter_raw
+    from road2track_ros import mcap_io
+
+    meta = mcap_io.read_metadata(src) if mcap_io.is_complete(src) else {}
+    if 'road2track.session' in meta:
+        meta['road2track.session'] = {**meta['road2track.session'],
+                                      'planned_duration_s': repr(float(duration_s))}
+    t0 = None
+    with mcap_io.Writer(dst, metadata=meta) as w:
+        for m in iter_raw(src):
+            if m.topic.endswith('vehicle/state') and t0 is None:
+                t0 = m.log_time_ns
+            if t0 is not None and m.log_time_ns - t0 > duration_s * 1e9:
+                break
+            w.channel(m.topic, m.type_name, m.qos)
+            w.write(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns)
+    if t0 is None:
+        raise DemoError(f'{src}: no vehicle/state messages; not an on-road recording')
+    return dst
+
+
+def plan_drive(onroad: Path, out_dir: Path, duration_s: float, progress: Progress) -> Path:
+    """Plan ``onroad`` onto the track; return the plan file (report and figure beside it)."""
+    from mpc_planner_node.pipeline import plan_files, write_outputs
+
+    last = [-1]
+    t0 = time.monotonic()
+
+    def on_progress(done: int, total: int) -> None:
+        pct = int(100 * done / max(total, 1))
+        if pct // 20 > last[0]:
+            last[0] = pct // 20
+            progress(f'  planning: {pct:3d} % ({done}/{total} MPC steps, '
+                     f'{time.monotonic() - t0:.0f} s)')
+
+    out = plan_files([str(onroad)], progress=on_progress, max_duration_s=duration_s,
+                     plan_id=f'demo-{onroad.stem}')
+    plan = out_dir / 'plan.mcap'
+    write_outputs(out, plan, report_path=out_dir / 'plan_report.json',
+                  figure_path=out_dir / 'plan.png')
+    rep = out.report['msdv_mps1_5']
+    progress(f'  plan: {out.report["n_points"]} points, {out.report["duration_s"]:.0f} s, '
+             f'MSDV_total generated {rep["total"]["generated"]:.2f} vs reference '
+             f'{rep["total"]["reference"]:.2f} m/s^1.5, {time.monotonic() - t0:.0f} s')
+    return plan
+
+
+class _Monitor:
+    """The demo's own view of the graph: progress, planner state, aborts."""
+
+    def __init__(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        import rclpy
+        from std_srvs.srv import Trigger
+
+        from road2track_interfaces.msg import Abort, MiscRating, MsdvState, VehicleState
+        from road2track_ros import names, qos
+
+        self.node = rclpy.create_node('demo_monitor')
+        self.state = None
+        self.states = 0
+        self.msdv = None
+        self.misc: list[int] = []
+        self.aborts: list[str] = []
+        self.diag: dict[str, Any] = {}
+        n = self.node
+        n.create_subscription(VehicleState, names.VEHICLE_STATE, self._on_state, qos.STREAM)
+        n.create_subscription(MsdvState, names.MSDV_STATE, self._on_msdv, qos.STATUS)
+        n.create_subscription(MiscRating, names.MISC_RATING,
+                              lambda m: self.misc.append(int(m.value)), qos.EVENTS)
+        n.create_subscription(Abort, names.ABORT,
+                              lambda m: self.aborts.append(f'{m.source}: {m.reason}'),
+                              qos.EVENTS)
+        n.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diag, qos.STATUS)
+        self.start_client = n.create_client(Trigger, names.PLANNER_START)
+
+    def _on_state(self, msg: Any) -> None:
+        self.state = msg
+        self.states += 1
+
+    def _on_msdv(self, msg: Any) -> None:
+        self.msdv = msg
+
+    def _on_diag(self, msg: Any) -> None:
+        for s in msg.status:
+            self.diag[s.name] = (s.level, s.message, {kv.key: kv.value for kv in s.values})
+
+    def spin(self, seconds: float) -> None:
+        import rclpy
+
+        end = time.monotonic() + seconds
+        while True:
+            rclpy.spin_once(self.node, timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
+            if time.monotonic() >= end:
+                return
+
+    def status(self, suffix: str) -> tuple[int, str, dict] | None:
+        for name, value in self.diag.items():
+            if name.endswith(suffix):
+                return value
+        return None
+
+    def close(self) -> None:
+        self.node.destroy_node()
+
+
+def _specs(out: Path, plan: Path, sha: str, url: str, x0: float, y0: float, psi0: float,
+           duration_s: float, profile: str) -> list[NodeSpec]:
+    cfg = config_dir('demo')
+    run_id = f'{PARTICIPANT}-s1-test-track-demo'
+    return [
+        NodeSpec('recorder', 'recorder_node', 'road2track', (cfg / 'recorder_node.yaml',),
+                 {'output.path': str(out / 'run.mcap'), 'session.participant_id': PARTICIPANT,
+                  'session.run_id': run_id, 'session.session_number': 1,
+                  'session.planned_duration_s': float(duration_s)}),
+        NodeSpec('vehicle_sim', 'vehicle_sim_node', 'vehicle_sim_node',
+                 (cfg / 'vehicle_sim_node.yaml',),
+                 {'bus.remote_url': url, 'sim.x0_m': float(x0), 'sim.y0_m': float(y0),
+                  'sim.psi0_rad': float(psi0)}),
+        NodeSpec('can_bridge', 'can_bridge_node', 'can_bridge_node',
+                 (cfg / 'can_bridge_node.yaml',),
+                 {'bus.remote_url': url, 'plan.expected_sha256': sha,
+                  'mapping.file': str(cfg / 'mapping_demo.yaml')}),
+        NodeSpec('planner', 'mpc_planner_node', 'mpc_planner_node',
+                 (cfg / 'mpc_planner_node.yaml',),
+                 {'plan_file': str(plan), 'expected_sha256': sha}),
+        NodeSpec('msdv_monitor', 'msdv_monitor_node', 'msdv_monitor_node',
+                 (cfg / 'msdv_monitor_node.yaml',)),
+        NodeSpec('misc_logger', 'misc_logger_node', 'misc_logger_node',
+                 (cfg / 'misc_logger_node.yaml',),
+                 {'session.participant_id': PARTICIPANT, 'session.run_id': run_id,
+                  'session.planned_duration_s': float(duration_s),
+                  'output.dir': str(out / 'misc')}),
+        NodeSpec('participant', 'scripted_participant', 'misc_logger_node',
+                 (cfg / 'scripted_participant.yaml',), {'participant.profile': profile},
+                 critical=False),
+    ]
+
+
+def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Progress,
+               launcher: Launcher) -> dict[str, Any]:
+    """Drive ``plan_path`` in closed loop with every node; return drive statistics."""
+    import rclpy
+
+    from can_bridge_node.transport import start_remote_server
+    from mpc_planner_node.plan_io import load_plan
+    from road2track_ros.domains import apply_vehicle_discovery
+
+    plan = load_plan(plan_path)
+    server = start_remote_server(port=_free_port())
+    progress(f'  CAN bus: python-can-remote server at {server.url}')
+    apply_vehicle_discovery()
+    rclpy.init()
+    mon = None
+    stats: dict[str, Any] = {}
+    try:
+        mon = _Monitor()
+        for spec in _specs(out, plan_path, plan.sha256, server.url, plan.x_m[0], plan.y_m[0],
+                           plan.psi_rad[0], plan.duration_s, settings.profile):
+            launcher.start(spec)
+            progress(f'  started {spec.name} ({spec.executable}), log {out / "logs"}/'
+                     f'{spec.name}.log')
+        # wait for the loop to close: vehicle states from the bridge, the planner, the recorder
+        deadline = time.monotonic() + settings.start_timeout_s
+        while time.monotonic() < deadline:
+            mon.spin(0.2)
+            launcher.check()
+            if (mon.states > 25 and mon.start_client.service_is_ready()
+                    and mon.status(': recorder') is not None):
+                rec = mon.status(': recorder')[2]
+                if int(rec.get('topics', 0)) >= 6:
+                    break
+        else:
+            raise DemoError(
+                f'the nodes did not come up within {settings.start_timeout_s:.0f} s (vehicle '
+                f'states seen: {mon.states}, planner service ready: '
+                f'{mon.start_client.service_is_ready()}, recorder status: '
+                f'{mon.status(": recorder")}); see the logs in {out / "logs"}')
+        mon.spin(1.0)
+        from std_srvs.srv import Trigger
+
+        future = mon.start_client.call_async(Trigger.Request())
+        end = time.monotonic() + 10
+        while not future.done() and time.monotonic() < end:
+            mon.spin(0.1)
+        if not future.done() or not future.result().success:
+            raise DemoError(f'planner/start failed: '
+                            f'{future.result().message if future.done() else "no answer"}')
+        progress(f'  planner/start: {future.result().message}; driving '
+                 f'{plan.duration_s:.0f} s in real time')
+        t_start = time.monotonic()
+        limit = plan.duration_s + settings.extra_time_s
+        next_print = t_start
+        stopped_since = None
+        finished = False
+        while time.monotonic() - t_start < limit:
+            mon.spin(0.25)
+            launcher.check()
+            now = time.monotonic()
+            planner = mon.status('mpc_planner: plan')
+            planner_state = planner[2].get('state', '') if planner else ''
+            st = mon.state
+            if now >= next_print:
+                next_print += 10.0
+                pos = (f'({st.x_m:5.1f}, {st.y_m:4.1f}) m' if st is not None and st.has_pose
+                       else '-')
+                total = f'{mon.msdv.msdv_total:5.2f}' if mon.msdv is not None else '  -  '
+                progress(f'  t = {now - t_start:5.0f} s / {plan.duration_s:.0f} s  '
+                         f'v = {st.speed_mps if st is not None else math.nan:4.1f} m/s  '
+                         f'pos = {pos}  MSDV_total = {total} m/s^1.5  '
+                         f'MISC = {mon.misc[-1] if mon.misc else "-"}  planner: {planner_state}')
+            if mon.aborts:
+                progress(f'  abort: {mon.aborts[-1]}')
+                break
+            if planner_state in ('finished', 'aborted', 'stopped'):
+                if st is not None and st.speed_mps < 0.2:
+                    stopped_since = stopped_since or now
+                    if now - stopped_since > 1.5:
+                        finished = planner_state == 'finished'
+                        break
+                else:
+                    stopped_since = None
+        stats = {'driven_s': time.monotonic() - t_start, 'finished': finished,
+                 'aborts': list(mon.aborts), 'misc_ratings': list(mon.misc),
+                 'vehicle_states_seen': mon.states,
+                 'msdv_total_live': mon.msdv.msdv_total if mon.msdv is not None else None}
+        if not finished:
+            stats['note'] = ('the drive did not reach the end of the plan'
+                             + (f' (abort: {mon.aborts[-1]})' if mon.aborts else
+                                f' within {limit:.0f} s'))
+        mon.spin(1.0)  # the last MSDV, ratings and frames reach the recorder
+    finally:
+        codes = launcher.stop_all(last=('recorder',))
+        stats['exit_codes'] = codes
+        if mon is not None:
+            mon.close()
+        rclpy.try_shutdown()
+        server.close()
+    if codes.get('recorder') not in (0, None):
+        raise DemoError(f'the recorder exited with status {codes["recorder"]}:\n'
+                        f'{launcher.tail("recorder")}')
+    return stats
+
+
+def msdv_table(onroad: Path, run: Path, plan: Path) -> tuple[Any, str, list[str]]:
+    """Return the paper's MSDV table (DataFrame), its text, and the analysis notes."""
+    from road2track_report.analysis import Settings, analyse
+    from road2track_report.runs import collect
+
+    study = collect([str(onroad), str(run)], str(plan))
+    a = analyse(study, Settings(example_participant=PARTICIPANT))
+    return a.table_one, format_table(a.table_one), list(a.notes) + [
+        f'{p.kind}: {p.detail} ({p.consequence})' for p in study.problems
+        if p.kind not in ('no-misc', 'unpaired')]
+
+
+ROW_NAMES = {'x': 'MSDV_x', 'y': 'MSDV_y', 'z': 'MSDV_z', 'yaw': 'MSDV_yaw',
+             'roll': 'MSDV_roll', 'pitch': 'MSDV_pitch', 'total_all': 'MSDV_total (all)',
+             'total': 'MSDV_total (x, y)'}
+
+
+def format_table(table: Any) -> str:
+    """Return the paper-style table text: generated / % / test-track / % / on-road."""
+    def num(v: float) -> str:
+        return '      x' if v is None or not math.isfinite(v) else f'{v:7.2f}'
+
+    def pct(v: float) -> str:
+        return '     x' if v is None or not math.isfinite(v) else f'{v:+5.0f}%'
+
+    head = (f'{"":19s} {"unit":10s} {"generated":>9s} {"%":>6s} {"test-track":>10s} '
+            f'{"%":>6s} {"on-road":>8s}')
+    lines = [head, '-' * len(head)]
+    for _, r in table.iterrows():
+        lines.append(f'{ROW_NAMES.get(r["axis"], r["axis"]):19s} {r["unit"]:10s} '
+                     f'{num(r["generated"]):>9s} {pct(r["generated_pct"]):>6s} '
+                     f'{num(r["test-track"]):>10s} {pct(r["test-track_pct"]):>6s} '
+                     f'{num(r["on-road"]):>8s}')
+    lines.append('% = 100 (case - on-road) / on-road; x = not in that case (the plan has no '
+                 'vertical, roll or pitch motion)')
+    return '\n'.join(lines)
+
+
+def path_figure(run: Path, plan: Path, out: Path, track=(175.0, 70.0)) -> Path:
+    """Draw the plan and the driven path (the bridge's vehicle/state pose) on the track."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from mpc_planner_node.plan_io import load_plan
+    from road2track_ros import mcap_io
+
+    p = load_plan(plan)
+    xs, ys, stops = [], [], []
+    for topic, msg, _ in mcap_io.read_messages(run):
+        if topic.endswith('vehicle/state') and msg.has_pose and math.isfinite(msg.x_m):
+            xs.append(msg.x_m)
+            ys.append(msg.y_m)
+            if msg.speed_mps < 0.1:
+                stops.append((msg.x_m, msg.y_m))
+    fig, ax = plt.subplots(figsize=(10, 4.8))
+    ax.add_patch(plt.Rectangle((0, 0), track[0], track[1], fill=False, lw=2, color='k'))
+    ax.plot(p.x_m, p.y_m, '--', color='tab:blue', lw=1.2, label='plan')
+    ax.plot(xs, ys, '-', color='tab:orange', lw=1.5, label='driven (simulated vehicle)')
+    if stops:
+        sx, sy = zip(*stops, strict=True)
+        ax.plot(sx, sy, 'o', color='tab:red', ms=4, label='standstill')
+    ax.plot(p.x_m[0], p.y_m[0], 'k^', ms=8, label='start')
+    ax.set_xlim(-5, track[0] + 5)
+    ax.set_ylim(-5, track[1] + 5)
+    ax.set_aspect('equal')
+    ax.set_xlabel('X [m]')
+    ax.set_ylabel('Y [m]')
+    ax.set_title(f'Driven path on the {track[0]:g} m x {track[1]:g} m track ({p.plan_id})')
+    ax.legend(loc='upper right', fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
+    """Run the whole demo; see the module docstring.
+
+    :raises DemoError: a step failed (the message names the step and what went wrong).
+    """
+    out = Path(settings.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    progress(f'[1/4] on-road drive ({settings.duration_s:.0f} s)')
+    if settings.drive is None:
+        from road2track.onroad import write_onroad_mcap
+
+        onroad = write_onroad_mcap(out / 'onroad.mcap', settings.duration_s, settings.seed)
+        progress(f'  synthetic urban drive, seed {settings.seed}: {onroad}')
+    else:
+        onroad = trim_recording(Path(settings.drive), out / 'onroad.mcap', settings.duration_s)
+        progress(f'  first {settings.duration_s:.0f} s of {settings.drive}: {onroad}')
+    progress('[2/4] planning it onto the 175 m x 70 m track (MPC, Np = 90, Ts = 0.1 s)')
+    plan = plan_drive(onroad, out, settings.duration_s, progress)
+    progress('[3/4] closed-loop drive: bus, simulated vehicle, bridge, planner, MSDV monitor, '
+             'MISC logger + scripted participant, recorder')
+    launcher = Launcher(out / 'logs')
+    try:
+        drive = drive_plan(plan, out, settings, progress, launcher)
+    except LaunchError as e:
+        raise DemoError(f'a node failed: {e}') from e
+    run = out / 'run.mcap'
+    if not run.is_file():
+        raise DemoError(f'the recorder wrote no {run}; see {out / "logs" / "recorder.log"}')
+    progress(f'  drive: {drive["driven_s"]:.0f} s, '
+             f'{"reached the end of the plan" if drive["finished"] else drive.get("note", "")}')
+    progress('[4/4] MSDV table and path figure')
+    table, text, notes = msdv_table(onroad, run, plan)
+    figure = path_figure(run, plan, out / 'path.png')
+    result = DemoResult(out_dir=out, onroad=onroad, plan=plan, run=run, figure=figure,
+                        table=table, table_text=text, drive=drive, notes=notes)
+    result.files = {'onroad': str(onroad), 'plan': str(plan), 'plan_report':
+                    str(out / 'plan_report.json'), 'plan_figure': str(out / 'plan.png'),
+                    'run': str(run), 'path_figure': str(figure), 'logs': str(out / 'logs'),
+                    'misc': str(out / 'misc')}
+    result.drive['total_s'] = time.monotonic() - t0
+    (out / 'demo_summary.json').write_text(json.dumps(result.summary(), indent=2,
+                                                      default=str) + '\n')
+    return result
+
+
+def default_out_dir() -> Path:
+    """Return ``road2track_demo/<UTC time>`` below the working directory."""
+    import datetime as _dt
+
+    return Path('road2track_demo') / _dt.datetime.now(_dt.UTC).strftime('%Y%m%d_%H%M%S')
+
+
+def _env_ok() -> str | None:
+    """Return why the demo cannot run here, or None."""
+    if not os.environ.get('AMENT_PREFIX_PATH'):
+        return 'AMENT_PREFIX_PATH is not set: run scripts/setup.sh or source the ROS install'
+    return None
