@@ -242,17 +242,23 @@ class Writer:
 
 def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
                   ) -> Iterator[tuple[str, Any, int]]:
-    """Yield ``(topic, message, log_time_ns)`` from a suite MCAP file, decoded in file order.
+    """Yield ``(topic, message, log_time_ns)`` from a suite MCAP file in log-time order.
+
+    Messages are decoded with the definitions embedded in the file (no rclpy needed).
 
     :raises FileNotFoundError: ``path`` does not exist.
     """
-    from mcap_ros2.reader import read_ros2_messages
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f'no such MCAP file: {path}')
-    for m in read_ros2_messages(str(path), topics=list(topics) if topics else None):
-        yield m.channel.topic, m.ros_msg, m.log_time_ns
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages(
+                list(topics) if topics else None, log_time_order=True):
+            yield channel.topic, decoded, message.log_time
 
 
 def read_metadata(path: str | os.PathLike) -> dict[str, dict[str, str]]:
