@@ -130,3 +130,17 @@ def test_replay_onto_vcan0_gives_the_same_states_as_offline_decode(result):
     assert r['replay_live_states'] == r['replay_offline_states']
     assert r['replay_same_values']
     assert all(v == 0 for v in r['replay_lost_or_errors'].values())
+
+
+def test_ros_nodes_on_vcan0_topics_match_the_wire(result):
+    if 'ros_tx_topic' not in result:
+        pytest.skip('ROS nodes on vcan0 run natively only (in the qemu guest rclpy is too slow '
+                    'for the 50 Hz loop; set ROAD2TRACK_VCAN_ROS=1 to force); the nodes are '
+                    'tested on the remote bus in src/can_bridge_node/test/test_node_ros.py')
+    r = result
+    assert r['ros_states_before_plan'] >= 10
+    assert r['ros_tx_topic'] > 20 and r['ros_tx_match'], r['ros_bridge_log_tail']
+    x, y, v = r['ros_last_pose']
+    assert 0 < x < 175 and 0 < y < 70
+    if not r['in_vm']:
+        assert r['ros_path_frames'] > 50 and v > 1.0, r['ros_bridge_log_tail']

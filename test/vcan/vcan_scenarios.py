@@ -11,7 +11,9 @@ captured frames are decoded with cantools straight from the DBC file.
    captured vehicle frames;
 3. interface down mid-run (``ip link set vcan0 down``): diagnosed, stop request after it is up;
 4. replay: a recorded log replayed onto vcan0 with canplayer gives the same vehicle states as
-   decoding the log offline.
+   decoding the log offline;
+5. natively (or with ``ROAD2TRACK_VCAN_ROS=1``): the ROS nodes on vcan0, ``can/tx`` against
+   the candump capture and the vehicle driving.
 """
 
 from __future__ import annotations
@@ -222,6 +224,87 @@ def replay(tmp: Path) -> dict:
                                       if k.endswith('errors') or k == 'frames_lost'}}
 
 
+def ros_closed_loop(tmp: Path) -> dict:
+    """The ROS nodes on vcan0: can_bridge_node + vehicle_sim_node, topics vs candump."""
+    import rclpy
+    import yaml
+
+    from can_bridge_node.codec import data_path
+    from road2track_interfaces.msg import CanFrame, Plan, PlanPoint, VehicleState
+    from road2track_ros import names, qos
+
+    out: dict = {}
+    plan = circle_plan(n=900, v_mps=3.0, plan_id='vcan-ros')
+    doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
+    for m in doc['messages'].values():
+        m['period_s'] = 0.02 * SLOW
+        m['timeout_s'] = m['timeout_s'] * SLOW
+    doc['dbc'] = str(data_path('road2track.dbc'))
+    mfile = tmp / 'mapping_scaled.yaml'
+    mfile.write_text(yaml.safe_dump(doc))
+    exe = Path(sys.executable).parent
+    common = ['-p', 'bus.interface:=socketcan', '-p', f'bus.channel:={CH}']
+    dump = start_candump(tmp / 'ros_wire.log')
+    logs = [open(tmp / f'{n}.out', 'w') for n in ('bridge', 'sim')]  # noqa: SIM115
+    procs = [
+        subprocess.Popen([str(exe / 'can_bridge_node'), '--ros-args', *common,
+                          '-p', f'mapping.file:={mfile}', '-p', 'plan.allow_unverified:=true',
+                          '-p', 'engage.require_planner_target:=false',
+                          '-p', f'supervision.bus_silence_s:={0.5 * SLOW}',
+                          '-p', 'stream.rate_hz:=10.0'],
+                         stdout=logs[0], stderr=subprocess.STDOUT),
+        subprocess.Popen([str(exe / 'vehicle_sim_node'), '--ros-args', *common,
+                          '-p', f'sim.rate_hz:={50.0 / SLOW}', '-p', f'sim.x0_m:={plan.x_m[0]}',
+                          '-p', f'sim.y0_m:={plan.y_m[0]}'],
+                         stdout=logs[1], stderr=subprocess.STDOUT)]
+    rclpy.init()
+    node = rclpy.create_node('vcan_ros_scenario')
+    tx, states = [], []
+    node.create_subscription(CanFrame, names.CAN_TX, tx.append, qos.STREAM)
+    node.create_subscription(VehicleState, names.VEHICLE_STATE, states.append, qos.STREAM)
+    pub = node.create_publisher(Plan, names.PLAN, qos.LATCHED)
+    msg = Plan(plan_id=plan.plan_id, sha256=plan.sha256, ts_s=plan.ts_s, points=[
+        PlanPoint(t_s=float(plan.t_s[i]), x_m=float(plan.x_m[i]), y_m=float(plan.y_m[i]),
+                  psi_rad=float(plan.psi_rad[i]), v_mps=float(plan.v_mps[i]),
+                  ax_mps2=float(plan.ax_mps2[i]), ay_mps2=float(plan.ay_mps2[i]),
+                  curvature_1pm=float(plan.curvature_1pm[i]), stop=bool(plan.stop[i]))
+        for i in range(len(plan))])
+    try:
+        end = time.monotonic() + 40 * SLOW
+        while time.monotonic() < end and len(states) < 10:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        out['ros_states_before_plan'] = len(states)
+        pub.publish(msg)
+        end = time.monotonic() + 6 * SLOW
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        last = states[-1] if states else None
+        out['ros_last_pose'] = [last.x_m, last.y_m, last.speed_mps] if last else None
+        out['ros_states'] = len(states)
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        stop_candump(*dump)
+        for f in logs:
+            f.close()
+    wire = [(m.arbitration_id, bytes(m.data)) for m in read_log(tmp / 'ros_wire.log')
+            if m.arbitration_id in TX_IDS]
+    topic = [(f.id, bytes(f.data)) for f in tx]
+    out['ros_tx_topic'] = len(topic)
+    start = next((i for i in range(len(wire) - 20) if wire[i:i + 20] == topic[:20]), None)
+    out['ros_tx_match'] = start is not None and wire[start:start + len(topic)] == topic
+    out['ros_path_frames'] = sum(1 for f, _ in topic if f == 0x210)
+    out['ros_bridge_log_tail'] = (tmp / 'bridge.out').read_text()[-600:]
+    return out
+
+
 def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix='r2t-vcan-'))
     res = {'channel': CH, 'in_vm': os.environ.get('VCANVM') == '1'}
@@ -230,6 +313,14 @@ def main() -> int:
         res.update(closed_loop(tmp))
         if 'error' not in res:
             res.update(replay(tmp))
+        # the ROS nodes on vcan0: by default natively only; in the TCG guest three rclpy
+        # processes on one slow vCPU take ~100 s and starve the 50 Hz loop (opt in with
+        # ROAD2TRACK_VCAN_ROS=1); the nodes are tested on the remote bus natively anyway
+        ros_default = '0' if os.environ.get('VCANVM') == '1' else '1'
+        if 'error' not in res and os.environ.get('ROAD2TRACK_VCAN_ROS', ros_default) == '1':
+            t1 = time.monotonic()
+            res.update(ros_closed_loop(tmp))
+            res['ros_wall_s'] = round(time.monotonic() - t1, 1)
     except Exception as e:  # report, do not hide: the test prints it
         import traceback
 

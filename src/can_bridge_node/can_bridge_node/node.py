@@ -245,6 +245,8 @@ class CanBridgeNode(Node):
 
     def publish_diagnostics(self) -> None:
         """Publish the core's statuses on /diagnostics."""
+        if not self.context.ok():  # shutting down (a timer can still fire once)
+            return
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         for d in self.core.diagnostics():

@@ -95,6 +95,8 @@ class VehicleSimNode(Node):
                                f'({sim.x0_m}, {sim.y0_m}) m, {sim.rate_hz:g} Hz')
 
     def _truth(self) -> None:
+        if not self.context.ok():  # shutting down (a timer can still fire once)
+            return
         with self.runner.lock:
             x = self.runner.sim.x.copy()
             ax, ay = self.runner.sim.meas_ax, self.runner.sim.meas_ay
@@ -108,6 +110,8 @@ class VehicleSimNode(Node):
         self._pub_truth.publish(m)
 
     def _diag(self) -> None:
+        if not self.context.ok():
+            return
         r = self.runner
         with r.lock:
             s = r.sim
