@@ -366,7 +366,9 @@ def msdv_table(onroad: Path, run: Path, plan: Path) -> tuple[Any, str, list[str]
 
     study = collect([str(onroad), str(run)], str(plan))
     a = analyse(study, Settings(example_participant=PARTICIPANT))
-    return a.table_one, format_table(a.table_one), list(a.notes) + [
+    # the study-level analyses (MISC_max fit, ANOVA) need more than one run: not news here
+    notes = [n for n in a.notes if 'ANOVA' not in n and 'MISC_max fit' not in n]
+    return a.table_one, format_table(a.table_one), notes + [
         f'{p.kind}: {p.detail} ({p.consequence})' for p in study.problems
         if p.kind not in ('no-misc', 'unpaired')]
 

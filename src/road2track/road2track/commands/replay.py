@@ -75,6 +75,11 @@ def _list(path: str) -> int:
         types[m.topic] = m.type_name
         first = m.log_time_ns if first is None else min(first, m.log_time_ns)
         last = m.log_time_ns if last is None else max(last, m.log_time_ns)
+    from road2track.replay import topics_of
+
+    if mcap_io.is_complete(path):  # topics subscribed but silent are listed too
+        for topic, type_name in topics_of(path).items():
+            types.setdefault(topic, type_name)
     span = (last - first) * 1e-9 if first is not None else 0.0
     print(f'{path}: {sum(counts.values())} messages, {span:.1f} s'
           + ('' if mcap_io.is_complete(path) else '  (NOT closed cleanly: '

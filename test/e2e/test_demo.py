@@ -1,0 +1,106 @@
+"""End to end: ``road2track demo`` on a short drive; the MCAP, its metadata and the table."""
+
+import json
+import math
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+from mcap.reader import make_reader
+import pytest
+from rosbags.highlevel import AnyReader
+
+from road2track_ros import mcap_io
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+TOPICS = {'/vehicle/state', '/can/rx', '/can/tx', '/plan', '/plan/path', '/plan/target',
+          '/msdv/state', '/misc/rating', '/misc/prompt', '/misc/ndrt', '/session', '/abort',
+          '/diagnostics', '/rosout'}
+
+
+@pytest.fixture(scope='module')
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp('demo') / 'run'
+    exe = Path(sys.executable).parent / 'road2track'
+    proc = subprocess.run([str(exe), 'demo', '--duration', '30', '-o', str(out)],
+                          capture_output=True, text=True, timeout=420, env=os.environ)
+    return out, proc
+
+
+def test_demo_drives_the_plan_to_its_end(demo):
+    out, proc = demo
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    for step in ('[1/4]', '[2/4]', '[3/4]', '[4/4]', 'reached the end of the plan'):
+        assert step in proc.stdout
+    assert f'recording (MCAP):         {out / "run.mcap"}' in proc.stdout
+    png = out / 'path.png'
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert f'driven path on the track: {png}' in proc.stdout
+
+
+def test_demo_mcap_is_complete_and_readable_by_rosbags_and_mcap(demo):
+    out, _ = demo
+    run = out / 'run.mcap'
+    assert mcap_io.is_complete(run)
+    counts = {}
+    with AnyReader([run]) as reader:
+        topics = {c.topic for c in reader.connections}
+        assert TOPICS <= topics, TOPICS - topics
+        seen = set()
+        for conn, _, raw in reader.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.topic not in seen:  # every type decodes with the embedded definition
+                reader.deserialize(raw, conn.msgtype)
+                seen.add(conn.topic)
+    with open(run, 'rb') as f:
+        summary = make_reader(f).get_summary()
+        by_topic = {summary.channels[c].topic: n
+                    for c, n in summary.statistics.channel_message_counts.items()}
+    assert by_topic == counts
+    assert counts['/vehicle/state'] >= 0.8 * 30 * 50       # the 50 Hz bus for the whole drive
+    assert counts['/can/rx'] >= 4 * counts['/vehicle/state'] * 0.9
+    assert counts['/plan'] == 1 and counts['/session'] >= 1
+    states = [m for t, m, _ in mcap_io.read_messages(run, ['/vehicle/state'])]
+    assert all(0 <= s.x_m <= 175 and 0 <= s.y_m <= 70 for s in states if s.has_pose)
+    plan = next(m for _, m, _ in mcap_io.read_messages(run, ['/plan']))
+    from mpc_planner_node.plan_io import load_plan
+
+    assert plan.sha256 == load_plan(out / 'plan.mcap').sha256
+
+
+def test_demo_mcap_metadata(demo):
+    out, _ = demo
+    meta = mcap_io.read_metadata(out / 'run.mcap')
+    s = meta['road2track.session']
+    assert s['participant_id'] == 'P00' and s['condition'] == 'test-track'
+    assert float(s['planned_duration_s']) == pytest.approx(30.0, abs=0.5)
+    assert s['suite_version'] and s['run_id'] and s['start_time_utc']
+    params = meta['road2track.parameters']
+    nodes = {k.split('.')[0] for k in params}
+    assert {'can_bridge_node', 'vehicle_sim_node', 'mpc_planner', 'msdv_monitor',
+            'misc_logger', 'recorder'} <= nodes
+    assert params['recorder.output.path'] == str(out / 'run.mcap')
+    assert meta['road2track.recorder.end']['dropped'] == '0'
+    onroad = mcap_io.read_metadata(out / 'onroad.mcap')['road2track.session']
+    assert onroad['condition'] == 'on-road' and onroad['participant_id'] == 'P00'
+
+
+def test_demo_msdv_table(demo):
+    out, proc = demo
+    summary = json.loads((out / 'demo_summary.json').read_text())
+    rows = {r['axis']: r for r in summary['msdv_table']}
+    assert set(rows) >= {'x', 'y', 'z', 'yaw', 'roll', 'pitch', 'total'}
+    for axis in ('x', 'y', 'total'):
+        r = rows[axis]
+        for case in ('generated', 'test-track', 'on-road'):
+            assert r[case] is not None and math.isfinite(r[case]) and r[case] > 0
+        # the simulated vehicle follows the plan: its exposure is the plan's within a factor 2
+        # (a 30 s excerpt is dominated by the start and the final stop; see the README)
+        assert 0.5 < r['test-track'] / r['generated'] < 2.0
+        assert r['test-track_pct'] == pytest.approx(
+            100 * (r['test-track'] - r['on-road']) / r['on-road'], rel=1e-6)
+    for axis in ('z', 'roll', 'pitch'):
+        assert rows[axis]['generated'] is None  # the plan has no such motion: "x"
+    assert 'MSDV_total (x, y)' in proc.stdout and 'on-road' in proc.stdout
