@@ -301,7 +301,8 @@ def ros_closed_loop(tmp: Path) -> dict:
     start = next((i for i in range(len(wire) - 20) if wire[i:i + 20] == topic[:20]), None)
     out['ros_tx_match'] = start is not None and wire[start:start + len(topic)] == topic
     out['ros_path_frames'] = sum(1 for f, _ in topic if f == 0x210)
-    out['ros_bridge_log_tail'] = (tmp / 'bridge.out').read_text()[-600:]
+    out['ros_bridge_log_tail'] = (tmp / 'bridge.out').read_text()[-1500:]
+    out['ros_sim_log_tail'] = (tmp / 'sim.out').read_text()[-600:]
     return out
 
 

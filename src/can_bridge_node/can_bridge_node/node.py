@@ -254,7 +254,11 @@ class CanBridgeNode(Node):
                 level=bytes([d.level]), name=d.name, message=d.message,
                 hardware_id=self.core.settings.bus.describe(),
                 values=[KeyValue(key=k, value=str(val)) for k, val in d.values.items()]))
-        self._pub_diag.publish(arr)
+        try:
+            self._pub_diag.publish(arr)
+        except Exception:  # noqa: BLE001 - only while the context is shutting down
+            if self.context.ok():
+                raise
 
     def close(self) -> None:
         """Stop the bus thread and close the bus (called by run_node on shutdown)."""

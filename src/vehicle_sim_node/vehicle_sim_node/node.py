@@ -107,7 +107,7 @@ class VehicleSimNode(Node):
                          heading_rad=math.remainder(float(x[IPSI]), 2 * math.pi))
         m.header.stamp = self.get_clock().now().to_msg()
         m.header.frame_id = 'track'
-        self._pub_truth.publish(m)
+        self._publish(self._pub_truth, m)
 
     def _diag(self) -> None:
         if not self.context.ok():
@@ -131,7 +131,14 @@ class VehicleSimNode(Node):
             level=bytes([level]), name='vehicle_sim: follower', message=text,
             hardware_id=r.bus_settings.describe(),
             values=[KeyValue(key=k, value=str(val)) for k, val in vals.items()]))
-        self._pub_diag.publish(arr)
+        self._publish(self._pub_diag, arr)
+
+    def _publish(self, pub, msg) -> None:
+        try:
+            pub.publish(msg)
+        except Exception:  # noqa: BLE001 - only while the context is shutting down
+            if self.context.ok():
+                raise
 
     def close(self) -> None:
         """Stop the simulation thread (called by run_node on shutdown)."""
