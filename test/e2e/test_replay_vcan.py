@@ -127,10 +127,12 @@ def test_replayed_frames_decode_to_the_recorded_vehicle_state(bag):
                 for _, m, _ in mcap_io.read_messages(bag, ['/vehicle/state'])]
     assert len(recorded) >= 300
     prefix, env, where = _where()
-    r = _run(prefix + [sys.executable, str(SCENARIO), str(bag), '1.0'], 300, env)
+    out = bag.with_suffix('.replay.json')
+    r = _run(prefix + [sys.executable, str(SCENARIO), str(bag), str(out), '1.0'], 300, env)
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith('RESULT ')]
     assert lines, f'{where}: no result (rc {r.returncode})\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}'
-    res = json.loads(lines[-1][len('RESULT '):])
+    text = lines[-1][len('RESULT '):].strip()
+    res = json.loads(text) if text.startswith('{') else json.loads(Path(text).read_text())
     assert 'error' not in res, f'{where}: {res["error"]}'
     assert res['sent'] == res['frames'] and res['send_errors'] == 0, res
     assert res['received'] == res['sent'], f'{where}: frames lost on vcan0'

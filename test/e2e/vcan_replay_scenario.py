@@ -3,10 +3,11 @@
 Runs where ``vcan0`` exists: natively, or in the ``shared/tools/vcanvm`` guest (no ROS there:
 rclpy in the TCG guest is too slow for a 50 Hz loop). ``road2track.replay`` sends the recorded
 ``can/rx`` frames at recorded timing on one SocketCAN socket; the bridge's ``BusDecoder``
-(the core of ``can_bridge_node``) decodes what arrives on another. Prints one line
-``RESULT {json}`` with the decoded states for the host test to compare with the recording.
+(the core of ``can_bridge_node``) decodes what arrives on another. Writes the decoded states
+as JSON to OUT (the guest sees the host's files; its console cuts long lines) and prints
+``RESULT OUT``, or ``RESULT {"error": ...}``.
 
-Usage: ``python vcan_replay_scenario.py BAG.mcap [RATE]``
+Usage: ``python vcan_replay_scenario.py BAG.mcap OUT.json [RATE]``
 """
 
 import json
@@ -25,8 +26,8 @@ FIELDS = ('ax_mps2', 'ay_mps2', 'az_mps2', 'roll_rate_radps', 'pitch_rate_radps'
 
 
 def main() -> int:
-    bag = sys.argv[1]
-    rate = float(sys.argv[2]) if len(sys.argv) > 2 else 1.0
+    bag, out = sys.argv[1], sys.argv[2]
+    rate = float(sys.argv[3]) if len(sys.argv) > 3 else 1.0
     try:
         frames = list(can_frames(bag))
         rx = can.Bus(interface='socketcan', channel='vcan0', ignore_config=True)
@@ -60,11 +61,13 @@ def main() -> int:
     th.join(5)
     rx.shutdown()
     tx.shutdown()
-    print('RESULT ' + json.dumps({
-        'frames': len(frames), 'sent': stats.sent, 'send_errors': stats.errors,
-        'received': received[0], 'recorded_s': stats.recorded_s, 'wall_s': stats.wall_s,
-        'max_lateness_s': stats.max_lateness_s, 'states': states,
-        'decoder_counts': {k: v for k, v in dec.counts.items()}}, allow_nan=True))
+    with open(out, 'w') as f:
+        json.dump({
+            'frames': len(frames), 'sent': stats.sent, 'send_errors': stats.errors,
+            'received': received[0], 'recorded_s': stats.recorded_s, 'wall_s': stats.wall_s,
+            'max_lateness_s': stats.max_lateness_s, 'states': states,
+            'decoder_counts': {k: v for k, v in dec.counts.items()}}, f, allow_nan=True)
+    print(f'RESULT {out}')
     return 0
 
 
