@@ -86,7 +86,23 @@ def plan_msg(plan):
     return m
 
 
-def test_bridge_node_end_to_end_on_the_remote_bus():
+def relaxed_mapping(tmp_path):
+    """The suite's mapping with 1 s timeouts: this test is about function, and the shared CI
+    machine can stall a process for a few hundred ms (timeouts are tested in test_bridge)."""
+    import yaml
+
+    from can_bridge_node.codec import data_path
+
+    doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
+    for m in doc['messages'].values():
+        m['timeout_s'] = 1.0
+    doc['dbc'] = str(data_path('road2track.dbc'))
+    p = tmp_path / 'mapping.yaml'
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray
 
     from can_bridge_node.codec import suite_codec
@@ -104,7 +120,9 @@ def test_bridge_node_end_to_end_on_the_remote_bus():
     exe = os.path.dirname(sys.executable)
     bridge = subprocess.Popen(
         [os.path.join(exe, 'can_bridge_node'), '--ros-args', '-p', f'bus.remote_url:={srv.url}',
-         '-p', f'plan.expected_sha256:={plan.sha256}', '-p', 'publish.diagnostics_rate_hz:=4.0'],
+         '-p', f'plan.expected_sha256:={plan.sha256}', '-p', 'publish.diagnostics_rate_hz:=4.0',
+         '-p', f'mapping.file:={relaxed_mapping(tmp_path)}',
+         '-p', 'supervision.bus_silence_s:=1.0', '-p', 'engage.target_timeout_s:=1.0'],
         env=os.environ, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     sim = subprocess.Popen(
         [os.path.join(exe, 'vehicle_sim_node'), '--ros-args', '-p', f'bus.remote_url:={srv.url}',

@@ -73,11 +73,22 @@ def test_interface_gone_mid_run_reconnects_and_the_stop_request_reaches_the_vehi
     bus = BusSettings(interface='remote', remote_url=srv.url)
     plan = circle_plan(n=600)
     events, stops = [], []
+    # 1 s message timeouts: a loaded CI machine can stall the simulator for a few hundred ms,
+    # and this test is about the interface going away (timeouts: test_bridge.py)
+    import yaml
+
+    from can_bridge_node.codec import data_path
+    from can_bridge_node.mapping import mapping_from_dict
+
+    doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
+    for m in doc['messages'].values():
+        m['timeout_s'] = 1.0
+    mapping = mapping_from_dict(doc, base_dir=data_path('road2track.dbc').parent)
     core = BridgeCore(BridgeSettings(bus=bus, allow_unverified_plan=True,
                                      require_planner_target=False, reconnect_min_s=0.05,
-                                     reconnect_max_s=0.3),
+                                     reconnect_max_s=0.3, bus_silence_s=1.0),
                       on_event=lambda lvl, t: events.append((lvl, t)),
-                      on_stop=lambda r, t: stops.append(r))
+                      on_stop=lambda r, t: stops.append(r), mapping=mapping)
     runner = SimRunner(bus, SimSettings(x0_m=float(plan.x_m[0]), y0_m=float(plan.y_m[0])))
     try:
         runner.start()
