@@ -167,3 +167,30 @@ def test_bad_parameter_is_a_clear_error(tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
     assert 'compression' in out.stderr and 'gzip' in out.stderr
+
+
+def test_record_command_topic_filter_split_and_session_options(tmp_path):
+    out = tmp_path / 'cmd.mcap'
+    pub = start_publisher(rate=50, duration=12)
+    try:
+        rec = subprocess.run(
+            [str(BIN / 'road2track'), 'record', '-o', str(out), '/can/rx', '--duration', '6',
+             '--split-duration', '2', '--condition', 'on-road', '--planned-duration', '60',
+             '-q'], capture_output=True, text=True, timeout=90, env=os.environ)
+    finally:
+        pub.kill()
+        pub.wait()
+    assert rec.returncode == 0, rec.stderr[-3000:]
+    files = [Path(p) for p in rec.stdout.split()]
+    assert len(files) >= 2
+    assert [f.name for f in files] == [f'cmd_{k:03d}.mcap' for k in range(len(files))]
+    seqs = []
+    for f in files:
+        assert mcap_io.is_complete(f)
+        msgs, topics = read_rosbags(f)
+        assert topics <= {'/can/rx'}
+        seqs += [int.from_bytes(bytes(m.data), 'little') for _, _, m in msgs]
+        meta = mcap_io.read_metadata(f)['road2track.session']
+        # the topic's session fills what the options leave empty; the options' values stay
+        assert meta['participant_id'] in ('', 'P33') and float(meta['planned_duration_s']) == 60
+    assert seqs and seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # no gap across files

@@ -230,3 +230,34 @@ def test_replay_list_and_errors(bag, tmp_path):
     missing = subprocess.run([exe, 'replay', str(tmp_path / 'none.mcap')], capture_output=True,
                              text=True, timeout=60)
     assert missing.returncode == 2 and 'none.mcap' in missing.stderr
+
+
+@pytest.mark.ros
+def test_replay_command_puts_frames_on_the_remote_bus(bag):
+    transport = pytest.importorskip('can_bridge_node.transport')
+    srv = transport.start_remote_server(port=0)
+    got = []
+    try:
+        rx = transport.open_bus(transport.BusSettings(interface='remote', remote_url=srv.url))
+        try:
+            proc = subprocess.Popen(
+                [str(Path(sys.executable).parent / 'road2track'), 'replay', str(bag), '--can',
+                 'remote', '--can-url', srv.url, '--no-topics', '--delay', '0.2'],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=os.environ)
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and (proc.poll() is None or len(got) < 100):
+                m = rx.recv(0.2)
+                if m is not None:
+                    got.append(m)
+                elif proc.poll() is not None:
+                    break
+            out, err = proc.communicate(timeout=30)
+        finally:
+            transport.close_bus(rx)
+    finally:
+        srv.close()
+    assert proc.returncode == 0, err
+    assert 'replayed 0 messages and 100 CAN frames' in out
+    assert [m.arbitration_id for m in got] == [0x200 + i % 3 for i in range(100)]
+    span = got[-1].timestamp - got[0].timestamp
+    assert span == pytest.approx(1.98, abs=0.4)  # recorded timing at rate 1
