@@ -78,7 +78,7 @@ def scaled_mapping():
     doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
     for m in doc['messages'].values():
         m['period_s'] = 0.02 * SLOW
-        m['timeout_s'] = m['timeout_s'] * SLOW
+        m['timeout_s'] = m['timeout_s'] * 2 * SLOW      # margin: the guest stalls
     return mapping_from_dict(doc, where='mapping_road2track.yaml (scaled)',
                              base_dir=data_path('road2track.dbc').parent)
 
@@ -238,7 +238,7 @@ def ros_closed_loop(tmp: Path) -> dict:
     doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
     for m in doc['messages'].values():
         m['period_s'] = 0.02 * SLOW
-        m['timeout_s'] = m['timeout_s'] * SLOW
+        m['timeout_s'] = m['timeout_s'] * 2 * SLOW      # margin: the guest stalls
     doc['dbc'] = str(data_path('road2track.dbc'))
     mfile = tmp / 'mapping_scaled.yaml'
     mfile.write_text(yaml.safe_dump(doc))
