@@ -258,6 +258,7 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
                launcher: Launcher) -> dict[str, Any]:
     """Drive ``plan_path`` in closed loop with every node; return drive statistics."""
     import rclpy
+    from rclpy.executors import ExternalShutdownException
 
     from can_bridge_node.transport import start_remote_server
     from mpc_planner_node.plan_io import load_plan
@@ -346,6 +347,8 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
                              + (f' (abort: {mon.aborts[-1]})' if mon.aborts else
                                 f' within {limit:.0f} s'))
         mon.spin(1.0)  # the last MSDV, ratings and frames reach the recorder
+    except ExternalShutdownException as e:  # Ctrl-C reached rclpy's signal handler
+        raise KeyboardInterrupt from e
     finally:
         codes = launcher.stop_all(last=('recorder',))
         stats['exit_codes'] = codes
