@@ -37,6 +37,10 @@ PUB = textwrap.dedent('''
     pub = node.create_publisher(CanFrame, 'bench/can', profile)
     print('ready', flush=True)
     sys.stdin.readline()  # go
+    t_wait = time.monotonic() + 20
+    while pub.get_subscription_count() < 1 and time.monotonic() < t_wait:
+        time.sleep(0.05)  # reliable delivery starts once the recorder is matched
+    time.sleep(0.5)
     m = CanFrame(id=0x101, is_rx=True, dlc=8, data=bytes(8))
     t0 = time.perf_counter()
     for i in range(n):
@@ -95,7 +99,7 @@ def bench_dds(rate: float, n: int, folder: Path, in_process: bool,
         rclpy.init()
     node = RecorderNode({'output.path': str(path), 'topics': ['/bench/can'],
                          'discovery.interval_s': 0.1, 'parameters.collect': False,
-                         'qos.depth': int(os.environ.get('BENCH_SUB_DEPTH', '1000'))},
+                         'qos.depth': int(os.environ.get('BENCH_SUB_DEPTH', '10000'))},
                         node_name=f'bench_recorder_{int(rate)}')
     ex = SingleThreadedExecutor()
     ex.add_node(node)
@@ -190,7 +194,7 @@ def main() -> int:
         rate, read = bench_writer(args.writer_messages, folder)
         print(f'writer alone: {rate:,.0f} messages/s to MCAP (zstd, fsync every 0.5 s), '
               f'{read}/{args.writer_messages} read back')
-        best = 0.0
+        best = best_sent = 0.0
         mode = 'in-process' if args.in_process else 'separate-process'
         for r in [float(x) for x in args.rates.split(',') if x]:
             res = bench_dds(r, args.messages, folder, args.in_process, args.depth)
@@ -202,8 +206,12 @@ def main() -> int:
                   f'{res["cpu_us"]:.1f} us/message')
             if ok and res['sent_rate'] >= 0.98 * r:
                 best = max(best, r)
-        print(f'highest publish rate recorded with zero loss: {best:,.0f} messages/s '
-              f'(target >= 20,000: {"met" if best >= 20000 else "NOT met"})')
+            if ok:
+                best_sent = max(best_sent, res['sent_rate'])
+        print(f'highest target rate recorded with zero loss: {best:,.0f} messages/s '
+              f'(target >= 20,000: {"met" if best >= 20000 else "NOT met"}); highest rate '
+              f'actually sent and recorded with zero loss: {best_sent:,.0f} messages/s '
+              f'(one Python publisher saturates near there)')
     import rclpy
 
     rclpy.try_shutdown()

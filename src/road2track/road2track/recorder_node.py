@@ -41,8 +41,9 @@ PARAMS = [
           'with _).', read_only=True),
     Param('discovery.interval_s', 1.0, 'How often new topics and nodes are looked for [s].',
           read_only=True, min_value=0.05, max_value=60.0),
-    Param('qos.depth', 1000, 'Subscription queue depth (at least the publisher\'s) [messages].',
-          read_only=True, min_value=1, max_value=1_000_000),
+    Param('qos.depth', 10000, 'Subscription queue depth (at least the publisher\'s) '
+          '[messages]; deep, so that a moment without CPU does not overflow it (DDS keeps '
+          'the queue in its own threads).', read_only=True, min_value=1, max_value=1_000_000),
     Param('storage.compression', 'zstd', 'Chunk compression: zstd, lz4 or none.',
           read_only=True),
     Param('storage.chunk_interval_s', 0.5, 'The open chunk is written and fsync-ed at least '
