@@ -41,7 +41,7 @@ from vehicle_sim_node.sim import SimSettings
 
 CH = os.environ.get('ROAD2TRACK_VCAN', 'vcan0')
 SLOW = float(os.environ.get('ROAD2TRACK_VCAN_SLOW', '1'))   # time scale (the VM is slower)
-TX_IDS = {0x200, 0x201, 0x210, 0x211}
+TX_IDS = {0x200, 0x201, 0x202, 0x210, 0x211}
 VEH_IDS = {0x300, 0x301, 0x302, 0x303}
 
 

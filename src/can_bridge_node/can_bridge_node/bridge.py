@@ -556,6 +556,10 @@ class BridgeCore:
             if now - self._last_hb >= 1.0 / s.stream.heartbeat_rate_hz:
                 self._last_hb = now
                 frames.append(self._heartbeat_frame(plan))
+                if plan is not None:
+                    frames.append(self._encode('R2T_PlanInfo', {
+                        'PlanStep': plan.ts_s, 'PlanLength': len(plan),
+                        'PlanHashLow': int(plan.sha256[8:12], 16) if plan.hash32 else 0}))
         self._send(frames)
         return frames
 

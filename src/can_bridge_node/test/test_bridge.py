@@ -46,6 +46,7 @@ class Loop:
         self.states = []
         self.core.on_state = self.states.append
         self.speeds = []
+        self.xy = []
 
     def run(self, seconds, target=None):
         for _ in range(int(round(seconds * 50))):
@@ -55,6 +56,7 @@ class Loop:
                 self.sim.on_frame(m.arbitration_id, m.data)
             self.sim.step()
             self.speeds.append(self.sim.x[2])
+            self.xy.append((self.sim.x[0], self.sim.x[1]))
             if not self.silent:
                 for fid, data in self.sim.frames():
                     if self.corrupt is not None:
@@ -110,6 +112,42 @@ def test_closed_loop_follows_the_plan_inside_the_track(loop_factory):
     assert st.values['x_m'] == pytest.approx(sim.x[0], abs=0.2)
     assert st.values['speed_mps'] == pytest.approx(sim.x[2], abs=0.1)
     assert st.values['ay_mps2'] == pytest.approx(9.0 / 20.0, abs=0.25)
+    assert lp.core.decoder.counts['crc_errors'] == 0
+
+
+def test_a_real_planner_plan_is_followed_to_its_end_inside_the_track(loop_factory):
+    """90 s of the planner's urban drive (standstills included), streamed and driven."""
+    from can_bridge_node.plan import plan_from_track
+    from mpc_planner_node.config import PlannerConfig
+    from mpc_planner_node.planner import plan_reference
+    from mpc_planner_node.reference import Reference, preprocess
+    from mpc_planner_node.urban import urban_drive
+
+    d = urban_drive(90.0, seed=2)
+    ref = preprocess(Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps, d.yaw_rate_radps,
+                               sources=('urban',)), 0.1)
+    plan = plan_from_track(plan_reference(ref, PlannerConfig()).plan)
+    blocks = int(np.sum(np.diff(plan.stop.astype(int)) == 1))
+    assert blocks >= 1                                          # the drive has standstills
+    lp = loop_factory(plan)
+    assert lp.core.offer_plan(plan)[0]
+    lp.run(float(plan.t_s[-1]) + 15.0)
+    assert lp.core.stop_reason == 'plan_end' and lp.stops == []
+    assert lp.sim.holds == blocks                               # every standstill held
+    # held as long as planned: the standstill runs in the middle of the drive
+    still = (np.array(lp.speeds) < 0.01).astype(int)
+    edges = np.flatnonzero(np.diff(np.r_[0, still, 0])).reshape(-1, 2)
+    inner = [(b - a) / 50 for a, b in edges if a > 0 and b < len(still)]
+    planned = sorted(np.diff(np.flatnonzero(np.diff(np.r_[0, (plan.stop | (plan.v_mps < 0.05))
+                                                            .astype(int), 0]))
+                             .reshape(-1, 2)).ravel() * plan.ts_s)
+    assert len(inner) == len(planned)
+    assert np.allclose(sorted(inner), planned, atol=0.5)
+    xy = np.array(lp.xy)
+    assert xy[:, 0].min() > 0 and xy[:, 0].max() < 175
+    assert xy[:, 1].min() > 0 and xy[:, 1].max() < 70
+    assert lp.sim.max_cross_track_m < 1.0
+    assert lp.sim.x[2] < 0.05                                   # stopped at the end
     assert lp.core.decoder.counts['crc_errors'] == 0
 
 

@@ -216,7 +216,7 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
     assert any(c['EngageRequest'] == 1 for c in cmds)
     assert all(a.source != Abort.SOURCE_BRIDGE for a in got['abort'])
     # can/tx carries exactly the frames on the wire (order and bytes), can/rx what was received
-    tx_ids = {0x200, 0x201, 0x210, 0x211}
+    tx_ids = {0x200, 0x201, 0x202, 0x210, 0x211}
     wire_tx = [(m.arbitration_id, bytes(m.data)) for m in wire if m.arbitration_id in tx_ids]
     topic_tx = [(f.id, bytes(f.data)) for f in got['tx']]
     assert len(topic_tx) > 200 and not any(f.is_rx for f in got['tx'])

@@ -73,16 +73,23 @@ def test_follows_a_circle_at_plan_speed_on_the_bicycle_model():
     assert np.all(np.abs(d[300:] - 15.0) < 0.5)
 
 
-def test_keeps_minimum_speed_except_at_commanded_standstill():
+def test_keeps_minimum_speed_and_holds_the_plans_standstill_for_its_duration():
     plan = circle_plan(n=600, v_mps=0.6, stop_at=(200, 260))    # 0.6 m/s in the plan
     sim, f = make(plan)
     xs = f.run(9.0)
     v = xs[250:, 2]                                               # after the start
     assert v.min() >= 0.98 and v.max() < 1.05                     # paper: >= 1 m/s driving
-    # drive on until the standstill of the plan: the follower stops there
-    f.run(30.0)
-    xs = f.run(1.0)
-    assert sim.follow_index < 205 and xs[-1, 2] < 0.05
+    xs = np.vstack([xs, f.run(40.0)])
+    stopped = xs[:, 2] < 0.01
+    first = int(np.argmax(stopped[450:])) + 450
+    last = first + int(np.argmax(~stopped[first:]))
+    hold_s = (last - first) / 50
+    assert hold_s == pytest.approx(61 * 0.1, abs=0.3)             # 61 stop points x 0.1 s
+    stop_xy = plan.x_m[200], plan.y_m[200]
+    assert math.hypot(xs[first, 0] - stop_xy[0], xs[first, 1] - stop_xy[1]) < 0.3
+    after = xs[last + 150:last + 550, 2]                          # 3 s to 11 s after the hold
+    assert after.min() >= 0.98                                    # pulled away, >= 1 m/s again
+    assert sim.holds == 1 and sim.follow_index > 261
 
 
 def test_stop_request_brings_the_vehicle_to_standstill_and_it_stays():

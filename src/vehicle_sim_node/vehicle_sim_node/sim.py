@@ -3,7 +3,9 @@
 :class:`VehicleSim` plays the role of the test vehicle: it receives the bridge's frames
 (path points, command, heartbeat; CRC and alive counter checked, bad frames counted and
 ignored), follows the streamed path with a pure-pursuit steering controller and a speed
-controller, and produces the 50 Hz vehicle-bus frames with sensor noise.
+controller, and produces the 50 Hz vehicle-bus frames with sensor noise.  At a standstill of
+the plan it stops and holds for the standstill's duration (its number of stop points times
+the plan step of ``R2T_PlanInfo``), then pulls away.
 
 Dynamics: the paper's bicycle model (:mod:`mpc_planner_node.model`, RK4) whenever
 ``vx >= dynamic_min_speed_mps``; below that (starting from and coming to a standstill, where
@@ -61,7 +63,8 @@ class SimSettings:
     :param ax_min_mps2: strongest deceleration [m/s^2] (paper: -4.1).
     :param ax_max_mps2: strongest acceleration [m/s^2] (paper: 2.5).
     :param jerk_max_mps3: largest |jerk| of the actuator [m/s^3].
-    :param steer_max_rad: road-wheel steering limit [rad] (paper: 20 deg).
+    :param steer_max_rad: road-wheel steering limit of the car [rad] (35 deg; the planner keeps
+        its plans within the paper's 20 deg, so the follower has room to correct).
     :param steer_rate_max_radps: steering rate limit [rad/s].
     :param stop_decel_mps2: deceleration for a stop request [m/s^2].
     :param command_timeout_s: command frame silence after which the follower stops [s].
@@ -80,13 +83,13 @@ class SimSettings:
     psi0_rad: float = 0.0
     min_speed_mps: float = 1.0
     dynamic_min_speed_mps: float = 0.9
-    lookahead_min_m: float = 2.5
-    lookahead_time_s: float = 0.6
+    lookahead_min_m: float = 2.0
+    lookahead_time_s: float = 0.4
     speed_gain_1ps: float = 1.5
     ax_min_mps2: float = -4.1
     ax_max_mps2: float = 2.5
     jerk_max_mps3: float = 10.0
-    steer_max_rad: float = math.radians(20.0)
+    steer_max_rad: float = math.radians(35.0)
     steer_rate_max_radps: float = math.radians(40.0)
     stop_decel_mps2: float = 2.5
     command_timeout_s: float = 0.3
@@ -161,8 +164,14 @@ class VehicleSim:
         self.meas_ax = 0.0
         self.meas_ay = 0.0
         self.fault = False
+        #: largest distance from the path while driving [m], and the point index where
         self.max_cross_track_m = 0.0
+        self.max_cross_track_index = 0
         self.engaged = False
+        #: time between plan points [s] (R2T_PlanInfo; the paper's 0.1 s until received)
+        self.plan_step_s = 0.1
+        self._hold_until: float | None = None
+        self.holds = 0
 
     # -- frames in ------------------------------------------------------------------------------
     def on_frame(self, frame_id: int, data: bytes | bytearray) -> None:
@@ -190,6 +199,9 @@ class VehicleSim:
             self.stop_request = bool(v['StopRequest'])
             self.stop_reason = int(v['StopReason'])
             self._cmd_time = self.t
+        elif name == 'R2T_PlanInfo':
+            if v['PlanStep'] > 0:
+                self.plan_step_s = float(v['PlanStep'])
         elif name == 'R2T_PathPos':
             pt = self.path.setdefault(int(v['PointIndex']), PathPoint())
             pt.x, pt.y = v['PosX'], v['PosY']
@@ -209,32 +221,49 @@ class VehicleSim:
             return self.x[IDELTA], 0.0
         # nearest complete point, searched forward from the current index
         best, best_d = self.follow_index, math.inf
-        for i in range(max(0, self.follow_index - 5), self.follow_index + 40):
-            pt = pts.get(i)
-            if pt is None or not pt.complete:
-                continue
-            d = (pt.x - x) ** 2 + (pt.y - y) ** 2
-            if d < best_d:
-                best, best_d = i, d
+        held = pts.get(best) if self._hold_until is not None else None
+        if held is not None and held.complete:
+            # holding a standstill: the followed index moves with the hold, not the position
+            best_d = (held.x - x) ** 2 + (held.y - y) ** 2
+        else:
+            # search forward only (a standstill puts many points on one spot: never go back)
+            for i in range(self.follow_index, self.follow_index + 40):
+                pt = pts.get(i)
+                if pt is None or not pt.complete:
+                    continue
+                d = (pt.x - x) ** 2 + (pt.y - y) ** 2
+                if d < best_d:
+                    best, best_d = i, d
         if not math.isfinite(best_d):
             self.fault = True
             return self.x[IDELTA], 0.0
         self.follow_index = best
         if drive:
-            self.max_cross_track_m = max(self.max_cross_track_m, math.sqrt(best_d))
+            ct = self._cross_track(best, x, y, math.sqrt(best_d))
+            if ct > self.max_cross_track_m:
+                self.max_cross_track_m = ct
+                self.max_cross_track_index = best
         ld = self.s.lookahead_min_m + self.s.lookahead_time_s * v
-        target, i = None, best
+        # the look-ahead point: where the path leaves the circle of radius ld, interpolated
+        # along the segment (no jumps from one path point to the next)
+        tx, ty = pts[best].x, pts[best].y
+        prev, i = pts[best], best + 1
         while True:
             pt = pts.get(i)
             if pt is None or not pt.complete:
+                tx, ty = prev.x, prev.y
                 break
-            target = pt
-            if (pt.x - x) ** 2 + (pt.y - y) ** 2 >= ld * ld:
+            d2 = (pt.x - x) ** 2 + (pt.y - y) ** 2
+            if d2 >= ld * ld:
+                da = math.hypot(prev.x - x, prev.y - y)
+                db = math.sqrt(d2)
+                u = 1.0 if db - da < 1e-9 else min(1.0, max(0.0, (ld - da) / (db - da)))
+                tx, ty = prev.x + u * (pt.x - prev.x), prev.y + u * (pt.y - prev.y)
                 break
-            i += 1
+            prev, i = pt, i + 1
         end_of_path = pts.get(best + 1) is None
         self.fault = end_of_path and drive
-        dx, dy = target.x - x, target.y - y
+        dx, dy = tx - x, ty - y
         alpha = math.atan2(dy, dx) - psi
         dist = max(math.hypot(dx, dy), 1e-3)
         delta = math.atan2(2.0 * self.p.wheelbase_m * math.sin(alpha), dist)
@@ -243,9 +272,58 @@ class VehicleSim:
         v_ref = ahead.speed if ahead.complete else ref.speed
         if not drive or end_of_path:
             return delta, 0.0
-        if ref.stop or (ahead.complete and ahead.stop and ahead.speed < self.s.min_speed_mps):
-            return delta, 0.0  # the plan's standstill
+        if ref.stop or ref.speed < 0.05:
+            # the plan's standstill (its stop points, and the zero-speed points around them):
+            # stop, hold for its duration (number of points times the plan step), then go on
+            # from the first point after it.  The block may arrive in pieces (the stream is a
+            # window): the hold is extended piece by piece, and the followed index advances
+            # with the hold so the bridge streams the rest.
+            if self._hold_until is None and self.x[IVX] < 0.05:
+                n = self._standstill_points(best)
+                self._hold_until = self.t + n * self.plan_step_s
+                self._hold_end_index = best + n
+                self.holds += 1
+            if self._hold_until is not None and self.t >= self._hold_until:
+                j = self._hold_end_index
+                self.follow_index = j
+                nxt = pts.get(j)
+                if nxt is None or not nxt.complete:
+                    return delta, 0.0                   # not streamed yet: keep standing
+                n = self._standstill_points(j)
+                if n:
+                    self._hold_until += n * self.plan_step_s
+                    self._hold_end_index = j + n
+                    return delta, 0.0
+                self._hold_until = None
+                return delta, self.s.min_speed_mps
+            return delta, 0.0
+        if ahead.complete and ahead.stop and ahead.speed < self.s.min_speed_mps:
+            return delta, 0.0  # braking into the standstill
         return delta, max(v_ref, self.s.min_speed_mps)
+
+    def _standstill_points(self, i: int) -> int:
+        """Number of consecutive received standstill points (stop or zero speed) from ``i``."""
+        n = 0
+        while True:
+            pt = self.path.get(i + n)
+            if pt is None or not pt.complete or not (pt.stop or pt.speed < 0.05):
+                return n
+            n += 1
+
+    def _cross_track(self, i: int, x: float, y: float, d_point: float) -> float:
+        """Distance from (x, y) to the path polyline around point ``i`` [m]."""
+        best = d_point
+        for a, b in ((i - 1, i), (i, i + 1)):
+            pa, pb = self.path.get(a), self.path.get(b)
+            if pa is None or pb is None or not (pa.complete and pb.complete):
+                continue
+            dx, dy = pb.x - pa.x, pb.y - pa.y
+            seg2 = dx * dx + dy * dy
+            if seg2 < 1e-12:
+                continue
+            u = min(1.0, max(0.0, ((x - pa.x) * dx + (y - pa.y) * dy) / seg2))
+            best = min(best, math.hypot(x - pa.x - u * dx, y - pa.y - u * dy))
+        return best
 
     # -- dynamics -------------------------------------------------------------------------------
     def step(self) -> None:
