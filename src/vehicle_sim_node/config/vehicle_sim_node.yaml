@@ -18,9 +18,9 @@ vehicle_sim_node:
     # the follower's minimum speed while driving (commanded stops excepted) [m/s]
     follower.min_speed_mps: 1.0
     # pure-pursuit look-ahead at standstill [m]
-    follower.lookahead_min_m: 2.5
+    follower.lookahead_min_m: 2.0
     # pure-pursuit look-ahead per m/s [s]
-    follower.lookahead_time_s: 0.6
+    follower.lookahead_time_s: 0.4
     # speed controller gain [1/s]
     follower.speed_gain_1ps: 1.5
     # deceleration on a stop request [m/s^2]
