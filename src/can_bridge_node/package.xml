@@ -14,6 +14,7 @@
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>mpc_planner_node</exec_depend>  <!-- plan_io: the plan SHA-256 -->
   <exec_depend>python3-numpy</exec_depend>
   <!-- pip: python-can, python-can-remote, cantools (requirements/suite.txt) -->
 
