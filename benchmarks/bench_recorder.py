@@ -171,7 +171,8 @@ def bench_dds(rate: float, n: int, folder: Path, in_process: bool,
         missing = [i for i in range(n) if i not in have]
         print('  missing:', missing[:5], '...', missing[-5:], file=sys.stderr)
     return {'rate': rate, 'sent_rate': sent_rate[0], 'recorded': recorded, 'lost': n - recorded,
-            'queue_high_water': stats.queue_high_water, 'cpu_us': cpu / max(recorded, 1) * 1e6}
+            'queue_high_water': stats.queue_high_water, 'lost_reported': stats.lost_upstream,
+            'cpu_us': cpu / max(recorded, 1) * 1e6}
 
 
 def main() -> int:
@@ -202,7 +203,8 @@ def main() -> int:
             print(f'DDS ({mode} publisher, depth {args.depth}) target {r:,.0f}/s: '
                   f'sent at {res["sent_rate"]:,.0f}/s, recorded {res["recorded"]}/{args.messages} '
                   f'({"zero loss" if ok else str(res["lost"]) + " lost"}), '
-                  f'queue high water {res["queue_high_water"]}, recorder process CPU '
+                  f'queue high water {res["queue_high_water"]}, middleware-reported loss '
+                  f'{res["lost_reported"]}, recorder process CPU '
                   f'{res["cpu_us"]:.1f} us/message')
             if ok and res['sent_rate'] >= 0.98 * r:
                 best = max(best, r)

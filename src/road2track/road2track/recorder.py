@@ -200,6 +200,8 @@ class RecorderStats:
     queue_high_water: int = 0
     dropped_queue_full: int = 0
     dropped_write_error: int = 0
+    #: messages DDS reports lost before they reached the recorder (per topic in the node)
+    lost_upstream: int = 0
     chunks: int = 0
     files: list[str] = field(default_factory=list)
     bytes_written: int = 0
@@ -219,7 +221,8 @@ class RecorderStats:
             'received': self.received, 'written': self.written, 'queued': self.queued,
             'queue_high_water': self.queue_high_water,
             'dropped_queue_full': self.dropped_queue_full,
-            'dropped_write_error': self.dropped_write_error, 'chunks': self.chunks,
+            'dropped_write_error': self.dropped_write_error,
+            'lost_upstream': self.lost_upstream, 'chunks': self.chunks,
             'files': list(self.files), 'bytes_written': self.bytes_written,
             'disk_full': self.disk_full, 'last_error': self.last_error,
         }
@@ -323,6 +326,18 @@ class McapRecorder:
             record = self._metadata.get(name)
             return dict(record) if record is not None else None
 
+    def note_lost_upstream(self, topic: str, count: int) -> None:
+        """Count ``count`` messages of ``topic`` that the middleware lost before the recorder.
+
+        They are in :attr:`RecorderStats.lost_upstream` and the file's end record
+        (``lost_before_recorder``), and reported through ``on_event``.
+        """
+        with self._lock:
+            self._stats.lost_upstream += int(count)
+            total = self._stats.lost_upstream
+        self._on_event('error', f'{topic}: {count} messages lost before the recorder got them '
+                                f'(the middleware reports it; {total} so far)')
+
     def stats(self) -> RecorderStats:
         """Return a snapshot of the counters."""
         with self._lock:
@@ -416,6 +431,7 @@ class McapRecorder:
             with self._lock:
                 stats = {'written': str(self._stats.written),
                          'dropped': str(self._stats.dropped_write_error + self._dropped_full),
+                         'lost_before_recorder': str(self._stats.lost_upstream),
                          'final': str(final).lower()}
             writer.add_metadata(RECORDER_RECORD + '.end', stats)
             writer.close()

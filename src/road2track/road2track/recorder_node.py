@@ -81,8 +81,10 @@ PARAMS = [
 
 #: Take at most this many messages of one topic in a row (keeps the other topics served).
 DRAIN_MAX = 5000
-#: The taker thread sleeps this long when no topic had a message [s].
+#: The taker thread sleeps this long when no topic had a message [s] ...
 POLL_S = 0.001
+#: ... doubling while nothing comes, up to this [s].
+POLL_MAX_S = 0.008
 
 
 def _never_called(msg: Any) -> None:
@@ -131,18 +133,22 @@ class _Taker:
     An rclpy executor costs far more per wake-up than taking a message does, and at 20 kHz it
     wakes up for nearly every message. The subscriptions therefore live on a helper node that
     no executor spins; this thread takes whatever has arrived on every topic, then sleeps
-    :data:`POLL_S` when there was nothing.
+    :data:`POLL_S` when there was nothing (doubling up to :data:`POLL_MAX_S` while the graph
+    stays quiet).
 
     :param put: ``put(topic, cdr_bytes, log_time_ns, publish_time_ns)``.
     :param on_special: topics whose bytes are also handed to a callback (the session).
     """
 
-    def __init__(self, put: Any, on_special: dict[str, Any]) -> None:
+    def __init__(self, put: Any, on_special: dict[str, Any],
+                 on_lost: Any = None) -> None:
         import threading
 
         self._put = put
         self._special = on_special
+        self._on_lost = on_lost
         self._subs: tuple[tuple[str, Any], ...] = ()
+        self._lost_events: tuple[tuple[str, Any], ...] = ()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='recorder-taker', daemon=True)
         self._thread.start()
@@ -150,10 +156,38 @@ class _Taker:
     def add(self, topic: str, sub: Any) -> None:
         """Start taking from ``sub`` (copy-on-write: the thread never sees a half update)."""
         self._subs = (*self._subs, (topic, sub))
+        if self._on_lost is None:
+            return
+        try:  # the middleware's "message lost" status of this subscription, polled below
+            from rclpy.event_handler import QoSSubscriptionEventType
+            from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+            with sub.handle:
+                event = _rclpy.EventHandle(
+                    sub.handle, QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST)
+        except Exception:  # noqa: BLE001 - an RMW without the event: nothing to poll
+            return
+        self._lost_events = (*self._lost_events, (topic, event))
+
+    def _poll_lost(self) -> None:
+        for topic, event in self._lost_events:
+            try:
+                with event:
+                    status = event.take_event()
+            except Exception:  # noqa: BLE001 - destroyed at shutdown
+                continue
+            change = getattr(status, 'total_count_change', 0) if status is not None else 0
+            if change > 0:
+                self._on_lost(topic, int(change))
 
     def _run(self) -> None:
         put, now_ns = self._put, time.time_ns
+        idle = POLL_S
+        next_lost_poll = time.monotonic() + 0.5
         while not self._stop.is_set():
+            if self._lost_events and time.monotonic() >= next_lost_poll:
+                next_lost_poll = time.monotonic() + 0.5
+                self._poll_lost()
             got = 0
             for topic, sub in self._subs:
                 special = self._special.get(topic)
@@ -175,8 +209,11 @@ class _Taker:
                         return
                     raise
                 got += n
-            if not got:
-                self._stop.wait(POLL_S)
+            if got:
+                idle = POLL_S
+            else:  # back off while the graph is quiet; the deep queues absorb the wait
+                self._stop.wait(idle)
+                idle = min(idle * 2, POLL_MAX_S)
 
     def close(self) -> None:
         """Stop taking; safe twice."""
@@ -247,7 +284,8 @@ class RecorderNode(Node):
         self._asked: set[str] = {self.get_fully_qualified_name(),
                                  self._raw_node.get_fully_qualified_name()}
         self._ask_rounds: dict[str, int] = {}
-        self._taker = _Taker(self._rec.put, {self._session_topic: self._on_session})
+        self._taker = _Taker(self._rec.put, {self._session_topic: self._on_session},
+                             on_lost=self._rec.note_lost_upstream)
         self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
         self._last_stats = self._rec.stats()
         self._last_stats_t = time.monotonic()
@@ -400,7 +438,13 @@ class RecorderNode(Node):
             print(f'[{level.upper()}] [{self.get_name()}]: {text}', file=sys.stderr)
             return
         log = self.get_logger()
-        {'info': log.info, 'warn': log.warn}.get(level, log.error)(text)
+        # one call site per severity: rclpy refuses a severity change at a call site
+        if level == 'info':
+            log.info(text)
+        elif level == 'warn':
+            log.warn(text)
+        else:
+            log.error(text)
 
     def stats(self) -> core.RecorderStats:
         """Return the recorder's counters."""
@@ -414,8 +458,10 @@ class RecorderNode(Node):
             self._rate = (s.written - self._last_stats.written) / dt
         self._last_stats, self._last_stats_t = s, now
         level, text = DiagnosticStatus.OK, f'recording, {self._rate:.0f} messages/s'
-        if s.dropped:
-            level, text = DiagnosticStatus.WARN, f'{s.dropped} messages lost so far'
+        if s.dropped or s.lost_upstream:
+            level = DiagnosticStatus.WARN
+            text = (f'{s.dropped + s.lost_upstream} messages lost so far ({s.dropped} by the '
+                    f'recorder, {s.lost_upstream} before it)')
         if s.queued >= self._rec.settings.queue_warn_messages:
             level, text = DiagnosticStatus.WARN, f'back-pressure: {s.queued} messages wait'
         if self._rec.current_file is None:
@@ -427,7 +473,8 @@ class RecorderNode(Node):
                   'received': s.received, 'written': s.written, 'queued': s.queued,
                   'queue_high_water': s.queue_high_water,
                   'dropped_queue_full': s.dropped_queue_full,
-                  'dropped_write_error': s.dropped_write_error, 'files': len(s.files),
+                  'dropped_write_error': s.dropped_write_error,
+                  'lost_before_recorder': s.lost_upstream, 'files': len(s.files),
                   'disk_full': s.disk_full, 'messages_per_s': round(self._rate, 1),
                   'last_error': s.last_error}
         msg = DiagnosticArray()

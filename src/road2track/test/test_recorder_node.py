@@ -194,3 +194,44 @@ def test_record_command_topic_filter_split_and_session_options(tmp_path):
         # the topic's session fills what the options leave empty; the options' values stay
         assert meta['participant_id'] in ('', 'P33') and float(meta['planned_duration_s']) == 60
     assert seqs and seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # no gap across files
+
+
+BURST = textwrap.dedent('''
+    import struct, sys, time, rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
+    from road2track_interfaces.msg import CanFrame
+    n = int(sys.argv[1])
+    rclpy.init()
+    node = rclpy.create_node('burst')
+    pub = node.create_publisher(CanFrame, 'burst/can', QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST))
+    deadline = time.monotonic() + 30
+    while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    m = CanFrame(id=0x10, dlc=4)
+    for i in range(n):
+        m.data = struct.pack('<I', i)
+        pub.publish(m)
+    print('sent', n, flush=True)
+    time.sleep(3.0)
+''')
+
+
+def test_messages_lost_before_the_recorder_are_counted_not_silent(tmp_path):
+    """A depth-1 publisher bursting: whatever DDS cannot deliver is reported as lost."""
+    path = tmp_path / 'burst.mcap'
+    recorder = start_recorder(path, '-p', 'topics:=[/burst/can]')
+    try:
+        pub = subprocess.run([sys.executable, '-c', BURST, '30000'], capture_output=True,
+                             text=True, timeout=90, env=os.environ)
+        assert 'sent 30000' in pub.stdout, pub.stderr
+    finally:
+        recorder.send_signal(signal.SIGINT)
+        out, _ = recorder.communicate(timeout=30)
+    assert recorder.returncode == 0, out
+    recorded = sum(1 for t, _, _ in mcap_io.read_messages(path) if t == '/burst/can')
+    lost = int(mcap_io.read_metadata(path)['road2track.recorder.end']['lost_before_recorder'])
+    assert recorded + lost == 30000, (recorded, lost)
+    if lost:
+        assert 'lost before the recorder got them' in out

@@ -117,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
                 s = node.stats()
                 print(f'[record] {now - start:6.0f} s  {s.written} messages '
                       f'({(s.written - last_written) / 5.0:.0f}/s), {s.queued} queued, '
-                      f'{s.dropped} lost -> {s.files[-1] if s.files else "-"}',
+                      f'{s.dropped + s.lost_upstream} lost -> '
+                      f'{s.files[-1] if s.files else "-"}',
                       file=sys.stderr)
                 last_written = s.written
                 next_print += 5.0
@@ -133,4 +134,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     for f in stats.files:
         print(f)
-    return 1 if stats.dropped else 0
+    if stats.lost_upstream:
+        print(f'road2track record: {stats.lost_upstream} messages were lost by the middleware '
+              f'before the recorder got them', file=sys.stderr)
+    return 1 if stats.dropped or stats.lost_upstream else 0
