@@ -61,6 +61,11 @@ def run(args: argparse.Namespace) -> int:
     print(result.table_text)
     for note in result.notes:
         print(f'note: {note}')
+    ratings = result.drive.get('misc_ratings') or []
+    print(f'MISC ratings of the scripted participant ({args.profile}): '
+          + (', '.join(str(v) for v in ratings) if ratings else 'none'))
+    if result.drive.get('aborts'):
+        print(f'the run was aborted: {result.drive["aborts"][-1]}')
     print()
     print(f'driven path on the track: {result.figure}')
     print(f'recording (MCAP):         {result.run}')
