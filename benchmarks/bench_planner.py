@@ -24,6 +24,7 @@ import numpy as np
 
 
 def run(method: str, minutes: float, seed: int, qp: str, jobs_note: str) -> dict:
+    """Plan ``minutes`` of the synthetic drive with ``method`` and return the measurements."""
     from mpc_planner_node.config import PlannerConfig
     from mpc_planner_node.ocp import make_solver
     from mpc_planner_node.pipeline import plan_urban

@@ -59,5 +59,5 @@ solver:
   tighten_mps: 0.02
   norm4_cap: 0.99
   ipopt_max_iter: 200
-  terminal_inset_m: null      # null: two minimum turning radii
-  terminal_weight: 100.0
+  terminal_radius_m: null     # null: 1.25 x (lf + lr) / tan(delta_max)
+  terminal_weight: 300.0

@@ -237,10 +237,10 @@ class SolverSettings:
     :param norm4_cap: cap on ``i_norm^4`` in the adaptive weights (the position weight
         ``w/(1 - i_norm^4) - w`` is infinite at the edge and negative beyond).
     :param ipopt_max_iter: iteration limit of one IPOPT solve.
-    :param terminal_inset_m: the last predicted position should lie this far inside the
-        position bounds [m]; ``None``: two minimum turning radii (see
-        :func:`mpc_planner_node.ocp.terminal_inset`).  Not in the paper: it keeps the slow car
-        from entering a corner it cannot turn out of.
+    :param terminal_radius_m: turning radius of the soft terminal condition (the last predicted
+        state should be able to circle inside the track) [m]; ``None``: 1.25 x the kinematic
+        minimum radius (see :func:`mpc_planner_node.ocp.terminal_radius`).  Not in the paper:
+        it keeps the slow car from entering a corner it cannot turn out of.
     :param terminal_weight: weight of the soft terminal penalty [1/m^2] (0 disables it).
     """
 
@@ -253,8 +253,8 @@ class SolverSettings:
     tighten_mps: float = 0.02
     norm4_cap: float = 0.99
     ipopt_max_iter: int = 200
-    terminal_inset_m: float | None = None
-    terminal_weight: float = 100.0
+    terminal_radius_m: float | None = None
+    terminal_weight: float = 300.0
 
     def __post_init__(self) -> None:
         if self.method not in ('rti', 'ipopt'):
@@ -272,9 +272,9 @@ class SolverSettings:
                                                            self.tighten_m, 0, 5))
         object.__setattr__(self, 'tighten_mps', _check_number('solver', 'tighten_mps',
                                                              self.tighten_mps, 0, 1))
-        if self.terminal_inset_m is not None:
-            object.__setattr__(self, 'terminal_inset_m', _check_number(
-                'solver', 'terminal_inset_m', self.terminal_inset_m, 0))
+        if self.terminal_radius_m is not None:
+            object.__setattr__(self, 'terminal_radius_m', _check_number(
+                'solver', 'terminal_radius_m', self.terminal_radius_m, 0))
         object.__setattr__(self, 'terminal_weight', _check_number(
             'solver', 'terminal_weight', self.terminal_weight, 0))
         object.__setattr__(self, 'norm4_cap', _check_number('solver', 'norm4_cap',

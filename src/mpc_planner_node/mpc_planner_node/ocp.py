@@ -45,7 +45,7 @@ from mpc_planner_node.model import NU, NX, Error, VehicleParams, rk4_step
 NZS = NX + NU  # variables per stage
 NPC = 12  # length of the cost parameter vector
 #: Version of the generated code; part of the compiled-function cache key.
-CODE_VERSION = 4
+CODE_VERSION = 5
 
 
 class SolverError(Error, RuntimeError):
@@ -58,15 +58,15 @@ def vehicle_vector(p: VehicleParams) -> np.ndarray:
 
 
 def cost_vector(cfg: PlannerConfig) -> np.ndarray:
-    """Return ``[w_ax, w_ay, w_X, w_Y, w_ddelta, w_dax, X_c, Y_c, norm4_cap, w_T, hx, hy]``.
+    """Return ``[w_ax, w_ay, w_X, w_Y, w_ddelta, w_dax, X_c, Y_c, norm4_cap, w_T, R, pad]``.
 
-    ``hx``, ``hy``: half-sizes of the terminal box (see :func:`terminal_inset`).
+    ``R``: the terminal turning radius (see :func:`terminal_radius`).
     """
     w = cfg.weights
     xc, yc = cfg.track.centre
-    inset = terminal_inset(cfg) + cfg.track.margin_m + cfg.solver.tighten_m
     return np.array([w.ax, w.ay, w.x, w.y, w.ddelta, w.dax, xc, yc, cfg.solver.norm4_cap,
-                     cfg.solver.terminal_weight, xc - inset, yc - inset])
+                     cfg.solver.terminal_weight, terminal_radius(cfg),
+                     cfg.track.margin_m + cfg.solver.tighten_m])
 
 
 def bounds_vectors(cfg: PlannerConfig, relaxed: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -95,24 +95,26 @@ def bounds_vectors(cfg: PlannerConfig, relaxed: bool = False) -> tuple[np.ndarra
     return lbz, ubz
 
 
-def terminal_inset(cfg: PlannerConfig) -> float:
-    """Return how far inside the position bounds the last predicted state should be [m].
+def terminal_radius(cfg: PlannerConfig) -> float:
+    """Return the turning radius [m] of the soft terminal condition (not in the paper).
 
-    ``solver.terminal_inset_m``, or by default two minimum turning radii (capped so the terminal
-    box keeps at least 1 m): from there the car can turn in any direction without reaching an
-    edge.  Without it, a slow car (9 s of horizon is only 9 m at 1 m/s) can drive into a corner it
-    cannot turn out of at the speed floor, and every later problem is infeasible.  It enters the
-    cost as a soft terminal penalty ``w_T * max(0, |i_N - i_c| - (i_c - margin - inset))^2``
-    (``solver.terminal_weight``), so it never makes a problem infeasible.
+    The last predicted state should be able to circle forever inside the track: the centre of
+    its turning circle (on the side facing the track centre), ``p + s R (-sin psi, cos psi)``,
+    should lie at least ``R`` inside the position bounds.  This is penalised with
+    ``solver.terminal_weight * dist^2`` (``dist``: how far the centre is outside that box), so it
+    never makes a problem infeasible.  Without it a car at the 1 m/s speed floor (9 s of
+    horizon is only 9 m) can drive into a corner it cannot turn out of, and every later problem
+    is infeasible.  ``R`` is ``solver.terminal_radius_m`` or 1.25 times the kinematic minimum
+    radius ``(lf + lr) / tan(delta_max)`` (the margin covers understeer), capped so the box
+    keeps at least 1 m.
     """
     s, t = cfg.solver, cfg.track
-    if s.terminal_inset_m is not None:
-        inset = s.terminal_inset_m
+    if s.terminal_radius_m is not None:
+        radius = s.terminal_radius_m
     else:
-        r_min = cfg.vehicle.wheelbase_m / math.tan(math.radians(cfg.bounds.delta_max_deg))
-        inset = 2 * r_min
+        radius = 1.25 * cfg.vehicle.wheelbase_m / math.tan(math.radians(cfg.bounds.delta_max_deg))
     half = min(t.length_x_m, t.width_y_m) / 2 - t.margin_m - s.tighten_m - 0.5
-    return float(max(0.0, min(inset, half)))
+    return float(max(0.0, min(radius, half)))
 
 
 def _symbolic_parts(cfg: PlannerConfig):
@@ -127,7 +129,7 @@ def _symbolic_parts(cfg: PlannerConfig):
     veh = _SymVehicle(pv)
     xn = rk4_step(x, u, veh, cfg.mpc.ts_s, cfg.mpc.substeps, lib=ca)
     f = ca.Function('f', [x, u, pv], [xn], ['x', 'u', 'pv'], ['xn'])
-    w_ax, w_ay, w_x, w_y, w_dd, w_da, xc, yc, cap, w_t, hx, hy = (pc[i] for i in range(NPC))
+    w_ax, w_ay, w_x, w_y, w_dd, w_da, xc, yc, cap, w_t, rad, pad = (pc[i] for i in range(NPC))
     nx_ = (x[0] - xc) / xc
     ny_ = (x[1] - yc) / yc
     nx2, ny2 = nx_ * nx_, ny_ * ny_
@@ -143,8 +145,14 @@ def _symbolic_parts(cfg: PlannerConfig):
         ny2 * ca.sqrt(w_y / (1 - ny4)) * (x[1] - yc),
     )
     r_input = ca.vertcat(ca.sqrt(w_dd) * u[0], ca.sqrt(w_da) * u[1])
-    r_term = ca.sqrt(w_t) * ca.vertcat(ca.fmax(0, ca.fabs(x[0] - xc) - hx),
-                                       ca.fmax(0, ca.fabs(x[1] - yc) - hy))
+    # terminal turning circle on the side facing the track centre (see terminal_radius)
+    sp, cp = ca.sin(x[4]), ca.cos(x[4])
+    side = ca.sign(cp * (yc - x[1]) - sp * (xc - x[0]))
+    side = ca.if_else(side == 0, 1, side)
+    ccx = x[0] - side * rad * sp
+    ccy = x[1] + side * rad * cp
+    r_term = ca.sqrt(w_t) * ca.vertcat(ca.fmax(0, ca.fabs(ccx - xc) - (xc - pad - rad)),
+                                       ca.fmax(0, ca.fabs(ccy - yc) - (yc - pad - rad)))
     rs = ca.Function('rs', [x, ref, pv, pc], [r_state])
     ri = ca.Function('ri', [u, pc], [r_input])
     rt = ca.Function('rt', [x, pc], [r_term])

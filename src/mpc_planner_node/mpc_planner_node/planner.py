@@ -11,8 +11,8 @@ found in the reference (:func:`mpc_planner_node.reference.find_stops`) are inser
 at speed ``v0`` is ``t_d = round(v0 / a_desired, 1)`` before the reference comes to rest, it
 brakes at the constant ``a = -v0 / t_d`` along the path the MPC has just predicted, stands for
 the reference's standstill, then pulls away at ``a = v_end / round(v_end / a_desired, 1)`` along
-the rest of that path (``v_end = v0``, less if the predicted path is too short), and the MPC
-resumes from there with a cold start.  Speed and distance follow
+the rest of that path (``v_end = v0``, less if that would use more than half of the predicted
+path), and the MPC resumes from there with a cold start.  Speed and distance follow
 ``v(t+1) = v(t) + a T``, ``s(t+1) = s(t) + v(t) T + a T^2 / 2`` (the exact constant-acceleration
 kinematics; the paper prints ``v(t+1) T`` in the distance, which double-counts the acceleration
 term), and ``s`` is interpolated on the predicted path for ``X, Y, psi``.
@@ -263,8 +263,9 @@ def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfi
     v0 = float(x[IVX])
     v_brake, a_brake = _stop_profile(v0, 0.0, ev.decel_mps2, ts)
     d_brake = v0 ** 2 / (2 * abs(a_brake))
-    # pull away to v0 if the rest of the predicted path is long enough, else to what fits
-    room = path.length - d_brake
+    # pull away to v0 if the first half of the predicted path has room for it, else to what
+    # fits: the MPC resumes with the rest of the prediction (known to stay inside) ahead of it
+    room = 0.5 * path.length - d_brake
     v_end = v0
     if v_end ** 2 / (2 * ev.accel_mps2) > room:
         v_end = math.sqrt(max(room, 0.0) * 2 * ev.accel_mps2)

@@ -89,17 +89,17 @@ def urban_drive(duration_s: float = 300.0, seed: int = 1, fs_hz: float = 50.0,
     stops.append((0, wait))
     while n < n_total:
         cruise = rng.uniform(0.6, 1.0) * max_speed_mps
-        add(_ramp(v, cruise, rng.uniform(1.0, 2.0), dt))
+        add(_ramp(v, cruise, rng.uniform(0.8, 1.5), dt))
         # cruise with gentle street curvature
         t_cruise = rng.uniform(6, 20)
         m = int(t_cruise * fs_hz)
         tt = np.arange(m) * dt
-        kap = (rng.choice([-1.0, 1.0]) * rng.uniform(0.004, 0.015)
+        kap = (rng.choice([-1.0, 1.0]) * rng.uniform(0.006, 0.02)
                * np.sin(2 * np.pi * tt / rng.uniform(10, 25)))
         add(np.full(m, cruise) + 0.4 * np.sin(2 * np.pi * tt / rng.uniform(5, 12)), kap)
-        event = rng.choice(['stop', 'turn', 'roundabout', 'bend'], p=[0.25, 0.3, 0.25, 0.2])
+        event = rng.choice(['stop', 'turn', 'roundabout', 'bend'], p=[0.25, 0.25, 0.3, 0.2])
         if event == 'stop':
-            add(_ramp(v, 0.0, rng.uniform(1.0, 2.5), dt))
+            add(_ramp(v, 0.0, rng.uniform(1.0, 2.0), dt))
             m = int(rng.uniform(5, 25) * fs_hz)
             stops.append((n, n + m))
             add(np.zeros(m))

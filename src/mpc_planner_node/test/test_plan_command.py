@@ -1,4 +1,4 @@
-"""``road2track plan`` end to end on a short synthetic drive (CSV in, MCAP + CSV + JSON + PNG out)."""
+"""``road2track plan`` end to end on a short synthetic drive (CSV in; MCAP, CSV, JSON, PNG out)."""
 
 import json
 

@@ -20,7 +20,7 @@ from mpc_planner_node.reference import Reference, preprocess
 from mpc_planner_node.urban import urban_drive
 
 DURATION_S = 180.0
-SEED = 2  # three standstills in the first 180 s
+SEED = 12  # two standstills; MSDV_y / MSDV_x ~ 1.9 as on the paper's route
 
 
 @pytest.fixture(scope='module')
