@@ -116,6 +116,8 @@ def test_bridge_states_equal_offline_decode_of_captured_frames(result):
 
 def test_interface_down_mid_run_is_diagnosed_and_stop_requested_after_reconnect(result):
     r = result
+    if r.get('down_skipped'):
+        pytest.skip(f'vcan0 down/up not tested: {r["down_skipped"]}')
     assert r['down_diag']['can_bridge: bus'][0] == 2
     assert 'Network is down' in r['down_diag']['can_bridge: bus'][1]
     assert r['stop_reason_down'] == 'bus_lost' and r['counts']['interface_down'] >= 1

@@ -125,21 +125,27 @@ def closed_loop(tmp: Path) -> dict:
         out['decoder'] = dict(core.decoder.counts)
         # interface goes away mid-run, comes back: diagnosed, stop request afterwards
         n_sent = len(core.sent_log)
-        stop_candump(*dump)      # candump exits when the interface goes down
-        dump = None
-        subprocess.run(['ip', 'link', 'set', CH, 'down'], check=True)
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 1.5 * SLOW:
-            core.tick()
-            time.sleep(0.1)
-        out['down_diag'] = {d.name: (d.level, d.message) for d in core.diagnostics()}
-        out['stop_reason_down'] = core.stop_reason
-        subprocess.run(['ip', 'link', 'set', CH, 'up'], check=True)
-        dump = start_candump(tmp / 'after.log')
-        wait_until(lambda: core.connected and len(core.sent_log) > n_sent + 3, 5 * SLOW)
-        for _ in range(5):
-            core.tick()
-            time.sleep(0.1)
+        if os.geteuid() != 0:   # taking vcan0 down needs root (always so in the guest)
+            out['down_skipped'] = 'not root: cannot take the interface down'
+            stop_candump(*dump)
+            dump = None
+            (tmp / 'after.log').write_text('')
+        else:
+            stop_candump(*dump)      # candump exits when the interface goes down
+            dump = None
+            subprocess.run(['ip', 'link', 'set', CH, 'down'], check=True)
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 1.5 * SLOW:
+                core.tick()
+                time.sleep(0.1)
+            out['down_diag'] = {d.name: (d.level, d.message) for d in core.diagnostics()}
+            out['stop_reason_down'] = core.stop_reason
+            subprocess.run(['ip', 'link', 'set', CH, 'up'], check=True)
+            dump = start_candump(tmp / 'after.log')
+            wait_until(lambda: core.connected and len(core.sent_log) > n_sent + 3, 5 * SLOW)
+            for _ in range(5):
+                core.tick()
+                time.sleep(0.1)
         out['reconnected'] = core.connected
         out['counts'] = dict(core.counts)
         out['stop_reason'] = core.stop_reason
