@@ -139,6 +139,12 @@ def throughput(url: str, frames: int) -> dict:
             'frames_per_s': (len(stamps) - 1) * 4 / span if span > 0 else float('nan')}
 
 
+def _cpu_s(pid: int) -> float:
+    """CPU time (user + system) of process ``pid`` so far [s] (Linux /proc)."""
+    fields = open(f'/proc/{pid}/stat').read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
 def latency(url: str, seconds: float) -> dict:
     """Play the 50 Hz bus into the bridge node; measure frame stamp -> vehicle/state receipt."""
     from diagnostic_msgs.msg import DiagnosticArray
@@ -184,11 +190,13 @@ def latency(url: str, seconds: float) -> dict:
         snd = subprocess.Popen([sys.executable, '-c', SENDER, url, str(cycles), '50'],
                                stdout=subprocess.PIPE, text=True)
         assert snd.stdout.readline().strip() == 'go'
+        cpu0, wall0 = _cpu_s(bridge.pid), time.monotonic()
         end = time.monotonic() + seconds + 10
         while snd.poll() is None and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.01)
         for _ in range(150):
             rclpy.spin_once(node, timeout_sec=0.01)
+        cpu = (_cpu_s(bridge.pid) - cpu0) / (time.monotonic() - wall0)
         b50, b99, bmax, _ = (float(x) for x in base.communicate(timeout=30)[0].split())
     finally:
         if snd is not None and snd.poll() is None:
@@ -201,6 +209,7 @@ def latency(url: str, seconds: float) -> dict:
     return {'states': len(lat), 'expected': cycles - 1, 'p50_ms': float(np.percentile(a, 50)),
             'p99_ms': float(np.percentile(a, 99)), 'max_ms': float(a.max()),
             'raw_p50_ms': b50, 'raw_p99_ms': b99, 'raw_max_ms': bmax,
+            'cpu_percent': 100 * cpu,
             'in_p50_ms': inside.get('latency_p50_ms', 'nan'),
             'in_p99_ms': inside.get('latency_p99_ms', 'nan')}
 
@@ -227,6 +236,8 @@ def main() -> int:
               f'p50 {lt["p50_ms"]:.2f} ms, p99 {lt["p99_ms"]:.2f} ms, max {lt["max_ms"]:.2f} ms '
               f'over {lt["states"]}/{lt["expected"]} states  [target p99 < 5 ms: '
               f'{"MET" if lt["p99_ms"] < 5 else "NOT MET"}]')
+        print(f'  bridge node CPU at the 50 Hz bus (4 frames/cycle, can/rx + can/tx published): '
+              f'{lt["cpu_percent"]:.0f} % of one core')
         print(f'  inside the bridge (frame stamp -> published, from its /diagnostics): p50 '
               f'{lt["in_p50_ms"]} ms, p99 {lt["in_p99_ms"]} ms')
         print(f'  for comparison, a bare python-can client on the same bus (no decode, no ROS): '
