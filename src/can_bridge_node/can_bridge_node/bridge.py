@@ -186,6 +186,8 @@ class BridgeCore:
         self.plan: PlanData | None = None
         self.last_rejection = ''
         self.progress = 0
+        #: where the progress comes from: follower, pose, planner or none
+        self.progress_source = 'none'
         self.window_end = -1
         self._sent_hi = -1
         self._refresh_next = 0
@@ -505,9 +507,12 @@ class BridgeCore:
         n = len(plan)
         st = self._state if now - self._state_time < 0.5 else None
         idx = None
+        self.progress_source = 'none'
         if st is not None and 'follow_index' in st.extra and st.extra.get('engaged', 0) >= 1:
             idx = int(st.extra['follow_index'])
+            self.progress_source = 'follower'
         elif st is not None and st.has_pose:
+            self.progress_source = 'pose'
             lo = max(0, self.progress - 10)
             hi = min(n, max(self.window_end, self.progress) + 50)
             d2 = (plan.x_m[lo:hi] - st.values['x_m']) ** 2 + \
@@ -515,6 +520,7 @@ class BridgeCore:
             idx = lo + int(np.argmin(d2))
         elif self._target_index is not None:
             idx = self._target_index
+            self.progress_source = 'planner'
         if idx is not None:
             self.progress = max(self.progress, min(max(idx, 0), n - 1))
 
@@ -717,11 +723,15 @@ class BridgeCore:
             lvl, text = OK, 'plan completed; stop requested'
         elif plan is None:
             lvl, text = WARN, self.last_rejection or 'waiting for a verified plan'
+        elif self.engaged and self.progress_source == 'none':
+            lvl, text = WARN, ('streaming without a progress source: the bus reports neither the '
+                               'follower index nor a pose, and no plan/target arrives')
         else:
             lvl, text = OK, f'{self.state}: {plan.plan_id}'
         vals = {'state': self.state, 'plan_id': plan.plan_id if plan else '',
                 'plan_sha256': plan.sha256 if plan else '',
                 'expected_sha256': s.expected_sha256, 'progress_index': str(self.progress),
+                'progress_source': self.progress_source,
                 'window_end_index': str(self.window_end), 'engaged': str(self.engaged),
                 'stop_reason': self.stop_reason, 'stop_text': self.stop_text,
                 'last_rejection': self.last_rejection,

@@ -100,6 +100,8 @@ def test_closed_loop_follows_the_plan_inside_the_track(loop_factory):
     sim = lp.sim
     assert lp.core.state == 'streaming' and lp.core.engaged
     assert lp.core.progress > 150                      # ~20 s of plan driven
+    diag = {d.name: d for d in lp.core.diagnostics()}['can_bridge: plan stream']
+    assert diag.level == 0 and diag.values['progress_source'] == 'follower'
     assert sim.max_cross_track_m < 0.6
     x, y = sim.x[0], sim.x[1]
     assert 0 < x < 175 and 0 < y < 70
