@@ -244,3 +244,69 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
         assert st.x_m == pytest.approx(o.values['x_m'])
     assert matched > 150
     assert 'configuration error' not in out_b + out_s
+
+
+def test_bridge_node_reads_a_vw_mqb_bus_by_configuration():
+    """The node with mapping_vw_mqb.yaml: frames built by cantools from opendbc's DBC."""
+    import can
+    import cantools
+    from opendbc.car.volkswagen.mqbcan import volkswagen_mqb_meb_checksum
+
+    from can_bridge_node.codec import resolve_dbc
+    from can_bridge_node.transport import BusSettings, close_bus, open_bus, start_remote_server
+    from road2track_interfaces.msg import VehicleState
+    from road2track_ros import names, qos
+
+    db = cantools.database.load_file(str(resolve_dbc('opendbc:vw_mqb.dbc')), strict=False)
+
+    def frame(name, counter, values):
+        m = db.get_message_by_name(name)
+        full = {s.name: 0 for s in m.signals}
+        full.update(values, COUNTER=counter)
+        data = bytearray(m.encode(full, strict=True))
+        data[0] = volkswagen_mqb_meb_checksum(m.frame_id, None, data)
+        return can.Message(arbitration_id=m.frame_id, data=bytes(data), is_extended_id=False)
+
+    srv = start_remote_server(port=0)
+    exe = os.path.join(os.path.dirname(sys.executable), 'can_bridge_node')
+    bridge = subprocess.Popen([exe, '--ros-args', '-p', f'bus.remote_url:={srv.url}',
+                               '-p', 'mapping.file:=mapping_vw_mqb.yaml'],
+                              env=os.environ, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True)
+    car = open_bus(BusSettings(interface='remote', remote_url=srv.url))
+    rclpy.init()
+    node = rclpy.create_node('can_bridge_mqb_test')
+    got = []
+    node.create_subscription(VehicleState, names.VEHICLE_STATE, got.append, qos.STREAM)
+    k = [0]
+
+    def send_cycle():
+        c = k[0] % 16
+        k[0] += 1
+        car.send(frame('ESP_21', c, {'ESP_v_Signal': 54.0}))            # 15 m/s
+        car.send(frame('LWI_01', c, {'LWI_Lenkradwinkel': 30.0, 'LWI_VZ_Lenkradwinkel': 0}))
+        car.send(frame('ESP_02', c, {'ESP_Laengsbeschl': 1.25, 'ESP_Querbeschleunigung': -0.1,
+                                     'ESP_Gierrate': 5.73, 'ESP_VZ_Gierrate': 1}))
+
+    try:
+        end = time.monotonic() + 30
+        last = 0.0
+        while time.monotonic() < end and len(got) < 20:
+            if time.monotonic() - last >= 0.02:
+                last = time.monotonic()
+                send_cycle()
+            rclpy.spin_once(node, timeout_sec=0.005)
+    finally:
+        out = stop(bridge)
+        close_bus(car)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        srv.close()
+    assert len(got) >= 20, out
+    s = got[-1]
+    assert s.speed_mps == pytest.approx(15.0, abs=0.01)
+    assert s.ax_mps2 == pytest.approx(1.25, abs=0.02)
+    assert s.ay_mps2 == pytest.approx(-0.1 * 9.80665, abs=0.1)
+    assert s.yaw_rate_radps == pytest.approx(-math.radians(5.73), abs=2e-4)
+    assert s.steering_angle_rad == pytest.approx(math.radians(30.0) * 0.0641, rel=1e-3)
+    assert not s.has_pose and math.isnan(s.x_m) and math.isnan(s.az_mps2)
