@@ -46,6 +46,8 @@ NZS = NX + NU  # variables per stage
 NPC = 12  # length of the cost parameter vector
 #: Version of the generated code; part of the compiled-function cache key.
 CODE_VERSION = 5
+#: Compiler flags of the generated code (-O3 / -march=native measured no faster here).
+CFLAGS = ('-O2',)
 
 
 class SolverError(Error, RuntimeError):
@@ -235,13 +237,14 @@ def _compile(fun, cfg: PlannerConfig) -> Any:
         finally:
             os.chdir(cwd)
         src = Path(tmp) / name
-        key = hashlib.sha256(src.read_bytes() + f'{ca.__version__}:{CODE_VERSION}'.encode()
-                             ).hexdigest()[:20]
+        flags = list(CFLAGS)
+        tag = f'{ca.__version__}:{CODE_VERSION}:{" ".join(flags)}'
+        key = hashlib.sha256(src.read_bytes() + tag.encode()).hexdigest()[:20]
         lib = cache / f'{fun.name()}_{key}.so'
         if not lib.is_file():
             cache.mkdir(parents=True, exist_ok=True)
             part = lib.with_suffix(f'.{os.getpid()}.part')
-            cmd = [cc, '-O2', '-fPIC', '-shared', '-o', str(part), str(src), '-lm']
+            cmd = [cc, *flags, '-fPIC', '-shared', '-o', str(part), str(src), '-lm']
             try:
                 subprocess.run(cmd, check=True, capture_output=True, timeout=600)
             except (OSError, subprocess.SubprocessError) as e:
@@ -299,9 +302,11 @@ class RtiSolver:
         if name == 'hpipm':
             opts.update({'N': self.n, 'nx': [NX] * (self.n + 1), 'nu': [NU] * self.n + [0],
                          'ng': [0] * (self.n + 1),
-                         'hpipm': {'iter_max': 100, 'mode': 'balance', 'warm_start': 0,
-                                   'res_g_max': 1e-6, 'res_b_max': 1e-8, 'res_d_max': 1e-8,
-                                   'res_m_max': 1e-8}})
+                         # 'speed' mode with an RTI-level accuracy: one QP per step is an
+                         # approximation anyway; a failed QP is retried (see step())
+                         'hpipm': {'iter_max': 100, 'mode': 'speed', 'warm_start': 0,
+                                   'res_g_max': 1e-5, 'res_b_max': 1e-8, 'res_d_max': 1e-8,
+                                   'res_m_max': 1e-6}})
         elif name == 'qpoases':
             opts.update({'printLevel': 'none', 'sparse': True})
         elif name == 'osqp':
