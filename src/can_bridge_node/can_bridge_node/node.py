@@ -29,8 +29,8 @@ from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 from road2track_ros.stamps import to_stamp
 
-REARM = 'can_bridge/rearm'      # std_srvs/Trigger: clear a latched stop (operator)
-STOP = 'can_bridge/stop'        # std_srvs/Trigger: latch an operator stop
+REARM = names.BRIDGE_REARM      # std_srvs/Trigger: clear a latched stop (operator)
+STOP = names.BRIDGE_STOP        # std_srvs/Trigger: latch an operator stop
 
 RO = True
 PARAMS = [

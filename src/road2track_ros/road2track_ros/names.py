@@ -16,6 +16,11 @@ PLANNER_STOP = 'planner/stop'      # std_srvs/Trigger
 VEHICLE_STATE = 'vehicle/state'    # road2track_interfaces/VehicleState, 50 Hz
 CAN_RX = 'can/rx'                  # road2track_interfaces/CanFrame, every frame received
 CAN_TX = 'can/tx'                  # road2track_interfaces/CanFrame, every frame sent
+BRIDGE_REARM = 'can_bridge/rearm'  # std_srvs/Trigger: clear a latched stop (operator)
+BRIDGE_STOP = 'can_bridge/stop'    # std_srvs/Trigger: latch an operator stop
+
+# Simulated vehicle
+SIM_TRUTH = 'sim/truth'            # road2track_interfaces/VehicleState, noise-free, 10 Hz
 
 # Motion sickness
 MSDV_STATE = 'msdv/state'          # road2track_interfaces/MsdvState

@@ -21,7 +21,7 @@ from road2track_ros.params import Param, check_ranges, declare_all
 from vehicle_sim_node.runner import SimRunner
 from vehicle_sim_node.sim import SimSettings
 
-SIM_TRUTH = 'sim/truth'   # road2track_interfaces/VehicleState, noise-free, 10 Hz
+SIM_TRUTH = names.SIM_TRUTH   # road2track_interfaces/VehicleState, noise-free, 10 Hz
 
 RO = True
 _D = SimSettings()
