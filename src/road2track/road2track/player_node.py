@@ -30,14 +30,17 @@ BUS_DERIVED_TOPICS = (names.VEHICLE_STATE, names.CAN_RX, names.CAN_TX, names.MIS
 DEFAULT_EXCLUDE = ('/rosout', '/parameter_events')
 
 PARAMS = [
-    Param('bag.path', '', 'MCAP recording to play (required).', read_only=True),
+    Param('bag.path', '', 'MCAP recording to play (this or bag.paths is required).',
+          read_only=True),
+    Param('bag.paths', [''], 'Several files played one after the other as one recording, '
+          'e.g. the split files run_000.mcap, run_001.mcap, ... of one run.', read_only=True),
     Param('rate', 1.0, 'Time scale: 2.0 plays twice as fast; 0 = as fast as possible.',
           read_only=True, min_value=0.0, max_value=1000.0),
     Param('topics', [''], 'Topics to publish (names or re:<regex>); empty = every recorded '
           'topic except /rosout and /parameter_events.', read_only=True),
     Param('exclude_topics', [''], 'Topics never published (names or re:<regex>).',
           read_only=True),
-    Param('start_delay_s', 1.0, 'Wait this long after creating the publishers, so that '
+    Param('start_delay_s', 2.0, 'Wait this long after creating the publishers, so that '
           'subscribers are discovered before the first message [s].', read_only=True,
           min_value=0.0, max_value=60.0),
     Param('can.interface', '', 'Replay the recorded CAN frames onto this bus: socketcan, '
@@ -79,11 +82,17 @@ class PlayerNode(Node):
         super().__init__(node_name, parameter_overrides=[
             Parameter(k, value=v) for k, v in (overrides or {}).items()])
         v = declare_all(self, PARAMS)
-        if not v['bag.path']:
+        self.paths = [p for p in [v['bag.path'], *v['bag.paths']] if p]
+        if not self.paths:
             raise core.ReplayError('bag.path: expected the MCAP file to play, got ""')
-        self.path = v['bag.path']
+        self.path = ', '.join(self.paths)
         self.rate = float(v['rate'])
-        recorded = core.topics_of(self.path)  # FileNotFoundError names the file
+        recorded: dict[str, str] = {}
+        for p in self.paths:
+            for topic, type_name in core.topics_of(p).items():  # FileNotFoundError names it
+                if recorded.setdefault(topic, type_name) != type_name:
+                    raise core.ReplayError(f'{topic} is {recorded[topic]} in one file and '
+                                           f'{type_name} in {p}')
         include = [t for t in v['topics'] if t]
         exclude = [t for t in v['exclude_topics'] if t]
         for t in include:
@@ -160,11 +169,13 @@ class PlayerNode(Node):
         from road2track_ros import mcap_io
 
         qos_yaml: dict[str, str] = {}
-        if mcap_io.is_complete(self.path):
-            with open(self.path, 'rb') as f:
+        for p in self.paths:
+            if not mcap_io.is_complete(p):
+                continue
+            with open(p, 'rb') as f:
                 summary = make_reader(f).get_summary()
             for c in (summary.channels.values() if summary else []):
-                qos_yaml[c.topic] = c.metadata.get('offered_qos_profiles', '')
+                qos_yaml.setdefault(c.topic, c.metadata.get('offered_qos_profiles', ''))
         for topic, (msg_type, _) in list(self._pubs.items()):
             profile = qos_from_recorded(qos_yaml.get(topic, ''))
             self._pubs[topic] = (msg_type, self.create_publisher(msg_type, topic,
@@ -192,7 +203,8 @@ class PlayerNode(Node):
             time.sleep(self._start_delay)
             total = self._recorded_span()
             first = None
-            for m in core.iter_raw(self.path, topics=self._selected, on_damage=self._damaged):
+            for m in (m for p in self.paths
+                      for m in core.iter_raw(p, topics=self._selected, on_damage=self._damaged)):
                 late = self.pacer.wait(m.log_time_ns)
                 if late < 0:
                     break
@@ -237,12 +249,18 @@ class PlayerNode(Node):
 
         from road2track_ros import mcap_io
 
-        if not mcap_io.is_complete(self.path):
-            return 0.0
-        with open(self.path, 'rb') as f:
-            summary = make_reader(f).get_summary()
-        st = summary.statistics if summary else None
-        return (st.message_end_time - st.message_start_time) * 1e-9 if st else 0.0
+        start = end = None
+        for p in self.paths:
+            if not mcap_io.is_complete(p):
+                return 0.0
+            with open(p, 'rb') as f:
+                summary = make_reader(f).get_summary()
+            st = summary.statistics if summary else None
+            if st is None or not st.message_count:
+                continue
+            start = st.message_start_time if start is None else min(start, st.message_start_time)
+            end = st.message_end_time if end is None else max(end, st.message_end_time)
+        return (end - start) * 1e-9 if start is not None else 0.0
 
     def _damaged(self, text: str) -> None:
         self.damage = text

@@ -189,6 +189,10 @@ SUB = textwrap.dedent('''
     node.create_subscription(CanFrame, 'can/rx', frames.append, qos.STREAM)
     # a transient-local subscription matches only a transient-local publisher
     node.create_subscription(SessionInfo, 'session', sessions.append, qos.LATCHED)
+    t_end = time.monotonic() + 30  # the player is up: its publishers are discovered
+    while time.monotonic() < t_end and (node.count_publishers('vehicle/state') < 1
+                                        or node.count_publishers('session') < 1):
+        rclpy.spin_once(node, timeout_sec=0.05)
     print('ready', flush=True)
     deadline = time.monotonic() + float(sys.argv[1])
     while time.monotonic() < deadline and (len(got) < 21 or len(frames) < 100):
@@ -201,24 +205,28 @@ SUB = textwrap.dedent('''
 
 @pytest.mark.ros
 def test_replay_command_publishes_topics_at_recorded_timing(bag):
+    t0 = time.monotonic()
+    player = subprocess.Popen([str(Path(sys.executable).parent / 'road2track'), 'replay',
+                               str(bag), '--rate', '2', '--delay', '8'],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env=os.environ)
     sub = subprocess.Popen([sys.executable, '-c', SUB, '40'], stdout=subprocess.PIPE,
                            text=True, env=os.environ)
     try:
         assert sub.stdout.readline().strip() == 'ready'
-        t0 = time.monotonic()
-        out = subprocess.run([str(Path(sys.executable).parent / 'road2track'), 'replay',
-                              str(bag), '--rate', '2', '--delay', '1.5'],
-                             capture_output=True, text=True, timeout=60, env=os.environ)
+        out, err = player.communicate(timeout=60)
         wall = time.monotonic() - t0
-        seqs, session, frames = sub.communicate(timeout=60)[0].strip().splitlines()
+        got = sub.communicate(timeout=60)[0]
     finally:
         sub.kill()
-    assert out.returncode == 0, out.stderr
-    assert 'replayed 132 messages' in out.stdout
-    assert seqs.split() == [str(i) for i in range(21)]
+        player.kill()
+    assert player.returncode == 0, err
+    assert 'replayed 132 messages' in out
+    seqs, session, frames = got.splitlines()[-3:]
+    assert seqs.split() == [str(i) for i in range(21)], out + err
     assert session == 'P33'
     assert int(frames) == 100
-    assert wall >= 1.0  # 2 s recorded at rate 2 (plus start-up)
+    assert wall >= 8.0 + 1.0  # the delay, then 2 s recorded at rate 2
 
 
 def test_replay_list_and_errors(bag, tmp_path):
@@ -261,3 +269,34 @@ def test_replay_command_puts_frames_on_the_remote_bus(bag):
     assert [m.arbitration_id for m in got] == [0x200 + i % 3 for i in range(100)]
     span = got[-1].timestamp - got[0].timestamp
     assert span == pytest.approx(1.98, abs=0.4)  # recorded timing at rate 1
+
+
+@pytest.mark.ros
+def test_replay_plays_split_files_as_one_recording(bag, tmp_path):
+    parts = [tmp_path / 'run_000.mcap', tmp_path / 'run_001.mcap']
+    writers = [mcap_io.Writer(p) for p in parts]
+    for m in replay.iter_raw(bag):
+        w = writers[0 if m.log_time_ns < T0 + 1_000_000_000 else 1]
+        w.channel(m.topic, m.type_name, m.qos)
+        w.write(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns)
+    for w in writers:
+        w.close()
+    player = subprocess.Popen([str(Path(sys.executable).parent / 'road2track'), 'replay',
+                               *map(str, parts), '--rate', '4', '--delay', '8'],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env=os.environ)
+    sub = subprocess.Popen([sys.executable, '-c', SUB, '40'], stdout=subprocess.PIPE,
+                           text=True, env=os.environ)
+    try:
+        assert sub.stdout.readline().strip() == 'ready'
+        stdout, stderr = player.communicate(timeout=60)
+        got = sub.communicate(timeout=60)[0]
+    finally:
+        sub.kill()
+        player.kill()
+    assert player.returncode == 0, stderr
+    out = subprocess.CompletedProcess([], 0, stdout, stderr)
+    assert 'replayed 132 messages' in out.stdout
+    seqs, session, frames = got.splitlines()[-3:]
+    assert seqs.split() == [str(i) for i in range(21)], out.stdout + out.stderr
+    assert session == 'P33' and int(frames) == 100

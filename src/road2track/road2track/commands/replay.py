@@ -13,6 +13,9 @@ HELP = ('Play an MCAP recording at recorded timing: its topics onto the ROS grap
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the command's options."""
     parser.add_argument('file', metavar='FILE.mcap', help='recording to play')
+    parser.add_argument('more', nargs='*', metavar='FILE.mcap',
+                        help='more files played after it as one recording (the split files '
+                             'of one run: run_000.mcap run_001.mcap ...)')
     parser.add_argument('--rate', type=float, default=1.0, metavar='R',
                         help='time scale: 2 plays twice as fast, 0 as fast as possible')
     parser.add_argument('--topics', nargs='+', default=[], metavar='TOPIC',
@@ -37,8 +40,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'topics) or the frames\' bus time stamps')
     parser.add_argument('--publish-bus-topics', action='store_true',
                         help='with --can, publish the recorded bus-derived topics as well')
-    parser.add_argument('--delay', type=float, default=1.0, metavar='S',
-                        help='wait after creating publishers so subscribers connect [s]')
+    parser.add_argument('--delay', type=float, default=2.0, metavar='S',
+                        help='wait after creating the publishers so that subscribers are '
+                             'discovered before the first message [s] (default 2; more on a '
+                             'busy machine)')
     parser.add_argument('--list', action='store_true',
                         help='list the recording\'s topics, message counts and metadata; '
                              'play nothing')
@@ -97,11 +102,12 @@ def run(args: argparse.Namespace) -> int:
     """Play the recording to its end (or Ctrl-C)."""
     import os
 
-    if not os.path.isfile(args.file):
-        print(f'road2track replay: no such file: {args.file}', file=sys.stderr)
-        return 2
+    for f in [args.file, *args.more]:
+        if not os.path.isfile(f):
+            print(f'road2track replay: no such file: {f}', file=sys.stderr)
+            return 2
     if args.list:
-        return _list(args.file)
+        return max(_list(f) for f in [args.file, *args.more])
     import time
 
     import rclpy
@@ -110,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
     from road2track.player_node import PlayerNode
     from road2track_ros.domains import apply_vehicle_discovery
 
-    overrides = {'bag.path': args.file, 'rate': float(args.rate),
+    overrides = {'bag.path': args.file, 'bag.paths': list(args.more) or [''],
+                 'rate': float(args.rate),
                  'topics': list(args.topics) or [''],
                  'exclude_topics': list(args.exclude) + (['re:.*'] if args.no_topics else [])
                  or [''],
