@@ -45,7 +45,7 @@ from mpc_planner_node.model import NU, NX, Error, VehicleParams, rk4_step
 NZS = NX + NU  # variables per stage
 NPC = 12  # length of the cost parameter vector
 #: Version of the generated code; part of the compiled-function cache key.
-CODE_VERSION = 5
+CODE_VERSION = 6
 #: Compiler flags of the generated code (-O3 / -march=native measured no faster here).
 CFLAGS = ('-O2',)
 
@@ -187,6 +187,25 @@ def build_qp_function(cfg: PlannerConfig):
 
     n = cfg.mpc.horizon
     f, rs, ri, rt = _symbolic_parts(cfg)
+    # per-stage pieces in SX (residuals, their Gauss-Newton blocks, the dynamics Jacobian),
+    # mapped over the horizon; the block-sparse QP matrices are assembled from them
+    xk = ca.SX.sym('x', NX)
+    uk = ca.SX.sym('u', NU)
+    rk = ca.SX.sym('ref', 2)
+    pvk = ca.SX.sym('pv', 6)
+    pck = ca.SX.sym('pc', NPC)
+    wk = ca.vertcat(xk, uk)
+    res = ca.vertcat(rs(xk, rk, pvk, pck), ri(uk, pck))
+    jres = ca.jacobian(res, wk)
+    xn = f(xk, uk, pvk)
+    stage = ca.Function('r2t_stage', [xk, uk, rk, pvk, pck],
+                        [2 * ca.mtimes(jres.T, jres), 2 * ca.mtimes(jres.T, res),
+                         ca.jacobian(xn, wk), xn, ca.sumsqr(res)])
+    res_n = ca.vertcat(rs(xk, rk, pvk, pck), rt(xk, pck))
+    jres_n = ca.jacobian(res_n, xk)
+    final = ca.Function('r2t_final', [xk, rk, pvk, pck],
+                        [2 * ca.mtimes(jres_n.T, jres_n), 2 * ca.mtimes(jres_n.T, res_n),
+                         ca.sumsqr(res_n)])
     z = ca.MX.sym('z', n * NZS + NX)
     x0 = ca.MX.sym('x0', NX)
     ref = ca.MX.sym('ref', 2, n + 1)
@@ -195,18 +214,22 @@ def build_qp_function(cfg: PlannerConfig):
     stages = ca.reshape(z[:n * NZS], NZS, n)
     xs = stages[:NX, :]
     us = stages[NX:, :]
-    xall = ca.horzcat(xs, z[n * NZS:])
-    xnext = ca.horzcat(xs[:, 1:], z[n * NZS:])
-    gaps = f.map(n, 'serial')(xs, us, ca.repmat(pv, 1, n)) - xnext
-    gap = ca.vec(gaps)
-    res_x = rs.map(n + 1, 'serial')(xall, ref, ca.repmat(pv, 1, n + 1), ca.repmat(pc, 1, n + 1))
-    res_u = ri.map(n, 'serial')(us, ca.repmat(pc, 1, n))
-    r = ca.vertcat(ca.vec(res_x), ca.vec(res_u), rt(z[n * NZS:], pc))
-    jr = ca.jacobian(r, z)
-    ja = ca.jacobian(gap, z)
-    hess = ca.mtimes(jr.T, jr) * 2
-    grad = ca.mtimes(jr.T, r) * 2
-    cost = ca.sumsqr(r)
+    xlast = z[n * NZS:]
+    hs, gs, abs_, xns, cs = stage.map(n, 'serial')(xs, us, ref[:, :n], ca.repmat(pv, 1, n),
+                                                  ca.repmat(pc, 1, n))
+    h_n, g_n, c_n = final(xlast, ref[:, n], pv, pc)
+    hess = ca.diagcat(*ca.horzsplit(hs, NZS), h_n)
+    grad = ca.vertcat(ca.vec(gs), g_n)
+    xnext = ca.horzcat(xs[:, 1:], xlast)
+    gap = ca.vec(xns - xnext)
+    # A = [blockdiag(A_k B_k) 0] - E, E picking x_{k+1} in each gap row
+    shift = np.zeros((n * NX, n * NZS + NX))
+    for k in range(n):
+        c0 = (k + 1) * NZS
+        shift[k * NX:(k + 1) * NX, c0:c0 + NX] = np.eye(NX)
+    jac = ca.horzcat(ca.diagcat(*ca.horzsplit(abs_, NZS)), ca.MX(n * NX, NX))
+    ja = jac - ca.DM(ca.sparsify(ca.DM(shift)))
+    cost = ca.sum2(cs) + c_n
     _ = x0  # the initial state enters through the bounds; kept as an input for a stable API
     return ca.Function('r2t_lin', [z, x0, ref, pv, pc], [hess, grad, ja, -gap, cost],
                        ['z', 'x0', 'ref', 'pv', 'pc'], ['H', 'g', 'A', 'b', 'cost'])
