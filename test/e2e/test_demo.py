@@ -104,3 +104,18 @@ def test_demo_msdv_table(demo):
     for axis in ('z', 'roll', 'pitch'):
         assert rows[axis]['generated'] is None  # the plan has no such motion: "x"
     assert 'MSDV_total (x, y)' in proc.stdout and 'on-road' in proc.stdout
+
+
+def test_every_mcap_the_demo_writes_is_read_by_rosbags_and_the_mcap_reader(demo):
+    out, _ = demo
+    files = sorted(out.glob('*.mcap'))
+    assert {f.name for f in files} == {'onroad.mcap', 'plan.mcap', 'run.mcap'}
+    for f in files:
+        with AnyReader([f]) as reader:
+            n = 0
+            for conn, _, raw in reader.messages():
+                reader.deserialize(raw, conn.msgtype)
+                n += 1
+        with open(f, 'rb') as fh:
+            summary = make_reader(fh).get_summary()
+        assert n > 0 and n == summary.statistics.message_count, f
