@@ -108,3 +108,15 @@ def test_config_dir_has_every_demo_file():
     for n in names - {'mapping_demo.yaml'}:
         doc = yaml.safe_load((Path(d) / n).read_text())
         assert list(doc) == ['/**'] and 'ros__parameters' in doc['/**'], n
+
+
+@pytest.mark.parametrize('module, node, file', [
+    ('road2track.recorder_node', 'recorder', 'recorder_node.yaml'),
+    ('road2track.player_node', 'player', 'player_node.yaml')])
+def test_shipped_node_config_lists_every_parameter_with_its_default(module, node, file):
+    import importlib
+
+    params = {p.name: p.default for p in importlib.import_module(module).PARAMS}
+    cfg = Path(launch.config_dir('demo')).parent / file
+    doc = yaml.safe_load(cfg.read_text())[node]['ros__parameters']
+    assert doc == params
