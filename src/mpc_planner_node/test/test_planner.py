@@ -156,3 +156,33 @@ def test_ipopt_and_rti_agree_on_a_short_drive():
         ipo.shift()
     assert np.hypot(xr[0] - xi[0], xr[1] - xi[1]) < 0.5
     assert abs(xr[IAX] - xi[IAX]) < 0.2
+
+
+def test_failed_steps_are_counted_and_listed_not_hidden(monkeypatch):
+    from mpc_planner_node import ocp
+    from mpc_planner_node.planner import plan_reference
+    cfg = PlannerConfig()
+    d = urban_drive(20, seed=3)
+    ref = preprocess(Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps), 0.1)
+    real_qp = ocp.RtiSolver._qp_step
+    calls = {'n': 0}
+
+    def flaky(self, x0, w, relaxed):
+        calls['n'] += 1
+        if 60 <= calls['n'] < 66:  # a few QPs in a row fail, relaxed retries included
+            return False, 'forced failure', 0.0, 0.0
+        return real_qp(self, x0, w, relaxed)
+
+    monkeypatch.setattr(ocp.RtiSolver, '_qp_step', flaky)
+    monkeypatch.setattr(ocp.IpoptSolver, 'solve_from',
+                        lambda self, z, x0, w, lam=False: (False, 'forced', 0.0))
+    r = plan_reference(ref, cfg)
+    s = r.stats
+    assert s.fallback_steps >= 1 and s.failed_steps == s.fallback_steps
+    assert s.retried_steps >= s.fallback_steps
+    assert any(what == 'fallback' and 'forced failure' in status
+               for _, what, status in s.events)
+    assert len(r.plan) == len(ref.t_s)  # the plan is complete; the report shows the failures
+    rep = fidelity_report(r, cfg)
+    assert rep['solver']['fallback_steps'] == s.fallback_steps
+    assert 'fallback' in format_report(rep)
