@@ -93,6 +93,7 @@ class DemoResult:
     drive: dict[str, Any] = field(default_factory=dict)
     files: dict[str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    participant: str = PARTICIPANT
 
     def summary(self) -> dict[str, Any]:
         """Return a JSON-ready summary (paths, drive statistics, the table)."""
@@ -110,18 +111,39 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def trim_recording(src: Path, dst: Path, duration_s: float) -> Path:
+def onroad_participant(src: Path) -> str:
+    """Return the participant id of an on-road recording, or the demo's own.
+
+    The recording's id is used if the MISC logger accepts it (``P`` and 2-3 digits).
+    """
+    import re
+
+    from road2track_ros import mcap_io
+
+    meta = mcap_io.read_metadata(src) if mcap_io.is_complete(src) else {}
+    pid = meta.get('road2track.session', {}).get('participant_id', '')
+    return pid if re.fullmatch(r'P\d{2,3}', pid) else PARTICIPANT
+
+
+def trim_recording(src: Path, dst: Path, duration_s: float,
+                   participant_id: str | None = None) -> Path:
     """Copy the first ``duration_s`` of a recording (from its first ``vehicle/state``).
 
-    Metadata records are copied; the session's ``planned_duration_s`` becomes ``duration_s``.
+    Metadata records are copied; the session's ``planned_duration_s`` becomes ``duration_s``
+    and its condition ``on-road``; a recording without a session record gets one (with
+    ``participant_id``, default the recording's or the demo's).
     """
+    from road2track.recorder import SESSION_RECORD, session_record
     from road2track.replay import iter_raw
     from road2track_ros import mcap_io
 
     meta = mcap_io.read_metadata(src) if mcap_io.is_complete(src) else {}
-    if 'road2track.session' in meta:
-        meta['road2track.session'] = {**meta['road2track.session'],
-                                      'planned_duration_s': repr(float(duration_s))}
+    pid = participant_id or onroad_participant(src)
+    session = meta.get(SESSION_RECORD) or session_record(
+        pid, 'on-road', 1, f'{pid}-on-road-{Path(src).stem}', duration_s)
+    meta[SESSION_RECORD] = {**session, 'participant_id': pid, 'condition': 'on-road',
+                            'planned_duration_s': repr(float(duration_s)),
+                            'trimmed_from': str(src)}
     t0 = None
     with mcap_io.Writer(dst, metadata=meta) as w:
         for m in iter_raw(src):
@@ -222,12 +244,12 @@ class _Monitor:
 
 
 def _specs(out: Path, plan: Path, sha: str, url: str, x0: float, y0: float, psi0: float,
-           duration_s: float, profile: str) -> list[NodeSpec]:
+           duration_s: float, profile: str, participant: str = PARTICIPANT) -> list[NodeSpec]:
     cfg = config_dir('demo')
-    run_id = f'{PARTICIPANT}-s1-test-track-demo'
+    run_id = f'{participant}-s1-test-track-demo'
     return [
         NodeSpec('recorder', 'recorder_node', 'road2track', (cfg / 'recorder_node.yaml',),
-                 {'output.path': str(out / 'run.mcap'), 'session.participant_id': PARTICIPANT,
+                 {'output.path': str(out / 'run.mcap'), 'session.participant_id': participant,
                   'session.run_id': run_id, 'session.session_number': 1,
                   'session.planned_duration_s': float(duration_s)}),
         NodeSpec('vehicle_sim', 'vehicle_sim_node', 'vehicle_sim_node',
@@ -245,7 +267,7 @@ def _specs(out: Path, plan: Path, sha: str, url: str, x0: float, y0: float, psi0
                  (cfg / 'msdv_monitor_node.yaml',)),
         NodeSpec('misc_logger', 'misc_logger_node', 'misc_logger_node',
                  (cfg / 'misc_logger_node.yaml',),
-                 {'session.participant_id': PARTICIPANT, 'session.run_id': run_id,
+                 {'session.participant_id': participant, 'session.run_id': run_id,
                   'session.planned_duration_s': float(duration_s),
                   'output.dir': str(out / 'misc')}),
         NodeSpec('participant', 'scripted_participant', 'misc_logger_node',
@@ -255,7 +277,7 @@ def _specs(out: Path, plan: Path, sha: str, url: str, x0: float, y0: float, psi0
 
 
 def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Progress,
-               launcher: Launcher) -> dict[str, Any]:
+               launcher: Launcher, participant: str = PARTICIPANT) -> dict[str, Any]:
     """Drive ``plan_path`` in closed loop with every node; return drive statistics."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -274,7 +296,7 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
     try:
         mon = _Monitor()
         for spec in _specs(out, plan_path, plan.sha256, server.url, plan.x_m[0], plan.y_m[0],
-                           plan.psi_rad[0], plan.duration_s, settings.profile):
+                           plan.psi_rad[0], plan.duration_s, settings.profile, participant):
             launcher.start(spec)
             progress(f'  started {spec.name} ({spec.executable}), log {out / "logs"}/'
                      f'{spec.name}.log')
@@ -362,13 +384,14 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
     return stats
 
 
-def msdv_table(onroad: Path, run: Path, plan: Path) -> tuple[Any, str, list[str]]:
+def msdv_table(onroad: Path, run: Path, plan: Path, participant: str = PARTICIPANT
+               ) -> tuple[Any, str, list[str]]:
     """Return the paper's MSDV table (DataFrame), its text, and the analysis notes."""
     from road2track_report.analysis import Settings, analyse
     from road2track_report.runs import collect
 
     study = collect([str(onroad), str(run)], str(plan))
-    a = analyse(study, Settings(example_participant=PARTICIPANT))
+    a = analyse(study, Settings(example_participant=participant))
     # the study-level analyses (MISC_max fit, ANOVA) need more than one run: not news here
     notes = [n for n in a.notes if 'ANOVA' not in n and 'MISC_max fit' not in n]
     return a.table_one, format_table(a.table_one), notes + [
@@ -450,21 +473,25 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     progress(f'[1/4] on-road drive ({settings.duration_s:.0f} s)')
+    participant = PARTICIPANT
     if settings.drive is None:
         from road2track.onroad import write_onroad_mcap
 
         onroad = write_onroad_mcap(out / 'onroad.mcap', settings.duration_s, settings.seed)
         progress(f'  synthetic urban drive, seed {settings.seed}: {onroad}')
     else:
-        onroad = trim_recording(Path(settings.drive), out / 'onroad.mcap', settings.duration_s)
-        progress(f'  first {settings.duration_s:.0f} s of {settings.drive}: {onroad}')
+        participant = onroad_participant(Path(settings.drive))
+        onroad = trim_recording(Path(settings.drive), out / 'onroad.mcap', settings.duration_s,
+                                participant)
+        progress(f'  first {settings.duration_s:.0f} s of {settings.drive} (participant '
+                 f'{participant}): {onroad}')
     progress('[2/4] planning it onto the 175 m x 70 m track (MPC, Np = 90, Ts = 0.1 s)')
     plan = plan_drive(onroad, out, settings.duration_s, progress)
     progress('[3/4] closed-loop drive: bus, simulated vehicle, bridge, planner, MSDV monitor, '
              'MISC logger + scripted participant, recorder')
     launcher = Launcher(out / 'logs')
     try:
-        drive = drive_plan(plan, out, settings, progress, launcher)
+        drive = drive_plan(plan, out, settings, progress, launcher, participant)
     except LaunchError as e:
         raise DemoError(f'a node failed: {e}') from e
     run = out / 'run.mcap'
@@ -473,10 +500,11 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
     progress(f'  drive: {drive["driven_s"]:.0f} s, '
              f'{"reached the end of the plan" if drive["finished"] else drive.get("note", "")}')
     progress('[4/4] MSDV table and path figure')
-    table, text, notes = msdv_table(onroad, run, plan)
+    table, text, notes = msdv_table(onroad, run, plan, participant)
     figure = path_figure(run, plan, out / 'path.png')
     result = DemoResult(out_dir=out, onroad=onroad, plan=plan, run=run, figure=figure,
-                        table=table, table_text=text, drive=drive, notes=notes)
+                        table=table, table_text=text, drive=drive, notes=notes,
+                        participant=participant)
     result.files = {'onroad': str(onroad), 'plan': str(plan), 'plan_report':
                     str(out / 'plan_report.json'), 'plan_figure': str(out / 'plan.png'),
                     'run': str(run), 'path_figure': str(figure), 'logs': str(out / 'logs'),

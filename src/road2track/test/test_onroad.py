@@ -79,3 +79,23 @@ def test_format_table_marks_missing_cases():
     assert 'generated' in lines[0] and 'on-road' in lines[0]
     assert lines[2].split() == ['MSDV_x', 'm/s^1.5', '1.00', '-50%', '1.50', '-25%', '2.00']
     assert lines[3].split()[:4] == ['MSDV_z', 'm/s^1.5', 'x', 'x']
+
+
+def test_trim_gives_a_foreign_drive_a_session_the_report_uses(tmp_path):
+    full = onroad.write_onroad_mcap(tmp_path / 'full.mcap', duration_s=30, seed=2)
+    # a drive recorded elsewhere: vehicle/state only, no metadata
+    bare = tmp_path / 'bare.mcap'
+    with mcap_io.Writer(bare) as w:
+        for m in __import__('road2track.replay', fromlist=['iter_raw']).iter_raw(full):
+            if m.topic == '/vehicle/state':
+                w.channel(m.topic, m.type_name, m.qos)
+                w.write(m.topic, m.type_name, m.data, m.log_time_ns)
+    assert demo.onroad_participant(bare) == 'P00'
+    cut = demo.trim_recording(bare, tmp_path / 'cut.mcap', 20.0, 'P42')
+    meta = mcap_io.read_metadata(cut)['road2track.session']
+    assert meta['participant_id'] == 'P42' and meta['condition'] == 'on-road'
+    assert float(meta['planned_duration_s']) == 20.0
+    from road2track_report.runs import collect
+
+    study = collect([str(cut)])
+    assert [(r.participant_id, r.condition) for r in study.runs] == [('P42', 'on-road')]

@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         return 130
     print()
     print('MSDV per axis (ISO 2631-1 Wf, paper low-pass, 10 Hz), participant '
-          f'{demo.PARTICIPANT}:')
+          f'{result.participant}:')
     print(result.table_text)
     for note in result.notes:
         print(f'note: {note}')
