@@ -407,7 +407,11 @@ class RecorderNode(Node):
         from rcl_interfaces.srv import GetParameters
 
         self.destroy_client(list_client)
-        result = future.result()
+        try:
+            result = future.result()
+        except Exception as e:  # noqa: BLE001 - a node that went away: nothing to record
+            self.get_logger().info(f'parameters of {fqn} not available: {e}')
+            result = None
         if result is None:
             self.destroy_client(get_client)
             return
@@ -421,7 +425,11 @@ class RecorderNode(Node):
     def _on_parameter_values(self, fqn: str, names_: list[str], get_client: Any,
                              future: Any) -> None:
         self.destroy_client(get_client)
-        result = future.result()
+        try:
+            result = future.result()
+        except Exception as e:  # noqa: BLE001 - a node that went away: nothing to record
+            self.get_logger().info(f'parameter values of {fqn} not available: {e}')
+            return
         if result is None:
             return
         values = {n: _parameter_value(v) for n, v in zip(names_, result.values, strict=False)}
