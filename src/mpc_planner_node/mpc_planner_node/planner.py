@@ -240,7 +240,8 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     stats.n_points = total
     plan = TrackPlan(
         t_s=np.arange(total) * ts, x_m=states[:, IX], y_m=states[:, IY],
-        psi_rad=states[:, IPSI], v_mps=pt_v, ax_mps2=pt_ax, ay_mps2=pt_ay,
+        psi_rad=np.arctan2(np.sin(states[:, IPSI]), np.cos(states[:, IPSI])), v_mps=pt_v,
+        ax_mps2=pt_ax, ay_mps2=pt_ay,
         curvature_1pm=pt_curv, stop=phase == PHASE_STOP, ts_s=ts, plan_id=plan_id,
         extras={'phase': phase.astype(float), 'ax_ref': ax_ref.copy(), 'ay_ref': ay_ref.copy(),
                 'vy': states[:, IVY], 'yaw_rate': states[:, IR],

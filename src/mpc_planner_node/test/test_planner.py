@@ -42,6 +42,12 @@ def test_plan_is_inside_the_track_with_margin(planned):
     assert p.y_m.min() >= m and p.y_m.max() <= cfg.track.width_y_m - m
     assert r.stats.violations == []
     assert check_plan(p, r.phase, cfg) == []
+    assert np.all(np.abs(p.psi_rad) <= np.pi)
+    # the heading points along the path (the car drives forwards)
+    d = np.diff(np.c_[p.x_m, p.y_m], axis=0)
+    moving = np.hypot(*d.T) > 0.05
+    along = np.cos(np.arctan2(d[:, 1], d[:, 0]) - p.psi_rad[:-1])
+    assert np.all(along[moving] > 0.9)
 
 
 def test_state_and_input_bounds(planned):
