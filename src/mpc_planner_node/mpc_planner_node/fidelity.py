@@ -118,16 +118,18 @@ def format_report(rep: dict[str, Any]) -> str:
 
 
 def plot(result: PlanResult, cfg: PlannerConfig, path: str | Path) -> Path:
-    """Write a PNG: the path on the track (left), ax and ay reference vs generated (right)."""
+    """Write a PNG: path on the track; reference vs generated ax, ay over time and spectra."""
     import matplotlib
+
+    from motion_sickness.spectra import amplitude_spectrum
 
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     plan = result.plan
     tr = cfg.track
-    fig = plt.figure(figsize=(13, 7), layout='constrained')
-    gs = fig.add_gridspec(2, 2, width_ratios=[1.3, 1])
+    fig = plt.figure(figsize=(17, 7), layout='constrained')
+    gs = fig.add_gridspec(2, 3, width_ratios=[1.3, 1, 0.7])
     ax0 = fig.add_subplot(gs[:, 0])
     ax0.add_patch(plt.Rectangle((0, 0), tr.length_x_m, tr.width_y_m, fill=False, lw=2,
                                 color='k', label='track edge'))
@@ -158,6 +160,19 @@ def plot(result: PlanResult, cfg: PlannerConfig, path: str | Path) -> Path:
         a.legend(fontsize=8)
         if row == 1:
             a.set_xlabel('t [s]')
+        sp = fig.add_subplot(gs[row, 2])
+        fs = 1.0 / plan.ts_s
+        for sig, label in ((ref, 'reference'), (gen, 'generated')):
+            f, amp = amplitude_spectrum(np.asarray(sig), fs)
+            keep = (f > 0) & (f <= 1.0)
+            sp.plot(f[keep], amp[keep], lw=1, label=label)
+        sp.set_xscale('log')
+        sp.set_ylabel(f'$|A_{{{name[-1]}}}|$ [m/s$^2$]')
+        sp.grid(alpha=0.3, which='both')
+        if row == 0:
+            sp.set_title('amplitude spectrum (0-1 Hz)')
+        else:
+            sp.set_xlabel('f [Hz]')
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
