@@ -17,7 +17,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 import warnings
 
 import pytest
@@ -73,56 +72,8 @@ def _stop(proc, sig=signal.SIGINT):
     return proc.returncode
 
 
-@pytest.fixture(scope='module')
-def bag(tmp_path_factory):
-    """Record ~6 s of the simulated vehicle's bus through the bridge (remote bus, DDS)."""
-    from can_bridge_node.transport import start_remote_server
-
-    out = tmp_path_factory.mktemp('vcan_replay')
-    path = out / 'bus.mcap'
-    srv = start_remote_server(port=0)
-    logs = {}
-    procs = []
-    try:
-        for name, cmd in (
-                ('recorder', [str(BIN / 'recorder_node'), '--ros-args', '-p',
-                              f'output.path:={path}', '-p', 'discovery.interval_s:=0.2',
-                              '-p', 'topics:=[/vehicle/state,/can/rx]']),
-                ('sim', [str(BIN / 'vehicle_sim_node'), '--ros-args', '-p',
-                         f'bus.remote_url:={srv.url}']),
-                ('bridge', [str(BIN / 'can_bridge_node'), '--ros-args', '-p',
-                            f'bus.remote_url:={srv.url}'])):
-            logs[name] = open(out / f'{name}.log', 'w')  # noqa: SIM115
-            procs.append((name, subprocess.Popen(cmd, stdout=logs[name],
-                                                 stderr=subprocess.STDOUT, env=os.environ)))
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            time.sleep(0.5)
-            n = 0
-            if path.exists():
-                from mcap.reader import NonSeekingReader
-
-                with open(path, 'rb') as f:
-                    try:
-                        for _s, ch, _m in NonSeekingReader(f).iter_messages(
-                                log_time_order=False):
-                            n += ch.topic == '/vehicle/state'
-                    except Exception:  # noqa: BLE001 - the open end of the file
-                        pass
-            if n >= 300:
-                break
-    finally:
-        for _name, p in procs[1:]:
-            _stop(p)
-        rc = _stop(procs[0][1])
-        srv.close()
-        for f in logs.values():
-            f.close()
-    assert rc == 0, (out / 'recorder.log').read_text()[-2000:]
-    return path
-
-
-def test_replayed_frames_decode_to_the_recorded_vehicle_state(bag):
+def test_replayed_frames_decode_to_the_recorded_vehicle_state(bus_bag):
+    bag = bus_bag
     recorded = [[getattr(m, k) for k in FIELDS]
                 for _, m, _ in mcap_io.read_messages(bag, ['/vehicle/state'])]
     assert len(recorded) >= 300
