@@ -15,6 +15,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -66,10 +67,15 @@ def declare_all(node: Node, params: Iterable[Param]) -> dict[str, Any]:
     values: dict[str, Any] = {}
     for p in params:
         if p.type_hint is not None:
+            # Statically typed; without an override it stays uninitialised (rclpy cannot declare
+            # an empty typed list), and its value is the default.
             node.declare_parameter(p.name, p.type_hint, p.descriptor())
         else:
             node.declare_parameter(p.name, p.default, p.descriptor())
-        value = node.get_parameter(p.name).value
+        try:
+            value = node.get_parameter(p.name).value
+        except ParameterUninitializedException:
+            value = None
         values[p.name] = p.default if value is None else value
     return values
 

@@ -11,9 +11,10 @@ LATCHED = QoSProfile(
 )
 
 #: Streams that are recorded and must not be dropped by a slow reader (50 Hz bus, CAN frames).
-#: Reliable with a deep queue: 200 samples is 4 s of the 50 Hz bus.
+#: Reliable with a deep queue: 1000 samples is 20 s of the 50 Hz bus and leaves DDS 50 ms to
+#: repair a lost sample of a 20 kHz burst (200 lost messages in recorder benchmarks).
 STREAM = QoSProfile(
-    depth=200,
+    depth=1000,
     history=HistoryPolicy.KEEP_LAST,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,

@@ -1,0 +1,76 @@
+import pytest
+import rclpy
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.parameter import Parameter
+
+from road2track_ros.params import Param, check_ranges, declare_all
+
+PARAMS = (
+    Param('stream.lookahead_s', 8.0, 'plan time streamed ahead [s]', min_value=0.5,
+          max_value=30.0),
+    Param('stream.max_points', 40, 'points per cycle', min_value=1, max_value=200),
+    Param('safety.max_speed_mps', 11.1, 'largest speed ever sent [m/s]', read_only=True),
+    Param('topics', [], 'topics', type_hint=Parameter.Type.STRING_ARRAY),
+)
+
+
+@pytest.fixture
+def make_node():
+    nodes = []
+
+    def make(*overrides):
+        args = ['--ros-args']
+        for o in overrides:
+            args += ['-p', o]
+        ctx = rclpy.Context()
+        rclpy.init(args=args, context=ctx)
+        node = rclpy.create_node('params_test', context=ctx)
+        nodes.append((node, ctx))
+        return node
+
+    yield make
+    for node, ctx in nodes:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_defaults_and_descriptors(make_node):
+    node = make_node()
+    values = declare_all(node, PARAMS)
+    assert values == {'stream.lookahead_s': 8.0, 'stream.max_points': 40,
+                      'safety.max_speed_mps': 11.1, 'topics': []}
+    d = node.describe_parameter('stream.lookahead_s')
+    assert d.description == 'plan time streamed ahead [s]'
+    assert d.floating_point_range[0].from_value == 0.5
+    assert d.floating_point_range[0].to_value == 30.0
+    assert node.describe_parameter('stream.max_points').integer_range[0].to_value == 200
+    assert node.describe_parameter('safety.max_speed_mps').read_only
+
+
+def test_overrides_from_the_command_line(make_node):
+    node = make_node('stream.lookahead_s:=4.0', 'topics:=[plan, abort]')
+    values = declare_all(node, PARAMS)
+    assert values['stream.lookahead_s'] == 4.0 and values['topics'] == ['plan', 'abort']
+
+
+def test_out_of_range_override_is_refused(make_node):
+    node = make_node('stream.lookahead_s:=99.0')
+    with pytest.raises(InvalidParameterValueException):
+        declare_all(node, PARAMS)
+
+
+def test_check_ranges_refuses_read_only_and_out_of_range():
+    by_name = {p.name: p for p in PARAMS}
+    ro = check_ranges(by_name, [Parameter('safety.max_speed_mps', value=30.0)])
+    assert not ro.successful and 'read-only' in ro.reason
+    hi = check_ranges(by_name, [Parameter('stream.max_points', value=500)])
+    assert not hi.successful and '<= 200' in hi.reason and '500' in hi.reason
+    lo = check_ranges(by_name, [Parameter('stream.lookahead_s', value=0.1)])
+    assert not lo.successful and '>= 0.5' in lo.reason
+    ok = check_ranges(by_name, [Parameter('stream.lookahead_s', value=3.0)])
+    assert ok.successful
+
+
+def test_range_on_a_bool_is_a_programming_error():
+    with pytest.raises(TypeError, match='bool'):
+        Param('x', True, 'flag', min_value=0).descriptor()
