@@ -33,7 +33,6 @@ setup(
     maintainer_email='dev@road2track.org',
     description="DBC-driven CAN bridge between the suite and the vehicle's path follower and bus.",
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'can_bridge_node = can_bridge_node.node:main'

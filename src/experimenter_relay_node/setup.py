@@ -33,7 +33,6 @@ setup(
     maintainer_email='dev@road2track.org',
     description='One-way relay from the vehicle graph to the experimenter domain (MSDV, MISC, bus status).',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'experimenter_relay_node = experimenter_relay_node.node:main'

@@ -33,7 +33,6 @@ setup(
     maintainer_email='dev@road2track.org',
     description='MISC logger: experimenter ratings, minute prompts, NDRT counts, carry-forward rules and the stop rule.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'misc_logger_node = misc_logger_node.node:main',

@@ -33,7 +33,6 @@ setup(
     maintainer_email='dev@road2track.org',
     description="ISO 2631-1 motion sickness metrics: frequency weightings, MSDV (offline and streaming), spectra, the paper's zero-phase low-pass, MISC series rules. Plain Python, no ROS.",
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
 

@@ -33,7 +33,6 @@ setup(
     maintainer_email='dev@road2track.org',
     description='Offline MPC planner (CasADi) that maps an on-road drive onto a compact test track, the plan file format and the planner node.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'mpc_planner_node = mpc_planner_node.node:main'

@@ -33,7 +33,6 @@ setup(
     maintainer_email='dev@road2track.org',
     description="Live running MSDV (ISO 2631-1) from the vehicle state topic, and the experimenter's watch view.",
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'msdv_monitor_node = msdv_monitor_node.node:main'

@@ -33,7 +33,6 @@ setup(
     maintainer_email='dev@road2track.org',
     description='The road2track umbrella CLI (plan, demo, msdv, report, record, replay), MCAP record and replay, bringup parameters.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'road2track = road2track.cli:main',

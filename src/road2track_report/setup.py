@@ -19,7 +19,6 @@ setup(
     maintainer_email='dev@road2track.org',
     description="The study report: the paper's results from the suite's MCAP recordings (HTML + CSV), and a study generator with known effects. Plain Python, no rclpy.",
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
         ],

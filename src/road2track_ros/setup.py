@@ -33,7 +33,6 @@ setup(
     maintainer_email='dev@road2track.org',
     description="ROS 2 helpers shared by the suite's nodes: topic names, QoS profiles, declared parameters, the Jazzy-safe main.",
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
 

@@ -33,7 +33,6 @@ setup(
     maintainer_email='dev@road2track.org',
     description='A simulated vehicle on the CAN bus: path follower on the bicycle model and the 50 Hz vehicle bus.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'vehicle_sim_node = vehicle_sim_node.node:main'

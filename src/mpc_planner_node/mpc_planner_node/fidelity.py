@@ -2,7 +2,9 @@
 
 For the reference (preprocessed, on the plan grid) and the generated plan: MSDV_x, MSDV_y and
 MSDV_total (ISO 2631-1 Wf weighting, k = 1, from ``ax`` and ``ay`` only, as the paper does) with
-the % difference ``|generated - reference| / reference * 100`` as in the paper's MSDV table;
+the % difference ``|generated - reference| / reference * 100`` as in the paper's MSDV table
+(``generated_lowpass`` / ``difference_lowpass_pct``: the plan through the same zero-phase
+low-pass as the reference, the generated value ``road2track report`` shows);
 the rms tracking error of ``ax`` and ``ay``; the speed range and mean; the smallest distance to
 a track edge; solver time per step (median, p95) and failures.  :func:`plot` draws the path on
 the track and reference vs generated ``ax`` and ``ay`` over time.
@@ -29,18 +31,26 @@ def _pct(gen: float, ref: float) -> float | None:
 def fidelity_report(result: PlanResult, cfg: PlannerConfig,
                     references: list[str] | None = None) -> dict[str, Any]:
     """Return the report as a JSON-able dict (keys documented in the module docstring)."""
+    from motion_sickness.filters import paper_lowpass
     from motion_sickness.msdv import compute_msdv
 
     plan = result.plan
     t = plan.t_s
     ref_m = compute_msdv(t, {'x': result.ax_ref, 'y': result.ay_ref})
     gen_m = compute_msdv(t, {'x': plan.ax_mps2, 'y': plan.ay_mps2})
+    # The reference went through the paper's low-pass; the same filter on the plan gives the
+    # number `road2track report` and the demo table show for the generated case.
+    fs = 1.0 / plan.ts_s
+    lp_m = compute_msdv(t, {'x': paper_lowpass(plan.ax_mps2, fs=fs),
+                            'y': paper_lowpass(plan.ay_mps2, fs=fs)})
     msdv = {}
-    for key, r, g in (('x', ref_m.axes['x'].msdv, gen_m.axes['x'].msdv),
-                      ('y', ref_m.axes['y'].msdv, gen_m.axes['y'].msdv),
-                      ('total', ref_m.msdv_total, gen_m.msdv_total)):
+    for key, r, g, g_lp in (
+            ('x', ref_m.axes['x'].msdv, gen_m.axes['x'].msdv, lp_m.axes['x'].msdv),
+            ('y', ref_m.axes['y'].msdv, gen_m.axes['y'].msdv, lp_m.axes['y'].msdv),
+            ('total', ref_m.msdv_total, gen_m.msdv_total, lp_m.msdv_total)):
         msdv[key] = {'reference': r, 'generated': g, 'difference_pct': _pct(g, r),
-                     'ratio': g / r if r else None}
+                     'ratio': g / r if r else None, 'generated_lowpass': g_lp,
+                     'difference_lowpass_pct': _pct(g_lp, r)}
     tr = cfg.track
     edge = np.minimum.reduce([plan.x_m, tr.length_x_m - plan.x_m, plan.y_m,
                               tr.width_y_m - plan.y_m])
@@ -93,11 +103,15 @@ def format_report(rep: dict[str, Any]) -> str:
     lines = [
         f"plan {rep['plan_id']}  ({rep['duration_s']:.1f} s, {rep['n_points']} points, "
         f"sha256 {rep['sha256'][:16]}...)",
-        '                 reference  generated  diff %',
+        '                 reference  generated  diff %   low-passed  diff %',
     ]
     for key, label in (('x', 'MSDV_x'), ('y', 'MSDV_y'), ('total', 'MSDV_total')):
         lines.append(f"{label + ' [m/s^1.5]':<17}{f(m[key]['reference']):>9}  "
-                     f"{f(m[key]['generated']):>9}  {f(m[key]['difference_pct'], 1):>6}")
+                     f"{f(m[key]['generated']):>9}  {f(m[key]['difference_pct'], 1):>6}"
+                     f"   {f(m[key].get('generated_lowpass')):>10}  "
+                     f"{f(m[key].get('difference_lowpass_pct'), 1):>6}")
+    lines.append("(low-passed: the plan's ax, ay through the paper's zero-phase low-pass, as the "
+                 'reference was)')
     sp = rep['speed_mps']
     lines += [
         f"rms tracking error: ax {f(rep['tracking_rms']['ax_mps2'], 3)} m/s^2, "

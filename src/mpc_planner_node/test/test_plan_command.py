@@ -38,6 +38,8 @@ def test_plan_command_writes_plan_report_and_figure(reference, tmp_path, capsys)
     for key in ('x', 'y', 'total'):
         m = rep['msdv_mps1_5'][key]
         assert m['reference'] > 0 and m['generated'] > 0 and m['difference_pct'] >= 0
+        # the plan through the reference's low-pass: smoother, so never more exposure
+        assert 0 < m['generated_lowpass'] <= m['generated'] * 1.001
     assert set(rep['tracking_rms']) == {'ax_mps2', 'ay_mps2'}
     assert rep['speed_mps']['max'] <= 11.1 + 1e-6
     assert rep['track']['min_edge_distance_m'] >= 1.0

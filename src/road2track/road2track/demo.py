@@ -179,8 +179,10 @@ def plan_drive(onroad: Path, out_dir: Path, duration_s: float, progress: Progres
                   figure_path=out_dir / 'plan.png')
     rep = out.report['msdv_mps1_5']
     progress(f'  plan: {out.report["n_points"]} points, {out.report["duration_s"]:.0f} s, '
-             f'MSDV_total generated {rep["total"]["generated"]:.2f} vs reference '
-             f'{rep["total"]["reference"]:.2f} m/s^1.5, {time.monotonic() - t0:.0f} s')
+             f'MSDV_total generated {rep["total"]["generated"]:.2f} '
+             f'({rep["total"]["generated_lowpass"]:.2f} after the paper\'s low-pass) vs '
+             f'reference {rep["total"]["reference"]:.2f} m/s^1.5, '
+             f'{time.monotonic() - t0:.0f} s')
     return plan
 
 
