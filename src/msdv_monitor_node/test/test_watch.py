@@ -68,7 +68,8 @@ def test_watch_once_against_running_monitor():
         rating.session.participant_id = 'P11'
         misc.publish(rating)
         watch = subprocess.Popen(
-            [sys.executable, '-m', 'road2track.cli', 'watch', '--once', '--duration', '25'],
+            [sys.executable, '-m', 'road2track.cli', 'watch', '--vehicle', '--once',
+             '--duration', '25'],
             env=os.environ, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         t0, i = 1000.0, 0
         while watch.poll() is None and time.monotonic() < deadline:
@@ -77,10 +78,10 @@ def test_watch_once_against_running_monitor():
                 m.header.stamp = to_stamp(t0 + i / 50.0)
                 pub.publish(m)
                 i += 1
-            if i % 25 == 0:
-                st = DiagnosticStatus(level=DiagnosticStatus.OK, name='can_bridge',
-                                      message='bus ok')
-                diag.publish(DiagnosticArray(status=[st]))
+            # every cycle: the watch waits only ~1.5 s after the first MSDV
+            st = DiagnosticStatus(level=DiagnosticStatus.OK, name='can_bridge',
+                                  message='bus ok')
+            diag.publish(DiagnosticArray(status=[st]))
             rclpy.spin_once(node, timeout_sec=0.0)
             time.sleep(0.1)
         out, err = watch.communicate(timeout=30)

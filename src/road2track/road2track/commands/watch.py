@@ -3,8 +3,13 @@
 Subscribes ``msdv/state`` (running MSDV per axis), ``misc/rating`` (the latest MISC) and
 ``/diagnostics`` (the CAN bridge's bus status and every other node's) and redraws at ``--rate``
 (default 2 Hz) with rich.  ``--once`` prints one frame (after the first ``msdv/state`` or at the
-end of ``--duration``) and exits: 0 if MSDV arrived, 1 if not.  ``--domain-id`` picks the ROS
-domain (default: ``ROS_DOMAIN_ID``).
+end of ``--duration``) and exits: 0 if MSDV arrived, 1 if not.
+
+On the experimenter's laptop it joins the experimenter domain (default id 73, subnet discovery),
+where ``experimenter_relay_node`` republishes the vehicle graph's status one way; it never sees
+the vehicle graph itself (road2track_ros.domains).  ``--domain-id`` picks another experimenter
+domain; ``--vehicle`` watches the vehicle graph directly, on the vehicle PC (``ROS_DOMAIN_ID``,
+discovery limited to this machine).
 """
 
 from __future__ import annotations
@@ -21,7 +26,12 @@ HELP = 'live terminal view: MSDV per axis, latest MISC, bus and node status'
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this command's arguments to ``parser``."""
     parser.add_argument('--domain-id', type=int, default=None,
-                        help='ROS domain id to watch (default: $ROS_DOMAIN_ID or 0)')
+                        help='experimenter domain id to watch (default 73, the relay\'s '
+                             'experimenter.domain_id)')
+    parser.add_argument('--vehicle', action='store_true',
+                        help='watch the vehicle graph directly (on the vehicle PC: '
+                             '$ROS_DOMAIN_ID, localhost discovery) instead of the experimenter '
+                             'domain')
     parser.add_argument('--namespace', default='',
                         help='namespace of the suite\'s topics, e.g. /car (default: none)')
     parser.add_argument('--rate', type=float, default=2.0,
@@ -45,9 +55,12 @@ def run(args: argparse.Namespace) -> int:
     if args.rate < 1.0:
         print('road2track watch: --rate must be at least 1 per second', file=sys.stderr)
         return 2
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        print(f'road2track watch: --domain-id expected 0-232, got {args.domain_id}',
+    if args.domain_id is not None and not 0 <= args.domain_id <= 101:
+        print(f'road2track watch: --domain-id expected 0-101, got {args.domain_id}',
               file=sys.stderr)
+        return 2
+    if args.vehicle and args.domain_id is not None:
+        print('road2track watch: --vehicle and --domain-id exclude each other', file=sys.stderr)
         return 2
     from diagnostic_msgs.msg import DiagnosticArray
     import rclpy
@@ -57,11 +70,18 @@ def run(args: argparse.Namespace) -> int:
 
     from msdv_monitor_node.watch_view import AxisView, WatchModel, render
     from road2track_interfaces.msg import MiscRating, MsdvState
-    from road2track_ros import names, qos
+    from road2track_ros import domains, names, qos
 
-    domain = args.domain_id
-    if domain is None:
-        domain = int(os.environ.get('ROS_DOMAIN_ID', '0') or 0)
+    if args.vehicle:
+        domains.apply_vehicle_discovery()
+        try:
+            domain = domains.vehicle_domain_id()
+        except domains.DomainError as e:
+            print(f'road2track watch: {e}', file=sys.stderr)
+            return 2
+    else:
+        domain = domains.EXPERIMENTER_DOMAIN_ID if args.domain_id is None else args.domain_id
+        os.environ.update(domains.experimenter_environ(domain))
     model = WatchModel(domain_id=domain, stale_s=args.stale)
 
     def on_msdv(m: MsdvState) -> None:
@@ -93,8 +113,9 @@ def run(args: argparse.Namespace) -> int:
             limit = args.duration if args.duration is not None else 10.0
             while model.msdv_received is None and time.monotonic() - start < limit:
                 rclpy.spin_once(node, timeout_sec=0.05)
-            # a moment more for the 1 Hz diagnostics and the latched ratings
-            settle = time.monotonic() + min(1.5, max(0.0, limit - (time.monotonic() - start)))
+            # a moment more for the 1 Hz diagnostics, the latched ratings and the discovery of
+            # their publishers (which can take a couple of seconds on a busy machine)
+            settle = time.monotonic() + min(3.0, max(0.0, limit - (time.monotonic() - start)))
             while time.monotonic() < settle:
                 rclpy.spin_once(node, timeout_sec=0.05)
             console.print(render(model))
