@@ -1,0 +1,139 @@
+"""Every node starts with its shipped params file, and the file names only real parameters.
+
+ROS silently ignores a params-file entry whose node name or parameter name is wrong, so a typo
+in ``config/<node>.yaml`` would quietly run the default. Here each node is started as a plain
+executable with ``--params-file`` (installed share path, as ``ros2 run`` users pass it) plus
+``-p`` overrides, its parameters are listed over its ``list_parameters`` service, and every key
+of the file must be among them with the file's value; then SIGINT must end it with status 0.
+"""
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from rcl_interfaces.srv import GetParameters, ListParameters
+import rclpy
+from rclpy.parameter import parameter_value_to_python
+import yaml
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+SHARE = ROOT / 'ros2_ws' / 'install' / 'share'
+
+
+def _flatten(d, prefix=''):
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f'{prefix}{k}.'))
+        else:
+            out[f'{prefix}{k}'] = v
+    return out
+
+
+@pytest.fixture(scope='module')
+def remote_bus():
+    from can_bridge_node.transport import start_remote_server
+
+    srv = start_remote_server(port=0)
+    yield srv.url
+    srv.close()
+
+
+@pytest.fixture(scope='module')
+def plan_file(tmp_path_factory):
+    from mpc_planner_node.plan_io import TrackPlan, save_plan
+
+    n = 100
+    t = np.arange(n) * 0.1
+    plan = TrackPlan(t_s=t, x_m=20 + 3 * t, y_m=np.full(n, 35.0), psi_rad=np.zeros(n),
+                     v_mps=np.full(n, 3.0), ax_mps2=np.zeros(n), ay_mps2=np.zeros(n),
+                     curvature_1pm=np.zeros(n), stop=np.zeros(n, bool), ts_s=0.1,
+                     plan_id='config-test')
+    return save_plan(plan, tmp_path_factory.mktemp('plan') / 'plan.mcap')
+
+
+def _cases(tmp, bus_url, plan):
+    # (executable, package, config file, overrides needed to start here)
+    return [
+        ('mpc_planner_node', 'mpc_planner_node', 'mpc_planner_node.yaml',
+         [f'plan_file:={plan}']),
+        ('can_bridge_node', 'can_bridge_node', 'can_bridge_node.yaml',
+         [f'bus.remote_url:={bus_url}', f'plan.expected_file:={plan}']),
+        ('vehicle_sim_node', 'vehicle_sim_node', 'vehicle_sim_node.yaml',
+         [f'bus.remote_url:={bus_url}']),
+        ('msdv_monitor_node', 'msdv_monitor_node', 'msdv_monitor_node.yaml', []),
+        ('misc_logger_node', 'misc_logger_node', 'misc_logger_node.yaml',
+         ['session.participant_id:=P01', 'session.condition:=test-track',
+          f'output.dir:={tmp / "misc"}', 'ui.mode:=none', 'beep.mode:=none']),
+        ('recorder_node', 'road2track', 'recorder_node.yaml',
+         [f'output.path:={tmp / "run.mcap"}']),
+        ('experimenter_relay_node', 'experimenter_relay_node', 'experimenter_relay_node.yaml',
+         [f'experimenter.domain_id:={(int(os.environ["ROS_DOMAIN_ID"]) + 20) % 100 + 1}']),
+    ]
+
+
+def _call(node, client, request, timeout=20.0):
+    assert client.wait_for_service(timeout_sec=timeout), f'{client.srv_name} never appeared'
+    fut = client.call_async(request)
+    deadline = time.monotonic() + timeout
+    while not fut.done() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    assert fut.done(), f'{client.srv_name} did not answer'
+    return fut.result()
+
+
+@pytest.mark.parametrize('index', range(7))
+def test_shipped_params_file_is_complete_and_accepted(index, tmp_path, remote_bus, plan_file):
+    exe, pkg, cfg, overrides = _cases(tmp_path, remote_bus, plan_file)[index]
+    path = SHARE / pkg / 'config' / cfg
+    assert path.is_file(), f'{cfg} is not installed in share/{pkg}/config (setup.py data_files)'
+    doc = yaml.safe_load(path.read_text())
+    assert len(doc) == 1, f'{cfg}: expected one node section, got {list(doc)}'
+    node_name, section = next(iter(doc.items()))
+    expected = _flatten(section['ros__parameters'])
+    cmd = [str(BIN / exe), '--ros-args', '--params-file', str(path)]
+    for o in overrides:
+        cmd += ['-p', o]
+    overridden = {o.split(':=')[0] for o in overrides}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=os.environ)
+    rclpy.init()
+    probe = rclpy.create_node('config_probe')
+    try:
+        lister = probe.create_client(ListParameters, f'/{node_name}/list_parameters')
+        names = set(_call(probe, lister, ListParameters.Request()).result.names)
+        unknown = sorted(set(expected) - names)
+        assert not unknown, f'{cfg} sets parameters {exe} does not declare: {unknown}'
+        getter = probe.create_client(GetParameters, f'/{node_name}/get_parameters')
+        keys = sorted(set(expected) - overridden)
+        values = _call(probe, getter, GetParameters.Request(names=keys)).values
+        for key, value in zip(keys, values, strict=True):
+            got = parameter_value_to_python(value)
+            want = expected[key]
+            if isinstance(want, float) or isinstance(got, float):
+                assert got == pytest.approx(want), f'{cfg}: {key} = {got!r}, file has {want!r}'
+            elif isinstance(want, list) and not want:
+                assert not got, f'{cfg}: {key} = {got!r}, file has []'
+            else:
+                assert got == want, f'{cfg}: {key} = {got!r}, file has {want!r}'
+        assert proc.poll() is None, 'the node exited while being asked for its parameters'
+    finally:
+        probe.destroy_node()
+        rclpy.try_shutdown()
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        try:
+            out, _ = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+    assert proc.returncode == 0, f'{exe} exited {proc.returncode}:\n{out[-3000:]}'
+    assert 'Traceback' not in out, out[-3000:]
