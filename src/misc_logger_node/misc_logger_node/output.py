@@ -29,6 +29,7 @@ from typing import Any
 
 from misc_logger_node.session import Event, LoggerSettings, SessionMeta
 from motion_sickness import misc as rules
+from road2track_ros.files import fsync_dir
 
 SESSION_COLUMNS = ('participant_id', 'condition', 'session_number', 'run_id')
 SERIES_COLUMNS = SESSION_COLUMNS + ('minute', 'prompt_time_s', 'misc', 'source',
@@ -54,20 +55,7 @@ def atomic_write_text(path: Path, text: str) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
-    _fsync_dir(path.parent)
-
-
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    fsync_dir(path.parent)
 
 
 def _csv_text(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
@@ -199,7 +187,7 @@ class RunRecorder:
             raise OutputError(f'cannot create the files of run {rid} in {self.folder}: {e}') from e
         self._ratings.write(','.join(RATING_COLUMNS) + '\n')
         self._sync(self._ratings)
-        _fsync_dir(self.folder)
+        fsync_dir(self.folder)
 
     @staticmethod
     def _sync(f) -> None:

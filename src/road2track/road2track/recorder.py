@@ -30,6 +30,7 @@ import time
 from typing import Any
 
 from road2track_ros import mcap_io
+from road2track_ros.files import fsync_dir
 
 #: Metadata record with the session of the run (see the cross-package contract).
 SESSION_RECORD = 'road2track.session'
@@ -387,7 +388,7 @@ class McapRecorder:
             for name, data in records.items():
                 writer.add_metadata(name, data)
             writer.flush(fsync=self.settings.fsync)
-            _fsync_dir(path.parent)
+            fsync_dir(path.parent)
         except OSError as e:
             self._write_failed(e, f'cannot create {path}')
             return False
@@ -600,20 +601,6 @@ class McapRecorder:
             self._write_pending_metadata()
         except OSError as e:
             self._write_failed(e, f'cannot write {self._writer.path}')
-
-
-def _fsync_dir(folder: Path) -> None:
-    """Make a new file's directory entry durable (POSIX); ignore where unsupported."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def recover(src: str | os.PathLike, dst: str | os.PathLike | None = None) -> dict[str, Any]:
