@@ -27,6 +27,10 @@ class Loop:
                                preserve_timestamps=True)
         self.core_bus = can.Bus(interface='virtual', channel=ch, ignore_config=True,
                                 preserve_timestamps=True)
+        # an independent reader on the same bus: what actually went over the wire
+        self.tap = can.Bus(interface='virtual', channel=ch, ignore_config=True,
+                           preserve_timestamps=True)
+        self._wire = []
         self.plan = plan
         self.events, self.stops = [], []
         kw.setdefault('allow_unverified_plan', True)
@@ -74,9 +78,17 @@ class Loop:
         fid = C.message(name).frame_id
         return [C.decode(f, d)[1] for f, d in self.core.sent_log if f == fid]
 
+    def wire(self, name):
+        """Decoded frames named ``name`` that the independent reader saw on the bus."""
+        self._wire.extend(iter(lambda: self.tap.recv(0.0), None))
+        fid = C.message(name).frame_id
+        return [C.decode(m.arbitration_id, bytes(m.data))[1] for m in self._wire
+                if m.arbitration_id == fid]
+
     def close(self):
         self.core.close()
         self.car_bus.shutdown()
+        self.tap.shutdown()
 
 
 @pytest.fixture()
@@ -212,6 +224,8 @@ def test_point_beyond_track_is_never_sent_and_stops_the_vehicle(loop_factory):
     lp = loop_factory(bad)
     ok, why = lp.core.offer_plan(bad)                         # refused up front
     assert not ok and 'X = 176.000' in why
+    lp.run(2.0)
+    assert lp.wire('R2T_PathPos') == [], 'a path point of the refused plan is on the wire'
     # a plan that is fine against its own limits but not the bridge's, checked frame by frame
     lp2 = loop_factory(plan, safety=SafetyLimits(max_speed_mps=2.5))
     ok, why = lp2.core.offer_plan(plan)
@@ -226,9 +240,14 @@ def test_frame_check_stops_instead_of_sending(loop_factory):
     # the limits tighten under the running stream (e.g. a bug elsewhere): next frame refused
     object.__setattr__(lp.core.settings, 'safety', SafetyLimits(max_speed_mps=2.0))
     n_pos = len(lp.sent('R2T_PathPos'))
+    n_wire = len(lp.wire('R2T_PathPos'))
+    assert n_wire == n_pos > 0                                # the log is what was on the wire
     lp.run(1.0)
     assert lp.core.stop_reason == 'safety_limit' and lp.stops == ['safety_limit']
     assert len(lp.sent('R2T_PathPos')) == n_pos               # no further path frame
+    assert len(lp.wire('R2T_PathPos')) == n_wire              # none on the wire either
+    wire_cmds = lp.wire('R2T_Command')
+    assert wire_cmds[-1]['StopRequest'] == 1 and wire_cmds[-1]['SpeedRequest'] == 0
     cmds = lp.sent('R2T_Command')
     assert cmds[-1]['StopRequest'] == 1 and cmds[-1]['SpeedRequest'] == 0
     assert all(c['SpeedRequest'] <= 2.0 + 1e-9 for c in cmds[-10:])
