@@ -186,3 +186,14 @@ def test_nan_samples_are_bridged_like_the_monitor(tmp_path, capsys):
     code, out, _ = run_cli(capsys, str(p), '--json', '--axes', 'y')  # x not used: nothing dropped
     assert json.loads(out)['axes']['y']['msdv'] == pytest.approx(
         compute_msdv(t, {'y': ay}).axes['y'].msdv, rel=1e-12)
+
+
+def test_all_nan_record_is_a_clear_error(tmp_path, capsys):
+    t = np.arange(100) / 50.0
+    ax = np.full(100, np.nan)
+    ax[10] = 0.3
+    p = tmp_path / 'mostly_nan.csv'
+    write_csv(p, t, {'ax': ax})
+    code, _, err = run_cli(capsys, str(p))
+    assert code == 2
+    assert '99 of 100 samples have NaN/inf in x' in err and 'fewer than 2 usable' in err

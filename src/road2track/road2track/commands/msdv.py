@@ -176,6 +176,9 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
     for x in signals.values():
         good &= np.isfinite(x)
     dropped = int((~good).sum())
+    if dropped and good.sum() < 2:
+        raise ValueError(f'{path}: {dropped} of {len(good)} samples have NaN/inf in '
+                         f'{", ".join(signals)}; fewer than 2 usable samples are left')
     if dropped:
         t = np.asarray(t)[good]
         signals = {a: np.asarray(x)[good] for a, x in signals.items()}
