@@ -238,6 +238,11 @@ def test_replay_list_and_errors(bag, tmp_path):
     missing = subprocess.run([exe, 'replay', str(tmp_path / 'none.mcap')], capture_output=True,
                              text=True, timeout=60)
     assert missing.returncode == 2 and 'none.mcap' in missing.stderr
+    csv = tmp_path / 'drive.csv'
+    csv.write_text('t,ax,ay\n0,0,0\n')
+    wrong = subprocess.run([exe, 'replay', str(csv)], capture_output=True, text=True,
+                           timeout=60)
+    assert wrong.returncode == 2 and 'drive.csv is not an MCAP file' in wrong.stderr
 
 
 @pytest.mark.ros

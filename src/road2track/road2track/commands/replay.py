@@ -106,6 +106,12 @@ def run(args: argparse.Namespace) -> int:
         if not os.path.isfile(f):
             print(f'road2track replay: no such file: {f}', file=sys.stderr)
             return 2
+        with open(f, 'rb') as fh:
+            magic = fh.read(5)
+        if magic != b'\x89MCAP':
+            print(f'road2track replay: {f} is not an MCAP file (it starts with {magic!r}, an '
+                  'MCAP file with b"\\x89MCAP")', file=sys.stderr)
+            return 2
     if args.list:
         return max(_list(f) for f in [args.file, *args.more])
     import time
