@@ -47,20 +47,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _progress_bar(quiet: bool):
+    """Return ``(update, close)``; the bar appears at the first update (not for bad input)."""
     if quiet:
         return None, lambda: None
     from tqdm import tqdm
 
-    bar = tqdm(total=1, unit='step', desc='planning', file=sys.stderr, dynamic_ncols=True,
-               bar_format='{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} '
-                          '[{elapsed}<{remaining} remaining, {rate_fmt}]')
+    bars = []
 
     def update(done: int, total: int) -> None:
+        if not bars:
+            bars.append(tqdm(
+                total=total, unit='step', desc='planning', file=sys.stderr,
+                dynamic_ncols=True,
+                bar_format='{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} '
+                           '[{elapsed}<{remaining} remaining, {rate_fmt}]'))
+        bar = bars[0]
         if bar.total != total:
             bar.reset(total=total)  # restarts the clock: solver build time is not counted
         bar.update(done - bar.n)
 
-    return update, bar.close
+    def close() -> None:
+        if bars:
+            bars[0].close()
+
+    return update, close
 
 
 def run(args: argparse.Namespace) -> int:
