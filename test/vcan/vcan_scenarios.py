@@ -143,7 +143,9 @@ def closed_loop(tmp: Path) -> dict:
             subprocess.run(['ip', 'link', 'set', CH, 'up'], check=True)
             dump = start_candump(tmp / 'after.log')
             wait_until(lambda: core.connected and len(core.sent_log) > n_sent + 3, 5 * SLOW)
-            for _ in range(5):
+            # keep sending long enough for the new candump (slow to start in the VM) to see
+            # several command frames
+            for _ in range(max(5, int(20 * SLOW))):
                 core.tick()
                 time.sleep(0.1)
         out['reconnected'] = core.connected

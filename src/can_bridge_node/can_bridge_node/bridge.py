@@ -182,6 +182,8 @@ class BridgeCore:
         self._stop_evt = threading.Event()
         self._thread: threading.Thread | None = None
         self._tx_counter: dict[str, int] = {}
+        # received raw frames waiting to be handed to on_frame (see _flush_rx)
+        self._pending_rx: list[can.Message] = []
         # plan and streaming state
         self.plan: PlanData | None = None
         self.last_rejection = ''
@@ -266,6 +268,7 @@ class BridgeCore:
                 break
             self._handle(msg, now)
             n += 1
+        self._flush_rx()
         self._supervise(now)
         return n
 
@@ -301,7 +304,12 @@ class BridgeCore:
                 good_since_open = False
                 fresh_open = True
             try:
-                msg = self._bus.recv(0.02)
+                # Frames already waiting are handled first; the raw frames of can/rx are
+                # handed on only when none is waiting, so they never delay a vehicle state.
+                msg = self._bus.recv(0.0)
+                if msg is None:
+                    self._flush_rx()
+                    msg = self._bus.recv(0.02)
             except Exception as e:  # noqa: BLE001 - any backend failure means the bus is gone
                 if not fresh_open or not self._bus_error:
                     self.counts['interface_down'] += 1
@@ -344,6 +352,16 @@ class BridgeCore:
         elif isinstance(out, KeypadEvent):
             self.on_keypad(out)
         if self.on_frame is not None:
+            self._pending_rx.append(msg)
+            if len(self._pending_rx) >= 256:   # a flood: do not let the backlog grow
+                self._flush_rx()
+
+    def _flush_rx(self) -> None:
+        """Hand the received raw frames to ``on_frame``, in order."""
+        if not self._pending_rx:
+            return
+        pending, self._pending_rx = self._pending_rx, []
+        for msg in pending:
             self.on_frame(msg, True)
 
     def _supervise(self, now: float) -> None:
