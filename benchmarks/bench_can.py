@@ -1,17 +1,25 @@
 """CAN bridge benchmark: decode throughput and frame-to-topic latency on the default bus.
 
-The default bus is a python-can-remote server over a virtual bus on loopback.  Processes:
+The default bus is a python-can-remote server over a virtual bus on loopback (``--interface
+socketcan --channel vcan0`` measures an existing SocketCAN interface instead).  Processes:
 server (``road2track can serve``-equivalent), a sender that plays the 50 Hz vehicle bus, and
 the bridge — in this process (throughput) or as the ROS node (latency, measured by a
 ``vehicle/state`` subscriber here).  Targets (shared/DESIGN.md): >= 10,000 frames/s decoded with
 zero loss; frame-to-topic latency p99 < 5 ms.
 
-    .venv/bin/python benchmarks/bench_can.py [--frames 40000] [--latency-s 10]
+Each latency run also runs a bare python-can client on the same bus (the transport alone) and
+an idle probe process that wakes every millisecond (the machine alone: how late the operating
+system, or on a virtual machine the host, lets a waiting process run).  The late states that
+coincide with a probe stall are counted: an explanation printed next to the verdict, which is
+the p99 of every state.
+
+    .venv/bin/python benchmarks/bench_can.py [--frames 40000] [--latency-s 10] [--runs 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import socket
 import subprocess
@@ -30,26 +38,49 @@ SERVER = textwrap.dedent('''
 ''')
 
 BASELINE = textwrap.dedent('''
-    import sys, time
+    import json, sys, time
     import numpy as np
     from can_bridge_node.transport import BusSettings, open_bus, close_bus
-    bus = open_bus(BusSettings(interface='remote', remote_url=sys.argv[1]))
+    bus = open_bus(BusSettings(**json.loads(sys.argv[1])))
     print("ready", flush=True)
-    lat, end = [], time.monotonic() + float(sys.argv[2])
+    # listen for as long as the sender plays (argv[2] s from its first frame), at most 60 s
+    lat, end = [], time.monotonic() + 60
     while time.monotonic() < end:
         m = bus.recv(0.1)
         if m is not None and m.arbitration_id == 0x300:
+            if not lat:
+                end = min(end, time.monotonic() + float(sys.argv[2]))
             lat.append(time.time() - m.timestamp)
     close_bus(bus)
     a = np.array(lat[5:]) * 1e3
-    print(f"{np.percentile(a, 50):.3f} {np.percentile(a, 99):.3f} {a.max():.3f} {len(a)}")
+    if a.size:
+        print(f"{np.percentile(a, 50):.3f} {np.percentile(a, 99):.3f} {a.max():.3f} {len(a)}")
+    else:
+        print("nan nan nan 0")
+''')
+
+PROBE = textwrap.dedent('''
+    # A process with no work that wakes every millisecond: how late it wakes is the machine's
+    # own scheduling latency (on a virtual machine, also the host taking the CPU away).
+    import json, sys, time
+    end, late = time.time() + float(sys.argv[1]), []
+    print("ready", flush=True)
+    while True:
+        t0 = time.time()
+        time.sleep(0.001)
+        t1 = time.time()
+        if t1 - t0 > 0.003:                    # woken more than 2 ms late
+            late.append((t0 + 0.001, t1))
+        if t1 > end:
+            break
+    print(json.dumps(late))
 ''')
 
 SENDER = textwrap.dedent('''
-    import sys, time, can
+    import json, sys, time, can
     from can_bridge_node.codec import suite_codec
     from can_bridge_node.transport import BusSettings, open_bus, close_bus
-    url, cycles, rate = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
+    bus, cycles, rate = json.loads(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
     C = suite_codec()
     names = ['VEH_Speed', 'VEH_Rates', 'VEH_Pose', 'VEH_Accel']
     ids = [C.message(n).frame_id for n in names]
@@ -57,13 +88,13 @@ SENDER = textwrap.dedent('''
     # pre-encode one cycle per counter value: the sender must not be the bottleneck
     table = [[can.Message(arbitration_id=i, data=C.encode(n, s, counter=k), is_extended_id=False)
               for i, n, s in zip(ids, names, sig)] for k in range(16)]
-    bus = open_bus(BusSettings(interface='remote', remote_url=url))
+    bus = open_bus(BusSettings(**bus))
     time.sleep(0.5)
     print("go", flush=True)
     t0 = time.monotonic()
     for c in range(cycles):
         for m in table[c % 16]:
-            bus.send(m)
+            bus.send(m, timeout=1.0)    # SocketCAN: wait for room in the queue
         if rate > 0:
             delay = t0 + (c + 1) / rate - time.monotonic()
             if delay > 0:
@@ -108,20 +139,20 @@ def pure_decode_rate(n: int = 40000) -> float:
     return n / dt
 
 
-def throughput(url: str, frames: int) -> dict:
+def throughput(bus: dict, frames: int) -> dict:
     """Blast ``frames`` vehicle frames through the server into the bridge core; count them."""
     from can_bridge_node.bridge import BridgeCore, BridgeSettings
     from can_bridge_node.transport import BusSettings
 
     cycles = frames // 4
     stamps: list[float] = []
-    core = BridgeCore(BridgeSettings(bus=BusSettings(interface='remote', remote_url=url),
+    core = BridgeCore(BridgeSettings(bus=BusSettings(**bus),
                                      bus_silence_s=5.0),
                       on_state=lambda s: stamps.append(time.monotonic()))
     core.start()
     try:
         time.sleep(0.5)
-        snd = subprocess.Popen([sys.executable, '-c', SENDER, url, str(cycles), '0'],
+        snd = subprocess.Popen([sys.executable, '-c', SENDER, json.dumps(bus), str(cycles), '0'],
                                stdout=subprocess.PIPE, text=True)
         assert snd.stdout.readline().strip() == 'go'
         end = time.monotonic() + 120
@@ -145,7 +176,7 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def latency(url: str, seconds: float) -> dict:
+def latency(bus: dict, seconds: float) -> dict:
     """Play the 50 Hz bus into the bridge node; measure frame stamp -> vehicle/state receipt."""
     from diagnostic_msgs.msg import DiagnosticArray
     import rclpy
@@ -156,17 +187,18 @@ def latency(url: str, seconds: float) -> dict:
 
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    exe = os.path.join(os.path.dirname(sys.executable), 'can_bridge_node')
-    bridge = subprocess.Popen([exe, '--ros-args', '-p', f'bus.remote_url:={url}',
+    params = [a for k, v in bus.items() for a in ('-p', f'bus.{k}:={v}')]
+    bridge = subprocess.Popen([sys.executable, '-m', 'can_bridge_node.node', '--ros-args',
+                               *params,
                                '-p', 'publish.frames:=true'],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node('bench_can_latency')
-    lat: list[float] = []
+    seen: list[tuple[float, float]] = []      # (frame stamp, received here), time.time()
     inside: dict[str, str] = {}
 
     def on_state(m: VehicleState) -> None:
-        lat.append(time.time() - from_stamp(m.header.stamp))
+        seen.append((from_stamp(m.header.stamp), time.time()))
 
     def on_diag(arr: DiagnosticArray) -> None:
         for st in arr.status:
@@ -176,18 +208,23 @@ def latency(url: str, seconds: float) -> dict:
     node.create_subscription(VehicleState, names.VEHICLE_STATE, on_state, qos.STREAM)
     node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, on_diag, qos.STATUS)
     cycles = int(seconds * 50)
+    snd = base = probe = None
     try:
-        snd = None
         warm = time.monotonic() + 20
         while time.monotonic() < warm and node.count_publishers(names.VEHICLE_STATE) == 0:
             rclpy.spin_once(node, timeout_sec=0.1)
         t_end = time.monotonic() + 3
         while time.monotonic() < t_end:                       # let discovery settle
             rclpy.spin_once(node, timeout_sec=0.05)
-        base = subprocess.Popen([sys.executable, '-c', BASELINE, url, str(seconds + 4)],
+        base = subprocess.Popen([sys.executable, '-c', BASELINE, json.dumps(bus),
+                                 str(seconds + 1)],
                                 stdout=subprocess.PIPE, text=True)
         assert base.stdout.readline().strip() == 'ready'
-        snd = subprocess.Popen([sys.executable, '-c', SENDER, url, str(cycles), '50'],
+        probe = subprocess.Popen([sys.executable, '-c', PROBE, str(seconds + 3)],
+                                 stdout=subprocess.PIPE, text=True)
+        assert probe.stdout.readline().strip() == 'ready'
+        snd = subprocess.Popen([sys.executable, '-c', SENDER, json.dumps(bus), str(cycles),
+                                '50'],
                                stdout=subprocess.PIPE, text=True)
         assert snd.stdout.readline().strip() == 'go'
         cpu0, wall0 = _cpu_s(bridge.pid), time.monotonic()
@@ -198,20 +235,41 @@ def latency(url: str, seconds: float) -> dict:
             rclpy.spin_once(node, timeout_sec=0.01)
         cpu = (_cpu_s(bridge.pid) - cpu0) / (time.monotonic() - wall0)
         b50, b99, bmax, _ = (float(x) for x in base.communicate(timeout=30)[0].split())
+        stalls = np.array(json.loads(probe.communicate(timeout=30)[0]) or np.zeros((0, 2)))
     finally:
-        if snd is not None and snd.poll() is None:
-            snd.kill()
+        for p in (snd, base, probe):
+            if p is not None and p.poll() is None:
+                p.kill()
         bridge.terminate()
         bridge.wait(10)
         node.destroy_node()
         rclpy.try_shutdown()
-    a = np.array(lat[5:]) * 1e3                               # skip the counter resync
-    return {'states': len(lat), 'expected': cycles - 1, 'p50_ms': float(np.percentile(a, 50)),
+    if len(seen) < 10:
+        raise SystemExit(f'bench_can: the bridge node published {len(seen)} vehicle states in '
+                         f'{seconds:g} s of bus (expected {cycles - 1}); is {bus} reachable?')
+    sv = np.array(seen[5:])                                   # skip the counter resync
+    a = (sv[:, 1] - sv[:, 0]) * 1e3
+    # attribution only (not the verdict): the late states whose way from the bus to this
+    # subscriber overlaps a moment the idle probe process was itself woken > 2 ms late
+    t0, t1 = sv[:, 0], sv[:, 1]
+    in_stall = ((stalls[:, 0][None, :] < t1[:, None]) & (stalls[:, 1][None, :] > t0[:, None])
+                ).any(axis=1) if len(stalls) else np.zeros(len(sv), bool)
+    late = a > 5.0
+    o = a[~in_stall]
+    w = (stalls[:, 1] - stalls[:, 0]) * 1e3 if len(stalls) else np.zeros(1)
+    return {'states': len(seen), 'expected': cycles - 1, 'p50_ms': float(np.percentile(a, 50)),
             'p99_ms': float(np.percentile(a, 99)), 'max_ms': float(a.max()),
+            'late': int(late.sum()), 'late_in_stall': int((late & in_stall).sum()),
+            'outside_p99_ms': float(np.percentile(o, 99)) if o.size else float('nan'),
+            'outside_n': int(o.size),
+            'stalls_5ms': int((w > 5).sum()), 'stall_max_ms': float(w.max()),
+            'stall_lost_ms': float(w.sum()) if len(stalls) else 0.0,
             'raw_p50_ms': b50, 'raw_p99_ms': b99, 'raw_max_ms': bmax,
             'cpu_percent': 100 * cpu,
             'in_p50_ms': inside.get('latency_p50_ms', 'nan'),
-            'in_p99_ms': inside.get('latency_p99_ms', 'nan')}
+            'in_p99_ms': inside.get('latency_p99_ms', 'nan'),
+            'own_p50_ms': inside.get('processing_p50_ms', 'nan'),
+            'own_p99_ms': inside.get('processing_p99_ms', 'nan')}
 
 
 def main() -> int:
@@ -219,34 +277,60 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--frames', type=int, default=40000, help='frames for the throughput run')
     ap.add_argument('--latency-s', type=float, default=10.0, help='seconds of 50 Hz bus')
+    ap.add_argument('--runs', type=int, default=3, help='latency runs (each its own bridge)')
+    ap.add_argument('--interface', choices=['remote', 'socketcan'], default='remote',
+                    help='remote: a python-can-remote server started here (the default bus); '
+                         'socketcan: an existing interface, e.g. vcan0 or can0 on a bench')
+    ap.add_argument('--channel', default='vcan0', help='SocketCAN channel (--interface socketcan)')
     args = ap.parse_args()
     print(f'decoder alone: {pure_decode_rate():,.0f} frames/s')
-    port = free_port()
-    srv = start_server(port)
-    url = f'ws://127.0.0.1:{port}/'
+    srv = None
+    if args.interface == 'remote':
+        port = free_port()
+        srv = start_server(port)
+        bus = {'interface': 'remote', 'remote_url': f'ws://127.0.0.1:{port}/'}
+        where = 'remote bus'
+    else:
+        bus = {'interface': 'socketcan', 'channel': args.channel}
+        where = f'socketcan {args.channel}'
     try:
-        t = throughput(url, args.frames)
+        t = throughput(bus, args.frames)
         ok = t['received'] == t['sent'] and t['lost'] == 0 and t['rejected'] == 0
-        print(f'throughput (remote bus, bridge core): {t["frames_per_s"]:,.0f} frames/s, '
+        print(f'throughput ({where}, bridge core): {t["frames_per_s"]:,.0f} frames/s, '
               f'{t["received"]}/{t["sent"]} received, {t["lost"]} lost, {t["rejected"]} rejected'
               f', {t["states"]} states  [target >= 10,000 frames/s, zero loss: '
               f'{"MET" if ok and t["frames_per_s"] >= 10000 else "NOT MET"}]')
-        lt = latency(url, args.latency_s)
-        print(f'frame-to-topic latency (remote bus -> can_bridge_node -> vehicle/state): '
-              f'p50 {lt["p50_ms"]:.2f} ms, p99 {lt["p99_ms"]:.2f} ms, max {lt["max_ms"]:.2f} ms '
-              f'over {lt["states"]}/{lt["expected"]} states  [target p99 < 5 ms: '
-              f'{"MET" if lt["p99_ms"] < 5 else "NOT MET"}]')
-        print(f'  bridge node CPU at the 50 Hz bus (4 frames/cycle, can/rx + can/tx published): '
-              f'{lt["cpu_percent"]:.0f} % of one core')
-        print(f'  inside the bridge (frame stamp -> published, from its /diagnostics): p50 '
-              f'{lt["in_p50_ms"]} ms, p99 {lt["in_p99_ms"]} ms')
-        print(f'  for comparison, a bare python-can client on the same bus (no decode, no ROS): '
-              f'p50 {lt["raw_p50_ms"]:.2f} ms, p99 {lt["raw_p99_ms"]:.2f} ms, max '
-              f'{lt["raw_max_ms"]:.2f} ms')
-        print(f'  (machine load average now: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)')
+        p99s = []
+        for run in range(1, args.runs + 1):
+            lt = latency(bus, args.latency_s)
+            p99s.append(lt['p99_ms'])
+            print(f'frame-to-topic latency, run {run}/{args.runs} ({where} -> can_bridge_node '
+                  f'-> vehicle/state): p50 {lt["p50_ms"]:.2f} ms, p99 {lt["p99_ms"]:.2f} ms, max '
+                  f'{lt["max_ms"]:.2f} ms over {lt["states"]}/{lt["expected"]} states  '
+                  f'[target p99 < 5 ms: {"MET" if lt["p99_ms"] < 5 else "NOT MET"}]')
+            print(f'  inside the bridge (from its /diagnostics): frame stamp -> published p50 '
+                  f'{lt["in_p50_ms"]} ms, p99 {lt["in_p99_ms"]} ms; its own share (decode + '
+                  f'publish) p50 {lt["own_p50_ms"]} ms, p99 {lt["own_p99_ms"]} ms')
+            print(f'  a bare python-can client on the same bus (no decode, no ROS): p50 '
+                  f'{lt["raw_p50_ms"]:.2f} ms, p99 {lt["raw_p99_ms"]:.2f} ms, max '
+                  f'{lt["raw_max_ms"]:.2f} ms')
+            print(f'  the machine: an idle process waking every 1 ms was > 5 ms late '
+                  f'{lt["stalls_5ms"]} times (worst {lt["stall_max_ms"]:.1f} ms, '
+                  f'{lt["stall_lost_ms"]:.0f} ms lost in all); {lt["late"]} states were later '
+                  f'than 5 ms, {lt["late_in_stall"]} of them during such a stall; the states '
+                  f'clear of the stalls it saw: p99 {lt["outside_p99_ms"]:.2f} ms '
+                  f'(n={lt["outside_n"]})')
+            print(f'  bridge node CPU at the 50 Hz bus (4 frames/cycle, can/rx + can/tx '
+                  f'published): {lt["cpu_percent"]:.0f} % of one core; load average '
+                  f'{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs')
+        met = sum(p < 5 for p in p99s)
+        print(f'frame-to-topic latency p99 over {args.runs} runs: '
+              f'{", ".join(f"{p:.2f}" for p in p99s)} ms; target p99 < 5 ms met in {met} of '
+              f'{args.runs} [{"MET" if met == args.runs else "NOT MET"}]')
     finally:
-        srv.terminate()
-        srv.wait(10)
+        if srv is not None:
+            srv.terminate()
+            srv.wait(10)
     return 0
 
 

@@ -206,6 +206,7 @@ class BridgeCore:
         self._diag_snapshot: Counter[str] = Counter()
         self.sent_log: list[tuple[int, bytes]] | None = None
         self._latency: deque[float] = deque(maxlen=500)
+        self._processing: deque[float] = deque(maxlen=500)
 
     def _guard(self, fn: Callable[..., None]) -> Callable[..., None]:
         """Wrap a user callback: an exception in it is counted, never kills the bus thread."""
@@ -339,6 +340,7 @@ class BridgeCore:
             self.on_event(ERROR, f'CAN bus {self.settings.bus.describe()}: {text}')
 
     def _handle(self, msg: can.Message, now: float) -> None:
+        t0 = time.perf_counter()
         out = self.decoder.feed(msg.arbitration_id, msg.data, msg.timestamp,
                                 is_error_frame=msg.is_error_frame, rx_time=now)
         # the state first: it is what the latency target is about; the raw frame after it
@@ -347,8 +349,10 @@ class BridgeCore:
                 self._state = out
                 self._state_time = now
             self.on_state(out)
-            # frame time stamp -> state handed on (published), on the PC's clock
+            # frame time stamp -> state handed on (published), on the PC's clock; and the
+            # bridge's own share of it: decode and hand-on of the frame that completed the state
             self._latency.append(time.time() - msg.timestamp)
+            self._processing.append(time.perf_counter() - t0)
         elif isinstance(out, KeypadEvent):
             self.on_keypad(out)
         if self.on_frame is not None:
@@ -680,15 +684,19 @@ class BridgeCore:
         return 'streaming' if self.engaged else 'ready'
 
     def latency_ms(self) -> dict[str, str]:
-        """Frame time stamp to state published, over the last 500 states [ms].
+        """Latency percentiles over the last 500 vehicle states [ms].
 
-        Meaningful where the bus time stamps are on this PC's clock (SocketCAN, the remote bus).
+        ``latency_*``: frame time stamp to state published; meaningful where the bus time
+        stamps are on this PC's clock (SocketCAN, the remote bus).  ``processing_*``: decoding the
+        frame that completes a state and handing the state on (publishing it): the bridge's own
+        share of that latency; the rest is the bus, the operating system and the machine.
         """
-        if not self._latency:
-            return {'latency_p50_ms': '', 'latency_p99_ms': ''}
-        a = np.array(self._latency) * 1e3
-        return {'latency_p50_ms': f'{np.percentile(a, 50):.3f}',
-                'latency_p99_ms': f'{np.percentile(a, 99):.3f}'}
+        out = {}
+        for key, samples in (('latency', self._latency), ('processing', self._processing)):
+            a = np.array(samples) * 1e3
+            for q in (50, 99):
+                out[f'{key}_p{q}_ms'] = f'{np.percentile(a, q):.3f}' if a.size else ''
+        return out
 
     def diagnostics(self) -> list[DiagStatus]:
         """Return the bridge's diagnostic statuses (bus, vehicle state, plan stream)."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+import sys
 import threading
 from typing import Any
 
@@ -220,6 +221,11 @@ class RemoteServer:
 
     def __init__(self, host: str, port: int, channel: str) -> None:
         server_cls, _ = _server_classes()
+        # Every client costs the server two threads (socket -> bus, bus -> socket).  With
+        # CPython's default 5 ms switch interval a thread woken by a frame can wait that long
+        # for the interpreter while another one runs; hand it over within 0.5 ms instead
+        # (process-wide; only ever lowered).
+        sys.setswitchinterval(min(sys.getswitchinterval(), 0.0005))
         self.host = host
         self.channel = channel
         try:

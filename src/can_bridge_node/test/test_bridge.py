@@ -388,3 +388,17 @@ def test_corrupted_frames_are_counted_and_persistent_corruption_stops(loop_facto
     assert lp.core.stop_reason == 'bus_lost' and lp.stops == ['bus_lost']
     assert 'VEH_Accel' in lp.core.stop_text
     assert n_states > 150
+
+
+def test_latency_and_the_bridges_own_share_are_in_the_diagnostics(loop_factory):
+    lp = loop_factory()
+    vals = {d.name: d for d in lp.core.diagnostics()}['can_bridge: vehicle state'].values
+    assert vals['latency_p99_ms'] == vals['processing_p99_ms'] == ''    # no state yet
+    lp.run(1.0)
+    vals = {d.name: d for d in lp.core.diagnostics()}['can_bridge: vehicle state'].values
+    n_states = len(lp.states)
+    assert n_states >= 45
+    p50, p99 = float(vals['processing_p50_ms']), float(vals['processing_p99_ms'])
+    # decoding and handing on one frame: well under a millisecond, and never negative
+    assert 0 < p50 <= p99 < 50
+    assert vals['latency_p50_ms'] != ''

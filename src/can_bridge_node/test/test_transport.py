@@ -58,6 +58,21 @@ def test_frames_cross_each_backend(interface):
             srv.close()
 
 
+def test_server_hands_the_interpreter_over_quickly():
+    import sys
+
+    before = sys.getswitchinterval()
+    try:
+        sys.setswitchinterval(0.005)                          # CPython's default
+        with start_remote_server(port=0):
+            assert sys.getswitchinterval() <= 0.0005
+        sys.setswitchinterval(0.0001)
+        with start_remote_server(port=0):
+            assert sys.getswitchinterval() < 0.0002               # never raised
+    finally:
+        sys.setswitchinterval(before)
+
+
 def test_server_drops_vanished_clients():
     with start_remote_server(port=0) as srv:
         a = open_bus(BusSettings(interface='remote', remote_url=srv.url))
