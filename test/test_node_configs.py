@@ -60,7 +60,21 @@ def plan_file(tmp_path_factory):
     return save_plan(plan, tmp_path_factory.mktemp('plan') / 'plan.mcap')
 
 
-def _cases(tmp, bus_url, plan):
+@pytest.fixture(scope='module')
+def bag_file(tmp_path_factory):
+    """A 60 s recording with one message a second: the player is still playing when asked."""
+    from road2track_ros import mcap_io
+
+    path = tmp_path_factory.mktemp('bag') / 'run.mcap'
+    t0 = time.time_ns()
+    with mcap_io.Writer(path) as w:
+        for i in range(61):
+            w.write('/config_test/chatter', 'std_msgs/msg/String', {'data': f'tick {i}'},
+                    t0 + i * 1_000_000_000)
+    return path
+
+
+def _cases(tmp, bus_url, plan, bag):
     # (executable, package, config file, overrides needed to start here)
     return [
         ('mpc_planner_node', 'mpc_planner_node', 'mpc_planner_node.yaml',
@@ -77,6 +91,7 @@ def _cases(tmp, bus_url, plan):
          [f'output.path:={tmp / "run.mcap"}']),
         ('experimenter_relay_node', 'experimenter_relay_node', 'experimenter_relay_node.yaml',
          [f'experimenter.domain_id:={(int(os.environ["ROS_DOMAIN_ID"]) + 20) % 100 + 1}']),
+        ('player_node', 'road2track', 'player_node.yaml', [f'bag.path:={bag}']),
     ]
 
 
@@ -90,9 +105,10 @@ def _call(node, client, request, timeout=20.0):
     return fut.result()
 
 
-@pytest.mark.parametrize('index', range(7))
-def test_shipped_params_file_is_complete_and_accepted(index, tmp_path, remote_bus, plan_file):
-    exe, pkg, cfg, overrides = _cases(tmp_path, remote_bus, plan_file)[index]
+@pytest.mark.parametrize('index', range(8))
+def test_shipped_params_file_is_complete_and_accepted(index, tmp_path, remote_bus, plan_file,
+                                                      bag_file):
+    exe, pkg, cfg, overrides = _cases(tmp_path, remote_bus, plan_file, bag_file)[index]
     path = SHARE / pkg / 'config' / cfg
     assert path.is_file(), f'{cfg} is not installed in share/{pkg}/config (setup.py data_files)'
     doc = yaml.safe_load(path.read_text())
