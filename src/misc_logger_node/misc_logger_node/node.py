@@ -13,6 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
+from std_srvs.srv import Trigger
 
 from misc_logger_node.beep import Beeper
 from misc_logger_node.output import RunRecorder
@@ -173,6 +174,7 @@ class MiscLoggerNode(Node):
         self.create_subscription(MiscRating, names.MISC_KEYPAD, self._on_keypad, qos.EVENTS)
         self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS)
         self.create_service(SubmitMisc, names.MISC_SUBMIT, self._on_submit)
+        self.create_service(Trigger, names.MISC_COUNT_NDRT, self._on_count_ndrt)
         self._tick_count = 0
         self._tick_rate = v['tick.rate_hz']
         self.create_timer(1.0 / self._tick_rate, self._on_tick)
@@ -343,6 +345,15 @@ class MiscLoggerNode(Node):
         channel = CHANNEL_KEYPAD if request.source == MiscRating.SOURCE_KEYPAD \
             else CHANNEL_SERVICE
         response.accepted, response.message = self._session.submit(int(request.value), channel)
+        return response
+
+    def _on_count_ndrt(self, _request: Trigger.Request, response: Trigger.Response):
+        # the same count as the keyboard's n / space, from a program (video player, keypad)
+        s = self._session
+        reason = '' if s.running else s.not_running_reason()
+        response.success = s.ndrt(CHANNEL_SERVICE)
+        response.message = (f'NDRT count {s.ndrt_count}' if response.success
+                            else f'NDRT event not counted: {reason}')
         return response
 
     def _on_abort(self, msg: Abort, info: dict) -> None:

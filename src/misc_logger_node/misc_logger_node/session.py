@@ -473,7 +473,7 @@ class MiscSession:
         :returns: True if the run was running.
         """
         if not self.running:
-            self._notice('warning', f'stop ({reason}) ignored: {self._not_running_reason()}')
+            self._notice('warning', f'stop ({reason}) ignored: {self.not_running_reason()}')
             return False
         self._check_clocks()
         self._emit(self._event('abort', source=source, text=reason))
@@ -492,7 +492,7 @@ class MiscSession:
         """
         if not self.running:
             self._notice('info', f'abort from {sender} ({reason}) while '
-                                 f'{self._not_running_reason()}')
+                                 f'{self.not_running_reason()}')
             return False
         self._check_clocks()
         rules.outcome_of(end_reason)
@@ -521,7 +521,8 @@ class MiscSession:
         self._pending = None
         self._emit(ev)
 
-    def _not_running_reason(self) -> str:
+    def not_running_reason(self) -> str:
+        """Why input is not taken now: the run has not started, or it has ended."""
         return 'the run has not started' if not self.started else 'the run has ended'
 
     # -- input -----------------------------------------------------------------------------
@@ -554,7 +555,7 @@ class MiscSession:
 
     def _accept(self, value: int, channel: str, t_mono: float) -> tuple[bool, str]:
         if not self.running:
-            msg = f'MISC {value} from {channel} not logged: {self._not_running_reason()}'
+            msg = f'MISC {value} from {channel} not logged: {self.not_running_reason()}'
             self._notice('error', msg, check=False)
             return False, msg
         t = max(0.0, t_mono - self._t0_mono)
@@ -586,7 +587,7 @@ class MiscSession:
     def _count_ndrt(self, channel: str) -> bool:
         if not self.running:
             self._notice('error', f'NDRT event from {channel} not counted: '
-                                  f'{self._not_running_reason()}', check=False)
+                                  f'{self.not_running_reason()}', check=False)
             return False
         self.ndrt_count += 1
         self._emit(self._event('ndrt', count=self.ndrt_count, channel=channel,
@@ -624,7 +625,7 @@ class MiscSession:
             what = 'NDRT event' if value is None else f'MISC {value}'
             self._notice('error', f'{what} from keyboard not '
                                   f'{"counted" if value is None else "logged"}: '
-                                  f'{self._not_running_reason()}', check=False)
+                                  f'{self.not_running_reason()}', check=False)
             return
         last = self._last_key
         self._last_key = (key, now)
@@ -661,7 +662,7 @@ class MiscSession:
 
     def _stop_key(self, now: float) -> None:
         if not self.running:
-            self._notice('warning', f'stop key ignored: {self._not_running_reason()}',
+            self._notice('warning', f'stop key ignored: {self.not_running_reason()}',
                          check=False)
             return
         if self._pending is not None:

@@ -51,7 +51,9 @@ def ros_node():
 
 
 def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
-    from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, SessionInfo
+    from std_srvs.srv import Trigger
+
+    from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, SessionInfo
     from road2track_interfaces.srv import SubmitMisc
     from road2track_ros import names, qos
 
@@ -78,6 +80,19 @@ def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
         assert _spin_until(node, lambda: sessions and prompts)
         assert sessions[0].participant_id == 'P42' and sessions[0].run_id == 'ros-test'
         assert prompts[0].minute_index == 0 and prompts[0].session.session_number == 2
+
+        # NDRT events from a program (video player, keypad script): misc/count_ndrt
+        ndrt_msgs = []
+        node.create_subscription(NdrtCount, names.NDRT_COUNT, ndrt_msgs.append, qos.EVENTS)
+        counter = node.create_client(Trigger, names.MISC_COUNT_NDRT)
+        assert counter.wait_for_service(timeout_sec=10.0), 'misc/count_ndrt never appeared'
+        for k in (1, 2):
+            fut = counter.call_async(Trigger.Request())
+            assert _spin_until(node, fut.done), 'no misc/count_ndrt response'
+            assert fut.result().success and fut.result().message == f'NDRT count {k}'
+        assert _spin_until(node, lambda: len(ndrt_msgs) >= 2)
+        assert [m.count for m in ndrt_msgs] == [1, 2]
+        assert ndrt_msgs[0].session.participant_id == 'P42'
 
         res = call(3)
         assert res.accepted, res.message
@@ -109,6 +124,9 @@ def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
         assert sessions[-1].end_reason == 'misc_stop_level'
         late = call(2)
         assert not late.accepted and 'ended' in late.message
+        fut = counter.call_async(Trigger.Request())
+        assert _spin_until(node, fut.done)
+        assert not fut.result().success and 'the run has ended' in fut.result().message
     finally:
         stop(proc)
 
@@ -118,6 +136,7 @@ def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
     doc = json.loads((out / 'ros-test_summary.json').read_text())
     assert doc['summary']['misc_max'] == 6 and doc['summary']['outcome'] == 'terminated'
     assert doc['summary']['end_reason'] == 'misc_stop_level'
+    assert doc['summary']['ndrt_count'] == 2
     rows = list(csv.DictReader(open(out / 'ros-test_misc.csv')))
     assert len(rows) == 11 and rows[0]['misc'] == '6' and rows[0]['source'] == 'prompt'
     assert {r['source'] for r in rows[1:]} == {'filled'}

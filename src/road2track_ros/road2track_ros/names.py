@@ -32,6 +32,7 @@ MISC_KEYPAD = 'misc/keypad'        # road2track_interfaces/MiscRating from the C
 MISC_PROMPT = 'misc/prompt'        # road2track_interfaces/MiscPrompt
 MISC_SUBMIT = 'misc/submit'        # road2track_interfaces/SubmitMisc (service)
 NDRT_COUNT = 'misc/ndrt'           # road2track_interfaces/NdrtCount
+MISC_COUNT_NDRT = 'misc/count_ndrt'  # std_srvs/Trigger: count one NDRT event (service)
 SESSION = 'session'                # road2track_interfaces/SessionInfo, transient local
 
 # Run control
