@@ -2,14 +2,20 @@
 
 :class:`Codec` wraps a cantools database and knows, per message, where its alive counter and CRC
 live (:class:`Protection`).  :meth:`Codec.encode` fills both in; :meth:`Codec.decode` checks the
-DLC, the CRC and every signal's DBC range before anything is used, raising :class:`FrameError`
-with a ``kind`` the bridge counts.  Unknown and duplicate CAN ids are errors, never silently
-overwritten (cantools itself only logs a warning for a duplicate id).
+DLC, the checksum and the DBC range of the signals whose range is enforced before anything is
+used, raising :class:`FrameError` with a ``kind`` the bridge counts.  Unknown and duplicate CAN
+ids are errors, never silently overwritten (cantools itself only logs a warning for a duplicate
+id); a standard and an extended id of the same number are different messages.
+
+DBC ranges are enforced where they are real: on every signal of the suite's own DBC, and on a
+production DBC only for the signals a mapping asks for.  A *placeholder* range — ``[0|0]``,
+``min == max``, or one the signal's scaling cannot even represent (``[0|65535]`` on a 10-bit
+signal with factor 0.244) — never rejects a frame (:func:`real_range`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 import importlib.resources
 import math
@@ -20,11 +26,15 @@ from typing import Any
 import cantools
 import cantools.database
 
-from can_bridge_node.crc import ALGORITHMS, frame_crc
+from can_bridge_node.crc import ALGORITHMS, ALIASES, CHECKSUMS, frame_checksum
 from can_bridge_node.errors import ConfigError, FrameError, UnknownFrameError
 
 #: The suite's own DBC, bundled in ``can_bridge_node/data``.
 SUITE_DBC = 'road2track.dbc'
+#: largest DBC file read [bytes] (opendbc's largest is about 1 MB)
+MAX_DBC_BYTES = 32 * 1024 * 1024
+#: DBCs opendbc generates from templates (``opendbc:NAME_generated.dbc``): path -> text
+_GENERATED: dict[Path, str] = {}
 
 
 def data_path(name: str) -> Path:
@@ -56,7 +66,13 @@ def resolve_dbc(spec: str | os.PathLike, base_dir: str | os.PathLike | None = No
             raise ConfigError(f'DBC {text!r}: the opendbc package is not installed') from e
         path = root / name
         if not path.is_file():
-            raise ConfigError(f'DBC {text!r}: no {name} in {root}')
+            if path in _GENERATED:
+                return path
+            generated = _opendbc_generated(name)
+            if generated is None:
+                raise ConfigError(f'DBC {text!r}: no {name} in {root} (nor a DBC opendbc '
+                                  f'generates from its templates)')
+            _GENERATED[path] = generated
         return path
     path = Path(text).expanduser()
     candidates = [path] if path.is_absolute() else (
@@ -72,15 +88,54 @@ def resolve_dbc(spec: str | os.PathLike, base_dir: str | os.PathLike | None = No
                       f'the bundled data folder)')
 
 
+def _opendbc_generated(name: str) -> str | None:
+    """Return the text of a DBC opendbc generates in memory (``*_generated.dbc``), or None."""
+    stem = name[:-4] if name.endswith('.dbc') else name
+    if not stem.endswith('_generated'):
+        return None
+    try:
+        import opendbc
+        return opendbc.get_generated_dbcs().get(stem)
+    except Exception:  # an opendbc without the generator (or a broken template)
+        return None
+
+
+def is_suite_dbc(path: str | os.PathLike) -> bool:
+    """True if ``path`` is the suite's own bundled DBC (whose ranges are all enforced)."""
+    try:
+        return Path(path).resolve() == data_path(SUITE_DBC).resolve()
+    except (ConfigError, OSError):
+        return False
+
+
 def load_database(path: str | os.PathLike) -> cantools.database.can.Database:
     """Load a DBC with cantools; refuse duplicate CAN ids or message names.
 
-    :raises ConfigError: unreadable file, parse error, duplicate id or name.
+    The file's size is checked before it is read (at most :data:`MAX_DBC_BYTES`).
+
+    :raises ConfigError: unreadable or oversized file, parse error, duplicate id or name.
     """
+    p = Path(path)
     try:
-        db = cantools.database.load_file(str(path), database_format='dbc', strict=False)
+        if p in _GENERATED:
+            text = _GENERATED[p]
+        else:
+            size = p.stat().st_size
+            if size > MAX_DBC_BYTES:
+                raise ConfigError(f'DBC {p}: {size} bytes is too large for a DBC (at most '
+                                  f'{MAX_DBC_BYTES}); expected a DBC text file')
+            raw = p.read_bytes()
+            if b'\0' in raw:
+                raise ConfigError(f'DBC {p}: contains NUL bytes; expected a DBC text file')
+            try:
+                text = raw.decode('utf-8')
+            except UnicodeDecodeError:
+                text = raw.decode('cp1252', errors='replace')  # cantools' fallback encoding
+        db = cantools.database.load_string(text, database_format='dbc', strict=False)
     except (OSError, cantools.database.UnsupportedDatabaseFormatError) as e:
         raise ConfigError(f'DBC {path}: cannot load: {e}') from e
+    except (ValueError, IndexError, KeyError, TypeError) as e:  # parser errors of odd files
+        raise ConfigError(f'DBC {path}: cannot parse: {e}') from e
     seen: dict[int, str] = {}
     names: set[str] = set()
     for m in db.messages:
@@ -97,14 +152,18 @@ def load_database(path: str | os.PathLike) -> cantools.database.can.Database:
 
 @dataclass(frozen=True)
 class Protection:
-    """Where a message's alive counter and CRC are, and how the CRC is computed.
+    """Where a message's alive counter and checksum are, and how the checksum is computed.
 
     :param counter_signal: name of the alive-counter signal, or None (no counter).
-    :param crc_signal: name of the CRC signal (one whole byte), or None (no CRC).
-    :param algorithm: ``crc8_h2f`` (AUTOSAR), ``crc8_j1850`` (SAE J1850) or ``none``.
-    :param data_ids: E2E data id bytes: () none, (c,) constant, or one per counter value.
+    :param crc_signal: name of the checksum signal, or None (no checksum).
+    :param algorithm: ``crc8_h2f`` (AUTOSAR, also ``autosar_crc8``), ``crc8_j1850`` (SAE
+        J1850), a production car's checksum (``toyota``, ``honda``, ``vw_mqb``,
+        ``hkg_nibble``, ``hkg_can_fd``; see :mod:`can_bridge_node.crc`) or ``none``.
+    :param data_ids: E2E data id bytes: () none, (c,) constant, or one per counter value
+        (``vw_mqb``: default opendbc's table for the message's id).
     :param max_counter_jump: largest counter step still accepted (steps above 1 count the
-        frames in between as lost); a repeat or a larger step is a counter error.
+        frames in between as lost); a repeat or a larger step is a counter error.  It is at
+        most half the counter's range (a 2-bit counter: 2), so a step back is never accepted.
     """
 
     counter_signal: str | None = 'Counter'
@@ -114,11 +173,13 @@ class Protection:
     max_counter_jump: int = 3
 
     def __post_init__(self) -> None:
-        if self.algorithm != 'none' and self.algorithm not in ALGORITHMS:
-            raise ConfigError(f'protection.algorithm: expected one of '
-                              f'{sorted(ALGORITHMS) + ["none"]}, got {self.algorithm!r}')
-        if self.algorithm != 'none' and not self.crc_signal:
-            raise ConfigError(f'protection: algorithm {self.algorithm} needs a crc signal')
+        algo = ALIASES.get(self.algorithm, self.algorithm)
+        object.__setattr__(self, 'algorithm', algo)
+        if algo != 'none' and algo not in ALGORITHMS and algo not in CHECKSUMS:
+            raise ConfigError(f'protection.algorithm: expected one of {ALGORITHM_NAMES}, got '
+                              f'{self.algorithm!r}')
+        if algo != 'none' and not self.crc_signal:
+            raise ConfigError(f'protection: algorithm {algo} needs a crc (checksum) signal')
         ids = tuple(int(i) for i in self.data_ids)
         if any(not 0 <= i <= 255 for i in ids):
             raise ConfigError(f'protection.data_ids: expected bytes 0..255, got {list(ids)}')
@@ -131,26 +192,86 @@ class Protection:
     def from_dict(cls, data: Mapping[str, Any] | None, where: str) -> Protection:
         """Build from a mapping-file section.
 
-        Keys: ``counter``, ``crc``, ``algorithm``, ``data_id`` or ``data_ids``,
-        ``max_counter_jump``.
+        Keys: ``counter``, ``crc`` (or ``checksum``: the checksum signal), ``algorithm``,
+        ``data_id`` or ``data_ids``, ``max_counter_jump``.
 
         :raises ConfigError: an unknown key or a bad value (``where`` names the section).
         """
+        if data is not None and not isinstance(data, Mapping):
+            raise ConfigError(f'{where}: expected a mapping {{counter: ..., crc: ..., '
+                              f'algorithm: ...}}, got {type(data).__name__}')
         d = dict(data or {})
-        known = {'counter', 'crc', 'algorithm', 'data_id', 'data_ids', 'max_counter_jump'}
-        unknown = sorted(set(d) - known)
+        known = {'counter', 'crc', 'checksum', 'algorithm', 'data_id', 'data_ids',
+                 'max_counter_jump'}
+        unknown = sorted(str(k) for k in set(d) - known)
         if unknown:
             raise ConfigError(f'{where}: unknown key(s) {unknown}; expected some of '
                               f'{sorted(known)}')
+        if 'crc' in d and 'checksum' in d:
+            raise ConfigError(f'{where}: give the checksum signal as crc or checksum, not both')
         ids = d.get('data_ids', [d['data_id']] if 'data_id' in d else [])
-        if not isinstance(ids, (list, tuple)):
-            raise ConfigError(f'{where}.data_ids: expected a list of bytes, got {ids!r}')
+        if not isinstance(ids, (list, tuple)) or any(
+                isinstance(i, bool) or not isinstance(i, int) for i in ids):
+            raise ConfigError(f'{where}.data_ids: expected a list of bytes, got '
+                              f'{_short(ids)}')
+        counter = d.get('counter', 'Counter')
+        crc = d.get('checksum', d.get('crc', 'CRC'))
+        algorithm = d.get('algorithm', 'crc8_h2f')
+        jump = d.get('max_counter_jump', 3)
+        for key, v in (('counter', counter), ('crc', crc)):
+            if v is not None and not isinstance(v, str):
+                raise ConfigError(f'{where}.{key}: expected a signal name, got {_short(v)}')
+        if not isinstance(algorithm, str):
+            raise ConfigError(f'{where}.algorithm: expected one of {ALGORITHM_NAMES}, got '
+                              f'{_short(algorithm)}')
+        if isinstance(jump, bool) or not isinstance(jump, int):
+            raise ConfigError(f'{where}.max_counter_jump: expected an integer 1..15, got '
+                              f'{_short(jump)}')
         try:
-            return cls(counter_signal=d.get('counter', 'Counter'), crc_signal=d.get('crc', 'CRC'),
-                       algorithm=str(d.get('algorithm', 'crc8_h2f')), data_ids=tuple(ids),
-                       max_counter_jump=int(d.get('max_counter_jump', 3)))
+            return cls(counter_signal=counter, crc_signal=crc, algorithm=algorithm,
+                       data_ids=tuple(ids), max_counter_jump=jump)
         except ConfigError as e:
             raise ConfigError(f'{where}: {e}') from e
+
+
+#: every protection algorithm name a mapping may give
+ALGORITHM_NAMES = sorted([*ALGORITHMS, *CHECKSUMS, *ALIASES, 'none'])
+
+
+def _short(v: Any, n: int = 60) -> str:
+    """``repr`` of a YAML value, cut to ``n`` characters (never builds a huge string)."""
+    if isinstance(v, (dict, list, tuple, set)):
+        return f'a {type(v).__name__} of {len(v)} item(s)'
+    r = repr(v) if isinstance(v, (str, int, float, bool, type(None))) else type(v).__name__
+    return r if len(r) <= n else r[:n] + '...'
+
+
+def real_range(sig: Any) -> tuple[float, float] | None:
+    """Return the DBC range a signal's value is checked against, or None (no real range).
+
+    None when the DBC gives no range, a placeholder (``min == max``; one beyond what the
+    signal's raw bits and scaling can represent, such as ``[0|65535]`` on a scaled 10-bit
+    signal), or a range covering every representable value.  Half a raw step of rounding is
+    allowed at each end.
+    """
+    if sig.minimum is None and sig.maximum is None:
+        return None
+    lo = sig.minimum if sig.minimum is not None else -math.inf
+    hi = sig.maximum if sig.maximum is not None else math.inf
+    if lo >= hi:
+        return None
+    n = int(sig.length)
+    raw_lo, raw_hi = ((-(2 ** (n - 1)), 2 ** (n - 1) - 1) if sig.is_signed else (0, 2 ** n - 1))
+    scale, offset = float(sig.scale), float(sig.offset)
+    if getattr(sig, 'is_float', False):
+        raw_lo, raw_hi = -math.inf, math.inf
+    p = sorted((raw_lo * scale + offset, raw_hi * scale + offset)) if scale else [offset] * 2
+    tol = abs(scale) / 2
+    if lo < p[0] - tol or hi > p[1] + tol:
+        return None                      # not written for this scaling: a placeholder
+    if lo <= p[0] + tol and hi >= p[1] - tol:
+        return None                      # every representable value is inside
+    return lo - tol, hi + tol
 
 
 @dataclass
@@ -158,9 +279,15 @@ class _Spec:
     message: Any                      # cantools Message
     protection: Protection
     counter_bits: int = 0
-    crc_byte: int = -1
+    crc_byte: int = -1                # the checksum's (first) byte; -1: no checksum
+    crc_mask: int = 0                 # the checksum's bits in int.from_bytes(data, 'little')
     ranges: list[tuple[str, float, float]] = field(default_factory=list)
     defaults: dict[str, float] = field(default_factory=dict)
+
+
+#: which signals' DBC ranges a codec enforces: True all, False none, or message -> signals
+#: (``'*'`` for every signal of the message)
+RangePolicy = bool | Mapping[str, Collection[str]]
 
 
 class Codec:
@@ -169,31 +296,43 @@ class Codec:
     :param db: a cantools database (see :func:`load_database`).
     :param protections: message name -> :class:`Protection`; messages not listed have none
         (``default_protection`` applies to every message when given).
-    :raises ConfigError: a protection names a signal the message does not have, or one that
-        is not a whole byte (CRC) / unscaled integer (counter); data ids of the wrong length.
+    :param enforce_ranges: whose DBC ranges are checked on decode (:data:`RangePolicy`);
+        placeholder ranges never are (:func:`real_range`).
+    :raises ConfigError: a protection names a signal the message does not have, or one whose
+        layout does not fit the algorithm; data ids of the wrong length.
     """
 
     def __init__(self, db: cantools.database.can.Database,
                  protections: Mapping[str, Protection] | None = None,
-                 default_protection: Protection | None = None) -> None:
+                 default_protection: Protection | None = None,
+                 enforce_ranges: RangePolicy = True) -> None:
         self.db = db
         self._by_name: dict[str, _Spec] = {}
-        self._by_id: dict[int, _Spec] = {}
+        self._by_id: dict[tuple[int, bool], _Spec] = {}
         protections = dict(protections or {})
         names = {m.name for m in db.messages}
         for name in protections:
             if name not in names:
                 raise ConfigError(f'protection for message {name!r}, which the DBC does not '
                                   f'define (it has {sorted(names)[:20]})')
+        if not isinstance(enforce_ranges, bool):
+            for name in enforce_ranges:
+                if name not in names:
+                    raise ConfigError(f'DBC ranges enforced for message {name!r}, which the '
+                                      f'DBC does not define')
         none = Protection(counter_signal=None, crc_signal=None, algorithm='none')
         for m in db.messages:
             prot = protections.get(m.name, default_protection or none)
-            spec = self._spec(m, prot)
+            if isinstance(enforce_ranges, bool):
+                enforce: Collection[str] | bool = enforce_ranges
+            else:
+                enforce = enforce_ranges.get(m.name, ())
+            spec = self._spec(m, prot, enforce)
             self._by_name[m.name] = spec
-            self._by_id[m.frame_id] = spec
+            self._by_id[(m.frame_id, bool(m.is_extended_frame))] = spec
 
     @staticmethod
-    def _spec(m: Any, prot: Protection) -> _Spec:
+    def _spec(m: Any, prot: Protection, enforce: Collection[str] | bool) -> _Spec:
         sigs = {s.name: s for s in m.signals}
         spec = _Spec(message=m, protection=prot)
         if prot.counter_signal:
@@ -213,45 +352,55 @@ class Codec:
             if s is None:
                 raise ConfigError(f'{m.name}: no CRC signal {prot.crc_signal!r} '
                                   f'(signals: {sorted(sigs)})')
-            aligned = s.start % 8 == (7 if s.byte_order == 'big_endian' else 0)
-            if s.length != 8 or not aligned or s.scale != 1 or s.offset != 0:
-                raise ConfigError(f'{m.name}.{s.name}: a CRC must be one whole byte '
-                                  f'(8 bits, byte-aligned, scale 1)')
-            spec.crc_byte = s.start // 8
+            if s.scale != 1 or s.offset != 0 or s.is_signed:
+                what = ('a CRC must be one whole byte (8 bits, byte-aligned, scale 1)'
+                        if prot.algorithm in ALGORITHMS else
+                        'a checksum must be an unsigned integer with scale 1, offset 0')
+                raise ConfigError(f'{m.name}.{s.name}: {what}')
+            spec.crc_mask = _bit_mask(m, s)
+            spec.crc_byte = _check_layout(m, s, spec.crc_mask, prot.algorithm)
         for s in m.signals:
             if s.name in (prot.crc_signal, prot.counter_signal):
                 spec.defaults[s.name] = 0
                 continue
-            lo = s.minimum if s.minimum is not None else -math.inf
-            hi = s.maximum if s.maximum is not None else math.inf
-            if s.minimum is not None or s.maximum is not None:
-                # allow half a raw step of rounding at each end
-                tol = abs(s.scale) / 2
-                spec.ranges.append((s.name, lo - tol, hi + tol))
-            spec.defaults[s.name] = min(max(0.0, lo), hi) if math.isfinite(lo) or \
-                math.isfinite(hi) else 0.0
+            checked = enforce is True or (not isinstance(enforce, bool) and (
+                '*' in enforce or s.name in enforce))
+            rng = real_range(s)
+            if checked and rng is not None:
+                spec.ranges.append((s.name, *rng))
+            lo, hi = rng if rng is not None else _representable(s)
+            spec.defaults[s.name] = min(max(0.0, lo), hi)
         return spec
 
     # -- lookup -----------------------------------------------------------------------------
-    def message(self, name_or_id: str | int) -> Any:
+    def message(self, name_or_id: str | int, is_extended: bool | None = None) -> Any:
         """Return the cantools message for a name or CAN id.
 
+        :param is_extended: for an id: an extended (True) or standard (False) id; None: the
+            standard one if the DBC has it, else the extended one.
         :raises UnknownFrameError: the DBC does not define it.
         """
-        return self._lookup(name_or_id).message
+        return self._lookup(name_or_id, is_extended).message
 
-    def _lookup(self, name_or_id: str | int) -> _Spec:
-        spec = (self._by_id.get(name_or_id) if isinstance(name_or_id, int)
-                else self._by_name.get(name_or_id))
+    def _lookup(self, name_or_id: str | int, is_extended: bool | None = None) -> _Spec:
+        if isinstance(name_or_id, int):
+            spec = self._id_spec(name_or_id, is_extended)
+        else:
+            spec = self._by_name.get(name_or_id)
         if spec is None:
             what = f'0x{name_or_id:X}' if isinstance(name_or_id, int) else repr(name_or_id)
             raise UnknownFrameError(f'message {what} is not defined in the DBC')
         return spec
 
-    def has(self, name_or_id: str | int) -> bool:
-        """Return True if the DBC defines this message."""
+    def _id_spec(self, frame_id: int, is_extended: bool | None) -> _Spec | None:
+        if is_extended is None:
+            return self._by_id.get((frame_id, False)) or self._by_id.get((frame_id, True))
+        return self._by_id.get((frame_id, bool(is_extended)))
+
+    def has(self, name_or_id: str | int, is_extended: bool | None = None) -> bool:
+        """Return True if the DBC defines this message (``is_extended``: :meth:`message`)."""
         if isinstance(name_or_id, int):
-            return name_or_id in self._by_id
+            return self._id_spec(name_or_id, is_extended) is not None
         return name_or_id in self._by_name
 
     def protection(self, name: str) -> Protection:
@@ -263,14 +412,18 @@ class Codec:
         bits = self._lookup(name).counter_bits
         return 2 ** bits if bits else 0
 
+    def enforced_ranges(self, name: str) -> dict[str, tuple[float, float]]:
+        """Return the signals of ``name`` whose DBC range is checked, with the range."""
+        return {sig: (lo, hi) for sig, lo, hi in self._lookup(name).ranges}
+
     # -- encode -----------------------------------------------------------------------------
     def encode(self, name: str, signals: Mapping[str, float], counter: int = 0) -> bytes:
-        """Return the payload of ``name`` with the alive counter and the CRC filled in.
+        """Return the payload of ``name`` with the alive counter and the checksum filled in.
 
         ``signals`` are physical values; unspecified signals are 0 (or their range limit).
 
         :raises UnknownFrameError: unknown message.
-        :raises ConfigError: an unknown signal or a value outside the DBC range.
+        :raises ConfigError: an unknown signal or a value the DBC cannot encode.
         """
         spec = self._lookup(name)
         values = dict(spec.defaults)
@@ -281,30 +434,46 @@ class Codec:
         prot = spec.protection
         if prot.counter_signal:
             values[prot.counter_signal] = int(counter) % (2 ** spec.counter_bits)
+        m = spec.message
+        for s in m.signals:
+            lo, hi = _representable(s)
+            v = values[s.name]
+            if not (isinstance(v, (int, float)) and lo <= float(v) <= hi):
+                raise ConfigError(f'{name}: cannot encode {s.name} = {v!r}: the signal carries '
+                                  f'{lo:g} .. {hi:g}')
         try:
-            data = bytearray(spec.message.encode(values, scaling=True, padding=False,
-                                                 strict=True))
+            data = m.encode(values, scaling=True, padding=False, strict=False)
         except (cantools.database.EncodeError, ValueError, KeyError) as e:
             raise ConfigError(f'{name}: cannot encode {dict(signals)}: {e}') from e
+        for sig, lo, hi in spec.ranges:
+            if not lo <= float(values[sig]) <= hi:
+                raise ConfigError(f'{name}: cannot encode {sig} = {values[sig]}: outside its '
+                                  f'DBC range [{lo:g}, {hi:g}]')
         if spec.crc_byte >= 0:
-            data[spec.crc_byte] = frame_crc(data, spec.crc_byte, values[prot.counter_signal]
-                                            if prot.counter_signal else 0, prot.data_ids,
-                                            prot.algorithm)
+            cs = frame_checksum(prot.algorithm, m.frame_id, data,
+                                int(values[prot.counter_signal]) if prot.counter_signal else 0,
+                                prot.data_ids, spec.crc_byte, spec.crc_mask,
+                                bool(m.is_extended_frame))
+            values[prot.crc_signal] = cs
+            data = m.encode(values, scaling=True, padding=False, strict=False)
         return bytes(data)
 
     # -- decode -----------------------------------------------------------------------------
-    def decode(self, frame_id: int, data: bytes | bytearray) -> tuple[str, dict[str, float],
-                                                                       int | None]:
+    def decode(self, frame_id: int, data: bytes | bytearray, is_extended: bool | None = None
+               ) -> tuple[str, dict[str, float], int | None]:
         """Check and decode one received frame.
 
+        :param is_extended: the frame has an extended id (None: see :meth:`message`).
         :returns: ``(message name, {signal: physical value}, alive counter or None)``.
         :raises UnknownFrameError: the DBC does not define ``frame_id``.
-        :raises FrameError: wrong DLC (``kind='dlc'``), CRC mismatch (``'crc'``), undecodable
-            (``'decode'``) or a signal outside its DBC range (``'range'``).
+        :raises FrameError: wrong DLC (``kind='dlc'``), checksum mismatch (``'crc'``),
+            undecodable (``'decode'``) or a signal outside its enforced DBC range
+            (``'range'``).
         """
-        spec = self._by_id.get(frame_id)
+        spec = self._id_spec(frame_id, is_extended)
         if spec is None:
-            raise UnknownFrameError(f'message 0x{frame_id:X} is not defined in the DBC')
+            kind = '' if is_extended is None else ('extended ' if is_extended else 'standard ')
+            raise UnknownFrameError(f'message {kind}0x{frame_id:X} is not defined in the DBC')
         m = spec.message
         if len(data) != m.length:
             raise FrameError('dlc', f'{m.name} (0x{frame_id:X}): expected {m.length} data '
@@ -317,11 +486,12 @@ class Codec:
         prot = spec.protection
         counter = int(values[prot.counter_signal]) if prot.counter_signal else None
         if spec.crc_byte >= 0:
-            want = frame_crc(data, spec.crc_byte, counter or 0, prot.data_ids, prot.algorithm)
-            got = data[spec.crc_byte]
+            want = frame_checksum(prot.algorithm, frame_id, data, counter or 0, prot.data_ids,
+                                  spec.crc_byte, spec.crc_mask, bool(m.is_extended_frame))
+            got = int(values[prot.crc_signal])
             if got != want:
-                raise FrameError('crc', f'{m.name} (0x{frame_id:X}): CRC 0x{got:02X}, '
-                                        f'expected 0x{want:02X}')
+                raise FrameError('crc', f'{m.name} (0x{frame_id:X}): checksum 0x{got:02X}, '
+                                        f'expected 0x{want:02X} ({prot.algorithm})')
         for sig, lo, hi in spec.ranges:
             v = values[sig]
             if not lo <= v <= hi:
@@ -330,12 +500,57 @@ class Codec:
         return m.name, values, counter
 
 
+def _representable(sig: Any) -> tuple[float, float]:
+    """The physical values a signal's raw bits can carry (half a raw step added each end)."""
+    if getattr(sig, 'is_float', False):
+        return -math.inf, math.inf
+    n = int(sig.length)
+    raw_lo, raw_hi = ((-(2 ** (n - 1)), 2 ** (n - 1) - 1) if sig.is_signed else (0, 2 ** n - 1))
+    a, b = sorted((raw_lo * sig.scale + sig.offset, raw_hi * sig.scale + sig.offset))
+    tol = abs(sig.scale) / 2
+    return a - tol, b + tol
+
+
+def _bit_mask(m: Any, sig: Any) -> int:
+    """The bits of ``sig`` in ``int.from_bytes(data, 'little')`` (via cantools' layout)."""
+    raw = {s.name: 0 for s in m.signals}
+    raw[sig.name] = 2 ** sig.length - 1
+    try:
+        data = m.encode(raw, scaling=False, padding=False, strict=False)
+    except Exception as e:  # multiplexed messages and odd layouts
+        raise ConfigError(f'{m.name}: cannot locate the checksum signal {sig.name}: {e}') from e
+    return int.from_bytes(data, 'little')
+
+
+def _check_layout(m: Any, sig: Any, mask: int, algorithm: str) -> int:
+    """Check the checksum signal fits ``algorithm``; return its (first) byte index."""
+    n = m.length
+    first = (mask & -mask).bit_length() - 1
+    byte = first // 8
+    whole_byte = sig.length == 8 and mask == 0xFF << (8 * byte)
+    need = {
+        'toyota': (whole_byte and byte == n - 1, 'the whole last byte'),
+        'honda': (mask == 0x0F << (8 * (n - 1)), 'the low nibble of the last byte'),
+        'vw_mqb': (whole_byte and byte == 0, 'the whole byte 0'),
+        'hkg_nibble': (sig.length == 4, '4 bits'),
+        'hkg_can_fd': (mask == 0xFFFF, 'bytes 0 and 1 (16 bits)'),
+    }
+    if algorithm in need:
+        ok, what = need[algorithm]
+        if not ok:
+            raise ConfigError(f'{m.name}.{sig.name}: a {algorithm} checksum must be {what}')
+    elif not whole_byte:
+        raise ConfigError(f'{m.name}.{sig.name}: a CRC must be one whole byte (8 bits, '
+                          f'byte-aligned, scale 1)')
+    return byte
+
+
 def suite_codec() -> Codec:
-    """Return the codec of the suite's own DBC.
+    """Return the codec of the suite's own DBC (every DBC range enforced).
 
     Every message: alive counter at bit 8, CRC8H2F in byte 0 with the low byte of the CAN id
     as the constant data id.
     """
     db = load_database(data_path(SUITE_DBC))
     prots = {m.name: Protection(data_ids=(m.frame_id & 0xFF,)) for m in db.messages}
-    return Codec(db, prots)
+    return Codec(db, prots, enforce_ranges=True)
