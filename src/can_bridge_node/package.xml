@@ -16,7 +16,10 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>mpc_planner_node</exec_depend>  <!-- plan_io: the plan SHA-256 -->
   <exec_depend>python3-numpy</exec_depend>
-  <!-- pip: python-can, python-can-remote, cantools (requirements/suite.txt) -->
+  <exec_depend>lifecycle_msgs</exec_depend>  <!-- the managed (lifecycle) bridge -->
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-cantools-pip</exec_depend>
+  <!-- python-can-remote has no rosdep key: pip, requirements/vehicle-pc.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -11,6 +11,7 @@
   <exec_depend>road2track_ros</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>motion_sickness</exec_depend>
 

@@ -16,7 +16,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- casadi (>= 3.8, pip) is not a rosdep key: installed from requirements/suite.txt -->
+  <exec_depend>casadi-pip</exec_depend>  <!-- pip casadi; requirements/vehicle-pc.txt pins 3.8.2 -->
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>motion_sickness</exec_depend>

@@ -16,6 +16,20 @@
   <exec_depend>misc_logger_node</exec_depend>
   <exec_depend>msdv_monitor_node</exec_depend>
   <exec_depend>vehicle_sim_node</exec_depend>
+  <exec_depend>experimenter_relay_node</exec_depend>  <!-- launch/vehicle.launch.xml -->
+  <exec_depend>road2track_report</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ros2launch</exec_depend>  <!-- ros2 launch road2track vehicle.launch.xml -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-rich</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>  <!-- pip mcap-ros2-support, pulls mcap -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -14,8 +14,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-pandas</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-statsmodels</exec_depend>
-  <!-- pingouin has no rosdep key: it is installed from PyPI (requirements/suite.txt). -->
+  <exec_depend>mcap-ros2-support</exec_depend>  <!-- pip mcap-ros2-support, pulls mcap -->
+  <!-- statsmodels and pingouin have no rosdep key: pip, requirements/vehicle-pc.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -11,6 +11,9 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>road2track_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>  <!-- pip mcap-ros2-support, pulls mcap -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -12,6 +12,7 @@
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>can_bridge_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-can</exec_depend>
   <exec_depend>mpc_planner_node</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
 

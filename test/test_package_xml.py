@@ -1,0 +1,161 @@
+"""Every package's Python imports are declared in its package.xml, under keys rosdep knows.
+
+``rosdep install --from-paths src --ignore-src`` on the vehicle PC installs what package.xml
+declares, so a missing ``exec_depend`` is a crash at the first import there (the venv here has
+everything, so nothing else would notice). The imports of each package's modules (its Python
+package folder, not its tests) are read with :mod:`ast`, including imports inside functions;
+each top-level name maps to the ROS package or rosdep key that provides it.
+
+The rosdep keys below were checked against ros/rosdistro ``rosdep/python.yaml`` and
+``rosdep/base.yaml`` (2026-08 snapshot) and the ROS packages against ``jazzy/distribution.yaml``.
+A library without a rosdep key (statsmodels, pingouin, python-can-remote, opendbc) is not
+declared (rosdep would fail on an unknown key): it must be in ``requirements/vehicle-pc.txt``.
+"""
+
+import ast
+from pathlib import Path
+import re
+import sys
+
+from catkin_pkg.package import parse_package
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / 'src'
+
+#: Python import name -> rosdep key (python.yaml). ``mcap`` has no key of its own: the
+#: ``mcap-ros2-support`` key installs mcap-ros2-support, which requires mcap.
+ROSDEP = {
+    'numpy': 'python3-numpy',
+    'scipy': 'python3-scipy',
+    'yaml': 'python3-yaml',
+    'matplotlib': 'python3-matplotlib',
+    'pandas': 'python3-pandas',
+    'rich': 'python3-rich',
+    'tqdm': 'python3-tqdm',
+    'can': 'python3-can',
+    'cantools': 'python3-cantools-pip',
+    'casadi': 'casadi-pip',
+    'mcap': 'mcap-ros2-support',
+    'mcap_ros2': 'mcap-ros2-support',
+    'rosbags': 'python3-rosbags-pip',
+}
+
+#: Every rosdep key (not a ROS package) a package.xml may use: those of ROSDEP and the test
+#: runner. ``python3-statsmodels`` is NOT one (no such key in rosdistro).
+ROSDEP_KEYS = set(ROSDEP.values()) | {'python3-pytest'}
+
+#: Import name -> PyPI distribution, for libraries without a rosdep key.
+PIP_ONLY = {
+    'statsmodels': 'statsmodels',
+    'pingouin': 'pingouin',
+    'can_remote': 'python-can-remote',
+    'opendbc': 'opendbc',
+}
+
+#: ROS 2 Jazzy packages (jazzy/distribution.yaml) the suite imports or needs at run time.
+ROS_PACKAGES = {
+    'rclpy', 'std_msgs', 'diagnostic_msgs', 'std_srvs', 'rcl_interfaces', 'nav_msgs',
+    'geometry_msgs', 'builtin_interfaces', 'lifecycle_msgs', 'ros2launch', 'ros2lifecycle',
+    'launch_xml', 'launch_ros', 'rosidl_default_runtime', 'rosidl_default_generators',
+    'ament_cmake',
+}
+
+PACKAGES = sorted(p.parent for p in SRC.glob('*/package.xml'))
+SUITE = {p.name for p in PACKAGES}
+
+
+def imports(folder: Path) -> dict[str, set[str]]:
+    """Return top-level imported names (not stdlib, not relative) -> files importing them."""
+    out: dict[str, set[str]] = {}
+    for f in sorted(folder.rglob('*.py')):
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if isinstance(node, ast.Import):
+                mods = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                mods = [node.module]
+            else:
+                continue
+            for m in mods:
+                top = m.split('.')[0]
+                if top not in sys.stdlib_module_names and top != '__future__':
+                    out.setdefault(top, set()).add(str(f.relative_to(folder.parent)))
+    return out
+
+
+def run_keys(pkg: Path) -> set[str]:
+    p = parse_package(str(pkg / 'package.xml'))
+    return {d.name for d in p.exec_depends + p.run_depends + p.build_export_depends}
+
+
+def required_key(name: str) -> str | None:
+    """Return the package.xml key that provides import ``name`` (None: pip-only)."""
+    if name in SUITE or name in ROS_PACKAGES:
+        return name
+    if name in ROSDEP:
+        return ROSDEP[name]
+    if name in PIP_ONLY:
+        return None
+    raise AssertionError(f'import {name!r}: not a suite package, a known ROS package or a '
+                         'mapped library; add it to ROSDEP (with its rosdep key from '
+                         'rosdistro) or PIP_ONLY in test/test_package_xml.py')
+
+
+@pytest.mark.parametrize('pkg', [p for p in PACKAGES if (p / p.name).is_dir()],
+                         ids=lambda p: p.name)
+def test_every_import_is_an_exec_depend(pkg):
+    declared = run_keys(pkg)
+    holes = {}
+    for name, files in imports(pkg / pkg.name).items():
+        key = required_key(name)
+        if key is not None and key != pkg.name and key not in declared:
+            holes[key] = sorted(files)[:3]
+    assert not holes, f'{pkg.name}/package.xml lacks <exec_depend> for: ' + '; '.join(
+        f'{k} (imported in {", ".join(f)})' for k, f in sorted(holes.items()))
+
+
+@pytest.mark.parametrize('pkg', PACKAGES, ids=lambda p: p.name)
+def test_every_declared_key_resolves(pkg):
+    p = parse_package(str(pkg / 'package.xml'))
+    deps = (p.build_depends + p.buildtool_depends + p.exec_depends + p.test_depends
+            + p.build_export_depends)
+    unknown = sorted({d.name for d in deps} - SUITE - ROS_PACKAGES - ROSDEP_KEYS)
+    assert not unknown, (f'{pkg.name}/package.xml: {unknown} are no suite package, ROS '
+                         'package or rosdep key; rosdep install would fail on them')
+
+
+def test_pip_only_imports_are_in_the_vehicle_pc_requirements():
+    text = (ROOT / 'requirements' / 'vehicle-pc.txt').read_text()
+    pinned = {m.group(1).lower() for m in re.finditer(r'^([A-Za-z0-9_.-]+)==', text, re.M)}
+    used = {name for pkg in PACKAGES if (pkg / pkg.name).is_dir()
+            for name in imports(pkg / pkg.name)}
+    missing = sorted(PIP_ONLY[n] for n in used & set(PIP_ONLY) if PIP_ONLY[n] not in pinned)
+    assert not missing, f'requirements/vehicle-pc.txt lacks {missing} (no rosdep key)'
+
+
+def test_the_checker_finds_a_hole(tmp_path):
+    pkg = tmp_path / 'demo_pkg'
+    (pkg / 'demo_pkg').mkdir(parents=True)
+    (pkg / 'demo_pkg' / 'm.py').write_text(
+        'import os\nimport numpy as np\n\n\ndef f():\n    from std_srvs.srv import Trigger\n'
+        '    from statsmodels import api\n    from . import x\n')
+    found = imports(pkg / 'demo_pkg')
+    assert set(found) == {'numpy', 'std_srvs', 'statsmodels'}
+    assert [required_key(n) for n in sorted(found)] == ['python3-numpy', None, 'std_srvs']
+    with pytest.raises(AssertionError, match='unheard_of'):
+        required_key('unheard_of')
+
+
+def _pins(name: str) -> dict[str, str]:
+    text = (ROOT / 'requirements' / name).read_text()
+    return {m.group(1).lower(): m.group(2)
+            for m in re.finditer(r'^([A-Za-z0-9_.-]+)==([^\s#]+)', text, re.M)}
+
+
+def test_vehicle_pc_pins_are_the_tested_versions():
+    # pingouin is older on purpose (Ubuntu's numpy 1.26; see requirements/vehicle-pc.txt)
+    suite, vehicle = _pins('suite.txt'), _pins('vehicle-pc.txt')
+    differ = {k: (v, suite[k]) for k, v in vehicle.items()
+              if k in suite and v != suite[k] and k != 'pingouin'}
+    assert not differ, f'vehicle-pc.txt pins other versions than suite.txt: {differ}'
+    assert set(vehicle) - set(suite) == set(), set(vehicle) - set(suite)
