@@ -30,7 +30,7 @@ from can_bridge_node.codec import Codec, suite_codec
 from can_bridge_node.decoder import BusDecoder, DecodedState, KeypadEvent
 from can_bridge_node.errors import ConfigError, SafetyError, TransportError
 from can_bridge_node.mapping import VehicleMapping, load_mapping
-from can_bridge_node.plan import PlanData, content_sha256, normalize_sha256
+from can_bridge_node.plan import PlanData, content_sha256, normalize_sha256, require_plan_hash
 from can_bridge_node.safety import SafetyLimits
 from can_bridge_node.transport import BusSettings, close_bus, open_bus
 
@@ -161,6 +161,7 @@ class BridgeCore:
                  on_stop: Callable[[str, str], None] = _noop,
                  mapping: VehicleMapping | None = None) -> None:
         self.settings = settings
+        require_plan_hash()  # the plan-hash self-check is mandatory (plan.py)
         self.mapping = mapping or load_mapping(settings.mapping, dbc=settings.dbc or None)
         self.decoder = BusDecoder(self.mapping)
         self.tx_codec: Codec = suite_codec()
@@ -342,7 +343,8 @@ class BridgeCore:
     def _handle(self, msg: can.Message, now: float) -> None:
         t0 = time.perf_counter()
         out = self.decoder.feed(msg.arbitration_id, msg.data, msg.timestamp,
-                                is_error_frame=msg.is_error_frame, rx_time=now)
+                                is_error_frame=msg.is_error_frame, rx_time=now,
+                                is_extended=bool(msg.is_extended_id))
         # the state first: it is what the latency target is about; the raw frame after it
         if isinstance(out, DecodedState):
             with self._lock:
@@ -409,7 +411,7 @@ class BridgeCore:
     def offer_plan(self, plan: PlanData) -> tuple[bool, str]:
         """Verify a plan and make it the one streamed.
 
-        The plan is accepted if its recomputed content hash (when plan_io is installed) equals
+        The plan is accepted if its recomputed content hash (always checked) equals
         its ``sha256`` field and that equals the expected SHA-256; with no expected hash only if
         ``allow_unverified_plan``.  A plan identical to the current one is a no-op.  While the
         vehicle is engaged a different plan is always rejected.
@@ -421,8 +423,13 @@ class BridgeCore:
             if self.plan is not None and plan.sha256 == self.plan.sha256:
                 return True, 'same plan as the one loaded'
             reason = ''
-            recomputed = content_sha256(plan)
-            if recomputed is not None and recomputed != plan.sha256:
+            try:
+                recomputed = content_sha256(plan)
+            except ConfigError as e:  # the hash check is mandatory: no check, no plan
+                recomputed, reason = '', f'plan {plan.plan_id!r} not streamed: {e}'
+            if reason:
+                pass
+            elif recomputed != plan.sha256:
                 reason = (f'plan {plan.plan_id!r}: its sha256 field {plan.sha256[:12]}... does '
                           f'not match its points ({recomputed[:12]}...)')
             elif s.expected_sha256 and plan.sha256 != s.expected_sha256:
@@ -725,7 +732,7 @@ class BridgeCore:
         # vehicle state
         timed_out = self.decoder.timed_out()
         bad = {k: new[k] for k in ('dlc_errors', 'crc_errors', 'counter_errors', 'range_errors',
-                                   'decode_errors') if new[k]}
+                                   'plausibility_errors', 'decode_errors') if new[k]}
         if not self.connected:
             lvl, text = ERROR, 'no vehicle state: the CAN bus is down'
         elif self.mapping.trigger in timed_out or not self.decoder.healthy_trigger():

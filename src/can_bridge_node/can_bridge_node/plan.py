@@ -1,9 +1,10 @@
 """The plan as the bridge streams it: arrays from a ``Plan`` message, identity and hash.
 
 The plan's SHA-256 is the planner's (``mpc_planner_node.plan_io.TrackPlan.sha256``, over the
-canonical point data).  :func:`content_sha256` recomputes it from the points with plan_io when
-that module is installed, so a message whose ``sha256`` field does not match its own points is
-caught too; :func:`expected_sha256_of_file` loads a plan file to get the hash to expect.
+canonical point data).  :func:`content_sha256` recomputes it from the points with plan_io, so a
+message whose ``sha256`` field does not match its own points is caught too; the check is
+mandatory: without plan_io the bridge does not start (:func:`require_plan_hash`) and no plan is
+accepted.  :func:`expected_sha256_of_file` loads a plan file to get the hash to expect.
 """
 
 from __future__ import annotations
@@ -78,15 +79,30 @@ def plan_from_msg(msg: Any) -> PlanData:
                     ts_s=float(msg.ts_s), stop=arr('stop', bool), **cols)
 
 
-def content_sha256(plan: PlanData) -> str | None:
-    """Recompute the plan's SHA-256 from its points with ``mpc_planner_node.plan_io``.
-
-    :returns: the hex digest, or None when plan_io is not available.
-    """
+def _points_sha256() -> Any:
     try:
         from mpc_planner_node.plan_io import points_sha256
-    except ImportError:
-        return None
+    except ImportError as e:
+        raise ConfigError(f'the plan hash cannot be checked: mpc_planner_node.plan_io does not '
+                          f'import ({e}); the bridge accepts no plan without that check') from e
+    return points_sha256
+
+
+def require_plan_hash() -> None:
+    """Check that plans can be hashed (call at configure / start).
+
+    :raises ConfigError: ``mpc_planner_node.plan_io`` cannot be imported.
+    """
+    _points_sha256()
+
+
+def content_sha256(plan: PlanData) -> str:
+    """Recompute the plan's SHA-256 from its points with ``mpc_planner_node.plan_io``.
+
+    :returns: the hex digest (lower case); never None.
+    :raises ConfigError: plan_io cannot be imported (the plan must then be rejected).
+    """
+    points_sha256 = _points_sha256()
     return str(points_sha256(plan.t_s, plan.x_m, plan.y_m, plan.psi_rad, plan.v_mps,
                              plan.ax_mps2, plan.ay_mps2, plan.curvature_1pm, plan.stop)).lower()
 
