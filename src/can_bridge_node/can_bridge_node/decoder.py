@@ -2,8 +2,10 @@
 
 :class:`BusDecoder` is fed every received frame.  Frames of messages the mapping does not list
 are counted as ignored without decoding (a production bus carries many).  A listed message is
-checked — DLC, CRC, signal ranges (:meth:`Codec.decode`), then its alive counter — and a frame
-that fails any check is counted by kind and never used.  After start-up, a timeout or a
+checked — DLC, checksum, enforced DBC ranges (:meth:`Codec.decode`), its alive counter, then the
+plausibility range of every state field it carries (SI, :attr:`FieldMap.plausible`) — and a
+frame that fails any check is counted by kind (implausible values also per field) and never
+used.  Standard and extended ids are different messages.  After start-up, a timeout or a
 counter error a message's counter is resynchronised: its first frame only seeds the counter,
 the next one in sequence is used.  Each accepted frame of the trigger
 message produces one :class:`DecodedState` stamped with that frame's time stamp, combining the
@@ -41,7 +43,9 @@ COUNT_KEYS = {
     'dlc_errors': 'frames with a data length other than the DBC length',
     'crc_errors': 'frames whose CRC does not match',
     'counter_errors': 'frames with a repeated or out-of-window alive counter',
-    'range_errors': 'frames with a signal outside its DBC range',
+    'range_errors': 'frames with a signal outside its enforced DBC range',
+    'plausibility_errors': 'frames with a state field outside its plausibility range '
+                           '(per field: implausible_<field>)',
     'decode_errors': 'frames cantools could not decode',
     'frames_lost': 'frames missing between accepted alive-counter values',
     'resync_frames': 'frames used only to (re)synchronise the alive counter',
@@ -86,6 +90,7 @@ class KeypadEvent:
 class _MsgState:
     counter: int | None = None
     signals: dict[str, float] | None = None
+    values: dict[str, float] = field(default_factory=dict)
     stamp_s: float = -math.inf
     rx_time: float = -math.inf
     timed_out: bool = False
@@ -106,22 +111,29 @@ class BusDecoder:
         self.mapping = mapping
         self.codec = mapping.codec
         self.counts: Counter[str] = Counter({k: 0 for k in COUNT_KEYS})
+        for f in mapping.fields:
+            if f in FIELDS:
+                self.counts[f'implausible_{f}'] = 0
         #: per-kind count of the last rejection reasons, for diagnostics
         self.last_error: str = ''
         self._msgs = {name: _MsgState() for name in mapping.messages}
-        self._ids: dict[int, str] = {mapping.codec.message(n).frame_id: n
-                                     for n in mapping.messages}
+        self._ids: dict[tuple[int, bool], str] = {}
+        for n in mapping.messages:
+            m = mapping.codec.message(n)
+            self._ids[(m.frame_id, bool(m.is_extended_frame))] = n
         self._keypad_id = None
+        self._keypad_ext = False
         self._keypad_counter: int | None = None
         self._keypad_codec = mapping.codec
         self._keypad_signal = ''
         if mapping.keypad is not None:
-            self._keypad_id = mapping.codec.message(mapping.keypad.message).frame_id
+            km = mapping.codec.message(mapping.keypad.message)
+            self._keypad_id, self._keypad_ext = km.frame_id, bool(km.is_extended_frame)
             self._keypad_signal = mapping.keypad.signal
         elif suite_keypad:
             suite = suite_codec()
             kid = suite.message('R2T_Keypad').frame_id
-            if not mapping.codec.has(kid):
+            if not mapping.codec.has(kid, False):
                 self._keypad_id, self._keypad_codec = kid, suite
                 self._keypad_signal = 'MiscValue'
         self._sequence = 0
@@ -134,11 +146,12 @@ class BusDecoder:
 
     # -- frames -----------------------------------------------------------------------------
     def feed(self, frame_id: int, data: bytes | bytearray, stamp_s: float,
-             is_error_frame: bool = False, rx_time: float | None = None
-             ) -> DecodedState | KeypadEvent | None:
+             is_error_frame: bool = False, rx_time: float | None = None,
+             is_extended: bool | None = None) -> DecodedState | KeypadEvent | None:
         """Check and use one received frame.
 
-        :param frame_id: CAN id.
+        :param frame_id: CAN id (29 bits at most; flags are separate arguments).
+        :param is_extended: an extended id; None: taken as extended above 0x7FF.
         :param data: payload.
         :param stamp_s: the frame's bus time stamp [s] (becomes the state's stamp).
         :param is_error_frame: a CAN error frame (counted, bus-off detected, never decoded).
@@ -157,14 +170,15 @@ class BusDecoder:
             else:
                 self.last_error = f'error frame class 0x{frame_id:03X}'
             return None
-        if frame_id == self._keypad_id:
+        ext = frame_id > 0x7FF if is_extended is None else bool(is_extended)
+        if frame_id == self._keypad_id and ext == self._keypad_ext:
             return self._keypad(frame_id, data, stamp_s)
-        name = self._ids.get(frame_id)
+        name = self._ids.get((frame_id, ext))
         if name is None:
             c['ignored'] += 1
             return None
         try:
-            _, signals, counter = self.codec.decode(frame_id, data)
+            _, signals, counter = self.codec.decode(frame_id, data, ext)
         except FrameError as e:
             c[f'{e.kind}_errors'] += 1
             self.last_error = str(e)
@@ -184,7 +198,10 @@ class BusDecoder:
                 st.synced = True
             else:
                 step = (counter - st.counter) % mod
-                if step == 0 or step > self.mapping.messages[name].protection.max_counter_jump:
+                # a step of half the counter's range or more may be a step back
+                jump = min(self.mapping.messages[name].protection.max_counter_jump,
+                           max(1, mod // 2))
+                if step == 0 or step > jump:
                     c['counter_errors'] += 1
                     self.last_error = (f'{name}: alive counter {st.counter} -> {counter} '
                                        f'({"repeated" if step == 0 else f"jump of {step}"})')
@@ -193,7 +210,19 @@ class BusDecoder:
                     return None
                 c['frames_lost'] += step - 1
         st.counter = counter
+        values = {}
+        for f in self._by_msg.get(name, ()):
+            v = f.value(signals)
+            if not f.is_plausible(v):
+                c['plausibility_errors'] += 1
+                c[f'implausible_{f.field}'] += 1
+                lo, hi = f.plausible
+                self.last_error = (f'{name}: {f.field} = {v:.6g} is outside its plausibility '
+                                   f'range [{lo:g}, {hi:g}] ({f.message}.{f.signal})')
+                return None
+            values[f.field] = v
         st.signals = signals
+        st.values = values
         st.stamp_s = stamp_s
         st.rx_time = now
         st.timed_out = False
@@ -209,7 +238,7 @@ class BusDecoder:
                 ) -> KeypadEvent | None:
         c = self.counts
         try:
-            _, signals, counter = self._keypad_codec.decode(frame_id, data)
+            _, signals, counter = self._keypad_codec.decode(frame_id, data, self._keypad_ext)
         except FrameError as e:
             c[f'{e.kind}_errors'] += 1
             self.last_error = f'keypad: {e}'
@@ -237,7 +266,7 @@ class BusDecoder:
             for f in fmaps:
                 target = extra if f.field in EXTRA_FIELDS else values
                 if fresh:
-                    target[f.field] = f.value(st.signals)
+                    target[f.field] = st.values[f.field]
                 elif f.field in FIELDS:
                     self.counts['stale_fields'] += 1
         has_pose = self.mapping.has_pose and all(math.isfinite(values[k]) for k in POSE)

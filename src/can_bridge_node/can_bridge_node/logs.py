@@ -5,6 +5,12 @@ candump's screen format with absolute time stamps (``candump -ta``:
 ``(1700000000.123456)  can0  123   [8]  11 22 33 44 55 66 77 88``), and every format
 python-can's ``LogReader`` reads by file extension (``.asc``, ``.blf``, ``.csv``, ``.trc``,
 ``.mf4``).  Error frames (candump flags the CAN id with 0x20000000) are kept as error frames.
+
+Input is checked before it costs memory: text lines longer than :data:`MAX_LINE` characters,
+NUL bytes, odd-length or non-hex data, and CAN ids that do not fit (a standard id above 0x7FF,
+an id above 0x1FFFFFFF, which carries flag bits) are errors naming ``file:line``.  A 3-digit id
+is a standard id, a longer one an extended id; the two are never mixed up.  A BLF file that
+holds fewer frames than its header counts (cut short) is an error (:class:`TruncatedLogError`).
 """
 
 from __future__ import annotations
@@ -25,64 +31,201 @@ from can_bridge_node.errors import ConfigError
 from can_bridge_node.mapping import FIELDS, VehicleMapping
 
 CAN_ERR_FLAG = 0x20000000
+CAN_EFF_MASK = 0x1FFFFFFF
+#: longest text line of a log accepted [characters]
+MAX_LINE = 4096
+#: python-can's readers, by file extension
+PYTHON_CAN_FORMATS = ('.asc', '.blf', '.csv', '.trc', '.mf4')
+
+
+class TruncatedLogError(ConfigError):
+    """A log file holds fewer frames than its header says (cut short)."""
+
+    def __init__(self, message: str, frames_read: int, frames_expected: int) -> None:
+        super().__init__(message)
+        self.frames_read = frames_read
+        self.frames_expected = frames_expected
+
+
+class _LineError(ValueError):
+    pass
 _L = re.compile(r'^\((?P<ts>\d+(?:\.\d+)?)\)\s+(?P<ch>\S+)\s+(?P<id>[0-9A-Fa-f]+)'
                 r'(?P<sep>##?)(?P<rest>\S*)(?:\s+\S+)?\s*$')
 _SCREEN = re.compile(r'^\s*\((?P<ts>\d+(?:\.\d+)?)\)\s+(?P<ch>\S+)\s+(?P<id>[0-9A-Fa-f]+)\s+'
                      r'\[(?P<dlc>\d+)\]\s*(?P<data>(?:[0-9A-Fa-f]{2}\s*)*)$')
 
 
+def _can_id(text: str, err_allowed: bool) -> tuple[int, bool, bool]:
+    """Return ``(id, is_extended, is_error_frame)`` of a candump id field."""
+    cid = int(text, 16)
+    if len(text) <= 3:
+        if cid > 0x7FF:
+            raise _LineError(f'standard CAN id 0x{cid:X} is above 0x7FF (a 3-digit id is a '
+                             f'standard id; write an extended id with 8 digits)')
+        return cid, False, False
+    if err_allowed and cid & CAN_ERR_FLAG and not cid & ~(CAN_ERR_FLAG | CAN_EFF_MASK):
+        return cid & CAN_EFF_MASK, False, True
+    if cid > CAN_EFF_MASK:
+        raise _LineError(f'CAN id 0x{cid:X} is above 0x1FFFFFFF: it carries flag bits '
+                         f'(candump writes RTR as "R" in the data and error frames with '
+                         f'0x20000000), not a 29-bit id')
+    return cid, True, False
+
+
+def _hex(text: str) -> bytes:
+    if len(text) % 2:
+        raise _LineError(f'data {text[:40]!r} has an odd number of hex digits')
+    try:
+        return bytes.fromhex(text)
+    except ValueError:
+        raise _LineError(f'data {text[:40]!r} is not hex') from None
+
+
 def _from_l(m: re.Match) -> can.Message:
-    cid = int(m['id'], 16)
     rest = m['rest']
     fd = m['sep'] == '##'
     if fd:
+        if not rest or rest[0] not in '0123456789abcdefABCDEF':
+            raise _LineError('CAN FD frame without its flags digit after "##"')
         rest = rest[1:]  # the FD flags nibble
     remote = rest.startswith('R')
-    data = b'' if remote else bytes.fromhex(rest)
-    ext = len(m['id']) > 3
-    err = bool(cid & CAN_ERR_FLAG)
-    return can.Message(timestamp=float(m['ts']), arbitration_id=cid & 0x1FFFFFFF,
-                       is_extended_id=ext and not err, is_error_frame=err,
-                       is_remote_frame=remote, is_fd=fd, data=data, channel=m['ch'],
-                       dlc=len(data) if not remote else 0, check=False)
+    cid, ext, err = _can_id(m['id'], True)
+    if remote and not re.fullmatch(r'R\d?', rest):
+        raise _LineError(f'remote frame data {rest[:20]!r}: expected R or R<dlc>')
+    data = b'' if remote else _hex(rest)
+    if len(data) > (64 if fd else 8):
+        raise _LineError(f'{len(data)} data bytes, at most {64 if fd else 8} for '
+                         f'{"CAN FD" if fd else "classic CAN"}')
+    return can.Message(timestamp=float(m['ts']), arbitration_id=cid, is_extended_id=ext,
+                       is_error_frame=err, is_remote_frame=remote, is_fd=fd, data=data,
+                       channel=m['ch'], dlc=len(data) if not remote else 0, check=False)
 
 
 def _from_screen(m: re.Match) -> can.Message:
-    cid = int(m['id'], 16)
-    data = bytes.fromhex(m['data'].replace(' ', ''))
-    err = bool(cid & CAN_ERR_FLAG)
-    return can.Message(timestamp=float(m['ts']), arbitration_id=cid & 0x1FFFFFFF,
-                       is_extended_id=len(m['id']) > 3 and not err, is_error_frame=err,
-                       data=data, channel=m['ch'], dlc=len(data), check=False)
+    cid, ext, err = _can_id(m['id'], True)
+    data = _hex(m['data'].replace(' ', ''))
+    if int(m['dlc']) != len(data) or len(data) > 8:
+        raise _LineError(f'[{m["dlc"]}] but {len(data)} data bytes (at most 8)')
+    return can.Message(timestamp=float(m['ts']), arbitration_id=cid, is_extended_id=ext,
+                       is_error_frame=err, data=data, channel=m['ch'], dlc=len(data),
+                       check=False)
+
+
+class _BoundedText:
+    """A text file for python-can's readers that refuses over-long lines and NUL bytes."""
+
+    def __init__(self, path: Path) -> None:
+        self.name = str(path)
+        self._path = path
+        self._f = open(path, encoding='utf-8', errors='replace')  # noqa: SIM115
+        self.line = 0
+
+    def readline(self) -> str:
+        line = self._f.readline(MAX_LINE + 1)
+        if not line:
+            return line
+        self.line += 1
+        if len(line) > MAX_LINE:
+            raise ConfigError(f'{self._path}:{self.line}: line longer than {MAX_LINE} '
+                              f'characters; not a CAN log')
+        if '\0' in line:
+            raise ConfigError(f'{self._path}:{self.line}: NUL bytes; not a text CAN log')
+        return line
+
+    def __iter__(self) -> _BoundedText:
+        return self
+
+    def __next__(self) -> str:
+        line = self.readline()
+        if not line:
+            raise StopIteration
+        return line
+
+    @property
+    def closed(self) -> bool:
+        return self._f.closed
+
+    def close(self) -> None:
+        self._f.close()
+
+    def __enter__(self) -> _BoundedText:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _python_can(p: Path) -> Iterator[can.Message]:
+    suffix = p.suffix.lower()
+    n = 0
+    expected = None
+    try:
+        if suffix == '.blf':
+            reader = can.BLFReader(str(p))
+            expected = int(reader.object_count)
+        elif suffix == '.mf4':
+            reader = can.MF4Reader(str(p))
+        else:
+            cls = {'.asc': can.ASCReader, '.csv': can.CSVReader, '.trc': can.TRCReader}[suffix]
+            reader = cls(_BoundedText(p))
+        with reader:
+            for msg in reader:
+                n += 1
+                if msg.arbitration_id > CAN_EFF_MASK or (
+                        not msg.is_extended_id and msg.arbitration_id > 0x7FF
+                        and not msg.is_error_frame):
+                    kind = 'an extended' if msg.is_extended_id else 'a standard'
+                    raise ConfigError(f'{p}: frame {n}: CAN id 0x{msg.arbitration_id:X} does '
+                                      f'not fit {kind} id')
+                yield msg
+    except ConfigError:
+        raise
+    except Exception as e:  # python-can readers raise many types on bad files
+        raise ConfigError(f'{p}: cannot read as a {p.suffix} CAN log (after {n} frames): '
+                          f'{type(e).__name__}: {str(e)[:200]}') from e
+    if expected is not None and n < expected:
+        raise TruncatedLogError(f'{p}: the BLF header counts {expected} objects, but only {n} '
+                                f'frames could be read (the file is cut short?)', n, expected)
 
 
 def read_log(path: str | os.PathLike) -> Iterator[can.Message]:
     """Yield the frames of a CAN log file in file order (formats: module docstring).
 
-    :raises ConfigError: missing file, or a line in no known format (with its number).
+    :raises ConfigError: missing file, a line in no known format or with bad data (naming
+        ``file:line``), an over-long line, a frame id that does not fit.
+    :raises TruncatedLogError: a BLF with fewer frames than its header counts (raised after
+        the frames that could be read were yielded).
     """
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f'no such CAN log file: {p}')
-    if p.suffix.lower() in ('.asc', '.blf', '.csv', '.trc', '.mf4'):
-        try:
-            yield from can.LogReader(str(p))
-        except Exception as e:  # python-can readers raise many types on bad files
-            raise ConfigError(f'{p}: cannot read as a {p.suffix} CAN log: {e}') from e
+    if p.suffix.lower() in PYTHON_CAN_FORMATS:
+        yield from _python_can(p)
         return
     with open(p, encoding='utf-8', errors='replace') as f:
-        for n, line in enumerate(f, 1):
+        n = 0
+        while True:
+            line = f.readline(MAX_LINE + 1)
+            if not line:
+                break
+            n += 1
+            if len(line) > MAX_LINE:
+                raise ConfigError(f'{p}:{n}: line longer than {MAX_LINE} characters; not a '
+                                  f'candump line')
             s = line.strip()
             if not s or s.startswith('#'):
                 continue
-            m = _L.match(s)
-            if m:
-                yield _from_l(m)
-                continue
-            m = _SCREEN.match(line.rstrip('\n'))
-            if m:
-                yield _from_screen(m)
-                continue
+            try:
+                m = _L.match(s)
+                if m:
+                    yield _from_l(m)
+                    continue
+                m = _SCREEN.match(line.rstrip('\n'))
+                if m:
+                    yield _from_screen(m)
+                    continue
+            except _LineError as e:
+                raise ConfigError(f'{p}:{n}: {e}: {s[:80]!r}') from None
             raise ConfigError(f'{p}:{n}: not a candump line (expected "(TIME) IFACE ID#DATA" '
                               f'as written by candump -L, or candump -ta output): {s[:80]!r}')
 
@@ -139,7 +282,7 @@ def decode_frames(frames: Iterable[can.Message], mapping: VehicleMapping) -> Dec
             dec.reset_timeouts(m.timestamp)
             first = False
         out = dec.feed(m.arbitration_id, m.data, m.timestamp, is_error_frame=m.is_error_frame,
-                       rx_time=m.timestamp)
+                       rx_time=m.timestamp, is_extended=bool(m.is_extended_id))
         dec.check_timeouts(m.timestamp)
         if isinstance(out, DecodedState):
             states.append(out)
@@ -152,7 +295,24 @@ CSV_COLUMNS = ['stamp_s', 'sequence', *FIELDS, 'has_pose']
 
 
 def write_states_csv(states: Iterable[DecodedState], path: str | os.PathLike) -> int:
-    """Write vehicle states as CSV (``CSV_COLUMNS``; NaN as empty); return the row count."""
+    """Write vehicle states as CSV (``CSV_COLUMNS``; NaN as empty); return the row count.
+
+    Written to a temporary file beside ``path`` and renamed, so a failure never leaves half a
+    file (nor touches an existing one).
+    """
+    n = 0
+    dst = Path(path)
+    tmp = dst.with_name(f'.{dst.name}.{os.getpid()}.tmp')
+    try:
+        n = _write_csv(states, tmp)
+        os.replace(tmp, dst)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return n
+
+
+def _write_csv(states: Iterable[DecodedState], path: Path) -> int:
     n = 0
     with open(path, 'w', newline='') as f:
         w = csv.writer(f)

@@ -16,7 +16,23 @@ unit, scale, offset and sign (a constant or a separate sign-bit signal)::
 
 ``value = sign * (to_si(unit) * raw_physical * scale + offset)``; ``unit`` defaults to the DBC
 signal's unit, and the conversion to the field's SI unit is looked up in :data:`UNITS`.  A field
-may name a qualifier signal (``invalid_signal``, ``invalid_when``) that makes it NaN.
+may name a qualifier signal (``invalid_signal``, ``invalid_when``) that makes it NaN, and a list
+of signals (``signal: [WHEEL_SPEED_FL, WHEEL_SPEED_FR, ...]``) whose mean it is.  A required
+field the car does not send is given as ``null`` (always NaN, said so by ``can decode``).
+
+**Plausibility** belongs to the state fields, in SI: every field has a range
+(:data:`PLAUSIBLE`, e.g. ``|ax| <= 15 m/s^2``, speed 0..70 m/s), overridden per field with
+``plausible: [lo, hi]`` (or in a top-level ``plausibility: {field: [lo, hi]}``).  A frame whose
+value is outside is counted per field and never becomes a state.  **DBC ranges** are enforced
+on the suite's own DBC; on a production DBC only where the mapping asks, with
+``enforce_dbc_range: true`` on a field (its signal), a message (all its signals) or the whole
+mapping.  Placeholder ranges never reject (:func:`can_bridge_node.codec.real_range`).
+
+Protection algorithms (``protection.algorithm``): ``crc8_h2f`` (``autosar_crc8``),
+``crc8_j1850``, ``toyota``, ``honda``, ``vw_mqb``, ``hkg_nibble``, ``hkg_can_fd``, ``none``.
+
+The file is read with a bounded YAML loader: at most :data:`MAX_MAPPING_BYTES` and
+:data:`MAX_YAML_NODES` nodes after expanding aliases (an alias bomb is refused, not built).
 """
 
 from __future__ import annotations
@@ -30,7 +46,15 @@ from typing import Any
 
 import yaml
 
-from can_bridge_node.codec import Codec, Protection, data_path, load_database, resolve_dbc
+from can_bridge_node.codec import (
+    Codec,
+    Protection,
+    _short,
+    data_path,
+    is_suite_dbc,
+    load_database,
+    resolve_dbc,
+)
 from can_bridge_node.errors import ConfigError
 
 G0 = 9.80665
@@ -59,6 +83,18 @@ FIELDS: dict[str, str] = {
 #: fields that must be mapped for a usable state
 REQUIRED = ('ax_mps2', 'ay_mps2', 'yaw_rate_radps', 'speed_mps')
 POSE = ('x_m', 'y_m', 'heading_rad')
+#: default plausibility range of each VehicleState field, SI (override per field: ``plausible``)
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    'ax_mps2': (-15.0, 15.0), 'ay_mps2': (-15.0, 15.0), 'az_mps2': (-30.0, 30.0),
+    'roll_rate_radps': (-3.0, 3.0), 'pitch_rate_radps': (-3.0, 3.0),
+    'yaw_rate_radps': (-3.0, 3.0), 'speed_mps': (0.0, 70.0),
+    'steering_angle_rad': (-1.2, 1.2),          # road-wheel angle (about 70 deg)
+    'x_m': (-math.inf, math.inf), 'y_m': (-math.inf, math.inf),
+    'heading_rad': (-math.inf, math.inf),
+}
+#: largest mapping file read [bytes]; most YAML nodes after expanding aliases
+MAX_MAPPING_BYTES = 1024 * 1024
+MAX_YAML_NODES = 100_000
 #: fields that are not VehicleState fields but are read from the bus when mapped
 EXTRA_FIELDS: dict[str, str] = {'follow_index': 'count', 'engaged': 'count',
                                 'stop_active': 'count', 'follower_fault': 'count'}
@@ -78,6 +114,8 @@ class FieldMap:
     :param negative_when: value of ``sign_signal`` meaning negative.
     :param invalid_signal: qualifier signal whose value ``invalid_when`` makes the field NaN.
     :param invalid_when: value of ``invalid_signal`` meaning invalid.
+    :param signals: more signals whose mean with ``signal`` is the value (wheel speeds).
+    :param plausible: the SI range a value must be in (else the frame is rejected).
     """
 
     field: str
@@ -90,6 +128,8 @@ class FieldMap:
     negative_when: float = 1.0
     invalid_signal: str | None = None
     invalid_when: float = 1.0
+    signals: tuple[str, ...] = ()
+    plausible: tuple[float, float] = (-math.inf, math.inf)
 
     def value(self, signals: Mapping[str, float]) -> float:
         """Return the SI value of this field from a decoded message's signals.
@@ -98,10 +138,18 @@ class FieldMap:
         """
         if self.invalid_signal is not None and signals[self.invalid_signal] == self.invalid_when:
             return math.nan
-        v = self.sign * (signals[self.signal] * self.factor + self.offset)
+        raw = signals[self.signal]
+        if self.signals:
+            raw = (raw + sum(signals[k] for k in self.signals)) / (1 + len(self.signals))
+        v = self.sign * (raw * self.factor + self.offset)
         if self.sign_signal is not None and signals[self.sign_signal] == self.negative_when:
             v = -v
         return v
+
+    def is_plausible(self, value: float) -> bool:
+        """True if ``value`` is inside :attr:`plausible` (NaN, an invalid value, is)."""
+        lo, hi = self.plausible
+        return not (value < lo or value > hi)
 
 
 @dataclass(frozen=True)
@@ -137,6 +185,8 @@ class VehicleMapping:
     keypad: FieldMap | None = None
     source: str = ''
     extra: dict[str, Any] = field(default_factory=dict)
+    #: required fields the mapping says the car does not send (``field: null``)
+    unavailable: tuple[str, ...] = ()
 
     @property
     def has_pose(self) -> bool:
@@ -147,7 +197,7 @@ class VehicleMapping:
 def _num(d: Mapping[str, Any], key: str, default: float, where: str) -> float:
     v = d.get(key, default)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ConfigError(f'{where}.{key}: expected a finite number, got {v!r}')
+        raise ConfigError(f'{where}.{key}: expected a finite number, got {_short(v)}')
     return float(v)
 
 
@@ -166,11 +216,61 @@ def load_mapping(path: str | os.PathLike, dbc: str | os.PathLike | None = None
         except ConfigError:
             raise ConfigError(f'mapping {str(path)!r}: no such file (nor a bundled '
                               f'mapping of that name)') from None
-    try:
-        doc = yaml.safe_load(p.read_text())
-    except (OSError, yaml.YAMLError) as e:
-        raise ConfigError(f'mapping {p}: cannot read YAML: {e}') from e
+    doc = read_yaml(p, f'mapping {p}')
     return mapping_from_dict(doc, where=str(p), base_dir=p.parent, dbc=dbc)
+
+
+def read_yaml(path: str | os.PathLike, what: str, max_bytes: int = MAX_MAPPING_BYTES,
+              max_nodes: int = MAX_YAML_NODES) -> Any:
+    """Read one YAML document safely and boundedly.
+
+    The file's size is checked before reading, and the composed node graph is counted with
+    aliases expanded before anything is constructed, so an alias bomb (``a: &a [x, x]``,
+    ``b: &b [*a, *a]``, ...) costs a bounded amount of time and memory.
+
+    :raises ConfigError: unreadable, too large, not UTF-8, not YAML, or too many nodes.
+    """
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        if size > max_bytes:
+            raise ConfigError(f'{what}: {size} bytes is too large (at most {max_bytes})')
+        text = p.read_bytes().decode('utf-8')
+    except UnicodeDecodeError as e:
+        raise ConfigError(f'{what}: not UTF-8 text ({e.reason} at byte {e.start})') from e
+    except OSError as e:
+        raise ConfigError(f'{what}: cannot read: {e.strerror or e}') from e
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _count_nodes(node, max_nodes, what)
+        return loader.construct_document(node)
+    except yaml.YAMLError as e:
+        raise ConfigError(f'{what}: cannot read YAML: {str(e)[:300]}') from e
+    except RecursionError as e:
+        raise ConfigError(f'{what}: YAML nested too deeply') from e
+    finally:
+        loader.dispose()
+
+
+def _count_nodes(root: yaml.Node, limit: int, what: str) -> None:
+    """Count the nodes of a composed document with aliases expanded; refuse more than limit."""
+    n = 0
+    stack: list[tuple[yaml.Node, int]] = [(root, 0)]
+    while stack:
+        node, depth = stack.pop()
+        n += 1
+        if n > limit or depth > 100:
+            raise ConfigError(f'{what}: the YAML expands to more than {limit} nodes or 100 '
+                              f'levels (aliases of aliases?); refusing to build it')
+        if isinstance(node, yaml.SequenceNode):
+            stack.extend((c, depth + 1) for c in node.value)
+        elif isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                stack.append((k, depth + 1))
+                stack.append((v, depth + 1))
 
 
 def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathLike | None = None,
@@ -182,19 +282,36 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
     if not isinstance(doc, dict):
         raise ConfigError(f'{where}: expected a mapping with dbc, trigger, messages, fields; '
                           f'got {type(doc).__name__}')
-    known = {'dbc', 'trigger', 'messages', 'fields', 'keypad', 'description', 'notes'}
-    unknown = sorted(set(doc) - known)
+    known = {'dbc', 'trigger', 'messages', 'fields', 'keypad', 'description', 'notes',
+             'plausibility', 'enforce_dbc_range'}
+    unknown = sorted(str(k) for k in set(doc) - known)
     if unknown:
         raise ConfigError(f'{where}: unknown key(s) {unknown}; expected some of {sorted(known)}')
     for key in ('trigger', 'messages', 'fields'):
         if key not in doc:
             raise ConfigError(f'{where}: missing key {key!r}')
+    for key in ('dbc', 'trigger', 'description', 'notes'):
+        v = doc.get(key)
+        if v is not None and not isinstance(v, str):
+            raise ConfigError(f'{where}.{key}: expected a string, got {_short(v)}')
     dbc_spec = dbc if dbc is not None else doc.get('dbc')
     if not dbc_spec:
         raise ConfigError(f'{where}: no dbc given (key "dbc" or the --dbc option)')
     dbc_path = resolve_dbc(dbc_spec, base_dir)
     db = load_database(dbc_path)
     names = {m.name: m for m in db.messages}
+    enforce_all = _bool(doc, 'enforce_dbc_range', False, where)
+    plaus_doc = doc.get('plausibility') or {}
+    if not isinstance(plaus_doc, dict):
+        raise ConfigError(f'{where}.plausibility: expected a mapping field -> [lo, hi], got '
+                          f'{_short(plaus_doc)}')
+    plausibility = dict(PLAUSIBLE)
+    for fname, rng in plaus_doc.items():
+        if fname not in PLAUSIBLE:
+            raise ConfigError(f'{where}.plausibility.{fname}: not a vehicle state field; '
+                              f'expected one of {sorted(PLAUSIBLE)}')
+        plausibility[fname] = _range(rng, f'{where}.plausibility.{fname}')
+    enforce: dict[str, set[str]] = {}
 
     msgs_doc = doc['messages']
     if not isinstance(msgs_doc, dict) or not msgs_doc:
@@ -203,13 +320,19 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
     prots: dict[str, Protection] = {}
     for name, mdoc in msgs_doc.items():
         w = f'{where}.messages.{name}'
-        if name not in names:
-            raise ConfigError(f'{w}: the DBC {dbc_path.name} has no message {name!r}')
+        if not isinstance(name, str) or name not in names:
+            raise ConfigError(f'{w}: the DBC {dbc_path.name} has no message {_short(name)}')
+        if mdoc is not None and not isinstance(mdoc, dict):
+            raise ConfigError(f'{w}: expected a mapping {{period_s, timeout_s, protection}}, '
+                              f'got {_short(mdoc)}')
         mdoc = dict(mdoc or {})
-        bad = sorted(set(mdoc) - {'period_s', 'timeout_s', 'protection'})
+        bad = sorted(str(k) for k in set(mdoc) - {'period_s', 'timeout_s', 'protection',
+                                                   'enforce_dbc_range'})
         if bad:
             raise ConfigError(f'{w}: unknown key(s) {bad}; expected period_s, timeout_s, '
-                              f'protection')
+                              f'protection, enforce_dbc_range')
+        if enforce_all or _bool(mdoc, 'enforce_dbc_range', False, w):
+            enforce.setdefault(name, set()).add('*')
         cycle = names[name].cycle_time
         period = _num(mdoc, 'period_s', (cycle / 1000.0) if cycle else 0.02, w)
         prot = Protection.from_dict(mdoc.get('protection'), f'{w}.protection')
@@ -219,63 +342,106 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
             raise ConfigError(f'{w}.{e}') from e
         prots[name] = prot
     trigger = doc['trigger']
-    if trigger not in timings:
-        raise ConfigError(f'{where}.trigger: {trigger!r} must be one of the listed messages '
-                          f'{sorted(timings)}')
-    codec = Codec(db, prots)
+    if not isinstance(trigger, str) or trigger not in timings:
+        raise ConfigError(f'{where}.trigger: {_short(trigger)} must be one of the listed messages '
+                          f'{sorted(timings)} (a message name)')
 
     fields_doc = doc['fields']
     if not isinstance(fields_doc, dict):
-        raise ConfigError(f'{where}.fields: expected a mapping field -> signal')
+        raise ConfigError(f'{where}.fields: expected a mapping field -> signal, got '
+                          f'{_short(fields_doc)}')
     fmaps: dict[str, FieldMap] = {}
+    unavailable: list[str] = []
     allowed = {**FIELDS, **EXTRA_FIELDS}
     for fname, fdoc in fields_doc.items():
         w = f'{where}.fields.{fname}'
-        if fname not in allowed:
+        if not isinstance(fname, str) or fname not in allowed:
             raise ConfigError(f'{w}: not a vehicle state field; expected one of '
                               f'{sorted(allowed)}')
-        fmaps[fname] = _field(fname, fdoc, w, names, timings, allowed[fname])
-    missing = [f for f in REQUIRED if f not in fmaps]
+        if fdoc is None and fname in REQUIRED:
+            unavailable.append(fname)
+            continue
+        fmaps[fname] = _field(fname, fdoc, w, names, timings, allowed[fname],
+                              plausibility.get(fname, (-math.inf, math.inf)))
+        if enforce_all or _bool(fdoc, 'enforce_dbc_range', False, w):
+            f = fmaps[fname]
+            enforce.setdefault(f.message, set()).update((f.signal, *f.signals))
+    codec = Codec(db, prots, enforce_ranges=True if is_suite_dbc(dbc_path) else enforce)
+    missing = [f for f in REQUIRED if f not in fmaps and f not in unavailable]
     if missing:
-        raise ConfigError(f'{where}.fields: required field(s) {missing} not mapped')
+        raise ConfigError(f'{where}.fields: required field(s) {missing} not mapped (give '
+                          f'"FIELD: null" for one the car does not send)')
     pose = [f for f in POSE if f in fmaps]
     if pose and len(pose) != len(POSE):
         raise ConfigError(f'{where}.fields: map all of {list(POSE)} or none (got {pose})')
     keypad = None
     if doc.get('keypad'):
-        kd = dict(doc['keypad'])
+        kd = doc['keypad']
+        if not isinstance(kd, dict):
+            raise ConfigError(f'{where}.keypad: expected {{message, signal, protection}}, got '
+                              f'{_short(kd)}')
         msg = kd.get('message')
-        if msg not in names:
-            raise ConfigError(f'{where}.keypad.message: the DBC has no message {msg!r}')
+        if not isinstance(msg, str) or msg not in names:
+            raise ConfigError(f'{where}.keypad.message: the DBC has no message {_short(msg)}')
         prot = Protection.from_dict(kd.get('protection'), f'{where}.keypad.protection')
         prots[msg] = prot
-        codec = Codec(db, prots)
+        codec = Codec(db, prots, enforce_ranges=True if is_suite_dbc(dbc_path) else enforce)
         keypad = _field('misc', {'message': msg, 'signal': kd.get('signal')}, f'{where}.keypad',
                         names, None, 'count')
     return VehicleMapping(dbc_path=dbc_path, codec=codec, trigger=trigger, messages=timings,
-                          fields=fmaps, keypad=keypad, source=where)
+                          fields=fmaps, keypad=keypad, source=where,
+                          unavailable=tuple(unavailable))
+
+
+def _bool(d: Any, key: str, default: bool, where: str) -> bool:
+    v = d.get(key, default) if isinstance(d, dict) else default
+    if not isinstance(v, bool):
+        raise ConfigError(f'{where}.{key}: expected true or false, got {_short(v)}')
+    return v
+
+
+def _range(v: Any, where: str) -> tuple[float, float]:
+    if (not isinstance(v, (list, tuple)) or len(v) != 2
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) or math.isnan(x)
+                   for x in v) or not v[0] < v[1]):
+        raise ConfigError(f'{where}: expected [lo, hi] with lo < hi (SI), got {_short(v)}')
+    return float(v[0]), float(v[1])
 
 
 def _field(fname: str, fdoc: Any, w: str, names: dict[str, Any],
-           timings: dict[str, MessageTiming] | None, quantity: str) -> FieldMap:
+           timings: dict[str, MessageTiming] | None, quantity: str,
+           plausible: tuple[float, float] = (-math.inf, math.inf)) -> FieldMap:
     if not isinstance(fdoc, dict):
-        raise ConfigError(f'{w}: expected {{message: ..., signal: ...}}, got {fdoc!r}')
-    bad = sorted(set(fdoc) - {'message', 'signal', 'unit', 'scale', 'offset', 'sign',
-                              'sign_signal', 'negative_when', 'invalid_signal', 'invalid_when'})
+        raise ConfigError(f'{w}: expected {{message: ..., signal: ...}}, got {_short(fdoc)}')
+    bad = sorted(str(k) for k in set(fdoc) - {
+        'message', 'signal', 'unit', 'scale', 'offset', 'sign', 'sign_signal', 'negative_when',
+        'invalid_signal', 'invalid_when', 'plausible', 'enforce_dbc_range'})
     if bad:
         raise ConfigError(f'{w}: unknown key(s) {bad}')
     msg, sig = fdoc.get('message'), fdoc.get('signal')
-    if msg not in names:
-        raise ConfigError(f'{w}.message: the DBC has no message {msg!r}')
+    if not isinstance(msg, str) or msg not in names:
+        raise ConfigError(f'{w}.message: the DBC has no message {_short(msg)}')
     if timings is not None and msg not in timings:
         raise ConfigError(f'{w}.message: {msg!r} is not listed under messages')
     sigs = {s.name: s for s in names[msg].signals}
-    if sig not in sigs:
-        raise ConfigError(f'{w}.signal: message {msg} has no signal {sig!r} '
-                          f'(signals: {sorted(sigs)})')
+    more: tuple[str, ...] = ()
+    if isinstance(sig, list) and sig and len(sig) <= 16:
+        sig, more = sig[0], tuple(sig[1:])
+    for k in (sig, *more):
+        if not isinstance(k, str) or k not in sigs:
+            raise ConfigError(f'{w}.signal: message {msg} has no signal {_short(k)} '
+                              f'(signals: {sorted(sigs)})')
+    units = {sigs[k].unit or '' for k in (sig, *more)}
+    if len(units) > 1:
+        raise ConfigError(f'{w}.signal: the signals averaged have different units '
+                          f'{sorted(units)}')
+    if 'plausible' in fdoc:
+        plausible = _range(fdoc['plausible'], f'{w}.plausible')
     factor = 1.0
     if quantity != 'count':
         unit = fdoc.get('unit', sigs[sig].unit or '')
+        if not isinstance(unit, str):
+            raise ConfigError(f'{w}.unit: expected a unit string, got {_short(unit)}')
         if unit not in UNITS:
             raise ConfigError(f'{w}.unit: unknown unit {unit!r} of {msg}.{sig}; give "unit:" '
                               f'as one of {sorted(u for u in UNITS if "_" not in u)}')
@@ -284,18 +450,20 @@ def _field(fname: str, fdoc: Any, w: str, names: dict[str, Any],
             raise ConfigError(f'{w}.unit: {unit!r} is a unit of {q}, but {fname} is a '
                               f'{quantity}')
     sign = fdoc.get('sign', 1)
-    if sign not in (1, -1):
-        raise ConfigError(f'{w}.sign: expected 1 or -1, got {sign!r}')
+    if isinstance(sign, bool) or sign not in (1, -1):
+        raise ConfigError(f'{w}.sign: expected 1 or -1, got {_short(sign)}')
     sign_signal = fdoc.get('sign_signal')
-    if sign_signal is not None and sign_signal not in sigs:
-        raise ConfigError(f'{w}.sign_signal: message {msg} has no signal {sign_signal!r}')
+    if sign_signal is not None and (not isinstance(sign_signal, str) or sign_signal not in sigs):
+        raise ConfigError(f'{w}.sign_signal: message {msg} has no signal {_short(sign_signal)}')
     invalid_signal = fdoc.get('invalid_signal')
-    if invalid_signal is not None and invalid_signal not in sigs:
+    if invalid_signal is not None and (not isinstance(invalid_signal, str)
+                                       or invalid_signal not in sigs):
         raise ConfigError(f'{w}.invalid_signal: message {msg} has no signal '
-                          f'{invalid_signal!r}')
+                          f'{_short(invalid_signal)}')
     return FieldMap(field=fname, message=msg, signal=sig,
                     factor=factor * _num(fdoc, 'scale', 1.0, w),
                     offset=_num(fdoc, 'offset', 0.0, w), sign=float(sign),
                     sign_signal=sign_signal, negative_when=_num(fdoc, 'negative_when', 1, w),
                     invalid_signal=invalid_signal,
-                    invalid_when=_num(fdoc, 'invalid_when', 1, w))
+                    invalid_when=_num(fdoc, 'invalid_when', 1, w), signals=more,
+                    plausible=plausible)
