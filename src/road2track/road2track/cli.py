@@ -36,7 +36,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    return int(args._run(args) or 0)
+    from road2track_ros.domains import VehicleGraphError
+
+    try:
+        return int(args._run(args) or 0)
+    except VehicleGraphError as e:   # the vehicle graph's transport cannot be applied
+        print(f'road2track {args.command}: {e}', file=sys.stderr)
+        return 2
 
 
 if __name__ == '__main__':

@@ -1,23 +1,58 @@
 """The two DDS domains of the suite: the vehicle graph and the experimenter's view of it.
 
-The vehicle graph (planner, CAN bridge, simulated vehicle, MISC logger, MSDV monitor, recorder)
-discovers only processes on the vehicle PC: every node's ``main`` (via
-:func:`road2track_ros.node_main.run_node`) forces ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and
-clears ``ROS_STATIC_PEERS``, whatever the user's shell says. Nothing on the Wi-Fi can therefore
-reach a vehicle-graph topic, in particular ``plan``, ``abort`` or the bridge's inputs.
+The vehicle graph (planner, CAN bridge, simulated vehicle, MISC logger, MSDV monitor, recorder,
+player, the experimenter relay's vehicle side) accepts traffic only from the vehicle PC itself.
+Every vehicle-graph process calls :func:`apply_vehicle_discovery` before ``rclpy.init`` (every
+node's ``main`` through :func:`road2track_ros.node_main.run_node`, so it holds under ``ros2 run``
+and ``ros2 launch`` as well). It makes Fast DDS load the suite's own profile,
+``road2track_ros/data/fastdds_vehicle.xml`` (:func:`vehicle_profile_path`): no built-in
+transports, shared memory plus UDPv4 on the loopback interface only, so every UDP socket of the
+participant is bound to 127.0.0.1 and no multicast is used. A datagram from another host never
+reaches it, whatever discovery setting the sender uses (multicast, static peers naming the
+vehicle PC, a discovery server).
 
-The experimenter domain (default id :data:`EXPERIMENTER_DOMAIN_ID`, discovery on the subnet)
-carries only what the experimenter relay republishes one way: MSDV state, MISC ratings and
-prompts, NDRT counts, session, bus and diagnostics status. ``road2track watch`` on the laptop
-joins that domain. This module does not import rclpy.
+For that profile to apply unchanged the environment is fixed too:
+
+- ``ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT``: with ``LOCALHOST`` rmw_fastrtps (Jazzy) adds
+  a UDPv4 transport of its own, bound to 0.0.0.0, beside the profile's;
+- ``ROS_STATIC_PEERS``, ``ROS_LOCALHOST_ONLY`` (forces ``LOCALHOST``), ``ROS_DISCOVERY_SERVER``,
+  ``ROS_SUPER_CLIENT``, ``FASTDDS_ENVIRONMENT_FILE`` and ``RMW_FASTRTPS_USE_QOS_FROM_XML`` are
+  removed; ``SKIP_DEFAULT_XML=1`` keeps Fast DDS from also loading a
+  ``DEFAULT_FASTRTPS_PROFILES.xml`` from the working directory;
+- a profiles file the user set (``FASTRTPS_DEFAULT_PROFILES_FILE`` /
+  ``FASTDDS_DEFAULT_PROFILES_FILE``) is **replaced, loudly**: one warning line on stderr names
+  the ignored value. The boundary is never weakened silently, and a node does not refuse to start
+  because of a shell-wide setting meant for other programs;
+- ``RMW_IMPLEMENTATION`` must be a Fast DDS rmw (unset, ``rmw_fastrtps_cpp`` or
+  ``rmw_fastrtps_dynamic_cpp``); anything else raises :class:`VehicleGraphError` (the profile
+  would not apply), and the node exits with a one-line error.
+
+The experimenter domain (default id :data:`EXPERIMENTER_DOMAIN_ID`, subnet discovery) carries only
+what the experimenter relay republishes one way: MSDV state, MISC ratings and prompts, NDRT
+counts, session, bus and diagnostics status. ``road2track watch`` on the laptop joins that domain.
+This module does not import rclpy.
 """
 
-from collections.abc import MutableMapping
+from collections.abc import Callable, MutableMapping
+from importlib import resources
 import os
+import sys
 
 DISCOVERY_RANGE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
 STATIC_PEERS = 'ROS_STATIC_PEERS'
 DOMAIN = 'ROS_DOMAIN_ID'
+RMW = 'RMW_IMPLEMENTATION'
+
+#: Profiles-file variables read by Fast DDS 2.x (FASTRTPS_) and 3.x (FASTDDS_).
+PROFILES_FILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+#: Fast DDS skips ``./DEFAULT_FASTRTPS_PROFILES.xml`` when this is ``1``.
+SKIP_DEFAULT_XML = 'SKIP_DEFAULT_XML'
+#: Variables removed from a vehicle-graph process: each would add peers or transports.
+VEHICLE_CLEARED = ('ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY', 'ROS_DISCOVERY_SERVER',
+                   'ROS_SUPER_CLIENT', 'FASTDDS_ENVIRONMENT_FILE',
+                   'RMW_FASTRTPS_USE_QOS_FROM_XML')
+#: rmw implementations that read the Fast DDS profile.
+FASTDDS_RMWS = ('rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
 
 #: Default domain id of the experimenter domain (``ROS_DOMAIN_ID`` of the laptop).
 EXPERIMENTER_DOMAIN_ID = 73
@@ -25,6 +60,10 @@ EXPERIMENTER_DOMAIN_ID = 73
 
 class DomainError(ValueError):
     """A domain id is out of range or the two domains would be the same."""
+
+
+class VehicleGraphError(DomainError):
+    """The vehicle graph's loopback-only transport cannot be applied (RMW, missing profile)."""
 
 
 def check_domain_id(value: int, what: str) -> int:
@@ -46,25 +85,90 @@ def vehicle_domain_id(env: MutableMapping[str, str] | None = None) -> int:
         raise DomainError(f'{DOMAIN}: expected a domain id in 0..101, got {raw!r}') from e
 
 
+def vehicle_profile_path() -> str:
+    """Return the path of the vehicle graph's Fast DDS profile (package data).
+
+    :raises VehicleGraphError: the file is not installed.
+    """
+    path = resources.files('road2track_ros') / 'data' / 'fastdds_vehicle.xml'
+    if not path.is_file():
+        raise VehicleGraphError(f'the vehicle graph\'s Fast DDS profile {path} is not installed')
+    return os.fspath(path)
+
+
+def check_vehicle_rmw(identifier: str | None) -> None:
+    """Refuse an rmw implementation that does not read the Fast DDS profile.
+
+    :param identifier: ``RMW_IMPLEMENTATION`` or the loaded rmw's identifier; None/'' = default.
+    :raises VehicleGraphError: any other rmw.
+    """
+    if identifier and identifier.strip() not in FASTDDS_RMWS:
+        raise VehicleGraphError(
+            f'{RMW}={identifier.strip()}: the vehicle graph runs only on Fast DDS '
+            f'({" or ".join(FASTDDS_RMWS)}), whose loopback-only profile keeps the network '
+            f'out; unset {RMW} for the suite\'s nodes')
+
+
+def _warn(text: str) -> None:
+    print(text, file=sys.stderr)
+
+
 def apply_vehicle_discovery(
-        env: MutableMapping[str, str] | None = None) -> MutableMapping[str, str]:
-    """Limit discovery to this machine in ``env`` (default: this process' environment)."""
+        env: MutableMapping[str, str] | None = None,
+        warn: Callable[[str], None] | None = _warn) -> MutableMapping[str, str]:
+    """Make ``env`` (default: this process' environment) a vehicle-graph environment.
+
+    Sets the loopback-only Fast DDS profile and the variables the module docstring lists. Call
+    it before ``rclpy.init``. Idempotent: a second call changes and reports nothing.
+
+    :param warn: called with one line per user setting that is replaced or removed.
+    :raises VehicleGraphError: ``RMW_IMPLEMENTATION`` is not a Fast DDS rmw, or the profile is
+        missing.
+    """
     env = os.environ if env is None else env
-    env[DISCOVERY_RANGE] = 'LOCALHOST'
-    env.pop(STATIC_PEERS, None)
+    check_vehicle_rmw(env.get(RMW))
+    profile = vehicle_profile_path()
+    notes = []
+    for var in PROFILES_FILE_VARS:
+        old = env.get(var, '')
+        if old and old != profile:
+            notes.append(f'{var}={old} ignored: the vehicle graph uses only its loopback '
+                         f'profile {profile}')
+        env[var] = profile
+    for var in VEHICLE_CLEARED:
+        old = env.pop(var, None)
+        if old and var != 'RMW_FASTRTPS_USE_QOS_FROM_XML':
+            notes.append(f'{var}={old} ignored: the vehicle graph accepts peers on this '
+                         'machine only')
+    env[SKIP_DEFAULT_XML] = '1'
+    env[DISCOVERY_RANGE] = 'SYSTEM_DEFAULT'
+    if warn is not None:
+        for n in notes:
+            warn(f'road2track: {n}')
     return env
 
 
 def vehicle_environ(base: MutableMapping[str, str] | None = None) -> dict[str, str]:
     """Return a copy of ``base`` (default ``os.environ``) for a vehicle-graph process."""
-    return dict(apply_vehicle_discovery(dict(os.environ if base is None else base)))
+    return dict(apply_vehicle_discovery(dict(os.environ if base is None else base), warn=None))
 
 
 def experimenter_environ(domain_id: int = EXPERIMENTER_DOMAIN_ID,
                          base: MutableMapping[str, str] | None = None) -> dict[str, str]:
-    """Return a copy of ``base`` for a process on the experimenter domain (subnet discovery)."""
+    """Return a copy of ``base`` for a process on the experimenter domain (subnet discovery).
+
+    The vehicle graph's loopback profile (if ``base`` carries it) is removed: the experimenter
+    domain uses Fast DDS' defaults on the network.
+    """
     env = dict(os.environ if base is None else base)
     env[DOMAIN] = str(check_domain_id(domain_id, 'experimenter domain'))
     env[DISCOVERY_RANGE] = 'SUBNET'
     env.pop(STATIC_PEERS, None)
+    try:
+        profile = vehicle_profile_path()
+    except VehicleGraphError:
+        profile = None
+    for var in PROFILES_FILE_VARS:
+        if env.get(var) == profile:
+            del env[var]
     return env

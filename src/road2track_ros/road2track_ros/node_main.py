@@ -2,9 +2,10 @@
 
 On Jazzy ``rclpy.init()`` returns None, so ``with rclpy.init():`` from rolling does not work; this
 is the init / try spin / except KeyboardInterrupt, ExternalShutdownException / finally
-destroy_node + try_shutdown sequence, with two more things: discovery is limited to this machine
-(see :mod:`road2track_ros.domains`), and a node constructor that raises a configuration error
-prints that error (not a traceback) and exits with status 2.
+destroy_node + try_shutdown sequence, with two more things: the process joins the vehicle graph
+through :func:`init_vehicle_graph` (the loopback-only Fast DDS profile of
+:mod:`road2track_ros.domains`; nothing from the network is accepted), and a node constructor that
+raises a configuration error prints that error (not a traceback) and exits with status 2.
 """
 
 from collections.abc import Callable
@@ -13,11 +14,28 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.utilities import get_rmw_implementation_identifier
 
-from road2track_ros.domains import apply_vehicle_discovery
+from road2track_ros.domains import apply_vehicle_discovery, check_vehicle_rmw
 
 #: Exit status for a configuration error (bad parameter, missing file).
 EXIT_CONFIG = 2
+
+
+def init_vehicle_graph(args: list[str] | None = None) -> None:
+    """``rclpy.init`` for a vehicle-graph process (loopback-only Fast DDS profile).
+
+    :raises road2track_ros.domains.VehicleGraphError: the rmw is not Fast DDS (checked on
+        ``RMW_IMPLEMENTATION`` before and on the loaded rmw after init; rclpy is shut down
+        again then).
+    """
+    apply_vehicle_discovery()
+    rclpy.init(args=args)
+    try:
+        check_vehicle_rmw(get_rmw_implementation_identifier())
+    except ValueError:
+        rclpy.try_shutdown()
+        raise
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None,
@@ -29,9 +47,12 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     :param multithreaded: spin with a :class:`MultiThreadedExecutor`.
     :returns: process exit status.
     """
-    # The vehicle graph never discovers anything beyond this machine (road2track_ros.domains).
-    apply_vehicle_discovery()
-    rclpy.init(args=args)
+    # The vehicle graph accepts nothing from beyond this machine (road2track_ros.domains).
+    try:
+        init_vehicle_graph(args)
+    except ValueError as e:
+        print(f'{sys.argv[0]}: configuration error: {e}', file=sys.stderr)
+        return EXIT_CONFIG
     node = None
     try:
         try:

@@ -61,7 +61,8 @@ def test_missing_file():
 
 def test_domain_environments():
     env = vehicle_environ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_STATIC_PEERS': 'x'})
-    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST' and 'ROS_STATIC_PEERS' not in env
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
+    assert 'ROS_STATIC_PEERS' not in env
     lap = experimenter_environ(73, {'ROS_DOMAIN_ID': '5'})
     assert lap['ROS_DOMAIN_ID'] == '73' and lap['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'
     assert vehicle_domain_id({}) == 0 and vehicle_domain_id({'ROS_DOMAIN_ID': '12'}) == 12

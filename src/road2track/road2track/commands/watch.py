@@ -9,7 +9,7 @@ On the experimenter's laptop it joins the experimenter domain (default id 73, su
 where ``experimenter_relay_node`` republishes the vehicle graph's status one way; it never sees
 the vehicle graph itself (road2track_ros.domains).  ``--domain-id`` picks another experimenter
 domain; ``--vehicle`` watches the vehicle graph directly, on the vehicle PC (``ROS_DOMAIN_ID``,
-discovery limited to this machine).
+the vehicle graph's loopback-only Fast DDS profile, like every vehicle-graph process).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'experimenter.domain_id)')
     parser.add_argument('--vehicle', action='store_true',
                         help='watch the vehicle graph directly (on the vehicle PC: '
-                             '$ROS_DOMAIN_ID, localhost discovery) instead of the experimenter '
+                             '$ROS_DOMAIN_ID, loopback-only profile) instead of the experimenter '
                              'domain')
     parser.add_argument('--namespace', default='',
                         help='namespace of the suite\'s topics, e.g. /car (default: none)')
@@ -71,17 +71,23 @@ def run(args: argparse.Namespace) -> int:
     from msdv_monitor_node.watch_view import AxisView, WatchModel, render
     from road2track_interfaces.msg import MiscRating, MsdvState
     from road2track_ros import domains, names, qos
+    from road2track_ros.node_main import init_vehicle_graph
 
     if args.vehicle:
-        domains.apply_vehicle_discovery()
         try:
             domain = domains.vehicle_domain_id()
+            # the vehicle graph's loopback-only profile, like every vehicle-graph process
+            init_vehicle_graph([])
         except domains.DomainError as e:
             print(f'road2track watch: {e}', file=sys.stderr)
             return 2
     else:
         domain = domains.EXPERIMENTER_DOMAIN_ID if args.domain_id is None else args.domain_id
-        os.environ.update(domains.experimenter_environ(domain))
+        env = domains.experimenter_environ(domain)
+        for var in set(os.environ) - set(env):
+            del os.environ[var]   # e.g. the vehicle graph's profile, if this shell carried it
+        os.environ.update(env)
+        rclpy.init(args=[], domain_id=domain)
     model = WatchModel(domain_id=domain, stale_s=args.stale)
 
     def on_msdv(m: MsdvState) -> None:
@@ -98,7 +104,6 @@ def run(args: argparse.Namespace) -> int:
             level = st.level if isinstance(st.level, int) else int.from_bytes(st.level, 'little')
             model.set_status(st.name, level, st.message, {kv.key: kv.value for kv in st.values})
 
-    rclpy.init(args=[], domain_id=domain)
     node = None
     console = Console()
     try:
