@@ -21,6 +21,7 @@ import importlib.resources
 import math
 import os
 from pathlib import Path
+import re
 from typing import Any
 
 import cantools
@@ -33,6 +34,7 @@ from can_bridge_node.errors import ConfigError, FrameError, UnknownFrameError
 SUITE_DBC = 'road2track.dbc'
 #: largest DBC file read [bytes] (opendbc's largest is about 1 MB)
 MAX_DBC_BYTES = 32 * 1024 * 1024
+_COMMENT = re.compile(r'^CM_ [^"\n]*"(?:[^"\\]|\\.)*"\s*;', re.M)
 #: DBCs opendbc generates from templates (``opendbc:NAME_generated.dbc``): path -> text
 _GENERATED: dict[Path, str] = {}
 
@@ -131,7 +133,15 @@ def load_database(path: str | os.PathLike) -> cantools.database.can.Database:
                 text = raw.decode('utf-8')
             except UnicodeDecodeError:
                 text = raw.decode('cp1252', errors='replace')  # cantools' fallback encoding
-        db = cantools.database.load_string(text, database_format='dbc', strict=False)
+        try:
+            db = cantools.database.load_string(text, database_format='dbc', strict=False)
+        except cantools.database.UnsupportedDatabaseFormatError:
+            # opendbc's parser skips comments cantools refuses (``CM_ SG_ 304 "...";`` with no
+            # signal name, in Honda's generated DBCs); comments do not change decoding
+            stripped = _COMMENT.sub('', text)
+            if stripped == text:
+                raise
+            db = cantools.database.load_string(stripped, database_format='dbc', strict=False)
     except (OSError, cantools.database.UnsupportedDatabaseFormatError) as e:
         raise ConfigError(f'DBC {path}: cannot load: {e}') from e
     except (ValueError, IndexError, KeyError, TypeError) as e:  # parser errors of odd files
@@ -193,10 +203,13 @@ class Protection:
         """Build from a mapping-file section.
 
         Keys: ``counter``, ``crc`` (or ``checksum``: the checksum signal), ``algorithm``,
-        ``data_id`` or ``data_ids``, ``max_counter_jump``.
+        ``data_id`` or ``data_ids``, ``max_counter_jump``; or the string ``none`` (neither
+        counter nor checksum).
 
         :raises ConfigError: an unknown key or a bad value (``where`` names the section).
         """
+        if data == 'none':
+            return cls(counter_signal=None, crc_signal=None, algorithm='none')
         if data is not None and not isinstance(data, Mapping):
             raise ConfigError(f'{where}: expected a mapping {{counter: ..., crc: ..., '
                               f'algorithm: ...}}, got {type(data).__name__}')

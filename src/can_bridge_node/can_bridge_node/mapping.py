@@ -64,11 +64,11 @@ UNITS: dict[str, tuple[str, float]] = {
     'm/s^2': ('accel', 1.0), 'm/s2': ('accel', 1.0), 'm/s²': ('accel', 1.0),
     'Unit_MeterPerSeconSquar': ('accel', 1.0),
     'g': ('accel', G0), 'Unit_ForceOfGravi': ('accel', G0),
-    'rad/s': ('rate', 1.0), 'deg/s': ('rate', math.pi / 180),
+    'rad/s': ('rate', 1.0), 'deg/s': ('rate', math.pi / 180), 'Deg/s': ('rate', math.pi / 180),
     'Unit_DegreOfArcPerSecon': ('rate', math.pi / 180),
     'm/s': ('speed', 1.0), 'km/h': ('speed', 1 / 3.6), 'kph': ('speed', 1 / 3.6),
     'Unit_KiloMeterPerHour': ('speed', 1 / 3.6), 'mph': ('speed', 0.44704),
-    'rad': ('angle', 1.0), 'deg': ('angle', math.pi / 180),
+    'rad': ('angle', 1.0), 'deg': ('angle', math.pi / 180), 'Deg': ('angle', math.pi / 180),
     'Unit_DegreOfArc': ('angle', math.pi / 180),
     'm': ('length', 1.0), 'cm': ('length', 0.01), 'mm': ('length', 0.001),
 }

@@ -2,7 +2,10 @@
 
 * ``road2track can decode LOG [--dbc DBC] [--mapping YAML] [--csv OUT]`` decodes a candump or
   python-can log into vehicle-state rows with the bridge's own checks and prints a summary
-  (states, rejected frames by kind, timeouts, a sign-consistency check of the mapping).
+  (states, rejected frames by kind, implausible values per field, timeouts, a sign-consistency
+  check of the mapping).  ``--csv`` never overwrites an input (the log, the mapping, the DBC)
+  and is written through a temporary file.  A BLF cut short is an error unless
+  ``--allow-truncated``.
 * ``road2track can serve [--host H] [--port P]`` serves a virtual CAN bus over
   python-can-remote (the bridge's default ``bus.interface: remote``) until Ctrl-C.
 """
@@ -30,6 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     d.add_argument('--mapping', default='mapping_road2track.yaml',
                    help='YAML mapping (bundled name or path; default %(default)s)')
     d.add_argument('--csv', default=None, metavar='OUT', help='write the states to this CSV')
+    d.add_argument('--allow-truncated', action='store_true',
+                   help='decode the frames of a BLF log cut short (a warning, not an error)')
     s = sub.add_parser('serve', help='serve a virtual CAN bus over python-can-remote',
                        description='Serve a virtual CAN bus on a loopback websocket: the '
                                    'default bus of the bridge and the simulated vehicle where '
@@ -46,29 +51,80 @@ def run(args: argparse.Namespace) -> int:
     return _decode(args)
 
 
-def _decode(args: argparse.Namespace) -> int:
-    from can_bridge_node.errors import Error
-    from can_bridge_node.logs import decode_frames, read_log, write_states_csv
-    from can_bridge_node.mapping import load_mapping
+def _same_file(a: str, b: object) -> bool:
+    import os
 
     try:
-        mapping = load_mapping(args.mapping, dbc=args.dbc)
-        result = decode_frames(read_log(args.log), mapping)
-    except (Error, OSError) as e:
-        print(f'road2track can decode: {e}', file=sys.stderr)
+        return os.path.samefile(a, str(b))
+    except OSError:
+        return False
+
+
+def _decode(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from can_bridge_node.errors import Error
+    from can_bridge_node.logs import (
+        TruncatedLogError,
+        decode_frames,
+        read_log,
+        write_states_csv,
+    )
+    from can_bridge_node.mapping import load_mapping
+
+    def fail(text: object) -> int:
+        print(f'road2track can decode: {text}', file=sys.stderr)
         return 2
+
+    if args.csv:
+        out = Path(args.csv)
+        if out.is_dir():
+            return fail(f'--csv {args.csv}: is a folder; expected a CSV file name')
+        if not out.parent.resolve().is_dir():
+            return fail(f'--csv {args.csv}: the folder {out.parent} does not exist')
+    try:
+        mapping = load_mapping(args.mapping, dbc=args.dbc)
+        if args.csv:
+            for what, path in (('the log', args.log), ('the mapping', mapping.source),
+                               ('the DBC', mapping.dbc_path)):
+                if _same_file(args.csv, path):
+                    return fail(f'--csv {args.csv} is {what}; refusing to overwrite an input '
+                                f'(give another output file)')
+        cut: list[TruncatedLogError] = []
+
+        def frames():  # noqa: ANN202 - a BLF cut short: decode what it holds, then decide
+            try:
+                yield from read_log(args.log)
+            except TruncatedLogError as e:
+                cut.append(e)
+
+        result = decode_frames(frames(), mapping)
+    except (Error, OSError) as e:
+        return fail(e)
+    truncated = cut[0] if cut else None
+    if truncated is not None and not args.allow_truncated:
+        return fail(f'{truncated} (--allow-truncated decodes the {truncated.frames_read} '
+                    f'frames read)')
+    if truncated is not None:
+        print(f'warning: {truncated}; decoded the {truncated.frames_read} frames read',
+              file=sys.stderr)
     c = result.decoder.counts
     print(f'log      {args.log}')
     print(f'mapping  {mapping.source} (DBC {mapping.dbc_path.name}, trigger {mapping.trigger})')
+    if mapping.unavailable:
+        print(f'not on this bus (NaN): {", ".join(mapping.unavailable)}')
     print(f'states   {len(result.states)}   keypad ratings {len(result.keypad)}')
     if result.states:
         t0, t1 = result.states[0].stamp_s, result.states[-1].stamp_s
         rate = (len(result.states) - 1) / (t1 - t0) if t1 > t0 else math.nan
         print(f'span     {t1 - t0:.3f} s   state rate {rate:.1f} Hz')
     for k in ('frames_rx', 'frames_accepted', 'ignored', 'dlc_errors', 'crc_errors',
-              'counter_errors', 'range_errors', 'decode_errors', 'frames_lost', 'error_frames',
-              'bus_off', 'timeouts', 'stale_fields'):
-        print(f'  {k:16s} {c[k]}')
+              'counter_errors', 'range_errors', 'plausibility_errors', 'decode_errors',
+              'frames_lost', 'error_frames', 'bus_off', 'timeouts', 'stale_fields'):
+        print(f'  {k:19s} {c[k]}')
+    for k in sorted(c):
+        if k.startswith('implausible_') and c[k]:
+            print(f'    {k:29s} {c[k]}')
     if result.decoder.last_error:
         print(f'last rejected: {result.decoder.last_error}')
     cons = result.consistency()
@@ -81,7 +137,10 @@ def _decode(args: argparse.Namespace) -> int:
         print(f'sign check: a_y = {k:+.2f} * v * r over {int(cons["samples"])} turning samples '
               f'({100 * cons["same_sign"]:.0f} % same sign): {verdict}')
     if args.csv:
-        n = write_states_csv(result.states, args.csv)
+        try:
+            n = write_states_csv(result.states, args.csv)
+        except OSError as e:
+            return fail(f'--csv {args.csv}: cannot write: {e.strerror or e}')
         print(f'wrote {n} rows to {args.csv}')
     return 0
 
