@@ -28,8 +28,9 @@ DEG = math.pi / 180
 def drive(seconds: float = 20.0, rate_hz: float = 50.0) -> dict[str, np.ndarray]:
     """Return a drive sampled at ``rate_hz`` (SI arrays ``t v ax ay r steer``).
 
-    ``steer`` is the road-wheel angle.  Standstill for 1 s, accelerating at 2 m/s^2 to 16 m/s, a slalom (``a_y = v r``), and hard
-    braking at -6 m/s^2 to a stop in the last 3 s (for drives of 8 s or more).
+    ``steer`` is the road-wheel angle.  Standstill for 1 s, accelerating at 2 m/s^2 to 16 m/s,
+    a slalom (``a_y = v r``), and hard braking at -6 m/s^2 to a stop in the last 3 s (for
+    drives of 8 s or more).
     """
     t = np.arange(int(round(seconds * rate_hz))) / rate_hz
     t_brake = max(seconds - 3.0, 0.0)
