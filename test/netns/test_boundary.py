@@ -66,7 +66,8 @@ class Proc:
         return json.loads(out.strip().splitlines()[-1])
 
     def log(self):
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text()
 
     def stop(self):

@@ -166,3 +166,40 @@ def test_same_domain_refused_with_exit_2():
                           capture_output=True, text=True, timeout=30)
     assert proc.returncode == 2
     assert 'must differ' in proc.stderr
+
+
+def _children(pid):
+    out = subprocess.run(['ps', '-o', 'pid=', '--ppid', str(pid)], capture_output=True,
+                         text=True).stdout
+    return [int(c) for c in out.split()]
+
+
+def _udp_binds(pid):
+    out = subprocess.run(['ss', '-H', '-u', '-a', '-n', '-p'], capture_output=True,
+                         text=True).stdout
+    return {line.split()[3].rsplit(':', 1)[0] for line in out.splitlines()
+            if f'pid={pid},' in line}
+
+
+@pytest.mark.skipif(shutil.which('ss') is None or shutil.which('ps') is None,
+                    reason='needs ss (iproute2) and ps (procps)')
+def test_vehicle_side_on_loopback_only_network_side_in_its_own_process():
+    relay = _start_relay()
+    try:
+        deadline = time.monotonic() + 30
+        kids = []
+        while time.monotonic() < deadline and not (
+                kids and _udp_binds(relay.pid) and any(_udp_binds(k) for k in kids)):
+            time.sleep(0.5)
+            kids = _children(relay.pid)
+        assert len(kids) == 1, f'expected one experimenter-side process, got {kids}'
+        assert _udp_binds(relay.pid) == {'127.0.0.1'}, _udp_binds(relay.pid)
+        assert '0.0.0.0' in _udp_binds(kids[0]), _udp_binds(kids[0])
+        # the relay does not go on without its experimenter side
+        os.kill(kids[0], 9)
+        out, _ = relay.communicate(timeout=20)
+        assert relay.returncode == 1, out
+        assert 'the experimenter side' in out and 'ended' in out
+    finally:
+        if relay.poll() is None:
+            _stop(relay)
