@@ -11,7 +11,12 @@ Each latency run also runs a bare python-can client on the same bus (the transpo
 an idle probe process that wakes every millisecond (the machine alone: how late the operating
 system, or on a virtual machine the host, lets a waiting process run).  The late states that
 coincide with a probe stall are counted: an explanation printed next to the verdict, which is
-the p99 of every state.
+the p99 of every state.  The bridge's own cost is stated against the bare client measured in the
+same run: ``bridge-added p99 = p99(bridge) - p99(bare)`` (target <= 1 ms), which a noisy machine
+cannot hide the way it can hide an absolute p99.
+
+Decode throughput is also measured for production DBCs (opendbc's Toyota, Honda, Hyundai/Kia
+CAN FD, VW MQB with their bundled mappings and checksums; target >= 10,000 frames/s each).
 
     .venv/bin/python benchmarks/bench_can.py [--frames 40000] [--latency-s 10] [--runs 3]
 """
@@ -137,6 +142,32 @@ def pure_decode_rate(n: int = 40000) -> float:
     dt = time.perf_counter() - t0
     assert dec.counts['frames_accepted'] >= n - 4
     return n / dt
+
+
+def foreign_decode_rates(seconds: float = 40.0) -> dict[str, tuple[float, int, int]]:
+    """Frames/s of the decoder alone on each production car's bus (:mod:`real_cars`).
+
+    :returns: make -> (frames/s, frames, states).
+    """
+    from can_bridge_node.decoder import BusDecoder
+    from can_bridge_node.mapping import load_mapping
+    from can_bridge_node.real_cars import CARS, car_frames
+
+    out = {}
+    for make, car in CARS.items():
+        frames = [(f.arbitration_id, bytes(f.data), f.timestamp, f.is_extended_id)
+                  for f in car_frames(make, seconds=seconds).frames]
+        dec = BusDecoder(load_mapping(car.mapping))
+        t0 = time.perf_counter()
+        for fid, data, stamp, ext in frames:
+            dec.feed(fid, data, stamp, rx_time=stamp, is_extended=ext)
+        dt = time.perf_counter() - t0
+        c = dec.counts
+        bad = sum(c[k] for k in c if k.endswith('_errors'))
+        if bad:
+            raise SystemExit(f'bench_can: {make}: {bad} frames rejected ({dec.last_error})')
+        out[make] = (len(frames) / dt, len(frames), c['states'])
+    return out
 
 
 def throughput(bus: dict, frames: int) -> dict:
@@ -283,7 +314,13 @@ def main() -> int:
                          'socketcan: an existing interface, e.g. vcan0 or can0 on a bench')
     ap.add_argument('--channel', default='vcan0', help='SocketCAN channel (--interface socketcan)')
     args = ap.parse_args()
-    print(f'decoder alone: {pure_decode_rate():,.0f} frames/s')
+    suite = pure_decode_rate()
+    print(f'decoder alone: {suite:,.0f} frames/s')
+    for make, (rate, n, states) in foreign_decode_rates().items():
+        print(f'decoder alone, {make} (opendbc DBC, bundled mapping, checksums): {rate:,.0f} '
+              f'frames/s over {n} frames -> {states} states ({rate / suite:.2f} x the suite '
+              f'DBC in this run)  [target >= 10,000 frames/s: '
+              f'{"MET" if rate >= 10000 else "NOT MET"}]')
     srv = None
     if args.interface == 'remote':
         port = free_port()
@@ -300,10 +337,11 @@ def main() -> int:
               f'{t["received"]}/{t["sent"]} received, {t["lost"]} lost, {t["rejected"]} rejected'
               f', {t["states"]} states  [target >= 10,000 frames/s, zero loss: '
               f'{"MET" if ok and t["frames_per_s"] >= 10000 else "NOT MET"}]')
-        p99s = []
+        p99s, added = [], []
         for run in range(1, args.runs + 1):
             lt = latency(bus, args.latency_s)
             p99s.append(lt['p99_ms'])
+            added.append(lt['p99_ms'] - lt['raw_p99_ms'])
             print(f'frame-to-topic latency, run {run}/{args.runs} ({where} -> can_bridge_node '
                   f'-> vehicle/state): p50 {lt["p50_ms"]:.2f} ms, p99 {lt["p99_ms"]:.2f} ms, max '
                   f'{lt["max_ms"]:.2f} ms over {lt["states"]}/{lt["expected"]} states  '
@@ -314,6 +352,9 @@ def main() -> int:
             print(f'  a bare python-can client on the same bus (no decode, no ROS): p50 '
                   f'{lt["raw_p50_ms"]:.2f} ms, p99 {lt["raw_p99_ms"]:.2f} ms, max '
                   f'{lt["raw_max_ms"]:.2f} ms')
+            print(f'  bridge-added p99 = p99(bridge) - p99(bare) = {lt["p99_ms"]:.2f} - '
+                  f'{lt["raw_p99_ms"]:.2f} = {added[-1]:.2f} ms  [target <= 1 ms: '
+                  f'{"MET" if added[-1] <= 1.0 else "NOT MET"}]')
             print(f'  the machine: an idle process waking every 1 ms was > 5 ms late '
                   f'{lt["stalls_5ms"]} times (worst {lt["stall_max_ms"]:.1f} ms, '
                   f'{lt["stall_lost_ms"]:.0f} ms lost in all); {lt["late"]} states were later '
@@ -327,6 +368,11 @@ def main() -> int:
         print(f'frame-to-topic latency p99 over {args.runs} runs: '
               f'{", ".join(f"{p:.2f}" for p in p99s)} ms; target p99 < 5 ms met in {met} of '
               f'{args.runs} [{"MET" if met == args.runs else "NOT MET"}]')
+        met = sum(a <= 1.0 for a in added)
+        print(f'bridge-added p99 = p99(bridge) - p99(bare) over {args.runs} runs: '
+              f'{", ".join(f"{a:.2f}" for a in added)} ms (median {np.median(added):.2f} ms); '
+              f'target <= 1 ms met in {met} of {args.runs} '
+              f'[{"MET" if met == args.runs else "NOT MET"}]')
     finally:
         if srv is not None:
             srv.terminate()

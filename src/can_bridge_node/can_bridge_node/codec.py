@@ -142,6 +142,8 @@ def load_database(path: str | os.PathLike) -> cantools.database.can.Database:
             if stripped == text:
                 raise
             db = cantools.database.load_string(stripped, database_format='dbc', strict=False)
+    except ConfigError:
+        raise
     except (OSError, cantools.database.UnsupportedDatabaseFormatError) as e:
         raise ConfigError(f'DBC {path}: cannot load: {e}') from e
     except (ValueError, IndexError, KeyError, TypeError) as e:  # parser errors of odd files

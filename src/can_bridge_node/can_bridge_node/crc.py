@@ -28,6 +28,7 @@ Beside them, the checksums of production cars exactly as opendbc defines them
 
 from __future__ import annotations
 
+import binascii
 from collections.abc import Sequence
 
 
@@ -146,18 +147,8 @@ VW_MQB_DATA_IDS: dict[int, tuple[int, ...]] = {
 }
 
 
-def _crc16_table(poly: int) -> tuple[int, ...]:
-    out = []
-    for i in range(256):
-        c = i << 8
-        for _ in range(8):
-            c = ((c << 1) ^ poly) & 0xFFFF if c & 0x8000 else (c << 1) & 0xFFFF
-        out.append(c)
-    return tuple(out)
-
-
-_CRC16_XMODEM = _crc16_table(0x1021)
 _H2F = ALGORITHMS['crc8_h2f'][0]
+_NIBBLES = tuple((b & 0xF) + (b >> 4) for b in range(256))
 
 
 def toyota_checksum(address: int, data: bytes | bytearray, is_extended: bool = False) -> int:
@@ -181,11 +172,9 @@ def honda_checksum(address: int, data: bytes | bytearray, is_extended: bool = Fa
     while addr:
         s += addr & 0xF
         addr >>= 4
-    n = len(data)
-    for i, x in enumerate(data):
-        if i == n - 1:
-            x >>= 4
-        s += (x & 0xF) + (x >> 4)
+    if data:
+        # every nibble but the last byte's low one (the checksum itself)
+        s += sum(map(_NIBBLES.__getitem__, data[:-1])) + (data[-1] >> 4)
     s = 8 - s
     if is_extended or address > 0x7FF:
         s += 3
@@ -222,13 +211,12 @@ def hkg_nibble_checksum(address: int, zeroed: bytes | bytearray) -> int:
 
 
 def hkg_can_fd_checksum(address: int, data: bytes | bytearray) -> int:
-    """Return the Hyundai/Kia CAN FD CRC-16 (opendbc ``hkg_can_fd_checksum``; bytes 0..1)."""
-    t = _CRC16_XMODEM
-    crc = 0
-    for b in data[2:]:
-        crc = ((crc << 8) ^ t[(crc >> 8) ^ b]) & 0xFFFF
-    for b in (address & 0xFF, (address >> 8) & 0xFF):
-        crc = ((crc << 8) ^ t[(crc >> 8) ^ b]) & 0xFFFF
+    """Return the Hyundai/Kia CAN FD CRC-16 (opendbc ``hkg_can_fd_checksum``; bytes 0..1).
+
+    CRC-16/XMODEM (``binascii.crc_hqx``, the same polynomial 0x1021 and table as opendbc's
+    ``CRC16_XMODEM``) over bytes 2.. and the id's two low bytes, XORed with a length constant.
+    """
+    crc = binascii.crc_hqx(bytes(data[2:]) + bytes((address & 0xFF, (address >> 8) & 0xFF)), 0)
     return crc ^ {8: 0x5F29, 16: 0x041D, 24: 0x819D, 32: 0x9F5B}.get(len(data), 0)
 
 

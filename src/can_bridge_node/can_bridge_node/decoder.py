@@ -137,6 +137,12 @@ class BusDecoder:
                 self._keypad_id, self._keypad_codec = kid, suite
                 self._keypad_signal = 'MiscValue'
         self._sequence = 0
+        #: message -> (counter modulo, largest accepted counter step): a step of half the
+        #: counter's range or more may be a step back
+        self._counter: dict[str, tuple[int, int]] = {}
+        for n, timing in mapping.messages.items():
+            mod = mapping.codec.counter_modulo(n)
+            self._counter[n] = (mod, min(timing.protection.max_counter_jump, max(1, mod // 2)))
         self._by_msg: dict[str, list] = {}
         for f in mapping.fields.values():
             self._by_msg.setdefault(f.message, []).append(f)
@@ -186,7 +192,7 @@ class BusDecoder:
         st = self._msgs[name]
         step = 1
         if counter is not None:
-            mod = self.codec.counter_modulo(name)
+            mod, jump = self._counter[name]
             if not st.synced:
                 # (re)synchronisation after start, a timeout or a counter error: a frame is
                 # accepted only once it follows its predecessor by exactly one step, so a
@@ -198,9 +204,6 @@ class BusDecoder:
                 st.synced = True
             else:
                 step = (counter - st.counter) % mod
-                # a step of half the counter's range or more may be a step back
-                jump = min(self.mapping.messages[name].protection.max_counter_jump,
-                           max(1, mod // 2))
                 if step == 0 or step > jump:
                     c['counter_errors'] += 1
                     self.last_error = (f'{name}: alive counter {st.counter} -> {counter} '

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+import functools
 import math
 import os
 from pathlib import Path
@@ -188,7 +189,7 @@ class VehicleMapping:
     #: required fields the mapping says the car does not send (``field: null``)
     unavailable: tuple[str, ...] = ()
 
-    @property
+    @functools.cached_property
     def has_pose(self) -> bool:
         """True if x, y and heading are all mapped."""
         return all(f in self.fields for f in POSE)
