@@ -1,4 +1,4 @@
-"""The CAN bridge node: parameters in, topics out; all logic in :mod:`can_bridge_node.bridge`."""
+"""The CAN bridge node (managed): parameters in, topics out; logic in ``bridge.BridgeCore``."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import math
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle.publisher import LifecyclePublisher
 from std_srvs.srv import Trigger
 
 from can_bridge_node.bridge import BridgeCore, BridgeSettings, StreamSettings
@@ -91,6 +92,11 @@ PARAMS = [
 ]
 
 
+#: Not a bridge setting: how the node starts (see :class:`CanBridgeNode`).
+AUTOSTART = Param('lifecycle.autostart', True, 'configure and activate at start (false: wait '
+                  'for ros2 lifecycle set /can_bridge_node configure, then activate)', RO)
+
+
 def settings_from_params(v: dict) -> BridgeSettings:
     """Map the declared parameter values onto :class:`BridgeSettings`.
 
@@ -124,42 +130,150 @@ def settings_from_params(v: dict) -> BridgeSettings:
         reconnect_max_s=v['supervision.reconnect_max_s'])
 
 
-class CanBridgeNode(Node):
-    """Bridge between the suite's topics and the CAN bus (see the package README)."""
+class CanBridgeNode(LifecycleNode):
+    """Bridge between the suite's topics and the CAN bus (see the package README).
+
+    A managed (lifecycle) node, as autowarefoundation/ros2_socketcan's nodes are:
+
+    - **configure**: read and check the parameters, load the mapping and DBC, hash the
+      expected plan file, open the bus (the receive thread starts and supervises it);
+    - **activate**: publish vehicle states and frames, and stream the plan (path window,
+      command and heartbeat frames); the vehicle can be engaged from here only;
+    - **deactivate**: latch a stop request and send it on the bus at once, then stop
+      streaming (the operator's ``can_bridge/rearm`` clears the stop, as after any stop);
+    - **cleanup** / **shutdown**: close the bus (a shutdown from active sends the stop first).
+
+    ``lifecycle.autostart`` (default true) configures and activates the node at start, so
+    ``ros2 run`` and the suite's launcher get a streaming bridge; with false it waits for
+    ``ros2 lifecycle set /can_bridge_node configure`` / ``activate``. The operator services
+    ``can_bridge/stop`` and ``can_bridge/rearm`` exist in every state.
+    """
 
     def __init__(self) -> None:
         super().__init__('can_bridge_node')
-        v = declare_all(self, PARAMS)
+        v = declare_all(self, PARAMS + [AUTOSTART])
         self.add_on_set_parameters_callback(
             lambda changes: check_ranges({p.name: p for p in PARAMS}, changes))
-        settings = settings_from_params(v)
-        self._frame_id = (settings.bus.channel if settings.bus.interface != 'remote'
-                          else 'remote')
+        self.settings = settings_from_params(v)  # a bad value: exit 2 before anything opens
+        self._publish_frames = v['publish.frames']
+        self.core: BridgeCore | None = None
+        self._config_error: Exception | None = None
         self._session = SessionInfo()
-        self._pub_state = self.create_publisher(VehicleState, names.VEHICLE_STATE, qos.STREAM)
-        self._pub_rx = self.create_publisher(CanFrame, names.CAN_RX, qos.STREAM)
-        self._pub_tx = self.create_publisher(CanFrame, names.CAN_TX, qos.STREAM)
-        self._pub_keypad = self.create_publisher(MiscRating, names.MISC_KEYPAD, qos.EVENTS)
+        self._entities: list = []
+        self._tick_timer = None
         self._pub_abort = self.create_publisher(Abort, names.ABORT, qos.EVENTS)
         self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
-        self.core = BridgeCore(
-            settings, on_state=self._on_state, on_keypad=self._on_keypad,
-            on_frame=self._on_frame if v['publish.frames'] else None,
-            on_event=self._on_event, on_stop=self._on_stop)
-        self.create_subscription(Plan, names.PLAN, self._on_plan, qos.LATCHED)
-        self.create_subscription(PlanTarget, names.PLAN_TARGET, self._on_target, qos.STREAM)
-        self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS)
-        self.create_subscription(SessionInfo, names.SESSION, self._on_session, qos.LATCHED)
         self.create_service(Trigger, REARM, self._srv_rearm)
         self.create_service(Trigger, STOP, self._srv_stop)
-        self.create_timer(1.0 / settings.stream.rate_hz, self.core.tick)
         self.create_timer(1.0 / v['publish.diagnostics_rate_hz'], self.publish_diagnostics)
         self._diag_due = False
         self.create_timer(0.05, self._maybe_diag)
+        if v['lifecycle.autostart']:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise self._config_error or ConfigError('configure failed')
+            if self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+                raise ConfigError('activate failed; see the log')
+
+    # -- lifecycle transitions ----------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Load the parameters, mapping and expected plan; open the bus."""
+        try:
+            self.settings = settings_from_params(
+                {p.name: self.get_parameter(p.name).value for p in PARAMS})
+            s = self.settings
+            self._frame_id = s.bus.channel if s.bus.interface != 'remote' else 'remote'
+            pubs = {t: self.create_lifecycle_publisher(m, n, q) for t, m, n, q in (
+                ('state', VehicleState, names.VEHICLE_STATE, qos.STREAM),
+                ('rx', CanFrame, names.CAN_RX, qos.STREAM),
+                ('tx', CanFrame, names.CAN_TX, qos.STREAM),
+                ('keypad', MiscRating, names.MISC_KEYPAD, qos.EVENTS))}
+            self._entities = list(pubs.values())
+            self._pub_state, self._pub_rx = pubs['state'], pubs['rx']
+            self._pub_tx, self._pub_keypad = pubs['tx'], pubs['keypad']
+            self.core = BridgeCore(
+                s, on_state=self._on_state, on_keypad=self._on_keypad,
+                on_frame=self._on_frame if self._publish_frames else None,
+                on_event=self._on_event, on_stop=self._on_stop)
+        except (ValueError, OSError, KeyError) as e:
+            self._config_error = e
+            self.get_logger().error(f'configure failed: {e}')
+            self._drop_entities()
+            return TransitionCallbackReturn.FAILURE
+        self._entities += [
+            self.create_subscription(Plan, names.PLAN, self._on_plan, qos.LATCHED),
+            self.create_subscription(PlanTarget, names.PLAN_TARGET, self._on_target,
+                                     qos.STREAM),
+            self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS),
+            self.create_subscription(SessionInfo, names.SESSION, self._on_session, qos.LATCHED)]
         self.core.start()
         self.get_logger().info(
-            f'CAN bridge on {settings.bus.describe()}, mapping {self.core.mapping.source}, '
-            f'expected plan {settings.expected_sha256[:12] or "(none)"}')
+            f'configured: CAN bridge on {s.bus.describe()}, mapping {self.core.mapping.source}, '
+            f'expected plan {s.expected_sha256[:12] or "(none)"}')
+        self._diag_due = True
+        return super().on_configure(state)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Publish and stream."""
+        self._tick_timer = self.create_timer(1.0 / self.settings.stream.rate_hz, self.core.tick)
+        self.get_logger().info('active: streaming')
+        self._diag_due = True
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Send the stop request, then stop streaming."""
+        self._stop_streaming('lifecycle deactivate')
+        self.get_logger().info('inactive: stop request sent, streaming stopped')
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Close the bus and forget the configuration."""
+        self._close_core()
+        self.get_logger().info('unconfigured: bus closed')
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop (when active) and close the bus."""
+        if self._tick_timer is not None:
+            self._stop_streaming('lifecycle shutdown')
+        self._close_core()
+        self.get_logger().info('finalized: bus closed')
+        return super().on_shutdown(state)
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Close the bus after a failed transition (back to unconfigured)."""
+        self._close_core()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _stop_streaming(self, why: str) -> None:
+        if self.core is not None:
+            self.core.request_stop(why)
+            self.core.tick()  # the stop request goes on the bus now, not at the next cycle
+        if self._tick_timer is not None:
+            self.destroy_timer(self._tick_timer)
+            self._tick_timer = None
+        self._diag_due = True
+
+    def _close_core(self) -> None:
+        if self._tick_timer is not None:
+            self.destroy_timer(self._tick_timer)
+            self._tick_timer = None
+        if self.core is not None:
+            self.core.close()
+            self.core = None
+        self._drop_entities()
+        self._diag_due = True
+
+    def _drop_entities(self) -> None:
+        for e in self._entities:
+            if isinstance(e, LifecyclePublisher):
+                self.destroy_lifecycle_publisher(e)
+            else:
+                self.destroy_subscription(e)
+        self._entities = []
+
+    def lifecycle_state(self) -> str:
+        """Return the label of the current lifecycle state (``active``, ...)."""
+        return self._state_machine.current_state[1]
 
     # -- bus -> topics ------------------------------------------------------------------------
     def _on_state(self, st: DecodedState) -> None:
@@ -207,6 +321,8 @@ class CanBridgeNode(Node):
 
     # -- topics -> bus ------------------------------------------------------------------------
     def _on_plan(self, msg: Plan) -> None:
+        if self.core is None:
+            return
         try:
             plan = plan_from_msg(msg)
         except ConfigError as e:
@@ -217,23 +333,36 @@ class CanBridgeNode(Node):
         self.core.offer_plan(plan)
 
     def _on_target(self, msg: PlanTarget) -> None:
+        if self.core is None:
+            return
         plan = self.core.plan
         if plan is not None and msg.plan_id == plan.plan_id:
             self.core.on_target(msg.index)
 
     def _on_abort(self, msg: Abort) -> None:
-        self.core.on_abort(f'abort from source {msg.source}: {msg.reason}')
+        if self.core is not None:
+            self.core.on_abort(f'abort from source {msg.source}: {msg.reason}')
 
     def _on_session(self, msg: SessionInfo) -> None:
         self._session = msg
 
     def _srv_rearm(self, _req, resp):
+        if self.core is None:
+            resp.success, resp.message = False, f'not configured ({self.lifecycle_state()})'
+            return resp
         resp.message = self.core.rearm()
         resp.success = True
         return resp
 
     def _srv_stop(self, _req, resp):
+        if self.core is None:  # nothing is open, nothing streams: the vehicle is not engaged
+            resp.success = False
+            resp.message = (f'not configured ({self.lifecycle_state()}): no bus open, '
+                            'nothing streams')
+            return resp
         self.core.request_stop('operator stop service')
+        if self._tick_timer is None:  # inactive: send the stop request now all the same
+            self.core.tick()
         resp.success, resp.message = True, 'stop requested'
         return resp
 
@@ -249,7 +378,13 @@ class CanBridgeNode(Node):
             return
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        for d in self.core.diagnostics():
+        state = self.lifecycle_state()
+        arr.status.append(DiagnosticStatus(
+            level=DiagnosticStatus.OK if state == 'active' else DiagnosticStatus.WARN,
+            name='can_bridge: lifecycle', message=state,
+            hardware_id=self.settings.bus.describe(),
+            values=[KeyValue(key='state', value=state)]))
+        for d in self.core.diagnostics() if self.core is not None else ():
             arr.status.append(DiagnosticStatus(
                 level=bytes([d.level]), name=d.name, message=d.message,
                 hardware_id=self.core.settings.bus.describe(),
@@ -262,7 +397,8 @@ class CanBridgeNode(Node):
 
     def close(self) -> None:
         """Stop the bus thread and close the bus (called by run_node on shutdown)."""
-        self.core.close()
+        if self.core is not None:
+            self.core.close()
 
 
 def main(args: list[str] | None = None) -> int:

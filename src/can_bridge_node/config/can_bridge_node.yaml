@@ -64,3 +64,6 @@ can_bridge_node:
     publish.frames: true
     # periodic /diagnostics rate [Hz] (faults are also published at once)
     publish.diagnostics_rate_hz: 1.0
+    # configure and activate at start (false: the managed node waits for
+    # ros2 lifecycle set /can_bridge_node configure, then activate)
+    lifecycle.autostart: true
