@@ -9,7 +9,8 @@
             ``msdv/reset``, ``misc/submit`` on every domain of ``--domains`` for ``--seconds``;
             its discovery setting comes from the environment; prints one JSON line.
 ``control`` the positive control on the vehicle PC, *without* the profile (subnet discovery):
-            counts the rogue's messages and service calls for ``--seconds``; one JSON line.
+            counts the rogue's messages and service calls on every domain of ``--domains``
+            for ``--seconds``; one JSON line.
 """
 
 import argparse
@@ -47,11 +48,17 @@ def _is_rogue(topic: str, msg) -> bool:
     return msg.value == ROGUE_MISC
 
 
-def _spin_in_thread(node: Node, context: Context | None = None) -> SingleThreadedExecutor:
+def _spin_in_thread(node: Node, context: Context | None = None):
+    """Spin ``node`` in a thread; returns the stopper to call before destroying the node."""
     ex = SingleThreadedExecutor(context=context or node.context)
     ex.add_node(node)
-    threading.Thread(target=_spin, args=(ex,), daemon=True).start()
-    return ex
+    thread = threading.Thread(target=_spin, args=(ex,), daemon=True)
+    thread.start()
+
+    def stop():
+        ex.shutdown(timeout_sec=2.0)
+        thread.join(timeout=5.0)
+    return stop
 
 
 def _spin(ex):
@@ -158,7 +165,7 @@ def run_probe() -> int:
 
     init_vehicle_graph([])
     node = Probe()
-    _spin_in_thread(node)
+    stop = _spin_in_thread(node)
     for line in sys.stdin:
         cmd = line.strip()
         if cmd == 'status':
@@ -167,6 +174,7 @@ def run_probe() -> int:
             _emit(node.positive())
         elif cmd == 'quit':
             break
+    stop()
     node.destroy_node()
     rclpy.try_shutdown()
     return 0
@@ -182,8 +190,8 @@ def run_rogue(domains: list[int], seconds: float) -> int:
         pubs = {t: node.create_publisher(ty, t, p) for t, ty, p in TOPICS}
         clients = {n: node.create_client(Trigger, n) for n in TRIGGERS}
         clients[names.MISC_SUBMIT] = node.create_client(SubmitMisc, names.MISC_SUBMIT)
-        _spin_in_thread(node, ctx)
-        sides.append((d, ctx, node, pubs, clients, {n: 0 for n in clients},
+        stop = _spin_in_thread(node, ctx)
+        sides.append((d, ctx, node, pubs, clients, stop, {n: 0 for n in clients},
                       {n: False for n in clients}, []))
     plan = Plan(plan_id=MARK, sha256='0' * 64, ts_s=0.1,
                 points=[PlanPoint(t_s=0.1 * i, x_m=500.0 + i, v_mps=30.0) for i in range(20)])
@@ -191,7 +199,7 @@ def run_rogue(domains: list[int], seconds: float) -> int:
     next_call = time.monotonic() + 1.0
     sent = 0
     while time.monotonic() < end:
-        for _d, _ctx, _node, pubs, clients, _answered, ready, futures in sides:
+        for _d, _ctx, _node, pubs, clients, _stop, _answered, ready, futures in sides:
             if sent % 20 == 0:
                 pubs[names.PLAN].publish(plan)
             pubs[names.ABORT].publish(Abort(source=Abort.SOURCE_OPERATOR, reason=MARK))
@@ -215,12 +223,13 @@ def run_rogue(domains: list[int], seconds: float) -> int:
         time.sleep(0.02)
     time.sleep(1.0)
     report = {}
-    for d, ctx, node, pubs, _clients, answered, ready, futures in sides:
+    for d, ctx, node, pubs, _clients, stop, answered, ready, futures in sides:
         for n, f in futures:
             if f.done() and f.result() is not None:
                 answered[n] += 1
         report[str(d)] = {'sent': sent, 'ready': ready, 'answered': answered,
                           'matched': {t: p.get_subscription_count() for t, p in pubs.items()}}
+        stop()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     _emit(report)
@@ -228,40 +237,46 @@ def run_rogue(domains: list[int], seconds: float) -> int:
 
 
 # -- positive control --------------------------------------------------------------------------
-def run_control(domain: int, seconds: float) -> int:
-    rclpy.init(args=[], domain_id=domain)
-    node = Node('netns_control')
-    got = {t: 0 for t, _, _ in TOPICS}
-    calls = {n: 0 for n in (*TRIGGERS, names.MISC_SUBMIT)}
-
-    def counter(topic):
-        def count(msg):
-            if _is_rogue(topic, msg):
-                got[topic] += 1
-        return count
-
-    def served(name):
-        def serve(_req, resp):
-            calls[name] += 1
-            if hasattr(resp, 'accepted'):
-                resp.accepted, resp.message = False, 'positive control'
-            else:
-                resp.success, resp.message = False, 'positive control'
-            return resp
-        return serve
-
-    for topic, ty, profile in TOPICS:
-        node.create_subscription(ty, topic, counter(topic), profile)
-    for n in TRIGGERS:
-        node.create_service(Trigger, n, served(n))
-    node.create_service(SubmitMisc, names.MISC_SUBMIT, served(names.MISC_SUBMIT))
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    _emit({'received': got, 'calls': calls})
-    node.destroy_node()
-    rclpy.try_shutdown()
+def run_control(domains: list[int], seconds: float) -> int:
+    report, sides = {}, []
+    for d in domains:
+        ctx = Context()
+        rclpy.init(args=[], context=ctx, domain_id=d)
+        node = Node(f'netns_control_{d}', context=ctx)
+        got = {t: 0 for t, _, _ in TOPICS}
+        calls = {n: 0 for n in (*TRIGGERS, names.MISC_SUBMIT)}
+        report[str(d)] = {'received': got, 'calls': calls}
+        for topic, ty, profile in TOPICS:
+            node.create_subscription(ty, topic, _counter(got, topic), profile)
+        for n in TRIGGERS:
+            node.create_service(Trigger, n, _served(calls, n))
+        node.create_service(SubmitMisc, names.MISC_SUBMIT, _served(calls, names.MISC_SUBMIT))
+        sides.append((ctx, node, _spin_in_thread(node, ctx)))
+    time.sleep(seconds)
+    _emit(report)
+    for ctx, node, stop in sides:
+        stop()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
     return 0
+
+
+def _counter(got, topic):
+    def count(msg):
+        if _is_rogue(topic, msg):
+            got[topic] += 1
+    return count
+
+
+def _served(calls, name):
+    def serve(_req, resp):
+        calls[name] += 1
+        if hasattr(resp, 'accepted'):
+            resp.accepted, resp.message = False, 'positive control'
+        else:
+            resp.success, resp.message = False, 'positive control'
+        return resp
+    return serve
 
 
 def main() -> int:
@@ -275,7 +290,7 @@ def main() -> int:
     domains = [int(d) for d in a.domains.split(',') if d]
     if a.mode == 'rogue':
         return run_rogue(domains, a.seconds)
-    return run_control(domains[0], a.seconds)
+    return run_control(domains, a.seconds)
 
 
 if __name__ == '__main__':

@@ -16,6 +16,7 @@ import json
 import os
 from pathlib import Path
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -196,7 +197,7 @@ def test_vehicle_graph_accepts_nothing_from_the_network(lan, tmp_path):
             text=True, env=os.environ)
         r_peers = rogue.result(timeout=ATTACK_S + 60)
         r_ds = rogue_ds.result(timeout=ATTACK_S + 60)
-        seen_by_control = control.result(timeout=ATTACK_S + 60)
+        seen_by_control = control.result(timeout=ATTACK_S + 60)[str(VEHICLE)]
         watch_out, _ = watch.communicate(timeout=60)
         during = probe.ask('status')
 
@@ -252,3 +253,49 @@ def test_vehicle_graph_accepts_nothing_from_the_network(lan, tmp_path):
                 pass
         for p in reversed(list(procs.values())):
             p.stop()
+
+
+@pytest.mark.skipif(shutil.which('nft') is None,
+                    reason='nft (Debian package nftables) is not installed: the optional host '
+                           'firewall layer is not tested')
+def test_host_firewall_alone_keeps_the_vehicle_domain_off_the_network(lan, tmp_path):
+    """The optional second layer: the nftables rule, with no profile at all on the vehicle PC."""
+    from road2track_ros.domains import vehicle_firewall_nft
+
+    subprocess.run(lan.cmd(lan.vehicle, 'nft', '-f', '-'), input=vehicle_firewall_nft(VEHICLE),
+                   text=True, check=True, capture_output=True)
+    procs = []
+    try:
+        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET')
+        for var in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE'):
+            env.pop(var, None)
+        # unprotected participants on the vehicle PC, on the vehicle and the experimenter domain
+        control = Proc('fw_control', lan.cmd(lan.vehicle, sys.executable, HERE / 'agent.py',
+                                             'control', '--domains', f'{VEHICLE},{LAPTOP}',
+                                             '--seconds', ATTACK_S + 4), tmp_path, env=env,
+                       pipe=True)
+        procs.append(control)
+        time.sleep(1.0)
+        rogue = Proc('fw_rogue', lan.cmd(lan.attacker, sys.executable, HERE / 'agent.py',
+                                         'rogue', '--domains', f'{VEHICLE},{LAPTOP}', '--seconds',
+                                         ATTACK_S),
+                     tmp_path, env=dict(env, ROS_STATIC_PEERS=lan.vehicle_ip), pipe=True)
+        procs.append(rogue)
+        rogue.result(timeout=ATTACK_S + 60)
+        seen = control.result(timeout=ATTACK_S + 60)
+        print(f'behind the firewall: {seen}')
+        # the experimenter domain is not filtered: the rogue's packets did arrive ...
+        assert all(n > 0 for n in seen[str(LAPTOP)]['received'].values()), seen
+        # ... and none of the vehicle domain's
+        assert seen[str(VEHICLE)] == {'received': {t: 0 for t in seen[str(VEHICLE)]['received']},
+                                      'calls': {n: 0 for n in seen[str(VEHICLE)]['calls']}}
+        counters = subprocess.run(lan.cmd(lan.vehicle, 'nft', 'list', 'table', 'inet',
+                                          'road2track_vehicle'), capture_output=True,
+                                  text=True, check=True).stdout
+        dropped = int(re.search(r'counter packets (\d+)', counters).group(1))
+        assert dropped > 0, counters
+    finally:
+        for p in procs:
+            p.stop()
+        subprocess.run(lan.cmd(lan.vehicle, 'nft', 'delete', 'table', 'inet',
+                               'road2track_vehicle'), capture_output=True)

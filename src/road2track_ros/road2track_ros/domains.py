@@ -27,6 +27,9 @@ For that profile to apply unchanged the environment is fixed too:
   ``rmw_fastrtps_dynamic_cpp``); anything else raises :class:`VehicleGraphError` (the profile
   would not apply), and the node exits with a one-line error.
 
+A second, optional layer is the host firewall: :func:`vehicle_firewall_nft` returns the
+nftables rules that drop every datagram to the vehicle domain's DDS ports not arriving on ``lo``.
+
 The experimenter domain (default id :data:`EXPERIMENTER_DOMAIN_ID`, subnet discovery) carries only
 what the experimenter relay republishes one way: MSDV state, MISC ratings and prompts, NDRT
 counts, session, bus and diagnostics status. ``road2track watch`` on the laptop joins that domain.
@@ -146,6 +149,37 @@ def apply_vehicle_discovery(
         for n in notes:
             warn(f'road2track: {n}')
     return env
+
+
+def dds_port_range(domain_id: int) -> tuple[int, int]:
+    """Return the first and last UDP port of DDS domain ``domain_id`` (RTPS well-known ports).
+
+    Port base 7400, domain gain 250: discovery multicast ``7400 + 250 d``, then discovery and user
+    unicast up to participant id 119 (``7400 + 250 d + 11 + 2 * 119``).
+    """
+    base = 7400 + 250 * check_domain_id(domain_id, 'domain id')
+    return base, base + 249
+
+
+def vehicle_firewall_nft(domain_id: int) -> str:
+    """Return an nftables script that drops DDS traffic of the vehicle domain not on loopback.
+
+    The same guarantee as the profile, a second time, enforced by the host: every UDP datagram
+    to the vehicle domain's ports (:func:`dds_port_range`) arriving on another interface than
+    ``lo`` is dropped. The experimenter domain (other ports) is untouched. Load it as root with
+    ``nft -f FILE`` (replaces an earlier copy); remove it with
+    ``nft delete table inet road2track_vehicle``.
+    """
+    lo, hi = dds_port_range(domain_id)
+    return (f'table inet road2track_vehicle\n'
+            f'delete table inet road2track_vehicle\n'
+            f'table inet road2track_vehicle {{\n'
+            f'  chain input {{\n'
+            f'    type filter hook input priority filter; policy accept;\n'
+            f'    iifname != "lo" udp dport {lo}-{hi} counter drop '
+            f'comment "road2track: DDS domain {domain_id} (vehicle graph) is loopback only"\n'
+            f'  }}\n'
+            f'}}\n')
 
 
 def vehicle_environ(base: MutableMapping[str, str] | None = None) -> dict[str, str]:
