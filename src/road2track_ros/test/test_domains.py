@@ -88,3 +88,13 @@ def test_node_main_refuses_another_rmw_with_exit_2(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert 'configuration error' in err and 'runs only on Fast DDS' in err
     assert os.environ['RMW_IMPLEMENTATION'] == 'rmw_cyclonedds_cpp'
+
+
+def test_firewall_covers_exactly_the_vehicle_domains_ports():
+    assert domains.dds_port_range(0) == (7400, 7649)
+    assert domains.dds_port_range(73) == (7400 + 250 * 73, 7649 + 250 * 73)
+    script = domains.vehicle_firewall_nft(5)
+    assert 'iifname != "lo" udp dport 8650-8899 counter drop' in script
+    assert 'hook input' in script and 'policy accept' in script
+    with pytest.raises(domains.DomainError):
+        domains.vehicle_firewall_nft(102)
