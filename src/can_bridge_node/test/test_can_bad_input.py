@@ -83,8 +83,8 @@ def test_standard_and_extended_ids_are_kept_apart(tmp_path, toyota, capsys):
         (0x300, True, False)]
     rc, out, err = decode(capsys, log, '--mapping', toyota)
     assert rc == 0, err
-    assert 'states   1 ' in out and 'bus_off             1' in out
-    assert 'ignored             2' in out
+    assert 'states   1 ' in out and 'bus_off          1' in out
+    assert 'ignored          2' in out
 
 
 # -- mapping files ---------------------------------------------------------------------------

@@ -151,7 +151,7 @@ def test_can_decode_yields_one_state_per_trigger_frame_in_every_format(make, tmp
         rows = read_csv(out)
         assert list(rows[0]) == CSV_COLUMNS
         assert len(rows) == n_states, (ext, text)
-        assert 'range_errors        0' in text and 'crc_errors          0' in text
+        assert 'range_errors     0' in text and 'crc_errors       0' in text
         # after the first cycle (other messages resynchronise), every value back to 1e-3
         want = log.expected[len(log.expected) - n_states:]
         for row, exp in list(zip(rows, want, strict=True))[2:]:
@@ -229,7 +229,7 @@ def test_toyota_placeholder_ranges_decode_every_frame_the_issue_case(tmp_path, c
                   '  speed_mps: {message: SPEED, signal: SPEED}\n')
     assert cli(['can', 'decode', str(path), '--mapping', str(m4)]) == 0
     text = capsys.readouterr().out
-    assert 'states   3000' in text and 'range_errors        0' in text
+    assert 'states   3000' in text and 'range_errors     0' in text
 
 
 def _toyota_doc(**fields):

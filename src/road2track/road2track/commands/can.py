@@ -121,7 +121,7 @@ def _decode(args: argparse.Namespace) -> int:
     for k in ('frames_rx', 'frames_accepted', 'ignored', 'dlc_errors', 'crc_errors',
               'counter_errors', 'range_errors', 'plausibility_errors', 'decode_errors',
               'frames_lost', 'error_frames', 'bus_off', 'timeouts', 'stale_fields'):
-        print(f'  {k:19s} {c[k]}')
+        print(f'  {k:16s} {c[k]}')
     for k in sorted(c):
         if k.startswith('implausible_') and c[k]:
             print(f'    {k:29s} {c[k]}')
