@@ -1,6 +1,6 @@
 """The experimenter's laptop: `road2track watch` sees the run only through the one-way relay.
 
-Vehicle graph (this test's ROS_DOMAIN_ID, localhost discovery): the MSDV monitor fed with
+Vehicle graph (this test's ROS_DOMAIN_ID, loopback-only profile): the MSDV monitor fed with
 vehicle states. Laptop: `road2track watch` on another domain (subnet discovery). Without the
 relay the laptop sees nothing; with it, the running MSDV.
 """

@@ -8,6 +8,9 @@
             (all marked ``rogue``) and calls ``can_bridge/rearm``, ``planner/start``,
             ``msdv/reset``, ``misc/submit`` on every domain of ``--domains`` for ``--seconds``;
             its discovery setting comes from the environment; prints one JSON line.
+``listen``  a plain UDP socket per port of ``--ports`` on the vehicle PC's network address
+            (the vehicle graph's own sockets are on 127.0.0.1, so these ports are free there):
+            counts the datagrams arriving from each source address for ``--seconds``.
 ``control`` the positive control on the vehicle PC, *without* the profile (subnet discovery):
             counts the rogue's messages and service calls on every domain of ``--domains``
             for ``--seconds``; one JSON line.
@@ -279,14 +282,41 @@ def _served(calls, name):
     return serve
 
 
+def run_listen(address: str, ports: list[int], seconds: float) -> int:
+    import selectors
+    import socket
+
+    sel = selectors.DefaultSelector()
+    for port in ports:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind((address, port))
+        sock.setblocking(False)
+        sel.register(sock, selectors.EVENT_READ)
+    counts: dict[str, int] = {}
+    end = time.monotonic() + seconds
+    while (left := end - time.monotonic()) > 0:
+        for key, _ in sel.select(timeout=min(0.2, left)):
+            try:
+                _data, (src, _port) = key.fileobj.recvfrom(65536)
+            except BlockingIOError:
+                continue
+            counts[src] = counts.get(src, 0) + 1
+    _emit(counts)
+    return 0
+
+
 def main() -> int:
     p = argparse.ArgumentParser()
-    p.add_argument('mode', choices=('probe', 'rogue', 'control'))
+    p.add_argument('mode', choices=('probe', 'rogue', 'control', 'listen'))
     p.add_argument('--domains', default='')
     p.add_argument('--seconds', type=float, default=10.0)
+    p.add_argument('--address', default='')
+    p.add_argument('--ports', default='')
     a = p.parse_args()
     if a.mode == 'probe':
         return run_probe()
+    if a.mode == 'listen':
+        return run_listen(a.address, [int(x) for x in a.ports.split(',')], a.seconds)
     domains = [int(d) for d in a.domains.split(',') if d]
     if a.mode == 'rogue':
         return run_rogue(domains, a.seconds)

@@ -26,13 +26,13 @@ import time
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 HERE = Path(__file__).resolve().parent
 BIN = Path(sys.executable).parent
 VEHICLE = int(os.environ['ROS_DOMAIN_ID'])
 LAPTOP = (VEHICLE + 41) % 100 + 1
-ATTACK_S = 12.0
+ATTACK_S = 15.0
 #: processes of the vehicle graph whose every UDP socket must be bound to 127.0.0.1
 SUITE = ('monitor', 'logger', 'planner', 'bridge', 'relay', 'probe')
 
@@ -178,6 +178,12 @@ def test_vehicle_graph_accepts_nothing_from_the_network(lan, tmp_path):
         ds_env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET',
                       ROS_DISCOVERY_SERVER=';'.join(f'{lan.vehicle_ip}:{p}' for p in ds_ports))
         control_env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET')
+        # the discovery ports of the vehicle graph's participants (ids 0..5), on the network
+        # address: what arrives there from each rogue is counted
+        own_ports = [7410 + 250 * VEHICLE + 2 * i for i in range(len(SUITE))]
+        listen = start('listen', veh(sys.executable, HERE / 'agent.py', 'listen', '--address',
+                                     lan.vehicle_ip, '--ports', ','.join(map(str, own_ports)),
+                                     '--seconds', ATTACK_S + 6), pipe=True)
         for var in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE'):
             for env in (rogue_env, ds_env, control_env):
                 env.pop(var, None)
@@ -188,7 +194,8 @@ def test_vehicle_graph_accepts_nothing_from_the_network(lan, tmp_path):
         rogue = start('rogue_peers', lan.cmd(lan.attacker, sys.executable, HERE / 'agent.py',
                                              'rogue', '--domains', f'{VEHICLE},{LAPTOP}',
                                              '--seconds', ATTACK_S), env=rogue_env, pipe=True)
-        rogue_ds = start('rogue_ds', lan.cmd(lan.attacker, sys.executable, HERE / 'agent.py',
+        # the second attacker, with the discovery-server setting, sits where the laptop is
+        rogue_ds = start('rogue_ds', lan.cmd(lan.laptop, sys.executable, HERE / 'agent.py',
                                              'rogue', '--domains', VEHICLE, '--seconds',
                                              ATTACK_S), env=ds_env, pipe=True)
         watch = subprocess.Popen(
@@ -198,6 +205,7 @@ def test_vehicle_graph_accepts_nothing_from_the_network(lan, tmp_path):
         r_peers = rogue.result(timeout=ATTACK_S + 60)
         r_ds = rogue_ds.result(timeout=ATTACK_S + 60)
         seen_by_control = control.result(timeout=ATTACK_S + 60)[str(VEHICLE)]
+        arrived = listen.result(timeout=ATTACK_S + 60)
         watch_out, _ = watch.communicate(timeout=60)
         during = probe.ask('status')
 
@@ -205,7 +213,10 @@ def test_vehicle_graph_accepts_nothing_from_the_network(lan, tmp_path):
               f'{r_peers[str(VEHICLE)]["sent"]} rounds; answered on the vehicle domain '
               f'{r_peers[str(VEHICLE)]["answered"]} (by the control), discovery-server rogue '
               f'{r_ds[str(VEHICLE)]["answered"]}')
-        # positive control: the rogues' packets reached the vehicle PC
+        print(f'datagrams to the vehicle graph\'s discovery ports, by source: {arrived}')
+        # positive control: the rogues' packets reached the vehicle PC, its discovery ports too
+        assert arrived.get(lan.attacker_ip, 0) > 0, arrived
+        assert arrived.get(lan.laptop_ip, 0) > 0, arrived
         assert all(n > 0 for n in seen_by_control['received'].values()), seen_by_control
         assert all(n > 0 for n in seen_by_control['calls'].values()), seen_by_control
         assert all(r_peers[str(VEHICLE)]['ready'].values()), r_peers   # the control's services

@@ -36,7 +36,7 @@ class RelayConfigError(ValueError):
 class RelaySettings:
     """Settings of the relay node (validated on construction).
 
-    :param vehicle_domain_id: domain of the vehicle graph (localhost discovery).
+    :param vehicle_domain_id: domain of the vehicle graph (loopback-only, on the vehicle PC).
     :param experimenter_domain_id: domain of the experimenter's laptop (subnet discovery).
     :param misc_input_enabled: accept MISC ratings from the experimenter domain.
     :param topics: the subset of :data:`RELAYED` topic names to relay (default all).
