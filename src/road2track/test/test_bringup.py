@@ -1,7 +1,9 @@
-"""The process launcher (no ROS): commands, parameter files, dead nodes, stop order."""
+"""The process launcher (no ROS): commands, parameter files, dead nodes, stop order; the
+launch files (ROS 2 XML launch format) and the launcher's interpreter of them."""
 
 import os
 from pathlib import Path
+import re
 import stat
 import sys
 import textwrap
@@ -96,6 +98,11 @@ def test_a_dead_critical_node_is_reported_with_its_log(tmp_path, fake_bin):
     assert 'bridge exited with status 3' in str(e.value)
     assert 'cannot open the bus' in str(e.value)
     lau.check()  # reported once
+    import time
+
+    deadline = time.monotonic() + 20  # a loaded machine: wait until extra handles SIGINT
+    while 'args' not in lau.tail('extra') and time.monotonic() < deadline:
+        time.sleep(0.1)
     assert lau.stop_all() == {'bridge': 3, 'extra': 0}
 
 
@@ -120,3 +127,208 @@ def test_shipped_node_config_lists_every_parameter_with_its_default(module, node
     cfg = Path(launch.config_dir('demo')).parent / file
     doc = yaml.safe_load(cfg.read_text())[node]['ros__parameters']
     assert doc == params
+
+
+# -- launch files -----------------------------------------------------------------------------
+# Tags, attributes and substitutions of the ROS 2 XML launch format in Jazzy, as the parse()
+# methods of ros2/launch (launch/actions/*.py, jazzy branch) and ros2/launch_ros
+# (launch_ros/actions/node.py) read them; launch_xml rejects any other attribute or child
+# (Entity.assert_entity_completely_parsed). launch_xml has no XSD, so this table is the schema.
+_EXEC = {'cmd', 'cwd', 'name', 'launch-prefix', 'output', 'respawn', 'respawn_max_retries',
+         'respawn_delay', 'sigkill_timeout', 'sigterm_timeout', 'shell', 'emulate_tty',
+         'on_exit', 'if', 'unless'}
+JAZZY_XML = {
+    'launch': set(),
+    'arg': {'name', 'default', 'description'},
+    'let': {'name', 'value', 'if', 'unless'},
+    'group': {'scoped', 'forwarding', 'if', 'unless'},
+    'include': {'file', 'if', 'unless'},
+    'executable': _EXEC,
+    'node': (_EXEC - {'cmd'}) | {'pkg', 'exec', 'name', 'namespace', 'args', 'ros_args',
+                                 'exec_name', 'node-name'},
+    'set_env': {'name', 'value', 'if', 'unless'},
+    'log': {'message', 'if', 'unless'},
+}
+JAZZY_CHILDREN = {
+    ('arg', 'choice'): {'value'},
+    ('include', 'arg'): {'name', 'value'},
+    ('group', 'keep'): {'name', 'value'},
+    ('node', 'param'): {'name', 'value', 'type', 'from', 'allow_substs'},
+    ('node', 'remap'): {'from', 'to'},
+    ('node', 'env'): {'name', 'value'},
+    ('executable', 'env'): {'name', 'value'},
+}
+JAZZY_SUBSTITUTIONS = {'var', 'env', 'find-pkg-share', 'find-pkg-prefix', 'exec-in-pkg',
+                       'find-exec', 'dirname', 'filename', 'anon', 'command', 'eval', 'not',
+                       'and', 'or', 'equals', 'not-equals', 'if', 'file-content', 'param'}
+SRC = Path(__file__).resolve().parents[2]
+INSTALL = SRC.parent / 'ros2_ws' / 'install'
+LAUNCH_FILES = sorted(SRC.glob('*/launch/*.launch.xml'))
+
+
+def _check_jazzy(el, parent=None, where=''):
+    where = f'{where}/{el.tag}'
+    if parent is None or parent.tag in ('launch', 'group'):
+        assert el.tag in JAZZY_XML, f'{where}: no such launch_xml action'
+        allowed = JAZZY_XML[el.tag]
+    else:
+        assert (parent.tag, el.tag) in JAZZY_CHILDREN, f'{where}: not a child of {parent.tag}'
+        allowed = JAZZY_CHILDREN[(parent.tag, el.tag)]
+    assert set(el.attrib) <= allowed, f'{where}: unknown attributes {set(el.attrib) - allowed}'
+    for value in el.attrib.values():
+        for kind in re.findall(r'\$\(([a-z-]+)', value):
+            assert kind in JAZZY_SUBSTITUTIONS, f'{where}: no substitution $({kind})'
+    for c in el:
+        _check_jazzy(c, el, where)
+
+
+def test_there_are_launch_files_and_they_are_installed():
+    names = {p.name for p in LAUNCH_FILES}
+    assert {'vehicle.launch.xml', 'laptop.launch.xml', 'demo.launch.xml'} <= names
+    for p in LAUNCH_FILES:
+        installed = INSTALL / 'share' / p.parts[-3] / 'launch' / p.name
+        assert installed.read_text() == p.read_text(), installed
+
+
+@pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
+def test_launch_file_uses_only_the_jazzy_xml_launch_format(path):
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()
+    assert root.tag == 'launch'
+    _check_jazzy(root)
+
+
+def _vehicle(**args):
+    from road2track.bringup import launch_xml
+
+    base = {'plan_file': '/data/plans/route.mcap', 'participant': 'P33',
+            'condition': 'test-track', 'session': 2}
+    return launch_xml.load(launch_xml.launch_file('road2track', 'vehicle.launch.xml'),
+                           {**base, **args})
+
+
+def test_vehicle_launch_file_starts_the_vehicle_graph_with_its_arguments(tmp_path):
+    nodes = {n.name: n for n in _vehicle(mapping='mapping_vw_mqb.yaml')}
+    assert list(nodes) == ['recorder', 'can_bridge_node', 'mpc_planner', 'msdv_monitor',
+                           'misc_logger', 'experimenter_relay']
+    bridge = nodes['can_bridge_node']
+    assert bridge.package == 'can_bridge_node' and bridge.executable == 'can_bridge_node'
+    assert bridge.params_files == (INSTALL / 'share' / 'can_bridge_node' / 'config'
+                                   / 'can_bridge_node.yaml',)
+    assert dict(bridge.parameters) == {
+        'bus.interface': 'socketcan', 'bus.channel': 'can0',
+        'bus.remote_url': 'ws://127.0.0.1:54701/', 'mapping.file': 'mapping_vw_mqb.yaml',
+        'plan.expected_file': '/data/plans/route.mcap', 'plan.expected_sha256': '',
+        'lifecycle.autostart': True}
+    misc = nodes['misc_logger']
+    assert misc.parameters['session.session_number'] == 2
+    assert misc.parameters['session.participant_id'] == 'P33'
+    assert misc.prefix == ('xterm', '-e')
+    assert nodes['experimenter_relay'].parameters == {'experimenter.domain_id': 73}
+    assert not nodes['experimenter_relay'].critical and bridge.critical
+    cmd = launch.Launcher(tmp_path).command(misc)
+    assert cmd[:3] == ['xterm', '-e', str(Path(sys.executable).parent / 'misc_logger_node')]
+    assert cmd[3:6] == ['--ros-args', '-r', '__node:=misc_logger']
+    # the documented switches
+    names = [n.name for n in _vehicle(with_misc='false', with_relay='false')]
+    assert names == ['recorder', 'can_bridge_node', 'mpc_planner', 'msdv_monitor']
+
+
+def test_every_launched_node_is_a_ros2_run_executable_and_its_params_exist():
+    """Each <node pkg exec> is ``install/lib/<pkg>/<exec>`` (what ros2 run and ros2 launch
+    start), every params file exists, and every parameter set is one the node declares (ROS
+    ignores unknown ones silently)."""
+    from importlib import import_module
+    from importlib.metadata import entry_points
+
+    from road2track.bringup import launch_xml
+    from road2track_ros.params import Param
+
+    eps = {e.name: e.value for e in entry_points(group='console_scripts')}
+    demo_args = {'plan_file': '/p.mcap', 'bus_remote_url': 'ws://127.0.0.1:1/', 'x0_m': 1,
+                 'y0_m': 2, 'psi0_rad': 0, 'planned_duration_s': 30, 'recording': '/r',
+                 'misc_dir': '/m'}
+    nodes = _vehicle() + launch_xml.load(
+        launch_xml.launch_file('road2track', 'demo.launch.xml'), demo_args)
+    for n in nodes:
+        exe = INSTALL / 'lib' / n.package / n.executable
+        assert exe.is_file() and os.access(exe, os.X_OK), exe
+        for f in n.params_files:
+            assert Path(f).is_file(), f
+        mod = import_module(eps[n.executable].split(':')[0])
+        declared = {p.name for p in mod.PARAMS} | {
+            p.name for p in vars(mod).values() if isinstance(p, Param)}
+        assert set(n.parameters) <= declared, (n.name, set(n.parameters) - declared)
+
+
+def test_ros2_run_road2track_layout():
+    """``ros2 run road2track road2track`` runs ``install/lib/road2track/road2track``."""
+    import subprocess
+
+    exe = INSTALL / 'lib' / 'road2track' / 'road2track'
+    assert (INSTALL / 'share' / 'ament_index' / 'resource_index' / 'packages'
+            / 'road2track').is_file()
+    proc = subprocess.run([str(exe), 'watch', '--help'], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert 'usage: road2track watch' in proc.stdout
+
+
+def test_laptop_launch_file_runs_the_watch_view(tmp_path):
+    from road2track.bringup import launch_xml
+
+    (n,) = launch_xml.load(launch_xml.launch_file('road2track', 'laptop.launch.xml'),
+                           {'domain_id': 80})
+    assert not n.ros and n.critical
+    assert launch.Launcher(tmp_path).command(n) == [
+        launch.find_executable('road2track', 'road2track'), 'watch', '--domain-id', '80',
+        '--rate', '2.0']
+
+
+@pytest.mark.parametrize('xml, error', [
+    ('<launch><timer period="1"/></launch>', 'tag <timer> is not supported'),
+    ('<launch><node pkg="a" exec="b" respawn="true"/></launch>', "'respawn'"),
+    ('<launch><node pkg="a" exec="b"><env name="X" value="1"/></node></launch>', '<env>'),
+    ('<launch><node pkg="a" exec="$(anon b)"/></launch>', r'\$\(anon'),
+    ('<launch><arg name="x"/></launch>', "argument 'x' is required"),
+    ('<launch><node pkg="a" exec="$(var y)"/></launch>', "'y' is not set"),
+    ('<launch><node pkg="a" exec="b" if="maybe"/></launch>', 'if= expected true/false'),
+    ('<launch><node pkg="a" exec="b"><param name="p" value="x" type="int"/></node></launch>',
+     "'x' is not a int"),
+    ('<root/>', 'root element must be <launch>'),
+    ('<launch><node pkg="a"', 'cannot read the launch file'),
+])
+def test_the_interpreter_refuses_what_it_does_not_implement(tmp_path, xml, error):
+    from road2track.bringup import launch_xml
+
+    f = tmp_path / 'x.launch.xml'
+    f.write_text(xml)
+    with pytest.raises(launch_xml.LaunchFileError, match=error):
+        launch_xml.load(f)
+
+
+def test_the_interpreter_semantics(tmp_path):
+    from road2track.bringup import launch_xml
+
+    (tmp_path / 'inner.launch.xml').write_text(
+        '<launch><arg name="who" default="inner"/><let name="leak" value="no"/>'
+        '<node pkg="p" exec="e" name="$(var who)" namespace="ns" args="--x $(var top)">'
+        '<param from="$(dirname)/a.yaml"/><param name="n" value="1.5"/>'
+        '<param name="s" value="007" type="str"/><param name="l" value="[1, 2]"/>'
+        '<param name="b" value="$(var flag)"/><remap from="a" to="b"/></node></launch>')
+    (tmp_path / 'top.launch.xml').write_text(
+        '<launch><arg name="top" default="T"/><arg name="flag" default="true"/>'
+        '<let name="leak" value="yes"/>'
+        '<group><include file="$(dirname)/inner.launch.xml"><arg name="who" value="w1"/>'
+        '</include></group>'
+        '<include file="$(dirname)/inner.launch.xml" unless="$(var flag)"/>'
+        '<node pkg="p" exec="e2" name="$(var leak)" on_exit="shutdown"/></launch>')
+    a, b = launch_xml.load(tmp_path / 'top.launch.xml', {'top': 'given'})
+    assert (a.name, a.node_name, a.namespace, a.arguments) == ('w1', 'w1', '/ns',
+                                                               ('--x', 'given'))
+    assert a.params_files == (tmp_path / 'a.yaml',) and a.remaps == (('a', 'b'),)
+    assert dict(a.parameters) == {'n': 1.5, 's': '007', 'l': [1, 2], 'b': True}
+    assert not a.critical and b.critical and b.name == 'yes'
+    with pytest.raises(launch_xml.LaunchFileError, match=r"no launch argument named \['nope'\]"):
+        launch_xml.load(tmp_path / 'top.launch.xml', {'nope': 1})

@@ -40,6 +40,12 @@ class NodeSpec:
     :param params_files: ROS parameter files, applied in order.
     :param parameters: per-run parameters, written to ``<log_dir>/<name>.params.yaml``.
     :param critical: the run cannot go on without this node (its death ends the run).
+    :param node_name: ROS node name (``-r __node:=``); empty: the node's own.
+    :param namespace: ROS namespace (``-r __ns:=``); empty: the root.
+    :param arguments: command-line arguments before ``--ros-args``.
+    :param remaps: ``(from, to)`` name remappings.
+    :param prefix: command put in front (``launch-prefix``, e.g. ``xterm -e``).
+    :param ros: a ROS node (``--ros-args`` and parameters); False for a plain program.
     """
 
     name: str
@@ -48,6 +54,12 @@ class NodeSpec:
     params_files: tuple[Path, ...] = ()
     parameters: Mapping[str, Any] = field(default_factory=dict)
     critical: bool = True
+    node_name: str = ''
+    namespace: str = ''
+    arguments: tuple[str, ...] = ()
+    remaps: tuple[tuple[str, str], ...] = ()
+    prefix: tuple[str, ...] = ()
+    ros: bool = True
 
 
 def find_executable(executable: str, package: str) -> str:
@@ -126,7 +138,19 @@ class Launcher:
 
     def command(self, spec: NodeSpec) -> list[str]:
         """Return the command line that starts ``spec``."""
-        cmd = [find_executable(spec.executable, spec.package), '--ros-args']
+        exe = spec.executable
+        if spec.package or os.sep not in exe:
+            exe = find_executable(spec.executable, spec.package)
+        cmd = [*spec.prefix, exe, *spec.arguments]
+        if not spec.ros:
+            return cmd
+        cmd.append('--ros-args')
+        if spec.node_name:
+            cmd += ['-r', f'__node:={spec.node_name}']
+        if spec.namespace:
+            cmd += ['-r', f'__ns:={spec.namespace}']
+        for src, dst in spec.remaps:
+            cmd += ['-r', f'{src}:={dst}']
         for f in spec.params_files:
             if not Path(f).is_file():
                 raise LaunchError(f'{spec.name}: parameters file {f} does not exist')
