@@ -50,3 +50,22 @@ def test_plan_io_lost_after_start_rejects_every_plan(monkeypatch):
         assert core.plan is plan
     finally:
         core.close()
+
+
+@pytest.mark.ros
+def test_bridge_process_refuses_to_start_without_plan_io(tmp_path):
+    import os
+    import subprocess
+
+    shadow = tmp_path / 'mpc_planner_node'
+    shadow.mkdir()
+    (shadow / '__init__.py').write_text('')
+    (shadow / 'plan_io.py').write_text("raise ImportError('plan_io removed for this test')\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(tmp_path)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    proc = subprocess.run(
+        [sys.executable, '-m', 'can_bridge_node.node', '--ros-args', '-p',
+         'bus.interface:=virtual', '-p', 'plan.allow_unverified:=true'],
+        capture_output=True, text=True, timeout=60, env=env)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert 'plan hash cannot be checked' in proc.stderr
