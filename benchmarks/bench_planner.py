@@ -1,94 +1,149 @@
 #!/usr/bin/env python3
-"""Benchmark the offline planner: seconds per simulated minute, time per MPC step, failures.
+"""Benchmark the offline planner on a real and a synthetic drive: fidelity, speed, failures.
 
-Plans the seeded synthetic urban drive (:mod:`mpc_planner_node.urban`) with the fast solver
-(RTI: one Gauss-Newton SQP step per MPC step, HPIPM, compiled linearisation) and with IPOPT
-(converged every step, exact Hessian, warm start) on the same reference (IPOPT on its first
-``--ipopt-seconds`` only: it is ~10x slower), and prints measured numbers.  The design target is
-a 25-minute drive (15,000 steps, Np = 90) in at most 60 s on 2 cores with no failed steps.
+Plans, with the default configuration (RTI: one Gauss-Newton SQP step per MPC step, HPIPM,
+compiled linearisation; the equiripple low-pass and the 0.02 Hz drift removal):
 
-    .venv/bin/python benchmarks/bench_planner.py                 # 5 min RTI + 30 s IPOPT
-    .venv/bin/python benchmarks/bench_planner.py --minutes 25    # the full target drive
-    .venv/bin/python benchmarks/bench_planner.py --qp qpoases    # another QP solver
+* the **real drive** in ``test/data/real_drives`` (291 s, Toyota Corolla, phone
+  accelerometer; ``--real-repeat N`` plans it N times end to end, 5 x = 24 min, for the speed
+  target), and
+* the seeded **synthetic urban drive** (:mod:`mpc_planner_node.urban`, ``--minutes``),
+
+then prints, per drive, the MSDV table against the raw on-road reference (ISO 2631-1 Wf, no
+low-pass), the filters' kept share, the solver statistics and the targets of issue 13 as met or
+not met:
+
+* MSDV_y and MSDV_total within +-10 % of the road, MSDV_x within +-25 %;
+* zero failed steps, every point inside the track with its margin;
+* 25 min of driving planned in <= 60 s on 2 cores, p95 step <= 10 ms;
+* no step, recovered ones included, longer than 100 ms of recovery.
+
+    .venv/bin/python benchmarks/bench_planner.py                      # real 1x + synthetic 5 min
+    .venv/bin/python benchmarks/bench_planner.py --real-repeat 5 --minutes 25   # the targets
 
 Compilation of the generated C code happens once per code version (cached under
-``~/.cache/road2track``) and is reported separately; it is not part of the per-step times.
+``~/.cache/road2track``) and is reported separately; it is not part of the per-step times.  The
+machine's load is printed: on a shared or virtual machine the times are upper bounds.
 """
 
+from __future__ import annotations
+
 import argparse
-import dataclasses
 import os
+from pathlib import Path
 import time
 
 import numpy as np
 
+#: The real drive, bundled in the repository (MIT licence beside it).
+REAL = Path(__file__).resolve().parents[1] / 'test' / 'data' / 'real_drives' / \
+    'corolla_auckland_trip1_20hz.csv'
 
-def run(method: str, minutes: float, seed: int, qp: str, jobs_note: str) -> dict:
-    """Plan ``minutes`` of the synthetic drive with ``method`` and return the measurements."""
+
+def real_reference(path: Path, repeat: int):
+    """Return the real drive as a raw Reference, repeated ``repeat`` times end to end."""
+    from mpc_planner_node.reference import Reference, read_reference
+
+    one = read_reference(path)
+    if repeat == 1:
+        return one
+    dt = float(np.median(np.diff(one.t_s)))
+    span = one.t_s[-1] - one.t_s[0] + dt
+    t = np.concatenate([one.t_s - one.t_s[0] + i * span for i in range(repeat)])
+    cat = [np.tile(a, repeat) for a in (one.ax_mps2, one.ay_mps2, one.v_mps)]
+    return Reference(t, *cat, sources=(f'{path.name} x{repeat}',))
+
+
+def run(name: str, ref, solver) -> dict:
+    """Plan ``ref`` and return the measurements."""
     from mpc_planner_node.config import PlannerConfig
-    from mpc_planner_node.ocp import make_solver
-    from mpc_planner_node.pipeline import plan_urban
+    from mpc_planner_node.pipeline import plan_references
 
     cfg = PlannerConfig()
-    cfg = dataclasses.replace(cfg, solver=dataclasses.replace(cfg.solver, method=method,
-                                                              qp_solver=qp))
-    t0 = time.perf_counter()
-    solver = make_solver(cfg)
-    build = time.perf_counter() - t0
-    out = plan_urban(minutes * 60.0, seed=seed, cfg=cfg, solver=solver)
-    s = out.report['solver']
-    r = out.result.stats
-    steps = np.array(r.step_time_s)
+    out = plan_references([ref], cfg, solver=solver, plan_id=name)
+    rep = out.report
+    st = out.result.stats
+    steps = np.array(st.step_time_s)
     sim_min = out.result.plan.duration_s / 60.0
-    planning_s = float(steps.sum())
-    return {
-        'method': s['method'], 'minutes': sim_min, 'steps': len(steps),
-        'build_s': build, 'wall_s': r.wall_time_s,
-        's_per_sim_min': r.wall_time_s / sim_min,
-        'solve_s_per_sim_min': planning_s / sim_min,
-        'median_ms': float(np.median(steps) * 1e3), 'p95_ms': float(np.percentile(steps, 95)
-                                                                    * 1e3),
-        'max_ms': float(steps.max() * 1e3),
-        'lin_ms': s['linearise_ms_median'], 'qp_ms': s['qp_ms_median'],
-        'failed': s['failed_steps'], 'retried': s['retried_steps'],
-        'fallback': s['fallback_steps'], 'violations': len(out.report['violations']),
-        'msdv_y_pct': out.report['msdv_mps1_5']['y']['difference_pct'],
-        'msdv_x_ratio': out.report['msdv_mps1_5']['x']['ratio'],
-        'note': jobs_note,
-    }
+    return {'name': name, 'rep': rep, 'minutes': sim_min, 'steps': len(steps),
+            'wall_s': st.wall_time_s, 's_per_sim_min': st.wall_time_s / sim_min,
+            'median_ms': float(np.median(steps) * 1e3),
+            'p95_ms': float(np.percentile(steps, 95) * 1e3),
+            'max_ms': float(steps.max() * 1e3)}
+
+
+def verdict(ok: bool) -> str:
+    """Return MET / NOT MET."""
+    return 'MET' if ok else 'NOT MET'
+
+
+def show(r: dict) -> None:
+    """Print one drive's table and its targets."""
+    from mpc_planner_node.fidelity import format_report
+
+    rep = r['rep']
+    print(f'\n=== {r["name"]}: {r["minutes"]:.1f} simulated min, {r["steps"]} MPC steps')
+    print(format_report(rep))
+    m = rep['msdv_mps1_5']
+    s = rep['solver']
+    in_track = not rep['violations'] and \
+        rep['track']['min_edge_distance_m'] >= rep['track']['margin_m'] - 1e-9
+    per25 = r['s_per_sim_min'] * 25
+    rec = s.get('recovery_ms_max') or 0.0
+    checks = [
+        (f'MSDV_y {m["y"]["difference_pct"]:+.1f} % of the road (+-10 %)',
+         abs(m['y']['difference_pct']) <= 10),
+        (f'MSDV_total {m["total"]["difference_pct"]:+.1f} % (+-10 %)',
+         abs(m['total']['difference_pct']) <= 10),
+        (f'MSDV_x {m["x"]["difference_pct"]:+.1f} % (+-25 %)',
+         abs(m['x']['difference_pct']) <= 25),
+        (f'failed steps {s["failed_steps"]} (0)', s['failed_steps'] == 0),
+        (f'inside the track with its margin (min edge distance '
+         f'{rep["track"]["min_edge_distance_m"]:.2f} m)', in_track),
+        (f'25 min planned in {per25:.0f} s ({r["s_per_sim_min"]:.2f} s per simulated minute; '
+         f'<= 60 s)', per25 <= 60),
+        (f'p95 step {r["p95_ms"]:.1f} ms (<= 10 ms; median {r["median_ms"]:.1f}, max '
+         f'{r["max_ms"]:.0f})', r['p95_ms'] <= 10),
+        (f'recoveries {s.get("recovered_steps", 0)}, longest {rec:.1f} ms (<= 100 ms)',
+         rec <= 100),
+    ]
+    for text, ok in checks:
+        print(f'  {verdict(ok):<8} {text}')
 
 
 def main() -> None:
-    """Run the benchmark and print one line per solver."""
+    """Run the benchmark and print the tables and verdicts."""
+    from mpc_planner_node.config import PlannerConfig
+    from mpc_planner_node.ocp import make_solver
+    from mpc_planner_node.reference import Reference
+    from mpc_planner_node.urban import urban_drive
+
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--minutes', type=float, default=5.0, help='RTI drive length [min]')
-    p.add_argument('--ipopt-seconds', type=float, default=30.0,
-                   help='IPOPT drive length [s] (0: skip)')
-    p.add_argument('--seed', type=int, default=1)
-    p.add_argument('--qp', default='hpipm', help='QP solver of the RTI')
+    p.add_argument('--real', type=Path, default=REAL, help='real drive CSV (t, ax, ay, v)')
+    p.add_argument('--real-repeat', type=int, default=1, help='plan the real drive N times')
+    p.add_argument('--minutes', type=float, default=5.0, help='synthetic drive length [min]')
+    p.add_argument('--seed', type=int, default=1, help='synthetic drive seed')
+    p.add_argument('--skip-synthetic', action='store_true')
     a = p.parse_args()
-    load = os.getloadavg()[0]
-    note = f'{os.cpu_count()} cores, load {load:.1f} at start'
-    rows = [run('rti', a.minutes, a.seed, a.qp, note)]
-    if a.ipopt_seconds > 0:
-        rows.append(run('ipopt', a.ipopt_seconds / 60.0, a.seed, a.qp, note))
-    print(f'planner benchmark: synthetic urban drive seed {a.seed}, Np = 90, Ts = 0.1 s '
-          f'({note})')
-    hdr = (f'{"solver":<12}{"sim min":>8}{"steps":>7}{"s/sim min":>10}{"median ms":>10}'
-           f'{"p95 ms":>8}{"max ms":>9}{"lin ms":>8}{"qp ms":>7}{"failed":>7}{"retried":>8}'
-           f'{"fallbk":>7}{"MSDV_y %":>9}')
-    print(hdr)
+    note = f'{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f} at start'
+    t0 = time.perf_counter()
+    solver = make_solver(PlannerConfig())
+    print(f'planner benchmark ({note}); solver build {time.perf_counter() - t0:.1f} s '
+          '(compiled code cached)')
+    rows = []
+    if a.real.is_file():
+        rows.append(run(f'real drive {a.real.name} x{a.real_repeat}',
+                        real_reference(a.real, a.real_repeat), solver))
+    else:
+        print(f'real drive {a.real} not found: skipped')
+    if not a.skip_synthetic:
+        d = urban_drive(a.minutes * 60.0, seed=a.seed)
+        rows.append(run(f'synthetic urban drive seed {a.seed}',
+                        Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps, d.yaw_rate_radps,
+                                  sources=('urban',)), solver))
     for r in rows:
-        print(f'{r["method"]:<12}{r["minutes"]:>8.2f}{r["steps"]:>7}{r["s_per_sim_min"]:>10.2f}'
-              f'{r["median_ms"]:>10.2f}{r["p95_ms"]:>8.2f}{r["max_ms"]:>9.0f}'
-              f'{(r["lin_ms"] or 0):>8.2f}{(r["qp_ms"] or 0):>7.2f}{r["failed"]:>7}'
-              f'{r["retried"]:>8}{r["fallback"]:>7}{r["msdv_y_pct"]:>9.1f}')
-    rti = rows[0]
-    print(f'RTI: solver build {rti["build_s"]:.1f} s (compiled code cached); '
-          f'projected 25-minute drive: {rti["s_per_sim_min"] * 25:.0f} s '
-          f'(target <= 60 s), solve time only {rti["solve_s_per_sim_min"] * 25:.0f} s')
-    if len(rows) > 1:
-        print(f'IPOPT / RTI median step time: {rows[1]["median_ms"] / rti["median_ms"]:.1f}x')
+        show(r)
+    print(f'\nload at the end: {os.getloadavg()[0]:.1f}')
 
 
 if __name__ == '__main__':

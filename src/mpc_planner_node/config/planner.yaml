@@ -49,6 +49,9 @@ standstill:
   min_rate_mps2: 0.5
   default_decel_mps2: 1.5
   default_accel_mps2: 1.0
+reference:
+  lowpass: equiripple         # or butterworth (the 0.107 Hz reading), or none
+  drift_highpass_hz: 0.02     # removes tilt/grade offsets below the MS band; 0 keeps them
 solver:
   method: rti
   qp_solver: hpipm
@@ -59,5 +62,6 @@ solver:
   tighten_mps: 0.02
   norm4_cap: 0.99
   ipopt_max_iter: 200
+  ipopt_fallback: false
   terminal_radius_m: null     # null: 1.25 x (lf + lr) / tan(delta_max)
   terminal_weight: 300.0

@@ -11,6 +11,7 @@ The YAML file has one section per dataclass below (all keys optional)::
                  dax_max_mps3: 2.3}
     mpc:        {ts_s: 0.1, horizon: 90, substeps: 10, x_init: [15, 65, 2, 0, 0, 0, 0, 0]}
     standstill: {enabled: true, speed_threshold_mps: 0.3, min_duration_s: 1.0, ...}
+    reference:  {lowpass: equiripple, drift_highpass_hz: 0.02}
     solver:     {method: rti, qp_solver: hpipm, compile: true, ...}
 
 Every value is checked when the file is read; an unknown key, a wrong type or an infeasible
@@ -28,8 +29,8 @@ from typing import Any
 from mpc_planner_node.model import ConfigError, VehicleParams
 
 __all__ = [
-    'Bounds', 'ConfigError', 'MpcSettings', 'PlannerConfig', 'SolverSettings',
-    'StandstillSettings', 'Track', 'Weights', 'load_config',
+    'Bounds', 'ConfigError', 'MpcSettings', 'PlannerConfig', 'ReferenceSettings',
+    'SolverSettings', 'StandstillSettings', 'Track', 'Weights', 'load_config',
 ]
 
 
@@ -217,6 +218,33 @@ class StandstillSettings:
 
 
 @dataclass(frozen=True)
+class ReferenceSettings:
+    """What the reference keeps before the MPC tracks it.
+
+    :param lowpass: design of the paper's zero-phase low-pass
+        (:data:`motion_sickness.filters.LOWPASS_DESIGNS`: ``'equiripple'``, the default that
+        keeps the motion-sickness band, or ``'butterworth'``), or ``'none'``.
+    :param drift_highpass_hz: corner of the zero-phase high-pass that removes slow offsets
+        (sensor tilt, road grade) from ``ax`` and ``ay`` before planning
+        (:func:`motion_sickness.filters.remove_drift`) [Hz]; 0 keeps them.  Wf is blind below
+        its 0.08 Hz high-pass, so the MSDV is kept (the fidelity report shows how much), while
+        the car is no longer asked to follow minutes of constant acceleration.  Not in the paper.
+    """
+
+    lowpass: str = 'equiripple'
+    drift_highpass_hz: float = 0.02
+
+    def __post_init__(self) -> None:
+        from motion_sickness.filters import LOWPASS_DESIGNS
+
+        if self.lowpass not in (*LOWPASS_DESIGNS, 'none'):
+            raise ConfigError(f'reference.lowpass: expected one of '
+                              f'{", ".join((*LOWPASS_DESIGNS, "none"))}, got {self.lowpass!r}')
+        object.__setattr__(self, 'drift_highpass_hz', _check_number(
+            'reference', 'drift_highpass_hz', self.drift_highpass_hz, 0, 0.2))
+
+
+@dataclass(frozen=True)
 class SolverSettings:
     """How each MPC step is solved.
 
@@ -237,6 +265,10 @@ class SolverSettings:
     :param norm4_cap: cap on ``i_norm^4`` in the adaptive weights (the position weight
         ``w/(1 - i_norm^4) - w`` is infinite at the edge and negative beyond).
     :param ipopt_max_iter: iteration limit of one IPOPT solve.
+    :param ipopt_fallback: when the QP and its recoveries fail, solve the step with IPOPT
+        (up to 5 s of CPU a step) before falling back to the previous solution.  Off by
+        default: a step's recovery stays bounded (a few QPs, see
+        :meth:`mpc_planner_node.ocp.RtiSolver.step`).
     :param terminal_radius_m: turning radius of the soft terminal condition (the last predicted
         state should be able to circle inside the track) [m]; ``None``: 1.25 x the kinematic
         minimum radius (see :func:`mpc_planner_node.ocp.terminal_radius`).  Not in the paper:
@@ -253,6 +285,7 @@ class SolverSettings:
     tighten_mps: float = 0.02
     norm4_cap: float = 0.99
     ipopt_max_iter: int = 200
+    ipopt_fallback: bool = False
     terminal_radius_m: float | None = None
     terminal_weight: float = 300.0
 
@@ -262,8 +295,10 @@ class SolverSettings:
         if self.qp_solver not in ('hpipm', 'qpoases', 'daqp', 'osqp'):
             raise ConfigError("solver.qp_solver: expected one of 'hpipm', 'qpoases', 'daqp', "
                               f"'osqp', got {self.qp_solver!r}")
-        if not isinstance(self.compile, bool):
-            raise ConfigError(f'solver.compile: expected true/false, got {self.compile!r}')
+        for name in ('compile', 'ipopt_fallback'):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f'solver.{name}: expected true/false, got '
+                                  f'{getattr(self, name)!r}')
         for name in ('init_iterations', 'ipopt_max_iter'):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -295,6 +330,7 @@ class PlannerConfig:
     bounds: Bounds = field(default_factory=Bounds)
     mpc: MpcSettings = field(default_factory=MpcSettings)
     standstill: StandstillSettings = field(default_factory=StandstillSettings)
+    reference: ReferenceSettings = field(default_factory=ReferenceSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
 
     def __post_init__(self) -> None:
@@ -332,7 +368,7 @@ class PlannerConfig:
         data = dict(data or {})
         sections = {'vehicle': VehicleParams, 'track': Track, 'weights': Weights,
                     'bounds': Bounds, 'mpc': MpcSettings, 'standstill': StandstillSettings,
-                    'solver': SolverSettings}
+                    'reference': ReferenceSettings, 'solver': SolverSettings}
         unknown = sorted(set(data) - set(sections))
         if unknown:
             raise ConfigError(f'planner config: unknown section(s) {unknown}; expected some of '

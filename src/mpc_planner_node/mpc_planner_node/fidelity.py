@@ -1,13 +1,28 @@
-"""The planner's fidelity report: how well the plan reproduces the reference's exposure.
+"""The planner's fidelity report: how well the plan reproduces the road's exposure.
 
-For the reference (preprocessed, on the plan grid) and the generated plan: MSDV_x, MSDV_y and
-MSDV_total (ISO 2631-1 Wf weighting, k = 1, from ``ax`` and ``ay`` only, as the paper does) with
-the % difference ``|generated - reference| / reference * 100`` as in the paper's MSDV table
-(``generated_lowpass`` / ``difference_lowpass_pct``: the plan through the same zero-phase
-low-pass as the reference, the generated value ``road2track report`` shows);
-the rms tracking error of ``ax`` and ``ay``; the speed range and mean; the smallest distance to
-a track edge; solver time per step (median, p95) and failures.  :func:`plot` draws the path on
-the track and reference vs generated ``ax`` and ``ay`` over time.
+MSDV_x, MSDV_y and MSDV_total (ISO 2631-1 Wf weighting, k = 1, from ``ax`` and ``ay`` only, as
+the paper does), per axis:
+
+``road``
+    the on-road reference resampled to the plan grid but *unfiltered*: ISO 2631-1's dose of
+    the drive, the target (falls back to ``reference`` when the raw signal is not known);
+``reference``
+    what the MPC tracked: the reference after the paper's low-pass and the drift removal of
+    :class:`~mpc_planner_node.config.ReferenceSettings`; ``reference_kept_pct`` is its share of
+    ``road`` (what the filters kept);
+``generated``
+    the plan; ``difference_pct`` is the signed ``(generated - road) / road * 100`` (the paper's
+    MSDV table shows its magnitude), ``ratio`` generated / road;
+``generated_lowpass``
+    the plan through the same low-pass as the reference (the value ``road2track report`` shows
+    when it filters), ``generated_lowpass_kept_pct`` its share of ``generated`` and
+    ``difference_lowpass_pct`` its signed difference from ``reference``.
+
+Also: the rms tracking error of ``ax`` and ``ay`` against the tracked reference, in all and per
+phase (:func:`tracking_by_phase`: MPC driving free, at the speed floor, near an edge; braking,
+standing, pulling away), the speed range and mean, the smallest distance to a track edge, the
+solver's time per step (median, p95, max), failures, retries and bounded recoveries with their
+time.  :func:`plot` draws the path on the track and reference vs generated ``ax`` and ``ay``.
 """
 
 from __future__ import annotations
@@ -19,38 +34,102 @@ from typing import Any
 import numpy as np
 
 from mpc_planner_node.config import PlannerConfig
-from mpc_planner_node.planner import PHASE_MPC, PlanResult
+from mpc_planner_node.planner import (
+    PHASE_BRAKE,
+    PHASE_MPC,
+    PHASE_PULL_AWAY,
+    PHASE_STOP,
+    PlanResult,
+)
+
+#: A driving point this close to a track edge counts as "near an edge" [m].
+NEAR_EDGE_M = 5.0
+#: A driving point this close above the speed floor counts as "at the speed floor" [m/s].
+AT_FLOOR_MPS = 0.25
 
 
 def _pct(gen: float, ref: float) -> float | None:
-    if ref == 0:
+    if not ref:
         return None
-    return abs(gen - ref) / abs(ref) * 100.0
+    return (gen - ref) / abs(ref) * 100.0
 
 
-def fidelity_report(result: PlanResult, cfg: PlannerConfig,
-                    references: list[str] | None = None) -> dict[str, Any]:
-    """Return the report as a JSON-able dict (keys documented in the module docstring)."""
+def _share(part: float, whole: float) -> float | None:
+    return part / whole * 100.0 if whole else None
+
+
+def tracking_by_phase(result: PlanResult, cfg: PlannerConfig) -> dict[str, dict[str, Any]]:
+    """Return, per phase, its share of the time and the rms ``ax`` / ``ay`` tracking error.
+
+    Phases: ``mpc_free`` (the MPC drives, away from the floor and the edges), ``speed_floor``
+    (the MPC drives within :data:`AT_FLOOR_MPS` of ``bounds.vx_min_mps``), ``near_edge``
+    (the MPC drives within :data:`NEAR_EDGE_M` of an edge, not at the floor), ``brake``,
+    ``stand`` and ``pull_away`` (inserted standstills).  ``ax_err_share_pct`` /
+    ``ay_err_share_pct``: the phase's share of the total squared error.
+    """
+    plan = result.plan
+    tr = cfg.track
+    edge = np.minimum.reduce([plan.x_m, tr.length_x_m - plan.x_m, plan.y_m,
+                              tr.width_y_m - plan.y_m])
+    mpc = result.phase == PHASE_MPC
+    floor = mpc & (plan.v_mps < cfg.bounds.vx_min_mps + AT_FLOOR_MPS)
+    near = mpc & ~floor & (edge < NEAR_EDGE_M)
+    masks = {'mpc_free': mpc & ~floor & ~near, 'speed_floor': floor, 'near_edge': near,
+             'brake': result.phase == PHASE_BRAKE, 'stand': result.phase == PHASE_STOP,
+             'pull_away': result.phase == PHASE_PULL_AWAY}
+    ex2 = (plan.ax_mps2 - result.ax_ref) ** 2
+    ey2 = (plan.ay_mps2 - result.ay_ref) ** 2
+    out = {}
+    for name, m in masks.items():
+        n = int(m.sum())
+        out[name] = {
+            'time_pct': 100.0 * n / len(m) if len(m) else 0.0,
+            'ax_rms_mps2': float(np.sqrt(ex2[m].mean())) if n else None,
+            'ay_rms_mps2': float(np.sqrt(ey2[m].mean())) if n else None,
+            'ax_err_share_pct': _share(float(ex2[m].sum()), float(ex2.sum())),
+            'ay_err_share_pct': _share(float(ey2[m].sum()), float(ey2.sum())),
+        }
+    return out
+
+
+def msdv_table(result: PlanResult, cfg: PlannerConfig) -> dict[str, dict[str, Any]]:
+    """Return the MSDV rows ``x``, ``y``, ``total`` (keys in the module docstring)."""
     from motion_sickness.filters import paper_lowpass
     from motion_sickness.msdv import compute_msdv
 
     plan = result.plan
     t = plan.t_s
-    ref_m = compute_msdv(t, {'x': result.ax_ref, 'y': result.ay_ref})
-    gen_m = compute_msdv(t, {'x': plan.ax_mps2, 'y': plan.ay_mps2})
-    # The reference went through the paper's low-pass; the same filter on the plan gives the
-    # number `road2track report` and the demo table show for the generated case.
+    raw_x = result.ax_ref if result.ax_raw is None else result.ax_raw
+    raw_y = result.ay_ref if result.ay_raw is None else result.ay_raw
+    road = compute_msdv(t, {'x': raw_x, 'y': raw_y})
+    ref = compute_msdv(t, {'x': result.ax_ref, 'y': result.ay_ref})
+    gen = compute_msdv(t, {'x': plan.ax_mps2, 'y': plan.ay_mps2})
+    design = cfg.reference.lowpass
     fs = 1.0 / plan.ts_s
-    lp_m = compute_msdv(t, {'x': paper_lowpass(plan.ax_mps2, fs=fs),
-                            'y': paper_lowpass(plan.ay_mps2, fs=fs)})
-    msdv = {}
-    for key, r, g, g_lp in (
-            ('x', ref_m.axes['x'].msdv, gen_m.axes['x'].msdv, lp_m.axes['x'].msdv),
-            ('y', ref_m.axes['y'].msdv, gen_m.axes['y'].msdv, lp_m.axes['y'].msdv),
-            ('total', ref_m.msdv_total, gen_m.msdv_total, lp_m.msdv_total)):
-        msdv[key] = {'reference': r, 'generated': g, 'difference_pct': _pct(g, r),
-                     'ratio': g / r if r else None, 'generated_lowpass': g_lp,
-                     'difference_lowpass_pct': _pct(g_lp, r)}
+    if design == 'none':
+        lp = gen
+    else:
+        lp = compute_msdv(t, {'x': paper_lowpass(plan.ax_mps2, fs=fs, design=design),
+                              'y': paper_lowpass(plan.ay_mps2, fs=fs, design=design)})
+
+    def row(m: Any, key: str) -> float:
+        return m.msdv_total if key == 'total' else m.axes[key].msdv
+
+    out = {}
+    for key in ('x', 'y', 'total'):
+        r0, r, g, g_lp = row(road, key), row(ref, key), row(gen, key), row(lp, key)
+        out[key] = {'road': r0, 'reference': r, 'reference_kept_pct': _share(r, r0),
+                    'generated': g, 'difference_pct': _pct(g, r0),
+                    'ratio': g / r0 if r0 else None, 'generated_lowpass': g_lp,
+                    'generated_lowpass_kept_pct': _share(g_lp, g),
+                    'difference_lowpass_pct': _pct(g_lp, r)}
+    return out
+
+
+def fidelity_report(result: PlanResult, cfg: PlannerConfig,
+                    references: list[str] | None = None) -> dict[str, Any]:
+    """Return the report as a JSON-able dict (keys documented in the module docstring)."""
+    plan = result.plan
     tr = cfg.track
     edge = np.minimum.reduce([plan.x_m, tr.length_x_m - plan.x_m, plan.y_m,
                               tr.width_y_m - plan.y_m])
@@ -64,11 +143,14 @@ def fidelity_report(result: PlanResult, cfg: PlannerConfig,
         'duration_s': plan.duration_s,
         'n_points': len(plan),
         'ts_s': plan.ts_s,
-        'msdv_mps1_5': msdv,
+        'reference_filter': {'lowpass': cfg.reference.lowpass,
+                             'drift_highpass_hz': cfg.reference.drift_highpass_hz},
+        'msdv_mps1_5': msdv_table(result, cfg),
         'tracking_rms': {
             'ax_mps2': float(np.sqrt(np.mean((plan.ax_mps2 - result.ax_ref) ** 2))),
             'ay_mps2': float(np.sqrt(np.mean((plan.ay_mps2 - result.ay_ref) ** 2))),
         },
+        'tracking_by_phase': tracking_by_phase(result, cfg),
         'speed_mps': {'min': float(v.min()), 'max': float(v.max()), 'mean': float(v.mean()),
                       'min_while_driving': float(v[driving].min()) if driving.any() else None},
         'track': {'length_x_m': tr.length_x_m, 'width_y_m': tr.width_y_m,
@@ -84,6 +166,8 @@ def fidelity_report(result: PlanResult, cfg: PlannerConfig,
             'linearise_ms_median': stats['linearise_ms_median'],
             'qp_ms_median': stats['qp_ms_median'],
             'failed_steps': stats['failed_steps'], 'retried_steps': stats['retried_steps'],
+            'recovered_steps': stats['recovered_steps'],
+            'recovery_ms_max': stats['recovery_ms_max'],
             'fallback_steps': stats['fallback_steps'], 'events': stats['events'],
             'build_time_s': stats['build_time_s'], 'wall_time_s': stats['wall_time_s'],
             's_per_simulated_minute': (stats['wall_time_s'] / (plan.duration_s / 60)
@@ -100,18 +184,22 @@ def format_report(rep: dict[str, Any]) -> str:
 
     m = rep['msdv_mps1_5']
     s = rep['solver']
+    flt = rep.get('reference_filter', {})
     lines = [
         f"plan {rep['plan_id']}  ({rep['duration_s']:.1f} s, {rep['n_points']} points, "
         f"sha256 {rep['sha256'][:16]}...)",
-        '                 reference  generated  diff %   low-passed  diff %',
+        '                     road  reference  kept %  generated  diff %   low-passed  kept %',
     ]
     for key, label in (('x', 'MSDV_x'), ('y', 'MSDV_y'), ('total', 'MSDV_total')):
-        lines.append(f"{label + ' [m/s^1.5]':<17}{f(m[key]['reference']):>9}  "
-                     f"{f(m[key]['generated']):>9}  {f(m[key]['difference_pct'], 1):>6}"
-                     f"   {f(m[key].get('generated_lowpass')):>10}  "
-                     f"{f(m[key].get('difference_lowpass_pct'), 1):>6}")
-    lines.append("(low-passed: the plan's ax, ay through the paper's zero-phase low-pass, as the "
-                 'reference was)')
+        r = m[key]
+        lines.append(f"{label + ' [m/s^1.5]':<17}{f(r.get('road')):>8}  {f(r['reference']):>9}  "
+                     f"{f(r.get('reference_kept_pct'), 1):>6}  {f(r['generated']):>9}  "
+                     f"{f(r['difference_pct'], 1):>6}   {f(r.get('generated_lowpass')):>10}  "
+                     f"{f(r.get('generated_lowpass_kept_pct'), 1):>6}")
+    lines.append(f"(road: ISO 2631-1 on the unfiltered reference; reference: after the "
+                 f"{flt.get('lowpass', '?')} low-pass and the {flt.get('drift_highpass_hz', 0):g}"
+                 " Hz drift removal, what the MPC tracks; diff %: generated vs road; low-passed: "
+                 'the plan through the same low-pass)')
     sp = rep['speed_mps']
     lines += [
         f"rms tracking error: ax {f(rep['tracking_rms']['ax_mps2'], 3)} m/s^2, "
@@ -121,9 +209,15 @@ def format_report(rep: dict[str, Any]) -> str:
         f"min distance to a track edge: {f(rep['track']['min_edge_distance_m'])} m "
         f"(margin {rep['track']['margin_m']:g} m)",
         f"stops: {rep['stops']['inserted']} inserted of {rep['stops']['found']} found",
+        'tracking error by phase (time %, rms ax / ay m/s^2, share of squared error %): ' + ', '
+        .join(f"{k} {f(p['time_pct'], 0)}% {f(p['ax_rms_mps2'])}/{f(p['ay_rms_mps2'])} "
+              f"({f(p['ax_err_share_pct'], 0)}/{f(p['ay_err_share_pct'], 0)})"
+              for k, p in rep.get('tracking_by_phase', {}).items() if p['time_pct'] > 0),
         f"solver {s['method']}: {s['mpc_steps']} steps, median {f(s['step_ms_median'])} ms, "
-        f"p95 {f(s['step_ms_p95'])} ms, failed {s['failed_steps']}, retried "
-        f"{s['retried_steps']}, fallback {s['fallback_steps']}; "
+        f"p95 {f(s['step_ms_p95'])} ms, max {f(s['step_ms_max'])} ms, failed "
+        f"{s['failed_steps']}, retried {s['retried_steps']}, recovered "
+        f"{s.get('recovered_steps', 0)} (longest {f(s.get('recovery_ms_max'))} ms), fallback "
+        f"{s['fallback_steps']}; "
         f"{f(s['s_per_simulated_minute'])} s per simulated minute",
     ]
     if rep['violations']:

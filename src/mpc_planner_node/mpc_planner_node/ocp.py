@@ -71,12 +71,15 @@ def cost_vector(cfg: PlannerConfig) -> np.ndarray:
                      cfg.track.margin_m + cfg.solver.tighten_m])
 
 
-def bounds_vectors(cfg: PlannerConfig, relaxed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def bounds_vectors(cfg: PlannerConfig, relaxed: bool = False, free_position: bool = False
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(lbz, ubz)`` for the decision vector (the initial state is set per step).
 
     Positions are limited to the track minus the margin and ``solver.tighten_m``; the speed floor
     is raised by ``solver.tighten_mps``.  ``relaxed`` drops the tightening (a retry after a
-    failed QP).
+    failed QP); ``free_position`` also drops the position bounds of the predicted stages after
+    the first second (the recovery QP: the adaptive position weights, infinite at the edges,
+    still pull the car inwards, and the plan is checked against the track afterwards).
     """
     n = cfg.mpc.horizon
     b, t, s = cfg.bounds, cfg.track, cfg.solver
@@ -91,9 +94,13 @@ def bounds_vectors(cfg: PlannerConfig, relaxed: bool = False) -> tuple[np.ndarra
                    b.ax_max_mps2])
     ul = np.array([-ddmax, b.dax_min_mps3])
     uu = np.array([ddmax, b.dax_max_mps3])
-    xl_n, xu_n = xl, xu
-    lbz = np.concatenate([np.tile(np.concatenate([xl, ul]), n), xl_n])
-    ubz = np.concatenate([np.tile(np.concatenate([xu, uu]), n), xu_n])
+    lbz = np.concatenate([np.tile(np.concatenate([xl, ul]), n), xl])
+    ubz = np.concatenate([np.tile(np.concatenate([xu, uu]), n), xu])
+    if free_position:
+        keep = min(n, max(1, int(round(1.0 / cfg.mpc.ts_s))))
+        for k in range(keep, n + 1):
+            lbz[k * NZS:k * NZS + 2] = -inf
+            ubz[k * NZS:k * NZS + 2] = inf
     return lbz, ubz
 
 
@@ -289,6 +296,9 @@ class StepStats:
     iterations: int
     retried: bool = False
     fallback: bool = False
+    #: the step needed the recovery QPs (see :meth:`RtiSolver.step`), and what they cost [s]
+    recovered: bool = False
+    t_recovery_s: float = 0.0
 
 
 class RtiSolver:
@@ -317,6 +327,7 @@ class RtiSolver:
         self.pc = cost_vector(cfg)
         self.lbz, self.ubz = bounds_vectors(cfg)
         self.lbz_relaxed, self.ubz_relaxed = bounds_vectors(cfg, relaxed=True)
+        self.lbz_free, self.ubz_free = bounds_vectors(cfg, relaxed=True, free_position=True)
         z0 = np.zeros(self.nz)
         h_sp = lin.sparsity_out(0)
         a_sp = lin.sparsity_out(2)
@@ -381,15 +392,21 @@ class RtiSolver:
         new[n * NZS:] = self.simulate(z[n * NZS:], u_last)
         self.z = new
 
-    def _qp_step(self, x0: np.ndarray, ref: np.ndarray, relaxed: bool
+    def _qp_step(self, x0: np.ndarray, ref: np.ndarray, relaxed: bool | str
                  ) -> tuple[bool, str, float, float]:
         z = self.z
         z[:NX] = x0
         t0 = time.perf_counter()
         h, g, a, b, _ = self._lin(z, x0, ref, self.pv, self.pc)
         t1 = time.perf_counter()
-        lb = (self.lbz_relaxed if relaxed else self.lbz) - z
-        ub = (self.ubz_relaxed if relaxed else self.ubz) - z
+        if relaxed == 'free':
+            lbz, ubz = self.lbz_free, self.ubz_free
+        elif relaxed:
+            lbz, ubz = self.lbz_relaxed, self.ubz_relaxed
+        else:
+            lbz, ubz = self.lbz, self.ubz
+        lb = lbz - z
+        ub = ubz - z
         lb[:NX] = 0.0
         ub[:NX] = 0.0
         b_np = np.asarray(b).ravel()
@@ -421,10 +438,12 @@ class RtiSolver:
 
         Warm (the usual case): one SQP iteration.  Cold (after :meth:`reset`: the first step,
         after every inserted stop and after a fallback): up to ``solver.init_iterations`` SQP
-        iterations from a rollout.  A failed QP is retried with the relaxed bounds; if that
-        fails, IPOPT solves the problem from the same guess; if that fails too the previous
-        solution (shifted) is kept, the step is reported as a fallback and the next step starts
-        cold.
+        iterations from a rollout.  A failed QP is retried with the relaxed bounds.  If that
+        fails too the step is *recovered* in bounded time (:meth:`_recover`): the same QP with
+        the position bounds of the later stages dropped, then that from a fresh rollout.  Only
+        when those fail as well is IPOPT tried (``solver.ipopt_fallback``, off by default),
+        and otherwise the previous solution (shifted) is kept, the step is reported as a
+        fallback and the next step starts cold.
         """
         if self._last_fallback:
             self.reset(x0)
@@ -452,7 +471,14 @@ class RtiSolver:
                 break
             if self.cold and np.max(np.abs(self.z - z_before)) < 1e-4:
                 break
+        recovered, t_rec = False, 0.0
         if not ok:
+            t0 = time.perf_counter()
+            ok, st2 = self._recover(z_keep, x0, ref)
+            t_rec = time.perf_counter() - t0
+            recovered = ok
+            status = f'{status}; recovery: {st2}'
+        if not ok and self.cfg.solver.ipopt_fallback:
             ok, st2, tq = self._helper().solve_from(z_keep, x0, ref)
             t_qp += tq
             status = f'qp {status}; ipopt: {st2}'
@@ -465,7 +491,29 @@ class RtiSolver:
         else:
             self.cold = False
         return StepStats(ok=ok, qp_status=status, t_lin_s=t_lin, t_qp_s=t_qp,
-                         iterations=done, retried=retried, fallback=fallback)
+                         iterations=done, retried=retried, fallback=fallback,
+                         recovered=recovered, t_recovery_s=t_rec)
+
+    def _recover(self, z_keep: np.ndarray, x0: np.ndarray, ref: np.ndarray) -> tuple[bool, str]:
+        """Solve a step the QP could not: bounded work, at most ``1 + 3`` QPs.
+
+        First the QP from the shifted solution with the later stages' position bounds dropped
+        (:func:`bounds_vectors` ``free_position``); then, from a fresh rollout, up to three
+        such SQP iterations.  The first stages keep their bounds, and the adaptive position
+        weights still pull the car inwards; the finished plan is checked against the track.
+        """
+        self.z = z_keep.copy()
+        ok, status, _, _ = self._qp_step(x0, ref, relaxed='free')
+        if ok:
+            return True, f'free position bounds: {status}'
+        self.reset(x0)
+        for i in range(3):
+            z_before = self.z.copy()
+            ok, status, _, _ = self._qp_step(x0, ref, relaxed='free')
+            if not ok:
+                self.z = z_before
+                return i > 0, f'cold, free position bounds, iteration {i + 1}: {status}'
+        return True, 'cold, free position bounds'
 
     @property
     def u0(self) -> np.ndarray:
@@ -520,6 +568,7 @@ class IpoptSolver(RtiSolver):
         self.pc = cost_vector(cfg)
         self.lbz, self.ubz = bounds_vectors(cfg)
         self.lbz_relaxed, self.ubz_relaxed = bounds_vectors(cfg, relaxed=True)
+        self.lbz_free, self.ubz_free = bounds_vectors(cfg, relaxed=True, free_position=True)
         self.z = np.zeros(self.nz)
         self._lam_g = np.zeros(n * NX)
         self._lam_x = np.zeros(self.nz)
@@ -580,8 +629,3 @@ def make_solver(cfg: PlannerConfig) -> RtiSolver:
     if cfg.solver.method == 'ipopt':
         return IpoptSolver(cfg)
     return RtiSolver(cfg)
-
-
-def plant_step(x: np.ndarray, u: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
-    """Pure-numpy plant step (no CasADi); same result as the compiled one."""
-    return rk4_step(x, u, cfg.vehicle, cfg.mpc.ts_s, cfg.mpc.substeps)

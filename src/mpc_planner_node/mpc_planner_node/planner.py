@@ -17,8 +17,11 @@ path), and the MPC resumes from there with a cold start.  Speed and distance fol
 kinematics; the paper prints ``v(t+1) T`` in the distance, which double-counts the acceleration
 term), and ``s`` is interpolated on the predicted path for ``X, Y, psi``.
 
-Failed steps: a failed QP is retried with the un-tightened bounds; if that fails the previous
-solution's next input is applied (fallback).  Both are counted in :class:`PlanStats`.  After
+Failed steps: a failed QP is retried with the un-tightened bounds; if that fails the step is
+recovered in bounded time (:meth:`mpc_planner_node.ocp.RtiSolver.step`: the QP without the later
+stages' position bounds, then from a fresh rollout); if that fails the previous solution's next
+input is applied (fallback).  All are counted in :class:`PlanStats`, recoveries with their
+time.  After
 planning every point is checked against the track (with the margin) and the speed bounds
 (:func:`check_plan`); the violations are returned, never hidden.
 """
@@ -52,12 +55,14 @@ class PlanStats:
     mpc_steps: int = 0
     failed_steps: int = 0
     retried_steps: int = 0
+    recovered_steps: int = 0
     fallback_steps: int = 0
     stops_found: int = 0
     stops_inserted: int = 0
     step_time_s: list[float] = field(default_factory=list)
     lin_time_s: list[float] = field(default_factory=list)
     qp_time_s: list[float] = field(default_factory=list)
+    recovery_time_s: list[float] = field(default_factory=list)
     build_time_s: float = 0.0
     wall_time_s: float = 0.0
     solver: str = ''
@@ -71,12 +76,13 @@ class PlanStats:
             return float(np.percentile(a, q) * 1e3) if a else None
 
         d = {k: v for k, v in asdict(self).items()
-             if k not in ('step_time_s', 'lin_time_s', 'qp_time_s')}
+             if k not in ('step_time_s', 'lin_time_s', 'qp_time_s', 'recovery_time_s')}
         d.update({
             'step_ms_median': pct(self.step_time_s, 50), 'step_ms_p95': pct(self.step_time_s, 95),
             'step_ms_max': pct(self.step_time_s, 100),
             'linearise_ms_median': pct(self.lin_time_s, 50),
             'qp_ms_median': pct(self.qp_time_s, 50),
+            'recovery_ms_max': pct(self.recovery_time_s, 100),
         })
         return d
 
@@ -92,6 +98,9 @@ class PlanResult:
     states: np.ndarray
     stats: PlanStats
     stops: list[StopEvent]
+    #: the reference resampled but unfiltered (the road's ISO 2631-1 dose), if known
+    ax_raw: np.ndarray | None = None
+    ay_raw: np.ndarray | None = None
 
 
 def _ref_window(ax: np.ndarray, ay: np.ndarray, k: int, n: int) -> np.ndarray:
@@ -205,10 +214,13 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
         stats.qp_time_s.append(st.t_qp_s)
         stats.mpc_steps += 1
         stats.retried_steps += int(st.retried)
+        stats.recovered_steps += int(st.recovered)
         stats.fallback_steps += int(st.fallback)
         stats.failed_steps += int(not st.ok)
+        if st.recovered:
+            stats.recovery_time_s.append(st.t_recovery_s)
         if st.retried or not st.ok:
-            what = 'fallback' if st.fallback else 'retried'
+            what = 'fallback' if st.fallback else 'recovered' if st.recovered else 'retried'
             stats.events.append((round(k * ts, 3), what, st.qp_status))
         states[k] = x
         pt_v[k] = x[IVX]
@@ -251,7 +263,7 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     if progress is not None:
         progress(total, total)
     return PlanResult(plan=plan, ax_ref=ax_ref, ay_ref=ay_ref, phase=phase, states=states,
-                      stats=stats, stops=stops)
+                      stats=stats, stops=stops, ax_raw=ref.ax_raw_mps2, ay_raw=ref.ay_raw_mps2)
 
 
 def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfig,

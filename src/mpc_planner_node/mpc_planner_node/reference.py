@@ -12,9 +12,13 @@ Input formats:
 Preprocessing (:func:`preprocess`) follows the paper: resample to the MPC step ``Ts`` (an
 anti-aliasing polyphase resampler when the source rate is a multiple of ``1/Ts``, otherwise a
 moving average over ``Ts`` followed by linear interpolation), then the zero-phase low-pass of
-Table "Zero-phase low-pass filter settings" (:func:`motion_sickness.filters.paper_lowpass`) on
-``ax`` and ``ay``.  The speed is resampled but not low-passed (it only serves the stop
-detection).
+Table "Zero-phase low-pass filter settings" (:func:`motion_sickness.filters.paper_lowpass`,
+design from :class:`~mpc_planner_node.config.ReferenceSettings`) on ``ax`` and ``ay``, then the
+removal of slow offsets below the motion-sickness band
+(:func:`motion_sickness.filters.remove_drift`; not in the paper, see the settings).  The
+resampled, unfiltered ``ax`` and ``ay`` are kept beside (``ax_raw_mps2``, ``ay_raw_mps2``): the
+fidelity report measures the plan against them, the ISO 2631-1 dose of the road.  The speed is
+resampled but not low-passed (it only serves the stop detection).
 
 Several drives are averaged into one (:func:`average`), as the paper does with five drives: each
 drive is aligned to the first by the lag that maximises the cross-correlation of the filtered
@@ -59,6 +63,8 @@ class Reference:
     :param v_mps: speed [m/s], or ``None`` if the source has none (then no stops are found).
     :param yaw_rate_radps: yaw rate [rad/s] or ``None``.
     :param sources: file names it came from.
+    :param ax_raw_mps2: ``ax`` resampled but neither low-passed nor de-drifted (or ``None``).
+    :param ay_raw_mps2: the same for ``ay``.
     """
 
     t_s: np.ndarray
@@ -68,6 +74,8 @@ class Reference:
     yaw_rate_radps: np.ndarray | None = None
     sources: tuple[str, ...] = ()
     notes: tuple[str, ...] = field(default=())
+    ax_raw_mps2: np.ndarray | None = None
+    ay_raw_mps2: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t_s, dtype=float)
@@ -78,7 +86,8 @@ class Reference:
             raise ReferenceError(f'reference {self.sources}: time must be finite and strictly '
                                  'increasing')
         object.__setattr__(self, 't_s', t)
-        for name in ('ax_mps2', 'ay_mps2', 'v_mps', 'yaw_rate_radps'):
+        for name in ('ax_mps2', 'ay_mps2', 'v_mps', 'yaw_rate_radps', 'ax_raw_mps2',
+                     'ay_raw_mps2'):
             val = getattr(self, name)
             if val is None:
                 continue
@@ -102,6 +111,16 @@ class Reference:
     def fs_hz(self) -> float:
         """Median sample rate [Hz]."""
         return float(1.0 / np.median(np.diff(self.t_s)))
+
+    def head(self, n: int) -> Reference:
+        """Return the first ``n`` samples (every series cut alike)."""
+        def cut(arr: np.ndarray | None) -> np.ndarray | None:
+            return None if arr is None else arr[:n]
+
+        return replace(self, t_s=self.t_s[:n], ax_mps2=self.ax_mps2[:n],
+                       ay_mps2=self.ay_mps2[:n], v_mps=cut(self.v_mps),
+                       yaw_rate_radps=cut(self.yaw_rate_radps),
+                       ax_raw_mps2=cut(self.ax_raw_mps2), ay_raw_mps2=cut(self.ay_raw_mps2))
 
 
 @dataclass(frozen=True)
@@ -142,11 +161,16 @@ def read_csv(path: str | Path) -> Reference:
     :raises FileNotFoundError: no such file.
     :raises ReferenceError: missing columns, non-numeric or non-finite values, bad time.
     """
+    from road2track_ros.files import iter_text_lines, shorten
+
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f'no such reference file: {path}')
-    with open(path, newline='') as f:
-        rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith('#')]
+    lines = (line for _, line in iter_text_lines(path))  # bounded line length, UTF-8 checked
+    try:
+        rows = [r for r in csv.reader(lines) if r and not r[0].lstrip().startswith('#')]
+    except csv.Error as e:
+        raise ReferenceError(f'{path}: not a CSV file ({e})') from None
     if len(rows) < 3:
         raise ReferenceError(f'{path}: expected a header row and at least 2 data rows')
     header = rows[0]
@@ -161,7 +185,8 @@ def read_csv(path: str | Path) -> Reference:
             except (IndexError, ValueError) as e:
                 raise ReferenceError(f'{path}: data row {line_no}: column {header[c]!r}: '
                                      f'expected a number, got '
-                                     f'{row[c] if c < len(row) else "nothing"!r}') from e
+                                     f'{shorten(row[c], 40) if c < len(row) else "nothing"!r}'
+                                     ) from e
     return Reference(
         t_s=np.array(data['t']), ax_mps2=np.array(data['ax']), ay_mps2=np.array(data['ay']),
         v_mps=np.array(data['v']) if 'v' in data else None,
@@ -180,16 +205,18 @@ def read_mcap(path: str | Path, topic: str = 'vehicle/state') -> Reference:
     path = Path(path)
     t, ax, ay, v, r = [], [], [], [], []
     candidates = {topic, '/' + topic.lstrip('/')}
-    for _topic, msg, log_ns in read_messages(path):
-        if _topic not in candidates:
-            continue
-        st = msg.header.stamp
-        ts = st.sec + st.nanosec * 1e-9 if (st.sec or st.nanosec) else log_ns * 1e-9
-        t.append(ts)
-        ax.append(msg.ax_mps2)
-        ay.append(msg.ay_mps2)
-        v.append(msg.speed_mps)
-        r.append(msg.yaw_rate_radps)
+    for _topic, msg, log_ns in read_messages(path, topics=candidates):
+        try:
+            st = msg.header.stamp
+            ts = st.sec + st.nanosec * 1e-9 if (st.sec or st.nanosec) else log_ns * 1e-9
+            t.append(ts)
+            ax.append(float(msg.ax_mps2))
+            ay.append(float(msg.ay_mps2))
+            v.append(float(msg.speed_mps))
+            r.append(float(msg.yaw_rate_radps))
+        except (AttributeError, TypeError, ValueError) as e:
+            raise ReferenceError(f'{path}: {_topic}: expected VehicleState messages ({e})'
+                                 ) from e
     if len(t) < 2:
         raise ReferenceError(f'{path}: expected VehicleState messages on {topic!r}, '
                              f'found {len(t)}')
@@ -235,36 +262,49 @@ def _resample(t: np.ndarray, x: np.ndarray, ts: float, t_new: np.ndarray) -> np.
     return np.interp(t_new, t, x)
 
 
-def preprocess(ref: Reference, ts_s: float = 0.1, lowpass: bool = True) -> Reference:
-    """Resample ``ref`` to ``ts_s`` (starting at t = 0) and apply the paper's low-pass.
+def preprocess(ref: Reference, ts_s: float = 0.1, lowpass: bool | str = True,
+               drift_highpass_hz: float | None = None) -> Reference:
+    """Resample ``ref`` to ``ts_s`` (starting at t = 0), low-pass it and remove slow offsets.
 
+    :param lowpass: ``True`` for :data:`motion_sickness.filters.DEFAULT_LOWPASS`, a design name
+        (``'equiripple'``, ``'butterworth'``), or ``False`` / ``'none'`` for no low-pass.
+    :param drift_highpass_hz: corner of :func:`motion_sickness.filters.remove_drift` [Hz];
+        ``None``: the default of :class:`~mpc_planner_node.config.ReferenceSettings`; 0: keep.
     :raises ReferenceError: the drive is shorter than 20 steps or sampled slower than ``ts_s``.
     """
+    from motion_sickness.filters import DEFAULT_LOWPASS, paper_lowpass, remove_drift
+    from mpc_planner_node.config import ReferenceSettings
+
     if ref.duration_s < 20 * ts_s:
         raise ReferenceError(f'reference {ref.sources}: {ref.duration_s:.2f} s is too short '
                              f'(expected at least {20 * ts_s:g} s)')
     if ref.fs_hz < 1 / ts_s * 0.99:
         raise ReferenceError(f'reference {ref.sources}: sampled at {ref.fs_hz:.2f} Hz, slower '
                              f'than the planner step ({1 / ts_s:g} Hz)')
+    design = DEFAULT_LOWPASS if lowpass is True else (lowpass or 'none')
+    if drift_highpass_hz is None:
+        drift_highpass_hz = ReferenceSettings().drift_highpass_hz
     t = ref.t_s - ref.t_s[0]
     n = int(math.floor(t[-1] / ts_s + 1e-9)) + 1
     tn = np.arange(n) * ts_s
-    ax = _resample(t, ref.ax_mps2, ts_s, tn)
-    ay = _resample(t, ref.ay_mps2, ts_s, tn)
+    ax_raw = _resample(t, ref.ax_mps2, ts_s, tn)
+    ay_raw = _resample(t, ref.ay_mps2, ts_s, tn)
     v = _resample(t, ref.v_mps, ts_s, tn) if ref.v_mps is not None else None
     r = _resample(t, ref.yaw_rate_radps, ts_s, tn) if ref.yaw_rate_radps is not None else None
-    if lowpass:
-        from motion_sickness.filters import paper_lowpass
-
-        ax = paper_lowpass(ax, fs=1.0 / ts_s)
-        ay = paper_lowpass(ay, fs=1.0 / ts_s)
+    ax, ay = ax_raw, ay_raw
+    if design != 'none':
+        ax = paper_lowpass(ax, fs=1.0 / ts_s, design=design)
+        ay = paper_lowpass(ay, fs=1.0 / ts_s, design=design)
+    if drift_highpass_hz:
+        ax = remove_drift(ax, 1.0 / ts_s, drift_highpass_hz)
+        ay = remove_drift(ay, 1.0 / ts_s, drift_highpass_hz)
     notes = ref.notes
     if v is None:
         notes = notes + ('the reference has no speed column: standstills cannot be detected',)
     else:
         v = np.maximum(v, 0.0)
     return Reference(t_s=tn, ax_mps2=ax, ay_mps2=ay, v_mps=v, yaw_rate_radps=r,
-                     sources=ref.sources, notes=notes)
+                     sources=ref.sources, notes=notes, ax_raw_mps2=ax_raw, ay_raw_mps2=ay_raw)
 
 
 def _xcorr_lag(a: np.ndarray, b: np.ndarray, max_lag: int) -> int:
@@ -323,6 +363,11 @@ def average(refs: list[Reference], align: str = 'xcorr', max_lag_s: float = 30.0
     has_v = all(r.v_mps is not None for r in refs)
     v = (np.mean([cut(r, s, r.v_mps) for s, r in zip(starts, refs, strict=True)], axis=0)
          if has_v else None)
+    has_raw = all(r.ax_raw_mps2 is not None and r.ay_raw_mps2 is not None for r in refs)
+    ax_raw = (np.mean([cut(r, s, r.ax_raw_mps2) for s, r in zip(starts, refs, strict=True)],
+                      axis=0) if has_raw else None)
+    ay_raw = (np.mean([cut(r, s, r.ay_raw_mps2) for s, r in zip(starts, refs, strict=True)],
+                      axis=0) if has_raw else None)
     has_r = all(r.yaw_rate_radps is not None for r in refs)
     yr = (np.mean([cut(r, s, r.yaw_rate_radps) for s, r in zip(starts, refs, strict=True)],
                   axis=0) if has_r else None)
@@ -331,7 +376,8 @@ def average(refs: list[Reference], align: str = 'xcorr', max_lag_s: float = 30.0
         notes += tuple(n for n in r.notes if n not in notes)
     srcs = tuple(s for r in refs for s in r.sources)
     out = Reference(t_s=np.arange(hi - lo) * ts, ax_mps2=ax, ay_mps2=ay, v_mps=v,
-                    yaw_rate_radps=yr, sources=srcs, notes=notes)
+                    yaw_rate_radps=yr, sources=srcs, notes=notes, ax_raw_mps2=ax_raw,
+                    ay_raw_mps2=ay_raw)
     return out, [-s * ts for s in starts]
 
 

@@ -37,7 +37,9 @@ def test_plan_command_writes_plan_report_and_figure(reference, tmp_path, capsys)
     assert rep['reference_lags_s'] == [0.0, 0.0]  # the same drive twice aligns at lag 0
     for key in ('x', 'y', 'total'):
         m = rep['msdv_mps1_5'][key]
-        assert m['reference'] > 0 and m['generated'] > 0 and m['difference_pct'] >= 0
+        assert m['reference'] > 0 and m['generated'] > 0 and m['road'] > 0
+        assert m['difference_pct'] == pytest.approx((m['generated'] / m['road'] - 1) * 100)
+        assert 90 < m['reference_kept_pct'] <= 101  # the default low-pass keeps the MS band
         # the plan through the reference's low-pass: smoother, so never more exposure
         assert 0 < m['generated_lowpass'] <= m['generated'] * 1.001
     assert set(rep['tracking_rms']) == {'ax_mps2', 'ay_mps2'}

@@ -84,7 +84,7 @@ def test_no_failed_steps_and_the_time_is_measured(planned):
 def test_msdv_y_within_15_percent_of_the_reference(planned):
     cfg, _, r, _ = planned
     rep = fidelity_report(r, cfg, ['urban'])
-    assert rep['msdv_mps1_5']['y']['difference_pct'] < 15.0, format_report(rep)
+    assert abs(rep['msdv_mps1_5']['y']['difference_pct']) < 15.0, format_report(rep)
     assert rep['msdv_mps1_5']['x']['generated'] > 0
     assert rep['track']['min_edge_distance_m'] >= cfg.track.margin_m
     assert rep['tracking_rms']['ay_mps2'] < 0.5

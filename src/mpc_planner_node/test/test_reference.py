@@ -42,12 +42,36 @@ def test_preprocess_resamples_50_to_10_hz_and_low_passes():
     t = np.arange(0, 120, 0.02)
     slow = 0.8 * np.sin(2 * np.pi * 0.02 * t)          # well inside the pass band
     fast = 0.5 * np.sin(2 * np.pi * 3.0 * t)           # above the stop band edge
-    r = preprocess(Reference(t, slow + fast, slow, v_mps=np.full(t.size, 5.0)), 0.1)
+    r = preprocess(Reference(t, slow + fast, slow, v_mps=np.full(t.size, 5.0)), 0.1,
+                   drift_highpass_hz=0.0)
     assert np.allclose(np.diff(r.t_s), 0.1) and r.t_s[0] == 0
     ref = 0.8 * np.sin(2 * np.pi * 0.02 * r.t_s)
     mid = slice(100, -100)
     assert np.max(np.abs(r.ax_mps2[mid] - ref[mid])) < 0.02   # 3 Hz removed, 0.02 Hz kept
     assert np.max(np.abs(r.ay_mps2[mid] - ref[mid])) < 0.02
+    # the unfiltered signal is kept beside, resampled
+    raw = 0.8 * np.sin(2 * np.pi * 0.02 * r.t_s) + 0.5 * np.sin(2 * np.pi * 3.0 * r.t_s)
+    assert np.std(r.ax_raw_mps2[mid] - ref[mid]) > 0.1  # 3 Hz still there (aliased by design)
+    assert np.max(np.abs(r.ay_raw_mps2[mid] - ref[mid])) < 0.02
+    assert raw.shape == r.ax_raw_mps2.shape
+
+
+def test_preprocess_removes_slow_offsets_by_default_and_keeps_the_ms_band():
+    from motion_sickness.msdv import compute_msdv
+
+    t = np.arange(0, 300, 0.05)
+    motion = 0.6 * np.sin(2 * np.pi * 0.15 * t) + 0.3 * np.sin(2 * np.pi * 0.4 * t)
+    tilt = -0.3 - 1.2 * ((t > 100) & (t < 160))  # a phone's tilt, then a hill
+    r = preprocess(Reference(t, motion + tilt, motion, v_mps=np.full(t.size, 5.0)), 0.1)
+    mid = slice(200, -200)
+    assert abs(np.mean(r.ax_mps2[mid])) < 0.05  # the offsets are gone
+    assert abs(np.mean(r.ax_raw_mps2[mid]) - np.mean(tilt)) < 0.05  # the raw keeps them
+    m_raw = compute_msdv(r.t_s, {'x': r.ax_raw_mps2}).axes['x'].msdv
+    m_ref = compute_msdv(r.t_s, {'x': r.ax_mps2}).axes['x'].msdv
+    assert 0.95 < m_ref / m_raw <= 1.01  # Wf hardly sees them: the dose is kept
+    kept = preprocess(Reference(t, motion + tilt, motion, v_mps=np.full(t.size, 5.0)), 0.1,
+                      drift_highpass_hz=0.0)
+    assert abs(np.mean(kept.ax_mps2[mid]) - np.mean(tilt)) < 0.05
 
 
 def test_preprocess_rejects_short_or_slow_drives():
