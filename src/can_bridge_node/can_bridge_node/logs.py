@@ -238,7 +238,12 @@ def write_candump_log(frames: Iterable[can.Message], path: str | os.PathLike,
         for m in frames:
             cid = m.arbitration_id | (CAN_ERR_FLAG if m.is_error_frame else 0)
             ident = f'{cid:08X}' if (m.is_extended_id or m.is_error_frame) else f'{cid:03X}'
-            f.write(f'({m.timestamp:.6f}) {channel} {ident}#{bytes(m.data).hex().upper()}\n')
+            if m.is_fd:
+                flags = (1 if m.bitrate_switch else 0) | (2 if m.error_state_indicator else 0)
+                sep = f'##{flags:X}'
+            else:
+                sep = '#'
+            f.write(f'({m.timestamp:.6f}) {channel} {ident}{sep}{bytes(m.data).hex().upper()}\n')
             n += 1
     return n
 
