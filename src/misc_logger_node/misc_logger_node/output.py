@@ -239,26 +239,45 @@ class RunRecorder:
                 setattr(self, name, None)
 
 
+def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
+    from road2track_ros.files import FileCheckError, iter_text_lines, shorten
+
+    def bad_json(text: str) -> float:
+        raise ValueError(f'{text} is not a number in an event log')
+
+    out: list[tuple[int, dict[str, Any]]] = []
+    pending: tuple[int, str, Exception] | None = None
+    try:
+        for lineno, line in iter_text_lines(path, what='event log'):
+            if not line.strip():
+                continue
+            if pending is not None:  # a bad line that was not the last one
+                raise OutputError(f'{path}: line {pending[0]} is not JSON ({pending[2]})')
+            try:
+                obj = json.loads(line, parse_constant=bad_json)
+            except (json.JSONDecodeError, ValueError, RecursionError) as e:
+                pending = (lineno, line, e)  # a torn last line (power cut) is skipped
+                continue
+            if not isinstance(obj, dict):
+                raise OutputError(f'{path}: line {lineno}: expected a JSON object, got '
+                                  f'{shorten(line.strip(), 60)}')
+            out.append((lineno, obj))
+    except FileCheckError as e:
+        raise OutputError(str(e)) from None
+    except OSError as e:
+        raise OutputError(f'cannot read event log {path}: {e}') from e
+    return out
+
+
 def read_events(path: str | os.PathLike) -> list[dict[str, Any]]:
     """Read an event log; a torn last line (power cut mid-write) is skipped.
 
-    :raises OutputError: the file cannot be read or a line other than the last is not JSON.
+    Lines are read with a bounded length (a binary file is refused at its first line).
+
+    :raises OutputError: the file cannot be read, is not UTF-8 text, or a line other than the
+        last is not a JSON object.
     """
-    try:
-        lines = Path(path).read_text(encoding='utf-8').splitlines()
-    except OSError as e:
-        raise OutputError(f'cannot read event log {path}: {e}') from e
-    out = []
-    for i, line in enumerate(lines):
-        if not line.strip():
-            continue
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError as e:
-            if i == len(lines) - 1:
-                break
-            raise OutputError(f'{path}: line {i + 1} is not JSON ({e})') from e
-    return out
+    return [obj for _, obj in _read_numbered(path)]
 
 
 def rebuild_from_events(path: str | os.PathLike) -> tuple[SessionMeta, LoggerSettings,
@@ -268,31 +287,63 @@ def rebuild_from_events(path: str | os.PathLike) -> tuple[SessionMeta, LoggerSet
 
     A log without an ``end`` event is taken to end at its last event (reason ``shutdown``).
 
-    :raises OutputError: not an event log of this logger.
+    :raises OutputError: not an event log of this logger, or an event with a missing or
+        mistyped field (the message names the line).
     """
-    events = read_events(path)
-    start = next((e for e in events if e.get('kind') == 'start' and 'session' in e), None)
+    numbered = _read_numbered(path)
+    start = next(((n, e) for n, e in numbered if e.get('kind') == 'start' and 'session' in e),
+                 None)
     if start is None:
         raise OutputError(f'{path}: expected an event log with a start event (session and '
                           'settings); is this a MISC logger *_events.jsonl file?')
-    s = start['session']
-    fields = LoggerSettings.__dataclass_fields__
-    settings = LoggerSettings(**{k: v for k, v in start.get('settings', {}).items()
-                                 if k in fields})
-    meta = SessionMeta(s['participant_id'], s['condition'], int(s['session_number']),
-                       float(s['planned_duration_s']), s['run_id'],
-                       participant_id_pattern=r'.+', conditions=(s['condition'],))
-    ratings = [rules.Rating(e['run_time_s'], e['value'], e.get('channel', ''))
-               for e in events if e.get('kind') == 'rating']
-    prompts = [e['run_time_s'] for e in events if e.get('kind') == 'prompt']
-    ndrt = max((e.get('count', 0) for e in events if e.get('kind') == 'ndrt'), default=0)
-    end = next((e for e in events if e.get('kind') == 'end'), None)
-    if end is not None:
-        end_s, reason = end['run_time_s'], end['end_reason']
-    else:
-        end_s = max((e['run_time_s'] for e in events if e.get('run_time_s') is not None),
-                    default=0.0)
-        reason = rules.END_SHUTDOWN
+    where = {'line': start[0]}
+
+    def bad(e: Exception) -> OutputError:
+        what = f'no field {e}' if isinstance(e, KeyError) else str(e)
+        return OutputError(f'{path}: line {where["line"]}: {what}')
+
+    try:
+        s = start[1]['session']
+        if not isinstance(s, dict):
+            raise TypeError(f'start event: expected a session object, got {type(s).__name__}')
+        fields = LoggerSettings.__dataclass_fields__
+        given = start[1].get('settings', {})
+        if not isinstance(given, dict):
+            raise TypeError('start event: expected a settings object')
+        settings = LoggerSettings(**{k: v for k, v in given.items() if k in fields})
+        meta = SessionMeta(str(s['participant_id']), str(s['condition']),
+                           int(s['session_number']), float(s['planned_duration_s']),
+                           str(s['run_id']), participant_id_pattern=r'.+',
+                           conditions=(str(s['condition']),))
+        ratings, prompts, ndrt, end = [], [], 0, None
+        for n, e in numbered:
+            where['line'] = n
+            kind = e.get('kind')
+            if kind == 'rating':
+                ratings.append(rules.Rating(e['run_time_s'], e['value'],
+                                            str(e.get('channel', ''))))
+            elif kind == 'prompt':
+                prompts.append(rules.check_run_time(e['run_time_s'], 'prompt time'))
+            elif kind == 'ndrt':
+                count = e.get('count', 0)
+                if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+                    raise TypeError(f'ndrt event: expected a count >= 0, got {count!r}')
+                ndrt = max(ndrt, count)
+            elif kind == 'end' and end is None:
+                end = e
+        if end is not None:
+            where['line'] = next(n for n, e in numbered if e is end)
+            end_s = rules.check_run_time(end['run_time_s'], 'end time')
+            reason = str(end['end_reason'])
+        else:
+            end_s = 0.0
+            for n, e in numbered:
+                where['line'] = n
+                if e.get('run_time_s') is not None:
+                    end_s = max(end_s, rules.check_run_time(e['run_time_s'], 'event time'))
+            reason = rules.END_SHUTDOWN
+    except (KeyError, TypeError, ValueError) as e:
+        raise bad(e) from e
     cfg = settings.series_config(meta.planned_duration_s)
     series = rules.minute_series(ratings, end_s, cfg, prompts)
     summary = rules.summarize(ratings, series, end_s, reason, cfg, ndrt)

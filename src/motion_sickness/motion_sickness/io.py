@@ -8,6 +8,7 @@ error unless they are known non-signal columns (``v``, ``speed``), so a column i
 
 from __future__ import annotations
 
+from array import array
 import csv
 import math
 import os
@@ -24,8 +25,39 @@ CSV_COLUMNS = {'ax': 'x', 'ay': 'y', 'az': 'z', 'roll_rate': 'roll', 'pitch_rate
 IGNORED_COLUMNS = frozenset({'v', 'speed', 'v_mps', 'speed_mps'})
 
 
+#: Longest CSV line read [bytes]; a longer one (or a binary file) is refused, not buffered.
+MAX_LINE_BYTES = 1 << 20
+
+
+def _text_lines(path: Path, max_line_bytes: int = MAX_LINE_BYTES):
+    """Yield the decoded lines of ``path``; memory stays bounded by ``max_line_bytes``.
+
+    :raises InputError: a line is too long, holds NUL bytes or is not UTF-8 (file and line named).
+    """
+    with open(path, 'rb') as f:
+        for lineno, raw in enumerate(iter(lambda: f.readline(max_line_bytes + 1), b''), 1):
+            if len(raw) > max_line_bytes:
+                raise InputError(f'{path}: line {lineno} is longer than {max_line_bytes >> 20} '
+                                 'MB; expected a CSV text file')
+            if b'\0' in raw:
+                raise InputError(f'{path}: line {lineno} holds NUL bytes; expected a CSV text '
+                                 'file')
+            try:
+                yield raw.decode('utf-8-sig' if lineno == 1 else 'utf-8')
+            except UnicodeDecodeError as e:
+                raise InputError(f'{path}: line {lineno}, byte {e.start + 1}: not UTF-8 text '
+                                 f'({raw[e.start:e.start + 4]!r})') from None
+
+
+def _short(text: str, limit: int = 40) -> str:
+    return repr(text) if len(text) <= limit else f'{text[:limit]!r}... ({len(text)} characters)'
+
+
 def load_csv(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Return ``(t, {axis: samples})`` from a CSV file (see the module doc for the columns).
+
+    The file is read line by line (bounded memory; a binary or non-UTF-8 file is refused at its
+    first bad line).
 
     :raises FileNotFoundError: no such file.
     :raises InputError: no header, no ``t``, unknown column, a non-number (named by line).
@@ -33,37 +65,52 @@ def load_csv(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarray]
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f'no such CSV file: {path}')
-    with open(path, newline='') as f:
-        rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith('#')]
-    if not rows:
+    reader = csv.reader(_text_lines(path))
+    header = None
+    data: dict[str, array] = {}
+    try:
+        for row in reader:
+            if not row or row[0].lstrip().startswith('#'):
+                continue
+            lineno = reader.line_num
+            if header is None:
+                header = _check_header(path, row)
+                data = {h: array('d') for h in header if h == 't' or h in CSV_COLUMNS}
+                continue
+            if len(row) != len(header):
+                raise InputError(f'{path}: line {lineno}: expected {len(header)} fields, got '
+                                 f'{len(row)}')
+            for h, v in zip(header, row, strict=True):
+                if h in data:
+                    try:
+                        data[h].append(float(v))
+                    except ValueError as e:
+                        raise InputError(f'{path}: line {lineno}, column {h!r}: expected a '
+                                         f'number, got {_short(v)}') from e
+    except csv.Error as e:
+        raise InputError(f'{path}: line {reader.line_num}: not CSV ({e})') from None
+    if header is None:
         raise InputError(f'{path}: empty file, expected a header with t and signal columns')
-    header = [h.strip().lower() for h in rows[0]]
+    t = np.array(data.pop('t'))
+    return t, {CSV_COLUMNS[h]: np.array(v) for h, v in data.items()}
+
+
+def _check_header(path: Path, row: list[str]) -> list[str]:
+    header = [h.strip().lower() for h in row]
+    shown = header if sum(len(h) for h in header) < 200 else f'{_short(",".join(header), 80)}'
     if 't' not in header:
-        raise InputError(f'{path}: expected a column "t" (time in s), got header {header}')
+        raise InputError(f'{path}: expected a column "t" (time in s), got header {shown}')
     for h in header:
         if h != 't' and h not in CSV_COLUMNS and h not in IGNORED_COLUMNS:
             raise InputError(
-                f'{path}: unknown column {h!r}; expected t [s] and any of ax, ay, az [m/s^2], '
-                f'roll_rate, pitch_rate, yaw_rate [rad/s] (convert other units first)')
+                f'{path}: unknown column {_short(h)}; expected t [s] and any of ax, ay, az '
+                f'[m/s^2], roll_rate, pitch_rate, yaw_rate [rad/s] (convert other units first)')
     if len(set(header)) != len(header):
-        raise InputError(f'{path}: repeated column in header {header}')
+        raise InputError(f'{path}: repeated column in header {shown}')
     cols = [h for h in header if h == 't' or h in CSV_COLUMNS]
     if len(cols) < 2:
-        raise InputError(f'{path}: expected at least one signal column besides t, got {header}')
-    data = {h: [] for h in cols}
-    for lineno, row in enumerate(rows[1:], start=2):
-        if len(row) != len(header):
-            raise InputError(f'{path}: line {lineno}: expected {len(header)} fields, got '
-                             f'{len(row)}')
-        for h, v in zip(header, row, strict=True):
-            if h in data:
-                try:
-                    data[h].append(float(v))
-                except ValueError as e:
-                    raise InputError(f'{path}: line {lineno}, column {h!r}: expected a number, '
-                                     f'got {v!r}') from e
-    t = np.array(data.pop('t'))
-    return t, {CSV_COLUMNS[h]: np.array(v) for h, v in data.items()}
+        raise InputError(f'{path}: expected at least one signal column besides t, got {shown}')
+    return header
 
 
 def resample_uniform(t: np.ndarray, signals: dict[str, np.ndarray], fs: float | None = None,
@@ -84,8 +131,8 @@ def resample_uniform(t: np.ndarray, signals: dict[str, np.ndarray], fs: float | 
     dt = np.diff(t)
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0)) + 1
-        raise InputError(f'time stamps: expected strictly increasing, got t[{i}] = {t[i]!r} after '
-                         f't[{i - 1}] = {t[i - 1]!r}')
+        raise InputError(f'time stamps: expected strictly increasing, got t[{i}] = '
+                         f'{float(t[i])!r} after t[{i - 1}] = {float(t[i - 1])!r}')
     if np.any(dt > max_gap_s):
         i = int(np.argmax(dt > max_gap_s))
         raise InputError(f'time stamps: a gap of {dt[i]:.3g} s after t = {t[i]:.6g} s is longer '

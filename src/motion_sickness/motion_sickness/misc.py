@@ -117,6 +117,16 @@ def _check_time(t: Any, what: str) -> float:
     return ft
 
 
+def check_run_time(t: Any, what: str = 'run time') -> float:
+    """Return ``t`` as a float if it is a finite run time >= 0 s (an event line's time).
+
+    :raises MiscError: not a number, not finite, or negative (bools are refused).
+    """
+    if isinstance(t, bool):
+        raise MiscError(f'{what}: expected a time in seconds, got {t!r}')
+    return _check_time(t, what)
+
+
 @dataclass(frozen=True)
 class Rating:
     """One entered MISC rating.

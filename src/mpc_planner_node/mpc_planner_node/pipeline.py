@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from mpc_planner_node.config import PlannerConfig, load_config
+from mpc_planner_node.model import Error
 from mpc_planner_node.planner import PlanResult, ProgressFn, plan_reference
 from mpc_planner_node.reference import Reference, average, preprocess, read_reference
 
@@ -97,23 +98,92 @@ def plan_urban(duration_s: float = 300.0, seed: int = 1, cfg: PlannerConfig | No
 def write_outputs(out: PlanOutput, plan_path: str | Path, csv_path: str | Path | None = None,
                   report_path: str | Path | None = None,
                   figure_path: str | Path | None = None) -> list[Path]:
-    """Write the plan MCAP and, where given, the CSV, the JSON report and the PNG figure."""
+    """Write the plan MCAP and, where given, the CSV, the JSON report and the PNG figure.
+
+    Each file is written through a temporary file in its folder and renamed over the target
+    (:func:`road2track_ros.files.atomic_path`): a failure leaves no half file. Call
+    :func:`check_plan_outputs` before planning to refuse outputs that would overwrite an input.
+
+    :raises PlanFailedError: the solver failed at every MPC step (no plan is written).
+    """
     from mpc_planner_node.fidelity import plot
     from mpc_planner_node.plan_io import save_plan, save_plan_csv
+    from road2track_ros.files import atomic_path
 
+    check_solved(out)
     yaml_text = out.config.to_yaml()
     summary = {k: out.report['solver'][k] for k in
                ('method', 'mpc_steps', 'failed_steps', 'retried_steps', 'fallback_steps',
                 'step_ms_median', 'step_ms_p95')}
-    written = [save_plan(out.result.plan, plan_path, yaml_text, out.references, summary)]
+    with atomic_path(plan_path) as tmp:
+        save_plan(out.result.plan, tmp, yaml_text, out.references, summary)
+    written = [Path(plan_path)]
     if csv_path:
-        written.append(save_plan_csv(out.result.plan, csv_path, yaml_text, out.references,
-                                     summary))
+        with atomic_path(csv_path) as tmp:
+            save_plan_csv(out.result.plan, tmp, yaml_text, out.references, summary)
+        written.append(Path(csv_path))
     if report_path:
-        p = Path(report_path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(out.report, indent=2) + '\n')
-        written.append(p)
+        written.append(write_report(out, report_path))
     if figure_path:
-        written.append(plot(out.result, out.config, figure_path))
+        with atomic_path(figure_path) as tmp:
+            plot(out.result, out.config, tmp)
+        written.append(Path(figure_path))
     return written
+
+
+class PlanFailedError(Error, RuntimeError):
+    """The solver failed at every MPC step: there is no plan to write."""
+
+
+def check_solved(out: PlanOutput) -> None:
+    """Raise :class:`PlanFailedError` if the solver failed at every MPC step."""
+    s = out.report.get('solver', {})
+    steps, failed = int(s.get('mpc_steps', 0)), int(s.get('failed_steps', 0))
+    if steps > 0 and failed >= steps:
+        raise PlanFailedError(f'the solver ({s.get("method", "?")}) failed at all {steps} MPC '
+                              'steps; no plan is written (check the config\'s solver and '
+                              'bounds)')
+
+
+def _json_safe(value: Any) -> Any:
+    """Return ``value`` with non-finite floats as None (so the JSON is valid: null)."""
+    import math
+
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _json_safe(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_report(out: PlanOutput, path: str | Path) -> Path:
+    """Write the fidelity report as JSON (non-finite numbers as null) through a temporary file."""
+    from road2track_ros.files import atomic_write_text
+
+    text = json.dumps(_json_safe(out.report), indent=2, allow_nan=False, default=str)
+    return atomic_write_text(path, text + '\n')
+
+
+def check_plan_outputs(references: list[str | Path], plan_path: str | Path,
+                       csv_path: str | Path | None = None,
+                       report_path: str | Path | None = None,
+                       figure_path: str | Path | None = None,
+                       config_path: str | Path | None = None) -> None:
+    """Refuse, before planning, outputs that are an input or cannot be written.
+
+    :raises road2track_ros.files.FileCheckError: see
+        :func:`road2track_ros.files.check_outputs`.
+    """
+    from road2track_ros.files import check_outputs
+
+    inputs = [*references, *([config_path] if config_path else [])]
+    check_outputs([('-o', plan_path), ('--csv', csv_path), ('--report', report_path),
+                   ('--figure', figure_path)], inputs=inputs)

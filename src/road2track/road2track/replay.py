@@ -21,6 +21,9 @@ from typing import Any
 
 from road2track_ros import mcap_io
 
+#: Longest single sleep of :class:`Pacer` [s]; longer waits loop.
+MAX_SLEEP_S = 60.0
+
 
 class Error(Exception):
     """Base of the replay errors."""
@@ -61,51 +64,29 @@ def iter_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
         the messages before the damage are still yielded.
     :raises FileNotFoundError: ``path`` does not exist.
     """
-    from mcap.reader import NonSeekingReader, make_reader
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f'no such MCAP file: {path}')
     wanted = None if topics is None else {t.lstrip('/') for t in topics}
-
-    def keep(topic: str) -> bool:
-        return wanted is None or topic.lstrip('/') in wanted
-
-    with open(path, 'rb') as f:
-        if mcap_io.is_complete(path):
-            reader = make_reader(f)
-            for schema, channel, msg in reader.iter_messages(log_time_order=True):
-                if keep(channel.topic):
-                    yield _raw(schema, channel, msg)
-            return
-        reader = NonSeekingReader(f)
-        try:
-            for schema, channel, msg in reader.iter_messages(log_time_order=False):
-                if keep(channel.topic):
-                    yield _raw(schema, channel, msg)
-        except Exception as e:  # noqa: BLE001 - the damaged end of a crashed recording
-            if on_damage is not None:
-                on_damage(f'{path} ends early ({type(e).__name__}); replayed up to there; '
-                          f'road2track record --recover {path} makes it complete')
+    for schema, channel, msg in mcap_io.iter_records(path, on_damage=on_damage):
+        if wanted is None or channel.topic.lstrip('/') in wanted:
+            yield _raw(schema, channel, msg)
 
 
 def _raw(schema: Any, channel: Any, msg: Any) -> RawMessage:
     return RawMessage(channel.topic, schema.name if schema else '', msg.data, msg.log_time,
                       msg.publish_time, channel.metadata.get('offered_qos_profiles', ''),
-                      schema.data.decode() if schema else '')
+                      schema.data.decode(errors='replace') if schema else '')
 
 
 def topics_of(path: str | os.PathLike) -> dict[str, str]:
-    """Return ``{topic: type}`` of a recording (complete files: from the summary)."""
-    from mcap.reader import make_reader
+    """Return ``{topic: type}`` of a recording (from the summary, else the readable part).
 
-    with open(path, 'rb') as f:
-        if mcap_io.is_complete(path):
-            summary = make_reader(f).get_summary()
-            if summary is not None:
-                return {c.topic: summary.schemas[c.schema_id].name
-                        for c in summary.channels.values() if c.schema_id in summary.schemas}
-    return {m.topic: m.type_name for m in iter_raw(path)}
+    :raises mcap_io.McapReadError: not an MCAP file.
+    """
+    if Path(path).is_dir():  # a bag directory: what iter_raw reads of it
+        return {m.topic: m.type_name for m in iter_raw(path)}
+    return mcap_io.topic_types(path)
 
 
 def parse_qos(qos_yaml: str) -> dict[str, Any]:
@@ -298,7 +279,7 @@ class Pacer:
             return 0.0
         due = self._origin[0] + (t_ns - self._origin[1]) * 1e-9 / self.rate
         while now < due:
-            self._sleep(due - now)
+            self._sleep(min(due - now, MAX_SLEEP_S))  # a wild time stamp cannot overflow
             if self._stop.is_set():
                 return -1.0
             now = self._clock()

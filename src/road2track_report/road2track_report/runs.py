@@ -322,10 +322,10 @@ def _read_indexed(path: Path) -> _Raw:
 def _read_stream(path: Path) -> _Raw:
     """Read a file record by record (no index needed), keeping everything before any damage."""
     from mcap.records import Channel, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
     from mcap_ros2.decoder import DecoderFactory
 
     from road2track_report import cdr
+    from road2track_ros.mcap_io import stream_reader
 
     metadata: dict[str, dict[str, str]] = {}
     messages: dict[str, list[tuple[Any, int]]] = defaultdict(list)
@@ -338,7 +338,7 @@ def _read_stream(path: Path) -> _Raw:
     factory = DecoderFactory()
     error = ''
     with open(path, 'rb') as f:
-        reader = StreamReader(f, record_size_limit=1 << 30)
+        reader = stream_reader(f)  # stops at zeroed or absurd records (bounded time, memory)
         try:
             for record in reader.records:
                 if isinstance(record, Message):

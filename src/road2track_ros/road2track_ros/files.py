@@ -1,7 +1,55 @@
-"""Durable file helpers shared by the recorder and the MISC logger (no rclpy)."""
+"""Where every command opens its files (no rclpy): inputs checked, outputs never clobber them.
 
+* :func:`check_input` — the file exists, is a regular file, is not larger than a command reads.
+* :func:`check_outputs` — before any work starts: each output resolves to a path that is not an
+  input (same inode or same resolved path), not inside an input folder (where asked), not one
+  of the other outputs, and its folder exists or can be created and is writable (probed with a
+  real temporary file, so a read-only file system is found too).
+* :func:`atomic_path` / :func:`atomic_write_text` / :func:`atomic_write_bytes` — write through
+  a temporary file in the same folder, ``fsync``, rename over the target, ``fsync`` the folder:
+  a reader never sees half a file and a failure leaves the old file as it was.
+* :func:`iter_text_lines` — lines of a text file read with a bounded line length (a 1 GB file
+  without a newline costs 1 MB, not 1 GB) and UTF-8 errors that name the file and line.
+* :func:`shorten` — bound the length of anything echoed in an error message.
+
+The errors are :class:`FileCheckError` (also a ``ValueError``), so commands that print
+``ValueError`` as one line and exit 2 need nothing new.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+import contextlib
 import os
 from pathlib import Path
+import tempfile
+
+#: Longest text line :func:`iter_text_lines` reads by default [bytes].
+MAX_LINE_BYTES = 1 << 20
+
+
+class Error(Exception):
+    """Base of this module's errors."""
+
+
+class FileCheckError(Error, ValueError):
+    """An input cannot be read as given, or an output would clobber an input or cannot be made."""
+
+
+def shorten(text: object, limit: int = 120) -> str:
+    """Return ``repr``-like text of ``text`` cut to about ``limit`` characters."""
+    s = text if isinstance(text, str) else repr(text)
+    if len(s) <= limit:
+        return s
+    return f'{s[:limit]}... ({len(s)} characters)'
+
+
+def format_size(n: int) -> str:
+    """Return ``n`` bytes as ``12 B``, ``3.4 MB``, ``1.0 GB``."""
+    for unit, scale in (('GB', 1e9), ('MB', 1e6), ('kB', 1e3)):
+        if n >= scale:
+            return f'{n / scale:.1f} {unit}'
+    return f'{n} B'
 
 
 def fsync_dir(folder: str | os.PathLike) -> None:
@@ -16,3 +64,199 @@ def fsync_dir(folder: str | os.PathLike) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def check_input(path: str | os.PathLike, what: str = 'input',
+                max_bytes: int | None = None) -> Path:
+    """Return ``path`` if it is a readable regular file of at most ``max_bytes``.
+
+    :param what: how the message names the file (``'reference'``, ``'--plan'``).
+    :raises FileNotFoundError: no such file.
+    :raises FileCheckError: a folder or a device, or larger than ``max_bytes``.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f'{what} {p}: no such file')
+    if p.is_dir():
+        raise FileCheckError(f'{what} {p}: is a folder, expected a file')
+    if not p.is_file():
+        raise FileCheckError(f'{what} {p}: not a regular file')
+    size = p.stat().st_size
+    if max_bytes is not None and size > max_bytes:
+        raise FileCheckError(f'{what} {p}: {format_size(size)}, more than the '
+                             f'{format_size(max_bytes)} this command reads; is it the right '
+                             'file?')
+    if not os.access(p, os.R_OK):
+        raise FileCheckError(f'{what} {p}: not readable (permissions)')
+    return p
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Return True if ``a`` and ``b`` name the same file (same inode, or same resolved path)."""
+    try:
+        if os.path.samefile(a, b):
+            return True
+    except OSError:
+        pass
+    return Path(a).resolve() == Path(b).resolve()
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    try:
+        path.resolve().relative_to(folder.resolve())
+    except ValueError:
+        return False
+    return True
+
+
+def _writable_folder(folder: Path, what: str, out: Path) -> None:
+    """Raise unless ``folder`` (or its nearest existing ancestor) takes a new file."""
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise FileCheckError(f'{what} {out}: {probe} is not a folder')
+    try:
+        fd, tmp = tempfile.mkstemp(dir=probe, prefix='.road2track-probe-')
+    except OSError as e:
+        raise FileCheckError(f'{what} {out}: folder {probe} is not writable '
+                             f'({e.strerror or e})') from e
+    os.close(fd)
+    os.unlink(tmp)
+
+
+def check_outputs(outputs: Iterable[tuple[str, str | os.PathLike | None]],
+                  inputs: Iterable[str | os.PathLike] = (),
+                  input_folders: Iterable[str | os.PathLike] = ()) -> list[Path]:
+    """Refuse outputs that would overwrite an input or cannot be written; call before any work.
+
+    :param outputs: ``(what, path)`` pairs, e.g. ``('-o', 'plan.mcap')``; None paths are
+        skipped. An output may be a folder the command fills (its files are then checked
+        against the inputs too).
+    :param inputs: the files the command reads.
+    :param input_folders: folders the command reads; no output may be one of them or inside.
+    :returns: the outputs as :class:`~pathlib.Path` (None ones left out), in order.
+    :raises FileCheckError: an output is an input, inside an input folder, given twice,
+        an existing folder where a file is expected, or its folder cannot take a new file.
+    """
+    ins = [Path(p) for p in inputs]
+    folders = [Path(p) for p in input_folders]
+    checked: list[tuple[str, Path]] = []
+    for what, path in outputs:
+        if path is None or str(path) == '':
+            continue
+        out = Path(path)
+        for inp in ins:
+            if same_file(out, inp):
+                raise FileCheckError(f'{what} {out}: is the input {inp}; choose another file '
+                                     '(an input is never overwritten)')
+        for folder in folders:
+            if _inside(out, folder):
+                raise FileCheckError(f'{what} {out}: is inside the input folder {folder}; '
+                                     'write the output elsewhere (an input folder is never '
+                                     'written to)')
+        for other_what, other in checked:
+            if same_file(out, other):
+                raise FileCheckError(f'{what} {out}: is also the output of {other_what}; '
+                                     'give each output its own file')
+        if out.is_dir():
+            raise FileCheckError(f'{what} {out}: is a folder, expected a file name')
+        _writable_folder(out.parent, what, out)
+        checked.append((what, out))
+    return [p for _, p in checked]
+
+
+def check_output_folder(what: str, folder: str | os.PathLike,
+                        inputs: Iterable[str | os.PathLike] = (),
+                        input_folders: Iterable[str | os.PathLike] = ()) -> Path:
+    """Refuse a folder of outputs that is, holds or lies inside an input (see check_outputs).
+
+    :raises FileCheckError: see :func:`check_outputs`; also a file where the folder should be.
+    """
+    out = Path(folder)
+    for inp in inputs:
+        if _inside(Path(inp), out):
+            raise FileCheckError(f'{what} {out}: holds the input {inp}; write the output '
+                                 'elsewhere (an input folder is never written to)')
+    for f in input_folders:
+        if _inside(out, Path(f)) or _inside(Path(f), out):
+            raise FileCheckError(f'{what} {out}: overlaps the input folder {f}; write the '
+                                 'output elsewhere (an input folder is never written to)')
+    if out.exists() and not out.is_dir():
+        raise FileCheckError(f'{what} {out}: is a file, expected a folder')
+    _writable_folder(out, what, out)
+    return out
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success it is fsync'ed and renamed to ``path``.
+
+    For writers that take a file name (an MCAP writer, ``savefig``, ``to_csv``). On an error
+    the temporary file is removed and ``path`` is left as it was. Missing folders are created.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    # the target's suffix is kept: writers such as savefig choose the format by it
+    fd, name = tempfile.mkstemp(dir=target.parent, prefix=f'.{target.name}.',
+                                suffix=f'.tmp{target.suffix}')
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        with open(tmp, 'rb+') as f:
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644 & ~_umask())
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    fsync_dir(target.parent)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file (see :func:`atomic_path`)."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = 'utf-8') -> Path:
+    """Write ``text`` to ``path`` through a temporary file (see :func:`atomic_path`)."""
+    with atomic_path(path) as tmp, open(tmp, 'w', encoding=encoding, newline='') as f:
+        f.write(text)
+    return Path(path)
+
+
+def iter_text_lines(path: str | os.PathLike, max_line_bytes: int = MAX_LINE_BYTES,
+                    what: str = '') -> Iterator[tuple[int, str]]:
+    """Yield ``(line_number, line)`` of a UTF-8 text file, line ends kept.
+
+    Memory stays bounded by ``max_line_bytes`` whatever the file holds.
+
+    :raises FileCheckError: a line is longer than ``max_line_bytes``, holds NUL bytes, or is not
+        UTF-8 (the message names the file, the line and the byte).
+    """
+    label = f'{what} {path}' if what else str(path)
+    with open(path, 'rb') as f:
+        for lineno, raw in enumerate(iter(lambda: f.readline(max_line_bytes + 1), b''),
+                                     start=1):
+            if len(raw) > max_line_bytes:
+                raise FileCheckError(f'{label}: line {lineno} is longer than '
+                                     f'{format_size(max_line_bytes)}; expected a text file')
+            if b'\0' in raw:
+                raise FileCheckError(f'{label}: line {lineno} holds NUL bytes; expected a text '
+                                     'file')
+            try:
+                yield lineno, raw.decode('utf-8')
+            except UnicodeDecodeError as e:
+                raise FileCheckError(f'{label}: line {lineno}, byte {e.start + 1}: not UTF-8 '
+                                     f'text ({shorten(raw[e.start:e.start + 4])})') from None

@@ -10,7 +10,7 @@ encoded by mcap-ros2-support) or already-serialized CDR bytes (the recorder's fa
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 import os
 from pathlib import Path
 import re
@@ -240,34 +240,227 @@ class Writer:
         self.close()
 
 
-def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
+MAGIC = b'\x89MCAP0\r\n'
+#: Largest record the readers accept [bytes]; a damaged length field cannot allocate more.
+RECORD_SIZE_LIMIT = 1 << 28
+
+
+class McapReadError(Error, ValueError):
+    """A file is not MCAP, or is damaged where reading cannot go on (the message names it)."""
+
+
+def _what(e: BaseException) -> str:
+    text = str(e).strip()
+    text = text if len(text) <= 160 else text[:160] + '...'
+    return f'{type(e).__name__}: {text}' if text else type(e).__name__
+
+
+def check_mcap(path: str | os.PathLike) -> Path:
+    """Return ``path`` if it is a file that starts with the MCAP magic.
+
+    :raises FileNotFoundError: no such file.
+    :raises McapReadError: a folder, an empty file, or a file that is not MCAP.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f'no such MCAP file: {path}')
+    if not path.is_file():
+        raise McapReadError(f'{path}: not a file, expected an MCAP recording')
+    with open(path, 'rb') as f:
+        magic = f.read(len(MAGIC))
+    if not magic:
+        raise McapReadError(f'{path}: empty file, expected an MCAP recording')
+    if magic != MAGIC:
+        raise McapReadError(f'{path} is not an MCAP file (it starts with {magic[:8]!r}; an MCAP '
+                            f'file starts with {MAGIC!r})')
+    return path
+
+
+def stream_reader(f: Any, validate_crcs: bool = False) -> Any:
+    """Return an ``mcap`` StreamReader over ``f`` that stops at zeroed or absurd records.
+
+    A file whose end was never written (a crash on a file system that pre-allocates, a sparse
+    file) holds zero bytes, which the plain reader skips as 9-byte unknown records one by one:
+    minutes per 100 MB. Opcode 0 is not an MCAP record, so this reader raises at the first one;
+    a record longer than :data:`RECORD_SIZE_LIMIT` raises too (no allocation).
+    """
+    from mcap.exceptions import McapError
+    from mcap.stream_reader import StreamReader
+
+    class _Reader(StreamReader):
+        def _read_record(self, opcode: int, length: int) -> Any:
+            if opcode == 0:
+                raise McapError('a record with opcode 0x00 (zero bytes where records should be: '
+                                'the file was not fully written)')
+            return super()._read_record(opcode, length)
+
+    return _Reader(f, validate_crcs=validate_crcs, record_size_limit=RECORD_SIZE_LIMIT)
+
+
+def _damage_text(path: Path, e: BaseException, read_on: bool = True) -> str:
+    if read_on:
+        return (f'{path} ends early or is damaged ({_what(e)}); read up to there; '
+                f'road2track record --recover {path} writes a complete copy')
+    return (f'{path}: ends early or is damaged ({_what(e)}); road2track record --recover '
+            f'{path} writes a complete copy of what is readable')
+
+
+def iter_records(path: str | os.PathLike, topics: Iterable[str] | None = None,
+                 on_damage: Callable[[str], None] | None = None
+                 ) -> Iterator[tuple[Any, Any, Any]]:
+    """Yield ``(schema, channel, message)`` records of an MCAP file, tolerating damage.
+
+    A file closed cleanly is read through its index in log-time order; a file cut short (a
+    crash, a power cut) is read record by record in file order up to the damage.
+
+    :param topics: only these topics (exact names as recorded); None = every topic.
+    :param on_damage: called with a one-line description when the file ends early or is
+        damaged (what came before is yielded); without it that raises :class:`McapReadError`.
+    :raises FileNotFoundError: no such file.
+    :raises McapReadError: not MCAP, or damaged and no ``on_damage``.
+    """
+    from mcap.reader import make_reader
+    from mcap.records import Channel, Message, Schema
+
+    path = check_mcap(path)
+    wanted = None if topics is None else set(topics)
+
+    def damaged(e: BaseException) -> None:
+        if on_damage is None:
+            raise McapReadError(_damage_text(path, e, read_on=False)) from e
+        on_damage(_damage_text(path, e))
+
+    with open(path, 'rb') as f:
+        if is_complete(path):
+            reader = make_reader(f)
+            try:
+                summary = reader.get_summary()
+            except Exception:  # noqa: BLE001 - a damaged summary: read the data section
+                summary = None
+            if summary is not None and summary.chunk_indexes:
+                try:
+                    yield from reader.iter_messages(
+                        topics=None if wanted is None else sorted(wanted),
+                        log_time_order=True)
+                except Exception as e:  # noqa: BLE001 - any parser error names the file
+                    damaged(e)
+                return
+            f.seek(0)
+        schemas: dict[int, Any] = {}
+        channels: dict[int, Any] = {}
+        try:
+            for record in stream_reader(f).records:
+                if isinstance(record, Message):
+                    channel = channels.get(record.channel_id)
+                    if channel is not None and (wanted is None or channel.topic in wanted):
+                        yield schemas.get(channel.schema_id), channel, record
+                elif isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+        except Exception as e:  # noqa: BLE001 - the damaged end of a crashed recording
+            damaged(e)
+
+
+def topic_types(path: str | os.PathLike) -> dict[str, str]:
+    """Return ``{topic: type}`` of an MCAP file (from the summary, else the readable part).
+
+    :raises FileNotFoundError: no such file.
+    :raises McapReadError: not MCAP.
+    """
+    from mcap.reader import make_reader
+    from mcap.records import Channel, Schema
+
+    path = check_mcap(path)
+    with open(path, 'rb') as f:
+        if is_complete(path):
+            try:
+                summary = make_reader(f).get_summary()
+            except Exception:  # noqa: BLE001 - a damaged summary: read the data section
+                summary = None
+            if summary is not None:
+                return {c.topic: summary.schemas[c.schema_id].name if c.schema_id in
+                        summary.schemas else '' for c in summary.channels.values()}
+            f.seek(0)
+        schemas: dict[int, str] = {}
+        out: dict[str, str] = {}
+        try:
+            for record in stream_reader(f).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    out.setdefault(record.topic, schemas.get(record.schema_id, ''))
+        except Exception:  # noqa: BLE001 - what was readable before the damage
+            pass
+    return out
+
+
+def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None,
+                  on_damage: Callable[[str], None] | None = None
                   ) -> Iterator[tuple[str, Any, int]]:
     """Yield ``(topic, message, log_time_ns)`` from a suite MCAP file in log-time order.
 
-    Messages are decoded with the definitions embedded in the file (no rclpy needed).
+    Messages are decoded with the definitions embedded in the file (no rclpy needed). A file
+    cut short is read in file order up to the damage (see :func:`iter_records`).
 
+    :param on_damage: see :func:`iter_records`.
     :raises FileNotFoundError: ``path`` does not exist.
+    :raises McapReadError: not MCAP, damaged (without ``on_damage``), or a message that its
+        embedded definition does not decode.
     """
-    from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f'no such MCAP file: {path}')
-    with open(path, 'rb') as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, channel, message, decoded in reader.iter_decoded_messages(
-                list(topics) if topics else None, log_time_order=True):
-            yield channel.topic, decoded, message.log_time
+    factory = DecoderFactory()
+    decoders: dict[int, Any] = {}
+    for schema, channel, message in iter_records(path, topics, on_damage):
+        decoder = decoders.get(channel.id)
+        if decoder is None:
+            try:
+                decoder = factory.decoder_for(channel.message_encoding, schema)
+            except Exception as e:  # noqa: BLE001 - a broken embedded definition
+                raise McapReadError(f'{path}: topic {channel.topic}: the embedded message '
+                                    f'definition does not parse ({_what(e)})') from e
+            if decoder is None:
+                raise McapReadError(f'{path}: topic {channel.topic}: no decoder for '
+                                    f'{channel.message_encoding!r} messages (schema '
+                                    f'{getattr(schema, "encoding", "none")!r}); expected '
+                                    'cdr/ros2msg')
+            decoders[channel.id] = decoder
+        try:
+            decoded = decoder(message.data)
+        except Exception as e:  # noqa: BLE001 - bad CDR bytes
+            raise McapReadError(f'{path}: topic {channel.topic}: a message at log time '
+                                f'{message.log_time * 1e-9:.3f} s does not decode '
+                                f'({_what(e)})') from e
+        yield channel.topic, decoded, message.log_time
 
 
 def read_metadata(path: str | os.PathLike) -> dict[str, dict[str, str]]:
-    """Return every metadata record of an MCAP file as ``{name: {key: value}}``."""
-    from mcap.reader import make_reader
+    """Return every metadata record of an MCAP file as ``{name: {key: value}}``.
 
+    A file cut short gives the records before the damage.
+
+    :raises FileNotFoundError: no such file.
+    :raises McapReadError: not MCAP.
+    """
+    from mcap.reader import make_reader
+    from mcap.records import Metadata
+
+    path = check_mcap(path)
     with open(path, 'rb') as f:
-        reader = make_reader(f)
-        return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        if is_complete(path):
+            try:
+                return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+            except Exception:  # noqa: BLE001 - a damaged summary: read the data section
+                f.seek(0)
+        out: dict[str, dict[str, str]] = {}
+        try:
+            for record in stream_reader(f).records:
+                if isinstance(record, Metadata):
+                    out[record.name] = dict(record.metadata)
+        except Exception:  # noqa: BLE001 - what was readable before the damage
+            pass
+    return out
 
 
 def qos_profiles_yaml(profiles: Iterable[dict[str, Any]]) -> str:
@@ -320,7 +513,6 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike) -> dict[str, Any]:
     """
     from mcap.exceptions import InvalidMagic
     from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
 
     src, dst = Path(src), Path(dst)
     if not src.is_file():
@@ -338,7 +530,7 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike) -> dict[str, Any]:
         schema_ids: dict[int, int] = {}
         channel_ids: dict[int, int] = {}
         try:
-            for record in StreamReader(fin, validate_crcs=True).records:
+            for record in stream_reader(fin, validate_crcs=True).records:
                 if not started:
                     profile = getattr(record, 'profile', profile)
                     writer.start(profile=profile, library='road2track recover')

@@ -93,13 +93,20 @@ def _summary(args: argparse.Namespace) -> int:
     if args.csv and Path(args.csv).exists():
         print(f'road2track misc: {args.csv} exists; choose a new file', file=sys.stderr)
         return 2
+    from road2track_ros.files import check_outputs
+
+    try:
+        check_outputs([('--csv', args.csv or None)], inputs=logs)
+    except ValueError as e:
+        print(f'road2track misc: {e}', file=sys.stderr)
+        return 2
     status = 0
     docs = []
     table = []
     for path in logs:
         try:
             meta, settings, series, summary = rebuild_from_events(path)
-        except (OutputError, MiscError, KeyError, TypeError) as e:
+        except (OutputError, MiscError, KeyError, TypeError, ValueError) as e:
             print(f'road2track misc: {path}: {e}', file=sys.stderr)
             status = 1
             continue

@@ -20,6 +20,8 @@ import math
 from pathlib import Path
 import sys
 
+from road2track.commands._options import finite_float
+
 NAME = 'msdv'
 HELP = 'MSDV per axis (ISO 2631-1, Wf) and MSDV_total of a CSV or MCAP record'
 
@@ -28,6 +30,8 @@ STATE_FIELDS = {'ax_mps2': 'x', 'ay_mps2': 'y', 'az_mps2': 'z', 'roll_rate_radps
                 'pitch_rate_radps': 'pitch', 'yaw_rate_radps': 'yaw'}
 UNITS = {'x': 'm/s^1.5', 'y': 'm/s^1.5', 'z': 'm/s^1.5', 'roll': 'rad/s^1.5',
          'pitch': 'rad/s^1.5', 'yaw': 'rad/s^1.5'}
+#: Most values (samples x axes) a record is resampled to (400 MB of float64).
+MAX_RESAMPLED_VALUES = 5e7
 RMS_UNITS = {'x': 'm/s^2', 'y': 'm/s^2', 'z': 'm/s^2', 'roll': 'rad/s^2', 'pitch': 'rad/s^2',
              'yaw': 'rad/s^2'}
 
@@ -43,6 +47,7 @@ class Record:
     omitted: list
     session: dict
     dropped: int = 0
+    path: str = ''
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,10 +63,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'repeatable')
     parser.add_argument('-k', action='append', default=[], metavar='AXIS=VALUE',
                         help='k factor of an axis in MSDV_total; default 1; repeatable')
-    parser.add_argument('--fs', type=float, default=None,
+    parser.add_argument('--fs', type=finite_float(0, lo_open=True), default=None,
                         help='rate [Hz] to resample a non-uniform record to (default: its mean; '
                              'linear interpolation, not an anti-aliased decimation)')
-    parser.add_argument('--max-gap', type=float, default=0.5, metavar='S',
+    parser.add_argument('--max-gap', type=finite_float(0, lo_open=True), default=0.5,
+                        metavar='S',
                         help='refuse time gaps longer than this when resampling [s] (0.5)')
     parser.add_argument('--topic', default='vehicle/state',
                         help='MCAP topic with VehicleState (default vehicle/state, any namespace)')
@@ -84,25 +90,31 @@ def _pairs(items: list[str], what: str) -> dict[str, str]:
 
 
 def _mcap_topics(path: Path) -> list[str]:
-    from mcap.reader import make_reader
+    from road2track_ros.mcap_io import topic_types
 
-    with open(path, 'rb') as f:
-        summary = make_reader(f).get_summary()
-    if summary is None:
-        return []
-    return sorted({c.topic for c in summary.channels.values()})
+    return sorted(topic_types(path))
 
 
-def load_mcap(path: Path, topic: str = 'vehicle/state') -> tuple[object, dict, list]:
-    """Return ``(t, signals, omitted_axes)`` from the VehicleState messages of an MCAP file."""
+def load_mcap(path: Path, topic: str = 'vehicle/state', on_damage=None
+              ) -> tuple[object, dict, list]:
+    """Return ``(t, signals, omitted_axes)`` from the VehicleState messages of an MCAP file.
+
+    :param on_damage: called with a description if the file ends early (a crashed recording:
+        the messages before the damage are used); without it that is an error.
+    """
     import numpy as np
 
     from motion_sickness.errors import InputError
+    from road2track_ros import mcap_io
     from road2track_ros.mcap_io import read_messages
 
     want = topic.strip('/')
     topics = [tp for tp in _mcap_topics(path)
               if tp.strip('/') == want or tp.endswith('/' + want)]
+    if not topics and not mcap_io.is_complete(path):
+        raise InputError(f'{path}: not closed cleanly and no {topic!r} messages are readable '
+                         f'before the damage; road2track record --recover {path} keeps what '
+                         'can be saved')
     if not topics:
         raise InputError(f'{path}: no topic {topic!r} in the file (topics: '
                          f'{", ".join(_mcap_topics(path)) or "none"})')
@@ -110,11 +122,15 @@ def load_mcap(path: Path, topic: str = 'vehicle/state') -> tuple[object, dict, l
         raise InputError(f'{path}: several topics match {topic!r}: {", ".join(topics)}; '
                          f'choose one with --topic')
     t, cols = [], {f: [] for f in STATE_FIELDS}
-    for _, msg, log_ns in read_messages(path, topics):
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        t.append(stamp if stamp > 0 else log_ns * 1e-9)
-        for f in STATE_FIELDS:
-            cols[f].append(getattr(msg, f))
+    for _, msg, log_ns in read_messages(path, topics, on_damage=on_damage):
+        try:
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            t.append(stamp if stamp > 0 else log_ns * 1e-9)
+            for f in STATE_FIELDS:
+                cols[f].append(float(getattr(msg, f)))
+        except (AttributeError, TypeError, ValueError) as e:
+            raise InputError(f'{path}: {topics[0]}: expected VehicleState messages, got one '
+                             f'without {e}') from e
     if len(t) < 2:
         raise InputError(f'{path}: expected VehicleState messages on {topics[0]}, got {len(t)}')
     t_arr = np.array(t)
@@ -134,10 +150,12 @@ def load_mcap(path: Path, topic: str = 'vehicle/state') -> tuple[object, dict, l
 
 
 def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.5,
-                topic: str = 'vehicle/state', axes: list[str] | None = None) -> Record:
+                topic: str = 'vehicle/state', axes: list[str] | None = None,
+                on_damage=None) -> Record:
     """Load a CSV or MCAP record and make it uniform (see the module doc).
 
     :param axes: keep only these axes (default: all in the file).
+    :param on_damage: see :func:`load_mcap`.
     :raises ValueError: an axis asked for is unknown or not in the file.
 
     Samples with NaN/inf in a kept axis are dropped and bridged by linear interpolation, the
@@ -145,19 +163,25 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
     """
     import numpy as np
 
+    from motion_sickness.errors import InputError
     from motion_sickness.io import is_uniform, load_csv, resample_uniform
     from motion_sickness.msdv import AXES
+    from motion_sickness.weighting import check_fs
 
+    if fs is not None:
+        check_fs(fs)  # before any reading: a wild --fs must not cost the resampling
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise FileNotFoundError(f'no such file: {path}')
+    if not path.is_file():
+        raise InputError(f'{path}: is a folder, expected a CSV or MCAP file')
     with open(path, 'rb') as f:
         magic = f.read(8)
     session: dict = {}
     if path.suffix.lower() == '.mcap' or magic.startswith(b'\x89MCAP'):
         from road2track_ros.mcap_io import read_metadata
 
-        t, signals, omitted = load_mcap(path, topic)
+        t, signals, omitted = load_mcap(path, topic, on_damage)
         source = 'mcap'
         session = read_metadata(path).get('road2track.session', {})
     else:
@@ -184,9 +208,15 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
         signals = {a: np.asarray(x)[good] for a, x in signals.items()}
     resampled = False
     if fs is not None or dropped or not is_uniform(t):
+        if fs is not None and len(t) >= 2:
+            n_new = (float(t[-1]) - float(t[0])) * fs * max(1, len(signals))
+            if n_new > MAX_RESAMPLED_VALUES:
+                raise InputError(f'{path}: resampling {float(t[-1]) - float(t[0]):.6g} s to '
+                                 f'{fs:g} Hz makes {n_new:.3g} values, more than the '
+                                 f'{MAX_RESAMPLED_VALUES:.0e} handled; choose a lower --fs')
         t, signals = resample_uniform(t, signals, fs=fs, max_gap_s=max_gap_s)
         resampled = True
-    return Record(t, signals, source, resampled, omitted, session, dropped)
+    return Record(t, signals, source, resampled, omitted, session, dropped, str(path))
 
 
 def _write_series(path: str, series) -> None:
@@ -197,12 +227,45 @@ def _write_series(path: str, series) -> None:
     fs = (len(t) - 1) / t[-1] if t[-1] > 0 else 1.0
     step = max(1, int(round(fs)))
     idx = np.unique(np.concatenate([np.arange(step - 1, len(t), step), [len(t) - 1]]))
+    from road2track_ros.files import atomic_write_text
+
     axes = list(series.axes)
-    with open(path, 'w') as f:
-        f.write(','.join(['t_s'] + [f'msdv_{a}' for a in axes] + ['msdv_total']) + '\n')
-        for i in idx:
-            vals = [t[i] + 1.0 / fs] + [series.axes[a][i] for a in axes] + [series.total[i]]
-            f.write(','.join(f'{v:.6g}' for v in vals) + '\n')
+    lines = [','.join(['t_s'] + [f'msdv_{a}' for a in axes] + ['msdv_total'])]
+    for i in idx:
+        vals = [t[i] + 1.0 / fs] + [series.axes[a][i] for a in axes] + [series.total[i]]
+        lines.append(','.join(f'{v:.6g}' for v in vals))
+    atomic_write_text(path, '\n'.join(lines) + '\n')
+
+
+def _check_finite(result, record: Record, signals: dict) -> None:
+    """Raise if an MSDV is not finite (samples so large that their squares overflow)."""
+    import numpy as np
+
+    from motion_sickness.errors import InputError
+
+    for a, r in result.axes.items():
+        if math.isfinite(r.msdv) and math.isfinite(r.rms):
+            continue
+        x = np.asarray(signals[a], dtype=float)
+        i = int(np.argmax(np.abs(x)))
+        raise InputError(f'{record.path}: the MSDV of axis {a} is not finite: the samples are '
+                         f'too large to weight and square, e.g. {a} = {x[i]:.6g} at t = '
+                         f'{float(record.t[i]):.6g} s (resampled sample {i}); check the units '
+                         'and the record')
+    if not math.isfinite(result.msdv_total):
+        raise InputError(f'{record.path}: MSDV_total is not finite (the axes\' MSDV overflow '
+                         'when combined); check the units, or the -k factors')
+
+
+def _json_safe(value):
+    """Return ``value`` with non-finite floats as None (valid JSON: null)."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def _fmt(v: float) -> str:
@@ -214,10 +277,16 @@ def run(args: argparse.Namespace) -> int:
     from motion_sickness.errors import Error
     from motion_sickness.filters import paper_lowpass
     from motion_sickness.msdv import MsdvConfig, compute_msdv, msdv_over_time
+    from road2track_ros.files import check_outputs
+
+    def damaged(text: str) -> None:
+        print(f'road2track msdv: note: {text}', file=sys.stderr)
 
     try:
+        check_outputs([('--series', args.series)], inputs=[args.file])
         wanted = [a.strip() for a in args.axes.split(',') if a.strip()] or None
-        record = load_record(args.file, args.fs, args.max_gap, args.topic, wanted)
+        record = load_record(args.file, args.fs, args.max_gap, args.topic, wanted,
+                             on_damage=damaged)
         signals = record.signals
         if not signals:
             raise ValueError(f'{args.file}: no signal columns to evaluate')
@@ -226,19 +295,22 @@ def run(args: argparse.Namespace) -> int:
             try:
                 k[a] = float(v)
             except ValueError as e:
-                raise ValueError(f'-k {a}: expected a number, got {v!r}') from e
+                raise ValueError(f'-k {a}: expected a number, got {v[:40]!r}') from e
+            if not math.isfinite(k[a]):
+                raise ValueError(f'-k {a}: expected a finite number, got {v!r}')
         config = MsdvConfig(weighting=_pairs(args.weighting, '--weighting'), k=k)
         if args.lowpass:
             fs = 1.0 / ((record.t[-1] - record.t[0]) / (len(record.t) - 1))
             signals = {a: paper_lowpass(x, fs) for a, x in signals.items()}
         result = compute_msdv(record.t, signals, config)
+        _check_finite(result, record, signals)
         if args.series:
             _write_series(args.series, msdv_over_time(record.t, signals, config))
     except (Error, ValueError, OSError) as e:
         print(f'road2track msdv: {e}', file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps(result.to_dict()))
+        print(json.dumps(_json_safe(result.to_dict()), allow_nan=False))
         return 0
     note = ' (resampled to a uniform grid)' if record.resampled else ''
     if args.lowpass:

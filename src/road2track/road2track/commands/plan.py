@@ -3,11 +3,15 @@
 import argparse
 import sys
 
+from road2track.commands._options import bounded_int, duration, finite_float
+
 NAME = 'plan'
 HELP = ('plan on-road reference drive(s) (CSV t,ax,ay[,v,yaw_rate] or suite MCAP) onto the '
         'test track with the paper\'s MPC; writes the plan, a report and a figure')
 
 EXIT_OK, EXIT_VIOLATIONS, EXIT_INPUT = 0, 1, 2
+#: Longest synthetic drive [s] (a day of driving; 50 Hz samples).
+MAX_URBAN_S = 86400.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--solver', choices=('rti', 'ipopt'),
                         help='override solver.method of the config')
     parser.add_argument('--plan-id', help='plan id (default: first reference name + UTC time)')
-    parser.add_argument('--duration', type=float, metavar='S',
+    parser.add_argument('--duration', type=duration(0, lo_open=True), metavar='S',
                         help='plan only the first S seconds of the reference')
     parser.add_argument('--allow-violations', action='store_true',
                         help='write the plan even if a point breaks a guarantee (track margin, '
@@ -41,9 +45,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--make-urban-reference', metavar='CSV',
                         help='instead of planning: write the seeded synthetic urban drive as '
                              'a reference CSV (see --urban-duration, --urban-seed)')
-    parser.add_argument('--urban-duration', type=float, default=300.0, metavar='S',
-                        help='length of the synthetic drive [s] (default 300)')
-    parser.add_argument('--urban-seed', type=int, default=1, help='seed of the synthetic drive')
+    parser.add_argument('--urban-duration', type=finite_float(10, MAX_URBAN_S, lo_open=True),
+                        default=300.0, metavar='S',
+                        help=f'length of the synthetic drive [s] (default 300, at most '
+                             f'{MAX_URBAN_S:g})')
+    parser.add_argument('--urban-seed', type=bounded_int(0, 2**32 - 1), default=1,
+                        help='seed of the synthetic drive (0 to 2^32-1)')
 
 
 def _progress_bar(quiet: bool):
@@ -78,16 +85,21 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from mpc_planner_node.model import Error as PlannerError
+    from road2track_ros.files import atomic_path, check_outputs
 
     if args.make_urban_reference:
         from mpc_planner_node.urban import urban_drive, write_csv
 
         try:
+            check_outputs([('--make-urban-reference', args.make_urban_reference)],
+                          inputs=list(args.references) + ([args.config] if args.config else []))
             d = urban_drive(args.urban_duration, seed=args.urban_seed)
-        except PlannerError as e:
+            with atomic_path(args.make_urban_reference) as tmp:
+                write_csv(d, tmp)
+        except (PlannerError, OSError, ValueError) as e:
             print(f'road2track plan: {e}', file=sys.stderr)
             return EXIT_INPUT
-        path = write_csv(d, args.make_urban_reference)
+        path = args.make_urban_reference
         print(f'wrote {path} ({args.urban_duration:g} s, seed {args.urban_seed}, '
               f'{len(d.stops)} standstills)')
         return EXIT_OK
@@ -98,9 +110,18 @@ def run(args: argparse.Namespace) -> int:
 
     from mpc_planner_node.config import load_config
     from mpc_planner_node.fidelity import format_report
-    from mpc_planner_node.pipeline import plan_files, write_outputs
+    from mpc_planner_node.pipeline import (
+        check_plan_outputs,
+        check_solved,
+        plan_files,
+        write_outputs,
+        write_report,
+    )
 
+    figure = None if args.no_figure else (args.figure or Path(args.output).with_suffix('.png'))
     try:
+        check_plan_outputs(args.references, args.output, csv_path=args.csv,
+                           report_path=args.report, figure_path=figure, config_path=args.config)
         cfg = load_config(args.config)
         if args.solver:
             cfg = dataclasses.replace(
@@ -115,16 +136,26 @@ def run(args: argparse.Namespace) -> int:
         print(f'road2track plan: {e}', file=sys.stderr)
         return EXIT_INPUT
     print(format_report(out.report))
+    try:
+        check_solved(out)
+    except PlannerError as e:
+        print(f'road2track plan: {e}', file=sys.stderr)
+        if args.report:
+            write_report(out, args.report)
+        return EXIT_VIOLATIONS
     violations = out.report['violations']
     if violations and not args.allow_violations:
         print('road2track plan: the plan breaks a guarantee; not written (use '
               '--allow-violations to write it anyway for inspection)', file=sys.stderr)
         if args.report:
-            Path(args.report).write_text(__import__('json').dumps(out.report, indent=2))
+            write_report(out, args.report)
         return EXIT_VIOLATIONS
-    figure = None if args.no_figure else (args.figure or Path(args.output).with_suffix('.png'))
-    written = write_outputs(out, args.output, csv_path=args.csv, report_path=args.report,
-                            figure_path=figure)
+    try:
+        written = write_outputs(out, args.output, csv_path=args.csv, report_path=args.report,
+                                figure_path=figure)
+    except OSError as e:
+        print(f'road2track plan: writing the outputs failed: {e}', file=sys.stderr)
+        return EXIT_INPUT
     for p in written:
         print(f'wrote {p}')
     return EXIT_VIOLATIONS if violations else EXIT_OK

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from road2track.commands._options import bounded_int, duration, finite_float, topic_pattern
+
 NAME = 'record'
 HELP = ('Record topics (all by default) to a crash-safe MCAP file with the session metadata; '
         '--recover FILE repairs a file cut short by a crash or power loss.')
@@ -12,30 +14,31 @@ HELP = ('Record topics (all by default) to a crash-safe MCAP file with the sessi
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the command's options."""
-    parser.add_argument('topics', nargs='*', metavar='TOPIC',
+    parser.add_argument('topics', nargs='*', metavar='TOPIC', type=topic_pattern,
                         help='topics to record (names or re:<regex>); default every topic')
     parser.add_argument('-o', '--output', metavar='FILE.mcap',
                         help='file to write (default recordings/road2track_<UTC>.mcap); '
                              'with --recover, the repaired file (default FILE.recovered.mcap)')
     parser.add_argument('-x', '--exclude', action='append', default=[], metavar='TOPIC',
+                        type=topic_pattern,
                         help='topic never recorded (repeatable; name or re:<regex>)')
-    parser.add_argument('--split-size', type=float, default=0.0, metavar='MB',
+    parser.add_argument('--split-size', type=finite_float(0, 1e6), default=0.0, metavar='MB',
                         help='start a new file (FILE_000.mcap, FILE_001.mcap, ...) beyond this '
                              'size [MB]')
-    parser.add_argument('--split-duration', type=float, default=0.0, metavar='S',
+    parser.add_argument('--split-duration', type=duration(0), default=0.0, metavar='S',
                         help='start a new file after this many seconds')
-    parser.add_argument('--duration', type=float, default=0.0, metavar='S',
+    parser.add_argument('--duration', type=duration(0), default=0.0, metavar='S',
                         help='stop after this many seconds (default: until Ctrl-C)')
     g = parser.add_argument_group('session metadata (road2track.session; the session topic '
                                   'fills what is not given)')
     g.add_argument('--participant', default='', metavar='ID', help='participant id, e.g. P33')
     g.add_argument('--condition', default='', help='on-road, test-track or generated')
-    g.add_argument('--session-number', type=int, default=0, metavar='N')
+    g.add_argument('--session-number', type=bounded_int(0, 2**31 - 1), default=0, metavar='N')
     g.add_argument('--run-id', default='', metavar='ID')
-    g.add_argument('--planned-duration', type=float, default=0.0, metavar='S',
+    g.add_argument('--planned-duration', type=duration(0), default=0.0, metavar='S',
                    help='planned ride length [s]')
     s = parser.add_argument_group('storage')
-    s.add_argument('--chunk-interval', type=float, default=0.5, metavar='S',
+    s.add_argument('--chunk-interval', type=finite_float(0.05, 1.0), default=0.5, metavar='S',
                    help='write and fsync a chunk at least this often; the most a crash can '
                         'lose [s] (0.05-1.0, default 0.5)')
     s.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd')
@@ -45,18 +48,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help='ROS parameters file for the recorder node (repeatable)')
     parser.add_argument('--recover', metavar='FILE',
                         help='rewrite FILE (cut short by kill -9, a crash or power loss) as a '
-                             'complete indexed MCAP file; FILE itself is not changed')
+                             'complete indexed MCAP file, or a bag directory as BAG_recovered '
+                             '(files and metadata.yaml); FILE itself is not changed')
     parser.add_argument('-q', '--quiet', action='store_true', help='no progress lines')
 
 
 def _recover(args: argparse.Namespace) -> int:
-    from road2track.recorder import recover
+    from pathlib import Path
 
+    from road2track.recorder import recover
+    from road2track_ros.files import check_outputs
+    from road2track_ros.mcap_io import check_mcap
+
+    src = Path(args.recover)
+    out = args.output or src.with_name(f'{src.stem}.recovered.mcap')
+    if src.is_dir():  # a rosbag2 bag: every file rewritten, metadata.yaml rebuilt
+        out = args.output or src.with_name(f'{src.name}_recovered')
     try:
-        r = recover(args.recover, args.output)
+        if not src.is_dir():
+            check_mcap(src)
+            check_outputs([('-o', out)], inputs=[src])
+        elif not Path(out).exists():  # (an existing bag folder: recover refuses it)
+            check_outputs([('-o', out)], input_folders=[src])
+        r = recover(src, out)
     except (OSError, ValueError) as e:
         print(f'road2track record --recover: {e}', file=sys.stderr)
-        return 1
+        return 2
     span = ''
     if r['first_time_ns'] is not None:
         span = f', {(r["last_time_ns"] - r["first_time_ns"]) * 1e-9:.1f} s'

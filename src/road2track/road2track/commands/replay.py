@@ -5,6 +5,23 @@ from __future__ import annotations
 import argparse
 import sys
 
+from road2track.commands._options import finite_float, topic_pattern
+
+#: Slowest and fastest replay rate besides 0 (as fast as possible).
+MIN_RATE, MAX_RATE = 1e-3, 1e3
+
+
+def rate_value(text: str) -> float:
+    """Parse ``--rate``: 0 (as fast as possible) or a finite rate 0.001 to 1000."""
+    value = finite_float(0, MAX_RATE)(text)
+    if 0 < value < MIN_RATE:
+        raise argparse.ArgumentTypeError(f'expected 0 (as fast as possible) or {MIN_RATE:g} to '
+                                         f'{MAX_RATE:g}, got {value:g}')
+    return value
+
+
+rate_value.__name__ = 'rate'
+
 NAME = 'replay'
 HELP = ('Play an MCAP recording at recorded timing: its topics onto the ROS graph and, with '
         '--can, its raw CAN frames onto a bus (vcan0, can0, or the remote default bus).')
@@ -16,12 +33,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('more', nargs='*', metavar='FILE.mcap',
                         help='more files played after it as one recording (the split files '
                              'of one run: run_000.mcap run_001.mcap ...)')
-    parser.add_argument('--rate', type=float, default=1.0, metavar='R',
+    parser.add_argument('--rate', type=rate_value, default=1.0, metavar='R',
                         help='time scale: 2 plays twice as fast, 0 as fast as possible')
-    parser.add_argument('--topics', nargs='+', default=[], metavar='TOPIC',
+    parser.add_argument('--topics', nargs='+', default=[], metavar='TOPIC', type=topic_pattern,
                         help='publish only these topics (default: every recorded topic but '
                              '/rosout and /parameter_events)')
     parser.add_argument('-x', '--exclude', action='append', default=[], metavar='TOPIC',
+                        type=topic_pattern,
                         help='topic not published (repeatable; name or re:<regex>)')
     parser.add_argument('--no-topics', action='store_true',
                         help='publish no topics (with --can: only the frames go out)')
@@ -40,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'topics) or the frames\' bus time stamps')
     parser.add_argument('--publish-bus-topics', action='store_true',
                         help='with --can, publish the recorded bus-derived topics as well')
-    parser.add_argument('--delay', type=float, default=2.0, metavar='S',
+    parser.add_argument('--delay', type=finite_float(0, 600), default=2.0, metavar='S',
                         help='wait after creating the publishers so that subscribers are '
                              'discovered before the first message [s] (default 2; more on a '
                              'busy machine)')
@@ -102,15 +120,20 @@ def run(args: argparse.Namespace) -> int:
     """Play the recording to its end (or Ctrl-C)."""
     import os
 
+    from road2track_ros import mcap_io
+
     for f in [args.file, *args.more]:
         if not os.path.isfile(f):
             print(f'road2track replay: no such file: {f}', file=sys.stderr)
             return 2
-        with open(f, 'rb') as fh:
-            magic = fh.read(5)
-        if magic != b'\x89MCAP':
-            print(f'road2track replay: {f} is not an MCAP file (it starts with {magic!r}, an '
-                  'MCAP file with b"\\x89MCAP")', file=sys.stderr)
+        try:
+            mcap_io.check_mcap(f)
+            if not mcap_io.is_complete(f) and not mcap_io.topic_types(f):
+                raise mcap_io.McapReadError(
+                    f'{f}: not closed cleanly and no topic is readable before the damage; '
+                    'nothing to replay')
+        except (OSError, ValueError) as e:
+            print(f'road2track replay: {e}', file=sys.stderr)
             return 2
     if args.list:
         return max(_list(f) for f in [args.file, *args.more])

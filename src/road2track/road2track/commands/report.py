@@ -11,10 +11,57 @@ into DIR and reports on it.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import sys
+
+from road2track.commands._options import bounded_int, duration, finite_float
 
 NAME = 'report'
 HELP = "write the study report (the paper's results) from MCAP recordings"
+#: Longest time option [s] (7 days).
+MAX_S = 7 * 24 * 3600.0
+#: Written into a --demo-study folder: a later --demo-study may write there again.
+DEMO_MARKER = '.road2track-demo-study'
+
+
+def check_report_outputs(runs: list[str], output: str, plan: str | None, pdf: bool,
+                         own_folders: tuple[str, ...] = ()) -> None:
+    """Refuse, before reading, report outputs that are an input or lie in an input folder.
+
+    The outputs are ``output`` (.html), ``<stem>_files/`` and ``<stem>.pdf``; the inputs the
+    recordings (files and folders) and the plan. ``own_folders`` (a demo study this command
+    wrote) may hold the outputs.
+
+    :raises road2track_ros.files.FileCheckError: see :func:`road2track_ros.files.check_outputs`.
+    """
+    from road2track_ros.files import check_output_folder, check_outputs
+
+    html = Path(output)
+    own = [Path(f).resolve() for f in own_folders]
+    folders = [Path(r) for r in runs if Path(r).is_dir() and Path(r).resolve() not in own]
+    files = [Path(r) for r in runs if Path(r).is_file()] + ([Path(plan)] if plan else [])
+    for folder in own:
+        files += [p for p in folder.rglob('*.mcap')]
+    check_outputs([('-o', html), ('--pdf', html.with_suffix('.pdf') if pdf else None)],
+                  inputs=files, input_folders=folders)
+    check_output_folder('-o', html.parent / f'{html.stem}_files', inputs=files,
+                        input_folders=folders)
+
+
+def check_demo_folder(folder: str) -> None:
+    """Refuse a --demo-study folder that holds other files (a demo never overwrites them).
+
+    :raises road2track_ros.files.FileCheckError: the folder exists, is not empty and was not
+        written by an earlier --demo-study.
+    """
+    from road2track_ros.files import FileCheckError
+
+    p = Path(folder)
+    if p.exists() and not p.is_dir():
+        raise FileCheckError(f'--demo-study {p}: is a file, expected a folder')
+    if p.is_dir() and any(p.iterdir()) and not (p / DEMO_MARKER).exists():
+        raise FileCheckError(f'--demo-study {p}: the folder holds other files; choose a new or '
+                             'empty folder (a demo study never overwrites files)')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,14 +79,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--participant', default=None, metavar='ID',
                         help='participant of the one-run table, time traces and spectra '
                              '(default: the first with complete runs in both conditions)')
-    parser.add_argument('--event-start', type=float, default=None, metavar='S',
+    parser.add_argument('--event-start', type=duration(-MAX_S, hi=MAX_S), default=None,
+                        metavar='S',
                         help='on-road time [s] near which the event window starts (default: '
                              'the first standstill departure)')
-    parser.add_argument('--event-duration', type=float, default=120.0, metavar='S',
+    parser.add_argument('--event-duration', type=duration(0, lo_open=True), default=120.0,
+                        metavar='S',
                         help='length of the event window [s] (default %(default)s)')
-    parser.add_argument('--fs', type=float, default=10.0, metavar='HZ',
+    parser.add_argument('--fs', type=finite_float(0, 1000, lo_open=True), default=10.0,
+                        metavar='HZ',
                         help='analysis rate [Hz] (default %(default)s, the paper\'s filter rate)')
-    parser.add_argument('--spectra-fs', type=float, default=None, metavar='HZ',
+    parser.add_argument('--spectra-fs', type=finite_float(0, 1000, lo_open=True),
+                        default=None, metavar='HZ',
                         help='rate of the measured runs\' spectra [Hz] (default: --fs; 50 '
                              'shows the bus\' whole band, as the paper\'s figures)')
     parser.add_argument('--no-lowpass', action='store_true',
@@ -47,10 +98,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--total-axes', default='x,y', metavar='AXES',
                         help='axes of the study-wide MSDV_total (default %(default)s, as the '
                              'paper); any of x,y,z,roll,pitch,yaw')
-    parser.add_argument('--complete-tolerance', type=float, default=5.0, metavar='S',
+    parser.add_argument('--complete-tolerance', type=duration(0), default=5.0, metavar='S',
                         help='a run ending at most this before its planned duration is '
                              'complete [s] (default %(default)s)')
-    parser.add_argument('--jobs', type=int, default=0, metavar='N',
+    parser.add_argument('--jobs', type=bounded_int(0, 64), default=0, metavar='N',
                         help='processes reading the recordings (default 0: one per core, up '
                              'to 8, for 8 files or more)')
     parser.add_argument('--title', default=None, help='title of the report')
@@ -69,9 +120,20 @@ def run(args: argparse.Namespace) -> int:
     try:
         runs = list(args.runs)
         plan = args.plan
+        if not runs and not args.demo_study:
+            print('road2track report: give MCAP files or folders (or --demo-study DIR)',
+                  file=sys.stderr)
+            return 2
+        if args.demo_study:
+            check_demo_folder(args.demo_study)
+        check_report_outputs(runs, args.output, plan, args.pdf,
+                             (args.demo_study,) if args.demo_study else ())
         if args.demo_study:
             from road2track_report.study import StudySpec, generate_study
 
+            Path(args.demo_study).mkdir(parents=True, exist_ok=True)
+            (Path(args.demo_study) / DEMO_MARKER).write_text('written by road2track report '
+                                                              '--demo-study\n')
             truth = generate_study(args.demo_study, StudySpec(problems=True))
             print(f'demo study written to {args.demo_study} ({len(truth.run_paths)} runs; '
                   f'built in: test-track MSDV {100 * (truth.spec.track_ratio - 1):+.0f} % '
