@@ -1,4 +1,5 @@
-"""End to end: ``road2track demo`` on a short drive; the MCAP, its metadata and the table."""
+"""End to end: ``road2track demo`` on a short drive, started from the suite's launch files
+(demo.launch.xml including vehicle.launch.xml); its rosbag2 bag, the metadata and the table."""
 
 import json
 import math
@@ -11,7 +12,7 @@ from mcap.reader import make_reader
 import pytest
 from rosbags.highlevel import AnyReader
 
-from road2track_ros import mcap_io
+from road2track_ros import bag, mcap_io
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -34,37 +35,57 @@ def test_demo_drives_the_plan_to_its_end(demo):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     for step in ('[1/4]', '[2/4]', '[3/4]', '[4/4]', 'reached the end of the plan'):
         assert step in proc.stdout
-    assert f'recording (MCAP):         {out / "run.mcap"}' in proc.stdout
+    assert f'recording (rosbag2 bag):  {out / "run"}' in proc.stdout
+    # the graph came from the launch files: the nodes are named as vehicle.launch.xml names them
+    for name in ('recorder', 'can_bridge_node', 'mpc_planner', 'msdv_monitor', 'misc_logger',
+                 'vehicle_sim_node', 'scripted_participant'):
+        assert f'started {name} (' in proc.stdout, name
+    log = (out / 'logs' / 'can_bridge_node.log').read_text()
+    assert '__node:=can_bridge_node' in log and 'active: streaming' in log
     png = out / 'path.png'
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert f'driven path on the track: {png}' in proc.stdout
 
 
-def test_demo_mcap_is_complete_and_readable_by_rosbags_and_mcap(demo):
+def test_demo_bag_is_read_by_the_rosbag2_reader_with_every_topic_and_qos(demo):
+    from rosbags.rosbag2 import Reader
+
     out, _ = demo
-    run = out / 'run.mcap'
-    assert mcap_io.is_complete(run)
+    run = out / 'run'
+    files = bag.mcap_files(run)
+    assert files == [run / 'run_0.mcap'] and mcap_io.is_complete(files[0])
+    info = bag.read_metadata(run)
+    assert info['storage_identifier'] == 'mcap' and info['version'] >= 5
+    meta_counts = {t['topic_metadata']['name']: t['message_count']
+                   for t in info['topics_with_message_count']}
     counts = {}
-    with AnyReader([run]) as reader:
-        topics = {c.topic for c in reader.connections}
-        assert TOPICS <= topics, TOPICS - topics
+    with Reader(run) as reader:  # rosbags' rosbag2 reader: needs metadata.yaml
+        conns = {c.topic: c for c in reader.connections}
+        assert TOPICS <= set(conns), TOPICS - set(conns)
+        for topic in ('/plan', '/session'):  # latched: recorded with the publisher's QoS
+            qos = conns[topic].ext.offered_qos_profiles
+            assert qos and all(q.durability.name == 'TRANSIENT_LOCAL' for q in qos), topic
+        assert conns['/vehicle/state'].ext.offered_qos_profiles[0].durability.name == 'VOLATILE'
+        for conn, _, _raw in reader.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+        assert reader.message_count == sum(counts.values()) == info['message_count']
+    with AnyReader([run]) as reader:  # every type decodes with the embedded definition
         seen = set()
         for conn, _, raw in reader.messages():
-            counts[conn.topic] = counts.get(conn.topic, 0) + 1
-            if conn.topic not in seen:  # every type decodes with the embedded definition
+            if conn.topic not in seen:
                 reader.deserialize(raw, conn.msgtype)
                 seen.add(conn.topic)
-    with open(run, 'rb') as f:
+    with open(files[0], 'rb') as f:
         summary = make_reader(f).get_summary()
         by_topic = {summary.channels[c].topic: n
                     for c, n in summary.statistics.channel_message_counts.items()}
-    assert by_topic == counts
+    assert by_topic == counts == {t: n for t, n in meta_counts.items() if n}
     assert counts['/vehicle/state'] >= 0.8 * 30 * 50       # the 50 Hz bus for the whole drive
     assert counts['/can/rx'] >= 4 * counts['/vehicle/state'] * 0.9
     assert counts['/plan'] == 1 and counts['/session'] >= 1
-    states = [m for t, m, _ in mcap_io.read_messages(run, ['/vehicle/state'])]
+    states = [m for t, m, _ in mcap_io.read_messages(files[0], ['/vehicle/state'])]
     assert all(0 <= s.x_m <= 175 and 0 <= s.y_m <= 70 for s in states if s.has_pose)
-    plan = next(m for _, m, _ in mcap_io.read_messages(run, ['/plan']))
+    plan = next(m for _, m, _ in mcap_io.read_messages(files[0], ['/plan']))
     from mpc_planner_node.plan_io import load_plan
 
     assert plan.sha256 == load_plan(out / 'plan.mcap').sha256
@@ -72,7 +93,7 @@ def test_demo_mcap_is_complete_and_readable_by_rosbags_and_mcap(demo):
 
 def test_demo_mcap_metadata(demo):
     out, _ = demo
-    meta = mcap_io.read_metadata(out / 'run.mcap')
+    meta = mcap_io.read_metadata(out / 'run' / 'run_0.mcap')
     s = meta['road2track.session']
     assert s['participant_id'] == 'P00' and s['condition'] == 'test-track'
     assert float(s['planned_duration_s']) == pytest.approx(30.0, abs=0.5)
@@ -81,7 +102,7 @@ def test_demo_mcap_metadata(demo):
     nodes = {k.split('.')[0] for k in params}
     assert {'can_bridge_node', 'vehicle_sim_node', 'mpc_planner', 'msdv_monitor',
             'misc_logger', 'recorder'} <= nodes
-    assert params['recorder.output.path'] == str(out / 'run.mcap')
+    assert params['recorder.output.path'] == str(out / 'run')
     assert meta['road2track.recorder.end']['dropped'] == '0'
     onroad = mcap_io.read_metadata(out / 'onroad.mcap')['road2track.session']
     assert onroad['condition'] == 'on-road' and onroad['participant_id'] == 'P00'
@@ -107,10 +128,17 @@ def test_demo_msdv_table(demo):
 
 
 def test_every_mcap_the_demo_writes_is_read_by_rosbags_and_the_mcap_reader(demo):
+    from rosbags.rosbag2 import Reader
+
     out, _ = demo
     files = sorted(out.glob('*.mcap'))
-    assert {f.name for f in files} == {'onroad.mcap', 'plan.mcap', 'run.mcap'}
-    for f in files:
+    assert {f.name for f in files} == {'onroad.mcap', 'plan.mcap'}
+    with Reader(out / 'plan.mcap') as reader:  # the plan file carries the latched QoS
+        (conn,) = reader.connections
+        (qos,) = conn.ext.offered_qos_profiles
+        assert conn.topic == 'plan' and qos.durability.name == 'TRANSIENT_LOCAL'
+        assert qos.depth == 1 and qos.reliability.name == 'RELIABLE'
+    for f in files + bag.mcap_files(out / 'run'):
         with AnyReader([f]) as reader:
             n = 0
             for conn, _, raw in reader.messages():

@@ -175,14 +175,24 @@ def _meta(plan: TrackPlan, config_yaml: str, references: list[str] | None,
     }
 
 
+#: QoS the planner offers the plan with (road2track_ros.qos.LATCHED), as written to plan files.
+PLAN_QOS = {'history': 'keep_last', 'depth': 1, 'reliability': 'reliable',
+            'durability': 'transient_local'}
+
+
 def save_plan(plan: TrackPlan, path: str | os.PathLike, config_yaml: str = '',
               references: list[str] | None = None, stats: dict | None = None) -> Path:
-    """Write ``plan`` as a suite MCAP file (module docstring) and return the path."""
-    from road2track_ros.mcap_io import Writer
+    """Write ``plan`` as a suite MCAP file (module docstring) and return the path.
+
+    The plan channel carries rosbag2's ``offered_qos_profiles`` metadata with the planner's
+    latched QoS (reliable, transient local, depth 1), so a replayed plan is latched again.
+    """
+    from road2track_ros.mcap_io import Writer, qos_profiles_yaml
 
     path = Path(path)
     with Writer(path, metadata={METADATA_NAME: _meta(plan, config_yaml, references,
                                                       stats)}) as w:
+        w.channel(PLAN_TOPIC, PLAN_TYPE, qos_profiles_yaml([PLAN_QOS]))
         w.write(PLAN_TOPIC, PLAN_TYPE, plan_to_msg_dict(plan), log_time_ns=0)
     return path
 

@@ -1,8 +1,8 @@
 # recorder_node parameters (ROS params-file format); all read-only, set at start-up:
-#   recorder_node --ros-args --params-file recorder_node.yaml -p output.path:=/data/P33.mcap
+#   recorder_node --ros-args --params-file recorder_node.yaml -p output.path:=/data/P33_track
 recorder:
   ros__parameters:
-    output.path: ""                   # empty: recordings/road2track_<UTC start>.mcap
+    output.path: ""                   # bag directory; empty: recordings/road2track_<UTC start>
     topics: [""]                      # names or re:<regex>; empty: every topic
     exclude_topics: [""]
     include_hidden_topics: false

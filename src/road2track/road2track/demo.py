@@ -8,8 +8,9 @@ Steps (each printed as it happens):
    ``plan.mcap``, ``plan_report.json``, ``plan.png``.
 3. **Drive** it in closed loop: the CAN bus (a python-can-remote server on loopback), the
    simulated vehicle, the CAN bridge (streaming only this plan's SHA-256), the planner node,
-   the MSDV monitor, the MISC logger with a scripted participant, and the recorder
-   (``run.mcap``), started as processes with the parameter files of ``config/demo``. The drive
+   the MSDV monitor, the MISC logger with a scripted participant, and the recorder (the
+   rosbag2 bag ``run/``), started as processes from ``launch/demo.launch.xml`` (which includes
+   the vehicle PC's ``vehicle.launch.xml``) with the parameter files of ``config/demo``. The drive
    runs in real time: the bridge, the vehicle bus and the planner's targets are clocked by the
    wall clock, as on the vehicle (only planning and analysis run faster than real time).
 4. **Compare**: the paper's MSDV table (generated / % / simulated test-track / % / on-road, by
@@ -32,10 +33,12 @@ import socket
 import time
 from typing import Any
 
-from road2track.bringup.launch import Launcher, LaunchError, NodeSpec, config_dir
+from road2track.bringup.launch import Launcher, LaunchError, NodeSpec
 
 #: Participant id of the demo (on-road drive and simulated test-track run).
 PARTICIPANT = 'P00'
+#: The recording of the closed-loop drive, in the demo's folder.
+RUN_NAME = 'run'  # a rosbag2 bag directory: run/metadata.yaml, run/run_0.mcap
 
 
 class Error(Exception):
@@ -53,7 +56,7 @@ class DemoSettings:
     :param out_dir: folder for every file of the run.
     :param duration_s: length of the on-road drive to recreate [s] (20-1800).
     :param seed: seed of the synthetic on-road drive.
-    :param drive: a real on-road recording (MCAP with ``vehicle/state``) instead of the
+    :param drive: a real on-road recording (bag or MCAP with ``vehicle/state``) instead of the
         synthetic drive; its first ``duration_s`` are used.
     :param profile: susceptibility profile of the scripted participant.
     :param extra_time_s: the drive may last this much longer than the plan before the demo
@@ -72,7 +75,7 @@ class DemoSettings:
     def __post_init__(self) -> None:
         if not 20.0 <= self.duration_s <= 1800.0:
             raise ValueError(f'duration_s: expected 20-1800 s, got {self.duration_s}')
-        if self.drive is not None and not Path(self.drive).is_file():
+        if self.drive is not None and not Path(self.drive).exists():
             raise FileNotFoundError(f'drive: no such recording: {self.drive}')
         if self.extra_time_s < 0 or self.start_timeout_s <= 0:
             raise ValueError('extra_time_s must be >= 0 and start_timeout_s > 0, got '
@@ -118,9 +121,10 @@ def onroad_participant(src: Path) -> str:
     """
     import re
 
-    from road2track_ros import mcap_io
+    from road2track_ros import bag, mcap_io
 
-    meta = mcap_io.read_metadata(src) if mcap_io.is_complete(src) else {}
+    first = bag.mcap_files(src)[0]
+    meta = mcap_io.read_metadata(first) if mcap_io.is_complete(first) else {}
     pid = meta.get('road2track.session', {}).get('participant_id', '')
     return pid if re.fullmatch(r'P\d{2,3}', pid) else PARTICIPANT
 
@@ -135,9 +139,10 @@ def trim_recording(src: Path, dst: Path, duration_s: float,
     """
     from road2track.recorder import SESSION_RECORD, session_record
     from road2track.replay import iter_raw
-    from road2track_ros import mcap_io
+    from road2track_ros import bag, mcap_io
 
-    meta = mcap_io.read_metadata(src) if mcap_io.is_complete(src) else {}
+    first = bag.mcap_files(src)[0]
+    meta = mcap_io.read_metadata(first) if mcap_io.is_complete(first) else {}
     pid = participant_id or onroad_participant(src)
     session = meta.get(SESSION_RECORD) or session_record(
         pid, 'on-road', 1, f'{pid}-on-road-{Path(src).stem}', duration_s)
@@ -247,35 +252,22 @@ class _Monitor:
 
 def _specs(out: Path, plan: Path, sha: str, url: str, x0: float, y0: float, psi0: float,
            duration_s: float, profile: str, participant: str = PARTICIPANT) -> list[NodeSpec]:
-    cfg = config_dir('demo')
-    run_id = f'{participant}-s1-test-track-demo'
-    return [
-        NodeSpec('recorder', 'recorder_node', 'road2track', (cfg / 'recorder_node.yaml',),
-                 {'output.path': str(out / 'run.mcap'), 'session.participant_id': participant,
-                  'session.run_id': run_id, 'session.session_number': 1,
-                  'session.planned_duration_s': float(duration_s)}),
-        NodeSpec('vehicle_sim', 'vehicle_sim_node', 'vehicle_sim_node',
-                 (cfg / 'vehicle_sim_node.yaml',),
-                 {'bus.remote_url': url, 'sim.x0_m': float(x0), 'sim.y0_m': float(y0),
-                  'sim.psi0_rad': float(psi0)}),
-        NodeSpec('can_bridge', 'can_bridge_node', 'can_bridge_node',
-                 (cfg / 'can_bridge_node.yaml',),
-                 {'bus.remote_url': url, 'plan.expected_sha256': sha,
-                  'mapping.file': str(cfg / 'mapping_demo.yaml')}),
-        NodeSpec('planner', 'mpc_planner_node', 'mpc_planner_node',
-                 (cfg / 'mpc_planner_node.yaml',),
-                 {'plan_file': str(plan), 'expected_sha256': sha}),
-        NodeSpec('msdv_monitor', 'msdv_monitor_node', 'msdv_monitor_node',
-                 (cfg / 'msdv_monitor_node.yaml',)),
-        NodeSpec('misc_logger', 'misc_logger_node', 'misc_logger_node',
-                 (cfg / 'misc_logger_node.yaml',),
-                 {'session.participant_id': participant, 'session.run_id': run_id,
-                  'session.planned_duration_s': float(duration_s),
-                  'output.dir': str(out / 'misc')}),
-        NodeSpec('participant', 'scripted_participant', 'misc_logger_node',
-                 (cfg / 'scripted_participant.yaml',), {'participant.profile': profile},
-                 critical=False),
-    ]
+    """Return the demo's nodes, read from ``share/road2track/launch/demo.launch.xml``.
+
+    That file includes ``vehicle.launch.xml``, the vehicle PC's bringup, so every demo run
+    starts the vehicle graph from the same launch files ``ros2 launch`` reads.
+    """
+    from road2track.bringup import launch_xml
+
+    try:
+        return launch_xml.load(launch_xml.launch_file('road2track', 'demo.launch.xml'), {
+            'plan_file': plan, 'plan_sha256': sha, 'bus_remote_url': url,
+            'x0_m': float(x0), 'y0_m': float(y0), 'psi0_rad': float(psi0),
+            'participant': participant, 'run_id': f'{participant}-s1-test-track-demo',
+            'planned_duration_s': float(duration_s), 'recording': out / RUN_NAME,
+            'misc_dir': out / 'misc', 'profile': profile})
+    except launch_xml.LaunchFileError as e:
+        raise LaunchError(str(e)) from e
 
 
 def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Progress,
@@ -435,11 +427,11 @@ def path_figure(run: Path, plan: Path, out: Path, track=(175.0, 70.0)) -> Path:
     import matplotlib.pyplot as plt
 
     from mpc_planner_node.plan_io import load_plan
-    from road2track_ros import mcap_io
+    from road2track_ros import bag, mcap_io
 
     p = load_plan(plan)
     xs, ys, stops = [], [], []
-    for topic, msg, _ in mcap_io.read_messages(run):
+    for topic, msg, _ in (m for f in bag.mcap_files(run) for m in mcap_io.read_messages(f)):
         if topic.endswith('vehicle/state') and msg.has_pose and math.isfinite(msg.x_m):
             xs.append(msg.x_m)
             ys.append(msg.y_m)
@@ -496,9 +488,9 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
         drive = drive_plan(plan, out, settings, progress, launcher, participant)
     except LaunchError as e:
         raise DemoError(f'a node failed: {e}') from e
-    run = out / 'run.mcap'
-    if not run.is_file():
-        raise DemoError(f'the recorder wrote no {run}; see {out / "logs" / "recorder.log"}')
+    run = out / RUN_NAME
+    if not (run / 'metadata.yaml').is_file():
+        raise DemoError(f'the recorder wrote no bag {run}; see {out / "logs" / "recorder.log"}')
     progress(f'  drive: {drive["driven_s"]:.0f} s, '
              f'{"reached the end of the plan" if drive["finished"] else drive.get("note", "")}')
     progress('[4/4] MSDV table and path figure')

@@ -20,7 +20,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from road2track import replay as core
 from road2track.recorder_node import _message_class
-from road2track_ros import names
+from road2track_ros import bag, names
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, declare_all
 
@@ -30,7 +30,8 @@ BUS_DERIVED_TOPICS = (names.VEHICLE_STATE, names.CAN_RX, names.CAN_TX, names.MIS
 DEFAULT_EXCLUDE = ('/rosout', '/parameter_events')
 
 PARAMS = [
-    Param('bag.path', '', 'MCAP recording to play (this or bag.paths is required).',
+    Param('bag.path', '', 'Recording to play: a rosbag2 bag directory or an MCAP file (this '
+          'or bag.paths is required).',
           read_only=True),
     Param('bag.paths', [''], 'Several files played one after the other as one recording, '
           'e.g. the split files run_000.mcap, run_001.mcap, ... of one run.', read_only=True),
@@ -82,7 +83,9 @@ class PlayerNode(Node):
         super().__init__(node_name, parameter_overrides=[
             Parameter(k, value=v) for k, v in (overrides or {}).items()])
         v = declare_all(self, PARAMS)
-        self.paths = [p for p in [v['bag.path'], *v['bag.paths']] if p]
+        # a rosbag2 bag directory stands for its MCAP files (splits in order)
+        self.paths = [str(f) for f in bag.expand(p for p in [v['bag.path'], *v['bag.paths']]
+                                                 if p)]
         if not self.paths:
             raise core.ReplayError('bag.path: expected the MCAP file to play, got ""')
         self.path = ', '.join(self.paths)

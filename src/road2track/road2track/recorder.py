@@ -1,8 +1,16 @@
-"""Crash-safe MCAP recording of serialized messages (the recorder node's core; no rclpy).
+"""Crash-safe rosbag2 recording of serialized messages (the recorder node's core; no rclpy).
 
 :class:`McapRecorder` takes CDR messages from any thread (:meth:`McapRecorder.put` only appends
 to a queue), and one writer thread writes them to MCAP through
 :class:`road2track_ros.mcap_io.Writer`: profile ``ros2``, definitions embedded, zstd chunks.
+
+The output is a **rosbag2 bag** (an output path without ``.mcap``): a directory with
+``metadata.yaml`` (storage ``mcap``, every topic with its type, message count and offered QoS)
+and the MCAP files ``<bag>_0.mcap``, ``<bag>_1.mcap``, ... (splits). ``metadata.yaml`` is
+rewritten (atomically) whenever a file starts, after a flush at most every
+``metadata_interval_s``, and at the end, so a ``kill -9`` leaves a bag whose ``metadata.yaml``
+names every file and counts what had reached the disk up to a second before. An output path
+ending in ``.mcap`` writes loose MCAP files as the suite did before (``run_000.mcap`` splits).
 
 Crash safety: the open chunk is closed, written and ``fsync``-ed at least every
 ``chunk_interval_s`` (default 0.5 s), so a ``kill -9`` or a power loss loses at most that much
@@ -29,7 +37,7 @@ import threading
 import time
 from typing import Any
 
-from road2track_ros import mcap_io
+from road2track_ros import bag, mcap_io
 from road2track_ros.files import fsync_dir
 
 #: Metadata record with the session of the run (see the cross-package contract).
@@ -73,9 +81,14 @@ def utc_now_iso() -> str:
 
 
 def default_output_path(folder: str | os.PathLike = 'recordings') -> Path:
-    """Return ``folder/road2track_YYYYmmdd_HHMMSS.mcap`` for the current UTC time."""
+    """Return the bag directory ``folder/road2track_YYYYmmdd_HHMMSS`` for the UTC time now."""
     stamp = _dt.datetime.now(_dt.UTC).strftime('%Y%m%d_%H%M%S')
-    return Path(folder) / f'road2track_{stamp}.mcap'
+    return Path(folder) / f'road2track_{stamp}'
+
+
+def is_bag_output(path: str | os.PathLike) -> bool:
+    """Return True if ``path`` names a rosbag2 bag directory (not a loose ``.mcap`` file)."""
+    return Path(path).suffix.lower() != '.mcap'
 
 
 def split_path(path: str | os.PathLike, index: int) -> Path:
@@ -127,8 +140,9 @@ def flatten_parameters(params: Mapping[str, Any], prefix: str = '') -> dict[str,
 class RecorderSettings:
     """How and where the recorder writes.
 
-    :param output: MCAP file to write; with splitting, ``run.mcap`` becomes ``run_000.mcap``,
-        ``run_001.mcap``, ...
+    :param output: bag directory to write (``run`` -> ``run/metadata.yaml``,
+        ``run/run_0.mcap``, ``run/run_1.mcap``, ...), or, ending in ``.mcap``, a loose MCAP
+        file (with splitting ``run.mcap`` becomes ``run_000.mcap``, ``run_001.mcap``, ...).
     :param compression: chunk compression, ``zstd`` (default), ``lz4`` or ``none``.
     :param chunk_interval_s: the open chunk is closed and ``fsync``-ed at least this often [s];
         the most a crash can lose (0.05-1.0).
@@ -141,6 +155,8 @@ class RecorderSettings:
     :param queue_max_messages: beyond this many waiting messages new ones are dropped (and
         counted, and reported) instead of exhausting the memory.
     :param disk_retry_s: after a full disk, try a new file this often [s].
+    :param metadata_interval_s: a bag's ``metadata.yaml`` is rewritten after a flush at most
+        this often [s] (and whenever a file starts or ends).
     """
 
     output: str
@@ -153,10 +169,19 @@ class RecorderSettings:
     queue_warn_messages: int = 20_000
     queue_max_messages: int = 2_000_000
     disk_retry_s: float = 5.0
+    metadata_interval_s: float = 1.0
 
     def __post_init__(self) -> None:
         if not str(self.output):
-            raise ConfigError('output: expected an MCAP file path, got an empty string')
+            raise ConfigError('output: expected a bag directory or an MCAP file path, got an '
+                              'empty string')
+        if is_bag_output(self.output) and Path(self.output).exists() and any(
+                Path(self.output).iterdir()):
+            raise ConfigError(f'output: the bag directory {self.output} exists and is not '
+                              'empty; pick a new one')
+        if self.metadata_interval_s <= 0:
+            raise ConfigError(
+                f'metadata_interval_s: expected > 0 s, got {self.metadata_interval_s}')
         if self.compression not in ('zstd', 'lz4', 'none'):
             raise ConfigError(
                 f'compression: expected zstd, lz4 or none, got {self.compression!r}')
@@ -186,6 +211,11 @@ class RecorderSettings:
     def splitting(self) -> bool:
         """True if the recording is split into numbered files."""
         return self.max_file_bytes > 0 or self.max_file_duration_s > 0
+
+    @property
+    def is_bag(self) -> bool:
+        """True if the output is a rosbag2 bag directory."""
+        return is_bag_output(self.output)
 
 
 @dataclass
@@ -272,6 +302,11 @@ class McapRecorder:
         self._unflushed = 0
         self._unflushed_topics: dict[str, int] = {}
         self._new_topics = False
+        #: per file of a bag: name, first / last log time, messages (for metadata.yaml)
+        self._bag_files: list[dict[str, Any]] = []
+        self._file_written_at_open = 0
+        self._batch_times: tuple[int, int] | None = None
+        self._last_metadata = 0.0
         self._thread = threading.Thread(target=self._run, name='mcap-recorder', daemon=True)
         if not self._open_next_file():
             raise DiskFullError(self._stats.last_error) if self._stats.disk_full else OSError(
@@ -369,6 +404,8 @@ class McapRecorder:
     # --- writer thread --------------------------------------------------------------------
 
     def _path_for(self, index: int) -> Path:
+        if self.settings.is_bag:
+            return Path(self.settings.output) / bag.file_name(self.settings.output, index)
         if self.settings.splitting:
             return split_path(self.settings.output, index)
         if index == 0:
@@ -400,6 +437,11 @@ class McapRecorder:
         with self._lock:
             self._stats.files.append(str(path))
             self._stats.disk_full = False
+            self._file_written_at_open = self._stats.written
+        if self.settings.is_bag:
+            self._bag_files.append({'path': path.name, 'start_ns': None, 'end_ns': None,
+                                    'message_count': 0})
+            self._write_bag_metadata()
         if self._file_index > 1:
             self._on_event('info', f'recording continues in {path}')
         return True
@@ -447,6 +489,7 @@ class McapRecorder:
         self._writer = None
         self._unflushed = 0
         self._unflushed_topics = {}
+        self._write_bag_metadata()
 
     def _write_pending_metadata(self) -> None:
         with self._lock:
@@ -524,8 +567,13 @@ class McapRecorder:
                     self._stats.dropped_write_error += taken
                 return taken
             write, popleft, get = w.write_channel, q.popleft, per_topic.get
+            lo = hi = q[0][2] if q else None
             while taken < budget and q:
                 topic, data, log_ns, pub_ns = q[0]
+                if log_ns < lo:
+                    lo = log_ns
+                elif log_ns > hi:
+                    hi = log_ns
                 cid = cids.get(topic)
                 if cid is None:
                     with self._lock:
@@ -537,6 +585,9 @@ class McapRecorder:
                 popleft()
                 taken += 1
                 per_topic[topic] = get(topic, 0) + 1
+            if taken:
+                bt = self._batch_times
+                self._batch_times = (lo, hi) if bt is None else (min(bt[0], lo), max(bt[1], hi))
         except OSError as e:
             with self._lock:  # this batch was in the chunk that could not be written
                 self._stats.dropped_write_error += sum(per_topic.values())
@@ -573,6 +624,37 @@ class McapRecorder:
         self._unflushed_topics = {}
         with self._lock:
             self._stats.chunks += 1
+        if self._last_flush - self._last_metadata >= self.settings.metadata_interval_s:
+            self._write_bag_metadata()
+
+    def _write_bag_metadata(self) -> None:
+        """Rewrite the bag's metadata.yaml with what is on the disk now (bags only)."""
+        if not self.settings.is_bag or not self._bag_files:
+            return
+        with self._lock:
+            written = self._stats.written - self._unflushed
+            counts = dict(self._stats.per_topic)
+            for topic, n in self._unflushed_topics.items():
+                counts[topic] = counts.get(topic, 0) - n
+            channels = dict(self._channels)
+        current = self._bag_files[-1]  # the file being written (or just finished)
+        current['message_count'] = written - self._file_written_at_open
+        if self._batch_times is not None:
+            lo, hi = self._batch_times
+            current['start_ns'] = lo if current['start_ns'] is None else min(
+                current['start_ns'], lo)
+            current['end_ns'] = hi if current['end_ns'] is None else max(current['end_ns'], hi)
+            self._batch_times = None
+        topics = [bag.topic_entry(t, ty, q, counts.get(t, 0))
+                  for t, (ty, q) in channels.items()]
+        try:
+            bag.write_metadata(self.settings.output,
+                               bag.bag_information(self._bag_files, topics),
+                               fsync=self.settings.fsync)
+        except OSError as e:
+            with self._lock:
+                self._stats.last_error = f'cannot write {self.settings.output}/metadata.yaml: {e}'
+        self._last_metadata = time.monotonic()
 
     def _run(self) -> None:
         interval = self.settings.chunk_interval_s
@@ -604,17 +686,49 @@ class McapRecorder:
 
 
 def recover(src: str | os.PathLike, dst: str | os.PathLike | None = None) -> dict[str, Any]:
-    """Rewrite a truncated recording as a complete, indexed MCAP file.
+    """Rewrite a truncated recording as a complete, indexed MCAP file, or a bag as a bag.
 
-    :param src: the damaged file (never modified).
-    :param dst: output; default ``<src stem>.recovered.mcap`` beside ``src``.
-    :returns: the summary of :func:`road2track_ros.mcap_io.recover` plus ``"output"``.
+    :param src: the damaged file, or a bag directory (never modified).
+    :param dst: output; default ``<src stem>.recovered.mcap`` beside a file, and the bag
+        directory ``<src>_recovered`` beside a bag: every MCAP file of the bag rewritten
+        complete, and a ``metadata.yaml`` rebuilt from them (like ``ros2 bag reindex``).
+    :returns: the summary of :func:`road2track_ros.mcap_io.recover` plus ``"output"`` (for a
+        bag: the sums over its files, and ``"files"``).
     """
     src = Path(src)
+    if src.is_dir():
+        return _recover_bag(src, Path(dst) if dst is not None else
+                            src.with_name(f'{src.name}_recovered'))
     out = Path(dst) if dst is not None else src.with_name(f'{src.stem}.recovered.mcap')
     result = mcap_io.recover(src, out)
     result['output'] = str(out)
     return result
+
+
+def _recover_bag(src: Path, out: Path) -> dict[str, Any]:
+    files = bag.mcap_files(src)
+    if out.exists() and any(out.iterdir()):
+        raise FileExistsError(f'{out}: exists and is not empty')
+    out.mkdir(parents=True, exist_ok=True)
+    total: dict[str, Any] = {'messages': 0, 'channels': 0, 'metadata': 0, 'complete': True,
+                             'stopped_at': '', 'first_time_ns': None, 'last_time_ns': None}
+    written = []
+    for i, f in enumerate(files):
+        dst = out / bag.file_name(out, i)
+        r = mcap_io.recover(f, dst)
+        written.append(dst)
+        for k in ('messages', 'channels', 'metadata'):
+            total[k] += r[k]
+        total['complete'] = total['complete'] and r['complete']
+        total['stopped_at'] = total['stopped_at'] or (r['stopped_at'] and f'{f.name}: '
+                                                      f'{r["stopped_at"]}')
+        for k, pick in (('first_time_ns', min), ('last_time_ns', max)):
+            if r[k] is not None:
+                total[k] = r[k] if total[k] is None else pick(total[k], r[k])
+    bag.write_metadata(out, bag.metadata_from_files(out, written))
+    total['output'] = str(out)
+    total['files'] = [str(f) for f in written]
+    return total
 
 
 def topic_matches(topic: str, include: Iterable[str], exclude: Iterable[str]) -> bool:

@@ -1,4 +1,4 @@
-"""ROS 2 recorder node: every (or the chosen) topic to one crash-safe MCAP file per run.
+"""ROS 2 recorder node: every (or the chosen) topic to one crash-safe rosbag2 bag (MCAP) per run.
 
 Topics are discovered every ``discovery.interval_s`` and subscribed raw (the CDR bytes are
 written as they came) with QoS matched to their publishers: reliable if every publisher is,
@@ -30,9 +30,10 @@ from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, declare_all
 
 PARAMS = [
-    Param('output.path', '', 'MCAP file to write; empty = recordings/road2track_<UTC '
-          'start>.mcap below the working directory. With splitting, run.mcap becomes '
-          'run_000.mcap, run_001.mcap, ...', read_only=True),
+    Param('output.path', '', 'rosbag2 bag directory to write (metadata.yaml and '
+          '<bag>_0.mcap, <bag>_1.mcap, ... splits); empty = recordings/road2track_<UTC start> '
+          'below the working directory. A path ending in .mcap writes a loose MCAP file '
+          '(splits run_000.mcap, ...)', read_only=True),
     Param('topics', [''], 'Topics to record (names or re:<regex>); empty = every topic.',
           read_only=True),
     Param('exclude_topics', [''], 'Topics never recorded (names or re:<regex>).',

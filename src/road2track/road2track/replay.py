@@ -65,6 +65,12 @@ def iter_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
     :raises FileNotFoundError: ``path`` does not exist.
     """
     path = Path(path)
+    if path.is_dir():  # a rosbag2 bag: its MCAP files one after the other
+        from road2track_ros import bag
+
+        for f in bag.mcap_files(path):
+            yield from iter_raw(f, topics, on_damage)
+        return
     if not path.is_file():
         raise FileNotFoundError(f'no such MCAP file: {path}')
     wanted = None if topics is None else {t.lstrip('/') for t in topics}

@@ -316,3 +316,121 @@ def test_helpers():
         'a.b': '1', 'a.c': '[1, 2]', 'd': 'x'}
     with pytest.raises(rec.ConfigError, match='planned_duration_s'):
         rec.session_record(planned_duration_s=-1)
+
+
+# -- rosbag2 bags -----------------------------------------------------------------------------
+LATCHED_QOS = mcap_io.qos_profiles_yaml(
+    [{'depth': 1, 'reliability': 'reliable', 'durability': 'transient_local'}])
+
+
+def bag_reader(path):
+    from rosbags.rosbag2 import Reader
+
+    return Reader(Path(path))
+
+
+def test_bag_is_a_rosbag2_directory_with_metadata_and_qos(tmp_path):
+    from road2track_ros import bag
+
+    r = make(tmp_path, name='run')
+    r.add_topic('/plan', 'std_msgs/msg/String', LATCHED_QOS)
+    t0 = 1_700_000_000_000_000_000
+    for i in range(300):
+        r.put('/can/rx', can_bytes(i), t0 + i * 10_000_000)
+    r.put('/plan', ENC_STR({'data': 'plan'}), t0 + 5)
+    stats = r.close()
+    d = tmp_path / 'run'
+    assert sorted(p.name for p in d.iterdir()) == ['metadata.yaml', 'run_0.mcap']
+    assert stats.files == [str(d / 'run_0.mcap')] and bag.mcap_files(d) == [d / 'run_0.mcap']
+    info = bag.read_metadata(d)
+    assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
+    assert info['relative_file_paths'] == ['run_0.mcap'] and info['message_count'] == 301
+    assert info['starting_time']['nanoseconds_since_epoch'] == t0
+    assert info['duration']['nanoseconds'] == 299 * 10_000_000
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in info['topics_with_message_count']}
+    assert counts == {'/can/rx': 300, '/vehicle/state': 0, '/plan': 1}
+    with bag_reader(d) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert set(conns) == {'/can/rx', '/vehicle/state', '/plan'}
+        (plan_qos,) = conns['/plan'].ext.offered_qos_profiles
+        assert plan_qos.durability.name == 'TRANSIENT_LOCAL' and plan_qos.depth == 1
+        assert conns['/can/rx'].ext.offered_qos_profiles[0].depth == 200
+        n = sum(1 for _ in reader.messages())
+        assert n == reader.message_count == 301
+    # the session metadata is in the MCAP file as before
+    assert mcap_io.read_metadata(d / 'run_0.mcap')[rec.SESSION_RECORD]['participant_id'] == 'P33'
+
+
+ENC_STR = _encoder('std_msgs/msg/String')
+
+
+def test_bag_splits_are_one_bag(tmp_path):
+    from road2track_ros import bag
+
+    r = make(tmp_path, name='split', max_file_bytes=64 * 1024, chunk_size_bytes=4096,
+             compression='none')
+    for i in range(6000):
+        r.put('/can/rx', can_bytes(i), 1_000_000_000 + i * 1_000_000)
+    stats = r.close()
+    d = tmp_path / 'split'
+    files = bag.mcap_files(d)
+    assert len(files) >= 3 and [f.name for f in files] == [f'split_{k}.mcap'
+                                                            for k in range(len(files))]
+    assert [str(f) for f in files] == stats.files
+    info = bag.read_metadata(d)
+    assert sum(f['message_count'] for f in info['files']) == info['message_count'] == 6000
+    assert all(f['message_count'] > 0 for f in info['files'][:-1])  # a split may end it
+    with bag_reader(d) as reader:
+        times = [t for _, t, _ in reader.messages()]
+    assert times == [1_000_000_000 + i * 1_000_000 for i in range(6000)]
+    # the rebuilt metadata (ros2 bag reindex) equals the one the recorder kept
+    rebuilt = bag.metadata_from_files(d)['rosbag2_bagfile_information']
+    for key in ('relative_file_paths', 'message_count', 'starting_time', 'duration', 'files'):
+        assert rebuilt[key] == info[key], key
+
+
+def test_a_killed_recording_leaves_a_bag_and_recover_completes_it(tmp_path):
+    """kill -9 mid-recording: metadata.yaml names the files and counts what is on the disk;
+    record --recover rewrites the bag complete, for every reader."""
+    import shutil
+
+    from road2track_ros import bag
+
+    r = make(tmp_path, name='crash', chunk_interval_s=0.1, metadata_interval_s=0.2)
+    r.add_topic('/plan', 'std_msgs/msg/String', LATCHED_QOS)
+    r.put('/plan', ENC_STR({'data': 'plan'}), time.time_ns())
+    sent = 1
+    start = time.monotonic()
+    while time.monotonic() - start < 1.2:
+        r.put('/can/rx', can_bytes(sent), time.time_ns())
+        sent += 1
+        time.sleep(0.002)
+    time.sleep(0.6)  # several flush and metadata intervals: everything is on the disk
+    snap = tmp_path / 'snap' / 'crash'
+    shutil.copytree(tmp_path / 'crash', snap)  # the bag as a kill -9 leaves it
+    r.close()
+    info = bag.read_metadata(snap)
+    (f,) = bag.mcap_files(snap)
+    assert not mcap_io.is_complete(f)
+    assert info['message_count'] == len(streaming_messages(f)) == sent
+    result = rec.recover(snap)
+    out = tmp_path / 'snap' / 'crash_recovered'
+    assert result['output'] == str(out) and result['messages'] == sent
+    assert not result['complete']
+    with bag_reader(out) as reader:
+        assert sum(1 for _ in reader.messages()) == sent
+        plan = next(c for c in reader.connections if c.topic == '/plan')
+        assert plan.ext.offered_qos_profiles[0].durability.name == 'TRANSIENT_LOCAL'
+    with pytest.raises(FileExistsError):
+        rec.recover(snap)
+
+
+def test_bag_output_must_be_new(tmp_path):
+    (tmp_path / 'old').mkdir()
+    (tmp_path / 'old' / 'x').write_text('x')
+    with pytest.raises(rec.ConfigError, match='exists and is not empty'):
+        rec.RecorderSettings(output=str(tmp_path / 'old'))
+    assert rec.is_bag_output('recordings/run') and not rec.is_bag_output('run.mcap')
+    assert rec.default_output_path().suffix == '' and rec.default_output_path().parent.name == (
+        'recordings')

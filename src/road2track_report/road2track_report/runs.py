@@ -243,7 +243,15 @@ def find_mcap_files(paths: Iterable[str | os.PathLike]) -> list[Path]:
         raise InputError('no runs given: expected MCAP files or folders of them')
     for p in given:
         if p.is_dir():
-            found = sorted(q for q in p.rglob('*.mcap') if q.is_file())
+            from road2track_ros import bag
+
+            if bag.is_bag(p):  # a rosbag2 bag: its files, as its metadata.yaml lists them
+                try:
+                    found = bag.mcap_files(p)
+                except bag.BagError as e:
+                    raise InputError(str(e)) from e
+            else:
+                found = sorted(q for q in p.rglob('*.mcap') if q.is_file())
             out.extend(found)
         elif p.is_file():
             if p.suffix.lower() != '.mcap':
@@ -581,8 +589,14 @@ def load_run(path: Path, problems: list[RunProblem],
 
 
 def _split_stem(path: Path) -> str:
-    """``run`` for the recorder's split files ``run_000.mcap``, ``run_001.mcap``, ..."""
+    """``run`` for the recorder's split files ``run_000.mcap``, ``run_001.mcap``, ...
+
+    The files of a rosbag2 bag (``run/run_0.mcap``, ``run/run_1.mcap``) are one run: ``run``.
+    """
     import re
+
+    if (path.parent / 'metadata.yaml').is_file():
+        return path.parent.name
 
     m = re.fullmatch(r'(.+)_\d{3}', path.stem)
     return m.group(1) if m else path.stem

@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         print(f'the run was aborted: {result.drive["aborts"][-1]}')
     print()
     print(f'driven path on the track: {result.figure}')
-    print(f'recording (MCAP):         {result.run}')
+    print(f'recording (rosbag2 bag):  {result.run}')
     print(f'plan:                     {result.plan}')
     print(f'on-road drive:            {result.onroad}')
     print(f'everything:               {result.out_dir} ({result.drive["total_s"]:.0f} s)')

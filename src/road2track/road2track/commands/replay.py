@@ -29,7 +29,8 @@ HELP = ('Play an MCAP recording at recorded timing: its topics onto the ROS grap
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the command's options."""
-    parser.add_argument('file', metavar='FILE.mcap', help='recording to play')
+    parser.add_argument('file', metavar='BAG|FILE.mcap',
+                        help='recording to play: a rosbag2 bag directory or an MCAP file')
     parser.add_argument('more', nargs='*', metavar='FILE.mcap',
                         help='more files played after it as one recording (the split files '
                              'of one run: run_000.mcap run_001.mcap ...)')
@@ -120,8 +121,14 @@ def run(args: argparse.Namespace) -> int:
     """Play the recording to its end (or Ctrl-C)."""
     import os
 
-    from road2track_ros import mcap_io
+    from road2track_ros import bag, mcap_io
 
+    try:  # a rosbag2 bag directory stands for its MCAP files
+        files = [str(f) for f in bag.expand([args.file, *args.more])]
+    except bag.BagError as e:
+        print(f'road2track replay: {e}', file=sys.stderr)
+        return 2
+    args.file, args.more = files[0], files[1:]
     for f in [args.file, *args.more]:
         if not os.path.isfile(f):
             print(f'road2track replay: no such file: {f}', file=sys.stderr)
