@@ -4,7 +4,8 @@ Formats: ``candump -L`` (``(1700000000.123456) can0 123#11223344``, also python-
 candump's screen format with absolute time stamps (``candump -ta``:
 ``(1700000000.123456)  can0  123   [8]  11 22 33 44 55 66 77 88``), and every format
 python-can's ``LogReader`` reads by file extension (``.asc``, ``.blf``, ``.csv``, ``.trc``,
-``.mf4``).  Error frames (candump flags the CAN id with 0x20000000) are kept as error frames.
+``.mf4``, ``.db``), each also gzip-compressed (``drive.asc.gz``, ``drive.log.gz``).  Error
+frames (candump flags the CAN id with 0x20000000) are kept as error frames.
 
 Input is checked before it costs memory: text lines longer than :data:`MAX_LINE` characters,
 NUL bytes, odd-length or non-hex data, and CAN ids that do not fit (a standard id above 0x7FF,
@@ -18,10 +19,12 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 import csv
 from dataclasses import dataclass
+import gzip
 import math
 import os
 from pathlib import Path
 import re
+from typing import Any
 
 import can
 import numpy as np
@@ -35,7 +38,7 @@ CAN_EFF_MASK = 0x1FFFFFFF
 #: longest text line of a log accepted [characters]
 MAX_LINE = 4096
 #: python-can's readers, by file extension
-PYTHON_CAN_FORMATS = ('.asc', '.blf', '.csv', '.trc', '.mf4')
+PYTHON_CAN_FORMATS = ('.asc', '.blf', '.csv', '.trc', '.mf4', '.db')
 
 
 class TruncatedLogError(ConfigError):
@@ -114,10 +117,11 @@ def _from_screen(m: re.Match) -> can.Message:
 class _BoundedText:
     """A text file for python-can's readers that refuses over-long lines and NUL bytes."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, compressed: bool = False) -> None:
         self.name = str(path)
         self._path = path
-        self._f = open(path, encoding='utf-8', errors='replace')  # noqa: SIM115
+        self._f: Any = (gzip.open(path, 'rt', encoding='utf-8', errors='replace') if compressed
+                        else open(path, encoding='utf-8', errors='replace'))  # noqa: SIM115
         self.line = 0
 
     def readline(self) -> str:
@@ -155,19 +159,30 @@ class _BoundedText:
         self.close()
 
 
-def _python_can(p: Path) -> Iterator[can.Message]:
-    suffix = p.suffix.lower()
+def _format(p: Path) -> tuple[str, bool]:
+    """Return ``(format suffix, gzip-compressed)`` of a log file name."""
+    suffixes = [x.lower() for x in p.suffixes]
+    if suffixes and suffixes[-1] == '.gz':
+        return (suffixes[-2] if len(suffixes) > 1 else ''), True
+    return (suffixes[-1] if suffixes else ''), False
+
+
+def _python_can(p: Path, suffix: str, compressed: bool) -> Iterator[can.Message]:
     n = 0
     expected = None
     try:
         if suffix == '.blf':
-            reader = can.BLFReader(str(p))
+            reader = can.BLFReader(gzip.open(p, 'rb') if compressed else str(p))
             expected = int(reader.object_count)
         elif suffix == '.mf4':
-            reader = can.MF4Reader(str(p))
+            reader = can.MF4Reader(gzip.open(p, 'rb') if compressed else str(p))
+        elif suffix == '.db':
+            if compressed:
+                raise ConfigError(f'{p}: a compressed SQLite log cannot be read; gunzip it')
+            reader = can.SqliteReader(str(p))
         else:
             cls = {'.asc': can.ASCReader, '.csv': can.CSVReader, '.trc': can.TRCReader}[suffix]
-            reader = cls(_BoundedText(p))
+            reader = cls(_BoundedText(p, compressed))
         with reader:
             for msg in reader:
                 n += 1
@@ -199,13 +214,17 @@ def read_log(path: str | os.PathLike) -> Iterator[can.Message]:
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f'no such CAN log file: {p}')
-    if p.suffix.lower() in PYTHON_CAN_FORMATS:
-        yield from _python_can(p)
+    suffix, compressed = _format(p)
+    if suffix in PYTHON_CAN_FORMATS:
+        yield from _python_can(p, suffix, compressed)
         return
-    with open(p, encoding='utf-8', errors='replace') as f:
+    with _BoundedText(p, compressed) as f:
         n = 0
         while True:
-            line = f.readline(MAX_LINE + 1)
+            try:
+                line = f._f.readline(MAX_LINE + 1)
+            except (OSError, EOFError, UnicodeDecodeError) as e:  # a broken .gz
+                raise ConfigError(f'{p}:{n + 1}: cannot read: {e}') from e
             if not line:
                 break
             n += 1

@@ -247,7 +247,21 @@ def car_frames(make: str, seconds: float = 20.0, rate_hz: float = 50.0,
 
 
 def write_log(frames: list[can.Message], path: Any) -> None:
-    """Write frames in the format ``path``'s extension names (``.log``: candump -L)."""
-    with can.Logger(str(path)) as w:
+    """Write frames in the format ``path``'s extension names (``.log``: candump -L).
+
+    ``NAME.EXT.gz`` is written as ``NAME.EXT`` and gzip-compressed (python-can cannot write a
+    compressed BLF itself).
+    """
+    import gzip
+    from pathlib import Path
+    import shutil
+
+    p = Path(path)
+    target = p.with_suffix('') if p.suffix == '.gz' else p
+    with can.Logger(str(target)) as w:
         for f in frames:
             w.on_message_received(f)
+    if target != p:
+        with open(target, 'rb') as src, gzip.open(p, 'wb') as dst:
+            shutil.copyfileobj(src, dst)
+        target.unlink()

@@ -25,7 +25,7 @@ from road2track.cli import main as cli
 
 MAKES = ['toyota', 'honda', 'hyundai_canfd', 'vw_mqb']
 #: the formats each make's log is written in (python-can's CSV and TRC writers have no CAN FD)
-FORMATS = {'toyota': ['.log', '.asc', '.blf', '.trc', '.csv'],
+FORMATS = {'toyota': ['.log', '.asc', '.blf', '.trc', '.csv', '.log.gz', '.blf.gz'],
            'honda': ['.log', '.asc', '.blf', '.trc'],
            'hyundai_canfd': ['.log', '.asc', '.blf'],
            'vw_mqb': ['.log', '.blf', '.csv']}
@@ -161,6 +161,15 @@ def test_can_decode_yields_one_state_per_trigger_frame_in_every_format(make, tmp
             assert all(r['yaw_rate_radps'] == '' for r in rows)
             assert 'not on this bus (NaN): yaw_rate_radps' in text
         assert 'sign check' in text and 'OK' in text.split('sign check')[1] or make == 'honda'
+
+
+def test_sqlite_log_is_read(tmp_path, capsys):
+    """python-can's SQLite format (``.db``); its writer is kept under 500 frames (one batch)."""
+    log = car_frames('toyota', seconds=2.0)
+    path = tmp_path / 'drive.db'
+    write_log(log.frames, path)
+    assert cli(['can', 'decode', str(path), '--mapping', 'mapping_toyota.yaml']) == 0
+    assert 'states   100 ' in capsys.readouterr().out
 
 
 @pytest.mark.parametrize('make, message', [('toyota', 'SPEED'), ('honda', 'VEHICLE_DYNAMICS'),
