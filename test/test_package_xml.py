@@ -159,3 +159,19 @@ def test_vehicle_pc_pins_are_the_tested_versions():
               if k in suite and v != suite[k] and k != 'pingouin'}
     assert not differ, f'vehicle-pc.txt pins other versions than suite.txt: {differ}'
     assert set(vehicle) - set(suite) == set(), set(vehicle) - set(suite)
+
+
+def test_docker_image_installs_what_package_xml_declares():
+    """The image takes its dependencies from rosdep, not from a hand-kept apt list."""
+    text = (ROOT / 'docker' / 'Dockerfile').read_text()
+    run = re.sub(r'\\\n', ' ', '\n'.join(ln for ln in text.splitlines()
+                                         if not ln.lstrip().startswith('#')))
+    assert 'rosdep install --from-paths src --ignore-src' in run
+    assert 'requirements/vehicle-pc.txt' in run
+    apt = ' '.join(re.findall(r'apt-get install[^&\n]*', run))
+    hand = [k for pkg in PACKAGES for k in run_keys(pkg)
+            if k.startswith('python3-') and re.search(rf'\b{re.escape(k)}\b', apt)]
+    assert not hand, f'declared in package.xml, installed by hand in the Dockerfile: {hand}'
+    ignore = (ROOT / '.dockerignore').read_text().split()
+    assert {'.venv', 'ros2_ws', '.git'} <= set(ignore)
+    assert not {'src', 'requirements', 'docker'} & set(ignore)

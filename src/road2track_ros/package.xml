@@ -13,6 +13,7 @@
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>  <!-- bag.py: metadata.yaml -->
   <exec_depend>mcap-ros2-support</exec_depend>  <!-- pip mcap-ros2-support, pulls mcap -->
 
   <test_depend>python3-pytest</test_depend>
