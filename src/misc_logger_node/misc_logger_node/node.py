@@ -29,13 +29,16 @@ from misc_logger_node.session import (
     Event,
     LoggerSettings,
     MiscSession,
+    NodeClock,
     SessionMeta,
+    SystemClock,
 )
 from misc_logger_node.tui import TerminalUI, render
 from motion_sickness.misc import END_ABORT, END_STOP_KEY
 from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, SessionInfo
 from road2track_interfaces.srv import SubmitMisc
 from road2track_ros import names, qos
+from road2track_ros.clock import node_clock, uses_sim_time
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 
@@ -113,6 +116,7 @@ class MiscLoggerNode(Node):
         self._recorder = None
         self._session = None
         self._closed = False
+        self._sim_time = uses_sim_time(self)
         self._alert = ''
         self._own_aborts: set[tuple[int, int, str]] = set()
         if not v['session.participant_id']:
@@ -168,7 +172,10 @@ class MiscLoggerNode(Node):
         self._pub_abort = self.create_publisher(Abort, names.ABORT, qos.EVENTS)
         self._pub_session = self.create_publisher(SessionInfo, names.SESSION, qos.LATCHED)
         self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
-        self._session = MiscSession(meta, settings, sinks=[self._recorder, self._on_event])
+        # the car: the machine's monotonic clock for prompts; simulation: the ROS clock
+        clock = NodeClock(node_clock(self)) if self._sim_time else SystemClock()
+        self._session = MiscSession(meta, settings, clock=clock,
+                                    sinks=[self._recorder, self._on_event])
         self._session_msg = SessionInfo(**meta.to_dict())
         self._node_start_s = time.time()
         self.create_subscription(MiscRating, names.MISC_KEYPAD, self._on_keypad, qos.EVENTS)
@@ -293,10 +300,14 @@ class MiscLoggerNode(Node):
         self._redraw()
 
     # -- inputs ----------------------------------------------------------------------------
+    def _key_time(self, t: float) -> float | None:
+        """The terminal's key time (machine monotonic) or, in simulated time, now."""
+        return None if self._sim_time else t
+
     def _on_tick(self) -> None:
         if self._ui is not None:
             for key, t in self._ui.drain():
-                self._session.key(key, at=t)
+                self._session.key(key, at=self._key_time(t))
         self._session.tick()
         self._beeper.poll()
         self._tick_count += 1
@@ -411,7 +422,7 @@ class MiscLoggerNode(Node):
             if self._session is not None:
                 if self._ui is not None:
                     for key, t in self._ui.drain():
-                        self._session.key(key, at=t)
+                        self._session.key(key, at=self._key_time(t))
                 self._session.shutdown()
         finally:
             if self._ui is not None:

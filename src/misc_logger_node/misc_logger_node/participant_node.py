@@ -7,7 +7,6 @@ ScriptedParticipant`'s ratings to the logger's ``misc/submit`` service.
 
 import math
 import sys
-import time
 
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
@@ -17,6 +16,7 @@ from misc_logger_node.session import ConfigError
 from road2track_interfaces.msg import MiscPrompt, MiscRating, MsdvState
 from road2track_interfaces.srv import SubmitMisc
 from road2track_ros import names, qos
+from road2track_ros.clock import node_clock
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 
@@ -56,7 +56,7 @@ class ScriptedParticipantNode(Node):
         if v['participant.miss_probability'] >= 0:
             fields['miss_probability'] = v['participant.miss_probability']
         self.participant = ScriptedParticipant(SusceptibilityProfile(**fields),
-                                               clock=time.monotonic, seed=v['participant.seed'])
+                                               clock=node_clock(self), seed=v['participant.seed'])
         self._source = (MiscRating.SOURCE_KEYPAD if v['participant.keypad']
                         else MiscRating.SOURCE_SERVICE)
         self._client = self.create_client(SubmitMisc, names.MISC_SUBMIT)

@@ -88,6 +88,27 @@ class SystemClock:
         return time.time()
 
 
+class NodeClock:
+    """One injected clock for both readings: the ROS node's clock in simulated time.
+
+    With ``use_sim_time`` the node hands the session its ROS clock (``/clock``): run time,
+    prompts and stamps then all follow simulated time, which never jumps back.
+
+    :param now: zero-argument clock [s].
+    """
+
+    def __init__(self, now: Callable[[], float]) -> None:
+        self._now = now
+
+    def monotonic(self) -> float:
+        """Return the injected clock."""
+        return self._now()
+
+    def time(self) -> float:
+        """Return the injected clock."""
+        return self._now()
+
+
 class FakeClock:
     """A clock for tests and simulations: advances only when told to."""
 

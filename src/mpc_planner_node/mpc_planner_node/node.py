@@ -18,7 +18,6 @@ The plan file is checked when loaded (its SHA-256 must match the points, and
 from __future__ import annotations
 
 import math
-import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
@@ -29,6 +28,7 @@ from std_srvs.srv import Trigger
 from mpc_planner_node.plan_io import TrackPlan, load_plan
 from road2track_interfaces.msg import Abort, Plan, PlanPoint, PlanTarget
 from road2track_ros import names, qos
+from road2track_ros.clock import node_seconds
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 from road2track_ros.stamps import to_stamp
@@ -121,7 +121,7 @@ class MpcPlannerNode(Node):
         self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS)
         self._timer = self.create_timer(self._period, self._on_timer)
         self.create_timer(v['diagnostics.period_s'], self._publish_diagnostics)
-        self._startup_wall = time.monotonic()
+        self._startup_wall = node_seconds(self)
         self.get_logger().info(
             f'plan {self.plan.plan_id}: {len(self.plan)} points, {self.plan.duration_s:.1f} s, '
             f'sha256 {self.plan.sha256[:16]}...; target at {rate:g} Hz on planner/start')
@@ -136,7 +136,7 @@ class MpcPlannerNode(Node):
             return response
         self._state = 'running'
         self._reason = ''
-        self._t_start = time.monotonic()
+        self._t_start = node_seconds(self)
         self._index = -1
         self._on_timer()
         response.success = True
@@ -170,7 +170,7 @@ class MpcPlannerNode(Node):
         if self._state != 'running':
             return
         n = len(self.plan)
-        elapsed = time.monotonic() - self._t_start
+        elapsed = node_seconds(self) - self._t_start
         index = min(int(elapsed / self.plan.ts_s + 1e-9), n - 1)
         self._index = index
         msg = PlanTarget()

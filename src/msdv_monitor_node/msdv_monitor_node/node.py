@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -23,6 +22,7 @@ from motion_sickness.msdv import AXES, MsdvConfig, StreamingMsdv
 from motion_sickness.weighting import WEIGHTING_NAMES
 from road2track_interfaces.msg import MsdvAxis, MsdvState, SessionInfo, VehicleState
 from road2track_ros import names, qos
+from road2track_ros.clock import node_seconds
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 from road2track_ros.stamps import from_stamp, to_stamp
@@ -88,7 +88,8 @@ class MsdvMonitorNode(Node):
         self._last_stamp = 0.0
         self._last_rx_wall: float | None = None
         self._rx_count = 0
-        self._rx_window: tuple[float, int] = (time.monotonic(), 0)
+        self._rx_seen = 0
+        self._rx_window: tuple[float, int] = (node_seconds(self), 0)
         self._input_rate = 0.0
         self._prev_rejected = 0
         self._prev_restarts = 0
@@ -108,11 +109,10 @@ class MsdvMonitorNode(Node):
     # --- input ---------------------------------------------------------------------------
 
     def _on_vehicle_state(self, msg: VehicleState) -> None:
-        self._rx_count += 1
-        self._last_rx_wall = time.monotonic()
+        self._rx_count += 1  # its time is taken by the diagnostics (node clock, cheap here)
         t = from_stamp(msg.header.stamp)
         if t <= 0.0:
-            t = self.get_clock().now().nanoseconds * 1e-9
+            t = node_seconds(self)
         if self._rate_error:
             self._refused_after_error += 1
             return
@@ -183,7 +183,7 @@ class MsdvMonitorNode(Node):
         self._pub_state.publish(self.state_message())
 
     def _measure_rate(self) -> float:
-        now = time.monotonic()
+        now = node_seconds(self)
         t0, n0 = self._rx_window
         if now - t0 >= 1.0:
             self._input_rate = (self._rx_count - n0) / (now - t0)
@@ -199,8 +199,10 @@ class MsdvMonitorNode(Node):
         if self._rate_error:
             level = DiagnosticStatus.ERROR
             problems.append(self._rate_error)
-        silent = (None if self._last_rx_wall is None
-                  else time.monotonic() - self._last_rx_wall)
+        now = node_seconds(self)
+        if self._rx_count != self._rx_seen:  # received since the last diagnostics
+            self._rx_seen, self._last_rx_wall = self._rx_count, now
+        silent = None if self._last_rx_wall is None else now - self._last_rx_wall
         if self._last_rx_wall is None:
             level = max(level, DiagnosticStatus.WARN)
             problems.append(f'no {names.VEHICLE_STATE} received yet')
