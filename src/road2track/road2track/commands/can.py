@@ -25,8 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest='can_command', metavar='SUBCOMMAND', required=True)
     d = sub.add_parser('decode', help='decode a candump / python-can log into vehicle states',
                        description='Decode a CAN log (candump -L, candump -ta, .asc, .blf, .csv, '
-                                   '.trc, .mf4) into vehicle-state rows, with the checks the '
-                                   'bridge applies on the car (DLC, CRC, counter, range).')
+                                   '.trc, .mf4, .db; also gzipped) into vehicle-state rows, with '
+                                   'the checks the bridge applies on the car (DLC, checksum, '
+                                   'counter, plausibility, enforced DBC ranges).')
     d.add_argument('log', help='the log file')
     d.add_argument('--dbc', default=None, help="DBC file (default: the mapping's dbc entry); "
                                                'opendbc:NAME.dbc for an opendbc DBC')
