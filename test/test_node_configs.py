@@ -88,7 +88,7 @@ def _cases(tmp, bus_url, plan, bag):
          ['session.participant_id:=P01', 'session.condition:=test-track',
           f'output.dir:={tmp / "misc"}', 'ui.mode:=none', 'beep.mode:=none']),
         ('recorder_node', 'road2track', 'recorder_node.yaml',
-         [f'output.path:={tmp / "run.mcap"}']),
+         [f'output.path:={tmp / "run"}']),  # a rosbag2 bag directory
         ('experimenter_relay_node', 'experimenter_relay_node', 'experimenter_relay_node.yaml',
          [f'experimenter.domain_id:={(int(os.environ["ROS_DOMAIN_ID"]) + 20) % 100 + 1}']),
         ('player_node', 'road2track', 'player_node.yaml', [f'bag.path:={bag}']),

@@ -16,9 +16,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the command's options."""
     parser.add_argument('topics', nargs='*', metavar='TOPIC', type=topic_pattern,
                         help='topics to record (names or re:<regex>); default every topic')
-    parser.add_argument('-o', '--output', metavar='FILE.mcap',
-                        help='file to write (default recordings/road2track_<UTC>.mcap); '
-                             'with --recover, the repaired file (default FILE.recovered.mcap)')
+    parser.add_argument('-o', '--output', metavar='BAG|FILE.mcap',
+                        help='rosbag2 bag directory to write (default recordings/road2track_'
+                             '<UTC>), or a loose FILE.mcap; with --recover, the repaired file '
+                             '(default FILE.recovered.mcap, BAG_recovered for a bag)')
     parser.add_argument('-x', '--exclude', action='append', default=[], metavar='TOPIC',
                         type=topic_pattern,
                         help='topic never recorded (repeatable; name or re:<regex>)')
