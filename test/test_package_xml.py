@@ -55,10 +55,10 @@ PIP_ONLY = {
 
 #: ROS 2 Jazzy packages (jazzy/distribution.yaml) the suite imports or needs at run time.
 ROS_PACKAGES = {
-    'rclpy', 'std_msgs', 'diagnostic_msgs', 'std_srvs', 'rcl_interfaces', 'nav_msgs',
-    'geometry_msgs', 'builtin_interfaces', 'lifecycle_msgs', 'ros2launch', 'ros2lifecycle',
-    'launch_xml', 'launch_ros', 'rosidl_default_runtime', 'rosidl_default_generators',
-    'ament_cmake',
+    'rclpy', 'std_msgs', 'rosgraph_msgs', 'diagnostic_msgs', 'std_srvs', 'rcl_interfaces',
+    'nav_msgs', 'geometry_msgs', 'builtin_interfaces', 'lifecycle_msgs', 'ros2launch',
+    'ros2lifecycle', 'launch_xml', 'launch_ros', 'rosidl_default_runtime',
+    'rosidl_default_generators', 'ament_cmake',
 }
 
 PACKAGES = sorted(p.parent for p in SRC.glob('*/package.xml'))
