@@ -160,6 +160,45 @@ def test_kill_9_loses_at_most_one_second_and_recovers(tmp_path):
     assert meta['road2track.session']['participant_id'] == 'P33'
 
 
+def test_kill_9_of_a_bag_recording_leaves_a_bag_that_recover_completes(tmp_path):
+    """The default output, a rosbag2 bag: after kill -9 its metadata.yaml names the file and
+    counts no more than is on the disk; record --recover makes it a complete bag."""
+    from rosbags.rosbag2 import Reader
+
+    from road2track_ros import bag
+
+    path = tmp_path / 'crash'
+    pub = start_publisher(rate=100, duration=12)
+    recorder = start_recorder(path, '-p', 'storage.chunk_interval_s:=0.2')
+    try:
+        wait_for_messages(path / 'crash_0.mcap', 200)
+        time.sleep(1.5)
+        recorder.send_signal(signal.SIGKILL)
+        recorder.wait(timeout=10)
+    finally:
+        recorder.kill()
+        pub.kill()
+        pub.wait()
+    (f,) = bag.mcap_files(path)
+    assert f == path / 'crash_0.mcap' and not mcap_io.is_complete(f)
+    on_disk = seqs_streaming(f)
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in bag.read_metadata(path)['topics_with_message_count']}
+    assert 0 <= len(on_disk) - counts['/can/rx'] <= 150  # at most ~1 s of 100 Hz behind
+    assert {'/can/rx', '/session'} <= set(counts)
+    out = subprocess.run([str(BIN / 'road2track'), 'record', '--recover', str(path)],
+                         capture_output=True, text=True, timeout=60, env=os.environ)
+    assert out.returncode == 0, out.stderr
+    fixed = tmp_path / 'crash_recovered'
+    with Reader(fixed) as reader:
+        got = {}
+        for c, _t, _raw in reader.messages():
+            got[c.topic] = got.get(c.topic, 0) + 1
+        session = next(c for c in reader.connections if c.topic == '/session')
+        assert session.ext.offered_qos_profiles[0].durability.name == 'TRANSIENT_LOCAL'
+    assert got['/can/rx'] == len(on_disk) and got['/session'] == 1
+
+
 def test_bad_parameter_is_a_clear_error(tmp_path):
     out = subprocess.run([str(BIN / 'recorder_node'), '--ros-args', '-p',
                           f'output.path:={tmp_path / "x.mcap"}', '-p',
