@@ -52,6 +52,9 @@ standstill:
 reference:
   lowpass: equiripple         # or butterworth (the 0.107 Hz reading), or none
   drift_highpass_hz: 0.02     # removes tilt/grade offsets below the MS band; 0 keeps them
+  dose_match: true            # scale ax, ay so the plan's running MSDV follows the road's
+  dose_gain_max: 1.5
+  dose_warmup_s: 20.0
 solver:
   method: rti
   qp_solver: hpipm

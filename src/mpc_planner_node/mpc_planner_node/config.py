@@ -229,10 +229,20 @@ class ReferenceSettings:
         (:func:`motion_sickness.filters.remove_drift`) [Hz]; 0 keeps them.  Wf is blind below
         its 0.08 Hz high-pass, so the MSDV is kept (the fidelity report shows how much), while
         the car is no longer asked to follow minutes of constant acceleration.  Not in the paper.
+    :param dose_match: scale the tracked ``ax`` and ``ay`` during planning so that the plan's
+        running MSDV per axis follows the road's (:class:`mpc_planner_node.planner.DoseGain`).
+        The MPC's trade-offs (track edges, the speed floor, steering limits) make a plan that
+        tracks the reference itself fall short of the road's dose (by about 14 % on the real
+        drive); the gain compensates.  ``false``: the paper's literal tracking.
+    :param dose_gain_max: the gain stays in ``[1 / dose_gain_max, dose_gain_max]``.
+    :param dose_warmup_s: planned time before the gain starts to adapt [s].
     """
 
     lowpass: str = 'equiripple'
     drift_highpass_hz: float = 0.02
+    dose_match: bool = True
+    dose_gain_max: float = 1.5
+    dose_warmup_s: float = 20.0
 
     def __post_init__(self) -> None:
         from motion_sickness.filters import LOWPASS_DESIGNS
@@ -242,6 +252,13 @@ class ReferenceSettings:
                               f'{", ".join((*LOWPASS_DESIGNS, "none"))}, got {self.lowpass!r}')
         object.__setattr__(self, 'drift_highpass_hz', _check_number(
             'reference', 'drift_highpass_hz', self.drift_highpass_hz, 0, 0.2))
+        if not isinstance(self.dose_match, bool):
+            raise ConfigError(f'reference.dose_match: expected true/false, got '
+                              f'{self.dose_match!r}')
+        object.__setattr__(self, 'dose_gain_max', _check_number(
+            'reference', 'dose_gain_max', self.dose_gain_max, 1, 3))
+        object.__setattr__(self, 'dose_warmup_s', _check_number(
+            'reference', 'dose_warmup_s', self.dose_warmup_s, 0, 600))
 
 
 @dataclass(frozen=True)

@@ -126,6 +126,16 @@ def msdv_table(result: PlanResult, cfg: PlannerConfig) -> dict[str, dict[str, An
     return out
 
 
+def _dose_gain(result: PlanResult, cfg: PlannerConfig) -> dict[str, Any]:
+    out: dict[str, Any] = {'enabled': cfg.reference.dose_match}
+    for axis in ('x', 'y'):
+        g = result.plan.extras.get(f'gain_{axis}')
+        if g is not None and len(g):
+            out[axis] = {'final': float(g[-1]), 'min': float(g.min()), 'max': float(g.max()),
+                         'mean': float(g.mean())}
+    return out
+
+
 def fidelity_report(result: PlanResult, cfg: PlannerConfig,
                     references: list[str] | None = None) -> dict[str, Any]:
     """Return the report as a JSON-able dict (keys documented in the module docstring)."""
@@ -145,6 +155,7 @@ def fidelity_report(result: PlanResult, cfg: PlannerConfig,
         'ts_s': plan.ts_s,
         'reference_filter': {'lowpass': cfg.reference.lowpass,
                              'drift_highpass_hz': cfg.reference.drift_highpass_hz},
+        'dose_gain': _dose_gain(result, cfg),
         'msdv_mps1_5': msdv_table(result, cfg),
         'tracking_rms': {
             'ax_mps2': float(np.sqrt(np.mean((plan.ax_mps2 - result.ax_ref) ** 2))),
@@ -200,6 +211,11 @@ def format_report(rep: dict[str, Any]) -> str:
                  f"{flt.get('lowpass', '?')} low-pass and the {flt.get('drift_highpass_hz', 0):g}"
                  " Hz drift removal, what the MPC tracks; diff %: generated vs road; low-passed: "
                  'the plan through the same low-pass)')
+    dg = rep.get('dose_gain', {})
+    if dg.get('enabled') and 'x' in dg:
+        lines.append('dose matching: reference gain x ' + ', y '.join(
+            f"{dg[a]['mean']:.2f} mean ({dg[a]['min']:.2f}-{dg[a]['max']:.2f})"
+            for a in ('x', 'y')))
     sp = rep['speed_mps']
     lines += [
         f"rms tracking error: ax {f(rep['tracking_rms']['ax_mps2'], 3)} m/s^2, "

@@ -58,14 +58,13 @@ def plan_references(refs: list[Reference], cfg: PlannerConfig | None = None,
 
     cfg = cfg or PlannerConfig()
     ts = cfg.mpc.ts_s
-    pre = [preprocess(r, ts) for r in refs]
+    rs = cfg.reference
+    pre = [preprocess(r, ts, lowpass=rs.lowpass, drift_highpass_hz=rs.drift_highpass_hz)
+           for r in refs]
     ref, lags = average(pre, align=align)
     if max_duration_s is not None:
         n = int(max_duration_s / ts) + 1
-        ref = Reference(ref.t_s[:n], ref.ax_mps2[:n], ref.ay_mps2[:n],
-                        None if ref.v_mps is None else ref.v_mps[:n],
-                        None if ref.yaw_rate_radps is None else ref.yaw_rate_radps[:n],
-                        sources=ref.sources, notes=ref.notes)
+        ref = ref.head(n)
     names = list(ref.sources)
     pid = plan_id or default_plan_id(Path(names[0]).stem if names else 'plan')
     result = plan_reference(ref, cfg, progress=progress, plan_id=pid, solver=solver)

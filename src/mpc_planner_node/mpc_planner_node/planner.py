@@ -17,6 +17,14 @@ path), and the MPC resumes from there with a cold start.  Speed and distance fol
 kinematics; the paper prints ``v(t+1) T`` in the distance, which double-counts the acceleration
 term), and ``s`` is interpolated on the predicted path for ``X, Y, psi``.
 
+Dose matching (``reference.dose_match``, not in the paper): the MPC's trade-offs (edges, the
+speed floor, steering limits) make a plan that tracks the reference fall short of the road's
+MSDV, by about 14 % per axis on the real drive.  :class:`DoseGain` scales the tracked ``ax`` and
+``ay`` so that the plan's MSDV per axis follows the road's (the unfiltered reference, Wf): the
+gain at which the planner, by what it has delivered of what it was asked so far, delivers the
+road's dose, within ``[1 / dose_gain_max, dose_gain_max]``.  The gains over time are part
+of the plan (extras ``gain_x``, ``gain_y``) and of the report.
+
 Failed steps: a failed QP is retried with the un-tightened bounds; if that fails the step is
 recovered in bounded time (:meth:`mpc_planner_node.ocp.RtiSolver.step`: the QP without the later
 stages' position bounds, then from a fresh rollout); if that fails the previous solution's next
@@ -103,13 +111,87 @@ class PlanResult:
     ay_raw: np.ndarray | None = None
 
 
-def _ref_window(ax: np.ndarray, ay: np.ndarray, k: int, n: int) -> np.ndarray:
-    """Return the 2 x (n+1) reference from step k, padded with zeros past the end."""
+def _ref_window(ax: np.ndarray, ay: np.ndarray, k: int, n: int,
+                gain: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
+    """Return the 2 x (n+1) reference from step k (times ``gain``), zero past the end."""
     out = np.zeros((2, n + 1))
     m = max(0, min(n + 1, len(ax) - k))
-    out[0, :m] = ax[k:k + m]
-    out[1, :m] = ay[k:k + m]
+    out[0, :m] = ax[k:k + m] * gain[0]
+    out[1, :m] = ay[k:k + m] * gain[1]
     return out
+
+
+class DoseGain:
+    """The per-axis reference gain that makes the plan's MSDV follow the road's.
+
+    All energies are Wf-weighted and summed over the points planned so far: ``E_road`` of the
+    road (unfiltered), ``E_ref`` of the tracked reference, ``E_cmd`` of the reference times the
+    gain the MPC was given, ``E_plan`` of the plan.  ``T^2 = E_plan / E_cmd`` is how much of
+    what it is asked for the planner delivers; the gain is ``sqrt(E_road / E_ref) / T``, the
+    gain at which it delivers the road's dose.  Ratios of sums over the whole past, so the gain
+    moves smoothly; it is 1 during the warm-up and stays in ``[1 / gain_max, gain_max]``.
+
+    :param road: the road's ``(ax, ay)`` on the plan grid (unfiltered) [m/s^2].
+    :param tracked: the reference the MPC tracks, ``(ax, ay)`` [m/s^2].
+    :param ts_s: plan step [s].
+    :param gain_max: bound of the gains.
+    :param warmup_s: planned time before the gains adapt [s].
+    :param enabled: ``False``: the gains stay 1.
+    """
+
+    def __init__(self, road: tuple[np.ndarray, np.ndarray],
+                 tracked: tuple[np.ndarray, np.ndarray], ts_s: float, gain_max: float = 1.5,
+                 warmup_s: float = 20.0, enabled: bool = True) -> None:
+        from scipy import signal
+
+        from motion_sickness.weighting import design_sos
+
+        self.enabled = enabled
+        self.gain = [1.0, 1.0]
+        self._lo, self._hi = 1.0 / gain_max, gain_max
+        self._warmup = int(round(warmup_s / ts_s))
+        self._sos = design_sos('wf', 1.0 / ts_s)
+        self._every = max(1, int(round(1.0 / ts_s)))  # adapt once a second
+
+        def energy(x: np.ndarray) -> np.ndarray:
+            w = signal.sosfilt(self._sos, x, zi=signal.sosfilt_zi(self._sos) * x[0])[0]
+            return w * w
+
+        self._road = [np.cumsum(energy(x)) for x in road]
+        self._ref_e = [energy(x) for x in tracked]
+        self._ref = [np.cumsum(e) for e in self._ref_e]
+        self._zi: list[np.ndarray | None] = [None, None]
+        self._plan = [0.0, 0.0]
+        self._cmd = [0.0, 0.0]
+        self._done = 0
+
+    def update(self, k: int, plan_x: np.ndarray, plan_y: np.ndarray) -> None:
+        """Take the plan's points ``[.., k)`` (final by now) into account and adapt.
+
+        Does nothing until a second of new points is there.
+        """
+        from scipy import signal
+
+        if not self.enabled or k < self._done + self._every:
+            return
+        for i, x in enumerate((plan_x, plan_y)):
+            seg = x[self._done:k]
+            if self._zi[i] is None:
+                self._zi[i] = signal.sosfilt_zi(self._sos) * seg[0]
+            w, self._zi[i] = signal.sosfilt(self._sos, seg, zi=self._zi[i])
+            self._plan[i] += float(np.dot(w, w))
+            self._cmd[i] += self.gain[i] ** 2 * float(self._ref_e[i][self._done:k].sum())
+        self._done = k
+        if k < self._warmup:
+            return
+        for i in range(2):
+            j = min(k, len(self._road[i])) - 1
+            road, ref = float(self._road[i][j]), float(self._ref[i][j])
+            if road <= 0 or ref <= 0 or self._plan[i] <= 1e-12 or self._cmd[i] <= 1e-12:
+                continue
+            transfer2 = self._plan[i] / self._cmd[i]
+            g = math.sqrt(road / ref / transfer2)
+            self.gain[i] = min(self._hi, max(self._lo, g))
 
 
 def _stop_profile(v0: float, v1: float, a_desired: float, ts: float) -> tuple[np.ndarray, float]:
@@ -198,6 +280,12 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     pt_curv = np.zeros(total)
     x = np.array(cfg.mpc.x_init, dtype=float)
     solver.reset(x)
+    rs = cfg.reference
+    road = (ax_ref if ref.ax_raw_mps2 is None else ref.ax_raw_mps2,
+            ay_ref if ref.ay_raw_mps2 is None else ref.ay_raw_mps2)
+    dose = DoseGain(road, (ax_ref, ay_ref), ts, rs.dose_gain_max, rs.dose_warmup_s,
+                    enabled=rs.dose_match)
+    gains = np.ones((total, 2))
     if progress is not None:
         progress(0, total)
     k = 0
@@ -207,8 +295,10 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
         # skip stops that are already behind us (too close to the start to be inserted)
         while next_stop < len(stops) and stops[next_stop].t_start_s < k * ts - 1e-9:
             next_stop += 1
+        dose.update(k, pt_ax, pt_ay)
+        gains[k:] = dose.gain
         t0 = time.perf_counter()
-        st = solver.step(x, _ref_window(ax_ref, ay_ref, k, n))
+        st = solver.step(x, _ref_window(ax_ref, ay_ref, k, n, tuple(dose.gain)))
         stats.step_time_s.append(time.perf_counter() - t0)
         stats.lin_time_s.append(st.t_lin_s)
         stats.qp_time_s.append(st.t_qp_s)
@@ -257,7 +347,7 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
         curvature_1pm=pt_curv, stop=phase == PHASE_STOP, ts_s=ts, plan_id=plan_id,
         extras={'phase': phase.astype(float), 'ax_ref': ax_ref.copy(), 'ay_ref': ay_ref.copy(),
                 'vy': states[:, IVY], 'yaw_rate': states[:, IR],
-                'delta': states[:, IDELTA]})
+                'delta': states[:, IDELTA], 'gain_x': gains[:, 0], 'gain_y': gains[:, 1]})
     stats.violations = check_plan(plan, phase, cfg)
     stats.wall_time_s = time.perf_counter() - t_wall
     if progress is not None:

@@ -4,9 +4,12 @@ Signal processing, the same for the three cases (generated, test-track, on-road)
 
 1. ``vehicle/state`` is block-averaged onto a uniform grid at ``fs_hz`` (10 Hz, the rate of the
    paper's filter table and of the plan); the plan is interpolated onto the same rate;
-2. for MSDV, time traces and MSDV over time the signals then pass the paper's zero-phase
-   low-pass (:func:`motion_sickness.filters.paper_lowpass`, "the same filtering process" for
-   every case; ``lowpass=False`` turns it off);
+2. MSDV is ISO 2631-1's, on these unfiltered signals, by default.  With ``lowpass=True`` the
+   signals pass the paper's zero-phase low-pass first
+   (:func:`motion_sickness.filters.paper_lowpass` with ``lowpass_design``, default the
+   equiripple design that keeps the motion-sickness band; "the same filtering process" for
+   every case) for MSDV, time traces and MSDV over time, and every MSDV row also gives the
+   unfiltered value and the share the filter kept (``msdv_raw``, ``kept_pct``);
 3. MSDV per axis by :func:`motion_sickness.msdv.compute_msdv`: ``x``, ``y``, ``z``
    accelerations and ``roll``, ``pitch``, ``yaw`` rates (weighted as angular accelerations),
    Wf and k = 1 unless a :class:`~motion_sickness.msdv.MsdvConfig` says otherwise.  The table
@@ -52,7 +55,9 @@ class Settings:
     """How the report analyses the runs.
 
     :param fs_hz: analysis rate [Hz] (the paper's filter is specified at 10 Hz).
-    :param lowpass: apply the paper's zero-phase low-pass before MSDV and time traces.
+    :param lowpass: apply the paper's zero-phase low-pass before MSDV and time traces (off by
+        default: ISO 2631-1's MSDV of the unfiltered signals).
+    :param lowpass_design: its design, one of :data:`motion_sickness.filters.LOWPASS_DESIGNS`.
     :param total_axes: axes of the study-wide MSDV_total (the paper: x and y).
     :param example_participant: the participant of the "one run" table, time traces and
         spectra; None: the first with complete runs in both conditions.
@@ -74,7 +79,8 @@ class Settings:
     """
 
     fs_hz: float = 10.0
-    lowpass: bool = True
+    lowpass: bool = False
+    lowpass_design: str = 'equiripple'
     total_axes: tuple[str, ...] = ('x', 'y')
     example_participant: str | None = None
     event_start_s: float | None = None
@@ -95,6 +101,11 @@ class Settings:
         if not 10.0 <= self.fs_hz <= 1000.0:
             raise InputError(f'fs_hz: expected 10 to 1000 Hz (the weighting filters need at least '
                              f'10 Hz), got {self.fs_hz!r}')
+        from motion_sickness.filters import LOWPASS_DESIGNS
+
+        if self.lowpass_design not in LOWPASS_DESIGNS:
+            raise InputError(f'lowpass_design: expected one of {", ".join(LOWPASS_DESIGNS)}, '
+                             f'got {self.lowpass_design!r}')
         bad = [a for a in self.total_axes if a not in TABLE_AXES]
         if bad or not self.total_axes:
             raise InputError(f'total_axes: expected some of {", ".join(TABLE_AXES)}, got '
@@ -163,12 +174,13 @@ class Analysis:
 
 # --- preparing the signals -----------------------------------------------------------------
 
-def _lowpass(x: np.ndarray, fs: float, enabled: bool) -> np.ndarray:
-    if not enabled:
+def _lowpass(x: np.ndarray, settings: Settings) -> np.ndarray:
+    if not settings.lowpass:
         return x
     from motion_sickness.filters import paper_lowpass
 
-    return np.asarray(paper_lowpass(x, fs=fs), dtype=float)
+    return np.asarray(paper_lowpass(x, fs=settings.fs_hz, design=settings.lowpass_design),
+                      dtype=float)
 
 
 def prepare_run(run: Run, settings: Settings) -> Prepared | None:
@@ -181,7 +193,7 @@ def prepare_run(run: Run, settings: Settings) -> Prepared | None:
     t = res.t
     speed = res.values.get('speed', np.zeros_like(t))
     raw = {a: res.values[a] for a in TABLE_AXES if a in res.values}
-    proc = {a: _lowpass(x, settings.fs_hz, settings.lowpass) for a, x in raw.items()}
+    proc = {a: _lowpass(x, settings) for a, x in raw.items()}
     stops = sig.find_standstills(t, speed, settings.v_stop_mps, settings.min_stop_s)
     return Prepared(run.participant_id, run.condition, t, raw, proc, speed, stops,
                     is_complete(run, settings.complete_tolerance_s), float(t[-1] - t[0]))
@@ -194,7 +206,7 @@ def prepare_plan(plan: PlanSeries, settings: Settings) -> Prepared:
     raw = {'x': np.interp(t, plan.t, plan.ax), 'y': np.interp(t, plan.t, plan.ay),
            'yaw': np.interp(t, plan.t, plan.yaw_rate)}
     speed = np.interp(t, plan.t, plan.speed)
-    proc = {a: _lowpass(x, settings.fs_hz, settings.lowpass) for a, x in raw.items()}
+    proc = {a: _lowpass(x, settings) for a, x in raw.items()}
     stops = sig.find_standstills(t, speed, settings.v_stop_mps, settings.min_stop_s)
     return Prepared('plan', 'generated', t - t0, raw, proc, speed, stops, True, t1 - t0)
 
@@ -205,10 +217,11 @@ def _msdv_config():
     return MsdvConfig()
 
 
-def _msdv(p: Prepared, axes: tuple[str, ...] | None = None):
+def _msdv(p: Prepared, axes: tuple[str, ...] | None = None, raw: bool = False):
     from motion_sickness.msdv import compute_msdv
 
-    chosen = {a: p.proc[a] for a in (axes or TABLE_AXES) if a in p.proc}
+    src = p.raw if raw else p.proc
+    chosen = {a: src[a] for a in (axes or TABLE_AXES) if a in src}
     if not chosen:
         return None
     return compute_msdv(p.t, chosen, _msdv_config())
@@ -327,19 +340,24 @@ def _msdv_runs(prepared: dict[tuple[str, str], Prepared], generated: Prepared | 
         res_total = _msdv(p, settings.total_axes)
         if res_all is None:
             continue
+        raw_all = _msdv(p, raw=True) if settings.lowpass else res_all
+        raw_total = _msdv(p, settings.total_axes, raw=True) if settings.lowpass else res_total
+        base = {'participant': pid, 'condition': cond, 'duration_s': res_all.duration_s,
+                'complete': p.complete}
         for axis, r in res_all.axes.items():
-            rows.append({'participant': pid, 'condition': cond, 'axis': axis,
-                         'msdv': r.msdv, 'rms': r.rms, 'weighting': r.weighting, 'k': r.k,
-                         'duration_s': res_all.duration_s, 'complete': p.complete})
-        rows.append({'participant': pid, 'condition': cond, 'axis': 'total_all',
-                     'msdv': res_all.msdv_total, 'rms': math.nan, 'weighting': '',
-                     'k': math.nan, 'duration_s': res_all.duration_s, 'complete': p.complete})
+            rows.append({**base, 'axis': axis, 'msdv': r.msdv, 'rms': r.rms,
+                         'weighting': r.weighting, 'k': r.k,
+                         'msdv_raw': raw_all.axes[axis].msdv})
+        rows.append({**base, 'axis': 'total_all', 'msdv': res_all.msdv_total, 'rms': math.nan,
+                     'weighting': '', 'k': math.nan, 'msdv_raw': raw_all.msdv_total})
         total = res_total.msdv_total if res_total is not None else math.nan
-        rows.append({'participant': pid, 'condition': cond, 'axis': 'total',
-                     'msdv': total, 'rms': math.nan, 'weighting': '', 'k': math.nan,
-                     'duration_s': res_all.duration_s, 'complete': p.complete})
-    return pd.DataFrame(rows, columns=['participant', 'condition', 'axis', 'msdv', 'rms',
-                                       'weighting', 'k', 'duration_s', 'complete'])
+        total_raw = raw_total.msdv_total if raw_total is not None else math.nan
+        rows.append({**base, 'axis': 'total', 'msdv': total, 'rms': math.nan, 'weighting': '',
+                     'k': math.nan, 'msdv_raw': total_raw})
+    out = pd.DataFrame(rows, columns=['participant', 'condition', 'axis', 'msdv', 'rms',
+                                      'weighting', 'k', 'duration_s', 'complete', 'msdv_raw'])
+    out['kept_pct'] = 100.0 * out.msdv / out.msdv_raw.where(out.msdv_raw > 0)
+    return out
 
 
 TABLE_ROWS = (*TABLE_AXES, 'total_all', 'total')
@@ -356,12 +374,13 @@ def _row_label(axis: str, total_axes: tuple[str, ...] = ('x', 'y')) -> str:
 def _table_one(msdv_runs: pd.DataFrame, example: str | None) -> pd.DataFrame:
     rows = []
     for axis in TABLE_ROWS:
-        vals = {}
+        vals, kept = {}, {}
         for cond in CASES:
             pid = 'plan' if cond == 'generated' else example
             sel = msdv_runs[(msdv_runs.participant == pid) & (msdv_runs.condition == cond)
                             & (msdv_runs.axis == axis)]
             vals[cond] = float(sel.msdv.iloc[0]) if len(sel) else math.nan
+            kept[cond] = float(sel.kept_pct.iloc[0]) if len(sel) else math.nan
         rows.append({'axis': axis, 'unit': AXIS_UNIT.get(axis, 'm/s^1.5'),
                      'generated': vals['generated'],
                      'generated_pct': stats.percent_difference(vals['generated'],
@@ -369,7 +388,8 @@ def _table_one(msdv_runs: pd.DataFrame, example: str | None) -> pd.DataFrame:
                      'test-track': vals['test-track'],
                      'test-track_pct': stats.percent_difference(vals['test-track'],
                                                                 vals['on-road']),
-                     'on-road': vals['on-road']})
+                     'on-road': vals['on-road'],
+                     **{f'{c}_kept_pct': kept[c] for c in CASES}})
     return pd.DataFrame(rows)
 
 
@@ -384,6 +404,9 @@ def _table_mean(msdv_runs: pd.DataFrame) -> pd.DataFrame:
             row[cond] = d['mean']
             row[f'{cond}_sd'] = d['sd']
             row[f'{cond}_n'] = d['n']
+            kept = sel.kept_pct.to_numpy(dtype=float)
+            row[f'{cond}_kept_pct'] = float(np.nanmean(kept)) if np.isfinite(kept).any() \
+                else math.nan
         row['generated_pct'] = stats.percent_difference(float(row['generated']),
                                                         float(row['on-road']))
         row['test-track_pct'] = stats.percent_difference(float(row['test-track']),

@@ -148,10 +148,13 @@ _AXIS_NAME = {'x': 'MSDV<sub>x</sub>', 'y': 'MSDV<sub>y</sub>', 'z': 'MSDV<sub>z
               'pitch': 'MSDV<sub>&theta;</sub> (pitch)'}
 
 
-def msdv_table_html(df: pd.DataFrame, total_axes: Sequence[str], mean: bool) -> str:
+def msdv_table_html(df: pd.DataFrame, total_axes: Sequence[str], mean: bool,
+                    filtered: bool = False) -> str:
     """The paper's MSDV table: rows per axis, columns generated / % / test-track / % / on-road.
 
-    Rows of the axes the planner matches (x, y, yaw) are shaded as in the paper.
+    Rows of the axes the planner matches (x, y, yaw) are shaded as in the paper.  ``filtered``:
+    the MSDV are of low-passed signals; each cell then shows the share of the unfiltered MSDV
+    the filter kept.
     """
     def cell(row: pd.Series, cond: str) -> str:
         v = row[cond]
@@ -162,6 +165,9 @@ def msdv_table_html(df: pd.DataFrame, total_axes: Sequence[str], mean: bool) -> 
             sd, n = row[f'{cond}_sd'], row[f'{cond}_n']
             text += f' &plusmn; {fmt(sd, 2)}' if math.isfinite(sd) else ''
             text += f' <small>(n={int(n)})</small>'
+        kept = row.get(f'{cond}_kept_pct', math.nan)
+        if filtered and isinstance(kept, float) and math.isfinite(kept):
+            text += f' <small>(kept {kept:.0f} %)</small>'
         return f'<td>{text}</td>'
 
     head = ('<tr><th class="text"></th><th>Generated</th><th>%</th><th>Test-track</th>'

@@ -261,11 +261,13 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
     sections.append(('problems', 'Missing and partial runs', body))
     one = (f'<h3>One run: participant {html.escape(str(a.example))}</h3>'
            + R.csv_link('msdv_table_one_run', folder)
-           + R.msdv_table_html(a.table_one, a.settings.total_axes, mean=False)
+           + R.msdv_table_html(a.table_one, a.settings.total_axes, mean=False,
+                             filtered=a.settings.lowpass)
            if a.example else '<p class="note">No participant with vehicle data.</p>')
     mean = ('<h3>Averaged over participants (complete runs; mean &plusmn; SD)</h3>'
             + R.csv_link('msdv_table_mean', folder) + R.csv_link('msdv_runs', folder)
-            + R.msdv_table_html(a.table_mean, a.settings.total_axes, mean=True))
+            + R.msdv_table_html(a.table_mean, a.settings.total_axes, mean=True,
+                             filtered=a.settings.lowpass))
     sections.append(('msdv', 'Objective assessment: MSDV per axis', (
         '<p>MSDV per acceleration signal and the difference of each case from on-road '
         '(negative: lower than on-road). "x": the case has no such signal (the plan has no '
@@ -387,9 +389,11 @@ def _method_html(a: Analysis) -> str:
     steps = [
         f'vehicle/state block-averaged to {s.fs_hz:g} Hz (a moving average over each sample '
         'period); the plan interpolated to the same rate.',
-        'MSDV, time traces and MSDV over time: the paper\'s zero-phase low-pass '
-        '(motion_sickness.filters.paper_lowpass) on every case' if s.lowpass else
-        'The paper\'s low-pass was switched off (--no-lowpass).',
+        f'MSDV, time traces and MSDV over time: the paper\'s zero-phase low-pass '
+        f'(motion_sickness.filters.paper_lowpass, {s.lowpass_design} design) on every case; '
+        'the MSDV tables give the share of the unfiltered MSDV each case kept (CSV: kept_pct)'
+        if s.lowpass else
+        'MSDV is ISO 2631-1\'s, on the unfiltered signals (the paper\'s low-pass: --lowpass).',
         'MSDV per axis by motion_sickness.msdv.compute_msdv (Wf, k = 1; rotational axes from '
         f'rates, weighted as angular accelerations); study-wide MSDV_total over '
         f'{", ".join(s.total_axes)}.',

@@ -89,13 +89,26 @@ def test_example_participant_must_exist(small):
     study = collect([small.folder / 'runs'], plan_path=small.plan_path)
     with pytest.raises(InputError, match='--participant P77: no run'):
         analyse(study, Settings(example_participant='P77'))
-    a = analyse(study, Settings(example_participant='P02', lowpass=False))
-    assert a.example == 'P02'
-    b = analyse(study, Settings(example_participant='P02'))
-    # The paper's low-pass takes energy out: MSDV with it is lower.
+    a = analyse(study, Settings(example_participant='P02'))
+    assert a.example == 'P02' and not a.settings.lowpass  # ISO 2631-1 on the raw signal
+    b = analyse(study, Settings(example_participant='P02', lowpass=True))
+    c = analyse(study, Settings(example_participant='P02', lowpass=True,
+                                lowpass_design='butterworth'))
+    # A low-pass takes energy out: MSDV with it is lower, and the table says how much it kept.
     one = a.table_one.set_index('axis')
     two = b.table_one.set_index('axis')
-    assert two.loc['total', 'on-road'] < one.loc['total', 'on-road']
+    three = c.table_one.set_index('axis')
+    for case in ('generated', 'test-track', 'on-road'):
+        raw = one.loc['total', case]
+        assert three.loc['total', case] < two.loc['total', case] < raw
+        assert one.loc['total', f'{case}_kept_pct'] == pytest.approx(100.0)
+        assert two.loc['total', f'{case}_kept_pct'] == pytest.approx(
+            100 * two.loc['total', case] / raw)
+        assert two.loc['total', f'{case}_kept_pct'] > 90  # the equiripple keeps the MS band
+    rows = b.msdv_runs[b.msdv_runs.axis == 'y']
+    assert (rows.msdv_raw > rows.msdv).all()
+    with pytest.raises(InputError, match='lowpass_design'):
+        Settings(lowpass_design='chebyshev')
 
 
 def test_the_prompt_period_is_taken_from_the_recorded_prompts(tmp_path):
@@ -118,7 +131,8 @@ def test_very_short_runs_do_not_break_the_report(small, tmp_path):
                        plan=small.plan_path)
     kinds = {(p.participant_id, p.kind) for p in res.analysis.study.problems}
     assert ('P9', 'partial') in kinds
+    # ISO 2631-1 on the raw signal copes with 0.3 s; any signal problem is the short runs'
     signal = [p for p in res.analysis.study.problems if p.kind == 'signal']
-    assert signal and all(p.participant_id == 'P9' for p in signal)
+    assert all(p.participant_id == 'P9' for p in signal)
     assert res.html_path.is_file()
     assert res.analysis.example in small.participants
