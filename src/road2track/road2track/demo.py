@@ -184,9 +184,10 @@ def plan_drive(onroad: Path, out_dir: Path, duration_s: float, progress: Progres
                   figure_path=out_dir / 'plan.png')
     rep = out.report['msdv_mps1_5']
     progress(f'  plan: {out.report["n_points"]} points, {out.report["duration_s"]:.0f} s, '
-             f'MSDV_total generated {rep["total"]["generated"]:.2f} '
-             f'({rep["total"]["generated_lowpass"]:.2f} after the paper\'s low-pass) vs '
-             f'reference {rep["total"]["reference"]:.2f} m/s^1.5, '
+             f'MSDV_total generated {rep["total"]["generated"]:.2f} vs road '
+             f'{rep["total"]["road"]:.2f} m/s^1.5 ({rep["total"]["difference_pct"]:+.0f} %; '
+             f'ISO 2631-1, unfiltered; the reference filters kept '
+             f'{rep["total"]["reference_kept_pct"]:.0f} %), '
              f'{time.monotonic() - t0:.0f} s')
     return plan
 
