@@ -385,13 +385,18 @@ def test_msdv_overflow_is_an_error_naming_the_sample(data, capsys):
         assert out == ''
 
 
-def test_msdv_json_is_strict_json(data, capsys):
-    def no_constants(text):
-        raise AssertionError(f'{text} in JSON output')
+def strict_json(text: str):
+    """``json.loads`` that fails on NaN/Infinity (not JSON)."""
+    def no_constants(word):
+        raise AssertionError(f'{word} in JSON output')
 
+    return json.loads(text, parse_constant=no_constants)
+
+
+def test_msdv_json_is_strict_json(data, capsys):
     code, out, _ = run(capsys, 'msdv', data / 'rec.mcap', '--json')
     assert code == 0
-    doc = json.loads(out, parse_constant=no_constants)
+    doc = strict_json(out)
     assert set(doc['axes']) >= {'x', 'y'} and doc['msdv_total'] > 0
 
 
@@ -421,6 +426,8 @@ def sparse(tmp_path_factory):
     for name in ('zeros.csv', 'zeros.mcap', 'zeros_events.jsonl'):
         with open(d / name, 'wb') as f:
             f.truncate(1 << 30)
+    with open(d / 'zeros_400mb.csv', 'wb') as f:  # below the size limit: read line by line
+        f.truncate(400 << 20)
     hdr = d / 'header_then_zeros.mcap'
     from road2track_ros.mcap_io import Writer
 
@@ -434,7 +441,8 @@ def sparse(tmp_path_factory):
 
 
 SPARSE_CASES = [
-    (['msdv', 'zeros.csv'], 2), (['msdv', 'zeros.mcap'], 2),
+    (['msdv', 'zeros.csv'], 2), (['msdv', 'zeros.mcap'], 2), (['msdv', 'zeros_400mb.csv'], 2),
+    (['plan', 'zeros_400mb.csv', '-o', 'p.mcap', '--quiet'], 2),
     (['msdv', 'header_then_zeros.mcap'], 2),
     (['plan', 'zeros.csv', '-o', 'p.mcap', '--quiet'], 2),
     (['plan', 'header_then_zeros.mcap', '-o', 'p.mcap', '--quiet'], 2),
@@ -457,3 +465,64 @@ def test_1gb_sparse_file_costs_under_500mb(argv, expect, sparse, tmp_path):
     assert 'Traceback' not in err
     assert len(err) < 2000
     assert int(peak_kb) * 1024 < 500 * MB, f'peak RSS {int(peak_kb) / 1024:.0f} MB'
+
+
+def test_total_solver_failure_writes_no_plan(tmp_path):
+    """write_outputs refuses a plan whose every MPC step failed, and leaves the files alone."""
+    import copy
+
+    from mpc_planner_node.pipeline import PlanFailedError, plan_urban, write_outputs
+
+    out = plan_urban(15.0, seed=3)
+    plan = tmp_path / 'plan.mcap'
+    written = write_outputs(out, plan, csv_path=tmp_path / 'plan.csv',
+                            report_path=tmp_path / 'report.json')
+    assert written == [plan, tmp_path / 'plan.csv', tmp_path / 'report.json']
+    strict_json((tmp_path / 'report.json').read_text())
+    before = {p.name: sha(p) for p in tmp_path.iterdir()}
+    failed = copy.copy(out)
+    failed.report = copy.deepcopy(out.report)
+    steps = failed.report['solver']['mpc_steps']
+    assert steps > 100
+    failed.report['solver']['failed_steps'] = steps
+    with pytest.raises(PlanFailedError, match=f'failed at all {steps} MPC steps'):
+        write_outputs(failed, plan, csv_path=tmp_path / 'plan.csv')
+    assert {p.name: sha(p) for p in tmp_path.iterdir()} == before  # no temp files left either
+    failed.report['solver']['failed_steps'] = steps - 1  # one good step: still a plan
+    write_outputs(failed, tmp_path / 'plan2.mcap')
+    assert (tmp_path / 'plan2.mcap').stat().st_size > 0
+
+
+def test_implausible_reference_is_refused_before_planning(data, tmp_path, capsys):
+    code, out, err = run(capsys, 'plan', data / 'huge_cell.csv', '-o', tmp_path / 'p.mcap',
+                         '--quiet')
+    assert_clean_refusal(code, err, name='ax_mps2 = 1e+308 at t = 1.000 s')
+    assert not (tmp_path / 'p.mcap').exists()
+
+
+def test_replay_pacer_never_sleeps_longer_than_a_minute():
+    """A wild time stamp (or the slowest rate) cannot overflow the sleep (was OverflowError)."""
+    from road2track.replay import MAX_SLEEP_S, Pacer
+
+    now = [0.0]
+    sleeps = []
+
+    def sleep(s):
+        sleeps.append(s)
+        now[0] += s
+        if len(sleeps) == 5:
+            pacer.stop()
+
+    pacer = Pacer(rate=1e-3, clock=lambda: now[0], sleep=sleep)
+    assert pacer.wait(0) == 0.0
+    assert pacer.wait(2**63 - 1) == -1.0  # stopped while waiting, in bounded steps
+    assert sleeps == [MAX_SLEEP_S] * 5
+
+
+def test_record_never_overwrites_an_existing_recording(data, tmp_path, capsys):
+    old = tmp_path / 'run.mcap'
+    shutil.copy(data / 'rec.mcap', old)
+    before = sha(old)
+    code, _, err = run(capsys, 'record', '-o', old, '--duration', '1')
+    assert_clean_refusal(code, err, name='never overwritten')
+    assert sha(old) == before

@@ -239,8 +239,12 @@ class RunRecorder:
                 setattr(self, name, None)
 
 
+#: Largest event log read (a 2-hour run logs well under 5 MB).
+MAX_EVENT_LOG_BYTES = 256 * 10**6
+
+
 def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
-    from road2track_ros.files import FileCheckError, iter_text_lines, shorten
+    from road2track_ros.files import FileCheckError, check_input, iter_text_lines, shorten
 
     def bad_json(text: str) -> float:
         raise ValueError(f'{text} is not a number in an event log')
@@ -248,7 +252,8 @@ def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
     out: list[tuple[int, dict[str, Any]]] = []
     pending: tuple[int, str, Exception] | None = None
     try:
-        for lineno, line in iter_text_lines(path, what='event log'):
+        check_input(path, 'event log', max_bytes=MAX_EVENT_LOG_BYTES)
+        for lineno, line in iter_text_lines(path):
             if not line.strip():
                 continue
             if pending is not None:  # a bad line that was not the last one
@@ -264,6 +269,8 @@ def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
             out.append((lineno, obj))
     except FileCheckError as e:
         raise OutputError(str(e)) from None
+    except OutputError:
+        raise
     except OSError as e:
         raise OutputError(f'cannot read event log {path}: {e}') from e
     return out

@@ -231,12 +231,25 @@ def read_mcap(path: str | Path, topic: str = 'vehicle/state') -> Reference:
                      sources=(path.name,))
 
 
+#: Largest magnitude a reference sample may have (no road car exceeds these).
+PLAUSIBLE = {'ax_mps2': 50.0, 'ay_mps2': 50.0, 'v_mps': 150.0, 'yaw_rate_radps': 10.0}
+
+
 def read_reference(path: str | Path) -> Reference:
-    """Read a CSV or MCAP reference by its suffix."""
+    """Read a CSV or MCAP reference by its suffix.
+
+    :raises ReferenceError: see :func:`read_csv` / :func:`read_mcap`; also a sample beyond
+        :data:`PLAUSIBLE` (wrong units, a corrupt value), named by time and index.
+    """
     path = Path(path)
-    if path.suffix.lower() == '.mcap':
-        return read_mcap(path)
-    return read_csv(path)
+    ref = read_mcap(path) if path.suffix.lower() == '.mcap' else read_csv(path)
+    for name, limit in PLAUSIBLE.items():
+        x = getattr(ref, name)
+        if x is not None and np.any(np.abs(x) > limit):
+            i = int(np.argmax(np.abs(x) > limit))
+            raise ReferenceError(f'{path}: {name} = {x[i]:.6g} at t = {ref.t_s[i]:.3f} s '
+                                 f'(sample {i}) is beyond {limit:g}; check the units')
+    return ref
 
 
 def _resample(t: np.ndarray, x: np.ndarray, ts: float, t_new: np.ndarray) -> np.ndarray:

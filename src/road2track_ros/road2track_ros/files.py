@@ -76,7 +76,7 @@ def check_input(path: str | os.PathLike, what: str = 'input',
     """
     p = Path(path)
     if not p.exists():
-        raise FileNotFoundError(f'{what} {p}: no such file')
+        raise FileNotFoundError(f'no such {what} file: {p}')
     if p.is_dir():
         raise FileCheckError(f'{what} {p}: is a folder, expected a file')
     if not p.is_file():

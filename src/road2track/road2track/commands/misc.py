@@ -107,7 +107,8 @@ def _summary(args: argparse.Namespace) -> int:
         try:
             meta, settings, series, summary = rebuild_from_events(path)
         except (OutputError, MiscError, KeyError, TypeError, ValueError) as e:
-            print(f'road2track misc: {path}: {e}', file=sys.stderr)
+            where = '' if str(path) in str(e) else f'{path}: '
+            print(f'road2track misc: {where}{e}', file=sys.stderr)
             status = 1
             continue
         d = summary.to_dict()

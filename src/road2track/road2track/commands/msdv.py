@@ -30,6 +30,8 @@ STATE_FIELDS = {'ax_mps2': 'x', 'ay_mps2': 'y', 'az_mps2': 'z', 'roll_rate_radps
                 'pitch_rate_radps': 'pitch', 'yaw_rate_radps': 'yaw'}
 UNITS = {'x': 'm/s^1.5', 'y': 'm/s^1.5', 'z': 'm/s^1.5', 'roll': 'rad/s^1.5',
          'pitch': 'rad/s^1.5', 'yaw': 'rad/s^1.5'}
+#: Largest CSV record read (a 10-hour drive at 50 Hz is about 100 MB).
+MAX_CSV_BYTES = 512 * 10**6
 #: Most values (samples x axes) a record is resampled to (400 MB of float64).
 MAX_RESAMPLED_VALUES = 5e7
 RMS_UNITS = {'x': 'm/s^2', 'y': 'm/s^2', 'z': 'm/s^2', 'roll': 'rad/s^2', 'pitch': 'rad/s^2',
@@ -83,7 +85,7 @@ def _pairs(items: list[str], what: str) -> dict[str, str]:
     out = {}
     for item in items:
         if '=' not in item:
-            raise ValueError(f'{what}: expected AXIS=VALUE, got {item!r}')
+            raise ValueError(f'{what}: expected AXIS=VALUE, got {item[:40]!r}')
         key, value = item.split('=', 1)
         out[key.strip()] = value.strip()
     return out
@@ -185,6 +187,9 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
         source = 'mcap'
         session = read_metadata(path).get('road2track.session', {})
     else:
+        from road2track_ros.files import check_input
+
+        check_input(path, 'CSV', max_bytes=MAX_CSV_BYTES)
         t, signals = load_csv(path)
         omitted = []
         source = 'csv'

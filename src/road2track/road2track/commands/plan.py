@@ -10,6 +10,8 @@ HELP = ('plan on-road reference drive(s) (CSV t,ax,ay[,v,yaw_rate] or suite MCAP
         'test track with the paper\'s MPC; writes the plan, a report and a figure')
 
 EXIT_OK, EXIT_VIOLATIONS, EXIT_INPUT = 0, 1, 2
+#: Largest reference CSV read (a 10-hour drive at 50 Hz is about 100 MB).
+MAX_CSV_BYTES = 512 * 10**6
 #: Longest synthetic drive [s] (a day of driving; 50 Hz samples).
 MAX_URBAN_S = 86400.0
 
@@ -85,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from mpc_planner_node.model import Error as PlannerError
-    from road2track_ros.files import atomic_path, check_outputs
+    from road2track_ros.files import atomic_path, check_input, check_outputs
 
     if args.make_urban_reference:
         from mpc_planner_node.urban import urban_drive, write_csv
@@ -122,6 +124,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         check_plan_outputs(args.references, args.output, csv_path=args.csv,
                            report_path=args.report, figure_path=figure, config_path=args.config)
+        for ref in args.references:  # MCAP is read streaming; a CSV is held in memory
+            if not str(ref).lower().endswith('.mcap'):
+                check_input(ref, 'reference', max_bytes=MAX_CSV_BYTES)
         cfg = load_config(args.config)
         if args.solver:
             cfg = dataclasses.replace(

@@ -108,6 +108,20 @@ def run(args: argparse.Namespace) -> int:
         'session.planned_duration_s': float(args.planned_duration),
     }
     if args.output:
+        from pathlib import Path
+
+        from road2track_ros.files import check_outputs
+
+        out = Path(args.output)
+        try:
+            if out.is_file():
+                raise ValueError(f'-o {out}: exists; a recording is never overwritten, choose '
+                                 'a new name')
+            if not out.exists():
+                check_outputs([('-o', out)])  # its folder takes a new file (before ROS starts)
+        except ValueError as e:
+            print(f'road2track record: {e}', file=sys.stderr)
+            return 2
         overrides['output.path'] = args.output
     ros_args = ['--ros-args']
     for f in args.params_file:

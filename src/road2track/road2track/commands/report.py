@@ -34,9 +34,12 @@ def check_report_outputs(runs: list[str], output: str, plan: str | None, pdf: bo
 
     :raises road2track_ros.files.FileCheckError: see :func:`road2track_ros.files.check_outputs`.
     """
+    from road2track_report import InputError
     from road2track_ros.files import check_output_folder, check_outputs
 
     html = Path(output)
+    if html.suffix.lower() not in ('.html', '.htm'):
+        raise InputError(f'-o {html}: expected an .html file name')
     own = [Path(f).resolve() for f in own_folders]
     folders = [Path(r) for r in runs if Path(r).is_dir() and Path(r).resolve() not in own]
     files = [Path(r) for r in runs if Path(r).is_file()] + ([Path(plan)] if plan else [])
@@ -124,8 +127,23 @@ def run(args: argparse.Namespace) -> int:
             print('road2track report: give MCAP files or folders (or --demo-study DIR)',
                   file=sys.stderr)
             return 2
+        axes = tuple(a.strip() for a in args.total_axes.split(',') if a.strip())
+        settings = Settings(fs_hz=args.fs, lowpass=not args.no_lowpass, total_axes=axes,
+                            example_participant=args.participant,
+                            event_start_s=args.event_start,
+                            event_duration_s=args.event_duration,
+                            complete_tolerance_s=args.complete_tolerance,
+                            spectra_fs_hz=args.spectra_fs)
         if args.demo_study:
             check_demo_folder(args.demo_study)
+        if Path(args.output).suffix.lower() not in ('.html', '.htm'):
+            print(f'road2track report: -o {args.output}: expected an .html file name',
+                  file=sys.stderr)
+            return 2
+        if runs:  # input errors first (no such file, no .mcap files), then the outputs
+            from road2track_report.runs import find_mcap_files
+
+            find_mcap_files(runs)
         check_report_outputs(runs, args.output, plan, args.pdf,
                              (args.demo_study,) if args.demo_study else ())
         if args.demo_study:
@@ -143,13 +161,6 @@ def run(args: argparse.Namespace) -> int:
             print('road2track report: give MCAP files or folders (or --demo-study DIR)',
                   file=sys.stderr)
             return 2
-        axes = tuple(a.strip() for a in args.total_axes.split(',') if a.strip())
-        settings = Settings(fs_hz=args.fs, lowpass=not args.no_lowpass, total_axes=axes,
-                            example_participant=args.participant,
-                            event_start_s=args.event_start,
-                            event_duration_s=args.event_duration,
-                            complete_tolerance_s=args.complete_tolerance,
-                            spectra_fs_hz=args.spectra_fs)
         result = build_report(runs, args.output, plan=plan, settings=settings, pdf=args.pdf,
                               title=args.title, jobs=args.jobs)
     except (Error, ValueError, OSError) as e:

@@ -1,0 +1,166 @@
+"""road2track_ros.files (output guards, atomic writes, bounded lines) and the MCAP reader."""
+
+import os
+
+import pytest
+
+from road2track_ros import files, mcap_io
+
+STATE = 'road2track_interfaces/msg/VehicleState'
+
+
+def _recording(path, n=400, chunk_size=4096):
+    with mcap_io.Writer(path, chunk_size=chunk_size,
+                        metadata={'road2track.session': {'participant_id': 'P01'}}) as w:
+        for i in range(n):
+            ns = 10**9 + i * 20_000_000
+            w.write('/vehicle/state', STATE, {
+                'header': {'stamp': {'sec': ns // 10**9, 'nanosec': ns % 10**9}},
+                'ax_mps2': 0.01 * i}, ns)
+    return path
+
+
+# --- outputs --------------------------------------------------------------------------------
+
+def test_an_output_that_is_an_input_under_any_name_is_refused(tmp_path):
+    src = tmp_path / 'in.csv'
+    src.write_text('t,ax\n')
+    os.link(src, tmp_path / 'hard.csv')
+    (tmp_path / 'soft.csv').symlink_to(src)
+    for name in ('in.csv', 'hard.csv', 'soft.csv', './in.csv'):
+        with pytest.raises(files.FileCheckError, match='is the input'):
+            files.check_outputs([('-o', tmp_path / name)], inputs=[src])
+    with pytest.raises(files.FileCheckError, match='also the output of -o'):
+        files.check_outputs([('-o', tmp_path / 'a.csv'), ('--csv', tmp_path / 'a.csv')])
+    with pytest.raises(files.FileCheckError, match='inside the input folder'):
+        files.check_outputs([('-o', tmp_path / 'sub' / 'x.html')],
+                            input_folders=[tmp_path])
+    with pytest.raises(files.FileCheckError, match='is a folder'):
+        files.check_outputs([('-o', tmp_path)])
+    with pytest.raises(files.FileCheckError, match='is not a folder'):
+        files.check_outputs([('-o', src / 'x.csv')])
+    # a new file in a folder that does not exist yet: its nearest existing parent is probed
+    out = files.check_outputs([('-o', tmp_path / 'new' / 'deeper' / 'x.csv'), ('--csv', None)],
+                              inputs=[src])
+    assert out == [tmp_path / 'new' / 'deeper' / 'x.csv']
+    assert not (tmp_path / 'new').exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['hard.csv', 'in.csv', 'soft.csv']
+
+
+def test_an_output_folder_that_holds_an_input_is_refused(tmp_path):
+    (tmp_path / 'runs').mkdir()
+    run = tmp_path / 'runs' / 'a.mcap'
+    run.write_bytes(b'x')
+    with pytest.raises(files.FileCheckError, match='holds the input'):
+        files.check_output_folder('-o', tmp_path / 'runs', inputs=[run])
+    with pytest.raises(files.FileCheckError, match='overlaps the input folder'):
+        files.check_output_folder('-o', tmp_path / 'runs', input_folders=[tmp_path / 'runs'])
+    with pytest.raises(files.FileCheckError, match='is a file'):
+        files.check_output_folder('-o', run)
+    assert files.check_output_folder('-o', tmp_path / 'out', inputs=[run]) == tmp_path / 'out'
+
+
+def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
+    target = tmp_path / 'plan.png'
+    target.write_bytes(b'old')
+    with pytest.raises(RuntimeError), files.atomic_path(target) as tmp:
+        assert tmp.parent == tmp_path and tmp.suffix == '.png'  # savefig picks the format
+        tmp.write_bytes(b'half a fi')
+        raise RuntimeError('disk full')
+    assert target.read_bytes() == b'old'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['plan.png']
+    files.atomic_write_text(tmp_path / 'sub' / 'x.txt', 'new\n')
+    assert (tmp_path / 'sub' / 'x.txt').read_text() == 'new\n'
+    assert oct((tmp_path / 'sub' / 'x.txt').stat().st_mode & 0o777) != oct(0o600)
+
+
+def test_text_lines_are_bounded_and_name_file_and_line(tmp_path):
+    f = tmp_path / 'a.csv'
+    f.write_bytes(b'ok\n' + b'x' * 5000 + b'\n')
+    with pytest.raises(files.FileCheckError, match=r'a.csv: line 2 is longer than 1.0 kB'):
+        list(files.iter_text_lines(f, max_line_bytes=1000))
+    f.write_bytes(b'ok\nfine \xff\n')
+    with pytest.raises(files.FileCheckError, match=r'line 2, byte 6: not UTF-8'):
+        list(files.iter_text_lines(f))
+    f.write_bytes(b'\0\0\0')
+    with pytest.raises(files.FileCheckError, match='NUL'):
+        list(files.iter_text_lines(f))
+    f.write_text('a\nb')
+    assert list(files.iter_text_lines(f)) == [(1, 'a\n'), (2, 'b')]
+    assert files.shorten('y' * 1000, 20) == 'y' * 20 + '... (1000 characters)'
+
+
+def test_check_input(tmp_path):
+    with pytest.raises(FileNotFoundError, match='no such reference file'):
+        files.check_input(tmp_path / 'nope', 'reference')
+    with pytest.raises(files.FileCheckError, match='is a folder'):
+        files.check_input(tmp_path)
+    big = tmp_path / 'big'
+    with open(big, 'wb') as fh:
+        fh.truncate(3_000_000)
+    with pytest.raises(files.FileCheckError, match=r'3.0 MB, more than the 1.0 MB'):
+        files.check_input(big, max_bytes=1_000_000)
+
+
+# --- the tolerant MCAP reader -----------------------------------------------------------------
+
+def test_reader_on_a_recording_cut_short(tmp_path):
+    full = _recording(tmp_path / 'full.mcap')
+    raw = full.read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(raw[:len(raw) // 2])
+    n_full = sum(1 for _ in mcap_io.read_messages(full))
+    assert n_full == 400
+    damage = []
+    got = list(mcap_io.read_messages(cut, on_damage=damage.append))
+    assert 0 < len(got) < n_full and len(damage) == 1
+    assert 'cut.mcap ends early' in damage[0] and 'record --recover' in damage[0]
+    assert [m.ax_mps2 for _, m, _ in got] == pytest.approx([0.01 * i for i in range(len(got))])
+    with pytest.raises(mcap_io.McapReadError, match='cut.mcap: ends early'):
+        list(mcap_io.read_messages(cut))
+    assert mcap_io.topic_types(cut) == {'/vehicle/state': STATE}
+    assert mcap_io.read_metadata(cut) == {'road2track.session': {'participant_id': 'P01'}}
+
+
+def test_reader_refuses_what_is_not_mcap(tmp_path):
+    cases = {'empty.mcap': (b'', 'empty file'),
+             'text.mcap': (b't,ax\n0,1\n', 'is not an MCAP file'),
+             'zeros.mcap': (bytes(100), 'is not an MCAP file')}
+    for name, (data, message) in cases.items():
+        (tmp_path / name).write_bytes(data)
+        for fn in (lambda p: list(mcap_io.read_messages(p)), mcap_io.topic_types,
+                   mcap_io.read_metadata, lambda p: list(mcap_io.iter_records(p))):
+            with pytest.raises(mcap_io.McapReadError, match=message):
+                fn(tmp_path / name)
+    with pytest.raises(FileNotFoundError):
+        list(mcap_io.read_messages(tmp_path / 'nope.mcap'))
+    with pytest.raises(mcap_io.McapReadError, match='not a file'):
+        mcap_io.check_mcap(tmp_path)
+
+
+def test_reader_stops_at_zeroed_records_and_absurd_lengths(tmp_path):
+    raw = _recording(tmp_path / 'full.mcap').read_bytes()
+    header_end = 8 + 9 + int.from_bytes(raw[9:17], 'little')
+    zeros = tmp_path / 'zeros.mcap'  # a pre-allocated file whose data never reached the disk
+    with open(zeros, 'wb') as f:
+        f.write(raw[:header_end])
+        f.truncate(200 << 20)
+    damage = []
+    assert list(mcap_io.read_messages(zeros, on_damage=damage.append)) == []
+    assert 'opcode 0x00' in damage[0]
+    huge = tmp_path / 'huge.mcap'  # a record claiming 1 TB
+    huge.write_bytes(raw[:header_end] + b'\x05' + (1 << 40).to_bytes(8, 'little') + b'\x00' * 64)
+    with pytest.raises(mcap_io.McapReadError, match='RecordLengthLimitExceeded'):
+        list(mcap_io.read_messages(huge))
+    r = mcap_io.recover(zeros, tmp_path / 'fixed.mcap')
+    assert r['messages'] == 0 and 'opcode 0x00' in r['stopped_at']
+
+
+def test_a_message_that_does_not_decode_names_file_and_topic(tmp_path):
+    bad = tmp_path / 'bad.mcap'
+    with mcap_io.Writer(bad) as w:
+        w.write('/vehicle/state', STATE, b'\x00\x01\x00\x00\x01', 10**9)  # 1 byte of CDR
+    with pytest.raises(mcap_io.McapReadError,
+                       match=r'bad.mcap: topic /vehicle/state: a message at log time 1.000 s '
+                             'does not decode'):
+        list(mcap_io.read_messages(bad))
