@@ -8,7 +8,10 @@ a gap longer than ``--max-gap`` seconds is refused.  MCAP axes the vehicle does 
 NaN) are left out.  A sample with NaN/inf in a used axis is dropped and bridged by linear
 interpolation, as the live monitor does.  The recorder's ``road2track.session`` metadata is
 printed.  ``--lowpass`` applies the paper's zero-phase low-pass to every signal first;
-``--series FILE`` writes the cumulative MSDV once per second.
+``--series FILE`` writes the cumulative MSDV once per second (never onto the input, through a
+temporary file).  A recording cut short by a crash is read up to the damage (a note on stderr
+says so); a file that is not MCAP, an MSDV that overflows (a sample of 1e308) and a CSV that is
+not text are one-line errors with exit status 2.
 """
 
 from __future__ import annotations
