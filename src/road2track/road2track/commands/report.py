@@ -96,8 +96,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=None, metavar='HZ',
                         help='rate of the measured runs\' spectra [Hz] (default: --fs; 50 '
                              'shows the bus\' whole band, as the paper\'s figures)')
+    parser.add_argument('--lowpass', nargs='?', const='equiripple', default=None,
+                        choices=('equiripple', 'butterworth'), metavar='DESIGN',
+                        help="apply the paper's zero-phase low-pass before MSDV and time traces "
+                             '(equiripple, the default design, or butterworth); the tables then '
+                             "show the share of the unfiltered MSDV kept. Default: ISO 2631-1's "
+                             'MSDV of the unfiltered signals')
     parser.add_argument('--no-lowpass', action='store_true',
-                        help="skip the paper's zero-phase low-pass before MSDV and time traces")
+                        help='no low-pass (the default; kept for older scripts)')
     parser.add_argument('--total-axes', default='x,y', metavar='AXES',
                         help='axes of the study-wide MSDV_total (default %(default)s, as the '
                              'paper); any of x,y,z,roll,pitch,yaw')
@@ -128,7 +134,12 @@ def run(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
         axes = tuple(a.strip() for a in args.total_axes.split(',') if a.strip())
-        settings = Settings(fs_hz=args.fs, lowpass=not args.no_lowpass, total_axes=axes,
+        if args.lowpass and args.no_lowpass:
+            print('road2track report: --lowpass and --no-lowpass contradict each other',
+                  file=sys.stderr)
+            return 2
+        settings = Settings(fs_hz=args.fs, lowpass=bool(args.lowpass),
+                            lowpass_design=args.lowpass or 'equiripple', total_axes=axes,
                             example_participant=args.participant,
                             event_start_s=args.event_start,
                             event_duration_s=args.event_duration,
