@@ -15,6 +15,8 @@
   <exec_depend>python3-can</exec_depend>
   <exec_depend>mpc_planner_node</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

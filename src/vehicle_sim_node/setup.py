@@ -35,7 +35,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'vehicle_sim_node = vehicle_sim_node.node:main'
+            'vehicle_sim_node = vehicle_sim_node.node:main',
+            'clock_node = vehicle_sim_node.clock_node:main',
         ],
     },
 )

@@ -8,6 +8,7 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.lifecycle.publisher import LifecyclePublisher
+from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 from can_bridge_node.bridge import BridgeCore, BridgeSettings, StreamSettings
@@ -15,6 +16,7 @@ from can_bridge_node.decoder import DecodedState, KeypadEvent
 from can_bridge_node.errors import ConfigError
 from can_bridge_node.plan import expected_sha256_of_file, normalize_sha256, plan_from_msg
 from can_bridge_node.safety import SafetyLimits
+from can_bridge_node.simtime import SimTimeDriver, check_sim_time_bus
 from can_bridge_node.transport import DEFAULT_REMOTE_URL, BusSettings
 from road2track_interfaces.msg import (
     Abort,
@@ -26,6 +28,13 @@ from road2track_interfaces.msg import (
     VehicleState,
 )
 from road2track_ros import names, qos
+from road2track_ros.clock import (
+    SIM_PROGRESS,
+    ProgressReporter,
+    parse_progress,
+    to_ns,
+    uses_sim_time,
+)
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 from road2track_ros.stamps import to_stamp
@@ -95,6 +104,13 @@ PARAMS = [
 #: Not a bridge setting: how the node starts (see :class:`CanBridgeNode`).
 AUTOSTART = Param('lifecycle.autostart', True, 'configure and activate at start (false: wait '
                   'for ros2 lifecycle set /can_bridge_node configure, then activate)', RO)
+#: Simulated time (use_sim_time): see :mod:`can_bridge_node.simtime`.
+CLOCK_PARAMS = [
+    Param('clock.allow_sim_time_on_socketcan', False, 'accept use_sim_time on a SocketCAN '
+          'interface that is not a virtual vcan (never on the test vehicle)', RO),
+    Param('clock.lockstep_after', 'vehicle_sim_node', 'use_sim_time: the sim/progress '
+          'participant after whose step the bridge steps (the simulated vehicle)', RO),
+]
 
 
 def settings_from_params(v: dict) -> BridgeSettings:
@@ -151,10 +167,16 @@ class CanBridgeNode(LifecycleNode):
 
     def __init__(self) -> None:
         super().__init__('can_bridge_node')
-        v = declare_all(self, PARAMS + [AUTOSTART])
+        v = declare_all(self, PARAMS + [AUTOSTART] + CLOCK_PARAMS)
         self.add_on_set_parameters_callback(
             lambda changes: check_ranges({p.name: p for p in PARAMS}, changes))
         self.settings = settings_from_params(v)  # a bad value: exit 2 before anything opens
+        self._sim_time = uses_sim_time(self)
+        if self._sim_time:
+            check_sim_time_bus(self.settings.bus, v['clock.allow_sim_time_on_socketcan'])
+        self._lockstep_after = v['clock.lockstep_after']
+        self._sim: SimTimeDriver | None = None
+        self._progress = ProgressReporter(self) if self._sim_time else None
         self._publish_frames = v['publish.frames']
         self.core: BridgeCore | None = None
         self._config_error: Exception | None = None
@@ -205,7 +227,21 @@ class CanBridgeNode(LifecycleNode):
                                      qos.STREAM),
             self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS),
             self.create_subscription(SessionInfo, names.SESSION, self._on_session, qos.LATCHED)]
-        self.core.start()
+        if self._sim_time:  # lock-step behind the simulated vehicle, no receive thread
+            self._sim = SimTimeDriver(self.core, self._progress.report, self._lockstep_after)
+            try:
+                self._sim.attach()
+            except (ValueError, OSError) as e:
+                self._config_error = e
+                self.get_logger().error(f'configure failed: {e}')
+                self._close_core()
+                return TransitionCallbackReturn.FAILURE
+            self._entities.append(self.create_subscription(
+                Header, SIM_PROGRESS,
+                lambda m: self._sim.on_progress(*parse_progress(m.frame_id), to_ns(m.stamp)),
+                qos.STREAM))
+        else:
+            self.core.start()
         self.get_logger().info(
             f'configured: CAN bridge on {s.bus.describe()}, mapping {self.core.mapping.source}, '
             f'expected plan {s.expected_sha256[:12] or "(none)"}')
@@ -214,7 +250,9 @@ class CanBridgeNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Publish and stream."""
-        self._tick_timer = self.create_timer(1.0 / self.settings.stream.rate_hz, self.core.tick)
+        self._tick_timer = self.create_timer(1.0 / self.settings.stream.rate_hz, self._tick)
+        if self._sim is not None:
+            self._sim.active = True
         self.get_logger().info('active: streaming')
         self._diag_due = True
         return super().on_activate(state)
@@ -244,10 +282,20 @@ class CanBridgeNode(LifecycleNode):
         self._close_core()
         return TransitionCallbackReturn.SUCCESS
 
+    def _tick(self) -> None:
+        if self._sim is None:  # simulated time: SimTimeDriver ticks in lock-step
+            self.core.tick()
+
+    def _now(self) -> float | None:
+        """The core's time: None (its monotonic clock), or the simulated step's."""
+        return None if self._sim is None else self._sim.now_s
+
     def _stop_streaming(self, why: str) -> None:
+        if self._sim is not None:
+            self._sim.active = False
         if self.core is not None:
             self.core.request_stop(why)
-            self.core.tick()  # the stop request goes on the bus now, not at the next cycle
+            self.core.tick(self._now())  # the stop request goes on the bus now
         if self._tick_timer is not None:
             self.destroy_timer(self._tick_timer)
             self._tick_timer = None
@@ -260,6 +308,7 @@ class CanBridgeNode(LifecycleNode):
         if self.core is not None:
             self.core.close()
             self.core = None
+        self._sim = None
         self._drop_entities()
         self._diag_due = True
 
@@ -278,7 +327,7 @@ class CanBridgeNode(LifecycleNode):
     # -- bus -> topics ------------------------------------------------------------------------
     def _on_state(self, st: DecodedState) -> None:
         m = VehicleState()
-        m.header.stamp = to_stamp(st.stamp_s)
+        m.header.stamp = to_stamp(st.stamp_s)  # simulated time: SimTimeDriver's stamps
         m.header.frame_id = 'base_link'
         for k, val in st.values.items():
             setattr(m, k, float(val))
@@ -298,7 +347,7 @@ class CanBridgeNode(LifecycleNode):
         f = CanFrame(id=msg.arbitration_id, is_extended_id=msg.is_extended_id, is_fd=msg.is_fd,
                      is_error_frame=msg.is_error_frame, is_remote_frame=msg.is_remote_frame,
                      is_rx=is_rx, dlc=msg.dlc, data=bytes(msg.data))
-        f.header.stamp = to_stamp(msg.timestamp)
+        f.header.stamp = to_stamp(msg.timestamp if self._sim is None else self._sim.now_s)
         f.header.frame_id = self._frame_id
         (self._pub_rx if is_rx else self._pub_tx).publish(f)
 
@@ -337,7 +386,7 @@ class CanBridgeNode(LifecycleNode):
             return
         plan = self.core.plan
         if plan is not None and msg.plan_id == plan.plan_id:
-            self.core.on_target(msg.index)
+            self.core.on_target(msg.index, self._now())
 
     def _on_abort(self, msg: Abort) -> None:
         if self.core is not None:
@@ -362,7 +411,7 @@ class CanBridgeNode(LifecycleNode):
             return resp
         self.core.request_stop('operator stop service')
         if self._tick_timer is None:  # inactive: send the stop request now all the same
-            self.core.tick()
+            self.core.tick(self._now())
         resp.success, resp.message = True, 'stop requested'
         return resp
 

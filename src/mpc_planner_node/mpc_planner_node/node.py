@@ -28,7 +28,7 @@ from std_srvs.srv import Trigger
 from mpc_planner_node.plan_io import TrackPlan, load_plan
 from road2track_interfaces.msg import Abort, Plan, PlanPoint, PlanTarget
 from road2track_ros import names, qos
-from road2track_ros.clock import node_seconds
+from road2track_ros.clock import ProgressReporter, node_seconds, uses_sim_time
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 from road2track_ros.stamps import to_stamp
@@ -119,6 +119,8 @@ class MpcPlannerNode(Node):
         self.create_service(Trigger, names.PLANNER_START, self._on_start)
         self.create_service(Trigger, names.PLANNER_STOP, self._on_stop)
         self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS)
+        # simulated time: report each target cycle, so the clock does not outrun the targets
+        self._progress = ProgressReporter(self) if uses_sim_time(self) else None
         self._timer = self.create_timer(self._period, self._on_timer)
         self.create_timer(v['diagnostics.period_s'], self._publish_diagnostics)
         self._startup_wall = node_seconds(self)
@@ -167,6 +169,8 @@ class MpcPlannerNode(Node):
     # --- streaming -----------------------------------------------------------------------
 
     def _on_timer(self) -> None:
+        if self._progress is not None:
+            self._progress.report(self.get_clock().now().nanoseconds)
         if self._state != 'running':
             return
         n = len(self.plan)

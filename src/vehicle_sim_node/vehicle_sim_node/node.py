@@ -1,8 +1,13 @@
 """The simulated-vehicle node: parameters in, a vehicle on the CAN bus out.
 
 All behaviour is in :mod:`vehicle_sim_node.sim` (vehicle + path follower) and
-:mod:`vehicle_sim_node.runner` (real-time bus loop); the node maps parameters, publishes
+:mod:`vehicle_sim_node.runner` (the bus loop); the node maps parameters, publishes
 ``/diagnostics`` about the simulated follower, and ``sim/truth`` (the noise-free state).
+
+Real time (default): the runner's thread steps the vehicle on the machine's clock. With
+``use_sim_time:=true`` the vehicle steps once per ``/clock`` step (``clock_node``) and reports
+each step on ``sim/progress``, so the clock waits for it (lock-step); its CAN frames are then
+clocked by ``/clock``.
 """
 
 from __future__ import annotations
@@ -11,11 +16,13 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 
 from can_bridge_node.transport import DEFAULT_REMOTE_URL, BusSettings
 from mpc_planner_node.model import IDELTA, IPSI, IR, IVX, IX, IY, VehicleParams
 from road2track_interfaces.msg import VehicleState
 from road2track_ros import names, qos
+from road2track_ros.clock import CLOCK, ProgressReporter, to_ns, uses_sim_time
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 from vehicle_sim_node.runner import SimRunner
@@ -88,11 +95,32 @@ class VehicleSimNode(Node):
         bus, sim = settings_from_params(v)
         self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
         self._pub_truth = self.create_publisher(VehicleState, SIM_TRUTH, qos.STREAM)
-        self.runner = SimRunner(bus, sim).start()
+        self.runner = SimRunner(bus, sim)
+        self._sim_time = uses_sim_time(self)
+        if self._sim_time:
+            # simulated time: one vehicle step per /clock step, then report it (lock-step)
+            self._step_ns = int(round(1e9 / sim.rate_hz))
+            self._next_ns: int | None = None
+            self._frames_sent = 0
+            self._progress = ProgressReporter(self)
+            self.runner.open()
+            self.create_subscription(Clock, CLOCK, self._on_clock, qos.STATUS)
+        else:
+            self.runner.start()
         self.create_timer(1.0, self._diag)
         self.create_timer(0.1, self._truth)
         self.get_logger().info(f'simulated vehicle on {bus.describe()} at '
-                               f'({sim.x0_m}, {sim.y0_m}) m, {sim.rate_hz:g} Hz')
+                               f'({sim.x0_m}, {sim.y0_m}) m, {sim.rate_hz:g} Hz, '
+                               f'{"simulated time (/clock)" if self._sim_time else "real time"}')
+
+    def _on_clock(self, msg: Clock) -> None:
+        t = to_ns(msg.clock)
+        if self._next_ns is None or t - self._next_ns > 1_000_000_000:  # first / a jump
+            self._next_ns = t
+        while self._next_ns <= t:
+            self._frames_sent += self.runner.step_once()
+            self._next_ns += self._step_ns
+        self._progress.report(t, self._frames_sent)
 
     def _truth(self) -> None:
         if not self.context.ok():  # shutting down (a timer can still fire once)

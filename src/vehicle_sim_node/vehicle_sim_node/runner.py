@@ -1,4 +1,9 @@
-"""Run a :class:`~vehicle_sim_node.sim.VehicleSim` on a CAN bus in real time (no ROS)."""
+"""Run a :class:`~vehicle_sim_node.sim.VehicleSim` on a CAN bus (no ROS).
+
+Real time (the car's case, the default): a thread steps the vehicle every ``1 / rate_hz`` s of
+the machine's monotonic clock. Simulated time: :meth:`SimRunner.open` opens the bus only, and
+the caller (the node, on each ``/clock`` step) calls :meth:`SimRunner.step_once`.
+"""
 
 from __future__ import annotations
 
@@ -38,10 +43,52 @@ class SimRunner:
 
         :raises TransportError: the bus cannot be opened.
         """
-        self._bus = open_bus(self.bus_settings)
+        self.open()
         self._thread = threading.Thread(target=self._loop, name='vehicle-sim', daemon=True)
         self._thread.start()
         return self
+
+    def open(self) -> SimRunner:
+        """Open the bus without a thread (simulated time: the caller steps).
+
+        :raises TransportError: the bus cannot be opened.
+        """
+        self._bus = open_bus(self.bus_settings)
+        return self
+
+    def step_once(self) -> int:
+        """Read the suite's frames, step the vehicle once, send its frames.
+
+        :returns: number of frames sent.
+        """
+        bus = self._bus
+        try:
+            while True:
+                msg = bus.recv(0.0)
+                if msg is None:
+                    break
+                if not msg.is_error_frame:
+                    with self.lock:
+                        self.sim.on_frame(msg.arbitration_id, msg.data)
+        except Exception as e:  # noqa: BLE001 - bus gone: keep simulating, try to reopen
+            self.last_error = f'{type(e).__name__}: {e}'
+            self._reopen()
+        with self.lock:
+            self.sim.step()
+            frames = [] if self.silent else self.sim.frames()
+            self.steps += 1
+        sent = 0
+        for fid, data in frames:
+            try:
+                self._bus.send(can.Message(arbitration_id=fid, data=data,
+                                           is_extended_id=False), timeout=0.01)
+                sent += 1
+            except Exception as e:  # noqa: BLE001
+                self.tx_errors += 1
+                self.last_error = f'{type(e).__name__}: {e}'
+                self._reopen()
+                break
+        return sent
 
     def close(self) -> None:
         """Stop the thread and close the bus (safe twice)."""
@@ -62,31 +109,7 @@ class SimRunner:
         dt = self.sim.dt
         next_t = time.monotonic()
         while not self._stop.is_set():
-            bus = self._bus
-            try:
-                while True:
-                    msg = bus.recv(0.0)
-                    if msg is None:
-                        break
-                    if not msg.is_error_frame:
-                        with self.lock:
-                            self.sim.on_frame(msg.arbitration_id, msg.data)
-            except Exception as e:  # noqa: BLE001 - bus gone: keep simulating, try to reopen
-                self.last_error = f'{type(e).__name__}: {e}'
-                self._reopen()
-            with self.lock:
-                self.sim.step()
-                frames = [] if self.silent else self.sim.frames()
-                self.steps += 1
-            for fid, data in frames:
-                try:
-                    self._bus.send(can.Message(arbitration_id=fid, data=data,
-                                               is_extended_id=False), timeout=0.01)
-                except Exception as e:  # noqa: BLE001
-                    self.tx_errors += 1
-                    self.last_error = f'{type(e).__name__}: {e}'
-                    self._reopen()
-                    break
+            self.step_once()
             next_t += dt
             delay = next_t - time.monotonic()
             if delay < 0:

@@ -1,0 +1,135 @@
+"""The simulation's clock source: ``/clock`` at a rate factor, in lock-step with the loop.
+
+All behaviour is in :mod:`vehicle_sim_node.sim_clock`. The node publishes
+``rosgraph_msgs/Clock`` on ``/clock`` from a thread paced by the machine's monotonic clock (it
+is the one node that runs on the wall clock), and hears the participants' progress on
+``sim/progress`` (``std_msgs/Header``: ``frame_id`` the participant, ``stamp`` done up to).
+Every other node of the simulated graph runs with ``use_sim_time:=true``.
+
+The current time is re-published every ``clock.republish_s`` while the clock waits, so a node
+that starts late, or lost a (best-effort) ``/clock`` sample, gets it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
+
+from road2track_ros import qos
+from road2track_ros.clock import CLOCK, SIM_PROGRESS, parse_progress, to_ns, uses_sim_time
+from road2track_ros.node_main import run_node
+from road2track_ros.params import Param, check_ranges, declare_all
+from vehicle_sim_node.sim_clock import (
+    ClockConfigError,
+    ClockSettings,
+    LockStepClock,
+    Participant,
+)
+
+RO = True
+PARAMS = [
+    Param('clock.speed', 1.0, 'rate factor: simulated s per wall s (1 real time, 8 eight '
+          'times faster, 0.25 slower; 0 as fast as the participants allow)', RO, 0.0, 1000.0),
+    Param('clock.step_s', 0.02, 'simulated time per /clock step [s] (the vehicle bus period)',
+          RO, 1e-4, 1.0),
+    Param('clock.start_s', -1.0, 'simulated time at start [s since the epoch]; -1: the '
+          "machine's time at start", RO),
+    Param('clock.republish_s', 0.25, 'while waiting, re-publish the current time this often '
+          '[wall s]', RO, 0.01, 10.0),
+    Param('lockstep.participants', ['vehicle_sim_node', 'can_bridge_node', 'mpc_planner:0.3'],
+          'nodes the clock waits for: name (at most one step behind) or name:lag_s', RO),
+]
+
+
+class ClockNode(Node):
+    """Publish ``/clock`` (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('sim_clock')
+        v = declare_all(self, PARAMS)
+        self.add_on_set_parameters_callback(
+            lambda changes: check_ranges({p.name: p for p in PARAMS}, changes))
+        if uses_sim_time(self):
+            raise ClockConfigError('use_sim_time: the clock source runs on the wall clock '
+                                   '(it publishes /clock); do not set use_sim_time for it')
+        start = v['clock.start_s']
+        self.core = LockStepClock(ClockSettings(
+            speed=v['clock.speed'], step_s=v['clock.step_s'],
+            start_s=time.time() if start < 0 else start,
+            participants=tuple(Participant.parse(p) for p in v['lockstep.participants'])))
+        self._republish_s = v['clock.republish_s']
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self._pub = self.create_publisher(Clock, CLOCK, qos.STATUS)
+        self.create_subscription(Header, SIM_PROGRESS, self._on_progress, qos.STREAM)
+        self._thread = threading.Thread(target=self._loop, name='sim-clock', daemon=True)
+        self._thread.start()
+        s = self.core.settings
+        who = ', '.join(p.name + (f' (lag {p.lag_s:g} s)' if p.lag_s else '')
+                        for p in s.participants) or 'nobody'
+        pace = 'unlimited' if s.speed == 0 else f'{s.speed:g}x'
+        self.get_logger().info(f'/clock from {self.core.now_s:.3f} s in steps of {s.step_s:g} '
+                               f's at {pace} speed, lock-step with {who}')
+
+    def _on_progress(self, msg: Header) -> None:
+        with self._cond:
+            self.core.report(parse_progress(msg.frame_id)[0], to_ns(msg.stamp))
+            self._cond.notify()
+
+    def _publish(self) -> None:
+        m = Clock()
+        m.clock.sec, m.clock.nanosec = divmod(self.core.now_ns, 1_000_000_000)
+        try:
+            self._pub.publish(m)
+        except Exception:  # noqa: BLE001 - only while the context is shutting down
+            if self.context.ok():
+                raise
+
+    def _loop(self) -> None:
+        core = self.core
+        self._publish()
+        last_pub = time.monotonic()
+        stalled = False
+        while not self._stop.is_set():
+            delay = core.wall_delay()  # the rate factor first, then the participants
+            if delay > 0:
+                self._stop.wait(delay)
+                continue
+            with self._cond:
+                if core.waiting_for():
+                    if not stalled:
+                        stalled = True
+                        core.note_stall()
+                    self._cond.wait(max(0.0, self._republish_s - (time.monotonic() - last_pub)))
+                    if core.waiting_for() and time.monotonic() - last_pub >= self._republish_s:
+                        self._publish()
+                        last_pub = time.monotonic()
+                    continue
+                core.try_advance()
+            stalled = False
+            self._publish()
+            last_pub = time.monotonic()
+
+    def close(self) -> None:
+        """Stop publishing (called by run_node on shutdown)."""
+        self._stop.set()
+        with self._cond:
+            self._cond.notify()
+        self._thread.join(2)
+        self.get_logger().info(
+            f'/clock stopped at {self.core.now_s:.3f} s after {self.core.steps} steps '
+            f'({self.core.stalls} waited for a participant), '
+            f'{self.core.speed_achieved():.2f}x real time')
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node (``ros2 run vehicle_sim_node clock_node``)."""
+    return run_node(ClockNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,161 @@
+"""Simulated time for the closed loop (no ROS): a rate factor and a lock-step.
+
+:class:`LockStepClock` advances simulated time in steps of ``step_s``. It advances from ``t``
+to ``t + step_s`` only when
+
+- every participant has reported that it processed simulated time up to at least
+  ``t - lag_s`` (its allowed lag; 0 for the simulated vehicle and the CAN bridge, so neither
+  ever falls more than one step behind), and
+- at least ``step_s / speed`` of wall time has passed since the last step (``speed`` 0: no
+  wall-time limit, as fast as the slowest participant).
+
+So the drive does not depend on the machine's speed: a slow machine pauses the clock, it never
+makes a node miss a step. ``clock_node`` publishes :attr:`LockStepClock.now_ns` on ``/clock``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+import math
+import time
+
+
+class Error(Exception):
+    """Base of the simulated clock's errors."""
+
+
+class ClockConfigError(Error, ValueError):
+    """A clock setting is invalid."""
+
+
+@dataclass(frozen=True)
+class Participant:
+    """A node the clock waits for.
+
+    :param name: the name it reports under (its node name).
+    :param lag_s: how far behind the clock it may be [s] (0: at most one step).
+    """
+
+    name: str
+    lag_s: float = 0.0
+
+    @classmethod
+    def parse(cls, text: str) -> Participant:
+        """Parse ``name`` or ``name:lag_s`` (e.g. ``mpc_planner:0.3``).
+
+        :raises ClockConfigError: empty name or a lag that is not a number >= 0.
+        """
+        name, _, lag = text.strip().partition(':')
+        if not name:
+            raise ClockConfigError(f'lockstep participant: expected name or name:lag_s, '
+                                   f'got {text!r}')
+        try:
+            lag_s = float(lag) if lag else 0.0
+        except ValueError:
+            lag_s = math.nan
+        if not (math.isfinite(lag_s) and lag_s >= 0):
+            raise ClockConfigError(f'lockstep participant {name}: expected a lag >= 0 s after '
+                                   f'the colon, got {lag!r}')
+        return cls(name, lag_s)
+
+
+@dataclass(frozen=True)
+class ClockSettings:
+    """How simulated time runs.
+
+    :param speed: rate factor (simulated s per wall s); 0: as fast as the participants allow.
+    :param step_s: simulated time per ``/clock`` step [s] (the vehicle bus period).
+    :param start_s: simulated time of the first step [s since the epoch].
+    :param participants: the nodes the clock waits for.
+    """
+
+    speed: float = 1.0
+    step_s: float = 0.02
+    start_s: float = 0.0
+    participants: tuple[Participant, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.speed) and 0 <= self.speed <= 1000):
+            raise ClockConfigError(f'clock.speed: expected 0 (unlimited) or a factor up to '
+                                   f'1000, got {self.speed}')
+        if not (math.isfinite(self.step_s) and 1e-4 <= self.step_s <= 1.0):
+            raise ClockConfigError(f'clock.step_s: expected 0.0001-1 s, got {self.step_s}')
+        if not (math.isfinite(self.start_s) and self.start_s >= 0):
+            raise ClockConfigError(f'clock.start_s: expected >= 0 s, got {self.start_s}')
+        names = [p.name for p in self.participants]
+        if len(set(names)) != len(names):
+            raise ClockConfigError(f'lockstep participants: a name appears twice in {names}')
+
+
+class LockStepClock:
+    """See the module docstring.
+
+    :param settings: the clock's settings.
+    :param wall: the wall clock that paces the steps (``time.monotonic``).
+    """
+
+    def __init__(self, settings: ClockSettings,
+                 wall: Callable[[], float] = time.monotonic) -> None:
+        self.settings = settings
+        self._wall = wall
+        self._step_ns = int(round(settings.step_s * 1e9))
+        self.now_ns = int(round(settings.start_s * 1e9))
+        self.start_ns = self.now_ns
+        self._lag_ns = {p.name: int(round(p.lag_s * 1e9)) for p in settings.participants}
+        #: participant -> last simulated time it reported done [ns] (absent: not heard yet)
+        self.progress_ns: dict[str, int] = {}
+        self.steps = 0
+        #: steps at which the clock had to wait for a participant
+        self.stalls = 0
+        self._last_step_wall: float | None = None
+        self._started_wall: float | None = None
+        self._started_ns = self.now_ns
+
+    @property
+    def now_s(self) -> float:
+        """The simulated time [s]."""
+        return self.now_ns * 1e-9
+
+    def report(self, name: str, t_ns: int) -> None:
+        """Record that ``name`` has processed simulated time up to ``t_ns`` (never goes back)."""
+        if name in self._lag_ns:
+            self.progress_ns[name] = max(t_ns, self.progress_ns.get(name, t_ns))
+
+    def waiting_for(self) -> list[str]:
+        """Return the participants the next step waits for (not heard from, or behind)."""
+        return [n for n, lag in self._lag_ns.items()
+                if self.progress_ns.get(n, -1) < self.now_ns - lag]
+
+    def wall_delay(self) -> float:
+        """Return the wall time until the rate factor allows the next step [s] (0: now)."""
+        if self.settings.speed == 0 or self._last_step_wall is None:
+            return 0.0
+        due = self._last_step_wall + self.settings.step_s / self.settings.speed
+        return max(0.0, due - self._wall())
+
+    def try_advance(self) -> bool:
+        """Advance one step if every participant and the rate factor allow it.
+
+        :returns: True if the clock advanced.
+        """
+        if self.waiting_for() or self.wall_delay() > 0:
+            return False
+        now = self._wall()
+        self._last_step_wall = now
+        self.now_ns += self._step_ns
+        self.steps += 1
+        if self._started_wall is None:
+            self._started_wall, self._started_ns = now, self.now_ns
+        return True
+
+    def note_stall(self) -> None:
+        """Count a step at which the clock waited for a participant."""
+        self.stalls += 1
+
+    def speed_achieved(self) -> float:
+        """Return simulated seconds per wall second after the first step (0 before it)."""
+        if self._started_wall is None:
+            return 0.0
+        wall = self._wall() - self._started_wall
+        return (self.now_ns - self._started_ns) * 1e-9 / wall if wall > 0 else 0.0
