@@ -157,7 +157,14 @@ def test_series_and_lowpass(tmp_path, capsys):
     assert rows[59, 1] == pytest.approx(series.axes['x'][599], rel=1e-5)
     assert rows[-1, 2] == pytest.approx(d['msdv_total'], rel=1e-5)
     code, out, _ = run_cli(capsys, str(p), '--json')
-    assert json.loads(out)['axes']['x']['msdv'] > d['axes']['x']['msdv']  # 1.5 Hz removed
+    raw = json.loads(out)['axes']['x']['msdv']
+    slow = compute_msdv(t, {'x': np.sin(2 * np.pi * 0.05 * t)}).axes['x'].msdv
+    assert d['axes']['x']['msdv'] == pytest.approx(slow, rel=2e-3)  # 1.5 Hz removed
+    assert d['lowpass']['design'] == 'equiripple'
+    assert d['lowpass']['kept_pct']['x'] == pytest.approx(100 * d['axes']['x']['msdv'] / raw)
+    assert d['lowpass']['unfiltered_msdv']['x'] == pytest.approx(raw)
+    code, out, _ = run_cli(capsys, str(p), '--lowpass', 'butterworth')
+    assert code == 0 and 'kept %' in out and '(butterworth)' in out
 
 
 def test_nan_samples_are_bridged_like_the_monitor(tmp_path, capsys):

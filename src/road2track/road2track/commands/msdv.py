@@ -76,9 +76,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='refuse time gaps longer than this when resampling [s] (0.5)')
     parser.add_argument('--topic', default='vehicle/state',
                         help='MCAP topic with VehicleState (default vehicle/state, any namespace)')
-    parser.add_argument('--lowpass', action='store_true',
+    parser.add_argument('--lowpass', nargs='?', const='equiripple', default=None,
+                        choices=('equiripple', 'butterworth'), metavar='DESIGN',
                         help="apply the paper's zero-phase low-pass (0.05/2 Hz, 0.01/160 dB) to "
-                             'every signal first, as the paper does before its MSDV table')
+                             'every signal first: equiripple (the default design, keeps the '
+                             'motion-sickness band) or butterworth; the share of the unfiltered '
+                             'MSDV kept is printed beside')
     parser.add_argument('--series', metavar='CSV', default=None,
                         help='also write the cumulative MSDV per axis and total over time '
                              '(one row per second) to this CSV file')
@@ -307,9 +310,11 @@ def run(args: argparse.Namespace) -> int:
             if not math.isfinite(k[a]):
                 raise ValueError(f'-k {a}: expected a finite number, got {v!r}')
         config = MsdvConfig(weighting=_pairs(args.weighting, '--weighting'), k=k)
+        raw = None
         if args.lowpass:
             fs = 1.0 / ((record.t[-1] - record.t[0]) / (len(record.t) - 1))
-            signals = {a: paper_lowpass(x, fs) for a, x in signals.items()}
+            raw = compute_msdv(record.t, signals, config)
+            signals = {a: paper_lowpass(x, fs, design=args.lowpass) for a, x in signals.items()}
         result = compute_msdv(record.t, signals, config)
         _check_finite(result, record, signals)
         if args.series:
@@ -317,12 +322,23 @@ def run(args: argparse.Namespace) -> int:
     except (Error, ValueError, OSError) as e:
         print(f'road2track msdv: {e}', file=sys.stderr)
         return 2
+    kept = {}
+    if raw is not None:  # the share of the unfiltered MSDV the low-pass kept, per axis
+        kept = {a: (r.msdv / raw.axes[a].msdv * 100 if raw.axes[a].msdv else math.nan)
+                for a, r in result.axes.items()}
+        kept['total'] = (result.msdv_total / raw.msdv_total * 100 if raw.msdv_total
+                         else math.nan)
     if args.json:
-        print(json.dumps(_json_safe(result.to_dict()), allow_nan=False))
+        out = result.to_dict()
+        if raw is not None:
+            out['lowpass'] = {'design': args.lowpass, 'kept_pct': kept,
+                              'unfiltered_msdv': {a: r.msdv for a, r in raw.axes.items()}
+                              | {'total': raw.msdv_total}}
+        print(json.dumps(_json_safe(out), allow_nan=False))
         return 0
     note = ' (resampled to a uniform grid)' if record.resampled else ''
     if args.lowpass:
-        note += ", paper's zero-phase low-pass applied"
+        note += f", paper's zero-phase low-pass ({args.lowpass}) applied"
     print(f'{args.file}: {record.source}, {result.duration_s:.2f} s at {result.fs_hz:g} Hz{note}')
     if record.session:
         print('session: ' + ', '.join(f'{k} {record.session[k]}' for k in (
@@ -332,12 +348,17 @@ def run(args: argparse.Namespace) -> int:
               f'(the live monitor\'s policy)')
     if record.omitted:
         print(f'not reported in the record: {", ".join(record.omitted)}')
+    head = ' kept %' if kept else ''
     print(f'{"axis":<6} {"weighting":<9} {"k":>5} {"MSDV":>10} {"unit":<10} '
-          f'{"rms":>10} unit')
+          f'{"rms":>10} unit{head}')
     for a, r in result.axes.items():
+        tail = f'{"":<9}{kept[a]:>6.1f}' if kept else ''
         print(f'{a:<6} {r.weighting:<9} {r.k:>5g} {_fmt(r.msdv):>10} {UNITS[a]:<10} '
-              f'{_fmt(r.rms):>10} {RMS_UNITS[a]}')
-    print(f'{"total":<6} {"":<9} {"":>5} {_fmt(result.msdv_total):>10}')
+              f'{_fmt(r.rms):>10} {RMS_UNITS[a]}{tail}')
+    tail = f'{"":<25}{kept["total"]:>6.1f}' if kept else ''
+    print(f'{"total":<6} {"":<9} {"":>5} {_fmt(result.msdv_total):>10}{tail}')
+    if kept:
+        print('kept %: the share of the unfiltered MSDV (ISO 2631-1) the low-pass kept')
     if result.vomiting_incidence_pct is not None:
         print(f'vomiting incidence (ISO 2631-1 Annex D, Km = {config.km:.3g}): '
               f'{result.vomiting_incidence_pct:.3g} %')
