@@ -117,6 +117,8 @@ class MiscLoggerNode(Node):
         self._session = None
         self._closed = False
         self._sim_time = uses_sim_time(self)
+        if self._sim_time:
+            self._wait_for_clock()
         self._alert = ''
         self._own_aborts: set[tuple[int, int, str]] = set()
         if not v['session.participant_id']:
@@ -196,6 +198,15 @@ class MiscLoggerNode(Node):
         self._redraw()
 
     # -- helpers ---------------------------------------------------------------------------
+    def _wait_for_clock(self, timeout_s: float = 120.0) -> None:
+        """Simulated time: wait for the first ``/clock`` (run time and run id start there)."""
+        end = time.monotonic() + timeout_s
+        while self.get_clock().now().nanoseconds == 0:
+            if time.monotonic() > end:
+                raise ConfigError(f'use_sim_time: no /clock within {timeout_s:g} s (start the '
+                                  'clock source, e.g. ros2 run vehicle_sim_node clock_node)')
+            rclpy.spin_once(self, timeout_sec=0.05)
+
     def _bell(self) -> None:
         if self._ui is not None:
             self._ui.bell()

@@ -62,6 +62,9 @@ class DemoSettings:
     :param extra_time_s: the drive may last this much longer than the plan before the demo
         gives up [s] (stops take longer on the track).
     :param start_timeout_s: time allowed for the nodes to come up [s].
+    :param speed: None: real time on the wall clock (as on the car); a factor (also < 1, 0 as
+        fast as the nodes allow): simulated time, ``/clock`` from ``clock_node`` in lock-step
+        with the vehicle, the bridge and the planner, every node with ``use_sim_time``.
     """
 
     out_dir: Path
@@ -71,12 +74,17 @@ class DemoSettings:
     profile: str = 'medium'
     extra_time_s: float = 60.0
     start_timeout_s: float = 60.0
+    speed: float | None = None
 
     def __post_init__(self) -> None:
         if not 20.0 <= self.duration_s <= 1800.0:
             raise ValueError(f'duration_s: expected 20-1800 s, got {self.duration_s}')
         if self.drive is not None and not Path(self.drive).exists():
             raise FileNotFoundError(f'drive: no such recording: {self.drive}')
+        if self.speed is not None and not (math.isfinite(self.speed)
+                                           and 0 <= self.speed <= 1000):
+            raise ValueError(f'speed: expected a rate factor 0-1000 (0: as fast as possible), '
+                             f'got {self.speed}')
         if self.extra_time_s < 0 or self.start_timeout_s <= 0:
             raise ValueError('extra_time_s must be >= 0 and start_timeout_s > 0, got '
                              f'{self.extra_time_s}, {self.start_timeout_s}')
@@ -271,6 +279,21 @@ def _specs(out: Path, plan: Path, sha: str, url: str, x0: float, y0: float, psi0
         raise LaunchError(str(e)) from e
 
 
+#: /clock step of a simulated-time demo [s]: five vehicle-bus periods per lock-step round
+SIM_CLOCK_STEP_S = 0.1
+
+
+def sim_time_specs(specs: list[NodeSpec], speed: float) -> list[NodeSpec]:
+    """Return ``specs`` on simulated time: ``use_sim_time`` for each, ``clock_node`` first."""
+    from dataclasses import replace
+
+    clock = NodeSpec(name='sim_clock', executable='clock_node', package='vehicle_sim_node',
+                     parameters={'clock.speed': float(speed),
+                                 'clock.step_s': SIM_CLOCK_STEP_S})
+    return [clock] + [replace(s, parameters={**s.parameters, 'use_sim_time': True})
+                      if s.ros else s for s in specs]
+
+
 def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Progress,
                launcher: Launcher, participant: str = PARTICIPANT) -> dict[str, Any]:
     """Drive ``plan_path`` in closed loop with every node; return drive statistics."""
@@ -290,8 +313,11 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
     stats: dict[str, Any] = {}
     try:
         mon = _Monitor()
-        for spec in _specs(out, plan_path, plan.sha256, server.url, plan.x_m[0], plan.y_m[0],
-                           plan.psi_rad[0], plan.duration_s, settings.profile, participant):
+        specs = _specs(out, plan_path, plan.sha256, server.url, plan.x_m[0], plan.y_m[0],
+                       plan.psi_rad[0], plan.duration_s, settings.profile, participant)
+        if settings.speed is not None:
+            specs = sim_time_specs(specs, settings.speed)
+        for spec in specs:
             launcher.start(spec)
             progress(f'  started {spec.name} ({spec.executable}), log {out / "logs"}/'
                      f'{spec.name}.log')
@@ -322,7 +348,10 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
             raise DemoError(f'planner/start failed: '
                             f'{future.result().message if future.done() else "no answer"}')
         progress(f'  planner/start: {future.result().message}; driving '
-                 f'{plan.duration_s:.0f} s in real time')
+                 f'{plan.duration_s:.0f} s in '
+                 + ('real time' if settings.speed is None else
+                    f'simulated time at {settings.speed:g}x' if settings.speed else
+                    'simulated time, as fast as the nodes allow'))
         t_start = time.monotonic()
         limit = plan.duration_s + settings.extra_time_s
         next_print = t_start

@@ -24,6 +24,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'synthetic drive; its first --duration seconds')
     parser.add_argument('-o', '--output', type=Path, metavar='DIR',
                         help='folder for the run (default road2track_demo/<UTC time>)')
+    parser.add_argument('--speed', type=float, default=None, metavar='N',
+                        help='drive in simulated time at N times real time (also N < 1; 0: as '
+                             'fast as the nodes allow); default: real time on the wall clock, '
+                             'as on the car')
     parser.add_argument('--profile', default='medium',
                         help='susceptibility profile of the scripted participant')
 
@@ -39,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         settings = demo.DemoSettings(out_dir=args.output or demo.default_out_dir(),
                                      duration_s=args.duration, seed=args.seed, drive=args.drive,
-                                     profile=args.profile)
+                                     profile=args.profile, speed=args.speed)
     except (ValueError, OSError) as e:
         print(f'road2track demo: {e}', file=sys.stderr)
         return 2
