@@ -81,7 +81,8 @@ def test_mcap_files_resolves_bags_their_metadata_and_loose_files(tmp_path):
 def test_replay_reads_a_bag_with_splits_in_order(tmp_path):
     from road2track.replay import iter_raw
 
-    d = _bag(tmp_path, 'split', n=3000, max_file_bytes=64 * 1024, chunk_size_bytes=4096,
+    # the recorder checks the size between batches of up to 5000 messages: several batches
+    d = _bag(tmp_path, 'split', n=12000, max_file_bytes=64 * 1024, chunk_size_bytes=4096,
              compression='none')
     assert len(bag.mcap_files(d)) >= 2
     got = [m.log_time_ns for m in iter_raw(d)]
@@ -98,7 +99,8 @@ def test_replay_reads_a_bag_with_splits_in_order(tmp_path):
 def test_report_takes_a_bag_as_one_run(tmp_path):
     from road2track_report import runs
 
-    d = _bag(tmp_path, 'split', n=3000, max_file_bytes=64 * 1024, chunk_size_bytes=4096,
+    # the recorder checks the size between batches of up to 5000 messages: several batches
+    d = _bag(tmp_path, 'split', n=12000, max_file_bytes=64 * 1024, chunk_size_bytes=4096,
              compression='none')
     files = runs.find_mcap_files([d])
     assert files == bag.mcap_files(d) and len(files) >= 2
