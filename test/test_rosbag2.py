@@ -86,7 +86,7 @@ def test_replay_reads_a_bag_with_splits_in_order(tmp_path):
              compression='none')
     assert len(bag.mcap_files(d)) >= 2
     got = [m.log_time_ns for m in iter_raw(d)]
-    assert got == [1_000_000_000 + i * 10_000_000 for i in range(3000)]
+    assert got == [1_000_000_000 + i * 10_000_000 for i in range(12000)]
     proc = subprocess.run([str(BIN / 'road2track'), 'replay', str(d), '--list'],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
