@@ -570,6 +570,13 @@ class BridgeCore:
             if self.stop_reason == 'none':
                 if self._was_engaged and not self._vehicle_ok():
                     self._latch('bus_lost', self._bus_problem())
+                elif (self._was_engaged and not armed and plan is not None
+                      and self._target_index is not None
+                      and self._target_index >= len(plan) - 1):
+                    # the planner streamed the plan to its last point and stopped, as it does;
+                    # the car, a little behind, is stopped as at a normal finish
+                    self._latch('plan_end', f'end of plan {plan.plan_id!r}: the planner '
+                                            'finished streaming', echo=False)
                 elif self._was_engaged and not armed:
                     self._latch('plan_lost', f'no plan/target from the planner for '
                                              f'{s.target_timeout_s:g} s')

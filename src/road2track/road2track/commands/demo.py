@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         print('road2track demo: interrupted; the nodes were stopped', file=sys.stderr)
         return 130
     print()
-    print('MSDV per axis (ISO 2631-1 Wf, paper low-pass, 10 Hz), participant '
+    print('MSDV per axis (ISO 2631-1 Wf, unfiltered, 10 Hz), participant '
           f'{result.participant}:')
     print(result.table_text)
     for note in result.notes:
