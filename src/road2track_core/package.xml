@@ -1,0 +1,17 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>road2track_core</name>
+  <version>0.1.0</version>
+  <description>What several road2track packages share, without ROS: the plan format with its hash, the vehicle model, the CAN codec and transport, and the suite's vocabulary (conditions, abort sources, event levels). Plain Python, no rclpy, no node code.</description>
+  <maintainer email="dev@road2track.org">road2track developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
