@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 import sys
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -23,6 +22,7 @@ from motion_sickness.weighting import WEIGHTING_NAMES
 from road2track_interfaces.msg import MsdvAxis, MsdvState, SessionInfo, VehicleState
 from road2track_ros import names, qos
 from road2track_ros.clock import node_seconds
+from road2track_ros.diagnostics import Diagnostics, Level
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 from road2track_ros.stamps import from_stamp, to_stamp
@@ -30,6 +30,9 @@ from road2track_ros.stamps import from_stamp, to_stamp
 #: VehicleState field of each axis.
 FIELDS = {'x': 'ax_mps2', 'y': 'ay_mps2', 'z': 'az_mps2', 'roll': 'roll_rate_radps',
           'pitch': 'pitch_rate_radps', 'yaw': 'yaw_rate_radps'}
+
+#: Diagnostics: the status is ``'msdv_monitor: msdv'`` (road2track_ros.diagnostics).
+COMPONENT, DIAG_TASK = 'msdv_monitor', 'msdv'
 
 PARAMS = [
     Param('axes', ['x', 'y'], 'Axes to integrate, any of x, y, z (accelerations) and roll, '
@@ -95,7 +98,7 @@ class MsdvMonitorNode(Node):
         self._prev_restarts = 0
 
         self._pub_state = self.create_publisher(MsdvState, names.MSDV_STATE, qos.STATUS)
-        self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
+        self._diag = Diagnostics(self, COMPONENT)
         self.create_subscription(VehicleState, names.VEHICLE_STATE, self._on_vehicle_state,
                                  qos.STREAM)
         self.create_subscription(SessionInfo, names.SESSION, self._on_session, qos.LATCHED)
@@ -194,23 +197,52 @@ class MsdvMonitorNode(Node):
         st = self._stream.stats()
         rate = self._measure_rate()
         rejected = st.rejected + self._refused_after_error
+        level, problems = self._problems(st, rejected)
+        self._prev_rejected = rejected
+        self._prev_restarts = st.restarts
+        res = self._stream.result()
+        message = '; '.join(problems) if problems else (
+            f'MSDV_total {res.msdv_total:.3g} over {res.duration_s:.0f} s')
+        values = {
+            'input_rate_hz': f'{rate:.2f}',
+            'configured_rate_hz': f'{self._stream.fs_hz:g}',
+            'median_input_rate_hz': f'{st.input_rate_hz:.2f}',
+            'samples_accepted': st.accepted,
+            'samples_filled': st.filled,
+            'rejected_samples': rejected,
+            'rejected_nonfinite': st.rejected_nonfinite,
+            'rejected_backwards': st.rejected_backwards,
+            'rejected_early': st.rejected_early,
+            'rejected_after_rate_error': self._refused_after_error,
+            'gaps': st.restarts - st.back_jumps,
+            'restarts': st.restarts,
+            'clock_jumps_back': st.back_jumps,
+            'gap_time_s': f'{st.gap_time_s:.2f}',
+            'duration_s': f'{res.duration_s:.2f}',
+            'msdv_total': f'{res.msdv_total:.6g}',
+            **{f'msdv_{a}': f'{m:.6g}' for a, m in self._stream.msdv().items()},
+            **{f'nonfinite_{a}': n for a, n in self._nonfinite.items()},
+        }
+        self._diag.publish(self._diag.status(DIAG_TASK, level, message, values))
+
+    def _problems(self, st, rejected: int) -> tuple[Level, list[str]]:
+        """Return the level and the problems seen since the last diagnostics."""
         problems = []
-        level = DiagnosticStatus.OK
+        level = Level.OK
         if self._rate_error:
-            level = DiagnosticStatus.ERROR
+            level = Level.ERROR
             problems.append(self._rate_error)
         now = node_seconds(self)
         if self._rx_count != self._rx_seen:  # received since the last diagnostics
             self._rx_seen, self._last_rx_wall = self._rx_count, now
-        silent = None if self._last_rx_wall is None else now - self._last_rx_wall
         if self._last_rx_wall is None:
-            level = max(level, DiagnosticStatus.WARN)
+            level = max(level, Level.WARN)
             problems.append(f'no {names.VEHICLE_STATE} received yet')
-        elif silent > self._stale_s:
-            level = max(level, DiagnosticStatus.WARN)
-            problems.append(f'no {names.VEHICLE_STATE} for {silent:.1f} s')
+        elif now - self._last_rx_wall > self._stale_s:
+            level = max(level, Level.WARN)
+            problems.append(f'no {names.VEHICLE_STATE} for {now - self._last_rx_wall:.1f} s')
         if rejected > self._prev_rejected:
-            level = max(level, DiagnosticStatus.WARN)
+            level = max(level, Level.WARN)
             bad = [f'{FIELDS[a]} x{n - self._prev_nonfinite[a]}'
                    for a, n in self._nonfinite.items() if n > self._prev_nonfinite[a]]
             why = f' (not finite: {", ".join(bad)}; is the axis reported by this vehicle?)' \
@@ -218,41 +250,9 @@ class MsdvMonitorNode(Node):
             problems.append(f'{rejected - self._prev_rejected} samples rejected{why}')
         self._prev_nonfinite = dict(self._nonfinite)
         if st.restarts > self._prev_restarts:
-            level = max(level, DiagnosticStatus.WARN)
+            level = max(level, Level.WARN)
             problems.append(f'input gap: filters restarted ({st.restarts} so far)')
-        self._prev_rejected = rejected
-        self._prev_restarts = st.restarts
-        msdv = self._stream.msdv()
-        res = self._stream.result()
-        message = '; '.join(problems) if problems else (
-            f'MSDV_total {res.msdv_total:.3g} over {res.duration_s:.0f} s')
-        values = [
-            ('input_rate_hz', f'{rate:.2f}'),
-            ('configured_rate_hz', f'{self._stream.fs_hz:g}'),
-            ('median_input_rate_hz', f'{st.input_rate_hz:.2f}'),
-            ('samples_accepted', st.accepted),
-            ('samples_filled', st.filled),
-            ('rejected_samples', rejected),
-            ('rejected_nonfinite', st.rejected_nonfinite),
-            ('rejected_backwards', st.rejected_backwards),
-            ('rejected_early', st.rejected_early),
-            ('rejected_after_rate_error', self._refused_after_error),
-            ('gaps', st.restarts - st.back_jumps),
-            ('restarts', st.restarts),
-            ('clock_jumps_back', st.back_jumps),
-            ('gap_time_s', f'{st.gap_time_s:.2f}'),
-            ('duration_s', f'{res.duration_s:.2f}'),
-            ('msdv_total', f'{res.msdv_total:.6g}'),
-        ] + [(f'msdv_{a}', f'{m:.6g}') for a, m in msdv.items()] \
-          + [(f'nonfinite_{a}', n) for a, n in self._nonfinite.items()]
-        status = DiagnosticStatus(
-            level=level, name='msdv_monitor', message=message,
-            hardware_id=self.get_fully_qualified_name(),
-            values=[KeyValue(key=k, value=str(val)) for k, val in values])
-        arr = DiagnosticArray(status=[status])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self._pub_diag.publish(arr)
-
+        return level, problems
 
 def _factory() -> MsdvMonitorNode:
     try:

@@ -79,7 +79,7 @@ def test_sine_msdv_reset_and_diagnostics(ros):
         ros.create_subscription(MsdvState, names.MSDV_STATE, states.append, qos.STATUS)
         ros.create_subscription(DiagnosticArray, names.DIAGNOSTICS,
                                 lambda m: diags.extend(s for s in m.status
-                                                       if s.name == 'msdv_monitor'),
+                                                       if s.name == 'msdv_monitor: msdv'),
                                 qos.STATUS)
         pub = ros.create_publisher(VehicleState, names.VEHICLE_STATE, qos.STREAM)
         assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and states), \
@@ -123,6 +123,9 @@ def test_sine_msdv_reset_and_diagnostics(ros):
             {kv.key: kv.value for kv in d.values}.get('rejected_nonfinite') == '1'
             for d in diags))
         assert any('not finite: ax_mps2 x1' in d.message for d in diags)
+        # one status, under its stable name, about this node instance
+        assert {(d.name, d.hardware_id) for d in diags} == {('msdv_monitor: msdv',
+                                                             '/msdv_monitor')}
 
         client = ros.create_client(Trigger, names.MSDV_RESET)
         assert client.wait_for_service(timeout_sec=10.0)
@@ -148,7 +151,7 @@ def test_wrong_input_rate_is_an_error_in_diagnostics(ros):
         diags, states = [], []
         ros.create_subscription(DiagnosticArray, names.DIAGNOSTICS,
                                 lambda m: diags.extend(s for s in m.status
-                                                       if s.name == 'msdv_monitor'),
+                                                       if s.name == 'msdv_monitor: msdv'),
                                 qos.STATUS)
         ros.create_subscription(MsdvState, names.MSDV_STATE, states.append, qos.STATUS)
         pub = ros.create_publisher(VehicleState, names.VEHICLE_STATE, qos.STREAM)
