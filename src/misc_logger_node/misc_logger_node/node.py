@@ -9,7 +9,6 @@ import os
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
@@ -39,6 +38,7 @@ from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, 
 from road2track_interfaces.srv import SubmitMisc
 from road2track_ros import names, qos
 from road2track_ros.clock import node_clock, uses_sim_time
+from road2track_ros.diagnostics import Diagnostics, Level
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 
@@ -91,6 +91,9 @@ PARAMS = [
           read_only=True, min_value=2.0, max_value=200.0),
 ]
 
+#: Diagnostics: the status is ``'misc_logger: session'`` (road2track_ros.diagnostics).
+COMPONENT, DIAG_TASK = 'misc_logger', 'session'
+
 #: ``ui.mode`` values ('on'/'off' would be parsed as booleans by ``-p name:=value``).
 UI_MODES = ('auto', 'terminal', 'none')
 
@@ -98,6 +101,49 @@ _ROLE_TO_SOURCE = {ROLE_PROMPT: MiscRating.SOURCE_PROMPT}
 _ABORT_SOURCE = {ABORT_MISC: Abort.SOURCE_MISC, ABORT_STOP_KEY: Abort.SOURCE_STOP_KEY}
 _ABORT_NAMES = {Abort.SOURCE_MISC: 'misc', Abort.SOURCE_STOP_KEY: 'stop key',
                 Abort.SOURCE_BRIDGE: 'can bridge', Abort.SOURCE_OPERATOR: 'operator'}
+
+
+def settings_from(v: dict) -> tuple[LoggerSettings, SessionMeta]:
+    """Return the session rules and the run's metadata from the declared parameters ``v``.
+
+    :raises ConfigError: a required parameter is missing or a value is invalid.
+    """
+    if not v['session.participant_id']:
+        raise ConfigError('session.participant_id is required (e.g. -p '
+                          'session.participant_id:=P07)')
+    if not v['session.condition']:
+        raise ConfigError('session.condition is required, one of '
+                          f'{list(v["session.conditions"])}')
+    settings = LoggerSettings(
+        period_s=v['prompt.period_s'], window_s=v['prompt.window_s'],
+        stop_level=v['stop.level'], debounce_s=v['input.debounce_s'],
+        chord_s=v['input.chord_s'], stop_confirm_s=v['stop.confirm_s'],
+        clock_jump_threshold_s=v['clock.jump_threshold_s'],
+        stall_threshold_s=v['clock.stall_threshold_s'])
+    meta = SessionMeta(
+        participant_id=v['session.participant_id'], condition=v['session.condition'],
+        session_number=v['session.session_number'],
+        planned_duration_s=v['session.planned_duration_s'], run_id=v['session.run_id'],
+        participant_id_pattern=v['session.participant_id_pattern'],
+        conditions=tuple(v['session.conditions']))
+    return settings, meta
+
+
+def _check_ui(ui_mode: str) -> tuple[str, bool]:
+    """Return ``ui.mode`` and whether stdin and stdout are a terminal.
+
+    :raises ConfigError: an unknown mode, or ``terminal`` without a terminal.
+    """
+    if ui_mode not in UI_MODES:
+        raise ConfigError(f'ui.mode: expected one of {list(UI_MODES)}, got {ui_mode!r}')
+    try:
+        tty_ok = os.isatty(sys.stdin.fileno()) and os.isatty(sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):   # stdin/stdout closed or replaced
+        tty_ok = False
+    if ui_mode == 'terminal' and not tty_ok:
+        raise ConfigError('ui.mode terminal: stdin and stdout must be a terminal (run it in '
+                          'one, or set ui.mode:=none and use misc/keypad or misc/submit)')
+    return ui_mode, tty_ok
 
 
 class MiscLoggerNode(Node):
@@ -121,36 +167,10 @@ class MiscLoggerNode(Node):
             self._wait_for_clock()
         self._alert = ''
         self._own_aborts: set[tuple[int, int, str]] = set()
-        if not v['session.participant_id']:
-            raise ConfigError('session.participant_id is required (e.g. -p '
-                              'session.participant_id:=P07)')
-        if not v['session.condition']:
-            raise ConfigError('session.condition is required, one of '
-                              f'{list(v["session.conditions"])}')
-        settings = LoggerSettings(
-            period_s=v['prompt.period_s'], window_s=v['prompt.window_s'],
-            stop_level=v['stop.level'], debounce_s=v['input.debounce_s'],
-            chord_s=v['input.chord_s'], stop_confirm_s=v['stop.confirm_s'],
-            clock_jump_threshold_s=v['clock.jump_threshold_s'],
-            stall_threshold_s=v['clock.stall_threshold_s'])
-        meta = SessionMeta(
-            participant_id=v['session.participant_id'], condition=v['session.condition'],
-            session_number=v['session.session_number'],
-            planned_duration_s=v['session.planned_duration_s'], run_id=v['session.run_id'],
-            participant_id_pattern=v['session.participant_id_pattern'],
-            conditions=tuple(v['session.conditions']))
+        settings, meta = settings_from(v)
         meta = meta.with_run_id(self.get_clock().now().nanoseconds * 1e-9)
         self._exit_on_end = v['run.exit_on_end']
-        ui_mode = v['ui.mode']
-        if ui_mode not in UI_MODES:
-            raise ConfigError(f'ui.mode: expected one of {list(UI_MODES)}, got {ui_mode!r}')
-        try:
-            tty_ok = os.isatty(sys.stdin.fileno()) and os.isatty(sys.stdout.fileno())
-        except (OSError, ValueError, AttributeError):   # stdin/stdout closed or replaced
-            tty_ok = False
-        if ui_mode == 'terminal' and not tty_ok:
-            raise ConfigError('ui.mode terminal: stdin and stdout must be a terminal (run it in '
-                              'one, or set ui.mode:=none and use misc/keypad or misc/submit)')
+        ui_mode, tty_ok = _check_ui(v['ui.mode'])
         self._beep_note = ''
         self._beeper = Beeper(v['beep.mode'], bell=self._bell, command=v['beep.command'],
                               wav=v['beep.wav'], on_message=self._beep_message)
@@ -168,22 +188,7 @@ class MiscLoggerNode(Node):
             self.close()
             raise
 
-        self._pub_rating = self.create_publisher(MiscRating, names.MISC_RATING, qos.EVENTS)
-        self._pub_prompt = self.create_publisher(MiscPrompt, names.MISC_PROMPT, qos.EVENTS)
-        self._pub_ndrt = self.create_publisher(NdrtCount, names.NDRT_COUNT, qos.EVENTS)
-        self._pub_abort = self.create_publisher(Abort, names.ABORT, qos.EVENTS)
-        self._pub_session = self.create_publisher(SessionInfo, names.SESSION, qos.LATCHED)
-        self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
-        # the car: the machine's monotonic clock for prompts; simulation: the ROS clock
-        clock = NodeClock(node_clock(self)) if self._sim_time else SystemClock()
-        self._session = MiscSession(meta, settings, clock=clock,
-                                    sinks=[self._recorder, self._on_event])
-        self._session_msg = SessionInfo(**meta.to_dict())
-        self._node_start_s = time.time()
-        self.create_subscription(MiscRating, names.MISC_KEYPAD, self._on_keypad, qos.EVENTS)
-        self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS)
-        self.create_service(SubmitMisc, names.MISC_SUBMIT, self._on_submit)
-        self.create_service(Trigger, names.MISC_COUNT_NDRT, self._on_count_ndrt)
+        self._create_interfaces(meta, settings)
         self._tick_count = 0
         self._tick_rate = v['tick.rate_hz']
         self.create_timer(1.0 / self._tick_rate, self._on_tick)
@@ -198,6 +203,25 @@ class MiscLoggerNode(Node):
         self._redraw()
 
     # -- helpers ---------------------------------------------------------------------------
+    def _create_interfaces(self, meta: SessionMeta, settings: LoggerSettings) -> None:
+        """Create the publishers, the session and its inputs (subscriptions, services)."""
+        self._pub_rating = self.create_publisher(MiscRating, names.MISC_RATING, qos.EVENTS)
+        self._pub_prompt = self.create_publisher(MiscPrompt, names.MISC_PROMPT, qos.EVENTS)
+        self._pub_ndrt = self.create_publisher(NdrtCount, names.NDRT_COUNT, qos.EVENTS)
+        self._pub_abort = self.create_publisher(Abort, names.ABORT, qos.EVENTS)
+        self._pub_session = self.create_publisher(SessionInfo, names.SESSION, qos.LATCHED)
+        self._diag = Diagnostics(self, COMPONENT)
+        # the car: the machine's monotonic clock for prompts; simulation: the ROS clock
+        clock = NodeClock(node_clock(self)) if self._sim_time else SystemClock()
+        self._session = MiscSession(meta, settings, clock=clock,
+                                    sinks=[self._recorder, self._on_event])
+        self._session_msg = SessionInfo(**meta.to_dict())
+        self._node_start_s = time.time()
+        self.create_subscription(MiscRating, names.MISC_KEYPAD, self._on_keypad, qos.EVENTS)
+        self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS)
+        self.create_service(SubmitMisc, names.MISC_SUBMIT, self._on_submit)
+        self.create_service(Trigger, names.MISC_COUNT_NDRT, self._on_count_ndrt)
+
     def _wait_for_clock(self, timeout_s: float = 120.0) -> None:
         """Simulated time: wait for the first ``/clock`` (run time and run id start there)."""
         end = time.monotonic() + timeout_s
@@ -399,30 +423,24 @@ class MiscLoggerNode(Node):
         recent = [e for e in s.notices[-10:] if e.level in ('warning', 'error')
                   and e.run_time_s is not None and s.run_time() is not None
                   and s.run_time() - e.run_time_s < 10.0]
-        level = DiagnosticStatus.WARN if recent else DiagnosticStatus.OK
-        if self._alert:
-            level = DiagnosticStatus.ERROR
+        level = Level.ERROR if self._alert else Level.WARN if recent else Level.OK
         if s.ended:
-            state = f'ended: {s.end_event.summary.outcome} ({s.end_event.end_reason})'
+            state, text = 'ended', f'ended: {s.end_event.summary.outcome} ' \
+                                   f'({s.end_event.end_reason})'
         elif s.running:
-            state = f'running, minute {s.current_minute()}'
+            state, text = 'running', f'running, minute {s.current_minute()}'
         else:
-            state = 'waiting for the start'
+            state, text = 'waiting', 'waiting for the start'
         last = s.last_rating.value if s.last_rating else None
-        status = DiagnosticStatus(
-            level=level, name=f'misc_logger: {s.meta.run_id}',
-            message=f'{state}; last MISC {last if last is not None else "-"}'
-                    + (f'; {self._alert}' if self._alert else '')
-                    + (f'; {recent[-1].text}' if recent else ''),
-            hardware_id=s.meta.participant_id,
-            values=[KeyValue(key=k, value=str(val)) for k, val in (
-                ('run_time_s', f'{s.run_time() or 0.0:.1f}'), ('ratings', len(s.ratings)),
-                ('prompts', len(s.prompt_times)), ('ndrt_count', s.ndrt_count),
-                ('last_misc', last), ('output_dir', self._recorder.folder),
-                ('file_errors', self._recorder.errors))])
-        arr = DiagnosticArray(status=[status])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self._publish(self._pub_diag, arr)
+        message = (f'{text}; last MISC {last if last is not None else "-"}'
+                   + (f'; {self._alert}' if self._alert else '')
+                   + (f'; {recent[-1].text}' if recent else ''))
+        self._diag.publish(self._diag.status(DIAG_TASK, level, message, {
+            'run_id': s.meta.run_id, 'state': state,
+            'run_time_s': f'{s.run_time() or 0.0:.1f}', 'ratings': len(s.ratings),
+            'prompts': len(s.prompt_times), 'ndrt_count': s.ndrt_count, 'last_misc': last,
+            'output_dir': self._recorder.folder, 'file_errors': self._recorder.errors},
+            hardware_id=s.meta.participant_id))
 
     def close(self) -> None:
         """End a running run (files written, outcome incomplete) and restore the terminal."""

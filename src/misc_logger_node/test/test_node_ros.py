@@ -51,11 +51,13 @@ def ros_node():
 
 
 def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
     from std_srvs.srv import Trigger
 
     from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, SessionInfo
     from road2track_interfaces.srv import SubmitMisc
     from road2track_ros import names, qos
+    from road2track_ros.diagnostics import from_msg
 
     node, out = ros_node, tmp_path
     keypad = node.create_publisher(MiscRating, names.MISC_KEYPAD, qos.EVENTS)
@@ -69,6 +71,9 @@ def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
         node.create_subscription(Abort, names.ABORT, aborts.append, qos.EVENTS)
         node.create_subscription(MiscPrompt, names.MISC_PROMPT, prompts.append, qos.EVENTS)
         node.create_subscription(SessionInfo, names.SESSION, sessions.append, qos.LATCHED)
+        diags = []
+        node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, lambda m: diags.extend(
+            from_msg(st) for st in m.status if st.name.startswith('misc_logger')), qos.STATUS)
         client = node.create_client(SubmitMisc, names.MISC_SUBMIT)
         assert client.wait_for_service(timeout_sec=30.0), 'misc/submit never appeared'
 
@@ -122,6 +127,12 @@ def test_service_rating_is_published_and_misc6_aborts(ros_node, tmp_path):
         # the latched session says how the run ended
         assert _spin_until(node, lambda: sessions[-1].state == 'terminated')
         assert sessions[-1].end_reason == 'misc_stop_level'
+        # its diagnostics: one status under a stable name; the state is a value
+        assert _spin_until(node, lambda: diags and diags[-1].values['state'] == 'ended')
+        assert {d.name for d in diags} == {'misc_logger: session'}
+        last = diags[-1]
+        assert last.hardware_id == 'P42' and last.values['run_id'] == 'ros-test'
+        assert (last.values['ratings'], last.values['last_misc']) == ('3', '6')
         late = call(2)
         assert not late.accepted and 'ended' in late.message
         fut = counter.call_async(Trigger.Request())
