@@ -18,11 +18,13 @@
   <arg name="recording" description="bag directory of the run"/>
   <arg name="misc_dir"/>
   <arg name="profile" default="medium" description="susceptibility of the scripted participant"/>
+  <arg name="use_sim_time" default="false" description="every node on /clock (road2track demo --speed starts clock_node first)"/>
   <let name="demo_config" value="$(find-pkg-share road2track)/config/demo"/>
 
   <!-- the car first: the bridge finds a live bus -->
   <node pkg="vehicle_sim_node" exec="vehicle_sim_node" name="vehicle_sim_node" output="screen" on_exit="shutdown">
     <param from="$(var demo_config)/vehicle_sim_node.yaml"/>
+    <param name="use_sim_time" value="$(var use_sim_time)" type="bool"/>
     <param name="bus.remote_url" value="$(var bus_remote_url)" type="str"/>
     <param name="sim.x0_m" value="$(var x0_m)" type="float"/>
     <param name="sim.y0_m" value="$(var y0_m)" type="float"/>
@@ -50,11 +52,13 @@
       <arg name="recorder_params" value="$(var demo_config)/recorder_node.yaml"/>
       <arg name="misc_prefix" value=""/>
       <arg name="with_relay" value="false"/>
+      <arg name="use_sim_time" value="$(var use_sim_time)"/>
     </include>
   </group>
 
   <node pkg="misc_logger_node" exec="scripted_participant" name="scripted_participant" output="screen">
     <param from="$(var demo_config)/scripted_participant.yaml"/>
+    <param name="use_sim_time" value="$(var use_sim_time)" type="bool"/>
     <param name="participant.profile" value="$(var profile)" type="str"/>
   </node>
 </launch>

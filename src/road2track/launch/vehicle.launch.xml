@@ -42,10 +42,13 @@
   <arg name="misc_prefix" default="xterm -e" description="launch-prefix of the MISC logger (its terminal UI); empty: no terminal"/>
   <arg name="with_relay" default="true" description="start the relay to the experimenter domain"/>
   <arg name="experimenter_domain" default="73" description="ROS_DOMAIN_ID of the experimenter's laptop"/>
+  <!-- time -->
+  <arg name="use_sim_time" default="false" description="every node on /clock (rosgraph_msgs/Clock) instead of the wall clock: only with a simulated vehicle or a replay publishing /clock; the bridge refuses it on a real SocketCAN bus"/>
 
   <!-- first, so it records the latched plan and session and every topic from the start -->
   <node pkg="road2track" exec="recorder_node" name="recorder" output="screen" on_exit="shutdown">
     <param from="$(var recorder_params)"/>
+    <param name="use_sim_time" value="$(var use_sim_time)" type="bool"/>
     <param name="output.path" value="$(var recording)" type="str"/>
     <param name="session.participant_id" value="$(var participant)" type="str"/>
     <param name="session.condition" value="$(var condition)" type="str"/>
@@ -56,6 +59,7 @@
 
   <node pkg="can_bridge_node" exec="can_bridge_node" name="can_bridge_node" output="screen" on_exit="shutdown">
     <param from="$(var bridge_params)"/>
+    <param name="use_sim_time" value="$(var use_sim_time)" type="bool"/>
     <param name="bus.interface" value="$(var bus_interface)" type="str"/>
     <param name="bus.channel" value="$(var bus_channel)" type="str"/>
     <param name="bus.remote_url" value="$(var bus_remote_url)" type="str"/>
@@ -67,17 +71,20 @@
 
   <node pkg="mpc_planner_node" exec="mpc_planner_node" name="mpc_planner" output="screen" on_exit="shutdown">
     <param from="$(var planner_params)"/>
+    <param name="use_sim_time" value="$(var use_sim_time)" type="bool"/>
     <param name="plan_file" value="$(var plan_file)" type="str"/>
     <param name="expected_sha256" value="$(var plan_sha256)" type="str"/>
   </node>
 
   <node pkg="msdv_monitor_node" exec="msdv_monitor_node" name="msdv_monitor" output="screen" on_exit="shutdown">
     <param from="$(var monitor_params)"/>
+    <param name="use_sim_time" value="$(var use_sim_time)" type="bool"/>
   </node>
 
   <node pkg="misc_logger_node" exec="misc_logger_node" name="misc_logger" output="screen" on_exit="shutdown"
         launch-prefix="$(var misc_prefix)" if="$(var with_misc)">
     <param from="$(var misc_params)"/>
+    <param name="use_sim_time" value="$(var use_sim_time)" type="bool"/>
     <param name="session.participant_id" value="$(var participant)" type="str"/>
     <param name="session.condition" value="$(var condition)" type="str"/>
     <param name="session.session_number" value="$(var session)" type="int"/>
@@ -90,6 +97,7 @@
   <node pkg="experimenter_relay_node" exec="experimenter_relay_node" name="experimenter_relay" output="screen"
         if="$(var with_relay)">
     <param from="$(var relay_params)"/>
+    <param name="use_sim_time" value="$(var use_sim_time)" type="bool"/>
     <param name="experimenter.domain_id" value="$(var experimenter_domain)" type="int"/>
   </node>
 </launch>

@@ -10,9 +10,12 @@ Steps (each printed as it happens):
    simulated vehicle, the CAN bridge (streaming only this plan's SHA-256), the planner node,
    the MSDV monitor, the MISC logger with a scripted participant, and the recorder (the
    rosbag2 bag ``run/``), started as processes from ``launch/demo.launch.xml`` (which includes
-   the vehicle PC's ``vehicle.launch.xml``) with the parameter files of ``config/demo``. The drive
-   runs in real time: the bridge, the vehicle bus and the planner's targets are clocked by the
-   wall clock, as on the vehicle (only planning and analysis run faster than real time).
+   the vehicle PC's ``vehicle.launch.xml``) with the parameter files of ``config/demo``. By default
+   the drive runs in real time: the bridge, the vehicle bus and the planner's targets are
+   clocked by the wall clock, as on the vehicle. With ``speed`` it runs in simulated time:
+   ``clock_node`` publishes ``/clock`` in steps of :data:`SIM_CLOCK_STEP_S`, in lock-step with
+   the simulated vehicle, the bridge and the planner; every node (and the demo's own monitor)
+   runs with ``use_sim_time``, so the drive is the same at whatever speed the machine reaches.
 4. **Compare**: the paper's MSDV table (generated / % / simulated test-track / % / on-road, by
    :mod:`road2track_report.analysis`, the same numbers ``road2track report`` gives) and the
    figure of the driven path on the track (``path.png``).
@@ -203,15 +206,20 @@ def plan_drive(onroad: Path, out_dir: Path, duration_s: float, progress: Progres
 class _Monitor:
     """The demo's own view of the graph: progress, planner state, aborts."""
 
-    def __init__(self) -> None:
+    def __init__(self, sim_time: bool = False) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         import rclpy
+        from rclpy.parameter import Parameter
         from std_srvs.srv import Trigger
 
         from road2track_interfaces.msg import Abort, MiscRating, MsdvState, VehicleState
         from road2track_ros import names, qos
 
-        self.node = rclpy.create_node('demo_monitor')
+        # on simulated time the demo times the drive on /clock too (its limits and the final
+        # standstill are then the same at every speed)
+        self.node = rclpy.create_node('demo_monitor', parameter_overrides=[
+            Parameter('use_sim_time', value=sim_time)])
+        self.sim_time = sim_time
         self.state = None
         self.states = 0
         self.msdv = None
@@ -219,7 +227,8 @@ class _Monitor:
         self.aborts: list[str] = []
         self.diag: dict[str, Any] = {}
         n = self.node
-        n.create_subscription(VehicleState, names.VEHICLE_STATE, self._on_state, qos.STREAM)
+        self._state_sub = n.create_subscription(VehicleState, names.VEHICLE_STATE,
+                                                self._on_state, qos.STREAM)
         n.create_subscription(MsdvState, names.MSDV_STATE, self._on_msdv, qos.STATUS)
         n.create_subscription(MiscRating, names.MISC_RATING,
                               lambda m: self.misc.append(int(m.value)), qos.EVENTS)
@@ -232,6 +241,20 @@ class _Monitor:
     def _on_state(self, msg: Any) -> None:
         self.state = msg
         self.states += 1
+
+    def follow_truth(self) -> None:
+        """Watch the drive on ``sim/truth`` (10 Hz) instead of ``vehicle/state`` (50 Hz).
+
+        Once the loop is closed the demo needs the car's position and speed only for its
+        progress lines and the final standstill; the simulated vehicle's noise-free state at a
+        fifth of the rate costs the demo's process less (it shares the CPU with the nodes).
+        """
+        from road2track_interfaces.msg import VehicleState
+        from road2track_ros import names, qos
+
+        self.node.destroy_subscription(self._state_sub)
+        self._state_sub = self.node.create_subscription(
+            VehicleState, names.SIM_TRUTH, lambda m: setattr(self, 'state', m), qos.STREAM)
 
     def _on_msdv(self, msg: Any) -> None:
         self.msdv = msg
@@ -249,6 +272,10 @@ class _Monitor:
             if time.monotonic() >= end:
                 return
 
+    def now(self) -> float:
+        """Return the drive's time [s]: the node clock (``/clock`` on simulated time)."""
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
     def status(self, suffix: str) -> tuple[int, str, dict] | None:
         for name, value in self.diag.items():
             if name.endswith(suffix):
@@ -260,7 +287,8 @@ class _Monitor:
 
 
 def _specs(out: Path, plan: Path, sha: str, url: str, x0: float, y0: float, psi0: float,
-           duration_s: float, profile: str, participant: str = PARTICIPANT) -> list[NodeSpec]:
+           duration_s: float, profile: str, participant: str = PARTICIPANT,
+           use_sim_time: bool = False) -> list[NodeSpec]:
     """Return the demo's nodes, read from ``share/road2track/launch/demo.launch.xml``.
 
     That file includes ``vehicle.launch.xml``, the vehicle PC's bringup, so every demo run
@@ -274,23 +302,39 @@ def _specs(out: Path, plan: Path, sha: str, url: str, x0: float, y0: float, psi0
             'x0_m': float(x0), 'y0_m': float(y0), 'psi0_rad': float(psi0),
             'participant': participant, 'run_id': f'{participant}-s1-test-track-demo',
             'planned_duration_s': float(duration_s), 'recording': out / RUN_NAME,
-            'misc_dir': out / 'misc', 'profile': profile})
+            'misc_dir': out / 'misc', 'profile': profile,
+            'use_sim_time': 'true' if use_sim_time else 'false'})
     except launch_xml.LaunchFileError as e:
         raise LaunchError(str(e)) from e
 
 
-#: /clock step of a simulated-time demo [s]: five vehicle-bus periods per lock-step round
-SIM_CLOCK_STEP_S = 0.1
+#: /clock step of a simulated-time demo [s]: 25 vehicle-bus periods per lock-step round. The
+#: vehicle steps every 20 ms of it and the bridge decodes and stamps every frame at its own
+#: time and runs every streaming cycle due in it (can_bridge_node.simtime); only the bridge's
+#: frames reach the vehicle at the step's start, 0.5 s late at most, well inside the 8 s of
+#: plan streamed ahead and the follower's 1 s command timeout.
+SIM_CLOCK_STEP_S = 0.5
+#: Wall time the simulated clock may stand still during the drive before the demo gives up [s]
+CLOCK_STALL_S = 60.0
+#: Parameters a simulated-time demo sets on top of the launch files': the bridge does not
+#: republish every raw frame on can/rx and can/tx (200 messages per simulated second the
+#: recorder would take at N times the rate); vehicle/state and everything else is recorded.
+SIM_TIME_OVERRIDES = {'can_bridge_node': {'publish.frames': False}}
 
 
 def sim_time_specs(specs: list[NodeSpec], speed: float) -> list[NodeSpec]:
-    """Return ``specs`` on simulated time: ``use_sim_time`` for each, ``clock_node`` first."""
+    """Return ``specs`` on simulated time: ``clock_node`` first, ``use_sim_time`` for each.
+
+    The launch files pass ``use_sim_time`` to their nodes already (launch argument); this sets
+    it on every ROS node of ``specs`` as well, with :data:`SIM_TIME_OVERRIDES`.
+    """
     from dataclasses import replace
 
     clock = NodeSpec(name='sim_clock', executable='clock_node', package='vehicle_sim_node',
                      parameters={'clock.speed': float(speed),
                                  'clock.step_s': SIM_CLOCK_STEP_S})
-    return [clock] + [replace(s, parameters={**s.parameters, 'use_sim_time': True})
+    return [clock] + [replace(s, parameters={**s.parameters, 'use_sim_time': True,
+                                             **SIM_TIME_OVERRIDES.get(s.name, {})})
                       if s.ros else s for s in specs]
 
 
@@ -312,9 +356,10 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
     mon = None
     stats: dict[str, Any] = {}
     try:
-        mon = _Monitor()
+        mon = _Monitor(sim_time=settings.speed is not None)
         specs = _specs(out, plan_path, plan.sha256, server.url, plan.x_m[0], plan.y_m[0],
-                       plan.psi_rad[0], plan.duration_s, settings.profile, participant)
+                       plan.psi_rad[0], plan.duration_s, settings.profile, participant,
+                       use_sim_time=settings.speed is not None)
         if settings.speed is not None:
             specs = sim_time_specs(specs, settings.speed)
         for spec in specs:
@@ -347,20 +392,30 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
         if not future.done() or not future.result().success:
             raise DemoError(f'planner/start failed: '
                             f'{future.result().message if future.done() else "no answer"}')
+        mon.follow_truth()
         progress(f'  planner/start: {future.result().message}; driving '
                  f'{plan.duration_s:.0f} s in '
                  + ('real time' if settings.speed is None else
                     f'simulated time at {settings.speed:g}x' if settings.speed else
                     'simulated time, as fast as the nodes allow'))
-        t_start = time.monotonic()
+        wall_start = time.monotonic()
+        t_start = mon.now()
         limit = plan.duration_s + settings.extra_time_s
         next_print = t_start
         stopped_since = None
         finished = False
-        while time.monotonic() - t_start < limit:
+        last_t, last_wall = t_start, wall_start
+        while mon.now() - t_start < limit:
             mon.spin(0.25)
             launcher.check()
-            now = time.monotonic()
+            now = mon.now()
+            if now > last_t:
+                last_t, last_wall = now, time.monotonic()
+            elif time.monotonic() - last_wall > CLOCK_STALL_S:
+                raise DemoError(f'the simulated clock stood still for {CLOCK_STALL_S:.0f} s '
+                                f'at t = {now - t_start:.1f} s of the drive (a lock-step '
+                                f'participant stopped reporting); see the logs in '
+                                f'{out / "logs"}')
             planner = mon.status('mpc_planner: plan')
             planner_state = planner[2].get('state', '') if planner else ''
             st = mon.state
@@ -384,7 +439,10 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
                         break
                 else:
                     stopped_since = None
-        stats = {'driven_s': time.monotonic() - t_start, 'finished': finished,
+        wall = time.monotonic() - wall_start
+        stats = {'driven_s': mon.now() - t_start, 'driven_wall_s': wall,
+                 'speed_achieved': (mon.now() - t_start) / wall if wall > 0 else 0.0,
+                 'finished': finished,
                  'aborts': list(mon.aborts), 'misc_ratings': list(mon.misc),
                  'vehicle_states_seen': mon.states,
                  'msdv_total_live': mon.msdv.msdv_total if mon.msdv is not None else None}
@@ -521,7 +579,10 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
     run = out / RUN_NAME
     if not (run / 'metadata.yaml').is_file():
         raise DemoError(f'the recorder wrote no bag {run}; see {out / "logs" / "recorder.log"}')
-    progress(f'  drive: {drive["driven_s"]:.0f} s, '
+    progress(f'  drive: {drive["driven_s"]:.0f} s'
+             + (f' simulated in {drive["driven_wall_s"]:.0f} s of wall time '
+                f'({drive["speed_achieved"]:.2f}x real time)' if settings.speed is not None
+                else '') + ', '
              f'{"reached the end of the plan" if drive["finished"] else drive.get("note", "")}')
     progress('[4/4] MSDV table and path figure')
     table, text, notes = msdv_table(onroad, run, plan, participant)

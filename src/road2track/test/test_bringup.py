@@ -220,12 +220,13 @@ def test_vehicle_launch_file_starts_the_vehicle_graph_with_its_arguments(tmp_pat
         'bus.interface': 'socketcan', 'bus.channel': 'can0',
         'bus.remote_url': 'ws://127.0.0.1:54701/', 'mapping.file': 'mapping_vw_mqb.yaml',
         'plan.expected_file': '/data/plans/route.mcap', 'plan.expected_sha256': '',
-        'lifecycle.autostart': True}
+        'lifecycle.autostart': True, 'use_sim_time': False}
     misc = nodes['misc_logger']
     assert misc.parameters['session.session_number'] == 2
     assert misc.parameters['session.participant_id'] == 'P33'
     assert misc.prefix == ('xterm', '-e')
-    assert nodes['experimenter_relay'].parameters == {'experimenter.domain_id': 73}
+    assert nodes['experimenter_relay'].parameters == {'use_sim_time': False,
+                                                      'experimenter.domain_id': 73}
     assert not nodes['experimenter_relay'].critical and bridge.critical
     cmd = launch.Launcher(tmp_path).command(misc)
     assert cmd[:3] == ['xterm', '-e', str(Path(sys.executable).parent / 'misc_logger_node')]
@@ -258,7 +259,8 @@ def test_every_launched_node_is_a_ros2_run_executable_and_its_params_exist():
             assert Path(f).is_file(), f
         mod = import_module(eps[n.executable].split(':')[0])
         declared = {p.name for p in mod.PARAMS} | {
-            p.name for p in vars(mod).values() if isinstance(p, Param)}
+            p.name for p in vars(mod).values() if isinstance(p, Param)} | {
+            'use_sim_time'}  # every rclpy node declares it
         assert set(n.parameters) <= declared, (n.name, set(n.parameters) - declared)
 
 
@@ -273,6 +275,28 @@ def test_ros2_run_road2track_layout():
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert 'usage: road2track watch' in proc.stdout
+
+
+def test_use_sim_time_argument_reaches_every_node_false_by_default():
+    """``use_sim_time`` is a launch argument of the vehicle and demo files (ros2/launch's
+    ``<arg name="use_sim_time" default="false"/>``), passed to every node as a bool."""
+    from road2track.bringup import launch_xml
+
+    demo_args = {'plan_file': '/p.mcap', 'bus_remote_url': 'ws://127.0.0.1:1/', 'x0_m': 1,
+                 'y0_m': 2, 'psi0_rad': 0, 'planned_duration_s': 30, 'recording': '/r',
+                 'misc_dir': '/m'}
+    demo = launch_xml.launch_file('road2track', 'demo.launch.xml')
+    for nodes, want in ((_vehicle(), False), (_vehicle(use_sim_time='true'), True),
+                        (launch_xml.load(demo, demo_args), False),
+                        (launch_xml.load(demo, {**demo_args, 'use_sim_time': True}), True)):
+        assert len(nodes) >= 6
+        for n in nodes:
+            assert n.parameters['use_sim_time'] is want, (n.name, n.parameters)
+    names = [n.name for n in launch_xml.load(demo, {**demo_args, 'use_sim_time': True})]
+    assert {'vehicle_sim_node', 'can_bridge_node', 'mpc_planner', 'msdv_monitor',
+            'misc_logger', 'recorder', 'scripted_participant'} <= set(names)
+    with pytest.raises(launch_xml.LaunchFileError, match="'maybe' is not"):
+        _vehicle(use_sim_time='maybe')
 
 
 def test_laptop_launch_file_runs_the_watch_view(tmp_path):
