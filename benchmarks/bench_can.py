@@ -4,7 +4,7 @@ The default bus is a python-can-remote server over a virtual bus on loopback (``
 socketcan --channel vcan0`` measures an existing SocketCAN interface instead).  Processes:
 server (``road2track can serve``-equivalent), a sender that plays the 50 Hz vehicle bus, and
 the bridge — in this process (throughput) or as the ROS node (latency, measured by a
-``vehicle/state`` subscriber here).  Targets (shared/DESIGN.md): >= 10,000 frames/s decoded with
+``vehicle/state`` subscriber here).  Targets (docs/DESIGN.md): >= 10,000 frames/s decoded with
 zero loss; frame-to-topic latency p99 < 5 ms.
 
 Each latency run also runs a bare python-can client on the same bus (the transport alone) and

@@ -1,6 +1,6 @@
 """MSDV benchmark: offline and streaming speed, offline/streaming agreement, Wf accuracy.
 
-Run: ``.venv/bin/python benchmarks/bench_msdv.py``.  Targets (DESIGN.md): 25 min of 50 Hz
+Run: ``.venv/bin/python benchmarks/bench_msdv.py``.  Targets (docs/DESIGN.md): 25 min of 50 Hz
 six-axis data offline in under 50 ms; streaming under 20 us per sample.  Prints measured
 numbers; timings are the median of several repeats (the machine may be shared).
 """

@@ -1,11 +1,16 @@
-"""Errors of the CAN bridge package (one base, each also a stdlib error; convention 8)."""
+"""Errors of the CAN bridge package: one base, each also a stdlib error.
+
+See *Errors* in ``docs/CONVENTIONS.md``.
+"""
+
+from road2track_ros.errors import ConfigError as _SuiteConfigError
 
 
 class Error(Exception):
     """Base of every error raised by :mod:`can_bridge_node`."""
 
 
-class ConfigError(Error, ValueError):
+class ConfigError(Error, _SuiteConfigError):
     """A setting, DBC or mapping file is missing, malformed or inconsistent."""
 
 

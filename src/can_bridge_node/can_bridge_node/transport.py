@@ -1,7 +1,8 @@
 """CAN transport: a python-can ``Bus`` from settings, through a small backend registry.
 
-Backends (convention 7; every bus is opened with ``ignore_config=True``, so no ``~/.canrc`` or
-environment variable changes what the suite talks to):
+Backends (*CAN transport* in ``docs/CONVENTIONS.md``; every bus is opened with
+``ignore_config=True``, so no ``~/.canrc`` or environment variable changes what the suite talks
+to):
 
 * ``socketcan`` — Linux SocketCAN: ``can0`` on the car, ``vcan0`` in the vcan tests.
 * ``virtual`` — python-can's in-process virtual bus (unit tests, one process).
@@ -84,7 +85,7 @@ def _remote(s: BusSettings) -> can.BusABC:
                    bitrate=s.bitrate, receive_own_messages=s.receive_own_messages)
 
 
-#: backend name -> opener (convention 7: a BACKENDS-style registry)
+#: backend name -> opener (a BACKENDS-style registry: *CAN transport*, docs/CONVENTIONS.md)
 BACKENDS: dict[str, Callable[[BusSettings], can.BusABC]] = {
     'socketcan': _socketcan,
     'virtual': _virtual,

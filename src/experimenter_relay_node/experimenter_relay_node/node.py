@@ -31,7 +31,6 @@ from rclpy.node import Node
 from experimenter_relay_node import pipe
 from experimenter_relay_node.policy import (
     MISC_INPUT_TOPIC,
-    RelayConfigError,
     RelaySettings,
     check_misc_input,
 )
@@ -43,7 +42,8 @@ from road2track_ros.domains import (
     experimenter_environ,
     vehicle_domain_id,
 )
-from road2track_ros.node_main import EXIT_CONFIG, init_vehicle_graph
+from road2track_ros.errors import ConfigError
+from road2track_ros.node_main import CONFIG_ERRORS, EXIT_CONFIG, init_vehicle_graph
 from road2track_ros.params import Param, declare_all
 
 PARAMS = (
@@ -194,14 +194,14 @@ def main(args: list[str] | None = None) -> int:
     experimenter_env = dict(os.environ)   # before the vehicle-graph settings are applied
     try:
         init_vehicle_graph(args)
-    except ValueError as e:
+    except ConfigError as e:
         print(f'experimenter_relay_node: configuration error: {e}', file=sys.stderr)
         return EXIT_CONFIG
     vehicle = None
     try:
         try:
             vehicle = VehicleSide(experimenter_env)
-        except (RelayConfigError, ValueError, OSError) as e:
+        except CONFIG_ERRORS as e:
             print(f'experimenter_relay_node: configuration error: {e}', file=sys.stderr)
             return EXIT_CONFIG
         rclpy.spin(vehicle)

@@ -16,15 +16,13 @@ from __future__ import annotations
 import struct
 from typing import BinaryIO
 
+from experimenter_relay_node.errors import PipeError
+
 HEADER = struct.Struct('>BI')
 #: Kind of the one frame the experimenter side sends to the vehicle side.
 MISC_INPUT = 255
 #: Largest payload accepted (a relayed status message is a few kB at most).
 MAX_PAYLOAD = 4 << 20
-
-
-class PipeError(ValueError):
-    """A frame is malformed (too large, truncated, unexpected kind or size)."""
 
 
 def encode(kind: int, payload: bytes) -> bytes:

@@ -10,6 +10,8 @@ MISC rating through the logger's ``misc/submit`` service, after :func:`check_mis
 
 from dataclasses import dataclass
 
+from experimenter_relay_node.errors import RelayConfigError
+
 #: The only experimenter-side topic the relay ever subscribes to (and only when enabled).
 MISC_INPUT_TOPIC = 'misc/input'
 
@@ -26,10 +28,6 @@ RELAYED: tuple[tuple[str, str, str], ...] = (
 
 #: Topics that must never appear in :data:`RELAYED` in either direction: they command the car.
 FORBIDDEN = frozenset({'plan', 'plan/target', 'can/tx', 'vehicle/engage', 'vehicle/stop'})
-
-
-class RelayConfigError(ValueError):
-    """The relay's configuration would break the safety boundary or is malformed."""
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,8 @@ import subprocess
 import tempfile
 import wave
 
+from misc_logger_node.errors import BeepError
+
 #: Players tried in this order; ``{wav}`` is replaced by the file.
 PLAYERS = (
     ('paplay', ['paplay', '{wav}']),
@@ -25,10 +27,6 @@ PLAYERS = (
     ('afplay', ['afplay', '{wav}']),
 )
 MODES = ('auto', 'sound', 'bell', 'none')
-
-
-class BeepError(ValueError):
-    """A beep setting is invalid (unknown mode, missing WAV, no player for ``sound``)."""
 
 
 def make_beep_wav(path: str | os.PathLike, freq_hz: float = 880.0, duration_s: float = 0.35,

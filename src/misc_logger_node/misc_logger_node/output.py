@@ -27,6 +27,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from misc_logger_node.errors import OutputError
 from misc_logger_node.session import Event, LoggerSettings, SessionMeta
 from motion_sickness import misc as rules
 from road2track_ros.files import fsync_dir
@@ -40,10 +41,6 @@ SUMMARY_COLUMNS = SESSION_COLUMNS + (
     'planned_duration_s', 'duration_s', 'outcome', 'end_reason', 'misc_max',
     'time_to_misc_max_s', 'series_max', 'minute_of_series_max', 'ndrt_count', 'n_ratings',
     'n_prompts', 'n_prompts_answered', 'reached_stop_level', 'terminated')
-
-
-class OutputError(OSError):
-    """An output file cannot be written, or a run's files exist already."""
 
 
 def atomic_write_text(path: Path, text: str) -> None:

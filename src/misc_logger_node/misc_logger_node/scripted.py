@@ -24,11 +24,8 @@ from dataclasses import dataclass
 import math
 import random
 
+from misc_logger_node.errors import ScriptError
 from motion_sickness.misc import MiscError, check_misc_value
-
-
-class ScriptError(MiscError):
-    """A scripted-participant setting or call is invalid."""
 
 
 @dataclass(frozen=True)

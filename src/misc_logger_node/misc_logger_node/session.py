@@ -30,6 +30,7 @@ import re
 import time
 from typing import Any, Protocol
 
+from misc_logger_node.errors import ConfigError, Error  # noqa: F401 - re-exported
 from motion_sickness import misc as rules
 
 #: Input channels (``MiscRating.header.frame_id`` of the published ratings).
@@ -56,14 +57,6 @@ KEY_HELP = '0-9 = MISC 0-9, t = MISC 10, n/space = NDRT event, s s = stop the ru
 DEFAULT_PARTICIPANT_PATTERN = r'^P\d{2,3}$'
 DEFAULT_CONDITIONS = ('on-road', 'test-track', 'generated')
 _RUN_ID_RE = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$')
-
-
-class Error(Exception):
-    """Base of the misc_logger_node errors."""
-
-
-class ConfigError(Error, ValueError):
-    """A setting or session parameter is invalid."""
 
 
 class Clock(Protocol):

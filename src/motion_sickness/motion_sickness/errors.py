@@ -1,4 +1,7 @@
-"""The package's errors: one base, each subclass also a stdlib error (convention 8)."""
+"""The package's errors: one base, each subclass also a stdlib error.
+
+See *Errors* in ``docs/CONVENTIONS.md``.
+"""
 
 
 class Error(Exception):

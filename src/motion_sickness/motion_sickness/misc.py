@@ -49,6 +49,8 @@ from dataclasses import asdict, dataclass
 import math
 from typing import Any
 
+from motion_sickness.errors import InputError
+
 #: Lowest and highest MISC level.
 MISC_MIN = 0
 MISC_MAX = 10
@@ -83,7 +85,7 @@ _EPS = 1e-9
 _MAX_MINUTES = 100_000
 
 
-class MiscError(ValueError):
+class MiscError(InputError):
     """Bad input to the MISC rules (a rating outside 0-10, a time out of order, ...)."""
 
 
@@ -290,11 +292,7 @@ def minute_series(ratings: Iterable[Rating | tuple], end_s: float,
         window_end = p + config.window_s
         if k + 1 < len(times):
             window_end = min(window_end, times[k + 1] - _EPS)
-        answer = None
-        j = i_before + 1
-        while j < len(rs) and rs[j].t_s <= window_end + _EPS:
-            answer = j
-            j += 1
+        answer = _last_in_window(rs, i_before + 1, window_end)
         if answer is not None:
             used.add(answer)
             out.append(MinuteValue(k, p, rs[answer].value, SOURCE_PROMPT, rs[answer].t_s))
@@ -305,6 +303,16 @@ def minute_series(ratings: Iterable[Rating | tuple], end_s: float,
         else:
             out.append(MinuteValue(k, p, None, SOURCE_MISSING, None))
     return out
+
+
+def _last_in_window(rs: Sequence[Rating], first: int, window_end: float) -> int | None:
+    """Return the index of the last rating from ``first`` on at or before ``window_end``."""
+    answer = None
+    j = first
+    while j < len(rs) and rs[j].t_s <= window_end + _EPS:
+        answer = j
+        j += 1
+    return answer
 
 
 def series_values(series: Sequence[MinuteValue]) -> list[float]:

@@ -439,17 +439,7 @@ class StreamingMsdv:
         """
         if self._failed:
             raise SampleRateError(self._failed)
-        if isinstance(values, Mapping):
-            try:
-                x = [float(values[a]) for a in self.axes]
-            except KeyError as e:
-                raise InputError(f'sample: missing axis {e.args[0]!r}; expected values for '
-                                 f'{", ".join(self.axes)}') from e
-        else:
-            x = [float(v) for v in values]
-            if len(x) != len(self.axes):
-                raise InputError(f'sample: expected {len(self.axes)} values '
-                                 f'({", ".join(self.axes)}), got {len(x)}')
+        x = self._sample(values)
         t = float(t)
         if not math.isfinite(t):
             self._rej_nonfinite += 1
@@ -460,40 +450,51 @@ class StreamingMsdv:
                 self._rej_nonfinite += 1
                 return False
         last = self._last_t
-        if last is None:
-            self._init_state(x)
-            self._filter(x)
-            self._accept(t, x)
-            return True
-        dt = t - last
-        if dt <= 0.0:
-            if -dt > self._gap_s:  # the clock was reset (bridge restart, replay): restart
+        dt = 0.0 if last is None else t - last
+        if last is None or dt < -self._gap_s:  # the first sample, or the clock was reset
+            if last is not None:  # (bridge restart, replay): restart
                 self._restarts += 1
                 self._back_jumps += 1
-                self._init_state(x)
-                self._filter(x)
-                self._accept(t, x)
-                return True
+            self._init_state(x)
+        elif dt <= 0.0:
             self._rej_back += 1
             return False
-        if dt < 0.5 * self.period_s:
+        elif dt < 0.5 * self.period_s:
             self._rej_early += 1
             return False
-        if dt > self._gap_s:
+        elif dt > self._gap_s:
             self._restarts += 1
             self._gap_time += dt
             self._init_state(x)
         else:
-            steps = int(dt * self.fs_hz + 0.5)
-            if steps >= 2:
-                x0 = self._last_x
-                for j in range(1, steps):
-                    f = j / steps
-                    self._filter([a + (b - a) * f for a, b in zip(x0, x, strict=True)])
-                self._filled += steps - 1
+            self._fill(x, int(dt * self.fs_hz + 0.5))
         self._filter(x)
         self._accept(t, x)
         return True
+
+    def _sample(self, values: Sequence[float] | Mapping[str, float]) -> list[float]:
+        """Return ``values`` as floats in :attr:`axes` order (InputError if it does not fit)."""
+        if isinstance(values, Mapping):
+            try:
+                return [float(values[a]) for a in self.axes]
+            except KeyError as e:
+                raise InputError(f'sample: missing axis {e.args[0]!r}; expected values for '
+                                 f'{", ".join(self.axes)}') from e
+        x = [float(v) for v in values]
+        if len(x) != len(self.axes):
+            raise InputError(f'sample: expected {len(self.axes)} values '
+                             f'({", ".join(self.axes)}), got {len(x)}')
+        return x
+
+    def _fill(self, x: list[float], steps: int) -> None:
+        """Filter ``steps - 1`` samples interpolated between the last sample and ``x``."""
+        if steps < 2:
+            return
+        x0 = self._last_x
+        for j in range(1, steps):
+            f = j / steps
+            self._filter([a + (b - a) * f for a, b in zip(x0, x, strict=True)])
+        self._filled += steps - 1
 
     def _accept(self, t: float, x: list[float]) -> None:
         self._last_t = t

@@ -272,39 +272,11 @@ def _fit_section(num: np.ndarray, den: np.ndarray, fs: float, extra: int = 0
     a = _matched_den(den, fs)
     poly, m = _zeros_at_origin(num)
     deg = 2 + extra - m
-    f_char = np.abs(np.concatenate([np.roots(np.trim_zeros(den, 'f')), np.roots(poly)]))
-    f_char = f_char[f_char > 0] / (2 * np.pi)
-    f_lo = min(float(np.min(f_char)) / 20 if len(f_char) else 1e-3, 1e-3 * fs)
-    f = np.union1d(np.geomspace(f_lo, _FIT_UPPER * fs, _N_LOG),
-                   np.linspace(0.0, _FIT_UPPER * fs, 1500)[1:])
-    w = 2 * np.pi * f / fs
-    dmag = np.abs(np.polyval(a[::-1], np.exp(-1j * w)))
-    target = (np.abs(_section_resp(num, den, f)) * dmag) ** 2 / (2 - 2 * np.cos(w)) ** m
-    # the limit of target at DC: (fs^m P(0) / den(0) D(1))^2 with num = s^m P(s)
-    dc = (fs ** m * poly[-1] / den[-1] * np.sum(a)) ** 2
-    if deg == 0:
-        r = np.array([dc])
-    else:
-        basis = np.stack([np.ones_like(w)] + [2 * np.cos(k * w) for k in range(1, deg + 1)], 1)
-        rows = basis / target[:, None]
-        rhs = np.ones_like(w)
-        c_eq = np.array([1.0] + [2.0] * deg)
-        kkt = np.block([[2 * rows.T @ rows, c_eq[:, None]], [c_eq[None, :], np.zeros((1, 1))]])
-        r = np.linalg.solve(kkt, np.concatenate([2 * rows.T @ rhs, [dc]]))[:-1]
+    f, w, target, dc = _fit_target(num, den, fs, a, poly, m)
+    r = _fit_magnitude(w, target, deg, dc, fs)
     r_dc = float(r[0] + 2 * np.sum(r[1:]))
-    if r_dc <= 0:
-        raise ConfigError(f'cannot realise a weighting section at fs = {fs:g} Hz '
-                          f'(magnitude fit negative at DC)')
-    if deg == 0:
-        core = np.array([1.0])
-    else:
-        sym = np.concatenate([r[::-1], r[1:]])
-        roots = np.roots(sym)
-        inside = roots[np.abs(roots) < 1.0]
-        if len(inside) != deg:
-            raise ConfigError(f'cannot realise a weighting section at fs = {fs:g} Hz '
-                              f'(magnitude fit not factorable)')
-        core = np.real(np.poly(inside))
+    inside = _min_phase_roots(r, deg, fs)
+    core = np.real(np.poly(inside)) if deg else np.array([1.0])
     core = core * math.sqrt(r_dc) / abs(np.sum(core))
     b = core
     for _ in range(m):
@@ -317,30 +289,88 @@ def _fit_section(num: np.ndarray, den: np.ndarray, fs: float, extra: int = 0
         b = -b
     if extra == 0:
         return [(b, a)]
-    # split: the main biquad keeps the zeros at z = 1 and, to fill two zeros, real roots (or one
-    # conjugate pair); the other roots (closed under conjugation) become FIR sections
-    rest = list(inside) if deg > 0 else []
+    out = _split_sections(list(inside), m, core[0], a)
+    # the sign check above was done on b; apply it to the split too
+    h_split = np.prod([_digital_resp(bb, aa, f_ref, fs) for bb, aa in out], axis=0)[0]
+    if np.real(_digital_resp(b, a_full, f_ref, fs)[0] / h_split) < 0:
+        out[0] = (-out[0][0], a)
+    return out
+
+
+def _fit_target(num: np.ndarray, den: np.ndarray, fs: float, a: np.ndarray, poly: np.ndarray,
+                m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Return the fit grid ``f`` [Hz], ``w`` [rad/sample], the target |zeros|^2 and its DC."""
+    f_char = np.abs(np.concatenate([np.roots(np.trim_zeros(den, 'f')), np.roots(poly)]))
+    f_char = f_char[f_char > 0] / (2 * np.pi)
+    f_lo = min(float(np.min(f_char)) / 20 if len(f_char) else 1e-3, 1e-3 * fs)
+    f = np.union1d(np.geomspace(f_lo, _FIT_UPPER * fs, _N_LOG),
+                   np.linspace(0.0, _FIT_UPPER * fs, 1500)[1:])
+    w = 2 * np.pi * f / fs
+    dmag = np.abs(np.polyval(a[::-1], np.exp(-1j * w)))
+    target = (np.abs(_section_resp(num, den, f)) * dmag) ** 2 / (2 - 2 * np.cos(w)) ** m
+    # the limit of target at DC: (fs^m P(0) / den(0) D(1))^2 with num = s^m P(s)
+    dc = (fs ** m * poly[-1] / den[-1] * np.sum(a)) ** 2
+    return f, w, target, dc
+
+
+def _fit_magnitude(w: np.ndarray, target: np.ndarray, deg: int, dc: float, fs: float
+                   ) -> np.ndarray:
+    """Return the cosine coefficients of |zeros|^2 fitted to ``target`` with the DC fixed.
+
+    :raises ConfigError: the fit is negative at DC (no section realises it).
+    """
+    if deg == 0:
+        r = np.array([dc])
+    else:
+        basis = np.stack([np.ones_like(w)] + [2 * np.cos(k * w) for k in range(1, deg + 1)], 1)
+        rows = basis / target[:, None]
+        rhs = np.ones_like(w)
+        c_eq = np.array([1.0] + [2.0] * deg)
+        kkt = np.block([[2 * rows.T @ rows, c_eq[:, None]], [c_eq[None, :], np.zeros((1, 1))]])
+        r = np.linalg.solve(kkt, np.concatenate([2 * rows.T @ rhs, [dc]]))[:-1]
+    if float(r[0] + 2 * np.sum(r[1:])) <= 0:
+        raise ConfigError(f'cannot realise a weighting section at fs = {fs:g} Hz '
+                          f'(magnitude fit negative at DC)')
+    return r
+
+
+def _min_phase_roots(r: np.ndarray, deg: int, fs: float) -> np.ndarray:
+    """Return the ``deg`` roots inside the unit circle of the fitted |zeros|^2.
+
+    :raises ConfigError: the fit does not factor into a minimum-phase polynomial.
+    """
+    if deg == 0:
+        return np.array([], dtype=complex)
+    roots = np.roots(np.concatenate([r[::-1], r[1:]]))
+    inside = roots[np.abs(roots) < 1.0]
+    if len(inside) != deg:
+        raise ConfigError(f'cannot realise a weighting section at fs = {fs:g} Hz '
+                          f'(magnitude fit not factorable)')
+    return inside
+
+
+def _split_sections(rest: list[complex], m: int, gain: float, a: np.ndarray
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Split the zeros into the main biquad and FIR sections.
+
+    The main biquad keeps the ``m`` zeros at z = 1 and, to fill two zeros, real roots (or one
+    conjugate pair); the other roots (closed under conjugation) become FIR sections.
+    """
     main = [1.0] * m
     reals = sorted((r for r in rest if abs(r.imag) < 1e-12), key=lambda r: -abs(r))
     pairs = [r for r in rest if r.imag > 1e-12]
     while len(main) < 2 and (reals or pairs):
         if 2 - len(main) == 1 or not pairs:
-            r = reals.pop(0)
-            main.append(r.real)
+            main.append(reals.pop(0).real)
         else:
             r = pairs.pop(0)
             main.extend([r, np.conj(r)])
     fir_groups: list[list[complex]] = [[p, np.conj(p)] for p in pairs]
     while reals:
         fir_groups.append([reals.pop(0).real] + ([reals.pop(0).real] if reals else []))
-    gain = core[0]
     out = [(np.pad(np.real(np.poly(main)) * gain, (0, 3 - len(main) - 1)), a)]
     for g in fir_groups:
         out.append((np.pad(np.real(np.poly(g)), (0, 3 - len(g) - 1)), np.array([1.0, 0.0, 0.0])))
-    # the sign check above was done on b; apply it to the split too
-    h_split = np.prod([_digital_resp(bb, aa, f_ref, fs) for bb, aa in out], axis=0)[0]
-    if np.real(_digital_resp(b, a_full, f_ref, fs)[0] / h_split) < 0:
-        out[0] = (-out[0][0], a)
     return out
 
 

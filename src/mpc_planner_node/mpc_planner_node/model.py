@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from road2track_ros.errors import ConfigError as _SuiteConfigError
+
 #: Names of the state and input entries, in order.
 STATE_NAMES = ('X', 'Y', 'vx', 'vy', 'psi', 'r', 'delta', 'ax')
 INPUT_NAMES = ('ddelta', 'dax')
@@ -43,7 +45,7 @@ class Error(Exception):
     """Base of the planner package's errors."""
 
 
-class ConfigError(Error, ValueError):
+class ConfigError(Error, _SuiteConfigError):
     """A configuration value is missing, of the wrong type or out of range."""
 
 

@@ -19,16 +19,17 @@ from __future__ import annotations
 
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from mpc_planner_node.model import ConfigError
 from mpc_planner_node.plan_io import TrackPlan, load_plan
 from road2track_interfaces.msg import Abort, Plan, PlanPoint, PlanTarget
 from road2track_ros import names, qos
 from road2track_ros.clock import ProgressReporter, node_seconds, uses_sim_time
+from road2track_ros.diagnostics import Diagnostics, Level
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 from road2track_ros.stamps import to_stamp
@@ -94,13 +95,16 @@ class MpcPlannerNode(Node):
         v = declare_all(self, PARAMS)
         self.add_on_set_parameters_callback(lambda ch: check_ranges(self._params, ch))
         if not v['plan_file']:
-            raise ValueError('parameter plan_file: expected the path of a plan (MCAP or CSV), '
-                             'got nothing')
-        self.plan = load_plan(v['plan_file'])
+            raise ConfigError('parameter plan_file: expected the path of a plan (MCAP or CSV), '
+                              'got nothing')
+        try:
+            self.plan = load_plan(v['plan_file'])
+        except ValueError as e:  # a malformed plan file (the plan library's error)
+            raise ConfigError(f'parameter plan_file: {e}') from e
         want = str(v['expected_sha256']).strip().lower()
         if want and want != self.plan.sha256:
-            raise ValueError(f'plan {v["plan_file"]}: SHA-256 {self.plan.sha256} differs from '
-                             f'expected_sha256 {want}')
+            raise ConfigError(f'plan {v["plan_file"]}: SHA-256 {self.plan.sha256} differs from '
+                              f'expected_sha256 {want}')
         rate = float(v['rate_hz']) or 1.0 / self.plan.ts_s
         self._period = 1.0 / rate
         self._state = 'idle'
@@ -112,7 +116,7 @@ class MpcPlannerNode(Node):
         self._pub_plan = self.create_publisher(Plan, names.PLAN, qos.LATCHED)
         self._pub_path = self.create_publisher(Path, names.PLAN_PATH, qos.LATCHED)
         self._pub_target = self.create_publisher(PlanTarget, names.PLAN_TARGET, qos.STREAM)
-        self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
+        self._diag = Diagnostics(self, 'mpc_planner', hardware_id='planner')
         self._plan_msg = plan_message(self.plan, now)
         self._pub_plan.publish(self._plan_msg)
         self._pub_path.publish(path_message(self.plan, now, int(v['path.decimation'])))
@@ -191,17 +195,12 @@ class MpcPlannerNode(Node):
             self.get_logger().info(f'plan {self.plan.plan_id} finished')
 
     def _publish_diagnostics(self) -> None:
-        level = {'aborted': DiagnosticStatus.WARN}.get(self._state, DiagnosticStatus.OK)
-        st = DiagnosticStatus(level=level, name='mpc_planner: plan', hardware_id='planner',
-                              message=self._state + (f': {self._reason}' if self._reason else ''))
-        st.values = [KeyValue(key=k, value=str(val)) for k, val in (
-            ('plan_id', self.plan.plan_id), ('sha256', self.plan.sha256),
-            ('n_points', len(self.plan)), ('ts_s', self.plan.ts_s),
-            ('index', self._index), ('targets_published', self._published),
-            ('state', self._state))]
-        arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self._pub_diag.publish(arr)
+        level = Level.WARN if self._state == 'aborted' else Level.OK
+        self._diag.publish(self._diag.status(
+            'plan', level, self._state + (f': {self._reason}' if self._reason else ''), {
+                'plan_id': self.plan.plan_id, 'sha256': self.plan.sha256,
+                'n_points': len(self.plan), 'ts_s': self.plan.ts_s, 'index': self._index,
+                'targets_published': self._published, 'state': self._state}))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -248,15 +248,16 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     :param solver: a prebuilt solver from :func:`mpc_planner_node.ocp.make_solver` (reuse
         between plans); built from ``cfg`` when ``None``.
     :param plan_id: id written into the plan.
-    :raises mpc_planner_node.reference.ReferenceError: the reference grid differs from ``Ts``.
+    :raises mpc_planner_node.reference.ReferenceDataError: the reference grid differs from
+        ``Ts``.
     """
     from mpc_planner_node.ocp import make_solver
-    from mpc_planner_node.reference import ReferenceError
+    from mpc_planner_node.reference import ReferenceDataError
 
     ts = cfg.mpc.ts_s
     n = cfg.mpc.horizon
     if abs(float(ref.t_s[1] - ref.t_s[0]) - ts) > 1e-9:
-        raise ReferenceError(f'plan_reference: the reference step is '
+        raise ReferenceDataError(f'plan_reference: the reference step is '
                              f'{ref.t_s[1] - ref.t_s[0]:g} s, the planner step {ts:g} s; '
                              'preprocess the reference first')
     t_wall = time.perf_counter()

@@ -49,7 +49,7 @@ ALIASES = {
 }
 
 
-class ReferenceError(Error, ValueError):
+class ReferenceDataError(Error, ValueError):
     """A reference file is missing columns, has bad samples or is too short."""
 
 
@@ -80,11 +80,11 @@ class Reference:
     def __post_init__(self) -> None:
         t = np.asarray(self.t_s, dtype=float)
         if t.ndim != 1 or len(t) < 2:
-            raise ReferenceError(f'reference {self.sources}: expected at least 2 samples, '
-                                 f'got {t.size}')
+            raise ReferenceDataError(f'reference {self.sources}: expected at least 2 samples, '
+                                     f'got {t.size}')
         if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-            raise ReferenceError(f'reference {self.sources}: time must be finite and strictly '
-                                 'increasing')
+            raise ReferenceDataError(f'reference {self.sources}: time must be finite and strictly '
+                                     'increasing')
         object.__setattr__(self, 't_s', t)
         for name in ('ax_mps2', 'ay_mps2', 'v_mps', 'yaw_rate_radps', 'ax_raw_mps2',
                      'ay_raw_mps2'):
@@ -93,13 +93,13 @@ class Reference:
                 continue
             arr = np.asarray(val, dtype=float)
             if arr.shape != t.shape:
-                raise ReferenceError(f'reference {self.sources}: {name} has {arr.size} samples,'
-                                     f' time has {t.size}')
+                raise ReferenceDataError(f'reference {self.sources}: {name} has {arr.size} '
+                                         f'samples, time has {t.size}')
             bad = ~np.isfinite(arr)
             if np.any(bad):
                 i = int(np.argmax(bad))
-                raise ReferenceError(f'reference {self.sources}: {name} is not finite at '
-                                     f't = {t[i]:.3f} s (sample {i})')
+                raise ReferenceDataError(f'reference {self.sources}: {name} is not finite at '
+                                         f't = {t[i]:.3f} s (sample {i})')
             object.__setattr__(self, name, arr)
 
     @property
@@ -150,8 +150,8 @@ def _column(header: list[str], key: str, required: bool, path: Path) -> int | No
         if alias in names:
             return names.index(alias)
     if required:
-        raise ReferenceError(f'{path}: no column {key!r} (accepted names: '
-                             f'{", ".join(ALIASES[key])}); the header is {header}')
+        raise ReferenceDataError(f'{path}: no column {key!r} (accepted names: '
+                                 f'{", ".join(ALIASES[key])}); the header is {header}')
     return None
 
 
@@ -159,7 +159,7 @@ def read_csv(path: str | Path) -> Reference:
     """Read a reference CSV (see the module docstring).
 
     :raises FileNotFoundError: no such file.
-    :raises ReferenceError: missing columns, non-numeric or non-finite values, bad time.
+    :raises ReferenceDataError: missing columns, non-numeric or non-finite values, bad time.
     """
     from road2track_ros.files import iter_text_lines, shorten
 
@@ -170,9 +170,9 @@ def read_csv(path: str | Path) -> Reference:
     try:
         rows = [r for r in csv.reader(lines) if r and not r[0].lstrip().startswith('#')]
     except csv.Error as e:
-        raise ReferenceError(f'{path}: not a CSV file ({e})') from None
+        raise ReferenceDataError(f'{path}: not a CSV file ({e})') from None
     if len(rows) < 3:
-        raise ReferenceError(f'{path}: expected a header row and at least 2 data rows')
+        raise ReferenceDataError(f'{path}: expected a header row and at least 2 data rows')
     header = rows[0]
     cols = {k: _column(header, k, k in ('t', 'ax', 'ay'), path) for k in ALIASES}
     data: dict[str, list[float]] = {k: [] for k, c in cols.items() if c is not None}
@@ -183,10 +183,10 @@ def read_csv(path: str | Path) -> Reference:
             try:
                 data[k].append(float(row[c]))
             except (IndexError, ValueError) as e:
-                raise ReferenceError(f'{path}: data row {line_no}: column {header[c]!r}: '
-                                     f'expected a number, got '
-                                     f'{shorten(row[c], 40) if c < len(row) else "nothing"!r}'
-                                     ) from e
+                raise ReferenceDataError(f'{path}: data row {line_no}: column {header[c]!r}: '
+                                         f'expected a number, got '
+                                         f'{shorten(row[c], 40) if c < len(row) else "nothing"!r}'
+                                         ) from e
     return Reference(
         t_s=np.array(data['t']), ax_mps2=np.array(data['ax']), ay_mps2=np.array(data['ay']),
         v_mps=np.array(data['v']) if 'v' in data else None,
@@ -198,7 +198,7 @@ def read_mcap(path: str | Path, topic: str = 'vehicle/state') -> Reference:
     """Read the VehicleState topic of a suite MCAP recording.
 
     :raises FileNotFoundError: no such file.
-    :raises ReferenceError: the topic is absent or has fewer than 2 messages.
+    :raises ReferenceDataError: the topic is absent or has fewer than 2 messages.
     """
     from road2track_ros.mcap_io import read_messages
 
@@ -215,11 +215,11 @@ def read_mcap(path: str | Path, topic: str = 'vehicle/state') -> Reference:
             v.append(float(msg.speed_mps))
             r.append(float(msg.yaw_rate_radps))
         except (AttributeError, TypeError, ValueError) as e:
-            raise ReferenceError(f'{path}: {_topic}: expected VehicleState messages ({e})'
-                                 ) from e
+            raise ReferenceDataError(f'{path}: {_topic}: expected VehicleState messages ({e})'
+                                     ) from e
     if len(t) < 2:
-        raise ReferenceError(f'{path}: expected VehicleState messages on {topic!r}, '
-                             f'found {len(t)}')
+        raise ReferenceDataError(f'{path}: expected VehicleState messages on {topic!r}, '
+                                 f'found {len(t)}')
     t_arr = np.array(t)
     order = np.argsort(t_arr, kind='stable')
     t_arr = t_arr[order]
@@ -238,7 +238,7 @@ PLAUSIBLE = {'ax_mps2': 50.0, 'ay_mps2': 50.0, 'v_mps': 150.0, 'yaw_rate_radps':
 def read_reference(path: str | Path) -> Reference:
     """Read a CSV or MCAP reference by its suffix.
 
-    :raises ReferenceError: see :func:`read_csv` / :func:`read_mcap`; also a sample beyond
+    :raises ReferenceDataError: see :func:`read_csv` / :func:`read_mcap`; also a sample beyond
         :data:`PLAUSIBLE` (wrong units, a corrupt value), named by time and index.
     """
     path = Path(path)
@@ -247,8 +247,8 @@ def read_reference(path: str | Path) -> Reference:
         x = getattr(ref, name)
         if x is not None and np.any(np.abs(x) > limit):
             i = int(np.argmax(np.abs(x) > limit))
-            raise ReferenceError(f'{path}: {name} = {x[i]:.6g} at t = {ref.t_s[i]:.3f} s '
-                                 f'(sample {i}) is beyond {limit:g}; check the units')
+            raise ReferenceDataError(f'{path}: {name} = {x[i]:.6g} at t = {ref.t_s[i]:.3f} s '
+                                     f'(sample {i}) is beyond {limit:g}; check the units')
     return ref
 
 
@@ -283,17 +283,17 @@ def preprocess(ref: Reference, ts_s: float = 0.1, lowpass: bool | str = True,
         (``'equiripple'``, ``'butterworth'``), or ``False`` / ``'none'`` for no low-pass.
     :param drift_highpass_hz: corner of :func:`motion_sickness.filters.remove_drift` [Hz];
         ``None``: the default of :class:`~mpc_planner_node.config.ReferenceSettings`; 0: keep.
-    :raises ReferenceError: the drive is shorter than 20 steps or sampled slower than ``ts_s``.
+    :raises ReferenceDataError: the drive is shorter than 20 steps or sampled slower than ``ts_s``.
     """
     from motion_sickness.filters import DEFAULT_LOWPASS, paper_lowpass, remove_drift
     from mpc_planner_node.config import ReferenceSettings
 
     if ref.duration_s < 20 * ts_s:
-        raise ReferenceError(f'reference {ref.sources}: {ref.duration_s:.2f} s is too short '
-                             f'(expected at least {20 * ts_s:g} s)')
+        raise ReferenceDataError(f'reference {ref.sources}: {ref.duration_s:.2f} s is too short '
+                                 f'(expected at least {20 * ts_s:g} s)')
     if ref.fs_hz < 1 / ts_s * 0.99:
-        raise ReferenceError(f'reference {ref.sources}: sampled at {ref.fs_hz:.2f} Hz, slower '
-                             f'than the planner step ({1 / ts_s:g} Hz)')
+        raise ReferenceDataError(f'reference {ref.sources}: sampled at {ref.fs_hz:.2f} Hz, slower '
+                                 f'than the planner step ({1 / ts_s:g} Hz)')
     design = DEFAULT_LOWPASS if lowpass is True else (lowpass or 'none')
     if drift_highpass_hz is None:
         drift_highpass_hz = ReferenceSettings().drift_highpass_hz
@@ -340,19 +340,19 @@ def average(refs: list[Reference], align: str = 'xcorr', max_lag_s: float = 30.0
     :param align: ``'xcorr'`` (lag of the best cross-correlation of ``ay``) or ``'time'``.
     :param max_lag_s: largest shift tried [s].
     :returns: the averaged reference and each input's shift [s] (first is 0).
-    :raises ReferenceError: mixed steps, an unknown ``align`` or no common stretch.
+    :raises ReferenceDataError: mixed steps, an unknown ``align`` or no common stretch.
     """
     if not refs:
-        raise ReferenceError('average: expected at least one reference')
+        raise ReferenceDataError('average: expected at least one reference')
     if align not in ('xcorr', 'time'):
-        raise ReferenceError(f"average: align must be 'xcorr' or 'time', got {align!r}")
+        raise ReferenceDataError(f"average: align must be 'xcorr' or 'time', got {align!r}")
     if len(refs) == 1:
         return refs[0], [0.0]
     ts = float(refs[0].t_s[1] - refs[0].t_s[0])
     for r in refs[1:]:
         if abs((r.t_s[1] - r.t_s[0]) - ts) > 1e-9:
-            raise ReferenceError('average: the references have different time steps; '
-                                 'preprocess them with the same ts_s')
+            raise ReferenceDataError('average: the references have different time steps; '
+                                     'preprocess them with the same ts_s')
     max_lag = int(round(max_lag_s / ts))
     starts = [0]
     for r in refs[1:]:
@@ -363,8 +363,8 @@ def average(refs: list[Reference], align: str = 'xcorr', max_lag_s: float = 30.0
     lo = max(lo, 0)
     hi = min(-s + len(r.t_s) for s, r in zip(starts, refs, strict=True))
     if hi - lo < 20:
-        raise ReferenceError('average: the aligned references have no common stretch of at '
-                             'least 20 samples')
+        raise ReferenceDataError('average: the aligned references have no common stretch of at '
+                                 'least 20 samples')
 
     def cut(r: Reference, s: int, arr: np.ndarray | None) -> np.ndarray | None:
         if arr is None:

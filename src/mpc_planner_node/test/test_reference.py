@@ -4,7 +4,7 @@ import pytest
 from mpc_planner_node.config import StandstillSettings
 from mpc_planner_node.reference import (
     Reference,
-    ReferenceError,
+    ReferenceDataError,
     average,
     find_stops,
     preprocess,
@@ -34,7 +34,7 @@ def test_csv_with_aliases_and_extra_columns(tmp_path):
 def test_bad_csv(tmp_path, text, match):
     f = tmp_path / 'bad.csv'
     f.write_text(text)
-    with pytest.raises(ReferenceError, match=match):
+    with pytest.raises(ReferenceDataError, match=match):
         read_csv(f)
 
 
@@ -76,10 +76,10 @@ def test_preprocess_removes_slow_offsets_by_default_and_keeps_the_ms_band():
 
 def test_preprocess_rejects_short_or_slow_drives():
     t = np.arange(0, 1, 0.1)
-    with pytest.raises(ReferenceError, match='too short'):
+    with pytest.raises(ReferenceDataError, match='too short'):
         preprocess(Reference(t, t, t), 0.1)
     t = np.arange(0, 100, 0.5)
-    with pytest.raises(ReferenceError, match='slower'):
+    with pytest.raises(ReferenceDataError, match='slower'):
         preprocess(Reference(t, t * 0, t * 0), 0.1)
 
 
@@ -146,5 +146,5 @@ def test_mcap_and_csv_readers(tmp_path):
     empty = tmp_path / 'empty.mcap'
     with Writer(empty):
         pass
-    with pytest.raises(ReferenceError, match='VehicleState'):
+    with pytest.raises(ReferenceDataError, match='VehicleState'):
         read_mcap(empty)

@@ -19,6 +19,7 @@ from motion_sickness.errors import Error as MsError
 from motion_sickness.errors import SampleRateError
 from motion_sickness.msdv import AXES, MsdvConfig, StreamingMsdv
 from motion_sickness.weighting import WEIGHTING_NAMES
+from msdv_monitor_node.errors import ConfigError
 from road2track_interfaces.msg import MsdvAxis, MsdvState, SessionInfo, VehicleState
 from road2track_ros import names, qos
 from road2track_ros.clock import node_seconds
@@ -254,11 +255,12 @@ class MsdvMonitorNode(Node):
             problems.append(f'input gap: filters restarted ({st.restarts} so far)')
         return level, problems
 
+
 def _factory() -> MsdvMonitorNode:
     try:
         return MsdvMonitorNode()
-    except MsError as e:  # already a ValueError subclass; name the node in the message
-        raise ValueError(f'msdv_monitor: {e}') from e
+    except MsError as e:  # the library's error, as the node's: name the node in the message
+        raise ConfigError(f'msdv_monitor: {e}') from e
 
 
 def main(args: list[str] | None = None) -> int:

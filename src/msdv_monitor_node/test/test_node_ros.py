@@ -82,7 +82,7 @@ def test_sine_msdv_reset_and_diagnostics(ros):
                                                        if s.name == 'msdv_monitor: msdv'),
                                 qos.STATUS)
         pub = ros.create_publisher(VehicleState, names.VEHICLE_STATE, qos.STREAM)
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and states), \
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and states, 60.0), \
             'monitor never came up'
         fs, seconds = 50.0, 120.0
         n = int(fs * seconds)
@@ -155,7 +155,7 @@ def test_wrong_input_rate_is_an_error_in_diagnostics(ros):
                                 qos.STATUS)
         ros.create_subscription(MsdvState, names.MSDV_STATE, states.append, qos.STATUS)
         pub = ros.create_publisher(VehicleState, names.VEHICLE_STATE, qos.STREAM)
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and states)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and states, 60.0)
         for i in range(200):  # 25 Hz into a 50 Hz monitor
             pub.publish(vehicle_state(1000.0 + i / 25.0, 0.1, 0.1, 0.0))
         assert spin_until(ros, lambda: any(d.level == DiagnosticStatus.ERROR for d in diags))

@@ -203,6 +203,11 @@ def plan_drive(onroad: Path, out_dir: Path, duration_s: float, progress: Progres
     return plan
 
 
+#: The /diagnostics statuses the demo steers by (road2track_ros.diagnostics names); it reads
+#: their values (``topics``, ``state``), never the display message.
+RECORDER_STATUS, PLANNER_STATUS = 'recorder: recording', 'mpc_planner: plan'
+
+
 class _Monitor:
     """The demo's own view of the graph: progress, planner state, aborts."""
 
@@ -276,11 +281,9 @@ class _Monitor:
         """Return the drive's time [s]: the node clock (``/clock`` on simulated time)."""
         return self.node.get_clock().now().nanoseconds * 1e-9
 
-    def status(self, suffix: str) -> tuple[int, str, dict] | None:
-        for name, value in self.diag.items():
-            if name.endswith(suffix):
-                return value
-        return None
+    def status(self, name: str) -> tuple[int, str, dict] | None:
+        """Return the latest ``(level, message, values)`` of the status ``name``."""
+        return self.diag.get(name)
 
     def close(self) -> None:
         self.node.destroy_node()
@@ -372,8 +375,8 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
             mon.spin(0.2)
             launcher.check()
             if (mon.states > 25 and mon.start_client.service_is_ready()
-                    and mon.status(': recorder') is not None):
-                rec = mon.status(': recorder')[2]
+                    and mon.status(RECORDER_STATUS) is not None):
+                rec = mon.status(RECORDER_STATUS)[2]
                 if int(rec.get('topics', 0)) >= 6:
                     break
         else:
@@ -381,7 +384,7 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
                 f'the nodes did not come up within {settings.start_timeout_s:.0f} s (vehicle '
                 f'states seen: {mon.states}, planner service ready: '
                 f'{mon.start_client.service_is_ready()}, recorder status: '
-                f'{mon.status(": recorder")}); see the logs in {out / "logs"}')
+                f'{mon.status(RECORDER_STATUS)}); see the logs in {out / "logs"}')
         mon.spin(1.0)
         from std_srvs.srv import Trigger
 
@@ -416,7 +419,7 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
                                 f'at t = {now - t_start:.1f} s of the drive (a lock-step '
                                 f'participant stopped reporting); see the logs in '
                                 f'{out / "logs"}')
-            planner = mon.status('mpc_planner: plan')
+            planner = mon.status(PLANNER_STATUS)
             planner_state = planner[2].get('state', '') if planner else ''
             st = mon.state
             if now >= next_print:

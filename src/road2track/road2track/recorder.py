@@ -38,6 +38,7 @@ import time
 from typing import Any
 
 from road2track_ros import bag, mcap_io
+from road2track_ros.errors import ConfigError as _SuiteConfigError
 from road2track_ros.files import fsync_dir
 
 #: Metadata record with the session of the run (see the cross-package contract).
@@ -57,7 +58,7 @@ class Error(Exception):
     """Base of the recorder's errors."""
 
 
-class ConfigError(Error, ValueError):
+class ConfigError(Error, _SuiteConfigError):
     """A recorder setting is out of range or inconsistent."""
 
 

@@ -17,7 +17,6 @@ import sys
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -25,7 +24,8 @@ from rclpy.serialization import deserialize_message
 
 from road2track import recorder as core
 from road2track_interfaces.msg import SessionInfo
-from road2track_ros import mcap_io, names, qos
+from road2track_ros import mcap_io, names
+from road2track_ros.diagnostics import Diagnostics, Level
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, declare_all
 
@@ -287,7 +287,7 @@ class RecorderNode(Node):
         self._ask_rounds: dict[str, int] = {}
         self._taker = _Taker(self._rec.put, {self._session_topic: self._on_session},
                              on_lost=self._rec.note_lost_upstream)
-        self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
+        self._diag = Diagnostics(self, 'recorder')  # status 'recorder: recording'
         self._last_stats = self._rec.stats()
         self._last_stats_t = time.monotonic()
         self._rate = 0.0
@@ -466,17 +466,17 @@ class RecorderNode(Node):
         if dt > 0:
             self._rate = (s.written - self._last_stats.written) / dt
         self._last_stats, self._last_stats_t = s, now
-        level, text = DiagnosticStatus.OK, f'recording, {self._rate:.0f} messages/s'
+        level, text = Level.OK, f'recording, {self._rate:.0f} messages/s'
         if s.dropped or s.lost_upstream:
-            level = DiagnosticStatus.WARN
+            level = Level.WARN
             text = (f'{s.dropped + s.lost_upstream} messages lost so far ({s.dropped} by the '
                     f'recorder, {s.lost_upstream} before it)')
         if s.queued >= self._rec.settings.queue_warn_messages:
-            level, text = DiagnosticStatus.WARN, f'back-pressure: {s.queued} messages wait'
+            level, text = Level.WARN, f'back-pressure: {s.queued} messages wait'
         if self._rec.current_file is None:
-            level, text = DiagnosticStatus.ERROR, s.last_error or 'not writing'
+            level, text = Level.ERROR, s.last_error or 'not writing'
         elif s.last_flush_age_s > 3 * self._rec.settings.chunk_interval_s + 1.0:
-            level = DiagnosticStatus.ERROR
+            level = Level.ERROR
             text = f'no chunk written for {s.last_flush_age_s:.1f} s (disk stalled?)'
         values = {'file': str(self._rec.current_file or ''), 'topics': len(self._subs),
                   'received': s.received, 'written': s.written, 'queued': s.queued,
@@ -486,13 +486,8 @@ class RecorderNode(Node):
                   'lost_before_recorder': s.lost_upstream, 'files': len(s.files),
                   'disk_full': s.disk_full, 'messages_per_s': round(self._rate, 1),
                   'last_error': s.last_error}
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [DiagnosticStatus(
-            level=level, name=f'{self.get_name()}: recorder', message=text,
-            hardware_id=str(self._rec.current_file or ''),
-            values=[KeyValue(key=k, value=str(val)) for k, val in values.items()])]
-        self._diag_pub.publish(msg)
+        self._diag.publish(self._diag.status('recording', level, text, values,
+                                             hardware_id=str(self._rec.current_file or '')))
 
     def _log_status(self) -> None:
         s = self._rec.stats()

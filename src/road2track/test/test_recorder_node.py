@@ -123,6 +123,12 @@ def test_records_latched_session_stream_and_parameters(tmp_path):
     params = meta['road2track.parameters']
     assert params['pubnode.test.gain'] == '2.5'
     assert params['recorder.output.path'] == str(path)
+    # the recorder's own status, recorded from /diagnostics under its stable name
+    diags = [st for t, _, m in msgs if t == '/diagnostics' for st in m.status]
+    assert diags and {(st.name, st.hardware_id) for st in diags} == {
+        ('recorder: recording', str(path))}
+    assert all(int(st.level) == 0 for st in diags)
+    assert int({kv.key: kv.value for kv in diags[-1].values}['topics']) >= 2
 
 
 def test_kill_9_loses_at_most_one_second_and_recovers(tmp_path):

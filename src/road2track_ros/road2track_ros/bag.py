@@ -18,17 +18,15 @@ import os
 from pathlib import Path
 from typing import Any
 
+from road2track_ros.errors import ConfigError, Error  # noqa: F401 - Error: the tree's base
+
 #: rosbag2's bag information file.
 METADATA = 'metadata.yaml'
 #: rosbag2 bag information version written (Jazzy's).
 VERSION = 9
 
 
-class Error(Exception):
-    """Base of the bag errors."""
-
-
-class BagError(Error, ValueError):
+class BagError(ConfigError):
     """A path is no bag and no MCAP file, or its metadata.yaml is unreadable."""
 
 

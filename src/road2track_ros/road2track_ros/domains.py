@@ -41,6 +41,8 @@ from importlib import resources
 import os
 import sys
 
+from road2track_ros.errors import ConfigError
+
 DISCOVERY_RANGE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
 STATIC_PEERS = 'ROS_STATIC_PEERS'
 DOMAIN = 'ROS_DOMAIN_ID'
@@ -61,7 +63,7 @@ FASTDDS_RMWS = ('rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
 EXPERIMENTER_DOMAIN_ID = 73
 
 
-class DomainError(ValueError):
+class DomainError(ConfigError):
     """A domain id is out of range or the two domains would be the same."""
 
 

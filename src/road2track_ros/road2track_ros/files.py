@@ -24,15 +24,13 @@ import os
 from pathlib import Path
 import tempfile
 
+from road2track_ros.errors import ConfigError, Error  # noqa: F401 - Error: the tree's base
+
 #: Longest text line :func:`iter_text_lines` reads by default [bytes].
 MAX_LINE_BYTES = 1 << 20
 
 
-class Error(Exception):
-    """Base of this module's errors."""
-
-
-class FileCheckError(Error, ValueError):
+class FileCheckError(ConfigError):
     """An input cannot be read as given, or an output would clobber an input or cannot be made."""
 
 

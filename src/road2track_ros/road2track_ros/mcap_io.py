@@ -20,15 +20,13 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as _McapWriter
 from mcap_ros2._dynamic import serialize_dynamic
 
+from road2track_ros.errors import ConfigError, Error
+
 PRIMITIVES = {
     'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
     'uint32', 'int64', 'uint64', 'string', 'wstring',
 }
 SEPARATOR = '=' * 80
-
-
-class Error(Exception):
-    """Base of this module's errors."""
 
 
 class SchemaError(Error, LookupError):
@@ -245,7 +243,7 @@ MAGIC = b'\x89MCAP0\r\n'
 RECORD_SIZE_LIMIT = 1 << 28
 
 
-class McapReadError(Error, ValueError):
+class McapReadError(ConfigError):
     """A file is not MCAP, or is damaged where reading cannot go on (the message names it)."""
 
 

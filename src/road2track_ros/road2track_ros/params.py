@@ -1,4 +1,6 @@
-"""Declared parameters with real descriptions, ranges and read-only flags (convention 4).
+"""Declared parameters with real descriptions, ranges and read-only flags.
+
+See *Parameters* and *One source of truth per parameter* in ``docs/CONVENTIONS.md``.
 
 A node lists its parameters once as :class:`Param` rows and calls :func:`declare_all`; the
 returned dict maps each name to its value, ready to become a frozen settings dataclass of the

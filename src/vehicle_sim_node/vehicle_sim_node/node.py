@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -23,6 +22,7 @@ from mpc_planner_node.model import IDELTA, IPSI, IR, IVX, IX, IY, VehicleParams
 from road2track_interfaces.msg import VehicleState
 from road2track_ros import names, qos
 from road2track_ros.clock import CLOCK, ProgressReporter, to_ns, uses_sim_time
+from road2track_ros.diagnostics import Diagnostics, Level
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 from vehicle_sim_node.runner import SimRunner
@@ -93,7 +93,7 @@ class VehicleSimNode(Node):
         self.add_on_set_parameters_callback(
             lambda changes: check_ranges({p.name: p for p in PARAMS}, changes))
         bus, sim = settings_from_params(v)
-        self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
+        self._diagnostics = Diagnostics(self, 'vehicle_sim', hardware_id=bus.describe())
         self._pub_truth = self.create_publisher(VehicleState, SIM_TRUTH, qos.STREAM)
         self.runner = SimRunner(bus, sim)
         self._sim_time = uses_sim_time(self)
@@ -150,16 +150,10 @@ class VehicleSimNode(Node):
                     'tx_errors': r.tx_errors, 'last_error': r.last_error, **s.rx_counts}
             fault = s.fault
         bad = s.rx_counts['crc_errors'] + s.rx_counts['dlc_errors']
-        level = 2 if r.last_error else 1 if (fault or bad) else 0
+        level = Level.ERROR if r.last_error else Level.WARN if (fault or bad) else Level.OK
         text = r.last_error or ('follower fault: end of streamed path' if fault else
                                 f'{bad} bad frames from the suite' if bad else 'running')
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status.append(DiagnosticStatus(
-            level=bytes([level]), name='vehicle_sim: follower', message=text,
-            hardware_id=r.bus_settings.describe(),
-            values=[KeyValue(key=k, value=str(val)) for k, val in vals.items()]))
-        self._publish(self._pub_diag, arr)
+        self._diagnostics.publish(self._diagnostics.status('follower', level, text, vals))
 
     def _publish(self, pub, msg) -> None:
         try:

@@ -37,14 +37,7 @@ from mpc_planner_node.model import (
     min_stable_substeps,
     rk4_step,
 )
-
-
-class Error(Exception):
-    """Base of the simulator's errors."""
-
-
-class ConfigError(Error, ValueError):
-    """A simulator setting is out of range."""
+from vehicle_sim_node.errors import ConfigError, Error  # noqa: F401 - the package's tree
 
 
 @dataclass(frozen=True)

@@ -20,13 +20,7 @@ from dataclasses import dataclass, field
 import math
 import time
 
-
-class Error(Exception):
-    """Base of the simulated clock's errors."""
-
-
-class ClockConfigError(Error, ValueError):
-    """A clock setting is invalid."""
+from vehicle_sim_node.errors import ClockConfigError, Error  # noqa: F401 - the package's tree
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,19 @@
+"""The error tree of :mod:`vehicle_sim_node`: one base; each subclass also a stdlib error.
+
+A configuration error derives from :class:`road2track_ros.errors.ConfigError` too, so
+``run_node`` reports it as one line with exit status 2 (``docs/CONVENTIONS.md``, *Errors*).
+"""
+
+from road2track_ros.errors import ConfigError as _SuiteConfigError
+
+
+class Error(Exception):
+    """Base of every error raised by :mod:`vehicle_sim_node`."""
+
+
+class ConfigError(Error, _SuiteConfigError):
+    """A simulator setting is out of range."""
+
+
+class ClockConfigError(ConfigError):
+    """A clock setting is invalid."""

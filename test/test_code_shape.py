@@ -1,0 +1,122 @@
+"""Code shape: functions outside the tests stay under 50 lines.
+
+A ratchet: :data:`LONG` lists the functions (``path``, qualified name) that are still longer; the
+test checks the list exactly, so a new long function fails, and splitting one fails until it is
+removed from the list. Length is from the ``def`` line to the function's last line.
+"""
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FOLDERS = ('src', 'benchmarks', 'scripts')
+MAX_LINES = 50
+
+#: Functions still longer than MAX_LINES (to split; remove a row when it is).
+LONG = {
+    ('benchmarks/bench_can.py', 'latency'),
+    ('benchmarks/bench_can.py', 'main'),
+    ('benchmarks/bench_msdv.py', 'main'),
+    ('benchmarks/bench_recorder.py', 'bench_dds'),
+    ('benchmarks/bench_sim_time.py', 'main'),
+    ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore.__init__'),
+    ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore._rx_loop'),
+    ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore.diagnostics'),
+    ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore.tick'),
+    ('src/can_bridge_node/can_bridge_node/decoder.py', 'BusDecoder.__init__'),
+    ('src/can_bridge_node/can_bridge_node/decoder.py', 'BusDecoder.feed'),
+    ('src/can_bridge_node/can_bridge_node/mapping.py', '_field'),
+    ('src/can_bridge_node/can_bridge_node/mapping.py', 'mapping_from_dict'),
+    ('src/can_bridge_node/can_bridge_node/real_cars.py', 'car_frames'),
+    ('src/can_bridge_node/can_bridge_node/simtime.py', 'SimTimeDriver.on_progress'),
+    ('src/can_bridge_node/can_bridge_node/transport.py', '_server_classes'),
+    ('src/can_bridge_node/can_bridge_node/transport.py', '_websocket_class'),
+    ('src/misc_logger_node/misc_logger_node/node.py', 'MiscLoggerNode.__init__'),
+    ('src/misc_logger_node/misc_logger_node/node.py', 'MiscLoggerNode._handle_event'),
+    ('src/misc_logger_node/misc_logger_node/output.py', 'rebuild_from_events'),
+    ('src/misc_logger_node/misc_logger_node/session.py', 'MiscSession.key'),
+    ('src/misc_logger_node/misc_logger_node/tui.py', 'render'),
+    ('src/mpc_planner_node/mpc_planner_node/fidelity.py', 'format_report'),
+    ('src/mpc_planner_node/mpc_planner_node/fidelity.py', 'plot'),
+    ('src/mpc_planner_node/mpc_planner_node/ocp.py', 'RtiSolver.step'),
+    ('src/mpc_planner_node/mpc_planner_node/ocp.py', 'build_qp_function'),
+    ('src/mpc_planner_node/mpc_planner_node/planner.py', '_insert_stop'),
+    ('src/mpc_planner_node/mpc_planner_node/planner.py', 'plan_reference'),
+    ('src/mpc_planner_node/mpc_planner_node/reference.py', 'average'),
+    ('src/mpc_planner_node/mpc_planner_node/urban.py', 'urban_drive'),
+    ('src/msdv_monitor_node/msdv_monitor_node/watch_view.py', 'render'),
+    ('src/road2track/road2track/commands/can.py', '_decode'),
+    ('src/road2track/road2track/commands/misc.py', '_practice'),
+    ('src/road2track/road2track/commands/misc.py', '_summary'),
+    ('src/road2track/road2track/commands/msdv.py', 'load_mcap'),
+    ('src/road2track/road2track/commands/msdv.py', 'load_record'),
+    ('src/road2track/road2track/commands/msdv.py', 'run'),
+    ('src/road2track/road2track/commands/plan.py', 'run'),
+    ('src/road2track/road2track/commands/record.py', 'run'),
+    ('src/road2track/road2track/commands/replay.py', 'run'),
+    ('src/road2track/road2track/commands/report.py', 'add_arguments'),
+    ('src/road2track/road2track/commands/report.py', 'run'),
+    ('src/road2track/road2track/commands/watch.py', 'run'),
+    ('src/road2track/road2track/demo.py', 'drive_plan'),
+    ('src/road2track/road2track/demo.py', 'run_demo'),
+    ('src/road2track/road2track/player_node.py', 'PlayerNode.__init__'),
+    ('src/road2track/road2track/recorder.py', 'McapRecorder._drain'),
+    ('src/road2track/road2track/recorder_node.py', 'RecorderNode.__init__'),
+    ('src/road2track_report/road2track_report/analysis.py', '_misc'),
+    ('src/road2track_report/road2track_report/analysis.py', 'analyse'),
+    ('src/road2track_report/road2track_report/report.py', '_html'),
+    ('src/road2track_report/road2track_report/report.py', 'build_report'),
+    ('src/road2track_report/road2track_report/runs.py', '_read_stream'),
+    ('src/road2track_report/road2track_report/runs.py', 'collect'),
+    ('src/road2track_report/road2track_report/runs.py', 'load_run'),
+    ('src/road2track_report/road2track_report/stats.py', 'rm_anova'),
+    ('src/road2track_report/road2track_report/study.py', '_write_run'),
+    ('src/road2track_report/road2track_report/study.py', 'generate_study'),
+    ('src/road2track_ros/road2track_ros/mcap_io.py', 'iter_records'),
+    ('src/road2track_ros/road2track_ros/mcap_io.py', 'recover'),
+    ('src/vehicle_sim_node/vehicle_sim_node/sim.py', 'VehicleSim._follow'),
+}
+
+
+def long_functions(root: Path = ROOT) -> dict[tuple[str, str], int]:
+    """Return ``{(path, qualified name): lines}`` of the functions over MAX_LINES."""
+    found = {}
+    for folder in FOLDERS:
+        for f in sorted((root / folder).rglob('*.py')):
+            rel = f.relative_to(root)
+            if 'test' in rel.parts or rel.name.startswith('test_') or rel.name == 'conftest.py':
+                continue
+            _walk(ast.parse(f.read_text(encoding='utf-8')), '', rel.as_posix(), found)
+    return found
+
+
+def _walk(node: ast.AST, prefix: str, path: str, found: dict) -> None:
+    for child in ast.iter_child_nodes(node):
+        if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            lines = child.end_lineno - child.lineno + 1
+            if lines > MAX_LINES:
+                found[(path, prefix + child.name)] = lines
+            _walk(child, f'{prefix}{child.name}.', path, found)
+        elif isinstance(child, ast.ClassDef):
+            _walk(child, f'{prefix}{child.name}.', path, found)
+        else:
+            _walk(child, prefix, path, found)
+
+
+def test_no_new_long_function_and_the_list_is_current():
+    found = long_functions()
+    new = sorted(f'{p}: {q} ({found[(p, q)]} lines)' for p, q in set(found) - LONG)
+    fixed = sorted(f'{p}: {q}' for p, q in LONG - set(found))
+    assert not new, 'functions over 50 lines (split them):\n' + '\n'.join(new)
+    assert not fixed, 'no longer over 50 lines (remove from LONG):\n' + '\n'.join(fixed)
+
+
+def test_the_measure(tmp_path):
+    src = tmp_path / 'src' / 'pkg'
+    src.mkdir(parents=True)
+    body = '\n'.join(f'    x{i} = {i}' for i in range(50))
+    (src / 'm.py').write_text(f'def short():\n{body[:-30]}\n\n\nclass C:\n    def long(self):\n'
+                              + '\n'.join(f'        y{i} = {i}' for i in range(50)) + '\n')
+    (tmp_path / 'src' / 'pkg' / 'test').mkdir()
+    (src / 'test' / 'test_m.py').write_text(f'def test_long():\n{body}\n')
+    assert long_functions(tmp_path) == {('src/pkg/m.py', 'C.long'): 51}
