@@ -49,7 +49,8 @@ def remote_bus():
 
 @pytest.fixture(scope='module')
 def plan_file(tmp_path_factory):
-    from mpc_planner_node.plan_io import TrackPlan, save_plan
+    from road2track_core.plan import TrackPlan
+    from road2track_ros.plan_files import save_plan
 
     n = 100
     t = np.arange(n) * 0.1

@@ -35,7 +35,8 @@ def _bag(tmp_path, name='run', n=200, **kw):
 
 
 def test_plan_file_carries_the_latched_qos(tmp_path):
-    from mpc_planner_node.plan_io import TrackPlan, load_plan, save_plan
+    from road2track_core.plan import TrackPlan
+    from road2track_ros.plan_files import load_plan, save_plan
 
     n = 20
     t = np.arange(n) * 0.1

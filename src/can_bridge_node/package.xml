@@ -14,7 +14,7 @@
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>mpc_planner_node</exec_depend>  <!-- plan_io: the plan SHA-256 -->
+  <exec_depend>road2track_core</exec_depend>  <!-- the plan type and its SHA-256 -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>  <!-- the managed (lifecycle) bridge -->
   <exec_depend>python3-can</exec_depend>

@@ -9,7 +9,7 @@
 
   <exec_depend>road2track_ros</exec_depend>
   <exec_depend>motion_sickness</exec_depend>
-  <exec_depend>mpc_planner_node</exec_depend>
+  <exec_depend>road2track_core</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-pandas</exec_depend>

@@ -86,7 +86,7 @@ def test_demo_bag_is_read_by_the_rosbag2_reader_with_every_topic_and_qos(demo):
     states = [m for t, m, _ in mcap_io.read_messages(files[0], ['/vehicle/state'])]
     assert all(0 <= s.x_m <= 175 and 0 <= s.y_m <= 70 for s in states if s.has_pose)
     plan = next(m for _, m, _ in mcap_io.read_messages(files[0], ['/plan']))
-    from mpc_planner_node.plan_io import load_plan
+    from road2track_ros.plan_files import load_plan
 
     assert plan.sha256 == load_plan(out / 'plan.mcap').sha256
 

@@ -30,9 +30,10 @@ from can_bridge_node.codec import Codec, suite_codec
 from can_bridge_node.decoder import BusDecoder, DecodedState, KeypadEvent
 from can_bridge_node.errors import ConfigError, SafetyError, TransportError
 from can_bridge_node.mapping import VehicleMapping, load_mapping
-from can_bridge_node.plan import PlanData, content_sha256, normalize_sha256, require_plan_hash
+from can_bridge_node.plan import normalize_sha256
 from can_bridge_node.safety import SafetyLimits
 from can_bridge_node.transport import BusSettings, close_bus, open_bus
+from road2track_core.plan import TrackPlan
 
 #: StopReason values of the R2T_Command frame
 STOP_REASONS = {'none': 0, 'abort': 1, 'plan_lost': 2, 'bus_lost': 3, 'safety_limit': 4,
@@ -161,7 +162,6 @@ class BridgeCore:
                  on_stop: Callable[[str, str], None] = _noop,
                  mapping: VehicleMapping | None = None) -> None:
         self.settings = settings
-        require_plan_hash()  # the plan-hash self-check is mandatory (plan.py)
         self.mapping = mapping or load_mapping(settings.mapping, dbc=settings.dbc or None)
         self.decoder = BusDecoder(self.mapping)
         self.tx_codec: Codec = suite_codec()
@@ -186,7 +186,7 @@ class BridgeCore:
         # received raw frames waiting to be handed to on_frame (see _flush_rx)
         self._pending_rx: list[can.Message] = []
         # plan and streaming state
-        self.plan: PlanData | None = None
+        self.plan: TrackPlan | None = None
         self.last_rejection = ''
         self.progress = 0
         #: where the progress comes from: follower, pose, planner or none
@@ -408,30 +408,24 @@ class BridgeCore:
                 f'(last error: {self.decoder.last_error or "none"})')
 
     # -- inputs from the suite ----------------------------------------------------------------
-    def offer_plan(self, plan: PlanData) -> tuple[bool, str]:
+    def offer_plan(self, plan: TrackPlan) -> tuple[bool, str]:
         """Verify a plan and make it the one streamed.
 
         The plan is accepted if its recomputed content hash (always checked) equals
-        its ``sha256`` field and that equals the expected SHA-256; with no expected hash only if
-        ``allow_unverified_plan``.  A plan identical to the current one is a no-op.  While the
-        vehicle is engaged a different plan is always rejected.
+        its ``sha256`` field (``declared_sha256``) and that equals the expected SHA-256; with no
+        expected hash only if ``allow_unverified_plan``.  A plan identical to the current one is
+        a no-op.  While the vehicle is engaged a different plan is always rejected.
 
         :returns: ``(accepted, reason)``.
         """
         s = self.settings
         with self._lock:
-            if self.plan is not None and plan.sha256 == self.plan.sha256:
+            if self.plan is not None and plan.declared_sha256 == self.plan.sha256:
                 return True, 'same plan as the one loaded'
             reason = ''
-            try:
-                recomputed = content_sha256(plan)
-            except ConfigError as e:  # the hash check is mandatory: no check, no plan
-                recomputed, reason = '', f'plan {plan.plan_id!r} not streamed: {e}'
-            if reason:
-                pass
-            elif recomputed != plan.sha256:
-                reason = (f'plan {plan.plan_id!r}: its sha256 field {plan.sha256[:12]}... does '
-                          f'not match its points ({recomputed[:12]}...)')
+            if plan.declared_sha256 != plan.sha256:  # the content hash is always checked
+                reason = (f'plan {plan.plan_id!r}: its sha256 field {plan.declared_sha256[:12]}'
+                          f'... does not match its points ({plan.sha256[:12]}...)')
             elif s.expected_sha256 and plan.sha256 != s.expected_sha256:
                 reason = (f'plan {plan.plan_id!r} has SHA-256 {plan.sha256[:12]}..., expected '
                           f'{s.expected_sha256[:12]}... (plan.expected_sha256)')
@@ -503,7 +497,7 @@ class BridgeCore:
             self.on_stop(reason, text)
 
     # -- streaming ----------------------------------------------------------------------------
-    def _check_point(self, plan: PlanData, i: int) -> None:
+    def _check_point(self, plan: TrackPlan, i: int) -> None:
         lim = self.settings.safety
         what = f'plan point {i}'
         lim.check_position(float(plan.x_m[i]), float(plan.y_m[i]), what)
@@ -605,7 +599,7 @@ class BridgeCore:
         self._send(frames)
         return frames
 
-    def _path_frames(self, plan: PlanData) -> list[tuple[int, bytes]]:
+    def _path_frames(self, plan: TrackPlan) -> list[tuple[int, bytes]]:
         st = self.settings.stream
         n = len(plan)
         ahead = int(math.ceil(st.lookahead_s / plan.ts_s)) if plan.ts_s > 0 else 80
@@ -638,7 +632,7 @@ class BridgeCore:
             self._sent_hi = new[-1]
         return frames
 
-    def _command_frame(self, plan: PlanData | None) -> tuple[int, bytes]:
+    def _command_frame(self, plan: TrackPlan | None) -> tuple[int, bytes]:
         stop = self.stop_reason != 'none'
         speed = 0.0
         if plan is not None and self.engaged and not stop:
@@ -657,7 +651,7 @@ class BridgeCore:
                 'StopRequest': 1, 'StopReason': STOP_REASONS['safety_limit']})
         return fid, data
 
-    def _heartbeat_frame(self, plan: PlanData | None) -> tuple[int, bytes]:
+    def _heartbeat_frame(self, plan: TrackPlan | None) -> tuple[int, bytes]:
         return self._encode('R2T_Heartbeat', {
             'BridgeState': BRIDGE_STATES[self.state],
             'PlanHash': plan.hash32 if plan is not None else 0,

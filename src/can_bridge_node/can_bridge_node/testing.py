@@ -2,26 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 
 import numpy as np
 
-from can_bridge_node.plan import PlanData
-
-
-def _sha(cols: dict, stop: np.ndarray) -> str:
-    try:
-        from mpc_planner_node.plan_io import points_sha256
-    except ImportError:  # pragma: no cover - plan_io ships with the suite
-        import hashlib
-
-        return hashlib.sha256(np.concatenate([*cols.values(), stop]).tobytes()).hexdigest()
-    return points_sha256(*cols.values(), stop)
+from road2track_core.plan import FLOAT_FIELDS, TrackPlan
 
 
 def circle_plan(n: int = 600, ts_s: float = 0.1, v_mps: float = 3.0, cx_m: float = 60.0,
                 cy_m: float = 40.0, radius_m: float = 20.0, plan_id: str = 'circle',
-                stop_at: tuple[int, int] | None = None) -> PlanData:
+                stop_at: tuple[int, int] | None = None) -> TrackPlan:
     """Return a counter-clockwise circle plan starting at its lowest point heading +X.
 
     :param stop_at: ``(first, last)`` indices of a standstill (speed 0, ``stop`` true).
@@ -38,16 +29,14 @@ def circle_plan(n: int = 600, ts_s: float = 0.1, v_mps: float = 3.0, cx_m: float
         'psi_rad': th + math.pi / 2, 'v_mps': v, 'ax_mps2': np.zeros(n),
         'ay_mps2': v ** 2 / radius_m, 'curvature_1pm': np.full(n, 1.0 / radius_m)}
     stop = v == 0.0
-    return PlanData(plan_id=plan_id, sha256=_sha(cols, stop), ts_s=ts_s, stop=stop, **cols)
+    plan = TrackPlan(**cols, stop=stop, ts_s=ts_s, plan_id=plan_id)
+    return replace(plan, declared_sha256=plan.sha256)
 
 
-def with_changes(plan: PlanData, **cols: np.ndarray) -> PlanData:
-    """Return a copy of ``plan`` with some columns replaced and a matching SHA-256."""
-    d = {k: getattr(plan, k) for k in ('t_s', 'x_m', 'y_m', 'psi_rad', 'v_mps', 'ax_mps2',
-                                       'ay_mps2', 'curvature_1pm')}
-    d.update({k: v for k, v in cols.items() if k != 'stop'})
-    stop = cols.get('stop', plan.stop)
-    return PlanData(plan_id=plan.plan_id, sha256=_sha(d, stop), ts_s=plan.ts_s, stop=stop, **d)
+def with_changes(plan: TrackPlan, **cols: np.ndarray) -> TrackPlan:
+    """Return a copy of ``plan`` with some columns replaced and a matching declared SHA-256."""
+    new = replace(plan, **{k: v for k, v in cols.items() if k in FLOAT_FIELDS + ('stop',)})
+    return replace(new, declared_sha256=new.sha256)
 
 
 class FakePoint:
@@ -58,9 +47,9 @@ class FakePoint:
 
 
 class FakePlanMsg:
-    """A ``Plan`` message look-alike built from :class:`PlanData`."""
+    """A ``Plan`` message look-alike built from a :class:`TrackPlan`."""
 
-    def __init__(self, plan: PlanData, sha256: str | None = None) -> None:
+    def __init__(self, plan: TrackPlan, sha256: str | None = None) -> None:
         self.plan_id = plan.plan_id
         self.sha256 = plan.sha256 if sha256 is None else sha256
         self.ts_s = plan.ts_s

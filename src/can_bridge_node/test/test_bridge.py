@@ -131,7 +131,8 @@ def test_closed_loop_follows_the_plan_inside_the_track(loop_factory):
 
 def test_a_real_planner_plan_is_followed_to_its_end_inside_the_track(loop_factory):
     """90 s of the planner's urban drive (standstills included), streamed and driven."""
-    from can_bridge_node.plan import plan_from_track
+    from can_bridge_node.plan import plan_from_msg
+    from can_bridge_node.testing import FakePlanMsg
     from mpc_planner_node.config import PlannerConfig
     from mpc_planner_node.planner import plan_reference
     from mpc_planner_node.reference import Reference, preprocess
@@ -140,7 +141,7 @@ def test_a_real_planner_plan_is_followed_to_its_end_inside_the_track(loop_factor
     d = urban_drive(90.0, seed=2)
     ref = preprocess(Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps, d.yaw_rate_radps,
                                sources=('urban',)), 0.1)
-    plan = plan_from_track(plan_reference(ref, PlannerConfig()).plan)
+    plan = plan_from_msg(FakePlanMsg(plan_reference(ref, PlannerConfig()).plan))
     blocks = int(np.sum(np.diff(plan.stop.astype(int)) == 1))
     assert blocks >= 1                                          # the drive has standstills
     lp = loop_factory(plan)
@@ -203,7 +204,7 @@ def test_plan_with_wrong_hash_is_rejected_counted_and_reported(loop_factory):
     assert lp.core.offer_plan(plan)[0]                        # the expected one is accepted
     # a message whose sha256 field lies about its points is caught too
     forged = with_changes(plan, x_m=plan.x_m + 1.0)
-    object.__setattr__(forged, 'sha256', plan.sha256)
+    object.__setattr__(forged, 'declared_sha256', plan.sha256)
     lp2 = loop_factory(plan, allow_unverified_plan=False, expected_sha256=plan.sha256)
     ok, why = lp2.core.offer_plan(forged)
     assert not ok and 'does not match its points' in why

@@ -1,71 +1,87 @@
-"""The bridge's plan-hash self-check is mandatory: without plan_io no start and no plan."""
+"""The bridge's plan check: a message's points must hash to its ``sha256`` field, always."""
 
+import subprocess
 import sys
 
 import pytest
 
 from can_bridge_node.bridge import BridgeCore, BridgeSettings
 from can_bridge_node.errors import ConfigError
-from can_bridge_node.plan import content_sha256
-from can_bridge_node.testing import circle_plan, with_changes
-from mpc_planner_node.plan_io import points_sha256
+from can_bridge_node.plan import expected_sha256_of_file, normalize_sha256, plan_from_msg
+from can_bridge_node.testing import FakePlanMsg, circle_plan, with_changes
+from road2track_core.plan import points_sha256, save_plan_csv
 
 
-def _block_plan_io(monkeypatch):
-    # None in sys.modules makes `from mpc_planner_node.plan_io import ...` raise ImportError
-    monkeypatch.setitem(sys.modules, 'mpc_planner_node.plan_io', None)
+@pytest.fixture
+def core():
+    c = BridgeCore(BridgeSettings(allow_unverified_plan=True))
+    yield c
+    c.close()
 
 
-def test_content_hash_is_the_planners_and_differs_for_other_points():
+def test_message_plan_keeps_its_declared_hash_and_hashes_its_points():
     plan = circle_plan()
-    assert content_sha256(plan) == plan.sha256
-    assert content_sha256(plan) == points_sha256(
+    got = plan_from_msg(FakePlanMsg(plan))
+    assert got.declared_sha256 == plan.sha256 == got.sha256
+    assert got.sha256 == points_sha256(
         plan.t_s, plan.x_m, plan.y_m, plan.psi_rad, plan.v_mps, plan.ax_mps2, plan.ay_mps2,
-        plan.curvature_1pm, plan.stop).lower()
-    assert content_sha256(with_changes(plan, x_m=plan.x_m + 0.01)) != plan.sha256
+        plan.curvature_1pm, plan.stop)
+    assert with_changes(plan, x_m=plan.x_m + 0.01).sha256 != plan.sha256
 
 
-def test_without_plan_io_content_hash_raises_instead_of_none(monkeypatch):
-    _block_plan_io(monkeypatch)
-    with pytest.raises(ConfigError, match='mpc_planner_node.plan_io does not import'):
-        content_sha256(circle_plan())
-
-
-def test_without_plan_io_the_bridge_does_not_configure(monkeypatch):
-    _block_plan_io(monkeypatch)
-    with pytest.raises(ConfigError, match='plan hash cannot be checked'):
-        BridgeCore(BridgeSettings(allow_unverified_plan=True))
-
-
-def test_plan_io_lost_after_start_rejects_every_plan(monkeypatch):
+def test_a_sha256_field_that_lies_about_the_points_is_rejected(core):
     plan = circle_plan()
-    core = BridgeCore(BridgeSettings(allow_unverified_plan=True, expected_sha256=plan.sha256))
-    try:
-        _block_plan_io(monkeypatch)
-        ok, why = core.offer_plan(plan)
-        assert not ok and 'plan hash cannot be checked' in why
-        assert core.plan is None and core.counts['plans_rejected'] == 1
-        monkeypatch.undo()
-        assert core.offer_plan(plan)[0]  # the same plan once the check works again
-        assert core.plan is plan
-    finally:
-        core.close()
+    forged = plan_from_msg(FakePlanMsg(with_changes(plan, x_m=plan.x_m + 0.5),
+                                       sha256=plan.sha256))
+    ok, why = core.offer_plan(forged)
+    assert not ok and 'does not match its points' in why
+    assert core.plan is None and core.counts['plans_rejected'] == 1
 
 
-@pytest.mark.ros
-def test_bridge_process_refuses_to_start_without_plan_io(tmp_path):
-    import os
-    import subprocess
+def test_an_empty_sha256_field_is_rejected(core):
+    ok, why = core.offer_plan(plan_from_msg(FakePlanMsg(circle_plan(), sha256='')))
+    assert not ok and 'does not match its points' in why
 
-    shadow = tmp_path / 'mpc_planner_node'
-    shadow.mkdir()
-    (shadow / '__init__.py').write_text('')
-    (shadow / 'plan_io.py').write_text("raise ImportError('plan_io removed for this test')\n")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(tmp_path)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
-    proc = subprocess.run(
-        [sys.executable, '-m', 'can_bridge_node.node', '--ros-args', '-p',
-         'bus.interface:=virtual', '-p', 'plan.allow_unverified:=true'],
-        capture_output=True, text=True, timeout=60, env=env)
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert 'plan hash cannot be checked' in proc.stderr
+
+def test_the_same_points_with_a_forged_field_are_not_the_loaded_plan(core):
+    plan = circle_plan()
+    assert core.offer_plan(plan_from_msg(FakePlanMsg(plan)))[0]
+    ok, why = core.offer_plan(plan_from_msg(FakePlanMsg(plan, sha256='ab' * 32)))
+    assert not ok and 'does not match its points' in why
+    assert core.plan.sha256 == plan.sha256
+
+
+def test_message_without_points_or_with_nan_is_a_config_error():
+    plan = circle_plan(n=5)
+    msg = FakePlanMsg(plan)
+    msg.points = []
+    with pytest.raises(ConfigError, match='plan message refused: .*no points'):
+        plan_from_msg(msg)
+    msg = FakePlanMsg(plan)
+    msg.points[1].v_mps = float('nan')
+    with pytest.raises(ConfigError, match='v_mps: non-finite value at index 1'):
+        plan_from_msg(msg)
+
+
+def test_expected_hash_and_file(tmp_path):
+    plan = circle_plan()
+    assert normalize_sha256(' ' + plan.sha256.upper(), 'x') == plan.sha256
+    with pytest.raises(ConfigError, match='plan.expected_sha256: expected 64 hex digits'):
+        normalize_sha256('abc', 'plan.expected_sha256')
+    path = save_plan_csv(plan, tmp_path / 'plan.csv')
+    assert expected_sha256_of_file(path) == plan.sha256
+    path.write_text(path.read_text().replace(repr(float(plan.x_m[3])),
+                                             repr(float(plan.x_m[3]) + 1.0)))
+    with pytest.raises(ConfigError, match='cannot load: .* altered or corrupted'):
+        expected_sha256_of_file(path)
+    with pytest.raises(ConfigError, match='cannot load: no such plan file'):
+        expected_sha256_of_file(tmp_path / 'nope.mcap')
+
+
+def test_the_bridge_and_the_plan_import_no_solver_plotting_or_ros():
+    code = ('import sys, road2track_core.plan, can_bridge_node.bridge\n'
+            'print(",".join(m for m in ("casadi", "matplotlib", "rclpy") if m in sys.modules))\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == '', f'imported: {out.stdout.strip()}'

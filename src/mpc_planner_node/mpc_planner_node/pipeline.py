@@ -106,8 +106,9 @@ def write_outputs(out: PlanOutput, plan_path: str | Path, csv_path: str | Path |
     :raises PlanFailedError: the solver failed at every MPC step (no plan is written).
     """
     from mpc_planner_node.fidelity import plot
-    from mpc_planner_node.plan_io import save_plan, save_plan_csv
+    from road2track_core.plan import save_plan_csv
     from road2track_ros.files import atomic_path
+    from road2track_ros.plan_files import save_plan
 
     check_solved(out)
     yaml_text = out.config.to_yaml()

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from mpc_planner_node.plan_io import load_plan, read_plan_metadata
 from road2track.cli import main
+from road2track_ros.plan_files import load_plan, read_plan_metadata
 
 
 @pytest.fixture(scope='module')

@@ -348,8 +348,8 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
     from rclpy.executors import ExternalShutdownException
 
     from can_bridge_node.transport import start_remote_server
-    from mpc_planner_node.plan_io import load_plan
     from road2track_ros.domains import apply_vehicle_discovery
+    from road2track_ros.plan_files import load_plan
 
     plan = load_plan(plan_path)
     server = start_remote_server(port=_free_port())
@@ -517,8 +517,8 @@ def path_figure(run: Path, plan: Path, out: Path, track=(175.0, 70.0)) -> Path:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from mpc_planner_node.plan_io import load_plan
     from road2track_ros import bag, mcap_io
+    from road2track_ros.plan_files import load_plan
 
     p = load_plan(plan)
     xs, ys, stops = [], [], []

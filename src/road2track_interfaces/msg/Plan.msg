@@ -1,6 +1,6 @@
 # A complete track plan, published transient-local by the planner node.
 std_msgs/Header header   # frame_id "track"
 string plan_id           # human-readable id of the plan (file stem + creation time)
-string sha256            # SHA-256 (hex) of the plan's canonical point data; see mpc_planner_node.plan_io
+string sha256            # SHA-256 (hex) of the plan's canonical point data; see road2track_core.plan
 float64 ts_s             # constant time step between points [s]
 PlanPoint[] points

@@ -35,9 +35,10 @@ import math
 import numpy as np
 import pandas as pd
 
+from road2track_core.plan import TrackPlan
 from road2track_report import AnalysisError, InputError, stats
 from road2track_report import signals as sig
-from road2track_report.runs import PlanSeries, Run, Study, is_complete, natural_key
+from road2track_report.runs import Run, Study, is_complete, natural_key
 
 TABLE_AXES = ('x', 'y', 'z', 'yaw', 'roll', 'pitch')
 """Rows of the MSDV table, in the paper's order (x, y, z, r, phi, theta)."""
@@ -199,13 +200,14 @@ def prepare_run(run: Run, settings: Settings) -> Prepared | None:
                     is_complete(run, settings.complete_tolerance_s), float(t[-1] - t[0]))
 
 
-def prepare_plan(plan: PlanSeries, settings: Settings) -> Prepared:
+def prepare_plan(plan: TrackPlan, settings: Settings) -> Prepared:
     """Put the plan (the generated case) on the analysis grid and low-pass it like the runs."""
-    t0, t1 = float(plan.t[0]), float(plan.t[-1])
+    plan_t = plan.t_s - plan.t_s[0]
+    t0, t1 = float(plan_t[0]), float(plan_t[-1])
     t = t0 + np.arange(int(np.floor((t1 - t0) * settings.fs_hz + 1e-9)) + 1) / settings.fs_hz
-    raw = {'x': np.interp(t, plan.t, plan.ax), 'y': np.interp(t, plan.t, plan.ay),
-           'yaw': np.interp(t, plan.t, plan.yaw_rate)}
-    speed = np.interp(t, plan.t, plan.speed)
+    raw = {'x': np.interp(t, plan_t, plan.ax_mps2), 'y': np.interp(t, plan_t, plan.ay_mps2),
+           'yaw': np.interp(t, plan_t, plan.yaw_rate_rps)}
+    speed = np.interp(t, plan_t, plan.v_mps)
     proc = {a: _lowpass(x, settings) for a, x in raw.items()}
     stops = sig.find_standstills(t, speed, settings.v_stop_mps, settings.min_stop_s)
     return Prepared('plan', 'generated', t - t0, raw, proc, speed, stops, True, t1 - t0)

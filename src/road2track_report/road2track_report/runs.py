@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from road2track_core.errors import PlanError
+from road2track_core.plan import TrackPlan, plan_from_points
 from road2track_report import InputError
 
 CONDITIONS = ('generated', 'test-track', 'on-road')
@@ -125,21 +127,6 @@ class AbortEvent:
 
 
 @dataclass
-class PlanSeries:
-    """The generated case: a plan's samples [s, m/s, m/s^2, rad/s]."""
-
-    t: np.ndarray
-    speed: np.ndarray
-    ax: np.ndarray
-    ay: np.ndarray
-    yaw_rate: np.ndarray
-    stop: np.ndarray
-    plan_id: str
-    sha256: str
-    source: str
-
-
-@dataclass
 class Run:
     """One recorded run of one participant in one condition."""
 
@@ -156,7 +143,7 @@ class Run:
     prompts: list[tuple[float, int, float]] = field(default_factory=list)
     ndrt: list[tuple[float, int]] = field(default_factory=list)
     aborts: list[AbortEvent] = field(default_factory=list)
-    plan: PlanSeries | None = None
+    plan: TrackPlan | None = None
     truncated: bool = False
     gaps: list[tuple[float, float]] = field(default_factory=list)
     start_abs_s: float = 0.0
@@ -198,7 +185,7 @@ class Study:
 
     runs: list[Run]
     problems: list[RunProblem]
-    plan: PlanSeries | None
+    plan: TrackPlan | None
     files: list[Path]
 
     def by_condition(self, condition: str) -> list[Run]:
@@ -432,25 +419,27 @@ def _int_or_none(text: str | None) -> int | None:
         return None
 
 
-def plan_from_message(msg: Any, source: str) -> PlanSeries:
-    """Turn a ``road2track_interfaces/Plan`` message (decoded) into a :class:`PlanSeries`.
+def plan_from_message(msg: Any, source: str) -> TrackPlan:
+    """Turn a ``road2track_interfaces/Plan`` message (decoded) into a :class:`TrackPlan`.
 
-    :raises InputError: the plan has fewer than two points.
+    The plan's ``source`` is ``source``; its hash is that of its points (the message's
+    ``sha256`` field is kept as ``declared_sha256``, not checked).
+
+    :raises InputError: the plan has fewer than two points or is not a plan (non-finite values,
+        a broken time grid).
     """
     pts = list(msg.points)
     if len(pts) < 2:
         raise InputError(f'{source}: the plan has {len(pts)} points, expected at least two')
-    col = {name: np.array([getattr(p, name) for p in pts], dtype=float)
-           for name in ('t_s', 'v_mps', 'ax_mps2', 'ay_mps2', 'curvature_1pm')}
-    stop = np.array([bool(p.stop) for p in pts])
-    return PlanSeries(t=col['t_s'] - col['t_s'][0], speed=col['v_mps'], ax=col['ax_mps2'],
-                      ay=col['ay_mps2'], yaw_rate=col['v_mps'] * col['curvature_1pm'],
-                      stop=stop, plan_id=str(msg.plan_id), sha256=str(msg.sha256),
-                      source=source)
+    try:
+        return plan_from_points(pts, ts_s=msg.ts_s, plan_id=str(msg.plan_id),
+                                declared_sha256=str(msg.sha256), source=source)
+    except PlanError as e:
+        raise InputError(f'{source}: not a plan ({e})') from e
 
 
-def load_plan_file(path: str | os.PathLike) -> PlanSeries:
-    """Load the generated case from a plan file (MCAP or CSV, via ``mpc_planner_node.plan_io``).
+def load_plan_file(path: str | os.PathLike) -> TrackPlan:
+    """Load the generated case from a plan file (MCAP or CSV, via ``road2track_ros.plan_files``).
 
     The yaw rate of the generated case is ``v * curvature``.
 
@@ -459,19 +448,12 @@ def load_plan_file(path: str | os.PathLike) -> PlanSeries:
     path = Path(path)
     if not path.is_file():
         raise InputError(f'--plan {path}: no such file')
-    from mpc_planner_node.plan_io import load_plan
+    from road2track_ros.plan_files import load_plan
 
     try:
-        plan = load_plan(path)
+        return load_plan(path)
     except (OSError, ValueError, KeyError, LookupError) as e:
         raise InputError(f'--plan {path}: not a readable plan ({e})') from e
-    t = np.asarray(plan.t_s, dtype=float)
-    v = np.asarray(plan.v_mps, dtype=float)
-    return PlanSeries(t=t - t[0], speed=v, ax=np.asarray(plan.ax_mps2, dtype=float),
-                      ay=np.asarray(plan.ay_mps2, dtype=float),
-                      yaw_rate=v * np.asarray(plan.curvature_1pm, dtype=float),
-                      stop=np.asarray(plan.stop, dtype=bool), plan_id=str(plan.plan_id),
-                      sha256=str(plan.sha256), source=str(path))
 
 
 def _vehicle(raw: _Raw, t0: float | None) -> tuple[VehicleSeries | None, float]:
@@ -505,7 +487,7 @@ def _run_start(raw: _Raw) -> float | None:
 
 
 def load_run(path: Path, problems: list[RunProblem],
-             plans: list[PlanSeries] | None = None) -> Run | None:
+             plans: list[TrackPlan] | None = None) -> Run | None:
     """Load one file; append what is wrong with it to ``problems``; None if unusable.
 
     A plan file among the runs (a ``road2track.plan`` record or a ``plan`` topic, and no
@@ -648,14 +630,14 @@ def _merge(parts: list[Run]) -> Run:
     return first
 
 
-def _load_one(path: Path) -> tuple[Run | None, list[RunProblem], list[PlanSeries]]:
+def _load_one(path: Path) -> tuple[Run | None, list[RunProblem], list[TrackPlan]]:
     problems: list[RunProblem] = []
-    plans: list[PlanSeries] = []
+    plans: list[TrackPlan] = []
     return load_run(path, problems, plans), problems, plans
 
 
 def _load_all(files: list[Path], jobs: int
-              ) -> list[tuple[Run | None, list[RunProblem], list[PlanSeries]]]:
+              ) -> list[tuple[Run | None, list[RunProblem], list[TrackPlan]]]:
     """Load the files, in ``jobs`` processes where that pays (many files); in file order."""
     if jobs == 0:
         jobs = min(8, os.cpu_count() or 1) if len(files) >= 8 else 1
@@ -688,7 +670,7 @@ def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | N
         raise InputError(f'jobs: expected 0 (automatic) or a positive number, got {jobs}')
     files = find_mcap_files(paths)
     problems: list[RunProblem] = []
-    found_plans: list[PlanSeries] = []
+    found_plans: list[TrackPlan] = []
     loaded = []
     for run, run_problems, plans in _load_all(files, jobs):
         problems += run_problems
@@ -792,7 +774,7 @@ def is_complete(r: Run, tolerance_s: float = 5.0) -> bool:
 
 
 def _choose_plan(plan_path: str | os.PathLike | None, runs: list[Run],
-                 problems: list[RunProblem], found: list[PlanSeries]) -> PlanSeries | None:
+                 problems: list[RunProblem], found: list[TrackPlan]) -> TrackPlan | None:
     """The generated case: ``--plan``, else a plan file among the runs, else a recorded plan."""
     recorded = [r.plan for r in runs if r.condition == 'test-track' and r.plan is not None]
     if plan_path is not None:

@@ -365,13 +365,13 @@ def _plan_points(gen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def _write_plan(path: Path, pts: dict[str, np.ndarray], plan_id: str) -> dict:
-    """Write the plan file with ``mpc_planner_node.plan_io``; return the Plan message dict."""
-    from mpc_planner_node import plan_io
+    """Write the plan MCAP file; return the Plan message dict."""
+    from road2track_core.plan import TrackPlan, plan_to_msg_dict
+    from road2track_ros.plan_files import save_plan
 
-    plan = plan_io.TrackPlan(**{k: np.asarray(v) for k, v in pts.items()}, ts_s=0.1,
-                             plan_id=plan_id)
-    plan_io.save_plan(plan, path)
-    return plan_io.plan_to_msg_dict(plan, stamp_s=EPOCH_S)
+    plan = TrackPlan(**{k: np.asarray(v) for k, v in pts.items()}, ts_s=0.1, plan_id=plan_id)
+    save_plan(plan, path)
+    return plan_to_msg_dict(plan, stamp_s=EPOCH_S)
 
 
 # --- the study -----------------------------------------------------------------------------
