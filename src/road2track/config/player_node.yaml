@@ -14,4 +14,6 @@ player:
     can.topics: ["can/rx"]
     can.only_rx: true
     can.time_source: log              # log (recorder receive time) | stamp (bus time)
+    clock.publish: false              # /clock at the recorded time (road2track replay: on)
+    clock.period_s: 0.01              # recorded time between two /clock messages at most [s]
     can.publish_bus_topics: false

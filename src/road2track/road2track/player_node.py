@@ -6,6 +6,13 @@ recorded ``can/rx`` frames go onto that bus at the same timing, and the topics a
 derives from the bus (``vehicle/state``, ``can/rx``, ``can/tx``, ``misc/keypad``) are not
 published, so a bridge on that bus produces them afresh and can be compared with the recording.
 The timing and frame handling live in :mod:`road2track.replay` (no rclpy).
+
+With ``clock.publish`` the player is the graph's clock source: before each message it publishes
+``/clock`` (rosgraph_msgs/Clock) at the message's recorded time (at most every
+``clock.period_s`` of recorded time, and at the end), so nodes with ``use_sim_time:=true`` (the
+MSDV monitor, the recorder) run on the recording's time at any ``rate``. The player then paces
+itself on the wall clock (it must not have ``use_sim_time``). Without ``clock.publish`` and with
+``use_sim_time``, it paces on its node clock (another node's ``/clock``).
 """
 
 from __future__ import annotations
@@ -20,7 +27,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from road2track import replay as core
 from road2track.recorder_node import _message_class
-from road2track_ros import bag, names
+from road2track_ros import bag, names, qos
+from road2track_ros.clock import CLOCK, node_clock, uses_sim_time
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, declare_all
 
@@ -56,6 +64,11 @@ PARAMS = [
           'sent), not the suite\'s own.', read_only=True),
     Param('can.time_source', 'log', 'Frame timing from the recorder\'s receive time (log, in '
           'step with the topics) or the frame\'s own stamp (stamp).', read_only=True),
+    Param('clock.publish', False, 'Publish /clock (rosgraph_msgs/Clock) at the recorded '
+          'time, so nodes with use_sim_time run on the recording\'s time (road2track replay '
+          'sets it unless --no-clock).', read_only=True),
+    Param('clock.period_s', 0.01, 'Recorded time between two /clock messages at most [s].',
+          read_only=True, min_value=0.001, max_value=1.0),
     Param('can.publish_bus_topics', False, 'Also publish the recorded bus-derived topics '
           '(vehicle/state, can/rx, can/tx, misc/keypad) while replaying onto a bus.',
           read_only=True),
@@ -143,7 +156,20 @@ class PlayerNode(Node):
         self._start_delay = float(v['start_delay_s'])
         self._done = threading.Event()
         self._thread: threading.Thread | None = None
-        self.pacer = core.Pacer(self.rate)
+        self._clock_pub = None
+        self._clock_period_ns = int(round(float(v['clock.period_s']) * 1e9))
+        self._clock_ns: int | None = None
+        self._last_ns = 0
+        if v['clock.publish']:
+            if uses_sim_time(self):
+                raise core.ReplayError('clock.publish: the player publishes /clock and runs '
+                                       'on the wall clock; do not set use_sim_time for it')
+            from rosgraph_msgs.msg import Clock
+
+            self._clock_msg = Clock
+            self._clock_pub = self.create_publisher(Clock, CLOCK, qos.STATUS)
+        self.pacer = (core.Pacer(self.rate, clock=node_clock(self)) if uses_sim_time(self)
+                      else core.Pacer(self.rate))
         self.published = 0
         self.frames_sent = 0
         self.frame_errors = 0
@@ -213,7 +239,12 @@ class PlayerNode(Node):
                     break
                 self.max_lateness_s = max(self.max_lateness_s, late)
                 first = m.log_time_ns if first is None else first
+                self._last_ns = m.log_time_ns
                 self.progress = ((m.log_time_ns - first) * 1e-9, total)
+                if self._clock_pub is not None and (
+                        self._clock_ns is None
+                        or m.log_time_ns - self._clock_ns >= self._clock_period_ns):
+                    self._publish_clock(m.log_time_ns)
                 bare = m.topic.lstrip('/')
                 if self._bus is not None and bare in self._can_topics:
                     self._send_frame(m)
@@ -225,12 +256,24 @@ class PlayerNode(Node):
             self.get_logger().error(f'replay stopped: {type(e).__name__}: {e}')
             self.damage = self.damage or f'{type(e).__name__}: {e}'
         finally:
+            if self._clock_pub is not None and self._clock_ns is not None:
+                try:
+                    self._publish_clock(self._last_ns)  # the recording's end
+                except Exception:  # noqa: BLE001 - only while the context is shutting down
+                    if self.context.ok():
+                        raise
             self._done.set()
             self.get_logger().info(
                 f'played {self.published} messages and {self.frames_sent} CAN frames '
                 f'(max lateness {self.max_lateness_s * 1e3:.1f} ms)')
             if self._shutdown_when_done:
                 self.context.try_shutdown()
+
+    def _publish_clock(self, t_ns: int) -> None:
+        msg = self._clock_msg()
+        msg.clock.sec, msg.clock.nanosec = divmod(int(t_ns), 1_000_000_000)
+        self._clock_pub.publish(msg)
+        self._clock_ns = t_ns
 
     def _send_frame(self, m: core.RawMessage) -> None:
         import can

@@ -25,6 +25,7 @@ from rclpy.serialization import deserialize_message
 from road2track import recorder as core
 from road2track_interfaces.msg import SessionInfo
 from road2track_ros import mcap_io, names
+from road2track_ros.clock import uses_sim_time
 from road2track_ros.diagnostics import Diagnostics, Level
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, declare_all
@@ -139,12 +140,16 @@ class _Taker:
 
     :param put: ``put(topic, cdr_bytes, log_time_ns, publish_time_ns)``.
     :param on_special: topics whose bytes are also handed to a callback (the session).
+    :param now_ns: the receive time [ns] (the system clock; the node clock with simulated
+        time, which is 0 until the first ``/clock``: nothing is taken before it, the messages
+        wait in the subscriptions' queues).
     """
 
     def __init__(self, put: Any, on_special: dict[str, Any],
-                 on_lost: Any = None) -> None:
+                 on_lost: Any = None, now_ns: Any = time.time_ns) -> None:
         import threading
 
+        self._now_ns = now_ns
         self._put = put
         self._special = on_special
         self._on_lost = on_lost
@@ -182,13 +187,16 @@ class _Taker:
                 self._on_lost(topic, int(change))
 
     def _run(self) -> None:
-        put, now_ns = self._put, time.time_ns
+        put, now_ns = self._put, self._now_ns
         idle = POLL_S
         next_lost_poll = time.monotonic() + 0.5
         while not self._stop.is_set():
             if self._lost_events and time.monotonic() >= next_lost_poll:
                 next_lost_poll = time.monotonic() + 0.5
                 self._poll_lost()
+            if now_ns() <= 0:  # simulated time before the first /clock: wait for it
+                self._stop.wait(POLL_MAX_S)
+                continue
             got = 0
             for topic, sub in self._subs:
                 special = self._special.get(topic)
@@ -272,7 +280,9 @@ class RecorderNode(Node):
                 'chunk_interval_s': str(settings.chunk_interval_s),
                 'compression': settings.compression, 'topics': ','.join(self._include) or '*',
                 'exclude_topics': ','.join(self._exclude),
-                'log_time': 'receive time, system clock [ns since epoch]'},
+                'log_time': ('receive time, node clock on /clock (use_sim_time) [ns]'
+                             if uses_sim_time(self) else
+                             'receive time, system clock [ns since epoch]')},
         }
         self._rec = core.McapRecorder(settings, metadata=metadata, on_event=self._on_event)
         self._subs: dict[str, Any] = {}
@@ -285,8 +295,11 @@ class RecorderNode(Node):
         self._asked: set[str] = {self.get_fully_qualified_name(),
                                  self._raw_node.get_fully_qualified_name()}
         self._ask_rounds: dict[str, int] = {}
+        clock = self.get_clock()
         self._taker = _Taker(self._rec.put, {self._session_topic: self._on_session},
-                             on_lost=self._rec.note_lost_upstream)
+                             on_lost=self._rec.note_lost_upstream,
+                             now_ns=(lambda: clock.now().nanoseconds) if uses_sim_time(self)
+                             else time.time_ns)
         self._diag = Diagnostics(self, 'recorder')  # status 'recorder: recording'
         self._last_stats = self._rec.stats()
         self._last_stats_t = time.monotonic()

@@ -57,6 +57,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--can-time', choices=('log', 'stamp'), default='log',
                         help='frame timing: recorder receive time (default, in step with the '
                              'topics) or the frames\' bus time stamps')
+    parser.add_argument('--no-clock', action='store_true',
+                        help='do not publish /clock (by default the replay publishes the '
+                             'recorded time on /clock, so nodes with use_sim_time:=true, e.g. '
+                             'the MSDV monitor and the recorder, run on the recording\'s time '
+                             'at any --rate)')
     parser.add_argument('--publish-bus-topics', action='store_true',
                         help='with --can, publish the recorded bus-derived topics as well')
     parser.add_argument('--delay', type=finite_float(0, 600), default=2.0, metavar='S',
@@ -159,7 +164,8 @@ def run(args: argparse.Namespace) -> int:
                  or [''],
                  'start_delay_s': float(args.delay),
                  'can.publish_bus_topics': bool(args.publish_bus_topics),
-                 'can.time_source': args.can_time}
+                 'can.time_source': args.can_time,
+                 'clock.publish': not args.no_clock}
     if args.can:
         try:
             iface, channel, url = can_target(args.can, args.can_url)
