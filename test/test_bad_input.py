@@ -239,6 +239,205 @@ def test_unwritable_outputs_are_refused_before_any_work(data, readonly_dir, caps
     assert not (data / 'p.mcap').exists()
 
 
+# --- outputs are written as a set: all or none ---------------------------------------------
+
+def _plan_argv(data, out):
+    return ['plan', data / 'rec.csv', '-o', out / 'p.mcap', '--csv', out / 'csv' / 'p.csv',
+            '--report', out / 'r.json', '--duration', '15', '--quiet']
+
+
+def _tree(folder):
+    return {str(p.relative_to(folder)): sha(p) for p in sorted(folder.rglob('*'))
+            if p.is_file()}
+
+
+def test_plan_outputs_replace_all_or_none(data, tmp_path, capsys, monkeypatch):
+    """A write that fails (the figure, drawn last) replaces none of the earlier run's files."""
+    out = tmp_path / 'out'
+    code, _, err = run(capsys, *_plan_argv(data, out))
+    assert code == 0, err
+    before = _tree(out)
+    assert set(before) == {'p.mcap', 'csv/p.csv', 'r.json', 'p.png'}
+    import mpc_planner_node.fidelity as fidelity
+
+    def broken_plot(*args, **kwargs):
+        raise OSError(28, 'No space left on device')
+
+    monkeypatch.setattr(fidelity, 'plot', broken_plot)
+    code, _, err = run(capsys, *_plan_argv(data, out))
+    assert_clean_refusal(code, err, name='No space left on device')
+    assert 'no file replaced' in err
+    assert _tree(out) == before  # the plan id holds the time: a new plan would differ
+    monkeypatch.undo()
+    code, _, err = run(capsys, *_plan_argv(data, out))
+    assert code == 0, err
+    after = _tree(out)
+    assert set(after) == set(before) and after['p.mcap'] != before['p.mcap']
+
+
+def test_plan_csv_folder_turning_read_only_replaces_nothing(data, tmp_path, capsys,
+                                                            monkeypatch):
+    if os.geteuid() != 0:
+        pytest.skip('needs root to remount a tmpfs read-only')
+    out = tmp_path / 'out'
+    (out / 'csv').mkdir(parents=True)
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=4m', 'road2track-csv',
+                        str(out / 'csv')], capture_output=True)
+    if r.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs: {r.stderr.decode().strip()}')
+    try:
+        code, _, err = run(capsys, *_plan_argv(data, out))
+        assert code == 0, err
+        before = _tree(out)
+        import mpc_planner_node.pipeline as pipeline
+
+        plan_files = pipeline.plan_files
+
+        def plan_then_lose_the_folder(*args, **kwargs):
+            result = plan_files(*args, **kwargs)  # checked writable before, read-only now
+            subprocess.run(['mount', '-o', 'remount,ro', str(out / 'csv')], check=True)
+            return result
+
+        monkeypatch.setattr(pipeline, 'plan_files', plan_then_lose_the_folder)
+        code, _, err = run(capsys, *_plan_argv(data, out))
+        assert_clean_refusal(code, err, name='Read-only file system')
+        assert _tree(out) == before
+    finally:
+        subprocess.run(['umount', str(out / 'csv')], check=False)
+
+
+@pytest.fixture(scope='module')
+def small_study(tmp_path_factory):
+    from road2track_report.study import StudySpec, generate_study
+
+    d = tmp_path_factory.mktemp('small_study')
+    generate_study(d, StudySpec(participants=2, duration_s=120.0, vehicle_rate_hz=10.0, seed=4))
+    return d
+
+
+def _report_state(out):
+    """(report id of the HTML, report id of summary.json, files of the folder)."""
+    import re
+
+    page = (out / 'r.html').read_text(encoding='utf-8')
+    assert page.endswith('</html>'), 'a partial HTML'
+    html_id = re.search(r'name="road2track-report-id" content="([^"]+)"', page).group(1)
+    summary = json.loads((out / 'r_files' / 'summary.json').read_text())
+    return html_id, summary['report_id'], sorted(p.name for p in (out / 'r_files').iterdir())
+
+
+def test_report_is_replaced_whole_or_not_at_all(small_study, tmp_path, capsys, monkeypatch):
+    out = tmp_path / 'out'
+    argv = ['report', small_study, '-o', out / 'r.html']
+    code, _, err = run(capsys, *argv)
+    assert code == 0, err
+    before = _tree(out)
+    html_id, summary_id, names = _report_state(out)
+    assert html_id == summary_id and 'summary.json' in names and len(names) > 20
+    import road2track_report.figures as figs
+
+    png_bytes, calls = figs.png_bytes, []
+
+    def third_figure_fails(fig, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise OSError(28, 'No space left on device')
+        return png_bytes(fig, *args, **kwargs)
+
+    monkeypatch.setattr(figs, 'png_bytes', third_figure_fails)
+    code, _, err = run(capsys, *argv)
+    assert_clean_refusal(code, err, name='No space left on device')
+    assert len(calls) == 3
+    assert _tree(out) == before
+    assert sorted(p.name for p in out.iterdir()) == ['r.html', 'r_files']  # no temporaries
+
+
+_WRITER = """
+import os, random, signal, sys
+from pathlib import Path
+from road2track_ros import files
+
+out, tag, kill_at, seed = Path(sys.argv[1]), sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+calls = []
+def die_at(name):
+    calls.append(name)
+    if len(calls) == kill_at:
+        os.kill(os.getpid(), signal.SIGKILL)
+for fn in ('replace', 'rename'):  # kill -9 right before the k-th rename of the commit
+    real = getattr(os, fn)
+    setattr(os, fn, lambda a, b, _real=real, _fn=fn: (die_at(_fn), _real(a, b))[1])
+real_exchange = files.exchange_paths
+files.exchange_paths = lambda a, b: (die_at('exchange'), real_exchange(a, b))[1]
+rng = random.Random(seed)
+with files.OutputSet() as outs:  # as build_report writes: the folder, then HTML and PDF
+    folder = outs.folder(out / 'r_files')
+    for i in range(30):
+        (folder / f't{i}.csv').write_text(f'{tag} {i}\\n' * rng.randint(1, 5000))
+    (folder / 'summary.json').write_text(tag)
+    outs.file(out / 'r.html').write_text(f'<html>{tag}</html>')
+    outs.file(out / 'r.pdf').write_text(f'%PDF {tag}')
+print(len(calls))
+"""
+
+
+def _set_state(out):
+    """The tag of each part of a report written by _WRITER, checking each part is whole."""
+    names = sorted(p.name for p in (out / 'r_files').iterdir())
+    assert names == sorted([f't{i}.csv' for i in range(30)] + ['summary.json'])
+    tag = (out / 'r_files' / 'summary.json').read_text()
+    for i in range(30):
+        lines = set((out / 'r_files' / f't{i}.csv').read_text().splitlines())
+        assert lines == {f'{tag} {i}'}, 'a table of another run, or half a table'
+    html = (out / 'r.html').read_text()
+    assert html.startswith('<html>') and html.endswith('</html>')
+    return tag, html[6:-7], (out / 'r.pdf').read_text()[5:]
+
+
+def test_a_set_killed_at_any_point_is_the_old_or_the_new_one(tmp_path):
+    """kill -9 (real, in a subprocess) while a report set is written or renamed into place."""
+    import random
+    import signal
+    import time
+
+    out = tmp_path / 'out'
+    out.mkdir()
+
+    def write(tag, kill_at=0, seed=0, kill_after_s=None):
+        proc = subprocess.Popen([sys.executable, '-c', _WRITER, str(out), tag, str(kill_at),
+                                 str(seed)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        if kill_after_s is not None:
+            time.sleep(kill_after_s)
+            proc.send_signal(signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=120)
+        return proc.returncode, stdout.decode(), stderr.decode()
+
+    code, stdout, err = write('old')
+    assert code == 0, err
+    renames = int(stdout)  # the commit's renames: the folder (an exchange), HTML, PDF
+    assert renames >= 3
+    assert _set_state(out) == ('old', 'old', 'old')
+    for k in range(1, renames + 1):
+        code, _, err = write(f'new{k}', kill_at=k)
+        assert code == -signal.SIGKILL, err
+        tag, html, pdf = _set_state(out)  # each part whole: the old one or the new one
+        assert tag in ('old', f'new{k}') and html in ('old', f'new{k}')
+        if k == 1:  # killed before anything was renamed: the old report, all of it
+            assert (tag, html, pdf) == ('old', 'old', 'old')
+        # Two directory entries cannot be renamed in one step: killed between the folder
+        # swap and the HTML rename, the tables are new and the HTML is still the old one.
+        code, _, err = write('old')
+        assert code == 0, err
+    rng = random.Random(16)
+    for i in range(6):  # kill at random moments while the files are written
+        code, _, err = write(f'rnd{i}', seed=i, kill_after_s=rng.uniform(0.05, 0.6))
+        tag, html, pdf = _set_state(out)
+        assert {tag, html, pdf} <= {'old', f'rnd{i}'}
+        if code == 0:
+            assert (tag, html, pdf) == (f'rnd{i}',) * 3
+        write('old')
+    assert sorted(p.name for p in out.iterdir()) == ['r.html', 'r.pdf', 'r_files']
+
+
 # --- truncated, empty and garbage files ---------------------------------------------------
 
 MCAP_CASES = ['empty.mcap', 'garbage.mcap', 'magic_garbage.mcap', 'head.mcap', 'zeros.mcap']

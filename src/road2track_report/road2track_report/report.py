@@ -31,6 +31,7 @@ from road2track_report import figures as figs
 from road2track_report import render as R
 from road2track_report.analysis import Analysis, Settings, analyse
 from road2track_report.runs import Study, collect, is_complete
+from road2track_ros.files import OutputSet
 
 CHROMIUM_NAMES = ('chromium', 'chromium-browser', 'google-chrome', 'google-chrome-stable')
 
@@ -47,6 +48,7 @@ class ReportResult:
     analysis: Analysis
     pdf_path: Path | None = None
     pdf_method: str | None = None
+    report_id: str = ''
 
 
 def find_chromium() -> str | None:
@@ -172,8 +174,49 @@ def build_report(runs: list[str | os.PathLike], output: str | os.PathLike = 'rep
                     jobs=jobs)
     a = analyse(study, settings)
     folder = html_path.parent / f'{html_path.stem}_files'
-    folder.mkdir(parents=True, exist_ok=True)
-    tables = {
+    tables = _tables(a, settings)
+    title = title or 'road2track study report'
+    # The report is a set: the folder is staged complete (summary.json last), then swapped in
+    # atomically, then the HTML and the PDF renamed over theirs; a failure or a crash before
+    # that leaves the previous report as it was (road2track_ros.files.OutputSet). The HTML
+    # and summary.json carry the same report_id.
+    with OutputSet() as outs:
+        stage = outs.folder(folder)
+        csv_files = {}
+        for name, df in tables.items():
+            df.to_csv(stage / f'{name}.csv', index=False, float_format='%.6g')
+            csv_files[name] = folder / f'{name}.csv'
+        pngs: dict[str, bytes | None] = {}
+        figure_files = {}
+        for name, fn in figs.FIGURES.items():
+            fig = fn(a)
+            pngs[name] = figs.png_bytes(fig) if fig is not None else None
+            if pngs[name] is not None:
+                (stage / f'{name}.png').write_bytes(pngs[name])
+                figure_files[name] = folder / f'{name}.png'
+        summary = summary_of(a)
+        summary['report_id'] = report_id = (
+            _dt.datetime.now(_dt.UTC).strftime('%Y%m%dT%H%M%S.%fZ') + f'-{os.getpid()}')
+        (stage / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
+        html_tmp = outs.file(html_path)
+        page = _html(a, tables, pngs, folder.name, title).replace(  # which tables it goes with
+            '<meta charset="utf-8">',
+            f'<meta charset="utf-8"><meta name="road2track-report-id" content="{report_id}">', 1)
+        html_tmp.write_text(page, encoding='utf-8')
+        result = ReportResult(html_path, folder, csv_files, figure_files, summary, a,
+                              report_id=report_id)
+        if pdf:
+            pdf_tmp = outs.file(html_path.with_suffix('.pdf'))
+            _, result.pdf_method = write_pdf(result, title, html_source=html_tmp,
+                                             pdf_target=pdf_tmp)
+            result.pdf_path = html_path.with_suffix('.pdf')
+    return result
+
+
+def _tables(a: Analysis, settings: Settings) -> dict[str, pd.DataFrame]:
+    """The report's tables, one CSV each."""
+    study = a.study
+    return {
         'runs': _runs_table(study, settings.complete_tolerance_s),
         'problems': _problems_table(study),
         'msdv_runs': a.msdv_runs, 'msdv_table_one_run': a.table_one,
@@ -185,28 +228,6 @@ def build_report(runs: list[str | os.PathLike], output: str | os.PathLike = 'rep
         'tests': a.tests, 'anova': a.anova, 'ndrt_runs': a.ndrt_runs,
         'ndrt_summary': a.ndrt_summary, 'speed_summary': a.speed_summary,
     }
-    csv_files = {}
-    for name, df in tables.items():
-        path = folder / f'{name}.csv'
-        df.to_csv(path, index=False, float_format='%.6g')
-        csv_files[name] = path
-    pngs: dict[str, bytes | None] = {}
-    figure_files = {}
-    for name, fn in figs.FIGURES.items():
-        fig = fn(a)
-        pngs[name] = figs.png_bytes(fig) if fig is not None else None
-        if pngs[name] is not None:
-            path = folder / f'{name}.png'
-            path.write_bytes(pngs[name])
-            figure_files[name] = path
-    summary = summary_of(a)
-    (folder / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
-    title = title or 'road2track study report'
-    html_path.write_text(_html(a, tables, pngs, folder.name, title), encoding='utf-8')
-    result = ReportResult(html_path, folder, csv_files, figure_files, summary, a)
-    if pdf:
-        result.pdf_path, result.pdf_method = write_pdf(result, title)
-    return result
 
 
 def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | None],
@@ -413,22 +434,27 @@ def _method_html(a: Analysis) -> str:
             '</details>')
 
 
-def write_pdf(result: ReportResult, title: str,
-              chromium: str | None = 'auto') -> tuple[Path, str]:
+def write_pdf(result: ReportResult, title: str, chromium: str | None = 'auto',
+              html_source: Path | None = None,
+              pdf_target: Path | None = None) -> tuple[Path, str]:
     """Write ``<stem>.pdf`` next to the HTML; return (path, method).
 
     :param chromium: the Chromium executable; ``'auto'``: :func:`find_chromium`; None: use
         matplotlib only.
+    :param html_source: the HTML to print (default: the report's HTML).
+    :param pdf_target: the file to write (default: ``<stem>.pdf``), written in place:
+        :func:`build_report` gives a temporary that it renames with the rest of the report.
     :raises Error: neither Chromium nor matplotlib could write the PDF.
     """
-    pdf_path = result.html_path.with_suffix('.pdf')
+    pdf_path = pdf_target or result.html_path.with_suffix('.pdf')
+    source = html_source or result.html_path
     if chromium == 'auto':
         chromium = find_chromium()
     if chromium is not None:
         with tempfile.TemporaryDirectory(prefix='r2t-chromium-') as profile:
             cmd = chromium_args(chromium, profile) + [
                 '--no-pdf-header-footer', f'--print-to-pdf={pdf_path}',
-                result.html_path.resolve().as_uri()]
+                source.resolve().as_uri()]
             try:
                 proc = subprocess.run(cmd, capture_output=True, timeout=180, check=False)
                 if proc.returncode == 0 and pdf_path.is_file() and pdf_path.stat().st_size:

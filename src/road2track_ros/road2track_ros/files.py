@@ -8,6 +8,10 @@
 * :func:`atomic_path` / :func:`atomic_write_text` / :func:`atomic_write_bytes` — write through
   a temporary file in the same folder, ``fsync``, rename over the target, ``fsync`` the folder:
   a reader never sees half a file and a failure leaves the old file as it was.
+* :class:`OutputSet` — several outputs of one run as a set: each (file or folder) is written to a
+  temporary beside its target and only :meth:`OutputSet.commit` renames them all into place; a
+  failure before that replaces none of the existing files (all or nothing). A folder replaces
+  the old one by an atomic exchange (``renameat2``), so a crash leaves the old or the new folder.
 * :func:`iter_text_lines` — lines of a text file read with a bounded line length (a 1 GB file
   without a newline costs 1 MB, not 1 GB) and UTF-8 errors that name the file and line.
 * :func:`shorten` — bound the length of anything echoed in an error message.
@@ -20,8 +24,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 import contextlib
+import ctypes
+import errno
 import os
 from pathlib import Path
+import shutil
 import tempfile
 
 from road2track_ros.errors import ConfigError, Error  # noqa: F401 - Error: the tree's base
@@ -218,6 +225,225 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+#: ``renameat2`` flag: swap two existing paths atomically (Linux 3.15+, glibc 2.28+).
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def exchange_paths(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Swap ``a`` and ``b`` (both existing) in one atomic step; return False where unsupported.
+
+    :raises OSError: the exchange is supported but failed (permissions, another file system).
+    """
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.EXDEV, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, f'cannot exchange {a} and {b}: {os.strerror(err)}')
+
+
+def _tmp_prefix(target: Path) -> str:
+    return f'.{target.name}.r2t{os.getpid()}.'
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
+
+
+def remove_stale_temporaries(target: str | os.PathLike) -> list[Path]:
+    """Remove what a killed :class:`OutputSet` left beside ``target``; return what was removed.
+
+    Temporaries carry their writer's process id; only those of processes no longer running
+    are removed, so a concurrent run writing the same target is not disturbed.
+    """
+    import re
+
+    target = Path(target)
+    pattern = re.compile(re.escape(f'.{target.name}.r2t') + r'(\d+)\..*\.(tmp.*|old)$')
+    removed = []
+    try:
+        entries = list(target.parent.iterdir())
+    except OSError:
+        return removed
+    for p in entries:
+        m = pattern.match(p.name)
+        if m is None or _pid_alive(int(m.group(1))):
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+        removed.append(p)
+    return removed
+
+
+def _fsync_tree(folder: Path) -> None:
+    for p in sorted(folder.rglob('*')):
+        if p.is_file():
+            with open(p, 'rb') as f:
+                os.fsync(f.fileno())
+    fsync_dir(folder)
+
+
+class OutputSet:
+    """The outputs of one run, written as a set: all replace the old files, or none does.
+
+    Use as a context manager; :meth:`file` and :meth:`folder` return temporaries beside the
+    targets to write to. On leaving the block without an error every temporary is fsync'ed
+    and renamed over its target, in the order asked for (folders by an atomic exchange with
+    the old folder); on an error every temporary is removed and the targets stay as they were.
+
+    If a rename itself fails part way (rare: a file system gone read-only), the targets
+    already replaced are put back from hard-linked backups where the file system allows.
+    """
+
+    def __init__(self) -> None:
+        self._items: list[tuple[Path, Path, bool]] = []  # (temporary, target, is_folder)
+        self.committed = False
+
+    def file(self, target: str | os.PathLike) -> Path:
+        """Return a temporary file path beside ``target`` (its suffix kept, for savefig)."""
+        target = Path(target)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(target)
+        fd, name = tempfile.mkstemp(dir=target.parent, prefix=_tmp_prefix(target),
+                                    suffix=f'.tmp{target.suffix}')
+        os.close(fd)
+        self._items.append((Path(name), target, False))
+        return Path(name)
+
+    def folder(self, target: str | os.PathLike) -> Path:
+        """Return an empty temporary folder beside ``target`` to fill."""
+        target = Path(target)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(target)
+        tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=_tmp_prefix(target),
+                                    suffix='.tmp'))
+        self._items.append((tmp, target, True))
+        return tmp
+
+    def discard(self) -> None:
+        """Remove every temporary; the targets stay as they were."""
+        for tmp, _, is_folder in self._items:
+            if is_folder:
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                tmp.unlink(missing_ok=True)
+        self._items = []
+
+    def commit(self) -> list[Path]:
+        """Rename every temporary over its target; return the targets.
+
+        :raises OSError: a temporary could not be made durable or renamed (nothing replaced,
+            or what was replaced restored).
+        """
+        mode = 0o644 & ~_umask()
+        try:
+            for tmp, _, is_folder in self._items:
+                if is_folder:
+                    os.chmod(tmp, 0o755 & ~_umask())
+                    _fsync_tree(tmp)
+                else:
+                    with open(tmp, 'rb+') as f:
+                        os.fsync(f.fileno())
+                    os.chmod(tmp, mode)
+        except BaseException:
+            self.discard()
+            raise
+        done: list[tuple[Path, Path, Path | None, bool]] = []  # (tmp, target, backup, folder)
+        try:
+            for tmp, target, is_folder in self._items:
+                if is_folder:
+                    done.append((tmp, target, self._replace_folder(tmp, target), True))
+                else:
+                    backup = self._backup(target)
+                    os.replace(tmp, target)
+                    done.append((tmp, target, backup, False))
+        except BaseException:
+            self._restore(done)
+            self.discard()
+            raise
+        for _, target, backup, is_folder in done:
+            if backup is not None:
+                if is_folder:
+                    shutil.rmtree(backup, ignore_errors=True)
+                else:
+                    backup.unlink(missing_ok=True)
+            fsync_dir(target.parent)
+        self.committed = True
+        targets = [t for _, t, _ in self._items]
+        self._items = []
+        return targets
+
+    @staticmethod
+    def _backup(target: Path) -> Path | None:
+        if not target.is_file():
+            return None
+        backup = target.with_name(f'{_tmp_prefix(target)}backup.old')
+        backup.unlink(missing_ok=True)
+        try:
+            os.link(target, backup)
+        except OSError:
+            return None
+        return backup
+
+    @staticmethod
+    def _replace_folder(tmp: Path, target: Path) -> Path | None:
+        """Put folder ``tmp`` at ``target``; return where the old folder now is (or None)."""
+        if not target.exists():
+            os.rename(tmp, target)
+            return None
+        if not target.is_dir():
+            raise FileCheckError(f'{target}: is a file, expected a folder')
+        if exchange_paths(tmp, target):
+            return tmp  # the old folder now has the temporary's name
+        old = Path(tempfile.mkdtemp(dir=target.parent, prefix=_tmp_prefix(target),
+                                    suffix='.old'))
+        os.rmdir(old)
+        os.rename(target, old)  # no atomic exchange here: a moment without the folder
+        os.rename(tmp, target)
+        return old
+
+    @staticmethod
+    def _restore(done: list[tuple[Path, Path, Path | None, bool]]) -> None:
+        for tmp, target, backup, is_folder in reversed(done):
+            with contextlib.suppress(OSError):
+                if is_folder:
+                    if backup is None:
+                        os.rename(target, tmp)
+                    elif exchange_paths(backup, target):
+                        pass
+                    else:
+                        os.rename(target, tmp)
+                        os.rename(backup, target)
+                elif backup is not None:
+                    os.replace(backup, target)
+                else:
+                    os.replace(target, tmp)
+
+    def __enter__(self) -> OutputSet:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.discard()
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

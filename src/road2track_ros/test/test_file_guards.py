@@ -1,6 +1,9 @@
 """road2track_ros.files (output guards, atomic writes, bounded lines) and the MCAP reader."""
 
 import os
+from pathlib import Path
+import subprocess
+import sys
 
 import pytest
 
@@ -72,6 +75,69 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
     files.atomic_write_text(tmp_path / 'sub' / 'x.txt', 'new\n')
     assert (tmp_path / 'sub' / 'x.txt').read_text() == 'new\n'
     assert oct((tmp_path / 'sub' / 'x.txt').stat().st_mode & 0o777) != oct(0o600)
+
+
+def test_output_set_replaces_all_or_none(tmp_path):
+    old = {'plan.mcap': b'old plan', 'plan.csv': b'old csv', 'r.json': b'{}'}
+    for name, data in old.items():
+        (tmp_path / name).write_bytes(data)
+    (tmp_path / 'r_files').mkdir()
+    (tmp_path / 'r_files' / 'a.csv').write_text('old a\n')
+    (tmp_path / 'r_files' / 'gone.csv').write_text('only in the old report\n')
+
+    def state():
+        return {str(p.relative_to(tmp_path)): p.read_bytes() for p in tmp_path.rglob('*')
+                if p.is_file()}
+
+    before = state()
+    for fail_at in range(4):  # an error after 0..3 outputs were written: nothing replaced
+        with pytest.raises(OSError, match='disk full'), files.OutputSet() as outs:
+            for i, name in enumerate(['plan.mcap', 'plan.csv', 'r.json']):
+                if i == fail_at:
+                    raise OSError('disk full')
+                outs.file(tmp_path / name).write_bytes(b'new ' + name.encode())
+            folder = outs.folder(tmp_path / 'r_files')
+            (folder / 'a.csv').write_text('new a\n')
+            raise OSError('disk full')
+        assert state() == before  # the old files, and no temporaries left
+    with files.OutputSet() as outs:
+        folder = outs.folder(tmp_path / 'r_files')
+        assert folder.parent == tmp_path and folder.name.startswith('.r_files.')
+        (folder / 'a.csv').write_text('new a\n')
+        (folder / 'summary.json').write_text('{}')
+        for name in ('plan.mcap', 'plan.csv'):
+            tmp = outs.file(tmp_path / name)
+            assert tmp.suffix == Path(name).suffix  # savefig / to_csv pick the format by it
+            tmp.write_bytes(b'new ' + name.encode())
+    assert outs.committed
+    assert state() == {'plan.mcap': b'new plan.mcap', 'plan.csv': b'new plan.csv',
+                       'r.json': b'{}', 'r_files/a.csv': b'new a\n',
+                       'r_files/summary.json': b'{}'}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['plan.csv', 'plan.mcap', 'r.json',
+                                                          'r_files']
+
+
+def test_folders_swap_atomically_and_stale_temporaries_go(tmp_path):
+    a, b = tmp_path / 'a', tmp_path / 'b'
+    a.mkdir()
+    b.mkdir()
+    (a / 'x').write_text('a')
+    (b / 'y').write_text('b')
+    assert files.exchange_paths(a, b)  # ext4, tmpfs, btrfs, xfs support RENAME_EXCHANGE
+    assert [p.name for p in a.iterdir()] == ['y'] and [p.name for p in b.iterdir()] == ['x']
+    # what a killed writer (a process that no longer runs) left: removed by the next one
+    dead = subprocess.run([sys.executable, '-c', 'import os; print(os.getpid())'],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    stale = [tmp_path / f'.r_files.r2t{dead}.abc.tmp', tmp_path / f'.r.html.r2t{dead}.x.tmp.html']
+    stale[0].mkdir()
+    (stale[0] / 'half.png').write_bytes(b'x')
+    stale[1].write_text('<html')
+    mine = tmp_path / f'.r.html.r2t{os.getpid()}.y.tmp.html'  # a live writer's: kept
+    mine.write_text('<html')
+    assert sorted(files.remove_stale_temporaries(tmp_path / 'r_files')) == [stale[0]]
+    with files.OutputSet() as outs:
+        outs.file(tmp_path / 'r.html').write_text('<html></html>')
+    assert not stale[1].exists() and mine.exists()
 
 
 def test_text_lines_are_bounded_and_name_file_and_line(tmp_path):

@@ -82,11 +82,32 @@ def _progress_bar(quiet: bool):
     return update, close
 
 
+def _write_all(out, write_outputs, plan_path, csv_path, report_path, figure_path) -> list:
+    """Write the outputs as a set: all replace the old files, or none does.
+
+    Each output goes to a temporary beside it first; only when every one is written are they
+    renamed into place (:class:`road2track_ros.files.OutputSet`), so a failure (a read-only
+    folder, a full disk, an error while drawing) leaves the files of an earlier run as they
+    were and no temporaries behind.
+    """
+    from pathlib import Path
+
+    from road2track_ros.files import OutputSet
+
+    with OutputSet() as outs:
+        tmp = {name: outs.file(path) if path else None for name, path in
+               (('plan', plan_path), ('csv', csv_path), ('report', report_path),
+                ('figure', figure_path))}
+        write_outputs(out, tmp['plan'], csv_path=tmp['csv'], report_path=tmp['report'],
+                      figure_path=tmp['figure'])
+    return [Path(p) for p in (plan_path, csv_path, report_path, figure_path) if p]
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the command; 0 ok, 1 guarantee violations, 2 bad input or configuration."""
     from pathlib import Path
 
-    from mpc_planner_node.model import Error as PlannerError
+    from mpc_planner_node.errors import Error as PlannerError
     from road2track_ros.files import atomic_path, check_input, check_outputs
 
     if args.make_urban_reference:
@@ -156,10 +177,10 @@ def run(args: argparse.Namespace) -> int:
             write_report(out, args.report)
         return EXIT_VIOLATIONS
     try:
-        written = write_outputs(out, args.output, csv_path=args.csv, report_path=args.report,
-                                figure_path=figure)
-    except OSError as e:
-        print(f'road2track plan: writing the outputs failed: {e}', file=sys.stderr)
+        written = _write_all(out, write_outputs, args.output, args.csv, args.report, figure)
+    except (OSError, ValueError) as e:
+        print(f'road2track plan: writing the outputs failed (no file replaced): {e}',
+              file=sys.stderr)
         return EXIT_INPUT
     for p in written:
         print(f'wrote {p}')
