@@ -84,7 +84,8 @@ PROBE = textwrap.dedent('''
 SENDER = textwrap.dedent('''
     import json, sys, time, can
     from can_bridge_node.codec import suite_codec
-    from can_bridge_node.transport import BusSettings, open_bus, close_bus
+    from can_bridge_node.transport import BusSettings, open_bus, close_bus, ws_frame
+    from can_remote.protocol import BINARY_MSG_STRUCT
     bus, cycles, rate = json.loads(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
     C = suite_codec()
     names = ['VEH_Speed', 'VEH_Rates', 'VEH_Pose', 'VEH_Accel']
@@ -93,13 +94,24 @@ SENDER = textwrap.dedent('''
     # pre-encode one cycle per counter value: the sender must not be the bottleneck
     table = [[can.Message(arbitration_id=i, data=C.encode(n, s, counter=k), is_extended_id=False)
               for i, n, s in zip(ids, names, sig)] for k in range(16)]
+    remote = bus['interface'] == 'remote'
     bus = open_bus(BusSettings(**bus))
+    if remote:
+        # the remote protocol's binary frames, built once (the server stamps each frame when it
+        # relays it) and written a cycle at a time, as a CAN controller puts them on the bus
+        wire = [b''.join(ws_frame(2, bytes([1]) + BINARY_MSG_STRUCT.pack(0.0, m.arbitration_id,
+                                                                         m.dlc, 0) + m.data,
+                                  masked=True) for m in cycle) for cycle in table]
+        sock = bus.remote_protocol._ws.socket
     time.sleep(0.5)
     print("go", flush=True)
     t0 = time.monotonic()
     for c in range(cycles):
-        for m in table[c % 16]:
-            bus.send(m, timeout=1.0)    # SocketCAN: wait for room in the queue
+        if remote:
+            sock.sendall(wire[c % 16])
+        else:
+            for m in table[c % 16]:
+                bus.send(m, timeout=1.0)    # SocketCAN: wait for room in the queue
         if rate > 0:
             delay = t0 + (c + 1) / rate - time.monotonic()
             if delay > 0:
@@ -124,8 +136,12 @@ def start_server(port: int) -> subprocess.Popen:
     return p
 
 
-def pure_decode_rate(n: int = 40000) -> float:
-    """Frames/s of the decoder alone (DLC, CRC, ranges, counter, state assembly)."""
+def pure_decode_rate(n: int = 40000) -> tuple[float, float]:
+    """Frames/s of the decoder alone (DLC, CRC, ranges, counter, state assembly).
+
+    :returns: (frames per CPU-second of the decoder, of a bare cantools decode of the same
+        frames: ``Message.decode`` per frame and nothing else, the machine's yardstick).
+    """
     from can_bridge_node.codec import suite_codec
     from can_bridge_node.decoder import BusDecoder
     from can_bridge_node.mapping import load_mapping
@@ -135,17 +151,22 @@ def pure_decode_rate(n: int = 40000) -> float:
     names = ['VEH_Speed', 'VEH_Rates', 'VEH_Pose', 'VEH_Accel']
     frames = [(c.message(nm).frame_id, c.encode(nm, {}, counter=k)) for k in range(16)
               for nm in names]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for i in range(n):
         fid, data = frames[i % len(frames)]
         dec.feed(fid, data, i * 0.005, rx_time=i * 0.005)
-    dt = time.perf_counter() - t0
+    dt = time.process_time() - t0
     assert dec.counts['frames_accepted'] >= n - 4
-    return n / dt
+    db = {m.frame_id: m for m in c.db.messages}
+    t0 = time.process_time()
+    for i in range(n):
+        fid, data = frames[i % len(frames)]
+        db[fid].decode(data)
+    return n / dt, n / (time.process_time() - t0)
 
 
 def foreign_decode_rates(seconds: float = 40.0) -> dict[str, tuple[float, int, int]]:
-    """Frames/s of the decoder alone on each production car's bus (:mod:`real_cars`).
+    """Frames per CPU-second of the decoder alone on each production car's bus (:mod:`real_cars`).
 
     :returns: make -> (frames/s, frames, states).
     """
@@ -158,10 +179,10 @@ def foreign_decode_rates(seconds: float = 40.0) -> dict[str, tuple[float, int, i
         frames = [(f.arbitration_id, bytes(f.data), f.timestamp, f.is_extended_id)
                   for f in car_frames(make, seconds=seconds).frames]
         dec = BusDecoder(load_mapping(car.mapping))
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for fid, data, stamp, ext in frames:
             dec.feed(fid, data, stamp, rx_time=stamp, is_extended=ext)
-        dt = time.perf_counter() - t0
+        dt = time.process_time() - t0
         c = dec.counts
         bad = sum(c[k] for k in c if k.endswith('_errors'))
         if bad:
@@ -171,7 +192,11 @@ def foreign_decode_rates(seconds: float = 40.0) -> dict[str, tuple[float, int, i
 
 
 def throughput(bus: dict, frames: int) -> dict:
-    """Blast ``frames`` vehicle frames through the server into the bridge core; count them."""
+    """Blast ``frames`` vehicle frames through the server into the bridge core; count them.
+
+    Besides the wall-clock rate (which the machine's other load limits) the bridge's capacity:
+    frames per CPU-second its receive thread spent on them (Linux ``/proc``).
+    """
     from can_bridge_node.bridge import BridgeCore, BridgeSettings
     from can_bridge_node.transport import BusSettings
 
@@ -183,12 +208,15 @@ def throughput(bus: dict, frames: int) -> dict:
     core.start()
     try:
         time.sleep(0.5)
+        tid = core._thread.native_id
         snd = subprocess.Popen([sys.executable, '-c', SENDER, json.dumps(bus), str(cycles), '0'],
                                stdout=subprocess.PIPE, text=True)
         assert snd.stdout.readline().strip() == 'go'
+        cpu0 = _cpu_s(os.getpid(), tid)
         end = time.monotonic() + 120
         while core.decoder.counts['frames_rx'] < frames and time.monotonic() < end:
             time.sleep(0.05)
+        cpu = _cpu_s(os.getpid(), tid) - cpu0
         snd.wait(60)
         time.sleep(0.3)
     finally:
@@ -198,17 +226,40 @@ def throughput(bus: dict, frames: int) -> dict:
     return {'sent': frames, 'received': c['frames_rx'], 'accepted': c['frames_accepted'],
             'states': c['states'], 'lost': c['frames_lost'],
             'rejected': sum(c[k] for k in c if k.endswith('_errors')),
-            'frames_per_s': (len(stamps) - 1) * 4 / span if span > 0 else float('nan')}
+            'frames_per_s': (len(stamps) - 1) * 4 / span if span > 0 else float('nan'),
+            'frames_per_cpu_s': c['frames_rx'] / cpu if cpu > 0 else float('nan'),
+            'load': os.getloadavg()[0]}
 
 
-def _cpu_s(pid: int) -> float:
-    """CPU time (user + system) of process ``pid`` so far [s] (Linux /proc)."""
-    fields = open(f'/proc/{pid}/stat').read().rsplit(')', 1)[1].split()
+def _cpu_s(pid: int, tid: int | None = None) -> float:
+    """CPU time (user + system) of process ``pid`` (or its thread ``tid``) so far [s]."""
+    path = f'/proc/{pid}/stat' if tid is None else f'/proc/{pid}/task/{tid}/stat'
+    fields = open(path).read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def latency(bus: dict, seconds: float) -> dict:
-    """Play the 50 Hz bus into the bridge node; measure frame stamp -> vehicle/state receipt."""
+def realtime(priority: int, pid: int = 0) -> None:
+    """Run every thread of process ``pid`` (0: this one) under SCHED_FIFO ``priority``.
+
+    Threads created afterwards inherit it.  For ``--rt-priority``: the whole chain (server,
+    sender, bare client, bridge node, the subscriber here) alike, so the machine's other load
+    takes no part in the comparison.
+    """
+    if priority <= 0:
+        return
+    param = os.sched_param(priority)
+    tasks = os.listdir(f'/proc/{pid or os.getpid()}/task')
+    for tid in tasks:
+        os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+
+
+def latency(bus: dict, seconds: float, rt_priority: int = 0) -> dict:
+    """Play the 50 Hz bus into the bridge node; measure frame stamp -> vehicle/state receipt.
+
+    :param rt_priority: > 0: the bridge, the bare client, the sender and this subscriber run
+        under SCHED_FIFO at this priority (the idle probe does not: it shows the machine).
+    """
+    rt = {'preexec_fn': lambda: realtime(rt_priority)} if rt_priority > 0 else {}
     from diagnostic_msgs.msg import DiagnosticArray
     import rclpy
 
@@ -222,9 +273,16 @@ def latency(bus: dict, seconds: float) -> dict:
     bridge = subprocess.Popen([sys.executable, '-m', 'can_bridge_node.node', '--ros-args',
                                *params,
                                '-p', 'publish.frames:=true'],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **rt)
+    from rclpy.executors import SingleThreadedExecutor
+
+    realtime(rt_priority)
     rclpy.init()
     node = rclpy.create_node('bench_can_latency')
+    # one executor for the whole run: rclpy.spin_once(node) adds and removes the node (and
+    # rebuilds its wait set) on every call, which would be counted as the bridge's latency
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
     seen: list[tuple[float, float]] = []      # (frame stamp, received here), time.time()
     inside: dict[str, str] = {}
 
@@ -243,13 +301,13 @@ def latency(bus: dict, seconds: float) -> dict:
     try:
         warm = time.monotonic() + 20
         while time.monotonic() < warm and node.count_publishers(names.VEHICLE_STATE) == 0:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            ex.spin_once(timeout_sec=0.1)
         t_end = time.monotonic() + 3
         while time.monotonic() < t_end:                       # let discovery settle
-            rclpy.spin_once(node, timeout_sec=0.05)
+            ex.spin_once(timeout_sec=0.05)
         base = subprocess.Popen([sys.executable, '-c', BASELINE, json.dumps(bus),
                                  str(seconds + 1)],
-                                stdout=subprocess.PIPE, text=True)
+                                stdout=subprocess.PIPE, text=True, **rt)
         assert base.stdout.readline().strip() == 'ready'
         probe = subprocess.Popen([sys.executable, '-c', PROBE, str(seconds + 3)],
                                  stdout=subprocess.PIPE, text=True)
@@ -261,9 +319,9 @@ def latency(bus: dict, seconds: float) -> dict:
         cpu0, wall0 = _cpu_s(bridge.pid), time.monotonic()
         end = time.monotonic() + seconds + 10
         while snd.poll() is None and time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.01)
+            ex.spin_once(timeout_sec=0.01)
         for _ in range(150):
-            rclpy.spin_once(node, timeout_sec=0.01)
+            ex.spin_once(timeout_sec=0.01)
         cpu = (_cpu_s(bridge.pid) - cpu0) / (time.monotonic() - wall0)
         b50, b99, bmax, _ = (float(x) for x in base.communicate(timeout=30)[0].split())
         stalls = np.array(json.loads(probe.communicate(timeout=30)[0]) or np.zeros((0, 2)))
@@ -273,6 +331,7 @@ def latency(bus: dict, seconds: float) -> dict:
                 p.kill()
         bridge.terminate()
         bridge.wait(10)
+        ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     if len(seen) < 10:
@@ -313,9 +372,16 @@ def main() -> int:
                     help='remote: a python-can-remote server started here (the default bus); '
                          'socketcan: an existing interface, e.g. vcan0 or can0 on a bench')
     ap.add_argument('--channel', default='vcan0', help='SocketCAN channel (--interface socketcan)')
+    ap.add_argument('--rt-priority', type=int, default=0,
+                    help='latency runs: the server, sender, bare client, bridge node and '
+                         'subscriber under SCHED_FIFO at this priority (needs root or '
+                         'CAP_SYS_NICE; 0: off), so other load on the machine takes no part')
     args = ap.parse_args()
-    suite = pure_decode_rate()
-    print(f'decoder alone: {suite:,.0f} frames/s')
+    suite, bare = pure_decode_rate()
+    print(f'decoder alone, suite DBC: {suite:,.0f} frames/s per CPU-second; a bare cantools '
+          f'decode of the same frames (no check, no state) {bare:,.0f}: the decoder is '
+          f'{suite / bare:.2f} x a bare cantools decode  [target >= 10,000 frames/s: '
+          f'{"MET" if suite >= 10000 else "NOT MET"}]')
     for make, (rate, n, states) in foreign_decode_rates().items():
         print(f'decoder alone, {make} (opendbc DBC, bundled mapping, checksums): {rate:,.0f} '
               f'frames/s over {n} frames -> {states} states ({rate / suite:.2f} x the suite '
@@ -333,13 +399,22 @@ def main() -> int:
     try:
         t = throughput(bus, args.frames)
         ok = t['received'] == t['sent'] and t['lost'] == 0 and t['rejected'] == 0
-        print(f'throughput ({where}, bridge core): {t["frames_per_s"]:,.0f} frames/s, '
+        print(f'throughput ({where}, bridge core): {t["frames_per_s"]:,.0f} frames/s wall '
+              f'clock (load average {t["load"]:.1f} on {os.cpu_count()} CPUs), '
               f'{t["received"]}/{t["sent"]} received, {t["lost"]} lost, {t["rejected"]} rejected'
               f', {t["states"]} states  [target >= 10,000 frames/s, zero loss: '
               f'{"MET" if ok and t["frames_per_s"] >= 10000 else "NOT MET"}]')
+        print(f'  the bridge\'s capacity: {t["frames_per_cpu_s"]:,.0f} frames per CPU-second of '
+              f'its receive thread (transport, decode, supervision), the rate one free core '
+              f'would carry  [>= 10,000 frames/s, zero loss: '
+              f'{"MET" if ok and t["frames_per_cpu_s"] >= 10000 else "NOT MET"}]')
         p99s, added = [], []
+        if args.rt_priority > 0 and srv is not None:
+            realtime(args.rt_priority, srv.pid)
+            print(f'latency runs under SCHED_FIFO priority {args.rt_priority} (server, sender, '
+                  f'bare client, bridge node, subscriber)')
         for run in range(1, args.runs + 1):
-            lt = latency(bus, args.latency_s)
+            lt = latency(bus, args.latency_s, args.rt_priority)
             p99s.append(lt['p99_ms'])
             added.append(lt['p99_ms'] - lt['raw_p99_ms'])
             print(f'frame-to-topic latency, run {run}/{args.runs} ({where} -> can_bridge_node '

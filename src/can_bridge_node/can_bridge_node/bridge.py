@@ -41,7 +41,10 @@ STOP_REASONS = {'none': 0, 'abort': 1, 'plan_lost': 2, 'bus_lost': 3, 'safety_li
 #: BridgeState values of the R2T_Heartbeat frame
 BRIDGE_STATES = {'init': 0, 'waiting_plan': 1, 'ready': 2, 'streaming': 3, 'stopping': 4,
                  'fault': 5}
-OK, WARN, ERROR, STALE = 0, 1, 2, 3
+OK, WARN, ERROR = 0, 1, 2
+#: the receive thread supervises timeouts and the bus at least this often while frames
+#: arrive (and after every vehicle state) [s]
+SUPERVISE_S = 0.002
 
 
 @dataclass(frozen=True)
@@ -284,6 +287,7 @@ class BridgeCore:
         s = self.settings
         backoff = s.reconnect_min_s
         good_since_open = fresh_open = False
+        last_supervised = -math.inf
         while not self._stop_evt.is_set():
             if self._bus is None or self._broken:
                 with self._tx_lock:
@@ -328,39 +332,49 @@ class BridgeCore:
                     self.on_event(OK, f'CAN bus {s.bus.describe()} reconnected')
                 self._bus_error = ''
             now = time.monotonic()
+            state = False
             if msg is not None:
                 if not good_since_open:
                     good_since_open = True
                     backoff = s.reconnect_min_s
-                self._handle(msg, now)
-            self._supervise(now)
+                state = self._handle(msg, now)
+            # supervision after every vehicle state (the pose check), and otherwise at most
+            # every SUPERVISE_S: every timeout and the bus silence are longer by far, and a
+            # flood of frames no longer pays for it per frame
+            if state or msg is None or now - last_supervised >= SUPERVISE_S:
+                last_supervised = now
+                self._supervise(now)
 
     def _set_bus_error(self, text: str) -> None:
         if text != self._bus_error:
             self._bus_error = text
             self.on_event(ERROR, f'CAN bus {self.settings.bus.describe()}: {text}')
 
-    def _handle(self, msg: can.Message, now: float) -> None:
+    def _handle(self, msg: can.Message, now: float) -> bool:
+        """Decode one received frame and hand its result on; True if it made a state."""
         t0 = time.perf_counter()
         out = self.decoder.feed(msg.arbitration_id, msg.data, msg.timestamp,
                                 is_error_frame=msg.is_error_frame, rx_time=now,
                                 is_extended=bool(msg.is_extended_id))
-        # the state first: it is what the latency target is about; the raw frame after it
+        # the state first: it is what the latency target is about; the raw frame after it.
+        # It is handed on before the streaming lock is taken: tick() holds that lock while it
+        # builds its frames, and a state must not wait for that.
         if isinstance(out, DecodedState):
-            with self._lock:
-                self._state = out
-                self._state_time = now
             self.on_state(out)
             # frame time stamp -> state handed on (published), on the PC's clock; and the
             # bridge's own share of it: decode and hand-on of the frame that completed the state
             self._latency.append(time.time() - msg.timestamp)
             self._processing.append(time.perf_counter() - t0)
+            with self._lock:
+                self._state = out
+                self._state_time = now
         elif isinstance(out, KeypadEvent):
             self.on_keypad(out)
         if self.on_frame is not None:
             self._pending_rx.append(msg)
             if len(self._pending_rx) >= 256:   # a flood: do not let the backlog grow
                 self._flush_rx()
+        return isinstance(out, DecodedState)
 
     def _flush_rx(self) -> None:
         """Hand the received raw frames to ``on_frame``, in order."""

@@ -15,7 +15,7 @@ signal with factor 0.244) — never rejects a frame (:func:`real_range`).
 
 from __future__ import annotations
 
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 import importlib.resources
 import math
@@ -26,6 +26,7 @@ from typing import Any
 
 import cantools
 import cantools.database
+from cantools.database import conversion as _conversion
 
 from can_bridge_node.crc import ALGORITHMS, ALIASES, CHECKSUMS, frame_checksum
 from can_bridge_node.errors import ConfigError, FrameError, UnknownFrameError
@@ -298,6 +299,19 @@ class _Spec:
     crc_mask: int = 0                 # the checksum's bits in int.from_bytes(data, 'little')
     ranges: list[tuple[str, float, float]] = field(default_factory=list)
     defaults: dict[str, float] = field(default_factory=dict)
+    #: ``data -> {signal: physical value}`` (see :func:`_fast_decoder`)
+    unpack: Callable[[bytes], dict[str, float]] | None = None
+    #: ``(data, counter) -> the checksum the frame must carry`` (see :meth:`Codec._spec`)
+    checksum: Callable[[bytes, int], int] | None = None
+    #: ``data -> (signals, counter)``, every check of :meth:`Codec.decode` (:func:`_checker`)
+    check: Callable[[bytes], tuple[dict[str, float], int | None]] | None = None
+    #: ``{signal: physical value} -> data`` (see :func:`_fast_encoder`)
+    pack: Callable[[Mapping[str, float]], bytes] | None = None
+    #: every signal with the physical values its raw bits carry (:func:`_representable`)
+    representable: tuple[tuple[str, float, float], ...] = ()
+    #: the checksum's value shifted by this is its bits in ``int.from_bytes(data, 'little')``
+    #: (-1: its bits are not in order there, e.g. a big-endian field across bytes)
+    crc_shift: int = -1
 
 
 #: which signals' DBC ranges a codec enforces: True all, False none, or message -> signals
@@ -374,6 +388,15 @@ class Codec:
                 raise ConfigError(f'{m.name}.{s.name}: {what}')
             spec.crc_mask = _bit_mask(m, s)
             spec.crc_byte = _check_layout(m, s, spec.crc_mask, prot.algorithm)
+            spec.checksum = _checksum_of(prot, m, spec.crc_byte, spec.crc_mask)
+            shift = (spec.crc_mask & -spec.crc_mask).bit_length() - 1
+            in_one_byte = shift // 8 == (spec.crc_mask.bit_length() - 1) // 8
+            if spec.crc_mask == ((1 << s.length) - 1) << shift and (
+                    in_one_byte or s.byte_order == 'little_endian'):
+                spec.crc_shift = shift
+        spec.unpack = _fast_decoder(m)
+        spec.pack = _fast_encoder(m)
+        spec.representable = tuple((s.name, *_representable(s)) for s in m.signals)
         for s in m.signals:
             if s.name in (prot.crc_signal, prot.counter_signal):
                 spec.defaults[s.name] = 0
@@ -385,6 +408,7 @@ class Codec:
                 spec.ranges.append((s.name, *rng))
             lo, hi = rng if rng is not None else _representable(s)
             spec.defaults[s.name] = min(max(0.0, lo), hi)
+        spec.check = _checker(spec)
         return spec
 
     # -- lookup -----------------------------------------------------------------------------
@@ -449,28 +473,29 @@ class Codec:
         prot = spec.protection
         if prot.counter_signal:
             values[prot.counter_signal] = int(counter) % (2 ** spec.counter_bits)
-        m = spec.message
-        for s in m.signals:
-            lo, hi = _representable(s)
-            v = values[s.name]
+        for sig, lo, hi in spec.representable:
+            v = values[sig]
             if not (isinstance(v, (int, float)) and lo <= float(v) <= hi):
-                raise ConfigError(f'{name}: cannot encode {s.name} = {v!r}: the signal carries '
+                raise ConfigError(f'{name}: cannot encode {sig} = {v!r}: the signal carries '
                                   f'{lo:g} .. {hi:g}')
         try:
-            data = m.encode(values, scaling=True, padding=False, strict=False)
-        except (cantools.database.EncodeError, ValueError, KeyError) as e:
+            data = spec.pack(values)
+        except (cantools.database.EncodeError, ValueError, KeyError, TypeError) as e:
             raise ConfigError(f'{name}: cannot encode {dict(signals)}: {e}') from e
         for sig, lo, hi in spec.ranges:
             if not lo <= float(values[sig]) <= hi:
                 raise ConfigError(f'{name}: cannot encode {sig} = {values[sig]}: outside its '
                                   f'DBC range [{lo:g}, {hi:g}]')
-        if spec.crc_byte >= 0:
-            cs = frame_checksum(prot.algorithm, m.frame_id, data,
-                                int(values[prot.counter_signal]) if prot.counter_signal else 0,
-                                prot.data_ids, spec.crc_byte, spec.crc_mask,
-                                bool(m.is_extended_frame))
-            values[prot.crc_signal] = cs
-            data = m.encode(values, scaling=True, padding=False, strict=False)
+        if spec.checksum is not None:
+            cs = spec.checksum(data,
+                               int(values[prot.counter_signal]) if prot.counter_signal else 0)
+            if spec.crc_shift >= 0:         # the checksum's bits in order: put them in place
+                n = len(data)
+                data = ((int.from_bytes(data, 'little') & ~spec.crc_mask)
+                        | (cs << spec.crc_shift)).to_bytes(n, 'little')
+            else:
+                values[prot.crc_signal] = cs
+                data = spec.pack(values)
         return bytes(data)
 
     # -- decode -----------------------------------------------------------------------------
@@ -489,30 +514,142 @@ class Codec:
         if spec is None:
             kind = '' if is_extended is None else ('extended ' if is_extended else 'standard ')
             raise UnknownFrameError(f'message {kind}0x{frame_id:X} is not defined in the DBC')
-        m = spec.message
-        if len(data) != m.length:
-            raise FrameError('dlc', f'{m.name} (0x{frame_id:X}): expected {m.length} data '
-                                    f'bytes, got {len(data)}')
+        values, counter = spec.check(bytes(data))
+        return spec.message.name, values, counter
+
+    def frame_checker(self, frame_id: int, is_extended: bool | None = None
+                      ) -> Callable[[bytes], tuple[dict[str, float], int | None]]:
+        """Return :meth:`decode` for one message as a function of the payload alone.
+
+        For a receiver that looks the message up once (:class:`~can_bridge_node.decoder.
+        BusDecoder`): ``check(data) -> ({signal: physical value}, alive counter or None)``,
+        with the same checks and :class:`FrameError` as :meth:`decode`; ``data`` must be
+        ``bytes``.
+
+        :raises UnknownFrameError: the DBC does not define ``frame_id``.
+        """
+        return self._lookup(frame_id, is_extended).check
+
+
+def _checker(spec: _Spec) -> Callable[[bytes], tuple[dict[str, float], int | None]]:
+    """Return ``data -> (signals, counter)`` of one message: every check of :meth:`Codec.decode`.
+
+    Everything a frame of this message needs is bound once here (called per received frame).
+    """
+    m, prot = spec.message, spec.protection
+    name, length, frame_id, algo = m.name, m.length, m.frame_id, prot.algorithm
+    unpack, checksum, ranges = spec.unpack, spec.checksum, tuple(spec.ranges)
+    counter_signal, crc_signal = prot.counter_signal, prot.crc_signal
+
+    def check(data: bytes) -> tuple[dict[str, float], int | None]:
+        if len(data) != length:
+            raise FrameError('dlc', f'{name} (0x{frame_id:X}): expected {length} data bytes, '
+                                    f'got {len(data)}')
         try:
-            values = m.decode(bytes(data), decode_choices=False, scaling=True)
-        except Exception as e:  # cantools raises several types for bad payloads
-            raise FrameError('decode', f'{m.name}: cannot decode {bytes(data).hex()}: {e}') \
-                from e
-        prot = spec.protection
-        counter = int(values[prot.counter_signal]) if prot.counter_signal else None
-        if spec.crc_byte >= 0:
-            want = frame_checksum(prot.algorithm, frame_id, data, counter or 0, prot.data_ids,
-                                  spec.crc_byte, spec.crc_mask, bool(m.is_extended_frame))
-            got = int(values[prot.crc_signal])
+            values = unpack(data)
+        except Exception as e:  # cantools / bitstruct raise several types for bad payloads
+            raise FrameError('decode', f'{name}: cannot decode {data.hex()}: {e}') from e
+        counter = int(values[counter_signal]) if counter_signal else None
+        if checksum is not None:
+            want = checksum(data, counter or 0)
+            got = int(values[crc_signal])
             if got != want:
-                raise FrameError('crc', f'{m.name} (0x{frame_id:X}): checksum 0x{got:02X}, '
-                                        f'expected 0x{want:02X} ({prot.algorithm})')
-        for sig, lo, hi in spec.ranges:
+                raise FrameError('crc', f'{name} (0x{frame_id:X}): checksum 0x{got:02X}, '
+                                        f'expected 0x{want:02X} ({algo})')
+        for sig, lo, hi in ranges:
             v = values[sig]
             if not lo <= v <= hi:
-                raise FrameError('range', f'{m.name}.{sig} = {v} is outside its DBC range '
+                raise FrameError('range', f'{name}.{sig} = {v} is outside its DBC range '
                                           f'[{lo:g}, {hi:g}]')
-        return m.name, values, counter
+        return values, counter
+
+    return check
+
+
+def _fast_decoder(m: Any) -> Callable[[bytes], dict[str, float]]:
+    """Return ``data -> {signal: physical value}`` for one message, as cantools decodes it.
+
+    ``m.decode(data, decode_choices=False, scaling=True)`` re-derives per call what a message
+    never changes (choices, conversions, truncation handling); about half of a frame's decode
+    time.  For a plain message (not multiplexed, not a container) this unpacks with the
+    message's compiled bit layouts (cantools' own ``bitstruct`` formats) and applies each
+    signal's scale and offset, precomputed; the test suite checks it against ``m.decode`` on
+    every message of several DBCs.  Other messages use ``m.decode``.
+    """
+    def slow(data: bytes) -> dict[str, float]:
+        return m.decode(data, decode_choices=False, scaling=True)
+
+    codecs = getattr(m, '_codecs', None)
+    if m.is_container or not isinstance(codecs, dict) or codecs.get('multiplexers') \
+            or 'formats' not in codecs:
+        return slow
+    scaled = []
+    for s in codecs['signals']:
+        conv = getattr(s.conversion, '_conversion', s.conversion)  # named: its numeric part
+        if type(conv) is _conversion.IdentityConversion:
+            continue
+        if type(conv) not in (_conversion.LinearConversion,
+                              _conversion.LinearIntegerConversion):
+            return slow
+        scaled.append((s.name, conv.scale, conv.offset))
+    big = codecs['formats'].big_endian.unpack
+    little = codecs['formats'].little_endian.unpack
+    scaled_t = tuple(scaled)
+
+    def fast(data: bytes) -> dict[str, float]:
+        values = big(data)
+        values.update(little(data[::-1]))
+        for name, scale, offset in scaled_t:
+            values[name] = values[name] * scale + offset
+        return values
+
+    return fast
+
+
+def _fast_encoder(m: Any) -> Callable[[Mapping[str, float]], bytes]:
+    """Return ``{signal: physical value} -> data`` for one message, as cantools encodes it.
+
+    ``m.encode(values, scaling=True, padding=False, strict=False)`` with the per-call handling
+    of containers and multiplexers left out for a plain message: cantools' own
+    ``encode_data`` on the message's compiled layouts.  Checked against ``m.encode`` in the
+    tests; other messages use ``m.encode``.
+    """
+    def slow(values: Mapping[str, float]) -> bytes:
+        return bytes(m.encode(values, scaling=True, padding=False, strict=False))
+
+    codecs = getattr(m, '_codecs', None)
+    if m.is_container or not isinstance(codecs, dict) or codecs.get('multiplexers') \
+            or 'formats' not in codecs or 'signals' not in codecs:
+        return slow
+    from cantools.database.utils import encode_data
+
+    signals, formats, length = codecs['signals'], codecs['formats'], m.length
+
+    def fast(values: Mapping[str, float]) -> bytes:
+        return encode_data(values, signals, formats, True).to_bytes(length, 'big')
+
+    return fast
+
+
+def _checksum_of(prot: Protection, m: Any, crc_byte: int, crc_mask: int
+                 ) -> Callable[[bytes, int], int]:
+    """Return ``(data, counter) -> checksum`` for one message (:func:`frame_checksum` bound)."""
+    algo, fid, ids, ext = prot.algorithm, m.frame_id, prot.data_ids, bool(m.is_extended_frame)
+    if algo in ALGORITHMS:
+        table, init, xor_out = ALGORITHMS[algo]
+        n_ids = len(ids)
+
+        def crc8(data: bytes, counter: int) -> int:
+            crc = init
+            for i, b in enumerate(data):
+                if i != crc_byte:
+                    crc = table[crc ^ b]
+            if n_ids:
+                crc = table[crc ^ ids[counter % n_ids]]
+            return crc ^ xor_out
+        return crc8
+    return lambda data, counter: frame_checksum(algo, fid, data, counter, ids, crc_byte,
+                                                crc_mask, ext)
 
 
 def _representable(sig: Any) -> tuple[float, float]:

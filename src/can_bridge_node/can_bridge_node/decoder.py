@@ -16,13 +16,14 @@ NaN and counted as stale).  Timeouts are supervised on the receiver's monotonic 
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 import math
 import time
 
 from can_bridge_node.codec import suite_codec
 from can_bridge_node.errors import FrameError
-from can_bridge_node.mapping import EXTRA_FIELDS, FIELDS, POSE, VehicleMapping
+from can_bridge_node.mapping import EXTRA_FIELDS, FIELDS, POSE, FieldMap, VehicleMapping
 
 #: SocketCAN error-frame class bits (linux/can/error.h), in the frame's CAN id
 CAN_ERR_TX_TIMEOUT = 0x001
@@ -86,16 +87,41 @@ class KeypadEvent:
     counter: int | None
 
 
-@dataclass
 class _MsgState:
-    counter: int | None = None
-    signals: dict[str, float] | None = None
-    values: dict[str, float] = field(default_factory=dict)
-    stamp_s: float = -math.inf
-    rx_time: float = -math.inf
-    timed_out: bool = False
-    seen: bool = False
-    synced: bool = False
+    """What the decoder knows of one listed message (updated per accepted frame)."""
+
+    __slots__ = ('counter', 'signals', 'values', 'stamp_s', 'rx_time', 'timed_out', 'seen',
+                 'synced')
+
+    def __init__(self) -> None:
+        self.counter: int | None = None
+        self.signals: dict[str, float] | None = None
+        self.values: dict[str, float] = {}
+        self.stamp_s = -math.inf
+        self.rx_time = -math.inf
+        self.timed_out = False
+        self.seen = False
+        self.synced = False
+
+
+@dataclass(frozen=True)
+class _Rx:
+    """A listed message as the receive path needs it (built once per decoder)."""
+
+    name: str
+    st: _MsgState
+    check: Callable[[bytes], tuple[dict[str, float], int | None]]
+    mod: int
+    jump: int
+    #: (field, value getter, plausible low, high, the field's map) per mapped field
+    fields: tuple[tuple[str, Callable[[dict[str, float]], float], float, float, FieldMap], ...]
+    trigger: bool
+
+
+#: a state with no field known
+_NAN_STATE = {f: math.nan for f in FIELDS}
+_X, _Y, _HEADING = POSE
+_finite = math.isfinite
 
 
 class BusDecoder:
@@ -146,6 +172,21 @@ class BusDecoder:
         self._by_msg: dict[str, list] = {}
         for f in mapping.fields.values():
             self._by_msg.setdefault(f.message, []).append(f)
+        # per listed (id, extended): everything a frame needs, looked up once
+        self._rx: dict[tuple[int, bool], _Rx] = {}
+        for key, n in self._ids.items():
+            mod, jump = self._counter[n]
+            self._rx[key] = _Rx(name=n, st=self._msgs[n], check=self.codec.frame_checker(*key),
+                                mod=mod, jump=jump,
+                                fields=tuple((f.field, f.getter, *f.plausible, f)
+                                             for f in self._by_msg.get(n, ())),
+                                trigger=n == mapping.trigger)
+        # state assembly: (message state, timeout, ((field, into extra, a state field), ...))
+        self._assembly = tuple(
+            (self._msgs[n], mapping.messages[n].timeout_s,
+             tuple((f.field, f.field in EXTRA_FIELDS, f.field in FIELDS) for f in fmaps))
+            for n, fmaps in self._by_msg.items())
+        self._has_pose = mapping.has_pose
         self.last_rx_time = -math.inf
         self.last_accepted_time = -math.inf
         self._epoch = time.monotonic()
@@ -179,34 +220,33 @@ class BusDecoder:
         ext = frame_id > 0x7FF if is_extended is None else bool(is_extended)
         if frame_id == self._keypad_id and ext == self._keypad_ext:
             return self._keypad(frame_id, data, stamp_s)
-        name = self._ids.get((frame_id, ext))
-        if name is None:
+        rx = self._rx.get((frame_id, ext))
+        if rx is None:
             c['ignored'] += 1
             return None
         try:
-            _, signals, counter = self.codec.decode(frame_id, data, ext)
+            signals, counter = rx.check(bytes(data))
         except FrameError as e:
             c[f'{e.kind}_errors'] += 1
             self.last_error = str(e)
             return None
-        st = self._msgs[name]
+        st = rx.st
         step = 1
         if counter is not None:
-            mod, jump = self._counter[name]
             if not st.synced:
                 # (re)synchronisation after start, a timeout or a counter error: a frame is
                 # accepted only once it follows its predecessor by exactly one step, so a
                 # sender with a frozen counter never gets a frame through
-                if st.counter is None or (counter - st.counter) % mod != 1:
+                if st.counter is None or (counter - st.counter) % rx.mod != 1:
                     st.counter = counter
                     c['resync_frames'] += 1
                     return None
                 st.synced = True
             else:
-                step = (counter - st.counter) % mod
-                if step == 0 or step > jump:
+                step = (counter - st.counter) % rx.mod
+                if step == 0 or step > rx.jump:
                     c['counter_errors'] += 1
-                    self.last_error = (f'{name}: alive counter {st.counter} -> {counter} '
+                    self.last_error = (f'{rx.name}: alive counter {st.counter} -> {counter} '
                                        f'({"repeated" if step == 0 else f"jump of {step}"})')
                     st.counter = counter
                     st.synced = False
@@ -214,16 +254,16 @@ class BusDecoder:
                 c['frames_lost'] += step - 1
         st.counter = counter
         values = {}
-        for f in self._by_msg.get(name, ()):
-            v = f.value(signals)
-            if not f.is_plausible(v):
+        for key, get, lo, hi, f in rx.fields:
+            v = get(signals)
+            if v < lo or v > hi:                 # NaN (an invalid value) is plausible
                 c['plausibility_errors'] += 1
-                c[f'implausible_{f.field}'] += 1
-                lo, hi = f.plausible
-                self.last_error = (f'{name}: {f.field} = {v:.6g} is outside its plausibility '
-                                   f'range [{lo:g}, {hi:g}] ({f.message}.{f.signal})')
+                c[f'implausible_{key}'] += 1
+                self.last_error = (f'{rx.name}: {key} = {v:.6g} is outside its '
+                                   f'plausibility range [{lo:g}, {hi:g}] '
+                                   f'({f.message}.{f.signal})')
                 return None
-            values[f.field] = v
+            values[key] = v
         st.signals = signals
         st.values = values
         st.stamp_s = stamp_s
@@ -232,7 +272,7 @@ class BusDecoder:
         st.seen = True
         c['frames_accepted'] += 1
         self.last_accepted_time = now
-        if name != self.mapping.trigger:
+        if not rx.trigger:
             return None
         self._sequence += step
         return self._state(stamp_s)
@@ -259,20 +299,21 @@ class BusDecoder:
         return KeypadEvent(stamp_s=stamp_s, value=int(value), counter=counter)
 
     def _state(self, stamp_s: float) -> DecodedState:
-        values = {f: math.nan for f in FIELDS}
+        values = dict(_NAN_STATE)
         extra: dict[str, float] = {}
-        for name, fmaps in self._by_msg.items():
-            st = self._msgs[name]
-            timing = self.mapping.messages[name]
-            fresh = (st.signals is not None and not st.timed_out
-                     and abs(stamp_s - st.stamp_s) <= timing.timeout_s)
-            for f in fmaps:
-                target = extra if f.field in EXTRA_FIELDS else values
-                if fresh:
-                    target[f.field] = st.values[f.field]
-                elif f.field in FIELDS:
-                    self.counts['stale_fields'] += 1
-        has_pose = self.mapping.has_pose and all(math.isfinite(values[k]) for k in POSE)
+        stale = 0
+        for st, timeout_s, fmaps in self._assembly:
+            if (st.signals is not None and not st.timed_out
+                    and abs(stamp_s - st.stamp_s) <= timeout_s):
+                got = st.values
+                for name, is_extra, _ in fmaps:
+                    (extra if is_extra else values)[name] = got[name]
+            else:
+                stale += sum(1 for *_, is_field in fmaps if is_field)
+        if stale:
+            self.counts['stale_fields'] += stale
+        has_pose = self._has_pose and _finite(values[_X]) and _finite(values[_Y]) and \
+            _finite(values[_HEADING])
         self.counts['states'] += 1
         return DecodedState(stamp_s=stamp_s, sequence=self._sequence, values=values,
                             has_pose=has_pose, extra=extra)

@@ -37,7 +37,7 @@ The file is read with a bounded YAML loader: at most :data:`MAX_MAPPING_BYTES` a
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 import functools
 import math
@@ -137,15 +137,34 @@ class FieldMap:
 
         NaN when the message's qualifier signal ``invalid_signal`` says the value is invalid.
         """
-        if self.invalid_signal is not None and signals[self.invalid_signal] == self.invalid_when:
-            return math.nan
-        raw = signals[self.signal]
-        if self.signals:
-            raw = (raw + sum(signals[k] for k in self.signals)) / (1 + len(self.signals))
-        v = self.sign * (raw * self.factor + self.offset)
-        if self.sign_signal is not None and signals[self.sign_signal] == self.negative_when:
-            v = -v
-        return v
+        return self.getter(signals)
+
+    @functools.cached_property
+    def getter(self) -> Callable[[Mapping[str, float]], float]:
+        """:meth:`value` as a function with every setting bound (called per received frame).
+
+        ``sign * (raw * factor + offset)`` is computed as ``raw * (sign * factor) + sign *
+        offset``: the same float, since ``sign`` is +1 or -1.
+        """
+        name, k, b = self.signal, self.sign * self.factor, self.sign * self.offset
+        if (self.invalid_signal is None and self.sign_signal is None and not self.signals):
+            return lambda signals: signals[name] * k + b
+        invalid, invalid_when = self.invalid_signal, self.invalid_when
+        sign_signal, negative_when = self.sign_signal, self.negative_when
+        more, n = self.signals, 1 + len(self.signals)
+
+        def get(signals: Mapping[str, float]) -> float:
+            if invalid is not None and signals[invalid] == invalid_when:
+                return math.nan
+            raw = signals[name]
+            if more:
+                raw = (raw + sum(signals[x] for x in more)) / n
+            v = raw * k + b
+            if sign_signal is not None and signals[sign_signal] == negative_when:
+                v = -v
+            return v
+
+        return get
 
     def is_plausible(self, value: float) -> bool:
         """True if ``value`` is inside :attr:`plausible` (NaN, an invalid value, is)."""

@@ -16,8 +16,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+import functools
+import os
 import sys
 import threading
+import time
 from typing import Any
 
 import can
@@ -81,8 +84,10 @@ def _virtual(s: BusSettings) -> can.BusABC:
 
 def _remote(s: BusSettings) -> can.BusABC:
     # The config dict is sent to the server as the bus request; the server's own settings win.
-    return can.Bus(interface='remote', channel=s.remote_url, ignore_config=True,
-                   bitrate=s.bitrate, receive_own_messages=s.receive_own_messages)
+    bus = can.Bus(interface='remote', channel=s.remote_url, ignore_config=True,
+                  bitrate=s.bitrate, receive_own_messages=s.receive_own_messages)
+    buffered(bus.remote_protocol._ws)
+    return bus
 
 
 #: backend name -> opener (a BACKENDS-style registry: *CAN transport*, docs/CONVENTIONS.md)
@@ -137,33 +142,218 @@ def close_bus(bus: can.BusABC | None) -> None:
     bus._is_shutdown = True
 
 
-def _server_classes() -> tuple[type, type]:
-    """Return python-can-remote's server and handler classes, made quiet and leak-free.
+@functools.cache
+def _websocket_class() -> type:
+    """Return :class:`BufferedWebSocket`: python-can-remote's WebSocket, buffered."""
+    from can_remote.websocket import WebSocket, WebsocketClosed
 
-    The library's per-client send thread dies with a traceback when a client vanishes (a
-    killed process, a pulled cable) and then never shuts its virtual bus down, so the bus
-    keeps queueing frames nobody reads.  These subclasses end the client quietly and always
-    shut its bus down; the protocol itself is the library's.
+    class BufferedWebSocket(WebSocket):
+        """python-can-remote's WebSocket with buffered reads and whole-frame masking.
+
+        The library reads every frame with a ``select`` and three ``recv`` calls and masks byte
+        by byte in Python: at a few thousand frames per second that is most of a core.  This
+        subclass (same protocol, same frames on the wire) reads whatever the socket holds in
+        one call and parses frames out of that buffer, and masks with one integer XOR.
+        """
+
+        _rbuf: bytearray
+        _rpos: int
+
+        def _read_exactly(self, n: int) -> bytearray:
+            buf = self._rbuf
+            while len(buf) - self._rpos < n:
+                chunk = self.socket.recv(65536)
+                if not chunk:
+                    raise WebsocketClosed(1006, 'Socket closed unexpectedly')
+                if self._rpos:
+                    del buf[:self._rpos]
+                    self._rpos = 0
+                buf += chunk
+            out = buf[self._rpos:self._rpos + n]
+            self._rpos += n
+            return out
+
+        def wait(self, timeout: float | None = None) -> bool:
+            """Return True if a frame (or part of one) is waiting, within ``timeout``."""
+            return len(self._rbuf) > self._rpos or super().wait(timeout)
+
+        def read_frame(self) -> tuple[int, bytearray]:
+            b1, b2 = self._read_exactly(2)
+            length = b2 & 0x7F
+            if length == 126:
+                length = int.from_bytes(self._read_exactly(2), 'big')
+            elif length == 127:
+                length = int.from_bytes(self._read_exactly(8), 'big')
+            if b2 & 0x80:
+                mask = bytes(self._read_exactly(4))
+                return b1 & 0xF, bytearray(_xor_mask(self._read_exactly(length), mask))
+            return b1 & 0xF, self._read_exactly(length)
+
+        def send_frame(self, opcode: int, data: bytes | bytearray = b'') -> None:
+            with self._send_lock:
+                if not self.closed:
+                    self.socket.sendall(ws_frame(opcode, data, self.mask))
+
+    return BufferedWebSocket
+
+
+def _xor_mask(data: bytes | bytearray, mask: bytes) -> bytes:
+    """``data`` XOR the repeated 4-byte websocket ``mask`` (RFC 6455 5.3)."""
+    n = len(data)
+    key = (mask * (n // 4 + 1))[:n]
+    return (int.from_bytes(data, 'little') ^ int.from_bytes(key, 'little')).to_bytes(n, 'little')
+
+
+def ws_frame(opcode: int, data: bytes | bytearray, masked: bool = False) -> bytes:
+    """One final websocket frame (a client's frames are masked, a server's are not)."""
+    n = len(data)
+    if n <= 125:
+        head = bytes((0x80 | opcode, n | (0x80 if masked else 0)))
+    elif n <= 65535:
+        head = bytes((0x80 | opcode, 126 | (0x80 if masked else 0))) + n.to_bytes(2, 'big')
+    else:
+        head = bytes((0x80 | opcode, 127 | (0x80 if masked else 0))) + n.to_bytes(8, 'big')
+    if masked:
+        mask = os.urandom(4)
+        return head + mask + _xor_mask(data, mask)
+    return head + bytes(data)
+
+
+def buffered(ws: Any) -> Any:
+    """Make an open python-can-remote WebSocket a buffered one (see :func:`_websocket_class`).
+
+    Only between frames: the library reads nothing ahead, so no byte is lost.
     """
+    ws.__class__ = _websocket_class()
+    ws._rbuf, ws._rpos = bytearray(), 0
+    return ws
+
+
+def _server_classes() -> tuple[type, type]:
+    """Return the remote server's and handler's classes (python-can-remote's protocol).
+
+    python-can-remote's server gives every client a python-can virtual bus and two threads:
+    a frame goes socket -> ``Message`` -> virtual bus (a deep copy per listener) -> queue ->
+    the listener's thread -> websocket.  Here a frame from one client is re-framed once and
+    appended to every other client's outbox (binary clients get the bytes, JSON clients the
+    JSON event), and each client's send thread writes whatever its outbox holds in one call.
+    The wire protocol, the handshake, the server-side time stamps (``time.time()`` when the
+    server relays the frame, as its virtual bus with ``preserve_timestamps=False`` does) and
+    "no echo to the sender" are the library's.  A client that vanishes (a killed process, a
+    pulled cable) ends quietly and is dropped; the library's own thread dies with a traceback
+    and leaves its bus queueing frames nobody reads.  Periodic send tasks (``periodic_start``)
+    are refused with an error event.
+    """
+    import json
     import logging
+    import struct
 
     from can_remote import server as srv
-    from can_remote.websocket import WebSocket, get_accept_key
+    from can_remote.protocol import (
+        BINARY_MESSAGE_TYPE,
+        BINARY_MSG_STRUCT,
+        IS_BRS,
+        IS_ERROR_FRAME,
+        IS_ESI,
+        IS_EXTENDED_ID,
+        IS_FD,
+        IS_REMOTE_FRAME,
+    )
+    from can_remote.websocket import WebsocketClosed, get_accept_key
 
     log = logging.getLogger('can_bridge_node.transport')
+    ws_cls = _websocket_class()
+    stamp = struct.Struct('>d')
+    binary_type = bytes((BINARY_MESSAGE_TYPE,))
+
+    def json_event(payload: bytearray) -> str:
+        """The JSON ``message`` event of a binary frame payload (for JSON clients)."""
+        ts, arb, dlc, flags = BINARY_MSG_STRUCT.unpack_from(payload, 1)
+        ev = {'timestamp': ts, 'arbitration_id': arb,
+              'is_extended_id': bool(flags & IS_EXTENDED_ID),
+              'is_remote_frame': bool(flags & IS_REMOTE_FRAME),
+              'is_error_frame': bool(flags & IS_ERROR_FRAME), 'dlc': dlc,
+              'data': list(payload[1 + BINARY_MSG_STRUCT.size:])}
+        if flags & IS_FD:
+            ev.update(is_fd=True, bitrate_switch=bool(flags & IS_BRS),
+                      error_state_indicator=bool(flags & IS_ESI))
+        return json.dumps({'type': 'message', 'payload': ev})
+
+    def binary_payload(msg: can.Message) -> bytearray:
+        flags = ((IS_EXTENDED_ID if msg.is_extended_id else 0)
+                 | (IS_REMOTE_FRAME if msg.is_remote_frame else 0)
+                 | (IS_ERROR_FRAME if msg.is_error_frame else 0) | (IS_FD if msg.is_fd else 0)
+                 | (IS_BRS if msg.bitrate_switch else 0)
+                 | (IS_ESI if msg.error_state_indicator else 0))
+        return bytearray(binary_type + BINARY_MSG_STRUCT.pack(
+            time.time(), msg.arbitration_id, msg.dlc, flags) + bytes(msg.data))
 
     class Protocol(srv.RemoteServerProtocol):
+        hub: Any = None                    # the server (its ``clients``)
+
+        def __init__(self, config: dict, websocket: Any) -> None:
+            super().__init__(config, websocket)   # bus request -> bus response (library)
+            self._out = bytearray()
+            self._cv = threading.Condition(threading.Lock())
+
+        def push(self, frame: bytes) -> None:
+            with self._cv:
+                self._out += frame
+                self._cv.notify()
+
+        def relay(self, payload: bytearray) -> None:
+            """Hand one binary CAN frame payload (time stamp rewritten) to the other clients."""
+            stamp.pack_into(payload, 1, time.time())
+            framed = text = None
+            for p in tuple(self.hub.clients):
+                if p is self or not p.running:
+                    continue
+                if p._use_binary:
+                    framed = framed or ws_frame(0x2, payload)
+                    p.push(framed)
+                else:
+                    text = text or ws_frame(0x1, json_event(payload).encode())
+                    p.push(text)
+
         def _send_to_client(self) -> None:
             try:
                 while self.running:
-                    msg = self.bus.recv(0.1)
-                    if msg is not None:
-                        self.send_msg(msg)
+                    with self._cv:
+                        if not self._out:
+                            self._cv.wait(0.1)
+                        out, self._out = self._out, bytearray()
+                    if out:
+                        with self._ws._send_lock:
+                            if self._ws.closed:
+                                break
+                            self._ws.socket.sendall(out)
             except Exception as e:  # noqa: BLE001 - the client is gone
                 log.debug('client connection lost: %s', e)
             finally:
                 self.running = False
                 self.bus.shutdown()
+
+        def _receive_from_client(self) -> None:
+            ws = self._ws
+            while self.running:
+                try:
+                    data = ws.read()
+                except WebsocketClosed as e:
+                    log.debug('websocket closed: %s', e)
+                    break
+                if isinstance(data, bytearray):
+                    if data and data[0] == BINARY_MESSAGE_TYPE:
+                        self.relay(data)
+                    continue
+                try:
+                    event = json.loads(data)
+                    kind = event['type']
+                    if kind == 'message':
+                        self.relay(binary_payload(can.Message(**event['payload'])))
+                    elif kind in ('periodic_start', 'periodic_stop'):
+                        self.send_error(f'{kind}: periodic send tasks are not served here')
+                except (ValueError, TypeError, KeyError) as e:
+                    self.send_error(e)
 
         def run(self) -> None:
             try:
@@ -189,11 +379,14 @@ def _server_classes() -> tuple[type, type]:
             name = 'can.binary+json.v1' if 'can.binary+json.v1' in offered else 'can.json.v1'
             self.send_header('Sec-WebSocket-Protocol', name)
             self.end_headers()
+            ws = ws_cls(None, name, sock=self.request)
+            ws._rbuf, ws._rpos = bytearray(), 0
             try:
-                protocol = Protocol(self.server.config, WebSocket(None, name, sock=self.request))
+                protocol = Protocol(self.server.config, ws)
             except Exception as e:  # noqa: BLE001 - a bad bus request
                 log.warning('client %s refused: %s', self.address_string(), e)
                 return
+            protocol.hub = self.server
             self.server.clients.append(protocol)
             try:
                 protocol.run()

@@ -58,6 +58,82 @@ def test_frames_cross_each_backend(interface):
             srv.close()
 
 
+def _json_client(url):
+    """A client speaking python-can-remote's JSON protocol only (as its web page does)."""
+    from can_remote.client import RemoteClientProtocol
+    from can_remote.websocket import WebSocket
+
+    ws = WebSocket(url, ['can.json.v1'])
+    assert ws.protocol == 'can.json.v1'
+    return RemoteClientProtocol({}, ws)
+
+
+def test_server_relays_between_binary_and_json_clients_in_order_without_echo():
+    """Every frame reaches every other client once, in order, stamped by the server."""
+    with start_remote_server(port=0) as srv:
+        s = BusSettings(interface='remote', remote_url=srv.url)
+        a, b = open_bus(s), open_bus(s)
+        j = _json_client(srv.url)
+        try:
+            assert wait(lambda: srv.clients == 3, 3)
+            sent = [can.Message(arbitration_id=0x100 + i, data=bytes([i % 256] * (i % 9)),
+                                is_extended_id=i % 2 == 1, timestamp=1.0) for i in range(300)]
+            t0 = time.time()
+            for m in sent:
+                a.send(m)
+            got_b = [b.recv(2.0) for _ in sent]
+            got_j = []
+            while len(got_j) < len(sent):
+                ev = j.recv(2.0)
+                assert ev is not None, f'json client got {len(got_j)} of {len(sent)}'
+                if isinstance(ev, can.Message):
+                    got_j.append(ev)
+            for got in (got_b, got_j):
+                assert [(m.arbitration_id, m.is_extended_id, bytes(m.data)) for m in got] == \
+                    [(m.arbitration_id, m.is_extended_id, bytes(m.data)) for m in sent]
+                assert all(t0 - 0.01 <= m.timestamp <= time.time() for m in got)  # server time
+            assert a.recv(0.3) is None                         # no echo to the sender
+            # the other way round: a JSON client's frame reaches the binary clients
+            j.send_msg(can.Message(arbitration_id=0x7FF, data=b'\xAA\x55',
+                                   is_extended_id=False))
+            for bus in (a, b):
+                m = bus.recv(2.0)
+                assert m is not None and m.arbitration_id == 0x7FF and bytes(m.data) == b'\xAA\x55'
+        finally:
+            close_bus(a)
+            close_bus(b)
+            j.close()
+
+
+def test_buffered_websocket_reads_frames_split_and_batched_across_recv_calls():
+    """Frames arriving in pieces, or many in one read, come out whole and in order."""
+    import socket
+    import threading
+
+    from can_remote.websocket import WebSocket
+
+    from can_bridge_node.transport import buffered, ws_frame
+
+    x, y = socket.socketpair()
+    try:
+        ws = buffered(WebSocket(None, 'can.binary+json.v1', sock=y))
+        payloads = [bytes(i % 251 for i in range(n)) for n in (1, 8, 64, 125, 126, 300, 70000)]
+        wire = b''.join(ws_frame(2, p, masked=True) for p in payloads)
+        x.sendall(wire[:3])                                   # a header cut in two
+        assert ws.wait(1.0)
+        t = threading.Thread(target=lambda: [x.sendall(wire[i:i + 7])
+                                             for i in range(3, len(wire), 7)])
+        t.start()
+        assert [bytes(ws.read()) for _ in payloads] == payloads
+        t.join()
+        assert not ws.wait(0.05)                              # nothing left over
+        ws.send(bytearray(b'\x01\x02'))                       # a server's frame: not masked
+        assert x.recv(16) == b'\x82\x02\x01\x02'
+    finally:
+        x.close()
+        y.close()
+
+
 def test_server_hands_the_interpreter_over_quickly():
     import sys
 
