@@ -23,7 +23,7 @@ PACKAGE_CONFIG_ERRORS = [
     ('misc_logger_node.errors', 'ConfigError'),
     ('misc_logger_node.errors', 'BeepError'),
     ('misc_logger_node.errors', 'ScriptError'),
-    ('mpc_planner_node.model', 'ConfigError'),
+    ('mpc_planner_node.errors', 'ConfigError'),
     ('msdv_monitor_node.errors', 'ConfigError'),
     ('road2track.recorder', 'ConfigError'),
     ('road2track_ros.bag', 'BagError'),

@@ -13,7 +13,7 @@
   <exec_depend>can_bridge_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-can</exec_depend>
-  <exec_depend>mpc_planner_node</exec_depend>
+  <exec_depend>road2track_core</exec_depend>  <!-- the vehicle model -->
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -26,7 +26,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from mpc_planner_node.model import ConfigError, VehicleParams
+from mpc_planner_node.errors import ConfigError
+from road2track_core.errors import VehicleParamError
+from road2track_core.vehicle import VehicleParams
 
 __all__ = [
     'Bounds', 'ConfigError', 'MpcSettings', 'PlannerConfig', 'ReferenceSettings',
@@ -396,7 +398,10 @@ class PlannerConfig:
             if value is not None and not isinstance(value, dict):
                 raise ConfigError(f'{name}: expected a mapping, got {type(value).__name__}')
             if name == 'vehicle':
-                kwargs[name] = VehicleParams.from_dict(value)
+                try:
+                    kwargs[name] = VehicleParams.from_dict(value)
+                except VehicleParamError as e:
+                    raise ConfigError(str(e)) from e
             else:
                 if name == 'mpc' and value and 'x_init' in value:
                     value = dict(value, x_init=tuple(value['x_init']))

@@ -24,7 +24,7 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from mpc_planner_node.model import ConfigError
+from mpc_planner_node.errors import ConfigError
 from road2track_core.plan import TrackPlan
 from road2track_interfaces.msg import Abort, Plan, PlanPoint, PlanTarget
 from road2track_ros import names, qos

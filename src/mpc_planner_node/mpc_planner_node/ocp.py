@@ -40,7 +40,8 @@ from typing import Any
 import numpy as np
 
 from mpc_planner_node.config import PlannerConfig
-from mpc_planner_node.model import NU, NX, Error, VehicleParams, rk4_step
+from mpc_planner_node.errors import Error
+from road2track_core.vehicle import NU, NX, VehicleParams, rk4_step
 
 NZS = NX + NU  # variables per stage
 NPC = 12  # length of the cost parameter vector

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from mpc_planner_node.config import PlannerConfig, load_config
-from mpc_planner_node.model import Error
+from mpc_planner_node.errors import Error
 from mpc_planner_node.planner import PlanResult, ProgressFn, plan_reference
 from mpc_planner_node.reference import Reference, average, preprocess, read_reference
 

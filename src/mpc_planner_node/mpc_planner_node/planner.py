@@ -44,9 +44,9 @@ import time
 import numpy as np
 
 from mpc_planner_node.config import PlannerConfig
-from mpc_planner_node.model import IAX, IDELTA, IPSI, IR, IVX, IVY, IX, IY, NX
 from mpc_planner_node.reference import Reference, StopEvent, find_stops
 from road2track_core.plan import TrackPlan
+from road2track_core.vehicle import IAX, IDELTA, IPSI, IR, IVX, IVY, IX, IY, NX
 
 #: Phase codes of plan points.
 PHASE_MPC, PHASE_BRAKE, PHASE_STOP, PHASE_PULL_AWAY = 0, 1, 2, 3

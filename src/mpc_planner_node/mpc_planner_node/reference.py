@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from mpc_planner_node.config import StandstillSettings
-from mpc_planner_node.model import Error
+from mpc_planner_node.errors import Error
 
 ALIASES = {
     't': ('t', 't_s', 'time', 'time_s'),

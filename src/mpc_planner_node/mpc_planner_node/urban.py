@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpc_planner_node.model import ConfigError
+from mpc_planner_node.errors import ConfigError
 
 
 @dataclass(frozen=True)

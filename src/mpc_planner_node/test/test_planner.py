@@ -7,7 +7,6 @@ import pytest
 
 from mpc_planner_node.config import PlannerConfig
 from mpc_planner_node.fidelity import fidelity_report, format_report, plot
-from mpc_planner_node.model import IAX, IDELTA, IVX, rk4_step
 from mpc_planner_node.planner import (
     PHASE_BRAKE,
     PHASE_MPC,
@@ -18,6 +17,7 @@ from mpc_planner_node.planner import (
 )
 from mpc_planner_node.reference import Reference, preprocess
 from mpc_planner_node.urban import urban_drive
+from road2track_core.vehicle import IAX, IDELTA, IVX, rk4_step
 
 DURATION_S = 180.0
 SEED = 12  # two standstills; MSDV_y / MSDV_x ~ 1.9 as on the paper's route

@@ -15,9 +15,9 @@ import pytest
 
 from mpc_planner_node.config import PlannerConfig
 from mpc_planner_node.fidelity import fidelity_report, format_report
-from mpc_planner_node.model import IVX, IX, IY
 from mpc_planner_node.planner import plan_reference
 from mpc_planner_node.reference import preprocess, read_reference
+from road2track_core.vehicle import IVX, IX, IY
 
 REAL = (Path(__file__).resolve().parents[3] / 'test' / 'data' / 'real_drives'
         / 'corolla_auckland_trip1_20hz.csv')

@@ -18,13 +18,15 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from can_bridge_node.transport import DEFAULT_REMOTE_URL, BusSettings
-from mpc_planner_node.model import IDELTA, IPSI, IR, IVX, IX, IY, VehicleParams
+from road2track_core.errors import VehicleParamError
+from road2track_core.vehicle import IDELTA, IPSI, IR, IVX, IX, IY, VehicleParams
 from road2track_interfaces.msg import VehicleState
 from road2track_ros import names, qos
 from road2track_ros.clock import CLOCK, ProgressReporter, to_ns, uses_sim_time
 from road2track_ros.diagnostics import Diagnostics, Level
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
+from vehicle_sim_node.errors import ConfigError
 from vehicle_sim_node.runner import SimRunner
 from vehicle_sim_node.sim import SimSettings
 
@@ -69,7 +71,10 @@ def settings_from_params(v: dict) -> tuple[BusSettings, SimSettings]:
     """Map the parameter values onto the bus and simulator settings."""
     bus = BusSettings(interface=v['bus.interface'], channel=v['bus.channel'],
                       remote_url=v['bus.remote_url'])
-    veh = VehicleParams(**{k.split('.', 1)[1]: v[k] for k in v if k.startswith('vehicle.')})
+    try:
+        veh = VehicleParams(**{k.split('.', 1)[1]: v[k] for k in v if k.startswith('vehicle.')})
+    except VehicleParamError as e:
+        raise ConfigError(str(e)) from e
     sim = SimSettings(
         rate_hz=v['sim.rate_hz'], x0_m=v['sim.x0_m'], y0_m=v['sim.y0_m'],
         psi0_rad=v['sim.psi0_rad'], min_speed_mps=v['follower.min_speed_mps'],

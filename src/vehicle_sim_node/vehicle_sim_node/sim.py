@@ -7,7 +7,7 @@ controller, and produces the 50 Hz vehicle-bus frames with sensor noise.  At a s
 the plan it stops and holds for the standstill's duration (its number of stop points times
 the plan step of ``R2T_PlanInfo``), then pulls away.
 
-Dynamics: the paper's bicycle model (:mod:`mpc_planner_node.model`, RK4) whenever
+Dynamics: the paper's bicycle model (:mod:`road2track_core.vehicle`, RK4) whenever
 ``vx >= dynamic_min_speed_mps``; below that (starting from and coming to a standstill, where
 the model's slip angles divide by ``vx``) a kinematic single-track model.  The follower keeps
 ``vx >= min_speed_mps`` (the paper's 1 m/s) except for commanded stops: a stop request, a plan
@@ -23,7 +23,7 @@ import numpy as np
 
 from can_bridge_node.codec import Codec, suite_codec
 from can_bridge_node.errors import FrameError, UnknownFrameError
-from mpc_planner_node.model import (
+from road2track_core.vehicle import (
     IAX,
     IDELTA,
     IPSI,
@@ -368,12 +368,7 @@ class VehicleSim:
         clipped = {}
         for k, val in sig.items():
             s = m.get_signal_by_name(k)
-            v = float(val)             # clipped to the DBC range (plain floats: per frame)
-            if s.minimum is not None and v < s.minimum:
-                v = float(s.minimum)
-            if s.maximum is not None and v > s.maximum:
-                v = float(s.maximum)
-            clipped[k] = v
+            clipped[k] = float(np.clip(val, s.minimum, s.maximum))
         return m.frame_id, self.codec.encode(name, clipped, counter=c)
 
     def frames(self) -> list[tuple[int, bytes]]:

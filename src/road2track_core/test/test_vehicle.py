@@ -1,9 +1,11 @@
-import casadi as ca
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
-from mpc_planner_node.model import (
-    ConfigError,
+from road2track_core.errors import VehicleParamError
+from road2track_core.vehicle import (
     VehicleParams,
     bicycle_rhs,
     lateral_acceleration,
@@ -20,9 +22,9 @@ def test_defaults_are_an_e_golf():
 
 @pytest.mark.parametrize('field', ['m_kg', 'izz_kgm2', 'lf_m', 'lr_m', 'cf_npr', 'cr_npr'])
 def test_bad_params_name_the_field(field):
-    with pytest.raises(ConfigError, match=field):
+    with pytest.raises(VehicleParamError, match=field):
         VehicleParams(**{field: -1.0})
-    with pytest.raises(ConfigError, match='unknown'):
+    with pytest.raises(VehicleParamError, match='unknown'):
         VehicleParams.from_dict({'mass': 1})
 
 
@@ -50,6 +52,7 @@ def test_steady_state_cornering_matches_ay_formula():
 
 
 def test_numpy_and_casadi_agree():
+    ca = pytest.importorskip('casadi')
     p = VehicleParams()
     rng = np.random.default_rng(1)
     xs = ca.SX.sym('x', 8)
@@ -84,5 +87,16 @@ def test_ten_substeps_are_stable_at_one_mps():
 
 
 def test_bad_integration_settings():
-    with pytest.raises(ConfigError, match='substeps'):
+    with pytest.raises(VehicleParamError, match='substeps'):
         rk4_step(np.ones(8), np.zeros(2), VehicleParams(), 0.1, substeps=0)
+
+
+def test_importing_the_model_imports_no_casadi_and_no_ros():
+    code = ('import sys, road2track_core.vehicle as v, numpy as np\n'
+            'v.rk4_step(np.array([0, 0, 5.0, 0, 0, 0, 0.01, 0]), np.zeros(2), v.VehicleParams(),'
+            ' 0.1)\n'
+            'print(",".join(m for m in ("casadi", "rclpy") if m in sys.modules))\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == '', f'imported: {out.stdout.strip()}'

@@ -19,18 +19,21 @@ Equations (paper, section "Vehicle model")::
 and the steady-state lateral acceleration ``ay = vx^2 delta / (lf + lr)`` that the planner tracks.
 
 Every function takes ``lib`` (``numpy`` or ``casadi``) so the same code builds the CasADi MPC
-and runs the numeric vehicle simulator.  With numpy, ``x`` may be ``(8,)`` or ``(8, n)``.
+(``mpc_planner_node.ocp``) and runs the numeric vehicle simulator (``vehicle_sim_node``).  With
+numpy, ``x`` may be ``(8,)`` or ``(8, n)``.  Importing this module does not import casadi:
+``lib`` is the caller's, and :func:`rk4_step` picks casadi only when handed a CasADi value.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 import math
+import sys
 from typing import Any
 
 import numpy as np
 
-from road2track_ros.errors import ConfigError as _SuiteConfigError
+from road2track_core.errors import VehicleParamError
 
 #: Names of the state and input entries, in order.
 STATE_NAMES = ('X', 'Y', 'vx', 'vy', 'psi', 'r', 'delta', 'ax')
@@ -39,14 +42,6 @@ NX = len(STATE_NAMES)
 NU = len(INPUT_NAMES)
 IX, IY, IVX, IVY, IPSI, IR, IDELTA, IAX = range(NX)
 IDDELTA, IDAX = range(NU)
-
-
-class Error(Exception):
-    """Base of the planner package's errors."""
-
-
-class ConfigError(Error, _SuiteConfigError):
-    """A configuration value is missing, of the wrong type or out of range."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +59,7 @@ class VehicleParams:
     :param lr_m: centre of gravity to rear axle [m].
     :param cf_npr: front axle cornering stiffness [N/rad].
     :param cr_npr: rear axle cornering stiffness [N/rad].
-    :raises ConfigError: a value is not a finite positive number.
+    :raises VehicleParamError: a value is not a finite positive number.
     """
 
     m_kg: float = 1615.0
@@ -77,9 +72,10 @@ class VehicleParams:
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f'vehicle.{name}: expected a number, got {value!r}')
+                raise VehicleParamError(f'vehicle.{name}: expected a number, got {value!r}')
             if not math.isfinite(value) or value <= 0:
-                raise ConfigError(f'vehicle.{name}: expected a finite value > 0, got {value!r}')
+                raise VehicleParamError(
+                    f'vehicle.{name}: expected a finite value > 0, got {value!r}')
             object.__setattr__(self, name, float(value))
 
     @property
@@ -91,13 +87,13 @@ class VehicleParams:
     def from_dict(cls, data: dict[str, Any] | None) -> VehicleParams:
         """Build from a mapping (e.g. the ``vehicle`` section of the planner YAML).
 
-        :raises ConfigError: an unknown key or a bad value.
+        :raises VehicleParamError: an unknown key or a bad value.
         """
         data = dict(data or {})
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(data) - known)
         if unknown:
-            raise ConfigError(
+            raise VehicleParamError(
                 f'vehicle: unknown key(s) {unknown}; expected some of {sorted(known)}')
         return cls(**data)
 
@@ -108,10 +104,8 @@ def _is_casadi(lib: Any) -> bool:
 
 def _lib_of(*values: Any) -> Any:
     for v in values:
-        if type(v).__module__.startswith('casadi'):
-            import casadi
-
-            return casadi
+        if type(v).__module__.startswith('casadi'):  # casadi is loaded: a value is its own
+            return sys.modules['casadi']
     return np
 
 
@@ -168,12 +162,12 @@ def rk4_step(x: Any, u: Any, p: VehicleParams, dt: float, substeps: int = 10,
     with the default parameters (:func:`min_stable_substeps` computes it).
 
     :param lib: ``numpy`` or ``casadi``; by default casadi if ``x`` or ``u`` is a CasADi type.
-    :raises ConfigError: ``substeps`` < 1 or ``dt`` <= 0.
+    :raises VehicleParamError: ``substeps`` < 1 or ``dt`` <= 0.
     """
     if int(substeps) < 1:
-        raise ConfigError(f'substeps: expected an integer >= 1, got {substeps!r}')
+        raise VehicleParamError(f'substeps: expected an integer >= 1, got {substeps!r}')
     if not dt > 0:
-        raise ConfigError(f'dt: expected > 0 s, got {dt!r}')
+        raise VehicleParamError(f'dt: expected > 0 s, got {dt!r}')
     h = dt / int(substeps)
     if lib is None:
         lib = _lib_of(x, u)
