@@ -34,6 +34,7 @@ from misc_logger_node.session import (
 )
 from misc_logger_node.tui import TerminalUI, render
 from motion_sickness.misc import END_ABORT, END_STOP_KEY
+from road2track_core.vocabulary import AbortSource
 from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, SessionInfo
 from road2track_interfaces.srv import SubmitMisc
 from road2track_ros import names, qos
@@ -99,8 +100,6 @@ UI_MODES = ('auto', 'terminal', 'none')
 
 _ROLE_TO_SOURCE = {ROLE_PROMPT: MiscRating.SOURCE_PROMPT}
 _ABORT_SOURCE = {ABORT_MISC: Abort.SOURCE_MISC, ABORT_STOP_KEY: Abort.SOURCE_STOP_KEY}
-_ABORT_NAMES = {Abort.SOURCE_MISC: 'misc', Abort.SOURCE_STOP_KEY: 'stop key',
-                Abort.SOURCE_BRIDGE: 'can bridge', Abort.SOURCE_OPERATOR: 'operator'}
 
 
 def settings_from(v: dict) -> tuple[LoggerSettings, SessionMeta]:
@@ -171,12 +170,7 @@ class MiscLoggerNode(Node):
         meta = meta.with_run_id(self.get_clock().now().nanoseconds * 1e-9)
         self._exit_on_end = v['run.exit_on_end']
         ui_mode, tty_ok = _check_ui(v['ui.mode'])
-        self._beep_note = ''
-        self._beeper = Beeper(v['beep.mode'], bell=self._bell, command=v['beep.command'],
-                              wav=v['beep.wav'], on_message=self._beep_message)
-        self._beep_note = ('beep: ' + ('audio ' + self._beeper.argv[0] if self._beeper.uses_sound
-                                       else 'none' if v['beep.mode'] == 'none'
-                                       else 'terminal bell'))
+        self._make_beeper(v)
         try:
             # Files last: a configuration error must not leave a run id behind.
             self._recorder = RunRecorder(v['output.dir'], settings,
@@ -221,6 +215,15 @@ class MiscLoggerNode(Node):
         self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS)
         self.create_service(SubmitMisc, names.MISC_SUBMIT, self._on_submit)
         self.create_service(Trigger, names.MISC_COUNT_NDRT, self._on_count_ndrt)
+
+    def _make_beeper(self, v: dict) -> None:
+        """Create the prompt beeper from the ``beep.*`` parameters (BeepError if unusable)."""
+        self._beep_note = ''
+        self._beeper = Beeper(v['beep.mode'], bell=self._bell, command=v['beep.command'],
+                              wav=v['beep.wav'], on_message=self._beep_message)
+        self._beep_note = ('beep: ' + ('audio ' + self._beeper.argv[0] if self._beeper.uses_sound
+                                       else 'none' if v['beep.mode'] == 'none'
+                                       else 'terminal bell'))
 
     def _wait_for_clock(self, timeout_s: float = 120.0) -> None:
         """Simulated time: wait for the first ``/clock`` (run time and run id start there)."""
@@ -283,7 +286,26 @@ class MiscLoggerNode(Node):
             self._session_msg.state = 'running'
             self._publish(self._pub_session, self._session_msg)
             log.info(ev.text)
-        elif ev.kind == 'prompt':
+        elif ev.kind in ('prompt', 'rating', 'ndrt', 'abort'):
+            self._publish_event(ev, t)
+        elif ev.kind == 'external_abort':
+            log.warning(f'run ended by an abort from {ev.source}: {ev.text}')
+        elif ev.kind == 'end':
+            self._on_end(ev)
+        elif ev.kind == 'notice':
+            # One call site per severity: rclpy refuses a severity change at one call site.
+            if ev.level == 'error':
+                log.error(ev.text)
+            elif ev.level == 'warning':
+                log.warning(ev.text)
+            else:
+                log.info(ev.text)
+        self._redraw()
+
+    def _publish_event(self, ev: Event, t: float) -> None:
+        """Publish a prompt, rating, NDRT or abort event as its message (and log it)."""
+        log = self.get_logger()
+        if ev.kind == 'prompt':
             msg = MiscPrompt(minute_index=ev.minute, run_time_s=t, window_s=ev.window_s,
                              session=self._session_msg)
             self._header(msg)
@@ -303,36 +325,27 @@ class MiscLoggerNode(Node):
             self._header(msg, ev.channel or '')
             self._publish(self._pub_ndrt, msg)
             log.info(f'{ev.text} at {t:.1f} s')
-        elif ev.kind == 'abort':
+        else:
             msg = Abort(source=_ABORT_SOURCE.get(ev.source, Abort.SOURCE_OPERATOR),
                         reason=ev.text, session=self._session_msg)
             self._header(msg)
             self._own_aborts.add((msg.header.stamp.sec, msg.header.stamp.nanosec, msg.reason))
             self._publish(self._pub_abort, msg)
             log.warning(f'ABORT: {ev.text}')
-        elif ev.kind == 'external_abort':
-            log.warning(f'run ended by an abort from {ev.source}: {ev.text}')
-        elif ev.kind == 'end':
-            s = ev.summary
-            # The latched session now says how the run ended (recorded, relayed, reported).
-            self._session_msg.state = s.outcome
-            self._session_msg.end_reason = s.end_reason
-            self._publish(self._pub_session, self._session_msg)
-            log.info(f'{ev.text}: MISC_max {s.misc_max}, time to MISC_max '
-                     f'{s.time_to_misc_max_s} s, NDRT {s.ndrt_count}; files '
-                     f'{", ".join(str(p) for p in self._recorder.paths.values())}')
-            self._publish_diagnostics()
-            if self._exit_on_end:
-                rclpy.try_shutdown()
-        elif ev.kind == 'notice':
-            # One call site per severity: rclpy refuses a severity change at one call site.
-            if ev.level == 'error':
-                log.error(ev.text)
-            elif ev.level == 'warning':
-                log.warning(ev.text)
-            else:
-                log.info(ev.text)
-        self._redraw()
+
+    def _on_end(self, ev: Event) -> None:
+        s = ev.summary
+        # The latched session now says how the run ended (recorded, relayed, reported).
+        self._session_msg.state = s.outcome
+        self._session_msg.end_reason = s.end_reason
+        self._publish(self._pub_session, self._session_msg)
+        self.get_logger().info(
+            f'{ev.text}: MISC_max {s.misc_max}, time to MISC_max {s.time_to_misc_max_s} s, '
+            f'NDRT {s.ndrt_count}; files '
+            f'{", ".join(str(p) for p in self._recorder.paths.values())}')
+        self._publish_diagnostics()
+        if self._exit_on_end:
+            rclpy.try_shutdown()
 
     # -- inputs ----------------------------------------------------------------------------
     def _key_time(self, t: float) -> float | None:
@@ -406,7 +419,7 @@ class MiscLoggerNode(Node):
         if (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.reason) in self._own_aborts:
             return      # our own abort, heard back
 
-        sender = _ABORT_NAMES.get(msg.source, f'source {msg.source}')
+        sender = AbortSource.label_of(msg.source)
         if msg.session.run_id and msg.session.run_id != self._session.meta.run_id:
             self._session.notice('warning', f'abort from {sender} for another run '
                                              f'({msg.session.run_id}) ignored: {msg.reason}')

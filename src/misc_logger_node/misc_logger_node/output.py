@@ -307,34 +307,8 @@ def rebuild_from_events(path: str | os.PathLike) -> tuple[SessionMeta, LoggerSet
         return OutputError(f'{path}: line {where["line"]}: {what}')
 
     try:
-        s = start[1]['session']
-        if not isinstance(s, dict):
-            raise TypeError(f'start event: expected a session object, got {type(s).__name__}')
-        fields = LoggerSettings.__dataclass_fields__
-        given = start[1].get('settings', {})
-        if not isinstance(given, dict):
-            raise TypeError('start event: expected a settings object')
-        settings = LoggerSettings(**{k: v for k, v in given.items() if k in fields})
-        meta = SessionMeta(str(s['participant_id']), str(s['condition']),
-                           int(s['session_number']), float(s['planned_duration_s']),
-                           str(s['run_id']), participant_id_pattern=r'.+',
-                           conditions=(str(s['condition']),))
-        ratings, prompts, ndrt, end = [], [], 0, None
-        for n, e in numbered:
-            where['line'] = n
-            kind = e.get('kind')
-            if kind == 'rating':
-                ratings.append(rules.Rating(e['run_time_s'], e['value'],
-                                            str(e.get('channel', ''))))
-            elif kind == 'prompt':
-                prompts.append(rules.check_run_time(e['run_time_s'], 'prompt time'))
-            elif kind == 'ndrt':
-                count = e.get('count', 0)
-                if isinstance(count, bool) or not isinstance(count, int) or count < 0:
-                    raise TypeError(f'ndrt event: expected a count >= 0, got {count!r}')
-                ndrt = max(ndrt, count)
-            elif kind == 'end' and end is None:
-                end = e
+        meta, settings = _start_of(start[1])
+        ratings, prompts, ndrt, end = _collect(numbered, where)
         if end is not None:
             where['line'] = next(n for n, e in numbered if e is end)
             end_s = rules.check_run_time(end['run_time_s'], 'end time')
@@ -352,3 +326,44 @@ def rebuild_from_events(path: str | os.PathLike) -> tuple[SessionMeta, LoggerSet
     series = rules.minute_series(ratings, end_s, cfg, prompts)
     summary = rules.summarize(ratings, series, end_s, reason, cfg, ndrt)
     return meta, settings, series, summary
+
+
+def _start_of(start: dict) -> tuple[SessionMeta, LoggerSettings]:
+    """Return the run's metadata and settings from its start event (KeyError, TypeError)."""
+    s = start['session']
+    if not isinstance(s, dict):
+        raise TypeError(f'start event: expected a session object, got {type(s).__name__}')
+    fields = LoggerSettings.__dataclass_fields__
+    given = start.get('settings', {})
+    if not isinstance(given, dict):
+        raise TypeError('start event: expected a settings object')
+    settings = LoggerSettings(**{k: v for k, v in given.items() if k in fields})
+    meta = SessionMeta(str(s['participant_id']), str(s['condition']),
+                       int(s['session_number']), float(s['planned_duration_s']),
+                       str(s['run_id']), participant_id_pattern=r'.+',
+                       conditions=(str(s['condition']),))
+    return meta, settings
+
+
+def _collect(numbered: list[tuple[int, dict]], where: dict
+             ) -> tuple[list[rules.Rating], list[float], int, dict | None]:
+    """Return the ratings, prompt times, NDRT count and end event of the log.
+
+    ``where['line']`` follows the event being read (for the error message).
+    """
+    ratings, prompts, ndrt, end = [], [], 0, None
+    for n, e in numbered:
+        where['line'] = n
+        kind = e.get('kind')
+        if kind == 'rating':
+            ratings.append(rules.Rating(e['run_time_s'], e['value'], str(e.get('channel', ''))))
+        elif kind == 'prompt':
+            prompts.append(rules.check_run_time(e['run_time_s'], 'prompt time'))
+        elif kind == 'ndrt':
+            count = e.get('count', 0)
+            if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+                raise TypeError(f'ndrt event: expected a count >= 0, got {count!r}')
+            ndrt = max(ndrt, count)
+        elif kind == 'end' and end is None:
+            end = e
+    return ratings, prompts, ndrt, end

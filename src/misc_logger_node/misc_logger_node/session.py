@@ -32,6 +32,7 @@ from typing import Any, Protocol
 
 from misc_logger_node.errors import ConfigError, Error  # noqa: F401 - re-exported
 from motion_sickness import misc as rules
+from road2track_core.vocabulary import SESSION_CONDITIONS
 
 #: Input channels (``MiscRating.header.frame_id`` of the published ratings).
 CHANNEL_KEYBOARD = 'keyboard'
@@ -55,7 +56,7 @@ KEYS_START = ('\r', '\n')  # start the run (when it does not start by itself)
 KEY_HELP = '0-9 = MISC 0-9, t = MISC 10, n/space = NDRT event, s s = stop the run'
 
 DEFAULT_PARTICIPANT_PATTERN = r'^P\d{2,3}$'
-DEFAULT_CONDITIONS = ('on-road', 'test-track', 'generated')
+DEFAULT_CONDITIONS = tuple(str(c) for c in SESSION_CONDITIONS)
 _RUN_ID_RE = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$')
 
 
@@ -635,18 +636,28 @@ class MiscSession:
             self._notice('warning', f'key {ch!r} is not a command ({KEY_HELP})', check=False)
             return
         key = 'n' if value is None else ch.lower()
+        if self._refused_key(ch, key, value, now):
+            return
+        self._take_key(ch, key, value, now)
+
+    def _refused_key(self, ch: str, key: str, value: int | None, now: float) -> bool:
+        """Return True (with a notice) if a key is refused: no run, or a bounce."""
         if not self.running:
             what = 'NDRT event' if value is None else f'MISC {value}'
             self._notice('error', f'{what} from keyboard not '
                                   f'{"counted" if value is None else "logged"}: '
                                   f'{self.not_running_reason()}', check=False)
-            return
+            return True
         last = self._last_key
         self._last_key = (key, now)
         if last is not None and last[0] == key and now - last[1] < self.settings.debounce_s:
             self._notice('warning', f'key {ch!r} ignored: pressed again after '
                                     f'{(now - last[1]) * 1e3:.0f} ms (key bounce)', check=False)
-            return
+            return True
+        return False
+
+    def _take_key(self, ch: str, key: str, value: int | None, now: float) -> None:
+        """Hold a key for the chord window (two keys at once are refused), then commit it."""
         if self._pending is not None and now - self._pending.t_mono < self.settings.chord_s:
             first = self._pending.key
             self._pending = None

@@ -46,8 +46,25 @@ def render(session: MiscSession, width: int = 80, n_notices: int = 6,
     ]
     if alert:
         lines.insert(1, (alert[:width], 'alert'))
+    lines += _state_lines(session)
+    lines += _rating_lines(session, width)
+    lines.append((rule, 'dim'))
+    for ev in session.notices[-n_notices:]:
+        stamp = _mmss(ev.run_time_s)
+        style = 'alert' if ev.level == 'error' else None
+        lines.append((f'{stamp} {ev.level:7s} {ev.text}'[:width], style))
+    lines.extend([('', None)] * max(0, n_notices - len(session.notices[-n_notices:])))
+    lines.append((rule, 'dim'))
+    lines.append((f'keys: {KEY_HELP}, Ctrl-C = quit'[:width], 'dim'))
+    if beep_note:
+        lines.append((beep_note[:width], 'dim'))
+    return lines
+
+
+def _state_lines(session: MiscSession) -> list[tuple[str, str | None]]:
+    """Return the run state line and the prompt line."""
     t = session.run_time()
-    planned = m.planned_duration_s
+    lines: list[tuple[str, str | None]] = []
     if not session.started:
         lines.append(('WAITING: press Enter to start the run', 'reverse'))
     elif session.ended:
@@ -56,8 +73,8 @@ def render(session: MiscSession, width: int = 80, n_notices: int = 6,
         style = 'alert' if s.outcome == 'terminated' else 'reverse'
         lines.append((f'RUN ENDED: {s.outcome.upper()} ({ev.end_reason}) at {_mmss(t)}', style))
     else:
-        lines.append((f'RUNNING  elapsed {_mmss(t)} of {_mmss(planned)}   minute '
-                      f'{session.current_minute()}', 'bold'))
+        lines.append((f'RUNNING  elapsed {_mmss(t)} of {_mmss(session.meta.planned_duration_s)}'
+                      f'   minute {session.current_minute()}', 'bold'))
     nxt = session.time_to_next_prompt()
     if session.running:
         if session.in_window():
@@ -70,7 +87,14 @@ def render(session: MiscSession, width: int = 80, n_notices: int = 6,
                           'no further prompt (final window closed)', None))
     else:
         lines.append(('', None))
+    return lines
+
+
+def _rating_lines(session: MiscSession, width: int) -> list[tuple[str, str | None]]:
+    """Return the last rating, the counts and the per-minute series (or the stop question)."""
+    t = session.run_time()
     r = session.last_rating
+    lines: list[tuple[str, str | None]] = []
     if r is None:
         lines.append(('last MISC   --   (no rating yet)', 'bold'))
     else:
@@ -93,16 +117,6 @@ def render(session: MiscSession, width: int = 80, n_notices: int = 6,
         lines.append((f'per minute so far: {_series_so_far(session)}'[:width], None))
     else:
         lines.append(('', None))
-    lines.append((rule, 'dim'))
-    for ev in session.notices[-n_notices:]:
-        stamp = _mmss(ev.run_time_s)
-        style = 'alert' if ev.level == 'error' else None
-        lines.append((f'{stamp} {ev.level:7s} {ev.text}'[:width], style))
-    lines.extend([('', None)] * max(0, n_notices - len(session.notices[-n_notices:])))
-    lines.append((rule, 'dim'))
-    lines.append((f'keys: {KEY_HELP}, Ctrl-C = quit'[:width], 'dim'))
-    if beep_note:
-        lines.append((beep_note[:width], 'dim'))
     return lines
 
 

@@ -134,18 +134,22 @@ def render(model: WatchModel, now: float | None = None) -> Group:
                           f', run time {_mmss(model.misc_run_time_s)}, {ago:.0f} s ago)  '
                           f'{model.misc_session}', style=style))
 
-    if not model.statuses:
-        parts.append(Text('Bus and nodes: no /diagnostics received yet', style='yellow'))
-    else:
-        table = Table(title='Bus and nodes (/diagnostics)', title_justify='left',
-                      show_edge=False, pad_edge=False)
-        for col in ('name', 'level', 'message', 'age'):
-            table.add_column(col)
-        for name in sorted(model.statuses, key=_bus_first):
-            s = model.statuses[name]
-            age = now - s.received
-            level = 3 if age > model.stale_s else s.level
-            word, style = LEVELS.get(level, (str(level), ''))
-            table.add_row(name, Text(word, style=style), s.message, f'{age:.0f} s')
-        parts.append(table)
+    parts.append(_statuses(model, now))
     return Group(*parts)
+
+
+def _statuses(model: WatchModel, now: float) -> Text | Table:
+    """Return the /diagnostics table (a status older than ``stale_s`` shows as stale)."""
+    if not model.statuses:
+        return Text('Bus and nodes: no /diagnostics received yet', style='yellow')
+    table = Table(title='Bus and nodes (/diagnostics)', title_justify='left',
+                  show_edge=False, pad_edge=False)
+    for col in ('name', 'level', 'message', 'age'):
+        table.add_column(col)
+    for name in sorted(model.statuses, key=_bus_first):
+        s = model.statuses[name]
+        age = now - s.received
+        level = 3 if age > model.stale_s else s.level
+        word, style = LEVELS.get(level, (str(level), ''))
+        table.add_row(name, Text(word, style=style), s.message, f'{age:.0f} s')
+    return table

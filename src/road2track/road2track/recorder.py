@@ -37,9 +37,11 @@ import threading
 import time
 from typing import Any
 
+from road2track_core.vocabulary import SESSION_CONDITIONS
 from road2track_ros import bag, mcap_io
 from road2track_ros.errors import ConfigError as _SuiteConfigError
 from road2track_ros.files import fsync_dir
+from road2track_ros.params import Param, check_fields
 
 #: Metadata record with the session of the run (see the cross-package contract).
 SESSION_RECORD = 'road2track.session'
@@ -51,7 +53,7 @@ RECORDER_RECORD = 'road2track.recorder'
 SESSION_KEYS = ('participant_id', 'condition', 'session_number', 'run_id', 'planned_duration_s',
                 'suite_version', 'start_time_utc')
 #: Conditions the suite knows (others are accepted but reported as unusual by the report).
-CONDITIONS = ('on-road', 'test-track', 'generated')
+CONDITIONS = tuple(str(c) for c in SESSION_CONDITIONS)
 
 
 class Error(Exception):
@@ -137,6 +139,35 @@ def flatten_parameters(params: Mapping[str, Any], prefix: str = '') -> dict[str,
     return out
 
 
+#: The recorder's parameters that set :class:`RecorderSettings` fields: the one place of their
+#: names, defaults, ranges and descriptions (the node declares them, the settings check them).
+SETTINGS_PARAMS = (
+    Param('storage.compression', 'zstd', 'Chunk compression: zstd, lz4 or none.',
+          read_only=True, field='compression'),
+    Param('storage.chunk_interval_s', 0.5, 'The open chunk is written and fsync-ed at least '
+          'this often; the most a crash or power loss can lose [s].', read_only=True,
+          min_value=0.05, max_value=1.0, field='chunk_interval_s'),
+    Param('storage.chunk_size_bytes', 4 * 1024 * 1024, 'A chunk is also written when it grows '
+          'beyond this [bytes].', read_only=True, min_value=4096, max_value=1 << 30,
+          field='chunk_size_bytes'),
+    Param('storage.fsync', True, 'fsync every chunk (only a throw-away disk may turn it off).',
+          read_only=True, field='fsync'),
+    Param('storage.max_bag_size_bytes', 0, 'Split to a new file beyond this size [bytes] '
+          '(0 = never, else at least 65536).', read_only=True, min_value=0, max_value=1 << 50,
+          field='max_file_bytes'),
+    Param('storage.max_bag_duration_s', 0.0, 'Split to a new file after this long [s] '
+          '(0 = never, else at least 1).', read_only=True, min_value=0.0, max_value=1e7,
+          field='max_file_duration_s'),
+    Param('queue.warn_messages', 20_000, 'Report back-pressure when this many messages wait '
+          'to be written [messages].', read_only=True, min_value=1, max_value=100_000_000,
+          field='queue_warn_messages'),
+    Param('queue.max_messages', 2_000_000, 'Beyond this many waiting messages new ones are '
+          'dropped (counted and reported) rather than exhausting the memory [messages] (at '
+          'least queue.warn_messages).', read_only=True, min_value=1, max_value=100_000_000,
+          field='queue_max_messages'),
+)
+
+
 @dataclass(frozen=True)
 class RecorderSettings:
     """How and where the recorder writes.
@@ -173,6 +204,7 @@ class RecorderSettings:
     metadata_interval_s: float = 1.0
 
     def __post_init__(self) -> None:
+        check_fields(self, SETTINGS_PARAMS, ConfigError)  # the ranges; relations follow
         if not str(self.output):
             raise ConfigError('output: expected a bag directory or an MCAP file path, got an '
                               'empty string')
@@ -186,21 +218,12 @@ class RecorderSettings:
         if self.compression not in ('zstd', 'lz4', 'none'):
             raise ConfigError(
                 f'compression: expected zstd, lz4 or none, got {self.compression!r}')
-        if not 0.05 <= self.chunk_interval_s <= 1.0:
-            raise ConfigError('chunk_interval_s: expected 0.05-1.0 s (a crash loses at most '
-                              f'this much), got {self.chunk_interval_s}')
-        if self.chunk_size_bytes < 4096:
-            raise ConfigError(
-                f'chunk_size_bytes: expected >= 4096 bytes, got {self.chunk_size_bytes}')
-        if self.max_file_bytes < 0 or 0 < self.max_file_bytes < 64 * 1024:
+        if 0 < self.max_file_bytes < 64 * 1024:
             raise ConfigError('max_file_bytes: expected 0 (no split) or >= 65536 bytes, got '
                               f'{self.max_file_bytes}')
-        if self.max_file_duration_s < 0 or 0 < self.max_file_duration_s < 1.0:
+        if 0 < self.max_file_duration_s < 1.0:
             raise ConfigError('max_file_duration_s: expected 0 (no split) or >= 1 s, got '
                               f'{self.max_file_duration_s}')
-        if self.queue_warn_messages < 1:
-            raise ConfigError(
-                f'queue_warn_messages: expected >= 1, got {self.queue_warn_messages}')
         if self.queue_max_messages < self.queue_warn_messages:
             raise ConfigError(
                 f'queue_max_messages: expected >= queue_warn_messages '

@@ -28,7 +28,7 @@ from road2track_ros import mcap_io, names
 from road2track_ros.clock import uses_sim_time
 from road2track_ros.diagnostics import Diagnostics, Level
 from road2track_ros.node_main import run_node
-from road2track_ros.params import Param, declare_all
+from road2track_ros.params import Param, declare_all, settings_kwargs
 
 PARAMS = [
     Param('output.path', '', 'rosbag2 bag directory to write (metadata.yaml and '
@@ -46,24 +46,7 @@ PARAMS = [
     Param('qos.depth', 10000, 'Subscription queue depth (at least the publisher\'s) '
           '[messages]; deep, so that a moment without CPU does not overflow it (DDS keeps '
           'the queue in its own threads).', read_only=True, min_value=1, max_value=1_000_000),
-    Param('storage.compression', 'zstd', 'Chunk compression: zstd, lz4 or none.',
-          read_only=True),
-    Param('storage.chunk_interval_s', 0.5, 'The open chunk is written and fsync-ed at least '
-          'this often; the most a crash or power loss can lose [s].', read_only=True,
-          min_value=0.05, max_value=1.0),
-    Param('storage.chunk_size_bytes', 4 * 1024 * 1024, 'A chunk is also written when it grows '
-          'beyond this [bytes].', read_only=True, min_value=4096, max_value=1 << 30),
-    Param('storage.fsync', True, 'fsync every chunk (only a throw-away disk may turn it off).',
-          read_only=True),
-    Param('storage.max_bag_size_bytes', 0, 'Split to a new file beyond this size [bytes]; '
-          '0 = never.', read_only=True, min_value=0, max_value=1 << 50),
-    Param('storage.max_bag_duration_s', 0.0, 'Split to a new file after this long [s]; '
-          '0 = never.', read_only=True, min_value=0.0, max_value=1e7),
-    Param('queue.warn_messages', 20_000, 'Report back-pressure when this many messages wait '
-          'to be written [messages].', read_only=True, min_value=1, max_value=100_000_000),
-    Param('queue.max_messages', 2_000_000, 'Beyond this many waiting messages new ones are '
-          'dropped (counted and reported) rather than exhausting the memory [messages].',
-          read_only=True, min_value=1, max_value=100_000_000),
+    *core.SETTINGS_PARAMS,  # storage.*, queue.*: declared, checked and mapped from one row
     Param('session.participant_id', '', 'Participant id for the session metadata (the '
           'session topic, if published, is used where this is empty).', read_only=True),
     Param('session.condition', '', 'Condition: on-road, test-track or generated.',
@@ -248,14 +231,8 @@ class RecorderNode(Node):
         self._hidden = bool(v['include_hidden_topics'])
         self._depth = int(v['qos.depth'])
         output = v['output.path'] or str(core.default_output_path())
-        settings = core.RecorderSettings(
-            output=output, compression=v['storage.compression'],
-            chunk_interval_s=float(v['storage.chunk_interval_s']),
-            chunk_size_bytes=int(v['storage.chunk_size_bytes']), fsync=bool(v['storage.fsync']),
-            max_file_bytes=int(v['storage.max_bag_size_bytes']),
-            max_file_duration_s=float(v['storage.max_bag_duration_s']),
-            queue_warn_messages=int(v['queue.warn_messages']),
-            queue_max_messages=int(v['queue.max_messages']))
+        settings = core.RecorderSettings(output=output,
+                                         **settings_kwargs(core.SETTINGS_PARAMS, v))
         self._session_params = {
             'participant_id': v['session.participant_id'], 'condition': v['session.condition'],
             'session_number': int(v['session.session_number']), 'run_id': v['session.run_id'],

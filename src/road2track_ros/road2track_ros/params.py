@@ -2,24 +2,28 @@
 
 See *Parameters* and *One source of truth per parameter* in ``docs/CONVENTIONS.md``.
 
-A node lists its parameters once as :class:`Param` rows and calls :func:`declare_all`; the
-returned dict maps each name to its value, ready to become a frozen settings dataclass of the
-node's algorithm package.  :func:`check_ranges` is meant for ``add_on_set_parameters_callback``.
+A parameter is written once, as a :class:`Param` row: name, default, description, range,
+read-only flag and, for a row that sets a field of a core's settings dataclass, that ``field``.
+The node declares the rows with :func:`declare_all` (the returned dict maps each name to its
+value), checks changes with :func:`check_ranges` (for ``add_on_set_parameters_callback``) and
+builds the settings with :func:`settings_kwargs`; the settings' ``__post_init__`` checks the same
+limits with :func:`check_fields`, so no range is written twice. The rows need no rclpy (it is
+imported only to declare them), so an algorithm package can own them.
 """
+
+from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+import math
+from typing import TYPE_CHECKING, Any
 
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
-from rclpy.exceptions import ParameterUninitializedException
-from rclpy.node import Node
-from rclpy.parameter import Parameter
+from road2track_ros.errors import ConfigError
+
+if TYPE_CHECKING:
+    from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
 
 
 @dataclass(frozen=True)
@@ -34,6 +38,8 @@ class Param:
     :param min_value: inclusive lower limit (numbers only).
     :param max_value: inclusive upper limit (numbers only).
     :param type_hint: ``Parameter.Type`` for an empty-list default.
+    :param field: the settings-dataclass field this parameter sets (see
+        :func:`settings_kwargs` and :func:`check_fields`).
     """
 
     name: str
@@ -43,9 +49,12 @@ class Param:
     min_value: float | None = None
     max_value: float | None = None
     type_hint: Parameter.Type | None = None
+    field: str | None = None
 
     def descriptor(self) -> ParameterDescriptor:
         """Return the ROS parameter descriptor for this row."""
+        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
         d = ParameterDescriptor(description=self.description, read_only=self.read_only)
         if self.min_value is not None or self.max_value is not None:
             lo = self.min_value if self.min_value is not None else -1e300
@@ -66,6 +75,8 @@ def declare_all(node: Node, params: Iterable[Param]) -> dict[str, Any]:
 
     :raises rclpy.exceptions.InvalidParameterValueException: an override is out of range.
     """
+    from rclpy.exceptions import ParameterUninitializedException
+
     values: dict[str, Any] = {}
     for p in params:
         if p.type_hint is not None:
@@ -84,6 +95,8 @@ def declare_all(node: Node, params: Iterable[Param]) -> dict[str, Any]:
 
 def check_ranges(params: Mapping[str, Param], changes: list[Parameter]) -> SetParametersResult:
     """Refuse changes to unknown, read-only or out-of-range parameters, with the reason."""
+    from rcl_interfaces.msg import SetParametersResult
+
     for change in changes:
         p = params.get(change.name)
         if p is None:
@@ -100,3 +113,45 @@ def check_ranges(params: Mapping[str, Param], changes: list[Parameter]) -> SetPa
                 return SetParametersResult(
                     successful=False, reason=f'{change.name}: expected <= {p.max_value}, got {v}')
     return SetParametersResult(successful=True)
+
+
+def out_of_range(p: Param, value: Any) -> str | None:
+    """Return why ``value`` is outside ``p``'s limits (None if it is inside, or not a number)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    if not math.isfinite(value):
+        return f'expected a finite number, got {value}'
+    if p.min_value is not None and value < p.min_value:
+        return f'expected >= {p.min_value:g}, got {value:g}'
+    if p.max_value is not None and value > p.max_value:
+        return f'expected <= {p.max_value:g}, got {value:g}'
+    return None
+
+
+def check_fields(settings: Any, params: Iterable[Param],
+                 error: type[ConfigError] = ConfigError) -> None:
+    """Check each ``field`` of ``settings`` against its row's limits (for ``__post_init__``).
+
+    :param error: the error to raise: the settings package's ``ConfigError``.
+    :raises road2track_ros.errors.ConfigError: (``error``) a value is out of range; the message
+        names the field and the parameter.
+    """
+    for p in params:
+        if p.field is None:
+            continue
+        why = out_of_range(p, getattr(settings, p.field))
+        if why:
+            raise error(f'{p.field} (parameter {p.name}): {why}')
+
+
+def settings_kwargs(params: Iterable[Param], values: Mapping[str, Any]) -> dict[str, Any]:
+    """Return ``{field: value}`` of the rows with a ``field``, from declared ``values``.
+
+    A value is converted to the type of the row's default (``int`` stays ``int``).
+    """
+    out = {}
+    for p in params:
+        if p.field is not None:
+            v = values[p.name]
+            out[p.field] = type(p.default)(v) if type(p.default) in (int, float) else v
+    return out

@@ -74,3 +74,53 @@ def test_check_ranges_refuses_read_only_and_out_of_range():
 def test_range_on_a_bool_is_a_programming_error():
     with pytest.raises(TypeError, match='bool'):
         Param('x', True, 'flag', min_value=0).descriptor()
+
+
+def test_rows_are_the_one_source_of_the_settings_limits():
+    from dataclasses import dataclass
+
+    from road2track_ros.errors import ConfigError
+    from road2track_ros.params import check_fields, out_of_range, settings_kwargs
+
+    rows = (Param('stream.lookahead_s', 8.0, 'plan time streamed ahead [s]', min_value=0.5,
+                  max_value=30.0, field='lookahead_s'),
+            Param('stream.max_points', 40, 'points per cycle', min_value=1, max_value=200,
+                  field='max_points'),
+            Param('name', 'x', 'not a setting'))
+
+    @dataclass(frozen=True)
+    class Settings:
+        lookahead_s: float = 8.0
+        max_points: int = 40
+
+        def __post_init__(self):
+            check_fields(self, rows)
+
+    assert settings_kwargs(rows, {'stream.lookahead_s': 2, 'stream.max_points': 7.0,
+                                  'name': 'y'}) == {'lookahead_s': 2.0, 'max_points': 7}
+    assert type(settings_kwargs(rows, {'stream.lookahead_s': 2, 'stream.max_points': 7,
+                                       'name': ''})['lookahead_s']) is float
+    Settings(0.5, 200)
+    with pytest.raises(ConfigError, match=r'^lookahead_s \(parameter stream.lookahead_s\): '
+                                          r'expected >= 0.5, got 0.1$'):
+        Settings(lookahead_s=0.1)
+    with pytest.raises(ConfigError, match='max_points .* expected <= 200, got 201'):
+        Settings(max_points=201)
+    with pytest.raises(ConfigError, match='expected a finite number, got nan'):
+        Settings(lookahead_s=float('nan'))
+    assert out_of_range(rows[2], 'anything') is None and out_of_range(rows[1], True) is None
+    # the same row's range is what ROS enforces on the declaration
+    d = rows[0].descriptor()
+    assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == (
+        0.5, 30.0)
+
+
+def test_rows_need_no_rclpy():
+    import subprocess
+    import sys
+
+    code = ('import sys; from road2track_ros.params import Param, check_fields; '
+            'Param("a", 1, "a"); print("rclpy" in sys.modules)')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == 'False'
