@@ -60,7 +60,9 @@ def run(name: str, ref, solver) -> dict:
     from mpc_planner_node.pipeline import plan_references
 
     cfg = PlannerConfig()
+    c0 = time.process_time()
     out = plan_references([ref], cfg, solver=solver, plan_id=name)
+    cpu = time.process_time() - c0
     rep = out.report
     st = out.result.stats
     steps = np.array(st.step_time_s)
@@ -69,7 +71,15 @@ def run(name: str, ref, solver) -> dict:
             'wall_s': st.wall_time_s, 's_per_sim_min': st.wall_time_s / sim_min,
             'median_ms': float(np.median(steps) * 1e3),
             'p95_ms': float(np.percentile(steps, 95) * 1e3),
-            'max_ms': float(steps.max() * 1e3)}
+            'max_ms': float(steps.max() * 1e3),
+            # where a step's time goes (medians): linearisation + bookkeeping in compiled
+            # CasADi code, the QP (HPIPM), and the rest (Python, plant step, dose gain)
+            'lin_ms': float(np.median(st.lin_time_s) * 1e3),
+            'qp_ms': float(np.median(st.qp_time_s) * 1e3),
+            'glue_ms': float(np.median(steps - np.array(st.lin_time_s) - np.array(st.qp_time_s))
+                             * 1e3),
+            'qp_iter': float(np.median(st.qp_iterations)) if st.qp_iterations else float('nan'),
+            'cpu_s': cpu}
 
 
 def verdict(ok: bool) -> str:
@@ -109,6 +119,10 @@ def show(r: dict) -> None:
     ]
     for text, ok in checks:
         print(f'  {verdict(ok):<8} {text}')
+    print(f'  where a step goes (medians): linearisation {r["lin_ms"]:.2f} ms, QP '
+          f'{r["qp_ms"]:.2f} ms ({r["qp_iter"]:.0f} HPIPM iterations), the rest '
+          f'{r["glue_ms"]:.2f} ms; process CPU {r["cpu_s"]:.1f} s for {r["wall_s"]:.1f} s wall '
+          f'(CPU per 25 min: {r["cpu_s"] / r["minutes"] * 25:.0f} s)')
 
 
 def main() -> None:

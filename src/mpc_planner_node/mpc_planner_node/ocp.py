@@ -46,7 +46,7 @@ from road2track_core.vehicle import NU, NX, VehicleParams, rk4_step
 NZS = NX + NU  # variables per stage
 NPC = 12  # length of the cost parameter vector
 #: Version of the generated code; part of the compiled-function cache key.
-CODE_VERSION = 6
+CODE_VERSION = 7
 #: Compiler flags of the generated code (-O3 / -march=native measured no faster here).
 CFLAGS = ('-O2',)
 
@@ -248,6 +248,51 @@ def build_step_function(cfg: PlannerConfig):
     return _symbolic_parts(cfg)[0]
 
 
+def build_rti_functions(cfg: PlannerConfig, lin):
+    """Return the per-step glue as CasADi functions ``(qp_data, update, shift)``.
+
+    Every crossing between numpy and CasADi costs about 0.3 ms for a vector of the decision
+    vector's size (more than the linearisation's arithmetic), so the solver keeps the decision
+    vector as a CasADi matrix and does the per-step bookkeeping in these (compiled) functions:
+
+    * ``qp_data(z, x0, ref, pv, pc, lbz, ubz) -> (H, g, A, b, lb, ub, z0, bad)``: the QP of
+      :func:`build_qp_function` at ``z`` with its first state replaced by ``x0`` (``z0``), its
+      step bounds ``lbz - z0 .. ubz - z0`` (the initial state fixed) and ``bad``, the number of
+      non-finite entries of ``b``;
+    * ``update(z0, dz) -> (z0 + dz, max |dz|, bad)``, ``bad`` the non-finite entries of ``dz``;
+    * ``shift(z, pv) -> z'``: one stage forward, the last input held and the last state
+      simulated (the next step's warm start).
+    """
+    import casadi as ca
+
+    n = cfg.mpc.horizon
+    nz = n * NZS + NX
+    z = ca.MX.sym('z', nz)
+    x0 = ca.MX.sym('x0', NX)
+    ref = ca.MX.sym('ref', 2, n + 1)
+    pv = ca.MX.sym('pv', 6)
+    pc = ca.MX.sym('pc', NPC)
+    lbz = ca.MX.sym('lbz', nz)
+    ubz = ca.MX.sym('ubz', nz)
+    z0 = ca.vertcat(x0, z[NX:])
+    h, g, a, b, _ = lin(z0, x0, ref, pv, pc)
+    still = ca.MX.zeros(NX)
+    lb = ca.vertcat(still, lbz[NX:] - z[NX:])
+    ub = ca.vertcat(still, ubz[NX:] - z[NX:])
+    bad_b = ca.sum1(1 - (ca.fabs(b) < ca.inf))
+    qp_data = ca.Function('r2t_qp_data', [z, x0, ref, pv, pc, lbz, ubz],
+                          [h, g, a, b, lb, ub, z0, bad_b])
+    dz = ca.MX.sym('dz', nz)
+    update = ca.Function('r2t_update', [z, dz],
+                         [z + dz, ca.mmax(ca.fabs(dz)), ca.sum1(1 - (ca.fabs(dz) < ca.inf))])
+    f = build_step_function(cfg)
+    x_last = z[n * NZS:]
+    u_last = z[(n - 1) * NZS + NX:n * NZS]
+    shifted = ca.vertcat(z[NZS:n * NZS], x_last, u_last, f(x_last, u_last, pv))
+    shift = ca.Function('r2t_shift', [z, pv], [shifted])
+    return qp_data, update, shift
+
+
 def _compile(fun, cfg: PlannerConfig) -> Any:
     """Generate C for ``fun``, compile it (cached by content) and return the loaded function.
 
@@ -300,65 +345,27 @@ class StepStats:
     #: the step needed the recovery QPs (see :meth:`RtiSolver.step`), and what they cost [s]
     recovered: bool = False
     t_recovery_s: float = 0.0
+    #: interior-point iterations of the step's QPs, summed (HPIPM's ``iter_count``)
+    qp_iterations: int = 0
 
 
-class RtiSolver:
-    """Real-time-iteration SQP for the paper's MPC (see the module docstring).
+class _Horizon:
+    """What both solvers share: the decision vector ``z`` (numpy), rollouts and shifting."""
 
-    :param cfg: planner configuration.
-    :raises SolverError: the QP plugin is missing or the compilation failed.
-    """
-
-    def __init__(self, cfg: PlannerConfig) -> None:
-        import casadi as ca
-
-        self.cfg = cfg
-        self.n = cfg.mpc.horizon
-        self.nz = self.n * NZS + NX
-        t0 = time.perf_counter()
-        lin = build_qp_function(cfg)
-        step = build_step_function(cfg)
-        if cfg.solver.compile:
-            lin = _compile(lin, cfg)
-            step = _compile(step, cfg)
-        self._lin = lin
-        self._f = step
-        self.build_time_s = time.perf_counter() - t0
-        self.pv = vehicle_vector(cfg.vehicle)
-        self.pc = cost_vector(cfg)
-        self.lbz, self.ubz = bounds_vectors(cfg)
-        self.lbz_relaxed, self.ubz_relaxed = bounds_vectors(cfg, relaxed=True)
-        self.lbz_free, self.ubz_free = bounds_vectors(cfg, relaxed=True, free_position=True)
-        z0 = np.zeros(self.nz)
-        h_sp = lin.sparsity_out(0)
-        a_sp = lin.sparsity_out(2)
-        opts: dict[str, Any] = {'error_on_fail': False}
-        name = cfg.solver.qp_solver
-        if name == 'hpipm':
-            opts.update({'N': self.n, 'nx': [NX] * (self.n + 1), 'nu': [NU] * self.n + [0],
-                         'ng': [0] * (self.n + 1),
-                         # 'speed' mode with an RTI-level accuracy: one QP per step is an
-                         # approximation anyway; a failed QP is retried (see step())
-                         'hpipm': {'iter_max': 100, 'mode': 'speed', 'warm_start': 0,
-                                   'res_g_max': 1e-5, 'res_b_max': 1e-8, 'res_d_max': 1e-8,
-                                   'res_m_max': 1e-6}})
-        elif name == 'qpoases':
-            opts.update({'printLevel': 'none', 'sparse': True})
-        elif name == 'osqp':
-            opts.update({'osqp': {'verbose': False, 'eps_abs': 1e-6, 'eps_rel': 1e-6,
-                                  'max_iter': 20000}, 'warm_start_primal': True})
-        try:
-            self._qp = ca.conic('r2t_qp', name, {'h': h_sp, 'a': a_sp}, opts)
-        except RuntimeError as e:
-            raise SolverError(f'cannot create the {name} QP solver: {e}') from e
-        self.z = z0
-        self.cold = True
-        self._ipopt: IpoptSolver | None = None
-        self._last_fallback = False
+    cfg: PlannerConfig
+    n: int
+    nz: int
+    pv: np.ndarray
+    z: np.ndarray
+    cold: bool
 
     def simulate(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Return the plant state after one ``ts_s`` from ``x`` under ``u`` (compiled RK4)."""
-        return np.asarray(self._f(x, u, self.pv)).ravel()
+        return np.asarray(self._f(x, u, self._pv_arg)).ravel()
+
+    @property
+    def _pv_arg(self) -> Any:
+        return self.pv
 
     def reset(self, x0: np.ndarray) -> None:
         """Start from scratch at ``x0`` (cold start).
@@ -393,40 +400,135 @@ class RtiSolver:
         new[n * NZS:] = self.simulate(z[n * NZS:], u_last)
         self.z = new
 
+    @property
+    def u0(self) -> np.ndarray:
+        """The first input of the current solution."""
+        return self.z[NX:NZS].copy()
+
+    def predicted_states(self) -> np.ndarray:
+        """Return the predicted states, shape ``(N+1, 8)``."""
+        n = self.n
+        z = self.z
+        xs = z[:n * NZS].reshape(n, NZS)[:, :NX]
+        return np.vstack([xs, z[n * NZS:]])
+
+
+class RtiSolver(_Horizon):
+    """Real-time-iteration SQP for the paper's MPC (see the module docstring).
+
+    The decision vector lives as a CasADi matrix between steps (``self.z`` converts on
+    access): each numpy/CasADi crossing of a vector this size costs about 0.3 ms, so a step
+    does its bookkeeping in compiled functions (:func:`build_rti_functions`).
+
+    :param cfg: planner configuration.
+    :raises SolverError: the QP plugin is missing or the compilation failed.
+    """
+
+    def __init__(self, cfg: PlannerConfig) -> None:
+        import casadi as ca
+
+        self.cfg = cfg
+        self.n = cfg.mpc.horizon
+        self.nz = self.n * NZS + NX
+        t0 = time.perf_counter()
+        lin = build_qp_function(cfg)
+        step = build_step_function(cfg)
+        qp_data, update, shift = build_rti_functions(cfg, lin)
+        if cfg.solver.compile:
+            qp_data, update, shift, step = (_compile(f, cfg)
+                                            for f in (qp_data, update, shift, step))
+        self._qp_data, self._update, self._shift = qp_data, update, shift
+        self._f = step
+        self.build_time_s = time.perf_counter() - t0
+        self.pv = vehicle_vector(cfg.vehicle)
+        self.pc = cost_vector(cfg)
+        self._pvd, self._pcd = ca.DM(self.pv), ca.DM(self.pc)
+        self.lbz, self.ubz = bounds_vectors(cfg)
+        self.lbz_relaxed, self.ubz_relaxed = bounds_vectors(cfg, relaxed=True)
+        self.lbz_free, self.ubz_free = bounds_vectors(cfg, relaxed=True, free_position=True)
+        self._bounds = {False: (ca.DM(self.lbz), ca.DM(self.ubz)),
+                        True: (ca.DM(self.lbz_relaxed), ca.DM(self.ubz_relaxed)),
+                        'free': (ca.DM(self.lbz_free), ca.DM(self.ubz_free))}
+        h_sp = lin.sparsity_out(0)
+        a_sp = lin.sparsity_out(2)
+        opts: dict[str, Any] = {'error_on_fail': False}
+        name = cfg.solver.qp_solver
+        if name == 'hpipm':
+            opts.update({'N': self.n, 'nx': [NX] * (self.n + 1), 'nu': [NU] * self.n + [0],
+                         'ng': [0] * (self.n + 1),
+                         # 'speed_abs': the interior point without the residual computations
+                         # (it stops on the duality measure): 7 instead of 9 iterations a step,
+                         # each cheaper, and steps within 6e-3 of 'speed' on the real drive's
+                         # QPs (measured).  One QP per step is an approximation anyway; a
+                         # failed QP is retried (see step())
+                         'hpipm': {'iter_max': 100, 'mode': 'speed_abs', 'warm_start': 0,
+                                   'res_g_max': 1e-5, 'res_b_max': 1e-8, 'res_d_max': 1e-8,
+                                   'res_m_max': 1e-6}})
+        elif name == 'qpoases':
+            opts.update({'printLevel': 'none', 'sparse': True})
+        elif name == 'osqp':
+            opts.update({'osqp': {'verbose': False, 'eps_abs': 1e-6, 'eps_rel': 1e-6,
+                                  'max_iter': 20000}, 'warm_start_primal': True})
+        try:
+            self._qp = ca.conic('r2t_qp', name, {'h': h_sp, 'a': a_sp}, opts)
+        except RuntimeError as e:
+            raise SolverError(f'cannot create the {name} QP solver: {e}') from e
+        self._zd = ca.DM.zeros(self.nz, 1)
+        self._dz_max = math.inf
+        self._qp_iters = 0
+        self.cold = True
+        self._ipopt: IpoptSolver | None = None
+        self._last_fallback = False
+
+    @property
+    def z(self) -> np.ndarray:
+        """The decision vector (a numpy copy; assigning one replaces it)."""
+        return np.asarray(self._zd.full(), dtype=float).ravel()
+
+    @z.setter
+    def z(self, value: np.ndarray) -> None:
+        import casadi as ca
+
+        self._zd = ca.DM(np.asarray(value, dtype=float).reshape(-1))
+
+    @property
+    def _pv_arg(self) -> Any:
+        return self._pvd
+
+    def shift(self) -> None:
+        """Shift the last solution one stage forward (the next step's warm start)."""
+        self._zd = self._shift(self._zd, self._pvd)
+
+    @property
+    def u0(self) -> np.ndarray:
+        """The first input of the current solution."""
+        return np.asarray(self._zd[NX:NZS].full(), dtype=float).ravel()
+
     def _qp_step(self, x0: np.ndarray, ref: np.ndarray, relaxed: bool | str
                  ) -> tuple[bool, str, float, float]:
-        z = self.z
-        z[:NX] = x0
         t0 = time.perf_counter()
-        h, g, a, b, _ = self._lin(z, x0, ref, self.pv, self.pc)
+        lbz, ubz = self._bounds[relaxed]
+        h, g, a, b, lb, ub, z0, bad = self._qp_data(self._zd, x0, ref, self._pvd, self._pcd,
+                                                   lbz, ubz)
         t1 = time.perf_counter()
-        if relaxed == 'free':
-            lbz, ubz = self.lbz_free, self.ubz_free
-        elif relaxed:
-            lbz, ubz = self.lbz_relaxed, self.ubz_relaxed
-        else:
-            lbz, ubz = self.lbz, self.ubz
-        lb = lbz - z
-        ub = ubz - z
-        lb[:NX] = 0.0
-        ub[:NX] = 0.0
-        b_np = np.asarray(b).ravel()
-        if not np.all(np.isfinite(b_np)):
+        if float(bad) > 0:
             return False, 'non-finite linearisation', t1 - t0, 0.0
         try:
-            sol = self._qp(h=h, g=g, a=a, lba=b_np, uba=b_np, lbx=lb, ubx=ub)
+            sol = self._qp(h=h, g=g, a=a, lba=b, uba=b, lbx=lb, ubx=ub)
         except RuntimeError as e:  # CasADi refuses an ill-posed QP
             return False, f'QP error: {str(e).splitlines()[-1][:120]}', t1 - t0, 0.0
         t2 = time.perf_counter()
         stats = self._qp.stats()
+        self._qp_iters += int(stats.get('iter_count', 0))
         ok = bool(stats.get('success', False))
         status = str(stats.get('return_status', ''))
         if ok:
-            dz = np.asarray(sol['x']).ravel()
-            if not np.all(np.isfinite(dz)):
+            z_new, dz_max, bad = self._update(z0, sol['x'])
+            if float(bad) > 0:
                 ok, status = False, 'non-finite step'
             else:
-                self.z = z + dz
+                self._zd = z_new
+                self._dz_max = float(dz_max)
         return ok, status, t1 - t0, t2 - t1
 
     def _helper(self) -> IpoptSolver:
@@ -449,28 +551,28 @@ class RtiSolver:
         if self._last_fallback:
             self.reset(x0)
         t_lin = t_qp = 0.0
-        z_keep = self.z.copy()
-        z_keep[:NX] = x0
+        self._qp_iters = 0
+        z_keep = self._zd  # the shifted solution; x0 enters through qp_data
         iters = self.cfg.solver.init_iterations if self.cold else 1
         ok, status, retried = False, '', False
         done = 0
         for _ in range(iters):
-            z_before = self.z.copy()
+            z_before = self._zd
             ok, status, tl, tq = self._qp_step(x0, ref, relaxed=False)
             t_lin += tl
             t_qp += tq
             if not ok:
                 retried = True
-                self.z = z_before
+                self._zd = z_before
                 ok, st2, tl, tq = self._qp_step(x0, ref, relaxed=True)
                 status = f'{status}; relaxed: {st2}'
                 t_lin += tl
                 t_qp += tq
             done += 1
             if not ok:
-                self.z = z_before
+                self._zd = z_before
                 break
-            if self.cold and np.max(np.abs(self.z - z_before)) < 1e-4:
+            if self.cold and self._dz_max < 1e-4:
                 break
         recovered, t_rec = False, 0.0
         if not ok:
@@ -480,7 +582,7 @@ class RtiSolver:
             recovered = ok
             status = f'{status}; recovery: {st2}'
         if not ok and self.cfg.solver.ipopt_fallback:
-            ok, st2, tq = self._helper().solve_from(z_keep, x0, ref)
+            ok, st2, tq = self._helper().solve_from(self._with_x0(z_keep, x0), x0, ref)
             t_qp += tq
             status = f'qp {status}; ipopt: {st2}'
             if ok:
@@ -488,14 +590,21 @@ class RtiSolver:
         fallback = not ok
         self._last_fallback = fallback
         if fallback:
-            self.z = z_keep
+            self.z = self._with_x0(z_keep, x0)
         else:
             self.cold = False
         return StepStats(ok=ok, qp_status=status, t_lin_s=t_lin, t_qp_s=t_qp,
                          iterations=done, retried=retried, fallback=fallback,
-                         recovered=recovered, t_recovery_s=t_rec)
+                         recovered=recovered, t_recovery_s=t_rec, qp_iterations=self._qp_iters)
 
-    def _recover(self, z_keep: np.ndarray, x0: np.ndarray, ref: np.ndarray) -> tuple[bool, str]:
+    @staticmethod
+    def _with_x0(zd: Any, x0: np.ndarray) -> np.ndarray:
+        """Return the CasADi vector ``zd`` as numpy with its first state set to ``x0``."""
+        z = np.asarray(zd.full(), dtype=float).ravel()
+        z[:NX] = x0
+        return z
+
+    def _recover(self, z_keep: Any, x0: np.ndarray, ref: np.ndarray) -> tuple[bool, str]:
         """Solve a step the QP could not: bounded work, at most ``1 + 3`` QPs.
 
         First the QP from the shifted solution with the later stages' position bounds dropped
@@ -503,32 +612,21 @@ class RtiSolver:
         such SQP iterations.  The first stages keep their bounds, and the adaptive position
         weights still pull the car inwards; the finished plan is checked against the track.
         """
-        self.z = z_keep.copy()
+        self._zd = z_keep
         ok, status, _, _ = self._qp_step(x0, ref, relaxed='free')
         if ok:
             return True, f'free position bounds: {status}'
         self.reset(x0)
         for i in range(3):
-            z_before = self.z.copy()
+            z_before = self._zd
             ok, status, _, _ = self._qp_step(x0, ref, relaxed='free')
             if not ok:
-                self.z = z_before
+                self._zd = z_before
                 return i > 0, f'cold, free position bounds, iteration {i + 1}: {status}'
         return True, 'cold, free position bounds'
 
-    @property
-    def u0(self) -> np.ndarray:
-        """The first input of the current solution."""
-        return self.z[NX:NZS].copy()
 
-    def predicted_states(self) -> np.ndarray:
-        """Return the predicted states, shape ``(N+1, 8)``."""
-        n = self.n
-        xs = self.z[:n * NZS].reshape(n, NZS)[:, :NX]
-        return np.vstack([xs, self.z[n * NZS:]])
-
-
-class IpoptSolver(RtiSolver):
+class IpoptSolver(_Horizon):
     """The same problem solved to convergence by IPOPT at every step (exact Hessian).
 
     Warm-started from the shifted previous solution; for comparison with the RTI.
@@ -613,7 +711,7 @@ class IpoptSolver(RtiSolver):
         retried = False
         if not ok:
             retried = True
-            RtiSolver.reset(self, x0)
+            self.reset(x0)
             ok, status, dt2 = self.solve_from(self.z, x0, ref)
             dt += dt2
         if ok:

@@ -50,7 +50,6 @@ from road2track_core.vehicle import IAX, IDELTA, IPSI, IR, IVX, IVY, IX, IY, NX
 
 #: Phase codes of plan points.
 PHASE_MPC, PHASE_BRAKE, PHASE_STOP, PHASE_PULL_AWAY = 0, 1, 2, 3
-PHASE_NAMES = ('mpc', 'brake', 'stop', 'pull_away')
 
 ProgressFn = Callable[[int, int], None]
 
@@ -71,6 +70,8 @@ class PlanStats:
     lin_time_s: list[float] = field(default_factory=list)
     qp_time_s: list[float] = field(default_factory=list)
     recovery_time_s: list[float] = field(default_factory=list)
+    #: interior-point iterations of each step's QPs (see ``StepStats.qp_iterations``)
+    qp_iterations: list[int] = field(default_factory=list)
     build_time_s: float = 0.0
     wall_time_s: float = 0.0
     solver: str = ''
@@ -84,12 +85,15 @@ class PlanStats:
             return float(np.percentile(a, q) * 1e3) if a else None
 
         d = {k: v for k, v in asdict(self).items()
-             if k not in ('step_time_s', 'lin_time_s', 'qp_time_s', 'recovery_time_s')}
+             if k not in ('step_time_s', 'lin_time_s', 'qp_time_s', 'recovery_time_s',
+                          'qp_iterations')}
         d.update({
             'step_ms_median': pct(self.step_time_s, 50), 'step_ms_p95': pct(self.step_time_s, 95),
             'step_ms_max': pct(self.step_time_s, 100),
             'linearise_ms_median': pct(self.lin_time_s, 50),
             'qp_ms_median': pct(self.qp_time_s, 50),
+            'qp_iterations_median': (float(np.median(self.qp_iterations))
+                                     if self.qp_iterations else None),
             'recovery_ms_max': pct(self.recovery_time_s, 100),
         })
         return d
@@ -303,6 +307,7 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
         stats.step_time_s.append(time.perf_counter() - t0)
         stats.lin_time_s.append(st.t_lin_s)
         stats.qp_time_s.append(st.t_qp_s)
+        stats.qp_iterations.append(st.qp_iterations)
         stats.mpc_steps += 1
         stats.retried_steps += int(st.retried)
         stats.recovered_steps += int(st.recovered)
