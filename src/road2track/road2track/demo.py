@@ -37,15 +37,12 @@ import time
 from typing import Any
 
 from road2track.bringup.launch import Launcher, LaunchError, NodeSpec
+from road2track.errors import Error
 
 #: Participant id of the demo (on-road drive and simulated test-track run).
 PARTICIPANT = 'P00'
 #: The recording of the closed-loop drive, in the demo's folder.
 RUN_NAME = 'run'  # a rosbag2 bag directory: run/metadata.yaml, run/run_0.mcap
-
-
-class Error(Exception):
-    """Base of the demo's errors."""
 
 
 class DemoError(Error, RuntimeError):

@@ -37,9 +37,9 @@ import threading
 import time
 from typing import Any
 
+from road2track.errors import ConfigError, Error
 from road2track_core.vocabulary import SESSION_CONDITIONS
 from road2track_ros import bag, mcap_io
-from road2track_ros.errors import ConfigError as _SuiteConfigError
 from road2track_ros.files import fsync_dir
 from road2track_ros.params import Param, check_fields
 
@@ -54,14 +54,6 @@ SESSION_KEYS = ('participant_id', 'condition', 'session_number', 'run_id', 'plan
                 'suite_version', 'start_time_utc')
 #: Conditions the suite knows (others are accepted but reported as unusual by the report).
 CONDITIONS = tuple(str(c) for c in SESSION_CONDITIONS)
-
-
-class Error(Exception):
-    """Base of the recorder's errors."""
-
-
-class ConfigError(Error, _SuiteConfigError):
-    """A recorder setting is out of range or inconsistent."""
 
 
 class DiskFullError(Error, OSError):

@@ -19,14 +19,11 @@ import threading
 import time
 from typing import Any
 
+from road2track.errors import Error
 from road2track_ros import mcap_io
 
 #: Longest single sleep of :class:`Pacer` [s]; longer waits loop.
 MAX_SLEEP_S = 60.0
-
-
-class Error(Exception):
-    """Base of the replay errors."""
 
 
 class ReplayError(Error, ValueError):

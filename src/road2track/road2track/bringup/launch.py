@@ -21,9 +21,7 @@ import sys
 import time
 from typing import Any
 
-
-class Error(Exception):
-    """Base of the launcher's errors."""
+from road2track.errors import Error
 
 
 class LaunchError(Error, RuntimeError):
