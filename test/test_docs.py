@@ -1,5 +1,6 @@
-"""The docs stand alone: every relative link and path in README.md and docs/*.md resolves inside
-the repository (and a link's ``#anchor`` names a heading of its target).
+"""The docs stand alone: every relative link and path in README.md, docs/*.md and the other
+markdown files (package READMEs, test READMEs) resolves inside the repository (and a link's
+``#anchor`` names a heading of its target).
 
 Checked: markdown links ``[text](target)`` that are not URLs, and paths in backticks that start
 with ``./``, ``../`` or a top-level folder of the repository (``src/``, ``docs/``, ...). Topic
@@ -12,7 +13,9 @@ import re
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCS = [ROOT / 'README.md', *sorted((ROOT / 'docs').glob('*.md'))]
+DOCS = [ROOT / 'README.md', *sorted((ROOT / 'docs').glob('*.md')),
+        *sorted(p for folder in ('src', 'test', 'benchmarks', 'scripts', 'docker')
+                for p in (ROOT / folder).rglob('*.md'))]
 TOP = {p.name for p in ROOT.iterdir() if not p.name.startswith('.') or p.name == '.ci'}
 
 LINK = re.compile(r'\[[^\]]*\]\(([^)\s]+)(?:\s+"[^"]*")?\)')
@@ -42,7 +45,7 @@ def problems(md: Path, text: str | None = None) -> list[str]:
                 continue
             path, _, anchor = target.partition('#')
             dest = (md.parent / path).resolve() if path else md
-            where = f'{md.name}:{line_no}: link {target!r}'
+            where = f'{md.relative_to(ROOT)}:{line_no}: link {target!r}'
             if ROOT not in dest.parents and dest != ROOT:
                 out.append(f'{where} leaves the repository')
             elif path and not dest.exists():
@@ -58,11 +61,14 @@ def problems(md: Path, text: str | None = None) -> list[str]:
             if not (token.startswith(('./', '../')) or (first in TOP and '/' in token)):
                 continue
             path = token.split(':')[0]
-            dest = (ROOT / path).resolve() if first in TOP else (md.parent / path).resolve()
-            where = f'{md.name}:{line_no}: path {token!r}'
-            if ROOT not in dest.parents and dest != ROOT:
+            # a top-level folder from the root, or (in a package's README) from the file
+            dests = [(md.parent / path).resolve()]
+            if first in TOP:
+                dests.insert(0, (ROOT / path).resolve())
+            where = f'{md.relative_to(ROOT)}:{line_no}: path {token!r}'
+            if all(ROOT not in d.parents and d != ROOT for d in dests):
                 out.append(f'{where} leaves the repository')
-            elif not dest.exists():
+            elif not any(d.exists() for d in dests):
                 out.append(f'{where} does not exist')
     return out
 
@@ -72,7 +78,7 @@ def problems(md: Path, text: str | None = None) -> list[str]:
 README_PENDING = pytest.mark.xfail(strict=True, reason='README passage outside the repository')
 
 
-@pytest.mark.parametrize('md', [pytest.param(d, marks=README_PENDING) if d.name == 'README.md'
+@pytest.mark.parametrize('md', [pytest.param(d, marks=README_PENDING) if d == ROOT / 'README.md'
                                 else d for d in DOCS],
                          ids=lambda p: str(p.relative_to(ROOT)))
 def test_links_and_paths_resolve_inside_the_repository(md):
