@@ -11,18 +11,21 @@ Every node publishes ``diagnostic_msgs/DiagnosticArray`` through one :class:`Dia
 - the values are a dict, published as key/value strings (``str(value)``). A monitor steers by
   these values (``state``, ``topics``), never by the display ``message``.
 
-The pure part (:class:`Level`, :class:`Status`, :func:`status_name`, :func:`to_msg`) needs no
-rclpy; algorithm cores can return :class:`Status` rows.
+The pure part (:class:`Level`, :class:`Status`, :func:`status_name`) imports neither rclpy nor
+the message package; algorithm cores return :class:`Status` rows.
 """
+
+from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 import enum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from road2track_ros import names
 
-from road2track_ros import names, qos
+if TYPE_CHECKING:
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
 
 class Level(enum.IntEnum):
@@ -70,6 +73,8 @@ class Status:
 
 def to_msg(status: Status) -> DiagnosticStatus:
     """Return ``status`` as a ``diagnostic_msgs/DiagnosticStatus``."""
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
     return DiagnosticStatus(
         level=bytes([int(status.level)]), name=status.name, message=status.message,
         hardware_id=status.hardware_id,
@@ -97,6 +102,10 @@ class Diagnostics:
         self.node = node
         self.component = component
         self.hardware_id = hardware_id or node.get_fully_qualified_name()
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from road2track_ros import qos
+
         self._pub = node.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
 
     def status(self, task: str, level: Level | int, message: str,
@@ -112,6 +121,8 @@ class Diagnostics:
 
         :raises ValueError: a status is not named ``"<component>: <task>"`` of this node.
         """
+        from diagnostic_msgs.msg import DiagnosticArray
+
         arr = DiagnosticArray()
         arr.header.stamp = self.node.get_clock().now().to_msg()
         prefix = f'{self.component}: '

@@ -76,3 +76,15 @@ def test_node_diagnostics_name_stamp_and_publish(node):
     assert got and [from_msg(s) for s in got[-1].status] == [
         Status('recorder: recording', Level.WARN, 'back-pressure', {'queued': '5'},
                '/diag_test')]
+
+
+def test_the_status_rows_need_neither_rclpy_nor_the_messages():
+    import subprocess
+    import sys
+
+    code = ('import sys; from road2track_ros.diagnostics import Level, Status; '
+            'Status("a: b", Level.WARN, "m"); '
+            'print("rclpy" in sys.modules, "diagnostic_msgs" in sys.modules)')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.split() == ['False', 'False']
