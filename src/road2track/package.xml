@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>road2track_ros</exec_depend>
+  <exec_depend>road2track_core</exec_depend>
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>motion_sickness</exec_depend>
   <exec_depend>mpc_planner_node</exec_depend>

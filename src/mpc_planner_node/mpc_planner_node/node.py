@@ -26,6 +26,7 @@ from std_srvs.srv import Trigger
 
 from mpc_planner_node.errors import ConfigError
 from road2track_core.plan import TrackPlan
+from road2track_core.vocabulary import AbortSource
 from road2track_interfaces.msg import Abort, Plan, PlanPoint, PlanTarget
 from road2track_ros import names, qos
 from road2track_ros.clock import ProgressReporter, node_seconds, uses_sim_time
@@ -49,10 +50,6 @@ PARAMS = [
     Param('diagnostics.period_s', 1.0, 'Period of the /diagnostics status [s].',
           read_only=True, min_value=0.1, max_value=60.0),
 ]
-
-ABORT_SOURCES = {Abort.SOURCE_MISC: 'MISC', Abort.SOURCE_STOP_KEY: 'stop key',
-                 Abort.SOURCE_BRIDGE: 'bridge', Abort.SOURCE_OPERATOR: 'operator'}
-
 
 def plan_message(plan: TrackPlan, stamp) -> Plan:
     """Return the ``Plan`` message of ``plan``."""
@@ -168,7 +165,7 @@ class MpcPlannerNode(Node):
         return response
 
     def _on_abort(self, msg: Abort) -> None:
-        src = ABORT_SOURCES.get(msg.source, f'source {msg.source}')
+        src = AbortSource.label_of(msg.source)
         self._stop('aborted', f'abort from {src}: {msg.reason}')
 
     # --- streaming -----------------------------------------------------------------------

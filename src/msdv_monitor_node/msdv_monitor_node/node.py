@@ -20,6 +20,7 @@ from motion_sickness.errors import SampleRateError
 from motion_sickness.msdv import AXES, MsdvConfig, StreamingMsdv
 from motion_sickness.weighting import WEIGHTING_NAMES
 from msdv_monitor_node.errors import ConfigError
+from road2track_core.vocabulary import AXIS_FIELDS
 from road2track_interfaces.msg import MsdvAxis, MsdvState, SessionInfo, VehicleState
 from road2track_ros import names, qos
 from road2track_ros.clock import node_seconds
@@ -27,10 +28,6 @@ from road2track_ros.diagnostics import Diagnostics, Level
 from road2track_ros.node_main import run_node
 from road2track_ros.params import Param, check_ranges, declare_all
 from road2track_ros.stamps import from_stamp, to_stamp
-
-#: VehicleState field of each axis.
-FIELDS = {'x': 'ax_mps2', 'y': 'ay_mps2', 'z': 'az_mps2', 'roll': 'roll_rate_radps',
-          'pitch': 'pitch_rate_radps', 'yaw': 'yaw_rate_radps'}
 
 #: Diagnostics: the status is ``'msdv_monitor: msdv'`` (road2track_ros.diagnostics).
 COMPONENT, DIAG_TASK = 'msdv_monitor', 'msdv'
@@ -81,7 +78,7 @@ class MsdvMonitorNode(Node):
             gap_s=v['input.gap_s'], rate_tolerance=v['input.rate_tolerance'],
             rate_window_s=v['input.rate_window_s'])
         self._stream = StreamingMsdv(v['input.fs_hz'], axes, config)
-        self._fields = [FIELDS[a] for a in self._stream.axes]
+        self._fields = [AXIS_FIELDS[a] for a in self._stream.axes]
         self._nonfinite = {a: 0 for a in self._stream.axes}
         self._prev_nonfinite = dict(self._nonfinite)
         self._stale_s = float(v['input.stale_s'])
@@ -244,7 +241,7 @@ class MsdvMonitorNode(Node):
             problems.append(f'no {names.VEHICLE_STATE} for {now - self._last_rx_wall:.1f} s')
         if rejected > self._prev_rejected:
             level = max(level, Level.WARN)
-            bad = [f'{FIELDS[a]} x{n - self._prev_nonfinite[a]}'
+            bad = [f'{AXIS_FIELDS[a]} x{n - self._prev_nonfinite[a]}'
                    for a, n in self._nonfinite.items() if n > self._prev_nonfinite[a]]
             why = f' (not finite: {", ".join(bad)}; is the axis reported by this vehicle?)' \
                 if bad else ''

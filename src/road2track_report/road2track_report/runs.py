@@ -27,10 +27,8 @@ import numpy as np
 
 from road2track_core.errors import PlanError
 from road2track_core.plan import TrackPlan, plan_from_points
+from road2track_core.vocabulary import REPORT_CONDITIONS, SESSION_CONDITIONS, AbortSource
 from road2track_report import InputError
-
-CONDITIONS = ('generated', 'test-track', 'on-road')
-"""The three cases of the paper, in the order of its table."""
 
 _CONDITION_ALIASES = {
     'on-road': 'on-road', 'onroad': 'on-road', 'on_road': 'on-road', 'road': 'on-road',
@@ -48,9 +46,6 @@ VEHICLE_FIELDS = {
 }
 """Report channel name -> VehicleState field."""
 
-ABORT_SOURCES = {0: 'MISC reached the stop level', 1: 'stop key / participant asked',
-                 2: 'bus or plan lost', 3: 'operator'}
-MISC_SOURCE_CARRIED = 4
 
 
 def normalize_condition(value: str) -> str | None:
@@ -121,7 +116,7 @@ class AbortEvent:
 
     def describe(self) -> str:
         """One phrase: when and why."""
-        why = ABORT_SOURCES.get(self.source, f'source {self.source}')
+        why = AbortSource.description_of(self.source)
         reason = f': {self.reason}' if self.reason and self.source != 0 else ''
         return f'aborted at {self.t_s:.0f} s ({why}{reason})'
 
@@ -523,7 +518,7 @@ def load_run(path: Path, problems: list[RunProblem],
     if condition is None:
         problems.append(RunProblem(
             str(path), pid, meta.get('condition'), 'unknown-condition',
-            f'condition {meta.get("condition")!r} is none of {", ".join(CONDITIONS)}',
+            f'condition {meta.get("condition")!r} is none of {", ".join(REPORT_CONDITIONS)}',
             'not used'))
         return None
     if ident_source != 'metadata':
@@ -707,8 +702,8 @@ def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | N
     for r in runs:
         _check_run(r, problems, max_gap_s, partial_tolerance_s)
     plan = _choose_plan(plan_path, runs, problems, found_plans)
-    order = ('on-road', 'test-track', 'generated')
-    runs.sort(key=lambda r: (natural_key(r.participant_id), order.index(r.condition)))
+    runs.sort(key=lambda r: (natural_key(r.participant_id),
+                             SESSION_CONDITIONS.index(r.condition)))
     if not runs and plan is None:
         raise InputError('no usable run found in ' + ', '.join(str(p) for p in files)
                          + ': ' + '; '.join(f'{p.path}: {p.detail}' for p in problems))

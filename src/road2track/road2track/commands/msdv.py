@@ -24,13 +24,11 @@ from pathlib import Path
 import sys
 
 from road2track.commands._options import finite_float
+from road2track_core.vocabulary import FIELD_AXES
 
 NAME = 'msdv'
 HELP = 'MSDV per axis (ISO 2631-1, Wf) and MSDV_total of a CSV or MCAP record'
 
-#: VehicleState field -> MSDV axis.
-STATE_FIELDS = {'ax_mps2': 'x', 'ay_mps2': 'y', 'az_mps2': 'z', 'roll_rate_radps': 'roll',
-                'pitch_rate_radps': 'pitch', 'yaw_rate_radps': 'yaw'}
 UNITS = {'x': 'm/s^1.5', 'y': 'm/s^1.5', 'z': 'm/s^1.5', 'roll': 'rad/s^1.5',
          'pitch': 'rad/s^1.5', 'yaw': 'rad/s^1.5'}
 #: Largest CSV record read (a 10-hour drive at 50 Hz is about 100 MB).
@@ -129,12 +127,12 @@ def load_mcap(path: Path, topic: str = 'vehicle/state', on_damage=None
     if len(topics) > 1:
         raise InputError(f'{path}: several topics match {topic!r}: {", ".join(topics)}; '
                          f'choose one with --topic')
-    t, cols = [], {f: [] for f in STATE_FIELDS}
+    t, cols = [], {f: [] for f in FIELD_AXES}
     for _, msg, log_ns in read_messages(path, topics, on_damage=on_damage):
         try:
             stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
             t.append(stamp if stamp > 0 else log_ns * 1e-9)
-            for f in STATE_FIELDS:
+            for f in FIELD_AXES:
                 cols[f].append(float(getattr(msg, f)))
         except (AttributeError, TypeError, ValueError) as e:
             raise InputError(f'{path}: {topics[0]}: expected VehicleState messages, got one '
@@ -147,7 +145,7 @@ def load_mcap(path: Path, topic: str = 'vehicle/state', on_damage=None
         raise InputError(f'{path}: VehicleState header stamps are not in recording order '
                          f'(time going backwards); the record needs checking')
     signals, omitted = {}, []
-    for f, axis in STATE_FIELDS.items():
+    for f, axis in FIELD_AXES.items():
         x = np.array(cols[f], dtype=float)
         bad = ~np.isfinite(x)
         if bad.all():
