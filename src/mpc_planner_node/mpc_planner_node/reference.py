@@ -440,8 +440,3 @@ def find_stops(ref: Reference, settings: StandstillSettings, decel_max_mps2: flo
             events.append(StopEvent(float(t[i]), float(t[j]), dec, acc))
         i = j
     return events
-
-
-def with_sources(ref: Reference, sources: tuple[str, ...]) -> Reference:
-    """Return ``ref`` with ``sources`` replaced."""
-    return replace(ref, sources=sources)

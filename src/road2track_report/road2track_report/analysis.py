@@ -365,14 +365,6 @@ def _msdv_runs(prepared: dict[tuple[str, str], Prepared], generated: Prepared | 
 TABLE_ROWS = (*TABLE_AXES, 'total_all', 'total')
 
 
-def _row_label(axis: str, total_axes: tuple[str, ...] = ('x', 'y')) -> str:
-    if axis == 'total_all':
-        return 'MSDV_total (all axes of the case)'
-    if axis == 'total':
-        return 'MSDV_total (' + ', '.join(total_axes) + ')'
-    return f'MSDV_{axis}'
-
-
 def _table_one(msdv_runs: pd.DataFrame, example: str | None) -> pd.DataFrame:
     rows = []
     for axis in TABLE_ROWS:
