@@ -38,7 +38,7 @@ import time
 from typing import Any
 
 from road2track.errors import ConfigError, Error
-from road2track_core.vocabulary import SESSION_CONDITIONS
+from road2track_core.vocabulary import SESSION_CONDITIONS, EventLevel
 from road2track_ros import bag, mcap_io
 from road2track_ros.files import fsync_dir
 from road2track_ros.params import Param, check_fields
@@ -275,7 +275,7 @@ class RecorderStats:
         }
 
 
-#: ``on_event(level, text)``: level is ``'info'``, ``'warn'`` or ``'error'``.
+#: ``on_event(level, text)``: level is an :class:`~road2track_core.vocabulary.EventLevel`.
 EventCallback = Callable[[str, str], None]
 
 
@@ -387,8 +387,8 @@ class McapRecorder:
         with self._lock:
             self._stats.lost_upstream += int(count)
             total = self._stats.lost_upstream
-        self._on_event('error', f'{topic}: {count} messages lost before the recorder got them '
-                                f'(the middleware reports it; {total} so far)')
+        self._on_event(EventLevel.ERROR, f'{topic}: {count} messages lost before the recorder '
+                       f'got them (the middleware reports it; {total} so far)')
 
     def stats(self) -> RecorderStats:
         """Return a snapshot of the counters."""
@@ -408,8 +408,8 @@ class McapRecorder:
         if self._thread.is_alive():
             self._thread.join(timeout_s)
             if self._thread.is_alive():
-                self._on_event('error', f'writer did not finish within {timeout_s:.0f} s; '
-                                        f'{len(self._queue)} messages were not written')
+                self._on_event(EventLevel.ERROR, f'writer did not finish within {timeout_s:.0f} '
+                               f's; {len(self._queue)} messages were not written')
         return self.stats()
 
     @property
@@ -459,7 +459,7 @@ class McapRecorder:
                                     'message_count': 0})
             self._write_bag_metadata()
         if self._file_index > 1:
-            self._on_event('info', f'recording continues in {path}')
+            self._on_event(EventLevel.INFO, f'recording continues in {path}')
         return True
 
     def _write_failed(self, e: OSError, what: str) -> None:
@@ -480,7 +480,7 @@ class McapRecorder:
         self._unflushed = 0
         self._unflushed_topics = {}
         self._next_retry = time.monotonic() + self.settings.disk_retry_s
-        self._on_event('error', text)
+        self._on_event(EventLevel.ERROR, text)
 
     def _finish_file(self, final: bool) -> None:
         writer = self._writer
@@ -532,18 +532,18 @@ class McapRecorder:
             self._stats.queue_high_water = max(self._stats.queue_high_water, n)
         if n >= self.settings.queue_warn_messages and not self._warned_queue:
             self._warned_queue = True
-            self._on_event('warn', f'back-pressure: {n} messages wait to be written '
-                                   f'(limit {self.settings.queue_max_messages}; beyond it '
-                                   f'messages are dropped)')
+            self._on_event(EventLevel.WARNING, f'back-pressure: {n} messages wait to be written '
+                           f'(limit {self.settings.queue_max_messages}; beyond it '
+                           f'messages are dropped)')
         elif self._warned_queue and n < self.settings.queue_warn_messages // 2:
             self._warned_queue = False
-            self._on_event('info', f'back-pressure over: {n} messages wait')
+            self._on_event(EventLevel.INFO, f'back-pressure over: {n} messages wait')
         now = time.monotonic()
         if self._dropped_full != self._reported_full and now - self._reported_full_at >= 1.0:
             self._reported_full = self._dropped_full
             self._reported_full_at = now
-            self._on_event('error', f'{self._dropped_full} messages dropped so far: the write '
-                                    f'queue was full ({self.settings.queue_max_messages})')
+            self._on_event(EventLevel.ERROR, f'{self._dropped_full} messages dropped so far: the '
+                           f'write queue was full ({self.settings.queue_max_messages})')
 
     def _register_topics(self) -> None:
         """Register every declared topic as a channel of the open file.
@@ -563,7 +563,7 @@ class McapRecorder:
                 except mcap_io.SchemaError as e:
                     with self._lock:
                         self._stats.last_error = str(e)
-                    self._on_event('error', f'topic {topic}: {e}')
+                    self._on_event(EventLevel.ERROR, f'topic {topic}: {e}')
 
     def _drain(self, budget: int = 5000) -> int:
         """Write up to ``budget`` queued messages; return how many were taken."""
@@ -615,7 +615,7 @@ class McapRecorder:
             with self._lock:
                 self._stats.dropped_write_error += 1
                 self._stats.last_error = str(e)
-            self._on_event('error', str(e))
+            self._on_event(EventLevel.ERROR, str(e))
         with self._lock:
             written = sum(per_topic.values())
             self._stats.written += written

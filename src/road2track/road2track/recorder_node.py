@@ -23,6 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from road2track import recorder as core
+from road2track_core.vocabulary import EventLevel
 from road2track_interfaces.msg import SessionInfo
 from road2track_ros import mcap_io, names
 from road2track_ros.clock import uses_sim_time
@@ -430,7 +431,7 @@ class RecorderNode(Node):
 
     # --- status --------------------------------------------------------------------------
 
-    def _on_event(self, level: str, text: str) -> None:
+    def _on_event(self, level: EventLevel, text: str) -> None:
         if not self.context.ok():  # shutting down: rosout is gone, the console is not
             import sys
 
@@ -438,9 +439,9 @@ class RecorderNode(Node):
             return
         log = self.get_logger()
         # one call site per severity: rclpy refuses a severity change at a call site
-        if level == 'info':
+        if level == EventLevel.INFO:
             log.info(text)
-        elif level == 'warn':
+        elif level == EventLevel.WARNING:
             log.warn(text)
         else:
             log.error(text)
@@ -481,7 +482,7 @@ class RecorderNode(Node):
 
     def _log_status(self) -> None:
         s = self._rec.stats()
-        self._on_event('info',
+        self._on_event(EventLevel.INFO,
             f'{len(self._subs)} topics, {s.written} messages written, {s.queued} queued, '
             f'{s.dropped} lost, {self._rate:.0f}/s -> {self._rec.current_file}')
 
@@ -496,10 +497,10 @@ class RecorderNode(Node):
             self._raw_node = None
         s = self._rec.close()
         if s.dropped:
-            self._on_event('error', f'{s.dropped} of {s.received} messages were not written '
-                                    f'({s.dropped_queue_full} queue full, '
-                                    f'{s.dropped_write_error} write errors)')
-        self._on_event('info', f'{s.written} messages in {", ".join(s.files)}')
+            self._on_event(EventLevel.ERROR, f'{s.dropped} of {s.received} messages were not '
+                           f'written ({s.dropped_queue_full} queue full, '
+                           f'{s.dropped_write_error} write errors)')
+        self._on_event(EventLevel.INFO, f'{s.written} messages in {", ".join(s.files)}')
         return s
 
 

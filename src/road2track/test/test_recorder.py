@@ -10,6 +10,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from road2track import recorder as rec
+from road2track_core.vocabulary import EventLevel
 from road2track_ros import mcap_io
 
 CAN = 'road2track_interfaces/msg/CanFrame'
@@ -269,7 +270,7 @@ def test_full_queue_drops_are_counted_and_reported(tmp_path):
     stats = r.close()
     assert stats.dropped_queue_full > 0
     assert stats.received == 200_000 == stats.written + stats.dropped_queue_full
-    assert any(lvl == 'warn' and 'back-pressure' in t for lvl, t in events)
+    assert any(lvl == EventLevel.WARNING and 'back-pressure' in t for lvl, t in events)
     assert any(lvl == 'error' and 'dropped' in t for lvl, t in events)
     assert len(rosbags_messages(tmp_path / 'run.mcap')[0]) == stats.written
 
