@@ -34,7 +34,7 @@ from misc_logger_node.session import (
 )
 from misc_logger_node.tui import TerminalUI, render
 from motion_sickness.misc import END_ABORT, END_STOP_KEY
-from road2track_core.vocabulary import AbortSource
+from road2track_core.vocabulary import AbortSource, EventLevel
 from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, SessionInfo
 from road2track_interfaces.srv import SubmitMisc
 from road2track_ros import names, qos
@@ -294,9 +294,9 @@ class MiscLoggerNode(Node):
             self._on_end(ev)
         elif ev.kind == 'notice':
             # One call site per severity: rclpy refuses a severity change at one call site.
-            if ev.level == 'error':
+            if ev.level == EventLevel.ERROR:
                 log.error(ev.text)
-            elif ev.level == 'warning':
+            elif ev.level == EventLevel.WARNING:
                 log.warning(ev.text)
             else:
                 log.info(ev.text)
@@ -393,13 +393,15 @@ class MiscLoggerNode(Node):
             response.accepted = False
             response.message = ('source SOURCE_CARRIED refused: carried values are made by '
                                 'the series rules, never entered')
-            self._session.notice('error', f'service MISC {request.value}: {response.message}')
+            self._session.notice(EventLevel.ERROR,
+                                 f'service MISC {request.value}: {response.message}')
             return response
         if request.source > MiscRating.SOURCE_CARRIED:
             response.accepted = False
             response.message = (f'source {request.source} refused: expected a '
                                 'MiscRating.SOURCE_* value 0-3')
-            self._session.notice('error', f'service MISC {request.value}: {response.message}')
+            self._session.notice(EventLevel.ERROR,
+                                 f'service MISC {request.value}: {response.message}')
             return response
         channel = CHANNEL_KEYPAD if request.source == MiscRating.SOURCE_KEYPAD \
             else CHANNEL_SERVICE
@@ -433,7 +435,7 @@ class MiscLoggerNode(Node):
         s = self._session
         if s is None:
             return
-        recent = [e for e in s.notices[-10:] if e.level in ('warning', 'error')
+        recent = [e for e in s.notices[-10:] if e.level in (EventLevel.WARNING, EventLevel.ERROR)
                   and e.run_time_s is not None and s.run_time() is not None
                   and s.run_time() - e.run_time_s < 10.0]
         level = Level.ERROR if self._alert else Level.WARN if recent else Level.OK

@@ -32,7 +32,7 @@ from typing import Any, Protocol
 
 from misc_logger_node.errors import ConfigError, Error  # noqa: F401 - re-exported
 from motion_sickness import misc as rules
-from road2track_core.vocabulary import SESSION_CONDITIONS
+from road2track_core.vocabulary import SESSION_CONDITIONS, EventLevel
 
 #: Input channels (``MiscRating.header.frame_id`` of the published ratings).
 CHANNEL_KEYBOARD = 'keyboard'
@@ -258,7 +258,7 @@ class Event:
     run_time_s: float | None
     wall_time_s: float
     text: str = ''
-    level: str | None = None          # notice: info / warning / error
+    level: EventLevel | None = None   # notice: info / warning / error
     value: int | None = None          # rating
     role: str | None = None           # rating: prompt / self_report
     channel: str | None = None        # rating, ndrt: keyboard / keypad / service
@@ -383,8 +383,9 @@ class MiscSession:
         if self._last_mono is not None and m < self._last_mono:
             if not self._mono_went_back:
                 self._mono_went_back = True
-                self._notice('warning', f'monotonic clock went back by {self._last_mono - m:.3f}'
-                                        ' s; holding run time until it catches up', check=False)
+                self._notice(EventLevel.WARNING,
+                             f'monotonic clock went back by {self._last_mono - m:.3f} s; '
+                             'holding run time until it catches up', check=False)
             return self._last_mono
         self._mono_went_back = False
         self._last_mono = m
@@ -399,15 +400,15 @@ class MiscSession:
         if self._wall_offset is not None:
             jump = offset - self._wall_offset
             if abs(jump) > self.settings.clock_jump_threshold_s:
-                self._notice('warning', f'wall clock jumped by {jump:+.1f} s; run time and '
-                                        'prompts follow the monotonic clock, stamps the wall '
-                                        'clock', check=False)
+                self._notice(EventLevel.WARNING,
+                             f'wall clock jumped by {jump:+.1f} s; run time and prompts '
+                             'follow the monotonic clock, stamps the wall clock', check=False)
                 self._wall_offset = offset
         else:
             self._wall_offset = offset
         if (self.running and last is not None
                 and m - last > self.settings.stall_threshold_s):
-            self._notice('warning', f'no update for {m - last:.1f} s (process stalled or '
+            self._notice(EventLevel.WARNING, f'no update for {m - last:.1f} s (process stalled or '
                                     'machine suspended); late prompts follow', check=False)
 
     def _emit(self, event: Event) -> Event:
@@ -418,11 +419,11 @@ class MiscSession:
     def _event(self, kind: str, **kw: Any) -> Event:
         return Event(kind=kind, run_time_s=self.run_time(), wall_time_s=self.clock.time(), **kw)
 
-    def notice(self, level: str, text: str) -> Event:
+    def notice(self, level: EventLevel, text: str) -> Event:
         """Emit a ``notice`` (``info``/``warning``/``error``) from outside, e.g. the node."""
         return self._notice(level, text)
 
-    def _notice(self, level: str, text: str, check: bool = True) -> Event:
+    def _notice(self, level: EventLevel, text: str, check: bool = True) -> Event:
         if check:
             self._check_clocks()
         ev = self._event('notice', level=level, text=text)
@@ -474,8 +475,9 @@ class MiscSession:
             text = f'prompt {k}: beep, ask for the MISC rating'
             if late > self.settings.stall_threshold_s:
                 text += f' (issued {late:.1f} s late)'
-                self._notice('warning', f'prompt {k} was due at {k * self.settings.period_s:.0f}'
-                                        f' s and is issued {late:.1f} s late', check=False)
+                self._notice(EventLevel.WARNING,
+                             f'prompt {k} was due at {k * self.settings.period_s:.0f} s '
+                             f'and is issued {late:.1f} s late', check=False)
             self._emit(self._event('prompt', minute=k, late_s=late,
                                    window_s=self.settings.window_s, text=text))
         if t >= self._end_time():
@@ -488,7 +490,8 @@ class MiscSession:
         :returns: True if the run was running.
         """
         if not self.running:
-            self._notice('warning', f'stop ({reason}) ignored: {self.not_running_reason()}')
+            self._notice(EventLevel.WARNING, f'stop ({reason}) ignored: '
+                         f'{self.not_running_reason()}')
             return False
         self._check_clocks()
         self._emit(self._event('abort', source=source, text=reason))
@@ -506,7 +509,7 @@ class MiscSession:
         :returns: True if the run was running.
         """
         if not self.running:
-            self._notice('info', f'abort from {sender} ({reason}) while '
+            self._notice(EventLevel.INFO, f'abort from {sender} ({reason}) while '
                                  f'{self.not_running_reason()}')
             return False
         self._check_clocks()
@@ -548,14 +551,14 @@ class MiscSession:
         """
         if channel not in CHANNELS:
             msg = f'rating {value!r} refused: unknown channel {channel!r} (expected {CHANNELS})'
-            self._notice('error', msg)
+            self._notice(EventLevel.ERROR, msg)
             return False, msg
         self._check_clocks()
         try:
             v = rules.check_misc_value(value)
         except rules.MiscError as e:
             msg = f'rating from {channel} refused: {e}'
-            self._notice('error', msg, check=False)
+            self._notice(EventLevel.ERROR, msg, check=False)
             return False, msg
         if channel == CHANNEL_KEYPAD:
             now = self._mono()
@@ -564,14 +567,14 @@ class MiscSession:
             if last is not None and last[0] == v and now - last[1] < self.settings.debounce_s:
                 msg = (f'keypad MISC {v} ignored: same value {now - last[1]:.3f} s after the '
                        'previous one (bounce)')
-                self._notice('warning', msg, check=False)
+                self._notice(EventLevel.WARNING, msg, check=False)
                 return False, msg
         return self._accept(v, channel, self._mono())
 
     def _accept(self, value: int, channel: str, t_mono: float) -> tuple[bool, str]:
         if not self.running:
             msg = f'MISC {value} from {channel} not logged: {self.not_running_reason()}'
-            self._notice('error', msg, check=False)
+            self._notice(EventLevel.ERROR, msg, check=False)
             return False, msg
         t = max(0.0, t_mono - self._t0_mono)
         # The prompt at or before the press (a key pressed just before a prompt is not its
@@ -601,7 +604,7 @@ class MiscSession:
 
     def _count_ndrt(self, channel: str) -> bool:
         if not self.running:
-            self._notice('error', f'NDRT event from {channel} not counted: '
+            self._notice(EventLevel.ERROR, f'NDRT event from {channel} not counted: '
                                   f'{self.not_running_reason()}', check=False)
             return False
         self.ndrt_count += 1
@@ -633,7 +636,8 @@ class MiscSession:
         elif ch in KEYS_NDRT:
             value = None
         else:
-            self._notice('warning', f'key {ch!r} is not a command ({KEY_HELP})', check=False)
+            self._notice(EventLevel.WARNING, f'key {ch!r} is not a command ({KEY_HELP})',
+                         check=False)
             return
         key = 'n' if value is None else ch.lower()
         if self._refused_key(ch, key, value, now):
@@ -644,14 +648,14 @@ class MiscSession:
         """Return True (with a notice) if a key is refused: no run, or a bounce."""
         if not self.running:
             what = 'NDRT event' if value is None else f'MISC {value}'
-            self._notice('error', f'{what} from keyboard not '
+            self._notice(EventLevel.ERROR, f'{what} from keyboard not '
                                   f'{"counted" if value is None else "logged"}: '
                                   f'{self.not_running_reason()}', check=False)
             return True
         last = self._last_key
         self._last_key = (key, now)
         if last is not None and last[0] == key and now - last[1] < self.settings.debounce_s:
-            self._notice('warning', f'key {ch!r} ignored: pressed again after '
+            self._notice(EventLevel.WARNING, f'key {ch!r} ignored: pressed again after '
                                     f'{(now - last[1]) * 1e3:.0f} ms (key bounce)', check=False)
             return True
         return False
@@ -662,12 +666,12 @@ class MiscSession:
             first = self._pending.key
             self._pending = None
             self._burst_until = now + self.settings.chord_s
-            self._notice('error', f'two keys at once ({first!r} and {ch!r}): neither taken, '
-                                  'enter the rating again', check=False)
+            self._notice(EventLevel.ERROR, f'two keys at once ({first!r} and {ch!r}): neither '
+                         'taken, enter the rating again', check=False)
             return
         if now < self._burst_until:
             self._burst_until = now + self.settings.chord_s
-            self._notice('error', f'key {ch!r} refused: part of several keys at once',
+            self._notice(EventLevel.ERROR, f'key {ch!r} refused: part of several keys at once',
                          check=False)
             return
         if self._pending is not None:
@@ -687,7 +691,7 @@ class MiscSession:
 
     def _stop_key(self, now: float) -> None:
         if not self.running:
-            self._notice('warning', f'stop key ignored: {self.not_running_reason()}',
+            self._notice(EventLevel.WARNING, f'stop key ignored: {self.not_running_reason()}',
                          check=False)
             return
         if self._pending is not None:
@@ -697,7 +701,7 @@ class MiscSession:
         if self.settings.stop_confirm_s <= 0 or now <= self._stop_armed_until:
             if self._last_key is not None and self._last_key[0] == KEY_STOP and \
                     now - self._last_key[1] < self.settings.debounce_s:
-                self._notice('warning', 'stop key pressed again within '
+                self._notice(EventLevel.WARNING, 'stop key pressed again within '
                                         f'{self.settings.debounce_s * 1e3:.0f} ms (key bounce); '
                                         'press it once more to stop', check=False)
                 self._last_key = (KEY_STOP, now)
@@ -707,5 +711,5 @@ class MiscSession:
             return
         self._stop_armed_until = now + self.settings.stop_confirm_s
         self._last_key = (KEY_STOP, now)
-        self._notice('info', f'press s again within {self.settings.stop_confirm_s:.0f} s '
+        self._notice(EventLevel.INFO, f'press s again within {self.settings.stop_confirm_s:.0f} s '
                              'to STOP the run', check=False)

@@ -17,6 +17,7 @@ import tty
 
 from misc_logger_node.session import KEY_HELP, MiscSession
 from motion_sickness import misc as rules
+from road2track_core.vocabulary import EventLevel
 
 #: Line styles understood by :class:`TerminalUI`.
 STYLES = {None: '', 'bold': '\x1b[1m', 'reverse': '\x1b[7m', 'alert': '\x1b[1;37;41m',
@@ -51,7 +52,7 @@ def render(session: MiscSession, width: int = 80, n_notices: int = 6,
     lines.append((rule, 'dim'))
     for ev in session.notices[-n_notices:]:
         stamp = _mmss(ev.run_time_s)
-        style = 'alert' if ev.level == 'error' else None
+        style = 'alert' if ev.level == EventLevel.ERROR else None
         lines.append((f'{stamp} {ev.level:7s} {ev.text}'[:width], style))
     lines.extend([('', None)] * max(0, n_notices - len(session.notices[-n_notices:])))
     lines.append((rule, 'dim'))
