@@ -3,6 +3,7 @@
 A ratchet: :data:`LONG` lists the functions (``path``, qualified name) that are still longer; the
 test checks the list exactly, so a new long function fails, and splitting one fails until it is
 removed from the list. Length is from the ``def`` line to the function's last line.
+``python test/test_code_shape.py`` prints the current list.
 """
 
 import ast
@@ -29,8 +30,6 @@ LONG = {
     ('src/can_bridge_node/can_bridge_node/mapping.py', 'mapping_from_dict'),
     ('src/can_bridge_node/can_bridge_node/real_cars.py', 'car_frames'),
     ('src/can_bridge_node/can_bridge_node/simtime.py', 'SimTimeDriver.on_progress'),
-    ('src/can_bridge_node/can_bridge_node/transport.py', '_server_classes'),
-    ('src/can_bridge_node/can_bridge_node/transport.py', '_websocket_class'),
     ('src/mpc_planner_node/mpc_planner_node/fidelity.py', 'format_report'),
     ('src/mpc_planner_node/mpc_planner_node/fidelity.py', 'plot'),
     ('src/mpc_planner_node/mpc_planner_node/ocp.py', 'RtiSolver.__init__'),
@@ -41,9 +40,6 @@ LONG = {
     ('src/mpc_planner_node/mpc_planner_node/reference.py', 'average'),
     ('src/mpc_planner_node/mpc_planner_node/urban.py', 'urban_drive'),
     ('src/road2track/road2track/commands/can.py', '_decode'),
-    ('src/road2track/road2track/commands/misc.py', '_practice'),
-    ('src/road2track/road2track/commands/misc.py', '_summary'),
-    ('src/road2track/road2track/commands/msdv.py', 'load_mcap'),
     ('src/road2track/road2track/commands/msdv.py', 'load_record'),
     ('src/road2track/road2track/commands/msdv.py', 'run'),
     ('src/road2track/road2track/commands/plan.py', 'run'),
@@ -51,23 +47,24 @@ LONG = {
     ('src/road2track/road2track/commands/replay.py', 'run'),
     ('src/road2track/road2track/commands/report.py', 'add_arguments'),
     ('src/road2track/road2track/commands/report.py', 'run'),
-    ('src/road2track/road2track/commands/watch.py', 'run'),
     ('src/road2track/road2track/demo.py', 'drive_plan'),
     ('src/road2track/road2track/demo.py', 'run_demo'),
     ('src/road2track/road2track/player_node.py', 'PlayerNode.__init__'),
     ('src/road2track/road2track/recorder.py', 'McapRecorder._drain'),
     ('src/road2track/road2track/recorder_node.py', 'RecorderNode.__init__'),
+    ('src/road2track_core/road2track_core/can/transport.py', '_server_classes'),
+    ('src/road2track_core/road2track_core/can/transport.py', '_websocket_class'),
     ('src/road2track_report/road2track_report/analysis.py', '_misc'),
     ('src/road2track_report/road2track_report/analysis.py', 'analyse'),
     ('src/road2track_report/road2track_report/report.py', '_html'),
     ('src/road2track_report/road2track_report/report.py', 'build_report'),
-    ('src/road2track_report/road2track_report/runs.py', '_read_stream'),
     ('src/road2track_report/road2track_report/runs.py', 'collect'),
     ('src/road2track_report/road2track_report/runs.py', 'load_run'),
     ('src/road2track_report/road2track_report/stats.py', 'rm_anova'),
     ('src/road2track_report/road2track_report/study.py', '_write_run'),
     ('src/road2track_report/road2track_report/study.py', 'generate_study'),
     ('src/road2track_ros/road2track_ros/mcap_io.py', 'iter_records'),
+    ('src/road2track_ros/road2track_ros/mcap_io.py', 'read_file'),
     ('src/road2track_ros/road2track_ros/mcap_io.py', 'recover'),
     ('src/vehicle_sim_node/vehicle_sim_node/sim.py', 'VehicleSim._follow'),
 }
@@ -115,3 +112,8 @@ def test_the_measure(tmp_path):
     (tmp_path / 'src' / 'pkg' / 'test').mkdir()
     (src / 'test' / 'test_m.py').write_text(f'def test_long():\n{body}\n')
     assert long_functions(tmp_path) == {('src/pkg/m.py', 'C.long'): 51}
+
+
+if __name__ == '__main__':  # print the current list, to paste into LONG
+    for key in sorted(long_functions()):
+        print(f'    {key!r},')

@@ -15,6 +15,7 @@ import argparse
 import json
 from pathlib import Path
 import sys
+from typing import Any
 
 NAME = 'misc'
 HELP = 'MISC runs: series and summary from event logs (crash recovery); offline practice UI'
@@ -81,7 +82,6 @@ def _summary(args: argparse.Namespace) -> int:
         atomic_write_text,
         rebuild_from_events,
         summary_csv_text,
-        write_results,
     )
     from motion_sickness.misc import MiscError
 
@@ -90,15 +90,9 @@ def _summary(args: argparse.Namespace) -> int:
     except FileNotFoundError as e:
         print(f'road2track misc: {e}', file=sys.stderr)
         return 2
-    if args.csv and Path(args.csv).exists():
-        print(f'road2track misc: {args.csv} exists; choose a new file', file=sys.stderr)
-        return 2
-    from road2track_ros.files import check_outputs
-
-    try:
-        check_outputs([('--csv', args.csv or None)], inputs=logs)
-    except ValueError as e:
-        print(f'road2track misc: {e}', file=sys.stderr)
+    problem = _csv_problem(args.csv, logs)
+    if problem:
+        print(f'road2track misc: {problem}', file=sys.stderr)
         return 2
     status = 0
     docs = []
@@ -119,32 +113,55 @@ def _summary(args: argparse.Namespace) -> int:
                              for m in series]
         docs.append(doc)
         if args.write:
-            folder = path.parent
-            targets = [folder / f'{meta.run_id}_{n}' for n in
-                       ('misc.csv', 'summary.csv', 'summary.json')]
-            existing = [t for t in targets if t.exists()]
-            if existing:
-                print(f'road2track misc: {meta.run_id}: not written, '
-                      f'{", ".join(t.name for t in existing)} exist already', file=sys.stderr)
-            else:
-                write_results(folder, meta, settings, series, summary,
-                              extra={'rebuilt_from': path.name})
-                print(f'wrote {", ".join(str(t) for t in targets)}', file=sys.stderr)
+            _write_rebuilt(path, meta, settings, series, summary)
         if not args.json:
-            mx = '-' if d['misc_max'] is None else d['misc_max']
-            tmx = '-' if d['time_to_misc_max_s'] is None else f'{d["time_to_misc_max_s"]:.0f} s'
-            print(f'{meta.run_id}: {meta.participant_id} {meta.condition} session '
-                  f'{meta.session_number}: {d["outcome"]} ({d["end_reason"]}) after '
-                  f'{d["duration_s"]:.0f} s; MISC_max {mx} at {tmx}; NDRT {d["ndrt_count"]}; '
-                  f'{d["n_prompts_answered"]}/{d["n_prompts"]} prompts answered')
-            if args.series:
-                print('  ' + ' '.join('-' if m.value is None else str(m.value) for m in series))
+            _print_run(meta, d, series if args.series else None)
     if args.json:
         print(json.dumps(docs if len(docs) != 1 else docs[0], indent=2))
     if args.csv:
         atomic_write_text(Path(args.csv), summary_csv_text(table))
         print(f'wrote {args.csv} ({len(table)} runs)', file=sys.stderr)
     return status
+
+
+def _csv_problem(csv: str | None, logs: list) -> str:
+    """Return why ``--csv`` cannot be written ('' if it can): it exists, or is an input."""
+    from road2track_ros.files import check_outputs
+
+    if csv and Path(csv).exists():
+        return f'{csv} exists; choose a new file'
+    try:
+        check_outputs([('--csv', csv or None)], inputs=logs)
+    except ValueError as e:
+        return str(e)
+    return ''
+
+
+def _write_rebuilt(path: Path, meta: Any, settings: Any, series: list, summary: Any) -> None:
+    """Write the run's result files beside its event log (never over existing ones)."""
+    from misc_logger_node.output import write_results
+
+    folder = path.parent
+    targets = [folder / f'{meta.run_id}_{n}' for n in ('misc.csv', 'summary.csv', 'summary.json')]
+    existing = [t for t in targets if t.exists()]
+    if existing:
+        print(f'road2track misc: {meta.run_id}: not written, '
+              f'{", ".join(t.name for t in existing)} exist already', file=sys.stderr)
+        return
+    write_results(folder, meta, settings, series, summary, extra={'rebuilt_from': path.name})
+    print(f'wrote {", ".join(str(t) for t in targets)}', file=sys.stderr)
+
+
+def _print_run(meta: Any, d: dict, series: list | None) -> None:
+    """Print one run's summary line (and its per-minute series, if given)."""
+    mx = '-' if d['misc_max'] is None else d['misc_max']
+    tmx = '-' if d['time_to_misc_max_s'] is None else f'{d["time_to_misc_max_s"]:.0f} s'
+    print(f'{meta.run_id}: {meta.participant_id} {meta.condition} session '
+          f'{meta.session_number}: {d["outcome"]} ({d["end_reason"]}) after '
+          f'{d["duration_s"]:.0f} s; MISC_max {mx} at {tmx}; NDRT {d["ndrt_count"]}; '
+          f'{d["n_prompts_answered"]}/{d["n_prompts"]} prompts answered')
+    if series is not None:
+        print('  ' + ' '.join('-' if m.value is None else str(m.value) for m in series))
 
 
 def _practice(args: argparse.Namespace) -> int:
@@ -155,7 +172,7 @@ def _practice(args: argparse.Namespace) -> int:
     from misc_logger_node.beep import Beeper
     from misc_logger_node.output import RunRecorder
     from misc_logger_node.session import ConfigError, LoggerSettings, MiscSession, SessionMeta
-    from misc_logger_node.tui import TerminalUI, render
+    from misc_logger_node.tui import TerminalUI
 
     if not (os.isatty(sys.stdin.fileno()) and os.isatty(sys.stdout.fileno())):
         print('road2track misc practice: needs a terminal (stdin and stdout)', file=sys.stderr)
@@ -182,13 +199,7 @@ def _practice(args: argparse.Namespace) -> int:
     session = MiscSession(meta, settings, sinks=[recorder, on_event])
     session.start()
     try:
-        while True:
-            for key, t in ui.drain():
-                session.key(key, at=t)
-            session.tick()
-            ui.draw(render(session, beep_note=f'practice mode (no ROS); files in {out}; '
-                                              'Ctrl-C to quit'))
-            time.sleep(0.05)
+        _practice_loop(session, ui, out)
     except KeyboardInterrupt:
         pass
     finally:
@@ -198,3 +209,18 @@ def _practice(args: argparse.Namespace) -> int:
         recorder.close()
     print(f'practice run files: {", ".join(str(p) for p in recorder.paths.values())}')
     return 0
+
+
+def _practice_loop(session: Any, ui: Any, out: str) -> None:
+    """Feed the keys to the session and redraw, every 50 ms, until Ctrl-C."""
+    import time
+
+    from misc_logger_node.tui import render
+
+    while True:
+        for key, t in ui.drain():
+            session.key(key, at=t)
+        session.tick()
+        ui.draw(render(session, beep_note=f'practice mode (no ROS); files in {out}; '
+                                          'Ctrl-C to quit'))
+        time.sleep(0.05)
