@@ -262,8 +262,10 @@ class _Monitor:
         self.msdv = msg
 
     def _on_diag(self, msg: Any) -> None:
-        for s in msg.status:
-            self.diag[s.name] = (s.level, s.message, {kv.key: kv.value for kv in s.values})
+        from road2track_ros.diagnostics import from_msg
+
+        for s in map(from_msg, msg.status):
+            self.diag[s.name] = s
 
     def spin(self, seconds: float) -> None:
         import rclpy
@@ -278,8 +280,8 @@ class _Monitor:
         """Return the drive's time [s]: the node clock (``/clock`` on simulated time)."""
         return self.node.get_clock().now().nanoseconds * 1e-9
 
-    def status(self, name: str) -> tuple[int, str, dict] | None:
-        """Return the latest ``(level, message, values)`` of the status ``name``."""
+    def status(self, name: str) -> Any:
+        """Return the latest status ``name`` (a ``road2track_ros.diagnostics.Status``)."""
         return self.diag.get(name)
 
     def close(self) -> None:
@@ -373,7 +375,7 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
             launcher.check()
             if (mon.states > 25 and mon.start_client.service_is_ready()
                     and mon.status(RECORDER_STATUS) is not None):
-                rec = mon.status(RECORDER_STATUS)[2]
+                rec = mon.status(RECORDER_STATUS).values
                 if int(rec.get('topics', 0)) >= 6:
                     break
         else:
@@ -417,7 +419,7 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
                                 f'participant stopped reporting); see the logs in '
                                 f'{out / "logs"}')
             planner = mon.status(PLANNER_STATUS)
-            planner_state = planner[2].get('state', '') if planner else ''
+            planner_state = planner.values.get('state', '') if planner else ''
             st = mon.state
             if now >= next_print:
                 next_print += 10.0
