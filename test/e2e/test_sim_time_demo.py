@@ -3,8 +3,9 @@
 One plan, driven twice with every node: once on the wall clock, once at 8x on ``/clock``. The
 driven path agrees within 0.5 m (each position of the fast run to the nearest of the real-time
 run's path) and the MSDV table's test-track column within 2 % for MSDV_y.  MSDV_x and
-MSDV_total are held to 5 %: in one manual pair of runs (seed 1) MSDV_x differed by 4.7 %, and
-whether that is the real-time run's own jitter or the 0.1 s clock step is not known yet.
+MSDV_total are held to 5 %: in one manual pair of runs (seed 1) MSDV_x differed by 4.7 %, with
+the 0.1 s clock step of then; the test passes with today's 0.5 s step
+(``demo.SIM_CLOCK_STEP_S``) too.
 """
 
 from pathlib import Path

@@ -44,6 +44,12 @@ def check_sim_time_bus(bus: BusSettings, allow_socketcan: bool,
             'clock.allow_sim_time_on_socketcan:=true to override')
 
 
+#: Wall time between two looks at the bus while a step's frames are in transit [s]: a step
+#: carries 25 bus periods of frames, so a millisecond more per step is nothing, a faster poll
+#: only burns the CPU the other nodes need.
+FRAME_POLL_S = 0.001
+
+
 class SimTimeDriver:
     """Drive a :class:`BridgeCore` from the simulated vehicle's progress.
 
@@ -110,7 +116,7 @@ class SimTimeDriver:
             want = self.received + 1 if sent is None else sent
             deadline = time.monotonic() + self._frame_wait_s
             while self.received < want and time.monotonic() < deadline:  # frames in transit
-                time.sleep(0.0002)
+                time.sleep(FRAME_POLL_S)
                 self.received += self.core.poll(now)
         finally:
             self.core.on_state = deliver
