@@ -35,7 +35,9 @@ import math
 import numpy as np
 import pandas as pd
 
+from motion_sickness.misc import END_ABORT, END_STOP_KEY, END_STOP_LEVEL
 from road2track_core.plan import TrackPlan
+from road2track_core.vocabulary import REPORT_CONDITIONS, AbortSource
 from road2track_report import AnalysisError, InputError, stats
 from road2track_report import signals as sig
 from road2track_report.runs import Run, Study, is_complete, natural_key
@@ -47,8 +49,9 @@ AXIS_CHANNEL = {'x': 'ax', 'y': 'ay', 'z': 'az', 'roll': 'roll_rate', 'pitch': '
                 'yaw': 'yaw_rate'}
 ROTATIONAL = frozenset({'roll', 'pitch', 'yaw'})
 AXIS_UNIT = {a: ('rad/s^1.5' if a in ROTATIONAL else 'm/s^1.5') for a in TABLE_AXES}
-CASES = ('generated', 'test-track', 'on-road')
-END_REASON_OF_ABORT = {0: 'misc_stop_level', 1: 'stop_key', 2: 'abort', 3: 'abort'}
+#: How a run that was aborted ended, by the abort's source (motion_sickness.misc END_*).
+END_REASON_OF_ABORT = {AbortSource.MISC: END_STOP_LEVEL, AbortSource.STOP_KEY: END_STOP_KEY,
+                       AbortSource.BRIDGE: END_ABORT, AbortSource.OPERATOR: END_ABORT}
 
 
 @dataclass(frozen=True)
@@ -369,7 +372,7 @@ def _table_one(msdv_runs: pd.DataFrame, example: str | None) -> pd.DataFrame:
     rows = []
     for axis in TABLE_ROWS:
         vals, kept = {}, {}
-        for cond in CASES:
+        for cond in REPORT_CONDITIONS:
             pid = 'plan' if cond == 'generated' else example
             sel = msdv_runs[(msdv_runs.participant == pid) & (msdv_runs.condition == cond)
                             & (msdv_runs.axis == axis)]
@@ -383,7 +386,7 @@ def _table_one(msdv_runs: pd.DataFrame, example: str | None) -> pd.DataFrame:
                      'test-track_pct': stats.percent_difference(vals['test-track'],
                                                                 vals['on-road']),
                      'on-road': vals['on-road'],
-                     **{f'{c}_kept_pct': kept[c] for c in CASES}})
+                     **{f'{c}_kept_pct': kept[c] for c in REPORT_CONDITIONS}})
     return pd.DataFrame(rows)
 
 
@@ -392,7 +395,7 @@ def _table_mean(msdv_runs: pd.DataFrame) -> pd.DataFrame:
     complete = msdv_runs[msdv_runs.complete.astype(bool)]
     for axis in TABLE_ROWS:
         row: dict[str, float | str] = {'axis': axis, 'unit': AXIS_UNIT.get(axis, 'm/s^1.5')}
-        for cond in CASES:
+        for cond in REPORT_CONDITIONS:
             sel = complete[(complete.condition == cond) & (complete.axis == axis)]
             d = stats.describe(sel.msdv.to_numpy(dtype=float))
             row[cond] = d['mean']
@@ -504,7 +507,7 @@ def _msdv_time(prepared: dict[tuple[str, str], Prepared], generated: Prepared | 
                settings: Settings) -> pd.DataFrame:
     from motion_sickness.msdv import msdv_over_time
 
-    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {c: [] for c in CASES}
+    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {c: [] for c in REPORT_CONDITIONS}
     t_end = 0.0
     items = list(prepared.values()) + ([generated] if generated is not None else [])
     for p in items:
@@ -516,7 +519,7 @@ def _msdv_time(prepared: dict[tuple[str, str], Prepared], generated: Prepared | 
         t_end = max(t_end, float(p.t[-1]))
     grid = np.arange(0.0, math.floor(t_end) + 1.0, 1.0)
     out = {'t_s': grid}
-    for cond in CASES:
+    for cond in REPORT_CONDITIONS:
         if not curves[cond]:
             continue
         stack = np.vstack([np.interp(grid, t, y, left=np.nan, right=np.nan)
@@ -632,7 +635,7 @@ def _prompt_times(run: Run) -> list[float] | None:
 
 def _end_reason(run: Run, settings: Settings) -> str:
     if run.abort is not None:
-        return END_REASON_OF_ABORT.get(run.abort.source, 'abort')
+        return END_REASON_OF_ABORT.get(run.abort.source, END_ABORT)
     if run.planned_duration_s is None or \
             run.duration_s >= run.planned_duration_s - settings.complete_tolerance_s:
         return 'planned_duration'
@@ -708,7 +711,7 @@ def _speed(prepared: dict[tuple[str, str], Prepared],
            generated: Prepared | None) -> pd.DataFrame:
     """Mean speed per run (the paper: 2.9 m/s on the track against 8.8 m/s on the road)."""
     rows = []
-    for cond in CASES:
+    for cond in REPORT_CONDITIONS:
         items = [p for p in prepared.values() if p.condition == cond]
         if cond == 'generated' and generated is not None:
             items = [generated]

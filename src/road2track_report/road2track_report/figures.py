@@ -16,6 +16,7 @@ matplotlib.use('Agg')
 from matplotlib.figure import Figure  # noqa: E402 - after choosing the backend
 import numpy as np  # noqa: E402
 
+from road2track_core.vocabulary import REPORT_CONDITIONS  # noqa: E402
 from road2track_report.analysis import ROTATIONAL, TABLE_AXES, Analysis  # noqa: E402
 
 COLORS = {'on-road': '#1f4e9c', 'test-track': '#9acd32', 'generated': '#d9541e'}
@@ -43,7 +44,7 @@ def msdv_bars(a: Analysis) -> Figure | None:
     t = a.table_mean
     axes_present = [ax for ax in TABLE_AXES if ax in set(t.axis) and
                     any(np.isfinite(float(t[t.axis == ax][c].iloc[0]))
-                        for c in ('generated', 'test-track', 'on-road'))]
+                        for c in REPORT_CONDITIONS)]
     if not axes_present:
         return None
     fig, ax = _new(7.5, 3.2, 1, 2, gridspec_kw={'width_ratios': [2, 4]})
@@ -51,7 +52,7 @@ def msdv_bars(a: Analysis) -> Figure | None:
               ('rotational', [x for x in axes_present if x in ROTATIONAL], ax[0, 1])]
     for title, names, axis in groups:
         width = 0.26
-        for i, cond in enumerate(('generated', 'test-track', 'on-road')):
+        for i, cond in enumerate(REPORT_CONDITIONS):
             vals = [float(t[t.axis == n][cond].iloc[0]) for n in names]
             sds = [float(t[t.axis == n][f'{cond}_sd'].iloc[0]) for n in names]
             xs = np.arange(len(names)) + (i - 1) * width
@@ -104,7 +105,7 @@ def spectra(a: Analysis, weighted: bool) -> Figure | None:
     col = 'amplitude_weighted' if weighted else 'amplitude'
     for i, name in enumerate(present):
         axis = ax[i // cols, i % cols]
-        for cond in ('generated', 'test-track', 'on-road'):
+        for cond in REPORT_CONDITIONS:
             sel = s[(s.axis == name) & (s.case == cond) & (s.f_hz > 0)]
             if len(sel):
                 axis.plot(sel.f_hz, sel[col], color=COLORS[cond], label=LABELS[cond], lw=0.9)

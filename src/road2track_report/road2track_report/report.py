@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from road2track_core.vocabulary import REPORT_CONDITIONS
 from road2track_report import Error, InputError
 from road2track_report import figures as figs
 from road2track_report import render as R
@@ -125,12 +126,11 @@ def summary_of(a: Analysis) -> dict[str, Any]:
         'plan': None if a.study.plan is None else {
             'plan_id': a.study.plan.plan_id, 'sha256': a.study.plan.sha256,
             'source': a.study.plan.source},
-        'msdv_mean': {axis: {c: tm.loc[axis, c] for c in ('generated', 'test-track', 'on-road')}
+        'msdv_mean': {axis: {c: tm.loc[axis, c] for c in REPORT_CONDITIONS}
                       | {'test-track_pct': tm.loc[axis, 'test-track_pct'],
                          'generated_pct': tm.loc[axis, 'generated_pct']}
                       for axis in tm.index},
-        'msdv_one_run': {axis: {c: t1.loc[axis, c] for c in ('generated', 'test-track',
-                                                             'on-road')}
+        'msdv_one_run': {axis: {c: t1.loc[axis, c] for c in REPORT_CONDITIONS}
                          | {'test-track_pct': t1.loc[axis, 'test-track_pct'],
                             'generated_pct': t1.loc[axis, 'generated_pct']}
                          for axis in t1.index},
