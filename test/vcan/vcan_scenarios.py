@@ -271,12 +271,8 @@ def ros_closed_loop(tmp: Path) -> dict:
     node.create_subscription(CanFrame, names.CAN_TX, tx.append, qos.STREAM)
     node.create_subscription(VehicleState, names.VEHICLE_STATE, states.append, qos.STREAM)
     pub = node.create_publisher(Plan, names.PLAN, qos.LATCHED)
-    msg = Plan(plan_id=plan.plan_id, sha256=plan.sha256, ts_s=plan.ts_s, points=[
-        PlanPoint(t_s=float(plan.t_s[i]), x_m=float(plan.x_m[i]), y_m=float(plan.y_m[i]),
-                  psi_rad=float(plan.psi_rad[i]), v_mps=float(plan.v_mps[i]),
-                  ax_mps2=float(plan.ax_mps2[i]), ay_mps2=float(plan.ay_mps2[i]),
-                  curvature_1pm=float(plan.curvature_1pm[i]), stop=bool(plan.stop[i]))
-        for i in range(len(plan))])
+    msg = Plan(plan_id=plan.plan_id, sha256=plan.sha256, ts_s=plan.ts_s,
+               points=[PlanPoint(**plan.point(i)) for i in range(len(plan))])
     try:
         end = time.monotonic() + 40 * SLOW
         while time.monotonic() < end and len(states) < 10:

@@ -53,8 +53,4 @@ class FakePlanMsg:
         self.plan_id = plan.plan_id
         self.sha256 = plan.sha256 if sha256 is None else sha256
         self.ts_s = plan.ts_s
-        self.points = [FakePoint(t_s=plan.t_s[i], x_m=plan.x_m[i], y_m=plan.y_m[i],
-                                 psi_rad=plan.psi_rad[i], v_mps=plan.v_mps[i],
-                                 ax_mps2=plan.ax_mps2[i], ay_mps2=plan.ay_mps2[i],
-                                 curvature_1pm=plan.curvature_1pm[i], stop=bool(plan.stop[i]))
-                       for i in range(len(plan))]
+        self.points = [FakePoint(**plan.point(i)) for i in range(len(plan))]

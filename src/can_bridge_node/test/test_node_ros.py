@@ -77,11 +77,7 @@ def plan_msg(plan):
 
     m = Plan(plan_id=plan.plan_id, sha256=plan.sha256, ts_s=plan.ts_s)
     m.header.frame_id = 'track'
-    m.points = [PlanPoint(t_s=float(plan.t_s[i]), x_m=float(plan.x_m[i]),
-                          y_m=float(plan.y_m[i]), psi_rad=float(plan.psi_rad[i]),
-                          v_mps=float(plan.v_mps[i]), ax_mps2=float(plan.ax_mps2[i]),
-                          ay_mps2=float(plan.ay_mps2[i]),
-                          curvature_1pm=float(plan.curvature_1pm[i]), stop=bool(plan.stop[i]))
+    m.points = [PlanPoint(**plan.point(i))
                 for i in range(len(plan))]
     return m
 
