@@ -36,7 +36,7 @@ import numpy as np
 
 SERVER = textwrap.dedent('''
     import sys
-    from can_bridge_node.transport import start_remote_server
+    from road2track_core.can.transport import start_remote_server
     s = start_remote_server(port=int(sys.argv[1]))
     print("ready", flush=True)
     s.serve_forever()
@@ -45,7 +45,7 @@ SERVER = textwrap.dedent('''
 BASELINE = textwrap.dedent('''
     import json, sys, time
     import numpy as np
-    from can_bridge_node.transport import BusSettings, open_bus, close_bus
+    from road2track_core.can.transport import BusSettings, open_bus, close_bus
     bus = open_bus(BusSettings(**json.loads(sys.argv[1])))
     print("ready", flush=True)
     # listen for as long as the sender plays (argv[2] s from its first frame), at most 60 s
@@ -83,8 +83,8 @@ PROBE = textwrap.dedent('''
 
 SENDER = textwrap.dedent('''
     import json, sys, time, can
-    from can_bridge_node.codec import suite_codec
-    from can_bridge_node.transport import BusSettings, open_bus, close_bus, ws_frame
+    from road2track_core.can.codec import suite_codec
+    from road2track_core.can.transport import BusSettings, open_bus, close_bus, ws_frame
     from can_remote.protocol import BINARY_MSG_STRUCT
     bus, cycles, rate = json.loads(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
     C = suite_codec()
@@ -142,9 +142,9 @@ def pure_decode_rate(n: int = 40000) -> tuple[float, float]:
     :returns: (frames per CPU-second of the decoder, of a bare cantools decode of the same
         frames: ``Message.decode`` per frame and nothing else, the machine's yardstick).
     """
-    from can_bridge_node.codec import suite_codec
     from can_bridge_node.decoder import BusDecoder
     from can_bridge_node.mapping import load_mapping
+    from road2track_core.can.codec import suite_codec
 
     c = suite_codec()
     dec = BusDecoder(load_mapping('mapping_road2track.yaml'))
@@ -198,7 +198,7 @@ def throughput(bus: dict, frames: int) -> dict:
     frames per CPU-second its receive thread spent on them (Linux ``/proc``).
     """
     from can_bridge_node.bridge import BridgeCore, BridgeSettings
-    from can_bridge_node.transport import BusSettings
+    from road2track_core.can.transport import BusSettings
 
     cycles = frames // 4
     stamps: list[float] = []

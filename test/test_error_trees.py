@@ -53,6 +53,7 @@ PACKAGE_TREES = {
     'road2track.demo': 'road2track.errors',
     'road2track.recorder': 'road2track.errors',
     'road2track.replay': 'road2track.errors',
+    'road2track_core.can.errors': 'road2track_core.can.errors',
     'road2track_ros.bag': 'road2track_ros.errors',
     'road2track_ros.domains': 'road2track_ros.errors',
     'road2track_ros.files': 'road2track_ros.errors',

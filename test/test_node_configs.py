@@ -40,7 +40,7 @@ def _flatten(d, prefix=''):
 
 @pytest.fixture(scope='module')
 def remote_bus():
-    from can_bridge_node.transport import start_remote_server
+    from road2track_core.can.transport import start_remote_server
 
     srv = start_remote_server(port=0)
     yield srv.url

@@ -8,6 +8,9 @@
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-can</exec_depend>  <!-- road2track_core.can: the bus -->
+  <exec_depend>python3-cantools-pip</exec_depend>  <!-- road2track_core.can: DBCs -->
+  <!-- python-can-remote (the remote bus) has no rosdep key: pip, requirements/vehicle-pc.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

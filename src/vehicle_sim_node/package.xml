@@ -10,15 +10,15 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>road2track_ros</exec_depend>
   <exec_depend>road2track_interfaces</exec_depend>
-  <exec_depend>can_bridge_node</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-can</exec_depend>
-  <exec_depend>road2track_core</exec_depend>  <!-- the vehicle model -->
+  <exec_depend>road2track_core</exec_depend>  <!-- the vehicle model, the CAN codec and bus -->
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>can_bridge_node</test_depend>  <!-- the tests decode with the bridge's decoder -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -26,7 +26,7 @@ def _stop(proc, sig=signal.SIGINT):
 @pytest.fixture(scope='session')
 def bus_bag(tmp_path_factory):
     """Record ~6 s of the simulated vehicle's bus through the bridge (remote bus, DDS)."""
-    from can_bridge_node.transport import start_remote_server
+    from road2track_core.can.transport import start_remote_server
 
     out = tmp_path_factory.mktemp('vcan_replay')
     path = out / 'bus.mcap'

@@ -52,7 +52,7 @@ SUB = textwrap.dedent('''
 
 
 def test_bridge_node_decodes_the_replayed_bag_to_the_recorded_states(bus_bag, tmp_path):
-    from can_bridge_node.transport import start_remote_server
+    from road2track_core.can.transport import start_remote_server
 
     recorded = [[getattr(m, k) for k in FIELDS]
                 for _, m, _ in mcap_io.read_messages(bus_bag, ['/vehicle/state'])]

@@ -31,11 +31,11 @@ import can
 import cantools
 
 from can_bridge_node.bridge import BridgeCore, BridgeSettings, StreamSettings
-from can_bridge_node.codec import resolve_dbc
 from can_bridge_node.logs import decode_frames, read_log, write_candump_log
 from can_bridge_node.mapping import load_mapping, mapping_from_dict
 from can_bridge_node.testing import circle_plan
-from can_bridge_node.transport import BusSettings
+from road2track_core.can.codec import resolve_dbc
+from road2track_core.can.transport import BusSettings
 from vehicle_sim_node.runner import SimRunner
 from vehicle_sim_node.sim import SimSettings
 
@@ -73,9 +73,10 @@ def scaled_mapping():
     """The suite's mapping with timeouts stretched by SLOW (the guest runs ~15x slower)."""
     import yaml
 
-    from can_bridge_node.codec import data_path
+    from can_bridge_node.mapping import bundled
+    from road2track_core.can.codec import data_path
 
-    doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
+    doc = yaml.safe_load(bundled('mapping_road2track.yaml').read_text())
     for m in doc['messages'].values():
         m['period_s'] = 0.02 * SLOW
         m['timeout_s'] = m['timeout_s'] * 2 * SLOW      # margin: the guest stalls
@@ -237,13 +238,14 @@ def ros_closed_loop(tmp: Path) -> dict:
     import rclpy
     import yaml
 
-    from can_bridge_node.codec import data_path
+    from can_bridge_node.mapping import bundled
+    from road2track_core.can.codec import data_path
     from road2track_interfaces.msg import CanFrame, Plan, PlanPoint, VehicleState
     from road2track_ros import names, qos
 
     out: dict = {}
     plan = circle_plan(n=900, v_mps=3.0, plan_id='vcan-ros')
-    doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
+    doc = yaml.safe_load(bundled('mapping_road2track.yaml').read_text())
     for m in doc['messages'].values():
         m['period_s'] = 0.02 * SLOW
         m['timeout_s'] = m['timeout_s'] * 2 * SLOW      # margin: the guest stalls

@@ -26,14 +26,17 @@ from typing import Any
 import can
 import numpy as np
 
-from can_bridge_node.codec import Codec, suite_codec
 from can_bridge_node.decoder import BusDecoder, DecodedState, KeypadEvent
-from can_bridge_node.errors import ConfigError, SafetyError, TransportError
+from can_bridge_node.errors import ConfigError, SafetyError
 from can_bridge_node.mapping import VehicleMapping, load_mapping
 from can_bridge_node.plan import normalize_sha256
 from can_bridge_node.safety import SafetyLimits
-from can_bridge_node.transport import BusSettings, close_bus, open_bus
+from road2track_core.can.codec import Codec, suite_codec
+from road2track_core.can.errors import TransportError
+from road2track_core.can.transport import BusSettings, close_bus, open_bus
 from road2track_core.plan import TrackPlan
+from road2track_ros.diagnostics import Status
+from road2track_ros.params import Param, check_fields
 
 #: StopReason values of the R2T_Command frame
 STOP_REASONS = {'none': 0, 'abort': 1, 'plan_lost': 2, 'bus_lost': 3, 'safety_limit': 4,
@@ -45,6 +48,34 @@ OK, WARN, ERROR = 0, 1, 2
 #: the receive thread supervises timeouts and the bus at least this often while frames
 #: arrive (and after every vehicle state) [s]
 SUPERVISE_S = 0.002
+
+
+#: The ``stream.*`` parameters: the one place of their names, defaults, ranges and descriptions
+#: (the node declares them, :class:`StreamSettings` checks its fields against them).
+STREAM_PARAMS = (
+    Param('stream.lookahead_s', 8.0, 'plan time streamed ahead of the vehicle progress [s]',
+          True, 0.5, 120.0, field='lookahead_s'),
+    Param('stream.rate_hz', 20.0, 'rate of path streaming and command frames [Hz]', True,
+          1.0, 200.0, field='rate_hz'),
+    Param('stream.max_new_points_per_tick', 40, 'new plan points sent per cycle at most', True,
+          1, 1000, field='max_new_points_per_tick'),
+    Param('stream.refresh_points_per_tick', 4, 'window points re-sent per cycle (round robin)',
+          True, 0, 1000, field='refresh_points_per_tick'),
+    Param('stream.heartbeat_rate_hz', 10.0, 'heartbeat frame rate [Hz]', True, 0.1, 100.0,
+          field='heartbeat_rate_hz'),
+)
+
+#: The ``engage.*`` / ``supervision.*`` timing parameters of :class:`BridgeSettings`.
+SUPERVISION_PARAMS = (
+    Param('engage.target_timeout_s', 0.5, 'plan/target silence that counts as plan lost [s]',
+          True, 0.05, 10.0, field='target_timeout_s'),
+    Param('supervision.bus_silence_s', 0.25, 'no frame at all for this long: bus silent [s]',
+          True, 0.02, 10.0, field='bus_silence_s'),
+    Param('supervision.reconnect_min_s', 0.1, 'first reconnect delay [s] (doubles)', True,
+          0.01, 10.0, field='reconnect_min_s'),
+    Param('supervision.reconnect_max_s', 2.0, 'largest reconnect delay [s]', True, 0.01, 60.0,
+          field='reconnect_max_s'),
+)
 
 
 @dataclass(frozen=True)
@@ -66,19 +97,7 @@ class StreamSettings:
     heartbeat_rate_hz: float = 10.0
 
     def __post_init__(self) -> None:
-        if not 0.5 <= self.lookahead_s <= 120:
-            raise ConfigError(f'stream.lookahead_s: expected 0.5..120 s, got {self.lookahead_s}')
-        if not 1 <= self.rate_hz <= 200:
-            raise ConfigError(f'stream.rate_hz: expected 1..200 Hz, got {self.rate_hz}')
-        if not 1 <= self.max_new_points_per_tick <= 1000:
-            raise ConfigError(f'stream.max_new_points_per_tick: expected 1..1000, got '
-                              f'{self.max_new_points_per_tick}')
-        if not 0 <= self.refresh_points_per_tick <= 1000:
-            raise ConfigError(f'stream.refresh_points_per_tick: expected 0..1000, got '
-                              f'{self.refresh_points_per_tick}')
-        if not 0.1 <= self.heartbeat_rate_hz <= 100:
-            raise ConfigError(f'stream.heartbeat_rate_hz: expected 0.1..100 Hz, got '
-                              f'{self.heartbeat_rate_hz}')
+        check_fields(self, STREAM_PARAMS, ConfigError)
 
 
 @dataclass(frozen=True)
@@ -119,24 +138,17 @@ class BridgeSettings:
     def __post_init__(self) -> None:
         object.__setattr__(self, 'expected_sha256',
                            normalize_sha256(self.expected_sha256, 'plan.expected_sha256'))
-        for k in ('target_timeout_s', 'bus_silence_s', 'reconnect_min_s', 'reconnect_max_s',
-                  'pose_tolerance_m'):
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ConfigError(f'{k}: expected a number > 0 s, got {v!r}')
+        check_fields(self, SUPERVISION_PARAMS, ConfigError)
+        v = self.pose_tolerance_m
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ConfigError(f'pose_tolerance_m: expected a number > 0 m, got {v!r}')
         if self.reconnect_max_s < self.reconnect_min_s:
             raise ConfigError(f'reconnect_max_s ({self.reconnect_max_s}) must be >= '
                               f'reconnect_min_s ({self.reconnect_min_s})')
 
 
-@dataclass
-class DiagStatus:
-    """One diagnostic status (maps 1:1 to diagnostic_msgs/DiagnosticStatus)."""
-
-    name: str
-    level: int
-    message: str
-    values: dict[str, str]
+#: One diagnostic status of the core (``road2track_ros.diagnostics.Status``).
+DiagStatus = Status
 
 
 def _noop(*_: Any) -> None:
@@ -422,6 +434,16 @@ class BridgeCore:
                 f'(last error: {self.decoder.last_error or "none"})')
 
     # -- inputs from the suite ----------------------------------------------------------------
+    def reject_plan(self, reason: str) -> tuple[bool, str]:
+        """Count a refused plan (also one refused before :meth:`offer_plan`, e.g. malformed).
+
+        :returns: ``(False, reason)``; ``reason`` becomes the plan stream's last rejection.
+        """
+        self.counts['plans_rejected'] += 1
+        self.last_rejection = reason
+        self.on_event(ERROR, reason)
+        return False, reason
+
     def offer_plan(self, plan: TrackPlan) -> tuple[bool, str]:
         """Verify a plan and make it the one streamed.
 
@@ -457,10 +479,7 @@ class BridgeCore:
                 except SafetyError as e:
                     reason = f'plan {plan.plan_id!r} breaks a safety limit: {e}'
             if reason:
-                self.counts['plans_rejected'] += 1
-                self.last_rejection = reason
-                self.on_event(ERROR, reason)
-                return False, reason
+                return self.reject_plan(reason)
             self.plan = plan
             self.counts['plans_accepted'] += 1
             self.progress, self.window_end, self._sent_hi, self._refresh_next = 0, -1, -1, 0

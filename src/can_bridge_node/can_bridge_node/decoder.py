@@ -2,15 +2,16 @@
 
 :class:`BusDecoder` is fed every received frame.  Frames of messages the mapping does not list
 are counted as ignored without decoding (a production bus carries many).  A listed message is
-checked — DLC, checksum, enforced DBC ranges (:meth:`Codec.decode`), its alive counter, then the
-plausibility range of every state field it carries (SI, :attr:`FieldMap.plausible`) — and a
-frame that fails any check is counted by kind (implausible values also per field) and never
-used.  Standard and extended ids are different messages.  After start-up, a timeout or a
-counter error a message's counter is resynchronised: its first frame only seeds the counter,
-the next one in sequence is used.  Each accepted frame of the trigger
-message produces one :class:`DecodedState` stamped with that frame's time stamp, combining the
-latest accepted values of the other listed messages if they are fresh (else those fields are
-NaN and counted as stale).  Timeouts are supervised on the receiver's monotonic clock.
+checked — DLC, checksum, enforced DBC ranges (:meth:`road2track_core.can.codec.Codec.decode`),
+its alive counter, then the plausibility range of every state field it carries (SI,
+:attr:`FieldMap.plausible`) — and a frame that fails any check is counted by kind
+(implausible values also per field) and never used.  Standard and extended ids are different
+messages.  After start-up, a timeout or a counter error a message's counter is
+resynchronised: its first frame only seeds the counter, the next one in sequence is used.
+Each accepted frame of the trigger message produces one :class:`DecodedState` stamped with
+that frame's time stamp, combining the latest accepted values of the other listed messages if
+they are fresh (else those fields are NaN and counted as stale).  Timeouts are supervised on
+the receiver's monotonic clock.
 """
 
 from __future__ import annotations
@@ -21,9 +22,9 @@ from dataclasses import dataclass, field
 import math
 import time
 
-from can_bridge_node.codec import suite_codec
-from can_bridge_node.errors import FrameError
 from can_bridge_node.mapping import EXTRA_FIELDS, FIELDS, POSE, FieldMap, VehicleMapping
+from road2track_core.can.codec import suite_codec
+from road2track_core.can.errors import FrameError
 
 #: SocketCAN error-frame class bits (linux/can/error.h), in the frame's CAN id
 CAN_ERR_TX_TIMEOUT = 0x001

@@ -26,7 +26,7 @@ field the car does not send is given as ``null`` (always NaN, said so by ``can d
 value is outside is counted per field and never becomes a state.  **DBC ranges** are enforced
 on the suite's own DBC; on a production DBC only where the mapping asks, with
 ``enforce_dbc_range: true`` on a field (its signal), a message (all its signals) or the whole
-mapping.  Placeholder ranges never reject (:func:`can_bridge_node.codec.real_range`).
+mapping.  Placeholder ranges never reject (:func:`road2track_core.can.codec.real_range`).
 
 Protection algorithms (``protection.algorithm``): ``crc8_h2f`` (``autosar_crc8``),
 ``crc8_j1850``, ``toyota``, ``honda``, ``vw_mqb``, ``hkg_nibble``, ``hkg_can_fd``, ``none``.
@@ -40,6 +40,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 import functools
+import importlib.resources
 import math
 import os
 from pathlib import Path
@@ -47,16 +48,16 @@ from typing import Any
 
 import yaml
 
-from can_bridge_node.codec import (
+from can_bridge_node.errors import ConfigError
+from road2track_core.can.codec import (
     Codec,
     Protection,
     _short,
-    data_path,
     is_suite_dbc,
     load_database,
     resolve_dbc,
 )
-from can_bridge_node.errors import ConfigError
+from road2track_core.can.errors import CanConfigError
 
 G0 = 9.80665
 
@@ -221,6 +222,33 @@ def _num(d: Mapping[str, Any], key: str, default: float, where: str) -> float:
     return float(v)
 
 
+def _config_errors(fn: Callable[..., VehicleMapping]) -> Callable[..., VehicleMapping]:
+    """Report the codec's errors as this package's :class:`ConfigError`.
+
+    :class:`~road2track_core.can.errors.CanConfigError`: a DBC missing or malformed, a bad
+    protection section.
+    """
+    @functools.wraps(fn)
+    def checked(*args: Any, **kwargs: Any) -> VehicleMapping:
+        try:
+            return fn(*args, **kwargs)
+        except CanConfigError as e:
+            raise ConfigError(str(e)) from e
+    return checked
+
+
+def bundled(name: str) -> Path:
+    """Return the path of a mapping bundled in ``can_bridge_node/data``.
+
+    :raises ConfigError: no such bundled file.
+    """
+    path = Path(str(importlib.resources.files('can_bridge_node') / 'data' / name))
+    if not path.is_file():
+        raise ConfigError(f'no bundled mapping {name!r} in {path.parent}')
+    return path
+
+
+@_config_errors
 def load_mapping(path: str | os.PathLike, dbc: str | os.PathLike | None = None
                  ) -> VehicleMapping:
     """Load and validate a mapping file (bundled name like ``mapping_vw_mqb.yaml`` or a path).
@@ -232,7 +260,7 @@ def load_mapping(path: str | os.PathLike, dbc: str | os.PathLike | None = None
     p = Path(path).expanduser()
     if not p.is_file():
         try:
-            p = data_path(str(path))
+            p = bundled(str(path))
         except ConfigError:
             raise ConfigError(f'mapping {str(path)!r}: no such file (nor a bundled '
                               f'mapping of that name)') from None
@@ -293,6 +321,7 @@ def _count_nodes(root: yaml.Node, limit: int, what: str) -> None:
                 stack.append((v, depth + 1))
 
 
+@_config_errors
 def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathLike | None = None,
                       dbc: str | os.PathLike | None = None) -> VehicleMapping:
     """Build a :class:`VehicleMapping` from the parsed YAML document (see the module doc).

@@ -5,19 +5,25 @@ from __future__ import annotations
 import math
 import sys
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.lifecycle.publisher import LifecyclePublisher
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-from can_bridge_node.bridge import BridgeCore, BridgeSettings, StreamSettings
+from can_bridge_node.bridge import (
+    STREAM_PARAMS,
+    SUPERVISION_PARAMS,
+    BridgeCore,
+    BridgeSettings,
+    StreamSettings,
+)
 from can_bridge_node.decoder import DecodedState, KeypadEvent
 from can_bridge_node.errors import ConfigError
 from can_bridge_node.plan import expected_sha256_of_file, normalize_sha256, plan_from_msg
 from can_bridge_node.safety import SafetyLimits
 from can_bridge_node.simtime import SimTimeDriver, check_sim_time_bus
-from can_bridge_node.transport import DEFAULT_REMOTE_URL, BusSettings
+from road2track_core.can.errors import CanConfigError
+from road2track_core.can.transport import DEFAULT_REMOTE_URL, BusSettings
 from road2track_interfaces.msg import (
     Abort,
     CanFrame,
@@ -35,8 +41,9 @@ from road2track_ros.clock import (
     to_ns,
     uses_sim_time,
 )
+from road2track_ros.diagnostics import Diagnostics, Level, Status
 from road2track_ros.node_main import run_node
-from road2track_ros.params import Param, check_ranges, declare_all
+from road2track_ros.params import Param, check_ranges, declare_all, settings_kwargs
 from road2track_ros.stamps import to_stamp
 
 REARM = names.BRIDGE_REARM      # std_srvs/Trigger: clear a latched stop (operator)
@@ -63,15 +70,7 @@ PARAMS = [
           '(alternative to plan.expected_sha256)', RO),
     Param('plan.allow_unverified', False, 'with no expected plan, stream any self-consistent '
           'plan (simulation and demo only; never on the test vehicle)', RO),
-    Param('stream.lookahead_s', 8.0, 'plan time streamed ahead of the vehicle progress [s]',
-          RO, 0.5, 120.0),
-    Param('stream.rate_hz', 20.0, 'rate of path streaming and command frames [Hz]', RO,
-          1.0, 200.0),
-    Param('stream.max_new_points_per_tick', 40, 'new plan points sent per cycle at most', RO,
-          1, 1000),
-    Param('stream.refresh_points_per_tick', 4, 'window points re-sent per cycle (round robin)',
-          RO, 0, 1000),
-    Param('stream.heartbeat_rate_hz', 10.0, 'heartbeat frame rate [Hz]', RO, 0.1, 100.0),
+    *STREAM_PARAMS,  # declared, checked by StreamSettings and mapped from one row each
     Param('safety.max_speed_mps', 11.1, 'largest speed ever sent [m/s] (paper: 11.1)', RO,
           0.1, 60.0),
     Param('safety.max_abs_ax_mps2', 4.1, 'largest |longitudinal acceleration| of a streamed '
@@ -88,13 +87,7 @@ PARAMS = [
           'track bounds stops the vehicle [m] (buses that report a pose)', RO, 0.0, 50.0),
     Param('engage.require_planner_target', True, 'engage only while the planner publishes '
           'plan/target (planner/start); its silence after engaging stops the vehicle', RO),
-    Param('engage.target_timeout_s', 0.5, 'plan/target silence that counts as plan lost [s]',
-          RO, 0.05, 10.0),
-    Param('supervision.bus_silence_s', 0.25, 'no frame at all for this long: bus silent [s]',
-          RO, 0.02, 10.0),
-    Param('supervision.reconnect_min_s', 0.1, 'first reconnect delay [s] (doubles)', RO,
-          0.01, 10.0),
-    Param('supervision.reconnect_max_s', 2.0, 'largest reconnect delay [s]', RO, 0.01, 60.0),
+    *SUPERVISION_PARAMS,  # engage.target_timeout_s, supervision.*: rows of BridgeSettings
     Param('publish.frames', True, 'publish every received / sent frame on can/rx, can/tx', RO),
     Param('publish.diagnostics_rate_hz', 1.0, 'periodic /diagnostics rate [Hz] (faults are '
           'also published at once)', RO, 0.1, 50.0),
@@ -130,20 +123,13 @@ def settings_from_params(v: dict) -> BridgeSettings:
                         bitrate=v['bus.bitrate'], fd=v['bus.fd'],
                         remote_url=v['bus.remote_url']),
         mapping=v['mapping.file'], dbc=v['mapping.dbc'],
-        stream=StreamSettings(
-            lookahead_s=v['stream.lookahead_s'], rate_hz=v['stream.rate_hz'],
-            max_new_points_per_tick=v['stream.max_new_points_per_tick'],
-            refresh_points_per_tick=v['stream.refresh_points_per_tick'],
-            heartbeat_rate_hz=v['stream.heartbeat_rate_hz']),
+        stream=StreamSettings(**settings_kwargs(STREAM_PARAMS, v)),
         safety=SafetyLimits(**{k.split('.', 1)[1]: float(v[k]) for k in v
                                if k.startswith('safety.') and k != 'safety.pose_tolerance_m'}),
         pose_tolerance_m=v['safety.pose_tolerance_m'],
         expected_sha256=expected, allow_unverified_plan=v['plan.allow_unverified'],
         require_planner_target=v['engage.require_planner_target'],
-        target_timeout_s=v['engage.target_timeout_s'],
-        bus_silence_s=v['supervision.bus_silence_s'],
-        reconnect_min_s=v['supervision.reconnect_min_s'],
-        reconnect_max_s=v['supervision.reconnect_max_s'])
+        **settings_kwargs(SUPERVISION_PARAMS, v))
 
 
 class CanBridgeNode(LifecycleNode):
@@ -184,7 +170,8 @@ class CanBridgeNode(LifecycleNode):
         self._entities: list = []
         self._tick_timer = None
         self._pub_abort = self.create_publisher(Abort, names.ABORT, qos.EVENTS)
-        self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
+        self._diagnostics = Diagnostics(self, 'can_bridge',
+                                        hardware_id=self.settings.bus.describe())
         self.create_service(Trigger, REARM, self._srv_rearm)
         self.create_service(Trigger, STOP, self._srv_stop)
         self.create_timer(1.0 / v['publish.diagnostics_rate_hz'], self.publish_diagnostics)
@@ -375,9 +362,7 @@ class CanBridgeNode(LifecycleNode):
         try:
             plan = plan_from_msg(msg)
         except ConfigError as e:
-            self.core.counts['plans_rejected'] += 1
-            self.core.last_rejection = str(e)
-            self._on_event(2, str(e))
+            self.core.reject_plan(str(e))
             return
         self.core.offer_plan(plan)
 
@@ -423,26 +408,14 @@ class CanBridgeNode(LifecycleNode):
 
     def publish_diagnostics(self) -> None:
         """Publish the core's statuses on /diagnostics."""
-        if not self.context.ok():  # shutting down (a timer can still fire once)
-            return
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
         state = self.lifecycle_state()
-        arr.status.append(DiagnosticStatus(
-            level=DiagnosticStatus.OK if state == 'active' else DiagnosticStatus.WARN,
-            name='can_bridge: lifecycle', message=state,
-            hardware_id=self.settings.bus.describe(),
-            values=[KeyValue(key='state', value=state)]))
-        for d in self.core.diagnostics() if self.core is not None else ():
-            arr.status.append(DiagnosticStatus(
-                level=bytes([d.level]), name=d.name, message=d.message,
-                hardware_id=self.core.settings.bus.describe(),
-                values=[KeyValue(key=k, value=str(val)) for k, val in d.values.items()]))
-        try:
-            self._pub_diag.publish(arr)
-        except Exception:  # noqa: BLE001 - only while the context is shutting down
-            if self.context.ok():
-                raise
+        d = self._diagnostics
+        statuses = [d.status('lifecycle', Level.OK if state == 'active' else Level.WARN, state,
+                             {'state': state})]
+        for s in self.core.diagnostics() if self.core is not None else ():
+            statuses.append(Status(s.name, s.level, s.message, s.values,
+                                   self.core.settings.bus.describe()))
+        d.publish(*statuses)
 
     def close(self) -> None:
         """Stop the bus thread and close the bus (called by run_node on shutdown)."""
@@ -455,7 +428,7 @@ def main(args: list[str] | None = None) -> int:
     # The bus thread must get the GIL within well under a millisecond when a frame arrives
     # (frame-to-topic p99 < 5 ms); CPython's default switch interval is 5 ms.
     sys.setswitchinterval(0.0005)
-    return run_node(CanBridgeNode, args)
+    return run_node(CanBridgeNode, args, config_errors=(CanConfigError,))
 
 
 if __name__ == '__main__':

@@ -185,7 +185,7 @@ class CarLog:
 
 
 def _db(car: CarBus) -> Any:
-    from can_bridge_node.codec import load_database, resolve_dbc
+    from road2track_core.can.codec import load_database, resolve_dbc
 
     return load_database(resolve_dbc(car.dbc))
 

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from can_bridge_node.bridge import STOP_REASONS, BridgeCore, BridgeSettings, StreamSettings
-from can_bridge_node.codec import suite_codec
 from can_bridge_node.safety import SafetyLimits
 from can_bridge_node.testing import circle_plan, with_changes
+from road2track_core.can.codec import suite_codec
 from vehicle_sim_node.sim import SimSettings, VehicleSim
 
 _ids = itertools.count()
@@ -368,7 +368,7 @@ def test_corrupted_frames_are_counted_and_persistent_corruption_stops(loop_facto
     n_states = len(lp.states)
     if counter_key == 'counter_errors':
         # a frozen counter must keep a valid CRC: recompute it like a faulty ECU would
-        from can_bridge_node.crc import frame_crc
+        from road2track_core.can.crc import frame_crc
 
         def fault(fid, d, _f=fault):  # noqa: F811
             d = bytearray(_f(fid, d))

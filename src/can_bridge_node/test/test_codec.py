@@ -6,9 +6,9 @@ import cantools
 import crccheck.crc
 import pytest
 
-from can_bridge_node.codec import Codec, Protection, load_database, resolve_dbc, suite_codec
-from can_bridge_node.crc import crc8, frame_crc
-from can_bridge_node.errors import ConfigError, FrameError, UnknownFrameError
+from road2track_core.can.codec import Codec, Protection, load_database, resolve_dbc, suite_codec
+from road2track_core.can.crc import crc8, frame_crc
+from road2track_core.can.errors import CanConfigError, FrameError, UnknownFrameError
 
 
 def test_crc8_matches_the_standard_check_values_and_crccheck():
@@ -65,7 +65,7 @@ def test_out_of_range_signal_is_rejected():
     c = suite_codec()
     data = bytearray(c.encode('R2T_Keypad', {'MiscValue': 10}, counter=2))
     data[2] = 12                                   # MISC 12 does not exist
-    from can_bridge_node.crc import frame_crc as fc
+    from road2track_core.can.crc import frame_crc as fc
     data[0] = fc(data, 0, 2, [0x20])               # with a valid CRC
     with pytest.raises(FrameError) as e:
         c.decode(0x320, bytes(data))
@@ -78,9 +78,9 @@ def test_unknown_id_and_unknown_signal_are_errors():
         c.decode(0x7FF, bytes(8))
     with pytest.raises(UnknownFrameError, match='NoSuch'):
         c.message('NoSuch')
-    with pytest.raises(ConfigError, match="no signal 'Speeed'"):
+    with pytest.raises(CanConfigError, match="no signal 'Speeed'"):
         c.encode('VEH_Speed', {'Speeed': 1.0})
-    with pytest.raises(ConfigError, match='cannot encode'):
+    with pytest.raises(CanConfigError, match='cannot encode'):
         c.encode('VEH_Speed', {'Speed': 99.0})      # beyond the DBC range
 
 
@@ -89,27 +89,27 @@ def test_duplicate_can_id_in_dbc_is_an_error(tmp_path):
                                                              'BO_ 768 VEH_Rates')
     p = tmp_path / 'dup.dbc'
     p.write_text(text)
-    with pytest.raises(ConfigError, match='0x300 is defined twice'):
+    with pytest.raises(CanConfigError, match='0x300 is defined twice'):
         load_database(p)
 
 
 def test_protection_validation_names_the_problem():
     db = load_database(resolve_dbc('road2track.dbc'))
-    with pytest.raises(ConfigError, match='no CRC signal'):
+    with pytest.raises(CanConfigError, match='no CRC signal'):
         Codec(db, {'VEH_Accel': Protection(crc_signal='Checksum')})
-    with pytest.raises(ConfigError, match='expected 1 or 16 data ids'):
+    with pytest.raises(CanConfigError, match='expected 1 or 16 data ids'):
         Codec(db, {'VEH_Accel': Protection(data_ids=(1, 2, 3))})
-    with pytest.raises(ConfigError, match='a CRC must be one whole byte'):
+    with pytest.raises(CanConfigError, match='a CRC must be one whole byte'):
         Codec(db, {'VEH_Accel': Protection(crc_signal='AccelX')})
-    with pytest.raises(ConfigError, match='algorithm'):
+    with pytest.raises(CanConfigError, match='algorithm'):
         Protection(algorithm='crc32')
-    with pytest.raises(ConfigError, match='does not define'):
+    with pytest.raises(CanConfigError, match='does not define'):
         Codec(db, {'ESP_02': Protection()})
 
 
 def test_resolve_dbc_errors():
-    with pytest.raises(ConfigError, match='not found'):
+    with pytest.raises(CanConfigError, match='not found'):
         resolve_dbc('no_such.dbc')
-    with pytest.raises(ConfigError, match='no nope.dbc'):
+    with pytest.raises(CanConfigError, match='no nope.dbc'):
         resolve_dbc('opendbc:nope.dbc')
     assert resolve_dbc('opendbc:vw_mqb.dbc').name == 'vw_mqb.dbc'

@@ -1,6 +1,6 @@
 """The receive fast path decodes exactly as cantools and the mapping's formula do.
 
-:func:`can_bridge_node.codec._fast_decoder` unpacks with cantools' compiled layouts instead of
+:func:`road2track_core.can.codec._fast_decoder` unpacks with cantools' compiled layouts instead of
 calling ``Message.decode`` per frame, and :attr:`FieldMap.getter` binds the mapping's formula.
 Both are checked here against the plain cantools decode and the formula as written, on every
 message of the suite's DBC and four production DBCs, with random payloads.
@@ -13,9 +13,9 @@ import random
 
 import pytest
 
-from can_bridge_node.codec import _fast_decoder, data_path, load_database, resolve_dbc
-from can_bridge_node.errors import FrameError
 from can_bridge_node.mapping import FieldMap, load_mapping
+from road2track_core.can.codec import _fast_decoder, data_path, load_database, resolve_dbc
+from road2track_core.can.errors import FrameError
 
 DBCS = ['road2track.dbc', 'opendbc:toyota_nodsu_pt_generated.dbc',
         'opendbc:honda_civic_touring_2016_can_generated.dbc', 'opendbc:vw_mqb.dbc',
@@ -117,7 +117,7 @@ def test_checked_decode_rejects_as_before():
 
 @pytest.mark.parametrize('dbc', DBCS)
 def test_fast_encoder_equals_cantools_on_every_message(dbc):
-    from can_bridge_node.codec import _fast_encoder, _representable
+    from road2track_core.can.codec import _fast_encoder, _representable
 
     try:
         path = data_path(dbc) if ':' not in dbc else resolve_dbc(dbc)

@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from can_bridge_node.codec import suite_codec
 from can_bridge_node.decoder import CAN_ERR_BUSOFF, BusDecoder, KeypadEvent
 from can_bridge_node.mapping import load_mapping
+from road2track_core.can.codec import suite_codec
 
 
 @pytest.fixture()

@@ -27,7 +27,7 @@ class Capture(threading.Thread):
 
     def __init__(self, url):
         super().__init__(daemon=True)
-        from can_bridge_node.transport import BusSettings, open_bus
+        from road2track_core.can.transport import BusSettings, open_bus
 
         self.bus = open_bus(BusSettings(interface='remote', remote_url=url))
         self.frames = []
@@ -45,7 +45,7 @@ class Capture(threading.Thread):
 
 @pytest.fixture
 def graph():
-    from can_bridge_node.transport import close_bus, start_remote_server
+    from road2track_core.can.transport import close_bus, start_remote_server
 
     srv = start_remote_server(port=0)
     cap = Capture(srv.url)
@@ -102,7 +102,7 @@ def test_every_lifecycle_transition(graph):
     from lifecycle_msgs.srv import ChangeState, GetState
     from std_srvs.srv import Trigger
 
-    from can_bridge_node.codec import suite_codec
+    from road2track_core.can.codec import suite_codec
     from road2track_interfaces.msg import CanFrame
     from road2track_ros import names, qos
 

@@ -6,13 +6,13 @@ import math
 import can
 import pytest
 
-from can_bridge_node.codec import suite_codec
 from can_bridge_node.decoder import BusDecoder
 from can_bridge_node.errors import ConfigError
 from can_bridge_node.logs import decode_frames, read_log, write_candump_log
 from can_bridge_node.mapping import load_mapping
 from can_bridge_node.testing import circle_plan
 from road2track.cli import main as cli
+from road2track_core.can.codec import suite_codec
 from vehicle_sim_node.sim import SimSettings, VehicleSim
 
 C = suite_codec()
@@ -104,9 +104,10 @@ def test_cli_decode_writes_csv_and_reports_rejections(tmp_path, capsys):
 def test_sign_check_catches_a_flipped_yaw_rate(tmp_path, capsys):
     import yaml
 
-    from can_bridge_node.codec import data_path
+    from can_bridge_node.mapping import bundled
+    from road2track_core.can.codec import data_path
 
-    doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
+    doc = yaml.safe_load(bundled('mapping_road2track.yaml').read_text())
     doc['fields']['yaw_rate_radps']['sign'] = -1                 # a wrong mapping
     doc['dbc'] = str(data_path('road2track.dbc'))
     bad = tmp_path / 'flipped.yaml'

@@ -5,10 +5,10 @@ import math
 import cantools
 import pytest
 
-from can_bridge_node.codec import resolve_dbc
 from can_bridge_node.decoder import BusDecoder
 from can_bridge_node.errors import ConfigError
 from can_bridge_node.mapping import G0, load_mapping, mapping_from_dict
+from road2track_core.can.codec import resolve_dbc
 
 
 def mqb_frame(db, name, counter, values):
@@ -71,7 +71,7 @@ def test_vw_mqb_wrong_checksum_and_frozen_counter_are_rejected(mqb):
 
 
 def test_suite_keypad_is_decoded_next_to_a_production_dbc():
-    from can_bridge_node.codec import suite_codec
+    from road2track_core.can.codec import suite_codec
 
     dec = BusDecoder(load_mapping('mapping_vw_mqb.yaml'))
     ev = dec.feed(0x320, suite_codec().encode('R2T_Keypad', {'MiscValue': 7}, counter=3), 2.0)
@@ -137,7 +137,7 @@ def test_qualifier_signal_makes_a_field_nan_not_a_wrong_value():
     for name, did in (('VEH_Accel', 0), ('VEH_Rates', 1), ('VEH_Speed', 2)):
         doc['messages'][name] = {'protection': {'data_id': did}}
     dec = BusDecoder(mapping_from_dict(doc))
-    from can_bridge_node.codec import suite_codec
+    from road2track_core.can.codec import suite_codec
 
     c = suite_codec()
     out = []

@@ -50,7 +50,7 @@ class Capture(threading.Thread):
 
     def __init__(self, url):
         super().__init__(daemon=True)
-        from can_bridge_node.transport import BusSettings, open_bus
+        from road2track_core.can.transport import BusSettings, open_bus
 
         self.bus = open_bus(BusSettings(interface='remote', remote_url=url))
         self.frames = []
@@ -77,7 +77,11 @@ def plan_msg(plan):
 
     m = Plan(plan_id=plan.plan_id, sha256=plan.sha256, ts_s=plan.ts_s)
     m.header.frame_id = 'track'
-    m.points = [PlanPoint(**plan.point(i))
+    m.points = [PlanPoint(t_s=float(plan.t_s[i]), x_m=float(plan.x_m[i]),
+                          y_m=float(plan.y_m[i]), psi_rad=float(plan.psi_rad[i]),
+                          v_mps=float(plan.v_mps[i]), ax_mps2=float(plan.ax_mps2[i]),
+                          ay_mps2=float(plan.ay_mps2[i]),
+                          curvature_1pm=float(plan.curvature_1pm[i]), stop=bool(plan.stop[i]))
                 for i in range(len(plan))]
     return m
 
@@ -87,9 +91,10 @@ def relaxed_mapping(tmp_path):
     machine can stall a process for a few hundred ms (timeouts are tested in test_bridge)."""
     import yaml
 
-    from can_bridge_node.codec import data_path
+    from can_bridge_node.mapping import bundled
+    from road2track_core.can.codec import data_path
 
-    doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
+    doc = yaml.safe_load(bundled('mapping_road2track.yaml').read_text())
     for m in doc['messages'].values():
         m['timeout_s'] = 1.0
     doc['dbc'] = str(data_path('road2track.dbc'))
@@ -101,11 +106,11 @@ def relaxed_mapping(tmp_path):
 def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from can_bridge_node.codec import suite_codec
     from can_bridge_node.logs import decode_frames
     from can_bridge_node.mapping import load_mapping
     from can_bridge_node.testing import circle_plan, with_changes
-    from can_bridge_node.transport import start_remote_server
+    from road2track_core.can.codec import suite_codec
+    from road2track_core.can.transport import start_remote_server
     from road2track_interfaces.msg import Abort, CanFrame, MiscRating, PlanTarget, VehicleState
     from road2track_ros import names, qos
     from road2track_ros.stamps import from_stamp
@@ -199,7 +204,7 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
         out_b, out_s = stop(bridge), stop(sim)
         cap.running = False
         cap.join(2)
-        from can_bridge_node.transport import close_bus
+        from road2track_core.can.transport import close_bus
 
         close_bus(cap.bus)
         node.destroy_node()
@@ -248,8 +253,8 @@ def test_bridge_node_reads_a_vw_mqb_bus_by_configuration():
     import cantools
     from opendbc.car.volkswagen.mqbcan import volkswagen_mqb_meb_checksum
 
-    from can_bridge_node.codec import resolve_dbc
-    from can_bridge_node.transport import BusSettings, close_bus, open_bus, start_remote_server
+    from road2track_core.can.codec import resolve_dbc
+    from road2track_core.can.transport import BusSettings, close_bus, open_bus, start_remote_server
     from road2track_interfaces.msg import VehicleState
     from road2track_ros import names, qos
 

@@ -8,20 +8,20 @@ import random
 import cantools
 import pytest
 
-from can_bridge_node.codec import Codec, Protection, load_database, real_range, resolve_dbc
-from can_bridge_node.crc import (
+from can_bridge_node.decoder import BusDecoder
+from can_bridge_node.logs import CSV_COLUMNS, decode_frames
+from can_bridge_node.mapping import load_mapping, mapping_from_dict
+from can_bridge_node.real_cars import CARS, car_frames, write_log
+from road2track.cli import main as cli
+from road2track_core.can.codec import Codec, Protection, load_database, real_range, resolve_dbc
+from road2track_core.can.crc import (
     frame_checksum,
     hkg_nibble_checksum,
     honda_checksum,
     toyota_checksum,
     vw_mqb_checksum,
 )
-from can_bridge_node.decoder import BusDecoder
-from can_bridge_node.errors import FrameError
-from can_bridge_node.logs import CSV_COLUMNS, decode_frames
-from can_bridge_node.mapping import load_mapping, mapping_from_dict
-from can_bridge_node.real_cars import CARS, car_frames, write_log
-from road2track.cli import main as cli
+from road2track_core.can.errors import FrameError
 
 MAKES = ['toyota', 'honda', 'hyundai_canfd', 'vw_mqb']
 #: the formats each make's log is written in (python-can's CSV and TRC writers have no CAN FD)
@@ -45,7 +45,7 @@ def test_toyota_honda_vw_hkg_checksums_equal_opendbcs_functions():
     from opendbc.car.toyota.toyotacan import toyota_checksum as od_toyota
     from opendbc.car.volkswagen.mqbcan import volkswagen_mqb_meb_checksum as od_vw
 
-    from can_bridge_node.crc import hkg_can_fd_checksum
+    from road2track_core.can.crc import hkg_can_fd_checksum
 
     rng = random.Random(15)
     for _ in range(300):
@@ -311,7 +311,7 @@ def test_dbc_ranges_only_where_the_mapping_asks_and_never_placeholders():
 
 
 def test_suite_dbc_ranges_are_enforced():
-    from can_bridge_node.codec import suite_codec
+    from road2track_core.can.codec import suite_codec
 
     c = suite_codec()
     data = bytearray(c.encode('R2T_Keypad', {'MiscValue': 10}, counter=2))

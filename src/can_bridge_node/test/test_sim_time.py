@@ -10,7 +10,7 @@ import pytest
 
 from can_bridge_node.errors import ConfigError
 from can_bridge_node.simtime import check_sim_time_bus, is_virtual_interface
-from can_bridge_node.transport import BusSettings
+from road2track_core.can.transport import BusSettings
 
 
 def fake_sysfs(tmp_path):

@@ -6,9 +6,9 @@ import can
 import pytest
 
 from can_bridge_node.bridge import BridgeCore, BridgeSettings
-from can_bridge_node.errors import ConfigError, TransportError
 from can_bridge_node.testing import circle_plan
-from can_bridge_node.transport import (
+from road2track_core.can.errors import CanConfigError, TransportError
+from road2track_core.can.transport import (
     BACKENDS,
     BusSettings,
     close_bus,
@@ -30,9 +30,9 @@ def wait(pred, timeout):
 
 def test_backend_registry_and_setting_errors():
     assert set(BACKENDS) == {'socketcan', 'virtual', 'remote'}
-    with pytest.raises(ConfigError, match='bus.interface'):
+    with pytest.raises(CanConfigError, match='bus.interface'):
         BusSettings(interface='pcan')
-    with pytest.raises(ConfigError, match='remote_url'):
+    with pytest.raises(CanConfigError, match='remote_url'):
         BusSettings(interface='remote', remote_url='127.0.0.1:1')
     with pytest.raises(TransportError, match='road2track can serve'):
         open_bus(BusSettings(interface='remote', remote_url='ws://127.0.0.1:9/'))
@@ -112,7 +112,7 @@ def test_buffered_websocket_reads_frames_split_and_batched_across_recv_calls():
 
     from can_remote.websocket import WebSocket
 
-    from can_bridge_node.transport import buffered, ws_frame
+    from road2track_core.can.transport import buffered, ws_frame
 
     x, y = socket.socketpair()
     try:
@@ -168,10 +168,10 @@ def test_interface_gone_mid_run_reconnects_and_the_stop_request_reaches_the_vehi
     # and this test is about the interface going away (timeouts: test_bridge.py)
     import yaml
 
-    from can_bridge_node.codec import data_path
-    from can_bridge_node.mapping import mapping_from_dict
+    from can_bridge_node.mapping import bundled, mapping_from_dict
+    from road2track_core.can.codec import data_path
 
-    doc = yaml.safe_load(data_path('mapping_road2track.yaml').read_text())
+    doc = yaml.safe_load(bundled('mapping_road2track.yaml').read_text())
     for m in doc['messages'].values():
         m['timeout_s'] = 1.0
     mapping = mapping_from_dict(doc, base_dir=data_path('road2track.dbc').parent)

@@ -346,7 +346,7 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from can_bridge_node.transport import start_remote_server
+    from road2track_core.can.transport import start_remote_server
     from road2track_ros.domains import apply_vehicle_discovery
     from road2track_ros.plan_files import load_plan
 

@@ -183,7 +183,7 @@ class PlayerNode(Node):
 
     def _open_bus(self, interface: str, channel: str, url: str) -> Any:
         try:
-            from can_bridge_node.transport import BusSettings, open_bus
+            from road2track_core.can.transport import BusSettings, open_bus
         except ImportError:  # the bridge package is not installed: plain python-can
             import can
 
@@ -319,7 +319,7 @@ class PlayerNode(Node):
             self._thread.join(2.0)
         if self._owns_bus and self._bus is not None:
             try:
-                from can_bridge_node.transport import close_bus
+                from road2track_core.can.transport import close_bus
             except ImportError:
                 self._bus.shutdown()
             else:

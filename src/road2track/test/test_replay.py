@@ -126,7 +126,7 @@ def test_replay_frames_onto_virtual_bus_at_recorded_timing(bag):
 
 
 def test_replay_frames_onto_the_remote_default_bus(bag):
-    transport = pytest.importorskip('can_bridge_node.transport')
+    transport = pytest.importorskip('road2track_core.can.transport')
     import socket
 
     with socket.socket() as s:
@@ -247,7 +247,7 @@ def test_replay_list_and_errors(bag, tmp_path):
 
 @pytest.mark.ros
 def test_replay_command_puts_frames_on_the_remote_bus(bag):
-    transport = pytest.importorskip('can_bridge_node.transport')
+    transport = pytest.importorskip('road2track_core.can.transport')
     srv = transport.start_remote_server(port=0)
     got = []
     try:

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from can_bridge_node.codec import suite_codec
 from can_bridge_node.decoder import BusDecoder
 from can_bridge_node.mapping import load_mapping
 from can_bridge_node.testing import circle_plan
+from road2track_core.can.codec import suite_codec
 from vehicle_sim_node.sim import ConfigError, SimSettings, VehicleSim
 
 C = suite_codec()

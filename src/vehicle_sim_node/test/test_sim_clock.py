@@ -146,7 +146,7 @@ def test_vehicle_and_bridge_in_lock_step_on_clock():
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Header
 
-    from can_bridge_node.transport import start_remote_server
+    from road2track_core.can.transport import start_remote_server
     from road2track_interfaces.msg import VehicleState
     from road2track_ros import names, qos
     from road2track_ros.clock import SIM_PROGRESS, parse_progress, to_ns

@@ -17,7 +17,8 @@ import math
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from can_bridge_node.transport import DEFAULT_REMOTE_URL, BusSettings
+from road2track_core.can.errors import CanConfigError
+from road2track_core.can.transport import DEFAULT_REMOTE_URL, BusSettings
 from road2track_core.errors import VehicleParamError
 from road2track_core.vehicle import IDELTA, IPSI, IR, IVX, IX, IY, VehicleParams
 from road2track_interfaces.msg import VehicleState
@@ -174,7 +175,7 @@ class VehicleSimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the node (``ros2 run vehicle_sim_node vehicle_sim_node``)."""
-    return run_node(VehicleSimNode, args)
+    return run_node(VehicleSimNode, args, config_errors=(CanConfigError,))
 
 
 if __name__ == '__main__':

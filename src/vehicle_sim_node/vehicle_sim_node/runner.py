@@ -13,8 +13,8 @@ from typing import Any
 
 import can
 
-from can_bridge_node.errors import TransportError
-from can_bridge_node.transport import BusSettings, close_bus, open_bus
+from road2track_core.can.errors import TransportError
+from road2track_core.can.transport import BusSettings, close_bus, open_bus
 from vehicle_sim_node.sim import SimSettings, VehicleSim
 
 

@@ -21,8 +21,8 @@ import math
 
 import numpy as np
 
-from can_bridge_node.codec import Codec, suite_codec
-from can_bridge_node.errors import FrameError, UnknownFrameError
+from road2track_core.can.codec import Codec, suite_codec
+from road2track_core.can.errors import FrameError, UnknownFrameError
 from road2track_core.vehicle import (
     IAX,
     IDELTA,
@@ -368,7 +368,12 @@ class VehicleSim:
         clipped = {}
         for k, val in sig.items():
             s = m.get_signal_by_name(k)
-            clipped[k] = float(np.clip(val, s.minimum, s.maximum))
+            v = float(val)             # clipped to the DBC range (plain floats: per frame)
+            if s.minimum is not None and v < s.minimum:
+                v = float(s.minimum)
+            if s.maximum is not None and v > s.maximum:
+                v = float(s.maximum)
+            clipped[k] = v
         return m.frame_id, self.codec.encode(name, clipped, counter=c)
 
     def frames(self) -> list[tuple[int, bytes]]:

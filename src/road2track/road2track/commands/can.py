@@ -72,6 +72,7 @@ def _decode(args: argparse.Namespace) -> int:
         write_states_csv,
     )
     from can_bridge_node.mapping import load_mapping
+    from road2track_core.can.errors import CanError
 
     def fail(text: object) -> int:
         print(f'road2track can decode: {text}', file=sys.stderr)
@@ -100,7 +101,7 @@ def _decode(args: argparse.Namespace) -> int:
                 cut.append(e)
 
         result = decode_frames(frames(), mapping)
-    except (Error, OSError) as e:
+    except (Error, CanError, OSError) as e:
         return fail(e)
     truncated = cut[0] if cut else None
     if truncated is not None and not args.allow_truncated:
@@ -147,8 +148,8 @@ def _decode(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from can_bridge_node.errors import TransportError
-    from can_bridge_node.transport import start_remote_server
+    from road2track_core.can.errors import TransportError
+    from road2track_core.can.transport import start_remote_server
 
     try:
         server = start_remote_server(host=args.host, port=args.port)

@@ -28,10 +28,10 @@ import cantools
 import cantools.database
 from cantools.database import conversion as _conversion
 
-from can_bridge_node.crc import ALGORITHMS, ALIASES, CHECKSUMS, frame_checksum
-from can_bridge_node.errors import ConfigError, FrameError, UnknownFrameError
+from road2track_core.can.crc import ALGORITHMS, ALIASES, CHECKSUMS, frame_checksum
+from road2track_core.can.errors import CanConfigError, FrameError, UnknownFrameError
 
-#: The suite's own DBC, bundled in ``can_bridge_node/data``.
+#: The suite's own DBC, bundled in ``road2track_core/data``.
 SUITE_DBC = 'road2track.dbc'
 #: largest DBC file read [bytes] (opendbc's largest is about 1 MB)
 MAX_DBC_BYTES = 32 * 1024 * 1024
@@ -41,13 +41,13 @@ _GENERATED: dict[Path, str] = {}
 
 
 def data_path(name: str) -> Path:
-    """Return the path of a file bundled in ``can_bridge_node/data``.
+    """Return the path of a file bundled in ``road2track_core/data`` (the suite's DBC).
 
-    :raises ConfigError: no such bundled file.
+    :raises CanConfigError: no such bundled file.
     """
-    path = Path(str(importlib.resources.files('can_bridge_node') / 'data' / name))
+    path = Path(str(importlib.resources.files('road2track_core') / 'data' / name))
     if not path.is_file():
-        raise ConfigError(f'no bundled data file {name!r} in {path.parent}')
+        raise CanConfigError(f'no bundled data file {name!r} in {path.parent}')
     return path
 
 
@@ -58,7 +58,7 @@ def resolve_dbc(spec: str | os.PathLike, base_dir: str | os.PathLike | None = No
     of a DBC bundled with this package (``road2track.dbc``), or ``opendbc:NAME.dbc`` for a DBC
     of the installed ``opendbc`` package (e.g. ``opendbc:vw_mqb.dbc``).
 
-    :raises ConfigError: the file cannot be found.
+    :raises CanConfigError: the file cannot be found.
     """
     text = str(spec)
     if text.startswith('opendbc:'):
@@ -66,14 +66,14 @@ def resolve_dbc(spec: str | os.PathLike, base_dir: str | os.PathLike | None = No
         try:
             root = Path(str(importlib.resources.files('opendbc') / 'dbc'))
         except ModuleNotFoundError as e:
-            raise ConfigError(f'DBC {text!r}: the opendbc package is not installed') from e
+            raise CanConfigError(f'DBC {text!r}: the opendbc package is not installed') from e
         path = root / name
         if not path.is_file():
             if path in _GENERATED:
                 return path
             generated = _opendbc_generated(name)
             if generated is None:
-                raise ConfigError(f'DBC {text!r}: no {name} in {root} (nor a DBC opendbc '
+                raise CanConfigError(f'DBC {text!r}: no {name} in {root} (nor a DBC opendbc '
                                   f'generates from its templates)')
             _GENERATED[path] = generated
         return path
@@ -85,9 +85,9 @@ def resolve_dbc(spec: str | os.PathLike, base_dir: str | os.PathLike | None = No
             return c
     try:
         return data_path(text)
-    except ConfigError:
+    except CanConfigError:
         pass
-    raise ConfigError(f'DBC {text!r}: not found (looked in {[str(c) for c in candidates]} and '
+    raise CanConfigError(f'DBC {text!r}: not found (looked in {[str(c) for c in candidates]} and '
                       f'the bundled data folder)')
 
 
@@ -107,7 +107,7 @@ def is_suite_dbc(path: str | os.PathLike) -> bool:
     """True if ``path`` is the suite's own bundled DBC (whose ranges are all enforced)."""
     try:
         return Path(path).resolve() == data_path(SUITE_DBC).resolve()
-    except (ConfigError, OSError):
+    except (CanConfigError, OSError):
         return False
 
 
@@ -116,7 +116,7 @@ def load_database(path: str | os.PathLike) -> cantools.database.can.Database:
 
     The file's size is checked before it is read (at most :data:`MAX_DBC_BYTES`).
 
-    :raises ConfigError: unreadable or oversized file, parse error, duplicate id or name.
+    :raises CanConfigError: unreadable or oversized file, parse error, duplicate id or name.
     """
     p = Path(path)
     try:
@@ -125,11 +125,11 @@ def load_database(path: str | os.PathLike) -> cantools.database.can.Database:
         else:
             size = p.stat().st_size
             if size > MAX_DBC_BYTES:
-                raise ConfigError(f'DBC {p}: {size} bytes is too large for a DBC (at most '
+                raise CanConfigError(f'DBC {p}: {size} bytes is too large for a DBC (at most '
                                   f'{MAX_DBC_BYTES}); expected a DBC text file')
             raw = p.read_bytes()
             if b'\0' in raw:
-                raise ConfigError(f'DBC {p}: contains NUL bytes; expected a DBC text file')
+                raise CanConfigError(f'DBC {p}: contains NUL bytes; expected a DBC text file')
             try:
                 text = raw.decode('utf-8')
             except UnicodeDecodeError:
@@ -143,21 +143,21 @@ def load_database(path: str | os.PathLike) -> cantools.database.can.Database:
             if stripped == text:
                 raise
             db = cantools.database.load_string(stripped, database_format='dbc', strict=False)
-    except ConfigError:
+    except CanConfigError:
         raise
     except (OSError, cantools.database.UnsupportedDatabaseFormatError) as e:
-        raise ConfigError(f'DBC {path}: cannot load: {e}') from e
+        raise CanConfigError(f'DBC {path}: cannot load: {e}') from e
     except (ValueError, IndexError, KeyError, TypeError) as e:  # parser errors of odd files
-        raise ConfigError(f'DBC {path}: cannot parse: {e}') from e
+        raise CanConfigError(f'DBC {path}: cannot parse: {e}') from e
     seen: dict[int, str] = {}
     names: set[str] = set()
     for m in db.messages:
         key = m.frame_id | (1 << 31 if m.is_extended_frame else 0)
         if key in seen:
-            raise ConfigError(f'DBC {path}: CAN id 0x{m.frame_id:X} is defined twice '
+            raise CanConfigError(f'DBC {path}: CAN id 0x{m.frame_id:X} is defined twice '
                               f'({seen[key]} and {m.name}); expected unique ids')
         if m.name in names:
-            raise ConfigError(f'DBC {path}: message name {m.name} is defined twice')
+            raise CanConfigError(f'DBC {path}: message name {m.name} is defined twice')
         seen[key] = m.name
         names.add(m.name)
     return db
@@ -171,7 +171,7 @@ class Protection:
     :param crc_signal: name of the checksum signal, or None (no checksum).
     :param algorithm: ``crc8_h2f`` (AUTOSAR, also ``autosar_crc8``), ``crc8_j1850`` (SAE
         J1850), a production car's checksum (``toyota``, ``honda``, ``vw_mqb``,
-        ``hkg_nibble``, ``hkg_can_fd``; see :mod:`can_bridge_node.crc`) or ``none``.
+        ``hkg_nibble``, ``hkg_can_fd``; see :mod:`road2track_core.can.crc`) or ``none``.
     :param data_ids: E2E data id bytes: () none, (c,) constant, or one per counter value
         (``vw_mqb``: default opendbc's table for the message's id).
     :param max_counter_jump: largest counter step still accepted (steps above 1 count the
@@ -189,16 +189,16 @@ class Protection:
         algo = ALIASES.get(self.algorithm, self.algorithm)
         object.__setattr__(self, 'algorithm', algo)
         if algo != 'none' and algo not in ALGORITHMS and algo not in CHECKSUMS:
-            raise ConfigError(f'protection.algorithm: expected one of {ALGORITHM_NAMES}, got '
+            raise CanConfigError(f'protection.algorithm: expected one of {ALGORITHM_NAMES}, got '
                               f'{self.algorithm!r}')
         if algo != 'none' and not self.crc_signal:
-            raise ConfigError(f'protection: algorithm {algo} needs a crc (checksum) signal')
+            raise CanConfigError(f'protection: algorithm {algo} needs a crc (checksum) signal')
         ids = tuple(int(i) for i in self.data_ids)
         if any(not 0 <= i <= 255 for i in ids):
-            raise ConfigError(f'protection.data_ids: expected bytes 0..255, got {list(ids)}')
+            raise CanConfigError(f'protection.data_ids: expected bytes 0..255, got {list(ids)}')
         object.__setattr__(self, 'data_ids', ids)
         if not 1 <= int(self.max_counter_jump) <= 15:
-            raise ConfigError(f'protection.max_counter_jump: expected 1..15, '
+            raise CanConfigError(f'protection.max_counter_jump: expected 1..15, '
                               f'got {self.max_counter_jump!r}')
 
     @classmethod
@@ -209,26 +209,26 @@ class Protection:
         ``data_id`` or ``data_ids``, ``max_counter_jump``; or the string ``none`` (neither
         counter nor checksum).
 
-        :raises ConfigError: an unknown key or a bad value (``where`` names the section).
+        :raises CanConfigError: an unknown key or a bad value (``where`` names the section).
         """
         if data == 'none':
             return cls(counter_signal=None, crc_signal=None, algorithm='none')
         if data is not None and not isinstance(data, Mapping):
-            raise ConfigError(f'{where}: expected a mapping {{counter: ..., crc: ..., '
+            raise CanConfigError(f'{where}: expected a mapping {{counter: ..., crc: ..., '
                               f'algorithm: ...}}, got {type(data).__name__}')
         d = dict(data or {})
         known = {'counter', 'crc', 'checksum', 'algorithm', 'data_id', 'data_ids',
                  'max_counter_jump'}
         unknown = sorted(str(k) for k in set(d) - known)
         if unknown:
-            raise ConfigError(f'{where}: unknown key(s) {unknown}; expected some of '
+            raise CanConfigError(f'{where}: unknown key(s) {unknown}; expected some of '
                               f'{sorted(known)}')
         if 'crc' in d and 'checksum' in d:
-            raise ConfigError(f'{where}: give the checksum signal as crc or checksum, not both')
+            raise CanConfigError(f'{where}: give the checksum signal as crc or checksum, not both')
         ids = d.get('data_ids', [d['data_id']] if 'data_id' in d else [])
         if not isinstance(ids, (list, tuple)) or any(
                 isinstance(i, bool) or not isinstance(i, int) for i in ids):
-            raise ConfigError(f'{where}.data_ids: expected a list of bytes, got '
+            raise CanConfigError(f'{where}.data_ids: expected a list of bytes, got '
                               f'{_short(ids)}')
         counter = d.get('counter', 'Counter')
         crc = d.get('checksum', d.get('crc', 'CRC'))
@@ -236,18 +236,18 @@ class Protection:
         jump = d.get('max_counter_jump', 3)
         for key, v in (('counter', counter), ('crc', crc)):
             if v is not None and not isinstance(v, str):
-                raise ConfigError(f'{where}.{key}: expected a signal name, got {_short(v)}')
+                raise CanConfigError(f'{where}.{key}: expected a signal name, got {_short(v)}')
         if not isinstance(algorithm, str):
-            raise ConfigError(f'{where}.algorithm: expected one of {ALGORITHM_NAMES}, got '
+            raise CanConfigError(f'{where}.algorithm: expected one of {ALGORITHM_NAMES}, got '
                               f'{_short(algorithm)}')
         if isinstance(jump, bool) or not isinstance(jump, int):
-            raise ConfigError(f'{where}.max_counter_jump: expected an integer 1..15, got '
+            raise CanConfigError(f'{where}.max_counter_jump: expected an integer 1..15, got '
                               f'{_short(jump)}')
         try:
             return cls(counter_signal=counter, crc_signal=crc, algorithm=algorithm,
                        data_ids=tuple(ids), max_counter_jump=jump)
-        except ConfigError as e:
-            raise ConfigError(f'{where}: {e}') from e
+        except CanConfigError as e:
+            raise CanConfigError(f'{where}: {e}') from e
 
 
 #: every protection algorithm name a mapping may give
@@ -327,7 +327,7 @@ class Codec:
         (``default_protection`` applies to every message when given).
     :param enforce_ranges: whose DBC ranges are checked on decode (:data:`RangePolicy`);
         placeholder ranges never are (:func:`real_range`).
-    :raises ConfigError: a protection names a signal the message does not have, or one whose
+    :raises CanConfigError: a protection names a signal the message does not have, or one whose
         layout does not fit the algorithm; data ids of the wrong length.
     """
 
@@ -342,12 +342,12 @@ class Codec:
         names = {m.name for m in db.messages}
         for name in protections:
             if name not in names:
-                raise ConfigError(f'protection for message {name!r}, which the DBC does not '
+                raise CanConfigError(f'protection for message {name!r}, which the DBC does not '
                                   f'define (it has {sorted(names)[:20]})')
         if not isinstance(enforce_ranges, bool):
             for name in enforce_ranges:
                 if name not in names:
-                    raise ConfigError(f'DBC ranges enforced for message {name!r}, which the '
+                    raise CanConfigError(f'DBC ranges enforced for message {name!r}, which the '
                                       f'DBC does not define')
         none = Protection(counter_signal=None, crc_signal=None, algorithm='none')
         for m in db.messages:
@@ -367,25 +367,25 @@ class Codec:
         if prot.counter_signal:
             s = sigs.get(prot.counter_signal)
             if s is None:
-                raise ConfigError(f'{m.name}: no counter signal {prot.counter_signal!r} '
+                raise CanConfigError(f'{m.name}: no counter signal {prot.counter_signal!r} '
                                   f'(signals: {sorted(sigs)})')
             if s.scale != 1 or s.offset != 0 or s.is_signed:
-                raise ConfigError(f'{m.name}.{s.name}: a counter must be an unsigned integer '
+                raise CanConfigError(f'{m.name}.{s.name}: a counter must be an unsigned integer '
                                   f'with scale 1, offset 0')
             spec.counter_bits = s.length
             if prot.data_ids and len(prot.data_ids) not in (1, 2 ** s.length):
-                raise ConfigError(f'{m.name}: expected 1 or {2 ** s.length} data ids (one per '
+                raise CanConfigError(f'{m.name}: expected 1 or {2 ** s.length} data ids (one per '
                                   f'counter value), got {len(prot.data_ids)}')
         if prot.crc_signal and prot.algorithm != 'none':
             s = sigs.get(prot.crc_signal)
             if s is None:
-                raise ConfigError(f'{m.name}: no CRC signal {prot.crc_signal!r} '
+                raise CanConfigError(f'{m.name}: no CRC signal {prot.crc_signal!r} '
                                   f'(signals: {sorted(sigs)})')
             if s.scale != 1 or s.offset != 0 or s.is_signed:
                 what = ('a CRC must be one whole byte (8 bits, byte-aligned, scale 1)'
                         if prot.algorithm in ALGORITHMS else
                         'a checksum must be an unsigned integer with scale 1, offset 0')
-                raise ConfigError(f'{m.name}.{s.name}: {what}')
+                raise CanConfigError(f'{m.name}.{s.name}: {what}')
             spec.crc_mask = _bit_mask(m, s)
             spec.crc_byte = _check_layout(m, s, spec.crc_mask, prot.algorithm)
             spec.checksum = _checksum_of(prot, m, spec.crc_byte, spec.crc_mask)
@@ -462,13 +462,13 @@ class Codec:
         ``signals`` are physical values; unspecified signals are 0 (or their range limit).
 
         :raises UnknownFrameError: unknown message.
-        :raises ConfigError: an unknown signal or a value the DBC cannot encode.
+        :raises CanConfigError: an unknown signal or a value the DBC cannot encode.
         """
         spec = self._lookup(name)
         values = dict(spec.defaults)
         for k, v in signals.items():
             if k not in values:
-                raise ConfigError(f'{name}: no signal {k!r} (signals: {sorted(values)})')
+                raise CanConfigError(f'{name}: no signal {k!r} (signals: {sorted(values)})')
             values[k] = v
         prot = spec.protection
         if prot.counter_signal:
@@ -476,15 +476,15 @@ class Codec:
         for sig, lo, hi in spec.representable:
             v = values[sig]
             if not (isinstance(v, (int, float)) and lo <= float(v) <= hi):
-                raise ConfigError(f'{name}: cannot encode {sig} = {v!r}: the signal carries '
+                raise CanConfigError(f'{name}: cannot encode {sig} = {v!r}: the signal carries '
                                   f'{lo:g} .. {hi:g}')
         try:
             data = spec.pack(values)
         except (cantools.database.EncodeError, ValueError, KeyError, TypeError) as e:
-            raise ConfigError(f'{name}: cannot encode {dict(signals)}: {e}') from e
+            raise CanConfigError(f'{name}: cannot encode {dict(signals)}: {e}') from e
         for sig, lo, hi in spec.ranges:
             if not lo <= float(values[sig]) <= hi:
-                raise ConfigError(f'{name}: cannot encode {sig} = {values[sig]}: outside its '
+                raise CanConfigError(f'{name}: cannot encode {sig} = {values[sig]}: outside its '
                                   f'DBC range [{lo:g}, {hi:g}]')
         if spec.checksum is not None:
             cs = spec.checksum(data,
@@ -521,7 +521,7 @@ class Codec:
                       ) -> Callable[[bytes], tuple[dict[str, float], int | None]]:
         """Return :meth:`decode` for one message as a function of the payload alone.
 
-        For a receiver that looks the message up once (:class:`~can_bridge_node.decoder.
+        For a receiver that looks the message up once (:class:`can_bridge_node.decoder.
         BusDecoder`): ``check(data) -> ({signal: physical value}, alive counter or None)``,
         with the same checks and :class:`FrameError` as :meth:`decode`; ``data`` must be
         ``bytes``.
@@ -670,7 +670,7 @@ def _bit_mask(m: Any, sig: Any) -> int:
     try:
         data = m.encode(raw, scaling=False, padding=False, strict=False)
     except Exception as e:  # multiplexed messages and odd layouts
-        raise ConfigError(f'{m.name}: cannot locate the checksum signal {sig.name}: {e}') from e
+        raise CanConfigError(f'{m.name}: cannot locate the checksum signal {sig.name}: {e}') from e
     return int.from_bytes(data, 'little')
 
 
@@ -690,9 +690,9 @@ def _check_layout(m: Any, sig: Any, mask: int, algorithm: str) -> int:
     if algorithm in need:
         ok, what = need[algorithm]
         if not ok:
-            raise ConfigError(f'{m.name}.{sig.name}: a {algorithm} checksum must be {what}')
+            raise CanConfigError(f'{m.name}.{sig.name}: a {algorithm} checksum must be {what}')
     elif not whole_byte:
-        raise ConfigError(f'{m.name}.{sig.name}: a CRC must be one whole byte (8 bits, '
+        raise CanConfigError(f'{m.name}.{sig.name}: a CRC must be one whole byte (8 bits, '
                           f'byte-aligned, scale 1)')
     return byte
 

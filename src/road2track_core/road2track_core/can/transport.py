@@ -25,7 +25,7 @@ from typing import Any
 
 import can
 
-from can_bridge_node.errors import ConfigError, TransportError
+from road2track_core.can.errors import CanConfigError, TransportError
 
 DEFAULT_REMOTE_PORT = 54701
 DEFAULT_REMOTE_URL = f'ws://127.0.0.1:{DEFAULT_REMOTE_PORT}/'
@@ -55,14 +55,15 @@ class BusSettings:
 
     def __post_init__(self) -> None:
         if self.interface not in BACKENDS:
-            raise ConfigError(f'bus.interface: expected one of {sorted(BACKENDS)}, got '
+            raise CanConfigError(f'bus.interface: expected one of {sorted(BACKENDS)}, got '
                               f'{self.interface!r}')
         if not self.channel and self.interface != 'remote':
-            raise ConfigError('bus.channel: expected a channel name like can0, got ""')
+            raise CanConfigError('bus.channel: expected a channel name like can0, got ""')
         if not 10000 <= int(self.bitrate) <= 8000000:
-            raise ConfigError(f'bus.bitrate: expected 10000..8000000 bit/s, got {self.bitrate!r}')
+            raise CanConfigError(f'bus.bitrate: expected 10000..8000000 bit/s, got '
+                                 f'{self.bitrate!r}')
         if self.interface == 'remote' and not self.remote_url.startswith(('ws://', 'wss://')):
-            raise ConfigError(f'bus.remote_url: expected ws://host:port/, got '
+            raise CanConfigError(f'bus.remote_url: expected ws://host:port/, got '
                               f'{self.remote_url!r}')
 
     def describe(self) -> str:
@@ -261,7 +262,7 @@ def _server_classes() -> tuple[type, type]:
     )
     from can_remote.websocket import WebsocketClosed, get_accept_key
 
-    log = logging.getLogger('can_bridge_node.transport')
+    log = logging.getLogger('road2track_core.can.transport')
     ws_cls = _websocket_class()
     stamp = struct.Struct('>d')
     binary_type = bytes((BINARY_MESSAGE_TYPE,))

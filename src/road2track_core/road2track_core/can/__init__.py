@@ -1,0 +1,10 @@
+"""The suite's CAN layer, shared by the bridge, the simulated vehicle and the tools (no rclpy).
+
+* :mod:`~road2track_core.can.codec` — DBC-driven frame codec with alive-counter and checksum
+  protection (cantools underneath), the suite's own DBC (``road2track_core/data``).
+* :mod:`~road2track_core.can.crc` — the CRC-8 family and production cars' checksums.
+* :mod:`~road2track_core.can.transport` — a python-can bus from settings (SocketCAN, virtual,
+  the python-can-remote bus) and the remote server.
+* :mod:`~road2track_core.can.errors` — one tree under :class:`~road2track_core.can.errors.
+  CanError`.
+"""
