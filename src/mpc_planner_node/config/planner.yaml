@@ -31,7 +31,8 @@ bounds:
 mpc:
   ts_s: 0.1
   horizon: 90
-  substeps: 10
+  substeps: 10                # RK4 sub-steps of the simulated car the plan is driven with
+  prediction_substeps: null   # of the MPC prediction; null: the fewest stable at the speed floor (6)
   x_init:
   - 15.0
   - 65.0

@@ -155,7 +155,13 @@ class MpcSettings:
 
     :param ts_s: MPC sampling time and plan time step [s] (paper: 0.1).
     :param horizon: prediction horizon Np in steps (paper: 90).
-    :param substeps: RK4 sub-steps per ``ts_s`` (the lateral dynamics are stiff at 1 m/s).
+    :param substeps: RK4 sub-steps per ``ts_s`` of the simulated car the plan is driven with
+        (the lateral dynamics are stiff at 1 m/s).
+    :param prediction_substeps: RK4 sub-steps of the MPC's prediction model; ``None``: the
+        fewest that keep the lateral dynamics stable at the QP's speed floor
+        (:func:`road2track_core.vehicle.min_stable_substeps`: 6 with the default car), at most
+        ``substeps``.  The linearisation's cost is nearly proportional to it; on the real drive
+        6 instead of 10 moved the planned path by at most 5 mm.
     :param x_init: initial state ``[X, Y, vx, vy, psi, r, delta, ax]`` (paper:
         ``[15, 65, 2, 0, 0, 0, 0, 0]``, the top-left corner heading along +X).
     """
@@ -164,10 +170,13 @@ class MpcSettings:
     horizon: int = 90
     substeps: int = 10
     x_init: tuple[float, ...] = (15.0, 65.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    prediction_substeps: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'ts_s', _check_number('mpc', 'ts_s', self.ts_s, 0.005, 1.0))
-        for name in ('horizon', 'substeps'):
+        names = ('horizon', 'substeps') + (
+            () if self.prediction_substeps is None else ('prediction_substeps',))
+        for name in names:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f'mpc.{name}: expected an integer >= 1, got {v!r}')

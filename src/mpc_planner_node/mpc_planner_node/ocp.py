@@ -41,7 +41,7 @@ import numpy as np
 
 from mpc_planner_node.config import PlannerConfig
 from mpc_planner_node.errors import Error
-from road2track_core.vehicle import NU, NX, VehicleParams, rk4_step
+from road2track_core.vehicle import NU, NX, VehicleParams, min_stable_substeps, rk4_step
 
 NZS = NX + NU  # variables per stage
 NPC = 12  # length of the cost parameter vector
@@ -127,8 +127,24 @@ def terminal_radius(cfg: PlannerConfig) -> float:
     return float(max(0.0, min(radius, half)))
 
 
-def _symbolic_parts(cfg: PlannerConfig):
-    """Return the CasADi building blocks: stage dynamics, stage residuals and their sizes."""
+def prediction_substeps(cfg: PlannerConfig) -> int:
+    """Return the RK4 sub-steps of the prediction model (``mpc.prediction_substeps``).
+
+    By default the fewest that keep the lateral dynamics stable at the QP's speed floor
+    (``bounds.vx_min_mps + solver.tighten_mps``), never more than the plant's ``mpc.substeps``.
+    """
+    m = cfg.mpc
+    if m.prediction_substeps is not None:
+        return m.prediction_substeps
+    vx = cfg.bounds.vx_min_mps + cfg.solver.tighten_mps
+    return min(m.substeps, min_stable_substeps(cfg.vehicle, vx, m.ts_s))
+
+
+def _symbolic_parts(cfg: PlannerConfig, substeps: int | None = None):
+    """Return the CasADi building blocks: stage dynamics, stage residuals and their sizes.
+
+    The dynamics use ``substeps`` RK4 sub-steps (default: :func:`prediction_substeps`).
+    """
     import casadi as ca
 
     x = ca.SX.sym('x', NX)
@@ -137,7 +153,9 @@ def _symbolic_parts(cfg: PlannerConfig):
     pc = ca.SX.sym('pc', NPC)
     ref = ca.SX.sym('ref', 2)
     veh = _SymVehicle(pv)
-    xn = rk4_step(x, u, veh, cfg.mpc.ts_s, cfg.mpc.substeps, lib=ca)
+    if substeps is None:
+        substeps = prediction_substeps(cfg)
+    xn = rk4_step(x, u, veh, cfg.mpc.ts_s, substeps, lib=ca)
     f = ca.Function('f', [x, u, pv], [xn], ['x', 'u', 'pv'], ['xn'])
     w_ax, w_ay, w_x, w_y, w_dd, w_da, xc, yc, cap, w_t, rad, pad = (pc[i] for i in range(NPC))
     nx_ = (x[0] - xc) / xc
@@ -244,8 +262,8 @@ def build_qp_function(cfg: PlannerConfig):
 
 
 def build_step_function(cfg: PlannerConfig):
-    """Return the compiled-or-not plant step ``f(x, u, pv) -> x_next`` (RK4, ``substeps``)."""
-    return _symbolic_parts(cfg)[0]
+    """Return the plant step ``f(x, u, pv) -> x_next`` (RK4 with ``mpc.substeps``)."""
+    return _symbolic_parts(cfg, cfg.mpc.substeps)[0]
 
 
 def build_rti_functions(cfg: PlannerConfig, lin):
