@@ -28,3 +28,25 @@ def test_recorder_declares_the_rows_its_settings_check(tmp_path):
     with pytest.raises(ConfigError, match='queue_max_messages'):
         core.RecorderSettings(output=str(tmp_path / 'x.mcap'), queue_warn_messages=10,
                               queue_max_messages=5)
+
+
+def test_bridge_declares_the_rows_its_settings_check():
+    from can_bridge_node import bridge, node
+    from can_bridge_node.errors import ConfigError as BridgeConfigError
+
+    declared = {p.name: p for p in node.PARAMS}
+    for rows, cls in ((bridge.STREAM_PARAMS, bridge.StreamSettings),
+                      (bridge.SUPERVISION_PARAMS, bridge.BridgeSettings)):
+        for row in rows:
+            assert declared[row.name] is row
+            assert row.field in cls.__dataclass_fields__
+            for bad in (row.min_value - 1e-3, row.max_value + 1):
+                with pytest.raises(BridgeConfigError,
+                                   match=rf'{row.field} \(parameter {row.name}\)'):
+                    cls(**{row.field: type(row.default)(bad) if bad > 0 else bad})
+    # the node maps its declared values through the same rows
+    values = {p.name: p.default for p in node.PARAMS}
+    values.update({'stream.lookahead_s': 3.0, 'supervision.bus_silence_s': 1.5,
+                   'plan.allow_unverified': True})
+    s = node.settings_from_params(values)
+    assert (s.stream.lookahead_s, s.bus_silence_s) == (3.0, 1.5)
