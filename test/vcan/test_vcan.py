@@ -94,9 +94,7 @@ def result():
 def test_closed_loop_on_vcan0_follows_the_plan_inside_the_track(result):
     r = result
     assert r['plan_accepted'] and r['engaged'], r
-    # the vehicle drove along the plan (the guest is slow: 31-40 points in this session's runs,
-    # > 60 before the decoder's new checks; see the closing note of that session)
-    assert r['progress'] > 20, r
+    assert r['progress'] > 60, r                     # the vehicle drove along the plan
     assert 0 < r['sim_x_m'] < 175 and 0 < r['sim_y_m'] < 70
     assert r['max_cross_track_m'] < 0.8
     assert abs(r['sim_v_mps'] - 3.0) < 0.3

@@ -109,10 +109,15 @@ def closed_loop(tmp: Path) -> dict:
             out['error'] = f'no vehicle state from the simulated vehicle; events: {events[-5:]}'
             return out
         out['plan_accepted'] = core.offer_plan(plan)[0]
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < t_stream:
+        # stream for t_stream of the simulated vehicle's own time: a guest the host starves
+        # steps the vehicle less often than its rate (overruns), and the test is about the
+        # car following the plan, not about the host's speed (at most 4 x t_stream of wall)
+        t0, sim_t0 = time.monotonic(), runner.sim.t
+        while (runner.sim.t - sim_t0 < t_stream and time.monotonic() - t0 < 4 * t_stream):
             core.tick()
             time.sleep(0.1)
+        out['stream_sim_s'] = runner.sim.t - sim_t0
+        out['stream_wall_s'] = time.monotonic() - t0
         with runner.lock:
             sim = runner.sim
             out['sim_x_m'], out['sim_y_m'], out['sim_v_mps'] = map(float, sim.x[:3])
