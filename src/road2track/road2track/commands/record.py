@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from road2track.commands._options import bounded_int, duration, finite_float, topic_pattern
 
@@ -88,41 +89,18 @@ def run(args: argparse.Namespace) -> int:
     """Record until Ctrl-C (or ``--duration``), or repair a file with ``--recover``."""
     if args.recover:
         return _recover(args)
-    import time
-
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from road2track.recorder import ConfigError
     from road2track.recorder_node import RecorderNode
     from road2track_ros.domains import apply_vehicle_discovery
+    from road2track_ros.node_main import CONFIG_ERRORS
 
-    overrides = {
-        'topics': list(args.topics) or [''], 'exclude_topics': list(args.exclude) or [''],
-        'storage.max_bag_size_bytes': int(args.split_size * 1e6),
-        'storage.max_bag_duration_s': float(args.split_duration),
-        'storage.chunk_interval_s': float(args.chunk_interval),
-        'storage.compression': args.compression, 'storage.fsync': not args.no_fsync,
-        'session.participant_id': args.participant, 'session.condition': args.condition,
-        'session.session_number': int(args.session_number), 'session.run_id': args.run_id,
-        'session.planned_duration_s': float(args.planned_duration),
-    }
-    if args.output:
-        from pathlib import Path
-
-        from road2track_ros.files import check_outputs
-
-        out = Path(args.output)
-        try:
-            if out.is_file():
-                raise ValueError(f'-o {out}: exists; a recording is never overwritten, choose '
-                                 'a new name')
-            if not out.exists():
-                check_outputs([('-o', out)])  # its folder takes a new file (before ROS starts)
-        except ValueError as e:
-            print(f'road2track record: {e}', file=sys.stderr)
-            return 2
-        overrides['output.path'] = args.output
+    try:
+        overrides = _overrides(args)
+    except ValueError as e:
+        print(f'road2track record: {e}', file=sys.stderr)
+        return 2
     ros_args = ['--ros-args']
     for f in args.params_file:
         ros_args += ['--params-file', f]
@@ -132,28 +110,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         try:
             node = RecorderNode(overrides)
-        except (ValueError, OSError, ConfigError) as e:
+        except CONFIG_ERRORS as e:
             print(f'road2track record: {e}', file=sys.stderr)
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        start = time.monotonic()
-        next_print = start + 5.0
-        last_written = 0
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.2)
-            now = time.monotonic()
-            if args.duration and now - start >= args.duration:
-                break
-            if not args.quiet and now >= next_print:
-                s = node.stats()
-                print(f'[record] {now - start:6.0f} s  {s.written} messages '
-                      f'({(s.written - last_written) / 5.0:.0f}/s), {s.queued} queued, '
-                      f'{s.dropped + s.lost_upstream} lost -> '
-                      f'{s.files[-1] if s.files else "-"}',
-                      file=sys.stderr)
-                last_written = s.written
-                next_print += 5.0
+        _record(node, executor, args)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -170,3 +132,58 @@ def run(args: argparse.Namespace) -> int:
         print(f'road2track record: {stats.lost_upstream} messages were lost by the middleware '
               f'before the recorder got them', file=sys.stderr)
     return 1 if stats.dropped or stats.lost_upstream else 0
+
+
+def _overrides(args: argparse.Namespace) -> dict:
+    """Return the recorder node's parameters from the options.
+
+    :raises ValueError: ``-o`` exists, or its folder cannot take a new file (checked before ROS
+        starts).
+    """
+    overrides = {
+        'topics': list(args.topics) or [''], 'exclude_topics': list(args.exclude) or [''],
+        'storage.max_bag_size_bytes': int(args.split_size * 1e6),
+        'storage.max_bag_duration_s': float(args.split_duration),
+        'storage.chunk_interval_s': float(args.chunk_interval),
+        'storage.compression': args.compression, 'storage.fsync': not args.no_fsync,
+        'session.participant_id': args.participant, 'session.condition': args.condition,
+        'session.session_number': int(args.session_number), 'session.run_id': args.run_id,
+        'session.planned_duration_s': float(args.planned_duration),
+    }
+    if args.output:
+        from pathlib import Path
+
+        from road2track_ros.files import check_outputs
+
+        out = Path(args.output)
+        if out.is_file():
+            raise ValueError(f'-o {out}: exists; a recording is never overwritten, choose '
+                             'a new name')
+        if not out.exists():
+            check_outputs([('-o', out)])  # its folder takes a new file
+        overrides['output.path'] = args.output
+    return overrides
+
+
+def _record(node: Any, executor: Any, args: argparse.Namespace) -> None:
+    """Spin the recorder until ``--duration`` (or Ctrl-C), printing a status every 5 s."""
+    import time
+
+    import rclpy
+
+    start = time.monotonic()
+    next_print = start + 5.0
+    last_written = 0
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=0.2)
+        now = time.monotonic()
+        if args.duration and now - start >= args.duration:
+            break
+        if not args.quiet and now >= next_print:
+            s = node.stats()
+            print(f'[record] {now - start:6.0f} s  {s.written} messages '
+                  f'({(s.written - last_written) / 5.0:.0f}/s), {s.queued} queued, '
+                  f'{s.dropped + s.lost_upstream} lost -> {s.files[-1] if s.files else "-"}',
+                  file=sys.stderr)
+            last_written = s.written
+            next_print += 5.0
