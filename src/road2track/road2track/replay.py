@@ -224,16 +224,12 @@ class FrameDecoder:
 
     def __call__(self, m: RawMessage) -> ReplayFrame:
         """Return the frame of ``m``."""
-        from mcap_ros2._dynamic import generate_dynamic
-
         dec = self._decoders.get(m.type_name)
         if dec is None:
             if not m.type_name.endswith('/CanFrame'):
                 raise ReplayError(f'{m.topic}: expected road2track_interfaces/msg/CanFrame '
                                   f'messages, got {m.type_name}')
-            dec = self._decoders[m.type_name] = generate_dynamic(
-                m.type_name, m.definition or mcap_io.message_definition(m.type_name))[
-                m.type_name]
+            dec = self._decoders[m.type_name] = mcap_io.type_decoder(m.type_name, m.definition)
         return frame_from_message(dec(m.data), m.log_time_ns, self.time_source)
 
 

@@ -98,7 +98,8 @@ def spectra(a: Analysis, weighted: bool) -> Figure | None:
     s = a.spectra
     if s.empty:
         return None
-    present = [ax for ax in TABLE_AXES if ax in set(s.axis)]
+    have = set(np.unique(s.axis.to_numpy(dtype=str)))  # vectorised: 100,000 rows and more
+    present = [ax for ax in TABLE_AXES if ax in have]
     cols = 3
     rows = int(math.ceil(len(present) / cols))
     fig, ax = _new(9.0, 2.6 * rows, rows, cols)

@@ -267,113 +267,28 @@ class _Raw:
     vehicle: tuple[np.ndarray, dict[str, np.ndarray]] | None = None  # fast path: t, fields
 
 
-def _read_indexed(path: Path) -> _Raw:
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+def _read_file(path: Path, vectorised: bool = True) -> _Raw:
+    """Read one recording with the suite's reader (:func:`road2track_ros.mcap_io.read_file`).
 
-    from road2track_ros.mcap_io import read_messages, read_metadata
+    ``vectorised=False`` decodes every vehicle state one by one (the plain path the tests
+    compare the fast one with).
+    """
+    from road2track_ros import mcap_io
 
-    with open(path, 'rb') as f:
-        summary = make_reader(f).get_summary()
-    if summary is None:
-        raise ValueError('no summary section')
-    topics = _match_topics(c.topic for c in summary.channels.values())
-    vehicle_topic = topics.pop('vehicle/state', None)
-    by_topic = {v: k for k, v in topics.items()}
-    messages: dict[str, list[tuple[Any, int]]] = defaultdict(list)
-    if by_topic:
-        for topic, msg, log_ns in read_messages(path, topics=list(by_topic)):
-            messages[by_topic[topic]].append((msg, log_ns))
-    vehicle = None
-    if vehicle_topic is not None:
-        # The 50 Hz topic: raw bytes, decoded at once (road2track_report.cdr).
-        from road2track_report import cdr
-
-        datas, logs, decoder = [], [], None
-        with open(path, 'rb') as f:
-            for schema, channel, message in make_reader(f).iter_messages(
-                    topics=[vehicle_topic]):
-                if decoder is None:
-                    decoder = DecoderFactory().decoder_for(channel.message_encoding, schema)
-                datas.append(message.data)
-                logs.append(message.log_time)
-        if decoder is not None:
-            fast = cdr.decode(datas, decoder)
-            if fast is None:
-                messages['vehicle/state'] = [(decoder(d), ns) for d, ns in
-                                             zip(datas, logs, strict=True)]
-            else:
-                t, cols = fast
-                log_s = np.asarray(logs, dtype=float) * 1e-9
-                vehicle = (np.where(t != 0.0, t, log_s), cols)
-    return _Raw(read_metadata(path), dict(messages), False, '', vehicle)
-
-
-def _read_stream(path: Path) -> _Raw:
-    """Read a file record by record (no index needed), keeping everything before any damage."""
-    from mcap.records import Channel, Message, Metadata, Schema
-    from mcap_ros2.decoder import DecoderFactory
-
-    from road2track_report import cdr
-    from road2track_ros.mcap_io import stream_reader
-
-    metadata: dict[str, dict[str, str]] = {}
-    messages: dict[str, list[tuple[Any, int]]] = defaultdict(list)
-    schemas: dict[int, Any] = {}
-    keys: dict[int, str | None] = {}
-    decoders: dict[int, Any] = {}
-    vehicle_data: list[bytes] = []
-    vehicle_logs: list[int] = []
-    vehicle_decoder = None
-    factory = DecoderFactory()
-    error = ''
-    with open(path, 'rb') as f:
-        reader = stream_reader(f)  # stops at zeroed or absurd records (bounded time, memory)
-        try:
-            for record in reader.records:
-                if isinstance(record, Message):
-                    key = keys.get(record.channel_id)
-                    if key is None:
-                        continue
-                    if key == 'vehicle/state':
-                        vehicle_data.append(record.data)
-                        vehicle_logs.append(record.log_time)
-                    else:
-                        messages[key].append((decoders[record.channel_id](record.data),
-                                              record.log_time))
-                elif isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    found = _match_topics([record.topic])
-                    decoder = factory.decoder_for(record.message_encoding,
-                                                  schemas.get(record.schema_id))
-                    key = next(iter(found), None) if decoder is not None else None
-                    keys[record.id] = key
-                    decoders[record.id] = decoder
-                    if key == 'vehicle/state':
-                        vehicle_decoder = decoder
-                elif isinstance(record, Metadata):
-                    metadata[record.name] = dict(record.metadata)
-        except Exception as e:  # noqa: BLE001 - any damage ends the readable part
-            error = f'{type(e).__name__}: {e}'
-    vehicle = None
-    if vehicle_data and vehicle_decoder is not None:
-        fast = cdr.decode(vehicle_data, vehicle_decoder)
-        if fast is None:
-            messages['vehicle/state'] = [(vehicle_decoder(d), ns) for d, ns in
-                                         zip(vehicle_data, vehicle_logs, strict=True)]
-        else:
-            t, cols = fast
-            log_s = np.asarray(vehicle_logs, dtype=float) * 1e-9
-            vehicle = (np.where(t != 0.0, t, log_s), cols)
-    return _Raw(metadata, dict(messages), bool(error), error, vehicle)
-
-
-def _read_file(path: Path) -> _Raw:
+    damage: list[str] = []
     try:
-        return _read_indexed(path)
-    except Exception:  # noqa: BLE001 - fall back to the record-by-record reader
-        return _read_stream(path)
+        match = _match_topics(mcap_io.topic_types(path))
+        by_topic = {topic: key for key, topic in match.items()}
+        got = mcap_io.read_file(path, by_topic.get, states=['vehicle/state'],
+                                on_damage=damage.append, vectorised=vectorised)
+    except mcap_io.McapReadError as e:  # not MCAP, or a message that does not decode
+        return _Raw({}, {}, True, str(e), None)
+    vehicle = None
+    cols = got.states.get('vehicle/state')
+    if cols is not None:
+        t = np.where(cols.stamp_s != 0.0, cols.stamp_s, cols.log_time_ns * 1e-9)
+        vehicle = (t, cols.fields)
+    return _Raw(got.metadata, got.messages, bool(damage), damage[0] if damage else '', vehicle)
 
 
 def _stamp_s(msg: Any, log_ns: int) -> float:
@@ -423,14 +338,26 @@ def plan_from_message(msg: Any, source: str) -> TrackPlan:
     :raises InputError: the plan has fewer than two points or is not a plan (non-finite values,
         a broken time grid).
     """
+    import dataclasses
+
+    cached = _PLANS.get(id(msg))  # the reader hands out one object for equal plan bytes
+    if cached is not None and cached[0] is msg:
+        return dataclasses.replace(cached[1], source=source)
     pts = list(msg.points)
     if len(pts) < 2:
         raise InputError(f'{source}: the plan has {len(pts)} points, expected at least two')
     try:
-        return plan_from_points(pts, ts_s=msg.ts_s, plan_id=str(msg.plan_id),
+        plan = plan_from_points(pts, ts_s=msg.ts_s, plan_id=str(msg.plan_id),
                                 declared_sha256=str(msg.sha256), source=source)
     except PlanError as e:
         raise InputError(f'{source}: not a plan ({e})') from e
+    if len(_PLANS) >= 8:
+        _PLANS.pop(next(iter(_PLANS)))
+    _PLANS[id(msg)] = (msg, plan)  # the message is kept: its id stays its own
+    return plan
+
+
+_PLANS: dict[int, tuple[Any, TrackPlan]] = {}
 
 
 def load_plan_file(path: str | os.PathLike) -> TrackPlan:
@@ -482,14 +409,15 @@ def _run_start(raw: _Raw) -> float | None:
 
 
 def load_run(path: Path, problems: list[RunProblem],
-             plans: list[TrackPlan] | None = None) -> Run | None:
+             plans: list[TrackPlan] | None = None, vectorised: bool = True) -> Run | None:
     """Load one file; append what is wrong with it to ``problems``; None if unusable.
 
     A plan file among the runs (a ``road2track.plan`` record or a ``plan`` topic, and no
-    session) is appended to ``plans`` instead.
+    session) is appended to ``plans`` instead. ``vectorised=False``: the plain reading path
+    (every message decoded one by one), which the tests compare the fast one with.
     """
     try:
-        raw = _read_file(path)
+        raw = _read_file(path, vectorised=vectorised)
     except OSError as e:
         problems.append(RunProblem(str(path), None, None, 'unreadable', str(e), 'not used'))
         return None
@@ -625,29 +553,31 @@ def _merge(parts: list[Run]) -> Run:
     return first
 
 
-def _load_one(path: Path) -> tuple[Run | None, list[RunProblem], list[TrackPlan]]:
+def _load_one(path: Path, vectorised: bool = True
+              ) -> tuple[Run | None, list[RunProblem], list[TrackPlan]]:
     problems: list[RunProblem] = []
     plans: list[TrackPlan] = []
-    return load_run(path, problems, plans), problems, plans
+    return load_run(path, problems, plans, vectorised), problems, plans
 
 
-def _load_all(files: list[Path], jobs: int
+def _load_all(files: list[Path], jobs: int, vectorised: bool = True
               ) -> list[tuple[Run | None, list[RunProblem], list[TrackPlan]]]:
     """Load the files, in ``jobs`` processes where that pays (many files); in file order."""
     if jobs == 0:
         jobs = min(8, os.cpu_count() or 1) if len(files) >= 8 else 1
     if jobs <= 1 or len(files) < 2:
-        return [_load_one(p) for p in files]
+        return [_load_one(p, vectorised) for p in files]
     import concurrent.futures as cf
     import multiprocessing
 
     ctx = multiprocessing.get_context('spawn')  # no fork of a threaded parent
     with cf.ProcessPoolExecutor(max_workers=min(jobs, len(files)), mp_context=ctx) as pool:
-        return list(pool.map(_load_one, files, chunksize=1))
+        return list(pool.map(_load_one, files, [vectorised] * len(files), chunksize=1))
 
 
 def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | None = None,
-            max_gap_s: float = 1.0, partial_tolerance_s: float = 5.0, jobs: int = 1) -> Study:
+            max_gap_s: float = 1.0, partial_tolerance_s: float = 5.0, jobs: int = 1,
+            vectorised: bool = True) -> Study:
     """Load every run under ``paths``, group them and list what is missing or partial.
 
     :param paths: MCAP files or folders of them.
@@ -659,6 +589,7 @@ def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | N
         partial (or aborted) [s].
     :param jobs: processes loading files at once; 0: one per core (up to 8) for 8 files or
         more.
+    :param vectorised: False: the plain reading path (see :func:`load_run`).
     :raises InputError: a path does not exist, or nothing usable was found, or ``jobs`` < 0.
     """
     if jobs < 0:
@@ -667,7 +598,7 @@ def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | N
     problems: list[RunProblem] = []
     found_plans: list[TrackPlan] = []
     loaded = []
-    for run, run_problems, plans in _load_all(files, jobs):
+    for run, run_problems, plans in _load_all(files, jobs, vectorised):
         problems += run_problems
         found_plans += plans
         if run is not None:

@@ -322,26 +322,80 @@ def _write_run(path: Path, rs: _RunSpec, spec: StudySpec, *, with_metadata: bool
             w.write('/plan', 'road2track_interfaces/msg/Plan', rs.plan_msg,
                     int(rs.start_abs * 1e9))
         ei = 0
-        nan = float('nan')
+        datas, logs = _vehicle_states(rs, n_v)
+        cid = w.channel('/vehicle/state', VEHICLE_STATE)
+        ts = sig['t'][:n_v].tolist()
         for i in range(n_v):
-            t = float(sig['t'][i])
+            t = ts[i]
             while ei < len(events) and events[ei][0] <= t:
                 te, topic, typ, msg = events[ei]
                 w.write('/' + topic, typ, msg, int((rs.start_abs + te) * 1e9))
                 ei += 1
-            t_abs = rs.start_abs + t
-            w.write('/vehicle/state', VEHICLE_STATE, {
-                'header': _header(t_abs, 'base_link'),
-                'ax_mps2': float(sig['ax'][i]), 'ay_mps2': float(sig['ay'][i]),
-                'az_mps2': float(rs.extra_axes['az'][i]) if rs.extra_axes else nan,
-                'roll_rate_radps': float(rs.extra_axes['roll'][i]) if rs.extra_axes else nan,
-                'pitch_rate_radps': float(rs.extra_axes['pitch'][i]) if rs.extra_axes else nan,
-                'yaw_rate_radps': float(sig['yaw_rate'][i]), 'speed_mps': float(sig['speed'][i]),
-                'steering_angle_rad': nan, 'has_pose': False, 'x_m': nan, 'y_m': nan,
-                'heading_rad': nan, 'sequence': i % 16}, int(t_abs * 1e9))
+            w.write_channel(cid, datas[i], logs[i])
         for te, topic, typ, msg in events[ei:]:
             w.write('/' + topic, typ, msg, int((rs.start_abs + te) * 1e9))
     return abort_t, count
+
+
+def _state_dicts(rs: _RunSpec, idx: Sequence[int]) -> list[dict]:
+    """The VehicleState messages ``idx`` of a run as dicts (for the generic encoder)."""
+    sig, extra, nan = rs.signals, rs.extra_axes, float('nan')
+    return [{
+        'header': _header(rs.start_abs + float(sig['t'][i]), 'base_link'),
+        'ax_mps2': float(sig['ax'][i]), 'ay_mps2': float(sig['ay'][i]),
+        'az_mps2': float(extra['az'][i]) if extra else nan,
+        'roll_rate_radps': float(extra['roll'][i]) if extra else nan,
+        'pitch_rate_radps': float(extra['pitch'][i]) if extra else nan,
+        'yaw_rate_radps': float(sig['yaw_rate'][i]), 'speed_mps': float(sig['speed'][i]),
+        'steering_angle_rad': nan, 'has_pose': False, 'x_m': nan, 'y_m': nan,
+        'heading_rad': nan, 'sequence': i % 16} for i in idx]
+
+
+#: CDR layout of a VehicleState with ``frame_id`` "base_link" (see mcap_io.decode_states).
+_STATE_DTYPE = np.dtype({
+    'names': ['enc', 'sec', 'nsec', 'flen', 'frame', 'ax', 'ay', 'az', 'roll', 'pitch', 'yaw',
+              'speed', 'steer', 'has_pose', 'x', 'y', 'heading', 'seq'],
+    'formats': ['S4', '<i4', '<u4', '<u4', 'S10'] + ['<f8'] * 8 + ['u1'] + ['<f8'] * 3 + ['<u4'],
+    'offsets': [0, 4, 8, 12, 16] + [28 + 8 * k for k in range(8)] + [92, 100, 108, 116, 124],
+    'itemsize': 128})
+
+
+def _vehicle_states(rs: _RunSpec, n: int) -> tuple[list[bytes], list[int]]:
+    """The first ``n`` VehicleState messages of a run as CDR bytes, and their log times [ns].
+
+    Encoded at once with numpy (a 25-minute run at 50 Hz is 75,000 messages); a sample is
+    checked byte for byte against the generic encoder, which encodes them all otherwise.
+    """
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from road2track_ros.mcap_io import message_definition
+
+    sig, extra = rs.signals, rs.extra_axes
+    t_abs = rs.start_abs + sig['t'][:n]
+    sec = np.floor(t_abs)
+    logs = [int(x * 1e9) for x in t_abs.tolist()]
+    a = np.zeros(n, dtype=_STATE_DTYPE)
+    a['enc'], a['flen'], a['frame'] = b'\x00\x01\x00\x00', 10, b'base_link'
+    a['sec'] = sec
+    a['nsec'] = np.mod(np.round((t_abs - sec) * 1e9), 1_000_000_000)
+    nan = np.full(n, np.nan)
+    for name, values in (('ax', sig['ax']), ('ay', sig['ay']), ('yaw', sig['yaw_rate']),
+                         ('speed', sig['speed']),
+                         ('az', extra['az'] if extra else nan),
+                         ('roll', extra['roll'] if extra else nan),
+                         ('pitch', extra['pitch'] if extra else nan)):
+        a[name] = values[:n]
+    for name in ('steer', 'x', 'y', 'heading'):
+        a[name] = np.nan
+    a['seq'] = np.arange(n) % 16
+    blob = a.tobytes()
+    datas = [blob[i:i + 128] for i in range(0, 128 * n, 128)]
+    encode = serialize_dynamic(VEHICLE_STATE, message_definition(VEHICLE_STATE))[VEHICLE_STATE]
+    sample = sorted({0, n - 1, *range(0, n, max(1, n // 50))}) if n else []
+    if any(encode(d) != datas[i] for i, d in zip(sample, _state_dicts(rs, sample),
+                                                  strict=True)):
+        datas = [encode(d) for d in _state_dicts(rs, range(n))]
+    return datas, logs
 
 
 # --- the plan ------------------------------------------------------------------------------

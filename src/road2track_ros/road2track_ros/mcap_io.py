@@ -11,6 +11,7 @@ encoded by mcap-ros2-support) or already-serialized CDR bytes (the recorder's fa
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 import os
 from pathlib import Path
 import re
@@ -304,12 +305,13 @@ def _damage_text(path: Path, e: BaseException, read_on: bool = True) -> str:
 
 
 def iter_records(path: str | os.PathLike, topics: Iterable[str] | None = None,
-                 on_damage: Callable[[str], None] | None = None
-                 ) -> Iterator[tuple[Any, Any, Any]]:
+                 on_damage: Callable[[str], None] | None = None,
+                 log_time_order: bool = True) -> Iterator[tuple[Any, Any, Any]]:
     """Yield ``(schema, channel, message)`` records of an MCAP file, tolerating damage.
 
-    A file closed cleanly is read through its index in log-time order; a file cut short (a
-    crash, a power cut) is read record by record in file order up to the damage.
+    A file closed cleanly is read through its index in log-time order (file order with
+    ``log_time_order=False``: cheaper, for callers that sort); a file cut short (a crash, a
+    power cut) is read record by record in file order up to the damage.
 
     :param topics: only these topics (exact names as recorded); None = every topic.
     :param on_damage: called with a one-line description when the file ends early or is
@@ -339,7 +341,7 @@ def iter_records(path: str | os.PathLike, topics: Iterable[str] | None = None,
                 try:
                     yield from reader.iter_messages(
                         topics=None if wanted is None else sorted(wanted),
-                        log_time_order=True)
+                        log_time_order=log_time_order)
                 except Exception as e:  # noqa: BLE001 - any parser error names the file
                     damaged(e)
                 return
@@ -360,37 +362,62 @@ def iter_records(path: str | os.PathLike, topics: Iterable[str] | None = None,
             damaged(e)
 
 
+def _summary_or_records(path: str | os.PathLike, from_reader: Callable[[Any], Any],
+                        on_record: Callable[[Any], None]) -> Any:
+    """Return ``from_reader(reader)`` of a file closed cleanly, else stream its records.
+
+    A file cut short, or one whose summary is damaged (``from_reader`` raises or returns
+    None), is read record by record into ``on_record`` up to the damage; None is returned.
+
+    :raises FileNotFoundError: no such file.
+    :raises McapReadError: not MCAP.
+    """
+    from mcap.reader import make_reader
+
+    path = check_mcap(path)
+    with open(path, 'rb') as f:
+        if is_complete(path):
+            try:
+                got = from_reader(make_reader(f))
+            except Exception:  # noqa: BLE001 - a damaged summary: read the data section
+                got = None
+            if got is not None:
+                return got
+            f.seek(0)
+        try:
+            for record in stream_reader(f).records:
+                on_record(record)
+        except Exception:  # noqa: BLE001 - what was readable before the damage
+            pass
+    return None
+
+
 def topic_types(path: str | os.PathLike) -> dict[str, str]:
     """Return ``{topic: type}`` of an MCAP file (from the summary, else the readable part).
 
     :raises FileNotFoundError: no such file.
     :raises McapReadError: not MCAP.
     """
-    from mcap.reader import make_reader
     from mcap.records import Channel, Schema
 
-    path = check_mcap(path)
-    with open(path, 'rb') as f:
-        if is_complete(path):
-            try:
-                summary = make_reader(f).get_summary()
-            except Exception:  # noqa: BLE001 - a damaged summary: read the data section
-                summary = None
-            if summary is not None:
-                return {c.topic: summary.schemas[c.schema_id].name if c.schema_id in
-                        summary.schemas else '' for c in summary.channels.values()}
-            f.seek(0)
-        schemas: dict[int, str] = {}
-        out: dict[str, str] = {}
-        try:
-            for record in stream_reader(f).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record.name
-                elif isinstance(record, Channel):
-                    out.setdefault(record.topic, schemas.get(record.schema_id, ''))
-        except Exception:  # noqa: BLE001 - what was readable before the damage
-            pass
-    return out
+    def from_summary(reader: Any) -> dict[str, str] | None:
+        summary = reader.get_summary()
+        if summary is None:
+            return None
+        return {c.topic: summary.schemas[c.schema_id].name if c.schema_id in summary.schemas
+                else '' for c in summary.channels.values()}
+
+    schemas: dict[int, str] = {}
+    out: dict[str, str] = {}
+
+    def on_record(record: Any) -> None:
+        if isinstance(record, Schema):
+            schemas[record.id] = record.name
+        elif isinstance(record, Channel):
+            out.setdefault(record.topic, schemas.get(record.schema_id, ''))
+
+    got = _summary_or_records(path, from_summary, on_record)
+    return got if got is not None else out
 
 
 def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None,
@@ -406,31 +433,85 @@ def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None,
     :raises McapReadError: not MCAP, damaged (without ``on_damage``), or a message that its
         embedded definition does not decode.
     """
-    from mcap_ros2.decoder import DecoderFactory
-
-    factory = DecoderFactory()
     decoders: dict[int, Any] = {}
     for schema, channel, message in iter_records(path, topics, on_damage):
         decoder = decoders.get(channel.id)
         if decoder is None:
-            try:
-                decoder = factory.decoder_for(channel.message_encoding, schema)
-            except Exception as e:  # noqa: BLE001 - a broken embedded definition
-                raise McapReadError(f'{path}: topic {channel.topic}: the embedded message '
-                                    f'definition does not parse ({_what(e)})') from e
-            if decoder is None:
-                raise McapReadError(f'{path}: topic {channel.topic}: no decoder for '
-                                    f'{channel.message_encoding!r} messages (schema '
-                                    f'{getattr(schema, "encoding", "none")!r}); expected '
-                                    'cdr/ros2msg')
-            decoders[channel.id] = decoder
-        try:
-            decoded = decoder(message.data)
-        except Exception as e:  # noqa: BLE001 - bad CDR bytes
-            raise McapReadError(f'{path}: topic {channel.topic}: a message at log time '
-                                f'{message.log_time * 1e-9:.3f} s does not decode '
-                                f'({_what(e)})') from e
-        yield channel.topic, decoded, message.log_time
+            decoder = decoders[channel.id] = channel_decoder(path, schema, channel)
+        yield channel.topic, decode_one(path, channel, message, decoder), message.log_time
+
+
+def channel_decoder(path: str | os.PathLike, schema: Any, channel: Any) -> Callable[[bytes], Any]:
+    """Return the decoder (CDR bytes -> message object) of a recorded channel.
+
+    :raises McapReadError: the embedded definition does not parse, or the channel is not
+        cdr/ros2msg (the message names the file and topic).
+    """
+    from mcap_ros2.decoder import DecoderFactory
+
+    try:
+        decoder = DecoderFactory().decoder_for(channel.message_encoding, schema)
+    except Exception as e:  # noqa: BLE001 - a broken embedded definition
+        raise McapReadError(f'{path}: topic {channel.topic}: the embedded message '
+                            f'definition does not parse ({_what(e)})') from e
+    if decoder is None:
+        raise McapReadError(f'{path}: topic {channel.topic}: no decoder for '
+                            f'{channel.message_encoding!r} messages (schema '
+                            f'{getattr(schema, "encoding", "none")!r}); expected cdr/ros2msg')
+    return decoder
+
+
+def type_decoder(type_name: str, definition: str = '') -> Callable[[bytes], Any]:
+    """Return a decoder of ``type_name`` CDR bytes from its ``ros2msg`` definition.
+
+    :param definition: the definition embedded in a recording; default: the installed one.
+    :raises SchemaError: no definition given and none installed.
+    """
+    from mcap_ros2._dynamic import generate_dynamic
+
+    key = (type_name, definition)
+    if key not in _TYPE_DECODERS:
+        _TYPE_DECODERS[key] = generate_dynamic(
+            type_name, definition or message_definition(type_name))[type_name]
+    return _TYPE_DECODERS[key]
+
+
+_TYPE_DECODERS: dict[tuple[str, str], Callable[[bytes], Any]] = {}
+
+
+#: Messages at least this long are decoded once per process for equal bytes [bytes].
+BIG_MESSAGE_BYTES = 64 * 1024
+_BIG_DECODED: dict[tuple[str, bytes, bytes], Any] = {}
+
+
+def decode_one(path: str | os.PathLike, channel: Any, message: Any,
+               decoder: Callable[[bytes], Any], schema: Any = None) -> Any:
+    """Decode one message; bad CDR bytes raise :class:`McapReadError` naming file and topic.
+
+    A large message (:data:`BIG_MESSAGE_BYTES`, e.g. the latched plan every test-track run
+    records) whose exact bytes were decoded before in this process with the same ``schema``
+    is returned from a small cache: treat decoded messages as read-only.
+    """
+    data = message.data
+    key = None
+    if schema is not None and len(data) >= BIG_MESSAGE_BYTES:
+        import hashlib
+
+        key = (schema.name, hashlib.blake2b(schema.data, digest_size=20).digest(),
+               hashlib.blake2b(data, digest_size=20).digest())
+        if key in _BIG_DECODED:
+            return _BIG_DECODED[key]
+    try:
+        decoded = decoder(data)
+        if key is not None:
+            if len(_BIG_DECODED) >= 8:
+                _BIG_DECODED.pop(next(iter(_BIG_DECODED)))
+            _BIG_DECODED[key] = decoded
+        return decoded
+    except Exception as e:  # noqa: BLE001 - bad CDR bytes
+        raise McapReadError(f'{path}: topic {channel.topic}: a message at log time '
+                            f'{message.log_time * 1e-9:.3f} s does not decode '
+                            f'({_what(e)})') from e
 
 
 def read_metadata(path: str | os.PathLike) -> dict[str, dict[str, str]]:
@@ -441,24 +522,18 @@ def read_metadata(path: str | os.PathLike) -> dict[str, dict[str, str]]:
     :raises FileNotFoundError: no such file.
     :raises McapReadError: not MCAP.
     """
-    from mcap.reader import make_reader
     from mcap.records import Metadata
 
-    path = check_mcap(path)
-    with open(path, 'rb') as f:
-        if is_complete(path):
-            try:
-                return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
-            except Exception:  # noqa: BLE001 - a damaged summary: read the data section
-                f.seek(0)
-        out: dict[str, dict[str, str]] = {}
-        try:
-            for record in stream_reader(f).records:
-                if isinstance(record, Metadata):
-                    out[record.name] = dict(record.metadata)
-        except Exception:  # noqa: BLE001 - what was readable before the damage
-            pass
-    return out
+    out: dict[str, dict[str, str]] = {}
+
+    def on_record(record: Any) -> None:
+        if isinstance(record, Metadata):
+            out[record.name] = dict(record.metadata)
+
+    got = _summary_or_records(
+        path, lambda reader: {m.name: dict(m.metadata) for m in reader.iter_metadata()},
+        on_record)
+    return got if got is not None else out
 
 
 def qos_profiles_yaml(profiles: Iterable[dict[str, Any]]) -> str:
@@ -581,3 +656,325 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike) -> dict[str, Any]:
         os.fsync(fout.fileno())
     os.replace(tmp, dst)
     return result
+
+
+# --- summary, and the fast reader of whole files ---------------------------------------------
+
+def read_summary(path: str | os.PathLike) -> Any | None:
+    """Return the ``mcap`` summary of a file closed cleanly; None if cut short or damaged.
+
+    :raises FileNotFoundError: no such file.
+    :raises McapReadError: not MCAP.
+    """
+    from mcap.reader import make_reader
+
+    path = check_mcap(path)
+    if not is_complete(path):
+        return None
+    with open(path, 'rb') as f:
+        try:
+            return make_reader(f).get_summary()
+        except Exception:  # noqa: BLE001 - a damaged summary is no summary
+            return None
+
+
+def recorded_qos(path: str | os.PathLike) -> dict[str, str]:
+    """Return ``{topic: offered QoS YAML}`` from the summary (empty for a file cut short)."""
+    summary = read_summary(path)
+    out: dict[str, str] = {}
+    for c in (summary.channels.values() if summary is not None else ()):
+        out.setdefault(c.topic, c.metadata.get('offered_qos_profiles', ''))
+    return out
+
+
+def time_span_ns(path: str | os.PathLike) -> tuple[int, int] | None:
+    """Return ``(first, last)`` message log time [ns] from the statistics, or None."""
+    summary = read_summary(path)
+    st = summary.statistics if summary is not None else None
+    if st is None or not st.message_count:
+        return None
+    return st.message_start_time, st.message_end_time
+
+
+#: VehicleState float64 fields, in message order (the vectorised decoder's layout).
+STATE_FLOAT_FIELDS = ('ax_mps2', 'ay_mps2', 'az_mps2', 'roll_rate_radps', 'pitch_rate_radps',
+                      'yaw_rate_radps', 'speed_mps', 'steering_angle_rad')
+_CDR_LE = b'\x00\x01\x00\x00'
+
+
+def _state_layout(first: bytes) -> int | None:
+    """Offset of the first float64 after the encapsulation header, or None (unknown layout).
+
+    Layout (XCDR1 little-endian, as every ROS 2 middleware and mcap-ros2 write it; offsets
+    after the 4-byte header, aligned to the field's size): int32 stamp.sec, uint32
+    stamp.nanosec, uint32 length of frame_id with its NUL and the characters, then 8 float64
+    at ``p`` = 12 + length rounded up to 8, bool has_pose at p+64, 3 float64 at p+72, uint32
+    sequence at p+96.
+    """
+    if len(first) < 16 or first[:4] != _CDR_LE:
+        return None
+    p = (12 + int.from_bytes(first[12:16], 'little') + 7) // 8 * 8
+    return p if 4 + p + 100 == len(first) else None
+
+
+def _column(block: Any, offset: int, dtype: str) -> Any:
+    import numpy as np
+
+    size = np.dtype(dtype).itemsize
+    return np.ascontiguousarray(block[:, offset:offset + size]).view(dtype)[:, 0]
+
+
+def decode_states(messages: list[bytes], check: Callable[[bytes], Any]
+                  ) -> tuple[Any, dict[str, Any]] | None:
+    """Decode VehicleState CDR messages at once; return (stamp [s], {field: values}).
+
+    Messages of equal length (all of a run while ``frame_id`` stays the same) are decoded as
+    one numpy block from their fixed offsets. Each group is checked against the generic
+    decoder ``check`` (first and last message, every field); anything unexpected (big-endian
+    data, another message version) returns None: decode message by message instead.
+    """
+    import math
+
+    import numpy as np
+
+    if not messages:
+        return np.zeros(0), {f: np.zeros(0) for f in STATE_FLOAT_FIELDS}
+    lengths = np.array(list(map(len, messages)), dtype=np.int64)
+    n = len(messages)
+    stamp = np.empty(n)
+    out = {f: np.empty(n) for f in STATE_FLOAT_FIELDS}
+    for length in np.unique(lengths):
+        idx = np.flatnonzero(lengths == length)
+        p = _state_layout(messages[idx[0]])
+        if p is None:
+            return None
+        group = messages if idx.size == n else [messages[i] for i in idx]
+        block = np.frombuffer(b''.join(group), dtype=np.uint8).reshape(idx.size, length)[:, 4:]
+        sec = _column(block, 0, '<i4').astype(float)
+        nsec = _column(block, 4, '<u4').astype(float)
+        cols = {f: _column(block, p + 8 * k, '<f8') for k, f in enumerate(STATE_FLOAT_FIELDS)}
+        for j in {0, idx.size - 1}:
+            ref = check(messages[idx[j]])
+            if ref.header.stamp.sec != sec[j] or ref.header.stamp.nanosec != nsec[j]:
+                return None
+            for f in STATE_FLOAT_FIELDS:
+                a, b = float(getattr(ref, f)), float(cols[f][j])
+                if not (a == b or (math.isnan(a) and math.isnan(b))):
+                    return None
+        stamp[idx] = sec + nsec * 1e-9
+        for f in STATE_FLOAT_FIELDS:
+            out[f][idx] = cols[f]
+    return stamp, out
+
+
+def _gather(buf: Any, offsets: Any, size: int, dtype: str) -> Any:
+    import numpy as np
+
+    return np.ascontiguousarray(buf[offsets[:, None] + np.arange(size)]).view(dtype)[:, 0]
+
+
+def _indexed_payloads(f: Any, summary: Any, channel_ids: Iterable[int]
+                      ) -> dict[int, tuple[Any, list[bytes]]] | None:
+    """``{channel id: (log times [ns], CDR bytes)}`` of some channels, through the index.
+
+    No per-record parsing: each chunk is decompressed once, its message index gives the
+    offsets of the channels' messages, and their headers are read as numpy columns. None if
+    anything is unexpected (the caller reads record by record instead).
+    """
+    import io
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Chunk
+    from mcap.stream_reader import get_chunk_data_stream
+    import numpy as np
+
+    ids = set(channel_ids)
+    logs: dict[int, list[Any]] = {c: [] for c in ids}
+    datas: dict[int, list[bytes]] = {c: [] for c in ids}
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        wanted = [(c, where) for c, where in ci.message_index_offsets.items() if c in ids]
+        if not wanted:
+            continue
+        f.seek(ci.chunk_start_offset)
+        raw = f.read(ci.chunk_length)
+        if raw[:1] != b'\x06':
+            return None
+        stream, size = get_chunk_data_stream(Chunk.read(ReadDataStream(io.BytesIO(raw[9:]))))
+        buf = stream.read(size)
+        arr = np.frombuffer(buf, dtype=np.uint8)
+        for channel_id, where in wanted:
+            f.seek(where)
+            head = f.read(15)
+            n_bytes = int.from_bytes(head[11:15], 'little')
+            if (len(head) < 15 or head[0] != 0x07 or n_bytes % 16
+                    or int.from_bytes(head[9:11], 'little') != channel_id):
+                return None
+            pairs = np.frombuffer(f.read(n_bytes), dtype='<u8').reshape(-1, 2)
+            if not pairs.size:
+                continue
+            off = pairs[:, 1].astype(np.int64)
+            if off.min() < 0 or off.max() + 31 > arr.size or np.any(arr[off] != 0x05):
+                return None
+            if np.any(_gather(arr, off + 9, 2, '<u2') != channel_id):
+                return None
+            data_len = _gather(arr, off + 1, 8, '<u8').astype(np.int64) - 22
+            starts = off + 31
+            if np.any(data_len < 0) or np.any(starts + data_len > arr.size):
+                return None
+            logs[channel_id].append(_gather(arr, off + 15, 8, '<u8').astype(np.int64))
+            datas[channel_id] += [buf[a:a + n] for a, n in
+                                  zip(starts.tolist(), data_len.tolist(), strict=True)]
+    return {c: (np.concatenate(logs[c]) if logs[c] else np.zeros(0, dtype=np.int64),
+                datas[c]) for c in ids}
+
+
+@dataclass(frozen=True)
+class _Payload:
+    """The part of a message record :func:`decode_one` needs."""
+
+    data: bytes
+    log_time: int
+
+
+@dataclass
+class StateColumns:
+    """The VehicleState messages of one topic as columns, in log-time order.
+
+    :param stamp_s: ``header.stamp`` [s] (0 where the publisher left it unset).
+    :param log_time_ns: when the recorder received each message [ns].
+    :param fields: ``{field: values}`` for :data:`STATE_FLOAT_FIELDS`.
+    """
+
+    topic: str
+    stamp_s: Any
+    log_time_ns: Any
+    fields: dict[str, Any]
+
+
+@dataclass
+class Contents:
+    """What :func:`read_file` read of one recording.
+
+    :param messages: ``{key: [(message, log_time_ns), ...]}`` decoded, in log-time order.
+    :param states: ``{key: StateColumns}`` for the keys read as VehicleState columns.
+    :param damage: '' if the file was read whole, else a one-line description of the damage
+        (what came before it is here).
+    :param topics: ``{topic: type}`` of every topic seen.
+    """
+
+    path: Path
+    metadata: dict[str, dict[str, str]]
+    messages: dict[str, list[tuple[Any, int]]]
+    states: dict[str, StateColumns]
+    damage: str
+    topics: dict[str, str]
+
+
+def _state_columns(path: Path, topic: str, datas: list[bytes], logs: Any,
+                   decoder: Callable[[bytes], Any], vectorised: bool) -> StateColumns:
+    import numpy as np
+
+    logs = np.asarray(logs, dtype=np.int64)
+    order = np.argsort(logs, kind='stable')
+    if np.any(order != np.arange(order.size)):
+        logs = logs[order]
+        datas = [datas[i] for i in order]
+    fast = decode_states(datas, decoder) if vectorised else None
+    if fast is None:
+        stamp = np.empty(len(datas))
+        cols = {f: np.empty(len(datas)) for f in STATE_FLOAT_FIELDS}
+        for i, d in enumerate(datas):
+            try:
+                m = decoder(d)
+                stamp[i] = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                for f in STATE_FLOAT_FIELDS:
+                    cols[f][i] = float(getattr(m, f))
+            except Exception as e:  # noqa: BLE001 - bad bytes, or not a VehicleState
+                raise McapReadError(f'{path}: topic {topic}: a message at log time '
+                                    f'{logs[i] * 1e-9:.3f} s is not a VehicleState '
+                                    f'({_what(e)})') from e
+        fast = stamp, cols
+    return StateColumns(topic, fast[0], logs, fast[1])
+
+
+def read_file(path: str | os.PathLike, select: Callable[[str], str | None] | None = None,
+              states: Iterable[str] = (), on_damage: Callable[[str], None] | None = None,
+              vectorised: bool = True) -> Contents:
+    """Read a suite recording at once: metadata, chosen topics decoded, VehicleState columns.
+
+    The one reader behind ``report`` and ``msdv``. Fast: a file closed cleanly is read
+    through its index, the VehicleState topics without decoding or even parsing each
+    message (:func:`decode_states` on the bytes the message index points to). Tolerant: a
+    file cut short is read record by record up to the damage.
+
+    :param select: maps a recorded topic to a key (e.g. ``'/car/vehicle/state'`` ->
+        ``'vehicle/state'``) or None to skip it; None: every topic under its own name.
+    :param states: the keys read as :class:`StateColumns` (VehicleState messages).
+    :param on_damage: called with a one-line description if the file is damaged (what came
+        before is returned); without it damage raises :class:`McapReadError`.
+    :param vectorised: False decodes every message one by one (the plain path, for tests).
+    :raises FileNotFoundError: no such file.
+    :raises McapReadError: not MCAP; damaged (without ``on_damage``); a message or embedded
+        definition that does not decode. Every message names the file.
+    """
+    path = check_mcap(path)
+    select = select or (lambda topic: topic)
+    state_keys = set(states)
+    topics = topic_types(path)
+    keys = {t: select(t) for t in topics}
+    keys = {t: k for t, k in keys.items() if k is not None}
+    damage: list[str] = []
+
+    def damaged(text: str) -> None:
+        damage.append(text)
+        if on_damage is not None:
+            on_damage(text)
+
+    messages: dict[str, list[tuple[Any, int]]] = {}
+    raw: dict[str, tuple[str, list[bytes], list[int], Callable[[bytes], Any]]] = {}
+    cols: dict[str, StateColumns] = {}
+    summary = read_summary(path) if vectorised else None
+    rest = set(keys)
+    if summary is not None:
+        chosen = {c.id: c for c in summary.channels.values() if c.topic in keys}
+        with open(path, 'rb') as f:
+            try:
+                got = _indexed_payloads(f, summary, chosen)
+            except Exception:  # noqa: BLE001 - read record by record instead
+                got = None
+        for cid, (logs, datas) in (got or {}).items():
+            channel = chosen[cid]
+            key = keys[channel.topic]
+            decoder = channel_decoder(path, summary.schemas.get(channel.schema_id), channel)
+            if key in state_keys:
+                cols[key] = _state_columns(path, channel.topic, datas, logs, decoder, True)
+            else:
+                items = messages.setdefault(key, [])
+                schema = summary.schemas.get(channel.schema_id)
+                for data, log in zip(datas, logs.tolist(), strict=True):
+                    items.append((decode_one(path, channel, _Payload(data, log), decoder,
+                                             schema), log))
+            rest.discard(channel.topic)
+    decoders: dict[int, Any] = {}
+    wanted = sorted(rest)
+    if wanted:
+        for schema, channel, message in iter_records(
+                path, wanted, on_damage=damaged if on_damage is not None else None,
+                log_time_order=False):
+            decoder = decoders.get(channel.id)
+            if decoder is None:
+                decoder = decoders[channel.id] = channel_decoder(path, schema, channel)
+            key = keys[channel.topic]
+            if key in state_keys:
+                entry = raw.setdefault(key, (channel.topic, [], [], decoder))
+                entry[1].append(message.data)
+                entry[2].append(message.log_time)
+            else:
+                messages.setdefault(key, []).append(
+                    (decode_one(path, channel, message, decoder, schema), message.log_time))
+    for key, (topic, datas, logs, decoder) in raw.items():
+        cols[key] = _state_columns(path, topic, datas, logs, decoder, vectorised)
+    for items in messages.values():
+        items.sort(key=lambda item: item[1])
+    return Contents(path, read_metadata(path), messages, cols, damage[0] if damage else '',
+                    topics)

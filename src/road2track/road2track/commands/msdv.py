@@ -112,7 +112,6 @@ def load_mcap(path: Path, topic: str = 'vehicle/state', on_damage=None
 
     from motion_sickness.errors import InputError
     from road2track_ros import mcap_io
-    from road2track_ros.mcap_io import read_messages
 
     want = topic.strip('/')
     topics = [tp for tp in _mcap_topics(path)
@@ -127,26 +126,20 @@ def load_mcap(path: Path, topic: str = 'vehicle/state', on_damage=None
     if len(topics) > 1:
         raise InputError(f'{path}: several topics match {topic!r}: {", ".join(topics)}; '
                          f'choose one with --topic')
-    t, cols = [], {f: [] for f in FIELD_AXES}
-    for _, msg, log_ns in read_messages(path, topics, on_damage=on_damage):
-        try:
-            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            t.append(stamp if stamp > 0 else log_ns * 1e-9)
-            for f in FIELD_AXES:
-                cols[f].append(float(getattr(msg, f)))
-        except (AttributeError, TypeError, ValueError) as e:
-            raise InputError(f'{path}: {topics[0]}: expected VehicleState messages, got one '
-                             f'without {e}') from e
-    if len(t) < 2:
-        raise InputError(f'{path}: expected VehicleState messages on {topics[0]}, got {len(t)}')
-    t_arr = np.array(t)
-    order = np.argsort(t_arr, kind='stable')
-    if np.any(order != np.arange(len(order))):
+    # the suite's reader: vectorised, tolerant, one-line errors naming the file
+    got = mcap_io.read_file(path, {topics[0]: 'state'}.get, states=['state'],
+                            on_damage=on_damage)
+    cols = got.states.get('state')
+    n = 0 if cols is None else cols.stamp_s.size
+    if n < 2:
+        raise InputError(f'{path}: expected VehicleState messages on {topics[0]}, got {n}')
+    t_arr = np.where(cols.stamp_s > 0, cols.stamp_s, cols.log_time_ns * 1e-9)
+    if np.any(np.diff(t_arr) < 0):
         raise InputError(f'{path}: VehicleState header stamps are not in recording order '
                          f'(time going backwards); the record needs checking')
     signals, omitted = {}, []
     for f, axis in FIELD_AXES.items():
-        x = np.array(cols[f], dtype=float)
+        x = np.asarray(cols.fields[f], dtype=float)
         bad = ~np.isfinite(x)
         if bad.all():
             omitted.append(axis)
