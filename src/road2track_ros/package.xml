@@ -16,6 +16,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-yaml</exec_depend>  <!-- bag.py: metadata.yaml -->
   <exec_depend>mcap-ros2-support</exec_depend>  <!-- pip mcap-ros2-support, pulls mcap -->
+  <exec_depend>python3-numpy</exec_depend>  <!-- mcap_io.py: vectorised CDR reading -->
 
   <test_depend>python3-pytest</test_depend>
 
