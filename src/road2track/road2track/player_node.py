@@ -193,18 +193,12 @@ class PlayerNode(Node):
         return open_bus(BusSettings(interface=interface, channel=channel, remote_url=url))
 
     def _create_publishers(self) -> None:
-        from mcap.reader import make_reader
-
         from road2track_ros import mcap_io
 
         qos_yaml: dict[str, str] = {}
         for p in self.paths:
-            if not mcap_io.is_complete(p):
-                continue
-            with open(p, 'rb') as f:
-                summary = make_reader(f).get_summary()
-            for c in (summary.channels.values() if summary else []):
-                qos_yaml.setdefault(c.topic, c.metadata.get('offered_qos_profiles', ''))
+            for topic, qos_text in mcap_io.recorded_qos(p).items():
+                qos_yaml.setdefault(topic, qos_text)
         for topic, (msg_type, _) in list(self._pubs.items()):
             profile = qos_from_recorded(qos_yaml.get(topic, ''))
             self._pubs[topic] = (msg_type, self.create_publisher(msg_type, topic,
@@ -291,21 +285,17 @@ class PlayerNode(Node):
                                        f'({self.frame_errors} so far): {e}')
 
     def _recorded_span(self) -> float:
-        from mcap.reader import make_reader
-
         from road2track_ros import mcap_io
 
         start = end = None
         for p in self.paths:
             if not mcap_io.is_complete(p):
                 return 0.0
-            with open(p, 'rb') as f:
-                summary = make_reader(f).get_summary()
-            st = summary.statistics if summary else None
-            if st is None or not st.message_count:
+            span = mcap_io.time_span_ns(p)
+            if span is None:
                 continue
-            start = st.message_start_time if start is None else min(start, st.message_start_time)
-            end = st.message_end_time if end is None else max(end, st.message_end_time)
+            start = span[0] if start is None else min(start, span[0])
+            end = span[1] if end is None else max(end, span[1])
         return (end - start) * 1e-9 if start is not None else 0.0
 
     def _damaged(self, text: str) -> None:
