@@ -33,9 +33,9 @@ import cantools
 from can_bridge_node.bridge import BridgeCore, BridgeSettings, StreamSettings
 from can_bridge_node.logs import decode_frames, read_log, write_candump_log
 from can_bridge_node.mapping import load_mapping, mapping_from_dict
-from can_bridge_node.testing import circle_plan
 from road2track_core.can.codec import resolve_dbc
 from road2track_core.can.transport import BusSettings
+from road2track_core.testing import circle_plan
 from vehicle_sim_node.runner import SimRunner
 from vehicle_sim_node.sim import SimSettings
 

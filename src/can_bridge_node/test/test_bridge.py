@@ -12,8 +12,8 @@ import pytest
 
 from can_bridge_node.bridge import STOP_REASONS, BridgeCore, BridgeSettings, StreamSettings
 from can_bridge_node.safety import SafetyLimits
-from can_bridge_node.testing import circle_plan, with_changes
 from road2track_core.can.codec import suite_codec
+from road2track_core.testing import circle_plan, with_changes
 from vehicle_sim_node.sim import SimSettings, VehicleSim
 
 _ids = itertools.count()
@@ -132,11 +132,11 @@ def test_closed_loop_follows_the_plan_inside_the_track(loop_factory):
 def test_a_real_planner_plan_is_followed_to_its_end_inside_the_track(loop_factory):
     """90 s of the planner's urban drive (standstills included), streamed and driven."""
     from can_bridge_node.plan import plan_from_msg
-    from can_bridge_node.testing import FakePlanMsg
     from mpc_planner_node.config import PlannerConfig
     from mpc_planner_node.planner import plan_reference
     from mpc_planner_node.reference import Reference, preprocess
     from mpc_planner_node.urban import urban_drive
+    from road2track_core.testing import FakePlanMsg
 
     d = urban_drive(90.0, seed=2)
     ref = preprocess(Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps, d.yaw_rate_radps,

@@ -10,9 +10,9 @@ from can_bridge_node.decoder import BusDecoder
 from can_bridge_node.errors import ConfigError
 from can_bridge_node.logs import decode_frames, read_log, write_candump_log
 from can_bridge_node.mapping import load_mapping
-from can_bridge_node.testing import circle_plan
 from road2track.cli import main as cli
 from road2track_core.can.codec import suite_codec
+from road2track_core.testing import circle_plan
 from vehicle_sim_node.sim import SimSettings, VehicleSim
 
 C = suite_codec()

@@ -77,12 +77,7 @@ def plan_msg(plan):
 
     m = Plan(plan_id=plan.plan_id, sha256=plan.sha256, ts_s=plan.ts_s)
     m.header.frame_id = 'track'
-    m.points = [PlanPoint(t_s=float(plan.t_s[i]), x_m=float(plan.x_m[i]),
-                          y_m=float(plan.y_m[i]), psi_rad=float(plan.psi_rad[i]),
-                          v_mps=float(plan.v_mps[i]), ax_mps2=float(plan.ax_mps2[i]),
-                          ay_mps2=float(plan.ay_mps2[i]),
-                          curvature_1pm=float(plan.curvature_1pm[i]), stop=bool(plan.stop[i]))
-                for i in range(len(plan))]
+    m.points = [PlanPoint(**plan.point(i)) for i in range(len(plan))]
     return m
 
 
@@ -108,9 +103,9 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
 
     from can_bridge_node.logs import decode_frames
     from can_bridge_node.mapping import load_mapping
-    from can_bridge_node.testing import circle_plan, with_changes
     from road2track_core.can.codec import suite_codec
     from road2track_core.can.transport import start_remote_server
+    from road2track_core.testing import circle_plan, with_changes
     from road2track_interfaces.msg import Abort, CanFrame, MiscRating, PlanTarget, VehicleState
     from road2track_ros import names, qos
     from road2track_ros.stamps import from_stamp

@@ -6,7 +6,6 @@ import can
 import pytest
 
 from can_bridge_node.bridge import BridgeCore, BridgeSettings
-from can_bridge_node.testing import circle_plan
 from road2track_core.can.errors import CanConfigError, TransportError
 from road2track_core.can.transport import (
     BACKENDS,
@@ -15,6 +14,7 @@ from road2track_core.can.transport import (
     open_bus,
     start_remote_server,
 )
+from road2track_core.testing import circle_plan
 from vehicle_sim_node.runner import SimRunner
 from vehicle_sim_node.sim import SimSettings
 

@@ -7,8 +7,8 @@ import pytest
 
 from can_bridge_node.decoder import BusDecoder
 from can_bridge_node.mapping import load_mapping
-from can_bridge_node.testing import circle_plan
 from road2track_core.can.codec import suite_codec
+from road2track_core.testing import circle_plan
 from vehicle_sim_node.sim import ConfigError, SimSettings, VehicleSim
 
 C = suite_codec()
