@@ -15,7 +15,7 @@ Cost (paper, section "Cost function", with the squared input terms), for k = 0..
 
 written as a sum of squared residuals ``||r(z)||^2`` so that the Gauss-Newton Hessian
 ``J_r^T J_r`` is positive semi-definite.  The dynamics are the RK4-discretised bicycle model
-(:mod:`mpc_planner_node.model`), with the vehicle parameters as a runtime parameter, so one
+(:mod:`road2track_core.vehicle`), with the vehicle parameters as a runtime parameter, so one
 compiled function serves every vehicle.
 
 :class:`RtiSolver` does one Gauss-Newton SQP step per MPC step (the real-time iteration):
