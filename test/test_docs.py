@@ -73,14 +73,7 @@ def problems(md: Path, text: str | None = None) -> list[str]:
     return out
 
 
-#: README.md still names ``../shared/tools/vcanvm``; the lead replaces that passage (issue 19).
-#: Strict: once it resolves, this mark must go.
-README_PENDING = pytest.mark.xfail(strict=True, reason='README passage outside the repository')
-
-
-@pytest.mark.parametrize('md', [pytest.param(d, marks=README_PENDING) if d == ROOT / 'README.md'
-                                else d for d in DOCS],
-                         ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize('md', DOCS, ids=lambda p: str(p.relative_to(ROOT)))
 def test_links_and_paths_resolve_inside_the_repository(md):
     assert not problems(md), '\n'.join(problems(md))
 
