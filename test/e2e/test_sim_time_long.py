@@ -10,15 +10,12 @@ checks the outcome, not the speed (timing is machine-dependent; the factor is pr
 - the run reaches the end of the plan, no abort;
 - the recording holds every bus state of the whole drive (50 Hz of simulated time, nothing
   lost), stamped on the simulated time (the bag spans the drive, not the wall time);
-- the driven path stays on the plan, as far as the plan's first standstill;
+- the driven path stays on the plan, through every standstill of the plan, to its end;
 - the MSDV table is there, with the test-track exposure close to the plan's.
 
-Known (not a simulated-time matter, the same logic runs on the wall clock): the simulated
-vehicle's follower stops 1 point short of a plan standstill that begins with a point of
-v < 0.1 m/s and never resumes (``vehicle_sim_node.sim``: "braking into the standstill" while
-the followed point is not yet the standstill's). Seed 1 reaches its first standstill at 89 s,
-so the car stands from there to the plan's end. The test therefore checks the path up to that
-standstill, not the plan's end; the MSDV bounds are wide enough for it.
+The follower once stood for good one point before a standstill whose last braking point shares
+the standstill's bus position (seed 1 at 89 s); ``vehicle_sim_node/test/test_sim.py`` covers
+that case on its own.
 """
 
 import json
@@ -102,16 +99,25 @@ def test_long_demo_follows_the_plan(demo):
     sx, sy = px[1:] - ax, py[1:] - ay
     seg2 = np.maximum(sx * sx + sy * sy, 1e-12)
     d = np.empty(len(xy))
+    seg = np.empty(len(xy), dtype=int)
     for i in range(0, len(xy), 2000):
         x, y = xy[i:i + 2000, :1], xy[i:i + 2000, 1:]
         u = np.clip(((x - ax) * sx + (y - ay) * sy) / seg2, 0.0, 1.0)
-        d[i:i + 2000] = np.min(np.hypot(ax + u * sx - x, ay + u * sy - y), axis=1)
-    assert np.percentile(d, 95) <= 0.8, np.percentile(d, 95)
-    assert d.max() <= 1.5, d.max()
-    # it drove the plan as far as the plan's first standstill (see the module docstring)
-    first = int(np.argmax(np.asarray(plan.v_mps) < 0.05))
-    reach = np.min(np.hypot(xy[:, 0] - px[first], xy[:, 1] - py[first]))
-    assert first > 0 and reach <= 2.0, (first, reach)
+        dist = np.hypot(ax + u * sx - x, ay + u * sy - y)
+        d[i:i + 2000] = np.min(dist, axis=1)
+        seg[i:i + 2000] = np.argmin(dist, axis=1)
+    # until the plan's last segment: at the end the car brakes to a stop past the last point
+    on = seg < len(ax) - 1
+    assert on.mean() > 0.8, on.mean()
+    assert np.percentile(d[on], 95) <= 0.8, np.percentile(d[on], 95)
+    assert d[on].max() <= 1.5, d[on].max()
+    # it drove through every standstill of the plan to the plan's end
+    v = np.asarray(plan.v_mps)
+    starts = np.flatnonzero((v[1:] < 0.05) & (v[:-1] >= 0.05)) + 1
+    assert len(starts) >= 1
+    for k in list(starts) + [len(v) - 1]:
+        reach = np.min(np.hypot(xy[:, 0] - px[k], xy[:, 1] - py[k]))
+        assert reach <= 2.0, (k, reach)
 
 
 def test_long_demo_msdv_table(demo):

@@ -165,3 +165,42 @@ def test_settings_are_validated():
         SimSettings(rate_hz=0)
     with pytest.raises(ConfigError, match='ax_min_mps2'):
         SimSettings(ax_min_mps2=1.0)
+
+
+def _plan_with_a_creeping_point_before_its_standstill():
+    """A circle plan that brakes to 0.086 m/s at point 199, then stands (200-260), then goes.
+
+    The planner's braking profile ends like this (the demo's seed-1 plan at 89 s): the last
+    point before the stop block is slower than the follower's minimum speed but not a
+    standstill point, and on the bus it has the block's position.
+    """
+    from dataclasses import replace
+
+    from road2track_core.plan import TrackPlan
+
+    n, ts, r = 600, 0.1, 20.0
+    v = np.full(n, 3.0)
+    v[170:200] = np.linspace(3.0, 0.086, 30)
+    v[200:261] = 0.0
+    s = np.concatenate([[0.0], np.cumsum(v[:-1] * ts)])
+    s[199] = s[200]  # 8.6 mm apart in the plan: one position on the bus (5 mm resolution)
+    th = s / r - math.pi / 2
+    plan = TrackPlan(t_s=np.arange(n) * ts, x_m=60.0 + r * np.cos(th), y_m=40.0 + r * np.sin(th),
+                     psi_rad=th + math.pi / 2, v_mps=v, ax_mps2=np.zeros(n), ay_mps2=v ** 2 / r,
+                     curvature_1pm=np.full(n, 1.0 / r), stop=v == 0.0, ts_s=ts, plan_id='creep')
+    return replace(plan, declared_sha256=plan.sha256)
+
+
+def test_a_slow_last_point_before_the_standstill_does_not_strand_the_car():
+    plan = _plan_with_a_creeping_point_before_its_standstill()
+    sim, f = make(plan)
+    xs = f.run(60.0)
+    stopped = xs[:, 2] < 0.01
+    first = int(np.argmax(stopped[100:])) + 100
+    last = first + int(np.argmax(~stopped[first:]))
+    assert last > first, 'the car never pulled away from the standstill'
+    assert (last - first) / 50 == pytest.approx(61 * 0.1, abs=0.5)  # the plan's hold
+    stop_xy = plan.x_m[200], plan.y_m[200]
+    assert math.hypot(xs[first, 0] - stop_xy[0], xs[first, 1] - stop_xy[1]) < 0.5
+    assert sim.holds == 1 and sim.follow_index > 300
+    assert xs[last + 250:, 2].min() >= 0.98  # driving on after the hold

@@ -291,7 +291,17 @@ class VehicleSim:
                 return delta, self.s.min_speed_mps
             return delta, 0.0
         if ahead.complete and ahead.stop and ahead.speed < self.s.min_speed_mps:
-            return delta, 0.0  # braking into the standstill
+            # braking into the standstill.  Once stopped, the car is at it: the plan's last
+            # points before a stop block can be closer together than the bus's position
+            # resolution (the followed point and the block then share one position, and the
+            # nearest-point search keeps the earlier), so the hold starts at the block's first
+            # point instead of waiting for the car to reach a point it is already at
+            if self.x[IVX] < 0.05:
+                self.follow_index = next(
+                    (j for j in range(best + 1, best + 4)
+                     if (p := pts.get(j)) is not None and p.complete
+                     and (p.stop or p.speed < 0.05)), best)
+            return delta, 0.0
         return delta, max(v_ref, self.s.min_speed_mps)
 
     def _standstill_points(self, i: int) -> int:
