@@ -68,4 +68,4 @@ solver:
   ipopt_max_iter: 200
   ipopt_fallback: false
   terminal_radius_m: null     # null: 1.25 x (lf + lr) / tan(delta_max)
-  terminal_weight: 300.0
+  terminal_weight: 3000.0

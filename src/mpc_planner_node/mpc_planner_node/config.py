@@ -315,7 +315,7 @@ class SolverSettings:
     ipopt_max_iter: int = 200
     ipopt_fallback: bool = False
     terminal_radius_m: float | None = None
-    terminal_weight: float = 300.0
+    terminal_weight: float = 3000.0
 
     def __post_init__(self) -> None:
         if self.method not in ('rti', 'ipopt'):

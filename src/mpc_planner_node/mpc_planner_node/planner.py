@@ -277,12 +277,8 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     stats.stops_found = len(stops)
     total = len(ref.t_s)
     ax_ref, ay_ref = ref.ax_mps2, ref.ay_mps2
-    states = np.zeros((total, NX))
-    phase = np.zeros(total, dtype=np.int8)
-    pt_ax = np.zeros(total)
-    pt_ay = np.zeros(total)
-    pt_v = np.zeros(total)
-    pt_curv = np.zeros(total)
+    tr = _Trace.empty(total)
+    states, phase = tr.states, tr.phase
     x = np.array(cfg.mpc.x_init, dtype=float)
     solver.reset(x)
     rs = cfg.reference
@@ -300,7 +296,7 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
         # skip stops that are already behind us (too close to the start to be inserted)
         while next_stop < len(stops) and stops[next_stop].t_start_s < k * ts - 1e-9:
             next_stop += 1
-        dose.update(k, pt_ax, pt_ay)
+        dose.update(k, tr.ax, tr.ay)
         gains[k:] = dose.gain
         t0 = time.perf_counter()
         st = solver.step(x, _ref_window(ax_ref, ay_ref, k, n, tuple(dose.gain)))
@@ -318,11 +314,7 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
         if st.retried or not st.ok:
             what = 'fallback' if st.fallback else 'recovered' if st.recovered else 'retried'
             stats.events.append((round(k * ts, 3), what, st.qp_status))
-        states[k] = x
-        pt_v[k] = x[IVX]
-        pt_ax[k] = x[IAX]
-        pt_ay[k] = x[IVX] ** 2 * x[IDELTA] / wheelbase
-        pt_curv[k] = x[IDELTA] / wheelbase
+        tr.record(k, x, wheelbase)
         begin_stop = False
         if next_stop < len(stops):
             ev = stops[next_stop]
@@ -330,8 +322,7 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
             t_brake = max(ts, round(v0 / ev.decel_mps2 / ts) * ts)
             begin_stop = k * ts + t_brake >= ev.t_start_s - 1e-9
         if begin_stop:
-            k = _insert_stop(k, x, stops[next_stop], solver, cfg, states, phase, pt_v, pt_ax,
-                             pt_ay, pt_curv, total)
+            k = _insert_stop(k, x, stops[next_stop], solver, cfg, tr)
             stats.stops_inserted += 1
             next_stop += 1
             if k < total:
@@ -348,9 +339,9 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     stats.n_points = total
     plan = TrackPlan(
         t_s=np.arange(total) * ts, x_m=states[:, IX], y_m=states[:, IY],
-        psi_rad=np.arctan2(np.sin(states[:, IPSI]), np.cos(states[:, IPSI])), v_mps=pt_v,
-        ax_mps2=pt_ax, ay_mps2=pt_ay,
-        curvature_1pm=pt_curv, stop=phase == PHASE_STOP, ts_s=ts, plan_id=plan_id,
+        psi_rad=np.arctan2(np.sin(states[:, IPSI]), np.cos(states[:, IPSI])), v_mps=tr.v,
+        ax_mps2=tr.ax, ay_mps2=tr.ay,
+        curvature_1pm=tr.curv, stop=phase == PHASE_STOP, ts_s=ts, plan_id=plan_id,
         extras={'phase': phase.astype(float), 'ax_ref': ax_ref.copy(), 'ay_ref': ay_ref.copy(),
                 'vy': states[:, IVY], 'yaw_rate': states[:, IR],
                 'delta': states[:, IDELTA], 'gain_x': gains[:, 0], 'gain_y': gains[:, 1]})
@@ -362,10 +353,35 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
                       stats=stats, stops=stops, ax_raw=ref.ax_raw_mps2, ay_raw=ref.ay_raw_mps2)
 
 
+@dataclass
+class _Trace:
+    """The plan being built: plant states, phases and the plan's point values."""
+
+    states: np.ndarray
+    phase: np.ndarray
+    v: np.ndarray
+    ax: np.ndarray
+    ay: np.ndarray
+    curv: np.ndarray
+
+    @classmethod
+    def empty(cls, total: int) -> _Trace:
+        return cls(np.zeros((total, NX)), np.zeros(total, dtype=np.int8),
+                   *(np.zeros(total) for _ in range(4)))
+
+    def record(self, k: int, x: np.ndarray, wheelbase: float) -> None:
+        """Store the MPC-driven plant state ``x`` as point ``k``."""
+        self.states[k] = x
+        self.v[k] = x[IVX]
+        self.ax[k] = x[IAX]
+        self.curv[k] = x[IDELTA] / wheelbase
+        self.ay[k] = x[IVX] ** 2 * self.curv[k]
+
+
 def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfig,
-                 states: np.ndarray, phase: np.ndarray, pt_v: np.ndarray, pt_ax: np.ndarray,
-                 pt_ay: np.ndarray, pt_curv: np.ndarray, total: int) -> int:
+                 tr: _Trace) -> int:
     """Fill the brake / stand / pull-away points after point ``k``; return the resume index."""
+    states, phase, total = tr.states, tr.phase, len(tr.v)
     ts = cfg.mpc.ts_s
     wheelbase = cfg.vehicle.wheelbase_m
     path = _PathOnPrediction(solver.predicted_states())
@@ -403,10 +419,10 @@ def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfi
         states[idx, IR] = p[IR] * scale
         states[idx, IAX] = a
         phase[idx] = ph
-        pt_v[idx] = v
-        pt_ax[idx] = a
-        pt_curv[idx] = p[IDELTA] / wheelbase
-        pt_ay[idx] = v * v * pt_curv[idx]
+        tr.v[idx] = v
+        tr.ax[idx] = a
+        tr.curv[idx] = p[IDELTA] / wheelbase
+        tr.ay[idx] = v * v * tr.curv[idx]
 
     for v in v_brake:
         put(float(v), a_brake, PHASE_BRAKE)
