@@ -85,8 +85,13 @@ def test_bridge_node_decodes_the_replayed_bag_to_the_recorded_states(bus_bag, tm
         return all((math.isnan(x) and math.isnan(y)) or x == y
                    for x, y in zip(a, b, strict=True))
 
+    # the recorder subscribes to can/rx and vehicle/state a moment apart, either first: align
+    # the first live state in the recording, or the first recorded state among the live ones
     start = next((i for i, s in enumerate(recorded) if same(s, live[0])), None)
-    assert start is not None, 'the first state the bridge published is not in the bag'
+    if start is None:
+        skip = next((j for j, s in enumerate(live[:50]) if same(s, recorded[0])), None)
+        assert skip is not None, 'the first state the bridge published is not in the bag'
+        live, start = live[skip:], 0
     overlap = min(len(live), len(recorded) - start)
     mismatched = [i for i in range(overlap) if not same(live[i], recorded[start + i])]
     assert mismatched == [], f'{len(mismatched)} of {overlap} states differ'

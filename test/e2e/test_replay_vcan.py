@@ -99,8 +99,13 @@ def test_replayed_frames_decode_to_the_recorded_vehicle_state(bus_bag):
 
     # the recorder subscribed to can/rx and vehicle/state a moment apart: align on the first
     # decoded state, then every state must be the recorded one, in order
+    # the recorder subscribes to can/rx and vehicle/state a moment apart, either first: align
+    # the first live state in the recording, or the first recorded state among the live ones
     start = next((i for i, s in enumerate(recorded) if same(s, live[0])), None)
-    assert start is not None, 'the first replayed state is not in the recording'
+    if start is None:
+        skip = next((j for j, s in enumerate(live[:50]) if same(s, recorded[0])), None)
+        assert skip is not None, 'the first replayed state is not in the recording'
+        live, start = live[skip:], 0
     overlap = min(len(live), len(recorded) - start)
     assert overlap >= 0.95 * len(recorded) - 5
     mismatched = [i for i in range(overlap) if not same(live[i], recorded[start + i])]
