@@ -379,11 +379,7 @@ class _Horizon:
 
     def simulate(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Return the plant state after one ``ts_s`` from ``x`` under ``u`` (compiled RK4)."""
-        return np.asarray(self._f(x, u, self._pv_arg)).ravel()
-
-    @property
-    def _pv_arg(self) -> Any:
-        return self.pv
+        return np.asarray(self._f(x, u, self.pv)).ravel()
 
     def reset(self, x0: np.ndarray) -> None:
         """Start from scratch at ``x0`` (cold start).
@@ -461,12 +457,11 @@ class RtiSolver(_Horizon):
         self.pv = vehicle_vector(cfg.vehicle)
         self.pc = cost_vector(cfg)
         self._pvd, self._pcd = ca.DM(self.pv), ca.DM(self.pc)
-        self.lbz, self.ubz = bounds_vectors(cfg)
-        self.lbz_relaxed, self.ubz_relaxed = bounds_vectors(cfg, relaxed=True)
-        self.lbz_free, self.ubz_free = bounds_vectors(cfg, relaxed=True, free_position=True)
-        self._bounds = {False: (ca.DM(self.lbz), ca.DM(self.ubz)),
-                        True: (ca.DM(self.lbz_relaxed), ca.DM(self.ubz_relaxed)),
-                        'free': (ca.DM(self.lbz_free), ca.DM(self.ubz_free))}
+        # the QP's bounds as CasADi vectors: normal, relaxed (a retry), free (the recovery)
+        self._bounds = {
+            key: tuple(ca.DM(v) for v in bounds_vectors(cfg, relaxed=key is not False,
+                                                        free_position=key == 'free'))
+            for key in (False, True, 'free')}
         h_sp = lin.sparsity_out(0)
         a_sp = lin.sparsity_out(2)
         opts: dict[str, Any] = {'error_on_fail': False}
@@ -508,10 +503,6 @@ class RtiSolver(_Horizon):
         import casadi as ca
 
         self._zd = ca.DM(np.asarray(value, dtype=float).reshape(-1))
-
-    @property
-    def _pv_arg(self) -> Any:
-        return self._pvd
 
     def shift(self) -> None:
         """Shift the last solution one stage forward (the next step's warm start)."""
@@ -684,8 +675,6 @@ class IpoptSolver(_Horizon):
         self.pv = vehicle_vector(cfg.vehicle)
         self.pc = cost_vector(cfg)
         self.lbz, self.ubz = bounds_vectors(cfg)
-        self.lbz_relaxed, self.ubz_relaxed = bounds_vectors(cfg, relaxed=True)
-        self.lbz_free, self.ubz_free = bounds_vectors(cfg, relaxed=True, free_position=True)
         self.z = np.zeros(self.nz)
         self._lam_g = np.zeros(n * NX)
         self._lam_x = np.zeros(self.nz)
