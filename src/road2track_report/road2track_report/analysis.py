@@ -37,7 +37,7 @@ import pandas as pd
 
 from motion_sickness.misc import END_ABORT, END_STOP_KEY, END_STOP_LEVEL
 from road2track_core.plan import TrackPlan
-from road2track_core.vocabulary import REPORT_CONDITIONS, AbortSource
+from road2track_core.vocabulary import REPORT_CONDITIONS, AbortSource, MiscSource
 from road2track_report import AnalysisError, InputError, stats
 from road2track_report import signals as sig
 from road2track_report.runs import Run, Study, is_complete, natural_key
@@ -241,6 +241,33 @@ def analyse(study: Study, settings: Settings | None = None) -> Analysis:
     """
     settings = settings or Settings()
     notes: list[str] = []
+    prepared = _prepare_runs(study, settings)
+    generated = _generated_case(study, settings, notes)
+    example = _pick_example(study, prepared, settings, notes)
+    msdv_runs = _msdv_runs(prepared, generated, settings)
+    table_one = _table_one(msdv_runs, example)
+    table_mean = _table_mean(msdv_runs)
+    event, alignments = _event_window(prepared, generated, example, settings, notes)
+    spectra = _spectra(prepared, generated, example, notes, study, settings)
+    msdv_time = _msdv_time(prepared, generated, settings)
+    misc_series, misc_runs = _misc(study, settings, notes)
+    misc_mean = _misc_mean(misc_series)
+    misc_pairs = _misc_pairs(misc_runs, study)
+    misc_fit, duplicates = _misc_fit(misc_pairs, notes)
+    anova = _anova(misc_series, study, notes)
+    ndrt_runs, ndrt_summary = _ndrt(study)
+    tests = _tests(msdv_runs, misc_runs, misc_pairs, settings)
+    return Analysis(settings, study, example, prepared, generated, msdv_runs, table_one,
+                    table_mean, event, alignments, spectra, msdv_time, misc_series, misc_runs,
+                    misc_mean, misc_pairs, misc_fit, duplicates, tests, anova, ndrt_runs,
+                    ndrt_summary, _speed(prepared, generated), notes)
+
+
+def _prepare_runs(study: Study, settings: Settings) -> dict[tuple[str, str], Prepared]:
+    """Each driven run with vehicle data on the analysis grid, by (participant, condition).
+
+    A run whose signals cannot be used is added to ``study.problems``.
+    """
     prepared: dict[tuple[str, str], Prepared] = {}
     for run in study.runs:
         if run.condition == 'generated':
@@ -253,6 +280,14 @@ def analyse(study: Study, settings: Settings | None = None) -> Analysis:
             continue
         if p is not None:
             prepared[(run.participant_id, run.condition)] = p
+    return prepared
+
+
+def _generated_case(study: Study, settings: Settings, notes: list[str]) -> Prepared | None:
+    """The generated case: the plan, else the first simulated run with vehicle data.
+
+    Every other run of condition "generated" is added to ``study.problems`` as not used.
+    """
     generated = None
     sim = study.by_condition('generated')
     used_sim = None
@@ -276,24 +311,7 @@ def analyse(study: Study, settings: Settings | None = None) -> Analysis:
             study.problems.append(_problem(run, 'generated-run',
                                            'a run of condition "generated" (a simulated drive)',
                                            f'not used: {why}'))
-    example = _pick_example(study, prepared, settings, notes)
-    msdv_runs = _msdv_runs(prepared, generated, settings)
-    table_one = _table_one(msdv_runs, example)
-    table_mean = _table_mean(msdv_runs)
-    event, alignments = _event_window(prepared, generated, example, settings, notes)
-    spectra = _spectra(prepared, generated, example, notes, study, settings)
-    msdv_time = _msdv_time(prepared, generated, settings)
-    misc_series, misc_runs = _misc(study, settings, notes)
-    misc_mean = _misc_mean(misc_series)
-    misc_pairs = _misc_pairs(misc_runs, study)
-    misc_fit, duplicates = _misc_fit(misc_pairs, notes)
-    anova = _anova(misc_series, study, notes)
-    ndrt_runs, ndrt_summary = _ndrt(study)
-    tests = _tests(msdv_runs, misc_runs, misc_pairs, settings)
-    return Analysis(settings, study, example, prepared, generated, msdv_runs, table_one,
-                    table_mean, event, alignments, spectra, msdv_time, misc_series, misc_runs,
-                    misc_mean, misc_pairs, misc_fit, duplicates, tests, anova, ndrt_runs,
-                    ndrt_summary, _speed(prepared, generated), notes)
+    return generated
 
 
 def _problem(run: Run, kind: str, detail: str, consequence: str):
@@ -549,76 +567,102 @@ class _quiet:
 
 # --- MISC ----------------------------------------------------------------------------------
 
+_MISC_SERIES_COLUMNS = ['participant', 'condition', 'minute', 'misc', 'source', 'prompt_time_s']
+_MISC_RUN_COLUMNS = [
+    'participant', 'condition', 'misc_max', 'time_to_misc_max_s', 'series_max', 'n_ratings',
+    'n_prompts', 'n_prompts_answered', 'duration_s', 'end_reason', 'outcome',
+    'reached_stop_level']
+
+
 def _misc(study: Study, settings: Settings, notes: list[str]) -> tuple[pd.DataFrame,
                                                                       pd.DataFrame]:
-    from motion_sickness import misc as msc
-
     series_rows, run_rows = [], []
     for run in study.runs:
         if run.condition == 'generated' or not run.ratings:
             continue
-        entered = [msc.Rating(r.t_s, r.value) for r in run.ratings
-                   if r.source != 4 and math.isfinite(r.t_s) and r.t_s >= 0
-                   and 0 <= r.value <= 10]
-        bad = [r for r in run.ratings if r.source != 4 and not (
-            math.isfinite(r.t_s) and r.t_s >= 0 and 0 <= r.value <= 10)]
-        if bad:
-            study.problems.append(_problem(
-                run, 'misc', f'{len(bad)} rating(s) with a negative run time or a value outside '
-                f'0-10 (first: {bad[0].value} at {bad[0].t_s:.1f} s)', 'those ratings not used'))
-        if not entered:
-            continue
-        end_s = run.duration_s
-        if run.abort is not None:
-            end_s = max(run.abort.t_s, max((r.t_s for r in entered), default=0.0))
-        end_s = max(end_s, max((r.t_s for r in entered), default=0.0))
-        planned = run.planned_duration_s or end_s
-        windows = [w for _, _, w in run.prompts if math.isfinite(w) and
-                   0 < w < settings.misc_period_s]
-        window = windows[0] if windows else settings.misc_window_s
-        period = settings.misc_period_s
-        starts = sorted({t for t, _, _ in run.prompts})
-        if len(starts) >= 3:
-            seen = float(np.median(np.diff(starts)))
-            if abs(seen - period) > 0.5 and seen > window:
-                notes.append(f'{run.label}: prompts every {seen:.1f} s (not '
-                             f'{period:g} s); its MISC series uses {seen:.1f} s minutes.')
-                period = seen
-        config = msc.SeriesConfig(period_s=period, window_s=window,
-                                  planned_duration_s=planned,
-                                  stop_level=settings.misc_stop_level)
-        prompt_times = _prompt_times(run)
-        try:
-            series = msc.minute_series(entered, end_s, config, prompt_times)
-            reason = _end_reason(run, settings)
-            summary = msc.summarize(entered, series, end_s, reason, config, run.ndrt_final)
-        except msc.MiscError as e:
-            study.problems.append(_problem(run, 'misc', f'MISC ratings not usable ({e})',
-                                           'no MISC series for this run'))
-            continue
-        for m in series:
-            series_rows.append({'participant': run.participant_id, 'condition': run.condition,
-                                'minute': m.minute, 'misc': m.value, 'source': m.source,
-                                'prompt_time_s': m.prompt_time_s})
-        d = summary.to_dict()
-        run_rows.append({'participant': run.participant_id, 'condition': run.condition,
-                         'misc_max': d['misc_max'], 'time_to_misc_max_s':
-                         d['time_to_misc_max_s'], 'series_max': d['series_max'],
-                         'n_ratings': d['n_ratings'], 'n_prompts': d['n_prompts'],
-                         'n_prompts_answered': d['n_prompts_answered'],
-                         'duration_s': d['duration_s'], 'end_reason': d['end_reason'],
-                         'outcome': d['outcome'], 'reached_stop_level':
-                         d['reached_stop_level']})
-    cols = ['participant', 'condition', 'minute', 'misc', 'source', 'prompt_time_s']
-    series_df = pd.DataFrame(series_rows, columns=cols)
+        rows = _misc_of_run(run, study, settings, notes)
+        if rows is not None:
+            series_rows += rows[0]
+            run_rows.append(rows[1])
+    series_df = pd.DataFrame(series_rows, columns=_MISC_SERIES_COLUMNS)
     series_df['misc'] = pd.to_numeric(series_df['misc'], errors='coerce')
-    runs_df = pd.DataFrame(run_rows, columns=[
-        'participant', 'condition', 'misc_max', 'time_to_misc_max_s', 'series_max',
-        'n_ratings', 'n_prompts', 'n_prompts_answered', 'duration_s', 'end_reason', 'outcome',
-        'reached_stop_level'])
+    runs_df = pd.DataFrame(run_rows, columns=_MISC_RUN_COLUMNS)
     if runs_df.empty:
         notes.append('No MISC ratings in any run: MISC results left out.')
     return series_df, runs_df
+
+
+def _misc_of_run(run: Run, study: Study, settings: Settings,
+                 notes: list[str]) -> tuple[list[dict], dict] | None:
+    """One run's per-minute MISC rows and its summary row; None if it has no usable rating."""
+    from motion_sickness import misc as msc
+
+    entered = _usable_ratings(run, study)
+    if not entered:
+        return None
+    end_s = run.duration_s
+    if run.abort is not None:
+        end_s = max(run.abort.t_s, max((r.t_s for r in entered), default=0.0))
+    end_s = max(end_s, max((r.t_s for r in entered), default=0.0))
+    config = _series_config(run, settings, notes, planned=run.planned_duration_s or end_s)
+    prompt_times = _prompt_times(run)
+    try:
+        series = msc.minute_series(entered, end_s, config, prompt_times)
+        reason = _end_reason(run, settings)
+        summary = msc.summarize(entered, series, end_s, reason, config, run.ndrt_final)
+    except msc.MiscError as e:
+        study.problems.append(_problem(run, 'misc', f'MISC ratings not usable ({e})',
+                                       'no MISC series for this run'))
+        return None
+    series_rows = [{'participant': run.participant_id, 'condition': run.condition,
+                    'minute': m.minute, 'misc': m.value, 'source': m.source,
+                    'prompt_time_s': m.prompt_time_s} for m in series]
+    d = summary.to_dict()
+    run_row = {'participant': run.participant_id, 'condition': run.condition,
+               **{k: d[k] for k in _MISC_RUN_COLUMNS[2:]}}
+    return series_rows, run_row
+
+
+def _usable_ratings(run: Run, study: Study) -> list:
+    """The run's entered ratings (``motion_sickness.misc.Rating``) with a valid time and value.
+
+    The others are added to ``study.problems``.
+    """
+    from motion_sickness import misc as msc
+
+    def valid(r) -> bool:
+        return math.isfinite(r.t_s) and r.t_s >= 0 and 0 <= r.value <= 10
+
+    given = [r for r in run.ratings if r.source != MiscSource.CARRIED]
+    entered = [msc.Rating(r.t_s, r.value) for r in given if valid(r)]
+    bad = [r for r in given if not valid(r)]
+    if bad:
+        study.problems.append(_problem(
+            run, 'misc', f'{len(bad)} rating(s) with a negative run time or a value outside '
+            f'0-10 (first: {bad[0].value} at {bad[0].t_s:.1f} s)', 'those ratings not used'))
+    return entered
+
+
+def _series_config(run: Run, settings: Settings, notes: list[str], planned: float):
+    """The run's ``motion_sickness.misc.SeriesConfig``: its prompt window and period.
+
+    A run whose prompts came at another period than the settings' uses theirs (with a note).
+    """
+    from motion_sickness import misc as msc
+
+    windows = [w for _, _, w in run.prompts if math.isfinite(w) and
+               0 < w < settings.misc_period_s]
+    window = windows[0] if windows else settings.misc_window_s
+    period = settings.misc_period_s
+    starts = sorted({t for t, _, _ in run.prompts})
+    if len(starts) >= 3:
+        seen = float(np.median(np.diff(starts)))
+        if abs(seen - period) > 0.5 and seen > window:
+            notes.append(f'{run.label}: prompts every {seen:.1f} s (not '
+                         f'{period:g} s); its MISC series uses {seen:.1f} s minutes.')
+            period = seen
+    return msc.SeriesConfig(period_s=period, window_s=window, planned_duration_s=planned,
+                            stop_level=settings.misc_stop_level)
 
 
 def _prompt_times(run: Run) -> list[float] | None:

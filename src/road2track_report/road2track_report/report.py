@@ -182,21 +182,10 @@ def build_report(runs: list[str | os.PathLike], output: str | os.PathLike = 'rep
     # and summary.json carry the same report_id.
     with OutputSet() as outs:
         stage = outs.folder(folder)
-        csv_files = {}
-        for name, df in tables.items():
-            df.to_csv(stage / f'{name}.csv', index=False, float_format='%.6g')
-            csv_files[name] = folder / f'{name}.csv'
-        pngs: dict[str, bytes | None] = {}
-        figure_files = {}
-        for name, fn in figs.FIGURES.items():
-            fig = fn(a)
-            pngs[name] = figs.png_bytes(fig) if fig is not None else None
-            if pngs[name] is not None:
-                (stage / f'{name}.png').write_bytes(pngs[name])
-                figure_files[name] = folder / f'{name}.png'
+        csv_files = _write_tables(tables, stage, folder)
+        pngs, figure_files = _write_figures(a, stage, folder)
         summary = summary_of(a)
-        summary['report_id'] = report_id = (
-            _dt.datetime.now(_dt.UTC).strftime('%Y%m%dT%H%M%S.%fZ') + f'-{os.getpid()}')
+        summary['report_id'] = report_id = _new_report_id()
         (stage / 'summary.json').write_text(json.dumps(summary, indent=2, default=str))
         html_tmp = outs.file(html_path)
         page = _html(a, tables, pngs, folder.name, title).replace(  # which tables it goes with
@@ -211,6 +200,38 @@ def build_report(runs: list[str | os.PathLike], output: str | os.PathLike = 'rep
                                              pdf_target=pdf_tmp)
             result.pdf_path = html_path.with_suffix('.pdf')
     return result
+
+
+def _write_tables(tables: dict[str, pd.DataFrame], stage: Path,
+                  folder: Path) -> dict[str, Path]:
+    """Write one CSV a table into ``stage``; return their final paths (in ``folder``)."""
+    csv_files = {}
+    for name, df in tables.items():
+        df.to_csv(stage / f'{name}.csv', index=False, float_format='%.6g')
+        csv_files[name] = folder / f'{name}.csv'
+    return csv_files
+
+
+def _write_figures(a: Analysis, stage: Path,
+                   folder: Path) -> tuple[dict[str, bytes | None], dict[str, Path]]:
+    """Draw every figure, write the PNGs into ``stage``; return (PNG bytes, final paths).
+
+    A figure with nothing to show has ``None`` bytes and no file.
+    """
+    pngs: dict[str, bytes | None] = {}
+    figure_files = {}
+    for name, fn in figs.FIGURES.items():
+        fig = fn(a)
+        pngs[name] = figs.png_bytes(fig) if fig is not None else None
+        if pngs[name] is not None:
+            (stage / f'{name}.png').write_bytes(pngs[name])
+            figure_files[name] = folder / f'{name}.png'
+    return pngs, figure_files
+
+
+def _new_report_id() -> str:
+    """A report's id: the UTC time to the microsecond and the process id."""
+    return _dt.datetime.now(_dt.UTC).strftime('%Y%m%dT%H%M%S.%fZ') + f'-{os.getpid()}'
 
 
 def _tables(a: Analysis, settings: Settings) -> dict[str, pd.DataFrame]:
@@ -230,11 +251,19 @@ def _tables(a: Analysis, settings: Settings) -> dict[str, pd.DataFrame]:
     }
 
 
+Section = tuple[str, str, str]  # (anchor, heading, body HTML)
+
+
 def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | None],
           folder: str, title: str) -> str:
-    f3, p = R.fmt, R.fmt_p
+    sections = [build(a, tables, pngs, folder) for build in _SECTIONS]
+    sections.append(('method', 'Method and settings', _method_html(a)))
+    return R.page(title, sections, _header_html(a))
+
+
+def _header_html(a: Analysis) -> str:
+    """The page's opening: where the data came from, the results, the notes."""
     study = a.study
-    total = ', '.join(a.settings.total_axes)
     now = _dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')
     n_part = len(study.participants())
     header = (f'<p>Written {now} from {len(study.files)} MCAP file(s): {n_part} participant(s), '
@@ -251,7 +280,13 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
     if a.notes:
         header += '<ul>' + ''.join(f'<li class="note">{html.escape(n)}</li>'
                                    for n in a.notes) + '</ul>'
-    sections = []
+    return header
+
+
+def _runs_section(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | None],
+                  folder: str) -> Section:
+    f3 = R.fmt
+    study = a.study
     runs_df = tables['runs'].assign(file=[Path(f.split('; ')[0]).name for f in
                                           tables['runs']['file']])
     runs_table = R.table(runs_df, [
@@ -264,12 +299,16 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
         ('ndrt_count', 'NDRT', f3), ('identity_from', 'identity from', None),
         ('file', 'file', None)])
     n_complete = int(tables['runs'].complete.sum()) if len(tables['runs']) else 0
-    sections.append(('runs', 'Runs by participant and condition', (
+    return ('runs', 'Runs by participant and condition', (
         f'<p>{len(study.runs)} run(s), {n_complete} complete (vehicle data to the planned '
         'duration). Full paths in the CSV.' + R.csv_link('runs', folder) + '</p>'
         f'<details{" open" if len(study.runs) <= 24 else ""}><summary>Every run</summary>'
-        + runs_table + '</details>')))
-    if study.problems:
+        + runs_table + '</details>'))
+
+
+def _problems_section(a: Analysis, tables: dict[str, pd.DataFrame],
+                      pngs: dict[str, bytes | None], folder: str) -> Section:
+    if a.study.problems:
         body = ('<p>Runs that could not be used, or were used only in part. Nothing is left out '
                 'without a line here.</p>' + R.csv_link('problems', folder)
                 + R.table(tables['problems'], [
@@ -279,7 +318,12 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
                     css_class='problems'))
     else:
         body = '<p class="ok">None: every run found was readable, identified and complete.</p>'
-    sections.append(('problems', 'Missing and partial runs', body))
+    return ('problems', 'Missing and partial runs', body)
+
+
+def _msdv_section(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | None],
+                  folder: str) -> Section:
+    total = ', '.join(a.settings.total_axes)
     one = (f'<h3>One run: participant {html.escape(str(a.example))}</h3>'
            + R.csv_link('msdv_table_one_run', folder)
            + R.msdv_table_html(a.table_one, a.settings.total_axes, mean=False,
@@ -289,18 +333,23 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
             + R.csv_link('msdv_table_mean', folder) + R.csv_link('msdv_runs', folder)
             + R.msdv_table_html(a.table_mean, a.settings.total_axes, mean=True,
                              filtered=a.settings.lowpass))
-    sections.append(('msdv', 'Objective assessment: MSDV per axis', (
+    return ('msdv', 'Objective assessment: MSDV per axis', (
         '<p>MSDV per acceleration signal and the difference of each case from on-road '
         '(negative: lower than on-road). "x": the case has no such signal (the plan has no '
         'vertical, roll or pitch motion). Shaded rows: the signals the planner matches. '
         f'The study-wide comparisons use MSDV<sub>total</sub> over {total}.</p>'
         + one + mean + R.figure_html('msdv_bars', pngs['msdv_bars'],
                                      'MSDV per axis, mean and SD over complete runs.',
-                                     folder, ['msdv_table_mean']))))
+                                     folder, ['msdv_table_mean'])))
+
+
+def _time_section(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | None],
+                  folder: str) -> Section:
+    f3 = R.fmt
     align = R.table(a.alignments, [('case', 'case', None), ('method', 'synchronised by', None),
                                    ('shift_s', 'shift [s]', f3), ('detail', 'detail', None)]) \
         if not a.alignments.empty else ''
-    sections.append(('time', 'Time domain: event window synchronised on standstills', (
+    return ('time', 'Time domain: event window synchronised on standstills', (
         '<p>Longitudinal and lateral acceleration and yaw rate of the example participant\'s '
         'on-road and test-track runs and of the generated plan. The track\'s path follower '
         'holds standstills longer than planned and the road meets traffic, so each signal is '
@@ -309,28 +358,46 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
         'a<sub>y</sub>, then the nearest standstill).</p>' + align
         + R.figure_html('event_window', pngs['event_window'],
                         'Event-based synchronised time traces (low-passed signals).', folder,
-                        ['event_window', 'event_alignment']))))
-    sections.append(('spectra', 'Frequency domain: single-sided amplitude spectra', (
+                        ['event_window', 'event_alignment'])))
+
+
+def _spectra_section(a: Analysis, tables: dict[str, pd.DataFrame],
+                     pngs: dict[str, bytes | None], folder: str) -> Section:
+    return ('spectra', 'Frequency domain: single-sided amplitude spectra', (
         '<p>Spectra of the block-averaged (moving-average) signals, unweighted and '
         'MS-weighted with the MSDV filters; rotational axes as angular accelerations.</p>'
         + R.figure_html('spectra_unweighted', pngs['spectra_unweighted'],
                         'Unweighted single-sided amplitude spectra.', folder, ['spectra'])
         + R.figure_html('spectra_weighted', pngs['spectra_weighted'],
-                        'MS-weighted single-sided amplitude spectra.', folder, ['spectra']))))
-    sections.append(('msdv-time', 'MSDV over time', (
+                        'MS-weighted single-sided amplitude spectra.', folder, ['spectra'])))
+
+
+def _msdv_time_section(a: Analysis, tables: dict[str, pd.DataFrame],
+                       pngs: dict[str, bytes | None], folder: str) -> Section:
+    total = ', '.join(a.settings.total_axes)
+    return ('msdv-time', 'MSDV over time', (
         f'<p>Cumulative MSDV<sub>total</sub> ({total}) of every run with vehicle data, mean and '
         'standard deviation per condition; runs ended early count until they end (column '
         '<code>n</code> of the CSV).</p>'
         + R.figure_html('msdv_over_time', pngs['msdv_over_time'],
                         'Motion sickness exposure (MSDV) over the runs, with the generated plan.',
-                        folder, ['msdv_over_time']))))
-    sections.append(('misc', 'Subjective assessment: MISC over time', (
+                        folder, ['msdv_over_time'])))
+
+
+def _misc_section(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | None],
+                  folder: str) -> Section:
+    return ('misc', 'Subjective assessment: MISC over time', (
         '<p>Per-minute MISC series by the paper\'s rules (motion_sickness.misc: the answer to '
         'each prompt, else the last rating carried forward; after the run ended, filled with '
         'the last rating to the planned duration).</p>'
         + R.figure_html('misc_over_time', pngs['misc_over_time'],
                         'MISC over time, mean per minute and condition.', folder,
-                        ['misc_mean', 'misc_series', 'misc_runs']))))
+                        ['misc_mean', 'misc_series', 'misc_runs'])))
+
+
+def _misc_max_section(a: Analysis, tables: dict[str, pd.DataFrame],
+                      pngs: dict[str, bytes | None], folder: str) -> Section:
+    f3, p = R.fmt, R.fmt_p
     fit_text = ''
     if a.misc_fit:
         f = a.misc_fit
@@ -338,16 +405,21 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
                     f'95 % CI {f3(f["a_ci_low"])} to {f3(f["a_ci_high"])}), p = {p(f["p"])}, '
                     f'adjusted R<sup>2</sup> = {f3(f["r2_adj"], 2)} (uncentred, R<sup>2</sup> = '
                     f'{f3(f["r2"], 2)}; centred R<sup>2</sup> = {f3(f["r2_centered"], 2)}), '
-                     f'n = {int(f["n"])}.</p>')
+                    f'n = {int(f["n"])}.</p>')
     dup = R.table(a.duplicates, [('on_road_misc_max', 'MISC_max on-road', f3),
                                  ('test_track_misc_max', 'MISC_max test-track', f3),
                                  ('count', 'participants', f3)]) if len(a.duplicates) else ''
-    sections.append(('misc-max', 'Individual MISC_max: on-road vs test-track', (
+    return ('misc-max', 'Individual MISC_max: on-road vs test-track', (
         R.figure_html('misc_max_correlation', pngs['misc_max_correlation'],
                       'Correlation of individual MISC_max between the conditions; point size '
                       'and numbers: participants per coordinate.', folder,
                       ['misc_max_pairs', 'misc_max_duplicates', 'misc_max_fit'])
-        + fit_text + '<h3>Duplicates per coordinate</h3>' + dup)))
+        + fit_text + '<h3>Duplicates per coordinate</h3>' + dup))
+
+
+def _stats_section(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | None],
+                   folder: str) -> Section:
+    f3, p = R.fmt, R.fmt_p
     tests = R.table(a.tests, [
         ('variable', 'variable', None), ('test', 'test', None),
         ('statistic', 'U / W', f3), ('p', 'p', p), ('r_rank_biserial', 'r (rank-biserial)', f3),
@@ -361,14 +433,19 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
         ('eta2_partial', 'partial eta^2', f3), ('n_subjects', 'participants', f3),
         ('library', 'computed with', None)]) if len(a.anova) else \
         '<p class="note">Not computed (see the notes at the top).</p>'
-    sections.append(('stats', 'Statistical tests', (
+    return ('stats', 'Statistical tests', (
         '<p>Two-sided tests of test-track against on-road. r: rank-biserial correlation, '
         'negative when the track is lower. The Mann-Whitney U test is the paper\'s; the '
         'Wilcoxon signed-rank test is its paired counterpart for the within-subject design.</p>'
         + R.csv_link('tests', folder) + tests
         + '<h3>Repeated-measures ANOVA of MISC with time (minute) and condition</h3>'
-        + R.csv_link('anova', folder) + anova)))
-    sections.append(('ndrt', 'NDRT counts per condition', (
+        + R.csv_link('anova', folder) + anova))
+
+
+def _ndrt_section(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | None],
+                  folder: str) -> Section:
+    f3 = R.fmt
+    return ('ndrt', 'NDRT counts per condition', (
         R.csv_link('ndrt_summary', folder) + R.csv_link('ndrt_runs', folder)
         + R.table(a.ndrt_summary, [('condition', 'condition', None), ('n', 'runs', f3),
                                    ('mean', 'mean', f3), ('sd', 'SD', f3),
@@ -376,9 +453,12 @@ def _html(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, bytes | 
                                    ('max', 'max', f3),
                                    ('runs_without_ndrt', 'runs without NDRT', f3)])
         + R.figure_html('ndrt_counts', pngs['ndrt_counts'], 'NDRT count per run.', folder,
-                        ['ndrt_runs']))))
-    sections.append(('method', 'Method and settings', _method_html(a)))
-    return R.page(title, sections, header)
+                        ['ndrt_runs'])))
+
+
+#: The report's sections in page order (the method section comes last, from the analysis).
+_SECTIONS = (_runs_section, _problems_section, _msdv_section, _time_section, _spectra_section,
+             _msdv_time_section, _misc_section, _misc_max_section, _stats_section, _ndrt_section)
 
 
 def _plan_text(a: Analysis) -> str:

@@ -416,6 +416,45 @@ def load_run(path: Path, problems: list[RunProblem],
     session) is appended to ``plans`` instead. ``vectorised=False``: the plain reading path
     (every message decoded one by one), which the tests compare the fast one with.
     """
+    raw = _read_run_file(path, problems, vectorised)
+    if raw is None:
+        return None
+    ident = _session_from(raw)
+    if ident is None and raw.messages.get('plan') and plans is not None and (
+            'road2track.plan' in raw.metadata or not raw.messages.get('vehicle/state')):
+        _add_plan_file(raw, path, problems, plans)
+        return None
+    identity = _identity(ident, path, problems)
+    if identity is None:
+        return None
+    meta, ident_source, pid, condition = identity
+    t0 = _run_start(raw)
+    vehicle, start = _vehicle(raw, t0)
+    run = Run(paths=[path], participant_id=pid, condition=condition,
+              session_number=_int_or_none(meta.get('session_number')),
+              run_id=str(meta.get('run_id') or _split_stem(path)),
+              planned_duration_s=_float_or_none(meta.get('planned_duration_s')),
+              metadata=raw.metadata, identity_source=ident_source, vehicle=vehicle,
+              truncated=raw.truncated, start_abs_s=start)
+    _add_events(run, raw, start)
+    recorded = raw.messages.get('plan', [])
+    if recorded:
+        try:
+            run.plan = plan_from_message(recorded[-1][0], f'{path} (topic plan)')
+        except InputError as e:
+            problems.append(RunProblem(str(path), pid, condition, 'plan', str(e),
+                                       'recorded plan not used'))
+    _check_recorder(raw, path, pid, condition, problems)
+    if raw.truncated:
+        problems.append(RunProblem(
+            str(path), pid, condition, 'truncated',
+            f'file damaged or not closed ({raw.error}); recovered {run.duration_s:.0f} s',
+            'the readable part is used'))
+    return run
+
+
+def _read_run_file(path: Path, problems: list[RunProblem], vectorised: bool) -> _Raw | None:
+    """The file's contents; None (and a problem) when nothing of it can be read."""
     try:
         raw = _read_file(path, vectorised=vectorised)
     except OSError as e:
@@ -425,15 +464,25 @@ def load_run(path: Path, problems: list[RunProblem],
         problems.append(RunProblem(str(path), None, None, 'unreadable',
                                    f'not a readable MCAP file ({raw.error})', 'not used'))
         return None
-    ident = _session_from(raw)
-    if ident is None and raw.messages.get('plan') and plans is not None and (
-            'road2track.plan' in raw.metadata or not raw.messages.get('vehicle/state')):
-        try:
-            plans.append(plan_from_message(raw.messages['plan'][-1][0], str(path)))
-            return None
-        except InputError as e:
-            problems.append(RunProblem(str(path), None, None, 'plan', str(e), 'not used'))
-            return None
+    return raw
+
+
+def _add_plan_file(raw: _Raw, path: Path, problems: list[RunProblem],
+                   plans: list[TrackPlan]) -> None:
+    """Append the plan file's last plan to ``plans`` (or a problem when it is no plan)."""
+    try:
+        plans.append(plan_from_message(raw.messages['plan'][-1][0], str(path)))
+    except InputError as e:
+        problems.append(RunProblem(str(path), None, None, 'plan', str(e), 'not used'))
+
+
+def _identity(ident: tuple[dict[str, str], str] | None, path: Path,
+              problems: list[RunProblem]) -> tuple[dict[str, str], str, str, str] | None:
+    """``(session metadata, where it came from, participant, condition)`` of a run.
+
+    None (and a problem) when the run has no session or an unknown condition; a problem
+    (the run used) when the identity came from a message instead of the metadata record.
+    """
     if ident is None:
         problems.append(RunProblem(
             str(path), None, None, 'no-metadata',
@@ -454,14 +503,11 @@ def load_run(path: Path, problems: list[RunProblem],
             str(path), pid, condition, 'no-metadata',
             f'no road2track.session metadata record; identity taken from the {ident_source}',
             'used'))
-    t0 = _run_start(raw)
-    vehicle, start = _vehicle(raw, t0)
-    run = Run(paths=[path], participant_id=pid, condition=condition,
-              session_number=_int_or_none(meta.get('session_number')),
-              run_id=str(meta.get('run_id') or _split_stem(path)),
-              planned_duration_s=_float_or_none(meta.get('planned_duration_s')),
-              metadata=raw.metadata, identity_source=ident_source, vehicle=vehicle,
-              truncated=raw.truncated, start_abs_s=start)
+    return meta, ident_source, pid, condition
+
+
+def _add_events(run: Run, raw: _Raw, start: float) -> None:
+    """Fill the run's ratings, prompts, NDRT counts and aborts (times from ``start``)."""
     for msg, ns in raw.messages.get('misc/rating', []):
         rt = float(getattr(msg, 'run_time_s', math.nan))
         run.ratings.append(Rating(t_s=rt if math.isfinite(rt) else _stamp_s(msg, ns) - start,
@@ -477,20 +523,6 @@ def load_run(path: Path, problems: list[RunProblem],
                                      str(msg.reason)))
     run.ratings.sort(key=lambda r: r.t_s)
     run.ndrt.sort()
-    plans = raw.messages.get('plan', [])
-    if plans:
-        try:
-            run.plan = plan_from_message(plans[-1][0], f'{path} (topic plan)')
-        except InputError as e:
-            problems.append(RunProblem(str(path), pid, condition, 'plan', str(e),
-                                       'recorded plan not used'))
-    _check_recorder(raw, path, pid, condition, problems)
-    if raw.truncated:
-        problems.append(RunProblem(
-            str(path), pid, condition, 'truncated',
-            f'file damaged or not closed ({raw.error}); recovered {run.duration_s:.0f} s',
-            'the readable part is used'))
-    return run
 
 
 def _split_stem(path: Path) -> str:
@@ -603,7 +635,22 @@ def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | N
         found_plans += plans
         if run is not None:
             loaded.append(run)
-    # Split recordings: same run id in several files.
+    runs = _longest_runs(_merge_splits(loaded, problems), problems)
+    for r in runs:
+        _check_run(r, problems, max_gap_s, partial_tolerance_s)
+    plan = _choose_plan(plan_path, runs, problems, found_plans)
+    runs.sort(key=lambda r: (natural_key(r.participant_id),
+                             SESSION_CONDITIONS.index(r.condition)))
+    if not runs and plan is None:
+        raise InputError('no usable run found in ' + ', '.join(str(p) for p in files)
+                         + ': ' + '; '.join(f'{p.path}: {p.detail}' for p in problems))
+    study = Study(runs=runs, problems=problems, plan=plan, files=files)
+    _add_unpaired(study)
+    return study
+
+
+def _merge_splits(loaded: list[Run], problems: list[RunProblem]) -> list[Run]:
+    """Split recordings (one run id in several files) merged into one run each."""
     by_id: dict[tuple[str, str, str], list[Run]] = defaultdict(list)
     for r in loaded:
         by_id[(r.participant_id, r.condition, r.run_id)].append(r)
@@ -615,7 +662,11 @@ def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | N
                 parts[0].condition, 'split',
                 f'run {parts[0].run_id} is in {len(parts)} files', 'merged into one run'))
         merged.append(_merge(parts) if len(parts) > 1 else parts[0])
-    # Several runs of one participant in one condition: keep the longest.
+    return merged
+
+
+def _longest_runs(merged: list[Run], problems: list[RunProblem]) -> list[Run]:
+    """One run per participant and condition: the longest; the others are problems."""
     groups: dict[tuple[str, str], list[Run]] = defaultdict(list)
     for r in merged:
         groups[(r.participant_id, r.condition)].append(r)
@@ -630,24 +681,19 @@ def collect(paths: Iterable[str | os.PathLike], plan_path: str | os.PathLike | N
                 f'{len(group)} runs of {pid} in {cond} (run ids '
                 f'{", ".join(g.run_id for g in group)})',
                 f'not used; the longest run {group[0].run_id} is used'))
-    for r in runs:
-        _check_run(r, problems, max_gap_s, partial_tolerance_s)
-    plan = _choose_plan(plan_path, runs, problems, found_plans)
-    runs.sort(key=lambda r: (natural_key(r.participant_id),
-                             SESSION_CONDITIONS.index(r.condition)))
-    if not runs and plan is None:
-        raise InputError('no usable run found in ' + ', '.join(str(p) for p in files)
-                         + ': ' + '; '.join(f'{p.path}: {p.detail}' for p in problems))
-    study = Study(runs=runs, problems=problems, plan=plan, files=files)
+    return runs
+
+
+def _add_unpaired(study: Study) -> None:
+    """A problem for every participant with a driven run in only one of the two conditions."""
     for pid in study.participants():
-        have = {r.condition for r in runs if r.participant_id == pid}
+        have = {r.condition for r in study.runs if r.participant_id == pid}
         missing = [c for c in ('on-road', 'test-track') if c not in have]
         if missing and have - {'generated'}:
-            problems.append(RunProblem('', pid, ', '.join(missing), 'unpaired',
-                                       f'no {" and no ".join(missing)} run of {pid}',
-                                       'left out of the paired analyses (MISC_max fit, '
-                                       'Wilcoxon, ANOVA)'))
-    return study
+            study.problems.append(RunProblem('', pid, ', '.join(missing), 'unpaired',
+                                             f'no {" and no ".join(missing)} run of {pid}',
+                                             'left out of the paired analyses (MISC_max fit, '
+                                             'Wilcoxon, ANOVA)'))
 
 
 def _check_run(r: Run, problems: list[RunProblem], max_gap_s: float,

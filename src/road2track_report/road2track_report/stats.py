@@ -103,8 +103,21 @@ def rm_anova(data, dv: str, within: Sequence[str], subject: str) -> list[dict[st
         (``F df1 / (F df1 + df2)``), ``n_subjects``, ``library``.
     :raises AnalysisError: fewer than two complete subjects, or a factor with one level.
     """
-    import pandas as pd
+    df, n_subjects = _balanced(data, dv, within, subject)
+    if np.ptp(df[dv].to_numpy(dtype=float)) == 0:
+        raise AnalysisError(f'rm_anova: {dv} is constant; nothing to test')
+    try:
+        return _rm_anova_pingouin(df, dv, within, subject, n_subjects)
+    except Exception as e:  # noqa: BLE001 - any pingouin failure: statsmodels instead
+        why = f' (pingouin failed: {type(e).__name__})'
+    return _rm_anova_statsmodels(df, dv, within, subject, n_subjects, why)
 
+
+def _balanced(data, dv: str, within: Sequence[str], subject: str):
+    """``data``'s rows of the subjects with a value in every cell, and how many subjects.
+
+    :raises AnalysisError: a factor with one level, or fewer than two such subjects.
+    """
     df = data[[subject, *within, dv]].dropna()
     levels = [df[w].nunique() for w in within]
     if any(n < 2 for n in levels):
@@ -117,38 +130,44 @@ def rm_anova(data, dv: str, within: Sequence[str], subject: str) -> list[dict[st
     if len(complete) < 2:
         raise AnalysisError(f'rm_anova: need two subjects with all {cells} cells, got '
                             f'{len(complete)}')
-    rows: list[dict[str, float | str]] = []
-    if np.ptp(df[dv].to_numpy(dtype=float)) == 0:
-        raise AnalysisError(f'rm_anova: {dv} is constant; nothing to test')
-    try:
-        import pingouin as pg
+    return df, len(complete)
 
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore')
-            res = pg.rm_anova(data=df, dv=dv, within=list(within), subject=subject,
-                              detailed=True, effsize='np2')
-        p_gg_col = next((c for c in ('p_GG_corr', 'p-GG-corr') if c in res.columns), None)
-        p_col = next(c for c in ('p_unc', 'p-unc') if c in res.columns)
-        for _, r in res.iterrows():
-            f, d1, d2 = float(r['F']), float(r['ddof1']), float(r['ddof2'])
-            rows.append({'effect': str(r['Source']).replace(' * ', ' x '), 'F': f,
-                         'df1': d1, 'df2': d2, 'p': float(r[p_col]),
-                         'p_gg': float(r[p_gg_col]) if p_gg_col else math.nan,
-                         'eps_gg': float(r['eps']) if 'eps' in res.columns else math.nan,
-                         'eta2_partial': _np2(f, d1, d2), 'n_subjects': float(len(complete)),
-                         'library': f'pingouin {pg.__version__}'})
-        return rows
-    except Exception as e:  # noqa: BLE001 - any pingouin failure: statsmodels instead
-        why = f' (pingouin failed: {type(e).__name__})'
+
+def _rm_anova_pingouin(df, dv: str, within: Sequence[str], subject: str,
+                       n_subjects: int) -> list[dict[str, float | str]]:
+    import pingouin as pg
+
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        res = pg.rm_anova(data=df, dv=dv, within=list(within), subject=subject,
+                          detailed=True, effsize='np2')
+    p_gg_col = next((c for c in ('p_GG_corr', 'p-GG-corr') if c in res.columns), None)
+    p_col = next(c for c in ('p_unc', 'p-unc') if c in res.columns)
+    rows: list[dict[str, float | str]] = []
+    for _, r in res.iterrows():
+        f, d1, d2 = float(r['F']), float(r['ddof1']), float(r['ddof2'])
+        rows.append({'effect': str(r['Source']).replace(' * ', ' x '), 'F': f,
+                     'df1': d1, 'df2': d2, 'p': float(r[p_col]),
+                     'p_gg': float(r[p_gg_col]) if p_gg_col else math.nan,
+                     'eps_gg': float(r['eps']) if 'eps' in res.columns else math.nan,
+                     'eta2_partial': _np2(f, d1, d2), 'n_subjects': float(n_subjects),
+                     'library': f'pingouin {pg.__version__}'})
+    return rows
+
+
+def _rm_anova_statsmodels(df, dv: str, within: Sequence[str], subject: str, n_subjects: int,
+                          why: str) -> list[dict[str, float | str]]:
+    import pandas as pd
     import statsmodels
     from statsmodels.stats.anova import AnovaRM
 
     table = AnovaRM(pd.DataFrame(df), dv, subject, within=list(within)).fit().anova_table
+    rows: list[dict[str, float | str]] = []
     for effect, r in table.iterrows():
         f, d1, d2 = float(r['F Value']), float(r['Num DF']), float(r['Den DF'])
         rows.append({'effect': str(effect).replace(':', ' x '), 'F': f, 'df1': d1, 'df2': d2,
                      'p': float(r['Pr > F']), 'p_gg': math.nan, 'eps_gg': math.nan,
-                     'eta2_partial': _np2(f, d1, d2), 'n_subjects': float(len(complete)),
+                     'eta2_partial': _np2(f, d1, d2), 'n_subjects': float(n_subjects),
                      'library': f'statsmodels {statsmodels.__version__} AnovaRM{why}'})
     return rows
 

@@ -252,13 +252,34 @@ class _RunSpec:
     plan_msg: dict | None
 
 
+_Event = tuple[float, str, str, dict]  # (run time [s], topic, type, message)
+
+
 def _write_run(path: Path, rs: _RunSpec, spec: StudySpec, *, with_metadata: bool = True,
                with_vehicle: bool = True, with_session: bool = True,
                end_s: float | None = None, chunk_size: int = 256 * 1024) -> tuple[float | None,
                                                                                   int]:
     """Write one run; return (abort time or None, final NDRT count)."""
-    from road2track_ros.mcap_io import Writer
+    meta, params = _run_metadata(rs, spec)
+    session = _session_msg(meta) if with_session else _session_msg(
+        {**{k: '' for k in meta}, 'session_number': '0', 'planned_duration_s': '0'})
+    events, abort_t = _misc_events(rs, spec, session)
+    stop_at = spec.duration_s if end_s is None else end_s
+    if abort_t is not None:
+        stop_at = min(stop_at, abort_t + 5.0)
+    ndrt, count = _ndrt_events(rs, spec, session, stop_at)
+    events = [e for e in events + ndrt if e[0] <= stop_at]
+    events.sort(key=lambda e: e[0])
+    n_v = int(np.searchsorted(rs.signals['t'], stop_at, side='right')) if with_vehicle else 0
+    metadata = {'road2track.session': meta, 'road2track.parameters': params} \
+        if with_metadata else None
+    _write_messages(path, rs, events, n_v, session if with_session else None, metadata,
+                    chunk_size)
+    return abort_t, count
 
+
+def _run_metadata(rs: _RunSpec, spec: StudySpec) -> tuple[dict[str, str], dict[str, str]]:
+    """The run's ``road2track.session`` and ``road2track.parameters`` metadata records."""
     run_id = f'{rs.pid}-{rs.condition}-s{rs.session_number}'
     meta = {'participant_id': rs.pid, 'condition': rs.condition,
             'session_number': str(rs.session_number), 'run_id': run_id,
@@ -266,12 +287,15 @@ def _write_run(path: Path, rs: _RunSpec, spec: StudySpec, *, with_metadata: bool
             'start_time_utc': _dt.datetime.fromtimestamp(rs.start_abs, _dt.UTC).isoformat()}
     params = {'generator': 'road2track_report.study', 'seed': str(spec.seed),
               'vehicle_rate_hz': f'{spec.vehicle_rate_hz:g}'}
-    session = _session_msg(meta) if with_session else _session_msg(
-        {**{k: '' for k in meta}, 'session_number': '0', 'planned_duration_s': '0'})
+    return meta, params
+
+
+def _misc_events(rs: _RunSpec, spec: StudySpec,
+                 session: dict) -> tuple[list[_Event], float | None]:
+    """The run's MISC prompts and ratings, and its abort at MISC 6; (events, abort time)."""
     minute_s = 60.0
-    # MISC events, abort, NDRT.
     abort_t = None
-    events = []  # (t, topic, type, msg)
+    events: list[_Event] = []
     for k, level in enumerate(rs.misc):
         tp = k * minute_s
         if tp > spec.duration_s:
@@ -296,9 +320,13 @@ def _write_run(path: Path, rs: _RunSpec, spec: StudySpec, *, with_metadata: bool
                            {'header': _header(rs.start_abs + abort_t), 'source': 0,
                             'reason': f'MISC {level} reached', 'session': session}))
             break
-    stop_at = spec.duration_s if end_s is None else end_s
-    if abort_t is not None:
-        stop_at = min(stop_at, abort_t + 5.0)
+    return events, abort_t
+
+
+def _ndrt_events(rs: _RunSpec, spec: StudySpec, session: dict,
+                 stop_at: float) -> tuple[list[_Event], int]:
+    """The run's NDRT counts until ``stop_at`` (the missed ones left out); (events, count)."""
+    events: list[_Event] = []
     count = 0
     for j, te in enumerate(np.arange(spec.ndrt_interval_s / 2, stop_at, spec.ndrt_interval_s)):
         if j in rs.ndrt_missed:
@@ -308,14 +336,21 @@ def _write_run(path: Path, rs: _RunSpec, spec: StudySpec, *, with_metadata: bool
         events.append((tc, 'misc/ndrt', 'road2track_interfaces/msg/NdrtCount',
                        {'header': _header(rs.start_abs + tc), 'count': count,
                         'run_time_s': tc, 'session': session}))
-    events = [e for e in events if e[0] <= stop_at]
-    events.sort(key=lambda e: e[0])
+    return events, count
+
+
+def _write_messages(path: Path, rs: _RunSpec, events: list[_Event], n_v: int,
+                    session: dict | None, metadata: dict | None, chunk_size: int) -> None:
+    """Write the MCAP file in log-time order.
+
+    The session and the plan first, then the first ``n_v`` vehicle states with the
+    (time-sorted) ``events`` in between.
+    """
+    from road2track_ros.mcap_io import Writer
+
     sig = rs.signals
-    n_v = int(np.searchsorted(sig['t'], stop_at, side='right')) if with_vehicle else 0
-    metadata = {'road2track.session': meta, 'road2track.parameters': params} \
-        if with_metadata else None
     with Writer(path, chunk_size=chunk_size, metadata=metadata) as w:
-        if with_session:
+        if session is not None:
             w.write('/session', 'road2track_interfaces/msg/SessionInfo', session,
                     int(rs.start_abs * 1e9))
         if rs.plan_msg is not None:
@@ -334,7 +369,6 @@ def _write_run(path: Path, rs: _RunSpec, spec: StudySpec, *, with_metadata: bool
             w.write_channel(cid, datas[i], logs[i])
         for te, topic, typ, msg in events[ei:]:
             w.write('/' + topic, typ, msg, int((rs.start_abs + te) * 1e9))
-    return abort_t, count
 
 
 def _state_dicts(rs: _RunSpec, idx: Sequence[int]) -> list[dict]:
@@ -447,7 +481,47 @@ def generate_study(folder: str | os.PathLike, spec: StudySpec | None = None) -> 
     rng = np.random.default_rng(spec.seed)
     legs = _legs(rng, spec.duration_s,
                  max(spec.traffic_delay_max_s, spec.track_stop_delay_s, 1.0))
-    fs_bus = spec.vehicle_rate_hz
+    pids, gains, road_max, track_max = _participant_effects(rng, spec)
+    # The generated case.
+    gen = _render(legs, 10.0, spec.duration_s, [0.0])
+    gen_sig = {'t': gen['t'], 'speed': gen['speed'] * spec.track_speed_ratio,
+               'ax': gen['ax'] * spec.generated_ratio, 'ay': gen['ay'] * spec.generated_ratio,
+               'yaw_rate': gen['yaw_rate'] * spec.track_yaw_gain}
+    plan_path = folder / 'plan.mcap'
+    plan_msg = _write_plan(plan_path, _plan_points(gen_sig), f'study-seed{spec.seed}')
+    truth = StudyTruth(spec=spec, folder=folder, plan_path=plan_path, run_paths={},
+                       road_gain={}, misc_max={}, ndrt_final={}, aborted={},
+                       stop_departures={}, generated_departures=list(gen['dep']))
+    for i, pid in enumerate(pids):
+        road_first = i % 2 == 0
+        for cond in ('on-road', 'test-track'):
+            session_number = 1 if (cond == 'on-road') == road_first else 2
+            start = EPOCH_S + 86400.0 * (4 * i + 5 * (session_number - 1))
+            on_road = cond == 'on-road'
+            rs = _study_run(rng, legs, spec, pid, cond, session_number, start,
+                            gain=float(gains[i]),
+                            misc_top=road_max[i] if on_road else track_max[i],
+                            plan_msg=None if on_road else plan_msg)
+            path = folder / 'runs' / f'{pid}_{cond}.mcap'
+            abort_t, count = _write_run(path, rs, spec)
+            key = (pid, cond)
+            truth.run_paths[key] = path
+            misc = rs.misc
+            truth.misc_max[key] = max(misc[:next((j + 1 for j, v in enumerate(misc) if v >= 6),
+                                                 len(misc))])
+            truth.ndrt_final[key] = count
+            truth.stop_departures[key] = list(rs.signals['dep'])
+            if abort_t is not None:
+                truth.aborted[key] = abort_t
+        truth.road_gain[pid] = float(gains[i])
+    if spec.problems:
+        _write_problems(folder / 'problems', legs, spec, truth, rng)
+    return truth
+
+
+def _participant_effects(rng: np.random.Generator,
+                         spec: StudySpec) -> tuple[list[str], np.ndarray, list[int], list[int]]:
+    """Participant ids, their on-road motion gains and their MISC_max on road and on track."""
     n = spec.participants
     pids = [f'P{i + 1:02d}' for i in range(n)]
     gains = 1.0 + spec.road_gain_spread * (np.linspace(-1.0, 1.0, n) if n > 1 else np.zeros(1))
@@ -459,67 +533,45 @@ def generate_study(folder: str | os.PathLike, spec: StudySpec | None = None) -> 
     for i, delta in ((1, 1), (3, -1), (n - 2, 1), (n - 1, -1)):
         if 0 <= i < n and 0 < track_max[i] + delta < 6 and road_max[i] < 6:
             track_max[i] += delta
-    # The generated case.
-    gen = _render(legs, 10.0, spec.duration_s, [0.0])
-    gen_sig = {'t': gen['t'], 'speed': gen['speed'] * spec.track_speed_ratio,
-               'ax': gen['ax'] * spec.generated_ratio, 'ay': gen['ay'] * spec.generated_ratio,
-               'yaw_rate': gen['yaw_rate'] * spec.track_yaw_gain}
-    plan_path = folder / 'plan.mcap'
-    plan_msg = _write_plan(plan_path, _plan_points(gen_sig), f'study-seed{spec.seed}')
-    truth = StudyTruth(spec=spec, folder=folder, plan_path=plan_path, run_paths={},
-                       road_gain={}, misc_max={}, ndrt_final={}, aborted={},
-                       stop_departures={}, generated_departures=list(gen['dep']))
+    return pids, gains, road_max, track_max
+
+
+def _study_run(rng: np.random.Generator, legs: list[_Leg], spec: StudySpec, pid: str,
+               cond: str, session_number: int, start: float, gain: float, misc_top: int,
+               plan_msg: dict | None) -> _RunSpec:
+    """One participant's run in ``cond``: its signals, MISC course and NDRT misses.
+
+    On road: the traffic delays and the participant's ``gain``; on the track: the follower's
+    stop delay, the track's ratios and the recorded plan.
+    """
     minutes = int(spec.duration_s // 60)
     n_ndrt = len(np.arange(spec.ndrt_interval_s / 2, spec.duration_s, spec.ndrt_interval_s))
-    for i, pid in enumerate(pids):
-        road_first = i % 2 == 0
-        for cond in ('on-road', 'test-track'):
-            session_number = 1 if (cond == 'on-road') == road_first else 2
-            start = EPOCH_S + 86400.0 * (4 * i + 5 * (session_number - 1))
-            if cond == 'on-road':
-                delays = list(rng.uniform(0.0, spec.traffic_delay_max_s, len(legs)))
-                sig = _render(legs, fs_bus, spec.duration_s, delays)
-                g = float(gains[i])
-                for k in ('ax', 'ay', 'yaw_rate'):
-                    sig[k] = sig[k] * g
-                extra_scale, misc_top = 1.0, road_max[i]
-                ndrt_missed = {int(rng.integers(0, n_ndrt))} if rng.random() < 0.3 else set()
-                plan_for_run = None
-            else:
-                sig = _render(legs, fs_bus, spec.duration_s, [spec.track_stop_delay_s])
-                sig['speed'] = sig['speed'] * spec.track_speed_ratio
-                sig['ax'] = sig['ax'] * spec.track_ratio
-                sig['ay'] = sig['ay'] * spec.track_ratio
-                sig['yaw_rate'] = sig['yaw_rate'] * spec.track_yaw_gain
-                extra_scale, misc_top = 0.4, track_max[i]
-                ndrt_missed = {int(rng.integers(0, n_ndrt))} if rng.random() < 0.7 else set()
-                plan_for_run = plan_msg
-            m = sig['t'].size
-            for k in ('ax', 'ay'):
-                sig[k] = sig[k] + rng.normal(0.0, spec.noise_mps2, m)
-            extra = {'az': extra_scale * 0.3 * np.sin(2 * np.pi * 0.3 * sig['t'])
-                     + rng.normal(0.0, 0.05 * extra_scale, m),
-                     'roll': extra_scale * 0.02 * np.sin(2 * np.pi * 0.4 * sig['t']),
-                     'pitch': extra_scale * 0.015 * np.sin(2 * np.pi * 0.25 * sig['t'] + 1.0)}
-            misc = _misc_levels(misc_top, minutes, rise_frac=float(rng.uniform(0.5, 0.9)))
-            skip = {int(k) for k in rng.choice(np.arange(1, minutes + 1), size=1)}
-            self_rep = {int(k) for k in rng.choice(np.arange(1, minutes + 1), size=2)}
-            rs = _RunSpec(pid, cond, session_number, start, sig, extra, misc, skip, self_rep,
-                          ndrt_missed, plan_for_run)
-            path = folder / 'runs' / f'{pid}_{cond}.mcap'
-            abort_t, count = _write_run(path, rs, spec)
-            key = (pid, cond)
-            truth.run_paths[key] = path
-            truth.misc_max[key] = max(misc[:next((j + 1 for j, v in enumerate(misc) if v >= 6),
-                                                 len(misc))])
-            truth.ndrt_final[key] = count
-            truth.stop_departures[key] = list(sig['dep'])
-            if abort_t is not None:
-                truth.aborted[key] = abort_t
-        truth.road_gain[pid] = float(gains[i])
-    if spec.problems:
-        _write_problems(folder / 'problems', legs, spec, truth, rng)
-    return truth
+    if cond == 'on-road':
+        delays = list(rng.uniform(0.0, spec.traffic_delay_max_s, len(legs)))
+        sig = _render(legs, spec.vehicle_rate_hz, spec.duration_s, delays)
+        for k in ('ax', 'ay', 'yaw_rate'):
+            sig[k] = sig[k] * gain
+        extra_scale, p_ndrt_miss = 1.0, 0.3
+    else:
+        sig = _render(legs, spec.vehicle_rate_hz, spec.duration_s, [spec.track_stop_delay_s])
+        sig['speed'] = sig['speed'] * spec.track_speed_ratio
+        sig['ax'] = sig['ax'] * spec.track_ratio
+        sig['ay'] = sig['ay'] * spec.track_ratio
+        sig['yaw_rate'] = sig['yaw_rate'] * spec.track_yaw_gain
+        extra_scale, p_ndrt_miss = 0.4, 0.7
+    ndrt_missed = {int(rng.integers(0, n_ndrt))} if rng.random() < p_ndrt_miss else set()
+    m = sig['t'].size
+    for k in ('ax', 'ay'):
+        sig[k] = sig[k] + rng.normal(0.0, spec.noise_mps2, m)
+    extra = {'az': extra_scale * 0.3 * np.sin(2 * np.pi * 0.3 * sig['t'])
+             + rng.normal(0.0, 0.05 * extra_scale, m),
+             'roll': extra_scale * 0.02 * np.sin(2 * np.pi * 0.4 * sig['t']),
+             'pitch': extra_scale * 0.015 * np.sin(2 * np.pi * 0.25 * sig['t'] + 1.0)}
+    misc = _misc_levels(misc_top, minutes, rise_frac=float(rng.uniform(0.5, 0.9)))
+    skip = {int(k) for k in rng.choice(np.arange(1, minutes + 1), size=1)}
+    self_rep = {int(k) for k in rng.choice(np.arange(1, minutes + 1), size=2)}
+    return _RunSpec(pid, cond, session_number, start, sig, extra, misc, skip, self_rep,
+                    ndrt_missed, plan_msg)
 
 
 def _write_problems(folder: Path, legs: list[_Leg], spec: StudySpec, truth: StudyTruth,
