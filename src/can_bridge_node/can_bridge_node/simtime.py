@@ -98,8 +98,9 @@ class SimTimeDriver:
             return
         now = t_ns * 1e-9
         prev = self.now_s
-        if prev is None:
+        if prev is None:  # supervision starts now, as after a (re)connect: no silence yet
             self.core.decoder.reset_timeouts(now)
+            self.core.decoder.last_rx_time = max(self.core.decoder.last_rx_time, now)
         self.now_s = now
         deliver, batch = self.core.on_state, []
         self.core.on_state = batch.append

@@ -61,3 +61,27 @@ def test_bridge_node_exits_2_with_use_sim_time_on_socketcan():
     # without use_sim_time the same bus is not refused for the clock (it fails on the
     # missing interface, or waits for it, instead)
     assert 'refused on the SocketCAN' in out
+
+
+def test_sim_time_driver_supervises_on_simulated_time_from_its_first_step():
+    """No 'bus silent' for the frames sent before the bridge listened; silence after that
+    is measured on the steps' simulated time, not the wall clock."""
+    from can_bridge_node.bridge import BridgeCore, BridgeSettings
+    from can_bridge_node.simtime import SimTimeDriver
+
+    events, done = [], []
+    core = BridgeCore(BridgeSettings(bus=BusSettings(interface='virtual', channel='simtime-t'),
+                                     allow_unverified_plan=True),
+                      on_event=lambda level, text: events.append(text))
+    drv = SimTimeDriver(core, done.append, frame_wait_s=0.01)
+    drv.attach()
+    try:
+        t0 = 1_000_000 * 10**9
+        drv.on_progress('vehicle_sim_node', 7, t0)   # 7 frames sent before it listened
+        drv.on_progress('vehicle_sim_node', 7, t0 + 100_000_000)
+        assert not [e for e in events if 'silent' in e], events
+        assert done == [t0, t0 + 100_000_000] and drv.now_s == pytest.approx(t0 * 1e-9 + 0.1)
+        drv.on_progress('vehicle_sim_node', 7, t0 + 400_000_000)   # 0.3 s of silence
+        assert [e for e in events if 'silent' in e], events
+    finally:
+        core.close()
