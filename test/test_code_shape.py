@@ -57,7 +57,6 @@ LONG = {
     ('src/road2track_ros/road2track_ros/mcap_io.py', 'iter_records'),
     ('src/road2track_ros/road2track_ros/mcap_io.py', 'read_file'),
     ('src/road2track_ros/road2track_ros/mcap_io.py', 'recover'),
-    ('src/vehicle_sim_node/vehicle_sim_node/sim.py', 'VehicleSim._follow'),
 }
 
 

@@ -5,6 +5,8 @@ Every ``.py`` file under ``src/`` is parsed with :mod:`ast` (nothing is imported
 its folder ``src/<package>/``: its Python package, ``setup.py`` and any launch or script file.
 The package's tests (``src/<package>/test/``) are not part of what it installs and are left
 out: the bridge's closed-loop tests drive the simulated vehicle and a planner plan on purpose.
+The tests of the packages in :data:`TESTS_ALONE` are scanned too: they test their package on
+its own (tests across node packages live in ``test/integration/``).
 
 * No ``*_node`` package imports another ``*_node`` package: what two of them share lives in
   ``road2track_core`` (no ROS) or ``road2track_ros`` (ROS helpers).
@@ -20,6 +22,8 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / 'src'
 CORE = 'road2track_core'
 CORE_FORBIDDEN = ('rclpy', 'road2track_ros', 'road2track')
+#: Packages whose own tests follow the node rule as well.
+TESTS_ALONE = {'vehicle_sim_node'}
 
 
 def _imports(path: Path) -> list[tuple[int, str]]:
@@ -39,7 +43,7 @@ def _files(src: Path = SRC) -> list[tuple[str, Path]]:
     out = []
     for p in sorted(src.rglob('*.py')):
         parts = p.relative_to(src).parts
-        if len(parts) > 1 and parts[1] == 'test':
+        if len(parts) > 1 and parts[1] == 'test' and parts[0] not in TESTS_ALONE:
             continue
         if not {'build', 'install', 'log', '__pycache__'} & set(parts):
             out.append((parts[0], p))
@@ -89,6 +93,7 @@ def test_the_checks_name_each_offence_with_its_file_and_line(tmp_path):
     files = {
         'a_node/a_node/x.py': 'import os\n\n\ndef f():\n    from b_node.y import z\n',
         'a_node/test/test_x.py': 'import b_node\n',                 # tests are left out
+        'vehicle_sim_node/test/test_v.py': 'import b_node\n',      # except TESTS_ALONE's
         'b_node/b_node/y.py': 'from road2track_core.plan import TrackPlan\nz = 1\n',
         f'{CORE}/{CORE}/m.py': 'import numpy\nimport rclpy.node\nfrom road2track import cli\n'
                                'from road2track_ros import qos\nimport c_node\n',
@@ -96,7 +101,9 @@ def test_the_checks_name_each_offence_with_its_file_and_line(tmp_path):
     for rel, text in files.items():
         (src / rel).parent.mkdir(parents=True, exist_ok=True)
         (src / rel).write_text(text)
-    assert _node_offences(src) == ['src/a_node/a_node/x.py:5: a_node -> b_node']
+    assert _node_offences(src) == ['src/a_node/a_node/x.py:5: a_node -> b_node',
+                                   'src/vehicle_sim_node/test/test_v.py:1: '
+                                   'vehicle_sim_node -> b_node']
     where = f'src/{CORE}/{CORE}/m.py'
     assert _core_offences(src) == [f'{where}:{line}: {CORE} -> {top}' for line, top in (
         (2, 'rclpy'), (3, 'road2track'), (4, 'road2track_ros'), (5, 'c_node'))]

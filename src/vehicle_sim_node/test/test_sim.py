@@ -5,8 +5,6 @@ import math
 import numpy as np
 import pytest
 
-from can_bridge_node.decoder import BusDecoder
-from can_bridge_node.mapping import load_mapping
 from road2track_core.can.codec import suite_codec
 from road2track_core.testing import circle_plan
 from vehicle_sim_node.sim import ConfigError, SimSettings, VehicleSim
@@ -138,26 +136,6 @@ def test_bad_frames_from_the_suite_are_counted_and_ignored():
     assert sim.rx_counts['crc_errors'] == 1 and sim.rx_counts['dlc_errors'] == 1
     assert sim.rx_counts['ignored'] == 1
     assert plan is not None
-
-
-def test_bus_frames_decode_through_the_bridge_mapping_with_noise():
-    plan = circle_plan(n=500, v_mps=3.0)
-    sim, f = make(plan)
-    dec = BusDecoder(load_mapping('mapping_road2track.yaml'))
-    states = []
-    for k in range(400):
-        f.run(0.02)
-        for fid, data in sim.frames():
-            r = dec.feed(fid, data, k * 0.02, rx_time=k * 0.02)
-            if r is not None:
-                states.append((r, sim.x.copy()))
-    assert len(states) == 399 and dec.counts['crc_errors'] == 0
-    err_x = [s.values['x_m'] - x[0] for s, x in states[200:]]
-    err_r = [s.values['yaw_rate_radps'] - x[5] for s, x in states[200:]]
-    assert 0.005 < np.std(err_x) < 0.05                           # 2 cm position noise
-    assert 0.0005 < np.std(err_r) < 0.005
-    assert states[-1][0].extra['follow_index'] == sim.follow_index
-    assert math.isfinite(states[-1][0].values['az_mps2'])
 
 
 def test_settings_are_validated():

@@ -212,21 +212,7 @@ class VehicleSim:
         self.engaged = drive
         if not pts:
             return self.x[IDELTA], 0.0
-        # nearest complete point, searched forward from the current index
-        best, best_d = self.follow_index, math.inf
-        held = pts.get(best) if self._hold_until is not None else None
-        if held is not None and held.complete:
-            # holding a standstill: the followed index moves with the hold, not the position
-            best_d = (held.x - x) ** 2 + (held.y - y) ** 2
-        else:
-            # search forward only (a standstill puts many points on one spot: never go back)
-            for i in range(self.follow_index, self.follow_index + 40):
-                pt = pts.get(i)
-                if pt is None or not pt.complete:
-                    continue
-                d = (pt.x - x) ** 2 + (pt.y - y) ** 2
-                if d < best_d:
-                    best, best_d = i, d
+        best, best_d = self._nearest(x, y)
         if not math.isfinite(best_d):
             self.fault = True
             return self.x[IDELTA], 0.0
@@ -236,60 +222,65 @@ class VehicleSim:
             if ct > self.max_cross_track_m:
                 self.max_cross_track_m = ct
                 self.max_cross_track_index = best
-        ld = self.s.lookahead_min_m + self.s.lookahead_time_s * v
-        # the look-ahead point: where the path leaves the circle of radius ld, interpolated
-        # along the segment (no jumps from one path point to the next)
-        tx, ty = pts[best].x, pts[best].y
-        prev, i = pts[best], best + 1
-        while True:
-            pt = pts.get(i)
-            if pt is None or not pt.complete:
-                tx, ty = prev.x, prev.y
-                break
-            d2 = (pt.x - x) ** 2 + (pt.y - y) ** 2
-            if d2 >= ld * ld:
-                da = math.hypot(prev.x - x, prev.y - y)
-                db = math.sqrt(d2)
-                u = 1.0 if db - da < 1e-9 else min(1.0, max(0.0, (ld - da) / (db - da)))
-                tx, ty = prev.x + u * (pt.x - prev.x), prev.y + u * (pt.y - prev.y)
-                break
-            prev, i = pt, i + 1
+        tx, ty = self._lookahead_point(best, x, y,
+                                       self.s.lookahead_min_m + self.s.lookahead_time_s * v)
         end_of_path = pts.get(best + 1) is None
         self.fault = end_of_path and drive
         dx, dy = tx - x, ty - y
         alpha = math.atan2(dy, dx) - psi
         dist = max(math.hypot(dx, dy), 1e-3)
         delta = math.atan2(2.0 * self.p.wheelbase_m * math.sin(alpha), dist)
+        if not drive or end_of_path:
+            return delta, 0.0
+        return delta, self._speed_target(best)
+
+    def _nearest(self, x: float, y: float) -> tuple[int, float]:
+        """Return the followed point's index and its squared distance (inf: none complete)."""
+        pts = self.path
+        # nearest complete point, searched forward from the current index
+        best, best_d = self.follow_index, math.inf
+        held = pts.get(best) if self._hold_until is not None else None
+        if held is not None and held.complete:
+            # holding a standstill: the followed index moves with the hold, not the position
+            return best, (held.x - x) ** 2 + (held.y - y) ** 2
+        # search forward only (a standstill puts many points on one spot: never go back)
+        for i in range(self.follow_index, self.follow_index + 40):
+            pt = pts.get(i)
+            if pt is None or not pt.complete:
+                continue
+            d = (pt.x - x) ** 2 + (pt.y - y) ** 2
+            if d < best_d:
+                best, best_d = i, d
+        return best, best_d
+
+    def _lookahead_point(self, best: int, x: float, y: float, ld: float) -> tuple[float, float]:
+        """Return the look-ahead point of radius ``ld`` around (``x``, ``y``).
+
+        It is where the path from ``best`` leaves the circle, interpolated along the segment
+        (no jumps from one path point to the next).
+        """
+        pts = self.path
+        prev, i = pts[best], best + 1
+        while True:
+            pt = pts.get(i)
+            if pt is None or not pt.complete:
+                return prev.x, prev.y
+            d2 = (pt.x - x) ** 2 + (pt.y - y) ** 2
+            if d2 >= ld * ld:
+                da = math.hypot(prev.x - x, prev.y - y)
+                db = math.sqrt(d2)
+                u = 1.0 if db - da < 1e-9 else min(1.0, max(0.0, (ld - da) / (db - da)))
+                return prev.x + u * (pt.x - prev.x), prev.y + u * (pt.y - prev.y)
+            prev, i = pt, i + 1
+
+    def _speed_target(self, best: int) -> float:
+        """Return the speed target while driving, at followed point ``best`` [m/s]."""
+        pts = self.path
         ref = pts[best]
         ahead = pts.get(best + 3, ref)
         v_ref = ahead.speed if ahead.complete else ref.speed
-        if not drive or end_of_path:
-            return delta, 0.0
         if ref.stop or ref.speed < 0.05:
-            # the plan's standstill (its stop points, and the zero-speed points around them):
-            # stop, hold for its duration (number of points times the plan step), then go on
-            # from the first point after it.  The block may arrive in pieces (the stream is a
-            # window): the hold is extended piece by piece, and the followed index advances
-            # with the hold so the bridge streams the rest.
-            if self._hold_until is None and self.x[IVX] < 0.05:
-                n = self._standstill_points(best)
-                self._hold_until = self.t + n * self.plan_step_s
-                self._hold_end_index = best + n
-                self.holds += 1
-            if self._hold_until is not None and self.t >= self._hold_until:
-                j = self._hold_end_index
-                self.follow_index = j
-                nxt = pts.get(j)
-                if nxt is None or not nxt.complete:
-                    return delta, 0.0                   # not streamed yet: keep standing
-                n = self._standstill_points(j)
-                if n:
-                    self._hold_until += n * self.plan_step_s
-                    self._hold_end_index = j + n
-                    return delta, 0.0
-                self._hold_until = None
-                return delta, self.s.min_speed_mps
-            return delta, 0.0
+            return self._hold_standstill(best)
         if ahead.complete and ahead.stop and ahead.speed < self.s.min_speed_mps:
             # braking into the standstill.  Once stopped, the car is at it: the plan's last
             # points before a stop block can be closer together than the bus's position
@@ -301,8 +292,37 @@ class VehicleSim:
                     (j for j in range(best + 1, best + 4)
                      if (p := pts.get(j)) is not None and p.complete
                      and (p.stop or p.speed < 0.05)), best)
-            return delta, 0.0
-        return delta, max(v_ref, self.s.min_speed_mps)
+            return 0.0
+        return max(v_ref, self.s.min_speed_mps)
+
+    def _hold_standstill(self, best: int) -> float:
+        """Return the speed target at the plan's standstill (``best`` a standstill point).
+
+        At a standstill (its stop points, and the zero-speed points around them) the car stops,
+        holds for its duration (number of points times the plan step), then goes on from the
+        first point after it.
+        The block may arrive in pieces (the stream is a window): the hold is extended piece by
+        piece, and the followed index advances with the hold so the bridge streams the rest.
+        """
+        if self._hold_until is None and self.x[IVX] < 0.05:
+            n = self._standstill_points(best)
+            self._hold_until = self.t + n * self.plan_step_s
+            self._hold_end_index = best + n
+            self.holds += 1
+        if self._hold_until is not None and self.t >= self._hold_until:
+            j = self._hold_end_index
+            self.follow_index = j
+            nxt = self.path.get(j)
+            if nxt is None or not nxt.complete:
+                return 0.0                              # not streamed yet: keep standing
+            n = self._standstill_points(j)
+            if n:
+                self._hold_until += n * self.plan_step_s
+                self._hold_end_index = j + n
+                return 0.0
+            self._hold_until = None
+            return self.s.min_speed_mps
+        return 0.0
 
     def _standstill_points(self, i: int) -> int:
         """Number of consecutive received standstill points (stop or zero speed) from ``i``."""
