@@ -62,56 +62,98 @@ def _same_file(a: str, b: object) -> bool:
 
 
 def _decode(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from can_bridge_node.errors import Error
-    from can_bridge_node.logs import (
-        TruncatedLogError,
-        decode_frames,
-        read_log,
-        write_states_csv,
-    )
+    from can_bridge_node.logs import write_states_csv
     from can_bridge_node.mapping import load_mapping
     from road2track_core.can.errors import CanError
 
-    def fail(text: object) -> int:
-        print(f'road2track can decode: {text}', file=sys.stderr)
-        return 2
-
-    if args.csv:
-        out = Path(args.csv)
-        if out.is_dir():
-            return fail(f'--csv {args.csv}: is a folder; expected a CSV file name')
-        if not out.parent.resolve().is_dir():
-            return fail(f'--csv {args.csv}: the folder {out.parent} does not exist')
+    problem = _csv_target_problem(args.csv)
+    if problem:
+        return _decode_failed(problem)
     try:
         mapping = load_mapping(args.mapping, dbc=args.dbc)
-        if args.csv:
-            for what, path in (('the log', args.log), ('the mapping', mapping.source),
-                               ('the DBC', mapping.dbc_path)):
-                if _same_file(args.csv, path):
-                    return fail(f'--csv {args.csv} is {what}; refusing to overwrite an input '
-                                f'(give another output file)')
-        cut: list[TruncatedLogError] = []
-
-        def frames():  # noqa: ANN202 - a BLF cut short: decode what it holds, then decide
-            try:
-                yield from read_log(args.log)
-            except TruncatedLogError as e:
-                cut.append(e)
-
-        result = decode_frames(frames(), mapping)
+        problem = _overwrites_input(args, mapping)
+        if problem:
+            return _decode_failed(problem)
+        result, truncated = _decode_log(args.log, mapping)
     except (Error, CanError, OSError) as e:
-        return fail(e)
-    truncated = cut[0] if cut else None
+        return _decode_failed(e)
     if truncated is not None and not args.allow_truncated:
-        return fail(f'{truncated} (--allow-truncated decodes the {truncated.frames_read} '
-                    f'frames read)')
+        return _decode_failed(f'{truncated} (--allow-truncated decodes the '
+                              f'{truncated.frames_read} frames read)')
     if truncated is not None:
         print(f'warning: {truncated}; decoded the {truncated.frames_read} frames read',
               file=sys.stderr)
+    _print_decoded(args.log, mapping, result)
+    _print_sign_check(result.consistency())
+    if args.csv:
+        try:
+            n = write_states_csv(result.states, args.csv)
+        except OSError as e:
+            return _decode_failed(f'--csv {args.csv}: cannot write: {e.strerror or e}')
+        print(f'wrote {n} rows to {args.csv}')
+    return 0
+
+
+def _decode_failed(text: object) -> int:
+    print(f'road2track can decode: {text}', file=sys.stderr)
+    return 2
+
+
+def _csv_target_problem(csv: str | None) -> str | None:
+    """What is wrong with ``--csv`` as an output file name (before anything is read), or None."""
+    from pathlib import Path
+
+    if not csv:
+        return None
+    out = Path(csv)
+    if out.is_dir():
+        return f'--csv {csv}: is a folder; expected a CSV file name'
+    if not out.parent.resolve().is_dir():
+        return f'--csv {csv}: the folder {out.parent} does not exist'
+    return None
+
+
+def _overwrites_input(args: argparse.Namespace, mapping) -> str | None:
+    """The refusal when ``--csv`` names an input (the log, the mapping, the DBC), or None."""
+    if not args.csv:
+        return None
+    for what, path in (('the log', args.log), ('the mapping', mapping.source),
+                       ('the DBC', mapping.dbc_path)):
+        if _same_file(args.csv, path):
+            return (f'--csv {args.csv} is {what}; refusing to overwrite an input '
+                    f'(give another output file)')
+    return None
+
+
+def _decode_log(log: str, mapping):
+    """Decode ``log`` with ``mapping``; return (result, the TruncatedLogError or None).
+
+    A BLF cut short is decoded as far as it goes; the caller decides whether that is enough.
+    """
+    from can_bridge_node.logs import TruncatedLogError, decode_frames, read_log
+
+    cut: list[TruncatedLogError] = []
+
+    def frames():  # noqa: ANN202 - a BLF cut short: decode what it holds, then decide
+        try:
+            yield from read_log(log)
+        except TruncatedLogError as e:
+            cut.append(e)
+
+    result = decode_frames(frames(), mapping)
+    return result, (cut[0] if cut else None)
+
+
+_COUNTERS = ('frames_rx', 'frames_accepted', 'ignored', 'dlc_errors', 'crc_errors',
+             'counter_errors', 'range_errors', 'plausibility_errors', 'decode_errors',
+             'frames_lost', 'error_frames', 'bus_off', 'timeouts', 'stale_fields')
+
+
+def _print_decoded(log: str, mapping, result) -> None:
+    """Print what was decoded: states, their rate, the decoder's counters."""
     c = result.decoder.counts
-    print(f'log      {args.log}')
+    print(f'log      {log}')
     print(f'mapping  {mapping.source} (DBC {mapping.dbc_path.name}, trigger {mapping.trigger})')
     if mapping.unavailable:
         print(f'not on this bus (NaN): {", ".join(mapping.unavailable)}')
@@ -120,31 +162,25 @@ def _decode(args: argparse.Namespace) -> int:
         t0, t1 = result.states[0].stamp_s, result.states[-1].stamp_s
         rate = (len(result.states) - 1) / (t1 - t0) if t1 > t0 else math.nan
         print(f'span     {t1 - t0:.3f} s   state rate {rate:.1f} Hz')
-    for k in ('frames_rx', 'frames_accepted', 'ignored', 'dlc_errors', 'crc_errors',
-              'counter_errors', 'range_errors', 'plausibility_errors', 'decode_errors',
-              'frames_lost', 'error_frames', 'bus_off', 'timeouts', 'stale_fields'):
+    for k in _COUNTERS:
         print(f'  {k:16s} {c[k]}')
     for k in sorted(c):
         if k.startswith('implausible_') and c[k]:
             print(f'    {k:29s} {c[k]}')
     if result.decoder.last_error:
         print(f'last rejected: {result.decoder.last_error}')
-    cons = result.consistency()
+
+
+def _print_sign_check(cons: dict[str, float]) -> None:
+    """Print the check a_y = k v r of the mapping's signs (k near 1 when they are right)."""
     k = cons['slope']
     if math.isnan(k):
         print('sign check: too little turning in the log to check the signs of a_y and r')
-    else:
-        verdict = ('OK' if 0.5 < k < 1.5 else 'WRONG SIGN of a_y or yaw rate?' if k < -0.5
-                   else 'unclear (check units and scale)')
-        print(f'sign check: a_y = {k:+.2f} * v * r over {int(cons["samples"])} turning samples '
-              f'({100 * cons["same_sign"]:.0f} % same sign): {verdict}')
-    if args.csv:
-        try:
-            n = write_states_csv(result.states, args.csv)
-        except OSError as e:
-            return fail(f'--csv {args.csv}: cannot write: {e.strerror or e}')
-        print(f'wrote {n} rows to {args.csv}')
-    return 0
+        return
+    verdict = ('OK' if 0.5 < k < 1.5 else 'WRONG SIGN of a_y or yaw rate?' if k < -0.5
+               else 'unclear (check units and scale)')
+    print(f'sign check: a_y = {k:+.2f} * v * r over {int(cons["samples"])} turning samples '
+          f'({100 * cons["same_sign"]:.0f} % same sign): {verdict}')
 
 
 def _serve(args: argparse.Namespace) -> int:

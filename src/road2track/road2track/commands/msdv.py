@@ -160,44 +160,65 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
     Samples with NaN/inf in a kept axis are dropped and bridged by linear interpolation, the
     live monitor's policy, so the offline number is the one the experimenter saw.
     """
-    import numpy as np
-
-    from motion_sickness.errors import InputError
-    from motion_sickness.io import is_uniform, load_csv, resample_uniform
-    from motion_sickness.msdv import AXES
+    from motion_sickness.io import is_uniform, resample_uniform
     from motion_sickness.weighting import check_fs
 
     if fs is not None:
         check_fs(fs)  # before any reading: a wild --fs must not cost the resampling
     path = Path(path)
+    t, signals, omitted, source, session = _read_record(path, topic, on_damage)
+    if axes:
+        signals = _select_axes(signals, axes, path)
+    t, signals, dropped = _drop_non_finite(t, signals, path)
+    resampled = False
+    if fs is not None or dropped or not is_uniform(t):
+        if fs is not None:
+            _check_resampled_size(t, fs, len(signals), path)
+        t, signals = resample_uniform(t, signals, fs=fs, max_gap_s=max_gap_s)
+        resampled = True
+    return Record(t, signals, source, resampled, omitted, session, dropped, str(path))
+
+
+def _read_record(path: Path, topic: str, on_damage) -> tuple[object, dict, list, str, dict]:
+    """``(t, signals, omitted axes, 'mcap' or 'csv', session metadata)`` of the file."""
+    from motion_sickness.errors import InputError
+    from motion_sickness.io import load_csv
+
     if not path.exists():
         raise FileNotFoundError(f'no such file: {path}')
     if not path.is_file():
         raise InputError(f'{path}: is a folder, expected a CSV or MCAP file')
     with open(path, 'rb') as f:
         magic = f.read(8)
-    session: dict = {}
     if path.suffix.lower() == '.mcap' or magic.startswith(b'\x89MCAP'):
         from road2track_ros.mcap_io import read_metadata
 
         t, signals, omitted = load_mcap(path, topic, on_damage)
-        source = 'mcap'
-        session = read_metadata(path).get('road2track.session', {})
-    else:
-        from road2track_ros.files import check_input
+        return t, signals, omitted, 'mcap', read_metadata(path).get('road2track.session', {})
+    from road2track_ros.files import check_input
 
-        check_input(path, 'CSV', max_bytes=MAX_CSV_BYTES)
-        t, signals = load_csv(path)
-        omitted = []
-        source = 'csv'
-    if axes:
-        for a in axes:
-            if a not in AXES:
-                raise ValueError(f'--axes: expected names from {", ".join(AXES)}, got {a!r}')
-            if a not in signals:
-                raise ValueError(f'--axes: {a!r} is not in {path} (it has '
-                                 f'{", ".join(signals) or "no axes"})')
-        signals = {a: signals[a] for a in axes}
+    check_input(path, 'CSV', max_bytes=MAX_CSV_BYTES)
+    t, signals = load_csv(path)
+    return t, signals, [], 'csv', {}
+
+
+def _select_axes(signals: dict, axes: list[str], path: Path) -> dict:
+    """``signals`` of ``axes`` only; ValueError naming an unknown or missing axis."""
+    from motion_sickness.msdv import AXES
+
+    for a in axes:
+        if a not in AXES:
+            raise ValueError(f'--axes: expected names from {", ".join(AXES)}, got {a!r}')
+        if a not in signals:
+            raise ValueError(f'--axes: {a!r} is not in {path} (it has '
+                             f'{", ".join(signals) or "no axes"})')
+    return {a: signals[a] for a in axes}
+
+
+def _drop_non_finite(t, signals: dict, path: Path) -> tuple[object, dict, int]:
+    """Drop the samples with NaN/inf in any of ``signals``; return (t, signals, dropped)."""
+    import numpy as np
+
     good = np.ones(len(t), dtype=bool)
     for x in signals.values():
         good &= np.isfinite(x)
@@ -208,17 +229,20 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
     if dropped:
         t = np.asarray(t)[good]
         signals = {a: np.asarray(x)[good] for a, x in signals.items()}
-    resampled = False
-    if fs is not None or dropped or not is_uniform(t):
-        if fs is not None and len(t) >= 2:
-            n_new = (float(t[-1]) - float(t[0])) * fs * max(1, len(signals))
-            if n_new > MAX_RESAMPLED_VALUES:
-                raise InputError(f'{path}: resampling {float(t[-1]) - float(t[0]):.6g} s to '
-                                 f'{fs:g} Hz makes {n_new:.3g} values, more than the '
-                                 f'{MAX_RESAMPLED_VALUES:.0e} handled; choose a lower --fs')
-        t, signals = resample_uniform(t, signals, fs=fs, max_gap_s=max_gap_s)
-        resampled = True
-    return Record(t, signals, source, resampled, omitted, session, dropped, str(path))
+    return t, signals, dropped
+
+
+def _check_resampled_size(t, fs: float, n_axes: int, path: Path) -> None:
+    """Refuse an ``fs`` that would resample the record to more than MAX_RESAMPLED_VALUES."""
+    from motion_sickness.errors import InputError
+
+    if len(t) < 2:
+        return
+    n_new = (float(t[-1]) - float(t[0])) * fs * max(1, n_axes)
+    if n_new > MAX_RESAMPLED_VALUES:
+        raise InputError(f'{path}: resampling {float(t[-1]) - float(t[0]):.6g} s to '
+                         f'{fs:g} Hz makes {n_new:.3g} values, more than the '
+                         f'{MAX_RESAMPLED_VALUES:.0e} handled; choose a lower --fs')
 
 
 def _write_series(path: str, series) -> None:
@@ -277,8 +301,7 @@ def _fmt(v: float) -> str:
 def run(args: argparse.Namespace) -> int:
     """Compute and print the MSDV of ``args.file``; 0 on success, 2 on bad input."""
     from motion_sickness.errors import Error
-    from motion_sickness.filters import paper_lowpass
-    from motion_sickness.msdv import MsdvConfig, compute_msdv, msdv_over_time
+    from motion_sickness.msdv import MsdvConfig
     from road2track_ros.files import check_outputs
 
     def damaged(text: str) -> None:
@@ -289,36 +312,15 @@ def run(args: argparse.Namespace) -> int:
         wanted = [a.strip() for a in args.axes.split(',') if a.strip()] or None
         record = load_record(args.file, args.fs, args.max_gap, args.topic, wanted,
                              on_damage=damaged)
-        signals = record.signals
-        if not signals:
+        if not record.signals:
             raise ValueError(f'{args.file}: no signal columns to evaluate')
-        k = {}
-        for a, v in _pairs(args.k, '-k').items():
-            try:
-                k[a] = float(v)
-            except ValueError as e:
-                raise ValueError(f'-k {a}: expected a number, got {v[:40]!r}') from e
-            if not math.isfinite(k[a]):
-                raise ValueError(f'-k {a}: expected a finite number, got {v!r}')
-        config = MsdvConfig(weighting=_pairs(args.weighting, '--weighting'), k=k)
-        raw = None
-        if args.lowpass:
-            fs = 1.0 / ((record.t[-1] - record.t[0]) / (len(record.t) - 1))
-            raw = compute_msdv(record.t, signals, config)
-            signals = {a: paper_lowpass(x, fs, design=args.lowpass) for a, x in signals.items()}
-        result = compute_msdv(record.t, signals, config)
-        _check_finite(result, record, signals)
-        if args.series:
-            _write_series(args.series, msdv_over_time(record.t, signals, config))
+        config = MsdvConfig(weighting=_pairs(args.weighting, '--weighting'),
+                            k=_k_factors(args.k))
+        result, raw = _compute(record, config, args.lowpass, args.series)
     except (Error, ValueError, OSError) as e:
         print(f'road2track msdv: {e}', file=sys.stderr)
         return 2
-    kept = {}
-    if raw is not None:  # the share of the unfiltered MSDV the low-pass kept, per axis
-        kept = {a: (r.msdv / raw.axes[a].msdv * 100 if raw.axes[a].msdv else math.nan)
-                for a, r in result.axes.items()}
-        kept['total'] = (result.msdv_total / raw.msdv_total * 100 if raw.msdv_total
-                         else math.nan)
+    kept = _kept_pct(result, raw) if raw is not None else {}
     if args.json:
         out = result.to_dict()
         if raw is not None:
@@ -327,6 +329,57 @@ def run(args: argparse.Namespace) -> int:
                               | {'total': raw.msdv_total}}
         print(json.dumps(_json_safe(out), allow_nan=False))
         return 0
+    _print_result(args, record, result, kept, config)
+    return 0
+
+
+def _k_factors(items: list[str]) -> dict[str, float]:
+    """The ``-k AXIS=VALUE`` options as numbers; ValueError naming one that is not finite."""
+    k = {}
+    for a, v in _pairs(items, '-k').items():
+        try:
+            k[a] = float(v)
+        except ValueError as e:
+            raise ValueError(f'-k {a}: expected a number, got {v[:40]!r}') from e
+        if not math.isfinite(k[a]):
+            raise ValueError(f'-k {a}: expected a finite number, got {v!r}')
+    return k
+
+
+def _compute(record: Record, config, lowpass: str | None, series: str | None):
+    """The record's MSDV (of the low-passed signals with ``lowpass``); return (result, raw).
+
+    ``raw`` is the MSDV of the unfiltered signals with ``lowpass``, else None. ``series``: the
+    CSV to write the cumulative MSDV to.
+    """
+    from motion_sickness.filters import paper_lowpass
+    from motion_sickness.msdv import compute_msdv, msdv_over_time
+
+    signals = record.signals
+    raw = None
+    if lowpass:
+        fs = 1.0 / ((record.t[-1] - record.t[0]) / (len(record.t) - 1))
+        raw = compute_msdv(record.t, signals, config)
+        signals = {a: paper_lowpass(x, fs, design=lowpass) for a, x in signals.items()}
+    result = compute_msdv(record.t, signals, config)
+    _check_finite(result, record, signals)
+    if series:
+        _write_series(series, msdv_over_time(record.t, signals, config))
+    return result, raw
+
+
+def _kept_pct(result, raw) -> dict[str, float]:
+    """The share of the unfiltered MSDV the low-pass kept, per axis and ``total`` [%]."""
+    kept = {a: (r.msdv / raw.axes[a].msdv * 100 if raw.axes[a].msdv else math.nan)
+            for a, r in result.axes.items()}
+    kept['total'] = (result.msdv_total / raw.msdv_total * 100 if raw.msdv_total
+                     else math.nan)
+    return kept
+
+
+def _print_result(args: argparse.Namespace, record: Record, result, kept: dict[str, float],
+                  config) -> None:
+    """Print the record's description and the table of MSDV per axis."""
     note = ' (resampled to a uniform grid)' if record.resampled else ''
     if args.lowpass:
         note += f", paper's zero-phase low-pass ({args.lowpass}) applied"
@@ -353,4 +406,3 @@ def run(args: argparse.Namespace) -> int:
     if result.vomiting_incidence_pct is not None:
         print(f'vomiting incidence (ISO 2631-1 Annex D, Km = {config.km:.3g}): '
               f'{result.vomiting_incidence_pct:.3g} %')
-    return 0

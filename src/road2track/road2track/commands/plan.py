@@ -108,72 +108,28 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from mpc_planner_node.errors import Error as PlannerError
-    from road2track_ros.files import atomic_path, check_input, check_outputs
 
     if args.make_urban_reference:
-        from mpc_planner_node.urban import urban_drive, write_csv
-
-        try:
-            check_outputs([('--make-urban-reference', args.make_urban_reference)],
-                          inputs=list(args.references) + ([args.config] if args.config else []))
-            d = urban_drive(args.urban_duration, seed=args.urban_seed)
-            with atomic_path(args.make_urban_reference) as tmp:
-                write_csv(d, tmp)
-        except (PlannerError, OSError, ValueError) as e:
-            print(f'road2track plan: {e}', file=sys.stderr)
-            return EXIT_INPUT
-        path = args.make_urban_reference
-        print(f'wrote {path} ({args.urban_duration:g} s, seed {args.urban_seed}, '
-              f'{len(d.stops)} standstills)')
-        return EXIT_OK
+        return _make_urban_reference(args)
     if not args.references or not args.output:
         print('road2track plan: expected REFERENCE... and -o PLAN.mcap', file=sys.stderr)
         return EXIT_INPUT
-    import dataclasses
-
-    from mpc_planner_node.config import load_config
     from mpc_planner_node.fidelity import format_report
-    from mpc_planner_node.pipeline import (
-        check_plan_outputs,
-        check_solved,
-        plan_files,
-        write_outputs,
-        write_report,
-    )
+    from mpc_planner_node.pipeline import write_outputs
 
     figure = None if args.no_figure else (args.figure or Path(args.output).with_suffix('.png'))
     try:
-        check_plan_outputs(args.references, args.output, csv_path=args.csv,
-                           report_path=args.report, figure_path=figure, config_path=args.config)
-        for ref in args.references:  # MCAP is read streaming; a CSV is held in memory
-            if not str(ref).lower().endswith('.mcap'):
-                check_input(ref, 'reference', max_bytes=MAX_CSV_BYTES)
-        cfg = load_config(args.config)
-        if args.solver:
-            cfg = dataclasses.replace(
-                cfg, solver=dataclasses.replace(cfg.solver, method=args.solver))
-        update, close = _progress_bar(args.quiet)
-        try:
-            out = plan_files(args.references, cfg=cfg, align=args.align, plan_id=args.plan_id,
-                             progress=update, max_duration_s=args.duration)
-        finally:
-            close()
+        out = _plan(args, figure)
     except (PlannerError, OSError, ValueError) as e:
         print(f'road2track plan: {e}', file=sys.stderr)
         return EXIT_INPUT
     print(format_report(out.report))
-    try:
-        check_solved(out)
-    except PlannerError as e:
-        print(f'road2track plan: {e}', file=sys.stderr)
+    refused = _refusal(out, args.allow_violations)
+    if refused:
+        print(f'road2track plan: {refused}', file=sys.stderr)
         if args.report:
-            write_report(out, args.report)
-        return EXIT_VIOLATIONS
-    violations = out.report['violations']
-    if violations and not args.allow_violations:
-        print('road2track plan: the plan breaks a guarantee; not written (use '
-              '--allow-violations to write it anyway for inspection)', file=sys.stderr)
-        if args.report:
+            from mpc_planner_node.pipeline import write_report
+
             write_report(out, args.report)
         return EXIT_VIOLATIONS
     try:
@@ -184,4 +140,68 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_INPUT
     for p in written:
         print(f'wrote {p}')
-    return EXIT_VIOLATIONS if violations else EXIT_OK
+    return EXIT_VIOLATIONS if out.report['violations'] else EXIT_OK
+
+
+def _make_urban_reference(args: argparse.Namespace) -> int:
+    """Write the seeded synthetic urban drive as a reference CSV (``--make-urban-reference``)."""
+    from mpc_planner_node.errors import Error as PlannerError
+    from mpc_planner_node.urban import urban_drive, write_csv
+    from road2track_ros.files import atomic_path, check_outputs
+
+    try:
+        check_outputs([('--make-urban-reference', args.make_urban_reference)],
+                      inputs=list(args.references) + ([args.config] if args.config else []))
+        d = urban_drive(args.urban_duration, seed=args.urban_seed)
+        with atomic_path(args.make_urban_reference) as tmp:
+            write_csv(d, tmp)
+    except (PlannerError, OSError, ValueError) as e:
+        print(f'road2track plan: {e}', file=sys.stderr)
+        return EXIT_INPUT
+    path = args.make_urban_reference
+    print(f'wrote {path} ({args.urban_duration:g} s, seed {args.urban_seed}, '
+          f'{len(d.stops)} standstills)')
+    return EXIT_OK
+
+
+def _plan(args: argparse.Namespace, figure):
+    """Check the inputs and outputs, load the configuration and plan the references.
+
+    :raises mpc_planner_node.errors.Error, OSError, ValueError: bad input or configuration.
+    """
+    import dataclasses
+
+    from mpc_planner_node.config import load_config
+    from mpc_planner_node.pipeline import check_plan_outputs, plan_files
+    from road2track_ros.files import check_input
+
+    check_plan_outputs(args.references, args.output, csv_path=args.csv,
+                       report_path=args.report, figure_path=figure, config_path=args.config)
+    for ref in args.references:  # MCAP is read streaming; a CSV is held in memory
+        if not str(ref).lower().endswith('.mcap'):
+            check_input(ref, 'reference', max_bytes=MAX_CSV_BYTES)
+    cfg = load_config(args.config)
+    if args.solver:
+        cfg = dataclasses.replace(
+            cfg, solver=dataclasses.replace(cfg.solver, method=args.solver))
+    update, close = _progress_bar(args.quiet)
+    try:
+        return plan_files(args.references, cfg=cfg, align=args.align, plan_id=args.plan_id,
+                          progress=update, max_duration_s=args.duration)
+    finally:
+        close()
+
+
+def _refusal(out, allow_violations: bool) -> str | None:
+    """Why the plan is not written (the solver failed, or it breaks a guarantee), or None."""
+    from mpc_planner_node.errors import Error as PlannerError
+    from mpc_planner_node.pipeline import check_solved
+
+    try:
+        check_solved(out)
+    except PlannerError as e:
+        return str(e)
+    if out.report['violations'] and not allow_violations:
+        return ('the plan breaks a guarantee; not written (use '
+                '--allow-violations to write it anyway for inspection)')
+    return None

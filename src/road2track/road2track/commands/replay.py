@@ -124,39 +124,55 @@ def _list(path: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Play the recording to its end (or Ctrl-C)."""
+    try:
+        files = _recording_files(args.file, args.more)
+        args.file, args.more = files[0], files[1:]
+        overrides = None if args.list else _player_overrides(args)
+    except (OSError, ValueError) as e:  # bag.BagError and McapReadError are ValueErrors
+        print(f'road2track replay: {e}', file=sys.stderr)
+        return 2
+    if overrides is None:
+        return max(_list(f) for f in files)
+    summary = _play(overrides, args.quiet)
+    if summary is None:
+        return 2
+    published, frames, errors, damage, late = summary
+    print(f'replayed {published} messages and {frames} CAN frames from {args.file} '
+          f'(max lateness {late * 1e3:.1f} ms)')
+    if errors:
+        print(f'road2track replay: {errors} CAN frames could not be sent', file=sys.stderr)
+    if damage:
+        print(f'road2track replay: {damage}', file=sys.stderr)
+    return 1 if errors else 0
+
+
+def _recording_files(first: str, more: list[str]) -> list[str]:
+    """The MCAP files to play (a rosbag2 bag directory stands for its files), checked.
+
+    :raises ValueError: not a bag, not an MCAP file, or damaged with nothing readable.
+    :raises OSError: a file does not exist or cannot be read.
+    """
     import os
 
     from road2track_ros import bag, mcap_io
 
-    try:  # a rosbag2 bag directory stands for its MCAP files
-        files = [str(f) for f in bag.expand([args.file, *args.more])]
-    except bag.BagError as e:
-        print(f'road2track replay: {e}', file=sys.stderr)
-        return 2
-    args.file, args.more = files[0], files[1:]
-    for f in [args.file, *args.more]:
+    files = [str(f) for f in bag.expand([first, *more])]
+    for f in files:
         if not os.path.isfile(f):
-            print(f'road2track replay: no such file: {f}', file=sys.stderr)
-            return 2
-        try:
-            mcap_io.check_mcap(f)
-            if not mcap_io.is_complete(f) and not mcap_io.topic_types(f):
-                raise mcap_io.McapReadError(
-                    f'{f}: not closed cleanly and no topic is readable before the damage; '
-                    'nothing to replay')
-        except (OSError, ValueError) as e:
-            print(f'road2track replay: {e}', file=sys.stderr)
-            return 2
-    if args.list:
-        return max(_list(f) for f in [args.file, *args.more])
-    import time
+            raise FileNotFoundError(f'no such file: {f}')
+        mcap_io.check_mcap(f)
+        if not mcap_io.is_complete(f) and not mcap_io.topic_types(f):
+            raise mcap_io.McapReadError(
+                f'{f}: not closed cleanly and no topic is readable before the damage; '
+                'nothing to replay')
+    return files
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
 
-    from road2track.player_node import PlayerNode
-    from road2track_ros.domains import apply_vehicle_discovery
+def _player_overrides(args: argparse.Namespace) -> dict:
+    """The player node's parameters from the options.
 
+    :raises ValueError: a bad ``--can`` value.
+    """
     overrides = {'bag.path': args.file, 'bag.paths': list(args.more) or [''],
                  'rate': float(args.rate),
                  'topics': list(args.topics) or [''],
@@ -167,15 +183,28 @@ def run(args: argparse.Namespace) -> int:
                  'can.time_source': args.can_time,
                  'clock.publish': not args.no_clock}
     if args.can:
-        try:
-            iface, channel, url = can_target(args.can, args.can_url)
-        except ValueError as e:
-            print(f'road2track replay: {e}', file=sys.stderr)
-            return 2
+        iface, channel, url = can_target(args.can, args.can_url)
         overrides.update({'can.interface': iface, 'can.channel': channel,
                           'can.remote_url': url})
         if args.can_topic:
             overrides['can.topics'] = list(args.can_topic)
+    return overrides
+
+
+def _play(overrides: dict, quiet: bool) -> tuple | None:
+    """Run a player node to the recording's end (or Ctrl-C), printing progress.
+
+    :returns: ``(published, frames sent, frame errors, damage, max lateness [s])``, or None
+        when the node could not be created (the reason printed) or was interrupted first.
+    """
+    import time
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from road2track.player_node import PlayerNode
+    from road2track_ros.domains import apply_vehicle_discovery
+
     apply_vehicle_discovery()
     rclpy.init()
     node = None
@@ -184,12 +213,12 @@ def run(args: argparse.Namespace) -> int:
             node = PlayerNode(overrides)
         except (ValueError, OSError, KeyError) as e:
             print(f'road2track replay: {e}', file=sys.stderr)
-            return 2
+            return None
         node.start()
         next_print = time.monotonic() + 2.0
         while rclpy.ok() and not node.wait(0.1):
             rclpy.spin_once(node, timeout_sec=0.0)
-            if not args.quiet and time.monotonic() >= next_print:
+            if not quiet and time.monotonic() >= next_print:
                 played, total = node.progress
                 print(f'[replay] {played:7.1f} / {total:.1f} s  {node.published} messages, '
                       f'{node.frames_sent} CAN frames', file=sys.stderr)
@@ -204,13 +233,4 @@ def run(args: argparse.Namespace) -> int:
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
-    if summary is None:
-        return 2
-    published, frames, errors, damage, late = summary
-    print(f'replayed {published} messages and {frames} CAN frames from {args.file} '
-          f'(max lateness {late * 1e3:.1f} ms)')
-    if errors:
-        print(f'road2track replay: {errors} CAN frames could not be sent', file=sys.stderr)
-    if damage:
-        print(f'road2track replay: {damage}', file=sys.stderr)
-    return 1 if errors else 0
+    return summary

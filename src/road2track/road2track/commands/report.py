@@ -69,6 +69,13 @@ def check_demo_folder(folder: str) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the report's arguments."""
+    _add_io_arguments(parser)
+    _add_analysis_arguments(parser)
+    _add_run_arguments(parser)
+
+
+def _add_io_arguments(parser: argparse.ArgumentParser) -> None:
+    """The recordings, the plan and the outputs."""
     parser.add_argument('runs', nargs='*', metavar='RUNS',
                         help='MCAP recordings, or folders searched recursively for *.mcap')
     parser.add_argument('-o', '--output', default='report.html',
@@ -79,6 +86,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'recorded in the test-track runs)')
     parser.add_argument('--pdf', action='store_true',
                         help='also write <stem>.pdf (headless Chromium, else matplotlib)')
+
+def _add_analysis_arguments(parser: argparse.ArgumentParser) -> None:
+    """The analysis settings (:class:`road2track_report.analysis.Settings`)."""
     parser.add_argument('--participant', default=None, metavar='ID',
                         help='participant of the one-run table, time traces and spectra '
                              '(default: the first with complete runs in both conditions)')
@@ -110,6 +120,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--complete-tolerance', type=duration(0), default=5.0, metavar='S',
                         help='a run ending at most this before its planned duration is '
                              'complete [s] (default %(default)s)')
+
+
+def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """How the report is made: processes, title, a demo study first."""
     parser.add_argument('--jobs', type=bounded_int(0, 64), default=0, metavar='N',
                         help='processes reading the recordings (default 0: one per core, up '
                              'to 8, for 8 files or more)')
@@ -120,63 +134,83 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'report on it')
 
 
+
 def run(args: argparse.Namespace) -> int:
     """Write the report; 0 on success, 2 on bad input."""
     from road2track_report import Error
-    from road2track_report.analysis import Settings
     from road2track_report.report import build_report
 
     try:
         runs = list(args.runs)
-        plan = args.plan
-        if not runs and not args.demo_study:
-            print('road2track report: give MCAP files or folders (or --demo-study DIR)',
-                  file=sys.stderr)
-            return 2
-        axes = tuple(a.strip() for a in args.total_axes.split(',') if a.strip())
-        if args.lowpass and args.no_lowpass:
-            print('road2track report: --lowpass and --no-lowpass contradict each other',
-                  file=sys.stderr)
-            return 2
-        settings = Settings(fs_hz=args.fs, lowpass=bool(args.lowpass),
-                            lowpass_design=args.lowpass or 'equiripple', total_axes=axes,
-                            example_participant=args.participant,
-                            event_start_s=args.event_start,
-                            event_duration_s=args.event_duration,
-                            complete_tolerance_s=args.complete_tolerance,
-                            spectra_fs_hz=args.spectra_fs)
+        settings = _settings(args)
+        _check_paths(args, runs)
         if args.demo_study:
-            check_demo_folder(args.demo_study)
-        if Path(args.output).suffix.lower() not in ('.html', '.htm'):
-            print(f'road2track report: -o {args.output}: expected an .html file name',
-                  file=sys.stderr)
-            return 2
-        if runs:  # input errors first (no such file, no .mcap files), then the outputs
-            from road2track_report.runs import find_mcap_files
-
-            find_mcap_files(runs)
-        check_report_outputs(runs, args.output, plan, args.pdf,
-                             (args.demo_study,) if args.demo_study else ())
-        if args.demo_study:
-            from road2track_report.study import StudySpec, generate_study
-
-            Path(args.demo_study).mkdir(parents=True, exist_ok=True)
-            (Path(args.demo_study) / DEMO_MARKER).write_text('written by road2track report '
-                                                              '--demo-study\n')
-            truth = generate_study(args.demo_study, StudySpec(problems=True))
-            print(f'demo study written to {args.demo_study} ({len(truth.run_paths)} runs; '
-                  f'built in: test-track MSDV {100 * (truth.spec.track_ratio - 1):+.0f} % '
-                  'against on-road)')
+            _write_demo_study(args.demo_study)
             runs.append(args.demo_study)
-        if not runs:
-            print('road2track report: give MCAP files or folders (or --demo-study DIR)',
-                  file=sys.stderr)
-            return 2
-        result = build_report(runs, args.output, plan=plan, settings=settings, pdf=args.pdf,
-                              title=args.title, jobs=args.jobs)
+        result = build_report(runs, args.output, plan=args.plan, settings=settings,
+                              pdf=args.pdf, title=args.title, jobs=args.jobs)
     except (Error, ValueError, OSError) as e:
         print(f'road2track report: {e}', file=sys.stderr)
         return 2
+    _print_summary(result)
+    return 0
+
+
+def _settings(args: argparse.Namespace):
+    """The analysis settings from the options.
+
+    :raises road2track_report.InputError: no runs and no demo study, contradicting options or
+        a bad setting.
+    """
+    from road2track_report import InputError
+    from road2track_report.analysis import Settings
+
+    if not args.runs and not args.demo_study:
+        raise InputError('give MCAP files or folders (or --demo-study DIR)')
+    axes = tuple(a.strip() for a in args.total_axes.split(',') if a.strip())
+    if args.lowpass and args.no_lowpass:
+        raise InputError('--lowpass and --no-lowpass contradict each other')
+    return Settings(fs_hz=args.fs, lowpass=bool(args.lowpass),
+                    lowpass_design=args.lowpass or 'equiripple', total_axes=axes,
+                    example_participant=args.participant, event_start_s=args.event_start,
+                    event_duration_s=args.event_duration,
+                    complete_tolerance_s=args.complete_tolerance,
+                    spectra_fs_hz=args.spectra_fs)
+
+
+def _check_paths(args: argparse.Namespace, runs: list[str]) -> None:
+    """Check, before anything is read or written, the demo folder, the inputs, the outputs.
+
+    :raises road2track_report.InputError, road2track_ros.files.FileCheckError: what is wrong.
+    """
+    from road2track_report import InputError
+
+    if args.demo_study:
+        check_demo_folder(args.demo_study)
+    if Path(args.output).suffix.lower() not in ('.html', '.htm'):
+        raise InputError(f'-o {args.output}: expected an .html file name')
+    if runs:  # input errors first (no such file, no .mcap files), then the outputs
+        from road2track_report.runs import find_mcap_files
+
+        find_mcap_files(runs)
+    check_report_outputs(runs, args.output, args.plan, args.pdf,
+                         (args.demo_study,) if args.demo_study else ())
+
+
+def _write_demo_study(folder: str) -> None:
+    """Write the synthetic study (with its problem runs) into ``folder``, marked as a demo."""
+    from road2track_report.study import StudySpec, generate_study
+
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    (Path(folder) / DEMO_MARKER).write_text('written by road2track report --demo-study\n')
+    truth = generate_study(folder, StudySpec(problems=True))
+    print(f'demo study written to {folder} ({len(truth.run_paths)} runs; '
+          f'built in: test-track MSDV {100 * (truth.spec.track_ratio - 1):+.0f} % '
+          'against on-road)')
+
+
+def _print_summary(result) -> None:
+    """Print what was written and the headline numbers of a ``ReportResult``."""
     s = result.summary
     print(f'report   {result.html_path}')
     print(f'tables   {result.folder}/ ({len(result.csv_files)} CSV, '
@@ -196,4 +230,3 @@ def run(args: argparse.Namespace) -> int:
         for p in problems:
             who = ' / '.join(x for x in (p['participant'], p['condition']) if x) or p['file']
             print(f'  {p["problem"]:18s} {who}: {p["detail"]}')
-    return 0
