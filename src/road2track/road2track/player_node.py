@@ -96,6 +96,45 @@ class PlayerNode(Node):
         super().__init__(node_name, parameter_overrides=[
             Parameter(k, value=v) for k, v in (overrides or {}).items()])
         v = declare_all(self, PARAMS)
+        recorded, include = self._read_bags(v)
+        self._can_topics = {t.lstrip('/') for t in v['can.topics'] if t}
+        self._only_rx = bool(v['can.only_rx'])
+        self._decode = core.FrameDecoder(v['can.time_source'])
+        self._bus = bus
+        self._owns_bus = False
+        iface = v['can.interface']
+        if bus is None and iface:
+            self._bus = self._open_bus(iface, v['can.channel'], v['can.remote_url'])
+            self._owns_bus = True
+        replay_can = self._bus is not None
+        if replay_can and not self._can_topics & {t.lstrip('/') for t in recorded}:
+            raise core.ReplayError(f'can.topics: none of {sorted(self._can_topics)} is in '
+                                   f'{self.path}; nothing to put on the bus')
+        self._pubs: dict[str, Any] = {}
+        self._selected: set[str] = set()
+        self._select_topics(recorded, include, [t for t in v['exclude_topics'] if t],
+                            replay_can, replay_can and not v['can.publish_bus_topics'])
+        self._qos: dict[str, str] = {}
+        self._start_delay = float(v['start_delay_s'])
+        self._done = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._setup_clock(v)
+        self.published = 0
+        self.frames_sent = 0
+        self.frame_errors = 0
+        self.max_lateness_s = 0.0
+        self.damage = ''
+        self.progress: tuple[float, float] = (0.0, 0.0)  # (played, total) recorded seconds
+        self._shutdown_when_done = shutdown_when_done
+        self._create_publishers()
+        if autostart:
+            self.start()
+
+    def _read_bags(self, v: dict[str, Any]) -> tuple[dict[str, str], list[str]]:
+        """Set the files to play; return their {topic: type} and the topics asked for.
+
+        :raises ReplayError: no file, a topic of two types, or an asked-for topic not in it.
+        """
         # a rosbag2 bag directory stands for its MCAP files (splits in order)
         self.paths = [str(f) for f in bag.expand(p for p in [v['bag.path'], *v['bag.paths']]
                                                  if p)]
@@ -110,30 +149,18 @@ class PlayerNode(Node):
                     raise core.ReplayError(f'{topic} is {recorded[topic]} in one file and '
                                            f'{type_name} in {p}')
         include = [t for t in v['topics'] if t]
-        exclude = [t for t in v['exclude_topics'] if t]
         for t in include:
             if not t.startswith('re:') and t.lstrip('/') not in {
                     r.lstrip('/') for r in recorded}:
                 raise core.ReplayError(f'topics: {t} is not in {self.path} (recorded: '
                                        f'{", ".join(sorted(recorded))})')
+        return recorded, include
+
+    def _select_topics(self, recorded: dict[str, str], include: list[str],
+                       exclude: list[str], replay_can: bool, skip_bus: bool) -> None:
+        """Choose the topics to play (``_selected``) and to publish (``_pubs``)."""
         from road2track.recorder import topic_matches
 
-        self._can_topics = {t.lstrip('/') for t in v['can.topics'] if t}
-        self._only_rx = bool(v['can.only_rx'])
-        self._decode = core.FrameDecoder(v['can.time_source'])
-        self._bus = bus
-        self._owns_bus = False
-        iface = v['can.interface']
-        if bus is None and iface:
-            self._bus = self._open_bus(iface, v['can.channel'], v['can.remote_url'])
-            self._owns_bus = True
-        replay_can = self._bus is not None
-        if replay_can and not self._can_topics & {t.lstrip('/') for t in recorded}:
-            raise core.ReplayError(f'can.topics: none of {sorted(self._can_topics)} is in '
-                                   f'{self.path}; nothing to put on the bus')
-        skip_bus = replay_can and not v['can.publish_bus_topics']
-        self._pubs: dict[str, Any] = {}
-        self._selected: set[str] = set()
         for topic, type_name in sorted(recorded.items()):
             bare = topic.lstrip('/')
             if replay_can and bare in self._can_topics:
@@ -152,10 +179,9 @@ class PlayerNode(Node):
                 continue
             self._selected.add(topic)
             self._pubs[topic] = (msg_type, None)
-        self._qos: dict[str, str] = {}
-        self._start_delay = float(v['start_delay_s'])
-        self._done = threading.Event()
-        self._thread: threading.Thread | None = None
+
+    def _setup_clock(self, v: dict[str, Any]) -> None:
+        """The /clock publisher (``clock.publish``) and the pacer on the node's clock."""
         self._clock_pub = None
         self._clock_period_ns = int(round(float(v['clock.period_s']) * 1e9))
         self._clock_ns: int | None = None
@@ -170,16 +196,6 @@ class PlayerNode(Node):
             self._clock_pub = self.create_publisher(Clock, CLOCK, qos.STATUS)
         self.pacer = (core.Pacer(self.rate, clock=node_clock(self)) if uses_sim_time(self)
                       else core.Pacer(self.rate))
-        self.published = 0
-        self.frames_sent = 0
-        self.frame_errors = 0
-        self.max_lateness_s = 0.0
-        self.damage = ''
-        self.progress: tuple[float, float] = (0.0, 0.0)  # (played, total) recorded seconds
-        self._shutdown_when_done = shutdown_when_done
-        self._create_publishers()
-        if autostart:
-            self.start()
 
     def _open_bus(self, interface: str, channel: str, url: str) -> Any:
         try:

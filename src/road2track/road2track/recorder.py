@@ -569,53 +569,27 @@ class McapRecorder:
         """Write up to ``budget`` queued messages; return how many were taken."""
         if self._new_topics:
             self._register_topics()
-        q = self._queue
         w = self._writer
+        if w is None:  # not writing (full disk): count what cannot be written
+            return self._discard(budget)
+        per_topic: dict[str, int] = {}  # written in this batch (each also taken off the queue)
         taken = 0
-        per_topic: dict[str, int] = {}
-        cids = self._writer_cids
         try:
-            if w is None:  # not writing (full disk): count what cannot be written
-                while taken < budget and q:
-                    q.popleft()
-                    taken += 1
-                with self._lock:
-                    self._stats.dropped_write_error += taken
-                return taken
-            write, popleft, get = w.write_channel, q.popleft, per_topic.get
-            lo = hi = q[0][2] if q else None
-            while taken < budget and q:
-                topic, data, log_ns, pub_ns = q[0]
-                if log_ns < lo:
-                    lo = log_ns
-                elif log_ns > hi:
-                    hi = log_ns
-                cid = cids.get(topic)
-                if cid is None:
-                    with self._lock:
-                        type_name, qos = self._channels.get(topic, ('', ''))
-                    if not type_name:
-                        raise ConfigError(f'topic {topic}: message queued before add_topic()')
-                    cid = cids[topic] = w.channel(topic, type_name, qos)
-                write(cid, data, log_ns, pub_ns)
-                popleft()
-                taken += 1
-                per_topic[topic] = get(topic, 0) + 1
-            if taken:
-                bt = self._batch_times
-                self._batch_times = (lo, hi) if bt is None else (min(bt[0], lo), max(bt[1], hi))
+            self._write_queued(w, budget, per_topic)
         except OSError as e:
+            taken = sum(per_topic.values())
             with self._lock:  # this batch was in the chunk that could not be written
-                self._stats.dropped_write_error += sum(per_topic.values())
+                self._stats.dropped_write_error += taken
             per_topic = {}
-            self._write_failed(e, f'cannot write {w.path if w else self.settings.output}')
+            self._write_failed(e, f'cannot write {w.path}')
         except (ConfigError, mcap_io.SchemaError) as e:
-            q.popleft()
-            taken += 1
+            self._queue.popleft()
+            taken = 1
             with self._lock:
                 self._stats.dropped_write_error += 1
                 self._stats.last_error = str(e)
             self._on_event(EventLevel.ERROR, str(e))
+        taken += sum(per_topic.values())
         with self._lock:
             written = sum(per_topic.values())
             self._stats.written += written
@@ -624,6 +598,48 @@ class McapRecorder:
                 self._unflushed_topics[topic] = self._unflushed_topics.get(topic, 0) + n
         self._unflushed += written
         return taken
+
+    def _discard(self, budget: int) -> int:
+        """Take up to ``budget`` queued messages without writing them; return how many."""
+        q = self._queue
+        taken = 0
+        while taken < budget and q:
+            q.popleft()
+            taken += 1
+        with self._lock:
+            self._stats.dropped_write_error += taken
+        return taken
+
+    def _write_queued(self, w: Any, budget: int, per_topic: dict[str, int]) -> None:
+        """Write up to ``budget`` queued messages with ``w``, counting them in ``per_topic``.
+
+        A message leaves the queue once written, so ``per_topic`` counts the messages taken
+        also when a write raises.
+        """
+        q, cids = self._queue, self._writer_cids
+        write, popleft, get = w.write_channel, q.popleft, per_topic.get
+        taken = 0
+        lo = hi = q[0][2] if q else None
+        while taken < budget and q:
+            topic, data, log_ns, pub_ns = q[0]
+            if log_ns < lo:
+                lo = log_ns
+            elif log_ns > hi:
+                hi = log_ns
+            cid = cids.get(topic)
+            if cid is None:
+                with self._lock:
+                    type_name, qos = self._channels.get(topic, ('', ''))
+                if not type_name:
+                    raise ConfigError(f'topic {topic}: message queued before add_topic()')
+                cid = cids[topic] = w.channel(topic, type_name, qos)
+            write(cid, data, log_ns, pub_ns)
+            popleft()
+            taken += 1
+            per_topic[topic] = get(topic, 0) + 1
+        if taken:
+            bt = self._batch_times
+            self._batch_times = (lo, hi) if bt is None else (min(bt[0], lo), max(bt[1], hi))
 
     def _flush(self) -> None:
         w = self._writer

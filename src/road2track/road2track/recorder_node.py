@@ -234,34 +234,8 @@ class RecorderNode(Node):
         output = v['output.path'] or str(core.default_output_path())
         settings = core.RecorderSettings(output=output,
                                          **settings_kwargs(core.SETTINGS_PARAMS, v))
-        self._session_params = {
-            'participant_id': v['session.participant_id'], 'condition': v['session.condition'],
-            'session_number': int(v['session.session_number']), 'run_id': v['session.run_id'],
-            'planned_duration_s': float(v['session.planned_duration_s'])}
-        if self._session_params['condition'] and (
-                self._session_params['condition'] not in core.CONDITIONS):
-            self.get_logger().warn(
-                f'session.condition {self._session_params["condition"]!r} is none of '
-                f'{", ".join(core.CONDITIONS)}; recorded as given')
-        self._start_utc = core.utc_now_iso()
-        self._session = core.session_record(**self._session_params,
-                                            start_time_utc=self._start_utc)
-        self._collected: dict[str, str] = core.flatten_parameters(
-            {self.get_fully_qualified_name().lstrip('/'): {
-                k: [x for x in val if x] if isinstance(val, list) else val
-                for k, val in v.items()}})
-        metadata = {
-            core.SESSION_RECORD: self._session,
-            core.PARAMETERS_RECORD: dict(self._collected),
-            core.RECORDER_RECORD: {
-                'library': 'road2track recorder_node', 'suite_version': core.suite_version(),
-                'chunk_interval_s': str(settings.chunk_interval_s),
-                'compression': settings.compression, 'topics': ','.join(self._include) or '*',
-                'exclude_topics': ','.join(self._exclude),
-                'log_time': ('receive time, node clock on /clock (use_sim_time) [ns]'
-                             if uses_sim_time(self) else
-                             'receive time, system clock [ns since epoch]')},
-        }
+        self._set_session(v)
+        metadata = self._metadata(v, settings)
         self._rec = core.McapRecorder(settings, metadata=metadata, on_event=self._on_event)
         self._subs: dict[str, Any] = {}
         self._raw_node = Node(f'{node_name}_subscriptions', context=self.context,
@@ -283,13 +257,50 @@ class RecorderNode(Node):
         self._last_stats_t = time.monotonic()
         self._rate = 0.0
         self._discover()
+        self._start_timers(v)
+        self.get_logger().info(f'recording to {self._rec.current_file} '
+                               f'({"all topics" if not self._include else self._include})')
+
+    def _set_session(self, v: dict[str, Any]) -> None:
+        """The session record from the ``session.*`` parameters (a new condition: warned)."""
+        self._session_params = {
+            'participant_id': v['session.participant_id'], 'condition': v['session.condition'],
+            'session_number': int(v['session.session_number']), 'run_id': v['session.run_id'],
+            'planned_duration_s': float(v['session.planned_duration_s'])}
+        if self._session_params['condition'] and (
+                self._session_params['condition'] not in core.CONDITIONS):
+            self.get_logger().warn(
+                f'session.condition {self._session_params["condition"]!r} is none of '
+                f'{", ".join(core.CONDITIONS)}; recorded as given')
+        self._start_utc = core.utc_now_iso()
+        self._session = core.session_record(**self._session_params,
+                                            start_time_utc=self._start_utc)
+
+    def _metadata(self, v: dict[str, Any], settings: Any) -> dict[str, dict[str, str]]:
+        """Return the recording's metadata records (session, parameters, recorder)."""
+        self._collected: dict[str, str] = core.flatten_parameters(
+            {self.get_fully_qualified_name().lstrip('/'): {
+                k: [x for x in val if x] if isinstance(val, list) else val
+                for k, val in v.items()}})
+        return {
+            core.SESSION_RECORD: self._session,
+            core.PARAMETERS_RECORD: dict(self._collected),
+            core.RECORDER_RECORD: {
+                'library': 'road2track recorder_node', 'suite_version': core.suite_version(),
+                'chunk_interval_s': str(settings.chunk_interval_s),
+                'compression': settings.compression, 'topics': ','.join(self._include) or '*',
+                'exclude_topics': ','.join(self._exclude),
+                'log_time': ('receive time, node clock on /clock (use_sim_time) [ns]'
+                             if uses_sim_time(self) else
+                             'receive time, system clock [ns since epoch]')},
+        }
+
+    def _start_timers(self, v: dict[str, Any]) -> None:
         self._discovery_timer = self.create_timer(float(v['discovery.interval_s']),
                                                   self._discover)
         self._diag_timer = self.create_timer(float(v['diagnostics.period_s']), self._diagnose)
         period = float(v['status.log_period_s'])
         self._status_timer = self.create_timer(period, self._log_status) if period else None
-        self.get_logger().info(f'recording to {self._rec.current_file} '
-                               f'({"all topics" if not self._include else self._include})')
 
     # --- discovery -----------------------------------------------------------------------
 
