@@ -43,10 +43,6 @@ LONG = {
     ('src/road2track/road2track/demo.py', 'run_demo'),
     ('src/road2track_core/road2track_core/can/transport.py', '_server_classes'),
     ('src/road2track_core/road2track_core/can/transport.py', '_websocket_class'),
-    ('src/road2track_ros/road2track_ros/mcap_io.py', '_indexed_payloads'),
-    ('src/road2track_ros/road2track_ros/mcap_io.py', 'iter_records'),
-    ('src/road2track_ros/road2track_ros/mcap_io.py', 'read_file'),
-    ('src/road2track_ros/road2track_ros/mcap_io.py', 'recover'),
 }
 
 

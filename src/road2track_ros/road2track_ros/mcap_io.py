@@ -11,7 +11,7 @@ encoded by mcap-ros2-support) or already-serialized CDR bytes (the recorder's fa
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import os
 from pathlib import Path
 import re
@@ -320,7 +320,6 @@ def iter_records(path: str | os.PathLike, topics: Iterable[str] | None = None,
     :raises McapReadError: not MCAP, or damaged and no ``on_damage``.
     """
     from mcap.reader import make_reader
-    from mcap.records import Channel, Message, Schema
 
     path = check_mcap(path)
     wanted = None if topics is None else set(topics)
@@ -346,20 +345,31 @@ def iter_records(path: str | os.PathLike, topics: Iterable[str] | None = None,
                     damaged(e)
                 return
             f.seek(0)
-        schemas: dict[int, Any] = {}
-        channels: dict[int, Any] = {}
-        try:
-            for record in stream_reader(f).records:
-                if isinstance(record, Message):
-                    channel = channels.get(record.channel_id)
-                    if channel is not None and (wanted is None or channel.topic in wanted):
-                        yield schemas.get(channel.schema_id), channel, record
-                elif isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-        except Exception as e:  # noqa: BLE001 - the damaged end of a crashed recording
-            damaged(e)
+        yield from _stream_messages(f, wanted, damaged)
+
+
+def _stream_messages(f: Any, wanted: set[str] | None,
+                     damaged: Callable[[BaseException], None]) -> Iterator[tuple[Any, Any, Any]]:
+    """Yield ``(schema, channel, message)`` of the ``wanted`` topics record by record.
+
+    In file order, up to the first damaged record (then ``damaged`` is called with the error).
+    """
+    from mcap.records import Channel, Message, Schema
+
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
+    try:
+        for record in stream_reader(f).records:
+            if isinstance(record, Message):
+                channel = channels.get(record.channel_id)
+                if channel is not None and (wanted is None or channel.topic in wanted):
+                    yield schemas.get(channel.schema_id), channel, record
+            elif isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+    except Exception as e:  # noqa: BLE001 - the damaged end of a crashed recording
+        damaged(e)
 
 
 def _summary_or_records(path: str | os.PathLike, from_reader: Callable[[Any], Any],
@@ -585,77 +595,105 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike) -> dict[str, Any]:
     :raises ValueError: ``src`` and ``dst`` are the same file, or ``src`` is not MCAP.
     """
     from mcap.exceptions import InvalidMagic
-    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
 
     src, dst = Path(src), Path(dst)
     if not src.is_file():
         raise FileNotFoundError(f'no such MCAP file: {src}')
     if dst.exists() and dst.resolve() == src.resolve():
         raise ValueError(f'recover: output {dst} must differ from the input')
-    result: dict[str, Any] = {'messages': 0, 'channels': 0, 'metadata': 0, 'first_time_ns': None,
-                              'last_time_ns': None, 'complete': False, 'stopped_at': ''}
-    profile = 'ros2'
     dst.parent.mkdir(parents=True, exist_ok=True)
     tmp = dst.with_name(dst.name + '.partial')
     with open(src, 'rb') as fin, open(tmp, 'wb') as fout:
-        writer = _McapWriter(fout, compression=CompressionType.ZSTD)
-        started = False
-        schema_ids: dict[int, int] = {}
-        channel_ids: dict[int, int] = {}
+        copier = _RecordCopier(_McapWriter(fout, compression=CompressionType.ZSTD))
         try:
-            for record in stream_reader(fin, validate_crcs=True).records:
-                if not started:
-                    profile = getattr(record, 'profile', profile)
-                    writer.start(profile=profile, library='road2track recover')
-                    started = True
-                if isinstance(record, Schema):
-                    if record.id not in schema_ids:
-                        schema_ids[record.id] = writer.register_schema(
-                            record.name, record.encoding, record.data)
-                elif isinstance(record, Channel):
-                    if record.id not in channel_ids:
-                        channel_ids[record.id] = writer.register_channel(
-                            record.topic, record.message_encoding,
-                            schema_ids.get(record.schema_id, 0), dict(record.metadata))
-                        result['channels'] += 1
-                elif isinstance(record, Message):
-                    cid = channel_ids.get(record.channel_id)
-                    if cid is None:
-                        continue
-                    writer.add_message(cid, record.log_time, record.data, record.publish_time,
-                                       record.sequence)
-                    result['messages'] += 1
-                    t = record.log_time
-                    if result['first_time_ns'] is None or t < result['first_time_ns']:
-                        result['first_time_ns'] = t
-                    if result['last_time_ns'] is None or t > result['last_time_ns']:
-                        result['last_time_ns'] = t
-                elif isinstance(record, Metadata):
-                    writer.add_metadata(record.name, dict(record.metadata))
-                    result['metadata'] += 1
-                elif isinstance(record, Attachment):
-                    writer.add_attachment(record.create_time, record.log_time, record.name,
-                                          record.media_type, record.data)
-                elif isinstance(record, Footer):
-                    result['complete'] = True
-                    result['stopped_at'] = 'footer'
-        except InvalidMagic as e:
-            if not started:
-                fout.close()
-                tmp.unlink(missing_ok=True)
-                raise ValueError(f'recover: {src} is not an MCAP file ({e})') from e
-            result['stopped_at'] = f'damaged end: {type(e).__name__}: {e}'
-        except Exception as e:  # noqa: BLE001 - any damage ends the readable part
-            result['stopped_at'] = f'truncated: {type(e).__name__}: {e}'.rstrip(': ')
-        if not started:
+            copier.copy_readable(fin)
+        except InvalidMagic as e:  # before the header: not MCAP at all
+            fout.close()
+            tmp.unlink(missing_ok=True)
+            raise ValueError(f'recover: {src} is not an MCAP file ({e})') from e
+        if not copier.started:
             fout.close()
             tmp.unlink(missing_ok=True)
             raise ValueError(f'recover: {src} holds no MCAP header')
-        writer.finish()
+        copier.writer.finish()
         fout.flush()
         os.fsync(fout.fileno())
     os.replace(tmp, dst)
-    return result
+    return copier.result
+
+
+class _RecordCopier:
+    """Copies the records of an MCAP stream into a fresh writer, for :func:`recover`."""
+
+    def __init__(self, writer: _McapWriter) -> None:
+        self.writer = writer
+        self.started = False
+        self.schema_ids: dict[int, int] = {}
+        self.channel_ids: dict[int, int] = {}
+        self.result: dict[str, Any] = {
+            'messages': 0, 'channels': 0, 'metadata': 0, 'first_time_ns': None,
+            'last_time_ns': None, 'complete': False, 'stopped_at': ''}
+
+    def copy_readable(self, fin: Any) -> None:
+        """Copy up to the first damaged record; ``result['stopped_at']`` says where it stopped.
+
+        :raises mcap.exceptions.InvalidMagic: the stream does not start as MCAP.
+        """
+        from mcap.exceptions import InvalidMagic
+
+        try:
+            for record in stream_reader(fin, validate_crcs=True).records:
+                self.copy(record)
+        except InvalidMagic as e:
+            if not self.started:
+                raise
+            self.result['stopped_at'] = f'damaged end: {type(e).__name__}: {e}'
+        except Exception as e:  # noqa: BLE001 - any damage ends the readable part
+            self.result['stopped_at'] = f'truncated: {type(e).__name__}: {e}'.rstrip(': ')
+
+    def copy(self, record: Any) -> None:
+        """Copy one record (the first starts the output with the input's profile)."""
+        from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
+
+        w, result = self.writer, self.result
+        if not self.started:
+            w.start(profile=getattr(record, 'profile', 'ros2'), library='road2track recover')
+            self.started = True
+        if isinstance(record, Schema):
+            if record.id not in self.schema_ids:
+                self.schema_ids[record.id] = w.register_schema(
+                    record.name, record.encoding, record.data)
+        elif isinstance(record, Channel):
+            if record.id not in self.channel_ids:
+                self.channel_ids[record.id] = w.register_channel(
+                    record.topic, record.message_encoding,
+                    self.schema_ids.get(record.schema_id, 0), dict(record.metadata))
+                result['channels'] += 1
+        elif isinstance(record, Message):
+            self._message(record)
+        elif isinstance(record, Metadata):
+            w.add_metadata(record.name, dict(record.metadata))
+            result['metadata'] += 1
+        elif isinstance(record, Attachment):
+            w.add_attachment(record.create_time, record.log_time, record.name,
+                             record.media_type, record.data)
+        elif isinstance(record, Footer):
+            result['complete'] = True
+            result['stopped_at'] = 'footer'
+
+    def _message(self, record: Any) -> None:
+        cid = self.channel_ids.get(record.channel_id)
+        if cid is None:
+            return
+        self.writer.add_message(cid, record.log_time, record.data, record.publish_time,
+                                record.sequence)
+        result = self.result
+        result['messages'] += 1
+        t = record.log_time
+        if result['first_time_ns'] is None or t < result['first_time_ns']:
+            result['first_time_ns'] = t
+        if result['last_time_ns'] is None or t > result['last_time_ns']:
+            result['last_time_ns'] = t
 
 
 # --- summary, and the fast reader of whole files ---------------------------------------------
@@ -781,11 +819,6 @@ def _indexed_payloads(f: Any, summary: Any, channel_ids: Iterable[int]
     offsets of the channels' messages, and their headers are read as numpy columns. None if
     anything is unexpected (the caller reads record by record instead).
     """
-    import io
-
-    from mcap.data_stream import ReadDataStream
-    from mcap.records import Chunk
-    from mcap.stream_reader import get_chunk_data_stream
     import numpy as np
 
     ids = set(channel_ids)
@@ -795,37 +828,66 @@ def _indexed_payloads(f: Any, summary: Any, channel_ids: Iterable[int]
         wanted = [(c, where) for c, where in ci.message_index_offsets.items() if c in ids]
         if not wanted:
             continue
-        f.seek(ci.chunk_start_offset)
-        raw = f.read(ci.chunk_length)
-        if raw[:1] != b'\x06':
+        buf = _chunk_data(f, ci)
+        if buf is None:
             return None
-        stream, size = get_chunk_data_stream(Chunk.read(ReadDataStream(io.BytesIO(raw[9:]))))
-        buf = stream.read(size)
         arr = np.frombuffer(buf, dtype=np.uint8)
         for channel_id, where in wanted:
-            f.seek(where)
-            head = f.read(15)
-            n_bytes = int.from_bytes(head[11:15], 'little')
-            if (len(head) < 15 or head[0] != 0x07 or n_bytes % 16
-                    or int.from_bytes(head[9:11], 'little') != channel_id):
+            got = _chunk_channel_messages(f, buf, arr, channel_id, where)
+            if got is None:
                 return None
-            pairs = np.frombuffer(f.read(n_bytes), dtype='<u8').reshape(-1, 2)
-            if not pairs.size:
-                continue
-            off = pairs[:, 1].astype(np.int64)
-            if off.min() < 0 or off.max() + 31 > arr.size or np.any(arr[off] != 0x05):
-                return None
-            if np.any(_gather(arr, off + 9, 2, '<u2') != channel_id):
-                return None
-            data_len = _gather(arr, off + 1, 8, '<u8').astype(np.int64) - 22
-            starts = off + 31
-            if np.any(data_len < 0) or np.any(starts + data_len > arr.size):
-                return None
-            logs[channel_id].append(_gather(arr, off + 15, 8, '<u8').astype(np.int64))
-            datas[channel_id] += [buf[a:a + n] for a, n in
-                                  zip(starts.tolist(), data_len.tolist(), strict=True)]
+            if got[1]:
+                logs[channel_id].append(got[0])
+                datas[channel_id] += got[1]
     return {c: (np.concatenate(logs[c]) if logs[c] else np.zeros(0, dtype=np.int64),
                 datas[c]) for c in ids}
+
+
+def _chunk_data(f: Any, ci: Any) -> bytes | None:
+    """The decompressed records of the chunk that ``ci`` (a ChunkIndex) points to, or None."""
+    import io
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Chunk
+    from mcap.stream_reader import get_chunk_data_stream
+
+    f.seek(ci.chunk_start_offset)
+    raw = f.read(ci.chunk_length)
+    if raw[:1] != b'\x06':
+        return None
+    stream, size = get_chunk_data_stream(Chunk.read(ReadDataStream(io.BytesIO(raw[9:]))))
+    return stream.read(size)
+
+
+def _chunk_channel_messages(f: Any, buf: bytes, arr: Any, channel_id: int,
+                            where: int) -> tuple[Any, list[bytes]] | None:
+    """(log times [ns], CDR bytes) of one channel's messages in a decompressed chunk.
+
+    ``where`` is the file offset of the chunk's message index of the channel; ``arr`` is
+    ``buf`` as uint8. None if the index or a message record is not what it should be.
+    """
+    import numpy as np
+
+    f.seek(where)
+    head = f.read(15)
+    n_bytes = int.from_bytes(head[11:15], 'little')
+    if (len(head) < 15 or head[0] != 0x07 or n_bytes % 16
+            or int.from_bytes(head[9:11], 'little') != channel_id):
+        return None
+    pairs = np.frombuffer(f.read(n_bytes), dtype='<u8').reshape(-1, 2)
+    if not pairs.size:
+        return np.zeros(0, dtype=np.int64), []
+    off = pairs[:, 1].astype(np.int64)
+    if off.min() < 0 or off.max() + 31 > arr.size or np.any(arr[off] != 0x05):
+        return None
+    if np.any(_gather(arr, off + 9, 2, '<u2') != channel_id):
+        return None
+    data_len = _gather(arr, off + 1, 8, '<u8').astype(np.int64) - 22
+    starts = off + 31
+    if np.any(data_len < 0) or np.any(starts + data_len > arr.size):
+        return None
+    logs = _gather(arr, off + 15, 8, '<u8').astype(np.int64)
+    return logs, [buf[a:a + n] for a, n in zip(starts.tolist(), data_len.tolist(), strict=True)]
 
 
 @dataclass(frozen=True)
@@ -919,10 +981,9 @@ def read_file(path: str | os.PathLike, select: Callable[[str], str | None] | Non
     """
     path = check_mcap(path)
     select = select or (lambda topic: topic)
-    state_keys = set(states)
     topics = topic_types(path)
     keys = {t: select(t) for t in topics}
-    keys = {t: k for t, k in keys.items() if k is not None}
+    out = _Read(path, {t: k for t, k in keys.items() if k is not None}, set(states))
     damage: list[str] = []
 
     def damaged(text: str) -> None:
@@ -930,51 +991,78 @@ def read_file(path: str | os.PathLike, select: Callable[[str], str | None] | Non
         if on_damage is not None:
             on_damage(text)
 
-    messages: dict[str, list[tuple[Any, int]]] = {}
-    raw: dict[str, tuple[str, list[bytes], list[int], Callable[[bytes], Any]]] = {}
-    cols: dict[str, StateColumns] = {}
     summary = read_summary(path) if vectorised else None
-    rest = set(keys)
+    rest = set(out.keys)
     if summary is not None:
-        chosen = {c.id: c for c in summary.channels.values() if c.topic in keys}
-        with open(path, 'rb') as f:
-            try:
-                got = _indexed_payloads(f, summary, chosen)
-            except Exception:  # noqa: BLE001 - read record by record instead
-                got = None
-        for cid, (logs, datas) in (got or {}).items():
-            channel = chosen[cid]
-            key = keys[channel.topic]
-            decoder = channel_decoder(path, summary.schemas.get(channel.schema_id), channel)
-            if key in state_keys:
-                cols[key] = _state_columns(path, channel.topic, datas, logs, decoder, True)
-            else:
-                items = messages.setdefault(key, [])
-                schema = summary.schemas.get(channel.schema_id)
-                for data, log in zip(datas, logs.tolist(), strict=True):
-                    items.append((decode_one(path, channel, _Payload(data, log), decoder,
-                                             schema), log))
-            rest.discard(channel.topic)
-    decoders: dict[int, Any] = {}
-    wanted = sorted(rest)
-    if wanted:
-        for schema, channel, message in iter_records(
-                path, wanted, on_damage=damaged if on_damage is not None else None,
-                log_time_order=False):
-            decoder = decoders.get(channel.id)
-            if decoder is None:
-                decoder = decoders[channel.id] = channel_decoder(path, schema, channel)
-            key = keys[channel.topic]
-            if key in state_keys:
-                entry = raw.setdefault(key, (channel.topic, [], [], decoder))
-                entry[1].append(message.data)
-                entry[2].append(message.log_time)
-            else:
-                messages.setdefault(key, []).append(
-                    (decode_one(path, channel, message, decoder, schema), message.log_time))
-    for key, (topic, datas, logs, decoder) in raw.items():
-        cols[key] = _state_columns(path, topic, datas, logs, decoder, vectorised)
-    for items in messages.values():
+        rest -= _read_indexed(out, summary)
+    if rest:
+        _read_records(out, sorted(rest), damaged if on_damage is not None else None,
+                      vectorised)
+    for items in out.messages.values():
         items.sort(key=lambda item: item[1])
-    return Contents(path, read_metadata(path), messages, cols, damage[0] if damage else '',
-                    topics)
+    return Contents(path, read_metadata(path), out.messages, out.cols,
+                    damage[0] if damage else '', topics)
+
+
+@dataclass
+class _Read:
+    """What :func:`read_file` gathers: the topics' keys, and the messages and columns read."""
+
+    path: Path
+    keys: dict[str, str]  # topic -> key
+    state_keys: set[str]
+    messages: dict[str, list[tuple[Any, int]]] = field(default_factory=dict)
+    cols: dict[str, StateColumns] = field(default_factory=dict)
+
+
+def _read_indexed(out: _Read, summary: Any) -> set[str]:
+    """Read the chosen topics of a file closed cleanly through its index (no record parsing).
+
+    :returns: the topics read (none when the index is not as expected: those topics are then
+        read record by record).
+    """
+    path, keys = out.path, out.keys
+    chosen = {c.id: c for c in summary.channels.values() if c.topic in keys}
+    with open(path, 'rb') as f:
+        try:
+            got = _indexed_payloads(f, summary, chosen)
+        except Exception:  # noqa: BLE001 - read record by record instead
+            got = None
+    done = set()
+    for cid, (logs, datas) in (got or {}).items():
+        channel = chosen[cid]
+        key = keys[channel.topic]
+        schema = summary.schemas.get(channel.schema_id)
+        decoder = channel_decoder(path, schema, channel)
+        if key in out.state_keys:
+            out.cols[key] = _state_columns(path, channel.topic, datas, logs, decoder, True)
+        else:
+            items = out.messages.setdefault(key, [])
+            for data, log in zip(datas, logs.tolist(), strict=True):
+                items.append((decode_one(path, channel, _Payload(data, log), decoder,
+                                         schema), log))
+        done.add(channel.topic)
+    return done
+
+
+def _read_records(out: _Read, topics: list[str], on_damage: Callable[[str], None] | None,
+                  vectorised: bool) -> None:
+    """Read ``topics`` record by record (a file cut short, or no usable index)."""
+    path = out.path
+    raw: dict[str, tuple[str, list[bytes], list[int], Callable[[bytes], Any]]] = {}
+    decoders: dict[int, Any] = {}
+    for schema, channel, message in iter_records(path, topics, on_damage=on_damage,
+                                                 log_time_order=False):
+        decoder = decoders.get(channel.id)
+        if decoder is None:
+            decoder = decoders[channel.id] = channel_decoder(path, schema, channel)
+        key = out.keys[channel.topic]
+        if key in out.state_keys:
+            entry = raw.setdefault(key, (channel.topic, [], [], decoder))
+            entry[1].append(message.data)
+            entry[2].append(message.log_time)
+        else:
+            out.messages.setdefault(key, []).append(
+                (decode_one(path, channel, message, decoder, schema), message.log_time))
+    for key, (topic, datas, logs, decoder) in raw.items():
+        out.cols[key] = _state_columns(path, topic, datas, logs, decoder, vectorised)
