@@ -19,7 +19,6 @@ LONG = {
     ('benchmarks/bench_can.py', 'main'),
     ('benchmarks/bench_msdv.py', 'main'),
     ('benchmarks/bench_recorder.py', 'bench_dds'),
-    ('benchmarks/bench_sim_time.py', 'main'),
     ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore.__init__'),
     ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore._rx_loop'),
     ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore.diagnostics'),
@@ -39,8 +38,6 @@ LONG = {
     ('src/mpc_planner_node/mpc_planner_node/planner.py', 'plan_reference'),
     ('src/mpc_planner_node/mpc_planner_node/reference.py', 'average'),
     ('src/mpc_planner_node/mpc_planner_node/urban.py', 'urban_drive'),
-    ('src/road2track/road2track/demo.py', 'drive_plan'),
-    ('src/road2track/road2track/demo.py', 'run_demo'),
     ('src/road2track_core/road2track_core/can/transport.py', '_server_classes'),
     ('src/road2track_core/road2track_core/can/transport.py', '_websocket_class'),
 }

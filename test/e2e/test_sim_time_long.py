@@ -1,11 +1,11 @@
-"""The longest closed-loop demo that fits CI's 5 minutes, in simulated time, with every node.
+"""A 4-min closed-loop demo through the command line, in simulated time, with every node.
 
 ``road2track demo --duration 240 --speed 0`` (as fast as the lock-step allows) drives a 4-min
 plan end to end: bus, simulated vehicle, bridge, planner, MSDV monitor, MISC logger with the
-scripted participant, recorder, all on ``/clock``. Issue 18 asks for a 25-min demo in 5 min
-(5x real time); this machine reaches 1.4-2.5x (``benchmarks/bench_sim_time.py`` prints the
-factor and the CPU per simulated second), so CI runs the longest drive that fits. The test
-checks the outcome, not the speed (timing is machine-dependent; the factor is printed):
+scripted participant, recorder, all on ``/clock``. ``test_sim_time_25min.py`` drives the full
+25 min of a study run through :func:`road2track.demo.run_demo`; this one covers the command
+(its options and output) on a shorter drive. The test checks the outcome, not the speed
+(``benchmarks/bench_sim_time.py`` prints the factor and the CPU per simulated second):
 
 - the run reaches the end of the plan, no abort;
 - the recording holds every bus state of the whole drive (50 Hz of simulated time, nothing

@@ -65,6 +65,9 @@ class DemoSettings:
     :param speed: None: real time on the wall clock (as on the car); a factor (also < 1, 0 as
         fast as the nodes allow): simulated time, ``/clock`` from ``clock_node`` in lock-step
         with the vehicle, the bridge and the planner, every node with ``use_sim_time``.
+    :param plan_cache: a folder of plans made before (:func:`cached_plan`): the plan of this
+        on-road drive is taken from there if the planner's code is the same, else made and
+        kept there. None: always plan.
     """
 
     out_dir: Path
@@ -75,6 +78,7 @@ class DemoSettings:
     extra_time_s: float = 60.0
     start_timeout_s: float = 60.0
     speed: float | None = None
+    plan_cache: Path | None = None
 
     def __post_init__(self) -> None:
         if not 20.0 <= self.duration_s <= 1800.0:
@@ -198,6 +202,68 @@ def plan_drive(onroad: Path, out_dir: Path, duration_s: float, progress: Progres
              f'{rep["total"]["reference_kept_pct"]:.0f} %), '
              f'{time.monotonic() - t0:.0f} s')
     return plan
+
+
+#: The files of a plan (:func:`plan_drive` writes them into the demo's folder).
+PLAN_FILES = ('plan.mcap', 'plan_report.json', 'plan.png')
+
+
+def default_plan_cache() -> Path:
+    """Return the plan cache of the benchmarks and tests: ``$XDG_CACHE_HOME/road2track/...``.
+
+    (``~/.cache/road2track/demo_plans`` when ``XDG_CACHE_HOME`` is not set.)
+    """
+    base = os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache'
+    return Path(base) / 'road2track' / 'demo_plans'
+
+
+def plan_cache_key(onroad: Path) -> str:
+    """Return the key of the plan of ``onroad``: a digest of the recording and of the code.
+
+    The code is every Python file of the planner (``mpc_planner_node``) and the modules of
+    ``road2track_core`` it uses (vehicle model, plan type, errors, vocabulary: the top-level
+    ones, not the CAN codec), so a change there makes a new plan.
+    """
+    import hashlib
+
+    import mpc_planner_node
+    import road2track_core
+
+    h = hashlib.sha256(Path(onroad).read_bytes())
+    for pkg, pattern in ((mpc_planner_node, '**/*.py'), (road2track_core, '*.py')):
+        root = Path(pkg.__file__).resolve().parent
+        for f in sorted(root.glob(pattern)):
+            h.update(f.relative_to(root).as_posix().encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:32]
+
+
+def cached_plan(onroad: Path, out_dir: Path, duration_s: float, cache: Path,
+                progress: Progress) -> tuple[Path, bool]:
+    """Return the plan of ``onroad`` in ``out_dir``, from ``cache`` if it holds it.
+
+    A plan not in ``cache`` is made (:func:`plan_drive`) and copied there.
+
+    :returns: (the plan file in ``out_dir``, True if it came from the cache).
+    """
+    import shutil
+
+    entry = Path(cache) / plan_cache_key(onroad)
+    if all((entry / f).is_file() for f in PLAN_FILES):
+        for f in PLAN_FILES:
+            shutil.copyfile(entry / f, Path(out_dir) / f)
+        progress(f'  plan: from the cache {entry} (same on-road drive, same planner code)')
+        return Path(out_dir) / PLAN_FILES[0], True
+    plan = plan_drive(onroad, out_dir, duration_s, progress)
+    tmp = entry.with_name(entry.name + f'.tmp{os.getpid()}')
+    tmp.mkdir(parents=True, exist_ok=True)
+    for f in PLAN_FILES:
+        shutil.copyfile(Path(out_dir) / f, tmp / f)
+    try:
+        tmp.rename(entry)
+    except OSError:  # another run stored it first
+        shutil.rmtree(tmp, ignore_errors=True)
+    return plan, False
 
 
 #: The /diagnostics statuses the demo steers by (road2track_ros.diagnostics names); it reads
@@ -364,94 +430,9 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
                        use_sim_time=settings.speed is not None)
         if settings.speed is not None:
             specs = sim_time_specs(specs, settings.speed)
-        for spec in specs:
-            launcher.start(spec)
-            progress(f'  started {spec.name} ({spec.executable}), log {out / "logs"}/'
-                     f'{spec.name}.log')
-        # wait for the loop to close: vehicle states from the bridge, the planner, the recorder
-        deadline = time.monotonic() + settings.start_timeout_s
-        while time.monotonic() < deadline:
-            mon.spin(0.2)
-            launcher.check()
-            if (mon.states > 25 and mon.start_client.service_is_ready()
-                    and mon.status(RECORDER_STATUS) is not None):
-                rec = mon.status(RECORDER_STATUS).values
-                if int(rec.get('topics', 0)) >= 6:
-                    break
-        else:
-            raise DemoError(
-                f'the nodes did not come up within {settings.start_timeout_s:.0f} s (vehicle '
-                f'states seen: {mon.states}, planner service ready: '
-                f'{mon.start_client.service_is_ready()}, recorder status: '
-                f'{mon.status(RECORDER_STATUS)}); see the logs in {out / "logs"}')
-        mon.spin(1.0)
-        from std_srvs.srv import Trigger
-
-        future = mon.start_client.call_async(Trigger.Request())
-        end = time.monotonic() + 10
-        while not future.done() and time.monotonic() < end:
-            mon.spin(0.1)
-        if not future.done() or not future.result().success:
-            raise DemoError(f'planner/start failed: '
-                            f'{future.result().message if future.done() else "no answer"}')
-        mon.follow_truth()
-        progress(f'  planner/start: {future.result().message}; driving '
-                 f'{plan.duration_s:.0f} s in '
-                 + ('real time' if settings.speed is None else
-                    f'simulated time at {settings.speed:g}x' if settings.speed else
-                    'simulated time, as fast as the nodes allow'))
-        wall_start = time.monotonic()
-        t_start = mon.now()
-        limit = plan.duration_s + settings.extra_time_s
-        next_print = t_start
-        stopped_since = None
-        finished = False
-        last_t, last_wall = t_start, wall_start
-        while mon.now() - t_start < limit:
-            mon.spin(0.25)
-            launcher.check()
-            now = mon.now()
-            if now > last_t:
-                last_t, last_wall = now, time.monotonic()
-            elif time.monotonic() - last_wall > CLOCK_STALL_S:
-                raise DemoError(f'the simulated clock stood still for {CLOCK_STALL_S:.0f} s '
-                                f'at t = {now - t_start:.1f} s of the drive (a lock-step '
-                                f'participant stopped reporting); see the logs in '
-                                f'{out / "logs"}')
-            planner = mon.status(PLANNER_STATUS)
-            planner_state = planner.values.get('state', '') if planner else ''
-            st = mon.state
-            if now >= next_print:
-                next_print += 10.0
-                pos = (f'({st.x_m:5.1f}, {st.y_m:4.1f}) m' if st is not None and st.has_pose
-                       else '-')
-                total = f'{mon.msdv.msdv_total:5.2f}' if mon.msdv is not None else '  -  '
-                progress(f'  t = {now - t_start:5.0f} s / {plan.duration_s:.0f} s  '
-                         f'v = {st.speed_mps if st is not None else math.nan:4.1f} m/s  '
-                         f'pos = {pos}  MSDV_total = {total} m/s^1.5  '
-                         f'MISC = {mon.misc[-1] if mon.misc else "-"}  planner: {planner_state}')
-            if mon.aborts:
-                progress(f'  abort: {mon.aborts[-1]}')
-                break
-            if planner_state in ('finished', 'aborted', 'stopped'):
-                if st is not None and st.speed_mps < 0.2:
-                    stopped_since = stopped_since or now
-                    if now - stopped_since > 1.5:
-                        finished = planner_state == 'finished'
-                        break
-                else:
-                    stopped_since = None
-        wall = time.monotonic() - wall_start
-        stats = {'driven_s': mon.now() - t_start, 'driven_wall_s': wall,
-                 'speed_achieved': (mon.now() - t_start) / wall if wall > 0 else 0.0,
-                 'finished': finished,
-                 'aborts': list(mon.aborts), 'misc_ratings': list(mon.misc),
-                 'vehicle_states_seen': mon.states,
-                 'msdv_total_live': mon.msdv.msdv_total if mon.msdv is not None else None}
-        if not finished:
-            stats['note'] = ('the drive did not reach the end of the plan'
-                             + (f' (abort: {mon.aborts[-1]})' if mon.aborts else
-                                f' within {limit:.0f} s'))
+        _start_graph(mon, specs, out, settings, progress, launcher)
+        _start_planner(mon, plan.duration_s, settings.speed, progress)
+        stats = _watch_drive(mon, plan.duration_s, settings, progress, launcher, out)
         mon.spin(1.0)  # the last MSDV, ratings and frames reach the recorder
     except ExternalShutdownException as e:  # Ctrl-C reached rclpy's signal handler
         raise KeyboardInterrupt from e
@@ -465,6 +446,131 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
     if codes.get('recorder') not in (0, None):
         raise DemoError(f'the recorder exited with status {codes["recorder"]}:\n'
                         f'{launcher.tail("recorder")}')
+    return stats
+
+
+def _start_graph(mon: _Monitor, specs: list[NodeSpec], out: Path, settings: DemoSettings,
+                 progress: Progress, launcher: Launcher) -> None:
+    """Start every node; return once the loop is closed (states, planner, recorder)."""
+    for spec in specs:
+        launcher.start(spec)
+        progress(f'  started {spec.name} ({spec.executable}), log {out / "logs"}/'
+                 f'{spec.name}.log')
+    # wait for the loop to close: vehicle states from the bridge, the planner, the recorder
+    deadline = time.monotonic() + settings.start_timeout_s
+    while time.monotonic() < deadline:
+        mon.spin(0.2)
+        launcher.check()
+        if (mon.states > 25 and mon.start_client.service_is_ready()
+                and mon.status(RECORDER_STATUS) is not None):
+            rec = mon.status(RECORDER_STATUS).values
+            if int(rec.get('topics', 0)) >= 6:
+                break
+    else:
+        raise DemoError(
+            f'the nodes did not come up within {settings.start_timeout_s:.0f} s (vehicle '
+            f'states seen: {mon.states}, planner service ready: '
+            f'{mon.start_client.service_is_ready()}, recorder status: '
+            f'{mon.status(RECORDER_STATUS)}); see the logs in {out / "logs"}')
+    mon.spin(1.0)
+
+
+def _start_planner(mon: _Monitor, duration_s: float, speed: float | None,
+                   progress: Progress) -> None:
+    """Call ``planner/start``; from then on the monitor watches ``sim/truth``."""
+    from std_srvs.srv import Trigger
+
+    future = mon.start_client.call_async(Trigger.Request())
+    end = time.monotonic() + 10
+    while not future.done() and time.monotonic() < end:
+        mon.spin(0.1)
+    if not future.done() or not future.result().success:
+        raise DemoError(f'planner/start failed: '
+                        f'{future.result().message if future.done() else "no answer"}')
+    mon.follow_truth()
+    progress(f'  planner/start: {future.result().message}; driving '
+             f'{duration_s:.0f} s in '
+             + ('real time' if speed is None else
+                f'simulated time at {speed:g}x' if speed else
+                'simulated time, as fast as the nodes allow'))
+
+
+class _StallGuard:
+    """Give up when the drive's clock stands still for :data:`CLOCK_STALL_S` of wall time."""
+
+    def __init__(self, t: float, logs: Path) -> None:
+        self.last_t, self.last_wall = t, time.monotonic()
+        self.logs = logs
+
+    def check(self, now: float, t_start: float) -> None:
+        """Note the clock at ``now``; :raises DemoError: it stood still too long."""
+        if now > self.last_t:
+            self.last_t, self.last_wall = now, time.monotonic()
+        elif time.monotonic() - self.last_wall > CLOCK_STALL_S:
+            raise DemoError(f'the simulated clock stood still for {CLOCK_STALL_S:.0f} s '
+                            f'at t = {now - t_start:.1f} s of the drive (a lock-step '
+                            f'participant stopped reporting); see the logs in {self.logs}')
+
+
+def _progress_line(mon: _Monitor, t: float, duration_s: float, planner_state: str) -> str:
+    """Return the drive's progress line at drive time ``t``."""
+    st = mon.state
+    pos = f'({st.x_m:5.1f}, {st.y_m:4.1f}) m' if st is not None and st.has_pose else '-'
+    total = f'{mon.msdv.msdv_total:5.2f}' if mon.msdv is not None else '  -  '
+    return (f'  t = {t:5.0f} s / {duration_s:.0f} s  '
+            f'v = {st.speed_mps if st is not None else math.nan:4.1f} m/s  '
+            f'pos = {pos}  MSDV_total = {total} m/s^1.5  '
+            f'MISC = {mon.misc[-1] if mon.misc else "-"}  planner: {planner_state}')
+
+
+def _watch_drive(mon: _Monitor, duration_s: float, settings: DemoSettings,
+                 progress: Progress, launcher: Launcher, out: Path) -> dict[str, Any]:
+    """Watch the drive until the plan's end (standstill), an abort or the limit; return stats."""
+    wall_start = time.monotonic()
+    t_start = mon.now()
+    limit = duration_s + settings.extra_time_s
+    stall = _StallGuard(t_start, out / 'logs')
+    next_print = t_start
+    stopped_since = None
+    finished = False
+    while mon.now() - t_start < limit:
+        mon.spin(0.25)
+        launcher.check()
+        now = mon.now()
+        stall.check(now, t_start)
+        planner = mon.status(PLANNER_STATUS)
+        planner_state = planner.values.get('state', '') if planner else ''
+        if now >= next_print:
+            next_print += 10.0
+            progress(_progress_line(mon, now - t_start, duration_s, planner_state))
+        if mon.aborts:
+            progress(f'  abort: {mon.aborts[-1]}')
+            break
+        if planner_state in ('finished', 'aborted', 'stopped'):
+            st = mon.state
+            if st is not None and st.speed_mps < 0.2:
+                stopped_since = stopped_since or now
+                if now - stopped_since > 1.5:
+                    finished = planner_state == 'finished'
+                    break
+            else:
+                stopped_since = None
+    return _drive_stats(mon, mon.now() - t_start, time.monotonic() - wall_start, finished,
+                        limit)
+
+
+def _drive_stats(mon: _Monitor, driven: float, wall: float, finished: bool,
+                 limit: float) -> dict[str, Any]:
+    stats = {'driven_s': driven, 'driven_wall_s': wall,
+             'speed_achieved': driven / wall if wall > 0 else 0.0,
+             'finished': finished,
+             'aborts': list(mon.aborts), 'misc_ratings': list(mon.misc),
+             'vehicle_states_seen': mon.states,
+             'msdv_total_live': mon.msdv.msdv_total if mon.msdv is not None else None}
+    if not finished:
+        stats['note'] = ('the drive did not reach the end of the plan'
+                         + (f' (abort: {mon.aborts[-1]})' if mon.aborts else
+                            f' within {limit:.0f} s'))
     return stats
 
 
@@ -556,21 +662,16 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
     out = Path(settings.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    progress(f'[1/4] on-road drive ({settings.duration_s:.0f} s)')
-    participant = PARTICIPANT
-    if settings.drive is None:
-        from road2track.onroad import write_onroad_mcap
-
-        onroad = write_onroad_mcap(out / 'onroad.mcap', settings.duration_s, settings.seed)
-        progress(f'  synthetic urban drive, seed {settings.seed}: {onroad}')
-    else:
-        participant = onroad_participant(Path(settings.drive))
-        onroad = trim_recording(Path(settings.drive), out / 'onroad.mcap', settings.duration_s,
-                                participant)
-        progress(f'  first {settings.duration_s:.0f} s of {settings.drive} (participant '
-                 f'{participant}): {onroad}')
+    onroad, participant = _write_onroad(settings, out, progress)
     progress('[2/4] planning it onto the 175 m x 70 m track (MPC, Np = 90, Ts = 0.1 s)')
-    plan = plan_drive(onroad, out, settings.duration_s, progress)
+    t_plan = time.monotonic()
+    cached = False
+    if settings.plan_cache is None:
+        plan = plan_drive(onroad, out, settings.duration_s, progress)
+    else:
+        plan, cached = cached_plan(onroad, out, settings.duration_s, settings.plan_cache,
+                                   progress)
+    planning_s = time.monotonic() - t_plan
     progress('[3/4] closed-loop drive: bus, simulated vehicle, bridge, planner, MSDV monitor, '
              'MISC logger + scripted participant, recorder')
     launcher = Launcher(out / 'logs')
@@ -578,6 +679,7 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
         drive = drive_plan(plan, out, settings, progress, launcher, participant)
     except LaunchError as e:
         raise DemoError(f'a node failed: {e}') from e
+    drive.update(planning_s=planning_s, plan_cached=cached)
     run = out / RUN_NAME
     if not (run / 'metadata.yaml').is_file():
         raise DemoError(f'the recorder wrote no bag {run}; see {out / "logs" / "recorder.log"}')
@@ -587,6 +689,33 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
                 else '') + ', '
              f'{"reached the end of the plan" if drive["finished"] else drive.get("note", "")}')
     progress('[4/4] MSDV table and path figure')
+    result = _compare(onroad, run, plan, out, participant, drive)
+    result.drive['total_s'] = time.monotonic() - t0
+    (out / 'demo_summary.json').write_text(json.dumps(result.summary(), indent=2,
+                                                      default=str) + '\n')
+    return result
+
+
+def _write_onroad(settings: DemoSettings, out: Path, progress: Progress) -> tuple[Path, str]:
+    """Write the on-road drive (step 1); return its file and the participant id."""
+    progress(f'[1/4] on-road drive ({settings.duration_s:.0f} s)')
+    if settings.drive is None:
+        from road2track.onroad import write_onroad_mcap
+
+        onroad = write_onroad_mcap(out / 'onroad.mcap', settings.duration_s, settings.seed)
+        progress(f'  synthetic urban drive, seed {settings.seed}: {onroad}')
+        return onroad, PARTICIPANT
+    participant = onroad_participant(Path(settings.drive))
+    onroad = trim_recording(Path(settings.drive), out / 'onroad.mcap', settings.duration_s,
+                            participant)
+    progress(f'  first {settings.duration_s:.0f} s of {settings.drive} (participant '
+             f'{participant}): {onroad}')
+    return onroad, participant
+
+
+def _compare(onroad: Path, run: Path, plan: Path, out: Path, participant: str,
+             drive: dict[str, Any]) -> DemoResult:
+    """Step 4: the MSDV table and the path figure of the run."""
     table, text, notes = msdv_table(onroad, run, plan, participant)
     figure = path_figure(run, plan, out / 'path.png')
     result = DemoResult(out_dir=out, onroad=onroad, plan=plan, run=run, figure=figure,
@@ -596,9 +725,6 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
                     str(out / 'plan_report.json'), 'plan_figure': str(out / 'plan.png'),
                     'run': str(run), 'path_figure': str(figure), 'logs': str(out / 'logs'),
                     'misc': str(out / 'misc')}
-    result.drive['total_s'] = time.monotonic() - t0
-    (out / 'demo_summary.json').write_text(json.dumps(result.summary(), indent=2,
-                                                      default=str) + '\n')
     return result
 
 
