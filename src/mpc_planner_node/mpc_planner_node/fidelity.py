@@ -188,19 +188,32 @@ def fidelity_report(result: PlanResult, cfg: PlannerConfig,
     }
 
 
+def _num(v: float | None, nd: int = 2) -> str:
+    """``v`` with ``nd`` decimals, '-' for None or NaN."""
+    return '-' if v is None or (isinstance(v, float) and math.isnan(v)) else f'{v:.{nd}f}'
+
+
 def format_report(rep: dict[str, Any]) -> str:
     """Return the report as a few lines of text (the paper's MSDV table first)."""
-    def f(v: float | None, nd: int = 2) -> str:
-        return '-' if v is None or (isinstance(v, float) and math.isnan(v)) else f'{v:.{nd}f}'
-
-    m = rep['msdv_mps1_5']
-    s = rep['solver']
-    flt = rep.get('reference_filter', {})
     lines = [
         f"plan {rep['plan_id']}  ({rep['duration_s']:.1f} s, {rep['n_points']} points, "
         f"sha256 {rep['sha256'][:16]}...)",
-        '                     road  reference  kept %  generated  diff %   low-passed  kept %',
+        *_msdv_lines(rep),
+        *_plan_lines(rep),
+        _solver_line(rep['solver']),
     ]
+    if rep['violations']:
+        lines.append('VIOLATIONS: ' + '; '.join(rep['violations']))
+    return '\n'.join(lines)
+
+
+def _msdv_lines(rep: dict[str, Any]) -> list[str]:
+    """The MSDV table (road, reference, generated, low-passed) and the dose-matching gains."""
+    f = _num
+    m = rep['msdv_mps1_5']
+    flt = rep.get('reference_filter', {})
+    lines = ['                     road  reference  kept %  generated  diff %   low-passed'
+             '  kept %']
     for key, label in (('x', 'MSDV_x'), ('y', 'MSDV_y'), ('total', 'MSDV_total')):
         r = m[key]
         lines.append(f"{label + ' [m/s^1.5]':<17}{f(r.get('road')):>8}  {f(r['reference']):>9}  "
@@ -216,8 +229,14 @@ def format_report(rep: dict[str, Any]) -> str:
         lines.append('dose matching: reference gain x ' + ', y '.join(
             f"{dg[a]['mean']:.2f} mean ({dg[a]['min']:.2f}-{dg[a]['max']:.2f})"
             for a in ('x', 'y')))
+    return lines
+
+
+def _plan_lines(rep: dict[str, Any]) -> list[str]:
+    """Tracking error, speed, track distance, stops and the tracking error by phase."""
+    f = _num
     sp = rep['speed_mps']
-    lines += [
+    return [
         f"rms tracking error: ax {f(rep['tracking_rms']['ax_mps2'], 3)} m/s^2, "
         f"ay {f(rep['tracking_rms']['ay_mps2'], 3)} m/s^2",
         f"speed: {f(sp['min'])} .. {f(sp['max'])} m/s, mean {f(sp['mean'])} m/s "
@@ -229,32 +248,53 @@ def format_report(rep: dict[str, Any]) -> str:
         .join(f"{k} {f(p['time_pct'], 0)}% {f(p['ax_rms_mps2'])}/{f(p['ay_rms_mps2'])} "
               f"({f(p['ax_err_share_pct'], 0)}/{f(p['ay_err_share_pct'], 0)})"
               for k, p in rep.get('tracking_by_phase', {}).items() if p['time_pct'] > 0),
-        f"solver {s['method']}: {s['mpc_steps']} steps, median {f(s['step_ms_median'])} ms, "
-        f"p95 {f(s['step_ms_p95'])} ms, max {f(s['step_ms_max'])} ms, failed "
-        f"{s['failed_steps']}, retried {s['retried_steps']}, recovered "
-        f"{s.get('recovered_steps', 0)} (longest {f(s.get('recovery_ms_max'))} ms), fallback "
-        f"{s['fallback_steps']}; "
-        f"{f(s['s_per_simulated_minute'])} s per simulated minute",
     ]
-    if rep['violations']:
-        lines.append('VIOLATIONS: ' + '; '.join(rep['violations']))
-    return '\n'.join(lines)
+
+
+def _solver_line(s: dict[str, Any]) -> str:
+    """The solver's statistics: step times, failures, recoveries, speed."""
+    f = _num
+    return (f"solver {s['method']}: {s['mpc_steps']} steps, median {f(s['step_ms_median'])} ms, "
+            f"p95 {f(s['step_ms_p95'])} ms, max {f(s['step_ms_max'])} ms, failed "
+            f"{s['failed_steps']}, retried {s['retried_steps']}, recovered "
+            f"{s.get('recovered_steps', 0)} (longest {f(s.get('recovery_ms_max'))} ms), "
+            f"fallback {s['fallback_steps']}; "
+            f"{f(s['s_per_simulated_minute'])} s per simulated minute")
 
 
 def plot(result: PlanResult, cfg: PlannerConfig, path: str | Path) -> Path:
     """Write a PNG: path on the track; reference vs generated ax, ay over time and spectra."""
     import matplotlib
 
-    from motion_sickness.spectra import amplitude_spectrum
-
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     plan = result.plan
-    tr = cfg.track
     fig = plt.figure(figsize=(17, 7), layout='constrained')
     gs = fig.add_gridspec(2, 3, width_ratios=[1.3, 1, 0.7])
-    ax0 = fig.add_subplot(gs[:, 0])
+    _plot_track(fig, fig.add_subplot(gs[:, 0]), plan, cfg.track)
+    for row, (name, ref, gen) in enumerate((('a_x', result.ax_ref, plan.ax_mps2),
+                                            ('a_y', result.ay_ref, plan.ay_mps2))):
+        a = fig.add_subplot(gs[row, 1])
+        a.plot(plan.t_s, ref, lw=1, label='reference')
+        a.plot(plan.t_s, gen, lw=1, label='generated')
+        a.set_ylabel(f'${name}$ [m/s$^2$]')
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+        if row == 1:
+            a.set_xlabel('t [s]')
+        _plot_spectra(fig.add_subplot(gs[row, 2]), name, ref, gen, 1.0 / plan.ts_s, row)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _plot_track(fig: Any, ax0: Any, plan: Any, tr: Any) -> None:
+    """The plan's path on the track (coloured by speed), its edges, margin and standstills."""
+    import matplotlib.pyplot as plt
+
     ax0.add_patch(plt.Rectangle((0, 0), tr.length_x_m, tr.width_y_m, fill=False, lw=2,
                                 color='k', label='track edge'))
     m = tr.margin_m
@@ -274,31 +314,20 @@ def plot(result: PlanResult, cfg: PlannerConfig, path: str | Path) -> Path:
     ax0.set_ylabel('Y [m]')
     ax0.set_title(f'plan {plan.plan_id} on the {tr.length_x_m:g} m x {tr.width_y_m:g} m track')
     ax0.legend(loc='lower right', fontsize=8)
-    for row, (name, ref, gen) in enumerate((('a_x', result.ax_ref, plan.ax_mps2),
-                                            ('a_y', result.ay_ref, plan.ay_mps2))):
-        a = fig.add_subplot(gs[row, 1])
-        a.plot(plan.t_s, ref, lw=1, label='reference')
-        a.plot(plan.t_s, gen, lw=1, label='generated')
-        a.set_ylabel(f'${name}$ [m/s$^2$]')
-        a.grid(alpha=0.3)
-        a.legend(fontsize=8)
-        if row == 1:
-            a.set_xlabel('t [s]')
-        sp = fig.add_subplot(gs[row, 2])
-        fs = 1.0 / plan.ts_s
-        for sig, label in ((ref, 'reference'), (gen, 'generated')):
-            f, amp = amplitude_spectrum(np.asarray(sig), fs)
-            keep = (f > 0) & (f <= 1.0)
-            sp.plot(f[keep], amp[keep], lw=1, label=label)
-        sp.set_xscale('log')
-        sp.set_ylabel(f'$|A_{{{name[-1]}}}|$ [m/s$^2$]')
-        sp.grid(alpha=0.3, which='both')
-        if row == 0:
-            sp.set_title('amplitude spectrum (0-1 Hz)')
-        else:
-            sp.set_xlabel('f [Hz]')
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+
+
+def _plot_spectra(sp: Any, name: str, ref: Any, gen: Any, fs: float, row: int) -> None:
+    """Amplitude spectra (0-1 Hz) of the reference and the generated signal ``name``."""
+    from motion_sickness.spectra import amplitude_spectrum
+
+    for sig, label in ((ref, 'reference'), (gen, 'generated')):
+        f, amp = amplitude_spectrum(np.asarray(sig), fs)
+        keep = (f > 0) & (f <= 1.0)
+        sp.plot(f[keep], amp[keep], lw=1, label=label)
+    sp.set_xscale('log')
+    sp.set_ylabel(f'$|A_{{{name[-1]}}}|$ [m/s$^2$]')
+    sp.grid(alpha=0.3, which='both')
+    if row == 0:
+        sp.set_title('amplitude spectrum (0-1 Hz)')
+    else:
+        sp.set_xlabel('f [Hz]')

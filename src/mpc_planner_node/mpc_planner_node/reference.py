@@ -353,7 +353,35 @@ def average(refs: list[Reference], align: str = 'xcorr', max_lag_s: float = 30.0
         if abs((r.t_s[1] - r.t_s[0]) - ts) > 1e-9:
             raise ReferenceDataError('average: the references have different time steps; '
                                      'preprocess them with the same ts_s')
-    max_lag = int(round(max_lag_s / ts))
+    starts, lo, hi = _common_stretch(refs, align, int(round(max_lag_s / ts)))
+
+    def mean(name: str, *needed: str) -> np.ndarray | None:
+        """The field ``name`` averaged over the common stretch (None where one lacks it)."""
+        if any(getattr(r, f) is None for r in refs for f in (name, *needed)):
+            return None
+        return np.mean([getattr(r, name)[lo + s:hi + s]
+                        for s, r in zip(starts, refs, strict=True)], axis=0)
+
+    notes: tuple[str, ...] = ()
+    for r in refs:
+        notes += tuple(n for n in r.notes if n not in notes)
+    out = Reference(t_s=np.arange(hi - lo) * ts, ax_mps2=mean('ax_mps2'),
+                    ay_mps2=mean('ay_mps2'), v_mps=mean('v_mps'),
+                    yaw_rate_radps=mean('yaw_rate_radps'),
+                    sources=tuple(s for r in refs for s in r.sources), notes=notes,
+                    ax_raw_mps2=mean('ax_raw_mps2', 'ay_raw_mps2'),
+                    ay_raw_mps2=mean('ay_raw_mps2', 'ax_raw_mps2'))
+    return out, [-s * ts for s in starts]
+
+
+def _common_stretch(refs: list[Reference], align: str, max_lag: int
+                    ) -> tuple[list[int], int, int]:
+    """Align the references on the first; return (each one's start shift, lo, hi).
+
+    ``lo:hi`` is the stretch, in the first reference's samples, that all of them cover.
+
+    :raises ReferenceDataError: it is shorter than 20 samples.
+    """
     starts = [0]
     for r in refs[1:]:
         lag = _xcorr_lag(refs[0].ay_mps2, r.ay_mps2, max_lag) if align == 'xcorr' else 0
@@ -365,33 +393,7 @@ def average(refs: list[Reference], align: str = 'xcorr', max_lag_s: float = 30.0
     if hi - lo < 20:
         raise ReferenceDataError('average: the aligned references have no common stretch of at '
                                  'least 20 samples')
-
-    def cut(r: Reference, s: int, arr: np.ndarray | None) -> np.ndarray | None:
-        if arr is None:
-            return None
-        return arr[lo + s:hi + s]
-
-    ax = np.mean([cut(r, s, r.ax_mps2) for s, r in zip(starts, refs, strict=True)], axis=0)
-    ay = np.mean([cut(r, s, r.ay_mps2) for s, r in zip(starts, refs, strict=True)], axis=0)
-    has_v = all(r.v_mps is not None for r in refs)
-    v = (np.mean([cut(r, s, r.v_mps) for s, r in zip(starts, refs, strict=True)], axis=0)
-         if has_v else None)
-    has_raw = all(r.ax_raw_mps2 is not None and r.ay_raw_mps2 is not None for r in refs)
-    ax_raw = (np.mean([cut(r, s, r.ax_raw_mps2) for s, r in zip(starts, refs, strict=True)],
-                      axis=0) if has_raw else None)
-    ay_raw = (np.mean([cut(r, s, r.ay_raw_mps2) for s, r in zip(starts, refs, strict=True)],
-                      axis=0) if has_raw else None)
-    has_r = all(r.yaw_rate_radps is not None for r in refs)
-    yr = (np.mean([cut(r, s, r.yaw_rate_radps) for s, r in zip(starts, refs, strict=True)],
-                  axis=0) if has_r else None)
-    notes: tuple[str, ...] = ()
-    for r in refs:
-        notes += tuple(n for n in r.notes if n not in notes)
-    srcs = tuple(s for r in refs for s in r.sources)
-    out = Reference(t_s=np.arange(hi - lo) * ts, ax_mps2=ax, ay_mps2=ay, v_mps=v,
-                    yaw_rate_radps=yr, sources=srcs, notes=notes, ax_raw_mps2=ax_raw,
-                    ay_raw_mps2=ay_raw)
-    return out, [-s * ts for s in starts]
+    return starts, lo, hi
 
 
 def _phase_mean(ax: np.ndarray, idx: np.ndarray, sign: float, thr: float) -> float | None:

@@ -62,77 +62,99 @@ def urban_drive(duration_s: float = 300.0, seed: int = 1, fs_hz: float = 50.0,
     rng = np.random.default_rng(seed)
     dt = 1.0 / fs_hz
     n_total = int(round(duration_s * fs_hz)) + 1
-    v_parts: list[np.ndarray] = []
-    k_parts: list[np.ndarray] = []
-    stops: list[tuple[int, int]] = []
-    n = 0
-    v = 0.0
-
-    def add(vs: np.ndarray, ks: np.ndarray | float = 0.0) -> None:
-        nonlocal n, v
-        ks = np.broadcast_to(np.asarray(ks, dtype=float), vs.shape)
-        v_parts.append(vs)
-        k_parts.append(np.array(ks))
-        n += len(vs)
-        v = float(vs[-1])
-
-    def turn(angle: float, v_turn: float, kmax: float) -> None:
-        # curvature bump kmax sin^2(pi t / T) with integral v * kmax * T / 2 = angle
-        big_t = 2 * abs(angle) / (v_turn * kmax)
-        m = max(2, int(round(big_t / dt)))
-        tt = (np.arange(m) + 0.5) / m
-        add(np.full(m, v_turn), math.copysign(kmax, angle) * np.sin(np.pi * tt) ** 2)
-
-    # start from standstill, a few seconds waiting
-    wait = int(rng.uniform(2, 4) * fs_hz)
-    add(np.zeros(wait))
-    stops.append((0, wait))
-    while n < n_total:
-        cruise = rng.uniform(0.6, 1.0) * max_speed_mps
-        add(_ramp(v, cruise, rng.uniform(0.8, 1.5), dt))
-        # cruise with gentle street curvature
-        t_cruise = rng.uniform(6, 20)
-        m = int(t_cruise * fs_hz)
-        tt = np.arange(m) * dt
-        kap = (rng.choice([-1.0, 1.0]) * rng.uniform(0.006, 0.02)
-               * np.sin(2 * np.pi * tt / rng.uniform(10, 25)))
-        add(np.full(m, cruise) + 0.4 * np.sin(2 * np.pi * tt / rng.uniform(5, 12)), kap)
-        event = rng.choice(['stop', 'turn', 'roundabout', 'bend'], p=[0.25, 0.25, 0.3, 0.2])
-        if event == 'stop':
-            add(_ramp(v, 0.0, rng.uniform(1.0, 2.0), dt))
-            m = int(rng.uniform(5, 25) * fs_hz)
-            stops.append((n, n + m))
-            add(np.zeros(m))
-        elif event == 'turn':
-            v_turn = rng.uniform(4.0, 6.0)
-            add(_ramp(v, v_turn, rng.uniform(1.5, 2.5), dt))
-            sign = rng.choice([-1.0, 1.0])
-            turn(sign * math.pi / 2, v_turn, kmax=rng.uniform(0.07, 0.1))
-        elif event == 'roundabout':
-            v_rb = rng.uniform(4.5, 6.0)
-            add(_ramp(v, v_rb, rng.uniform(1.5, 2.5), dt))
-            turn(-0.5, v_rb, 0.06)
-            turn(rng.uniform(1.5, 4.0), v_rb, 0.07)
-            turn(-0.5, v_rb, 0.06)
-        else:
-            turn(rng.choice([-1.0, 1.0]) * rng.uniform(0.8, 1.6), v, rng.uniform(0.015, 0.03))
-    vs = np.concatenate(v_parts)[:n_total]
-    ks = np.concatenate(k_parts)[:n_total]
+    d = _Pieces(dt)
+    d.stand(int(rng.uniform(2, 4) * fs_hz))  # start from standstill, a few seconds waiting
+    while d.n < n_total:
+        _block(d, rng, max_speed_mps, fs_hz)
+    vs = np.concatenate(d.v_parts)[:n_total]
+    ks = np.concatenate(d.k_parts)[:n_total]
     # a 1 s moving average gives realistic jerk; the inside of a standstill stays exactly zero
     w = int(fs_hz)
-    kernel = np.ones(w) / w
-    vs_s = np.convolve(np.pad(vs, (w // 2, w - 1 - w // 2), mode='edge'), kernel, mode='valid')
-    vs_s = np.maximum(vs_s, 0.0)
-    ks_s = np.convolve(np.pad(ks, (w // 2, w - 1 - w // 2), mode='edge'), kernel, mode='valid')
+    vs_s = np.maximum(_moving_average(vs, w), 0.0)
+    ks_s = _moving_average(ks, w)
     t = np.arange(n_total) * dt
     ax = np.gradient(vs_s, dt)
     ay = vs_s ** 2 * ks_s
     yaw = vs_s * ks_s
     ax = ax + rng.normal(0, noise_mps2, n_total)
     ay = ay + rng.normal(0, noise_mps2, n_total)
-    stop_times = tuple((a * dt, min(b, n_total - 1) * dt) for a, b in stops if a < n_total)
+    stop_times = tuple((a * dt, min(b, n_total - 1) * dt) for a, b in d.stops if a < n_total)
     return UrbanDrive(t_s=t, ax_mps2=ax, ay_mps2=ay, v_mps=vs_s, yaw_rate_radps=yaw,
                       fs_hz=float(fs_hz), seed=int(seed), stops=stop_times)
+
+
+class _Pieces:
+    """The drive while it is built: pieces of speed and curvature at the step ``dt``."""
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self.v_parts: list[np.ndarray] = []
+        self.k_parts: list[np.ndarray] = []
+        self.stops: list[tuple[int, int]] = []  # (first, end) sample of each standstill
+        self.n = 0  # samples so far
+        self.v = 0.0  # speed at the end [m/s]
+
+    def add(self, vs: np.ndarray, ks: np.ndarray | float = 0.0) -> None:
+        """Append speeds ``vs`` with curvatures ``ks`` (one, or one per sample)."""
+        ks = np.broadcast_to(np.asarray(ks, dtype=float), vs.shape)
+        self.v_parts.append(vs)
+        self.k_parts.append(np.array(ks))
+        self.n += len(vs)
+        self.v = float(vs[-1])
+
+    def ramp(self, v1: float, a: float) -> None:
+        """Accelerate or brake from the current speed to ``v1`` at ``a`` [m/s^2]."""
+        self.add(_ramp(self.v, v1, a, self.dt))
+
+    def stand(self, m: int) -> None:
+        """Stand still for ``m`` samples."""
+        self.stops.append((self.n, self.n + m))
+        self.add(np.zeros(m))
+
+    def turn(self, angle: float, v_turn: float, kmax: float) -> None:
+        """Turn by ``angle`` [rad] at ``v_turn`` with peak curvature ``kmax`` [1/m]."""
+        # curvature bump kmax sin^2(pi t / T) with integral v * kmax * T / 2 = angle
+        big_t = 2 * abs(angle) / (v_turn * kmax)
+        m = max(2, int(round(big_t / self.dt)))
+        tt = (np.arange(m) + 0.5) / m
+        self.add(np.full(m, v_turn), math.copysign(kmax, angle) * np.sin(np.pi * tt) ** 2)
+
+
+def _block(d: _Pieces, rng: np.random.Generator, max_speed_mps: float, fs_hz: float) -> None:
+    """One city block: pull away to a cruise speed, a gently curving street, one event."""
+    dt = d.dt
+    cruise = rng.uniform(0.6, 1.0) * max_speed_mps
+    d.ramp(cruise, rng.uniform(0.8, 1.5))
+    # cruise with gentle street curvature
+    t_cruise = rng.uniform(6, 20)
+    m = int(t_cruise * fs_hz)
+    tt = np.arange(m) * dt
+    kap = (rng.choice([-1.0, 1.0]) * rng.uniform(0.006, 0.02)
+           * np.sin(2 * np.pi * tt / rng.uniform(10, 25)))
+    d.add(np.full(m, cruise) + 0.4 * np.sin(2 * np.pi * tt / rng.uniform(5, 12)), kap)
+    event = rng.choice(['stop', 'turn', 'roundabout', 'bend'], p=[0.25, 0.25, 0.3, 0.2])
+    if event == 'stop':
+        d.ramp(0.0, rng.uniform(1.0, 2.0))
+        d.stand(int(rng.uniform(5, 25) * fs_hz))
+    elif event == 'turn':
+        v_turn = rng.uniform(4.0, 6.0)
+        d.ramp(v_turn, rng.uniform(1.5, 2.5))
+        sign = rng.choice([-1.0, 1.0])
+        d.turn(sign * math.pi / 2, v_turn, kmax=rng.uniform(0.07, 0.1))
+    elif event == 'roundabout':
+        v_rb = rng.uniform(4.5, 6.0)
+        d.ramp(v_rb, rng.uniform(1.5, 2.5))
+        d.turn(-0.5, v_rb, 0.06)
+        d.turn(rng.uniform(1.5, 4.0), v_rb, 0.07)
+        d.turn(-0.5, v_rb, 0.06)
+    else:
+        d.turn(rng.choice([-1.0, 1.0]) * rng.uniform(0.8, 1.6), d.v, rng.uniform(0.015, 0.03))
+
+
+def _moving_average(x: np.ndarray, w: int) -> np.ndarray:
+    """``x`` averaged over ``w`` samples, centred, the ends padded with the edge values."""
+    kernel = np.ones(w) / w
+    return np.convolve(np.pad(x, (w // 2, w - 1 - w // 2), mode='edge'), kernel, mode='valid')
 
 
 def write_csv(drive: UrbanDrive, path: str | Path) -> Path:
