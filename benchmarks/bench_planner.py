@@ -82,6 +82,21 @@ def run(name: str, ref, solver) -> dict:
             'cpu_s': cpu}
 
 
+def cpu_model() -> str:
+    """Return the CPU's model name.
+
+    Hosts of one machine kind differ: times are comparable only on the same model.
+    """
+    try:
+        with open('/proc/cpuinfo', encoding='ascii', errors='replace') as f:
+            for line in f:
+                if line.startswith('model name'):
+                    return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return 'CPU model unknown'
+
+
 def verdict(ok: bool) -> str:
     """Return MET / NOT MET."""
     return 'MET' if ok else 'NOT MET'
@@ -139,7 +154,7 @@ def main() -> None:
     p.add_argument('--seed', type=int, default=1, help='synthetic drive seed')
     p.add_argument('--skip-synthetic', action='store_true')
     a = p.parse_args()
-    note = f'{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f} at start'
+    note = f'{cpu_model()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f} at start'
     t0 = time.perf_counter()
     solver = make_solver(PlannerConfig())
     print(f'planner benchmark ({note}); solver build {time.perf_counter() - t0:.1f} s '
