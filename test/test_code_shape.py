@@ -29,11 +29,6 @@ LONG = {
     ('src/can_bridge_node/can_bridge_node/mapping.py', 'mapping_from_dict'),
     ('src/can_bridge_node/can_bridge_node/real_cars.py', 'car_frames'),
     ('src/can_bridge_node/can_bridge_node/simtime.py', 'SimTimeDriver.on_progress'),
-    ('src/mpc_planner_node/mpc_planner_node/ocp.py', 'RtiSolver.__init__'),
-    ('src/mpc_planner_node/mpc_planner_node/ocp.py', 'RtiSolver.step'),
-    ('src/mpc_planner_node/mpc_planner_node/ocp.py', 'build_qp_function'),
-    ('src/mpc_planner_node/mpc_planner_node/planner.py', '_insert_stop'),
-    ('src/mpc_planner_node/mpc_planner_node/planner.py', 'plan_reference'),
     ('src/road2track_core/road2track_core/can/transport.py', '_server_classes'),
     ('src/road2track_core/road2track_core/can/transport.py', '_websocket_class'),
 }

@@ -199,22 +199,16 @@ class _SymVehicle:
         return self.lf_m + self.lr_m
 
 
-def build_qp_function(cfg: PlannerConfig):
-    """Return the CasADi function ``lin(z, x0, ref, pv, pc) -> (H, g, A, b, cost)``.
+def _stage_functions(cfg: PlannerConfig):
+    """Return the per-stage pieces ``(stage, final)`` of the Gauss-Newton QP, in SX.
 
-    ``ref`` is ``2 x (N+1)`` (ax_ref; ay_ref).  The QP in the step ``dz`` is::
-
-        min 1/2 dz' H dz + g' dz   s.t.   A dz = b,  lbz - z <= dz <= ubz - z
-
-    with ``A`` the dynamics' Jacobian (gap rows ``f(x_k, u_k) - x_{k+1}``) and ``b`` minus the
-    gaps; the initial-state row is handled by fixing ``dx_0`` through the bounds.
+    ``stage(x, u, ref, pv, pc) -> (H_k, g_k, [A_k B_k], x_{k+1}, cost_k)`` and
+    ``final(x, ref, pv, pc) -> (H_N, g_N, cost_N)``; they are mapped over the horizon and the
+    block-sparse QP matrices are assembled from them.
     """
     import casadi as ca
 
-    n = cfg.mpc.horizon
     f, rs, ri, rt = _symbolic_parts(cfg)
-    # per-stage pieces in SX (residuals, their Gauss-Newton blocks, the dynamics Jacobian),
-    # mapped over the horizon; the block-sparse QP matrices are assembled from them
     xk = ca.SX.sym('x', NX)
     uk = ca.SX.sym('u', NU)
     rk = ca.SX.sym('ref', 2)
@@ -232,6 +226,23 @@ def build_qp_function(cfg: PlannerConfig):
     final = ca.Function('r2t_final', [xk, rk, pvk, pck],
                         [2 * ca.mtimes(jres_n.T, jres_n), 2 * ca.mtimes(jres_n.T, res_n),
                          ca.sumsqr(res_n)])
+    return stage, final
+
+
+def build_qp_function(cfg: PlannerConfig):
+    """Return the CasADi function ``lin(z, x0, ref, pv, pc) -> (H, g, A, b, cost)``.
+
+    ``ref`` is ``2 x (N+1)`` (ax_ref; ay_ref).  The QP in the step ``dz`` is::
+
+        min 1/2 dz' H dz + g' dz   s.t.   A dz = b,  lbz - z <= dz <= ubz - z
+
+    with ``A`` the dynamics' Jacobian (gap rows ``f(x_k, u_k) - x_{k+1}``) and ``b`` minus the
+    gaps; the initial-state row is handled by fixing ``dx_0`` through the bounds.
+    """
+    import casadi as ca
+
+    n = cfg.mpc.horizon
+    stage, final = _stage_functions(cfg)
     z = ca.MX.sym('z', n * NZS + NX)
     x0 = ca.MX.sym('x0', NX)
     ref = ca.MX.sym('ref', 2, n + 1)
@@ -349,6 +360,38 @@ def _compile(fun, cfg: PlannerConfig) -> Any:
     return ca.external(fun.name(), str(lib))
 
 
+def _qp_solver(cfg: PlannerConfig, h_sp: Any, a_sp: Any) -> Any:
+    """Return the CasADi QP solver (``solver.qp_solver``) for the sparsities ``h_sp, a_sp``.
+
+    :raises SolverError: CasADi cannot create it.
+    """
+    import casadi as ca
+
+    n = cfg.mpc.horizon
+    opts: dict[str, Any] = {'error_on_fail': False}
+    name = cfg.solver.qp_solver
+    if name == 'hpipm':
+        opts.update({'N': n, 'nx': [NX] * (n + 1), 'nu': [NU] * n + [0],
+                     'ng': [0] * (n + 1),
+                     # 'speed_abs': the interior point without the residual computations
+                     # (it stops on the duality measure): 7 instead of 9 iterations a step,
+                     # each cheaper, and steps within 6e-3 of 'speed' on the real drive's
+                     # QPs (measured).  One QP per step is an approximation anyway; a
+                     # failed QP is retried (see step())
+                     'hpipm': {'iter_max': 100, 'mode': 'speed_abs', 'warm_start': 0,
+                               'res_g_max': 1e-5, 'res_b_max': 1e-8, 'res_d_max': 1e-8,
+                               'res_m_max': 1e-6}})
+    elif name == 'qpoases':
+        opts.update({'printLevel': 'none', 'sparse': True})
+    elif name == 'osqp':
+        opts.update({'osqp': {'verbose': False, 'eps_abs': 1e-6, 'eps_rel': 1e-6,
+                              'max_iter': 20000}, 'warm_start_primal': True})
+    try:
+        return ca.conic('r2t_qp', name, {'h': h_sp, 'a': a_sp}, opts)
+    except RuntimeError as e:
+        raise SolverError(f'cannot create the {name} QP solver: {e}') from e
+
+
 @dataclass
 class StepStats:
     """What one MPC step cost and how it went."""
@@ -462,30 +505,7 @@ class RtiSolver(_Horizon):
             key: tuple(ca.DM(v) for v in bounds_vectors(cfg, relaxed=key is not False,
                                                         free_position=key == 'free'))
             for key in (False, True, 'free')}
-        h_sp = lin.sparsity_out(0)
-        a_sp = lin.sparsity_out(2)
-        opts: dict[str, Any] = {'error_on_fail': False}
-        name = cfg.solver.qp_solver
-        if name == 'hpipm':
-            opts.update({'N': self.n, 'nx': [NX] * (self.n + 1), 'nu': [NU] * self.n + [0],
-                         'ng': [0] * (self.n + 1),
-                         # 'speed_abs': the interior point without the residual computations
-                         # (it stops on the duality measure): 7 instead of 9 iterations a step,
-                         # each cheaper, and steps within 6e-3 of 'speed' on the real drive's
-                         # QPs (measured).  One QP per step is an approximation anyway; a
-                         # failed QP is retried (see step())
-                         'hpipm': {'iter_max': 100, 'mode': 'speed_abs', 'warm_start': 0,
-                                   'res_g_max': 1e-5, 'res_b_max': 1e-8, 'res_d_max': 1e-8,
-                                   'res_m_max': 1e-6}})
-        elif name == 'qpoases':
-            opts.update({'printLevel': 'none', 'sparse': True})
-        elif name == 'osqp':
-            opts.update({'osqp': {'verbose': False, 'eps_abs': 1e-6, 'eps_rel': 1e-6,
-                                  'max_iter': 20000}, 'warm_start_primal': True})
-        try:
-            self._qp = ca.conic('r2t_qp', name, {'h': h_sp, 'a': a_sp}, opts)
-        except RuntimeError as e:
-            raise SolverError(f'cannot create the {name} QP solver: {e}') from e
+        self._qp = _qp_solver(cfg, lin.sparsity_out(0), lin.sparsity_out(2))
         self._zd = ca.DM.zeros(self.nz, 1)
         self._dz_max = math.inf
         self._qp_iters = 0
@@ -559,30 +579,9 @@ class RtiSolver(_Horizon):
         """
         if self._last_fallback:
             self.reset(x0)
-        t_lin = t_qp = 0.0
         self._qp_iters = 0
         z_keep = self._zd  # the shifted solution; x0 enters through qp_data
-        iters = self.cfg.solver.init_iterations if self.cold else 1
-        ok, status, retried = False, '', False
-        done = 0
-        for _ in range(iters):
-            z_before = self._zd
-            ok, status, tl, tq = self._qp_step(x0, ref, relaxed=False)
-            t_lin += tl
-            t_qp += tq
-            if not ok:
-                retried = True
-                self._zd = z_before
-                ok, st2, tl, tq = self._qp_step(x0, ref, relaxed=True)
-                status = f'{status}; relaxed: {st2}'
-                t_lin += tl
-                t_qp += tq
-            done += 1
-            if not ok:
-                self._zd = z_before
-                break
-            if self.cold and self._dz_max < 1e-4:
-                break
+        ok, status, retried, done, t_lin, t_qp = self._sqp(x0, ref)
         recovered, t_rec = False, 0.0
         if not ok:
             t0 = time.perf_counter()
@@ -605,6 +604,36 @@ class RtiSolver(_Horizon):
         return StepStats(ok=ok, qp_status=status, t_lin_s=t_lin, t_qp_s=t_qp,
                          iterations=done, retried=retried, fallback=fallback,
                          recovered=recovered, t_recovery_s=t_rec, qp_iterations=self._qp_iters)
+
+    def _sqp(self, x0: np.ndarray, ref: np.ndarray) -> tuple[bool, str, bool, int, float, float]:
+        """Run the step's SQP iterations (one warm, up to ``init_iterations`` cold).
+
+        A failed QP is retried once with the relaxed bounds.  Returns ``(ok, status, retried,
+        iterations done, linearisation time, QP time)``.
+        """
+        t_lin = t_qp = 0.0
+        iters = self.cfg.solver.init_iterations if self.cold else 1
+        ok, status, retried = False, '', False
+        done = 0
+        for _ in range(iters):
+            z_before = self._zd
+            ok, status, tl, tq = self._qp_step(x0, ref, relaxed=False)
+            t_lin += tl
+            t_qp += tq
+            if not ok:
+                retried = True
+                self._zd = z_before
+                ok, st2, tl, tq = self._qp_step(x0, ref, relaxed=True)
+                status = f'{status}; relaxed: {st2}'
+                t_lin += tl
+                t_qp += tq
+            done += 1
+            if not ok:
+                self._zd = z_before
+                break
+            if self.cold and self._dz_max < 1e-4:
+                break
+        return ok, status, retried, done, t_lin, t_qp
 
     @staticmethod
     def _with_x0(zd: Any, x0: np.ndarray) -> np.ndarray:

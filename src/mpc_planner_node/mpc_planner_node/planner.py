@@ -40,6 +40,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 import math
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -47,6 +48,9 @@ from mpc_planner_node.config import PlannerConfig
 from mpc_planner_node.reference import Reference, StopEvent, find_stops
 from road2track_core.plan import TrackPlan
 from road2track_core.vehicle import IAX, IDELTA, IPSI, IR, IVX, IVY, IX, IY, NX
+
+if TYPE_CHECKING:
+    from mpc_planner_node.ocp import StepStats
 
 #: Phase codes of plan points.
 PHASE_MPC, PHASE_BRAKE, PHASE_STOP, PHASE_PULL_AWAY = 0, 1, 2, 3
@@ -78,6 +82,23 @@ class PlanStats:
     violations: list[str] = field(default_factory=list)
     #: ``(t_s, what, solver status)`` of every retried or failed step
     events: list[tuple[float, str, str]] = field(default_factory=list)
+
+    def count(self, st: StepStats, step_time_s: float, t_s: float) -> None:
+        """Count one MPC step ``st`` (at plan time ``t_s``) that took ``step_time_s``."""
+        self.step_time_s.append(step_time_s)
+        self.lin_time_s.append(st.t_lin_s)
+        self.qp_time_s.append(st.t_qp_s)
+        self.qp_iterations.append(st.qp_iterations)
+        self.mpc_steps += 1
+        self.retried_steps += int(st.retried)
+        self.recovered_steps += int(st.recovered)
+        self.fallback_steps += int(st.fallback)
+        self.failed_steps += int(not st.ok)
+        if st.recovered:
+            self.recovery_time_s.append(st.t_recovery_s)
+        if st.retried or not st.ok:
+            what = 'fallback' if st.fallback else 'recovered' if st.recovered else 'retried'
+            self.events.append((t_s, what, st.qp_status))
 
     def summary(self) -> dict:
         """Return a JSON-able summary (times in ms)."""
@@ -242,6 +263,12 @@ class _PathOnPrediction:
         return out
 
 
+def _stop_due(ev: StopEvent, k: int, x: np.ndarray, ts: float) -> bool:
+    """True if braking for ``ev`` from state ``x`` must begin at point ``k``."""
+    t_brake = max(ts, round(float(x[IVX]) / ev.decel_mps2 / ts) * ts)
+    return k * ts + t_brake >= ev.t_start_s - 1e-9
+
+
 def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | None = None,
                    solver=None, plan_id: str = 'plan') -> PlanResult:
     """Plan ``ref`` (already preprocessed to ``cfg.mpc.ts_s``) onto the track.
@@ -259,7 +286,6 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     from mpc_planner_node.reference import ReferenceDataError
 
     ts = cfg.mpc.ts_s
-    n = cfg.mpc.horizon
     if abs(float(ref.t_s[1] - ref.t_s[0]) - ts) > 1e-9:
         raise ReferenceDataError(f'plan_reference: the reference step is '
                              f'{ref.t_s[1] - ref.t_s[0]:g} s, the planner step {ts:g} s; '
@@ -271,22 +297,38 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
         f'/{cfg.solver.qp_solver}' if cfg.solver.method == 'rti' else ''),
         build_time_s=getattr(solver, 'build_time_s', 0.0))
     b = cfg.bounds
-    wheelbase = cfg.vehicle.wheelbase_m
     stops = find_stops(ref, cfg.standstill, decel_max_mps2=-b.ax_min_mps2,
                        accel_max_mps2=b.ax_max_mps2)
     stats.stops_found = len(stops)
     total = len(ref.t_s)
     ax_ref, ay_ref = ref.ax_mps2, ref.ay_mps2
     tr = _Trace.empty(total)
-    states, phase = tr.states, tr.phase
-    x = np.array(cfg.mpc.x_init, dtype=float)
-    solver.reset(x)
     rs = cfg.reference
     road = (ax_ref if ref.ax_raw_mps2 is None else ref.ax_raw_mps2,
             ay_ref if ref.ay_raw_mps2 is None else ref.ay_raw_mps2)
     dose = DoseGain(road, (ax_ref, ay_ref), ts, rs.dose_gain_max, rs.dose_warmup_s,
                     enabled=rs.dose_match)
+    gains = _drive(ref, stops, dose, solver, cfg, tr, stats, progress)
+    stats.n_points = total
+    plan = tr.plan(ts, plan_id, ax_ref, ay_ref, gains)
+    stats.violations = check_plan(plan, tr.phase, cfg)
+    stats.wall_time_s = time.perf_counter() - t_wall
+    if progress is not None:
+        progress(total, total)
+    return PlanResult(plan=plan, ax_ref=ax_ref, ay_ref=ay_ref, phase=tr.phase, states=tr.states,
+                      stats=stats, stops=stops, ax_raw=ref.ax_raw_mps2, ay_raw=ref.ay_raw_mps2)
+
+
+def _drive(ref: Reference, stops: list[StopEvent], dose: DoseGain, solver, cfg: PlannerConfig,
+           tr: _Trace, stats: PlanStats, progress: ProgressFn | None) -> np.ndarray:
+    """Drive the MPC along ``ref`` into ``tr``, inserting ``stops``; return the dose gains."""
+    ts, n = cfg.mpc.ts_s, cfg.mpc.horizon
+    wheelbase = cfg.vehicle.wheelbase_m
+    ax_ref, ay_ref = ref.ax_mps2, ref.ay_mps2
+    total = len(ref.t_s)
     gains = np.ones((total, 2))
+    x = np.array(cfg.mpc.x_init, dtype=float)
+    solver.reset(x)
     if progress is not None:
         progress(0, total)
     k = 0
@@ -300,33 +342,14 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
         gains[k:] = dose.gain
         t0 = time.perf_counter()
         st = solver.step(x, _ref_window(ax_ref, ay_ref, k, n, tuple(dose.gain)))
-        stats.step_time_s.append(time.perf_counter() - t0)
-        stats.lin_time_s.append(st.t_lin_s)
-        stats.qp_time_s.append(st.t_qp_s)
-        stats.qp_iterations.append(st.qp_iterations)
-        stats.mpc_steps += 1
-        stats.retried_steps += int(st.retried)
-        stats.recovered_steps += int(st.recovered)
-        stats.fallback_steps += int(st.fallback)
-        stats.failed_steps += int(not st.ok)
-        if st.recovered:
-            stats.recovery_time_s.append(st.t_recovery_s)
-        if st.retried or not st.ok:
-            what = 'fallback' if st.fallback else 'recovered' if st.recovered else 'retried'
-            stats.events.append((round(k * ts, 3), what, st.qp_status))
+        stats.count(st, time.perf_counter() - t0, round(k * ts, 3))
         tr.record(k, x, wheelbase)
-        begin_stop = False
-        if next_stop < len(stops):
-            ev = stops[next_stop]
-            v0 = float(x[IVX])
-            t_brake = max(ts, round(v0 / ev.decel_mps2 / ts) * ts)
-            begin_stop = k * ts + t_brake >= ev.t_start_s - 1e-9
-        if begin_stop:
+        if next_stop < len(stops) and _stop_due(stops[next_stop], k, x, ts):
             k = _insert_stop(k, x, stops[next_stop], solver, cfg, tr)
             stats.stops_inserted += 1
             next_stop += 1
             if k < total:
-                x = states[k].copy()
+                x = tr.states[k].copy()
                 solver.reset(x)
         else:
             u0 = solver.u0
@@ -336,21 +359,7 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
         if progress is not None and k // 50 != last_progress:
             last_progress = k // 50
             progress(min(k, total), total)
-    stats.n_points = total
-    plan = TrackPlan(
-        t_s=np.arange(total) * ts, x_m=states[:, IX], y_m=states[:, IY],
-        psi_rad=np.arctan2(np.sin(states[:, IPSI]), np.cos(states[:, IPSI])), v_mps=tr.v,
-        ax_mps2=tr.ax, ay_mps2=tr.ay,
-        curvature_1pm=tr.curv, stop=phase == PHASE_STOP, ts_s=ts, plan_id=plan_id,
-        extras={'phase': phase.astype(float), 'ax_ref': ax_ref.copy(), 'ay_ref': ay_ref.copy(),
-                'vy': states[:, IVY], 'yaw_rate': states[:, IR],
-                'delta': states[:, IDELTA], 'gain_x': gains[:, 0], 'gain_y': gains[:, 1]})
-    stats.violations = check_plan(plan, phase, cfg)
-    stats.wall_time_s = time.perf_counter() - t_wall
-    if progress is not None:
-        progress(total, total)
-    return PlanResult(plan=plan, ax_ref=ax_ref, ay_ref=ay_ref, phase=phase, states=states,
-                      stats=stats, stops=stops, ax_raw=ref.ax_raw_mps2, ay_raw=ref.ay_raw_mps2)
+    return gains
 
 
 @dataclass
@@ -369,6 +378,34 @@ class _Trace:
         return cls(np.zeros((total, NX)), np.zeros(total, dtype=np.int8),
                    *(np.zeros(total) for _ in range(4)))
 
+    def plan(self, ts: float, plan_id: str, ax_ref: np.ndarray, ay_ref: np.ndarray,
+             gains: np.ndarray) -> TrackPlan:
+        """Return the plan of the trace (with the reference and dose gains as extras)."""
+        st = self.states
+        return TrackPlan(
+            t_s=np.arange(len(self.v)) * ts, x_m=st[:, IX], y_m=st[:, IY],
+            psi_rad=np.arctan2(np.sin(st[:, IPSI]), np.cos(st[:, IPSI])), v_mps=self.v,
+            ax_mps2=self.ax, ay_mps2=self.ay,
+            curvature_1pm=self.curv, stop=self.phase == PHASE_STOP, ts_s=ts, plan_id=plan_id,
+            extras={'phase': self.phase.astype(float), 'ax_ref': ax_ref.copy(),
+                    'ay_ref': ay_ref.copy(), 'vy': st[:, IVY], 'yaw_rate': st[:, IR],
+                    'delta': st[:, IDELTA], 'gain_x': gains[:, 0], 'gain_y': gains[:, 1]})
+
+    def place(self, idx: int, p: np.ndarray, v: float, a: float, ph: int,
+              wheelbase: float) -> None:
+        """Store point ``idx`` at the predicted state ``p``, driven at ``v`` and ``a``."""
+        self.states[idx] = p
+        self.states[idx, IVX] = v
+        scale = v / max(float(p[IVX]), 1e-6)
+        self.states[idx, IVY] = p[IVY] * scale
+        self.states[idx, IR] = p[IR] * scale
+        self.states[idx, IAX] = a
+        self.phase[idx] = ph
+        self.v[idx] = v
+        self.ax[idx] = a
+        self.curv[idx] = p[IDELTA] / wheelbase
+        self.ay[idx] = v * v * self.curv[idx]
+
     def record(self, k: int, x: np.ndarray, wheelbase: float) -> None:
         """Store the MPC-driven plant state ``x`` as point ``k``."""
         self.states[k] = x
@@ -381,21 +418,13 @@ class _Trace:
 def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfig,
                  tr: _Trace) -> int:
     """Fill the brake / stand / pull-away points after point ``k``; return the resume index."""
-    states, phase, total = tr.states, tr.phase, len(tr.v)
+    total = len(tr.v)
     ts = cfg.mpc.ts_s
     wheelbase = cfg.vehicle.wheelbase_m
     path = _PathOnPrediction(solver.predicted_states())
     v0 = float(x[IVX])
     v_brake, a_brake = _stop_profile(v0, 0.0, ev.decel_mps2, ts)
-    d_brake = v0 ** 2 / (2 * abs(a_brake))
-    # pull away to v0 if the first half of the predicted path has room for it, else to what
-    # fits: the MPC resumes with the rest of the prediction (known to stay inside) ahead of it
-    room = 0.5 * path.length - d_brake
-    v_end = v0
-    if v_end ** 2 / (2 * ev.accel_mps2) > room:
-        v_end = math.sqrt(max(room, 0.0) * 2 * ev.accel_mps2)
-    v_end = min(max(v_end, cfg.bounds.vx_min_mps + cfg.solver.tighten_mps),
-                cfg.bounds.vx_max_mps)
+    v_end = _pull_away_speed(v0, v0 ** 2 / (2 * abs(a_brake)), path.length, ev, cfg)
     v_pull, a_pull = _stop_profile(0.0, v_end, ev.accel_mps2, ts)
     t_rest_start = (k + len(v_brake)) * ts
     n_stand = max(0, int(round((ev.t_end_s - t_rest_start) / ts)))
@@ -411,18 +440,7 @@ def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfi
         s_new = s + v_prev * ts + 0.5 * a * ts * ts if ph != PHASE_STOP else s
         s = max(s, s_new)
         v_prev = v
-        p = path.at(s)
-        states[idx] = p
-        states[idx, IVX] = v
-        scale = v / max(float(p[IVX]), 1e-6)
-        states[idx, IVY] = p[IVY] * scale
-        states[idx, IR] = p[IR] * scale
-        states[idx, IAX] = a
-        phase[idx] = ph
-        tr.v[idx] = v
-        tr.ax[idx] = a
-        tr.curv[idx] = p[IDELTA] / wheelbase
-        tr.ay[idx] = v * v * tr.curv[idx]
+        tr.place(idx, path.at(s), v, a, ph, wheelbase)
 
     for v in v_brake:
         put(float(v), a_brake, PHASE_BRAKE)
@@ -433,8 +451,23 @@ def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfi
     # the state the MPC resumes from: the last pull-away point (still accelerating, a_pull)
     resume = idx if idx < total else total
     if resume < total:
-        states[resume, IAX] = min(a_pull, cfg.bounds.ax_max_mps2)
+        tr.states[resume, IAX] = min(a_pull, cfg.bounds.ax_max_mps2)
     return resume
+
+
+def _pull_away_speed(v0: float, d_brake: float, path_length: float, ev: StopEvent,
+                     cfg: PlannerConfig) -> float:
+    """Return the speed to pull away to after a stop (braking from ``v0`` took ``d_brake``).
+
+    ``v0`` if the first half of the predicted path has room for it, else what fits: the MPC
+    resumes with the rest of the prediction (known to stay inside) ahead of it.
+    """
+    room = 0.5 * path_length - d_brake
+    v_end = v0
+    if v_end ** 2 / (2 * ev.accel_mps2) > room:
+        v_end = math.sqrt(max(room, 0.0) * 2 * ev.accel_mps2)
+    return min(max(v_end, cfg.bounds.vx_min_mps + cfg.solver.tighten_mps),
+               cfg.bounds.vx_max_mps)
 
 
 def check_plan(plan: TrackPlan, phase: np.ndarray, cfg: PlannerConfig) -> list[str]:
