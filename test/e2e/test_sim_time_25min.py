@@ -77,7 +77,9 @@ def test_the_recording_holds_every_bus_state_on_simulated_time(demo):
                        for _t, m, _ns in mcap_io.read_messages(f, topics=['/vehicle/state'])])
     assert len(stamps) >= 0.98 * 50 * DURATION_S, len(stamps)
     span = stamps.max() - stamps.min()
-    assert DURATION_S <= span <= DURATION_S + 180, span      # simulated, not wall, seconds
+    # simulated, not wall, seconds (the drive takes a few minutes of wall time), and one state
+    # per 20 ms of it: the clock ran before the drive too (while the nodes came up)
+    assert DURATION_S <= span <= 0.02 * len(stamps) + 1.0, (span, len(stamps))
     dt = np.diff(stamps)
     assert np.median(dt) == pytest.approx(0.02, abs=1e-4)     # the 50 Hz bus, in /clock time
     assert dt.min() > 0 and dt.max() < 0.1, (dt.min(), dt.max())
