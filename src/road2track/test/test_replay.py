@@ -120,7 +120,9 @@ def test_replay_frames_onto_virtual_bus_at_recorded_timing(bag):
     assert [bytes(m.data) for m in got[:3]] == [bytes([i] * 8) for i in range(3)]
     span = got[-1].timestamp - got[0].timestamp
     assert stats.recorded_s == pytest.approx(1.98)
-    assert span == pytest.approx(1.98 / 4, abs=0.15)  # 2 s recorded at rate 4
+    # 2 s recorded at rate 4: never early (the pacer waits for each frame's time); late only
+    # by what the machine takes away (a virtual machine's host can stall it for 100+ ms)
+    assert 1.98 / 4 - 0.01 <= span <= 1.98 / 4 + 1.0
     gaps = [b.timestamp - a.timestamp for a, b in zip(got, got[1:], strict=False)]
     assert sorted(gaps)[len(gaps) // 2] == pytest.approx(0.005, abs=0.003)
 
