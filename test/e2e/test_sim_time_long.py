@@ -74,11 +74,12 @@ def test_long_demo_records_every_bus_state_on_simulated_time(demo):
             times.append(ns)
             stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
     assert len(times) >= 0.98 * 50 * DURATION_S, len(times)
+    # log times: simulated, not wall, seconds (the whole demo takes less wall time than the
+    # drive); the bus stamps: one state per 20 ms (the clock ran before the drive too, while
+    # the nodes came up, so the bag is longer than the plan)
     span = (max(times) - min(times)) * 1e-9
-    # simulated, not wall, seconds (the whole demo takes less wall time than the drive), and
-    # one state per 20 ms of it (log times move in /clock steps): the clock ran before the
-    # drive too, while the nodes came up
-    assert DURATION_S <= span <= 0.02 * len(times) + 1.0, (span, len(times))
+    assert span >= DURATION_S, span
+    assert DURATION_S <= max(stamps) - min(stamps) <= 0.02 * len(stamps) + 1.0, len(stamps)
     dt = np.diff(np.array(stamps))
     assert np.median(dt) == pytest.approx(0.02, abs=1e-4)   # the 50 Hz bus, in /clock time
     assert dt.min() > 0 and dt.max() < 0.1, (dt.min(), dt.max())
