@@ -126,6 +126,14 @@ def spectra(a: Analysis, weighted: bool) -> Figure | None:
     return fig
 
 
+def _time_axis(axis, ylabel: str) -> None:
+    """Label a plot over the run time [min], with a grid and the legend."""
+    axis.set_xlabel('time [min]')
+    axis.set_ylabel(ylabel)
+    axis.grid(alpha=0.3)
+    axis.legend(fontsize=8)
+
+
 def msdv_over_time(a: Analysis) -> Figure | None:
     """Cumulative MSDV_total per condition: mean with a +-SD band; the generated case."""
     m = a.msdv_time
@@ -144,10 +152,7 @@ def msdv_over_time(a: Analysis) -> Figure | None:
             lo = m[f'{cond}_mean'] - m[f'{cond}_sd']
             hi = m[f'{cond}_mean'] + m[f'{cond}_sd']
             axis.fill_between(m.t_s / 60.0, lo, hi, color=COLORS[cond], alpha=0.25, lw=0)
-    axis.set_xlabel('time [min]')
-    axis.set_ylabel('MSDV$_{total}$ [m/s$^{1.5}$]')
-    axis.grid(alpha=0.3)
-    axis.legend(fontsize=8)
+    _time_axis(axis, 'MSDV$_{total}$ [m/s$^{1.5}$]')
     axes = ', '.join(a.settings.total_axes)
     fig.suptitle(f'MSDV over time (axes {axes}): mean and standard deviation', fontsize=10)
     return fig
@@ -168,11 +173,8 @@ def misc_over_time(a: Analysis) -> Figure | None:
                   label=f'{LABELS[cond]} (n = {int(sel.n.max())})')
         axis.fill_between(sel.minute, sel['mean'] - sel.sd, sel['mean'] + sel.sd,
                           color=COLORS[cond], alpha=0.2, lw=0)
-    axis.set_xlabel('time [min]')
-    axis.set_ylabel('MISC')
     axis.set_ylim(bottom=0)
-    axis.grid(alpha=0.3)
-    axis.legend(fontsize=8)
+    _time_axis(axis, 'MISC')
     fig.suptitle('MISC over time (mean and SD per minute)', fontsize=10)
     return fig
 

@@ -64,13 +64,19 @@ def fmt(value: Any, digits: int = 3) -> str:
     return f'{v:.{max(digits - 1 - mag, 0)}f}'
 
 
+def _finite(value: Any) -> float | None:
+    """``value`` as a finite float, or None (not a number, NaN or infinite)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
 def fmt_p(p: Any) -> str:
     """Format a p-value the APA way for a table cell (``&lt; .001``, ``.530``)."""
-    try:
-        v = float(p)
-    except (TypeError, ValueError):
-        return ''
-    if not math.isfinite(v):
+    v = _finite(p)
+    if v is None:
         return ''
     if v < 0.001:
         return '&lt; .001'
@@ -87,22 +93,16 @@ def p_text(p: Any) -> str:
 
 def fmt_df(v: Any) -> str:
     """Degrees of freedom: an integer where whole, else one decimal."""
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return ''
-    if not math.isfinite(x):
+    x = _finite(v)
+    if x is None:
         return ''
     return str(int(round(x))) if abs(x - round(x)) < 1e-9 else f'{x:.1f}'
 
 
 def fmt_pct(v: Any) -> str:
     """Signed percentage with no decimals, '' for NaN."""
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return ''
-    return f'{x:+.0f} %' if math.isfinite(x) else ''
+    x = _finite(v)
+    return '' if x is None else f'{x:+.0f} %'
 
 
 def table(df: pd.DataFrame, columns: Sequence[tuple[str, str, Callable[[Any], str] | None]],

@@ -14,6 +14,9 @@ import re
 
 #: The longest duration any command accepts [s]: 7 days.
 MAX_DURATION_S = 7 * 24 * 3600.0
+#: ``motion_sickness.filters.LOWPASS_DESIGNS``, the default first (not imported from there: that
+#: would load scipy at every start of the command line).
+LOWPASS_DESIGNS = ('equiripple', 'butterworth')
 
 
 def _range_text(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool) -> str:
@@ -87,3 +90,9 @@ def topic_pattern(text: str) -> str:
 
 
 topic_pattern.__name__ = 'topic'
+
+
+def add_lowpass_option(parser: argparse.ArgumentParser, text: str) -> None:
+    """Add ``--lowpass [DESIGN]``: the paper's zero-phase low-pass, equiripple unless named."""
+    parser.add_argument('--lowpass', nargs='?', const=LOWPASS_DESIGNS[0], default=None,
+                        choices=LOWPASS_DESIGNS, metavar='DESIGN', help=text)

@@ -23,7 +23,7 @@ import math
 from pathlib import Path
 import sys
 
-from road2track.commands._options import finite_float
+from road2track.commands._options import add_lowpass_option, finite_float
 from road2track_core.vocabulary import FIELD_AXES
 
 NAME = 'msdv'
@@ -74,12 +74,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='refuse time gaps longer than this when resampling [s] (0.5)')
     parser.add_argument('--topic', default='vehicle/state',
                         help='MCAP topic with VehicleState (default vehicle/state, any namespace)')
-    parser.add_argument('--lowpass', nargs='?', const='equiripple', default=None,
-                        choices=('equiripple', 'butterworth'), metavar='DESIGN',
-                        help="apply the paper's zero-phase low-pass (0.05/2 Hz, 0.01/160 dB) to "
-                             'every signal first: equiripple (the default design, keeps the '
-                             'motion-sickness band) or butterworth; the share of the unfiltered '
-                             'MSDV kept is printed beside')
+    add_lowpass_option(parser, "apply the paper's zero-phase low-pass (0.05/2 Hz, 0.01/160 dB) to "
+                       'every signal first: equiripple (the default design, keeps the '
+                       'motion-sickness band) or butterworth; the share of the unfiltered '
+                       'MSDV kept is printed beside')
     parser.add_argument('--series', metavar='CSV', default=None,
                         help='also write the cumulative MSDV per axis and total over time '
                              '(one row per second) to this CSV file')

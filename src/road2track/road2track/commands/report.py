@@ -14,7 +14,12 @@ import argparse
 from pathlib import Path
 import sys
 
-from road2track.commands._options import bounded_int, duration, finite_float
+from road2track.commands._options import (
+    add_lowpass_option,
+    bounded_int,
+    duration,
+    finite_float,
+)
 
 NAME = 'report'
 HELP = "write the study report (the paper's results) from MCAP recordings"
@@ -106,12 +111,10 @@ def _add_analysis_arguments(parser: argparse.ArgumentParser) -> None:
                         default=None, metavar='HZ',
                         help='rate of the measured runs\' spectra [Hz] (default: --fs; 50 '
                              'shows the bus\' whole band, as the paper\'s figures)')
-    parser.add_argument('--lowpass', nargs='?', const='equiripple', default=None,
-                        choices=('equiripple', 'butterworth'), metavar='DESIGN',
-                        help="apply the paper's zero-phase low-pass before MSDV and time traces "
-                             '(equiripple, the default design, or butterworth); the tables then '
-                             "show the share of the unfiltered MSDV kept. Default: ISO 2631-1's "
-                             'MSDV of the unfiltered signals')
+    add_lowpass_option(parser, "apply the paper's zero-phase low-pass before MSDV and time traces "
+                       '(equiripple, the default design, or butterworth); the tables then '
+                       "show the share of the unfiltered MSDV kept. Default: ISO 2631-1's "
+                       'MSDV of the unfiltered signals')
     parser.add_argument('--no-lowpass', action='store_true',
                         help='no low-pass (the default; kept for older scripts)')
     parser.add_argument('--total-axes', default='x,y', metavar='AXES',
