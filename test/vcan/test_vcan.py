@@ -9,9 +9,10 @@ One entry point for every machine:
   default ``/var/cache/road2track/vcan-kernel`` when it exists), booted once for all scenarios;
 * skipped, loudly, only where neither works.
 
-The scenarios (``vcan_scenarios.py``) use the bridge core without ROS: rclpy/DDS inside the
-TCG guest is too slow for a 50 Hz loop. The ROS node itself is tested on the default (remote)
-bus in ``src/can_bridge_node/test/test_node_ros.py``.
+The scenarios (``vcan_scenarios.py``) use the bridge core without ROS on the wall clock, then
+the ROS nodes (``clock_node``, ``can_bridge_node``, ``vehicle_sim_node``) in simulated time:
+``/clock`` in lock-step with the vehicle and the bridge, so the drive is the same in the
+guest (Python ~15x slower) as natively, only slower in wall time.
 """
 
 import json
@@ -63,7 +64,7 @@ def _vm_command() -> tuple[list[str] | None, dict, str]:
     if missing:
         return None, env, (f'vcanvm needs {missing} (apt-get install qemu-system-x86 '
                            f'busybox-static kmod can-utils)')
-    return [vm, '-t', '300', '-C', str(REPO), '--'], env, ''
+    return [vm, '-t', '600', '-C', str(REPO), '--'], env, ''
 
 
 @pytest.fixture(scope='module')
@@ -81,7 +82,7 @@ def result():
             pytest.skip(msg)
         env['ROAD2TRACK_VCAN_SLOW'] = '3'
         cmd, where = prefix + [sys.executable, str(SCENARIOS)], 'vcanvm guest'
-    r = _run(cmd, 420, env)
+    r = _run(cmd, 720, env)
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith('RESULT ')]
     assert lines, (f'vcan scenarios ({where}) printed no result; rc={r.returncode}\n'
                    f'stdout:\n{r.stdout[-3000:]}\nstderr:\n{r.stderr[-3000:]}')
@@ -135,14 +136,22 @@ def test_replay_onto_vcan0_gives_the_same_states_as_offline_decode(result):
 
 
 def test_ros_nodes_on_vcan0_topics_match_the_wire(result):
-    if 'ros_tx_topic' not in result:
-        pytest.skip('ROS nodes on vcan0 run natively only (in the qemu guest rclpy is too slow '
-                    'for the 50 Hz loop; set ROAD2TRACK_VCAN_ROS=1 to force); the nodes are '
-                    'tested on the remote bus in src/can_bridge_node/test/test_node_ros.py')
+    """The ROS nodes on vcan0 in simulated time: can/tx is the wire, states before the plan,
+    every vehicle step on vehicle/state 20 ms of /clock apart, the car follows the plan."""
     r = result
+    if os.environ.get('ROAD2TRACK_VCAN_ROS') == '0':
+        pytest.skip('ROS nodes on vcan0 left out (ROAD2TRACK_VCAN_ROS=0)')
+    assert 'ros_tx_topic' in r, r
+    print(f"vcan ROS nodes ({r['where']}): {r['ros_wall_s']} s wall (start-up "
+          f"{r['ros_startup_wall_s']} s, {r['ros_drive_sim_s']} s of simulated drive in "
+          f"{r['ros_drive_wall_s']} s), lock-step round {r['ros_round_timing']}")
+    tail = r['ros_bridge_log_tail']
+    assert all(r['ros_alive']), (r['ros_alive'], tail, r['ros_sim_log_tail'])
     assert r['ros_states_before_plan'] >= 10
-    assert r['ros_tx_topic'] > 20 and r['ros_tx_match'], r['ros_bridge_log_tail']
+    assert r['ros_state_stamps_sim'] and r['ros_state_steps_ns'] == [20_000_000], r
+    assert r['ros_tx_topic'] > 20 and r['ros_tx_match'], tail
+    assert r['ros_drive_sim_s'] >= 5.9, r            # the whole drive, not a wall-time cap
     x, y, v = r['ros_last_pose']
     assert 0 < x < 175 and 0 < y < 70
-    if not r['in_vm']:
-        assert r['ros_path_frames'] > 50 and v > 1.0, r['ros_bridge_log_tail']
+    assert r['ros_path_frames'] > 50 and v > 1.0, tail
+    assert r['ros_max_cross_track_m'] < 0.8 and r['ros_arc_m'] > 10, r

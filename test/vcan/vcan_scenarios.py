@@ -22,6 +22,7 @@ import json
 import math
 import os
 from pathlib import Path
+import re
 import subprocess
 import sys
 import tempfile
@@ -238,82 +239,188 @@ def replay(tmp: Path) -> dict:
                                       if k.endswith('errors') or k == 'frames_lost'}}
 
 
-def ros_closed_loop(tmp: Path) -> dict:
-    """The ROS nodes on vcan0: can_bridge_node + vehicle_sim_node, topics vs candump."""
-    import rclpy
-    import yaml
+#: The ROS scenario's simulated time: /clock steps (one bridge streaming cycle), the drive
+#: after the plan, and the rate factor (0: lock-step only, as fast as the slowest node).
+ROS_STEP_S = float(os.environ.get('ROAD2TRACK_VCAN_ROS_STEP_S', '0.1'))
+ROS_DRIVE_S = float(os.environ.get('ROAD2TRACK_VCAN_ROS_DRIVE_S', '6'))
+ROS_SPEED = float(os.environ.get('ROAD2TRACK_VCAN_ROS_SPEED', '0'))
+ROS_START_S = 1_000_000.0
 
-    from can_bridge_node.mapping import bundled
-    from road2track_core.can.codec import data_path
+
+def _ros_node_procs(tmp: Path, plan) -> tuple[list, list]:
+    """Start clock_node, can_bridge_node and vehicle_sim_node on vcan0 in simulated time."""
+    exe = Path(sys.executable).parent
+    sim = ['-p', 'use_sim_time:=true', '-p', 'bus.interface:=socketcan',
+           '-p', f'bus.channel:={CH}']
+    logs = [open(tmp / f'{n}.out', 'w') for n in ('clock', 'bridge', 'sim')]  # noqa: SIM115
+    cmds = [
+        [str(exe / 'clock_node'), '--ros-args', '-p', f'clock.speed:={ROS_SPEED}',
+         '-p', f'clock.step_s:={ROS_STEP_S}', '-p', f'clock.start_s:={ROS_START_S}',
+         '-p', "lockstep.participants:=['vehicle_sim_node', 'can_bridge_node']"],
+        [str(exe / 'can_bridge_node'), '--ros-args', *sim, '-p', 'plan.allow_unverified:=true',
+         '-p', 'engage.require_planner_target:=false', '-p', 'stream.rate_hz:=10.0'],
+        [str(exe / 'vehicle_sim_node'), '--ros-args', *sim, '-p', f'sim.x0_m:={plan.x_m[0]}',
+         '-p', f'sim.y0_m:={plan.y_m[0]}', '-p', f'sim.psi0_rad:={plan.psi_rad[0]}']]
+    procs = [subprocess.Popen(c, stdout=f, stderr=subprocess.STDOUT)
+             for c, f in zip(cmds, logs, strict=True)]
+    return procs, logs
+
+
+def _cpu_s(pid: int) -> float:
+    """CPU time (user + system) a process has used so far [s], from /proc (0 if gone)."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _cpu_all(procs) -> list[float]:
+    """CPU time of clock, bridge, vehicle and this process [s]."""
+    return [_cpu_s(p.pid) for p in procs] + [time.process_time()]
+
+
+def _stop_procs(procs) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(2)
+    for p in procs:
+        try:
+            p.wait(30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def round_timing(clocks, progress) -> dict:
+    """Where the wall time of a lock-step round goes (medians over the rounds) [s].
+
+    :param clocks: ``(wall_s, t_ns)`` of every /clock sample heard (repeats included).
+    :param progress: ``(wall_s, participant, t_ns)`` of every sim/progress report heard.
+    """
+    first_clock: dict[int, float] = {}
+    for w, t in clocks:
+        first_clock.setdefault(t, w)
+    first_done: dict[tuple[str, int], float] = {}
+    for w, name, t in progress:
+        first_done.setdefault((name, t), w)
+    veh, bri, clk = [], [], []
+    ts = sorted(first_clock)
+    for t, t_next in zip(ts, ts[1:], strict=False):
+        wv = first_done.get(('vehicle_sim_node', t))
+        wb = first_done.get(('can_bridge_node', t))
+        if wv is None or wb is None:
+            continue
+        veh.append(wv - first_clock[t])
+        bri.append(wb - wv)
+        clk.append(first_clock[t_next] - max(wv, wb))
+    if not veh:
+        return {'rounds': 0}
+    med = lambda xs: round(sorted(xs)[len(xs) // 2], 4)  # noqa: E731
+    return {'rounds': len(veh), 'clock_to_vehicle_s': med(veh),
+            'vehicle_to_bridge_s': med(bri), 'bridge_to_next_clock_s': med(clk),
+            'round_s': med([a + b + c for a, b, c in zip(veh, bri, clk, strict=True)]),
+            'round_max_s': round(max(a + b + c for a, b, c in zip(veh, bri, clk,
+                                                                    strict=True)), 3)}
+def ros_closed_loop(tmp: Path) -> dict:
+    """The ROS nodes on vcan0 in simulated time: clock_node + can_bridge_node +
+    vehicle_sim_node in lock-step, ``can/tx`` against the candump capture."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Header
+
     from road2track_interfaces.msg import CanFrame, Plan, PlanPoint, VehicleState
     from road2track_ros import names, qos
+    from road2track_ros.clock import CLOCK, SIM_PROGRESS, parse_progress, to_ns
 
     out: dict = {}
     plan = circle_plan(n=900, v_mps=3.0, plan_id='vcan-ros')
-    doc = yaml.safe_load(bundled('mapping_road2track.yaml').read_text())
-    for m in doc['messages'].values():
-        m['period_s'] = 0.02 * SLOW
-        m['timeout_s'] = m['timeout_s'] * 2 * SLOW      # margin: the guest stalls
-    doc['dbc'] = str(data_path('road2track.dbc'))
-    mfile = tmp / 'mapping_scaled.yaml'
-    mfile.write_text(yaml.safe_dump(doc))
-    exe = Path(sys.executable).parent
-    common = ['-p', 'bus.interface:=socketcan', '-p', f'bus.channel:={CH}']
     dump = start_candump(tmp / 'ros_wire.log')
-    logs = [open(tmp / f'{n}.out', 'w') for n in ('bridge', 'sim')]  # noqa: SIM115
-    procs = [
-        subprocess.Popen([str(exe / 'can_bridge_node'), '--ros-args', *common,
-                          '-p', f'mapping.file:={mfile}', '-p', 'plan.allow_unverified:=true',
-                          '-p', 'engage.require_planner_target:=false',
-                          '-p', f'supervision.bus_silence_s:={0.5 * SLOW}',
-                          '-p', 'stream.rate_hz:=10.0'],
-                         stdout=logs[0], stderr=subprocess.STDOUT),
-        subprocess.Popen([str(exe / 'vehicle_sim_node'), '--ros-args', *common,
-                          '-p', f'sim.rate_hz:={50.0 / SLOW}', '-p', f'sim.x0_m:={plan.x_m[0]}',
-                          '-p', f'sim.y0_m:={plan.y_m[0]}'],
-                         stdout=logs[1], stderr=subprocess.STDOUT)]
+    procs, logs = _ros_node_procs(tmp, plan)
     rclpy.init()
     node = rclpy.create_node('vcan_ros_scenario')
-    tx, states = [], []
+    ex = SingleThreadedExecutor()   # one executor for the run: rclpy.spin_once(node) adds and
+    ex.add_node(node)               # removes the node each call (CPU the guest's nodes need)
+    tx, states, clocks, progress = [], [], [], []
+    wall = time.monotonic
     node.create_subscription(CanFrame, names.CAN_TX, tx.append, qos.STREAM)
     node.create_subscription(VehicleState, names.VEHICLE_STATE, states.append, qos.STREAM)
+    node.create_subscription(Clock, CLOCK, lambda m: clocks.append((wall(), to_ns(m.clock))),
+                             qos.STATUS)
+    node.create_subscription(Header, SIM_PROGRESS, lambda m: progress.append(
+        (wall(), parse_progress(m.frame_id)[0], to_ns(m.stamp))), qos.STREAM)
     pub = node.create_publisher(Plan, names.PLAN, qos.LATCHED)
     msg = Plan(plan_id=plan.plan_id, sha256=plan.sha256, ts_s=plan.ts_s,
                points=[PlanPoint(**plan.point(i)) for i in range(len(plan))])
+    t0 = wall()
+    out['ros_start_epoch_s'] = time.time()
     try:
-        end = time.monotonic() + 40 * SLOW
-        while time.monotonic() < end and len(states) < 10:
-            rclpy.spin_once(node, timeout_sec=0.1)
+        while wall() < t0 + 300 and len(states) < 10:
+            ex.spin_once(timeout_sec=0.1)
         out['ros_states_before_plan'] = len(states)
+        out['ros_startup_wall_s'] = round(wall() - t0, 1)
         pub.publish(msg)
-        end = time.monotonic() + 6 * SLOW
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        t1, sim1, cpu1 = wall(), (clocks[-1][1] if clocks else 0), _cpu_all(procs)
+        while wall() < t1 + 240 and (clocks[-1][1] if clocks else 0) - sim1 < ROS_DRIVE_S * 1e9:
+            ex.spin_once(timeout_sec=0.1)
+        out['ros_drive_wall_s'] = round(wall() - t1, 1)
+        # CPU used while driving, per node: near the wall time in all, the round is CPU-bound
+        out['ros_drive_cpu_s'] = dict(zip(('clock', 'bridge', 'vehicle', 'scenario'), (
+            round(b - a, 2) for a, b in zip(cpu1, _cpu_all(procs), strict=True)), strict=True))
+        out['ros_drive_sim_s'] = round(((clocks[-1][1] if clocks else 0) - sim1) * 1e-9, 2)
         last = states[-1] if states else None
         out['ros_last_pose'] = [last.x_m, last.y_m, last.speed_mps] if last else None
         out['ros_states'] = len(states)
+        out['ros_alive'] = [p.poll() is None for p in procs]
     finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        _stop_procs(procs)
+        ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
         stop_candump(*dump)
         for f in logs:
             f.close()
+    out['ros_round_timing'] = round_timing(clocks, progress)
+    out['ros_speed_achieved'] = round(out.get('ros_drive_sim_s', 0) /
+                                      max(out.get('ros_drive_wall_s', 0), 1e-3), 3)
+    out.update(_ros_on_the_circle(states))
+    st = [to_ns(s.header.stamp) for s in states]
+    out['ros_state_stamps_sim'] = bool(st) and abs(st[0] * 1e-9 - ROS_START_S) < 600
+    out['ros_state_steps_ns'] = sorted({b - a for a, b in zip(st[10:], st[11:], strict=False)})
+    out.update(_ros_wire_check(tmp, tx))
+    return out
+
+
+def _ros_on_the_circle(states, cx=60.0, cy=40.0, r=20.0) -> dict:
+    """How the car followed the circle plan (``circle_plan`` defaults: centre, radius):
+    the largest distance from the circle of any reported pose, and the arc driven [m]."""
+    pts = [(s.x_m, s.y_m) for s in states if s.has_pose]
+    if not pts:
+        return {'ros_max_cross_track_m': None, 'ros_arc_m': None}
+    x, y = pts[-1]
+    arc = r * ((math.atan2(y - cy, x - cx) + math.pi / 2) % (2 * math.pi))
+    return {'ros_max_cross_track_m': round(max(abs(math.hypot(px - cx, py - cy) - r)
+                                               for px, py in pts), 3),
+            'ros_arc_m': round(arc, 2)}
+
+
+def _ros_wire_check(tmp: Path, tx) -> dict:
+    """can/tx against the candump capture; the logs' tails for the test's messages."""
+    out: dict = {}
     wire = [(m.arbitration_id, bytes(m.data)) for m in read_log(tmp / 'ros_wire.log')
             if m.arbitration_id in TX_IDS]
     topic = [(f.id, bytes(f.data)) for f in tx]
     out['ros_tx_topic'] = len(topic)
+    out['ros_tx_wire'] = len(wire)
     start = next((i for i in range(len(wire) - 20) if wire[i:i + 20] == topic[:20]), None)
     out['ros_tx_match'] = start is not None and wire[start:start + len(topic)] == topic
     out['ros_path_frames'] = sum(1 for f, _ in topic if f == 0x210)
-    out['ros_bridge_log_tail'] = (tmp / 'bridge.out').read_text()[-1500:]
-    out['ros_sim_log_tail'] = (tmp / 'sim.out').read_text()[-600:]
+    for n, k in (('clock', 600), ('bridge', 1500), ('sim', 600)):
+        text = (tmp / f'{n}.out').read_text()
+        out[f'ros_{n}_log_tail'] = text[-k:]
+        first = re.search(r'\[(\d+\.\d+)\]', text)   # the node's first log line: it is up
+        out[f'ros_{n}_up_epoch_s'] = float(first.group(1)) if first else None
     return out
 
 
@@ -325,11 +432,9 @@ def main() -> int:
         res.update(closed_loop(tmp))
         if 'error' not in res:
             res.update(replay(tmp))
-        # the ROS nodes on vcan0: by default natively only; in the TCG guest three rclpy
-        # processes on one slow vCPU take ~100 s and starve the 50 Hz loop (opt in with
-        # ROAD2TRACK_VCAN_ROS=1); the nodes are tested on the remote bus natively anyway
-        ros_default = '0' if os.environ.get('VCANVM') == '1' else '1'
-        if 'error' not in res and os.environ.get('ROAD2TRACK_VCAN_ROS', ros_default) == '1':
+        # the ROS nodes on vcan0, in simulated time (lock-step, so the guest's speed does not
+        # change the drive; ROAD2TRACK_VCAN_ROS=0 leaves them out)
+        if 'error' not in res and os.environ.get('ROAD2TRACK_VCAN_ROS', '1') == '1':
             t1 = time.monotonic()
             res.update(ros_closed_loop(tmp))
             res['ros_wall_s'] = round(time.monotonic() - t1, 1)
