@@ -7,18 +7,26 @@ the bridge — in this process (throughput) or as the ROS node (latency, measure
 ``vehicle/state`` subscriber here).  Targets (docs/DESIGN.md): >= 10,000 frames/s decoded with
 zero loss; frame-to-topic latency p99 < 5 ms.
 
-Each latency run also runs a bare python-can client on the same bus (the transport alone) and
-an idle probe process that wakes every millisecond (the machine alone: how late the operating
-system, or on a virtual machine the host, lets a waiting process run).  The late states that
-coincide with a probe stall are counted: an explanation printed next to the verdict, which is
-the p99 of every state.  The bridge's own cost is stated against the bare client measured in the
-same run: ``bridge-added p99 = p99(bridge) - p99(bare)`` (target <= 1 ms), which a noisy machine
-cannot hide the way it can hide an absolute p99.
+Each latency run measures every path from the same frames, in the same run: a bare python-can
+client on the same bus (the transport alone, its in-process receipt); a bare DDS relay (a
+python-can client that publishes each trigger frame's stamp as a ``VehicleState``, the least any
+bridge can do) received by a subscriber process; and the bridge node's ``vehicle/state``
+received by an identical subscriber process.  The bridge's own cost is stated against the bare
+paths of the same run, which a noisy machine cannot hide the way it can hide an absolute p99
+(target <= 1 ms each):
+
+- through DDS: ``p99(bridge -> subscriber) - p99(bare relay -> subscriber)``;
+- in-process: ``p99(stamp -> state published, the bridge's /diagnostics) - p99(bare client)``.
+
+An idle probe process that wakes every millisecond shows the machine alone (how late the
+operating system, or on a virtual machine the host, lets a waiting process run); the late
+states that coincide with a probe stall are counted next to the verdict.
 
 Decode throughput is also measured for production DBCs (opendbc's Toyota, Honda, Hyundai/Kia
 CAN FD, VW MQB with their bundled mappings and checksums; target >= 10,000 frames/s each).
 
     .venv/bin/python benchmarks/bench_can.py [--frames 40000] [--latency-s 10] [--runs 3]
+        [--latency-only]
 """
 
 from __future__ import annotations
@@ -253,140 +261,307 @@ def realtime(priority: int, pid: int = 0) -> None:
         os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
 
 
-def latency(bus: dict, seconds: float, rt_priority: int = 0) -> dict:
-    """Play the 50 Hz bus into the bridge node; measure frame stamp -> vehicle/state receipt.
-
-    :param rt_priority: > 0: the bridge, the bare client, the sender and this subscriber run
-        under SCHED_FIFO at this priority (the idle probe does not: it shows the machine).
-    """
-    rt = {'preexec_fn': lambda: realtime(rt_priority)} if rt_priority > 0 else {}
-    from diagnostic_msgs.msg import DiagnosticArray
+SUBSCRIBER = textwrap.dedent('''
+    # The receiving end of a latency run: one subscriber process per measured path (the
+    # bridge's vehicle/state, the bare DDS relay's topic), the same code for both, so neither
+    # waits behind the other's callbacks.  Records (frame stamp, received), time.time().
+    import json, sys, threading, time
     import rclpy
-
+    from rclpy.executors import SingleThreadedExecutor
+    from diagnostic_msgs.msg import DiagnosticArray
     from road2track_interfaces.msg import VehicleState
     from road2track_ros import names, qos
     from road2track_ros.stamps import from_stamp
-
-    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    params = [a for k, v in bus.items() for a in ('-p', f'bus.{k}:={v}')]
-    bridge = subprocess.Popen([sys.executable, '-m', 'can_bridge_node.node', '--ros-args',
-                               *params,
-                               '-p', 'publish.frames:=true'],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **rt)
-    from rclpy.executors import SingleThreadedExecutor
-
-    realtime(rt_priority)
+    topic = sys.argv[1]
     rclpy.init()
-    node = rclpy.create_node('bench_can_latency')
-    # one executor for the whole run: rclpy.spin_once(node) adds and removes the node (and
-    # rebuilds its wait set) on every call, which would be counted as the bridge's latency
-    ex = SingleThreadedExecutor()
+    node = rclpy.create_node('bench_can_sub')
+    ex = SingleThreadedExecutor()   # one executor for the run (spin_once(node) rebuilds it)
     ex.add_node(node)
-    seen: list[tuple[float, float]] = []      # (frame stamp, received here), time.time()
-    inside: dict[str, str] = {}
-
-    def on_state(m: VehicleState) -> None:
+    seen, inside = [], {}
+    def on_state(m):
         seen.append((from_stamp(m.header.stamp), time.time()))
-
-    def on_diag(arr: DiagnosticArray) -> None:
+    def on_diag(arr):
         for st in arr.status:
             if st.name == 'can_bridge: vehicle state':
                 inside.update({kv.key: kv.value for kv in st.values})
-
-    node.create_subscription(VehicleState, names.VEHICLE_STATE, on_state, qos.STREAM)
+    node.create_subscription(VehicleState, topic, on_state, qos.STREAM)
     node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, on_diag, qos.STATUS)
-    cycles = int(seconds * 50)
-    snd = base = probe = None
-    try:
-        warm = time.monotonic() + 20
-        while time.monotonic() < warm and node.count_publishers(names.VEHICLE_STATE) == 0:
-            ex.spin_once(timeout_sec=0.1)
-        t_end = time.monotonic() + 3
-        while time.monotonic() < t_end:                       # let discovery settle
-            ex.spin_once(timeout_sec=0.05)
-        base = subprocess.Popen([sys.executable, '-c', BASELINE, json.dumps(bus),
-                                 str(seconds + 1)],
-                                stdout=subprocess.PIPE, text=True, **rt)
-        assert base.stdout.readline().strip() == 'ready'
-        probe = subprocess.Popen([sys.executable, '-c', PROBE, str(seconds + 3)],
-                                 stdout=subprocess.PIPE, text=True)
-        assert probe.stdout.readline().strip() == 'ready'
-        snd = subprocess.Popen([sys.executable, '-c', SENDER, json.dumps(bus), str(cycles),
-                                '50'],
-                               stdout=subprocess.PIPE, text=True)
-        assert snd.stdout.readline().strip() == 'go'
-        cpu0, wall0 = _cpu_s(bridge.pid), time.monotonic()
-        end = time.monotonic() + seconds + 10
-        while snd.poll() is None and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.01)
-        for _ in range(150):
-            ex.spin_once(timeout_sec=0.01)
-        cpu = (_cpu_s(bridge.pid) - cpu0) / (time.monotonic() - wall0)
-        b50, b99, bmax, _ = (float(x) for x in base.communicate(timeout=30)[0].split())
-        stalls = np.array(json.loads(probe.communicate(timeout=30)[0]) or np.zeros((0, 2)))
-    finally:
-        for p in (snd, base, probe):
-            if p is not None and p.poll() is None:
-                p.kill()
-        bridge.terminate()
-        bridge.wait(10)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    if len(seen) < 10:
-        raise SystemExit(f'bench_can: the bridge node published {len(seen)} vehicle states in '
-                         f'{seconds:g} s of bus (expected {cycles - 1}); is {bus} reachable?')
-    sv = np.array(seen[5:])                                   # skip the counter resync
+    stop = threading.Event()
+    threading.Thread(target=lambda: (sys.stdin.readline(), stop.set()), daemon=True).start()
+    end = time.monotonic() + 30
+    while time.monotonic() < end and node.count_publishers(topic) == 0:
+        ex.spin_once(timeout_sec=0.1)
+    end = time.monotonic() + 2
+    while time.monotonic() < end:                              # let discovery settle
+        ex.spin_once(timeout_sec=0.05)
+    print("ready", flush=True)
+    while not stop.is_set():
+        ex.spin_once(timeout_sec=0.01)
+    print(json.dumps({"seen": seen, "inside": inside}), flush=True)
+''')
+
+RELAY = textwrap.dedent('''
+    # The bare DDS hop: a python-can client that republishes the trigger frame's stamp as a
+    # VehicleState (no decode, no checks, no executor): the transport + one rclpy publish, the
+    # least any bridge can do.  Its subscriber is the same code as the bridge's.
+    import json, sys, threading, time
+    import rclpy
+    from road2track_core.can.transport import BusSettings, open_bus, close_bus
+    from road2track_interfaces.msg import VehicleState
+    from road2track_ros import qos
+    from road2track_ros.stamps import to_stamp
+    rclpy.init()
+    node = rclpy.create_node('bench_can_relay')
+    pub = node.create_publisher(VehicleState, sys.argv[2], qos.STREAM)
+    bus = open_bus(BusSettings(**json.loads(sys.argv[1])))
+    stop = threading.Event()
+    threading.Thread(target=lambda: (sys.stdin.readline(), stop.set()), daemon=True).start()
+    print("ready", flush=True)
+    lat = []
+    while not stop.is_set():
+        m = bus.recv(0.1)
+        if m is not None and m.arbitration_id == 0x300:
+            lat.append(time.time() - m.timestamp)         # its own receipt, before publishing
+            s = VehicleState()
+            s.header.stamp = to_stamp(m.timestamp)
+            s.header.frame_id = 'base_link'
+            pub.publish(s)
+    close_bus(bus)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    print(json.dumps(lat), flush=True)
+''')
+
+RELAY_TOPIC = 'bench_can/relay_state'
+
+
+def _spawn(code: str, *args: str, wait: bool = True, **kw) -> subprocess.Popen:
+    """Start a helper script in its own Python process; wait for its ``ready`` line."""
+    p = subprocess.Popen([sys.executable, '-c', code, *args], stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE, text=True, **kw)
+    if wait and p.stdout.readline().strip() != 'ready':
+        raise SystemExit(f'bench_can: a helper process did not start ({args})')
+    return p
+
+
+def _finish(p: subprocess.Popen) -> str:
+    """Tell a helper to stop (a line on its stdin) and return what it printed."""
+    return p.communicate('stop\n', timeout=30)[0]
+
+
+def _ms(seen: list) -> np.ndarray:
+    """Latencies [ms] of (stamp, received) pairs, the first 5 (counter resync) left out."""
+    sv = np.array(seen[5:]).reshape(-1, 2)
+    return (sv[:, 1] - sv[:, 0]) * 1e3
+
+
+def _stall_summary(sv: np.ndarray, stalls: np.ndarray) -> dict:
+    """Count the late states that coincide with a stall of the machine (attribution only).
+
+    A state coincides when its way to the subscriber overlaps a moment the idle probe itself
+    was woken > 2 ms late.
+    """
     a = (sv[:, 1] - sv[:, 0]) * 1e3
-    # attribution only (not the verdict): the late states whose way from the bus to this
-    # subscriber overlaps a moment the idle probe process was itself woken > 2 ms late
     t0, t1 = sv[:, 0], sv[:, 1]
     in_stall = ((stalls[:, 0][None, :] < t1[:, None]) & (stalls[:, 1][None, :] > t0[:, None])
                 ).any(axis=1) if len(stalls) else np.zeros(len(sv), bool)
     late = a > 5.0
     o = a[~in_stall]
     w = (stalls[:, 1] - stalls[:, 0]) * 1e3 if len(stalls) else np.zeros(1)
-    return {'states': len(seen), 'expected': cycles - 1, 'p50_ms': float(np.percentile(a, 50)),
-            'p99_ms': float(np.percentile(a, 99)), 'max_ms': float(a.max()),
-            'late': int(late.sum()), 'late_in_stall': int((late & in_stall).sum()),
+    return {'late': int(late.sum()), 'late_in_stall': int((late & in_stall).sum()),
             'outside_p99_ms': float(np.percentile(o, 99)) if o.size else float('nan'),
-            'outside_n': int(o.size),
-            'stalls_5ms': int((w > 5).sum()), 'stall_max_ms': float(w.max()),
-            'stall_lost_ms': float(w.sum()) if len(stalls) else 0.0,
-            'raw_p50_ms': b50, 'raw_p99_ms': b99, 'raw_max_ms': bmax,
-            'cpu_percent': 100 * cpu,
-            'in_p50_ms': inside.get('latency_p50_ms', 'nan'),
-            'in_p99_ms': inside.get('latency_p99_ms', 'nan'),
-            'own_p50_ms': inside.get('processing_p50_ms', 'nan'),
-            'own_p99_ms': inside.get('processing_p99_ms', 'nan')}
+            'outside_n': int(o.size), 'stalls_5ms': int((w > 5).sum()),
+            'stall_max_ms': float(w.max()),
+            'stall_lost_ms': float(w.sum()) if len(stalls) else 0.0}
 
 
-def main() -> int:
-    """Run both measurements and print the numbers against the targets."""
+def _pct(a: np.ndarray, name: str) -> dict:
+    return {f'{name}_p50_ms': float(np.percentile(a, 50)),
+            f'{name}_p99_ms': float(np.percentile(a, 99)), f'{name}_max_ms': float(a.max()),
+            f'{name}_n': int(a.size)}
+
+
+def _start_receivers(bus: dict, bridge_args: list[str], rt: dict) -> dict:
+    """Start the bridge node, the bare DDS relay and one subscriber for each."""
+    params = [a for k, v in bus.items() for a in ('-p', f'bus.{k}:={v}')]
+    procs = {'bridge': subprocess.Popen(
+        [sys.executable, '-m', 'can_bridge_node.node', '--ros-args', *params,
+         '-p', 'publish.frames:=true', *[a for b in bridge_args for a in ('-p', b)]],
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **rt)}
+    procs['relay'] = _spawn(RELAY, json.dumps(bus), RELAY_TOPIC, **rt)
+    procs['sub_relay'] = _spawn(SUBSCRIBER, RELAY_TOPIC, wait=False, **rt)
+    procs['sub_bridge'] = _spawn(SUBSCRIBER, 'vehicle/state', wait=False, **rt)
+    for k in ('sub_relay', 'sub_bridge'):
+        if procs[k].stdout.readline().strip() != 'ready':
+            raise SystemExit(f'bench_can: {k}: no publisher matched; is {bus} reachable?')
+    return procs
+
+
+def latency(bus: dict, seconds: float, rt_priority: int = 0,
+            bridge_args: list[str] = ()) -> dict:
+    """Play the 50 Hz bus; measure frame stamp -> receipt on every path, in the same run.
+
+    Paths: a bare python-can client (in-process receipt); a bare DDS relay (a python-can
+    client publishing the frame's stamp, received by a subscriber process); the bridge node
+    (``vehicle/state``, received by an identical subscriber process).  An idle probe process
+    shows the machine.
+
+    :param rt_priority: > 0: everything but the probe runs under SCHED_FIFO at this priority.
+    :param bridge_args: extra ``name:=value`` parameters of the bridge node.
+    """
+    rt = {'preexec_fn': lambda: realtime(rt_priority)} if rt_priority > 0 else {}
+    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    cycles = int(seconds * 50)
+    procs: dict[str, subprocess.Popen] = {}
+    try:
+        procs = _start_receivers(bus, list(bridge_args), rt)
+        procs['base'] = _spawn(BASELINE, json.dumps(bus), str(seconds + 1), **rt)
+        procs['probe'] = _spawn(PROBE, str(seconds + 3))
+        procs['snd'] = _spawn(SENDER, json.dumps(bus), str(cycles), '50', wait=False, **rt)
+        assert procs['snd'].stdout.readline().strip() == 'go'
+        cpu0, wall0 = _cpu_s(procs['bridge'].pid), time.monotonic()
+        procs['snd'].wait(seconds + 30)
+        time.sleep(0.5)
+        cpu = (_cpu_s(procs['bridge'].pid) - cpu0) / (time.monotonic() - wall0)
+        out = {k: _finish(procs[k])
+               for k in ('base', 'probe', 'sub_bridge', 'sub_relay', 'relay')}
+    finally:
+        for k, p in procs.items():
+            if p.poll() is None:
+                p.terminate() if k == 'bridge' else p.kill()
+            p.wait(10)
+    return _latency_result(out, cycles, seconds, bus, cpu)
+
+
+def _latency_result(out: dict, cycles: int, seconds: float, bus: dict, cpu: float) -> dict:
+    """The numbers of one latency run from its helpers' outputs."""
+    bridge, relay = json.loads(out['sub_bridge']), json.loads(out['sub_relay'])
+    if len(bridge['seen']) < 10:
+        raise SystemExit(f'bench_can: the bridge node published {len(bridge["seen"])} vehicle '
+                         f'states in {seconds:g} s of bus (expected {cycles - 1}); is {bus} '
+                         f'reachable?')
+    base = [float(x) for x in out['base'].split()]
+    stalls = np.array(json.loads(out['probe']) or np.zeros((0, 2)))
+    a = _ms(bridge['seen'])
+    inside = bridge['inside']
+    r = {'states': len(bridge['seen']), 'expected': cycles - 1, **_pct(a, 'bridge'),
+         **_pct(_ms(relay['seen']), 'relay'),
+         **_pct(np.array(json.loads(out['relay'])[5:]) * 1e3, 'relay_rx'),
+         'raw_p50_ms': base[0], 'raw_p99_ms': base[1], 'raw_max_ms': base[2],
+         **_stall_summary(np.array(bridge['seen'][5:]), stalls), 'cpu_percent': 100 * cpu}
+    for k in ('latency_p50_ms', 'latency_p99_ms', 'processing_p50_ms', 'processing_p99_ms'):
+        r['in_' + k] = float(inside.get(k) or 'nan')
+    r['added_dds_ms'] = r['bridge_p99_ms'] - r['relay_p99_ms']
+    r['added_inproc_ms'] = r['in_latency_p99_ms'] - r['raw_p99_ms']
+    return r
+
+
+def _verdict(ok: bool) -> str:
+    return 'MET' if ok else 'NOT MET'
+
+
+def _print_decode() -> None:
+    """Decode throughput of the decoder alone: the suite DBC and the production DBCs."""
+    suite, bare = pure_decode_rate()
+    print(f'decoder alone, suite DBC: {suite:,.0f} frames/s per CPU-second; a bare cantools '
+          f'decode of the same frames (no check, no state) {bare:,.0f}: the decoder is '
+          f'{suite / bare:.2f} x a bare cantools decode  [target >= 10,000 frames/s: '
+          f'{_verdict(suite >= 10000)}]')
+    for make, (rate, n, states) in foreign_decode_rates().items():
+        print(f'decoder alone, {make} (opendbc DBC, bundled mapping, checksums): {rate:,.0f} '
+              f'frames/s over {n} frames -> {states} states ({rate / suite:.2f} x the suite '
+              f'DBC in this run)  [target >= 10,000 frames/s: {_verdict(rate >= 10000)}]')
+
+
+def _print_throughput(bus: dict, frames: int, where: str) -> None:
+    t = throughput(bus, frames)
+    ok = t['received'] == t['sent'] and t['lost'] == 0 and t['rejected'] == 0
+    print(f'throughput ({where}, bridge core): {t["frames_per_s"]:,.0f} frames/s wall '
+          f'clock (load average {t["load"]:.1f} on {os.cpu_count()} CPUs), '
+          f'{t["received"]}/{t["sent"]} received, {t["lost"]} lost, {t["rejected"]} rejected'
+          f', {t["states"]} states  [target >= 10,000 frames/s, zero loss: '
+          f'{_verdict(ok and t["frames_per_s"] >= 10000)}]')
+    print(f'  the bridge\'s capacity: {t["frames_per_cpu_s"]:,.0f} frames per CPU-second of '
+          f'its receive thread (transport, decode, supervision), the rate one free core '
+          f'would carry  [>= 10,000 frames/s, zero loss: '
+          f'{_verdict(ok and t["frames_per_cpu_s"] >= 10000)}]')
+
+
+def _print_run(run: int, runs: int, lt: dict, where: str) -> None:
+    """The breakdown of one latency run: every path's p50 / p99 measured in the same run."""
+    print(f'frame-to-topic latency, run {run}/{runs} ({where} -> can_bridge_node -> '
+          f'vehicle/state -> a subscriber process): p50 {lt["bridge_p50_ms"]:.2f} ms, p99 '
+          f'{lt["bridge_p99_ms"]:.2f} ms, max {lt["bridge_max_ms"]:.2f} ms over '
+          f'{lt["states"]}/{lt["expected"]} states  [target p99 < 5 ms: '
+          f'{_verdict(lt["bridge_p99_ms"] < 5)}]')
+    print('  same run, frame stamp -> ...            p50 ms   p99 ms   max ms')
+    for label, key in (('bare python-can client, its receipt', 'raw'),
+                       ('bare DDS relay, its own receipt', 'relay_rx'),
+                       ('bare DDS relay -> subscriber process', 'relay'),
+                       ('bridge -> subscriber process', 'bridge')):
+        print(f'    {label:<38} {lt[key + "_p50_ms"]:7.2f}  {lt[key + "_p99_ms"]:7.2f}  '
+              f'{lt[key + "_max_ms"]:7.2f}')
+    print(f'    {"inside the bridge: state published":<38} {lt["in_latency_p50_ms"]:7.2f}  '
+          f'{lt["in_latency_p99_ms"]:7.2f}      (its /diagnostics; its own decode + publish: '
+          f'p50 {lt["in_processing_p50_ms"]:.2f}, p99 {lt["in_processing_p99_ms"]:.2f})')
+    print(f'  bridge-added p99 through DDS = p99(bridge -> subscriber) - p99(bare relay -> '
+          f'subscriber) = {lt["bridge_p99_ms"]:.2f} - {lt["relay_p99_ms"]:.2f} = '
+          f'{lt["added_dds_ms"]:.2f} ms  [target <= 1 ms: {_verdict(lt["added_dds_ms"] <= 1)}]')
+    print(f'  bridge-added p99 in-process = p99(stamp -> state published in the bridge) - '
+          f'p99(bare client receipt) = {lt["in_latency_p99_ms"]:.2f} - {lt["raw_p99_ms"]:.2f} '
+          f'= {lt["added_inproc_ms"]:.2f} ms  [target <= 1 ms: '
+          f'{_verdict(lt["added_inproc_ms"] <= 1)}]')
+    print(f'  (end to end over the bare client, the DDS hop counted as the bridge\'s: '
+          f'{lt["bridge_p99_ms"] - lt["raw_p99_ms"]:.2f} ms; the DDS hop alone: '
+          f'{lt["relay_p99_ms"] - lt["relay_rx_p99_ms"]:.2f} ms at p99)')
+    print(f'  the machine: an idle process waking every 1 ms was > 5 ms late '
+          f'{lt["stalls_5ms"]} times (worst {lt["stall_max_ms"]:.1f} ms, '
+          f'{lt["stall_lost_ms"]:.0f} ms lost in all); {lt["late"]} states were later '
+          f'than 5 ms, {lt["late_in_stall"]} of them during such a stall; the states '
+          f'clear of the stalls it saw: p99 {lt["outside_p99_ms"]:.2f} ms (n={lt["outside_n"]})')
+    print(f'  bridge node CPU at the 50 Hz bus (4 frames/cycle, can/rx + can/tx '
+          f'published): {lt["cpu_percent"]:.0f} % of one core; load average '
+          f'{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs')
+
+
+def _print_summary(results: list[dict]) -> None:
+    n = len(results)
+    for key, what, target in (
+            ('bridge_p99_ms', 'frame-to-topic latency p99', 'target p99 < 5 ms'),
+            ('added_dds_ms', 'bridge-added p99 through DDS (over the bare relay)',
+             'target <= 1 ms'),
+            ('added_inproc_ms', 'bridge-added p99 in-process (over the bare client)',
+             'target <= 1 ms')):
+        v = [r[key] for r in results]
+        met = sum(x < 5 if key == 'bridge_p99_ms' else x <= 1.0 for x in v)
+        print(f'{what} over {n} runs: {", ".join(f"{x:.2f}" for x in v)} ms (median '
+              f'{np.median(v):.2f}); {target} met in {met} of {n} [{_verdict(met == n)}]')
+
+
+def _arguments() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--frames', type=int, default=40000, help='frames for the throughput run')
     ap.add_argument('--latency-s', type=float, default=10.0, help='seconds of 50 Hz bus')
     ap.add_argument('--runs', type=int, default=3, help='latency runs (each its own bridge)')
+    ap.add_argument('--latency-only', action='store_true',
+                    help='skip the decode and throughput measurements')
     ap.add_argument('--interface', choices=['remote', 'socketcan'], default='remote',
                     help='remote: a python-can-remote server started here (the default bus); '
                          'socketcan: an existing interface, e.g. vcan0 or can0 on a bench')
     ap.add_argument('--channel', default='vcan0', help='SocketCAN channel (--interface socketcan)')
     ap.add_argument('--rt-priority', type=int, default=0,
-                    help='latency runs: the server, sender, bare client, bridge node and '
-                         'subscriber under SCHED_FIFO at this priority (needs root or '
+                    help='latency runs: the server, sender, bare client, relay, bridge node '
+                         'and subscribers under SCHED_FIFO at this priority (needs root or '
                          'CAP_SYS_NICE; 0: off), so other load on the machine takes no part')
-    args = ap.parse_args()
-    suite, bare = pure_decode_rate()
-    print(f'decoder alone, suite DBC: {suite:,.0f} frames/s per CPU-second; a bare cantools '
-          f'decode of the same frames (no check, no state) {bare:,.0f}: the decoder is '
-          f'{suite / bare:.2f} x a bare cantools decode  [target >= 10,000 frames/s: '
-          f'{"MET" if suite >= 10000 else "NOT MET"}]')
-    for make, (rate, n, states) in foreign_decode_rates().items():
-        print(f'decoder alone, {make} (opendbc DBC, bundled mapping, checksums): {rate:,.0f} '
-              f'frames/s over {n} frames -> {states} states ({rate / suite:.2f} x the suite '
-              f'DBC in this run)  [target >= 10,000 frames/s: '
-              f'{"MET" if rate >= 10000 else "NOT MET"}]')
+    return ap.parse_args()
+
+
+def main() -> int:
+    """Run the measurements and print the numbers against the targets."""
+    args = _arguments()
+    if not args.latency_only:
+        _print_decode()
     srv = None
     if args.interface == 'remote':
         port = free_port()
@@ -397,57 +572,16 @@ def main() -> int:
         bus = {'interface': 'socketcan', 'channel': args.channel}
         where = f'socketcan {args.channel}'
     try:
-        t = throughput(bus, args.frames)
-        ok = t['received'] == t['sent'] and t['lost'] == 0 and t['rejected'] == 0
-        print(f'throughput ({where}, bridge core): {t["frames_per_s"]:,.0f} frames/s wall '
-              f'clock (load average {t["load"]:.1f} on {os.cpu_count()} CPUs), '
-              f'{t["received"]}/{t["sent"]} received, {t["lost"]} lost, {t["rejected"]} rejected'
-              f', {t["states"]} states  [target >= 10,000 frames/s, zero loss: '
-              f'{"MET" if ok and t["frames_per_s"] >= 10000 else "NOT MET"}]')
-        print(f'  the bridge\'s capacity: {t["frames_per_cpu_s"]:,.0f} frames per CPU-second of '
-              f'its receive thread (transport, decode, supervision), the rate one free core '
-              f'would carry  [>= 10,000 frames/s, zero loss: '
-              f'{"MET" if ok and t["frames_per_cpu_s"] >= 10000 else "NOT MET"}]')
-        p99s, added = [], []
+        if not args.latency_only:
+            _print_throughput(bus, args.frames, where)
         if args.rt_priority > 0 and srv is not None:
             realtime(args.rt_priority, srv.pid)
-            print(f'latency runs under SCHED_FIFO priority {args.rt_priority} (server, sender, '
-                  f'bare client, bridge node, subscriber)')
+            print(f'latency runs under SCHED_FIFO priority {args.rt_priority}')
+        results = []
         for run in range(1, args.runs + 1):
-            lt = latency(bus, args.latency_s, args.rt_priority)
-            p99s.append(lt['p99_ms'])
-            added.append(lt['p99_ms'] - lt['raw_p99_ms'])
-            print(f'frame-to-topic latency, run {run}/{args.runs} ({where} -> can_bridge_node '
-                  f'-> vehicle/state): p50 {lt["p50_ms"]:.2f} ms, p99 {lt["p99_ms"]:.2f} ms, max '
-                  f'{lt["max_ms"]:.2f} ms over {lt["states"]}/{lt["expected"]} states  '
-                  f'[target p99 < 5 ms: {"MET" if lt["p99_ms"] < 5 else "NOT MET"}]')
-            print(f'  inside the bridge (from its /diagnostics): frame stamp -> published p50 '
-                  f'{lt["in_p50_ms"]} ms, p99 {lt["in_p99_ms"]} ms; its own share (decode + '
-                  f'publish) p50 {lt["own_p50_ms"]} ms, p99 {lt["own_p99_ms"]} ms')
-            print(f'  a bare python-can client on the same bus (no decode, no ROS): p50 '
-                  f'{lt["raw_p50_ms"]:.2f} ms, p99 {lt["raw_p99_ms"]:.2f} ms, max '
-                  f'{lt["raw_max_ms"]:.2f} ms')
-            print(f'  bridge-added p99 = p99(bridge) - p99(bare) = {lt["p99_ms"]:.2f} - '
-                  f'{lt["raw_p99_ms"]:.2f} = {added[-1]:.2f} ms  [target <= 1 ms: '
-                  f'{"MET" if added[-1] <= 1.0 else "NOT MET"}]')
-            print(f'  the machine: an idle process waking every 1 ms was > 5 ms late '
-                  f'{lt["stalls_5ms"]} times (worst {lt["stall_max_ms"]:.1f} ms, '
-                  f'{lt["stall_lost_ms"]:.0f} ms lost in all); {lt["late"]} states were later '
-                  f'than 5 ms, {lt["late_in_stall"]} of them during such a stall; the states '
-                  f'clear of the stalls it saw: p99 {lt["outside_p99_ms"]:.2f} ms '
-                  f'(n={lt["outside_n"]})')
-            print(f'  bridge node CPU at the 50 Hz bus (4 frames/cycle, can/rx + can/tx '
-                  f'published): {lt["cpu_percent"]:.0f} % of one core; load average '
-                  f'{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs')
-        met = sum(p < 5 for p in p99s)
-        print(f'frame-to-topic latency p99 over {args.runs} runs: '
-              f'{", ".join(f"{p:.2f}" for p in p99s)} ms; target p99 < 5 ms met in {met} of '
-              f'{args.runs} [{"MET" if met == args.runs else "NOT MET"}]')
-        met = sum(a <= 1.0 for a in added)
-        print(f'bridge-added p99 = p99(bridge) - p99(bare) over {args.runs} runs: '
-              f'{", ".join(f"{a:.2f}" for a in added)} ms (median {np.median(added):.2f} ms); '
-              f'target <= 1 ms met in {met} of {args.runs} '
-              f'[{"MET" if met == args.runs else "NOT MET"}]')
+            results.append(latency(bus, args.latency_s, args.rt_priority))
+            _print_run(run, args.runs, results[-1], where)
+        _print_summary(results)
     finally:
         if srv is not None:
             srv.terminate()

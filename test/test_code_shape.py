@@ -15,14 +15,8 @@ MAX_LINES = 50
 
 #: Functions still longer than MAX_LINES (to split; remove a row when it is).
 LONG = {
-    ('benchmarks/bench_can.py', 'latency'),
-    ('benchmarks/bench_can.py', 'main'),
     ('benchmarks/bench_msdv.py', 'main'),
     ('benchmarks/bench_recorder.py', 'bench_dds'),
-    ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore.__init__'),
-    ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore._rx_loop'),
-    ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore.diagnostics'),
-    ('src/can_bridge_node/can_bridge_node/bridge.py', 'BridgeCore.tick'),
     ('src/can_bridge_node/can_bridge_node/decoder.py', 'BusDecoder.__init__'),
     ('src/can_bridge_node/can_bridge_node/decoder.py', 'BusDecoder.feed'),
     ('src/can_bridge_node/can_bridge_node/mapping.py', '_field'),

@@ -48,6 +48,8 @@ OK, WARN, ERROR = 0, 1, 2
 #: the receive thread supervises timeouts and the bus at least this often while frames
 #: arrive (and after every vehicle state) [s]
 SUPERVISE_S = 0.002
+#: a streaming cycle due while frames keep arriving runs at most this late [s]
+TICK_SLACK_S = 0.002
 
 
 #: The ``stream.*`` parameters: the one place of their names, defaults, ranges and descriptions
@@ -65,7 +67,8 @@ STREAM_PARAMS = (
           field='heartbeat_rate_hz'),
 )
 
-#: The ``engage.*`` / ``supervision.*`` timing parameters of :class:`BridgeSettings`.
+#: The ``engage.*`` / ``supervision.*`` timing parameters and the pose tolerance of
+#: :class:`BridgeSettings`.
 SUPERVISION_PARAMS = (
     Param('engage.target_timeout_s', 0.5, 'plan/target silence that counts as plan lost [s]',
           True, 0.05, 10.0, field='target_timeout_s'),
@@ -75,6 +78,9 @@ SUPERVISION_PARAMS = (
           0.01, 10.0, field='reconnect_min_s'),
     Param('supervision.reconnect_max_s', 2.0, 'largest reconnect delay [s]', True, 0.01, 60.0,
           field='reconnect_max_s'),
+    Param('safety.pose_tolerance_m', 1.0, 'a reported vehicle position this far outside the '
+          'track bounds stops the vehicle [m] (buses that report a pose)', True, 0.01, 50.0,
+          field='pose_tolerance_m'),
 )
 
 
@@ -139,9 +145,6 @@ class BridgeSettings:
         object.__setattr__(self, 'expected_sha256',
                            normalize_sha256(self.expected_sha256, 'plan.expected_sha256'))
         check_fields(self, SUPERVISION_PARAMS, ConfigError)
-        v = self.pose_tolerance_m
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ConfigError(f'pose_tolerance_m: expected a number > 0 m, got {v!r}')
         if self.reconnect_max_s < self.reconnect_min_s:
             raise ConfigError(f'reconnect_max_s ({self.reconnect_max_s}) must be >= '
                               f'reconnect_min_s ({self.reconnect_min_s})')
@@ -189,8 +192,18 @@ class BridgeCore:
             'plans_accepted', 'plans_rejected', 'safety_violations', 'stops_latched',
             'callback_errors')})
         self.last_callback_error = ''
+        self._init_bus_state()
+        self._init_stream_state()
+        self.sent_log: list[tuple[int, bytes]] | None = None
+        self._latency: deque[float] = deque(maxlen=500)
+        self._processing: deque[float] = deque(maxlen=500)
+
+    def _init_bus_state(self) -> None:
         self._lock = threading.RLock()
         self._tx_lock = threading.Lock()
+        # one tick at a time (the receive thread's and a caller's, e.g. a stop request's): the
+        # frames of one tick go on the bus before the next tick's, counters in order
+        self._tick_lock = threading.Lock()
         self._bus: can.BusABC | None = None
         self._broken = False
         self._connected = False
@@ -200,7 +213,13 @@ class BridgeCore:
         self._tx_counter: dict[str, int] = {}
         # received raw frames waiting to be handed to on_frame (see _flush_rx)
         self._pending_rx: list[can.Message] = []
-        # plan and streaming state
+        self._silent = False
+        self._diag_snapshot: Counter[str] = Counter()
+        #: streaming from the receive thread (see :meth:`stream`): tick period [s], next tick
+        self._tick_period: float | None = None
+        self._next_tick = -math.inf
+
+    def _init_stream_state(self) -> None:
         self.plan: TrackPlan | None = None
         self.last_rejection = ''
         self.progress = 0
@@ -218,11 +237,6 @@ class BridgeCore:
         self.stop_reason = 'none'
         self.stop_text = ''
         self._last_hb = -math.inf
-        self._silent = False
-        self._diag_snapshot: Counter[str] = Counter()
-        self.sent_log: list[tuple[int, bytes]] | None = None
-        self._latency: deque[float] = deque(maxlen=500)
-        self._processing: deque[float] = deque(maxlen=500)
 
     def _guard(self, fn: Callable[..., None]) -> Callable[..., None]:
         """Wrap a user callback: an exception in it is counted, never kills the bus thread."""
@@ -295,60 +309,125 @@ class BridgeCore:
         return self._connected and not self._broken
 
     # -- receive thread ---------------------------------------------------------------------
+    def stream(self, on: bool) -> None:
+        """Start (``on``) or stop streaming from the receive thread at ``stream.rate_hz``.
+
+        The receive thread then calls :meth:`tick` itself, between frames: no other thread
+        runs Python code at the bus rate, so nothing competes with a vehicle state for the
+        interpreter (the node's executor only wakes for its topics and diagnostics).  Without a
+        receive thread (:meth:`attach`) the caller ticks.
+        """
+        with self._tick_lock:
+            if on and self._tick_period is None:
+                self._next_tick = time.monotonic()
+            self._tick_period = 1.0 / self.settings.stream.rate_hz if on else None
+
+    def _tick_if_due(self, now: float, slack: float = 0.0) -> None:
+        """Tick when a streaming cycle is due (``slack`` s overdue at least)."""
+        period = self._tick_period
+        if period is None or now < self._next_tick + slack:
+            return
+        # the next cycle one period after this one's due time, never a burst to catch up
+        self._next_tick = max(self._next_tick + period, now)
+        try:
+            self.tick(now)
+        except Exception as e:  # noqa: BLE001 - the receive thread must keep supervising
+            self.counts['callback_errors'] += 1
+            self.last_callback_error = f'tick: {e!r}'
+            self.on_event(ERROR, f'streaming cycle failed: {e!r}')
+
+    def _until_tick(self, limit: float) -> float:
+        """Seconds to wait for a frame: ``limit``, or less when a streaming cycle is due."""
+        if self._tick_period is None:
+            return limit
+        return min(limit, max(0.0, self._next_tick - time.monotonic()))
+
+    def _wait(self, seconds: float) -> None:
+        """Wait ``seconds`` (or until :meth:`close`), ticking when cycles are due."""
+        end = time.monotonic() + seconds
+        while not self._stop_evt.is_set():
+            now = time.monotonic()
+            self._tick_if_due(now)
+            if now >= end:
+                return
+            self._stop_evt.wait(self._until_tick(end - now))
+
+    def _reopen(self) -> bool:
+        """Close a broken bus and open it again; False (after the backoff wait) if it fails."""
+        with self._tx_lock:
+            close_bus(self._bus)
+            self._bus = None
+            self._connected = False
+        try:
+            bus = open_bus(self.settings.bus)
+        except TransportError as e:
+            self._set_bus_error(str(e))
+            self._supervise(time.monotonic())
+            self._back_off()
+            return False
+        with self._tx_lock:
+            self._bus = bus
+            self._broken = False
+            self._connected = True
+        self.decoder.reset_timeouts()
+        self._good_since_open = False
+        self._fresh_open = True
+        return True
+
+    def _back_off(self) -> None:
+        self._wait(self._backoff)
+        self._backoff = min(2 * self._backoff, self.settings.reconnect_max_s)
+
+    def _next_frame(self) -> can.Message | None:
+        """The next received frame, or None after waiting 20 ms at most.
+
+        Frames already waiting are handled first; the raw frames of can/rx are handed on, and a
+        due streaming cycle runs, only when none is waiting: neither delays a vehicle state.
+        """
+        msg = self._bus.recv(0.0)
+        if msg is None:
+            self._flush_rx()
+            self._tick_if_due(time.monotonic())
+            msg = self._bus.recv(self._until_tick(0.02))
+        return msg
+
+    def _interface_down(self, e: Exception) -> None:
+        if not self._fresh_open or not self._bus_error:
+            self.counts['interface_down'] += 1
+        self._broken = True
+        self._set_bus_error(f'interface down: {type(e).__name__}: {e}')
+        if not self._good_since_open:
+            self._back_off()
+
+    def _opened_ok(self) -> None:
+        """The (re)opened bus works (a socket on a down interface opens too)."""
+        self._fresh_open = False
+        self.counts['reconnects' if self.counts['connects'] else 'connects'] += 1
+        if self.counts['reconnects']:
+            self.on_event(OK, f'CAN bus {self.settings.bus.describe()} reconnected')
+        self._bus_error = ''
+
     def _rx_loop(self) -> None:
-        s = self.settings
-        backoff = s.reconnect_min_s
-        good_since_open = fresh_open = False
+        """The receive thread: (re)open the bus, handle every frame, supervise, stream."""
+        self._backoff = self.settings.reconnect_min_s
+        self._good_since_open = self._fresh_open = False
         last_supervised = -math.inf
         while not self._stop_evt.is_set():
-            if self._bus is None or self._broken:
-                with self._tx_lock:
-                    close_bus(self._bus)
-                    self._bus = None
-                    self._connected = False
-                try:
-                    bus = open_bus(s.bus)
-                except TransportError as e:
-                    self._set_bus_error(str(e))
-                    self._supervise(time.monotonic())
-                    self._stop_evt.wait(backoff)
-                    backoff = min(2 * backoff, s.reconnect_max_s)
-                    continue
-                with self._tx_lock:
-                    self._bus = bus
-                    self._broken = False
-                    self._connected = True
-                self.decoder.reset_timeouts()
-                good_since_open = False
-                fresh_open = True
-            try:
-                # Frames already waiting are handled first; the raw frames of can/rx are
-                # handed on only when none is waiting, so they never delay a vehicle state.
-                msg = self._bus.recv(0.0)
-                if msg is None:
-                    self._flush_rx()
-                    msg = self._bus.recv(0.02)
-            except Exception as e:  # noqa: BLE001 - any backend failure means the bus is gone
-                if not fresh_open or not self._bus_error:
-                    self.counts['interface_down'] += 1
-                self._broken = True
-                self._set_bus_error(f'interface down: {type(e).__name__}: {e}')
-                if not good_since_open:
-                    self._stop_evt.wait(backoff)
-                    backoff = min(2 * backoff, s.reconnect_max_s)
+            if (self._bus is None or self._broken) and not self._reopen():
                 continue
-            if fresh_open:  # the (re)opened bus works: a socket on a down interface opens too
-                fresh_open = False
-                self.counts['reconnects' if self.counts['connects'] else 'connects'] += 1
-                if self.counts['reconnects']:
-                    self.on_event(OK, f'CAN bus {s.bus.describe()} reconnected')
-                self._bus_error = ''
+            try:
+                msg = self._next_frame()
+            except Exception as e:  # noqa: BLE001 - any backend failure means the bus is gone
+                self._interface_down(e)
+                continue
+            if self._fresh_open:
+                self._opened_ok()
             now = time.monotonic()
             state = False
             if msg is not None:
-                if not good_since_open:
-                    good_since_open = True
-                    backoff = s.reconnect_min_s
+                if not self._good_since_open:
+                    self._good_since_open = True
+                    self._backoff = self.settings.reconnect_min_s
                 state = self._handle(msg, now)
             # supervision after every vehicle state (the pose check), and otherwise at most
             # every SUPERVISE_S: every timeout and the bus silence are longer by far, and a
@@ -356,6 +435,8 @@ class BridgeCore:
             if state or msg is None or now - last_supervised >= SUPERVISE_S:
                 last_supervised = now
                 self._supervise(now)
+            # a flood leaves no gap between frames: then the cycle runs 2 ms late at most
+            self._tick_if_due(now, TICK_SLACK_S)
 
     def _set_bus_error(self, text: str) -> None:
         if text != self._bus_error:
@@ -585,7 +666,10 @@ class BridgeCore:
 
         :returns: the ``(can id, payload)`` frames sent (or attempted while the bus is down).
         """
-        now = time.monotonic() if now is None else now
+        with self._tick_lock:
+            return self._tick(time.monotonic() if now is None else now)
+
+    def _tick(self, now: float) -> list[tuple[int, bytes]]:
         s = self.settings
         frames: list[tuple[int, bytes]] = []
         with self._lock:
@@ -744,8 +828,12 @@ class BridgeCore:
         d = self.decoder.counts
         new = Counter({k: d[k] - self._diag_snapshot[k] for k in d})
         self._diag_snapshot = Counter(d)
+        return [self._bus_status(new), self._state_status(new), self._plan_status()]
+
+    def _bus_status(self, new: Counter[str]) -> DiagStatus:
+        """``can_bridge: bus``; ``new``: the decoder's counts since the last report."""
+        d = self.decoder.counts
         s = self.settings
-        # bus
         if not self.connected:
             lvl, text = ERROR, self._bus_error or 'not connected'
         elif self._silent:
@@ -762,8 +850,11 @@ class BridgeCore:
                                 'interface_down', 'callback_errors')},
                     **{k: str(d[k]) for k in ('frames_rx', 'error_frames', 'bus_off')},
                     'last_error': self._bus_error}
-        out = [DiagStatus('can_bridge: bus', lvl, text, bus_vals)]
-        # vehicle state
+        return DiagStatus('can_bridge: bus', lvl, text, bus_vals)
+
+    def _state_status(self, new: Counter[str]) -> DiagStatus:
+        """``can_bridge: vehicle state``; ``new``: the decoder's counts since the last report."""
+        d = self.decoder.counts
         timed_out = self.decoder.timed_out()
         bad = {k: new[k] for k in ('dlc_errors', 'crc_errors', 'counter_errors', 'range_errors',
                                    'plausibility_errors', 'decode_errors') if new[k]}
@@ -781,8 +872,10 @@ class BridgeCore:
         vals.update(self.latency_ms())
         vals.update(timed_out=','.join(timed_out), last_error=self.decoder.last_error,
                     mapping=self.mapping.source, trigger=self.mapping.trigger)
-        out.append(DiagStatus('can_bridge: vehicle state', lvl, text, vals))
-        # plan stream
+        return DiagStatus('can_bridge: vehicle state', lvl, text, vals)
+
+    def _plan_status(self) -> DiagStatus:
+        """``can_bridge: plan stream``."""
         plan = self.plan
         if self.stop_reason not in ('none', 'plan_end'):
             lvl, text = ERROR, f'stop requested ({self.stop_reason}): {self.stop_text}'
@@ -797,15 +890,14 @@ class BridgeCore:
             lvl, text = OK, f'{self.state}: {plan.plan_id}'
         vals = {'state': self.state, 'plan_id': plan.plan_id if plan else '',
                 'plan_sha256': plan.sha256 if plan else '',
-                'expected_sha256': s.expected_sha256, 'progress_index': str(self.progress),
-                'progress_source': self.progress_source,
+                'expected_sha256': self.settings.expected_sha256,
+                'progress_index': str(self.progress), 'progress_source': self.progress_source,
                 'window_end_index': str(self.window_end), 'engaged': str(self.engaged),
                 'stop_reason': self.stop_reason, 'stop_text': self.stop_text,
                 'last_rejection': self.last_rejection,
                 **{k: str(self.counts[k]) for k in ('plans_accepted', 'plans_rejected',
                                                     'safety_violations', 'stops_latched')}}
-        out.append(DiagStatus('can_bridge: plan stream', lvl, text, vals))
-        return out
+        return DiagStatus('can_bridge: plan stream', lvl, text, vals)
 
 
 def _wrap(a: float) -> float:

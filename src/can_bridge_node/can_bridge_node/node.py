@@ -20,10 +20,10 @@ from can_bridge_node.bridge import (
 from can_bridge_node.decoder import DecodedState, KeypadEvent
 from can_bridge_node.errors import ConfigError
 from can_bridge_node.plan import expected_sha256_of_file, normalize_sha256, plan_from_msg
-from can_bridge_node.safety import SafetyLimits
+from can_bridge_node.safety import SAFETY_PARAMS, SafetyLimits
 from can_bridge_node.simtime import SimTimeDriver, check_sim_time_bus
 from road2track_core.can.errors import CanConfigError
-from road2track_core.can.transport import DEFAULT_REMOTE_URL, BusSettings
+from road2track_core.can.transport import BITRATE_RANGE, DEFAULT_REMOTE_URL, BusSettings
 from road2track_interfaces.msg import (
     Abort,
     CanFrame,
@@ -50,15 +50,22 @@ REARM = names.BRIDGE_REARM      # std_srvs/Trigger: clear a latched stop (operat
 STOP = names.BRIDGE_STOP        # std_srvs/Trigger: latch an operator stop
 
 RO = True
-PARAMS = [
+#: The ``bus.*`` parameters, one row per :class:`BusSettings` field; BusSettings checks the
+#: values (the bit-rate row takes its range from the transport's ``BITRATE_RANGE``).
+BUS_PARAMS = (
     Param('bus.interface', 'remote', 'CAN backend: socketcan (can0 on the car, vcan0 in tests), '
-          'virtual, or remote (python-can-remote server on loopback)', RO),
-    Param('bus.channel', 'vcan0', 'SocketCAN / virtual channel name (unused for remote)', RO),
+          'virtual, or remote (python-can-remote server on loopback)', RO, field='interface'),
+    Param('bus.channel', 'vcan0', 'SocketCAN / virtual channel name (unused for remote)', RO,
+          field='channel'),
     Param('bus.bitrate', 500000, 'nominal CAN bit rate [bit/s] (SocketCAN: set by the system '
-          'with ip link; recorded and sent in the remote bus request)', RO, 10000, 8000000),
-    Param('bus.fd', False, 'use CAN FD frames', RO),
+          'with ip link; recorded and sent in the remote bus request)', RO, *BITRATE_RANGE,
+          field='bitrate'),
+    Param('bus.fd', False, 'use CAN FD frames', RO, field='fd'),
     Param('bus.remote_url', DEFAULT_REMOTE_URL, 'python-can-remote server URL (bus.interface '
-          'remote); start the server with: road2track can serve', RO),
+          'remote); start the server with: road2track can serve', RO, field='remote_url'),
+)
+PARAMS = [
+    *BUS_PARAMS,  # declared here, checked by BusSettings
     Param('mapping.file', 'mapping_road2track.yaml', 'YAML mapping from DBC signals to the '
           'vehicle state: a bundled name (mapping_road2track.yaml, mapping_vw_mqb.yaml) or a '
           'path', RO),
@@ -71,23 +78,10 @@ PARAMS = [
     Param('plan.allow_unverified', False, 'with no expected plan, stream any self-consistent '
           'plan (simulation and demo only; never on the test vehicle)', RO),
     *STREAM_PARAMS,  # declared, checked by StreamSettings and mapped from one row each
-    Param('safety.max_speed_mps', 11.1, 'largest speed ever sent [m/s] (paper: 11.1)', RO,
-          0.1, 60.0),
-    Param('safety.max_abs_ax_mps2', 4.1, 'largest |longitudinal acceleration| of a streamed '
-          'plan point [m/s^2]', RO, 0.1, 20.0),
-    Param('safety.max_abs_ay_mps2', 4.5, 'largest |lateral acceleration| of a streamed plan '
-          'point [m/s^2]', RO, 0.1, 20.0),
-    Param('safety.x_min_m', 0.0, 'track bound, X minimum [m] (track frame)', RO),
-    Param('safety.x_max_m', 175.0, 'track bound, X maximum [m]', RO),
-    Param('safety.y_min_m', 0.0, 'track bound, Y minimum [m]', RO),
-    Param('safety.y_max_m', 70.0, 'track bound, Y maximum [m]', RO),
-    Param('safety.margin_m', 0.0, 'distance every streamed point keeps inside the bounds [m]',
-          RO, 0.0, 30.0),
-    Param('safety.pose_tolerance_m', 1.0, 'a reported vehicle position this far outside the '
-          'track bounds stops the vehicle [m] (buses that report a pose)', RO, 0.0, 50.0),
+    *SAFETY_PARAMS,  # declared here, checked by SafetyLimits
     Param('engage.require_planner_target', True, 'engage only while the planner publishes '
           'plan/target (planner/start); its silence after engaging stops the vehicle', RO),
-    *SUPERVISION_PARAMS,  # engage.target_timeout_s, supervision.*: rows of BridgeSettings
+    *SUPERVISION_PARAMS,  # engage.*, supervision.*, safety.pose_tolerance_m: BridgeSettings
     Param('publish.frames', True, 'publish every received / sent frame on can/rx, can/tx', RO),
     Param('publish.diagnostics_rate_hz', 1.0, 'periodic /diagnostics rate [Hz] (faults are '
           'also published at once)', RO, 0.1, 50.0),
@@ -119,14 +113,10 @@ def settings_from_params(v: dict) -> BridgeSettings:
                               f'({from_file[:12]}...) name different plans')
         expected = from_file
     return BridgeSettings(
-        bus=BusSettings(interface=v['bus.interface'], channel=v['bus.channel'],
-                        bitrate=v['bus.bitrate'], fd=v['bus.fd'],
-                        remote_url=v['bus.remote_url']),
+        bus=BusSettings(**settings_kwargs(BUS_PARAMS, v)),
         mapping=v['mapping.file'], dbc=v['mapping.dbc'],
         stream=StreamSettings(**settings_kwargs(STREAM_PARAMS, v)),
-        safety=SafetyLimits(**{k.split('.', 1)[1]: float(v[k]) for k in v
-                               if k.startswith('safety.') and k != 'safety.pose_tolerance_m'}),
-        pose_tolerance_m=v['safety.pose_tolerance_m'],
+        safety=SafetyLimits(**settings_kwargs(SAFETY_PARAMS, v)),
         expected_sha256=expected, allow_unverified_plan=v['plan.allow_unverified'],
         require_planner_target=v['engage.require_planner_target'],
         **settings_kwargs(SUPERVISION_PARAMS, v))
@@ -168,15 +158,16 @@ class CanBridgeNode(LifecycleNode):
         self._config_error: Exception | None = None
         self._session = SessionInfo()
         self._entities: list = []
-        self._tick_timer = None
+        self._streaming = False
         self._pub_abort = self.create_publisher(Abort, names.ABORT, qos.EVENTS)
         self._diagnostics = Diagnostics(self, 'can_bridge',
                                         hardware_id=self.settings.bus.describe())
         self.create_service(Trigger, REARM, self._srv_rearm)
         self.create_service(Trigger, STOP, self._srv_stop)
         self.create_timer(1.0 / v['publish.diagnostics_rate_hz'], self.publish_diagnostics)
-        self._diag_due = False
-        self.create_timer(0.05, self._maybe_diag)
+        # faults and state changes are published at once: the receive thread triggers this
+        # guard condition (no polling timer waking the executor at the bus rate)
+        self._diag_now = self.create_guard_condition(self.publish_diagnostics)
         if v['lifecycle.autostart']:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise self._config_error or ConfigError('configure failed')
@@ -232,16 +223,18 @@ class CanBridgeNode(LifecycleNode):
         self.get_logger().info(
             f'configured: CAN bridge on {s.bus.describe()}, mapping {self.core.mapping.source}, '
             f'expected plan {s.expected_sha256[:12] or "(none)"}')
-        self._diag_due = True
+        self._diag_now.trigger()
         return super().on_configure(state)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Publish and stream."""
-        self._tick_timer = self.create_timer(1.0 / self.settings.stream.rate_hz, self._tick)
+        """Publish and stream (from the core's receive thread, or in lock-step)."""
+        self._streaming = True
         if self._sim is not None:
             self._sim.active = True
+        else:
+            self.core.stream(True)
         self.get_logger().info('active: streaming')
-        self._diag_due = True
+        self._diag_now.trigger()
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -258,7 +251,7 @@ class CanBridgeNode(LifecycleNode):
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Stop (when active) and close the bus."""
-        if self._tick_timer is not None:
+        if self._streaming:
             self._stop_streaming('lifecycle shutdown')
         self._close_core()
         self.get_logger().info('finalized: bus closed')
@@ -268,10 +261,6 @@ class CanBridgeNode(LifecycleNode):
         """Close the bus after a failed transition (back to unconfigured)."""
         self._close_core()
         return TransitionCallbackReturn.SUCCESS
-
-    def _tick(self) -> None:
-        if self._sim is None:  # simulated time: SimTimeDriver ticks in lock-step
-            self.core.tick()
 
     def _now(self) -> float | None:
         """The core's time: None (its monotonic clock), or the simulated step's."""
@@ -283,21 +272,18 @@ class CanBridgeNode(LifecycleNode):
         if self.core is not None:
             self.core.request_stop(why)
             self.core.tick(self._now())  # the stop request goes on the bus now
-        if self._tick_timer is not None:
-            self.destroy_timer(self._tick_timer)
-            self._tick_timer = None
-        self._diag_due = True
+            self.core.stream(False)
+        self._streaming = False
+        self._diag_now.trigger()
 
     def _close_core(self) -> None:
-        if self._tick_timer is not None:
-            self.destroy_timer(self._tick_timer)
-            self._tick_timer = None
+        self._streaming = False
         if self.core is not None:
             self.core.close()
             self.core = None
         self._sim = None
         self._drop_entities()
-        self._diag_due = True
+        self._diag_now.trigger()
 
     def _drop_entities(self) -> None:
         for e in self._entities:
@@ -347,7 +333,7 @@ class CanBridgeNode(LifecycleNode):
             log.warning(text)
         else:
             log.info(text)
-        self._diag_due = True
+        self._diag_now.trigger()
 
     def _on_stop(self, reason: str, text: str) -> None:
         source = Abort.SOURCE_OPERATOR if reason == 'operator' else Abort.SOURCE_BRIDGE
@@ -395,17 +381,12 @@ class CanBridgeNode(LifecycleNode):
                             'nothing streams')
             return resp
         self.core.request_stop('operator stop service')
-        if self._tick_timer is None:  # inactive: send the stop request now all the same
+        if not self._streaming:  # inactive: send the stop request now all the same
             self.core.tick(self._now())
         resp.success, resp.message = True, 'stop requested'
         return resp
 
     # -- diagnostics --------------------------------------------------------------------------
-    def _maybe_diag(self) -> None:
-        if self._diag_due:
-            self._diag_due = False
-            self.publish_diagnostics()
-
     def publish_diagnostics(self) -> None:
         """Publish the core's statuses on /diagnostics."""
         state = self.lifecycle_state()

@@ -6,11 +6,31 @@ from dataclasses import asdict, dataclass
 import math
 
 from can_bridge_node.errors import ConfigError, SafetyError
+from road2track_ros.params import Param, check_fields
 
 #: tolerance for the track bounds (solver round-off, frame quantisation of 0.005 m) [m]
 POSITION_TOL_M = 0.005
 #: tolerance for speed quantisation in the frames (0.01 m/s steps) [m/s]
 SPEED_TOL_MPS = 0.006
+
+RO = True
+#: The ``safety.*`` parameters: the one place of their names, defaults, ranges and descriptions
+#: (the node declares them, :class:`SafetyLimits` checks its fields against them).
+SAFETY_PARAMS = (
+    Param('safety.max_speed_mps', 11.1, 'largest speed ever sent [m/s] (paper: 11.1)', RO,
+          0.1, 60.0, field='max_speed_mps'),
+    Param('safety.max_abs_ax_mps2', 4.1, 'largest |longitudinal acceleration| of a streamed '
+          'plan point [m/s^2]', RO, 0.1, 20.0, field='max_abs_ax_mps2'),
+    Param('safety.max_abs_ay_mps2', 4.5, 'largest |lateral acceleration| of a streamed plan '
+          'point [m/s^2]', RO, 0.1, 20.0, field='max_abs_ay_mps2'),
+    Param('safety.x_min_m', 0.0, 'track bound, X minimum [m] (track frame)', RO,
+          field='x_min_m'),
+    Param('safety.x_max_m', 175.0, 'track bound, X maximum [m]', RO, field='x_max_m'),
+    Param('safety.y_min_m', 0.0, 'track bound, Y minimum [m]', RO, field='y_min_m'),
+    Param('safety.y_max_m', 70.0, 'track bound, Y maximum [m]', RO, field='y_max_m'),
+    Param('safety.margin_m', 0.0, 'distance every streamed point keeps inside the bounds [m]',
+          RO, 0.0, 30.0, field='margin_m'),
+)
 
 
 @dataclass(frozen=True)
@@ -40,12 +60,9 @@ class SafetyLimits:
     def __post_init__(self) -> None:
         for k, v in asdict(self).items():
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ConfigError(f'safety.{k}: expected a finite number, got {v!r}')
-        for k in ('max_speed_mps', 'max_abs_ax_mps2', 'max_abs_ay_mps2'):
-            if getattr(self, k) <= 0:
-                raise ConfigError(f'safety.{k}: expected > 0, got {getattr(self, k)}')
-        if self.margin_m < 0:
-            raise ConfigError(f'safety.margin_m: expected >= 0 m, got {self.margin_m}')
+                raise ConfigError(f'{k} (parameter safety.{k}): expected a finite number, '
+                                  f'got {v!r}')
+        check_fields(self, SAFETY_PARAMS, ConfigError)
         if self.x_max_m - self.x_min_m <= 2 * self.margin_m:
             raise ConfigError(f'safety: x bounds [{self.x_min_m}, {self.x_max_m}] leave no room '
                               f'inside a margin of {self.margin_m} m')

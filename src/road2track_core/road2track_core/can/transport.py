@@ -31,6 +31,8 @@ DEFAULT_REMOTE_PORT = 54701
 DEFAULT_REMOTE_URL = f'ws://127.0.0.1:{DEFAULT_REMOTE_PORT}/'
 #: the virtual channel a remote server serves
 REMOTE_VIRTUAL_CHANNEL = 'road2track'
+#: the bit rates :class:`BusSettings` accepts [bit/s] (a node's ``bus.bitrate`` row uses them)
+BITRATE_RANGE = (10000, 8000000)
 
 
 @dataclass(frozen=True)
@@ -56,15 +58,16 @@ class BusSettings:
     def __post_init__(self) -> None:
         if self.interface not in BACKENDS:
             raise CanConfigError(f'bus.interface: expected one of {sorted(BACKENDS)}, got '
-                              f'{self.interface!r}')
+                                 f'{self.interface!r}')
         if not self.channel and self.interface != 'remote':
             raise CanConfigError('bus.channel: expected a channel name like can0, got ""')
-        if not 10000 <= int(self.bitrate) <= 8000000:
-            raise CanConfigError(f'bus.bitrate: expected 10000..8000000 bit/s, got '
+        lo, hi = BITRATE_RANGE
+        if not lo <= int(self.bitrate) <= hi:
+            raise CanConfigError(f'bus.bitrate: expected {lo}..{hi} bit/s, got '
                                  f'{self.bitrate!r}')
         if self.interface == 'remote' and not self.remote_url.startswith(('ws://', 'wss://')):
             raise CanConfigError(f'bus.remote_url: expected ws://host:port/, got '
-                              f'{self.remote_url!r}')
+                                 f'{self.remote_url!r}')
 
     def describe(self) -> str:
         """Return a short human-readable description (for logs and diagnostics)."""
