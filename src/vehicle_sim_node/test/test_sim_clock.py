@@ -87,6 +87,33 @@ def test_a_slow_participant_pauses_the_clock_not_the_drive():
     assert c.now_ns - c.start_ns == 40_000_000
 
 
+def test_the_republish_period_follows_slow_participants_not_start_up():
+    """Re-publish at the configured period until everyone is heard from; then not before twice
+    the participants' usual step time, so a slow machine is not sent every step again."""
+    wall = Wall()
+    c = clock(speed=0, parts=('sim', 'bridge'), wall=wall)
+    assert c.republish_after(0.25) == 0.25          # nobody heard from yet
+    wall.t += 30.0                                  # start-up: slow, but not a step time
+    c.report('sim', c.now_ns)
+    assert c.republish_after(0.25) == 0.25          # the bridge not heard from yet
+    c.report('bridge', c.now_ns)
+    for step_s in (0.7, 0.8, 0.6, 5.0, 0.7):        # one slow outlier among usual steps
+        assert c.try_advance()
+        wall.t += step_s / 2
+        c.report('sim', c.now_ns)
+        wall.t += step_s / 2
+        c.report('bridge', c.now_ns)
+        c.report('bridge', c.now_ns)                # a repeat does not count twice
+    assert c.republish_after(0.25) == pytest.approx(2 * 0.7)
+    fast = clock(speed=0, parts=('sim',), wall=wall)  # a fast machine keeps the period
+    fast.report('sim', fast.now_ns)
+    for _ in range(5):
+        assert fast.try_advance()
+        wall.t += 0.003
+        fast.report('sim', fast.now_ns)
+    assert fast.republish_after(0.25) == 0.25
+
+
 @pytest.mark.parametrize('bad, what', [
     (dict(speed=-1.0), 'clock.speed'), (dict(speed=float('nan')), 'clock.speed'),
     (dict(step_s=0.0), 'clock.step_s'), (dict(start_s=-5.0), 'clock.start_s'),

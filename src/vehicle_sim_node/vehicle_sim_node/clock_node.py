@@ -6,8 +6,10 @@ is the one node that runs on the wall clock), and hears the participants' progre
 ``sim/progress`` (``std_msgs/Header``: ``frame_id`` the participant, ``stamp`` done up to).
 Every other node of the simulated graph runs with ``use_sim_time:=true``.
 
-The current time is re-published every ``clock.republish_s`` while the clock waits, so a node
-that starts late, or lost a (best-effort) ``/clock`` sample, gets it.
+While the clock waits, the current time is re-published every ``clock.republish_s`` (or, once
+every participant has been heard from, every two usual step times when that is longer: see
+:meth:`LockStepClock.republish_after`), so a node that starts late, or lost a (best-effort)
+``/clock`` sample, gets it.
 """
 
 from __future__ import annotations
@@ -104,8 +106,9 @@ class ClockNode(Node):
                     if not stalled:
                         stalled = True
                         core.note_stall()
-                    self._cond.wait(max(0.0, self._republish_s - (time.monotonic() - last_pub)))
-                    if core.waiting_for() and time.monotonic() - last_pub >= self._republish_s:
+                    every = core.republish_after(self._republish_s)
+                    self._cond.wait(max(0.0, every - (time.monotonic() - last_pub)))
+                    if core.waiting_for() and time.monotonic() - last_pub >= every:
                         self._publish()
                         last_pub = time.monotonic()
                     continue

@@ -11,13 +11,21 @@ to ``t + step_s`` only when
 
 So the drive does not depend on the machine's speed: a slow machine pauses the clock, it never
 makes a node miss a step. ``clock_node`` publishes :attr:`LockStepClock.now_ns` on ``/clock``.
+
+While it waits, the node re-publishes the current time (a late joiner, a lost best-effort
+sample) after :meth:`LockStepClock.republish_after`: the configured period, or twice the
+participants' usual step time when that is longer. On a slow machine (the qemu guest: a step
+takes ~0.7 s of wall time) a fixed 0.25 s period re-published every step two or three times,
+and every repeat costs each participant a callback and a repeated report.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 import math
+import statistics
 import time
 
 from vehicle_sim_node.errors import ClockConfigError, Error  # noqa: F401 - the package's tree
@@ -82,6 +90,10 @@ class ClockSettings:
             raise ClockConfigError(f'lockstep participants: a name appears twice in {names}')
 
 
+#: steps whose wall time :meth:`LockStepClock.republish_after` looks at
+RECENT_STEPS = 9
+
+
 class LockStepClock:
     """See the module docstring.
 
@@ -105,6 +117,9 @@ class LockStepClock:
         self._last_step_wall: float | None = None
         self._started_wall: float | None = None
         self._started_ns = self.now_ns
+        #: wall time the participants took for the recent steps, /clock to the last report [s]
+        self._step_walls: deque[float] = deque(maxlen=RECENT_STEPS)
+        self._step_done = True
 
     @property
     def now_s(self) -> float:
@@ -115,6 +130,10 @@ class LockStepClock:
         """Record that ``name`` has processed simulated time up to ``t_ns`` (never goes back)."""
         if name in self._lag_ns:
             self.progress_ns[name] = max(t_ns, self.progress_ns.get(name, t_ns))
+            if not self._step_done and not self.waiting_for():
+                # the participants' wall time for this step (from its /clock to the last report)
+                self._step_done = True
+                self._step_walls.append(self._wall() - self._last_step_wall)
 
     def waiting_for(self) -> list[str]:
         """Return the participants the next step waits for (not heard from, or behind)."""
@@ -137,11 +156,23 @@ class LockStepClock:
             return False
         now = self._wall()
         self._last_step_wall = now
+        self._step_done = False
         self.now_ns += self._step_ns
         self.steps += 1
         if self._started_wall is None:
             self._started_wall, self._started_ns = now, self.now_ns
         return True
+
+    def republish_after(self, period_s: float) -> float:
+        """Return how long to wait before re-publishing the same time [wall s].
+
+        ``period_s`` until every participant has been heard from (start-up, a late joiner);
+        then the longer of ``period_s`` and twice the median wall time of the recent steps, so
+        a participant that is merely slow is not sent the same time again and again.
+        """
+        if len(self.progress_ns) < len(self._lag_ns) or not self._step_walls:
+            return period_s
+        return max(period_s, 2.0 * statistics.median(self._step_walls))
 
     def note_stall(self) -> None:
         """Count a step at which the clock waited for a participant."""
