@@ -23,7 +23,7 @@ SRC = Path(__file__).resolve().parents[1] / 'src'
 CORE = 'road2track_core'
 CORE_FORBIDDEN = ('rclpy', 'road2track_ros', 'road2track')
 #: Packages whose own tests follow the node rule as well.
-TESTS_ALONE = {'vehicle_sim_node'}
+TESTS_ALONE = {'vehicle_sim_node', 'can_bridge_node'}
 
 
 def _imports(path: Path) -> list[tuple[int, str]]:

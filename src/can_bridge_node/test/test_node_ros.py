@@ -83,7 +83,8 @@ def plan_msg(plan):
 
 def relaxed_mapping(tmp_path):
     """The suite's mapping with 1 s timeouts: this test is about function, and the shared CI
-    machine can stall a process for a few hundred ms (timeouts are tested in test_bridge)."""
+    machine can stall a process for a few hundred ms (timeouts are tested in
+    test/integration/test_bridge_closed_loop.py)."""
     import yaml
 
     from can_bridge_node.mapping import bundled

@@ -1,4 +1,8 @@
-"""CAN logs and ``road2track can decode``: offline decode equals the live decode."""
+"""CAN logs and ``road2track can decode``: offline decode equals the live decode.
+
+The logs are the simulated vehicle's frames (``vehicle_sim_node``), so this test of the
+bridge's decoder lives here, across packages.
+"""
 
 import csv
 import math

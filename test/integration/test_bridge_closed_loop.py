@@ -1,5 +1,8 @@
 """The bridge core in lock-step with the simulated vehicle on a virtual bus (no ROS, no thread).
 
+Across packages (the bridge core, ``vehicle_sim_node``'s vehicle and, for one test, the
+planner), so it lives here, not in either package's tests.
+
 Time is simulated: every 20 ms the vehicle steps and sends its 50 Hz frames, every 50 ms the
 bridge ticks; frames travel through python-can virtual buses, so the loop is deterministic.
 """
