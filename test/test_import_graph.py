@@ -3,10 +3,10 @@
 Every ``.py`` file under ``src/`` is parsed with :mod:`ast` (nothing is imported), and each
 ``import`` / ``from ... import`` names a top-level package.  A file belongs to the package of
 its folder ``src/<package>/``: its Python package, ``setup.py`` and any launch or script file.
-The package's tests (``src/<package>/test/``) are not part of what it installs and are left
-out: the bridge's closed-loop tests drive the simulated vehicle and a planner plan on purpose.
-The tests of the packages in :data:`TESTS_ALONE` are scanned too: they test their package on
-its own (tests across node packages live in ``test/integration/``).
+The package's tests (``src/<package>/test/``) are not part of what it installs; those of the
+packages in :data:`TESTS_ALONE` are scanned too: they test their package on its own (tests
+across node packages, e.g. the bridge in closed loop with the simulated vehicle, live in
+``test/integration/``).
 
 * No ``*_node`` package imports another ``*_node`` package: what two of them share lives in
   ``road2track_core`` (no ROS) or ``road2track_ros`` (ROS helpers).
