@@ -3,7 +3,7 @@
 ``run_demo`` with ``speed=0`` (as fast as the lock-step allows) drives the full length of a
 study run end to end: bus, simulated vehicle, bridge, planner, MSDV monitor, MISC logger with
 the scripted participant, recorder, all on ``/clock``. The plan comes from the plan cache
-(``road2track.demo.default_plan_cache()``), or is made here once (about a minute): planning is
+(``road2track.demo.default_plan_cache()``), or is made here once (about 30 s): planning is
 not part of the closed loop. The test checks the outcome, not the speed; it prints the factor
 achieved (``benchmarks/bench_sim_time.py`` measures it with the CPU per simulated second):
 
