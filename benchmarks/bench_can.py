@@ -16,7 +16,8 @@ paths of the same run, which a noisy machine cannot hide the way it can hide an 
 (target <= 1 ms each):
 
 - through DDS: ``p99(bridge -> subscriber) - p99(bare relay -> subscriber)``;
-- in-process: ``p99(stamp -> state published, the bridge's /diagnostics) - p99(bare client)``.
+- in-process: ``p99(stamp -> state published, the bridge's /diagnostics) - p99(stamp ->
+  published in the bare relay)``; the bare client's receipt is printed beside them.
 
 An idle probe process that wakes every millisecond shows the machine alone (how late the
 operating system, or on a virtual machine the host, lets a waiting process run); the late
@@ -317,19 +318,20 @@ RELAY = textwrap.dedent('''
     stop = threading.Event()
     threading.Thread(target=lambda: (sys.stdin.readline(), stop.set()), daemon=True).start()
     print("ready", flush=True)
-    lat = []
+    rx, published = [], []
     while not stop.is_set():
         m = bus.recv(0.1)
         if m is not None and m.arbitration_id == 0x300:
-            lat.append(time.time() - m.timestamp)         # its own receipt, before publishing
+            rx.append(time.time() - m.timestamp)          # its own receipt
             s = VehicleState()
             s.header.stamp = to_stamp(m.timestamp)
             s.header.frame_id = 'base_link'
             pub.publish(s)
+            published.append(time.time() - m.timestamp)   # published, as the bridge's stamp
     close_bus(bus)
     node.destroy_node()
     rclpy.try_shutdown()
-    print(json.dumps(lat), flush=True)
+    print(json.dumps([rx, published]), flush=True)
 ''')
 
 RELAY_TOPIC = 'bench_can/relay_state'
@@ -437,6 +439,7 @@ def latency(bus: dict, seconds: float, rt_priority: int = 0,
 def _latency_result(out: dict, cycles: int, seconds: float, bus: dict, cpu: float) -> dict:
     """The numbers of one latency run from its helpers' outputs."""
     bridge, relay = json.loads(out['sub_bridge']), json.loads(out['sub_relay'])
+    relay_in = json.loads(out['relay'])
     if len(bridge['seen']) < 10:
         raise SystemExit(f'bench_can: the bridge node published {len(bridge["seen"])} vehicle '
                          f'states in {seconds:g} s of bus (expected {cycles - 1}); is {bus} '
@@ -447,13 +450,14 @@ def _latency_result(out: dict, cycles: int, seconds: float, bus: dict, cpu: floa
     inside = bridge['inside']
     r = {'states': len(bridge['seen']), 'expected': cycles - 1, **_pct(a, 'bridge'),
          **_pct(_ms(relay['seen']), 'relay'),
-         **_pct(np.array(json.loads(out['relay'])[5:]) * 1e3, 'relay_rx'),
+         **_pct(np.array(relay_in[0][5:]) * 1e3, 'relay_rx'),
+         **_pct(np.array(relay_in[1][5:]) * 1e3, 'relay_pub'),
          'raw_p50_ms': base[0], 'raw_p99_ms': base[1], 'raw_max_ms': base[2],
          **_stall_summary(np.array(bridge['seen'][5:]), stalls), 'cpu_percent': 100 * cpu}
     for k in ('latency_p50_ms', 'latency_p99_ms', 'processing_p50_ms', 'processing_p99_ms'):
         r['in_' + k] = float(inside.get(k) or 'nan')
     r['added_dds_ms'] = r['bridge_p99_ms'] - r['relay_p99_ms']
-    r['added_inproc_ms'] = r['in_latency_p99_ms'] - r['raw_p99_ms']
+    r['added_inproc_ms'] = r['in_latency_p99_ms'] - r['relay_pub_p99_ms']
     return r
 
 
@@ -498,6 +502,7 @@ def _print_run(run: int, runs: int, lt: dict, where: str) -> None:
     print('  same run, frame stamp -> ...            p50 ms   p99 ms   max ms')
     for label, key in (('bare python-can client, its receipt', 'raw'),
                        ('bare DDS relay, its own receipt', 'relay_rx'),
+                       ('bare DDS relay, published', 'relay_pub'),
                        ('bare DDS relay -> subscriber process', 'relay'),
                        ('bridge -> subscriber process', 'bridge')):
         print(f'    {label:<38} {lt[key + "_p50_ms"]:7.2f}  {lt[key + "_p99_ms"]:7.2f}  '
@@ -509,8 +514,8 @@ def _print_run(run: int, runs: int, lt: dict, where: str) -> None:
           f'subscriber) = {lt["bridge_p99_ms"]:.2f} - {lt["relay_p99_ms"]:.2f} = '
           f'{lt["added_dds_ms"]:.2f} ms  [target <= 1 ms: {_verdict(lt["added_dds_ms"] <= 1)}]')
     print(f'  bridge-added p99 in-process = p99(stamp -> state published in the bridge) - '
-          f'p99(bare client receipt) = {lt["in_latency_p99_ms"]:.2f} - {lt["raw_p99_ms"]:.2f} '
-          f'= {lt["added_inproc_ms"]:.2f} ms  [target <= 1 ms: '
+          f'p99(stamp -> published in the bare relay) = {lt["in_latency_p99_ms"]:.2f} - '
+          f'{lt["relay_pub_p99_ms"]:.2f} = {lt["added_inproc_ms"]:.2f} ms  [target <= 1 ms: '
           f'{_verdict(lt["added_inproc_ms"] <= 1)}]')
     print(f'  (end to end over the bare client, the DDS hop counted as the bridge\'s: '
           f'{lt["bridge_p99_ms"] - lt["raw_p99_ms"]:.2f} ms; the DDS hop alone: '
@@ -531,7 +536,7 @@ def _print_summary(results: list[dict]) -> None:
             ('bridge_p99_ms', 'frame-to-topic latency p99', 'target p99 < 5 ms'),
             ('added_dds_ms', 'bridge-added p99 through DDS (over the bare relay)',
              'target <= 1 ms'),
-            ('added_inproc_ms', 'bridge-added p99 in-process (over the bare client)',
+            ('added_inproc_ms', 'bridge-added p99 in-process (over the bare relay)',
              'target <= 1 ms')):
         v = [r[key] for r in results]
         met = sum(x < 5 if key == 'bridge_p99_ms' else x <= 1.0 for x in v)

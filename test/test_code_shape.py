@@ -17,11 +17,6 @@ MAX_LINES = 50
 LONG = {
     ('benchmarks/bench_msdv.py', 'main'),
     ('benchmarks/bench_recorder.py', 'bench_dds'),
-    ('src/can_bridge_node/can_bridge_node/decoder.py', 'BusDecoder.__init__'),
-    ('src/can_bridge_node/can_bridge_node/decoder.py', 'BusDecoder.feed'),
-    ('src/can_bridge_node/can_bridge_node/mapping.py', '_field'),
-    ('src/can_bridge_node/can_bridge_node/mapping.py', 'mapping_from_dict'),
-    ('src/can_bridge_node/can_bridge_node/real_cars.py', 'car_frames'),
     ('src/can_bridge_node/can_bridge_node/simtime.py', 'SimTimeDriver.on_progress'),
     ('src/road2track_core/road2track_core/can/transport.py', '_server_classes'),
     ('src/road2track_core/road2track_core/can/transport.py', '_websocket_class'),

@@ -148,6 +148,15 @@ class BusDecoder:
         for n in mapping.messages:
             m = mapping.codec.message(n)
             self._ids[(m.frame_id, bool(m.is_extended_frame))] = n
+        self._init_keypad(mapping, suite_keypad)
+        self._sequence = 0
+        self._init_rx(mapping)
+        self._has_pose = mapping.has_pose
+        self.last_rx_time = -math.inf
+        self.last_accepted_time = -math.inf
+        self._epoch = time.monotonic()
+
+    def _init_keypad(self, mapping: VehicleMapping, suite_keypad: bool) -> None:
         self._keypad_id = None
         self._keypad_ext = False
         self._keypad_counter: int | None = None
@@ -163,7 +172,9 @@ class BusDecoder:
             if not mapping.codec.has(kid, False):
                 self._keypad_id, self._keypad_codec = kid, suite
                 self._keypad_signal = 'MiscValue'
-        self._sequence = 0
+
+    def _init_rx(self, mapping: VehicleMapping) -> None:
+        """Build the receive path's per-message tables (counters, checks, fields, assembly)."""
         #: message -> (counter modulo, largest accepted counter step): a step of half the
         #: counter's range or more may be a step back
         self._counter: dict[str, tuple[int, int]] = {}
@@ -187,10 +198,6 @@ class BusDecoder:
             (self._msgs[n], mapping.messages[n].timeout_s,
              tuple((f.field, f.field in EXTRA_FIELDS, f.field in FIELDS) for f in fmaps))
             for n, fmaps in self._by_msg.items())
-        self._has_pose = mapping.has_pose
-        self.last_rx_time = -math.inf
-        self.last_accepted_time = -math.inf
-        self._epoch = time.monotonic()
 
     # -- frames -----------------------------------------------------------------------------
     def feed(self, frame_id: int, data: bytes | bytearray, stamp_s: float,
@@ -211,13 +218,7 @@ class BusDecoder:
         c['frames_rx'] += 1
         self.last_rx_time = now
         if is_error_frame:
-            c['error_frames'] += 1
-            if frame_id & CAN_ERR_BUSOFF:
-                c['bus_off'] += 1
-                self.last_error = 'bus-off reported by the CAN controller'
-            else:
-                self.last_error = f'error frame class 0x{frame_id:03X}'
-            return None
+            return self._error_frame(frame_id)
         ext = frame_id > 0x7FF if is_extended is None else bool(is_extended)
         if frame_id == self._keypad_id and ext == self._keypad_ext:
             return self._keypad(frame_id, data, stamp_s)
@@ -232,32 +233,70 @@ class BusDecoder:
             self.last_error = str(e)
             return None
         st = rx.st
-        step = 1
-        if counter is not None:
-            if not st.synced:
-                # (re)synchronisation after start, a timeout or a counter error: a frame is
-                # accepted only once it follows its predecessor by exactly one step, so a
-                # sender with a frozen counter never gets a frame through
-                if st.counter is None or (counter - st.counter) % rx.mod != 1:
-                    st.counter = counter
-                    c['resync_frames'] += 1
-                    return None
-                st.synced = True
-            else:
-                step = (counter - st.counter) % rx.mod
-                if step == 0 or step > rx.jump:
-                    c['counter_errors'] += 1
-                    self.last_error = (f'{rx.name}: alive counter {st.counter} -> {counter} '
-                                       f'({"repeated" if step == 0 else f"jump of {step}"})')
-                    st.counter = counter
-                    st.synced = False
-                    return None
-                c['frames_lost'] += step - 1
+        step = 1 if counter is None else self._counter_step(rx, counter)
+        if step is None:
+            return None
         st.counter = counter
+        values = self._plausible_values(rx, signals)
+        if values is None:
+            return None
+        self._accept(st, signals, values, stamp_s, now)
+        if not rx.trigger:
+            return None
+        self._sequence += step
+        return self._state(stamp_s)
+
+    def _accept(self, st: _MsgState, signals: dict[str, float], values: dict[str, float],
+                stamp_s: float, now: float) -> None:
+        """A frame passed every check: its values become the message's latest."""
+        st.signals = signals
+        st.values = values
+        st.stamp_s = stamp_s
+        st.rx_time = now
+        st.timed_out = False
+        st.seen = True
+        self.counts['frames_accepted'] += 1
+        self.last_accepted_time = now
+
+    def _error_frame(self, frame_id: int) -> None:
+        self.counts['error_frames'] += 1
+        if frame_id & CAN_ERR_BUSOFF:
+            self.counts['bus_off'] += 1
+            self.last_error = 'bus-off reported by the CAN controller'
+        else:
+            self.last_error = f'error frame class 0x{frame_id:03X}'
+
+    def _counter_step(self, rx: _Rx, counter: int) -> int | None:
+        """The alive counter's step since the last accepted frame; None: not to be used."""
+        st, c = rx.st, self.counts
+        if not st.synced:
+            # (re)synchronisation after start, a timeout or a counter error: a frame is
+            # accepted only once it follows its predecessor by exactly one step, so a
+            # sender with a frozen counter never gets a frame through
+            if st.counter is None or (counter - st.counter) % rx.mod != 1:
+                st.counter = counter
+                c['resync_frames'] += 1
+                return None
+            st.synced = True
+            return 1
+        step = (counter - st.counter) % rx.mod
+        if step == 0 or step > rx.jump:
+            c['counter_errors'] += 1
+            self.last_error = (f'{rx.name}: alive counter {st.counter} -> {counter} '
+                               f'({"repeated" if step == 0 else f"jump of {step}"})')
+            st.counter = counter
+            st.synced = False
+            return None
+        c['frames_lost'] += step - 1
+        return step
+
+    def _plausible_values(self, rx: _Rx, signals: dict[str, float]) -> dict[str, float] | None:
+        """The frame's state fields in SI, or None (counted) if one is implausible."""
         values = {}
         for key, get, lo, hi, f in rx.fields:
             v = get(signals)
             if v < lo or v > hi:                 # NaN (an invalid value) is plausible
+                c = self.counts
                 c['plausibility_errors'] += 1
                 c[f'implausible_{key}'] += 1
                 self.last_error = (f'{rx.name}: {key} = {v:.6g} is outside its '
@@ -265,18 +304,7 @@ class BusDecoder:
                                    f'({f.message}.{f.signal})')
                 return None
             values[key] = v
-        st.signals = signals
-        st.values = values
-        st.stamp_s = stamp_s
-        st.rx_time = now
-        st.timed_out = False
-        st.seen = True
-        c['frames_accepted'] += 1
-        self.last_accepted_time = now
-        if not rx.trigger:
-            return None
-        self._sequence += step
-        return self._state(stamp_s)
+        return values
 
     def _keypad(self, frame_id: int, data: bytes | bytearray, stamp_s: float
                 ) -> KeypadEvent | None:

@@ -328,6 +328,44 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
 
     :raises ConfigError: as :func:`load_mapping`.
     """
+    _check_top(doc, where)
+    dbc_spec = dbc if dbc is not None else doc.get('dbc')
+    if not dbc_spec:
+        raise ConfigError(f'{where}: no dbc given (key "dbc" or the --dbc option)')
+    dbc_path = resolve_dbc(dbc_spec, base_dir)
+    db = load_database(dbc_path)
+    names = {m.name: m for m in db.messages}
+    enforce_all = _bool(doc, 'enforce_dbc_range', False, where)
+    plausibility = _plausibility(doc, where)
+    #: message -> the signals whose DBC range is enforced ('*': all)
+    enforce: dict[str, set[str]] = {}
+    timings, prots = _messages(doc['messages'], where, names, dbc_path.name, enforce_all,
+                               enforce)
+    trigger = doc['trigger']
+    if not isinstance(trigger, str) or trigger not in timings:
+        raise ConfigError(f'{where}.trigger: {_short(trigger)} must be one of the listed messages '
+                          f'{sorted(timings)} (a message name)')
+    fmaps, unavailable = _fields(doc['fields'], where, names, timings, plausibility,
+                                 enforce_all, enforce)
+    codec = Codec(db, prots, enforce_ranges=True if is_suite_dbc(dbc_path) else enforce)
+    missing = [f for f in REQUIRED if f not in fmaps and f not in unavailable]
+    if missing:
+        raise ConfigError(f'{where}.fields: required field(s) {missing} not mapped (give '
+                          f'"FIELD: null" for one the car does not send)')
+    pose = [f for f in POSE if f in fmaps]
+    if pose and len(pose) != len(POSE):
+        raise ConfigError(f'{where}.fields: map all of {list(POSE)} or none (got {pose})')
+    keypad = None
+    if doc.get('keypad'):
+        keypad = _keypad(doc['keypad'], where, names, prots)
+        codec = Codec(db, prots, enforce_ranges=True if is_suite_dbc(dbc_path) else enforce)
+    return VehicleMapping(dbc_path=dbc_path, codec=codec, trigger=trigger, messages=timings,
+                          fields=fmaps, keypad=keypad, source=where,
+                          unavailable=tuple(unavailable))
+
+
+def _check_top(doc: Any, where: str) -> None:
+    """The document's top level: a mapping of the known keys, the required ones present."""
     if not isinstance(doc, dict):
         raise ConfigError(f'{where}: expected a mapping with dbc, trigger, messages, fields; '
                           f'got {type(doc).__name__}')
@@ -343,13 +381,10 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
         v = doc.get(key)
         if v is not None and not isinstance(v, str):
             raise ConfigError(f'{where}.{key}: expected a string, got {_short(v)}')
-    dbc_spec = dbc if dbc is not None else doc.get('dbc')
-    if not dbc_spec:
-        raise ConfigError(f'{where}: no dbc given (key "dbc" or the --dbc option)')
-    dbc_path = resolve_dbc(dbc_spec, base_dir)
-    db = load_database(dbc_path)
-    names = {m.name: m for m in db.messages}
-    enforce_all = _bool(doc, 'enforce_dbc_range', False, where)
+
+
+def _plausibility(doc: dict, where: str) -> dict[str, tuple[float, float]]:
+    """The plausibility range of every state field: the defaults, with the mapping's own."""
     plaus_doc = doc.get('plausibility') or {}
     if not isinstance(plaus_doc, dict):
         raise ConfigError(f'{where}.plausibility: expected a mapping field -> [lo, hi], got '
@@ -360,9 +395,13 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
             raise ConfigError(f'{where}.plausibility.{fname}: not a vehicle state field; '
                               f'expected one of {sorted(PLAUSIBLE)}')
         plausibility[fname] = _range(rng, f'{where}.plausibility.{fname}')
-    enforce: dict[str, set[str]] = {}
+    return plausibility
 
-    msgs_doc = doc['messages']
+
+def _messages(msgs_doc: Any, where: str, names: dict[str, Any], dbc_name: str,
+              enforce_all: bool, enforce: dict[str, set[str]]
+              ) -> tuple[dict[str, MessageTiming], dict[str, Protection]]:
+    """The listed messages' timing and protection (``enforce`` gets their range requests)."""
     if not isinstance(msgs_doc, dict) or not msgs_doc:
         raise ConfigError(f'{where}.messages: expected a non-empty mapping of message names')
     timings: dict[str, MessageTiming] = {}
@@ -370,7 +409,7 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
     for name, mdoc in msgs_doc.items():
         w = f'{where}.messages.{name}'
         if not isinstance(name, str) or name not in names:
-            raise ConfigError(f'{w}: the DBC {dbc_path.name} has no message {_short(name)}')
+            raise ConfigError(f'{w}: the DBC {dbc_name} has no message {_short(name)}')
         if mdoc is not None and not isinstance(mdoc, dict):
             raise ConfigError(f'{w}: expected a mapping {{period_s, timeout_s, protection}}, '
                               f'got {_short(mdoc)}')
@@ -390,12 +429,14 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
         except ConfigError as e:
             raise ConfigError(f'{w}.{e}') from e
         prots[name] = prot
-    trigger = doc['trigger']
-    if not isinstance(trigger, str) or trigger not in timings:
-        raise ConfigError(f'{where}.trigger: {_short(trigger)} must be one of the listed messages '
-                          f'{sorted(timings)} (a message name)')
+    return timings, prots
 
-    fields_doc = doc['fields']
+
+def _fields(fields_doc: Any, where: str, names: dict[str, Any],
+            timings: dict[str, MessageTiming], plausibility: dict[str, tuple[float, float]],
+            enforce_all: bool, enforce: dict[str, set[str]]
+            ) -> tuple[dict[str, FieldMap], list[str]]:
+    """The mapped fields and the required ones the car does not send (``FIELD: null``)."""
     if not isinstance(fields_doc, dict):
         raise ConfigError(f'{where}.fields: expected a mapping field -> signal, got '
                           f'{_short(fields_doc)}')
@@ -415,31 +456,21 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
         if enforce_all or _bool(fdoc, 'enforce_dbc_range', False, w):
             f = fmaps[fname]
             enforce.setdefault(f.message, set()).update((f.signal, *f.signals))
-    codec = Codec(db, prots, enforce_ranges=True if is_suite_dbc(dbc_path) else enforce)
-    missing = [f for f in REQUIRED if f not in fmaps and f not in unavailable]
-    if missing:
-        raise ConfigError(f'{where}.fields: required field(s) {missing} not mapped (give '
-                          f'"FIELD: null" for one the car does not send)')
-    pose = [f for f in POSE if f in fmaps]
-    if pose and len(pose) != len(POSE):
-        raise ConfigError(f'{where}.fields: map all of {list(POSE)} or none (got {pose})')
-    keypad = None
-    if doc.get('keypad'):
-        kd = doc['keypad']
-        if not isinstance(kd, dict):
-            raise ConfigError(f'{where}.keypad: expected {{message, signal, protection}}, got '
-                              f'{_short(kd)}')
-        msg = kd.get('message')
-        if not isinstance(msg, str) or msg not in names:
-            raise ConfigError(f'{where}.keypad.message: the DBC has no message {_short(msg)}')
-        prot = Protection.from_dict(kd.get('protection'), f'{where}.keypad.protection')
-        prots[msg] = prot
-        codec = Codec(db, prots, enforce_ranges=True if is_suite_dbc(dbc_path) else enforce)
-        keypad = _field('misc', {'message': msg, 'signal': kd.get('signal')}, f'{where}.keypad',
-                        names, None, 'count')
-    return VehicleMapping(dbc_path=dbc_path, codec=codec, trigger=trigger, messages=timings,
-                          fields=fmaps, keypad=keypad, source=where,
-                          unavailable=tuple(unavailable))
+    return fmaps, unavailable
+
+
+def _keypad(kd: Any, where: str, names: dict[str, Any], prots: dict[str, Protection]
+            ) -> FieldMap:
+    """The keypad section (its message's protection goes into ``prots``)."""
+    if not isinstance(kd, dict):
+        raise ConfigError(f'{where}.keypad: expected {{message, signal, protection}}, got '
+                          f'{_short(kd)}')
+    msg = kd.get('message')
+    if not isinstance(msg, str) or msg not in names:
+        raise ConfigError(f'{where}.keypad.message: the DBC has no message {_short(msg)}')
+    prots[msg] = Protection.from_dict(kd.get('protection'), f'{where}.keypad.protection')
+    return _field('misc', {'message': msg, 'signal': kd.get('signal')}, f'{where}.keypad',
+                  names, None, 'count')
 
 
 def _bool(d: Any, key: str, default: bool, where: str) -> bool:
@@ -455,6 +486,37 @@ def _range(v: Any, where: str) -> tuple[float, float]:
                    for x in v) or not v[0] < v[1]):
         raise ConfigError(f'{where}: expected [lo, hi] with lo < hi (SI), got {_short(v)}')
     return float(v[0]), float(v[1])
+
+
+def _field_signals(sig: Any, sigs: dict[str, Any], msg: str, w: str
+                   ) -> tuple[str, tuple[str, ...]]:
+    """A field's signal and the further signals averaged with it, checked against the DBC."""
+    more: tuple[str, ...] = ()
+    if isinstance(sig, list) and sig and len(sig) <= 16:
+        sig, more = sig[0], tuple(sig[1:])
+    for k in (sig, *more):
+        if not isinstance(k, str) or k not in sigs:
+            raise ConfigError(f'{w}.signal: message {msg} has no signal {_short(k)} '
+                              f'(signals: {sorted(sigs)})')
+    units = {sigs[k].unit or '' for k in (sig, *more)}
+    if len(units) > 1:
+        raise ConfigError(f'{w}.signal: the signals averaged have different units '
+                          f'{sorted(units)}')
+    return sig, more
+
+
+def _unit_factor(unit: Any, fname: str, quantity: str, signal: str, w: str) -> float:
+    """The factor from ``unit`` to the SI unit of ``fname`` (a ``quantity``)."""
+    if not isinstance(unit, str):
+        raise ConfigError(f'{w}.unit: expected a unit string, got {_short(unit)}')
+    if unit not in UNITS:
+        raise ConfigError(f'{w}.unit: unknown unit {unit!r} of {signal}; give "unit:" '
+                          f'as one of {sorted(u for u in UNITS if "_" not in u)}')
+    q, factor = UNITS[unit]
+    if q != quantity:
+        raise ConfigError(f'{w}.unit: {unit!r} is a unit of {q}, but {fname} is a '
+                          f'{quantity}')
+    return factor
 
 
 def _field(fname: str, fdoc: Any, w: str, names: dict[str, Any],
@@ -473,31 +535,13 @@ def _field(fname: str, fdoc: Any, w: str, names: dict[str, Any],
     if timings is not None and msg not in timings:
         raise ConfigError(f'{w}.message: {msg!r} is not listed under messages')
     sigs = {s.name: s for s in names[msg].signals}
-    more: tuple[str, ...] = ()
-    if isinstance(sig, list) and sig and len(sig) <= 16:
-        sig, more = sig[0], tuple(sig[1:])
-    for k in (sig, *more):
-        if not isinstance(k, str) or k not in sigs:
-            raise ConfigError(f'{w}.signal: message {msg} has no signal {_short(k)} '
-                              f'(signals: {sorted(sigs)})')
-    units = {sigs[k].unit or '' for k in (sig, *more)}
-    if len(units) > 1:
-        raise ConfigError(f'{w}.signal: the signals averaged have different units '
-                          f'{sorted(units)}')
+    sig, more = _field_signals(sig, sigs, msg, w)
     if 'plausible' in fdoc:
         plausible = _range(fdoc['plausible'], f'{w}.plausible')
     factor = 1.0
     if quantity != 'count':
-        unit = fdoc.get('unit', sigs[sig].unit or '')
-        if not isinstance(unit, str):
-            raise ConfigError(f'{w}.unit: expected a unit string, got {_short(unit)}')
-        if unit not in UNITS:
-            raise ConfigError(f'{w}.unit: unknown unit {unit!r} of {msg}.{sig}; give "unit:" '
-                              f'as one of {sorted(u for u in UNITS if "_" not in u)}')
-        q, factor = UNITS[unit]
-        if q != quantity:
-            raise ConfigError(f'{w}.unit: {unit!r} is a unit of {q}, but {fname} is a '
-                              f'{quantity}')
+        factor = _unit_factor(fdoc.get('unit', sigs[sig].unit or ''), fname, quantity,
+                              f'{msg}.{sig}', w)
     sign = fdoc.get('sign', 1)
     if isinstance(sign, bool) or sign not in (1, -1):
         raise ConfigError(f'{w}.sign: expected 1 or -1, got {_short(sign)}')

@@ -190,6 +190,39 @@ def _db(car: CarBus) -> Any:
     return load_database(resolve_dbc(car.dbc))
 
 
+class _Protector:
+    """Counters and checksums of one make's frames, with the corruptions asked for."""
+
+    def __init__(self, car: CarBus, break_crc: dict[str, int] | None,
+                 repeat_counter: dict[str, int] | None) -> None:
+        self.car = car
+        self.break_crc = break_crc or {}
+        self.repeat_counter = repeat_counter or {}
+        self.counters = {m: 0 for m in car.messages}
+        self.broken = {'crc': 0, 'counter': 0}
+
+    def encode(self, m: Any, values: dict[str, float], n: int) -> bytes:
+        """The ``n``-th frame of message ``m`` with ``values``, counter and checksum set."""
+        name = m.name
+        counter_sig, crc_sig, ref = self.car.protection.get(name, (None, None, None))
+        if counter_sig:
+            if name in self.repeat_counter and n % self.repeat_counter[name] == 0:
+                self.counters[name] -= 1
+                self.broken['counter'] += 1
+            mod = 2 ** m.get_signal_by_name(counter_sig).length
+            values[counter_sig] = self.counters[name] % mod
+            self.counters[name] += 1
+        data = m.encode(values, scaling=True, padding=False, strict=False)
+        if crc_sig and ref is not None:
+            values[crc_sig] = ref(m.frame_id, data)
+            if name in self.break_crc and n % self.break_crc[name] == 0:
+                bits = m.get_signal_by_name(crc_sig).length
+                values[crc_sig] = (values[crc_sig] + 1) % (2 ** bits)
+                self.broken['crc'] += 1
+            data = m.encode(values, scaling=True, padding=False, strict=False)
+        return data
+
+
 def car_frames(make: str, seconds: float = 20.0, rate_hz: float = 50.0,
                break_crc: dict[str, int] | None = None,
                repeat_counter: dict[str, int] | None = None, t0: float = 1.7e9) -> CarLog:
@@ -204,36 +237,17 @@ def car_frames(make: str, seconds: float = 20.0, rate_hz: float = 50.0,
     d = drive(seconds, rate_hz)
     frames: list[can.Message] = []
     expected: list[dict[str, float]] = []
-    counters = {m: 0 for m in car.messages}
+    prot = _Protector(car, break_crc, repeat_counter)
     sent = {m: 0 for m in car.messages}
     latest: dict[str, dict[str, float]] = {}
-    broken = {'crc': 0, 'counter': 0}
     for i in range(len(d['t'])):
         s = {k: float(v[i]) for k, v in d.items()}
         for j, (name, fn) in enumerate(car.messages.items()):
             m = db.get_message_by_name(name)
-            counter_sig, crc_sig, ref = car.protection.get(name, (None, None, None))
             sent[name] += 1
-            n = sent[name]
             values = {sig.name: 0 for sig in m.signals}
             values.update(fn(s))
-            rep = bool(repeat_counter and name in repeat_counter and
-                       n % repeat_counter[name] == 0)
-            if counter_sig:
-                if rep:
-                    counters[name] -= 1
-                    broken['counter'] += 1
-                mod = 2 ** m.get_signal_by_name(counter_sig).length
-                values[counter_sig] = counters[name] % mod
-                counters[name] += 1
-            data = m.encode(values, scaling=True, padding=False, strict=False)
-            if crc_sig and ref is not None:
-                values[crc_sig] = ref(m.frame_id, data)
-                if break_crc and name in break_crc and n % break_crc[name] == 0:
-                    bits = m.get_signal_by_name(crc_sig).length
-                    values[crc_sig] = (values[crc_sig] + 1) % (2 ** bits)
-                    broken['crc'] += 1
-                data = m.encode(values, scaling=True, padding=False, strict=False)
+            data = prot.encode(m, values, sent[name])
             stamp = t0 + float(d['t'][i]) + 0.0002 * j
             frames.append(can.Message(timestamp=stamp, arbitration_id=m.frame_id,
                                       is_extended_id=bool(m.is_extended_frame), data=data,
@@ -243,7 +257,7 @@ def car_frames(make: str, seconds: float = 20.0, rate_hz: float = 50.0,
             if name == car.trigger:
                 expected.append(car.expected(latest))
     return CarLog(frames=frames, expected=expected, trigger_frames=len(d['t']),
-                  corrupted=broken)
+                  corrupted=prot.broken)
 
 
 def write_log(frames: list[can.Message], path: Any) -> None:
