@@ -62,9 +62,17 @@ def main():
     args = ap.parse_args()
 
     t, sig = data()
+    off = bench_offline(t, sig, args.repeats)
+    bench_streaming(t, sig, int(50 * 60 * args.stream_minutes))
+    check_agreement(t, sig, off)
+    wf_accuracy()
+
+
+def bench_offline(t, sig, repeats):
+    """Time compute_msdv on the data (warm and cold filter cache); return its result."""
     compute_msdv(t, sig)  # warm the filter design cache, as a running system would
     times = []
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         t0 = time.perf_counter()
         off = compute_msdv(t, sig)
         times.append(time.perf_counter() - t0)
@@ -75,8 +83,11 @@ def main():
     W._design_cached.cache_clear()
     compute_msdv(t, sig)
     print(f'offline incl. filter design (cold cache): {(time.perf_counter() - t0) * 1e3:.1f} ms')
+    return off
 
-    n_stream = int(50 * 60 * args.stream_minutes)
+
+def bench_streaming(t, sig, n_stream):
+    """Time StreamingMsdv.push per sample over the first ``n_stream`` samples."""
     for axes in (AXES, ('x', 'y')):
         rows = list(zip(*(sig[a][:n_stream].tolist() for a in axes), strict=True))
         ts = t[:n_stream].tolist()
@@ -91,6 +102,9 @@ def main():
         print(f'streaming, {len(axes)} axes: median {statistics.median(per):.2f} us/sample, '
               f'best {min(per):.2f} us/sample (target < 20 us)')
 
+
+def check_agreement(t, sig, off):
+    """Print the largest relative difference of the streaming MSDV from the offline ``off``."""
     s = StreamingMsdv(50.0, AXES)
     rows = list(zip(*(sig[a].tolist() for a in AXES), strict=True))
     for ti, xi in zip(t.tolist(), rows, strict=True):
@@ -101,6 +115,9 @@ def main():
     print(f'offline vs streaming, 25 min six axes: max relative difference {rel:.2e} '
           f'(promise 1e-9)')
 
+
+def wf_accuracy():
+    """Print Wf's worst magnitude error in the bands, for this design and bilinear ones."""
     f = W.third_octave_bands(0.02, 2.0)
     print('Wf |digital|/|analog| - 1, worst over the 21 one-third-octave bands 0.02-2 Hz:')
     print(f'  {"fs [Hz]":>8} {"this design":>12} {"rotational":>11} {"bilinear":>10} '

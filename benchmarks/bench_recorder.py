@@ -103,64 +103,8 @@ def bench_dds(rate: float, n: int, folder: Path, in_process: bool,
                         node_name=f'bench_recorder_{int(rate)}')
     ex = SingleThreadedExecutor()
     ex.add_node(node)
-    if in_process:
-        import threading
-
-        from road2track_interfaces.msg import CanFrame
-        from road2track_ros import qos
-
-        pub_node = rclpy.create_node(f'bench_pub_{int(rate)}')
-        from rclpy.qos import QoSProfile
-
-        pub = pub_node.create_publisher(CanFrame, 'bench/can', QoSProfile(
-            depth=depth, reliability=qos.STREAM.reliability, history=qos.STREAM.history,
-            durability=qos.STREAM.durability))
-        sent_rate = [0.0]
-
-        def publish() -> None:
-            m = CanFrame(id=0x101, is_rx=True, dlc=8, data=bytes(8))
-            t0 = time.perf_counter()
-            for i in range(n):
-                m.id = i & 0x7FF
-                pub.publish(m)
-                if i % 50 == 49:
-                    d = t0 + (i + 1) / rate - time.perf_counter()
-                    if d > 0:
-                        time.sleep(d)
-            sent_rate[0] = n / (time.perf_counter() - t0)
-
-        while not node._subs:  # noqa: SLF001 - wait for the recorder to subscribe
-            ex.spin_once(timeout_sec=0.05)
-        time.sleep(0.5)
-        cpu0 = time.process_time()
-        th = threading.Thread(target=publish)
-        th.start()
-        while th.is_alive():
-            ex.spin_once(timeout_sec=0.05)
-        end = time.monotonic() + 2.0
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
-        cpu = time.process_time() - cpu0
-        pub_node.destroy_node()
-    else:
-        proc = subprocess.Popen([sys.executable, '-c', PUB, str(rate), str(n), str(depth)],
-                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                                env=os.environ)
-        assert proc.stdout.readline().strip() == 'ready'
-        deadline = time.monotonic() + 20
-        while not node._subs and time.monotonic() < deadline:  # noqa: SLF001
-            ex.spin_once(timeout_sec=0.05)
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:  # let the subscription match
-            ex.spin_once(timeout_sec=0.05)
-        cpu0 = time.process_time()
-        proc.stdin.write('go\n')
-        proc.stdin.flush()
-        while proc.poll() is None:
-            ex.spin_once(timeout_sec=0.05)
-        cpu = time.process_time() - cpu0
-        out = proc.stdout.read().split()
-        sent_rate = [float(out[out.index('sent') + 2])] if 'sent' in out else [0.0]
+    publish = _publish_in_process if in_process else _publish_separate
+    sent_rate, cpu = publish(ex, node, rate, n, depth)
     stats = node.close()
     node.destroy_node()
     seqs = [int.from_bytes(bytes(m.data), 'little')
@@ -170,9 +114,81 @@ def bench_dds(rate: float, n: int, folder: Path, in_process: bool,
         have = set(seqs)
         missing = [i for i in range(n) if i not in have]
         print('  missing:', missing[:5], '...', missing[-5:], file=sys.stderr)
-    return {'rate': rate, 'sent_rate': sent_rate[0], 'recorded': recorded, 'lost': n - recorded,
+    return {'rate': rate, 'sent_rate': sent_rate, 'recorded': recorded, 'lost': n - recorded,
             'queue_high_water': stats.queue_high_water, 'lost_reported': stats.lost_upstream,
             'cpu_us': cpu / max(recorded, 1) * 1e6}
+
+
+def _publish_in_process(ex, node, rate: float, n: int, depth: int) -> tuple[float, float]:
+    """Publish from a thread of this process while ``ex`` spins the recorder ``node``.
+
+    :returns: (the rate actually sent [messages/s], this process's CPU time [s]).
+    """
+    import threading
+
+    import rclpy
+    from rclpy.qos import QoSProfile
+
+    from road2track_interfaces.msg import CanFrame
+    from road2track_ros import qos
+
+    pub_node = rclpy.create_node(f'bench_pub_{int(rate)}')
+    pub = pub_node.create_publisher(CanFrame, 'bench/can', QoSProfile(
+        depth=depth, reliability=qos.STREAM.reliability, history=qos.STREAM.history,
+        durability=qos.STREAM.durability))
+    sent_rate = [0.0]
+
+    def publish() -> None:
+        m = CanFrame(id=0x101, is_rx=True, dlc=8, data=bytes(8))
+        t0 = time.perf_counter()
+        for i in range(n):
+            m.id = i & 0x7FF
+            pub.publish(m)
+            if i % 50 == 49:
+                d = t0 + (i + 1) / rate - time.perf_counter()
+                if d > 0:
+                    time.sleep(d)
+        sent_rate[0] = n / (time.perf_counter() - t0)
+
+    while not node._subs:  # noqa: SLF001 - wait for the recorder to subscribe
+        ex.spin_once(timeout_sec=0.05)
+    time.sleep(0.5)
+    cpu0 = time.process_time()
+    th = threading.Thread(target=publish)
+    th.start()
+    while th.is_alive():
+        ex.spin_once(timeout_sec=0.05)
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    cpu = time.process_time() - cpu0
+    pub_node.destroy_node()
+    return sent_rate[0], cpu
+
+
+def _publish_separate(ex, node, rate: float, n: int, depth: int) -> tuple[float, float]:
+    """Publish from a separate process (:data:`PUB`) while ``ex`` spins the recorder ``node``.
+
+    :returns: (the rate actually sent [messages/s], this process's CPU time [s]).
+    """
+    proc = subprocess.Popen([sys.executable, '-c', PUB, str(rate), str(n), str(depth)],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                            env=os.environ)
+    assert proc.stdout.readline().strip() == 'ready'
+    deadline = time.monotonic() + 20
+    while not node._subs and time.monotonic() < deadline:  # noqa: SLF001
+        ex.spin_once(timeout_sec=0.05)
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:  # let the subscription match
+        ex.spin_once(timeout_sec=0.05)
+    cpu0 = time.process_time()
+    proc.stdin.write('go\n')
+    proc.stdin.flush()
+    while proc.poll() is None:
+        ex.spin_once(timeout_sec=0.05)
+    cpu = time.process_time() - cpu0
+    out = proc.stdout.read().split()
+    return (float(out[out.index('sent') + 2]) if 'sent' in out else 0.0), cpu
 
 
 def main() -> int:
