@@ -16,8 +16,6 @@ MAX_LINES = 50
 #: Functions still longer than MAX_LINES (to split; remove a row when it is).
 LONG = {
     ('src/can_bridge_node/can_bridge_node/simtime.py', 'SimTimeDriver.on_progress'),
-    ('src/road2track_core/road2track_core/can/transport.py', '_server_classes'),
-    ('src/road2track_core/road2track_core/can/transport.py', '_websocket_class'),
 }
 
 

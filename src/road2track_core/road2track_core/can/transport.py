@@ -16,11 +16,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-import functools
 import os
 import sys
 import threading
-import time
 from typing import Any
 
 import can
@@ -146,57 +144,9 @@ def close_bus(bus: can.BusABC | None) -> None:
     bus._is_shutdown = True
 
 
-@functools.cache
 def _websocket_class() -> type:
-    """Return :class:`BufferedWebSocket`: python-can-remote's WebSocket, buffered."""
-    from can_remote.websocket import WebSocket, WebsocketClosed
-
-    class BufferedWebSocket(WebSocket):
-        """python-can-remote's WebSocket with buffered reads and whole-frame masking.
-
-        The library reads every frame with a ``select`` and three ``recv`` calls and masks byte
-        by byte in Python: at a few thousand frames per second that is most of a core.  This
-        subclass (same protocol, same frames on the wire) reads whatever the socket holds in
-        one call and parses frames out of that buffer, and masks with one integer XOR.
-        """
-
-        _rbuf: bytearray
-        _rpos: int
-
-        def _read_exactly(self, n: int) -> bytearray:
-            buf = self._rbuf
-            while len(buf) - self._rpos < n:
-                chunk = self.socket.recv(65536)
-                if not chunk:
-                    raise WebsocketClosed(1006, 'Socket closed unexpectedly')
-                if self._rpos:
-                    del buf[:self._rpos]
-                    self._rpos = 0
-                buf += chunk
-            out = buf[self._rpos:self._rpos + n]
-            self._rpos += n
-            return out
-
-        def wait(self, timeout: float | None = None) -> bool:
-            """Return True if a frame (or part of one) is waiting, within ``timeout``."""
-            return len(self._rbuf) > self._rpos or super().wait(timeout)
-
-        def read_frame(self) -> tuple[int, bytearray]:
-            b1, b2 = self._read_exactly(2)
-            length = b2 & 0x7F
-            if length == 126:
-                length = int.from_bytes(self._read_exactly(2), 'big')
-            elif length == 127:
-                length = int.from_bytes(self._read_exactly(8), 'big')
-            if b2 & 0x80:
-                mask = bytes(self._read_exactly(4))
-                return b1 & 0xF, bytearray(_xor_mask(self._read_exactly(length), mask))
-            return b1 & 0xF, self._read_exactly(length)
-
-        def send_frame(self, opcode: int, data: bytes | bytearray = b'') -> None:
-            with self._send_lock:
-                if not self.closed:
-                    self.socket.sendall(ws_frame(opcode, data, self.mask))
+    """Return :class:`road2track_core.can.remote.BufferedWebSocket` (imported when used)."""
+    from road2track_core.can.remote import BufferedWebSocket
 
     return BufferedWebSocket
 
@@ -234,179 +184,8 @@ def buffered(ws: Any) -> Any:
 
 
 def _server_classes() -> tuple[type, type]:
-    """Return the remote server's and handler's classes (python-can-remote's protocol).
-
-    python-can-remote's server gives every client a python-can virtual bus and two threads:
-    a frame goes socket -> ``Message`` -> virtual bus (a deep copy per listener) -> queue ->
-    the listener's thread -> websocket.  Here a frame from one client is re-framed once and
-    appended to every other client's outbox (binary clients get the bytes, JSON clients the
-    JSON event), and each client's send thread writes whatever its outbox holds in one call.
-    The wire protocol, the handshake, the server-side time stamps (``time.time()`` when the
-    server relays the frame, as its virtual bus with ``preserve_timestamps=False`` does) and
-    "no echo to the sender" are the library's.  A client that vanishes (a killed process, a
-    pulled cable) ends quietly and is dropped; the library's own thread dies with a traceback
-    and leaves its bus queueing frames nobody reads.  Periodic send tasks (``periodic_start``)
-    are refused with an error event.
-    """
-    import json
-    import logging
-    import struct
-
-    from can_remote import server as srv
-    from can_remote.protocol import (
-        BINARY_MESSAGE_TYPE,
-        BINARY_MSG_STRUCT,
-        IS_BRS,
-        IS_ERROR_FRAME,
-        IS_ESI,
-        IS_EXTENDED_ID,
-        IS_FD,
-        IS_REMOTE_FRAME,
-    )
-    from can_remote.websocket import WebsocketClosed, get_accept_key
-
-    log = logging.getLogger('road2track_core.can.transport')
-    ws_cls = _websocket_class()
-    stamp = struct.Struct('>d')
-    binary_type = bytes((BINARY_MESSAGE_TYPE,))
-
-    def json_event(payload: bytearray) -> str:
-        """The JSON ``message`` event of a binary frame payload (for JSON clients)."""
-        ts, arb, dlc, flags = BINARY_MSG_STRUCT.unpack_from(payload, 1)
-        ev = {'timestamp': ts, 'arbitration_id': arb,
-              'is_extended_id': bool(flags & IS_EXTENDED_ID),
-              'is_remote_frame': bool(flags & IS_REMOTE_FRAME),
-              'is_error_frame': bool(flags & IS_ERROR_FRAME), 'dlc': dlc,
-              'data': list(payload[1 + BINARY_MSG_STRUCT.size:])}
-        if flags & IS_FD:
-            ev.update(is_fd=True, bitrate_switch=bool(flags & IS_BRS),
-                      error_state_indicator=bool(flags & IS_ESI))
-        return json.dumps({'type': 'message', 'payload': ev})
-
-    def binary_payload(msg: can.Message) -> bytearray:
-        flags = ((IS_EXTENDED_ID if msg.is_extended_id else 0)
-                 | (IS_REMOTE_FRAME if msg.is_remote_frame else 0)
-                 | (IS_ERROR_FRAME if msg.is_error_frame else 0) | (IS_FD if msg.is_fd else 0)
-                 | (IS_BRS if msg.bitrate_switch else 0)
-                 | (IS_ESI if msg.error_state_indicator else 0))
-        return bytearray(binary_type + BINARY_MSG_STRUCT.pack(
-            time.time(), msg.arbitration_id, msg.dlc, flags) + bytes(msg.data))
-
-    class Protocol(srv.RemoteServerProtocol):
-        hub: Any = None                    # the server (its ``clients``)
-
-        def __init__(self, config: dict, websocket: Any) -> None:
-            super().__init__(config, websocket)   # bus request -> bus response (library)
-            self._out = bytearray()
-            self._cv = threading.Condition(threading.Lock())
-
-        def push(self, frame: bytes) -> None:
-            with self._cv:
-                self._out += frame
-                self._cv.notify()
-
-        def relay(self, payload: bytearray) -> None:
-            """Hand one binary CAN frame payload (time stamp rewritten) to the other clients."""
-            stamp.pack_into(payload, 1, time.time())
-            framed = text = None
-            for p in tuple(self.hub.clients):
-                if p is self or not p.running:
-                    continue
-                if p._use_binary:
-                    framed = framed or ws_frame(0x2, payload)
-                    p.push(framed)
-                else:
-                    text = text or ws_frame(0x1, json_event(payload).encode())
-                    p.push(text)
-
-        def _send_to_client(self) -> None:
-            try:
-                while self.running:
-                    with self._cv:
-                        if not self._out:
-                            self._cv.wait(0.1)
-                        out, self._out = self._out, bytearray()
-                    if out:
-                        with self._ws._send_lock:
-                            if self._ws.closed:
-                                break
-                            self._ws.socket.sendall(out)
-            except Exception as e:  # noqa: BLE001 - the client is gone
-                log.debug('client connection lost: %s', e)
-            finally:
-                self.running = False
-                self.bus.shutdown()
-
-        def _receive_from_client(self) -> None:
-            ws = self._ws
-            while self.running:
-                try:
-                    data = ws.read()
-                except WebsocketClosed as e:
-                    log.debug('websocket closed: %s', e)
-                    break
-                if isinstance(data, bytearray):
-                    if data and data[0] == BINARY_MESSAGE_TYPE:
-                        self.relay(data)
-                    continue
-                try:
-                    event = json.loads(data)
-                    kind = event['type']
-                    if kind == 'message':
-                        self.relay(binary_payload(can.Message(**event['payload'])))
-                    elif kind in ('periodic_start', 'periodic_stop'):
-                        self.send_error(f'{kind}: periodic send tasks are not served here')
-                except (ValueError, TypeError, KeyError) as e:
-                    self.send_error(e)
-
-        def run(self) -> None:
-            try:
-                super().run()
-            except Exception as e:  # noqa: BLE001
-                log.debug('client connection ended: %s', e)
-
-        def terminate(self, exc: BaseException) -> None:
-            try:
-                super().terminate(exc)
-            except OSError:
-                pass
-
-    class Handler(srv.ClientRequestHandler):
-        def start_websocket(self) -> None:
-            self.send_response(101)
-            self.send_header('Upgrade', 'WebSocket')
-            self.send_header('Connection', 'Upgrade')
-            self.send_header('Sec-WebSocket-Accept',
-                             get_accept_key(self.headers['Sec-WebSocket-Key']))
-            offered = [p.strip() for p in
-                       self.headers.get('Sec-WebSocket-Protocol', 'can.json.v1').split(',')]
-            name = 'can.binary+json.v1' if 'can.binary+json.v1' in offered else 'can.json.v1'
-            self.send_header('Sec-WebSocket-Protocol', name)
-            self.end_headers()
-            ws = ws_cls(None, name, sock=self.request)
-            ws._rbuf, ws._rpos = bytearray(), 0
-            try:
-                protocol = Protocol(self.server.config, ws)
-            except Exception as e:  # noqa: BLE001 - a bad bus request
-                log.warning('client %s refused: %s', self.address_string(), e)
-                return
-            protocol.hub = self.server
-            self.server.clients.append(protocol)
-            try:
-                protocol.run()
-            finally:
-                self.server.clients.remove(protocol)
-
-    class Server(srv.RemoteServer):
-        def __init__(self, host: str, port: int, **config: Any) -> None:
-            import http.server
-
-            self.config = config
-            self.clients = []
-            http.server.HTTPServer.__init__(self, (host, port), Handler)
-
-        def handle_error(self, request: Any, client_address: Any) -> None:
-            log.debug('client %s: connection error', client_address)
+    """Return the remote server's and handler's classes (:mod:`road2track_core.can.remote`)."""
+    from road2track_core.can.remote import Handler, Server
 
     return Server, Handler
 
