@@ -50,6 +50,10 @@ OK, WARN, ERROR = 0, 1, 2
 SUPERVISE_S = 0.002
 #: a streaming cycle due while frames keep arriving runs at most this late [s]
 TICK_SLACK_S = 0.002
+#: while vehicle states arrive (and no stop is latched) a due streaming cycle waits for the
+#: next state, this long at most, and runs right after it: never while a state's frames are
+#: on their way (a 50 Hz bus sends a state every 0.02 s; 1.5 periods cover its jitter) [s]
+TICK_DEFER_S = 0.03
 
 
 #: The ``stream.*`` parameters: the one place of their names, defaults, ranges and descriptions
@@ -336,11 +340,16 @@ class BridgeCore:
             self.last_callback_error = f'tick: {e!r}'
             self.on_event(ERROR, f'streaming cycle failed: {e!r}')
 
-    def _until_tick(self, limit: float) -> float:
+    def _until_tick(self, limit: float, slack: float = 0.0) -> float:
         """Seconds to wait for a frame: ``limit``, or less when a streaming cycle is due."""
         if self._tick_period is None:
             return limit
-        return min(limit, max(0.0, self._next_tick - time.monotonic()))
+        return min(limit, max(0.0, self._next_tick + slack - time.monotonic()))
+
+    def _tick_defer(self, now: float) -> float:
+        """How long a due cycle may wait for the next vehicle state (see TICK_DEFER_S)."""
+        flowing = now - self._state_time < 2 * TICK_DEFER_S
+        return TICK_DEFER_S if flowing and self.stop_reason == 'none' else 0.0
 
     def _wait(self, seconds: float) -> None:
         """Wait ``seconds`` (or until :meth:`close`), ticking when cycles are due."""
@@ -383,12 +392,15 @@ class BridgeCore:
 
         Frames already waiting are handled first; the raw frames of can/rx are handed on, and a
         due streaming cycle runs, only when none is waiting: neither delays a vehicle state.
+        While states arrive, a due cycle waits for the next one (:data:`TICK_DEFER_S`).
         """
         msg = self._bus.recv(0.0)
         if msg is None:
             self._flush_rx()
-            self._tick_if_due(time.monotonic())
-            msg = self._bus.recv(self._until_tick(0.02))
+            now = time.monotonic()
+            defer = self._tick_defer(now)
+            self._tick_if_due(now, defer)
+            msg = self._bus.recv(self._until_tick(0.02, defer))
         return msg
 
     def _interface_down(self, e: Exception) -> None:
@@ -435,8 +447,9 @@ class BridgeCore:
             if state or msg is None or now - last_supervised >= SUPERVISE_S:
                 last_supervised = now
                 self._supervise(now)
-            # a flood leaves no gap between frames: then the cycle runs 2 ms late at most
-            self._tick_if_due(now, TICK_SLACK_S)
+            # right after a state (nothing of the next one is on its way yet); a flood leaves
+            # no gap between frames: then the cycle runs 2 ms late at most (or after a state)
+            self._tick_if_due(now, 0.0 if state else max(TICK_SLACK_S, self._tick_defer(now)))
 
     def _set_bus_error(self, text: str) -> None:
         if text != self._bus_error:

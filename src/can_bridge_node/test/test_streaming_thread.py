@@ -97,6 +97,54 @@ def test_a_stop_request_goes_on_the_bus_from_the_thread(threaded):
     assert got[-1]['StopReason'] == bridge.STOP_REASONS['operator']
 
 
+def test_while_states_arrive_a_cycle_runs_right_after_a_state(threaded):
+    """The frames of the next state are never kept waiting behind a streaming cycle."""
+    core, tap = threaded
+    car = can.Bus(interface='virtual', channel=core.settings.bus.channel, ignore_config=True)
+    names = ['VEH_Speed', 'VEH_Rates', 'VEH_Pose', 'VEH_Accel']      # the trigger last
+    ids = {C.message(n).frame_id: n for n in names}
+    stop = threading.Event()
+
+    def drive():          # a 50 Hz vehicle bus whose frames of a state arrive 1 ms apart
+        t0 = time.monotonic()
+        for k in itertools.count():
+            if stop.is_set():
+                return
+            for n in names:
+                car.send(can.Message(arbitration_id=C.message(n).frame_id,
+                                     data=C.encode(n, {}, counter=k % 16),
+                                     is_extended_id=False))
+                time.sleep(0.001)
+            time.sleep(max(0.0, t0 + (k + 1) * 0.02 - time.monotonic()))
+
+    t = threading.Thread(target=drive)
+    t.start()
+    try:
+        end = time.monotonic() + 10
+        while core.decoder.counts['states'] < 5 and time.monotonic() < end:
+            time.sleep(0.01)
+        core.stream(True)
+        before, commands = [], 0
+        last = None
+        end = time.monotonic() + 10
+        while commands < 20 and time.monotonic() < end:
+            m = tap.recv(0.1)
+            if m is None:
+                continue
+            if m.arbitration_id in ids:
+                last = ids[m.arbitration_id]
+            elif m.arbitration_id == COMMAND:
+                commands += 1
+                before.append(last)
+    finally:
+        stop.set()
+        t.join()
+        car.shutdown()
+    assert commands == 20 and core.decoder.counts['states'] > 20
+    # every cycle went out after a state's trigger frame, none inside a state's frames
+    assert set(before[1:]) == {'VEH_Accel'}, before
+
+
 def test_the_node_declares_the_rows_the_bus_and_safety_settings_use():
     declared = {p.name: p for p in node.PARAMS}
     for rows, cls in ((node.BUS_PARAMS, BusSettings), (safety.SAFETY_PARAMS, safety.SafetyLimits),
