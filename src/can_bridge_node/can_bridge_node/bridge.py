@@ -2,10 +2,14 @@
 
 :class:`BridgeCore` owns the CAN bus.  A receive thread decodes every frame with
 :class:`~can_bridge_node.decoder.BusDecoder`, supervises timeouts and reconnects with backoff
-when the interface goes away.  :meth:`BridgeCore.tick` (called at ``stream.rate_hz``) streams
-the verified plan to the vehicle's path follower as a window ahead of the vehicle's progress,
-sends the command frame (engage / stop / speed request) and the heartbeat, and checks every
-frame against the safety limits before sending it.
+when the interface goes away.  :meth:`BridgeCore.tick` streams the verified plan to the
+vehicle's path follower as a window ahead of the vehicle's progress, sends the command frame
+(engage / stop / speed request) and the heartbeat, and checks every frame against the safety
+limits before sending it.  After :meth:`BridgeCore.stream` the receive thread itself ticks at
+``stream.rate_hz``, between frames and right after a vehicle state, so no other thread runs
+Python at the bus rate and a state never waits behind a streaming cycle (the bridge-added
+latency, ``benchmarks/bench_can.py``); without the thread (:meth:`BridgeCore.attach`, simulated
+time) the caller ticks.
 
 Stop logic: a stop request is *latched* (sent on every tick, engage withdrawn, streaming
 stopped) on an abort, when the bus or the vehicle state is lost or the plan is lost after the
