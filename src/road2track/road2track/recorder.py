@@ -43,6 +43,9 @@ from road2track_ros import bag, mcap_io
 from road2track_ros.files import fsync_dir
 from road2track_ros.params import Param, check_fields
 
+#: Messages between two looks at the file size while writing a batch (a size split is due)
+SPLIT_CHECK = 128
+
 #: Metadata record with the session of the run (see the cross-package contract).
 SESSION_RECORD = 'road2track.session'
 #: Metadata record with the flattened node parameters of the run.
@@ -618,9 +621,14 @@ class McapRecorder:
         """
         q, cids = self._queue, self._writer_cids
         write, popleft, get = w.write_channel, q.popleft, per_topic.get
+        # a size split is due mid-batch: stop then (looked at every SPLIT_CHECK messages), so a
+        # file outgrows max_file_bytes by at most that many messages, however full the queue
+        limit = self.settings.max_file_bytes if self.settings.splitting else 0
         taken = 0
         lo = hi = q[0][2] if q else None
         while taken < budget and q:
+            if limit and taken % SPLIT_CHECK == SPLIT_CHECK - 1 and w.bytes_written >= limit:
+                break
             topic, data, log_ns, pub_ns = q[0]
             if log_ns < lo:
                 lo = log_ns

@@ -379,6 +379,9 @@ def test_bag_splits_are_one_bag(tmp_path):
     assert len(files) >= 3 and [f.name for f in files] == [f'split_{k}.mcap'
                                                             for k in range(len(files))]
     assert [str(f) for f in files] == stats.files
+    # a split comes when due, however many messages wait (a full queue is written in batches
+    # of thousands): a file outgrows the limit by at most a chunk and SPLIT_CHECK messages
+    assert all(f.stat().st_size <= 64 * 1024 + 4096 + 128 * 200 for f in files[:-1])
     info = bag.read_metadata(d)
     assert sum(f['message_count'] for f in info['files']) == info['message_count'] == 6000
     assert all(f['message_count'] > 0 for f in info['files'][:-1])  # a split may end it
