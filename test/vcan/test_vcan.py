@@ -144,7 +144,9 @@ def test_ros_nodes_on_vcan0_topics_match_the_wire(result):
     assert 'ros_tx_topic' in r, r
     print(f"vcan ROS nodes ({r['where']}): {r['ros_wall_s']} s wall (start-up "
           f"{r['ros_startup_wall_s']} s, {r['ros_drive_sim_s']} s of simulated drive in "
-          f"{r['ros_drive_wall_s']} s), lock-step round {r['ros_round_timing']}")
+          f"{r['ros_drive_wall_s']} s, {r['ros_speed_achieved']}x; stop {r['ros_stop_wall_s']} "
+          f"s), lock-step round {r['ros_round_timing']}, CPU while driving "
+          f"{r['ros_drive_cpu_s']}")
     tail = r['ros_bridge_log_tail']
     assert all(r['ros_alive']), (r['ros_alive'], tail, r['ros_sim_log_tail'])
     assert r['ros_states_before_plan'] >= 10

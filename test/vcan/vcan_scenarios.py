@@ -18,6 +18,7 @@ captured frames are decoded with cantools straight from the DBC file.
 
 from __future__ import annotations
 
+from collections import Counter
 import json
 import math
 import os
@@ -239,9 +240,9 @@ def replay(tmp: Path) -> dict:
                                       if k.endswith('errors') or k == 'frames_lost'}}
 
 
-#: The ROS scenario's simulated time: /clock steps (one bridge streaming cycle), the drive
+#: The ROS scenario's simulated time: /clock steps (two bridge streaming cycles), the drive
 #: after the plan, and the rate factor (0: lock-step only, as fast as the slowest node).
-ROS_STEP_S = float(os.environ.get('ROAD2TRACK_VCAN_ROS_STEP_S', '0.1'))
+ROS_STEP_S = float(os.environ.get('ROAD2TRACK_VCAN_ROS_STEP_S', '0.2'))
 ROS_DRIVE_S = float(os.environ.get('ROAD2TRACK_VCAN_ROS_DRIVE_S', '6'))
 ROS_SPEED = float(os.environ.get('ROAD2TRACK_VCAN_ROS_SPEED', '0'))
 ROS_START_S = 1_000_000.0
@@ -317,16 +318,27 @@ def round_timing(clocks, progress) -> dict:
     if not veh:
         return {'rounds': 0}
     med = lambda xs: round(sorted(xs)[len(xs) // 2], 4)  # noqa: E731
+    # samples heard per round: 1 /clock and 2 reports without repeats (the clock re-publishes
+    # while it waits; each repeat makes the vehicle and the bridge report again)
+    n_clock, n_rep = Counter(t for _, t in clocks), Counter(t for _, _, t in progress)
+    rounds = [t for t in ts[:-1] if ('vehicle_sim_node', t) in first_done
+              and ('can_bridge_node', t) in first_done]
+    per_round = {'clock_samples_per_round': med([n_clock[t] for t in rounds]),
+                 'reports_per_round': med([n_rep[t] for t in rounds])}
     return {'rounds': len(veh), 'clock_to_vehicle_s': med(veh),
             'vehicle_to_bridge_s': med(bri), 'bridge_to_next_clock_s': med(clk),
             'round_s': med([a + b + c for a, b, c in zip(veh, bri, clk, strict=True)]),
             'round_max_s': round(max(a + b + c for a, b, c in zip(veh, bri, clk,
-                                                                    strict=True)), 3)}
+                                                                    strict=True)), 3),
+            **per_round}  # medians: the start-up round waits with many repeats
+
+
 def ros_closed_loop(tmp: Path) -> dict:
     """The ROS nodes on vcan0 in simulated time: clock_node + can_bridge_node +
     vehicle_sim_node in lock-step, ``can/tx`` against the candump capture."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.serialization import deserialize_message
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Header
 
@@ -344,8 +356,11 @@ def ros_closed_loop(tmp: Path) -> dict:
     ex.add_node(node)               # removes the node each call (CPU the guest's nodes need)
     tx, states, clocks, progress = [], [], [], []
     wall = time.monotonic
-    node.create_subscription(CanFrame, names.CAN_TX, tx.append, qos.STREAM)
-    node.create_subscription(VehicleState, names.VEHICLE_STATE, states.append, qos.STREAM)
+    # raw (serialized) while driving, decoded afterwards: the scenario's own CPU is the
+    # guest's, which the nodes in lock-step need
+    node.create_subscription(CanFrame, names.CAN_TX, tx.append, qos.STREAM, raw=True)
+    node.create_subscription(VehicleState, names.VEHICLE_STATE, states.append, qos.STREAM,
+                             raw=True)
     node.create_subscription(Clock, CLOCK, lambda m: clocks.append((wall(), to_ns(m.clock))),
                              qos.STATUS)
     node.create_subscription(Header, SIM_PROGRESS, lambda m: progress.append(
@@ -369,12 +384,12 @@ def ros_closed_loop(tmp: Path) -> dict:
         out['ros_drive_cpu_s'] = dict(zip(('clock', 'bridge', 'vehicle', 'scenario'), (
             round(b - a, 2) for a, b in zip(cpu1, _cpu_all(procs), strict=True)), strict=True))
         out['ros_drive_sim_s'] = round(((clocks[-1][1] if clocks else 0) - sim1) * 1e-9, 2)
-        last = states[-1] if states else None
-        out['ros_last_pose'] = [last.x_m, last.y_m, last.speed_mps] if last else None
         out['ros_states'] = len(states)
         out['ros_alive'] = [p.poll() is None for p in procs]
     finally:
+        t2 = wall()
         _stop_procs(procs)
+        out['ros_stop_wall_s'] = round(wall() - t2, 1)
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
@@ -384,6 +399,10 @@ def ros_closed_loop(tmp: Path) -> dict:
     out['ros_round_timing'] = round_timing(clocks, progress)
     out['ros_speed_achieved'] = round(out.get('ros_drive_sim_s', 0) /
                                       max(out.get('ros_drive_wall_s', 0), 1e-3), 3)
+    states = [deserialize_message(b, VehicleState) for b in states]
+    tx = [deserialize_message(b, CanFrame) for b in tx]
+    last = states[-1] if states else None
+    out['ros_last_pose'] = [last.x_m, last.y_m, last.speed_mps] if last else None
     out.update(_ros_on_the_circle(states))
     st = [to_ns(s.header.stamp) for s in states]
     out['ros_state_stamps_sim'] = bool(st) and abs(st[0] * 1e-9 - ROS_START_S) < 600
