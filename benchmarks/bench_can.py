@@ -11,9 +11,10 @@ Each latency run measures every path from the same frames, in the same run: a ba
 client on the same bus (the transport alone, its in-process receipt); a bare DDS relay (a
 python-can client that publishes each trigger frame's stamp as a ``VehicleState``, the least any
 bridge can do) received by a subscriber process; and the bridge node's ``vehicle/state``
-received by an identical subscriber process.  The bridge's own cost is stated against the bare
-paths of the same run, which a noisy machine cannot hide the way it can hide an absolute p99
-(target <= 1 ms each):
+received by an identical subscriber process.  Meanwhile the bridge streams a plan (path
+window, command and heartbeat frames, as in a run; ``--no-plan``: idle).  The bridge's own
+cost is stated against the bare paths of the same run, which a noisy machine cannot hide the
+way it can hide an absolute p99 (target <= 1 ms each):
 
 - through DDS: ``p99(bridge -> subscriber) - p99(bare relay -> subscriber)``;
 - in-process: ``p99(stamp -> state published, the bridge's /diagnostics) - p99(stamp ->
@@ -27,7 +28,7 @@ Decode throughput is also measured for production DBCs (opendbc's Toyota, Honda,
 CAN FD, VW MQB with their bundled mappings and checksums; target >= 10,000 frames/s each).
 
     .venv/bin/python benchmarks/bench_can.py [--frames 40000] [--latency-s 10] [--runs 3]
-        [--latency-only]
+        [--latency-only] [--no-plan]
 """
 
 from __future__ import annotations
@@ -276,15 +277,31 @@ SUBSCRIBER = textwrap.dedent('''
     topic = sys.argv[1]
     rclpy.init()
     node = rclpy.create_node('bench_can_sub')
+    if len(sys.argv) > 2 and sys.argv[2] == 'plan':
+        # the bridge's plan (latched, published once): with it the bridge streams as in a run
+        from road2track_interfaces.msg import Plan, PlanPoint
+        from road2track_core.plan import plan_to_msg_dict
+        from road2track_core.testing import circle_plan
+        d = plan_to_msg_dict(circle_plan(n=600))
+        plan_pub = node.create_publisher(Plan, names.PLAN, qos.LATCHED)
+        plan_pub.publish(Plan(plan_id=d['plan_id'], sha256=d['sha256'], ts_s=d['ts_s'],
+                              points=[PlanPoint(**q) for q in d['points']]))
     ex = SingleThreadedExecutor()   # one executor for the run (spin_once(node) rebuilds it)
     ex.add_node(node)
     seen, inside = [], {}
     def on_state(m):
         seen.append((from_stamp(m.header.stamp), time.time()))
+    stream = {}
     def on_diag(arr):
         for st in arr.status:
             if st.name == 'can_bridge: vehicle state':
                 inside.update({kv.key: kv.value for kv in st.values})
+            elif st.name == 'can_bridge: plan stream':
+                v = {kv.key: kv.value for kv in st.values}
+                if v.get('plan_id') and v['state'] not in stream.setdefault('states', []):
+                    stream['states'].append(v['state'])
+            elif st.name == 'can_bridge: bus':
+                stream['tx_frames'] = {kv.key: kv.value for kv in st.values}.get('tx_frames')
     node.create_subscription(VehicleState, topic, on_state, qos.STREAM)
     node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, on_diag, qos.STATUS)
     stop = threading.Event()
@@ -298,7 +315,7 @@ SUBSCRIBER = textwrap.dedent('''
     print("ready", flush=True)
     while not stop.is_set():
         ex.spin_once(timeout_sec=0.01)
-    print(json.dumps({"seen": seen, "inside": inside}), flush=True)
+    print(json.dumps({"seen": seen, "inside": inside, "stream": stream}), flush=True)
 ''')
 
 RELAY = textwrap.dedent('''
@@ -383,16 +400,25 @@ def _pct(a: np.ndarray, name: str) -> dict:
             f'{name}_n': int(a.size)}
 
 
-def _start_receivers(bus: dict, bridge_args: list[str], rt: dict) -> dict:
-    """Start the bridge node, the bare DDS relay and one subscriber for each."""
+#: the bridge streams the bench's plan: any self-consistent plan, engaged without a planner
+STREAM_ARGS = ['plan.allow_unverified:=true', 'engage.require_planner_target:=false']
+
+
+def _start_receivers(bus: dict, bridge_args: list[str], rt: dict, plan: bool) -> dict:
+    """Start the bridge node, the bare DDS relay and one subscriber for each.
+
+    :param plan: the bridge's subscriber publishes a plan the bridge streams (as in a run).
+    """
     params = [a for k, v in bus.items() for a in ('-p', f'bus.{k}:={v}')]
+    bridge_args = (STREAM_ARGS if plan else []) + bridge_args
     procs = {'bridge': subprocess.Popen(
         [sys.executable, '-m', 'can_bridge_node.node', '--ros-args', *params,
          '-p', 'publish.frames:=true', *[a for b in bridge_args for a in ('-p', b)]],
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **rt)}
     procs['relay'] = _spawn(RELAY, json.dumps(bus), RELAY_TOPIC, **rt)
     procs['sub_relay'] = _spawn(SUBSCRIBER, RELAY_TOPIC, wait=False, **rt)
-    procs['sub_bridge'] = _spawn(SUBSCRIBER, 'vehicle/state', wait=False, **rt)
+    procs['sub_bridge'] = _spawn(SUBSCRIBER, 'vehicle/state', *(['plan'] if plan else []),
+                                 wait=False, **rt)
     for k in ('sub_relay', 'sub_bridge'):
         if procs[k].stdout.readline().strip() != 'ready':
             raise SystemExit(f'bench_can: {k}: no publisher matched; is {bus} reachable?')
@@ -400,7 +426,7 @@ def _start_receivers(bus: dict, bridge_args: list[str], rt: dict) -> dict:
 
 
 def latency(bus: dict, seconds: float, rt_priority: int = 0,
-            bridge_args: list[str] = ()) -> dict:
+            bridge_args: list[str] = (), plan: bool = True) -> dict:
     """Play the 50 Hz bus; measure frame stamp -> receipt on every path, in the same run.
 
     Paths: a bare python-can client (in-process receipt); a bare DDS relay (a python-can
@@ -410,6 +436,7 @@ def latency(bus: dict, seconds: float, rt_priority: int = 0,
 
     :param rt_priority: > 0: everything but the probe runs under SCHED_FIFO at this priority.
     :param bridge_args: extra ``name:=value`` parameters of the bridge node.
+    :param plan: the bridge streams a plan meanwhile (path window, command, heartbeat frames).
     """
     rt = {'preexec_fn': lambda: realtime(rt_priority)} if rt_priority > 0 else {}
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
@@ -417,7 +444,7 @@ def latency(bus: dict, seconds: float, rt_priority: int = 0,
     cycles = int(seconds * 50)
     procs: dict[str, subprocess.Popen] = {}
     try:
-        procs = _start_receivers(bus, list(bridge_args), rt)
+        procs = _start_receivers(bus, list(bridge_args), rt, plan)
         procs['base'] = _spawn(BASELINE, json.dumps(bus), str(seconds + 1), **rt)
         procs['probe'] = _spawn(PROBE, str(seconds + 3))
         procs['snd'] = _spawn(SENDER, json.dumps(bus), str(cycles), '50', wait=False, **rt)
@@ -433,7 +460,11 @@ def latency(bus: dict, seconds: float, rt_priority: int = 0,
             if p.poll() is None:
                 p.terminate() if k == 'bridge' else p.kill()
             p.wait(10)
-    return _latency_result(out, cycles, seconds, bus, cpu)
+    r = _latency_result(out, cycles, seconds, bus, cpu)
+    stream = json.loads(out['sub_bridge'])['stream']
+    r['streaming'] = (f'{" -> ".join(stream.get("states", ["no plan"]))}, '
+                      f'{stream.get("tx_frames", "?")} frames sent')
+    return r
 
 
 def _latency_result(out: dict, cycles: int, seconds: float, bus: dict, cpu: float) -> dict:
@@ -495,8 +526,9 @@ def _print_throughput(bus: dict, frames: int, where: str) -> None:
 def _print_run(run: int, runs: int, lt: dict, where: str) -> None:
     """The breakdown of one latency run: every path's p50 / p99 measured in the same run."""
     print(f'frame-to-topic latency, run {run}/{runs} ({where} -> can_bridge_node -> '
-          f'vehicle/state -> a subscriber process): p50 {lt["bridge_p50_ms"]:.2f} ms, p99 '
-          f'{lt["bridge_p99_ms"]:.2f} ms, max {lt["bridge_max_ms"]:.2f} ms over '
+          f'vehicle/state -> a subscriber process; the bridge {lt["streaming"]}): p50 '
+          f'{lt["bridge_p50_ms"]:.2f} ms, p99 {lt["bridge_p99_ms"]:.2f} ms, max '
+          f'{lt["bridge_max_ms"]:.2f} ms over '
           f'{lt["states"]}/{lt["expected"]} states  [target p99 < 5 ms: '
           f'{_verdict(lt["bridge_p99_ms"] < 5)}]')
     print('  same run, frame stamp -> ...            p50 ms   p99 ms   max ms')
@@ -549,6 +581,9 @@ def _arguments() -> argparse.Namespace:
     ap.add_argument('--frames', type=int, default=40000, help='frames for the throughput run')
     ap.add_argument('--latency-s', type=float, default=10.0, help='seconds of 50 Hz bus')
     ap.add_argument('--runs', type=int, default=3, help='latency runs (each its own bridge)')
+    ap.add_argument('--no-plan', action='store_true',
+                    help='latency runs: the bridge streams no plan (by default it streams one, '
+                         'as in a run: path window, command and heartbeat frames)')
     ap.add_argument('--latency-only', action='store_true',
                     help='skip the decode and throughput measurements')
     ap.add_argument('--interface', choices=['remote', 'socketcan'], default='remote',
@@ -584,7 +619,8 @@ def main() -> int:
             print(f'latency runs under SCHED_FIFO priority {args.rt_priority}')
         results = []
         for run in range(1, args.runs + 1):
-            results.append(latency(bus, args.latency_s, args.rt_priority))
+            results.append(latency(bus, args.latency_s, args.rt_priority,
+                                   plan=not args.no_plan))
             _print_run(run, args.runs, results[-1], where)
         _print_summary(results)
     finally:
