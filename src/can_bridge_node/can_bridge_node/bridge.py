@@ -226,6 +226,8 @@ class BridgeCore:
         #: streaming from the receive thread (see :meth:`stream`): tick period [s], next tick
         self._tick_period: float | None = None
         self._next_tick = -math.inf
+        #: the last frame handled made a vehicle state
+        self._after_state = False
 
     def _init_stream_state(self) -> None:
         self.plan: TrackPlan | None = None
@@ -396,15 +398,19 @@ class BridgeCore:
 
         Frames already waiting are handled first; the raw frames of can/rx are handed on, and a
         due streaming cycle runs, only when none is waiting: neither delays a vehicle state.
-        While states arrive, a due cycle waits for the next one (:data:`TICK_DEFER_S`).
+        While states arrive, a due cycle waits until a state was handled and no frame waits
+        (:data:`TICK_DEFER_S` at most): frames that piled up, e.g. after the machine stalled,
+        are all handled first.
         """
         msg = self._bus.recv(0.0)
         if msg is None:
             self._flush_rx()
             now = time.monotonic()
-            defer = self._tick_defer(now)
+            # right after a state nothing of the next one is on its way: the cycle's moment
+            defer = 0.0 if self._after_state else self._tick_defer(now)
             self._tick_if_due(now, defer)
-            msg = self._bus.recv(self._until_tick(0.02, defer))
+            self._after_state = False
+            msg = self._bus.recv(self._until_tick(0.02, self._tick_defer(now)))
         return msg
 
     def _interface_down(self, e: Exception) -> None:
@@ -445,15 +451,16 @@ class BridgeCore:
                     self._good_since_open = True
                     self._backoff = self.settings.reconnect_min_s
                 state = self._handle(msg, now)
+                self._after_state = state
             # supervision after every vehicle state (the pose check), and otherwise at most
             # every SUPERVISE_S: every timeout and the bus silence are longer by far, and a
             # flood of frames no longer pays for it per frame
             if state or msg is None or now - last_supervised >= SUPERVISE_S:
                 last_supervised = now
                 self._supervise(now)
-            # right after a state (nothing of the next one is on its way yet); a flood leaves
-            # no gap between frames: then the cycle runs 2 ms late at most (or after a state)
-            self._tick_if_due(now, 0.0 if state else max(TICK_SLACK_S, self._tick_defer(now)))
+            # a flood leaves no gap between frames: then the cycle runs late by TICK_SLACK_S
+            # (TICK_DEFER_S while states arrive) at most
+            self._tick_if_due(now, max(TICK_SLACK_S, self._tick_defer(now)))
 
     def _set_bus_error(self, text: str) -> None:
         if text != self._bus_error:
