@@ -14,9 +14,7 @@ FOLDERS = ('src', 'benchmarks', 'scripts')
 MAX_LINES = 50
 
 #: Functions still longer than MAX_LINES (to split; remove a row when it is).
-LONG = {
-    ('src/can_bridge_node/can_bridge_node/simtime.py', 'SimTimeDriver.on_progress'),
-}
+LONG: set[tuple[str, str]] = set()  # none left; a new long function fails the test
 
 
 def long_functions(root: Path = ROOT) -> dict[tuple[str, str], int]:

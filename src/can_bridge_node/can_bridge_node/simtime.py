@@ -102,13 +102,28 @@ class SimTimeDriver:
             self.core.decoder.reset_timeouts(now)
             self.core.decoder.last_rx_time = max(self.core.decoder.last_rx_time, now)
         self.now_s = now
+        batch = self._collect(now, first=prev is None, sent=sent)
+        span = (now - prev) if prev is not None else 1e-3 * len(batch)
+        for i, st in enumerate(batch, 1):
+            st.stamp_s = now - span * (len(batch) - i) / len(batch)
+            self.core.on_state(st)
+        if self.active:
+            self._stream_until(t_ns)
+        self.steps += 1
+        self._done_ns = t_ns
+        self._report(t_ns)
+
+    def _collect(self, now: float, first: bool, sent: int | None) -> list:
+        """Handle the step's frames at ``now``; return the states decoded (not yet delivered).
+
+        :param first: the first step (frames sent before the bridge listened never arrive:
+            take what comes within ``frame_wait_s``, then count from the vehicle's total).
+        """
         deliver, batch = self.core.on_state, []
         self.core.on_state = batch.append
         try:
             self.received += self.core.poll(now)
-            if prev is None and sent is not None:
-                # frames sent before the bridge listened never arrive: take what comes within
-                # frame_wait_s, then count from the vehicle's total
+            if first and sent is not None:
                 end = time.monotonic() + self._frame_wait_s
                 while time.monotonic() < end:
                     time.sleep(0.005)
@@ -121,16 +136,12 @@ class SimTimeDriver:
                 self.received += self.core.poll(now)
         finally:
             self.core.on_state = deliver
-        span = (now - prev) if prev is not None else 1e-3 * len(batch)
-        for i, st in enumerate(batch, 1):
-            st.stamp_s = now - span * (len(batch) - i) / len(batch)
-            deliver(st)
-        if self.active:
-            if self._next_tick_ns is None or t_ns - self._next_tick_ns > 1_000_000_000:
-                self._next_tick_ns = t_ns
-            while self._next_tick_ns <= t_ns:
-                self.core.tick(self._next_tick_ns * 1e-9)
-                self._next_tick_ns += self._period_ns
-        self.steps += 1
-        self._done_ns = t_ns
-        self._report(t_ns)
+        return batch
+
+    def _stream_until(self, t_ns: int) -> None:
+        """Run every streaming cycle due up to ``t_ns``, each at its own time."""
+        if self._next_tick_ns is None or t_ns - self._next_tick_ns > 1_000_000_000:
+            self._next_tick_ns = t_ns
+        while self._next_tick_ns <= t_ns:
+            self.core.tick(self._next_tick_ns * 1e-9)
+            self._next_tick_ns += self._period_ns
