@@ -9,6 +9,7 @@ import time
 from can_bridge_node.bridge import BridgeCore, BridgeSettings
 from road2track_core.can.transport import BusSettings, start_remote_server
 from road2track_core.testing import circle_plan
+from road2track_core.vocabulary import EventLevel
 from vehicle_sim_node.runner import SimRunner
 from vehicle_sim_node.sim import SimSettings
 
@@ -64,7 +65,7 @@ def test_interface_gone_mid_run_reconnects_and_the_stop_request_reaches_the_vehi
         diag = {d.name: d for d in core.diagnostics()}
         assert diag['can_bridge: bus'].level == 2
         assert core.counts['interface_down'] >= 1
-        assert any(lvl == 2 and 'interface down' in t for lvl, t in events)
+        assert any(lvl == EventLevel.ERROR and 'interface down' in t for lvl, t in events)
         srv = start_remote_server(port=port)                  # back again
         assert wait(lambda: core.connected and core.counts['reconnects'] >= 1, 5)
         t0 = time.monotonic()

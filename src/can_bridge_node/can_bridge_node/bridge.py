@@ -39,7 +39,8 @@ from road2track_core.can.codec import Codec, suite_codec
 from road2track_core.can.errors import TransportError
 from road2track_core.can.transport import BusSettings, close_bus, open_bus
 from road2track_core.plan import TrackPlan
-from road2track_ros.diagnostics import Status
+from road2track_core.vocabulary import EventLevel
+from road2track_ros.diagnostics import Level, Status
 from road2track_ros.params import Param, check_fields
 
 #: StopReason values of the R2T_Command frame
@@ -48,7 +49,9 @@ STOP_REASONS = {'none': 0, 'abort': 1, 'plan_lost': 2, 'bus_lost': 3, 'safety_li
 #: BridgeState values of the R2T_Heartbeat frame
 BRIDGE_STATES = {'init': 0, 'waiting_plan': 1, 'ready': 2, 'streaming': 3, 'stopping': 4,
                  'fault': 5}
-OK, WARN, ERROR = 0, 1, 2
+#: Status levels of :meth:`BridgeCore.diagnostics` (``diagnostic_msgs/DiagnosticStatus``);
+#: events to ``on_event`` carry an :class:`~road2track_core.vocabulary.EventLevel`.
+OK, WARN, ERROR = Level.OK, Level.WARN, Level.ERROR
 #: the receive thread supervises timeouts and the bus at least this often while frames
 #: arrive (and after every vehicle state) [s]
 SUPERVISE_S = 0.002
@@ -174,7 +177,8 @@ class BridgeCore:
     :param on_state: ``(DecodedState)`` for every decoded vehicle state.
     :param on_keypad: ``(KeypadEvent)`` for every keypad rating.
     :param on_frame: ``(can.Message, is_rx)`` for every frame received or sent.
-    :param on_event: ``(level, text)`` on every fault / state change (log it, publish diag).
+    :param on_event: ``(EventLevel, text)`` on every fault / state change (log it, publish
+        diag).
     :param on_stop: ``(reason, text)`` when a stop request is latched (not for an incoming
         abort, nor for the normal end of the plan).
     :raises ConfigError: bad mapping, DBC or settings.
@@ -184,7 +188,7 @@ class BridgeCore:
                  on_state: Callable[[DecodedState], None] = _noop,
                  on_keypad: Callable[[KeypadEvent], None] = _noop,
                  on_frame: Callable[[can.Message, bool], None] | None = None,
-                 on_event: Callable[[int, str], None] = _noop,
+                 on_event: Callable[[EventLevel, str], None] = _noop,
                  on_stop: Callable[[str, str], None] = _noop,
                  mapping: VehicleMapping | None = None) -> None:
         self.settings = settings
@@ -344,7 +348,7 @@ class BridgeCore:
         except Exception as e:  # noqa: BLE001 - the receive thread must keep supervising
             self.counts['callback_errors'] += 1
             self.last_callback_error = f'tick: {e!r}'
-            self.on_event(ERROR, f'streaming cycle failed: {e!r}')
+            self.on_event(EventLevel.ERROR, f'streaming cycle failed: {e!r}')
 
     def _until_tick(self, limit: float, slack: float = 0.0) -> float:
         """Seconds to wait for a frame: ``limit``, or less when a streaming cycle is due."""
@@ -426,7 +430,7 @@ class BridgeCore:
         self._fresh_open = False
         self.counts['reconnects' if self.counts['connects'] else 'connects'] += 1
         if self.counts['reconnects']:
-            self.on_event(OK, f'CAN bus {self.settings.bus.describe()} reconnected')
+            self.on_event(EventLevel.INFO, f'CAN bus {self.settings.bus.describe()} reconnected')
         self._bus_error = ''
 
     def _rx_loop(self) -> None:
@@ -465,7 +469,7 @@ class BridgeCore:
     def _set_bus_error(self, text: str) -> None:
         if text != self._bus_error:
             self._bus_error = text
-            self.on_event(ERROR, f'CAN bus {self.settings.bus.describe()}: {text}')
+            self.on_event(EventLevel.ERROR, f'CAN bus {self.settings.bus.describe()}: {text}')
 
     def _handle(self, msg: can.Message, now: float) -> bool:
         """Decode one received frame and hand its result on; True if it made a state."""
@@ -503,12 +507,13 @@ class BridgeCore:
 
     def _supervise(self, now: float) -> None:
         for name in self.decoder.check_timeouts(now):
-            self.on_event(ERROR if name == self.mapping.trigger else WARN,
+            self.on_event(EventLevel.ERROR if name == self.mapping.trigger else EventLevel.WARNING,
                           f'{name}: no valid frame for '
                           f'{self.mapping.messages[name].timeout_s:g} s (timeout)')
         silent = now - self.decoder.last_rx_time > self.settings.bus_silence_s
         if silent and not self._silent:
-            self.on_event(ERROR, f'CAN bus silent: no frame for {self.settings.bus_silence_s:g} s')
+            self.on_event(EventLevel.ERROR,
+                          f'CAN bus silent: no frame for {self.settings.bus_silence_s:g} s')
         self._silent = silent
         with self._lock:
             if self._was_engaged and self.stop_reason == 'none' and not self._vehicle_ok():
@@ -546,7 +551,7 @@ class BridgeCore:
         """
         self.counts['plans_rejected'] += 1
         self.last_rejection = reason
-        self.on_event(ERROR, reason)
+        self.on_event(EventLevel.ERROR, reason)
         return False, reason
 
     def offer_plan(self, plan: TrackPlan) -> tuple[bool, str]:
@@ -588,7 +593,7 @@ class BridgeCore:
             self.plan = plan
             self.counts['plans_accepted'] += 1
             self.progress, self.window_end, self._sent_hi, self._refresh_next = 0, -1, -1, 0
-            self.on_event(OK, f'plan {plan.plan_id!r} ({len(plan)} points, SHA-256 '
+            self.on_event(EventLevel.INFO, f'plan {plan.plan_id!r} ({len(plan)} points, SHA-256 '
                               f'{plan.sha256[:12]}...) accepted')
             return True, 'accepted'
 
@@ -620,7 +625,8 @@ class BridgeCore:
             self.engaged = self._was_engaged = False
             # resume where the vehicle stopped: keep the progress, stream the window afresh
             self.window_end, self._sent_hi = -1, self.progress - 1
-            self.on_event(OK, f'stop ({old}) cleared by the operator; waiting to engage')
+            self.on_event(EventLevel.INFO,
+                          f'stop ({old}) cleared by the operator; waiting to engage')
             return f'stop {old!r} cleared'
 
     def _latch(self, reason: str, text: str, echo: bool = True) -> None:
@@ -629,7 +635,7 @@ class BridgeCore:
         self.stop_reason, self.stop_text = reason, text
         self.engaged = False
         self.counts['stops_latched'] += 1
-        self.on_event(OK if reason == 'plan_end' else ERROR,
+        self.on_event(EventLevel.INFO if reason == 'plan_end' else EventLevel.ERROR,
                       f'stop request latched ({reason}): {text}')
         if echo:
             self.on_stop(reason, text)

@@ -24,6 +24,7 @@ from can_bridge_node.safety import SAFETY_PARAMS, SafetyLimits
 from can_bridge_node.simtime import SimTimeDriver, check_sim_time_bus
 from road2track_core.can.errors import CanConfigError
 from road2track_core.can.transport import BITRATE_RANGE, DEFAULT_REMOTE_URL, BusSettings
+from road2track_core.vocabulary import EventLevel
 from road2track_interfaces.msg import (
     Abort,
     CanFrame,
@@ -324,12 +325,12 @@ class CanBridgeNode(LifecycleNode):
         f.header.frame_id = self._frame_id
         (self._pub_rx if is_rx else self._pub_tx).publish(f)
 
-    def _on_event(self, level: int, text: str) -> None:
+    def _on_event(self, level: EventLevel, text: str) -> None:
         # one call site per severity: rclpy refuses a severity change at the same call site
         log = self.get_logger()
-        if level >= 2:
+        if level == EventLevel.ERROR:
             log.error(text)
-        elif level == 1:
+        elif level == EventLevel.WARNING:
             log.warning(text)
         else:
             log.info(text)
