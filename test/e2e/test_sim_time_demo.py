@@ -2,10 +2,12 @@
 
 One plan, driven twice with every node: once on the wall clock, once at 8x on ``/clock``. The
 driven path agrees within 0.5 m (each position of the fast run to the nearest of the real-time
-run's path) and the MSDV table's test-track column within 2 % for MSDV_y.  MSDV_x and
-MSDV_total are held to 5 %: in one manual pair of runs (seed 1) MSDV_x differed by 4.7 %, with
-the 0.1 s clock step of then; the test passes with today's 0.5 s step
-(``demo.SIM_CLOCK_STEP_S``) too.
+run's path) and the MSDV table's test-track column within 2 % for MSDV_x, MSDV_y and MSDV_total.
+Both recordings end ``demo.SETTLE_S`` of drive time after the car stood at the plan's end (on
+simulated time the clock is stopped first): before that, the fast run's clock ran on while the
+nodes shut down, its recording held up to 18 s more of the Wf response to the final stop, and
+MSDV_x differed by 6.3 % (seed 1; 0.2-1.2 % on every axis of seeds 1 and 3 since, also at
+``--speed 0``).
 """
 
 from pathlib import Path
@@ -50,7 +52,7 @@ def test_both_runs_reach_the_end_of_the_plan(runs):
 def test_msdv_table_of_a_fast_run_matches_real_time(runs):
     real = runs['real'].table.set_index('axis')['test-track']
     fast = runs['fast'].table.set_index('axis')['test-track']
-    for axis, tol in (('y', 0.02), ('x', 0.05), ('total', 0.05)):
+    for axis, tol in (('y', 0.02), ('x', 0.02), ('total', 0.02)):
         a, b = float(real[axis]), float(fast[axis])
         assert abs(b - a) <= tol * abs(a), (axis, a, b)
 

@@ -342,6 +342,13 @@ class _Monitor:
             if time.monotonic() >= end:
                 return
 
+    def spin_drive(self, seconds: float, wall_limit_s: float = 30.0) -> None:
+        """Spin for ``seconds`` of drive time (the node clock), at most ``wall_limit_s``."""
+        t_end = self.now() + seconds
+        wall_end = time.monotonic() + wall_limit_s
+        while self.now() < t_end and time.monotonic() < wall_end:
+            self.spin(0.05)
+
     def now(self) -> float:
         """Return the drive's time [s]: the node clock (``/clock`` on simulated time)."""
         return self.node.get_clock().now().nanoseconds * 1e-9
@@ -406,6 +413,23 @@ def sim_time_specs(specs: list[NodeSpec], speed: float) -> list[NodeSpec]:
                       if s.ros else s for s in specs]
 
 
+#: Drive time the graph runs on after the car stood at the plan's end [s] (the weighted
+#: signal of the final stop fades in it). On simulated time the clock is then stopped first, so
+#: the recording ends there at every speed; otherwise the clock ran on while the nodes shut
+#: down (at 15x a second of shutdown is 15 s of standstill), and MSDV_x of a short drive, which
+#: counts the Wf response to the final stop, depended on the machine's speed (up to 6 % on a
+#: 40 s drive).
+SETTLE_S = 3.0
+
+
+def _settle(mon: _Monitor, launcher: Launcher, sim_time: bool) -> None:
+    """End the drive :data:`SETTLE_S` of drive time after its end, the same at every speed."""
+    mon.spin_drive(SETTLE_S)
+    if sim_time:
+        launcher.stop('sim_clock')  # simulated time stops: nothing more is driven or recorded
+    mon.spin(1.0)  # the last MSDV, ratings and frames reach the recorder
+
+
 def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Progress,
                launcher: Launcher, participant: str = PARTICIPANT) -> dict[str, Any]:
     """Drive ``plan_path`` in closed loop with every node; return drive statistics."""
@@ -433,7 +457,7 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
         _start_graph(mon, specs, out, settings, progress, launcher)
         _start_planner(mon, plan.duration_s, settings.speed, progress)
         stats = _watch_drive(mon, plan.duration_s, settings, progress, launcher, out)
-        mon.spin(1.0)  # the last MSDV, ratings and frames reach the recorder
+        _settle(mon, launcher, sim_time=settings.speed is not None)
     except ExternalShutdownException as e:  # Ctrl-C reached rclpy's signal handler
         raise KeyboardInterrupt from e
     finally:
