@@ -17,8 +17,6 @@ from std_srvs.srv import Trigger
 from misc_logger_node.beep import Beeper
 from misc_logger_node.output import RunRecorder
 from misc_logger_node.session import (
-    ABORT_MISC,
-    ABORT_STOP_KEY,
     CHANNEL_KEYPAD,
     CHANNEL_SERVICE,
     DEFAULT_CONDITIONS,
@@ -99,7 +97,6 @@ COMPONENT, DIAG_TASK = 'misc_logger', 'session'
 UI_MODES = ('auto', 'terminal', 'none')
 
 _ROLE_TO_SOURCE = {ROLE_PROMPT: MiscRating.SOURCE_PROMPT}
-_ABORT_SOURCE = {ABORT_MISC: Abort.SOURCE_MISC, ABORT_STOP_KEY: Abort.SOURCE_STOP_KEY}
 
 
 def settings_from(v: dict) -> tuple[LoggerSettings, SessionMeta]:
@@ -326,7 +323,7 @@ class MiscLoggerNode(Node):
             self._publish(self._pub_ndrt, msg)
             log.info(f'{ev.text} at {t:.1f} s')
         else:
-            msg = Abort(source=_ABORT_SOURCE.get(ev.source, Abort.SOURCE_OPERATOR),
+            msg = Abort(source=int(AbortSource.from_key(ev.source, AbortSource.OPERATOR)),
                         reason=ev.text, session=self._session_msg)
             self._header(msg)
             self._own_aborts.add((msg.header.stamp.sec, msg.header.stamp.nanosec, msg.reason))

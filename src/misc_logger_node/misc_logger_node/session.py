@@ -32,7 +32,7 @@ from typing import Any, Protocol
 
 from misc_logger_node.errors import ConfigError, Error  # noqa: F401 - re-exported
 from motion_sickness import misc as rules
-from road2track_core.vocabulary import SESSION_CONDITIONS, EventLevel
+from road2track_core.vocabulary import SESSION_CONDITIONS, AbortSource, EventLevel
 
 #: Input channels (``MiscRating.header.frame_id`` of the published ratings).
 CHANNEL_KEYBOARD = 'keyboard'
@@ -44,9 +44,9 @@ CHANNELS = (CHANNEL_KEYBOARD, CHANNEL_KEYPAD, CHANNEL_SERVICE)
 ROLE_PROMPT = 'prompt'
 ROLE_SELF_REPORT = 'self_report'
 
-#: Abort sources (``Abort.SOURCE_*`` by name).
-ABORT_MISC = 'misc'
-ABORT_STOP_KEY = 'stop_key'
+#: Abort sources as the session writes them (``AbortSource.key``).
+ABORT_MISC = AbortSource.MISC.key
+ABORT_STOP_KEY = AbortSource.STOP_KEY.key
 
 #: Keyboard map: keys 0-9 are MISC 0-9.
 KEY_TEN = 't'             # MISC 10

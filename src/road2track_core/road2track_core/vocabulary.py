@@ -44,6 +44,25 @@ class AbortSource(IntEnum):
         """What the source means (the ``Abort.msg`` comment), for reports."""
         return _ABORT_DESCRIPTIONS[self]
 
+    @property
+    def key(self) -> str:
+        """The source as it is written in a MISC log (``misc``, ``stop_key``, ...)."""
+        return self.name.lower()
+
+    @classmethod
+    def from_key(cls, key: str, default: AbortSource | None = None) -> AbortSource:
+        """The source written as ``key`` (see :attr:`key`); ``default`` for an unknown key.
+
+        :raises ValueError: an unknown key and no ``default``.
+        """
+        try:
+            return cls[key.upper()]
+        except KeyError:
+            if default is None:
+                raise ValueError(f'abort source {key!r}: expected one of '
+                                 f'{", ".join(m.key for m in cls)}') from None
+            return default
+
     @classmethod
     def label_of(cls, value: int) -> str:
         """The label of ``value``, or ``source <value>`` for a value outside the Enum."""

@@ -71,3 +71,12 @@ def test_members_format_and_serialise_as_the_plain_values():
 def test_labels_and_descriptions_of_any_value(value, label, description):
     assert AbortSource.label_of(value) == label
     assert AbortSource.description_of(value) == description
+
+
+def test_abort_source_keys_round_trip():
+    # the MISC log writes a source by key; the Abort message carries the value
+    assert [m.key for m in AbortSource] == ['misc', 'stop_key', 'bridge', 'operator']
+    assert all(AbortSource.from_key(m.key) is m for m in AbortSource)
+    assert AbortSource.from_key('nobody', AbortSource.OPERATOR) is AbortSource.OPERATOR
+    with pytest.raises(ValueError, match="abort source 'nobody': expected one of misc"):
+        AbortSource.from_key('nobody')
