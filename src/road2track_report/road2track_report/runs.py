@@ -241,7 +241,10 @@ def find_mcap_files(paths: Iterable[str | os.PathLike]) -> list[Path]:
             out.append(p)
         else:
             raise InputError(f'{p}: no such file or folder')
-    unique = sorted({q.resolve(): q for q in out}.values(), key=lambda q: str(q))
+    from road2track_ros.bag import split_key
+
+    # split order (run_10 after run_9), as a bag's metadata.yaml lists its files
+    unique = sorted({q.resolve(): q for q in out}.values(), key=split_key)
     if not unique:
         raise InputError('no .mcap files found in ' + ', '.join(str(p) for p in given))
     return unique

@@ -166,6 +166,18 @@ def test_find_files_errors(tmp_path):
         find_mcap_files([])
 
 
+def test_find_files_keeps_split_order(tmp_path):
+    # a run split into 12 files: run_10 and run_11 come after run_9, not after run_1
+    d = tmp_path / 'loose'
+    d.mkdir()
+    for k in (11, 0, 10, 2, 1, 9):
+        (d / f'run_{k}.mcap').write_bytes(b'')
+    (d / 'other.mcap').write_bytes(b'')
+    names = [f.name for f in find_mcap_files([d])]
+    assert names == ['other.mcap', 'run_0.mcap', 'run_1.mcap', 'run_2.mcap', 'run_9.mcap',
+                     'run_10.mcap', 'run_11.mcap']
+
+
 def test_nothing_usable_is_an_error_naming_the_files(tmp_path):
     write_run(tmp_path / 'anon.mcap', metadata=False)
     with pytest.raises(InputError, match='no usable run.*anon.mcap'):

@@ -80,7 +80,7 @@ def mcap_files(path: str | os.PathLike) -> list[Path]:
             if missing:
                 raise BagError(f'{p}: metadata.yaml lists missing files {missing}')
             return files
-        files = sorted(p.glob('*.mcap'), key=_split_key)
+        files = sorted(p.glob('*.mcap'), key=split_key)
         if not files:
             raise BagError(f'{p}: a directory without metadata.yaml and without .mcap files')
         return files
@@ -89,9 +89,13 @@ def mcap_files(path: str | os.PathLike) -> list[Path]:
     raise BagError(f'{p}: no such bag directory or MCAP file')
 
 
-def _split_key(p: Path) -> tuple[str, int]:
+def split_key(p: Path) -> tuple[str, str, int]:
+    """Return the sort key of MCAP files in split order (``run_10`` after ``run_9``).
+
+    Folder, stem, split index; a file without an index sorts before the split files.
+    """
     stem, _, index = p.stem.rpartition('_')
-    return (stem, int(index)) if index.isdigit() else (p.stem, -1)
+    return (str(p.parent), stem, int(index)) if index.isdigit() else (str(p.parent), p.stem, -1)
 
 
 def expand(paths: Iterable[str | os.PathLike]) -> list[Path]:
@@ -178,7 +182,7 @@ def metadata_from_files(bag_dir: str | os.PathLike,
     """
     bag_dir = Path(bag_dir)
     paths = [Path(f) for f in files] if files is not None else sorted(
-        bag_dir.glob('*.mcap'), key=_split_key)
+        bag_dir.glob('*.mcap'), key=split_key)
     per_file, counts, topic_meta = [], {}, {}
     for p in paths:
         n, start, end = 0, None, None
