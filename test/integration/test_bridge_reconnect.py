@@ -8,19 +8,10 @@ import time
 
 from can_bridge_node.bridge import BridgeCore, BridgeSettings
 from road2track_core.can.transport import BusSettings, start_remote_server
-from road2track_core.testing import circle_plan
+from road2track_core.testing import circle_plan, wait_until
 from road2track_core.vocabulary import EventLevel
 from vehicle_sim_node.runner import SimRunner
 from vehicle_sim_node.sim import SimSettings
-
-
-def wait(pred, timeout):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def test_interface_gone_mid_run_reconnects_and_the_stop_request_reaches_the_vehicle():
@@ -49,7 +40,7 @@ def test_interface_gone_mid_run_reconnects_and_the_stop_request_reaches_the_vehi
     try:
         runner.start()
         core.start()
-        assert wait(core.decoder.healthy_trigger, 5)
+        assert wait_until(core.decoder.healthy_trigger, 5)
         assert core.offer_plan(plan)[0]
         t0 = time.monotonic()
         while time.monotonic() - t0 < 3.0:
@@ -57,7 +48,7 @@ def test_interface_gone_mid_run_reconnects_and_the_stop_request_reaches_the_vehi
             time.sleep(0.05)
         assert core.engaged and runner.sim.x[2] > 1.5
         srv.close()                                           # the interface is gone
-        assert wait(lambda: not core.connected, 3)
+        assert wait_until(lambda: not core.connected, 3)
         for _ in range(6):
             core.tick()
             time.sleep(0.05)
@@ -67,7 +58,7 @@ def test_interface_gone_mid_run_reconnects_and_the_stop_request_reaches_the_vehi
         assert core.counts['interface_down'] >= 1
         assert any(lvl == EventLevel.ERROR and 'interface down' in t for lvl, t in events)
         srv = start_remote_server(port=port)                  # back again
-        assert wait(lambda: core.connected and core.counts['reconnects'] >= 1, 5)
+        assert wait_until(lambda: core.connected and core.counts['reconnects'] >= 1, 5)
         t0 = time.monotonic()
         while time.monotonic() - t0 < 3.0:
             core.tick()

@@ -37,7 +37,7 @@ from can_bridge_node.logs import decode_frames, read_log, write_candump_log
 from can_bridge_node.mapping import load_mapping, mapping_from_dict
 from road2track_core.can.codec import resolve_dbc
 from road2track_core.can.transport import BusSettings
-from road2track_core.testing import circle_plan
+from road2track_core.testing import circle_plan, wait_until
 from vehicle_sim_node.runner import SimRunner
 from vehicle_sim_node.sim import SimSettings
 
@@ -45,15 +45,6 @@ CH = os.environ.get('ROAD2TRACK_VCAN', 'vcan0')
 SLOW = float(os.environ.get('ROAD2TRACK_VCAN_SLOW', '1'))   # time scale (the VM is slower)
 TX_IDS = {0x200, 0x201, 0x202, 0x210, 0x211}
 VEH_IDS = {0x300, 0x301, 0x302, 0x303}
-
-
-def wait_until(pred, timeout):
-    t = time.monotonic() + timeout
-    while time.monotonic() < t:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return pred()
 
 
 def start_candump(path):

@@ -14,15 +14,7 @@ from road2track_core.can.transport import (
     open_bus,
     start_remote_server,
 )
-
-
-def wait(pred, timeout):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
+from road2track_core.testing import wait_until
 
 
 def test_backend_registry_and_setting_errors():
@@ -72,7 +64,7 @@ def test_server_relays_between_binary_and_json_clients_in_order_without_echo():
         a, b = open_bus(s), open_bus(s)
         j = _json_client(srv.url)
         try:
-            assert wait(lambda: srv.clients == 3, 3)
+            assert wait_until(lambda: srv.clients == 3, 3)
             sent = [can.Message(arbitration_id=0x100 + i, data=bytes([i % 256] * (i % 9)),
                                 is_extended_id=i % 2 == 1, timestamp=1.0) for i in range(300)]
             t0 = time.time()
@@ -149,9 +141,9 @@ def test_server_hands_the_interpreter_over_quickly():
 def test_server_drops_vanished_clients():
     with start_remote_server(port=0) as srv:
         a = open_bus(BusSettings(interface='remote', remote_url=srv.url))
-        assert wait(lambda: srv.clients == 1, 2)
+        assert wait_until(lambda: srv.clients == 1, 2)
         a.socket.close()                                      # the client process died
-        assert wait(lambda: srv.clients == 0, 3)
+        assert wait_until(lambda: srv.clients == 0, 3)
         close_bus(a)
 
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 import math
+import time
 
 import numpy as np
 
@@ -54,3 +56,13 @@ class FakePlanMsg:
         self.sha256 = plan.sha256 if sha256 is None else sha256
         self.ts_s = plan.ts_s
         self.points = [FakePoint(**plan.point(i)) for i in range(len(plan))]
+
+
+def wait_until(pred: Callable[[], object], timeout: float, poll_s: float = 0.02) -> bool:
+    """Poll ``pred`` until it is true or ``timeout`` [s] of wall time passed; return its value."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(poll_s)
+    return bool(pred())
