@@ -1,18 +1,25 @@
 """The demo in simulated time (--speed 8) drives the same run as in real time (issue 18).
 
-One plan, driven twice with every node: once on the wall clock, once at 8x on ``/clock``. The
-driven path agrees within 0.5 m (each position of the fast run to the nearest of the real-time
-run's path) and the MSDV table's test-track column within 2 % for MSDV_y; MSDV_x and MSDV_total
-within 5 % (the real-time run's recording ends a shutdown later, and under load that tail
-holds more of the Wf response to the final stop: one CI run had MSDV_x 14 % apart).
-Both recordings end ``demo.SETTLE_S`` of drive time after the car stood at the plan's end (on
-simulated time the clock is stopped first): before that, the fast run's clock ran on while the
-nodes shut down, its recording held up to 18 s more of the Wf response to the final stop, and
-MSDV_x differed by 6.3 % (seed 1; 0.2-1.2 % on every axis of seeds 1 and 3 since, also at
-``--speed 0``).
+One plan, driven three times with every node: on the wall clock, on the wall clock while a
+host stalls every process of the run, and at 8x on ``/clock``.  The driven path agrees within
+0.5 m (each position of one run to the nearest of the other's path) and the MSDV table's
+test-track column within 2 % for MSDV_x, MSDV_y and MSDV_total (x, y).
+
+The stalled run stops the whole process tree (this test's process with the bus server and the
+demo's monitor, and every node) with SIGSTOP for 0.6 s every 2.6 s, the way a VM host that
+takes the CPU away does.  Before the simulated vehicle caught up after a stall longer than
+0.5 s, such a run lost the stalled time: its drive was stretched in time and its MSDV_x was
+5-18 % off (one CI run had a real-time MSDV_x 14 % above the fast run's).  Its follower also
+lost the commands of a stall (they all arrived at the first step after it) and braked.
+
+All recordings end ``demo.SETTLE_S`` of drive time after the car stood at the plan's end (on
+simulated time the clock is stopped first).
 """
 
+import os
 from pathlib import Path
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -22,6 +29,34 @@ from road2track_ros import bag, mcap_io
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 DURATION_S = 40.0
+STALL_MS, STALL_EVERY_S = 600, 2.0
+
+#: stops every process below the pid in argv[1] (but itself) for argv[2] ms every argv[3] s,
+#: until argv[4] exists; prints the number of stalls
+STALLER = '''
+import os, signal, sys, time
+root, ms, every, flag = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+def tree(pid):
+    try:
+        kids = open(f'/proc/{pid}/task/{pid}/children').read().split()
+    except OSError:
+        return [pid]
+    return [pid] + [p for k in kids for p in tree(int(k))]
+n = 0
+while not os.path.exists(flag):
+    time.sleep(every)
+    pids = [p for p in tree(root) if p != os.getpid()]
+    for sig in (signal.SIGSTOP, signal.SIGCONT):
+        for p in pids:
+            try:
+                os.kill(p, sig)
+            except OSError:
+                pass
+        if sig == signal.SIGSTOP:
+            time.sleep(ms / 1000)
+    n += 1
+print(n, flush=True)
+'''
 
 
 def _path(run: Path) -> np.ndarray:
@@ -33,35 +68,67 @@ def _path(run: Path) -> np.ndarray:
     return np.array(xy)
 
 
-@pytest.fixture(scope='module')
-def runs(tmp_path_factory):
+def _demo(d: Path, speed):
     from road2track.demo import DemoSettings, run_demo
 
-    out = {}
-    for label, speed in (('real', None), ('fast', 8.0)):
-        d = tmp_path_factory.mktemp(f'demo_{label}')
-        out[label] = run_demo(DemoSettings(out_dir=d, duration_s=DURATION_S, seed=3,
-                                           speed=speed), progress=lambda s: None)
-    return out
+    return run_demo(DemoSettings(out_dir=d, duration_s=DURATION_S, seed=3, speed=speed),
+                    progress=lambda s: None)
 
 
-def test_both_runs_reach_the_end_of_the_plan(runs):
+def _stalled_demo(d: Path):
+    """A real-time demo while the whole process tree is stopped again and again."""
+    flag = d / 'stop-stalling'
+    staller = subprocess.Popen([sys.executable, '-c', STALLER, str(os.getpid()), str(STALL_MS),
+                                str(STALL_EVERY_S), str(flag)], stdout=subprocess.PIPE,
+                               text=True)
+    try:
+        r = _demo(d, None)
+    finally:
+        flag.touch()
+        out, _ = staller.communicate(timeout=30)
+    r.drive['stalls'] = int(out.strip() or 0)
+    return r
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory):
+    return {'real': _demo(tmp_path_factory.mktemp('demo_real'), None),
+            'stalled': _stalled_demo(tmp_path_factory.mktemp('demo_stalled')),
+            'fast': _demo(tmp_path_factory.mktemp('demo_fast'), 8.0)}
+
+
+def test_every_run_reaches_the_end_of_the_plan(runs):
     for label, r in runs.items():
         assert r.drive['finished'], (label, r.drive)
         assert not r.drive['aborts'], (label, r.drive['aborts'])
 
 
-def test_msdv_table_of_a_fast_run_matches_real_time(runs):
-    real = runs['real'].table.set_index('axis')['test-track']
-    fast = runs['fast'].table.set_index('axis')['test-track']
-    for axis, tol in (('y', 0.02), ('x', 0.05), ('total', 0.05)):
-        a, b = float(real[axis]), float(fast[axis])
-        assert abs(b - a) <= tol * abs(a), (axis, a, b)
+def test_the_real_time_vehicle_kept_real_time_through_the_stalls(runs):
+    stalled = runs['stalled'].drive
+    assert stalled['stalls'] >= 10, stalled
+    timing = stalled['vehicle_timing']
+    assert timing['max_late_ms'] >= 0.8 * STALL_MS, timing   # the stalls reached the vehicle
+    assert timing['lost_s'] == 0.0, timing                   # and it caught up every time
+    assert runs['real'].drive['vehicle_timing']['lost_s'] == 0.0
+    assert 'vehicle_timing' not in runs['fast'].drive         # no wall clock to keep
 
 
-def test_path_of_a_fast_run_matches_real_time(runs):
-    real, fast = _path(runs['real'].run), _path(runs['fast'].run)
-    assert len(real) > 100 and len(fast) > 100
-    d = np.min(np.hypot(fast[:, None, 0] - real[None, ::5, 0],
-                        fast[:, None, 1] - real[None, ::5, 1]), axis=1)
+def _msdv(r):
+    return r.table.set_index('axis')['test-track']
+
+
+@pytest.mark.parametrize('other', ['fast', 'stalled'])
+def test_msdv_table_matches_the_real_time_run(runs, other):
+    real, b = _msdv(runs['real']), _msdv(runs[other])
+    for axis in ('x', 'y', 'total'):
+        assert abs(float(b[axis]) - float(real[axis])) <= 0.02 * abs(float(real[axis])), (
+            axis, float(real[axis]), float(b[axis]), runs['real'].drive.get('vehicle_timing'))
+
+
+@pytest.mark.parametrize('other', ['fast', 'stalled'])
+def test_path_matches_the_real_time_run(runs, other):
+    real, b = _path(runs['real'].run), _path(runs[other].run)
+    assert len(real) > 100 and len(b) > 100
+    d = np.min(np.hypot(b[:, None, 0] - real[None, ::5, 0],
+                        b[:, None, 1] - real[None, ::5, 1]), axis=1)
     assert d.max() <= 0.5, d.max()

@@ -340,6 +340,35 @@ def test_planner_target_arms_and_its_loss_stops(loop_factory):
     assert lp.sent('R2T_Command')[-1]['StopReason'] == STOP_REASONS['plan_lost']
 
 
+def test_a_stalled_bridge_keeps_its_progress_instead_of_jumping_to_the_planners_time(
+        loop_factory):
+    """The bridge resumes after a stall (no state for 0.6 s) with the planner's time ahead.
+
+    The planner's target index is plan time since the start; a car behind the plan is behind
+    it.  Before the fix the bridge took the target index as its progress while the state was
+    stale, and kept it (progress never goes back): the command's progress and speed request
+    and the streamed window ran ahead of the car for the rest of the drive.
+    """
+    plan = circle_plan(n=600)
+    lp = loop_factory(plan, require_target=True)
+    lp.core.offer_plan(plan)
+    ahead = 40                                               # the car 4 s behind plan time
+    lp.run(8.0, target=lambda t: min(int(t * 10) + ahead, 599))
+    before = lp.core.progress
+    assert lp.core.progress_source == 'follower' and before > 20
+    t = lp.t + 0.6                                           # the stall: no frame read
+    lp.core.on_target(int(t * 10) + ahead, t)
+    lp.core.tick(t)
+    assert lp.core.progress == before and lp.core.progress_source == 'held'
+    assert lp.sent('R2T_Command')[-1]['ProgressIndex'] == before
+    lp.k += 30                                               # the loop's clock resumes at t
+    lp.run(1.0, target=lambda t: min(int(t * 10) + ahead, 599))
+    assert lp.core.progress_source == 'follower'
+    assert abs(lp.core.progress - lp.sim.follow_index) <= 2  # the car's, not the planner's
+    assert lp.core.progress < int(lp.t * 10) + ahead - 20
+    assert lp.core.engaged and lp.core.stop_reason == 'none'
+
+
 def test_silent_bus_gives_diagnostic_and_stop_request(loop_factory):
     plan = circle_plan(n=600)
     lp = loop_factory(plan)

@@ -52,6 +52,8 @@ BRIDGE_STATES = {'init': 0, 'waiting_plan': 1, 'ready': 2, 'streaming': 3, 'stop
 #: Status levels of :meth:`BridgeCore.diagnostics` (``diagnostic_msgs/DiagnosticStatus``);
 #: events to ``on_event`` carry an :class:`~road2track_core.vocabulary.EventLevel`.
 OK, WARN, ERROR = Level.OK, Level.WARN, Level.ERROR
+#: a vehicle state older than this is not used for the streaming progress or the pose check [s]
+STATE_FRESH_S = 0.5
 #: the receive thread supervises timeouts and the bus at least this often while frames
 #: arrive (and after every vehicle state) [s]
 SUPERVISE_S = 0.002
@@ -520,7 +522,7 @@ class BridgeCore:
                 self._latch('bus_lost', self._bus_problem())
             st = self._state
             if self._was_engaged and self.stop_reason == 'none' and st is not None and \
-                    st.has_pose and now - self._state_time < 0.5:
+                    st.has_pose and now - self._state_time < STATE_FRESH_S:
                 lim = self.settings.safety
                 tol = self.settings.pose_tolerance_m
                 x, y = st.values['x_m'], st.values['y_m']
@@ -670,10 +672,21 @@ class BridgeCore:
         return self.tx_codec.message(name).frame_id, data
 
     def _update_progress(self, now: float) -> None:
+        """Advance :attr:`progress` from the vehicle's feedback (see the README's order).
+
+        The planner's target index (plan time since the start) is the source only for a car
+        whose mapping reports neither the follower index nor a pose.  A car that reports them
+        but whose last state is older than :data:`STATE_FRESH_S` (the bridge or the bus stalled
+        for a moment) keeps its progress until the next state: the time index runs ahead of a
+        car that is behind the plan, and progress never goes back.
+        """
         plan = self.plan
         n = len(plan)
-        st = self._state if now - self._state_time < 0.5 else None
+        st = self._state if now - self._state_time < STATE_FRESH_S else None
         idx = None
+        if st is None and self._reports_progress():
+            self.progress_source = 'held'
+            return
         self.progress_source = 'none'
         if st is not None and 'follow_index' in st.extra and st.extra.get('engaged', 0) >= 1:
             idx = int(st.extra['follow_index'])
@@ -690,6 +703,10 @@ class BridgeCore:
             self.progress_source = 'planner'
         if idx is not None:
             self.progress = max(self.progress, min(max(idx, 0), n - 1))
+
+    def _reports_progress(self) -> bool:
+        """True if the mapping reads the follower's index or the vehicle's pose."""
+        return 'follow_index' in self.mapping.fields or self.mapping.has_pose
 
     def tick(self, now: float | None = None) -> list[tuple[int, bytes]]:
         """Build and send this cycle's frames (path window, command, heartbeat).

@@ -94,6 +94,28 @@ def test_server_relays_between_binary_and_json_clients_in_order_without_echo():
             j.close()
 
 
+def test_server_keeps_a_senders_recent_time_stamp_and_stamps_the_rest():
+    """A frame with its own recent stamp keeps it (the simulated vehicle's catch-up steps);
+    none (0), an old one (a replay) or one ahead of the server's clock gets the relay time."""
+    with start_remote_server(port=0) as srv:
+        s = BusSettings(interface='remote', remote_url=srv.url)
+        a, b = open_bus(s), open_bus(s)
+        try:
+            assert wait_until(lambda: srv.clients == 2, 3)
+            now = time.time()
+            stamps = {0x10: now - 0.8, 0x11: 0.0, 0x12: now - 3600.0, 0x13: now + 60.0}
+            for fid, ts in stamps.items():
+                a.send(can.Message(arbitration_id=fid, data=b'\x01', is_extended_id=False,
+                                   timestamp=ts))
+            got = {m.arbitration_id: m.timestamp for m in (b.recv(2.0) for _ in stamps)}
+            assert got[0x10] == pytest.approx(now - 0.8, abs=1e-6)
+            for fid in (0x11, 0x12, 0x13):
+                assert now <= got[fid] <= time.time(), (hex(fid), got[fid] - now)
+        finally:
+            close_bus(a)
+            close_bus(b)
+
+
 def test_buffered_websocket_reads_frames_split_and_batched_across_recv_calls():
     """Frames arriving in pieces, or many in one read, come out whole and in order."""
     import socket

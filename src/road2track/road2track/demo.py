@@ -269,6 +269,7 @@ def cached_plan(onroad: Path, out_dir: Path, duration_s: float, cache: Path,
 #: The /diagnostics statuses the demo steers by (road2track_ros.diagnostics names); it reads
 #: their values (``topics``, ``state``), never the display message.
 RECORDER_STATUS, PLANNER_STATUS = 'recorder: recording', 'mpc_planner: plan'
+VEHICLE_STATUS = 'vehicle_sim: follower'
 
 
 class _Monitor:
@@ -413,6 +414,8 @@ def sim_time_specs(specs: list[NodeSpec], speed: float) -> list[NodeSpec]:
                       if s.ros else s for s in specs]
 
 
+#: a real-time drive whose simulated vehicle was stalled longer than this is called out [ms]
+LATE_WARN_MS = 200.0
 #: Drive time the graph runs on after the car stood at the plan's end [s] (the weighted
 #: signal of the final stop fades in it). On simulated time the clock is then stopped first, so
 #: the recording ends there at every speed; otherwise the clock ran on while the nodes shut
@@ -458,6 +461,8 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
         _start_planner(mon, plan.duration_s, settings.speed, progress)
         stats = _watch_drive(mon, plan.duration_s, settings, progress, launcher, out)
         _settle(mon, launcher, sim_time=settings.speed is not None)
+        if settings.speed is None:
+            stats['vehicle_timing'] = vehicle_timing(mon.status(VEHICLE_STATUS))
     except ExternalShutdownException as e:  # Ctrl-C reached rclpy's signal handler
         raise KeyboardInterrupt from e
     finally:
@@ -471,6 +476,21 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
         raise DemoError(f'the recorder exited with status {codes["recorder"]}:\n'
                         f'{launcher.tail("recorder")}')
     return stats
+
+
+def vehicle_timing(status: Any) -> dict[str, float]:
+    """Return how the simulated vehicle kept real time (its ``vehicle_sim: follower`` status).
+
+    ``max_late_ms``: the longest the host stalled it (it then caught up, its frames stamped
+    with the times of their steps, ``vehicle_sim_node.runner``); ``lost_s``: the time
+    it lost to stalls too long to catch up (its drive is that much longer); ``overruns``: its
+    late steps.  Empty without a status.
+    """
+    if status is None:
+        return {}
+    v = status.values
+    return {'max_late_ms': float(v.get('max_late_ms', 'nan')),
+            'lost_s': float(v.get('lost_s', 'nan')), 'overruns': int(v.get('overruns', 0))}
 
 
 def _start_graph(mon: _Monitor, specs: list[NodeSpec], out: Path, settings: DemoSettings,
@@ -487,8 +507,7 @@ def _start_graph(mon: _Monitor, specs: list[NodeSpec], out: Path, settings: Demo
         launcher.check()
         if (mon.states > 25 and mon.start_client.service_is_ready()
                 and mon.status(RECORDER_STATUS) is not None):
-            rec = mon.status(RECORDER_STATUS).values
-            if int(rec.get('topics', 0)) >= 6:
+            if _recording_states(mon.status(RECORDER_STATUS).values):
                 break
     else:
         raise DemoError(
@@ -497,6 +516,19 @@ def _start_graph(mon: _Monitor, specs: list[NodeSpec], out: Path, settings: Demo
             f'{mon.start_client.service_is_ready()}, recorder status: '
             f'{mon.status(RECORDER_STATUS)}); see the logs in {out / "logs"}')
     mon.spin(1.0)
+
+
+def _recording_states(rec: dict[str, Any]) -> bool:
+    """True once the recorder (its status values) has written vehicle states.
+
+    Subscribed is not matched: under load the recorder's subscriptions can wait seconds for
+    the bridge's publisher, and a drive started then lost its first seconds (one run's
+    recording began as the car pulled away, and its MSDV_x was 8 % higher than the same drive
+    recorded from standstill).
+    """
+    silent = rec.get('silent_topics')
+    return int(rec.get('topics', 0)) >= 6 and silent is not None and not any(
+        t.endswith('/vehicle/state') for t in silent.split(','))
 
 
 def _start_planner(mon: _Monitor, duration_s: float, speed: float | None,
@@ -712,6 +744,11 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
                 f'({drive["speed_achieved"]:.2f}x real time)' if settings.speed is not None
                 else '') + ', '
              f'{"reached the end of the plan" if drive["finished"] else drive.get("note", "")}')
+    timing = drive.get('vehicle_timing') or {}
+    if timing.get('lost_s', 0.0) > 0 or timing.get('max_late_ms', 0.0) > LATE_WARN_MS:
+        progress(f'  warning: the host stalled the simulated vehicle (longest '
+                 f'{timing["max_late_ms"]:.0f} ms, {timing["lost_s"]:.1f} s lost): the drive '
+                 f'does not keep real time; --speed runs it on simulated time')
     progress('[4/4] MSDV table and path figure')
     result = _compare(onroad, run, plan, out, participant, drive)
     result.drive['total_s'] = time.monotonic() - t0

@@ -487,6 +487,9 @@ class RecorderNode(Node):
                   'dropped_write_error': s.dropped_write_error,
                   'lost_before_recorder': s.lost_upstream, 'files': len(s.files),
                   'disk_full': s.disk_full, 'messages_per_s': round(self._rate, 1),
+                  # subscribed topics with nothing written yet (a publisher not matched yet)
+                  'silent_topics': ','.join(sorted(t for t in self._subs
+                                                   if not s.per_topic.get(t))),
                   'last_error': s.last_error}
         self._diag.publish(self._diag.status('recording', level, text, values,
                                              hardware_id=str(self._rec.current_file or '')))

@@ -128,7 +128,10 @@ def test_records_latched_session_stream_and_parameters(tmp_path):
     assert diags and {(st.name, st.hardware_id) for st in diags} == {
         ('recorder: recording', str(path))}
     assert all(int(st.level) == 0 for st in diags)
-    assert int({kv.key: kv.value for kv in diags[-1].values}['topics']) >= 2
+    last = {kv.key: kv.value for kv in diags[-1].values}
+    assert int(last['topics']) >= 2
+    # subscribed topics with nothing written yet (what the demo waits on before it drives)
+    assert '/can/rx' not in last['silent_topics'].split(',')
 
 
 def test_kill_9_loses_at_most_one_second_and_recovers(tmp_path):

@@ -711,6 +711,14 @@ def _check_run(r: Run, problems: list[RunProblem], max_gap_s: float,
         rate = 1.0 / float(np.median(dt)) if dt.size else 0.0
         big = np.flatnonzero(dt > max_gap_s)
         r.gaps = [(float(r.vehicle.t[i]), float(dt[i])) for i in big]
+        first = float(r.vehicle.t[0])
+        if first > max_gap_s:
+            problems.append(RunProblem(
+                r.path_text, r.participant_id, r.condition, 'late-start',
+                f'vehicle/state begins {first:.1f} s after the run start',
+                'MSDV from the first state on; its weighting filters start as if that state '
+                'had been steady before (a run recorded from when the car was already moving '
+                'has a biased MSDV)'))
         if r.gaps:
             text = ', '.join(f'{g:.1f} s at {t:.0f} s' for t, g in r.gaps[:5])
             more = f' and {len(r.gaps) - 5} more' if len(r.gaps) > 5 else ''

@@ -151,6 +151,16 @@ def test_short_runs_are_aborted_or_partial_and_gaps_are_listed(tmp_path):
     assert 'participant asked' in by[('P7', 'on-road', 'aborted')].detail
     assert 'ends at 30 s of 60 s' in by[('P7', 'test-track', 'partial')].detail
     assert '5.0 s at 20 s' in by[('P8', 'on-road', 'gap')].detail
+    assert ('P8', 'on-road', 'late-start') not in by            # its first part starts at 0
+
+
+def test_a_recording_that_begins_after_the_run_start_is_flagged(tmp_path):
+    write_run(tmp_path / 'late.mcap', 'P9', 'test-track', t_start=2.4, t_end=60.0)
+    write_run(tmp_path / 'ok.mcap', 'P9', 'on-road', t_start=0.5, t_end=60.0)
+    study = collect([tmp_path])
+    late = [p for p in study.problems if p.kind == 'late-start']
+    assert len(late) == 1 and late[0].condition == 'test-track'
+    assert 'begins 2.4 s after the run start' in late[0].detail
 
 
 def test_find_files_errors(tmp_path):

@@ -153,12 +153,17 @@ class VehicleSimNode(Node):
                     'follow_index': s.follow_index, 'path_points': len(s.path),
                     'speed_mps': round(float(s.x[IVX]), 3), 'x_m': round(float(s.x[IX]), 2),
                     'y_m': round(float(s.x[IY]), 2), 'steps': r.steps, 'overruns': r.overruns,
+                    'max_late_ms': round(r.max_late_s * 1e3, 1), 'lost_s': round(r.lost_s, 3),
                     'tx_errors': r.tx_errors, 'last_error': r.last_error, **s.rx_counts}
             fault = s.fault
         bad = s.rx_counts['crc_errors'] + s.rx_counts['dlc_errors']
-        level = Level.ERROR if r.last_error else Level.WARN if (fault or bad) else Level.OK
+        level = Level.ERROR if r.last_error else Level.WARN if (fault or bad or r.lost_s) \
+            else Level.OK
         text = r.last_error or ('follower fault: end of streamed path' if fault else
-                                f'{bad} bad frames from the suite' if bad else 'running')
+                                f'{bad} bad frames from the suite' if bad else
+                                f'real time not kept: the host stalled the vehicle for '
+                                f'{r.lost_s:.1f} s in all (its drive is that much longer)'
+                                if r.lost_s else 'running')
         self._diagnostics.publish(self._diagnostics.status('follower', level, text, vals))
 
     def _publish(self, pub, msg) -> None:

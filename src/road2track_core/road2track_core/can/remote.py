@@ -10,7 +10,13 @@ appended to every other client's outbox (binary clients get the bytes, JSON clie
 JSON event), and each client's send thread writes whatever its outbox holds in one call.
 The wire protocol, the handshake, the server-side time stamps (``time.time()`` when the
 server relays the frame, as its virtual bus with ``preserve_timestamps=False`` does) and
-"no echo to the sender" are the library's.  A client that vanishes (a killed process, a
+"no echo to the sender" are the library's, with one difference: a frame that carries its own
+recent time stamp (at most :data:`SENDER_STAMP_MAX_AGE_S` old and not ahead of the server's
+clock) keeps it.  That is the simulated vehicle's: after the host stalled it, it sends the frames
+of its catch-up steps with their steps' times, as a bus controller stamps a frame when it is
+on the wire, not when the stalled server got to relay it.  A frame without a stamp (0, what
+``can.Message`` holds by default), one replayed with an old stamp, or one from a client whose
+clock runs ahead gets the relay time.  A client that vanishes (a killed process, a
 pulled cable) ends quietly and is dropped; the library's own thread dies with a traceback
 and leaves its bus queueing frames nobody reads.  Periodic send tasks (``periodic_start``)
 are refused with an error event.
@@ -94,6 +100,13 @@ class BufferedWebSocket(WebSocket):
 
 log = logging.getLogger('road2track_core.can.transport')
 stamp = struct.Struct('>d')
+#: a sender's own time stamp is kept if it is at most this old [s] (see the module docstring)
+SENDER_STAMP_MAX_AGE_S = 5.0
+
+
+def relay_stamp(sent: float, now: float) -> float:
+    """Return the relayed frame's time stamp: the sender's if recent, else ``now``."""
+    return sent if now - SENDER_STAMP_MAX_AGE_S <= sent <= now else now
 binary_type = bytes((BINARY_MESSAGE_TYPE,))
 
 
@@ -139,8 +152,8 @@ class Protocol(srv.RemoteServerProtocol):
             self._cv.notify()
 
     def relay(self, payload: bytearray) -> None:
-        """Hand one binary CAN frame payload (time stamp rewritten) to the other clients."""
-        stamp.pack_into(payload, 1, time.time())
+        """Hand one binary CAN frame payload (time stamp: :func:`relay_stamp`) to the others."""
+        stamp.pack_into(payload, 1, relay_stamp(stamp.unpack_from(payload, 1)[0], time.time()))
         framed = text = None
         for p in tuple(self.hub.clients):
             if p is self or not p.running:
