@@ -150,3 +150,22 @@ def test_every_mcap_the_demo_writes_is_read_by_rosbags_and_the_mcap_reader(demo)
         with open(f, 'rb') as fh:
             summary = make_reader(fh).get_summary()
         assert n > 0 and n == summary.statistics.message_count, f
+
+
+@pytest.mark.parametrize('content, expected', [
+    ('hello\n', 'is not an MCAP file'),
+    ('t,ax,ay\n0,100,0\n0.1,100,0\n0.2,1,0\n', 'check the units'),
+    ('t,foo\n0,1\n0.1,2\n0.2,3\n', "no column 'ax'"),
+])
+def test_a_bad_drive_file_gets_a_clear_error_before_anything_starts(tmp_path, content,
+                                                                    expected):
+    src = tmp_path / ('drive.csv' if content.startswith('t,') else 'drive.txt')
+    src.write_text(content)
+    exe = Path(sys.executable).parent / 'road2track'
+    proc = subprocess.run([str(exe), 'demo', '--drive', str(src), '--duration', '30',
+                           '-o', str(tmp_path / 'out')], capture_output=True, text=True,
+                          timeout=120, env=os.environ)
+    assert proc.returncode == 1, proc.stderr
+    assert expected in proc.stderr and str(src) in proc.stderr, proc.stderr
+    assert 'Traceback' not in proc.stderr and '--drive' in proc.stderr
+    assert not (tmp_path / 'out' / 'logs').exists()          # no node was started

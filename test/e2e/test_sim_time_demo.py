@@ -1,9 +1,11 @@
 """The demo in simulated time (--speed 8) drives the same run as in real time (issue 18).
 
-One plan, driven three times with every node: on the wall clock, on the wall clock while a
-host stalls every process of the run, and at 8x on ``/clock``.  The driven path agrees within
-0.5 m (each position of one run to the nearest of the other's path) and the MSDV table's
-test-track column within 2 % for MSDV_x, MSDV_y and MSDV_total (x, y).
+One plan of the synthetic drive, driven three times with every node: on the wall clock, on the
+wall clock while a host stalls every process of the run, and at 8x on ``/clock``; and one plan
+of the bundled real drive (its first 40 s, ``--drive`` with the CSV), in real time and at 8x.
+The driven path agrees within 0.5 m (each position of one run to the nearest of the other's
+path) and the MSDV table's test-track column within 2 % for MSDV_x, MSDV_y and MSDV_total
+(x, y).
 
 The stalled run stops the whole process tree (this test's process with the bus server and the
 demo's monitor, and every node) with SIGSTOP for 0.6 s every 2.6 s, the way a VM host that
@@ -29,6 +31,8 @@ from road2track_ros import bag, mcap_io
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 DURATION_S = 40.0
+REAL_DRIVE = (Path(__file__).resolve().parents[1] / 'data' / 'real_drives'
+              / 'corolla_auckland_trip1_20hz.csv')
 STALL_MS, STALL_EVERY_S = 600, 2.0
 
 #: stops every process below the pid in argv[1] (but itself) for argv[2] ms every argv[3] s,
@@ -68,11 +72,11 @@ def _path(run: Path) -> np.ndarray:
     return np.array(xy)
 
 
-def _demo(d: Path, speed):
+def _demo(d: Path, speed, drive=None):
     from road2track.demo import DemoSettings, run_demo
 
-    return run_demo(DemoSettings(out_dir=d, duration_s=DURATION_S, seed=3, speed=speed),
-                    progress=lambda s: None)
+    return run_demo(DemoSettings(out_dir=d, duration_s=DURATION_S, seed=3, speed=speed,
+                                 drive=drive), progress=lambda s: None)
 
 
 def _stalled_demo(d: Path):
@@ -97,8 +101,14 @@ def runs(tmp_path_factory):
             'fast': _demo(tmp_path_factory.mktemp('demo_fast'), 8.0)}
 
 
-def test_every_run_reaches_the_end_of_the_plan(runs):
-    for label, r in runs.items():
+@pytest.fixture(scope='module')
+def real_drive_runs(tmp_path_factory):
+    return {label: _demo(tmp_path_factory.mktemp(f'demo_corolla_{label}'), speed, REAL_DRIVE)
+            for label, speed in (('real', None), ('fast', 8.0))}
+
+
+def test_every_run_reaches_the_end_of_the_plan(runs, real_drive_runs):
+    for label, r in [*runs.items(), *(('corolla ' + k, v) for k, v in real_drive_runs.items())]:
         assert r.drive['finished'], (label, r.drive)
         assert not r.drive['aborts'], (label, r.drive['aborts'])
 
@@ -132,3 +142,29 @@ def test_path_matches_the_real_time_run(runs, other):
     d = np.min(np.hypot(b[:, None, 0] - real[None, ::5, 0],
                         b[:, None, 1] - real[None, ::5, 1]), axis=1)
     assert d.max() <= 0.5, d.max()
+
+
+def test_a_plan_of_the_real_drive_driven_fast_matches_real_time(real_drive_runs):
+    real, fast = real_drive_runs['real'], real_drive_runs['fast']
+    a, b = _msdv(real), _msdv(fast)
+    for axis in ('x', 'y', 'total'):
+        assert abs(float(b[axis]) - float(a[axis])) <= 0.02 * abs(float(a[axis])), (
+            axis, float(a[axis]), float(b[axis]), real.drive.get('vehicle_timing'))
+    pr, pf = _path(real.run), _path(fast.run)
+    d = np.min(np.hypot(pf[:, None, 0] - pr[None, ::5, 0], pf[:, None, 1] - pr[None, ::5, 1]),
+               axis=1)
+    assert d.max() <= 0.5, d.max()
+
+
+def test_the_real_drives_on_road_column_is_the_csvs_dose(real_drive_runs):
+    """The CSV became the on-road recording: its MSDV is the CSV's own first 40 s."""
+    from motion_sickness.msdv import MsdvConfig, compute_msdv
+
+    data = np.genfromtxt(REAL_DRIVE, delimiter=',', names=True)
+    first = data[data['t'] - data['t'][0] <= DURATION_S]
+    direct = compute_msdv(first['t'], {'x': first['ax'], 'y': first['ay']}, MsdvConfig())
+    onroad = real_drive_runs['real'].table.set_index('axis')['on-road']
+    for axis in ('x', 'y'):
+        # the table block-averages the 20 Hz CSV to 10 Hz first (the Wf band is below 1 Hz)
+        assert float(onroad[axis]) == pytest.approx(direct.axes[axis].msdv, rel=0.03), axis
+    assert real_drive_runs['real'].participant == 'P00'

@@ -198,7 +198,11 @@ def read_mcap(path: str | Path, topic: str = 'vehicle/state') -> Reference:
     """Read the VehicleState topic of a suite MCAP recording.
 
     :raises FileNotFoundError: no such file.
-    :raises ReferenceDataError: the topic is absent or has fewer than 2 messages.
+    ``speed_mps`` or ``yaw_rate_radps`` NaN in every state (a car that does not report it)
+    is absent (``None``), as in a CSV without the column.
+
+    :raises ReferenceDataError: the topic is absent or has fewer than 2 messages; a value that
+        is NaN in some states only.
     """
     from road2track_ros.mcap_io import read_messages
 
@@ -226,9 +230,17 @@ def read_mcap(path: str | Path, topic: str = 'vehicle/state') -> Reference:
     keep = np.concatenate([[True], np.diff(t_arr) > 0])  # drop duplicate stamps
     sel = order[keep]
     t_arr = t_arr[keep]
+    optional = {'speed_mps': np.array(v)[sel], 'yaw_rate_radps': np.array(r)[sel]}
+    # a car whose mapping has no speed or yaw rate sends NaN for it in every state: absent, as
+    # a CSV without the column (NaN in some states only is an error, named by time)
+    absent = [k for k, x in optional.items() if np.isnan(x).all()]
     return Reference(t_s=t_arr - t_arr[0], ax_mps2=np.array(ax)[sel], ay_mps2=np.array(ay)[sel],
-                     v_mps=np.array(v)[sel], yaw_rate_radps=np.array(r)[sel],
-                     sources=(path.name,))
+                     v_mps=None if 'speed_mps' in absent else optional['speed_mps'],
+                     yaw_rate_radps=None if 'yaw_rate_radps' in absent
+                     else optional['yaw_rate_radps'],
+                     sources=(path.name,),
+                     notes=tuple(f'{path.name}: {k} is NaN in every state: not used'
+                                 for k in absent))
 
 
 #: Largest magnitude a reference sample may have (no road car exceeds these).

@@ -143,8 +143,38 @@ def test_mcap_and_csv_readers(tmp_path):
     m = read_mcap(path)
     np.testing.assert_allclose(m.t_s, d.t_s, atol=1e-6)
     np.testing.assert_allclose(m.v_mps, d.v_mps)
+    assert m.yaw_rate_radps is not None and not m.notes
     empty = tmp_path / 'empty.mcap'
     with Writer(empty):
         pass
     with pytest.raises(ReferenceDataError, match='VehicleState'):
         read_mcap(empty)
+
+
+def _states(path, n, yaw, speed):
+    from road2track_ros.mcap_io import Writer
+    with Writer(path) as w:
+        for i in range(n):
+            ns = int(round((1000 + 0.05 * i) * 1e9))
+            w.write('vehicle/state', 'road2track_interfaces/msg/VehicleState', {
+                'header': {'stamp': {'sec': ns // 10**9, 'nanosec': ns % 10**9},
+                           'frame_id': ''},
+                'ax_mps2': 0.1, 'ay_mps2': 0.2, 'az_mps2': float('nan'),
+                'roll_rate_radps': float('nan'), 'pitch_rate_radps': float('nan'),
+                'yaw_rate_radps': yaw(i), 'speed_mps': speed(i),
+                'steering_angle_rad': float('nan'), 'has_pose': False, 'x_m': 0.0, 'y_m': 0.0,
+                'heading_rad': 0.0, 'sequence': i}, log_time_ns=ns)
+    return path
+
+
+def test_mcap_of_a_car_without_yaw_rate_or_speed_reads_them_as_absent(tmp_path):
+    nan = float('nan')
+    m = read_mcap(_states(tmp_path / 'a.mcap', 40, lambda i: nan, lambda i: 3.0))
+    assert m.yaw_rate_radps is None and m.v_mps is not None
+    assert m.notes == ('a.mcap: yaw_rate_radps is NaN in every state: not used',)
+    m = read_mcap(_states(tmp_path / 'b.mcap', 40, lambda i: 0.01, lambda i: nan))
+    assert m.v_mps is None and m.yaw_rate_radps is not None
+    # NaN in some states only is bad data, named by its time
+    with pytest.raises(ReferenceDataError, match=r'yaw_rate_radps is not finite at t = 0.500'):
+        read_mcap(_states(tmp_path / 'c.mcap', 40, lambda i: nan if i == 10 else 0.0,
+                          lambda i: 3.0))

@@ -56,8 +56,9 @@ class DemoSettings:
     :param out_dir: folder for every file of the run.
     :param duration_s: length of the on-road drive to recreate [s] (20-1800).
     :param seed: seed of the synthetic on-road drive.
-    :param drive: a real on-road recording (bag or MCAP with ``vehicle/state``) instead of the
-        synthetic drive; its first ``duration_s`` are used.
+    :param drive: a real on-road recording (bag or MCAP with ``vehicle/state``, or a CSV in the
+        planner's format ``t, ax, ay[, v, yaw_rate]``) instead of the synthetic drive; its
+        first ``duration_s`` are used.
     :param profile: susceptibility profile of the scripted participant.
     :param extra_time_s: the drive may last this much longer than the plan before the demo
         gives up [s] (stops take longer on the track).
@@ -766,10 +767,29 @@ def _write_onroad(settings: DemoSettings, out: Path, progress: Progress) -> tupl
         onroad = write_onroad_mcap(out / 'onroad.mcap', settings.duration_s, settings.seed)
         progress(f'  synthetic urban drive, seed {settings.seed}: {onroad}')
         return onroad, PARTICIPANT
-    participant = onroad_participant(Path(settings.drive))
-    onroad = trim_recording(Path(settings.drive), out / 'onroad.mcap', settings.duration_s,
-                            participant)
-    progress(f'  first {settings.duration_s:.0f} s of {settings.drive} (participant '
+    src = Path(settings.drive)
+    if src.suffix.lower() == '.csv':
+        from mpc_planner_node.reference import ReferenceDataError
+        from road2track.onroad import write_csv_onroad
+
+        try:
+            onroad = write_csv_onroad(src, out / 'onroad.mcap', settings.duration_s)
+        except ReferenceDataError as e:
+            raise DemoError(f'--drive: {e} (expected the planner\'s CSV: t, ax, ay[, v, '
+                            f'yaw_rate] in s, m/s^2, m/s, rad/s)') from e
+        progress(f'  first {settings.duration_s:.0f} s of {src} (CSV, participant '
+                 f'{PARTICIPANT}): {onroad}')
+        return onroad, PARTICIPANT
+    from road2track_ros.bag import BagError
+    from road2track_ros.mcap_io import McapReadError
+
+    try:
+        participant = onroad_participant(src)
+        onroad = trim_recording(src, out / 'onroad.mcap', settings.duration_s, participant)
+    except (McapReadError, BagError) as e:
+        raise DemoError(f'--drive: {e}; expected an on-road recording (MCAP or bag folder '
+                        f'with vehicle/state) or a CSV (t, ax, ay[, v, yaw_rate])') from e
+    progress(f'  first {settings.duration_s:.0f} s of {src} (participant '
              f'{participant}): {onroad}')
     return onroad, participant
 

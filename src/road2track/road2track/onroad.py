@@ -77,21 +77,60 @@ def write_onroad_mcap(path: str | os.PathLike, duration_s: float = 300.0, seed: 
     The same arguments always give the same messages and metadata (only the file's write
     library string and chunk layout are the suite's).
     """
+    s = onroad_signals(duration_s, seed=seed, fs_hz=fs_hz)
+    run_id = f'{PARTICIPANT}-s1-on-road-urban{seed}-{duration_s:g}s'
+    generator = (f'road2track.onroad.write_onroad_mcap(duration_s={duration_s:g}, '
+                 f'seed={seed}, fs_hz={fs_hz:g})')
+    return _write_states(Path(path), PARTICIPANT, run_id, duration_s, generator, s)
+
+
+def write_csv_onroad(src: str | os.PathLike, path: str | os.PathLike, duration_s: float,
+                     participant: str = PARTICIPANT) -> Path:
+    """Write the first ``duration_s`` of an on-road CSV as a suite recording; return its path.
+
+    The CSV is the planner's reference format (``t, ax, ay[, v, yaw_rate]``, SI units, read and
+    checked by :func:`mpc_planner_node.reference.read_reference`).  Each row becomes one
+    ``vehicle/state`` at its own time (bus time ``START_UTC + t - t[0]``); what the CSV lacks
+    (``az``, roll and pitch rates, and ``v`` or ``yaw_rate`` if absent) is NaN, so the MSDV
+    table leaves those axes out.
+
+    :raises FileNotFoundError: no such file.
+    :raises mpc_planner_node.reference.ReferenceDataError: a bad column, value or unit.
+    """
+    from mpc_planner_node.reference import read_reference
+
+    src = Path(src)
+    ref = read_reference(src)
+    t = ref.t_s - ref.t_s[0]
+    keep = t <= duration_s + 1e-9
+    nan = np.full(int(keep.sum()), np.nan)
+
+    def col(x: np.ndarray | None) -> np.ndarray:
+        return nan if x is None else np.asarray(x, dtype=float)[keep]
+
+    s = {'t': t[keep], 'ax': col(ref.ax_mps2), 'ay': col(ref.ay_mps2), 'az': nan,
+         'roll_rate': nan, 'pitch_rate': nan, 'yaw_rate': col(ref.yaw_rate_radps),
+         'v': col(ref.v_mps)}
+    run_id = f'{participant}-s1-on-road-{src.stem}-{duration_s:g}s'
+    return _write_states(Path(path), participant, run_id, duration_s,
+                         f'road2track.onroad.write_csv_onroad({src.name}, '
+                         f'duration_s={duration_s:g})', s)
+
+
+def _write_states(path: Path, participant: str, run_id: str, duration_s: float,
+                  generator: str, s: dict[str, np.ndarray]) -> Path:
+    """Write ``s`` (``t`` and the state columns) as an on-road recording, as the recorder does."""
     from road2track.recorder import SESSION_RECORD, session_record
     from road2track_ros import mcap_io
 
-    s = onroad_signals(duration_s, seed=seed, fs_hz=fs_hz)
     t0_ns = int(START_UTC.timestamp()) * 1_000_000_000
-    run_id = f'{PARTICIPANT}-s1-on-road-urban{seed}-{duration_s:g}s'
-    session = {'participant_id': PARTICIPANT, 'condition': 'on-road', 'session_number': 1,
+    session = {'participant_id': participant, 'condition': 'on-road', 'session_number': 1,
                'planned_duration_s': float(duration_s), 'run_id': run_id}
     meta = session_record(**session, start_time_utc=START_UTC.isoformat().replace(
         '+00:00', 'Z'))
-    meta['generator'] = (f'road2track.onroad.write_onroad_mcap(duration_s={duration_s:g}, '
-                         f'seed={seed}, fs_hz={fs_hz:g})')
+    meta['generator'] = generator
     latched = mcap_io.qos_profiles_yaml([{'depth': 1, 'durability': 'transient_local'}])
     stream = mcap_io.qos_profiles_yaml([{'depth': 200}])
-    path = Path(path)
     state_type = 'road2track_interfaces/msg/VehicleState'
     with mcap_io.Writer(path, metadata={SESSION_RECORD: meta}) as w:
         w.channel('/session', 'road2track_interfaces/msg/SessionInfo', latched)

@@ -19,9 +19,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'drive runs in real time)')
     parser.add_argument('--seed', type=int, default=1,
                         help='seed of the synthetic urban on-road drive (default 1)')
-    parser.add_argument('--drive', type=Path, metavar='FILE.mcap',
-                        help='use this on-road recording (vehicle/state) instead of the '
-                             'synthetic drive; its first --duration seconds')
+    parser.add_argument('--drive', type=Path, metavar='FILE',
+                        help='use this on-road drive instead of the synthetic one: a recording '
+                             '(MCAP or bag folder with vehicle/state) or a CSV (t, ax, ay[, v, '
+                             'yaw_rate]; SI units); its first --duration seconds')
     parser.add_argument('-o', '--output', type=Path, metavar='DIR',
                         help='folder for the run (default road2track_demo/<UTC time>)')
     parser.add_argument('--speed', type=float, default=None, metavar='N',
