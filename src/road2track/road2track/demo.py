@@ -415,8 +415,6 @@ def sim_time_specs(specs: list[NodeSpec], speed: float) -> list[NodeSpec]:
                       if s.ros else s for s in specs]
 
 
-#: a real-time drive whose simulated vehicle was stalled longer than this is called out [ms]
-LATE_WARN_MS = 200.0
 #: Drive time the graph runs on after the car stood at the plan's end [s] (the weighted
 #: signal of the final stop fades in it). On simulated time the clock is then stopped first, so
 #: the recording ends there at every speed; otherwise the clock ran on while the nodes shut
@@ -746,10 +744,12 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
                 else '') + ', '
              f'{"reached the end of the plan" if drive["finished"] else drive.get("note", "")}')
     timing = drive.get('vehicle_timing') or {}
-    if timing.get('lost_s', 0.0) > 0 or timing.get('max_late_ms', 0.0) > LATE_WARN_MS:
-        progress(f'  warning: the host stalled the simulated vehicle (longest '
-                 f'{timing["max_late_ms"]:.0f} ms, {timing["lost_s"]:.1f} s lost): the drive '
-                 f'does not keep real time; --speed runs it on simulated time')
+    if timing.get('lost_s', 0.0) > 0:
+        progress(f'  warning: the host stalled the simulated vehicle for longer than it can '
+                 f'catch up ({timing["lost_s"]:.1f} s lost, the longest stall '
+                 f'{timing["max_late_ms"]:.0f} ms): the drive is stretched in time and its MSDV '
+                 f'is not the plan\'s; --speed runs it on simulated time, where stalls do not '
+                 f'count')
     progress('[4/4] MSDV table and path figure')
     result = _compare(onroad, run, plan, out, participant, drive)
     result.drive['total_s'] = time.monotonic() - t0

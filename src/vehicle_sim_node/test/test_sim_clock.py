@@ -217,12 +217,13 @@ def test_vehicle_and_bridge_in_lock_step_on_clock():
         rclpy.try_shutdown()
         srv.close()
     s = np.array(stamps, dtype=np.int64)
-    # sim time from the clock's start, not the wall clock
-    assert abs(s[0] * 1e-9 - start_s) < 60
+    c = np.array(clocks, dtype=np.int64)
+    # sim time, on the clock's range (from start_s), not the wall clock (1.8e9 s); the probe
+    # may match the bridge late, when the unlimited clock has run on for a minute or more
+    assert start_s * 1e9 <= s[0] and s[-1] <= c.max() + 1_000_000_000, (s[0], s[-1], c.max())
     d = np.diff(s[10:])  # the first step's frames may be sent before the bridge listened
     assert np.all(np.abs(d - 20_000_000) <= 1000), np.unique(d)
     # the clock never ran ahead of the bridge by more than one step
-    c = np.array(clocks, dtype=np.int64)
     b = np.array(bridge, dtype=np.int64)
     assert c.max() - b.max() <= 100_000_000
     assert len(np.unique(c)) >= 60
