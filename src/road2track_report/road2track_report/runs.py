@@ -40,6 +40,9 @@ TOPIC_KEYS = ('vehicle/state', 'misc/rating', 'misc/prompt', 'misc/ndrt', 'abort
               'session')
 """The topics the report reads (relative names; matched by suffix)."""
 
+#: a run whose vehicle data begin later than the run start is flagged only if the car was
+#: moving faster than this at its first state [m/s] (a late start at standstill misses nothing)
+STANDSTILL_MPS = 0.3
 VEHICLE_FIELDS = {
     'ax': 'ax_mps2', 'ay': 'ay_mps2', 'az': 'az_mps2', 'roll_rate': 'roll_rate_radps',
     'pitch_rate': 'pitch_rate_radps', 'yaw_rate': 'yaw_rate_radps', 'speed': 'speed_mps',
@@ -712,13 +715,14 @@ def _check_run(r: Run, problems: list[RunProblem], max_gap_s: float,
         big = np.flatnonzero(dt > max_gap_s)
         r.gaps = [(float(r.vehicle.t[i]), float(dt[i])) for i in big]
         first = float(r.vehicle.t[0])
-        if first > max_gap_s:
+        v0 = float(r.vehicle.channels['speed'][0])
+        if first > max_gap_s and not (v0 < STANDSTILL_MPS):  # moving, or speed unknown (NaN)
             problems.append(RunProblem(
                 r.path_text, r.participant_id, r.condition, 'late-start',
-                f'vehicle/state begins {first:.1f} s after the run start',
-                'MSDV from the first state on; its weighting filters start as if that state '
-                'had been steady before (a run recorded from when the car was already moving '
-                'has a biased MSDV)'))
+                f'vehicle/state begins {first:.1f} s after the run start, the car moving '
+                f'(speed {v0:.1f} m/s)', 'MSDV from the first state on; its weighting '
+                'filters start as if that state had been steady before, so this MSDV is '
+                'biased'))
         if r.gaps:
             text = ', '.join(f'{g:.1f} s at {t:.0f} s' for t, g in r.gaps[:5])
             more = f' and {len(r.gaps) - 5} more' if len(r.gaps) > 5 else ''

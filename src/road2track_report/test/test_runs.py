@@ -23,7 +23,8 @@ def _session(pid, cond, run_id, planned=60.0):
 
 def write_run(path, pid='P1', cond='on-road', run_id=None, planned=60.0, t_start=0.0,
               t_end=60.0, rate=20.0, metadata=True, session_topic=False, prefix='/',
-              ratings=((3.0, 0), (63.0, 1)), abort_at=None, chunk_size=1 << 20):
+              ratings=((3.0, 0), (63.0, 1)), abort_at=None, chunk_size=1 << 20,
+              speed=3.0):
     run_id = run_id or f'{pid}-{cond}'
     meta = {'road2track.session': {
         'participant_id': pid, 'condition': cond, 'session_number': '1', 'run_id': run_id,
@@ -54,7 +55,7 @@ def write_run(path, pid='P1', cond='on-road', run_id=None, planned=60.0, t_start
                 'header': {'stamp': _stamp(T0 + t), 'frame_id': 'base_link'},
                 'ax_mps2': math.sin(t), 'ay_mps2': 0.5, 'az_mps2': float('nan'),
                 'roll_rate_radps': float('nan'), 'pitch_rate_radps': float('nan'),
-                'yaw_rate_radps': 0.01, 'speed_mps': 3.0, 'steering_angle_rad': 0.0,
+                'yaw_rate_radps': 0.01, 'speed_mps': speed, 'steering_angle_rad': 0.0,
                 'has_pose': False, 'x_m': 0.0, 'y_m': 0.0, 'heading_rad': 0.0, 'sequence': 0},
                 int((T0 + t) * 1e9))
     return path
@@ -154,13 +155,17 @@ def test_short_runs_are_aborted_or_partial_and_gaps_are_listed(tmp_path):
     assert ('P8', 'on-road', 'late-start') not in by            # its first part starts at 0
 
 
-def test_a_recording_that_begins_after_the_run_start_is_flagged(tmp_path):
+def test_a_recording_that_begins_after_the_run_start_in_motion_is_flagged(tmp_path):
     write_run(tmp_path / 'late.mcap', 'P9', 'test-track', t_start=2.4, t_end=60.0)
     write_run(tmp_path / 'ok.mcap', 'P9', 'on-road', t_start=0.5, t_end=60.0)
+    # late, but the car stood still then (the demo's run start comes before its pull-away)
+    write_run(tmp_path / 'still.mcap', 'P10', 'test-track', t_start=2.8, t_end=60.0,
+              speed=0.0)
     study = collect([tmp_path])
     late = [p for p in study.problems if p.kind == 'late-start']
-    assert len(late) == 1 and late[0].condition == 'test-track'
-    assert 'begins 2.4 s after the run start' in late[0].detail
+    assert len(late) == 1 and late[0].condition == 'test-track', late
+    assert late[0].participant_id == 'P9'
+    assert 'begins 2.4 s after the run start, the car moving (speed 3.0 m/s)' in late[0].detail
 
 
 def test_find_files_errors(tmp_path):
