@@ -230,17 +230,16 @@ def read_mcap(path: str | Path, topic: str = 'vehicle/state') -> Reference:
     keep = np.concatenate([[True], np.diff(t_arr) > 0])  # drop duplicate stamps
     sel = order[keep]
     t_arr = t_arr[keep]
-    optional = {'speed_mps': np.array(v)[sel], 'yaw_rate_radps': np.array(r)[sel]}
     # a car whose mapping has no speed or yaw rate sends NaN for it in every state: absent, as
     # a CSV without the column (NaN in some states only is an error, named by time)
-    absent = [k for k, x in optional.items() if np.isnan(x).all()]
+    optional = {k: None if np.isnan(x).all() else x
+                for k, x in (('speed_mps', np.array(v)[sel]),
+                             ('yaw_rate_radps', np.array(r)[sel]))}
     return Reference(t_s=t_arr - t_arr[0], ax_mps2=np.array(ax)[sel], ay_mps2=np.array(ay)[sel],
-                     v_mps=None if 'speed_mps' in absent else optional['speed_mps'],
-                     yaw_rate_radps=None if 'yaw_rate_radps' in absent
-                     else optional['yaw_rate_radps'],
+                     v_mps=optional['speed_mps'], yaw_rate_radps=optional['yaw_rate_radps'],
                      sources=(path.name,),
                      notes=tuple(f'{path.name}: {k} is NaN in every state: not used'
-                                 for k in absent))
+                                 for k, x in optional.items() if x is None))
 
 
 #: Largest magnitude a reference sample may have (no road car exceeds these).

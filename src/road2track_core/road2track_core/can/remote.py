@@ -100,6 +100,7 @@ class BufferedWebSocket(WebSocket):
 
 log = logging.getLogger('road2track_core.can.transport')
 stamp = struct.Struct('>d')
+binary_type = bytes((BINARY_MESSAGE_TYPE,))
 #: a sender's own time stamp is kept if it is at most this old [s] (see the module docstring)
 SENDER_STAMP_MAX_AGE_S = 5.0
 
@@ -107,7 +108,6 @@ SENDER_STAMP_MAX_AGE_S = 5.0
 def relay_stamp(sent: float, now: float) -> float:
     """Return the relayed frame's time stamp: the sender's if recent, else ``now``."""
     return sent if now - SENDER_STAMP_MAX_AGE_S <= sent <= now else now
-binary_type = bytes((BINARY_MESSAGE_TYPE,))
 
 
 def json_event(payload: bytearray) -> str:
