@@ -62,7 +62,7 @@ def bench_writer(n: int, folder: Path) -> tuple[float, int]:
     from mcap_ros2._dynamic import serialize_dynamic
 
     from road2track.recorder import McapRecorder, RecorderSettings
-    from road2track_ros import mcap_io
+    from road2track_core.io import mcap_io
 
     t = 'road2track_interfaces/msg/CanFrame'
     enc = serialize_dynamic(t, mcap_io.message_definition(t))[t]
@@ -92,7 +92,7 @@ def bench_dds(rate: float, n: int, folder: Path, in_process: bool,
     from rclpy.executors import SingleThreadedExecutor
 
     from road2track.recorder_node import RecorderNode
-    from road2track_ros import mcap_io
+    from road2track_core.io import mcap_io
 
     path = folder / f'dds_{int(rate)}.mcap'
     if not rclpy.ok():

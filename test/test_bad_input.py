@@ -65,7 +65,7 @@ def assert_clean_refusal(code, err, expect=2, name=None):
 @pytest.fixture(scope='module')
 def data(tmp_path_factory):
     """A 40 s drive as CSV and MCAP, damaged copies, bad text files and MISC event logs."""
-    from road2track_ros.mcap_io import Writer
+    from road2track_core.io.mcap_io import Writer
 
     d = tmp_path_factory.mktemp('bad_input')
     t = np.arange(0, 40, 0.02)
@@ -355,7 +355,7 @@ def test_report_is_replaced_whole_or_not_at_all(small_study, tmp_path, capsys, m
 _WRITER = """
 import os, random, signal, sys
 from pathlib import Path
-from road2track_ros import files
+from road2track_core.io import files
 
 out, tag, kill_at, seed = Path(sys.argv[1]), sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 calls = []
@@ -628,7 +628,7 @@ def sparse(tmp_path_factory):
     with open(d / 'zeros_400mb.csv', 'wb') as f:  # below the size limit: read line by line
         f.truncate(400 << 20)
     hdr = d / 'header_then_zeros.mcap'
-    from road2track_ros.mcap_io import Writer
+    from road2track_core.io.mcap_io import Writer
 
     with Writer(d / 'tiny.mcap') as w:
         w.add_metadata('x', {'a': 'b'})

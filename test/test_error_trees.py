@@ -13,8 +13,8 @@ import pytest
 import rclpy
 from rclpy.exceptions import InvalidParameterValueException
 
+from road2track_core.errors import ConfigError
 from road2track_ros import node_main
-from road2track_ros.errors import ConfigError
 
 #: (module, error class) of each package's configuration errors.
 PACKAGE_CONFIG_ERRORS = [
@@ -27,10 +27,10 @@ PACKAGE_CONFIG_ERRORS = [
     ('msdv_monitor_node.errors', 'ConfigError'),
     ('road2track.errors', 'ConfigError'),
     ('road2track.recorder', 'ConfigError'),
-    ('road2track_ros.bag', 'BagError'),
+    ('road2track_core.io.bag', 'BagError'),
     ('road2track_ros.domains', 'DomainError'),
-    ('road2track_ros.files', 'FileCheckError'),
-    ('road2track_ros.mcap_io', 'McapReadError'),
+    ('road2track_core.io.files', 'FileCheckError'),
+    ('road2track_core.io.mcap_io', 'McapReadError'),
     ('vehicle_sim_node.errors', 'ConfigError'),
     ('vehicle_sim_node.errors', 'ClockConfigError'),
 ]
@@ -54,10 +54,10 @@ PACKAGE_TREES = {
     'road2track.recorder': 'road2track.errors',
     'road2track.replay': 'road2track.errors',
     'road2track_core.can.errors': 'road2track_core.can.errors',
-    'road2track_ros.bag': 'road2track_ros.errors',
-    'road2track_ros.domains': 'road2track_ros.errors',
-    'road2track_ros.files': 'road2track_ros.errors',
-    'road2track_ros.mcap_io': 'road2track_ros.errors',
+    'road2track_core.io.bag': 'road2track_core.errors',
+    'road2track_ros.domains': 'road2track_core.errors',
+    'road2track_core.io.files': 'road2track_core.errors',
+    'road2track_core.io.mcap_io': 'road2track_core.errors',
     'vehicle_sim_node.sim': 'vehicle_sim_node.errors',
     'vehicle_sim_node.sim_clock': 'vehicle_sim_node.errors',
 }
@@ -114,7 +114,8 @@ def test_run_node_reports_each_package_config_error_in_one_line(module, name, ca
 
 
 def test_run_node_reports_an_out_of_range_override_and_a_missing_file(tmp_path, capsys):
-    from road2track_ros.params import Param, declare_all
+    from road2track_core.params import Param
+    from road2track_ros.params import declare_all
 
     def bad_override():
         node = rclpy.create_node('error_tree_test')

@@ -49,8 +49,8 @@ def remote_bus():
 
 @pytest.fixture(scope='module')
 def plan_file(tmp_path_factory):
+    from road2track_core.io.plan_files import save_plan
     from road2track_core.plan import TrackPlan
-    from road2track_ros.plan_files import save_plan
 
     n = 100
     t = np.arange(n) * 0.1
@@ -64,7 +64,7 @@ def plan_file(tmp_path_factory):
 @pytest.fixture(scope='module')
 def bag_file(tmp_path_factory):
     """A 60 s recording with one message a second: the player is still playing when asked."""
-    from road2track_ros import mcap_io
+    from road2track_core.io import mcap_io
 
     path = tmp_path_factory.mktemp('bag') / 'run.mcap'
     t0 = time.time_ns()

@@ -7,7 +7,7 @@ a message naming both the field and the parameter (no second, hand-written range
 
 import pytest
 
-from road2track_ros.errors import ConfigError
+from road2track_core.errors import ConfigError
 
 
 def test_recorder_declares_the_rows_its_settings_check(tmp_path):

@@ -14,7 +14,7 @@ import pytest
 from rosbags.rosbag2 import Reader
 
 from road2track import recorder as rec
-from road2track_ros import bag, mcap_io
+from road2track_core.io import bag, mcap_io
 
 BIN = Path(sys.executable).parent
 STRING = 'std_msgs/msg/String'
@@ -35,8 +35,8 @@ def _bag(tmp_path, name='run', n=200, **kw):
 
 
 def test_plan_file_carries_the_latched_qos(tmp_path):
+    from road2track_core.io.plan_files import load_plan, save_plan
     from road2track_core.plan import TrackPlan
-    from road2track_ros.plan_files import load_plan, save_plan
 
     n = 20
     t = np.arange(n) * 0.1

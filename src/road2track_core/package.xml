@@ -3,7 +3,7 @@
 <package format="3">
   <name>road2track_core</name>
   <version>0.1.0</version>
-  <description>What several road2track packages share, without ROS: the plan format with its hash, the vehicle model, the CAN codec and transport, and the suite's vocabulary (conditions, abort sources, event levels). Plain Python, no rclpy, no node code.</description>
+  <description>What several road2track packages share, without ROS: the plan format with its hash and its MCAP file, the file and MCAP I/O (io), the vehicle model, the CAN codec and transport, parameter rows, status levels, the suite's one ConfigError and its vocabulary (conditions, abort sources, event levels). Plain Python, no rclpy, no node code.</description>
   <maintainer email="dev@road2track.org">road2track developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,9 @@
   <exec_depend>python3-can</exec_depend>  <!-- road2track_core.can: the bus -->
   <exec_depend>python3-cantools-pip</exec_depend>  <!-- road2track_core.can: DBCs -->
   <!-- python-can-remote (the remote bus) has no rosdep key: pip, requirements/vehicle-pc.txt -->
+  <exec_depend>python3-yaml</exec_depend>  <!-- io/bag.py: metadata.yaml -->
+  <exec_depend>mcap-ros2-support</exec_depend>  <!-- io/mcap_io.py: pip mcap-ros2-support, pulls mcap -->
+  <exec_depend>road2track_interfaces</exec_depend>  <!-- io/mcap_io.py: the .msg definitions it embeds -->
 
   <test_depend>python3-pytest</test_depend>
 

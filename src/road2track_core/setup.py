@@ -31,7 +31,7 @@ setup(
     zip_safe=True,
     maintainer='road2track developers',
     maintainer_email='dev@road2track.org',
-    description="What several road2track packages share, without ROS: the plan format with its hash, the vehicle model, the CAN codec and transport, and the suite's vocabulary (conditions, abort sources, event levels). Plain Python, no rclpy, no node code.",
+    description="What several road2track packages share, without ROS: the plan format with its hash and its MCAP file, the file and MCAP I/O (io), the vehicle model, the CAN codec and transport, parameter rows, status levels, the suite's one ConfigError and its vocabulary (conditions, abort sources, event levels). Plain Python, no rclpy, no node code.",
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -8,15 +8,12 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>road2track_core</exec_depend>  <!-- plan_files.py: the plan type -->
+  <exec_depend>road2track_core</exec_depend>  <!-- parameter rows, status levels, ConfigError -->
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>road2track_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>  <!-- bag.py: metadata.yaml -->
-  <exec_depend>mcap-ros2-support</exec_depend>  <!-- pip mcap-ros2-support, pulls mcap -->
-  <exec_depend>python3-numpy</exec_depend>  <!-- mcap_io.py: vectorised CDR reading -->
 
   <test_depend>python3-pytest</test_depend>
 

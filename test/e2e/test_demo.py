@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 import pytest
 from rosbags.highlevel import AnyReader
 
-from road2track_ros import bag, mcap_io
+from road2track_core.io import bag, mcap_io
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -86,7 +86,7 @@ def test_demo_bag_is_read_by_the_rosbag2_reader_with_every_topic_and_qos(demo):
     states = [m for t, m, _ in mcap_io.read_messages(files[0], ['/vehicle/state'])]
     assert all(0 <= s.x_m <= 175 and 0 <= s.y_m <= 70 for s in states if s.has_pose)
     plan = next(m for _, m, _ in mcap_io.read_messages(files[0], ['/plan']))
-    from road2track_ros.plan_files import load_plan
+    from road2track_core.io.plan_files import load_plan
 
     assert plan.sha256 == load_plan(out / 'plan.mcap').sha256
 

@@ -24,7 +24,7 @@ import math
 import numpy as np
 import pytest
 
-from road2track_ros import bag, mcap_io
+from road2track_core.io import bag, mcap_io
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -101,7 +101,7 @@ def _distance_to_polyline(xy, px, py):
 
 
 def test_the_25_min_drive_follows_the_plan_through_every_standstill(demo, truth):
-    from road2track_ros.plan_files import load_plan
+    from road2track_core.io.plan_files import load_plan
 
     res, _ = demo
     plan = load_plan(res.plan)

@@ -26,7 +26,7 @@ import sys
 import numpy as np
 import pytest
 
-from road2track_ros import bag, mcap_io
+from road2track_core.io import bag, mcap_io
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -83,8 +83,8 @@ class Proc:
 
 
 def _plan_file(folder):
+    from road2track_core.io.plan_files import save_plan
     from road2track_core.plan import TrackPlan
-    from road2track_ros.plan_files import save_plan
 
     n = 100
     t = np.arange(n) * 0.1

@@ -38,10 +38,10 @@ from can_bridge_node.safety import SafetyLimits
 from road2track_core.can.codec import Codec, suite_codec
 from road2track_core.can.errors import TransportError
 from road2track_core.can.transport import BusSettings, close_bus, open_bus
+from road2track_core.params import Param, check_fields
 from road2track_core.plan import TrackPlan
+from road2track_core.status import Level, Status
 from road2track_core.vocabulary import EventLevel
-from road2track_ros.diagnostics import Level, Status
-from road2track_ros.params import Param, check_fields
 
 #: StopReason values of the R2T_Command frame
 STOP_REASONS = {'none': 0, 'abort': 1, 'plan_lost': 2, 'bus_lost': 3, 'safety_limit': 4,
@@ -163,7 +163,7 @@ class BridgeSettings:
                               f'reconnect_min_s ({self.reconnect_min_s})')
 
 
-#: One diagnostic status of the core (``road2track_ros.diagnostics.Status``).
+#: One diagnostic status of the core (``road2track_core.status.Status``).
 DiagStatus = Status
 
 

@@ -4,7 +4,7 @@ See *Errors* in ``docs/CONVENTIONS.md``.  The CAN layer's own errors (frames, DB
 are :mod:`road2track_core.can.errors` (one tree under ``CanError``).
 """
 
-from road2track_ros.errors import ConfigError as _SuiteConfigError
+from road2track_core.errors import ConfigError as _SuiteConfigError
 
 
 class Error(Exception):

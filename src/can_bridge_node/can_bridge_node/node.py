@@ -24,6 +24,8 @@ from can_bridge_node.safety import SAFETY_PARAMS, SafetyLimits
 from can_bridge_node.simtime import SimTimeDriver, check_sim_time_bus
 from road2track_core.can.errors import CanConfigError
 from road2track_core.can.transport import BITRATE_RANGE, DEFAULT_REMOTE_URL, BusSettings
+from road2track_core.params import Param, settings_kwargs
+from road2track_core.status import Level, Status
 from road2track_core.vocabulary import EventLevel
 from road2track_interfaces.msg import (
     Abort,
@@ -42,9 +44,9 @@ from road2track_ros.clock import (
     to_ns,
     uses_sim_time,
 )
-from road2track_ros.diagnostics import Diagnostics, Level, Status
+from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import Param, check_ranges, declare_all, settings_kwargs
+from road2track_ros.params import check_ranges, declare_all
 from road2track_ros.stamps import to_stamp
 
 REARM = names.BRIDGE_REARM      # std_srvs/Trigger: clear a latched stop (operator)

@@ -33,7 +33,7 @@ def expected_sha256_of_file(path: str | os.PathLike) -> str:
 
     :raises ConfigError: the file cannot be loaded or fails its own hash check.
     """
-    from road2track_ros.plan_files import load_plan
+    from road2track_core.io.plan_files import load_plan
 
     try:
         return load_plan(path).sha256

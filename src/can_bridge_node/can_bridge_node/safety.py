@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 import math
 
 from can_bridge_node.errors import ConfigError, SafetyError
-from road2track_ros.params import Param, check_fields
+from road2track_core.params import Param, check_fields
 
 #: tolerance for the track bounds (solver round-off, frame quantisation of 0.005 m) [m]
 POSITION_TOL_M = 0.005

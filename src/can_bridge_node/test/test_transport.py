@@ -123,7 +123,7 @@ def test_buffered_websocket_reads_frames_split_and_batched_across_recv_calls():
 
     from can_remote.websocket import WebSocket
 
-    from road2track_core.can.transport import buffered, ws_frame
+    from road2track_core.can.remote import buffered, ws_frame
 
     x, y = socket.socketpair()
     try:

@@ -34,6 +34,8 @@ from experimenter_relay_node.policy import (
     RelaySettings,
     check_misc_input,
 )
+from road2track_core.errors import ConfigError
+from road2track_core.params import Param
 from road2track_interfaces.msg import MiscRating
 from road2track_interfaces.srv import SubmitMisc
 from road2track_ros import names, qos
@@ -42,9 +44,8 @@ from road2track_ros.domains import (
     experimenter_environ,
     vehicle_domain_id,
 )
-from road2track_ros.errors import ConfigError
 from road2track_ros.node_main import CONFIG_ERRORS, EXIT_CONFIG, init_vehicle_graph
-from road2track_ros.params import Param, declare_all
+from road2track_ros.params import declare_all
 
 PARAMS = (
     Param('experimenter.domain_id', EXPERIMENTER_DOMAIN_ID,

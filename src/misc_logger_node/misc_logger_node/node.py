@@ -32,14 +32,16 @@ from misc_logger_node.session import (
 )
 from misc_logger_node.tui import TerminalUI, render
 from motion_sickness.misc import END_ABORT, END_STOP_KEY
+from road2track_core.params import Param
+from road2track_core.status import Level
 from road2track_core.vocabulary import AbortSource, EventLevel
 from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, SessionInfo
 from road2track_interfaces.srv import SubmitMisc
 from road2track_ros import names, qos
 from road2track_ros.clock import node_clock, uses_sim_time
-from road2track_ros.diagnostics import Diagnostics, Level
+from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import Param, check_ranges, declare_all
+from road2track_ros.params import check_ranges, declare_all
 
 PARAMS = [
     Param('session.participant_id', '', 'Participant id, e.g. P07 (required; must match '

@@ -30,7 +30,7 @@ from typing import Any
 from misc_logger_node.errors import OutputError
 from misc_logger_node.session import Event, LoggerSettings, SessionMeta
 from motion_sickness import misc as rules
-from road2track_ros.files import fsync_dir
+from road2track_core.io.files import fsync_dir
 
 SESSION_COLUMNS = ('participant_id', 'condition', 'session_number', 'run_id')
 SERIES_COLUMNS = SESSION_COLUMNS + ('minute', 'prompt_time_s', 'misc', 'source',
@@ -241,7 +241,7 @@ MAX_EVENT_LOG_BYTES = 256 * 10**6
 
 
 def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
-    from road2track_ros.files import FileCheckError, check_input, iter_text_lines, shorten
+    from road2track_core.io.files import FileCheckError, check_input, iter_text_lines, shorten
 
     def bad_json(text: str) -> float:
         raise ValueError(f'{text} is not a number in an event log')

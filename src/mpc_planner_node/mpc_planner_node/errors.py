@@ -1,12 +1,12 @@
 """Errors of the planner package (one base; each subclass also inherits the stdlib error).
 
-Its configuration error derives from :class:`road2track_ros.errors.ConfigError`, so ``run_node``
+Its configuration error derives from :class:`road2track_core.errors.ConfigError`, so ``run_node``
 reports it as one line (exit 2).  The vehicle model's own error
 (:class:`road2track_core.errors.VehicleParamError`) is turned into :class:`ConfigError` where the
 planner reads its ``vehicle`` section (:mod:`mpc_planner_node.config`).
 """
 
-from road2track_ros.errors import ConfigError as _SuiteConfigError
+from road2track_core.errors import ConfigError as _SuiteConfigError
 
 
 class Error(Exception):

@@ -100,15 +100,15 @@ def write_outputs(out: PlanOutput, plan_path: str | Path, csv_path: str | Path |
     """Write the plan MCAP and, where given, the CSV, the JSON report and the PNG figure.
 
     Each file is written through a temporary file in its folder and renamed over the target
-    (:func:`road2track_ros.files.atomic_path`): a failure leaves no half file. Call
+    (:func:`road2track_core.io.files.atomic_path`): a failure leaves no half file. Call
     :func:`check_plan_outputs` before planning to refuse outputs that would overwrite an input.
 
     :raises PlanFailedError: the solver failed at every MPC step (no plan is written).
     """
     from mpc_planner_node.fidelity import plot
+    from road2track_core.io.files import atomic_path
+    from road2track_core.io.plan_files import save_plan
     from road2track_core.plan import save_plan_csv
-    from road2track_ros.files import atomic_path
-    from road2track_ros.plan_files import save_plan
 
     check_solved(out)
     yaml_text = out.config.to_yaml()
@@ -166,7 +166,7 @@ def _json_safe(value: Any) -> Any:
 
 def write_report(out: PlanOutput, path: str | Path) -> Path:
     """Write the fidelity report as JSON (non-finite numbers as null) through a temporary file."""
-    from road2track_ros.files import atomic_write_text
+    from road2track_core.io.files import atomic_write_text
 
     text = json.dumps(_json_safe(out.report), indent=2, allow_nan=False, default=str)
     return atomic_write_text(path, text + '\n')
@@ -179,10 +179,10 @@ def check_plan_outputs(references: list[str | Path], plan_path: str | Path,
                        config_path: str | Path | None = None) -> None:
     """Refuse, before planning, outputs that are an input or cannot be written.
 
-    :raises road2track_ros.files.FileCheckError: see
-        :func:`road2track_ros.files.check_outputs`.
+    :raises road2track_core.io.files.FileCheckError: see
+        :func:`road2track_core.io.files.check_outputs`.
     """
-    from road2track_ros.files import check_outputs
+    from road2track_core.io.files import check_outputs
 
     inputs = [*references, *([config_path] if config_path else [])]
     check_outputs([('-o', plan_path), ('--csv', csv_path), ('--report', report_path),

@@ -161,7 +161,7 @@ def read_csv(path: str | Path) -> Reference:
     :raises FileNotFoundError: no such file.
     :raises ReferenceDataError: missing columns, non-numeric or non-finite values, bad time.
     """
-    from road2track_ros.files import iter_text_lines, shorten
+    from road2track_core.io.files import iter_text_lines, shorten
 
     path = Path(path)
     if not path.is_file():
@@ -204,7 +204,7 @@ def read_mcap(path: str | Path, topic: str = 'vehicle/state') -> Reference:
     :raises ReferenceDataError: the topic is absent or has fewer than 2 messages; a value that
         is NaN in some states only.
     """
-    from road2track_ros.mcap_io import read_messages
+    from road2track_core.io.mcap_io import read_messages
 
     path = Path(path)
     t, ax, ay, v, r = [], [], [], [], []

@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 
+from road2track_core.io.plan_files import save_plan
 from road2track_core.plan import TrackPlan
-from road2track_ros.plan_files import save_plan
 
 pytestmark = pytest.mark.ros
 

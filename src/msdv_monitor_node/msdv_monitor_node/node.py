@@ -20,13 +20,15 @@ from motion_sickness.errors import SampleRateError
 from motion_sickness.msdv import AXES, MsdvConfig, StreamingMsdv
 from motion_sickness.weighting import WEIGHTING_NAMES
 from msdv_monitor_node.errors import ConfigError
+from road2track_core.params import Param
+from road2track_core.status import Level
 from road2track_core.vocabulary import AXIS_FIELDS
 from road2track_interfaces.msg import MsdvAxis, MsdvState, SessionInfo, VehicleState
 from road2track_ros import names, qos
 from road2track_ros.clock import node_seconds
-from road2track_ros.diagnostics import Diagnostics, Level
+from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import Param, check_ranges, declare_all
+from road2track_ros.params import check_ranges, declare_all
 from road2track_ros.stamps import from_stamp, to_stamp
 
 #: Diagnostics: the status is ``'msdv_monitor: msdv'`` (road2track_ros.diagnostics).

@@ -134,7 +134,7 @@ def onroad_participant(src: Path) -> str:
     """
     import re
 
-    from road2track_ros import bag, mcap_io
+    from road2track_core.io import bag, mcap_io
 
     first = bag.mcap_files(src)[0]
     meta = mcap_io.read_metadata(first) if mcap_io.is_complete(first) else {}
@@ -152,7 +152,7 @@ def trim_recording(src: Path, dst: Path, duration_s: float,
     """
     from road2track.recorder import SESSION_RECORD, session_record
     from road2track.replay import iter_raw
-    from road2track_ros import bag, mcap_io
+    from road2track_core.io import bag, mcap_io
 
     first = bag.mcap_files(src)[0]
     meta = mcap_io.read_metadata(first) if mcap_io.is_complete(first) else {}
@@ -356,7 +356,7 @@ class _Monitor:
         return self.node.get_clock().now().nanoseconds * 1e-9
 
     def status(self, name: str) -> Any:
-        """Return the latest status ``name`` (a ``road2track_ros.diagnostics.Status``)."""
+        """Return the latest status ``name`` (a ``road2track_core.status.Status``)."""
         return self.diag.get(name)
 
     def close(self) -> None:
@@ -439,8 +439,8 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
     from rclpy.executors import ExternalShutdownException
 
     from road2track_core.can.transport import start_remote_server
+    from road2track_core.io.plan_files import load_plan
     from road2track_ros.domains import apply_vehicle_discovery
-    from road2track_ros.plan_files import load_plan
 
     plan = load_plan(plan_path)
     server = start_remote_server(port=_free_port())
@@ -677,8 +677,8 @@ def path_figure(run: Path, plan: Path, out: Path, track=(175.0, 70.0)) -> Path:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from road2track_ros import bag, mcap_io
-    from road2track_ros.plan_files import load_plan
+    from road2track_core.io import bag, mcap_io
+    from road2track_core.io.plan_files import load_plan
 
     p = load_plan(plan)
     xs, ys, stops = [], [], []
@@ -780,8 +780,8 @@ def _write_onroad(settings: DemoSettings, out: Path, progress: Progress) -> tupl
         progress(f'  first {settings.duration_s:.0f} s of {src} (CSV, participant '
                  f'{PARTICIPANT}): {onroad}')
         return onroad, PARTICIPANT
-    from road2track_ros.bag import BagError
-    from road2track_ros.mcap_io import McapReadError
+    from road2track_core.io.bag import BagError
+    from road2track_core.io.mcap_io import McapReadError
 
     try:
         participant = onroad_participant(src)

@@ -1,11 +1,11 @@
 """The error tree of :mod:`road2track`: one base; each subclass also a stdlib error.
 
 The recorder, replay, launcher and demo errors all derive from :class:`Error`; a configuration
-error also derives from :class:`road2track_ros.errors.ConfigError`, so ``run_node`` reports it
+error also derives from :class:`road2track_core.errors.ConfigError`, so ``run_node`` reports it
 as one line with exit status 2 (*Errors* in ``docs/CONVENTIONS.md``).
 """
 
-from road2track_ros.errors import ConfigError as _SuiteConfigError
+from road2track_core.errors import ConfigError as _SuiteConfigError
 
 
 class Error(Exception):

@@ -121,7 +121,7 @@ def _write_states(path: Path, participant: str, run_id: str, duration_s: float,
                   generator: str, s: dict[str, np.ndarray]) -> Path:
     """Write ``s`` (``t`` and the state columns) as an on-road recording, as the recorder does."""
     from road2track.recorder import SESSION_RECORD, session_record
-    from road2track_ros import mcap_io
+    from road2track_core.io import mcap_io
 
     t0_ns = int(START_UTC.timestamp()) * 1_000_000_000
     session = {'participant_id': participant, 'condition': 'on-road', 'session_number': 1,

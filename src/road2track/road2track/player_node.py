@@ -27,10 +27,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from road2track import replay as core
 from road2track.recorder_node import _message_class
-from road2track_ros import bag, names, qos
+from road2track_core.io import bag
+from road2track_core.params import Param
+from road2track_ros import names, qos
 from road2track_ros.clock import CLOCK, node_clock, uses_sim_time
 from road2track_ros.node_main import run_node
-from road2track_ros.params import Param, declare_all
+from road2track_ros.params import declare_all
 
 #: Topics a CAN bridge derives from the bus: not published while frames are replayed.
 BUS_DERIVED_TOPICS = (names.VEHICLE_STATE, names.CAN_RX, names.CAN_TX, names.MISC_KEYPAD)
@@ -209,7 +211,7 @@ class PlayerNode(Node):
         return open_bus(BusSettings(interface=interface, channel=channel, remote_url=url))
 
     def _create_publishers(self) -> None:
-        from road2track_ros import mcap_io
+        from road2track_core.io import mcap_io
 
         qos_yaml: dict[str, str] = {}
         for p in self.paths:
@@ -301,7 +303,7 @@ class PlayerNode(Node):
                                        f'({self.frame_errors} so far): {e}')
 
     def _recorded_span(self) -> float:
-        from road2track_ros import mcap_io
+        from road2track_core.io import mcap_io
 
         start = end = None
         for p in self.paths:

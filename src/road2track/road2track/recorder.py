@@ -2,7 +2,7 @@
 
 :class:`McapRecorder` takes CDR messages from any thread (:meth:`McapRecorder.put` only appends
 to a queue), and one writer thread writes them to MCAP through
-:class:`road2track_ros.mcap_io.Writer`: profile ``ros2``, definitions embedded, zstd chunks.
+:class:`road2track_core.io.mcap_io.Writer`: profile ``ros2``, definitions embedded, zstd chunks.
 
 The output is a **rosbag2 bag** (an output path without ``.mcap``): a directory with
 ``metadata.yaml`` (storage ``mcap``, every topic with its type, message count and offered QoS)
@@ -38,10 +38,10 @@ import time
 from typing import Any
 
 from road2track.errors import ConfigError, Error
+from road2track_core.io import bag, mcap_io
+from road2track_core.io.files import fsync_dir
+from road2track_core.params import Param, check_fields
 from road2track_core.vocabulary import SESSION_CONDITIONS, EventLevel
-from road2track_ros import bag, mcap_io
-from road2track_ros.files import fsync_dir
-from road2track_ros.params import Param, check_fields
 
 #: Messages between two looks at the file size while writing a batch (a size split is due)
 SPLIT_CHECK = 128
@@ -367,7 +367,7 @@ class McapRecorder:
         """Write a metadata record now, and at the start of every later split file.
 
         A record with a name already written supersedes it: readers take the last record of
-        a name (:func:`road2track_ros.mcap_io.read_metadata` does).
+        a name (:func:`road2track_core.io.mcap_io.read_metadata` does).
         """
         record = {str(k): str(v) for k, v in data.items()}
         with self._lock:
@@ -732,7 +732,7 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike | None = None) -> dic
     :param dst: output; default ``<src stem>.recovered.mcap`` beside a file, and the bag
         directory ``<src>_recovered`` beside a bag: every MCAP file of the bag rewritten
         complete, and a ``metadata.yaml`` rebuilt from them (like ``ros2 bag reindex``).
-    :returns: the summary of :func:`road2track_ros.mcap_io.recover` plus ``"output"`` (for a
+    :returns: the summary of :func:`road2track_core.io.mcap_io.recover` plus ``"output"`` (for a
         bag: the sums over its files, and ``"files"``).
     """
     src = Path(src)

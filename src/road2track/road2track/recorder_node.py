@@ -23,13 +23,16 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from road2track import recorder as core
+from road2track_core.io import mcap_io
+from road2track_core.params import Param, settings_kwargs
+from road2track_core.status import Level
 from road2track_core.vocabulary import EventLevel
 from road2track_interfaces.msg import SessionInfo
-from road2track_ros import mcap_io, names
+from road2track_ros import names
 from road2track_ros.clock import uses_sim_time
-from road2track_ros.diagnostics import Diagnostics, Level
+from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import Param, declare_all, settings_kwargs
+from road2track_ros.params import declare_all
 
 PARAMS = [
     Param('output.path', '', 'rosbag2 bag directory to write (metadata.yaml and '

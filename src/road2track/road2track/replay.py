@@ -20,7 +20,7 @@ import time
 from typing import Any
 
 from road2track.errors import Error
-from road2track_ros import mcap_io
+from road2track_core.io import mcap_io
 
 #: Longest single sleep of :class:`Pacer` [s]; longer waits loop.
 MAX_SLEEP_S = 60.0
@@ -63,7 +63,7 @@ def iter_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
     """
     path = Path(path)
     if path.is_dir():  # a rosbag2 bag: its MCAP files one after the other
-        from road2track_ros import bag
+        from road2track_core.io import bag
 
         for f in bag.mcap_files(path):
             yield from iter_raw(f, topics, on_damage)

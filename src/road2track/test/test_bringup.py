@@ -244,7 +244,7 @@ def test_every_launched_node_is_a_ros2_run_executable_and_its_params_exist():
     from importlib.metadata import entry_points
 
     from road2track.bringup import launch_xml
-    from road2track_ros.params import Param
+    from road2track_core.params import Param
 
     eps = {e.name: e.value for e in entry_points(group='console_scripts')}
     demo_args = {'plan_file': '/p.mcap', 'bus_remote_url': 'ws://127.0.0.1:1/', 'x0_m': 1,

@@ -10,8 +10,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from road2track import recorder as rec
+from road2track_core.io import mcap_io
 from road2track_core.vocabulary import EventLevel
-from road2track_ros import mcap_io
 
 CAN = 'road2track_interfaces/msg/CanFrame'
 VS = 'road2track_interfaces/msg/VehicleState'
@@ -331,7 +331,7 @@ def bag_reader(path):
 
 
 def test_bag_is_a_rosbag2_directory_with_metadata_and_qos(tmp_path):
-    from road2track_ros import bag
+    from road2track_core.io import bag
 
     r = make(tmp_path, name='run')
     r.add_topic('/plan', 'std_msgs/msg/String', LATCHED_QOS)
@@ -367,7 +367,7 @@ ENC_STR = _encoder('std_msgs/msg/String')
 
 
 def test_bag_splits_are_one_bag(tmp_path):
-    from road2track_ros import bag
+    from road2track_core.io import bag
 
     r = make(tmp_path, name='split', max_file_bytes=64 * 1024, chunk_size_bytes=4096,
              compression='none')
@@ -399,7 +399,7 @@ def test_a_killed_recording_leaves_a_bag_and_recover_completes_it(tmp_path):
     record --recover rewrites the bag complete, for every reader."""
     import shutil
 
-    from road2track_ros import bag
+    from road2track_core.io import bag
 
     r = make(tmp_path, name='crash', chunk_interval_s=0.1, metadata_interval_s=0.2)
     r.add_topic('/plan', 'std_msgs/msg/String', LATCHED_QOS)

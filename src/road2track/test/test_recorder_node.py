@@ -12,7 +12,7 @@ from mcap.reader import NonSeekingReader
 import pytest
 from rosbags.highlevel import AnyReader
 
-from road2track_ros import mcap_io
+from road2track_core.io import mcap_io
 
 pytestmark = pytest.mark.ros
 
@@ -174,7 +174,7 @@ def test_kill_9_of_a_bag_recording_leaves_a_bag_that_recover_completes(tmp_path)
     counts no more than is on the disk; record --recover makes it a complete bag."""
     from rosbags.rosbag2 import Reader
 
-    from road2track_ros import bag
+    from road2track_core.io import bag
 
     path = tmp_path / 'crash'
     pub = start_publisher(rate=100, duration=12)

@@ -11,7 +11,7 @@ import can
 import pytest
 
 from road2track import replay
-from road2track_ros import mcap_io
+from road2track_core.io import mcap_io
 
 CAN = 'road2track_interfaces/msg/CanFrame'
 VS = 'road2track_interfaces/msg/VehicleState'

@@ -22,7 +22,7 @@ the claim.
 (:func:`plan_metadata`), then the columns ``t, X, Y, psi, v, ax, ay, curvature, stop`` and any
 extra columns, written with 17 significant digits so that the hash survives the round trip.
 The plan MCAP file (one ``road2track_interfaces/msg/Plan`` message and the same metadata) is
-written and read by :mod:`road2track_ros.plan_files`, which holds the MCAP reader.
+written and read by :mod:`road2track_core.io.plan_files`, which holds the MCAP reader.
 """
 
 from __future__ import annotations

@@ -26,13 +26,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from road2track_core.io.files import OutputSet
 from road2track_core.vocabulary import REPORT_CONDITIONS
 from road2track_report import Error, InputError
 from road2track_report import figures as figs
 from road2track_report import render as R
 from road2track_report.analysis import Analysis, Settings, analyse
 from road2track_report.runs import Study, collect, is_complete
-from road2track_ros.files import OutputSet
 
 CHROMIUM_NAMES = ('chromium', 'chromium-browser', 'google-chrome', 'google-chrome-stable')
 
@@ -178,7 +178,7 @@ def build_report(runs: list[str | os.PathLike], output: str | os.PathLike = 'rep
     title = title or 'road2track study report'
     # The report is a set: the folder is staged complete (summary.json last), then swapped in
     # atomically, then the HTML and the PDF renamed over theirs; a failure or a crash before
-    # that leaves the previous report as it was (road2track_ros.files.OutputSet). The HTML
+    # that leaves the previous report as it was (road2track_core.io.files.OutputSet). The HTML
     # and summary.json carry the same report_id.
     with OutputSet() as outs:
         stage = outs.folder(folder)

@@ -228,7 +228,7 @@ def find_mcap_files(paths: Iterable[str | os.PathLike]) -> list[Path]:
         raise InputError('no runs given: expected MCAP files or folders of them')
     for p in given:
         if p.is_dir():
-            from road2track_ros import bag
+            from road2track_core.io import bag
 
             if bag.is_bag(p):  # a rosbag2 bag: its files, as its metadata.yaml lists them
                 try:
@@ -244,7 +244,7 @@ def find_mcap_files(paths: Iterable[str | os.PathLike]) -> list[Path]:
             out.append(p)
         else:
             raise InputError(f'{p}: no such file or folder')
-    from road2track_ros.bag import split_key
+    from road2track_core.io.bag import split_key
 
     # split order (run_10 after run_9), as a bag's metadata.yaml lists its files
     unique = sorted({q.resolve(): q for q in out}.values(), key=split_key)
@@ -274,12 +274,12 @@ class _Raw:
 
 
 def _read_file(path: Path, vectorised: bool = True) -> _Raw:
-    """Read one recording with the suite's reader (:func:`road2track_ros.mcap_io.read_file`).
+    """Read one recording with the suite's reader (:func:`road2track_core.io.mcap_io.read_file`).
 
     ``vectorised=False`` decodes every vehicle state one by one (the plain path the tests
     compare the fast one with).
     """
-    from road2track_ros import mcap_io
+    from road2track_core.io import mcap_io
 
     damage: list[str] = []
     try:
@@ -367,7 +367,7 @@ _PLANS: dict[int, tuple[Any, TrackPlan]] = {}
 
 
 def load_plan_file(path: str | os.PathLike) -> TrackPlan:
-    """Load the generated case from a plan file (MCAP or CSV, via ``road2track_ros.plan_files``).
+    """Load the generated case from a plan file (MCAP or CSV; ``road2track_core.io.plan_files``).
 
     The yaw rate of the generated case is ``v * curvature``.
 
@@ -376,7 +376,7 @@ def load_plan_file(path: str | os.PathLike) -> TrackPlan:
     path = Path(path)
     if not path.is_file():
         raise InputError(f'--plan {path}: no such file')
-    from road2track_ros.plan_files import load_plan
+    from road2track_core.io.plan_files import load_plan
 
     try:
         return load_plan(path)

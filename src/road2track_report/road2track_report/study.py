@@ -346,7 +346,7 @@ def _write_messages(path: Path, rs: _RunSpec, events: list[_Event], n_v: int,
     The session and the plan first, then the first ``n_v`` vehicle states with the
     (time-sorted) ``events`` in between.
     """
-    from road2track_ros.mcap_io import Writer
+    from road2track_core.io.mcap_io import Writer
 
     sig = rs.signals
     with Writer(path, chunk_size=chunk_size, metadata=metadata) as w:
@@ -402,7 +402,7 @@ def _vehicle_states(rs: _RunSpec, n: int) -> tuple[list[bytes], list[int]]:
     """
     from mcap_ros2._dynamic import serialize_dynamic
 
-    from road2track_ros.mcap_io import message_definition
+    from road2track_core.io.mcap_io import message_definition
 
     sig, extra = rs.signals, rs.extra_axes
     t_abs = rs.start_abs + sig['t'][:n]
@@ -454,8 +454,8 @@ def _plan_points(gen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def _write_plan(path: Path, pts: dict[str, np.ndarray], plan_id: str) -> dict:
     """Write the plan MCAP file; return the Plan message dict."""
+    from road2track_core.io.plan_files import save_plan
     from road2track_core.plan import TrackPlan, plan_to_msg_dict
-    from road2track_ros.plan_files import save_plan
 
     plan = TrackPlan(**{k: np.asarray(v) for k, v in pts.items()}, ts_s=0.1, plan_id=plan_id)
     save_plan(plan, path)

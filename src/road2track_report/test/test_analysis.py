@@ -3,11 +3,11 @@ import math
 import numpy as np
 import pytest
 
+from road2track_core.io.mcap_io import Writer
 from road2track_report import InputError
 from road2track_report.analysis import Settings, analyse
 from road2track_report.runs import collect
 from road2track_report.study import StudySpec, generate_study
-from road2track_ros.mcap_io import Writer
 
 T0 = 1_795_000_000.0
 

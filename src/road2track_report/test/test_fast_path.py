@@ -1,7 +1,7 @@
 """The fast reading path (message index + vectorised CDR) gives the report the plain path gives.
 
 The speed-up of issue 19 must not change a number: a small generated study is analysed once
-read through :func:`road2track_ros.mcap_io.read_file`'s fast path and once with every message
+read through :func:`road2track_core.io.mcap_io.read_file`'s fast path and once with every message
 parsed by the ``mcap`` reader and decoded one by one, and every table is compared (1e-9).
 """
 
@@ -11,11 +11,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from road2track_core.io import mcap_io
 from road2track_report.analysis import Settings, analyse
 from road2track_report.report import summary_of
 from road2track_report.runs import collect
 from road2track_report.study import StudySpec, generate_study
-from road2track_ros import mcap_io
 
 
 @pytest.fixture(scope='module')

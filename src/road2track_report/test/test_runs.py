@@ -3,9 +3,9 @@ import math
 import numpy as np
 import pytest
 
+from road2track_core.io.mcap_io import Writer
 from road2track_report import InputError
 from road2track_report.runs import collect, find_mcap_files, normalize_condition
-from road2track_ros.mcap_io import Writer
 
 T0 = 1_790_000_000.0
 VS = 'road2track_interfaces/msg/VehicleState'
@@ -209,7 +209,7 @@ def test_normalize_condition(text, expected):
 def _cdr(type_name, msg):
     from mcap_ros2._dynamic import serialize_dynamic
 
-    from road2track_ros.mcap_io import message_definition, normalize_type
+    from road2track_core.io.mcap_io import message_definition, normalize_type
 
     full = normalize_type(type_name)
     return serialize_dynamic(full, message_definition(full))[full](msg)

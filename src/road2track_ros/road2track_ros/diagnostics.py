@@ -11,64 +11,21 @@ Every node publishes ``diagnostic_msgs/DiagnosticArray`` through one :class:`Dia
 - the values are a dict, published as key/value strings (``str(value)``). A monitor steers by
   these values (``state``, ``topics``), never by the display ``message``.
 
-The pure part (:class:`Level`, :class:`Status`, :func:`status_name`) imports neither rclpy nor
-the message package; algorithm cores return :class:`Status` rows.
+The plain part (:class:`~road2track_core.status.Level`, :class:`~road2track_core.status.Status`,
+:func:`~road2track_core.status.status_name`) lives in :mod:`road2track_core.status`; algorithm
+cores return its rows without importing ROS.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
-import enum
 from typing import TYPE_CHECKING, Any
 
+from road2track_core.status import Level, Status, status_name
 from road2track_ros import names
 
 if TYPE_CHECKING:
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-
-
-class Level(enum.IntEnum):
-    """Level of a status (the values of ``diagnostic_msgs/DiagnosticStatus.level``)."""
-
-    OK = 0
-    WARN = 1
-    ERROR = 2
-    STALE = 3
-
-
-def status_name(component: str, task: str) -> str:
-    """Return the stable status name ``"<component>: <task>"``.
-
-    :raises ValueError: ``component`` or ``task`` is empty or contains ``': '``.
-    """
-    for what, s in (('component', component), ('task', task)):
-        if not s or ': ' in s:
-            raise ValueError(f'diagnostics {what}: expected a non-empty name without ": ", '
-                             f'got {s!r}')
-    return f'{component}: {task}'
-
-
-@dataclass(frozen=True)
-class Status:
-    """One status (maps 1:1 to ``diagnostic_msgs/DiagnosticStatus``).
-
-    :param name: ``"<component>: <task>"`` (see :func:`status_name`).
-    :param level: a :class:`Level` (or its int).
-    :param message: the display text for a person; monitors read ``values``.
-    :param values: key -> value; published as ``str(value)``.
-    :param hardware_id: what the status is about (an interface, a file, the node).
-    """
-
-    name: str
-    level: Level
-    message: str
-    values: Mapping[str, Any] = field(default_factory=dict)
-    hardware_id: str = ''
-
-    def __post_init__(self) -> None:
-        """Coerce ``level`` to :class:`Level` (``ValueError`` for an unknown level)."""
-        object.__setattr__(self, 'level', Level(int(self.level)))
 
 
 def to_msg(status: Status) -> DiagnosticStatus:

@@ -41,7 +41,7 @@ from importlib import resources
 import os
 import sys
 
-from road2track_ros.errors import ConfigError
+from road2track_core.errors import ConfigError
 
 DISCOVERY_RANGE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
 STATIC_PEERS = 'ROS_STATIC_PEERS'

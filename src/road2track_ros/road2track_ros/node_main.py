@@ -8,7 +8,7 @@ through :func:`init_vehicle_graph` (the loopback-only Fast DDS profile of
 raises a configuration error prints that error (not a traceback) and exits with status 2.
 
 A configuration error is recognised by type (:data:`CONFIG_ERRORS`): a
-:class:`road2track_ros.errors.ConfigError` (the base of every package's ``ConfigError``), an
+:class:`road2track_core.errors.ConfigError` (the base of every package's ``ConfigError``), an
 ``OSError`` (a file, device or port of the environment), an rclpy parameter error (an override
 of the wrong type or out of range), or a type the node names in ``config_errors`` (the errors of
 the pure libraries it uses). Anything else, a ``KeyError`` from a bug say, is a traceback.
@@ -23,8 +23,8 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import get_rmw_implementation_identifier
 
+from road2track_core.errors import ConfigError
 from road2track_ros.domains import apply_vehicle_discovery, check_vehicle_rmw
-from road2track_ros.errors import ConfigError
 
 #: Exit status for a configuration error (bad parameter, missing file).
 EXIT_CONFIG = 2

@@ -1,24 +1,17 @@
-"""Declared parameters with real descriptions, ranges and read-only flags.
+"""Declaring the :class:`road2track_core.params.Param` rows on an rclpy node.
 
-See *Parameters* and *One source of truth per parameter* in ``docs/CONVENTIONS.md``.
-
-A parameter is written once, as a :class:`Param` row: name, default, description, range,
-read-only flag and, for a row that sets a field of a core's settings dataclass, that ``field``.
-The node declares the rows with :func:`declare_all` (the returned dict maps each name to its
-value), checks changes with :func:`check_ranges` (for ``add_on_set_parameters_callback``) and
-builds the settings with :func:`settings_kwargs`; the settings' ``__post_init__`` checks the same
-limits with :func:`check_fields`, so no range is written twice. The rows need no rclpy (it is
-imported only to declare them), so an algorithm package can own them.
+The rows themselves (name, default, description, limits, settings field) and the checks that
+need no ROS live in :mod:`road2track_core.params`; this module turns them into ROS parameter
+descriptors (:func:`descriptor`), declares them (:func:`declare_all`) and refuses bad changes at
+run time (:func:`check_ranges`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
-import math
 from typing import TYPE_CHECKING, Any
 
-from road2track_ros.errors import ConfigError
+from road2track_core.params import Param
 
 if TYPE_CHECKING:
     from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -26,48 +19,23 @@ if TYPE_CHECKING:
     from rclpy.parameter import Parameter
 
 
-@dataclass(frozen=True)
-class Param:
-    """One parameter: name (dotted, unit in the name), default, description, limits.
+def descriptor(param: Param) -> ParameterDescriptor:
+    """Return the ROS parameter descriptor of ``param``."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-    :param name: e.g. ``'stream.lookahead_s'``.
-    :param default: default value; its type is the parameter's type. Use ``[0.0]``-style lists
-        for arrays (an empty list cannot carry a type; give ``type_hint`` then).
-    :param description: what it does, in the user's words, with the unit.
-    :param read_only: cannot be changed after start-up.
-    :param min_value: inclusive lower limit (numbers only).
-    :param max_value: inclusive upper limit (numbers only).
-    :param type_hint: ``Parameter.Type`` for an empty-list default.
-    :param field: the settings-dataclass field this parameter sets (see
-        :func:`settings_kwargs` and :func:`check_fields`).
-    """
-
-    name: str
-    default: Any
-    description: str
-    read_only: bool = False
-    min_value: float | None = None
-    max_value: float | None = None
-    type_hint: Parameter.Type | None = None
-    field: str | None = None
-
-    def descriptor(self) -> ParameterDescriptor:
-        """Return the ROS parameter descriptor for this row."""
-        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-
-        d = ParameterDescriptor(description=self.description, read_only=self.read_only)
-        if self.min_value is not None or self.max_value is not None:
-            lo = self.min_value if self.min_value is not None else -1e300
-            hi = self.max_value if self.max_value is not None else 1e300
-            if isinstance(self.default, bool):
-                raise TypeError(f'parameter {self.name}: a range makes no sense for a bool')
-            if isinstance(self.default, int):
-                d.integer_range = [IntegerRange(
-                    from_value=int(max(lo, -(2**63))), to_value=int(min(hi, 2**63 - 1)), step=0)]
-            else:
-                d.floating_point_range = [FloatingPointRange(
-                    from_value=float(lo), to_value=float(hi), step=0.0)]
-        return d
+    d = ParameterDescriptor(description=param.description, read_only=param.read_only)
+    if param.min_value is not None or param.max_value is not None:
+        lo = param.min_value if param.min_value is not None else -1e300
+        hi = param.max_value if param.max_value is not None else 1e300
+        if isinstance(param.default, bool):
+            raise TypeError(f'parameter {param.name}: a range makes no sense for a bool')
+        if isinstance(param.default, int):
+            d.integer_range = [IntegerRange(
+                from_value=int(max(lo, -(2**63))), to_value=int(min(hi, 2**63 - 1)), step=0)]
+        else:
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(lo), to_value=float(hi), step=0.0)]
+    return d
 
 
 def declare_all(node: Node, params: Iterable[Param]) -> dict[str, Any]:
@@ -82,9 +50,9 @@ def declare_all(node: Node, params: Iterable[Param]) -> dict[str, Any]:
         if p.type_hint is not None:
             # Statically typed; without an override it stays uninitialised (rclpy cannot declare
             # an empty typed list), and its value is the default.
-            node.declare_parameter(p.name, p.type_hint, p.descriptor())
+            node.declare_parameter(p.name, p.type_hint, descriptor(p))
         else:
-            node.declare_parameter(p.name, p.default, p.descriptor())
+            node.declare_parameter(p.name, p.default, descriptor(p))
         try:
             value = node.get_parameter(p.name).value
         except ParameterUninitializedException:
@@ -113,45 +81,3 @@ def check_ranges(params: Mapping[str, Param], changes: list[Parameter]) -> SetPa
                 return SetParametersResult(
                     successful=False, reason=f'{change.name}: expected <= {p.max_value}, got {v}')
     return SetParametersResult(successful=True)
-
-
-def out_of_range(p: Param, value: Any) -> str | None:
-    """Return why ``value`` is outside ``p``'s limits (None if it is inside, or not a number)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return None
-    if not math.isfinite(value):
-        return f'expected a finite number, got {value}'
-    if p.min_value is not None and value < p.min_value:
-        return f'expected >= {p.min_value:g}, got {value:g}'
-    if p.max_value is not None and value > p.max_value:
-        return f'expected <= {p.max_value:g}, got {value:g}'
-    return None
-
-
-def check_fields(settings: Any, params: Iterable[Param],
-                 error: type[ConfigError] = ConfigError) -> None:
-    """Check each ``field`` of ``settings`` against its row's limits (for ``__post_init__``).
-
-    :param error: the error to raise: the settings package's ``ConfigError``.
-    :raises road2track_ros.errors.ConfigError: (``error``) a value is out of range; the message
-        names the field and the parameter.
-    """
-    for p in params:
-        if p.field is None:
-            continue
-        why = out_of_range(p, getattr(settings, p.field))
-        if why:
-            raise error(f'{p.field} (parameter {p.name}): {why}')
-
-
-def settings_kwargs(params: Iterable[Param], values: Mapping[str, Any]) -> dict[str, Any]:
-    """Return ``{field: value}`` of the rows with a ``field``, from declared ``values``.
-
-    A value is converted to the type of the row's default (``int`` stays ``int``).
-    """
-    out = {}
-    for p in params:
-        if p.field is not None:
-            v = values[p.name]
-            out[p.field] = type(p.default)(v) if type(p.default) in (int, float) else v
-    return out

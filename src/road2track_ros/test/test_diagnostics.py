@@ -5,8 +5,9 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
+from road2track_core.status import Level, Status, status_name
 from road2track_ros import names, qos
-from road2track_ros.diagnostics import Diagnostics, Level, Status, from_msg, status_name, to_msg
+from road2track_ros.diagnostics import Diagnostics, from_msg, to_msg
 
 
 def test_levels_are_the_message_levels_and_order_by_severity():

@@ -3,7 +3,8 @@ import rclpy
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.parameter import Parameter
 
-from road2track_ros.params import Param, check_ranges, declare_all
+from road2track_core.params import Param
+from road2track_ros.params import check_ranges, declare_all, descriptor
 
 PARAMS = (
     Param('stream.lookahead_s', 8.0, 'plan time streamed ahead [s]', min_value=0.5,
@@ -73,14 +74,14 @@ def test_check_ranges_refuses_read_only_and_out_of_range():
 
 def test_range_on_a_bool_is_a_programming_error():
     with pytest.raises(TypeError, match='bool'):
-        Param('x', True, 'flag', min_value=0).descriptor()
+        Param('x', True, 'flag', min_value=0)
 
 
 def test_rows_are_the_one_source_of_the_settings_limits():
     from dataclasses import dataclass
 
-    from road2track_ros.errors import ConfigError
-    from road2track_ros.params import check_fields, out_of_range, settings_kwargs
+    from road2track_core.errors import ConfigError
+    from road2track_core.params import check_fields, out_of_range, settings_kwargs
 
     rows = (Param('stream.lookahead_s', 8.0, 'plan time streamed ahead [s]', min_value=0.5,
                   max_value=30.0, field='lookahead_s'),
@@ -110,7 +111,7 @@ def test_rows_are_the_one_source_of_the_settings_limits():
         Settings(lookahead_s=float('nan'))
     assert out_of_range(rows[2], 'anything') is None and out_of_range(rows[1], True) is None
     # the same row's range is what ROS enforces on the declaration
-    d = rows[0].descriptor()
+    d = descriptor(rows[0])
     assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == (
         0.5, 30.0)
 
@@ -119,7 +120,7 @@ def test_rows_need_no_rclpy():
     import subprocess
     import sys
 
-    code = ('import sys; from road2track_ros.params import Param, check_fields; '
+    code = ('import sys; from road2track_core.params import Param, check_fields; '
             'Param("a", 1, "a"); print("rclpy" in sys.modules)')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True).stdout

@@ -21,10 +21,11 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
+from road2track_core.params import Param
 from road2track_ros import qos
 from road2track_ros.clock import CLOCK, SIM_PROGRESS, parse_progress, to_ns, uses_sim_time
 from road2track_ros.node_main import run_node
-from road2track_ros.params import Param, check_ranges, declare_all
+from road2track_ros.params import check_ranges, declare_all
 from vehicle_sim_node.sim_clock import (
     ClockConfigError,
     ClockSettings,

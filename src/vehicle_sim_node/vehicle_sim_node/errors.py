@@ -1,10 +1,10 @@
 """The error tree of :mod:`vehicle_sim_node`: one base; each subclass also a stdlib error.
 
-A configuration error derives from :class:`road2track_ros.errors.ConfigError` too, so
+A configuration error derives from :class:`road2track_core.errors.ConfigError` too, so
 ``run_node`` reports it as one line with exit status 2 (``docs/CONVENTIONS.md``, *Errors*).
 """
 
-from road2track_ros.errors import ConfigError as _SuiteConfigError
+from road2track_core.errors import ConfigError as _SuiteConfigError
 
 
 class Error(Exception):

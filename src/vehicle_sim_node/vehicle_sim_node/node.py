@@ -20,13 +20,15 @@ from rosgraph_msgs.msg import Clock
 from road2track_core.can.errors import CanConfigError
 from road2track_core.can.transport import DEFAULT_REMOTE_URL, BusSettings
 from road2track_core.errors import VehicleParamError
+from road2track_core.params import Param
+from road2track_core.status import Level
 from road2track_core.vehicle import IDELTA, IPSI, IR, IVX, IX, IY, VehicleParams
 from road2track_interfaces.msg import VehicleState
 from road2track_ros import names, qos
 from road2track_ros.clock import CLOCK, ProgressReporter, to_ns, uses_sim_time
-from road2track_ros.diagnostics import Diagnostics, Level
+from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import Param, check_ranges, declare_all
+from road2track_ros.params import check_ranges, declare_all
 from vehicle_sim_node.errors import ConfigError
 from vehicle_sim_node.runner import SimRunner
 from vehicle_sim_node.sim import SimSettings

@@ -126,7 +126,7 @@ def _summary(args: argparse.Namespace) -> int:
 
 def _csv_problem(csv: str | None, logs: list) -> str:
     """Return why ``--csv`` cannot be written ('' if it can): it exists, or is an input."""
-    from road2track_ros.files import check_outputs
+    from road2track_core.io.files import check_outputs
 
     if csv and Path(csv).exists():
         return f'{csv} exists; choose a new file'

@@ -94,7 +94,7 @@ def _pairs(items: list[str], what: str) -> dict[str, str]:
 
 
 def _mcap_topics(path: Path) -> list[str]:
-    from road2track_ros.mcap_io import topic_types
+    from road2track_core.io.mcap_io import topic_types
 
     return sorted(topic_types(path))
 
@@ -109,7 +109,7 @@ def load_mcap(path: Path, topic: str = 'vehicle/state', on_damage=None
     import numpy as np
 
     from motion_sickness.errors import InputError
-    from road2track_ros import mcap_io
+    from road2track_core.io import mcap_io
 
     want = topic.strip('/')
     topics = [tp for tp in _mcap_topics(path)
@@ -189,11 +189,11 @@ def _read_record(path: Path, topic: str, on_damage) -> tuple[object, dict, list,
     with open(path, 'rb') as f:
         magic = f.read(8)
     if path.suffix.lower() == '.mcap' or magic.startswith(b'\x89MCAP'):
-        from road2track_ros.mcap_io import read_metadata
+        from road2track_core.io.mcap_io import read_metadata
 
         t, signals, omitted = load_mcap(path, topic, on_damage)
         return t, signals, omitted, 'mcap', read_metadata(path).get('road2track.session', {})
-    from road2track_ros.files import check_input
+    from road2track_core.io.files import check_input
 
     check_input(path, 'CSV', max_bytes=MAX_CSV_BYTES)
     t, signals = load_csv(path)
@@ -251,7 +251,7 @@ def _write_series(path: str, series) -> None:
     fs = (len(t) - 1) / t[-1] if t[-1] > 0 else 1.0
     step = max(1, int(round(fs)))
     idx = np.unique(np.concatenate([np.arange(step - 1, len(t), step), [len(t) - 1]]))
-    from road2track_ros.files import atomic_write_text
+    from road2track_core.io.files import atomic_write_text
 
     axes = list(series.axes)
     lines = [','.join(['t_s'] + [f'msdv_{a}' for a in axes] + ['msdv_total'])]
@@ -300,7 +300,7 @@ def run(args: argparse.Namespace) -> int:
     """Compute and print the MSDV of ``args.file``; 0 on success, 2 on bad input."""
     from motion_sickness.errors import Error
     from motion_sickness.msdv import MsdvConfig
-    from road2track_ros.files import check_outputs
+    from road2track_core.io.files import check_outputs
 
     def damaged(text: str) -> None:
         print(f'road2track msdv: note: {text}', file=sys.stderr)

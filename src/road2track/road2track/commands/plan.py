@@ -86,13 +86,13 @@ def _write_all(out, write_outputs, plan_path, csv_path, report_path, figure_path
     """Write the outputs as a set: all replace the old files, or none does.
 
     Each output goes to a temporary beside it first; only when every one is written are they
-    renamed into place (:class:`road2track_ros.files.OutputSet`), so a failure (a read-only
+    renamed into place (:class:`road2track_core.io.files.OutputSet`), so a failure (a read-only
     folder, a full disk, an error while drawing) leaves the files of an earlier run as they
     were and no temporaries behind.
     """
     from pathlib import Path
 
-    from road2track_ros.files import OutputSet
+    from road2track_core.io.files import OutputSet
 
     with OutputSet() as outs:
         tmp = {name: outs.file(path) if path else None for name, path in
@@ -147,7 +147,7 @@ def _make_urban_reference(args: argparse.Namespace) -> int:
     """Write the seeded synthetic urban drive as a reference CSV (``--make-urban-reference``)."""
     from mpc_planner_node.errors import Error as PlannerError
     from mpc_planner_node.urban import urban_drive, write_csv
-    from road2track_ros.files import atomic_path, check_outputs
+    from road2track_core.io.files import atomic_path, check_outputs
 
     try:
         check_outputs([('--make-urban-reference', args.make_urban_reference)],
@@ -173,7 +173,7 @@ def _plan(args: argparse.Namespace, figure):
 
     from mpc_planner_node.config import load_config
     from mpc_planner_node.pipeline import check_plan_outputs, plan_files
-    from road2track_ros.files import check_input
+    from road2track_core.io.files import check_input
 
     check_plan_outputs(args.references, args.output, csv_path=args.csv,
                        report_path=args.report, figure_path=figure, config_path=args.config)

@@ -59,8 +59,8 @@ def _recover(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from road2track.recorder import recover
-    from road2track_ros.files import check_outputs
-    from road2track_ros.mcap_io import check_mcap
+    from road2track_core.io.files import check_outputs
+    from road2track_core.io.mcap_io import check_mcap
 
     src = Path(args.recover)
     out = args.output or src.with_name(f'{src.stem}.recovered.mcap')
@@ -153,7 +153,7 @@ def _overrides(args: argparse.Namespace) -> dict:
     if args.output:
         from pathlib import Path
 
-        from road2track_ros.files import check_outputs
+        from road2track_core.io.files import check_outputs
 
         out = Path(args.output)
         if out.is_file():

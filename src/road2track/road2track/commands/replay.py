@@ -93,7 +93,7 @@ def _list(path: str) -> int:
     from collections import Counter
 
     from road2track.replay import iter_raw
-    from road2track_ros import mcap_io
+    from road2track_core.io import mcap_io
 
     counts: Counter[str] = Counter()
     types: dict[str, str] = {}
@@ -154,7 +154,7 @@ def _recording_files(first: str, more: list[str]) -> list[str]:
     """
     import os
 
-    from road2track_ros import bag, mcap_io
+    from road2track_core.io import bag, mcap_io
 
     files = [str(f) for f in bag.expand([first, *more])]
     for f in files:

@@ -37,10 +37,11 @@ def check_report_outputs(runs: list[str], output: str, plan: str | None, pdf: bo
     recordings (files and folders) and the plan. ``own_folders`` (a demo study this command
     wrote) may hold the outputs.
 
-    :raises road2track_ros.files.FileCheckError: see :func:`road2track_ros.files.check_outputs`.
+    :raises road2track_core.io.files.FileCheckError: see
+        :func:`road2track_core.io.files.check_outputs`.
     """
+    from road2track_core.io.files import check_output_folder, check_outputs
     from road2track_report import InputError
-    from road2track_ros.files import check_output_folder, check_outputs
 
     html = Path(output)
     if html.suffix.lower() not in ('.html', '.htm'):
@@ -59,10 +60,10 @@ def check_report_outputs(runs: list[str], output: str, plan: str | None, pdf: bo
 def check_demo_folder(folder: str) -> None:
     """Refuse a --demo-study folder that holds other files (a demo never overwrites them).
 
-    :raises road2track_ros.files.FileCheckError: the folder exists, is not empty and was not
+    :raises road2track_core.io.files.FileCheckError: the folder exists, is not empty and was not
         written by an earlier --demo-study.
     """
-    from road2track_ros.files import FileCheckError
+    from road2track_core.io.files import FileCheckError
 
     p = Path(folder)
     if p.exists() and not p.is_dir():
@@ -184,7 +185,7 @@ def _settings(args: argparse.Namespace):
 def _check_paths(args: argparse.Namespace, runs: list[str]) -> None:
     """Check, before anything is read or written, the demo folder, the inputs, the outputs.
 
-    :raises road2track_report.InputError, road2track_ros.files.FileCheckError: what is wrong.
+    :raises road2track_report.InputError, road2track_core.io.files.FileCheckError: what is wrong.
     """
     from road2track_report import InputError
 

@@ -16,14 +16,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-import os
-import sys
-import threading
-from typing import Any
+from typing import TYPE_CHECKING
 
 import can
 
 from road2track_core.can.errors import CanConfigError, TransportError
+
+if TYPE_CHECKING:
+    from road2track_core.can.remote import RemoteServer
 
 DEFAULT_REMOTE_PORT = 54701
 DEFAULT_REMOTE_URL = f'ws://127.0.0.1:{DEFAULT_REMOTE_PORT}/'
@@ -88,6 +88,9 @@ def _remote(s: BusSettings) -> can.BusABC:
     # The config dict is sent to the server as the bus request; the server's own settings win.
     bus = can.Bus(interface='remote', channel=s.remote_url, ignore_config=True,
                   bitrate=s.bitrate, receive_own_messages=s.receive_own_messages)
+    # python-can-remote is needed only for this backend: imported when it is used.
+    from road2track_core.can.remote import buffered
+
     buffered(bus.remote_protocol._ws)
     return bus
 
@@ -144,124 +147,6 @@ def close_bus(bus: can.BusABC | None) -> None:
     bus._is_shutdown = True
 
 
-def _websocket_class() -> type:
-    """Return :class:`road2track_core.can.remote.BufferedWebSocket` (imported when used)."""
-    from road2track_core.can.remote import BufferedWebSocket
-
-    return BufferedWebSocket
-
-
-def _xor_mask(data: bytes | bytearray, mask: bytes) -> bytes:
-    """``data`` XOR the repeated 4-byte websocket ``mask`` (RFC 6455 5.3)."""
-    n = len(data)
-    key = (mask * (n // 4 + 1))[:n]
-    return (int.from_bytes(data, 'little') ^ int.from_bytes(key, 'little')).to_bytes(n, 'little')
-
-
-def ws_frame(opcode: int, data: bytes | bytearray, masked: bool = False) -> bytes:
-    """One final websocket frame (a client's frames are masked, a server's are not)."""
-    n = len(data)
-    if n <= 125:
-        head = bytes((0x80 | opcode, n | (0x80 if masked else 0)))
-    elif n <= 65535:
-        head = bytes((0x80 | opcode, 126 | (0x80 if masked else 0))) + n.to_bytes(2, 'big')
-    else:
-        head = bytes((0x80 | opcode, 127 | (0x80 if masked else 0))) + n.to_bytes(8, 'big')
-    if masked:
-        mask = os.urandom(4)
-        return head + mask + _xor_mask(data, mask)
-    return head + bytes(data)
-
-
-def buffered(ws: Any) -> Any:
-    """Make an open python-can-remote WebSocket a buffered one (see :func:`_websocket_class`).
-
-    Only between frames: the library reads nothing ahead, so no byte is lost.
-    """
-    ws.__class__ = _websocket_class()
-    ws._rbuf, ws._rpos = bytearray(), 0
-    return ws
-
-
-def _server_classes() -> tuple[type, type]:
-    """Return the remote server's and handler's classes (:mod:`road2track_core.can.remote`)."""
-    from road2track_core.can.remote import Handler, Server
-
-    return Server, Handler
-
-
-class RemoteServer:
-    """A python-can-remote server over a virtual bus, serving in a background thread.
-
-    Use :func:`start_remote_server`; :meth:`close` (or ``with``) stops it and drops clients.
-    """
-
-    def __init__(self, host: str, port: int, channel: str) -> None:
-        server_cls, _ = _server_classes()
-        # Every client costs the server two threads (socket -> bus, bus -> socket).  With
-        # CPython's default 5 ms switch interval a thread woken by a frame can wait that long
-        # for the interpreter while another one runs; hand it over within 0.5 ms instead
-        # (process-wide; only ever lowered).
-        sys.setswitchinterval(min(sys.getswitchinterval(), 0.0005))
-        self.host = host
-        self.channel = channel
-        try:
-            self._server = server_cls(host, port, interface='virtual', channel=channel,
-                                      ignore_config=True, receive_own_messages=False,
-                                      preserve_timestamps=False)
-        except OSError as e:
-            raise TransportError(f'cannot serve the CAN bus on {host}:{port}: {e}') from e
-        self.port = self._server.server_port
-        self._thread = threading.Thread(target=self._server.serve_forever,
-                                        kwargs={'poll_interval': 0.1},
-                                        name=f'can-remote-{self.port}', daemon=True)
-        self._thread.start()
-        self._closed = False
-
-    def serve_forever(self) -> None:
-        """Block until :meth:`close` is called from another thread (or Ctrl-C)."""
-        try:
-            while not self._closed and self._thread.is_alive():
-                self._thread.join(0.5)
-        finally:
-            self.close()
-
-    @property
-    def url(self) -> str:
-        """The ``ws://`` URL clients connect to."""
-        return f'ws://{self.host}:{self.port}/'
-
-    @property
-    def clients(self) -> int:
-        """Number of connected clients."""
-        return len(self._server.clients)
-
-    def close(self) -> None:
-        """Stop serving and close every client connection (safe twice)."""
-        if self._closed:
-            return
-        self._closed = True
-        self._server.shutdown()
-        for proto in list(self._server.clients):
-            proto.running = False
-            try:
-                proto._ws.close(1001, 'server shutting down')
-            except OSError:
-                pass
-            try:
-                proto._ws.socket.shutdown(2)
-            except OSError:
-                pass
-        self._server.server_close()
-        self._thread.join(2)
-
-    def __enter__(self) -> RemoteServer:
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
-
-
 def start_remote_server(host: str = '127.0.0.1', port: int = DEFAULT_REMOTE_PORT,
                         channel: str = REMOTE_VIRTUAL_CHANNEL) -> RemoteServer:
     """Serve a virtual CAN bus over python-can-remote on ``host:port`` (0: any free port).
@@ -271,4 +156,6 @@ def start_remote_server(host: str = '127.0.0.1', port: int = DEFAULT_REMOTE_PORT
 
     :raises TransportError: the port is taken.
     """
+    from road2track_core.can.remote import RemoteServer  # python-can-remote: only when serving
+
     return RemoteServer(host, port, channel)

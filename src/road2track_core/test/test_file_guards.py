@@ -1,4 +1,4 @@
-"""road2track_ros.files (output guards, atomic writes, bounded lines) and the MCAP reader."""
+"""road2track_core.io.files (output guards, atomic writes, bounded lines) and the MCAP reader."""
 
 import os
 from pathlib import Path
@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from road2track_ros import files, mcap_io
+from road2track_core.io import files, mcap_io
 
 STATE = 'road2track_interfaces/msg/VehicleState'
 

@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from road2track_ros.errors import ConfigError, Error  # noqa: F401 - Error: the tree's base
+from road2track_core.errors import ConfigError, Error  # noqa: F401 - Error: the tree's base
 
 #: rosbag2's bag information file.
 METADATA = 'metadata.yaml'
@@ -158,7 +158,7 @@ def write_metadata(bag_dir: str | os.PathLike, information: Mapping[str, Any],
     """
     import yaml
 
-    from road2track_ros.files import fsync_dir
+    from road2track_core.io.files import fsync_dir
 
     path = Path(bag_dir) / METADATA
     tmp = path.with_name(f'.{METADATA}.tmp')
@@ -209,7 +209,7 @@ def _scan(path: Path) -> Iterable[tuple[str, str, str, int | None]]:
     """
     from mcap.records import Channel, Message, Schema
 
-    from road2track_ros import mcap_io
+    from road2track_core.io import mcap_io
 
     schemas: dict[int, str] = {}
     channels: dict[int, str] = {}

@@ -21,7 +21,7 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as _McapWriter
 from mcap_ros2._dynamic import serialize_dynamic
 
-from road2track_ros.errors import ConfigError, Error
+from road2track_core.errors import ConfigError, Error
 
 PRIMITIVES = {
     'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',

@@ -31,7 +31,7 @@ from pathlib import Path
 import shutil
 import tempfile
 
-from road2track_ros.errors import ConfigError, Error  # noqa: F401 - Error: the tree's base
+from road2track_core.errors import ConfigError, Error  # noqa: F401 - Error: the tree's base
 
 #: Longest text line :func:`iter_text_lines` reads by default [bytes].
 MAX_LINE_BYTES = 1 << 20

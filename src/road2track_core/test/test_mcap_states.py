@@ -3,8 +3,8 @@ import math
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 import numpy as np
 
-from road2track_ros import mcap_io
-from road2track_ros.mcap_io import message_definition
+from road2track_core.io import mcap_io
+from road2track_core.io.mcap_io import message_definition
 
 VS = 'road2track_interfaces/msg/VehicleState'
 

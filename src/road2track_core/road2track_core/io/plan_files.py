@@ -1,4 +1,4 @@
-"""Plan files: the plan MCAP (via :mod:`road2track_ros.mcap_io`) and the plan CSV (no rclpy).
+"""Plan files: the plan MCAP (via :mod:`road2track_core.io.mcap_io`) and the plan CSV (no rclpy).
 
 The plan type, its hash and its CSV form are :mod:`road2track_core.plan`; this module adds the
 MCAP form, which needs the suite's MCAP reader and writer: one
@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 
 from road2track_core.errors import PlanError
+from road2track_core.io.mcap_io import Writer, qos_profiles_yaml, read_messages, read_metadata
 from road2track_core.plan import (
     TrackPlan,
     load_plan_csv,
@@ -21,7 +22,6 @@ from road2track_core.plan import (
     plan_metadata,
     plan_to_msg_dict,
 )
-from road2track_ros.mcap_io import Writer, qos_profiles_yaml, read_messages, read_metadata
 
 PLAN_TOPIC = 'plan'
 PLAN_TYPE = 'road2track_interfaces/msg/Plan'

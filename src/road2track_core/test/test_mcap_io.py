@@ -3,19 +3,19 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
-from road2track_ros.domains import (
-    DomainError,
-    experimenter_environ,
-    vehicle_domain_id,
-    vehicle_environ,
-)
-from road2track_ros.mcap_io import (
+from road2track_core.io.mcap_io import (
     SEPARATOR,
     SchemaError,
     Writer,
     message_definition,
     read_messages,
     read_metadata,
+)
+from road2track_ros.domains import (
+    DomainError,
+    experimenter_environ,
+    vehicle_domain_id,
+    vehicle_environ,
 )
 
 
