@@ -3,7 +3,7 @@
 
 Two measurements, both counting the messages actually readable from the finished file:
 
-1. ``writer``: :class:`road2track.recorder.McapRecorder` alone (queue -> MCAP, zstd, fsync
+1. ``writer``: :class:`recorder_node.recorder.McapRecorder` alone (queue -> MCAP, zstd, fsync
    every 0.5 s), fed CanFrame CDR bytes as fast as one thread can.
 2. ``dds``: a publisher -> the recorder node over DDS (Fast DDS, loopback), at stepped rates;
    each step publishes a fixed number of ``CanFrame`` messages on ``can/rx`` (reliable, depth
@@ -60,8 +60,8 @@ PUB = textwrap.dedent('''
 def bench_writer(n: int, folder: Path) -> tuple[float, int]:
     """Return (messages/s, messages read back) for the writer alone."""
     from mcap_ros2._dynamic import serialize_dynamic
+    from recorder_node.recorder import McapRecorder, RecorderSettings
 
-    from road2track.recorder import McapRecorder, RecorderSettings
     from road2track_core.io import mcap_io
 
     t = 'road2track_interfaces/msg/CanFrame'
@@ -90,8 +90,8 @@ def bench_dds(rate: float, n: int, folder: Path, in_process: bool,
     """Publish ``n`` messages at ``rate``; return sent rate, recorded count and loss."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from recorder_node.node import RecorderNode
 
-    from road2track.recorder_node import RecorderNode
     from road2track_core.io import mcap_io
 
     path = folder / f'dds_{int(rate)}.mcap'

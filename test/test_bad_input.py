@@ -701,7 +701,7 @@ def test_implausible_reference_is_refused_before_planning(data, tmp_path, capsys
 
 def test_replay_pacer_never_sleeps_longer_than_a_minute():
     """A wild time stamp (or the slowest rate) cannot overflow the sleep (was OverflowError)."""
-    from road2track.replay import MAX_SLEEP_S, Pacer
+    from recorder_node.replay import MAX_SLEEP_S, Pacer
 
     now = [0.0]
     sleeps = []

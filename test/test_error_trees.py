@@ -26,7 +26,7 @@ PACKAGE_CONFIG_ERRORS = [
     ('mpc_planner_node.errors', 'ConfigError'),
     ('msdv_monitor_node.errors', 'ConfigError'),
     ('road2track.errors', 'ConfigError'),
-    ('road2track.recorder', 'ConfigError'),
+    ('recorder_node.errors', 'ConfigError'),
     ('road2track_core.io.bag', 'BagError'),
     ('road2track_ros.domains', 'DomainError'),
     ('road2track_core.io.files', 'FileCheckError'),
@@ -51,8 +51,9 @@ PACKAGE_TREES = {
     'road2track.bringup.launch': 'road2track.errors',
     'road2track.bringup.launch_xml': 'road2track.errors',
     'road2track.demo': 'road2track.errors',
-    'road2track.recorder': 'road2track.errors',
-    'road2track.replay': 'road2track.errors',
+    'recorder_node.errors': 'recorder_node.errors',
+    'recorder_node.recorder': 'recorder_node.errors',
+    'recorder_node.replay': 'recorder_node.errors',
     'road2track_core.can.errors': 'road2track_core.can.errors',
     'road2track_core.io.bag': 'road2track_core.errors',
     'road2track_ros.domains': 'road2track_core.errors',
@@ -86,7 +87,7 @@ def test_every_error_of_a_package_is_in_its_tree(module):
 def test_no_error_shadows_a_builtin():
     import builtins
 
-    for module in set(PACKAGE_TREES) | {'mpc_planner_node.reference', 'road2track.recorder'}:
+    for module in set(PACKAGE_TREES) | {'mpc_planner_node.reference', 'recorder_node.recorder'}:
         mod = importlib.import_module(module)
         shadowing = [n for n in vars(mod) if isinstance(getattr(builtins, n, None), type)
                      and issubclass(getattr(builtins, n), BaseException)

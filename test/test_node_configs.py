@@ -88,11 +88,11 @@ def _cases(tmp, bus_url, plan, bag):
         ('misc_logger_node', 'misc_logger_node', 'misc_logger_node.yaml',
          ['session.participant_id:=P01', 'session.condition:=test-track',
           f'output.dir:={tmp / "misc"}', 'ui.mode:=none', 'beep.mode:=none']),
-        ('recorder_node', 'road2track', 'recorder_node.yaml',
+        ('recorder_node', 'recorder_node', 'recorder_node.yaml',
          [f'output.path:={tmp / "run"}']),  # a rosbag2 bag directory
         ('experimenter_relay_node', 'experimenter_relay_node', 'experimenter_relay_node.yaml',
          [f'experimenter.domain_id:={(int(os.environ["ROS_DOMAIN_ID"]) + 20) % 100 + 1}']),
-        ('player_node', 'road2track', 'player_node.yaml', [f'bag.path:={bag}']),
+        ('player_node', 'recorder_node', 'player_node.yaml', [f'bag.path:={bag}']),
     ]
 
 

@@ -11,8 +11,8 @@ from road2track_core.errors import ConfigError
 
 
 def test_recorder_declares_the_rows_its_settings_check(tmp_path):
-    from road2track import recorder as core
-    from road2track import recorder_node
+    from recorder_node import node as recorder_node
+    from recorder_node import recorder as core
 
     declared = {p.name: p for p in recorder_node.PARAMS}
     for row in core.SETTINGS_PARAMS:

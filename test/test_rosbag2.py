@@ -1,6 +1,6 @@
 """rosbag2 bags across the suite: plan QoS, path resolution, replay, report, --recover (no ROS).
 
-The recorder core writes the bags here (src/road2track/test/test_recorder.py covers its
+The recorder core writes the bags here (src/recorder_node/test/test_recorder.py covers its
 layout and crash behaviour); these tests check that the readers of the suite take a bag
 directory wherever they took an MCAP file, and keep taking loose files.
 """
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
-from road2track import recorder as rec
+from recorder_node import recorder as rec
 from road2track_core.io import bag, mcap_io
 
 BIN = Path(sys.executable).parent
@@ -51,8 +51,8 @@ def test_plan_file_carries_the_latched_qos(tmp_path):
     assert (qos.durability.name, qos.reliability.name, qos.history.name, qos.depth) == (
         'TRANSIENT_LOCAL', 'RELIABLE', 'KEEP_LAST', 1)
     assert load_plan(path).sha256 == plan.sha256  # the file still loads as before
-    from road2track.player_node import qos_from_recorded
-    from road2track.replay import iter_raw
+    from recorder_node.player_node import qos_from_recorded
+    from recorder_node.replay import iter_raw
 
     (m,) = list(iter_raw(path))
     from rclpy.qos import DurabilityPolicy
@@ -80,7 +80,7 @@ def test_mcap_files_resolves_bags_their_metadata_and_loose_files(tmp_path):
 
 
 def test_replay_reads_a_bag_with_splits_in_order(tmp_path):
-    from road2track.replay import iter_raw
+    from recorder_node.replay import iter_raw
 
     # the recorder checks the size between batches of up to 5000 messages: several batches
     d = _bag(tmp_path, 'split', n=12000, max_file_bytes=64 * 1024, chunk_size_bytes=4096,

@@ -3,7 +3,7 @@
 <package format="3">
   <name>road2track</name>
   <version>0.1.0</version>
-  <description>The road2track umbrella CLI (plan, demo, msdv, report, record, replay), MCAP record and replay, bringup parameters.</description>
+  <description>The road2track umbrella CLI (plan, demo, msdv, report, record, replay, watch), the demo and its bringup, launch files and parameters.</description>
   <maintainer email="dev@road2track.org">road2track developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -19,6 +19,7 @@
   <exec_depend>vehicle_sim_node</exec_depend>
   <exec_depend>experimenter_relay_node</exec_depend>  <!-- launch/vehicle.launch.xml -->
   <exec_depend>road2track_report</exec_depend>
+  <exec_depend>recorder_node</exec_depend>  <!-- record, replay; launch files -->
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>

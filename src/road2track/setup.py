@@ -31,13 +31,11 @@ setup(
     zip_safe=True,
     maintainer='road2track developers',
     maintainer_email='dev@road2track.org',
-    description='The road2track umbrella CLI (plan, demo, msdv, report, record, replay), MCAP record and replay, bringup parameters.',
+    description='The road2track umbrella CLI (plan, demo, msdv, report, record, replay, watch), the demo and its bringup, launch files and parameters.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'road2track = road2track.cli:main',
-            'recorder_node = road2track.recorder_node:main',
-            'player_node = road2track.player_node:main',
         ],
     },
 )

@@ -4,7 +4,7 @@ The bag is recorded here, natively, from the real nodes on the default (remote) 
 simulated vehicle sends its 50 Hz bus, ``can_bridge_node`` decodes it into ``vehicle/state``
 and publishes every frame on ``can/rx``, ``recorder_node`` writes both. Then
 ``vcan_replay_scenario.py`` replays the bag's ``can/rx`` frames onto ``vcan0`` with
-``road2track.replay`` (natively where vcan0 exists, else in the ``shared/tools/vcanvm``
+``recorder_node.replay`` (natively where vcan0 exists, else in the ``shared/tools/vcanvm``
 guest) and decodes them with the bridge's decoder; every decoded state must equal the
 recorded ``vehicle/state`` it came from, field by field.
 """

@@ -1,7 +1,7 @@
 """Replay a recording's CAN frames onto vcan0 and decode them with the bridge's decoder.
 
 Runs where ``vcan0`` exists: natively, or in the ``shared/tools/vcanvm`` guest (no ROS there:
-rclpy in the TCG guest is too slow for a 50 Hz loop). ``road2track.replay`` sends the recorded
+rclpy in the TCG guest is too slow for a 50 Hz loop). ``recorder_node.replay`` sends the recorded
 ``can/rx`` frames at recorded timing on one SocketCAN socket; the bridge's ``BusDecoder``
 (the core of ``can_bridge_node``) decodes what arrives on another. Writes the decoded states
 as JSON to OUT (the guest sees the host's files; its console cuts long lines) and prints
@@ -16,10 +16,10 @@ import threading
 import time
 
 import can
+from recorder_node.replay import can_frames, replay_frames
 
 from can_bridge_node.decoder import BusDecoder, DecodedState
 from can_bridge_node.mapping import load_mapping
-from road2track.replay import can_frames, replay_frames
 
 FIELDS = ('ax_mps2', 'ay_mps2', 'az_mps2', 'roll_rate_radps', 'pitch_rate_radps',
           'yaw_rate_radps', 'speed_mps', 'steering_angle_rad', 'x_m', 'y_m', 'heading_rad')

@@ -35,7 +35,7 @@
   <arg name="planner_params" default="$(find-pkg-share mpc_planner_node)/config/mpc_planner_node.yaml"/>
   <arg name="monitor_params" default="$(find-pkg-share msdv_monitor_node)/config/msdv_monitor_node.yaml"/>
   <arg name="misc_params" default="$(find-pkg-share misc_logger_node)/config/misc_logger_node.yaml"/>
-  <arg name="recorder_params" default="$(find-pkg-share road2track)/config/recorder_node.yaml"/>
+  <arg name="recorder_params" default="$(find-pkg-share recorder_node)/config/recorder_node.yaml"/>
   <arg name="relay_params" default="$(find-pkg-share experimenter_relay_node)/config/experimenter_relay_node.yaml"/>
   <!-- what runs -->
   <arg name="with_misc" default="true" description="start the MISC logger (false: run it in a terminal of your own)"/>
@@ -46,7 +46,7 @@
   <arg name="use_sim_time" default="false" description="every node on /clock (rosgraph_msgs/Clock) instead of the wall clock: only with a simulated vehicle or a replay publishing /clock; the bridge refuses it on a real SocketCAN bus"/>
 
   <!-- first, so it records the latched plan and session and every topic from the start -->
-  <node pkg="road2track" exec="recorder_node" name="recorder" output="screen" on_exit="shutdown">
+  <node pkg="recorder_node" exec="recorder_node" name="recorder" output="screen" on_exit="shutdown">
     <param from="$(var recorder_params)"/>
     <param name="use_sim_time" value="$(var use_sim_time)" type="bool"/>
     <param name="output.path" value="$(var recording)" type="str"/>

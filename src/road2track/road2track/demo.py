@@ -150,8 +150,9 @@ def trim_recording(src: Path, dst: Path, duration_s: float,
     and its condition ``on-road``; a recording without a session record gets one (with
     ``participant_id``, default the recording's or the demo's).
     """
-    from road2track.recorder import SESSION_RECORD, session_record
-    from road2track.replay import iter_raw
+    from recorder_node.recorder import SESSION_RECORD, session_record
+    from recorder_node.replay import iter_raw
+
     from road2track_core.io import bag, mcap_io
 
     first = bag.mcap_files(src)[0]

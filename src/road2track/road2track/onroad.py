@@ -120,7 +120,8 @@ def write_csv_onroad(src: str | os.PathLike, path: str | os.PathLike, duration_s
 def _write_states(path: Path, participant: str, run_id: str, duration_s: float,
                   generator: str, s: dict[str, np.ndarray]) -> Path:
     """Write ``s`` (``t`` and the state columns) as an on-road recording, as the recorder does."""
-    from road2track.recorder import SESSION_RECORD, session_record
+    from recorder_node.recorder import SESSION_RECORD, session_record
+
     from road2track_core.io import mcap_io
 
     t0_ns = int(START_UTC.timestamp()) * 1_000_000_000

@@ -118,13 +118,15 @@ def test_config_dir_has_every_demo_file():
 
 
 @pytest.mark.parametrize('module, node, file', [
-    ('road2track.recorder_node', 'recorder', 'recorder_node.yaml'),
-    ('road2track.player_node', 'player', 'player_node.yaml')])
+    ('recorder_node.node', 'recorder', 'recorder_node.yaml'),
+    ('recorder_node.player_node', 'player', 'player_node.yaml')])
 def test_shipped_node_config_lists_every_parameter_with_its_default(module, node, file):
     import importlib
 
     params = {p.name: p.default for p in importlib.import_module(module).PARAMS}
-    cfg = Path(launch.config_dir('demo')).parent / file
+    from ament_index_python.packages import get_package_share_directory
+
+    cfg = Path(get_package_share_directory('recorder_node')) / 'config' / file
     doc = yaml.safe_load(cfg.read_text())[node]['ros__parameters']
     assert doc == params
 

@@ -86,7 +86,7 @@ def test_trim_gives_a_foreign_drive_a_session_the_report_uses(tmp_path):
     # a drive recorded elsewhere: vehicle/state only, no metadata
     bare = tmp_path / 'bare.mcap'
     with mcap_io.Writer(bare) as w:
-        for m in __import__('road2track.replay', fromlist=['iter_raw']).iter_raw(full):
+        for m in __import__('recorder_node.replay', fromlist=['iter_raw']).iter_raw(full):
             if m.topic == '/vehicle/state':
                 w.channel(m.topic, m.type_name, m.qos)
                 w.write(m.topic, m.type_name, m.data, m.log_time_ns)

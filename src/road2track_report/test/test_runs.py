@@ -217,7 +217,7 @@ def _cdr(type_name, msg):
 
 def test_recorder_output_split_over_files_reads_as_one_run(tmp_path):
     """Files written by road2track's own recorder (split by size) are one complete run."""
-    from road2track.recorder import McapRecorder, RecorderSettings, session_record
+    from recorder_node.recorder import McapRecorder, RecorderSettings, session_record
 
     meta = {'road2track.session': session_record('P9', 'test-track', 2, '', 60.0)}
     rec = McapRecorder(RecorderSettings(output=str(tmp_path / 'rec' / 'run.mcap'),

@@ -58,7 +58,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _recover(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from road2track.recorder import recover
+    from recorder_node.recorder import recover
+
     from road2track_core.io.files import check_outputs
     from road2track_core.io.mcap_io import check_mcap
 
@@ -91,8 +92,8 @@ def run(args: argparse.Namespace) -> int:
         return _recover(args)
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from recorder_node.node import RecorderNode
 
-    from road2track.recorder_node import RecorderNode
     from road2track_ros.domains import apply_vehicle_discovery
     from road2track_ros.node_main import CONFIG_ERRORS
 

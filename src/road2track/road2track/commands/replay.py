@@ -92,7 +92,8 @@ def can_target(spec: str, url: str) -> tuple[str, str, str]:
 def _list(path: str) -> int:
     from collections import Counter
 
-    from road2track.replay import iter_raw
+    from recorder_node.replay import iter_raw
+
     from road2track_core.io import mcap_io
 
     counts: Counter[str] = Counter()
@@ -104,7 +105,7 @@ def _list(path: str) -> int:
         types[m.topic] = m.type_name
         first = m.log_time_ns if first is None else min(first, m.log_time_ns)
         last = m.log_time_ns if last is None else max(last, m.log_time_ns)
-    from road2track.replay import topics_of
+    from recorder_node.replay import topics_of
 
     if mcap_io.is_complete(path):  # topics subscribed but silent are listed too
         for topic, type_name in topics_of(path).items():
@@ -201,8 +202,8 @@ def _play(overrides: dict, quiet: bool) -> tuple | None:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from recorder_node.player_node import PlayerNode
 
-    from road2track.player_node import PlayerNode
     from road2track_ros.domains import apply_vehicle_discovery
 
     apply_vehicle_discovery()

@@ -4,7 +4,7 @@ A bag is a directory holding ``metadata.yaml`` (rosbag2's bag information, versi
 Jazzy writes it, storage ``mcap``) and its MCAP files ``<bag>_0.mcap``, ``<bag>_1.mcap``, ...
 (splits). ``ros2 bag info``/``play``, rosbags' rosbag2 ``Reader`` and the suite's readers all
 open it. The suite's recorder keeps ``metadata.yaml`` current while it records (see
-:mod:`road2track.recorder`); :func:`metadata_from_files` rebuilds it from the files (after a
+:mod:`recorder_node.recorder`); :func:`metadata_from_files` rebuilds it from the files (after a
 crash, like ``ros2 bag reindex``).
 
 :func:`mcap_files` turns what a user passes (a bag directory, its ``metadata.yaml``, or a loose

@@ -37,7 +37,7 @@ import threading
 import time
 from typing import Any
 
-from road2track.errors import ConfigError, Error
+from recorder_node.errors import ConfigError, Error
 from road2track_core.io import bag, mcap_io
 from road2track_core.io.files import fsync_dir
 from road2track_core.params import Param, check_fields

@@ -5,7 +5,7 @@ topics stay latched) at recorded timing scaled by ``rate``. With ``can.interface
 recorded ``can/rx`` frames go onto that bus at the same timing, and the topics a CAN bridge
 derives from the bus (``vehicle/state``, ``can/rx``, ``can/tx``, ``misc/keypad``) are not
 published, so a bridge on that bus produces them afresh and can be compared with the recording.
-The timing and frame handling live in :mod:`road2track.replay` (no rclpy).
+The timing and frame handling live in :mod:`recorder_node.replay` (no rclpy).
 
 With ``clock.publish`` the player is the graph's clock source: before each message it publishes
 ``/clock`` (rosgraph_msgs/Clock) at the message's recorded time (at most every
@@ -25,8 +25,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from road2track import replay as core
-from road2track.recorder_node import _message_class
+from recorder_node import replay as core
+from recorder_node.node import _message_class
 from road2track_core.io import bag
 from road2track_core.params import Param
 from road2track_ros import names, qos
@@ -161,7 +161,7 @@ class PlayerNode(Node):
     def _select_topics(self, recorded: dict[str, str], include: list[str],
                        exclude: list[str], replay_can: bool, skip_bus: bool) -> None:
         """Choose the topics to play (``_selected``) and to publish (``_pubs``)."""
-        from road2track.recorder import topic_matches
+        from recorder_node.recorder import topic_matches
 
         for topic, type_name in sorted(recorded.items()):
             bare = topic.lstrip('/')

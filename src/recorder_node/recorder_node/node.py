@@ -4,7 +4,7 @@ Topics are discovered every ``discovery.interval_s`` and subscribed raw (the CDR
 written as they came) with QoS matched to their publishers: reliable if every publisher is,
 transient local if every publisher is (so the latched ``plan`` and ``session`` are recorded even
 when they were published before the recorder started). The writing, crash safety, splitting and
-back-pressure accounting live in :mod:`road2track.recorder` (no rclpy); this node feeds it,
+back-pressure accounting live in :mod:`recorder_node.recorder` (no rclpy); this node feeds it,
 fills the session metadata from its parameters and the ``session`` topic, collects the other
 nodes' parameters into ``road2track.parameters``, and reports on ``/diagnostics``.
 """
@@ -22,7 +22,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from road2track import recorder as core
+from recorder_node import recorder as core
 from road2track_core.io import mcap_io
 from road2track_core.params import Param, settings_kwargs
 from road2track_core.status import Level

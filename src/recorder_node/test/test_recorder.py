@@ -9,7 +9,7 @@ from mcap_ros2._dynamic import serialize_dynamic
 import pytest
 from rosbags.highlevel import AnyReader
 
-from road2track import recorder as rec
+from recorder_node import recorder as rec
 from road2track_core.io import mcap_io
 from road2track_core.vocabulary import EventLevel
 

@@ -19,7 +19,7 @@ import threading
 import time
 from typing import Any
 
-from road2track.errors import Error
+from recorder_node.errors import Error
 from road2track_core.io import mcap_io
 
 #: Longest single sleep of :class:`Pacer` [s]; longer waits loop.

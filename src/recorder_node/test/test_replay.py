@@ -10,7 +10,7 @@ import time
 import can
 import pytest
 
-from road2track import replay
+from recorder_node import replay
 from road2track_core.io import mcap_io
 
 CAN = 'road2track_interfaces/msg/CanFrame'

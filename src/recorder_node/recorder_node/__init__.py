@@ -1,0 +1,10 @@
+"""recorder_node: the suite's recorder and player, each a thin node over a plain core.
+
+- :mod:`recorder_node.recorder` — the recording core: one crash-safe MCAP file (or rosbag2 bag
+  of splits) per run, its metadata, recovery after a crash;
+- :mod:`recorder_node.node` — ``recorder_node``: subscribes to every topic and hands the
+  messages to the core;
+- :mod:`recorder_node.replay` — the replay core: recorded messages and raw CAN frames at their
+  recorded timing;
+- :mod:`recorder_node.player_node` — ``player_node``: publishes a recording (and its CAN frames).
+"""
