@@ -401,7 +401,9 @@ def _pct(a: np.ndarray, name: str) -> dict:
 
 
 #: the bridge streams the bench's plan: any self-consistent plan, engaged without a planner
-STREAM_ARGS = ['plan.allow_unverified:=true', 'engage.require_planner_target:=false']
+#: and without a MISC logger
+STREAM_ARGS = ['plan.allow_unverified:=true', 'engage.require_planner_target:=false',
+               'engage.require_misc_logger:=false']
 
 
 def _start_receivers(bus: dict, bridge_args: list[str], rt: dict, plan: bool) -> dict:

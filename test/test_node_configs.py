@@ -5,10 +5,15 @@ in ``config/<node>.yaml`` would quietly run the default. Here each node is start
 executable with ``--params-file`` (installed share path, as ``ros2 run`` users pass it) plus
 ``-p`` overrides, its parameters are listed over its ``list_parameters`` service, and every key
 of the file must be among them with the file's value; then SIGINT must end it with status 0.
+
+Each node is started renamed (``-r __node:=...``) and in a namespace (``-r __ns:=...``): a file
+keyed by the node's default name (``can_bridge_node:``) would silently give it no values at all,
+so every shipped file is keyed ``/**:`` (any node name, any namespace).
 """
 
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -26,6 +31,8 @@ pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 SHARE = ROOT / 'ros2_ws' / 'install' / 'share'
+#: every node is started in this namespace, under a name of its own (see the module docstring)
+NAMESPACE = '/config_test'
 
 
 def _flatten(d, prefix=''):
@@ -113,10 +120,11 @@ def test_shipped_params_file_is_complete_and_accepted(index, tmp_path, remote_bu
     path = SHARE / pkg / 'config' / cfg
     assert path.is_file(), f'{cfg} is not installed in share/{pkg}/config (setup.py data_files)'
     doc = yaml.safe_load(path.read_text())
-    assert len(doc) == 1, f'{cfg}: expected one node section, got {list(doc)}'
-    node_name, section = next(iter(doc.items()))
-    expected = _flatten(section['ros__parameters'])
-    cmd = [str(BIN / exe), '--ros-args', '--params-file', str(path)]
+    assert list(doc) == ['/**'], f'{cfg}: expected one "/**" section, got {list(doc)}'
+    expected = _flatten(doc['/**']['ros__parameters'])
+    node_name = f'{NAMESPACE}/{exe}_renamed'
+    cmd = [str(BIN / exe), '--ros-args', '-r', f'__node:={exe}_renamed', '-r',
+           f'__ns:={NAMESPACE}', '--params-file', str(path)]
     for o in overrides:
         cmd += ['-p', o]
     overridden = {o.split(':=')[0] for o in overrides}
@@ -125,11 +133,11 @@ def test_shipped_params_file_is_complete_and_accepted(index, tmp_path, remote_bu
     rclpy.init()
     probe = rclpy.create_node('config_probe')
     try:
-        lister = probe.create_client(ListParameters, f'/{node_name}/list_parameters')
+        lister = probe.create_client(ListParameters, f'{node_name}/list_parameters')
         names = set(_call(probe, lister, ListParameters.Request()).result.names)
         unknown = sorted(set(expected) - names)
         assert not unknown, f'{cfg} sets parameters {exe} does not declare: {unknown}'
-        getter = probe.create_client(GetParameters, f'/{node_name}/get_parameters')
+        getter = probe.create_client(GetParameters, f'{node_name}/get_parameters')
         keys = sorted(set(expected) - overridden)
         values = _call(probe, getter, GetParameters.Request(names=keys)).values
         for key, value in zip(keys, values, strict=True):
@@ -154,3 +162,39 @@ def test_shipped_params_file_is_complete_and_accepted(index, tmp_path, remote_bu
             out, _ = proc.communicate()
     assert proc.returncode == 0, f'{exe} exited {proc.returncode}:\n{out[-3000:]}'
     assert 'Traceback' not in out, out[-3000:]
+
+
+@pytest.mark.parametrize('key, applies', [('/**', True), ('msdv_monitor', False)])
+def test_a_renamed_namespaced_node_keeps_its_file_only_under_the_wildcard_key(key, applies,
+                                                                            tmp_path):
+    """The shipped file's structure, one value changed: a renamed node in a namespace takes it
+    under ``/**`` and silently loses it under its default name (why the files use ``/**``)."""
+    text = (SHARE / 'msdv_monitor_node' / 'config' / 'msdv_monitor_node.yaml').read_text()
+    # edited as text: yaml.safe_dump would write axes [x, y] as a list of YAML 1.1 booleans
+    text, n_rate = re.subn(r'(?m)^(\s+publish\.rate_hz:) [0-9.]+', r'\1 4.0', text)
+    text, n_key = re.subn(r'(?m)^/\*\*:$', f'"{key}":', text)
+    assert (n_rate, n_key) == (1, 1)
+    assert yaml.safe_load(text)[key]['ros__parameters']['publish.rate_hz'] == 4.0
+    path = tmp_path / 'monitor.yaml'
+    path.write_text(text)
+    proc = subprocess.Popen([str(BIN / 'msdv_monitor_node'), '--ros-args', '-r',
+                             '__node:=monitor_b', '-r', f'__ns:={NAMESPACE}/car',
+                             '--params-file', str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=os.environ)
+    rclpy.init()
+    probe = rclpy.create_node('config_probe')
+    try:
+        getter = probe.create_client(GetParameters, f'{NAMESPACE}/car/monitor_b/get_parameters')
+        values = _call(probe, getter, GetParameters.Request(names=['publish.rate_hz'])).values
+        got = parameter_value_to_python(values[0])
+    finally:
+        probe.destroy_node()
+        rclpy.try_shutdown()
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+    assert (got == 4.0) is applies, f'{key}: publish.rate_hz = {got}'

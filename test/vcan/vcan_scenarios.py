@@ -250,7 +250,8 @@ def _ros_node_procs(tmp: Path, plan) -> tuple[list, list]:
          '-p', f'clock.step_s:={ROS_STEP_S}', '-p', f'clock.start_s:={ROS_START_S}',
          '-p', "lockstep.participants:=['vehicle_sim_node', 'can_bridge_node']"],
         [str(exe / 'can_bridge_node'), '--ros-args', *sim, '-p', 'plan.allow_unverified:=true',
-         '-p', 'engage.require_planner_target:=false', '-p', 'stream.rate_hz:=10.0'],
+         '-p', 'engage.require_planner_target:=false', '-p', 'stream.rate_hz:=10.0',
+         '-p', 'engage.require_misc_logger:=false'],  # no MISC logger on this bus test
         [str(exe / 'vehicle_sim_node'), '--ros-args', *sim, '-p', f'sim.x0_m:={plan.x_m[0]}',
          '-p', f'sim.y0_m:={plan.y_m[0]}', '-p', f'sim.psi0_rad:={plan.psi_rad[0]}']]
     procs = [subprocess.Popen(c, stdout=f, stderr=subprocess.STDOUT)

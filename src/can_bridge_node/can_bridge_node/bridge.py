@@ -33,6 +33,8 @@ import numpy as np
 from can_bridge_node.decoder import BusDecoder, DecodedState, KeypadEvent
 from can_bridge_node.errors import ConfigError, SafetyError
 from can_bridge_node.mapping import VehicleMapping, load_mapping
+from can_bridge_node.misc_watch import TIMEOUT_PARAM as MISC_TIMEOUT_PARAM
+from can_bridge_node.misc_watch import MiscWatch
 from can_bridge_node.plan import normalize_sha256
 from can_bridge_node.safety import SafetyLimits
 from road2track_core.can.codec import Codec, suite_codec
@@ -94,6 +96,7 @@ SUPERVISION_PARAMS = (
     Param('safety.pose_tolerance_m', 1.0, 'a reported vehicle position this far outside the '
           'track bounds stops the vehicle [m] (buses that report a pose)', True, 0.01, 50.0,
           field='pose_tolerance_m'),
+    MISC_TIMEOUT_PARAM,  # engage.misc_timeout_s: can_bridge_node.misc_watch
 )
 
 
@@ -138,6 +141,12 @@ class BridgeSettings:
     :param reconnect_max_s: largest reconnect delay [s].
     :param pose_tolerance_m: a reported vehicle position this far outside the track bounds
         latches a safety stop [m] (only where the bus reports a pose).
+    :param require_misc_logger: engage only while the MISC logger beats
+        (:meth:`BridgeCore.on_misc_heartbeat`); its silence after engaging latches a stop
+        (``abort``). The node's parameter ``engage.require_misc_logger`` defaults to true; the
+        core alone (lock-step simulations, replays, benchmarks) has no graph to hear a logger
+        in, so here the default is false.
+    :param misc_timeout_s: heartbeat silence that counts as the logger lost [s].
     """
 
     bus: BusSettings = field(default_factory=BusSettings)
@@ -153,6 +162,8 @@ class BridgeSettings:
     reconnect_min_s: float = 0.1
     reconnect_max_s: float = 2.0
     pose_tolerance_m: float = 1.0
+    require_misc_logger: bool = False
+    misc_timeout_s: float = 2.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'expected_sha256',
@@ -208,6 +219,8 @@ class BridgeCore:
         self.last_callback_error = ''
         self._init_bus_state()
         self._init_stream_state()
+        #: the MISC logger interlock (see :mod:`can_bridge_node.misc_watch`)
+        self.misc = MiscWatch(settings.require_misc_logger, settings.misc_timeout_s)
         self.sent_log: list[tuple[int, bytes]] | None = None
         self._latency: deque[float] = deque(maxlen=500)
         self._processing: deque[float] = deque(maxlen=500)
@@ -605,6 +618,25 @@ class BridgeCore:
             self._target_index = int(index)
             self._target_time = time.monotonic() if now is None else now
 
+    def on_misc_heartbeat(self, run_id: str = '', run_state: str = '') -> None:
+        """A heartbeat of the MISC logger (``misc/heartbeat``): it applies the stop rule.
+
+        Its age is measured on :attr:`misc`'s clock (monotonic), in simulated time too.
+        """
+        with self._lock:
+            if self.misc.beat(run_id, run_state):
+                self.on_event(EventLevel.INFO, f'MISC logger alive (run {run_id or "?"})')
+
+    def _misc_interlock(self) -> str:
+        """Check the MISC logger; after engaging, its loss latches a stop (an abort)."""
+        was = self.misc.problem
+        problem = self.misc.check()
+        if problem and problem != was and not self._was_engaged:
+            self.on_event(EventLevel.WARNING, f'not engaging: {problem}')
+        if problem and self._was_engaged and self.stop_reason == 'none':
+            self._latch('abort', f'MISC logger lost, nobody applies the stop rule: {problem}')
+        return problem
+
     def on_abort(self, text: str) -> None:
         """An ``abort`` came in: latch a stop request (no abort is echoed)."""
         with self._lock:
@@ -741,8 +773,9 @@ class BridgeCore:
                 elif plan is not None and self._was_engaged and self.progress >= len(plan) - 1:
                     # a normal finish: stop the vehicle, but it is not an abort of the run
                     self._latch('plan_end', f'end of plan {plan.plan_id!r} reached', echo=False)
+            misc_problem = self._misc_interlock()
             can_engage = (plan is not None and self.stop_reason == 'none' and armed
-                          and self._vehicle_ok())
+                          and self._vehicle_ok() and not misc_problem)
             self.engaged = can_engage
             if can_engage:
                 self._was_engaged = True
@@ -875,7 +908,8 @@ class BridgeCore:
         d = self.decoder.counts
         new = Counter({k: d[k] - self._diag_snapshot[k] for k in d})
         self._diag_snapshot = Counter(d)
-        return [self._bus_status(new), self._state_status(new), self._plan_status()]
+        return [self._bus_status(new), self._state_status(new), self._plan_status(),
+                self.misc.status(self._was_engaged)]
 
     def _bus_status(self, new: Counter[str]) -> DiagStatus:
         """``can_bridge: bus``; ``new``: the decoder's counts since the last report."""

@@ -19,6 +19,7 @@ from can_bridge_node.bridge import (
 )
 from can_bridge_node.decoder import DecodedState, KeypadEvent
 from can_bridge_node.errors import ConfigError
+from can_bridge_node.misc_watch import REQUIRE_PARAM as REQUIRE_MISC
 from can_bridge_node.plan import expected_sha256_of_file, normalize_sha256, plan_from_msg
 from can_bridge_node.safety import SAFETY_PARAMS, SafetyLimits
 from can_bridge_node.simtime import SimTimeDriver, check_sim_time_bus
@@ -82,6 +83,7 @@ PARAMS = [
     *SAFETY_PARAMS,  # declared here, checked by SafetyLimits
     Param('engage.require_planner_target', True, 'engage only while the planner publishes '
           'plan/target (planner/start); its silence after engaging stops the vehicle', RO),
+    REQUIRE_MISC,  # engage.require_misc_logger: can_bridge_node.misc_watch
     *SUPERVISION_PARAMS,  # engage.*, supervision.*, safety.pose_tolerance_m: BridgeSettings
     Param('publish.frames', True, 'publish every received / sent frame on can/rx, can/tx', RO),
     Param('publish.diagnostics_rate_hz', 1.0, 'periodic /diagnostics rate [Hz] (faults are '
@@ -120,6 +122,7 @@ def settings_from_params(v: dict) -> BridgeSettings:
         safety=SafetyLimits(**settings_kwargs(SAFETY_PARAMS, v)),
         expected_sha256=expected, allow_unverified_plan=v['plan.allow_unverified'],
         require_planner_target=v['engage.require_planner_target'],
+        require_misc_logger=v['engage.require_misc_logger'],
         **settings_kwargs(SUPERVISION_PARAMS, v))
 
 
@@ -205,7 +208,9 @@ class CanBridgeNode(LifecycleNode):
             self.create_subscription(PlanTarget, names.PLAN_TARGET, self._on_target,
                                      qos.STREAM),
             self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS),
-            self.create_subscription(SessionInfo, names.SESSION, self._on_session, qos.LATCHED)]
+            self.create_subscription(SessionInfo, names.SESSION, self._on_session, qos.LATCHED),
+            self.create_subscription(SessionInfo, names.MISC_HEARTBEAT, self._on_misc_heartbeat,
+                                     qos.STATUS)]
         if self._sim_time:  # lock-step behind the simulated vehicle, no receive thread
             self._sim = SimTimeDriver(self.core, self._progress.report, self._lockstep_after)
             try:
@@ -363,6 +368,10 @@ class CanBridgeNode(LifecycleNode):
     def _on_abort(self, msg: Abort) -> None:
         if self.core is not None:
             self.core.on_abort(f'abort from source {msg.source}: {msg.reason}')
+
+    def _on_misc_heartbeat(self, msg: SessionInfo) -> None:
+        if self.core is not None:
+            self.core.on_misc_heartbeat(msg.run_id, msg.state)
 
     def _on_session(self, msg: SessionInfo) -> None:
         self._session = msg

@@ -1,6 +1,7 @@
 # can_bridge_node parameters (ROS params file). Every parameter is read-only: set it at
 # start-up (--params-file this.yaml or --ros-args -p name:=value).
-can_bridge_node:
+# "/**": any node started with this file takes these values, renamed (__node:=) or not
+/**:
   ros__parameters:
     # CAN backend: socketcan (can0 on the car, vcan0 in tests), virtual, or remote (python-can-remote server on loopback)
     bus.interface: 'remote'

@@ -107,7 +107,14 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
     from road2track_core.can.codec import suite_codec
     from road2track_core.can.transport import start_remote_server
     from road2track_core.testing import circle_plan, with_changes
-    from road2track_interfaces.msg import Abort, CanFrame, MiscRating, PlanTarget, VehicleState
+    from road2track_interfaces.msg import (
+        Abort,
+        CanFrame,
+        MiscRating,
+        PlanTarget,
+        SessionInfo,
+        VehicleState,
+    )
     from road2track_ros import names, qos
     from road2track_ros.stamps import from_stamp
 
@@ -139,6 +146,8 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
     pub_plan = node.create_publisher(type(plan_msg(plan)), names.PLAN, qos.LATCHED)
     pub_target = node.create_publisher(PlanTarget, names.PLAN_TARGET, qos.STREAM)
     pub_abort = node.create_publisher(Abort, names.ABORT, qos.EVENTS)
+    # this test is the MISC logger too: the bridge drives only while one beats
+    pub_heartbeat = node.create_publisher(SessionInfo, names.MISC_HEARTBEAT, qos.STATUS)
     C = suite_codec()
 
     def status(name):
@@ -155,6 +164,7 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
             t_start[0] = time.monotonic()
         i = min(int((time.monotonic() - t_start[0]) / plan.ts_s), len(plan) - 1)
         pub_target.publish(PlanTarget(plan_id=plan.plan_id, index=i))
+        pub_heartbeat.publish(SessionInfo(run_id='P01-s1-test-track-ros', state='running'))
 
     try:
         assert spin_until(node, lambda: len(got['state']) > 20, 40), stop(bridge) + stop(sim)

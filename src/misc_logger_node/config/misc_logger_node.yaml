@@ -1,7 +1,8 @@
 # MISC logger parameters (ROS params-file format). Set the session on the command line per run:
 #   misc_logger_node --ros-args --params-file misc_logger_node.yaml \
 #     -p session.participant_id:=P07 -p session.condition:=test-track -p session.session_number:=2
-misc_logger:
+# "/**": any node started with this file takes these values, renamed (__node:=) or not
+/**:
   ros__parameters:
     session.participant_id: ""            # required, e.g. P07
     session.participant_id_pattern: "^P\\d{2,3}$"

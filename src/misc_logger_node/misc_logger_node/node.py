@@ -10,6 +10,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from std_srvs.srv import Trigger
@@ -92,6 +93,10 @@ PARAMS = [
 
 #: Diagnostics: the status is ``'misc_logger: session'`` (road2track_ros.diagnostics).
 COMPONENT, DIAG_TASK = 'misc_logger', 'session'
+
+#: The heartbeat on ``misc/heartbeat`` (the session message) this often [s, wall clock]: the
+#: CAN bridge drives only while it beats (can_bridge_node.misc_watch, engage.misc_timeout_s).
+HEARTBEAT_PERIOD_S = 0.2
 
 #: ``ui.mode`` values ('on'/'off' would be parsed as booleans by ``-p name:=value``).
 UI_MODES = ('auto', 'terminal', 'none')
@@ -184,6 +189,10 @@ class MiscLoggerNode(Node):
         self._tick_rate = v['tick.rate_hz']
         self.create_timer(1.0 / self._tick_rate, self._on_tick)
         self.create_timer(1.0, self._publish_diagnostics)
+        # the same executor as the session's tick: a hung logger stops beating. A steady timer:
+        # liveness is wall-clock time, also while a simulated /clock is paused or fast
+        self.create_timer(HEARTBEAT_PERIOD_S, self._heartbeat,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._pub_session.publish(self._session_msg)
         self.get_logger().info(
             f'MISC logger for {meta.participant_id} ({meta.condition}, session '
@@ -201,6 +210,8 @@ class MiscLoggerNode(Node):
         self._pub_ndrt = self.create_publisher(NdrtCount, names.NDRT_COUNT, qos.EVENTS)
         self._pub_abort = self.create_publisher(Abort, names.ABORT, qos.EVENTS)
         self._pub_session = self.create_publisher(SessionInfo, names.SESSION, qos.LATCHED)
+        self._pub_heartbeat = self.create_publisher(SessionInfo, names.MISC_HEARTBEAT,
+                                                    qos.STATUS)
         self._diag = Diagnostics(self, COMPONENT)
         # the car: the machine's monotonic clock for prompts; simulation: the ROS clock
         clock = NodeClock(node_clock(self)) if self._sim_time else SystemClock()
@@ -358,6 +369,10 @@ class MiscLoggerNode(Node):
         self._tick_count += 1
         if self._tick_count % max(1, int(self._tick_rate / 5)) == 0:
             self._redraw()
+
+    def _heartbeat(self) -> None:
+        """Tell the bridge this logger is alive and applies the stop rule."""
+        self._publish(self._pub_heartbeat, self._session_msg)
 
     def _stale(self, info, what: str) -> bool:
         """True (with a notice) if a message was published before this node started.

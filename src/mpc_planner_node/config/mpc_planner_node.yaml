@@ -1,6 +1,7 @@
 # Planner node parameters (ROS params-file format):
 #   mpc_planner_node --ros-args --params-file mpc_planner_node.yaml -p plan_file:=plan.mcap
-mpc_planner:
+# "/**": any node started with this file takes these values, renamed (__node:=) or not
+/**:
   ros__parameters:
     plan_file: ""            # MCAP or CSV written by "road2track plan" (required)
     expected_sha256: ""      # refuse any other plan (hex SHA-256 from the plan report)

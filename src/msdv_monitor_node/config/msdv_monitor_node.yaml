@@ -1,6 +1,7 @@
 # MSDV monitor parameters (ROS params-file format):
 #   msdv_monitor_node --ros-args --params-file msdv_monitor_node.yaml
-msdv_monitor:
+# "/**": any node started with this file takes these values, renamed (__node:=) or not
+/**:
   ros__parameters:
     axes: ["x", "y"]              # the paper's study: longitudinal and lateral only
     input.fs_hz: 50.0             # vehicle/state rate (the e-Golf bus: 50 Hz)

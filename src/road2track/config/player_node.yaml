@@ -1,6 +1,7 @@
 # player_node parameters (ROS params-file format); all read-only:
 #   player_node --ros-args --params-file player_node.yaml -p bag.path:=run.mcap
-player:
+# "/**": any node started with this file takes these values, renamed (__node:=) or not
+/**:
   ros__parameters:
     bag.path: ""                      # required (or bag.paths)
     bag.paths: [""]                   # several files played as one recording (split files)

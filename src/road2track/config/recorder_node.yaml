@@ -1,6 +1,7 @@
 # recorder_node parameters (ROS params-file format); all read-only, set at start-up:
 #   recorder_node --ros-args --params-file recorder_node.yaml -p output.path:=/data/P33_track
-recorder:
+# "/**": any node started with this file takes these values, renamed (__node:=) or not
+/**:
   ros__parameters:
     output.path: ""                   # bag directory; empty: recordings/road2track_<UTC start>
     topics: [""]                      # names or re:<regex>; empty: every topic

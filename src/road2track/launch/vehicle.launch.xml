@@ -6,9 +6,13 @@
     ros2 launch road2track vehicle.launch.xml plan_file:=/data/plans/route.mcap
         participant:=P33 condition:=test-track session:=2 mapping:=mapping_vw_mqb.yaml
 
-  The MISC logger's terminal UI (the experimenter's keys) needs a terminal of its own. By
-  default it gets one through misc_prefix:='xterm -e' (apt install xterm). Or pass
-  with_misc:=false and start it in a terminal yourself with ros2 run (see the README).
+  The MISC logger owns the participant's stop rule (MISC >= 6 ends the run), so it starts by
+  default on every vehicle PC, with or without a display: without a terminal it takes the
+  ratings from the CAN keypad and the misc/submit service. The bridge drives only while the
+  logger beats on misc/heartbeat, and stops the vehicle when it falls silent. Its terminal UI
+  (the experimenter's keys) is an option: misc_prefix:='xterm -e' opens it in an xterm (needs
+  a display and apt install xterm; without them the logger cannot start and nothing drives),
+  or with_misc:=false and start it in a terminal yourself with ros2 run (see the README).
   A node marked on_exit="shutdown" ends the whole graph when it dies; every node then shuts
   down cleanly (the recorder closes its bag, the bridge sends its stop request).
   The suite's own launcher (road2track.bringup.launch_xml) reads this file too: the demo runs it.
@@ -38,8 +42,8 @@
   <arg name="recorder_params" default="$(find-pkg-share road2track)/config/recorder_node.yaml"/>
   <arg name="relay_params" default="$(find-pkg-share experimenter_relay_node)/config/experimenter_relay_node.yaml"/>
   <!-- what runs -->
-  <arg name="with_misc" default="true" description="start the MISC logger (false: run it in a terminal of your own)"/>
-  <arg name="misc_prefix" default="xterm -e" description="launch-prefix of the MISC logger (its terminal UI); empty: no terminal"/>
+  <arg name="with_misc" default="true" description="start the MISC logger (false: run it in a terminal of your own; the bridge drives only while a logger beats)"/>
+  <arg name="misc_prefix" default="" description="launch-prefix of the MISC logger; empty: no terminal (keypad and misc/submit); 'xterm -e': its terminal UI in an xterm (needs a display)"/>
   <arg name="with_relay" default="true" description="start the relay to the experimenter domain"/>
   <arg name="experimenter_domain" default="73" description="ROS_DOMAIN_ID of the experimenter's laptop"/>
   <!-- time -->

@@ -270,6 +270,8 @@ def cached_plan(onroad: Path, out_dir: Path, duration_s: float, cache: Path,
 #: The /diagnostics statuses the demo steers by (road2track_ros.diagnostics names); it reads
 #: their values (``topics``, ``state``), never the display message.
 RECORDER_STATUS, PLANNER_STATUS = 'recorder: recording', 'mpc_planner: plan'
+#: the bridge's view of the MISC logger: it drives only while the logger beats
+MISC_GATE_STATUS = 'can_bridge: misc logger'
 VEHICLE_STATUS = 'vehicle_sim: follower'
 
 
@@ -494,7 +496,11 @@ def vehicle_timing(status: Any) -> dict[str, float]:
 
 def _start_graph(mon: _Monitor, specs: list[NodeSpec], out: Path, settings: DemoSettings,
                  progress: Progress, launcher: Launcher) -> None:
-    """Start every node; return once the loop is closed (states, planner, recorder)."""
+    """Start every node; return once the loop is closed.
+
+    Closed: vehicle states, the planner's service, the recorder writing states, and the bridge
+    hearing the MISC logger (before that it would not engage).
+    """
     for spec in specs:
         launcher.start(spec)
         progress(f'  started {spec.name} ({spec.executable}), log {out / "logs"}/'
@@ -504,8 +510,10 @@ def _start_graph(mon: _Monitor, specs: list[NodeSpec], out: Path, settings: Demo
     while time.monotonic() < deadline:
         mon.spin(0.2)
         launcher.check()
+        gate = mon.status(MISC_GATE_STATUS)
         if (mon.states > 25 and mon.start_client.service_is_ready()
-                and mon.status(RECORDER_STATUS) is not None):
+                and mon.status(RECORDER_STATUS) is not None
+                and gate is not None and gate.values.get('alive') == 'True'):
             if _recording_states(mon.status(RECORDER_STATUS).values):
                 break
     else:
@@ -513,7 +521,8 @@ def _start_graph(mon: _Monitor, specs: list[NodeSpec], out: Path, settings: Demo
             f'the nodes did not come up within {settings.start_timeout_s:.0f} s (vehicle '
             f'states seen: {mon.states}, planner service ready: '
             f'{mon.start_client.service_is_ready()}, recorder status: '
-            f'{mon.status(RECORDER_STATUS)}); see the logs in {out / "logs"}')
+            f'{mon.status(RECORDER_STATUS)}, the bridge on the MISC logger: '
+            f'{mon.status(MISC_GATE_STATUS)}); see the logs in {out / "logs"}')
     mon.spin(1.0)
 
 

@@ -117,15 +117,15 @@ def test_config_dir_has_every_demo_file():
         assert list(doc) == ['/**'] and 'ros__parameters' in doc['/**'], n
 
 
-@pytest.mark.parametrize('module, node, file', [
-    ('road2track.recorder_node', 'recorder', 'recorder_node.yaml'),
-    ('road2track.player_node', 'player', 'player_node.yaml')])
-def test_shipped_node_config_lists_every_parameter_with_its_default(module, node, file):
+@pytest.mark.parametrize('module, file', [
+    ('road2track.recorder_node', 'recorder_node.yaml'),
+    ('road2track.player_node', 'player_node.yaml')])
+def test_shipped_node_config_lists_every_parameter_with_its_default(module, file):
     import importlib
 
     params = {p.name: p.default for p in importlib.import_module(module).PARAMS}
     cfg = Path(launch.config_dir('demo')).parent / file
-    doc = yaml.safe_load(cfg.read_text())[node]['ros__parameters']
+    doc = yaml.safe_load(cfg.read_text())['/**']['ros__parameters']
     assert doc == params
 
 
@@ -224,16 +224,57 @@ def test_vehicle_launch_file_starts_the_vehicle_graph_with_its_arguments(tmp_pat
     misc = nodes['misc_logger']
     assert misc.parameters['session.session_number'] == 2
     assert misc.parameters['session.participant_id'] == 'P33'
-    assert misc.prefix == ('xterm', '-e')
+    assert misc.prefix == ()   # no terminal by default: it starts on a headless PC too
     assert nodes['experimenter_relay'].parameters == {'use_sim_time': False,
                                                       'experimenter.domain_id': 73}
     assert not nodes['experimenter_relay'].critical and bridge.critical
     cmd = launch.Launcher(tmp_path).command(misc)
+    assert cmd[:4] == [str(Path(sys.executable).parent / 'misc_logger_node'), '--ros-args',
+                       '-r', '__node:=misc_logger']
+    # the terminal UI is an option
+    (ui,) = [n for n in _vehicle(misc_prefix='xterm -e') if n.name == 'misc_logger']
+    cmd = launch.Launcher(tmp_path).command(ui)
     assert cmd[:3] == ['xterm', '-e', str(Path(sys.executable).parent / 'misc_logger_node')]
-    assert cmd[3:6] == ['--ros-args', '-r', '__node:=misc_logger']
     # the documented switches
     names = [n.name for n in _vehicle(with_misc='false', with_relay='false')]
     assert names == ['recorder', 'can_bridge_node', 'mpc_planner', 'msdv_monitor']
+
+
+@pytest.mark.ros
+def test_the_default_misc_logger_starts_and_beats_with_no_terminal(tmp_path):
+    """The vehicle file's MISC logger, as its defaults start it, on a PC without a display or
+    a terminal (no DISPLAY, no TERM, stdin /dev/null, no controlling terminal): it runs and
+    beats on misc/heartbeat, the heartbeat the bridge drives by."""
+    import time
+
+    import rclpy
+
+    from road2track_interfaces.msg import SessionInfo
+    from road2track_ros import names, qos
+
+    (misc,) = [n for n in _vehicle(misc_dir=str(tmp_path / 'misc'), run_id='P33-headless')
+               if n.name == 'misc_logger']
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('DISPLAY', 'WAYLAND_DISPLAY', 'TERM', 'XAUTHORITY')}
+    beats = []
+    rclpy.init()
+    probe = rclpy.create_node('headless_probe')
+    probe.create_subscription(SessionInfo, names.MISC_HEARTBEAT, beats.append, qos.STATUS)
+    with launch.Launcher(tmp_path / 'logs', env=env) as lau:
+        running = lau.start(misc)
+        try:
+            deadline = time.monotonic() + 60
+            while (len(beats) < 10 and time.monotonic() < deadline
+                   and running.process.poll() is None):
+                rclpy.spin_once(probe, timeout_sec=0.1)
+            assert running.process.poll() is None, lau.tail('misc_logger', 30)
+            assert len(beats) >= 10, lau.tail('misc_logger', 30)
+            assert beats[-1].run_id == 'P33-headless' and beats[-1].state == 'running'
+            assert 'terminal UI off' in lau.tail('misc_logger', 60)
+        finally:
+            probe.destroy_node()
+            rclpy.try_shutdown()
+        assert lau.stop_all() == {'misc_logger': 0}, lau.tail('misc_logger', 30)
 
 
 def test_every_launched_node_is_a_ros2_run_executable_and_its_params_exist():

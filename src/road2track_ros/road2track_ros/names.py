@@ -34,6 +34,8 @@ MISC_SUBMIT = 'misc/submit'        # road2track_interfaces/SubmitMisc (service)
 NDRT_COUNT = 'misc/ndrt'           # road2track_interfaces/NdrtCount
 MISC_COUNT_NDRT = 'misc/count_ndrt'  # std_srvs/Trigger: count one NDRT event (service)
 SESSION = 'session'                # road2track_interfaces/SessionInfo, transient local
+MISC_HEARTBEAT = 'misc/heartbeat'  # road2track_interfaces/SessionInfo every 0.2 s: the logger
+#                                    applies the stop rule (the bridge drives only while it beats)
 
 # Run control
 ABORT = 'abort'                    # road2track_interfaces/Abort

@@ -1,5 +1,6 @@
 # vehicle_sim_node parameters (ROS params file); all read-only, set at start-up.
-vehicle_sim_node:
+# "/**": any node started with this file takes these values, renamed (__node:=) or not
+/**:
   ros__parameters:
     # CAN backend: socketcan, virtual or remote
     bus.interface: 'remote'

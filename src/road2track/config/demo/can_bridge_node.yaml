@@ -11,3 +11,4 @@
     # this file (the suite mapping with 1.0 s message timeouts).
     supervision.bus_silence_s: 1.0
     engage.target_timeout_s: 1.0
+    engage.misc_timeout_s: 3.0      # the vehicle's: 2.0 s of misc/heartbeat silence
