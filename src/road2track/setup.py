@@ -26,7 +26,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-    ] + share_tree('config') + share_tree('launch'),
+    ] + share_tree('config') + share_tree('launch') + share_tree('foxglove'),
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='road2track developers',
