@@ -203,14 +203,7 @@ class CanBridgeNode(LifecycleNode):
             self.get_logger().error(f'configure failed: {e}')
             self._drop_entities()
             return TransitionCallbackReturn.FAILURE
-        self._entities += [
-            self.create_subscription(Plan, names.PLAN, self._on_plan, qos.LATCHED),
-            self.create_subscription(PlanTarget, names.PLAN_TARGET, self._on_target,
-                                     qos.STREAM),
-            self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS),
-            self.create_subscription(SessionInfo, names.SESSION, self._on_session, qos.LATCHED),
-            self.create_subscription(SessionInfo, names.MISC_HEARTBEAT, self._on_misc_heartbeat,
-                                     qos.STATUS)]
+        self._entities += self._create_subscriptions()
         if self._sim_time:  # lock-step behind the simulated vehicle, no receive thread
             self._sim = SimTimeDriver(self.core, self._progress.report, self._lockstep_after)
             try:
@@ -231,6 +224,17 @@ class CanBridgeNode(LifecycleNode):
             f'expected plan {s.expected_sha256[:12] or "(none)"}')
         self._diag_now.trigger()
         return super().on_configure(state)
+
+    def _create_subscriptions(self) -> list:
+        """The inputs of a configured bridge: plan, target, abort, session, MISC heartbeat."""
+        return [
+            self.create_subscription(Plan, names.PLAN, self._on_plan, qos.LATCHED),
+            self.create_subscription(PlanTarget, names.PLAN_TARGET, self._on_target,
+                                     qos.STREAM),
+            self.create_subscription(Abort, names.ABORT, self._on_abort, qos.EVENTS),
+            self.create_subscription(SessionInfo, names.SESSION, self._on_session, qos.LATCHED),
+            self.create_subscription(SessionInfo, names.MISC_HEARTBEAT, self._on_misc_heartbeat,
+                                     qos.STATUS)]
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Publish and stream (from the core's receive thread, or in lock-step)."""

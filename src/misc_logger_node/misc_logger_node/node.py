@@ -189,10 +189,6 @@ class MiscLoggerNode(Node):
         self._tick_rate = v['tick.rate_hz']
         self.create_timer(1.0 / self._tick_rate, self._on_tick)
         self.create_timer(1.0, self._publish_diagnostics)
-        # the same executor as the session's tick: a hung logger stops beating. A steady timer:
-        # liveness is wall-clock time, also while a simulated /clock is paused or fast
-        self.create_timer(HEARTBEAT_PERIOD_S, self._heartbeat,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._pub_session.publish(self._session_msg)
         self.get_logger().info(
             f'MISC logger for {meta.participant_id} ({meta.condition}, session '
@@ -212,6 +208,10 @@ class MiscLoggerNode(Node):
         self._pub_session = self.create_publisher(SessionInfo, names.SESSION, qos.LATCHED)
         self._pub_heartbeat = self.create_publisher(SessionInfo, names.MISC_HEARTBEAT,
                                                     qos.STATUS)
+        # the same executor as the session's tick: a hung logger stops beating. A steady timer:
+        # liveness is wall-clock time, also while a simulated /clock is paused or fast
+        self.create_timer(HEARTBEAT_PERIOD_S, self._heartbeat,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._diag = Diagnostics(self, COMPONENT)
         # the car: the machine's monotonic clock for prompts; simulation: the ROS clock
         clock = NodeClock(node_clock(self)) if self._sim_time else SystemClock()
