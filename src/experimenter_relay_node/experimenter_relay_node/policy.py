@@ -2,7 +2,8 @@
 
 Plain Python (no rclpy): the node maps these rows onto subscriptions and publishers.
 
-Vehicle -> experimenter (one way, re-published byte for byte): status only. Nothing in
+Vehicle -> experimenter (one way, re-published byte for byte): status, and the vehicle state
+for the laptop's live map (``road2track foxglove``: the car on the track). Nothing in
 :data:`RELAYED` can command the vehicle, and the relay subscribes to nothing on the experimenter
 side except, when enabled, MISC input on :data:`MISC_INPUT_TOPIC`, which it forwards only as a
 MISC rating through the logger's ``misc/submit`` service, after :func:`check_misc_input`.
@@ -24,6 +25,7 @@ RELAYED: tuple[tuple[str, str, str], ...] = (
     ('session', 'road2track_interfaces/msg/SessionInfo', 'LATCHED'),
     ('abort', 'road2track_interfaces/msg/Abort', 'EVENTS'),
     ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'STATUS'),
+    ('vehicle/state', 'road2track_interfaces/msg/VehicleState', 'STREAM'),
 )
 
 #: Topics that must never appear in :data:`RELAYED` in either direction: they command the car.
