@@ -21,7 +21,10 @@
   <exec_depend>python3-cantools-pip</exec_depend>
   <!-- python-can-remote has no rosdep key: pip, requirements/vehicle-pc.txt -->
 
+  <exec_depend>nav_msgs</exec_depend>  <!-- vehicle/odometry -->
+  <exec_depend>sensor_msgs</exec_depend>  <!-- vehicle/imu -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python-crccheck-pip</test_depend>  <!-- the tests check the CRCs with an independent implementation -->
 
   <export>
     <build_type>ament_python</build_type>

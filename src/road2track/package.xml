@@ -33,7 +33,19 @@
   <exec_depend>python3-can</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>  <!-- pip mcap-ros2-support, pulls mcap -->
 
+  <exec_depend>launch_ros</exec_depend>  <!-- launch/*.launch.xml: <node> -->
+  <exec_depend>launch_xml</exec_depend>  <!-- launch/*.launch.xml: the XML front end -->
+  <exec_depend>ros2lifecycle</exec_depend>  <!-- ros2 lifecycle set /can_bridge_node ... (bridge_autostart:=false) -->
+  <exec_depend>ament_index_python</exec_depend>  <!-- road2track foxglove: the shipped layout -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>  <!-- an independent reader of every bag and MCAP file -->
+  <test_depend>python3-pandas</test_depend>
+  <test_depend>python3-cantools-pip</test_depend>  <!-- test/vcan -->
+  <test_depend>std_msgs</test_depend>
+  <test_depend>nav_msgs</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <test_depend>python3-catkin-pkg</test_depend>  <!-- test/test_package_xml.py -->
+  <test_depend>python3-websockets</test_depend>  <!-- the Foxglove client of the tests -->
 
   <export>
     <build_type>ament_python</build_type>

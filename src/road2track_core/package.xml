@@ -13,6 +13,8 @@
   <!-- python-can-remote (the remote bus) has no rosdep key: pip, requirements/vehicle-pc.txt -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>motion_sickness</test_depend>
+  <test_depend>road2track_interfaces</test_depend>  <!-- the vocabulary matches the messages -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -19,6 +19,7 @@
   <exec_depend>python3-numpy</exec_depend>  <!-- mcap_io.py: vectorised CDR reading -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>  <!-- an independent reader of what the suite writes -->
 
   <export>
     <build_type>ament_python</build_type>

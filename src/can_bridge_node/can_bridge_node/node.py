@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 import sys
 
+from nav_msgs.msg import Odometry
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.lifecycle.publisher import LifecyclePublisher
+from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
@@ -20,6 +22,14 @@ from can_bridge_node.bridge import (
 from can_bridge_node.decoder import DecodedState, KeypadEvent
 from can_bridge_node.errors import ConfigError
 from can_bridge_node.misc_watch import REQUIRE_PARAM as REQUIRE_MISC
+from can_bridge_node.motion import (
+    BODY_FRAME,
+    NOISE_PARAMS,
+    TRACK_FRAME,
+    SensorNoise,
+    imu_fields,
+    odometry_fields,
+)
 from can_bridge_node.plan import expected_sha256_of_file, normalize_sha256, plan_from_msg
 from can_bridge_node.safety import SAFETY_PARAMS, SafetyLimits
 from can_bridge_node.simtime import SimTimeDriver, check_sim_time_bus
@@ -86,6 +96,10 @@ PARAMS = [
     REQUIRE_MISC,  # engage.require_misc_logger: can_bridge_node.misc_watch
     *SUPERVISION_PARAMS,  # engage.*, supervision.*, safety.pose_tolerance_m: BridgeSettings
     Param('publish.frames', True, 'publish every received / sent frame on can/rx, can/tx', RO),
+    Param('publish.odometry_imu', True, 'also publish every state as vehicle/odometry '
+          '(nav_msgs/Odometry, where the bus reports a pose) and vehicle/imu (sensor_msgs/Imu)',
+          RO),
+    *NOISE_PARAMS,  # noise.*: the covariances of vehicle/odometry and vehicle/imu
     Param('publish.diagnostics_rate_hz', 1.0, 'periodic /diagnostics rate [Hz] (faults are '
           'also published at once)', RO, 0.1, 50.0),
 ]
@@ -158,6 +172,9 @@ class CanBridgeNode(LifecycleNode):
         self._sim: SimTimeDriver | None = None
         self._progress = ProgressReporter(self) if self._sim_time else None
         self._publish_frames = v['publish.frames']
+        self._noise = SensorNoise(**settings_kwargs(NOISE_PARAMS, v))
+        self._publish_motion = v['publish.odometry_imu']
+        self._pub_odom = self._pub_imu = None
         self.core: BridgeCore | None = None
         self._config_error: Exception | None = None
         self._session = SessionInfo()
@@ -194,6 +211,8 @@ class CanBridgeNode(LifecycleNode):
             self._entities = list(pubs.values())
             self._pub_state, self._pub_rx = pubs['state'], pubs['rx']
             self._pub_tx, self._pub_keypad = pubs['tx'], pubs['keypad']
+            if self._publish_motion:
+                self._pub_odom, self._pub_imu = self._motion_publishers()
             self.core = BridgeCore(
                 s, on_state=self._on_state, on_keypad=self._on_keypad,
                 on_frame=self._on_frame if self._publish_frames else None,
@@ -224,6 +243,13 @@ class CanBridgeNode(LifecycleNode):
             f'expected plan {s.expected_sha256[:12] or "(none)"}')
         self._diag_now.trigger()
         return super().on_configure(state)
+
+    def _motion_publishers(self) -> tuple[LifecyclePublisher, LifecyclePublisher]:
+        """The standard motion messages' publishers (vehicle/odometry, vehicle/imu)."""
+        odom = self.create_lifecycle_publisher(Odometry, names.VEHICLE_ODOMETRY, qos.STREAM)
+        imu = self.create_lifecycle_publisher(Imu, names.VEHICLE_IMU, qos.STREAM)
+        self._entities += [odom, imu]
+        return odom, imu
 
     def _create_subscriptions(self) -> list:
         """The inputs of a configured bridge: plan, target, abort, session, MISC heartbeat."""
@@ -296,6 +322,7 @@ class CanBridgeNode(LifecycleNode):
         self._diag_now.trigger()
 
     def _drop_entities(self) -> None:
+        self._pub_odom = self._pub_imu = None
         for e in self._entities:
             if isinstance(e, LifecyclePublisher):
                 self.destroy_lifecycle_publisher(e)
@@ -311,7 +338,8 @@ class CanBridgeNode(LifecycleNode):
     def _on_state(self, st: DecodedState) -> None:
         m = VehicleState()
         m.header.stamp = to_stamp(st.stamp_s)  # simulated time: SimTimeDriver's stamps
-        m.header.frame_id = 'base_link'
+        # the pose's frame where there is one (body quantities are always base_link, REP 103)
+        m.header.frame_id = TRACK_FRAME if st.has_pose else BODY_FRAME
         for k, val in st.values.items():
             setattr(m, k, float(val))
         m.has_pose = st.has_pose
@@ -319,6 +347,35 @@ class CanBridgeNode(LifecycleNode):
             m.x_m = m.y_m = m.heading_rad = math.nan
         m.sequence = st.sequence % 2**32
         self._pub_state.publish(m)
+        if self._pub_imu is not None:
+            self._publish_motion_msgs(st, m.header.stamp)
+
+    def _publish_motion_msgs(self, st: DecodedState, stamp) -> None:
+        """Publish ``st`` as sensor_msgs/Imu and (with a pose) nav_msgs/Odometry."""
+        f = imu_fields(st.values, self._noise)
+        imu = Imu()
+        imu.header.stamp, imu.header.frame_id = stamp, BODY_FRAME
+        a, w = imu.linear_acceleration, imu.angular_velocity
+        a.x, a.y, a.z = f['linear_acceleration']
+        w.x, w.y, w.z = f['angular_velocity']
+        imu.linear_acceleration_covariance = f['linear_acceleration_covariance']
+        imu.angular_velocity_covariance = f['angular_velocity_covariance']
+        imu.orientation_covariance = f['orientation_covariance']
+        self._pub_imu.publish(imu)
+        if not st.has_pose:
+            return
+        f = odometry_fields(st.values, self._noise)
+        odom = Odometry(child_frame_id=BODY_FRAME)
+        odom.header.stamp, odom.header.frame_id = stamp, TRACK_FRAME
+        p, q = odom.pose.pose.position, odom.pose.pose.orientation
+        p.x, p.y, p.z = f['position']
+        q.x, q.y, q.z, q.w = f['orientation']
+        odom.pose.covariance = f['pose_covariance']
+        lin, ang = odom.twist.twist.linear, odom.twist.twist.angular
+        lin.x, lin.y, lin.z = f['linear']
+        ang.x, ang.y, ang.z = f['angular']
+        odom.twist.covariance = f['twist_covariance']
+        self._pub_odom.publish(odom)
 
     def _on_keypad(self, ev: KeypadEvent) -> None:
         m = MiscRating(value=ev.value, source=MiscRating.SOURCE_KEYPAD, session=self._session)

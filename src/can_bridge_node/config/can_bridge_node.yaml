@@ -53,6 +53,10 @@
     safety.pose_tolerance_m: 1.0
     # engage only while the planner publishes plan/target (planner/start); its silence after engaging stops the vehicle
     engage.require_planner_target: true
+    # engage only while the MISC logger (the participant stop rule, MISC >= 6) beats on misc/heartbeat; its silence after engaging stops the vehicle
+    engage.require_misc_logger: true
+    # misc/heartbeat silence that counts as the MISC logger lost [s] (it beats every 0.2 s)
+    engage.misc_timeout_s: 2.0
     # plan/target silence that counts as plan lost [s]
     engage.target_timeout_s: 0.5
     # no frame at all for this long: bus silent [s]
@@ -63,6 +67,14 @@
     supervision.reconnect_max_s: 2.0
     # publish every received / sent frame on can/rx, can/tx
     publish.frames: true
+    # also publish every state as vehicle/odometry (nav_msgs/Odometry, where the bus reports a pose) and vehicle/imu (sensor_msgs/Imu)
+    publish.odometry_imu: true
+    # 1-sigma noise of the car's sensors, stated in the vehicle/imu and vehicle/odometry covariances (defaults: the simulated vehicle's)
+    noise.accel_mps2: 0.05
+    noise.rate_radps: 0.002
+    noise.speed_mps: 0.01
+    noise.position_m: 0.02
+    noise.heading_rad: 0.002
     # periodic /diagnostics rate [Hz] (faults are also published at once)
     publish.diagnostics_rate_hz: 1.0
     # configure and activate at start (false: the managed node waits for

@@ -136,8 +136,14 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
     cap.start()
     rclpy.init()
     node = rclpy.create_node('can_bridge_test')
-    got = {'state': [], 'tx': [], 'rx': [], 'diag': [], 'keypad': [], 'abort': []}
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Imu
+
+    got = {'state': [], 'tx': [], 'rx': [], 'diag': [], 'keypad': [], 'abort': [], 'odom': [],
+           'imu': []}
     node.create_subscription(VehicleState, names.VEHICLE_STATE, got['state'].append, qos.STREAM)
+    node.create_subscription(Odometry, names.VEHICLE_ODOMETRY, got['odom'].append, qos.STREAM)
+    node.create_subscription(Imu, names.VEHICLE_IMU, got['imu'].append, qos.STREAM)
     node.create_subscription(CanFrame, names.CAN_TX, got['tx'].append, qos.STREAM)
     node.create_subscription(CanFrame, names.CAN_RX, got['rx'].append, qos.STREAM)
     node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, got['diag'].append, qos.STATUS)
@@ -250,6 +256,30 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
         assert st.yaw_rate_radps == pytest.approx(o.values['yaw_rate_radps'])
         assert st.x_m == pytest.approx(o.values['x_m'])
     assert matched > 150
+    # the same states as nav_msgs/Odometry and sensor_msgs/Imu, stamped alike (REP 103/105/145)
+    assert all(s.header.frame_id == 'track' for s in got['state'])   # the pose's frame
+    states = {(s.header.stamp.sec, s.header.stamp.nanosec): s for s in got['state']}
+    pairs = [(states[(m.header.stamp.sec, m.header.stamp.nanosec)], m) for m in got['odom']
+             if (m.header.stamp.sec, m.header.stamp.nanosec) in states]
+    assert len(pairs) > 0.9 * len(got['state']) > 100
+    for s, m in pairs:
+        assert (m.header.frame_id, m.child_frame_id) == ('track', 'base_link')
+        p, q = m.pose.pose.position, m.pose.pose.orientation
+        assert (p.x, p.y) == pytest.approx((s.x_m, s.y_m))
+        assert math.remainder(2 * math.atan2(q.z, q.w) - s.heading_rad, 2 * math.pi) == \
+            pytest.approx(0.0, abs=1e-9)
+        assert m.twist.twist.linear.x == pytest.approx(s.speed_mps)
+        assert m.twist.twist.angular.z == pytest.approx(s.yaw_rate_radps)
+        assert m.pose.covariance[0] == pytest.approx(0.02 ** 2)      # noise.position_m
+    imu = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in got['imu']}
+    for key, s in list(states.items())[-100:]:
+        m = imu[key]
+        assert m.header.frame_id == 'base_link' and m.orientation_covariance[0] == -1.0
+        assert m.linear_acceleration.x == pytest.approx(s.ax_mps2)
+        assert m.linear_acceleration.y == pytest.approx(s.ay_mps2)
+        assert m.linear_acceleration.z == pytest.approx(s.az_mps2 + 9.80665)
+        assert m.angular_velocity.z == pytest.approx(s.yaw_rate_radps)
+        assert m.linear_acceleration_covariance[0] == pytest.approx(0.05 ** 2)
     assert 'configuration error' not in out_b + out_s
 
 

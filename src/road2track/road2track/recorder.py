@@ -302,6 +302,8 @@ class McapRecorder:
         self._clock_ns = clock_ns
         self._queue: deque[tuple[str, bytes, int, int]] = deque()
         self._channels: dict[str, tuple[str, str]] = {}
+        #: topic -> type_description_hash (RIHS01_...; the publishers', see add_topic)
+        self._type_hashes: dict[str, str] = {}
         self._lock = threading.Lock()
         self._wake = threading.Event()
         self._stop = False
@@ -334,8 +336,13 @@ class McapRecorder:
 
     # --- producer side (any thread) -------------------------------------------------------
 
-    def add_topic(self, topic: str, type_name: str, qos_yaml: str = '') -> None:
+    def add_topic(self, topic: str, type_name: str, qos_yaml: str = '',
+                  type_hash: str | None = None) -> None:
         """Declare ``topic`` with its message type and offered QoS (before its messages).
+
+        ``type_hash`` (``RIHS01_...``, '' unknown) goes to the channel metadata
+        (``topic_type_hash``) and metadata.yaml (``type_description_hash``) as rosbag2 records
+        them; None: the installed type's (``mcap_io.installed_type_hash``).
 
         :raises ValueError: the topic was declared with another type.
         """
@@ -345,6 +352,8 @@ class McapRecorder:
             if known is not None and known[0] != full:
                 raise ConfigError(f'topic {topic}: recorded as {known[0]}, now offered as {full}')
             self._channels[topic] = (full, qos_yaml)
+            self._type_hashes[topic] = (mcap_io.installed_type_hash(full) if type_hash is None
+                                        else type_hash)
             self._new_topics = True
         self._wake.set()
 
@@ -562,7 +571,8 @@ class McapRecorder:
         for topic, (type_name, qos_yaml) in channels.items():
             if topic not in self._writer_cids:
                 try:
-                    self._writer_cids[topic] = w.channel(topic, type_name, qos_yaml)
+                    self._writer_cids[topic] = w.channel(topic, type_name, qos_yaml,
+                                                         self._type_hashes.get(topic, ''))
                 except mcap_io.SchemaError as e:
                     with self._lock:
                         self._stats.last_error = str(e)
@@ -640,7 +650,8 @@ class McapRecorder:
                     type_name, qos = self._channels.get(topic, ('', ''))
                 if not type_name:
                     raise ConfigError(f'topic {topic}: message queued before add_topic()')
-                cid = cids[topic] = w.channel(topic, type_name, qos)
+                cid = cids[topic] = w.channel(topic, type_name, qos,
+                                              self._type_hashes.get(topic, ''))
             write(cid, data, log_ns, pub_ns)
             popleft()
             taken += 1
@@ -685,7 +696,7 @@ class McapRecorder:
                 current['start_ns'], lo)
             current['end_ns'] = hi if current['end_ns'] is None else max(current['end_ns'], hi)
             self._batch_times = None
-        topics = [bag.topic_entry(t, ty, q, counts.get(t, 0))
+        topics = [bag.topic_entry(t, ty, q, counts.get(t, 0), self._type_hashes.get(t, ''))
                   for t, (ty, q) in channels.items()]
         try:
             bag.write_metadata(self.settings.output,

@@ -25,7 +25,7 @@ from rclpy.serialization import deserialize_message
 from road2track import recorder as core
 from road2track_core.vocabulary import EventLevel
 from road2track_interfaces.msg import SessionInfo
-from road2track_ros import mcap_io, names
+from road2track_ros import bag, mcap_io, names
 from road2track_ros.clock import uses_sim_time
 from road2track_ros.diagnostics import Diagnostics, Level
 from road2track_ros.node_main import run_node
@@ -319,15 +319,31 @@ class RecorderNode(Node):
             pubs = self.get_publishers_info_by_topic(topic)
             if not pubs:
                 continue  # only subscribers so far; the publisher's QoS is not known yet
-            self._subscribe(topic, types[0], [p.qos_profile for p in pubs])
+            self._subscribe(topic, types[0], [p.qos_profile for p in pubs],
+                            self._type_hash(topic, types[0], pubs))
         if self._collect:
             self._collect_parameters()
+
+    def _type_hash(self, topic: str, type_name: str, pubs: list[Any]) -> str:
+        """The publishers' type hash, as rosbag2 records it (``bag.common_type_hash``)."""
+        found, conflict = bag.common_type_hash(str(p.topic_type_hash) for p in pubs)
+        if conflict:
+            self.get_logger().warn(f'{topic}: the publishers of {type_name} give different type '
+                                   'hashes (different versions of the type): no '
+                                   'type_description_hash recorded')
+        installed = mcap_io.installed_type_hash(type_name)
+        if found and installed and found != installed:
+            self.get_logger().warn(f'{topic}: the publishers\' {type_name} ({found[:15]}...) is '
+                                   f'not this PC\'s ({installed[:15]}...), whose definition the '
+                                   'bag embeds: install the same interfaces on both')
+        return found
 
     def _skip(self, topic: str, why: str) -> None:
         self._skipped.add(topic)
         self.get_logger().warn(f'not recording {topic}: {why}')
 
-    def _subscribe(self, topic: str, type_name: str, offered: list[Any]) -> None:
+    def _subscribe(self, topic: str, type_name: str, offered: list[Any],
+                   type_hash: str = '') -> None:
         try:
             msg_type = _message_class(type_name)
             mcap_io.message_definition(type_name)
@@ -343,7 +359,7 @@ class RecorderNode(Node):
             durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
                         else DurabilityPolicy.VOLATILE))
         self._rec.add_topic(topic, type_name,
-                            mcap_io.qos_profiles_yaml(_qos_dict(p) for p in offered))
+                            mcap_io.qos_profiles_yaml(_qos_dict(p) for p in offered), type_hash)
         sub = self._raw_node.create_subscription(msg_type, topic, _never_called, profile,
                                                  raw=True)
         self._subs[topic] = sub

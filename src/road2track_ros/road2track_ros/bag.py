@@ -106,14 +106,34 @@ def expand(paths: Iterable[str | os.PathLike]) -> list[Path]:
     return out
 
 
-def topic_entry(name: str, type_name: str, qos_yaml: str, count: int) -> dict[str, Any]:
-    """Return one ``topics_with_message_count`` entry (QoS in version 9 form, a list)."""
+def common_type_hash(hashes: Iterable[str]) -> tuple[str, bool]:
+    """Return the type hash of a topic from its publishers' hashes, as rosbag2 does.
+
+    rosbag2 (Jazzy, ``type_description_hash_for_topic``) takes the hash all publishers agree
+    on, ignoring those without one; publishers that disagree give '' (the bag cannot say
+    which type it holds).
+
+    :param hashes: ``RIHS01_...`` strings; '', ``INVALID`` or a version 0 hash is none.
+    :returns: ``(hash, conflict)``: '' if there is none, or there is a conflict.
+    """
+    found = {h for h in hashes if h and h.startswith('RIHS') and not h.startswith('RIHS00')}
+    if len(found) > 1:
+        return '', True
+    return (found.pop() if found else ''), False
+
+
+def topic_entry(name: str, type_name: str, qos_yaml: str, count: int,
+                type_hash: str = '') -> dict[str, Any]:
+    """Return one ``topics_with_message_count`` entry (QoS in version 9 form, a list).
+
+    :param type_hash: ``type_description_hash`` (``RIHS01_...``; '' unknown).
+    """
     import yaml
 
     qos = yaml.safe_load(qos_yaml) if qos_yaml else []
     return {'topic_metadata': {'name': name, 'type': type_name, 'serialization_format': 'cdr',
                                'offered_qos_profiles': qos or [],
-                               'type_description_hash': ''},
+                               'type_description_hash': type_hash},
             'message_count': int(count)}
 
 
@@ -186,9 +206,9 @@ def metadata_from_files(bag_dir: str | os.PathLike,
     per_file, counts, topic_meta = [], {}, {}
     for p in paths:
         n, start, end = 0, None, None
-        for topic, type_name, qos_yaml, log_ns in _scan(p):
+        for topic, type_name, qos_yaml, type_hash, log_ns in _scan(p):
             if topic not in topic_meta:
-                topic_meta[topic] = (type_name, qos_yaml)
+                topic_meta[topic] = (type_name, qos_yaml, type_hash)
             if log_ns is None:
                 continue
             counts[topic] = counts.get(topic, 0) + 1
@@ -197,15 +217,16 @@ def metadata_from_files(bag_dir: str | os.PathLike,
             end = log_ns if end is None else max(end, log_ns)
         per_file.append({'path': p.name if p.parent == bag_dir else os.path.relpath(p, bag_dir),
                          'start_ns': start, 'end_ns': end, 'message_count': n})
-    topics = [topic_entry(t, ty, q, counts.get(t, 0)) for t, (ty, q) in topic_meta.items()]
+    topics = [topic_entry(t, ty, q, counts.get(t, 0), h)
+              for t, (ty, q, h) in topic_meta.items()]
     return bag_information(per_file, topics)
 
 
-def _scan(path: Path) -> Iterable[tuple[str, str, str, int | None]]:
+def _scan(path: Path) -> Iterable[tuple[str, str, str, str, int | None]]:
     """Yield channel records and messages of an MCAP file, to where it ends.
 
-    ``(topic, type, qos_yaml, None)`` per channel, ``(topic, '', '', log_time_ns)`` per
-    message; a file cut short yields what it holds.
+    ``(topic, type, qos_yaml, type_hash, None)`` per channel, ``(topic, '', '', '',
+    log_time_ns)`` per message; a file cut short yields what it holds.
     """
     from mcap.records import Channel, Message, Schema
 
@@ -221,8 +242,9 @@ def _scan(path: Path) -> Iterable[tuple[str, str, str, int | None]]:
                 elif isinstance(record, Channel) and record.id not in channels:
                     channels[record.id] = record.topic
                     yield (record.topic, schemas.get(record.schema_id, ''),
-                           record.metadata.get('offered_qos_profiles', ''), None)
+                           record.metadata.get('offered_qos_profiles', ''),
+                           record.metadata.get('topic_type_hash', ''), None)
                 elif isinstance(record, Message) and record.channel_id in channels:
-                    yield channels[record.channel_id], '', '', record.log_time
+                    yield channels[record.channel_id], '', '', '', record.log_time
         except Exception:  # noqa: BLE001 - a file cut short ends where it ends
             return

@@ -63,6 +63,35 @@ def _msg_text(full_type: str) -> str:
         f'(looked for share/{pkg}/{kind}/{name}.msg); run scripts/setup.sh')
 
 
+_TYPE_HASHES: dict[str, str] = {}
+
+
+def installed_type_hash(type_name: str) -> str:
+    """Return the type hash (``RIHS01_<64 hex>``) of an installed message type, '' if unknown.
+
+    Read from the type description rosidl installs beside the definition
+    (``share/<pkg>/msg/<Type>.json``, its ``type_hashes``): the hash rclpy reports for an
+    endpoint of that type (``TopicEndpointInfo.topic_type_hash``) and rosbag2 records.
+    """
+    import json
+
+    full = normalize_type(type_name)
+    if full not in _TYPE_HASHES:
+        pkg, kind, name = full.split('/')
+        found = ''
+        for share in _share_dirs():
+            path = share / pkg / kind / f'{name}.json'
+            try:
+                hashes = json.loads(path.read_text()).get('type_hashes', [])
+            except (OSError, ValueError, AttributeError):
+                continue
+            found = next((h.get('hash_string', '') for h in hashes
+                          if isinstance(h, dict) and h.get('type_name') == full), '')
+            break
+        _TYPE_HASHES[full] = found
+    return _TYPE_HASHES[full]
+
+
 def _field_types(text: str, own_pkg: str) -> list[str]:
     out = []
     for raw in text.splitlines():
@@ -151,9 +180,15 @@ class Writer:
             self._encoders[full] = serialize_dynamic(full, text)[full]
         return self._schemas[full]
 
-    def channel(self, topic: str, type_name: str, qos_yaml: str = '') -> int:
+    def channel(self, topic: str, type_name: str, qos_yaml: str = '',
+                type_hash: str | None = None) -> int:
         """Register ``topic`` with ``type_name`` (once) and return its channel id.
 
+        The channel metadata is rosbag2's (Jazzy): ``offered_qos_profiles`` and
+        ``topic_type_hash``.
+
+        :param type_hash: ``RIHS01_...`` of the publishers' type ('' unknown); None: the
+            installed type's (:func:`installed_type_hash`), whose definition is embedded.
         :raises ValueError: the topic was registered with another type.
         """
         full = normalize_type(type_name)
@@ -163,6 +198,7 @@ class Writer:
                 raise ValueError(f'topic {topic}: registered as {known}, now given {full}')
             return cid
         meta = {'offered_qos_profiles': qos_yaml} if qos_yaml else {}
+        meta['topic_type_hash'] = installed_type_hash(full) if type_hash is None else type_hash
         cid = self._writer.register_channel(
             topic=topic, message_encoding='cdr', schema_id=self._schema(full), metadata=meta)
         self._channels[topic] = (cid, full)

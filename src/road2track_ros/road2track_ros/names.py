@@ -14,6 +14,8 @@ PLANNER_STOP = 'planner/stop'      # std_srvs/Trigger
 
 # Vehicle bus (CAN bridge)
 VEHICLE_STATE = 'vehicle/state'    # road2track_interfaces/VehicleState, 50 Hz
+VEHICLE_ODOMETRY = 'vehicle/odometry'  # nav_msgs/Odometry (track -> base_link), with a pose
+VEHICLE_IMU = 'vehicle/imu'        # sensor_msgs/Imu (base_link): specific force, angular rate
 CAN_RX = 'can/rx'                  # road2track_interfaces/CanFrame, every frame received
 CAN_TX = 'can/tx'                  # road2track_interfaces/CanFrame, every frame sent
 BRIDGE_REARM = 'can_bridge/rearm'  # std_srvs/Trigger: clear a latched stop (operator)
