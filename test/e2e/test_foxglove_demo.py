@@ -45,7 +45,9 @@ def _stop(proc):
 def _layout_topics():
     layout = json.loads((PKG / 'foxglove' / 'road2track.json').read_text())
     text = json.dumps(layout['configById'])
-    topics = {t for t, _, _ in fv.forwarded_topics(object())} | {fv.SCENE_TOPIC}
+    from road2track_ros import names
+
+    topics = {t for t, _, _ in fv.forwarded_topics(names)} | {fv.SCENE_TOPIC}
     return sorted(t for t in topics if f'"{t}' in text)
 
 

@@ -136,8 +136,10 @@ def _layout_topics(layout: dict) -> set[str]:
 
 
 def test_layout_reads_only_served_topics_and_has_the_three_views():
+    from road2track_ros import names
+
     layout = json.loads(LAYOUT.read_text())
-    served = {t for t, _, _ in fv.forwarded_topics(types.SimpleNamespace())} | {fv.SCENE_TOPIC}
+    served = {t for t, _, _ in fv.forwarded_topics(names)} | {fv.SCENE_TOPIC}
     topics = _layout_topics(layout)
     assert topics and topics <= served, sorted(topics - served)
     panels = layout['configById']
@@ -145,7 +147,8 @@ def test_layout_reads_only_served_topics_and_has_the_three_views():
     assert [f'/msdv/state.axes[:]{{axis=="{a}"}}.msdv' for a in 'xyz'] == msdv[:3]
     assert panels['Plot!misc']['paths'][0]['value'] == '/misc/rating.value'
     assert panels['Plot!map']['xAxisPath']['value'] == '/vehicle/state.x_m'
-    assert {'/plan/path', fv.SCENE_TOPIC} <= set(panels['3D!track']['topics'])
+    # the car in a recording too: the bridge's odometry (the live scene draws it as a box)
+    assert {'/plan/path', fv.SCENE_TOPIC, '/vehicle/odometry'} <= set(panels['3D!track']['topics'])
 
     def ids(node):
         return [node] if isinstance(node, str) else ids(node['first']) + ids(node['second'])
