@@ -225,7 +225,10 @@ def ndrt_counts(a: Analysis) -> Figure | None:
             data.append(vals)
             labels.append(f'{LABELS[cond]}\n(n = {vals.size})')
             colors.append(COLORS[cond])
-    box = axis.boxplot(data, tick_labels=labels, patch_artist=True, widths=0.5)
+    # the labels through set_xticks: boxplot's keyword is labels= before matplotlib 3.9
+    # (Ubuntu 24.04: 3.6) and tick_labels= from 3.9 on (labels= removed in 3.11)
+    box = axis.boxplot(data, patch_artist=True, widths=0.5)
+    axis.set_xticks(range(1, len(labels) + 1), labels)
     for patch, c in zip(box['boxes'], colors, strict=True):
         patch.set_facecolor(c)
         patch.set_alpha(0.5)

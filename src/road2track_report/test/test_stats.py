@@ -121,9 +121,19 @@ def test_describe_and_percent_difference():
     assert math.isnan(stats.percent_difference(1.0, 0.0))
 
 
-def test_rm_anova_falls_back_to_statsmodels_where_pingouin_cannot():
-    # Two subjects, three minutes: pingouin's sphericity test divides by zero.
+def test_rm_anova_falls_back_to_statsmodels_where_pingouin_cannot(monkeypatch):
+    # Two subjects, three minutes: pingouin 0.7's sphericity test divides by zero here, while
+    # 0.5.5 (the vehicle PC's, requirements/vehicle-pc.txt) computes it; so pingouin is made to
+    # raise as 0.7 does, and both versions test the fallback.
+    pg = pytest.importorskip('pingouin')
     df = _misc_frame(0.5, 0.0, n=2, minutes=3)
+    real = {r['effect']: r for r in stats.rm_anova(df, 'misc', ['minute', 'condition'],
+                                                   'participant')}
+
+    def divides_by_zero(*args, **kwargs):
+        raise ZeroDivisionError('float division by zero')
+
+    monkeypatch.setattr(pg, 'rm_anova', divides_by_zero)
     rows = stats.rm_anova(df, 'misc', ['minute', 'condition'], 'participant')
     by = {r['effect']: r for r in rows}
     assert by['minute']['library'].startswith('statsmodels')
@@ -131,3 +141,6 @@ def test_rm_anova_falls_back_to_statsmodels_where_pingouin_cannot():
     assert by['minute']['df1'] == 2 and by['minute']['df2'] == 2
     assert math.isnan(by['minute']['p_gg'])
     assert 0 < by['minute']['eta2_partial'] < 1
+    # whichever library computed it unpatched, the uncorrected F test is the same
+    assert real['minute']['F'] == pytest.approx(by['minute']['F'], rel=1e-9)
+    assert real['minute']['p'] == pytest.approx(by['minute']['p'], rel=1e-9)
