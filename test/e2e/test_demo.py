@@ -16,9 +16,9 @@ from road2track_ros import bag, mcap_io
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-TOPICS = {'/vehicle/state', '/can/rx', '/can/tx', '/plan', '/plan/path', '/plan/target',
-          '/msdv/state', '/misc/rating', '/misc/prompt', '/misc/ndrt', '/session', '/abort',
-          '/diagnostics', '/rosout'}
+TOPICS = {'/vehicle/state', '/vehicle/odometry', '/vehicle/imu', '/can/rx', '/can/tx', '/plan',
+          '/plan/path', '/plan/target', '/msdv/state', '/misc/rating', '/misc/prompt',
+          '/misc/ndrt', '/misc/heartbeat', '/session', '/abort', '/diagnostics', '/rosout'}
 
 
 @pytest.fixture(scope='module')
@@ -89,6 +89,69 @@ def test_demo_bag_is_read_by_the_rosbag2_reader_with_every_topic_and_qos(demo):
     from road2track_ros.plan_files import load_plan
 
     assert plan.sha256 == load_plan(out / 'plan.mcap').sha256
+
+
+def test_demo_bag_holds_odometry_and_imu_that_agree_with_the_drive(demo):
+    """nav_msgs/Odometry and sensor_msgs/Imu of every state, read back with rosbags: frames,
+    the state's values, and the twist (base_link) integrating to the pose (track frame)."""
+    import numpy as np
+
+    out, _ = demo
+    msgs = {'/vehicle/state': [], '/vehicle/odometry': [], '/vehicle/imu': []}
+    with AnyReader([out / 'run']) as reader:
+        conns = [c for c in reader.connections if c.topic in msgs]
+        assert {c.topic: c.msgtype for c in conns} == {
+            '/vehicle/state': 'road2track_interfaces/msg/VehicleState',
+            '/vehicle/odometry': 'nav_msgs/msg/Odometry', '/vehicle/imu': 'sensor_msgs/msg/Imu'}
+        for conn, _, raw in reader.messages(connections=conns):
+            msgs[conn.topic].append(reader.deserialize(raw, conn.msgtype))
+    states, odom, imu = msgs['/vehicle/state'], msgs['/vehicle/odometry'], msgs['/vehicle/imu']
+    assert {s.header.frame_id for s in states} == {'track'}         # the pose's frame
+    assert {(m.header.frame_id, m.child_frame_id) for m in odom} == {('track', 'base_link')}
+    assert {m.header.frame_id for m in imu} == {'base_link'}
+
+    def t(m):
+        return (m.header.stamp.sec, m.header.stamp.nanosec)
+
+    # one of each per state, none lost, from the moment the recorder subscribed (it discovers
+    # topics every 0.5 s, so it may join them a few states apart)
+    assert len(states) >= 0.8 * 30 * 50 and min(len(odom), len(imu)) >= len(states) - 100
+    assert [t(m) for m in odom] == [t(s) for s in states[-len(odom):]]
+    assert [t(m) for m in imu] == [t(s) for s in states[-len(imu):]]
+    states, imu_states = states[-len(odom):], states[-len(imu):]
+    x = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in odom])
+    assert x == pytest.approx(np.array([[s.x_m, s.y_m] for s in states]))
+    yaw = np.unwrap([2 * math.atan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w)
+                     for m in odom])
+    v = np.array([m.twist.twist.linear.x for m in odom])
+    r = np.array([m.twist.twist.angular.z for m in odom])
+    dt = np.diff([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in odom])
+    # the body-frame twist integrates to the track-frame pose (REP 103 signs, SI units)
+    turned = float(np.sum(0.5 * (r[1:] + r[:-1]) * dt))
+    assert abs(yaw[-1] - yaw[0]) > 0.5 and turned == pytest.approx(yaw[-1] - yaw[0], abs=0.1)
+    driven = float(np.sum(0.5 * (v[1:] + v[:-1]) * dt))
+    # the path in 0.5 s chords: per sample, the 2 cm position noise would lengthen it
+    path = float(np.sum(np.hypot(*np.diff(x[::25], axis=0).T)))
+    assert driven > 30 and path == pytest.approx(driven, rel=0.03)
+    fz = np.array([m.linear_acceleration.z for m in imu])
+    assert fz.mean() == pytest.approx(9.80665, abs=0.05)          # specific force: +g up
+    assert np.array([m.linear_acceleration.y for m in imu]) == pytest.approx(
+        np.array([s.ay_mps2 for s in imu_states]))
+    assert {m.orientation_covariance[0] for m in imu} == {-1.0}
+
+
+def test_demo_bag_records_every_topics_type_hash(demo):
+    """metadata.yaml's type_description_hash (rosbags' Connection.digest) is the RIHS01 hash
+    of the definition the bag embeds, for every topic, as ros2 bag record (Jazzy) writes it."""
+    from rosbags.rosbag2 import Reader
+
+    out, _ = demo
+    with Reader(out / 'run') as reader:
+        digest = {c.topic: c.digest for c in reader.connections}
+    with AnyReader([out / 'run']) as reader:
+        for c in reader.connections:
+            assert digest[c.topic] == reader.typestore.hash_rihs01(c.msgtype), c.topic
+    assert all(h.startswith('RIHS01_') for h in digest.values()), digest
 
 
 def test_demo_mcap_metadata(demo):
