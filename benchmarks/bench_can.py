@@ -28,7 +28,7 @@ Decode throughput is also measured for production DBCs (opendbc's Toyota, Honda,
 CAN FD, VW MQB with their bundled mappings and checksums; target >= 10,000 frames/s each).
 
     .venv/bin/python benchmarks/bench_can.py [--frames 40000] [--latency-s 10] [--runs 3]
-        [--latency-only] [--no-plan]
+        [--latency-only] [--no-plan] [--bridge-param NAME:=VALUE]
 """
 
 from __future__ import annotations
@@ -592,6 +592,10 @@ def _arguments() -> argparse.Namespace:
                     help='remote: a python-can-remote server started here (the default bus); '
                          'socketcan: an existing interface, e.g. vcan0 or can0 on a bench')
     ap.add_argument('--channel', default='vcan0', help='SocketCAN channel (--interface socketcan)')
+    ap.add_argument('--bridge-param', action='append', default=[], metavar='NAME:=VALUE',
+                    help='latency runs: a parameter of the bridge node (repeatable), e.g. '
+                         'publish.odometry_imu:=false to compare without vehicle/odometry '
+                         'and vehicle/imu')
     ap.add_argument('--rt-priority', type=int, default=0,
                     help='latency runs: the server, sender, bare client, relay, bridge node '
                          'and subscribers under SCHED_FIFO at this priority (needs root or '
@@ -622,7 +626,7 @@ def main() -> int:
         results = []
         for run in range(1, args.runs + 1):
             results.append(latency(bus, args.latency_s, args.rt_priority,
-                                   plan=not args.no_plan))
+                                   bridge_args=args.bridge_param, plan=not args.no_plan))
             _print_run(run, args.runs, results[-1], where)
         _print_summary(results)
     finally:

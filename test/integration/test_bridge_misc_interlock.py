@@ -124,6 +124,16 @@ def test_the_logger_dying_mid_run_stops_the_vehicle(drive):
     d.core.rearm()
     d.run(3.0)
     assert d.core.engaged
+    # lost again, then rearmed while it is still silent: no drive, and the log says so once,
+    # not once per streaming cycle
+    d.beating = False
+    d.run(3.0)
+    assert d.core.stop_reason == 'abort'
+    d.core.rearm()
+    before = len(d.events)
+    d.run(6.0)
+    assert not d.core.engaged and d.core.stop_reason == 'none'
+    assert len([e for e in d.events[before:] if 'MISC' in e]) <= 1, d.events[before:]
 
 
 def test_without_the_interlock_the_core_drives_with_no_logger(drive):

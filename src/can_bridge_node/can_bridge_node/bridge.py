@@ -631,7 +631,7 @@ class BridgeCore:
         """Check the MISC logger; after engaging, its loss latches a stop (an abort)."""
         was = self.misc.problem
         problem = self.misc.check()
-        if problem and problem != was and not self._was_engaged:
+        if problem and not was and not self._was_engaged:   # once per loss, not per tick
             self.on_event(EventLevel.WARNING, f'not engaging: {problem}')
         if problem and self._was_engaged and self.stop_reason == 'none':
             self._latch('abort', f'MISC logger lost, nobody applies the stop rule: {problem}')
