@@ -12,8 +12,9 @@ latency, ``benchmarks/bench_can.py``); without the thread (:meth:`BridgeCore.att
 time) the caller ticks.
 
 Stop logic: a stop request is *latched* (sent on every tick, engage withdrawn, streaming
-stopped) on an abort, when the bus or the vehicle state is lost or the plan is lost after the
-vehicle was engaged, when a frame would break a safety limit, and at the end of the plan.  Only
+stopped) on an abort, when the bus or the vehicle state is lost, the plan is lost or the MISC
+logger falls silent (:mod:`can_bridge_node.misc_watch`) after the vehicle was engaged, when a
+frame would break a safety limit, and at the end of the plan.  Only
 :meth:`BridgeCore.rearm` clears it.  The node turns the reported stop into an ``abort`` message.
 """
 
