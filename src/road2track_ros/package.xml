@@ -16,6 +16,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>  <!-- an independent reader of what the suite writes -->
 
   <export>
     <build_type>ament_python</build_type>

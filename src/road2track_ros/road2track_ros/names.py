@@ -14,6 +14,8 @@ PLANNER_STOP = 'planner/stop'      # std_srvs/Trigger
 
 # Vehicle bus (CAN bridge)
 VEHICLE_STATE = 'vehicle/state'    # road2track_interfaces/VehicleState, 50 Hz
+VEHICLE_ODOMETRY = 'vehicle/odometry'  # nav_msgs/Odometry (track -> base_link), with a pose
+VEHICLE_IMU = 'vehicle/imu'        # sensor_msgs/Imu (base_link): specific force, angular rate
 CAN_RX = 'can/rx'                  # road2track_interfaces/CanFrame, every frame received
 CAN_TX = 'can/tx'                  # road2track_interfaces/CanFrame, every frame sent
 BRIDGE_REARM = 'can_bridge/rearm'  # std_srvs/Trigger: clear a latched stop (operator)
@@ -34,6 +36,8 @@ MISC_SUBMIT = 'misc/submit'        # road2track_interfaces/SubmitMisc (service)
 NDRT_COUNT = 'misc/ndrt'           # road2track_interfaces/NdrtCount
 MISC_COUNT_NDRT = 'misc/count_ndrt'  # std_srvs/Trigger: count one NDRT event (service)
 SESSION = 'session'                # road2track_interfaces/SessionInfo, transient local
+MISC_HEARTBEAT = 'misc/heartbeat'  # road2track_interfaces/SessionInfo every 0.2 s: the logger
+#                                    applies the stop rule (the bridge drives only while it beats)
 
 # Run control
 ABORT = 'abort'                    # road2track_interfaces/Abort
