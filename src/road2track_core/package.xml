@@ -16,6 +16,7 @@
   <exec_depend>road2track_interfaces</exec_depend>  <!-- io/mcap_io.py: the .msg definitions it embeds -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>motion_sickness</test_depend>
   <test_depend>road2track_interfaces</test_depend>  <!-- the vocabulary matches the messages -->
 

@@ -18,6 +18,7 @@
   <!-- statsmodels and pingouin have no rosdep key: pip, requirements/vehicle-pc.txt -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>recorder_node</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
