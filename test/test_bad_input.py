@@ -461,15 +461,22 @@ def test_damaged_mcap_is_one_line_naming_the_file(name, data, tmp_path, capsys):
     assert_clean_refusal(code, err)  # no usable run; the file is listed as unreadable
 
 
-def test_a_recording_cut_short_is_read_up_to_the_damage_or_refused(data, tmp_path, capsys):
+def test_a_recording_cut_short_is_read_up_to_the_damage(data, tmp_path, capsys):
+    """A crashed split (its recorder killed) is read by every reader, with one warning."""
     cut = data / 'cut.mcap'
     code, out, err = run(capsys, 'msdv', cut, '--json')
     assert code == 0 and 'Traceback' not in err
     assert 'ends early' in err and 'record --recover' in err
     doc = json.loads(out)
     assert 10 < doc['duration_s'] < 40  # what came before the damage
-    code, _, err = run(capsys, 'plan', cut, '-o', tmp_path / 'p.mcap', '--quiet')
-    assert_clean_refusal(code, err, name='record --recover')
+    code, _, err = run(capsys, 'plan', cut, '-o', tmp_path / 'p.mcap', '--quiet',
+                       '--no-figure')
+    assert code == 0 and 'Traceback' not in err, err
+    warnings = [ln for ln in err.splitlines() if ln.startswith('warning: ')]
+    assert len(warnings) == 1 and str(cut) in warnings[0] and 'record --recover' in warnings[0]
+    from road2track_ros.plan_files import load_plan
+
+    assert 10 < load_plan(tmp_path / 'p.mcap').duration_s < 60
     code, out, err = run(capsys, 'record', '--recover', cut, '-o', tmp_path / 'fixed.mcap')
     assert code == 0 and 'cut short' in out
     code, out, err = run(capsys, 'msdv', tmp_path / 'fixed.mcap', '--json')

@@ -21,6 +21,7 @@ run_id), so runs concatenate into one table.
 
 from collections.abc import Callable
 import csv
+import errno
 import io
 import json
 import os
@@ -44,15 +45,22 @@ SUMMARY_COLUMNS = SESSION_COLUMNS + (
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file, fsync and rename (never half a file)."""
-    path = Path(path)
-    tmp = path.with_name(f'.{path.name}.tmp{os.getpid()}')
-    with open(tmp, 'w', encoding='utf-8', newline='') as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    fsync_dir(path.parent)
+    """Write ``text`` to ``path`` via a temporary file, fsync and rename (never half a file).
+
+    :raises OutputError: the file cannot be written (a full disk): one line naming it; the
+        temporary file is removed and an older file of that name kept.
+    """
+    from road2track_ros import files
+
+    try:
+        files.atomic_write_text(path, text)
+    except OSError as e:
+        raise OutputError(str(e) if isinstance(e, files.WriteError)
+                          else f'cannot write {path}: {e.strerror or e}') from e
+
+
+#: The files of run ``R`` in the output folder (the incremental ones, then the results).
+RUN_FILES = ('events.jsonl', 'ratings.csv', 'misc.csv', 'summary.csv', 'summary.json')
 
 
 def _csv_text(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
@@ -104,16 +112,36 @@ def write_results(folder: Path, meta: SessionMeta, settings: LoggerSettings,
     paths = {'series': folder / f'{rid}_misc.csv',
              'summary_csv': folder / f'{rid}_summary.csv',
              'summary_json': folder / f'{rid}_summary.json'}
-    atomic_write_text(paths['series'], _csv_text(SERIES_COLUMNS, series_rows(meta, series)))
-    atomic_write_text(paths['summary_csv'], summary_csv_text([(meta, summary)]))
     doc = {'session': meta.to_dict(), 'summary': summary.to_dict(),
            'series': [{'minute': m.minute, 'prompt_time_s': m.prompt_time_s, 'misc': m.value,
                        'source': m.source, 'rating_time_s': m.rating_time_s} for m in series],
            'settings': settings_dict(settings)}
     if extra:
         doc.update(extra)
-    atomic_write_text(paths['summary_json'], json.dumps(_rounded(doc), indent=2) + '\n')
+    _write_set({paths['series']: _csv_text(SERIES_COLUMNS, series_rows(meta, series)),
+                paths['summary_csv']: summary_csv_text([(meta, summary)]),
+                paths['summary_json']: json.dumps(_rounded(doc), indent=2) + '\n'})
     return paths
+
+
+def _write_set(texts: dict[Path, str]) -> None:
+    """Write the files as a set (all or none; no temporary left after a failure).
+
+    :raises OutputError: a file cannot be written (a full disk): one line naming it.
+    """
+    from road2track_ros.files import OutputSet
+
+    path = next(iter(texts))
+    try:
+        with OutputSet() as outs:
+            for path, text in texts.items():
+                with open(outs.file(path), 'w', encoding='utf-8', newline='') as f:
+                    f.write(text)
+    except OSError as e:
+        what = 'the disk is full' if e.errno in (errno.ENOSPC, errno.EDQUOT) else (
+            e.strerror or str(e))
+        raise OutputError(f'cannot write {path} (and the other result files of the run): '
+                          f'{what}; none was written') from e
 
 
 def _rounded(obj: Any, ndigits: int = 3) -> Any:
@@ -171,8 +199,8 @@ class RunRecorder:
         rid = meta.run_id
         self.paths = {'events': self.folder / f'{rid}_events.jsonl',
                       'ratings': self.folder / f'{rid}_ratings.csv'}
-        for p in self.paths.values():
-            if p.exists():
+        for p in (self.folder / f'{rid}_{name}' for name in RUN_FILES):  # results too
+            if p.exists() or p.is_symlink():
                 raise OutputError(f'{p} exists: run id {rid!r} was used before; choose another '
                                   'session.run_id (a run is never overwritten)')
         try:

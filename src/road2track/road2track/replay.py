@@ -53,12 +53,14 @@ class RawMessage:
 
 
 def iter_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
-             on_damage: Callable[[str], None] | None = None) -> Iterator[RawMessage]:
+             on_damage: Callable[[str], None] | None = mcap_io.warn_damage
+             ) -> Iterator[RawMessage]:
     """Yield the messages of ``path`` in log-time order (file order for a damaged file).
 
     :param topics: only these topics (names with or without the leading ``/``); None = all.
     :param on_damage: called with a description if the file ends early (crash, power loss);
-        the messages before the damage are still yielded.
+        the messages before the damage are still yielded (default: a ``warning:`` line on
+        stderr; None: raise instead).
     :raises FileNotFoundError: ``path`` does not exist.
     """
     path = Path(path)
@@ -187,7 +189,8 @@ def frame_from_message(msg: Any, log_time_ns: int, time_source: str = 'log') -> 
 
 def can_frames(path: str | os.PathLike, topics: Iterable[str] = ('can/rx',),
                time_source: str = 'log', include_error_frames: bool = False,
-               on_damage: Callable[[str], None] | None = None) -> Iterator[ReplayFrame]:
+               on_damage: Callable[[str], None] | None = mcap_io.warn_damage
+               ) -> Iterator[ReplayFrame]:
     """Yield the recorded CAN frames of ``path`` (topic ``can/rx`` by default) in time order.
 
     Frames are decoded with the definition embedded in the file, so this needs no ROS.

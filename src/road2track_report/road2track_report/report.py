@@ -181,7 +181,7 @@ def build_report(runs: list[str | os.PathLike], output: str | os.PathLike = 'rep
     # that leaves the previous report as it was (road2track_ros.files.OutputSet). The HTML
     # and summary.json carry the same report_id.
     with OutputSet() as outs:
-        stage = outs.folder(folder)
+        stage = outs.folder(folder, command='report')  # a user's file in it: refused
         csv_files = _write_tables(tables, stage, folder)
         pngs, figure_files = _write_figures(a, stage, folder)
         summary = summary_of(a)

@@ -12,6 +12,12 @@
   temporary beside its target and only :meth:`OutputSet.commit` renames them all into place; a
   failure before that replaces none of the existing files (all or nothing). A folder replaces
   the old one by an atomic exchange (``renameat2``), so a crash leaves the old or the new folder.
+* :func:`check_own_folder` / :func:`write_manifest` — an output folder a command fills with
+  names of its own choosing (``demo -o DIR``, a report's ``X_files/``) is used only if it does
+  not exist, is empty, or holds nothing but what the same command wrote there earlier, as its
+  manifest (:data:`MANIFEST`, every file with its size and SHA-256) says; anything else in it
+  (a user's ``notes.txt``, a file changed since) makes the command refuse the folder. A command
+  never deletes or overwrites a file it did not write.
 * :func:`iter_text_lines` — lines of a text file read with a bounded line length (a 1 GB file
   without a newline costs 1 MB, not 1 GB) and UTF-8 errors that name the file and line.
 * :func:`shorten` — bound the length of anything echoed in an error message.
@@ -39,6 +45,14 @@ MAX_LINE_BYTES = 1 << 20
 
 class FileCheckError(ConfigError):
     """An input cannot be read as given, or an output would clobber an input or cannot be made."""
+
+
+class WriteError(Error, OSError):
+    """An output could not be written (a full disk, a read-only file system); nothing is left."""
+
+
+#: The manifest a command writes into an output folder it fills: what it wrote there.
+MANIFEST = '.road2track-manifest.json'
 
 
 def shorten(text: object, limit: int = 120) -> str:
@@ -201,12 +215,18 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
     For writers that take a file name (an MCAP writer, ``savefig``, ``to_csv``). On an error
     the temporary file is removed and ``path`` is left as it was. Missing folders are created.
+
+    :raises WriteError: the disk is full, the file system read-only or failing (the message
+        names the file; the temporary is gone, the old file kept).
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    # the target's suffix is kept: writers such as savefig choose the format by it
-    fd, name = tempfile.mkstemp(dir=target.parent, prefix=f'.{target.name}.',
-                                suffix=f'.tmp{target.suffix}')
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        # the target's suffix is kept: writers such as savefig choose the format by it
+        fd, name = tempfile.mkstemp(dir=target.parent, prefix=f'.{target.name}.',
+                                    suffix=f'.tmp{target.suffix}')
+    except OSError as e:
+        raise _write_error(target, e) from e
     os.close(fd)
     tmp = Path(name)
     try:
@@ -215,10 +235,29 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644 & ~_umask())
         os.replace(tmp, target)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        if e.errno in _WRITE_ERRNOS and not isinstance(e, WriteError):
+            raise _write_error(target, e) from e
+        raise
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     fsync_dir(target.parent)
+
+
+#: errno values that mean "this output cannot be written here" (not a bug, not an input).
+_WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO, errno.EFBIG, errno.EACCES,
+                 errno.EPERM)
+
+
+def _write_error(target: Path, e: OSError) -> WriteError:
+    what = 'the disk is full' if e.errno in (errno.ENOSPC, errno.EDQUOT) else (
+        e.strerror or str(e))
+    err = WriteError(f'cannot write {target}: {what}; nothing was written (an old file of '
+                     'that name is kept)')
+    err.errno = e.errno
+    return err
 
 
 def _umask() -> int:
@@ -314,6 +353,7 @@ class OutputSet:
 
     def __init__(self) -> None:
         self._items: list[tuple[Path, Path, bool]] = []  # (temporary, target, is_folder)
+        self._commands: dict[Path, str] = {}  # folder temporary -> the command its manifest names
         self.committed = False
 
     def file(self, target: str | os.PathLike) -> Path:
@@ -327,14 +367,24 @@ class OutputSet:
         self._items.append((Path(name), target, False))
         return Path(name)
 
-    def folder(self, target: str | os.PathLike) -> Path:
-        """Return an empty temporary folder beside ``target`` to fill."""
+    def folder(self, target: str | os.PathLike, command: str | None = None) -> Path:
+        """Return an empty temporary folder beside ``target`` to fill.
+
+        :param command: the command writing it: ``target`` must then hold nothing but an
+            earlier output of that command (:func:`check_own_folder`), and the new folder gets
+            its :data:`MANIFEST`. Without it the old folder is replaced whatever it holds.
+        :raises FileCheckError: ``target`` holds files ``command`` did not write.
+        """
         target = Path(target)
+        if command is not None:
+            check_own_folder('output', target, command)
         target.parent.mkdir(parents=True, exist_ok=True)
         remove_stale_temporaries(target)
         tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=_tmp_prefix(target),
                                     suffix='.tmp'))
         self._items.append((tmp, target, True))
+        if command is not None:
+            self._commands[tmp] = command
         return tmp
 
     def discard(self) -> None:
@@ -354,8 +404,11 @@ class OutputSet:
         """
         mode = 0o644 & ~_umask()
         try:
-            for tmp, _, is_folder in self._items:
+            for tmp, target, is_folder in self._items:
                 if is_folder:
+                    if tmp in self._commands:  # checked again: a file added meanwhile stays
+                        check_own_folder('output', target, self._commands[tmp])
+                        write_manifest(tmp, self._commands[tmp])
                     os.chmod(tmp, 0o755 & ~_umask())
                     _fsync_tree(tmp)
                 else:
@@ -444,6 +497,91 @@ class OutputSet:
             self.commit()
         else:
             self.discard()
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, 'rb') as f:
+        for block in iter(lambda: f.read(1 << 20), b''):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _tree(folder: Path) -> Iterator[Path]:
+    """Yield every entry below ``folder`` that is not a plain folder (files, links, devices)."""
+    for p in sorted(folder.rglob('*')):
+        if p.is_symlink() or not p.is_dir():
+            if p.relative_to(folder).as_posix() != MANIFEST:
+                yield p
+
+
+def write_manifest(folder: str | os.PathLike, command: str) -> Path:
+    """Write :data:`MANIFEST` into ``folder``: every file in it, with size and SHA-256.
+
+    Call when ``command`` has written the folder (also after a failure, for what it wrote):
+    a later run of the same command may then replace the folder (:func:`check_own_folder`).
+    """
+    import json
+
+    folder = Path(folder)
+    entries = {p.relative_to(folder).as_posix(): {'bytes': p.stat().st_size, 'sha256': _sha256(p)}
+               for p in _tree(folder) if p.is_file() and not p.is_symlink()}
+    doc = {'written_by': f'road2track {command}', 'files': entries}
+    return atomic_write_text(folder / MANIFEST, json.dumps(doc, indent=1, sort_keys=True) + '\n')
+
+
+def _foreign_files(folder: Path, command: str) -> list[str]:
+    """Return the files in ``folder`` that ``command`` did not write there (by its manifest)."""
+    import json
+
+    listed: dict = {}
+    try:
+        doc = json.loads((folder / MANIFEST).read_text(encoding='utf-8'))
+        if doc.get('written_by') == f'road2track {command}':
+            listed = dict(doc.get('files') or {})
+    except (OSError, ValueError, AttributeError, TypeError):
+        listed = {}
+    foreign = []
+    for p in _tree(folder):
+        name = p.relative_to(folder).as_posix()
+        entry = listed.get(name)
+        if (not isinstance(entry, dict) or p.is_symlink() or not p.is_file()
+                or entry.get('bytes') != p.stat().st_size or entry.get('sha256') != _sha256(p)):
+            foreign.append(name)
+    if not listed and (folder / MANIFEST).exists() and not foreign:
+        foreign.append(MANIFEST)  # another command's manifest, or a damaged one
+    return foreign
+
+
+def check_own_folder(what: str, folder: str | os.PathLike, command: str) -> bool:
+    """Refuse an output folder that holds anything ``command`` did not write there itself.
+
+    :param what: the option that names the folder (``'-o'``).
+    :returns: True if the folder exists and holds an earlier output of ``command`` (to be
+        replaced as a whole), False if it does not exist or is empty.
+    :raises FileCheckError: a file where the folder should be, or a folder holding files
+        the command did not write (or that changed since): they are named, nothing is touched.
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise FileCheckError(f'{what} {folder}: is a file, expected a folder')
+    if not folder.is_dir():
+        return False
+    try:
+        if not any(folder.iterdir()):
+            return False
+        foreign = _foreign_files(folder, command)
+    except OSError as e:
+        raise FileCheckError(f'{what} {folder}: cannot be read ({e.strerror or e})') from e
+    if foreign:
+        shown = ', '.join(foreign[:3]) + (f' and {len(foreign) - 3} more' if len(foreign) > 3
+                                          else '')
+        raise FileCheckError(f'{what} {folder}: the folder holds files road2track {command} did '
+                             f'not write ({shown}); choose a new folder (a user\'s files are '
+                             'never overwritten or deleted)')
+    return True
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

@@ -116,18 +116,21 @@ class Writer:
     :param chunk_size: bytes per chunk; smaller chunks lose less on a crash.
     :param compression: ``'zstd'``, ``'lz4'`` or ``'none'``.
     :param metadata: ``{name: {key: value}}`` records written at the start.
+    :param exclusive: refuse a ``path`` that exists (``FileExistsError``) instead of
+        overwriting it (the recorder: a recording never replaces a file).
     """
 
     def __init__(self, path: str | os.PathLike, chunk_size: int = 1024 * 1024,
                  compression: str = 'zstd',
-                 metadata: dict[str, dict[str, str]] | None = None) -> None:
+                 metadata: dict[str, dict[str, str]] | None = None,
+                 exclusive: bool = False) -> None:
         comp = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}.get(compression)
         if comp is None:
             raise ValueError(f'compression: expected zstd, lz4 or none, got {compression!r}')
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, 'wb')  # noqa: SIM115 - closed in close()
+        self._file = open(self.path, 'xb' if exclusive else 'wb')  # noqa: SIM115 - close()
         self._writer = _McapWriter(self._file, chunk_size=chunk_size, compression=comp)
         self._writer.start(profile='ros2', library='road2track')
         self._schemas: dict[str, int] = {}
@@ -304,8 +307,19 @@ def _damage_text(path: Path, e: BaseException, read_on: bool = True) -> str:
             f'{path} writes a complete copy of what is readable')
 
 
+def warn_damage(text: str) -> None:
+    """The readers' default ``on_damage``: one ``warning:`` line on stderr, and read on.
+
+    A recording whose recorder was killed (its last split has no end) is read up to where it
+    ends, as a crash leaves it; the line names the file and ``record --recover``.
+    """
+    import sys
+
+    print(f'warning: {text}', file=sys.stderr, flush=True)
+
+
 def iter_records(path: str | os.PathLike, topics: Iterable[str] | None = None,
-                 on_damage: Callable[[str], None] | None = None,
+                 on_damage: Callable[[str], None] | None = warn_damage,
                  log_time_order: bool = True) -> Iterator[tuple[Any, Any, Any]]:
     """Yield ``(schema, channel, message)`` records of an MCAP file, tolerating damage.
 
@@ -315,7 +329,8 @@ def iter_records(path: str | os.PathLike, topics: Iterable[str] | None = None,
 
     :param topics: only these topics (exact names as recorded); None = every topic.
     :param on_damage: called with a one-line description when the file ends early or is
-        damaged (what came before is yielded); without it that raises :class:`McapReadError`.
+        damaged (what came before is yielded); default :func:`warn_damage`; None raises
+        :class:`McapReadError` instead (a reader that must have the whole file).
     :raises FileNotFoundError: no such file.
     :raises McapReadError: not MCAP, or damaged and no ``on_damage``.
     """
@@ -431,7 +446,7 @@ def topic_types(path: str | os.PathLike) -> dict[str, str]:
 
 
 def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None,
-                  on_damage: Callable[[str], None] | None = None
+                  on_damage: Callable[[str], None] | None = warn_damage
                   ) -> Iterator[tuple[str, Any, int]]:
     """Yield ``(topic, message, log_time_ns)`` from a suite MCAP file in log-time order.
 

@@ -48,7 +48,9 @@ def save_plan(plan: TrackPlan, path: str | os.PathLike, config_yaml: str = '',
 
 
 def _load_mcap(path: Path) -> TrackPlan:
-    msgs = [m for topic, m, _ in read_messages(path) if topic.lstrip('/') == PLAN_TOPIC]
+    # a plan is written whole (atomically): one cut short is refused, never half driven
+    msgs = [m for topic, m, _ in read_messages(path, on_damage=None)
+            if topic.lstrip('/') == PLAN_TOPIC]
     if not msgs:
         raise PlanError(f'{path}: no message on topic {PLAN_TOPIC!r}')
     m = msgs[-1]

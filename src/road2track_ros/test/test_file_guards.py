@@ -183,7 +183,18 @@ def test_reader_on_a_recording_cut_short(tmp_path):
     assert 'cut.mcap ends early' in damage[0] and 'record --recover' in damage[0]
     assert [m.ax_mps2 for _, m, _ in got] == pytest.approx([0.01 * i for i in range(len(got))])
     with pytest.raises(mcap_io.McapReadError, match='cut.mcap: ends early'):
-        list(mcap_io.read_messages(cut))
+        list(mcap_io.read_messages(cut, on_damage=None))  # strict: a reader needing it whole
+
+
+def test_readers_open_a_crashed_split_with_a_warning(tmp_path, capfd):
+    raw = _recording(tmp_path / 'full.mcap').read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(raw[:len(raw) * 2 // 3])
+    got = list(mcap_io.read_messages(cut))  # the default: read on, one warning line
+    assert 0 < len(got) < 400
+    err = capfd.readouterr().err
+    assert err.count('\n') == 1 and err.startswith('warning: ') and str(cut) in err
+    assert 'record --recover' in err
     assert mcap_io.topic_types(cut) == {'/vehicle/state': STATE}
     assert mcap_io.read_metadata(cut) == {'road2track.session': {'participant_id': 'P01'}}
 
@@ -217,7 +228,7 @@ def test_reader_stops_at_zeroed_records_and_absurd_lengths(tmp_path):
     huge = tmp_path / 'huge.mcap'  # a record claiming 1 TB
     huge.write_bytes(raw[:header_end] + b'\x05' + (1 << 40).to_bytes(8, 'little') + b'\x00' * 64)
     with pytest.raises(mcap_io.McapReadError, match='RecordLengthLimitExceeded'):
-        list(mcap_io.read_messages(huge))
+        list(mcap_io.read_messages(huge, on_damage=None))
     r = mcap_io.recover(zeros, tmp_path / 'fixed.mcap')
     assert r['messages'] == 0 and 'opcode 0x00' in r['stopped_at']
 
@@ -230,3 +241,99 @@ def test_a_message_that_does_not_decode_names_file_and_topic(tmp_path):
                        match=r'bad.mcap: topic /vehicle/state: a message at log time 1.000 s '
                              'does not decode'):
         list(mcap_io.read_messages(bad))
+
+
+# --- a user's files are never touched -----------------------------------------------------
+
+def _tree(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob('*')
+            if p.is_file()}
+
+
+def test_an_output_folder_holding_a_users_file_is_refused(tmp_path):
+    out = tmp_path / 'run'
+    assert files.check_own_folder('-o', out, 'demo') is False  # absent
+    out.mkdir()
+    assert files.check_own_folder('-o', out, 'demo') is False  # empty
+    (out / 'plan.mcap').write_bytes(b'the user\'s plan')
+    (out / 'logs').mkdir()
+    (out / 'logs' / 'recorder.log').write_text('the user\'s log\n')
+    before = _tree(out)
+    with pytest.raises(files.FileCheckError,
+                       match=r'-o .*run: the folder holds files road2track demo did not write '
+                             r'\(logs/recorder.log, plan.mcap\)'):
+        files.check_own_folder('-o', out, 'demo')
+    assert _tree(out) == before
+    with pytest.raises(files.FileCheckError, match='is a file'):
+        files.check_own_folder('-o', out / 'plan.mcap', 'demo')
+
+
+def test_a_folder_the_command_wrote_may_be_replaced_until_a_user_changes_it(tmp_path):
+    out = tmp_path / 'r_files'
+    out.mkdir()
+    (out / 'a.csv').write_text('1\n')
+    (out / 'sub').mkdir()
+    (out / 'sub' / 'b.png').write_bytes(b'png')
+    files.write_manifest(out, 'report')
+    assert files.check_own_folder('-o', out, 'report') is True
+    with pytest.raises(files.FileCheckError, match='did not write'):  # another command's
+        files.check_own_folder('-o', out, 'demo')
+    (out / 'a.csv').write_text('2\n')  # edited by the user since
+    with pytest.raises(files.FileCheckError, match=r'\(a.csv\)'):
+        files.check_own_folder('-o', out, 'report')
+    files.write_manifest(out, 'report')
+    (out / 'notes.txt').write_text('mine')
+    with pytest.raises(files.FileCheckError, match=r'\(notes.txt\)'):
+        files.check_own_folder('-o', out, 'report')
+    (out / 'notes.txt').unlink()
+    (out / 'link').symlink_to(tmp_path)
+    with pytest.raises(files.FileCheckError, match=r'\(link\)'):
+        files.check_own_folder('-o', out, 'report')
+
+
+def test_output_set_folder_keeps_a_users_file_and_replaces_its_own(tmp_path):
+    target = tmp_path / 'x_files'
+    with files.OutputSet() as outs:
+        (outs.folder(target, command='report') / 'a.csv').write_text('first\n')
+    assert (target / files.MANIFEST).is_file()
+    with files.OutputSet() as outs:  # the command's own folder: replaced as a whole
+        (outs.folder(target, command='report') / 'b.csv').write_text('second\n')
+    assert sorted(p.name for p in target.iterdir()) == [files.MANIFEST, 'b.csv']
+    (target / 'notes.txt').write_text('the user\'s notes\n')
+    with pytest.raises(files.FileCheckError, match='notes.txt'), files.OutputSet() as outs:
+        outs.folder(target, command='report')
+    # a file added while the command ran is found at the commit: nothing replaced
+    (target / 'notes.txt').unlink()
+    with pytest.raises(files.FileCheckError, match='late.txt'), files.OutputSet() as outs:
+        (outs.folder(target, command='report') / 'c.csv').write_text('third\n')
+        (target / 'late.txt').write_text('added meanwhile\n')
+    assert sorted(p.name for p in target.iterdir()) == [files.MANIFEST, 'b.csv', 'late.txt']
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['x_files']  # no temporaries
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 64 kB tmpfs (root only), unmounted afterwards."""
+    if os.geteuid() != 0:
+        pytest.skip('mounting a tmpfs needs root')
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=64k', 'tmpfs', str(disk)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs: {r.stderr.strip()}')
+    try:
+        yield disk
+    finally:
+        subprocess.run(['umount', '-l', str(disk)], check=False)
+
+
+def test_atomic_write_on_a_full_disk_is_one_error_and_leaves_nothing(tiny_disk):
+    (tiny_disk / 'old.csv').write_text('old\n')
+    with pytest.raises(files.WriteError, match=r'cannot write .*big.csv: the disk is full'):
+        files.atomic_write_text(tiny_disk / 'big.csv', 'x' * 200_000)
+    with pytest.raises(files.WriteError, match='old.csv: the disk is full') as e:
+        files.atomic_write_text(tiny_disk / 'old.csv', 'y' * 200_000)
+    assert isinstance(e.value, OSError) and e.value.errno == 28
+    assert sorted(p.name for p in tiny_disk.iterdir()) == ['old.csv']
+    assert (tiny_disk / 'old.csv').read_text() == 'old\n'

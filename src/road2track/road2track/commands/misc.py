@@ -98,13 +98,16 @@ def _summary(args: argparse.Namespace) -> int:
     docs = []
     table = []
     for path in logs:
+        notes: list[str] = []
         try:
-            meta, settings, series, summary = rebuild_from_events(path)
+            meta, settings, series, summary = rebuild_from_events(path, notes)
         except (OutputError, MiscError, KeyError, TypeError, ValueError) as e:
             where = '' if str(path) in str(e) else f'{path}: '
             print(f'road2track misc: {where}{e}', file=sys.stderr)
             status = 1
             continue
+        for note in notes:
+            print(f'road2track misc: note: {note}', file=sys.stderr)
         d = summary.to_dict()
         table.append((meta, summary))
         doc = {'file': str(path), 'session': meta.to_dict(), 'summary': d}
@@ -112,14 +115,18 @@ def _summary(args: argparse.Namespace) -> int:
             doc['series'] = [{'minute': m.minute, 'misc': m.value, 'source': m.source}
                              for m in series]
         docs.append(doc)
-        if args.write:
-            _write_rebuilt(path, meta, settings, series, summary)
+        if args.write and not _write_rebuilt(path, meta, settings, series, summary):
+            status = 1
         if not args.json:
             _print_run(meta, d, series if args.series else None)
     if args.json:
         print(json.dumps(docs if len(docs) != 1 else docs[0], indent=2))
     if args.csv:
-        atomic_write_text(Path(args.csv), summary_csv_text(table))
+        try:
+            atomic_write_text(Path(args.csv), summary_csv_text(table))
+        except OutputError as e:  # a full disk: one line, no temporary left
+            print(f'road2track misc: --csv: {e}', file=sys.stderr)
+            return 2
         print(f'wrote {args.csv} ({len(table)} runs)', file=sys.stderr)
     return status
 
@@ -137,9 +144,12 @@ def _csv_problem(csv: str | None, logs: list) -> str:
     return ''
 
 
-def _write_rebuilt(path: Path, meta: Any, settings: Any, series: list, summary: Any) -> None:
-    """Write the run's result files beside its event log (never over existing ones)."""
-    from misc_logger_node.output import write_results
+def _write_rebuilt(path: Path, meta: Any, settings: Any, series: list, summary: Any) -> bool:
+    """Write the run's result files beside its event log (never over existing ones).
+
+    :returns: False if writing them failed (a full disk; said on stderr in one line).
+    """
+    from misc_logger_node.output import OutputError, write_results
 
     folder = path.parent
     targets = [folder / f'{meta.run_id}_{n}' for n in ('misc.csv', 'summary.csv', 'summary.json')]
@@ -147,9 +157,15 @@ def _write_rebuilt(path: Path, meta: Any, settings: Any, series: list, summary: 
     if existing:
         print(f'road2track misc: {meta.run_id}: not written, '
               f'{", ".join(t.name for t in existing)} exist already', file=sys.stderr)
-        return
-    write_results(folder, meta, settings, series, summary, extra={'rebuilt_from': path.name})
+        return True  # nothing to do: the run's files are there
+    try:
+        write_results(folder, meta, settings, series, summary,
+                      extra={'rebuilt_from': path.name})
+    except OutputError as e:
+        print(f'road2track misc: {meta.run_id}: {e}', file=sys.stderr)
+        return False
     print(f'wrote {", ".join(str(t) for t in targets)}', file=sys.stderr)
+    return True
 
 
 def _print_run(meta: Any, d: dict, series: list | None) -> None:

@@ -40,7 +40,7 @@ def check_report_outputs(runs: list[str], output: str, plan: str | None, pdf: bo
     :raises road2track_ros.files.FileCheckError: see :func:`road2track_ros.files.check_outputs`.
     """
     from road2track_report import InputError
-    from road2track_ros.files import check_output_folder, check_outputs
+    from road2track_ros.files import check_output_folder, check_outputs, check_own_folder
 
     html = Path(output)
     if html.suffix.lower() not in ('.html', '.htm'):
@@ -54,6 +54,8 @@ def check_report_outputs(runs: list[str], output: str, plan: str | None, pdf: bo
                   inputs=files, input_folders=folders)
     check_output_folder('-o', html.parent / f'{html.stem}_files', inputs=files,
                         input_folders=folders)
+    # the folder is replaced as a whole: only if it holds nothing but an earlier report's files
+    check_own_folder(f'-o {html}:', html.parent / f'{html.stem}_files', 'report')
 
 
 def check_demo_folder(folder: str) -> None:
@@ -84,8 +86,10 @@ def _add_io_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('runs', nargs='*', metavar='RUNS',
                         help='MCAP recordings, or folders searched recursively for *.mcap')
     parser.add_argument('-o', '--output', default='report.html',
-                        help='HTML file to write; CSV and PNG files go to <stem>_files/ beside '
-                             'it (default %(default)s)')
+                        help='HTML file to write (an existing one is replaced); CSV and PNG '
+                             'files go to <stem>_files/ beside it, which is replaced as a whole '
+                             'only if it holds nothing but an earlier report (else refused, '
+                             'exit 2) (default %(default)s)')
     parser.add_argument('--plan', default=None,
                         help='plan file (MCAP or CSV) of the generated case (default: the plan '
                              'recorded in the test-track runs)')
