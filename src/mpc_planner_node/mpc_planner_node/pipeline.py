@@ -21,6 +21,7 @@ from mpc_planner_node.config import PlannerConfig, load_config
 from mpc_planner_node.errors import Error
 from mpc_planner_node.planner import PlanResult, ProgressFn, plan_reference
 from mpc_planner_node.reference import Reference, average, preprocess, read_reference
+from mpc_planner_node.reference_checks import MAX_GAP_S, check_length, check_references
 
 
 @dataclass
@@ -43,7 +44,7 @@ def default_plan_id(stem: str) -> str:
 def plan_references(refs: list[Reference], cfg: PlannerConfig | None = None,
                     align: str = 'xcorr', plan_id: str | None = None,
                     progress: ProgressFn | None = None, max_duration_s: float | None = None,
-                    solver=None) -> PlanOutput:
+                    solver=None, max_gap_s: float = MAX_GAP_S) -> PlanOutput:
     """Preprocess, average and plan raw references.
 
     :param refs: raw references (as read from files, any sample rate >= 1/Ts).
@@ -53,18 +54,15 @@ def plan_references(refs: list[Reference], cfg: PlannerConfig | None = None,
     :param progress: progress callback ``(done, total)``.
     :param max_duration_s: plan only the first this many seconds of the averaged reference.
     :param solver: a prebuilt solver to reuse.
+    :param max_gap_s: refuse references with longer gaps between samples [s]
+        (:mod:`mpc_planner_node.reference_checks`).
+    :raises ReferenceDataError: a reference with a gap, without motion or too short (also
+        the aligned common stretch and the ``max_duration_s`` cut), before planning.
     """
     from mpc_planner_node.fidelity import fidelity_report
 
     cfg = cfg or PlannerConfig()
-    ts = cfg.mpc.ts_s
-    rs = cfg.reference
-    pre = [preprocess(r, ts, lowpass=rs.lowpass, drift_highpass_hz=rs.drift_highpass_hz)
-           for r in refs]
-    ref, lags = average(pre, align=align)
-    if max_duration_s is not None:
-        n = int(max_duration_s / ts) + 1
-        ref = ref.head(n)
+    ref, lags = _prepared_reference(refs, cfg, align, max_duration_s, max_gap_s)
     names = list(ref.sources)
     pid = plan_id or default_plan_id(Path(names[0]).stem if names else 'plan')
     result = plan_reference(ref, cfg, progress=progress, plan_id=pid, solver=solver)
@@ -72,6 +70,28 @@ def plan_references(refs: list[Reference], cfg: PlannerConfig | None = None,
     report['reference_lags_s'] = lags
     report['notes'] = list(ref.notes)
     return PlanOutput(result=result, config=cfg, references=names, lags_s=lags, report=report)
+
+
+def _prepared_reference(refs: list[Reference], cfg: PlannerConfig, align: str,
+                        max_duration_s: float | None, max_gap_s: float
+                        ) -> tuple[Reference, list[float]]:
+    """Check, preprocess and average the raw references; cut to ``max_duration_s``.
+
+    :raises ReferenceDataError: see :func:`plan_references`.
+    """
+    ts, rs = cfg.mpc.ts_s, cfg.reference
+    filters = {'lowpass': rs.lowpass, 'drift_highpass_hz': rs.drift_highpass_hz}
+    check_references(refs, ts, max_gap_s=max_gap_s, **filters)
+    pre = [preprocess(r, ts, **filters) for r in refs]
+    ref, lags = average(pre, align=align)
+    if len(refs) > 1:
+        check_length(ref, ts, what=f'the common stretch of the {len(refs)} aligned references '
+                                    f'({", ".join(ref.sources)})', **filters)
+    if max_duration_s is not None:
+        ref = ref.head(int(max_duration_s / ts) + 1)
+        check_length(ref, ts, what=f'the first {max_duration_s:g} s (--duration) of '
+                                    f'{", ".join(ref.sources)}', **filters)
+    return ref, lags
 
 
 def plan_files(paths: list[str | Path], config_path: str | Path | None = None,

@@ -40,6 +40,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--plan-id', help='plan id (default: first reference name + UTC time)')
     parser.add_argument('--duration', type=duration(0, lo_open=True), metavar='S',
                         help='plan only the first S seconds of the reference')
+    parser.add_argument('--max-gap', type=finite_float(0, 86400, lo_open=True), default=0.5,
+                        metavar='S',
+                        help='refuse references with a gap between two samples longer than '
+                             'S seconds (default 0.5, as road2track msdv); a larger S plans '
+                             'across such gaps by interpolation')
     parser.add_argument('--allow-violations', action='store_true',
                         help='write the plan even if a point breaks a guarantee (track margin, '
                              'speed bounds); exit status stays 1')
@@ -187,7 +192,8 @@ def _plan(args: argparse.Namespace, figure):
     update, close = _progress_bar(args.quiet)
     try:
         return plan_files(args.references, cfg=cfg, align=args.align, plan_id=args.plan_id,
-                          progress=update, max_duration_s=args.duration)
+                          progress=update, max_duration_s=args.duration,
+                          max_gap_s=args.max_gap)
     finally:
         close()
 
