@@ -268,13 +268,22 @@ class RunRecorder:
 MAX_EVENT_LOG_BYTES = 256 * 10**6
 
 
-def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
+def _read_numbered(path: str | os.PathLike
+                   ) -> tuple[list[tuple[int, dict[str, Any]]], list[tuple[int, int]]]:
+    """Return the log's ``(line number, event)`` and its duplicated lines ``(line, first)``.
+
+    An event line equal to an earlier one (the same JSON object: every event carries its wall
+    time, so the logger never writes one twice; a copy tool or a resumed transfer does) is
+    dropped, so that it is counted once.
+    """
     from road2track_ros.files import FileCheckError, check_input, iter_text_lines, shorten
 
     def bad_json(text: str) -> float:
         raise ValueError(f'{text} is not a number in an event log')
 
     out: list[tuple[int, dict[str, Any]]] = []
+    seen: dict[str, int] = {}
+    duplicates: list[tuple[int, int]] = []
     pending: tuple[int, str, Exception] | None = None
     try:
         check_input(path, 'event log', max_bytes=MAX_EVENT_LOG_BYTES)
@@ -291,6 +300,11 @@ def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
             if not isinstance(obj, dict):
                 raise OutputError(f'{path}: line {lineno}: expected a JSON object, got '
                                   f'{shorten(line.strip(), 60)}')
+            key = json.dumps(obj, sort_keys=True)
+            if key in seen:
+                duplicates.append((lineno, seen[key]))
+                continue
+            seen[key] = lineno
             out.append((lineno, obj))
     except FileCheckError as e:
         raise OutputError(str(e)) from None
@@ -298,7 +312,17 @@ def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
         raise
     except OSError as e:
         raise OutputError(f'cannot read event log {path}: {e}') from e
-    return out
+    return out, duplicates
+
+
+def duplicates_note(path: str | os.PathLike, duplicates: list[tuple[int, int]]) -> str:
+    """Return the one-line note on an event log's duplicated lines ('' if none)."""
+    if not duplicates:
+        return ''
+    shown = ', '.join(f'{n} (= line {first})' for n, first in duplicates[:5])
+    more = f' and {len(duplicates) - 5} more' if len(duplicates) > 5 else ''
+    return (f'{path}: {len(duplicates)} duplicated event line{"s" if len(duplicates) > 1 else ""}'
+            f' counted once: line {shown}{more}')
 
 
 def read_events(path: str | os.PathLike) -> list[dict[str, Any]]:
@@ -309,20 +333,25 @@ def read_events(path: str | os.PathLike) -> list[dict[str, Any]]:
     :raises OutputError: the file cannot be read, is not UTF-8 text, or a line other than the
         last is not a JSON object.
     """
-    return [obj for _, obj in _read_numbered(path)]
+    return [obj for _, obj in _read_numbered(path)[0]]
 
 
-def rebuild_from_events(path: str | os.PathLike) -> tuple[SessionMeta, LoggerSettings,
-                                                          list[rules.MinuteValue],
-                                                          rules.MiscSummary]:
+def rebuild_from_events(path: str | os.PathLike, notes: list[str] | None = None
+                        ) -> tuple[SessionMeta, LoggerSettings, list[rules.MinuteValue],
+                                   rules.MiscSummary]:
     """Recompute series and summary from an event log (e.g. after a crash).
 
     A log without an ``end`` event is taken to end at its last event (reason ``shutdown``).
+    A duplicated event line is counted once (:func:`_read_numbered`).
+
+    :param notes: gets a line about the log's duplicated event lines, if it has any.
 
     :raises OutputError: not an event log of this logger, or an event with a missing or
         mistyped field (the message names the line).
     """
-    numbered = _read_numbered(path)
+    numbered, duplicates = _read_numbered(path)
+    if duplicates and notes is not None:
+        notes.append(duplicates_note(path, duplicates))
     start = next(((n, e) for n, e in numbered if e.get('kind') == 'start' and 'session' in e),
                  None)
     if start is None:

@@ -74,3 +74,25 @@ def test_summary_csv_study_table(tmp_path, capsys):
     assert rows[0]['participant_id'] == 'P11' and rows[0]['session_number'] == '2'
     assert cli.main(['misc', 'summary', str(tmp_path), '--csv', str(out)]) == 2
     assert 'exists' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('which', ['prompt', 'rating', 'every'])
+def test_duplicated_event_lines_are_counted_once(tmp_path, capsys, which):
+    """A copy tool or a resumed transfer repeats lines: the summary is the same as without."""
+    (tmp_path / 'a').mkdir()
+    clean = make_run(tmp_path / 'a', 'dup', [(0, 0), (1, 1), (3, 2)])
+    assert cli.main(['misc', 'summary', str(clean), '--json']) == 0
+    want = json.loads(capsys.readouterr().out)['summary']
+    lines = clean.read_text().splitlines(keepends=True)
+    kinds = [json.loads(x)['kind'] for x in lines]
+    doubled = [x for x, k in zip(lines, kinds, strict=True)
+               for _ in range(2 if which in (k, 'every') else 1)]
+    (tmp_path / 'b').mkdir()
+    dup = tmp_path / 'b' / clean.name
+    dup.write_text(''.join(doubled))
+    assert cli.main(['misc', 'summary', str(dup), '--json']) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)['summary'] == want
+    assert want['n_prompts_answered'] == 3 and want['n_ratings'] == 3
+    n = len(doubled) - len(lines)
+    assert f'{n} duplicated event line' in captured.err and str(dup) in captured.err
