@@ -252,6 +252,11 @@ _WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO, errno.EFBIG
 
 
 def _write_error(target: Path, e: OSError) -> WriteError:
+    import re
+
+    m = re.match(r'^\.(.+?)\.r2t\d+\.', target.name)  # an OutputSet temporary: its target
+    if m is not None:
+        target = target.with_name(m.group(1))
     what = 'the disk is full' if e.errno in (errno.ENOSPC, errno.EDQUOT) else (
         e.strerror or str(e))
     err = WriteError(f'cannot write {target}: {what}; nothing was written (an old file of '
