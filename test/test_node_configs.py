@@ -1,5 +1,10 @@
 """Every node starts with its shipped params file, and the file names only real parameters.
 
+Every node executable (and ``road2track record``) refuses, in one line with exit status 2 and
+before it starts anything: a missing, garbage or not-a-parameters ``--params-file``, one with a
+key given twice, an argument that is not a ROS argument (``--ros-arg``), and a parameter it does
+not declare (given with ``-p`` or in a params file).
+
 ROS silently ignores a params-file entry whose node name or parameter name is wrong, so a typo
 in ``config/<node>.yaml`` would quietly run the default. Here each node is started as a plain
 executable with ``--params-file`` (installed share path, as ``ros2 run`` users pass it) plus
@@ -19,7 +24,8 @@ import pytest
 from rcl_interfaces.srv import GetParameters, ListParameters
 import rclpy
 from rclpy.parameter import parameter_value_to_python
-import yaml
+
+from road2track_core import yamlio
 
 pytestmark = pytest.mark.ros
 
@@ -112,7 +118,7 @@ def test_shipped_params_file_is_complete_and_accepted(index, tmp_path, remote_bu
     exe, pkg, cfg, overrides = _cases(tmp_path, remote_bus, plan_file, bag_file)[index]
     path = SHARE / pkg / 'config' / cfg
     assert path.is_file(), f'{cfg} is not installed in share/{pkg}/config (setup.py data_files)'
-    doc = yaml.safe_load(path.read_text())
+    doc = yamlio.load_file(path)  # strict: a key given twice in a shipped file is an error
     assert len(doc) == 1, f'{cfg}: expected one node section, got {list(doc)}'
     node_name, section = next(iter(doc.items()))
     expected = _flatten(section['ros__parameters'])
@@ -154,3 +160,94 @@ def test_shipped_params_file_is_complete_and_accepted(index, tmp_path, remote_bu
             out, _ = proc.communicate()
     assert proc.returncode == 0, f'{exe} exited {proc.returncode}:\n{out[-3000:]}'
     assert 'Traceback' not in out, out[-3000:]
+
+
+#: Every node executable of the suite: (executable, overrides it needs to get as far as its
+#: parameters; filled in by :func:`_start_overrides`).
+EXECUTABLES = ['mpc_planner_node', 'can_bridge_node', 'vehicle_sim_node', 'clock_node',
+               'msdv_monitor_node', 'misc_logger_node', 'scripted_participant',
+               'recorder_node', 'player_node', 'experimenter_relay_node']
+
+
+def _start_overrides(exe, tmp, bus_url, plan, bag):
+    known = {c[0]: c[3] for c in _cases(tmp, bus_url, plan, bag)}
+    return known.get(exe, [])
+
+
+def _run(cmd, timeout=120):
+    p = subprocess.run(cmd, capture_output=True, text=True, env=os.environ, timeout=timeout,
+                       stdin=subprocess.DEVNULL)
+    return p.returncode, p.stdout + p.stderr
+
+
+def _one_line_exit_2(code, out, *needles):
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    assert code == 2, f'exit {code}:\n{out[-2000:]}'
+    assert 'Traceback' not in out, out[-2000:]
+    assert len(lines) == 1, lines
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
+@pytest.fixture(scope='module')
+def bad_params_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp('bad_params')
+    (d / 'garbage.yaml').write_bytes(bytes(range(256)) * 4)
+    (d / 'broken.yaml').write_text('/**:\n  ros__parameters: {a: [1, 2\n')
+    (d / 'scalar.yaml').write_text('just a line of text\n')
+    (d / 'dup.yaml').write_text('/**:\n  ros__parameters:\n    rate_hz: 1.0\n'
+                                '    rate_hz: 2.0\n')
+    return d
+
+
+@pytest.mark.parametrize('exe', EXECUTABLES)
+def test_a_bad_params_file_or_stray_argument_is_one_line_and_exit_2(exe, bad_params_files):
+    d = bad_params_files
+    cases = [
+        (['--params-file', str(d / 'missing.yaml')], [str(d / 'missing.yaml'), 'no such file']),
+        (['--params-file', str(d / 'garbage.yaml')], ['garbage.yaml', 'not UTF-8']),
+        (['--params-file', str(d / 'broken.yaml')], ['broken.yaml:', 'not valid YAML']),
+        (['--params-file', str(d / 'scalar.yaml')], ['scalar.yaml', 'not a ROS parameters']),
+        (['--params-file', str(d / 'dup.yaml')], ['dup.yaml:4', "duplicate key 'rate_hz'"]),
+    ]
+    for args, needles in cases:
+        code, out = _run([str(BIN / exe), '--ros-args', *args])
+        _one_line_exit_2(code, out, 'configuration error', *needles)
+    # a missing s: ROS would take every -p after it as a program argument and drop it
+    code, out = _run([str(BIN / exe), '--ros-arg', '-p', 'rate_hz:=5.0'])
+    _one_line_exit_2(code, out, '--ros-arg', 'did you mean --ros-args?')
+
+
+@pytest.mark.parametrize('exe', EXECUTABLES)
+def test_an_unknown_parameter_is_refused_by_every_node(exe, tmp_path, remote_bus, plan_file,
+                                                       bag_file):
+    typo = tmp_path / 'typo.yaml'
+    typo.write_text('/**:\n  ros__parameters:\n    output.dri: /tmp/nowhere\n')
+    cmd = [str(BIN / exe), '--ros-args', '-p', 'safety.max_sped_mps:=5.0',
+           '--params-file', str(typo)]
+    for o in _start_overrides(exe, tmp_path, remote_bus, plan_file, bag_file):
+        cmd += ['-p', o]
+    code, out = _run(cmd)
+    line = _one_line_exit_2(code, out, 'configuration error', 'unknown parameters',
+                            'safety.max_sped_mps', 'output.dri')
+    if exe == 'can_bridge_node':
+        assert 'did you mean safety.max_speed_mps?' in line
+    if exe == 'misc_logger_node':
+        assert 'did you mean output.dir?' in line
+    assert not (tmp_path / 'run').exists(), 'the recorder started a bag before refusing'
+
+
+def test_record_refuses_a_bad_params_file_in_one_line(tmp_path, bad_params_files):
+    exe = str(BIN / 'road2track')
+    for name, needle in (('missing.yaml', 'no such file'), ('garbage.yaml', 'not UTF-8'),
+                         ('dup.yaml', 'dup.yaml:4: duplicate key')):
+        code, out = _run([exe, 'record', '-o', str(tmp_path / 'run'), '--params-file',
+                          str(bad_params_files / name)])
+        _one_line_exit_2(code, out, 'road2track record', needle)
+    typo = tmp_path / 'typo.yaml'
+    typo.write_text('/**:\n  ros__parameters:\n    storage.chunk_intervall_s: 0.2\n')
+    code, out = _run([exe, 'record', '-o', str(tmp_path / 'run'), '--params-file', str(typo)])
+    _one_line_exit_2(code, out, 'unknown parameter storage.chunk_intervall_s',
+                     'did you mean storage.chunk_interval_s?')
+    assert not (tmp_path / 'run').exists()

@@ -10,6 +10,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-can</exec_depend>  <!-- road2track_core.can: the bus -->
   <exec_depend>python3-cantools-pip</exec_depend>  <!-- road2track_core.can: DBCs -->
+  <exec_depend>python3-yaml</exec_depend>  <!-- road2track_core.yamlio: the strict YAML loader -->
   <!-- python-can-remote (the remote bus) has no rosdep key: pip, requirements/vehicle-pc.txt -->
 
   <test_depend>python3-pytest</test_depend>

@@ -46,9 +46,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from can_bridge_node.errors import ConfigError
+from road2track_core import yamlio
 from road2track_core.can.codec import (
     Codec,
     Protection,
@@ -270,55 +269,20 @@ def load_mapping(path: str | os.PathLike, dbc: str | os.PathLike | None = None
 
 def read_yaml(path: str | os.PathLike, what: str, max_bytes: int = MAX_MAPPING_BYTES,
               max_nodes: int = MAX_YAML_NODES) -> Any:
-    """Read one YAML document safely and boundedly.
+    """Read one YAML document strictly and boundedly (:mod:`road2track_core.yamlio`).
 
     The file's size is checked before reading, and the composed node graph is counted with
     aliases expanded before anything is constructed, so an alias bomb (``a: &a [x, x]``,
-    ``b: &b [*a, *a]``, ...) costs a bounded amount of time and memory.
+    ``b: &b [*a, *a]``, ...) costs a bounded amount of time and memory. A key given twice
+    (``ax_mps2`` named twice under ``fields``) is refused with its line.
 
-    :raises ConfigError: unreadable, too large, not UTF-8, not YAML, or too many nodes.
+    :raises ConfigError: unreadable, too large, not UTF-8, not YAML, a duplicate key, or too
+        many nodes.
     """
-    p = Path(path)
     try:
-        size = p.stat().st_size
-        if size > max_bytes:
-            raise ConfigError(f'{what}: {size} bytes is too large (at most {max_bytes})')
-        text = p.read_bytes().decode('utf-8')
-    except UnicodeDecodeError as e:
-        raise ConfigError(f'{what}: not UTF-8 text ({e.reason} at byte {e.start})') from e
-    except OSError as e:
-        raise ConfigError(f'{what}: cannot read: {e.strerror or e}') from e
-    loader = yaml.SafeLoader(text)
-    try:
-        node = loader.get_single_node()
-        if node is None:
-            return None
-        _count_nodes(node, max_nodes, what)
-        return loader.construct_document(node)
-    except yaml.YAMLError as e:
-        raise ConfigError(f'{what}: cannot read YAML: {str(e)[:300]}') from e
-    except RecursionError as e:
-        raise ConfigError(f'{what}: YAML nested too deeply') from e
-    finally:
-        loader.dispose()
-
-
-def _count_nodes(root: yaml.Node, limit: int, what: str) -> None:
-    """Count the nodes of a composed document with aliases expanded; refuse more than limit."""
-    n = 0
-    stack: list[tuple[yaml.Node, int]] = [(root, 0)]
-    while stack:
-        node, depth = stack.pop()
-        n += 1
-        if n > limit or depth > 100:
-            raise ConfigError(f'{what}: the YAML expands to more than {limit} nodes or 100 '
-                              f'levels (aliases of aliases?); refusing to build it')
-        if isinstance(node, yaml.SequenceNode):
-            stack.extend((c, depth + 1) for c in node.value)
-        elif isinstance(node, yaml.MappingNode):
-            for k, v in node.value:
-                stack.append((k, depth + 1))
-                stack.append((v, depth + 1))
+        return yamlio.load_file(path, what, max_bytes=max_bytes, max_nodes=max_nodes)
+    except yamlio.YamlError as e:
+        raise ConfigError(str(e)) from e
 
 
 @_config_errors

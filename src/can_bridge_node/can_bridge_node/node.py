@@ -410,7 +410,8 @@ def main(args: list[str] | None = None) -> int:
     # The bus thread must get the GIL within well under a millisecond when a frame arrives
     # (frame-to-topic p99 < 5 ms); CPython's default switch interval is 5 ms.
     sys.setswitchinterval(0.0005)
-    return run_node(CanBridgeNode, args, config_errors=(CanConfigError,))
+    return run_node(CanBridgeNode, args, config_errors=(CanConfigError,),
+                    node_name='can_bridge_node')
 
 
 if __name__ == '__main__':

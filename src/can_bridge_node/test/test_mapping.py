@@ -159,7 +159,7 @@ def test_missing_mapping_file_is_a_clear_error(tmp_path):
     with pytest.raises(ConfigError, match='no such file'):
         load_mapping(tmp_path / 'nope.yaml')
     (tmp_path / 'bad.yaml').write_text('fields: [1, 2\n')
-    with pytest.raises(ConfigError, match='cannot read YAML'):
+    with pytest.raises(ConfigError, match=r'bad.yaml:2: not valid YAML'):
         load_mapping(tmp_path / 'bad.yaml')
 
 

@@ -481,7 +481,7 @@ class MiscLoggerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the MISC logger node."""
-    return run_node(MiscLoggerNode, args)
+    return run_node(MiscLoggerNode, args, node_name='misc_logger', sole_session=True)
 
 
 if __name__ == '__main__':

@@ -98,7 +98,7 @@ class ScriptedParticipantNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the scripted participant node."""
-    return run_node(ScriptedParticipantNode, args)
+    return run_node(ScriptedParticipantNode, args, node_name='scripted_participant')
 
 
 if __name__ == '__main__':

@@ -149,6 +149,20 @@ class Bounds:
                               f'{self.dax_min_mps3}, {self.dax_max_mps3}')
 
 
+#: Largest sizes of :class:`MpcSettings` (no real use comes near them; the paper's are 90 and
+#: 10). A bigger size is refused before anything is allocated: ``horizon: 900`` (steps taken
+#: for seconds) took 4.5 GB and ``horizon: 100000`` asked for 5.8 TiB.
+MPC_SIZE_LIMITS = {'horizon': 300, 'substeps': 100, 'prediction_substeps': 100}
+MPC_SIZE_WHY = {'horizon': 'steps of ts_s, the paper: 90; the QP grows with it',
+                'substeps': 'RK4 sub-steps per ts_s, 10 by default; the time grows with it',
+                'prediction_substeps': 'RK4 sub-steps per ts_s of the prediction, 6 by '
+                'default; the linearisation grows with it'}
+#: Longest look-ahead ``horizon * ts_s`` [s].
+MAX_HORIZON_S = 30.0
+#: Largest iteration counts of :class:`SolverSettings`.
+SOLVER_ITERATION_LIMITS = {'init_iterations': 1000, 'ipopt_max_iter': 10_000}
+
+
 @dataclass(frozen=True)
 class MpcSettings:
     """Horizon, sampling time, integration and initial state.
@@ -180,8 +194,15 @@ class MpcSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f'mpc.{name}: expected an integer >= 1, got {v!r}')
+            if v > MPC_SIZE_LIMITS[name]:
+                raise ConfigError(f'mpc.{name}: expected at most {MPC_SIZE_LIMITS[name]}, got '
+                                  f'{v} ({MPC_SIZE_WHY[name]})')
         if self.horizon < 5:
             raise ConfigError(f'mpc.horizon: expected >= 5 steps, got {self.horizon}')
+        if self.horizon * self.ts_s > MAX_HORIZON_S:
+            raise ConfigError(f'mpc.horizon: {self.horizon} steps of {self.ts_s} s look '
+                              f'{self.horizon * self.ts_s:g} s ahead; expected at most '
+                              f'{MAX_HORIZON_S:g} s (the paper: 90 steps, 9 s)')
         xi = tuple(self.x_init)
         if len(xi) != 8:
             raise ConfigError(f'mpc.x_init: expected 8 values [X, Y, vx, vy, psi, r, delta, ax],'
@@ -327,10 +348,10 @@ class SolverSettings:
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f'solver.{name}: expected true/false, got '
                                   f'{getattr(self, name)!r}')
-        for name in ('init_iterations', 'ipopt_max_iter'):
+        for name, most in SOLVER_ITERATION_LIMITS.items():
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f'solver.{name}: expected an integer >= 1, got {v!r}')
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= most:
+                raise ConfigError(f'solver.{name}: expected an integer 1-{most}, got {v!r}')
         object.__setattr__(self, 'tighten_m', _check_number('solver', 'tighten_m',
                                                            self.tighten_m, 0, 5))
         object.__setattr__(self, 'tighten_mps', _check_number('solver', 'tighten_mps',
@@ -441,19 +462,20 @@ def load_config(path: str | Path | None) -> PlannerConfig:
     ros__parameters: {planner: {...}}``) or have the sections under a top-level ``planner:``.
 
     :raises FileNotFoundError: the file does not exist.
-    :raises ConfigError: the YAML is malformed or a value is bad (named in the message).
+    :raises ConfigError: the YAML is malformed, a key is given twice (two ``bounds:``
+        sections) or a value is bad (named in the message, with the file and line).
     """
     if path is None:
         return PlannerConfig()
-    import yaml
+    from road2track_core import yamlio
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f'planner config not found: {path}')
     try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as e:
-        raise ConfigError(f'{path}: not valid YAML: {e}') from e
+        data = yamlio.load_file(path) or {}
+    except yamlio.YamlError as e:  # names the file and the line (a duplicate key, too)
+        raise ConfigError(str(e)) from e
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: expected a mapping of sections, got {type(data).__name__}')
     if 'planner' in data and isinstance(data['planner'], dict):

@@ -203,7 +203,7 @@ class MpcPlannerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the planner node (``mpc_planner_node --ros-args -p plan_file:=plan.mcap``)."""
-    return run_node(MpcPlannerNode, args)
+    return run_node(MpcPlannerNode, args, node_name='mpc_planner')
 
 
 if __name__ == '__main__':

@@ -262,7 +262,7 @@ def _factory() -> MsdvMonitorNode:
 
 def main(args: list[str] | None = None) -> int:
     """Run the MSDV monitor node."""
-    return run_node(_factory, args)
+    return run_node(_factory, args, node_name='msdv_monitor')
 
 
 if __name__ == '__main__':

@@ -101,11 +101,11 @@ def parse_qos(qos_yaml: str) -> dict[str, Any]:
     """
     if not qos_yaml.strip():
         return {}
-    import yaml
+    from road2track_core import yamlio
 
     try:
-        profiles = yaml.safe_load(qos_yaml)
-    except yaml.YAMLError:
+        profiles = yamlio.loads(qos_yaml, 'offered QoS')
+    except yamlio.YamlError:
         return {}
     if not isinstance(profiles, list) or not profiles or not isinstance(profiles[0], dict):
         return {}

@@ -45,12 +45,14 @@ def read_metadata(bag_dir: str | os.PathLike) -> dict[str, Any]:
 
     :raises BagError: no readable ``metadata.yaml`` with that record.
     """
-    import yaml
+    from road2track_core import yamlio
 
     path = Path(bag_dir) / METADATA
-    try:
-        info = yaml.safe_load(path.read_text())['rosbag2_bagfile_information']
-    except (OSError, yaml.YAMLError, KeyError, TypeError) as e:
+    try:  # strict: a key given twice is refused with its line, not read as the last one
+        info = yamlio.load_file(path)['rosbag2_bagfile_information']
+    except yamlio.YamlError as e:
+        raise BagError(f'not a rosbag2 metadata file: {e}') from e
+    except (KeyError, TypeError) as e:
         raise BagError(f'{path}: not a rosbag2 metadata file ({type(e).__name__}: {e})') from e
     if not isinstance(info, dict) or 'relative_file_paths' not in info:
         raise BagError(f'{path}: no relative_file_paths in rosbag2_bagfile_information')
@@ -108,9 +110,9 @@ def expand(paths: Iterable[str | os.PathLike]) -> list[Path]:
 
 def topic_entry(name: str, type_name: str, qos_yaml: str, count: int) -> dict[str, Any]:
     """Return one ``topics_with_message_count`` entry (QoS in version 9 form, a list)."""
-    import yaml
+    from road2track_core import yamlio
 
-    qos = yaml.safe_load(qos_yaml) if qos_yaml else []
+    qos = yamlio.loads(qos_yaml, f'offered QoS of {name}') if qos_yaml else []
     return {'topic_metadata': {'name': name, 'type': type_name, 'serialization_format': 'cdr',
                                'offered_qos_profiles': qos or [],
                                'type_description_hash': ''},

@@ -33,13 +33,23 @@ nftables rules that drop every datagram to the vehicle domain's DDS ports not ar
 The experimenter domain (default id :data:`EXPERIMENTER_DOMAIN_ID`, subnet discovery) carries only
 what the experimenter relay republishes one way: MSDV state, MISC ratings and prompts, NDRT
 counts, session, bus and diagnostics status. ``road2track watch`` on the laptop joins that domain.
+**A graph of its own.** A demo, and every test session that starts nodes, runs on a domain of
+its own (:func:`reserve_free_domain`): one that no participant on this machine uses, checked
+before it starts, and held for the run by a lock file, so two runs choosing at the same moment
+never take the same one. "Uses" is read from the kernel's socket table
+(:func:`domain_ports_in_use`): every Fast DDS participant on a domain binds UDP ports of that
+domain's range (:func:`dds_port_range`), the suite's loopback profile included, so a running
+session on the vehicle domain is seen as busy.
+
 This module does not import rclpy.
 """
 
-from collections.abc import Callable, MutableMapping
+from collections.abc import Callable, Iterable, MutableMapping
 from importlib import resources
 import os
+from pathlib import Path
 import sys
+import tempfile
 
 from road2track_ros.errors import ConfigError
 
@@ -208,3 +218,135 @@ def experimenter_environ(domain_id: int = EXPERIMENTER_DOMAIN_ID,
         if env.get(var) == profile:
             del env[var]
     return env
+
+
+#: Domain ids a demo or a test session may take (0-101 work on every platform; 0 is ROS' default
+#: and a vehicle PC's, 73 the experimenter's).
+OWN_DOMAIN_CANDIDATES = tuple(d for d in range(1, 102) if d != EXPERIMENTER_DOMAIN_ID)
+#: The kernel's UDP socket tables (this network namespace).
+UDP_TABLES = ('/proc/net/udp', '/proc/net/udp6')
+
+
+class DomainBusyError(DomainError):
+    """No free domain is left, or the chosen one is not empty."""
+
+
+def bound_udp_ports(tables: Iterable[str | os.PathLike] = UDP_TABLES) -> set[int]:
+    """Return the local UDP ports bound on this machine (network namespace), any process."""
+    ports: set[int] = set()
+    for table in tables:
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            fields = line.split()
+            if len(fields) > 1 and ':' in fields[1]:
+                ports.add(int(fields[1].rsplit(':', 1)[1], 16))
+    return ports
+
+
+def domain_ports_in_use(domain_id: int, ports: set[int] | None = None) -> list[int]:
+    """Return the bound UDP ports of ``domain_id``'s range: non-empty while a participant runs.
+
+    :param ports: the bound ports (default: :func:`bound_udp_ports` now).
+    """
+    lo, hi = dds_port_range(domain_id)
+    ports = bound_udp_ports() if ports is None else ports
+    return sorted(p for p in ports if lo <= p <= hi)
+
+
+def _lock_dir() -> Path:
+    d = Path(tempfile.gettempdir()) / 'road2track-domains'
+    d.mkdir(exist_ok=True)
+    try:
+        d.chmod(0o1777)  # every user's runs share the reservations
+    except OSError:
+        pass
+    return d
+
+
+class DomainLease:
+    """A domain reserved for one run: its id, held by a lock until :meth:`release`.
+
+    The lock (``flock`` on ``$TMPDIR/road2track-domains/domain-<id>.lock``) ends with the
+    process, so a killed run frees its domain.
+    """
+
+    def __init__(self, domain_id: int, fd: int) -> None:
+        self.domain_id = domain_id
+        self._fd: int | None = fd
+
+    def release(self) -> None:
+        """Free the domain (idempotent)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> 'DomainLease':
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+def _try_lock(domain_id: int) -> int | None:
+    import fcntl
+
+    path = _lock_dir() / f'domain-{domain_id}.lock'
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def reserve_free_domain(exclude: Iterable[int] = (), candidates: Iterable[int] | None = None,
+                        start: int | None = None) -> DomainLease:
+    """Reserve a domain no other run has reserved and no participant on this machine uses.
+
+    :param exclude: ids never to take (the vehicle domain of this shell, say).
+    :param candidates: ids to try (default :data:`OWN_DOMAIN_CANDIDATES`), in turn from a
+        place that depends on ``start`` (default: the process id), so parallel runs spread.
+    :raises DomainBusyError: every candidate is reserved or in use (the message says which).
+    """
+    pool = [d for d in (OWN_DOMAIN_CANDIDATES if candidates is None else candidates)
+            if d not in set(exclude)]
+    if not pool:
+        raise DomainBusyError('no domain id to choose from')
+    first = (os.getpid() if start is None else start) % len(pool)
+    busy: list[int] = []
+    ports = bound_udp_ports()
+    for d in pool[first:] + pool[:first]:
+        if domain_ports_in_use(d, ports):
+            busy.append(d)
+            continue
+        fd = _try_lock(d)
+        if fd is None:
+            busy.append(d)
+            continue
+        if domain_ports_in_use(d):  # someone started on it meanwhile
+            os.close(fd)
+            busy.append(d)
+            continue
+        return DomainLease(d, fd)
+    raise DomainBusyError(f'no free ROS domain: all of {len(pool)} candidate ids are in use by '
+                          f'participants on this machine or reserved by another run')
+
+
+def check_domain_empty(domain_id: int) -> None:
+    """Refuse a domain on which a participant of this machine already runs.
+
+    :raises DomainBusyError: naming the domain and the ports its participants hold.
+    """
+    used = domain_ports_in_use(check_domain_id(domain_id, 'domain id'))
+    if used:
+        raise DomainBusyError(
+            f'ROS domain {domain_id} is not empty: participants on this machine hold its '
+            f'UDP ports {", ".join(map(str, used[:6]))}{" ..." if len(used) > 6 else ""}; '
+            f'another run or session is on it')

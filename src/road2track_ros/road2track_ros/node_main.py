@@ -12,17 +12,33 @@ A configuration error is recognised by type (:data:`CONFIG_ERRORS`): a
 ``OSError`` (a file, device or port of the environment), an rclpy parameter error (an override
 of the wrong type or out of range), or a type the node names in ``config_errors`` (the errors of
 the pure libraries it uses). Anything else, a ``KeyError`` from a bug say, is a traceback.
+
+Before ``rclpy.init`` the command line is checked (:func:`check_node_args`): an argument that
+is not a ROS argument (``--ros-arg`` with its ``s`` missing, which makes ROS drop every ``-p``
+after it) is refused, and every ``--params-file`` is read with the suite's strict YAML loader
+(missing, not UTF-8, not YAML, a duplicate key, not a parameters file: one line naming the file
+and the line). A thread of the node that dies of an exception ends the node
+(:func:`install_thread_guard`): one line naming the thread and the error (a traceback too if it
+is a bug), exit status 1, instead of a process that stays up sending nothing.
+
+With ``node_name``, :func:`graph_guard` refuses to start a node whose name another node on the
+domain already has (another session's graph, or the same node started twice), and with
+``sole_session`` one that would publish ``session`` beside another session.
 """
 
 from collections.abc import Callable
 import sys
+import threading
+import time
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.utilities import get_rmw_implementation_identifier
+from rclpy.utilities import get_rmw_implementation_identifier, remove_ros_args
 
+from road2track_core.yamlio import YamlError
 from road2track_ros.domains import apply_vehicle_discovery, check_vehicle_rmw
 from road2track_ros.errors import ConfigError
 
@@ -30,7 +46,20 @@ from road2track_ros.errors import ConfigError
 EXIT_CONFIG = 2
 
 #: What ``run_node`` reports as a configuration error (one line, :data:`EXIT_CONFIG`).
-CONFIG_ERRORS: tuple[type[BaseException], ...] = (ConfigError, OSError, ParameterException)
+CONFIG_ERRORS: tuple[type[BaseException], ...] = (ConfigError, OSError, ParameterException,
+                                                  YamlError)
+#: Exit status when a thread of the node died.
+EXIT_THREAD = 1
+#: How long a guarded node watches the graph for a node of its own name before it starts [s].
+GRAPH_WAIT_S = 1.0
+
+
+class NodeArgsError(ConfigError):
+    """The command line of a node is not ROS arguments, or a ``--params-file`` is bad."""
+
+
+class GraphError(ConfigError):
+    """Another session's node, or this node's name, is already on the domain."""
 
 
 def init_vehicle_graph(args: list[str] | None = None) -> None:
@@ -40,8 +69,12 @@ def init_vehicle_graph(args: list[str] | None = None) -> None:
         DDS (checked on ``RMW_IMPLEMENTATION`` before and on the loaded rmw after init; rclpy
         is shut down again then).
     """
+    check_node_args(sys.argv if args is None else args, has_program=args is None)
     apply_vehicle_discovery()
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except RCLError as e:
+        raise NodeArgsError(f'cannot start ROS: {_one_line(e).split(", at /")[0]}') from e
     try:
         check_vehicle_rmw(get_rmw_implementation_identifier())
     except ConfigError:
@@ -51,7 +84,8 @@ def init_vehicle_graph(args: list[str] | None = None) -> None:
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None,
              multithreaded: bool = False,
-             config_errors: tuple[type[BaseException], ...] = ()) -> int:
+             config_errors: tuple[type[BaseException], ...] = (),
+             node_name: str | None = None, sole_session: bool = False) -> int:
     """Init rclpy, build the node with ``factory``, spin it until shutdown, clean up.
 
     :param factory: builds the node (called after ``rclpy.init``).
@@ -59,27 +93,29 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     :param multithreaded: spin with a :class:`MultiThreadedExecutor`.
     :param config_errors: more error types that mean a bad configuration (besides
         :data:`CONFIG_ERRORS`), e.g. ``motion_sickness.errors.ConfigError``.
+    :param node_name: the node's default name: before the node is built, :func:`graph_guard`
+        refuses it if a node of that name (after remapping) is already on the domain.
+    :param sole_session: (with ``node_name``) also refuse when another node publishes
+        ``session`` on the domain (the node would start a second session beside it).
     :returns: process exit status.
     """
     # The vehicle graph accepts nothing from beyond this machine (road2track_ros.domains).
     try:
         init_vehicle_graph(args)
     except ConfigError as e:
-        print(f'{sys.argv[0]}: configuration error: {e}', file=sys.stderr)
+        print(f'{sys.argv[0]}: configuration error: {_one_line(e)}', file=sys.stderr)
         return EXIT_CONFIG
     node = None
+    guard = install_thread_guard()
     try:
         try:
+            if node_name is not None:
+                graph_guard(node_name, sole_session)
             node = factory()
         except CONFIG_ERRORS + tuple(config_errors) as e:
             print(f'{sys.argv[0]}: configuration error: {_one_line(e)}', file=sys.stderr)
             return EXIT_CONFIG
-        if multithreaded:
-            executor = MultiThreadedExecutor()
-            executor.add_node(node)
-            executor.spin()
-        else:
-            rclpy.spin(node)
+        _spin(node, multithreaded)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -89,7 +125,158 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+        guard.uninstall()
+    return EXIT_THREAD if guard.failed else 0
+
+
+def _spin(node: Node, multithreaded: bool) -> None:
+    if multithreaded:
+        executor = MultiThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    else:
+        rclpy.spin(node)
+
+
+def check_node_args(argv: list[str], has_program: bool = True) -> None:
+    """Refuse a node command line that is not ROS arguments; check each ``--params-file``.
+
+    :param argv: the command line (``sys.argv``, or the ``args`` given to ``main``).
+    :param has_program: ``argv[0]`` is the program.
+    :raises NodeArgsError: a stray argument (``--ros-arg``), malformed ROS arguments, or a
+        params file that is missing or malformed (:func:`check_params_file`).
+    """
+    argv = [str(a) for a in argv]
+    for path in params_files(argv):  # before rcl, which parses them with a terse message
+        check_params_file(path)
+    try:
+        rest = remove_ros_args(argv)
+    except RCLError as e:
+        raise NodeArgsError(f'bad ROS arguments: {_one_line(e).split(", at /")[0]}') from e
+    if has_program and rest and argv and rest[0] == argv[0]:
+        rest = rest[1:]
+    if rest:
+        hint = (' (did you mean --ros-args?)' if any(a.startswith('--ros-a') for a in rest)
+                else '')
+        raise NodeArgsError(
+            f'unexpected argument{"s" if len(rest) > 1 else ""} {" ".join(rest)}{hint}: a node '
+            f'takes only ROS arguments, after --ros-args (-p NAME:=VALUE, --params-file '
+            f'FILE, -r FROM:=TO); ROS would ignore these and every -p after them')
+
+
+def params_files(argv: list[str]) -> list[str]:
+    """Return the ``--params-file`` arguments of the ``--ros-args`` sections of ``argv``."""
+    out, in_ros = [], False
+    for i, a in enumerate(argv):
+        if a == '--ros-args':
+            in_ros = True
+        elif a == '--':
+            in_ros = False
+        elif in_ros and a == '--params-file' and i + 1 < len(argv):
+            out.append(argv[i + 1])
+    return out
+
+
+def check_params_file(path: str) -> dict:
+    """Read a ROS parameters file strictly; return it.
+
+    :raises NodeArgsError: the file is missing, not UTF-8, not YAML, has a duplicate key, or is
+        not a parameters file (``NODE: {ros__parameters: {NAME: VALUE}}``); the message names
+        the file (and the line).
+    """
+    from road2track_core import yamlio
+
+    try:
+        doc = yamlio.load_file(path, f'--params-file {path}')
+    except yamlio.YamlError as e:
+        raise NodeArgsError(str(e)) from e
+    if not isinstance(doc, dict) or not doc or not _has_ros_parameters(doc):
+        raise NodeArgsError(
+            f'--params-file {path}: not a ROS parameters file (expected NODE_NAME: '
+            f'{{ros__parameters: {{NAME: VALUE, ...}}}}, or /**: for every node)')
+    return doc
+
+
+def _has_ros_parameters(doc: dict, depth: int = 0) -> bool:
+    """True if every branch of ``doc`` ends in a ``ros__parameters`` mapping."""
+    if depth > 10:
+        return False
+    for key, value in doc.items():
+        if key == 'ros__parameters':
+            if not isinstance(value, dict):
+                return False
+        elif not isinstance(value, dict) or not _has_ros_parameters(value, depth + 1):
+            return False
+    return True
+
+
+class ThreadGuard:
+    """Ends the node when one of its threads dies of an exception (``threading.excepthook``)."""
+
+    def __init__(self) -> None:
+        self.failed = False
+        self._previous = threading.excepthook
+
+    def hook(self, info: threading.ExceptHookArgs) -> None:
+        """Report the dead thread in one line (with the traceback of a bug), shut rclpy down."""
+        if info.exc_type is SystemExit:
+            return
+        self.failed = True
+        name = info.thread.name if info.thread is not None else '?'
+        what = _one_line(info.exc_value) if info.exc_value is not None else info.exc_type
+        print(f'{sys.argv[0]}: thread {name} died: {info.exc_type.__name__}: {what}; '
+              f'stopping the node', file=sys.stderr)
+        if not issubclass(info.exc_type, CONFIG_ERRORS):
+            import traceback
+
+            traceback.print_exception(info.exc_type, info.exc_value, info.exc_traceback)
+        rclpy.try_shutdown()
+
+    def uninstall(self) -> None:
+        """Put the previous hook back."""
+        if threading.excepthook == self.hook:
+            threading.excepthook = self._previous
+
+
+def install_thread_guard() -> ThreadGuard:
+    """Install a :class:`ThreadGuard` as ``threading.excepthook``; return it."""
+    guard = ThreadGuard()
+    threading.excepthook = guard.hook
+    return guard
+
+
+def graph_guard(node_name: str, sole_session: bool = False,
+                wait_s: float = GRAPH_WAIT_S) -> None:
+    """Refuse to start when this node's name, or another session, is already on the domain.
+
+    A probe node of the default name (so the command line's remapping applies to it) watches
+    the graph for ``wait_s``. ROS itself only warns about two nodes of one name; two of the
+    suite's are another session's graph on this domain (or the node started twice).
+
+    :raises GraphError: naming the domain and what is there.
+    """
+    from road2track_ros import names
+    from road2track_ros.domains import vehicle_domain_id
+
+    probe = rclpy.create_node(node_name, enable_rosout=False, start_parameter_services=False)
+    try:
+        me = probe.get_fully_qualified_name()
+        session = probe.resolve_topic_name(names.SESSION)
+        end = time.monotonic() + wait_s
+        while True:
+            fqns = [(ns.rstrip('/') + '/' + n) for n, ns in probe.get_node_names_and_namespaces()]
+            if fqns.count(me) > 1:
+                raise GraphError(f'a node named {me} already runs on ROS domain '
+                                 f'{vehicle_domain_id()}: another session\'s graph (or this '
+                                 f'node twice); stop it, or run on another ROS_DOMAIN_ID')
+            if sole_session and probe.count_publishers(session):
+                raise GraphError(f'another session already publishes {session} on ROS domain '
+                                 f'{vehicle_domain_id()}; one session per domain')
+            if time.monotonic() >= end:
+                return
+            time.sleep(0.05)
+    finally:
+        probe.destroy_node()
 
 
 def _one_line(e: BaseException) -> str:

@@ -70,13 +70,21 @@ class Param:
         return d
 
 
-def declare_all(node: Node, params: Iterable[Param]) -> dict[str, Any]:
+def declare_all(node: Node, params: Iterable[Param], check_unknown: bool = True
+                ) -> dict[str, Any]:
     """Declare every row on ``node`` and return ``{name: value}`` (overrides applied).
 
+    Then every value is checked (:func:`check_values`: limits, no NaN) and, with
+    ``check_unknown`` (declare everything in one call, or pass False to all but the last),
+    an override the node never declared is refused (:func:`refuse_unknown`), so a typo is an
+    error before the node starts anything.
+
     :raises rclpy.exceptions.InvalidParameterValueException: an override is out of range.
+    :raises ParamError: a NaN or out-of-range value, or an unknown parameter.
     """
     from rclpy.exceptions import ParameterUninitializedException
 
+    params = list(params)
     values: dict[str, Any] = {}
     for p in params:
         if p.type_hint is not None:
@@ -90,7 +98,61 @@ def declare_all(node: Node, params: Iterable[Param]) -> dict[str, Any]:
         except ParameterUninitializedException:
             value = None
         values[p.name] = p.default if value is None else value
+    check_values(params, values)
+    if check_unknown:
+        refuse_unknown(node)
     return values
+
+
+class ParamError(ConfigError):
+    """A parameter is unknown to the node, or its value is not usable (NaN, out of range)."""
+
+
+def check_values(params: Iterable[Param], values: Mapping[str, Any]) -> None:
+    """Refuse a value outside its row's limits, and a NaN or infinity in any number.
+
+    rclpy's range check lets NaN through (every comparison with it is false), and a row without
+    a range takes any float: ``vehicle_sim_node -p sim.x0_m:=nan`` started, and its thread died.
+    A row whose default is NaN (its "not set") takes NaN.
+
+    :raises ParamError: naming the parameter and what was expected.
+    """
+    for p in params:
+        v = values.get(p.name)
+        items = v if isinstance(v, (list, tuple)) else [v]
+        for i, item in enumerate(items):
+            if (isinstance(p.default, float) and math.isnan(p.default) and
+                    isinstance(item, float) and math.isnan(item)):
+                continue
+            why = out_of_range(p, item)
+            if why:
+                at = f'[{i}]' if isinstance(v, (list, tuple)) else ''
+                raise ParamError(f'parameter {p.name}{at}: {why}')
+
+
+def refuse_unknown(node: Node) -> None:
+    """Refuse a parameter given to ``node`` (``-p`` or ``--params-file``) it never declared.
+
+    ROS keeps such an override without a word: ``can_bridge_node -p safety.max_sped_mps:=5.0``
+    ran with the default speed limit. Call it once every parameter is declared.
+
+    :raises ParamError: naming the unknown parameters, with the nearest declared names.
+    """
+    import difflib
+
+    overrides = getattr(node, '_parameter_overrides', {}) or {}
+    unknown = sorted(n for n in overrides if not node.has_parameter(n))
+    if not unknown:
+        return
+    known = sorted(node._parameters)
+    hints = []
+    for n in unknown:
+        near = difflib.get_close_matches(n, known, n=1, cutoff=0.6)
+        hints.append(f'{n} (did you mean {near[0]}?)' if near else n)
+    raise ParamError(
+        f'{node.get_fully_qualified_name()}: unknown parameter{"s" if len(unknown) > 1 else ""} '
+        f'{", ".join(hints)}; a parameter it does not declare would be ignored (its '
+        f'parameters: the package README, or ros2 param list)')
 
 
 def check_ranges(params: Mapping[str, Param], changes: list[Parameter]) -> SetParametersResult:

@@ -131,7 +131,7 @@ class ClockNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the node (``ros2 run vehicle_sim_node clock_node``)."""
-    return run_node(ClockNode, args)
+    return run_node(ClockNode, args, node_name='sim_clock')
 
 
 if __name__ == '__main__':

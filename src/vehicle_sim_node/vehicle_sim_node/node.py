@@ -180,7 +180,8 @@ class VehicleSimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the node (``ros2 run vehicle_sim_node vehicle_sim_node``)."""
-    return run_node(VehicleSimNode, args, config_errors=(CanConfigError,))
+    return run_node(VehicleSimNode, args, config_errors=(CanConfigError,),
+                    node_name='vehicle_sim_node')
 
 
 if __name__ == '__main__':

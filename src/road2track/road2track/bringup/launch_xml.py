@@ -295,17 +295,17 @@ class _Interpreter:
 
 def _typed(value: str, kind: str | None, where: str) -> Any:
     """Return a parameter value as launch_ros types it (YAML unless ``type`` says otherwise)."""
-    import yaml
+    from road2track_core import yamlio
 
     if kind == 'str':
         return value
     if kind in ('int', 'float', 'bool'):
         try:
-            v = yaml.safe_load(value)
+            v = yamlio.loads(value, where)
             if kind == 'bool' and not isinstance(v, bool):
                 raise ValueError(value)
             return {'int': int, 'float': float, 'bool': bool}[kind](v)
-        except (ValueError, TypeError, yaml.YAMLError) as e:
+        except (ValueError, TypeError) as e:  # yamlio.YamlError is a ValueError
             raise LaunchFileError(f'{where}: {value!r} is not a {kind}') from e
     if kind not in (None, 'yaml'):
         raise LaunchFileError(f'{where}: type {kind!r} is not supported (str, int, float, '
@@ -313,8 +313,10 @@ def _typed(value: str, kind: str | None, where: str) -> Any:
     if value == '':
         return ''
     try:
-        v = yaml.safe_load(value)
-    except yaml.YAMLError:
+        v = yamlio.loads(value, where)
+    except yamlio.YamlError as e:
+        if 'duplicate key' in str(e):
+            raise LaunchFileError(str(e)) from e
         return value
     return v if isinstance(v, bool | int | float | str | list) else value
 

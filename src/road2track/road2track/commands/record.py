@@ -94,16 +94,14 @@ def run(args: argparse.Namespace) -> int:
 
     from road2track.recorder_node import RecorderNode
     from road2track_ros.domains import apply_vehicle_discovery
-    from road2track_ros.node_main import CONFIG_ERRORS
+    from road2track_ros.node_main import CONFIG_ERRORS, NodeArgsError
 
     try:
         overrides = _overrides(args)
-    except ValueError as e:
+        ros_args = _ros_args(args.params_file)
+    except (ValueError, NodeArgsError) as e:
         print(f'road2track record: {e}', file=sys.stderr)
         return 2
-    ros_args = ['--ros-args']
-    for f in args.params_file:
-        ros_args += ['--params-file', f]
     apply_vehicle_discovery()
     rclpy.init(args=ros_args if len(ros_args) > 1 else None)
     node = None
@@ -132,6 +130,21 @@ def run(args: argparse.Namespace) -> int:
         print(f'road2track record: {stats.lost_upstream} messages were lost by the middleware '
               f'before the recorder got them', file=sys.stderr)
     return 1 if stats.dropped or stats.lost_upstream else 0
+
+
+def _ros_args(params_files: list[str]) -> list[str]:
+    """Return the recorder's ROS arguments.
+
+    :raises road2track_ros.node_main.NodeArgsError: a ``--params-file`` is missing or malformed
+        (one line naming it and the line, not rcl's traceback).
+    """
+    from road2track_ros.node_main import check_node_args
+
+    ros_args = ['--ros-args']
+    for f in params_files:
+        ros_args += ['--params-file', f]
+    check_node_args(ros_args, has_program=False)
+    return ros_args
 
 
 def _overrides(args: argparse.Namespace) -> dict:
