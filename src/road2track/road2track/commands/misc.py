@@ -77,13 +77,7 @@ def _event_logs(paths: list[str]) -> list[Path]:
 
 
 def _summary(args: argparse.Namespace) -> int:
-    from misc_logger_node.output import (
-        OutputError,
-        atomic_write_text,
-        rebuild_from_events,
-        summary_csv_text,
-    )
-    from motion_sickness.misc import MiscError
+    from misc_logger_node.output import OutputError, atomic_write_text, summary_csv_text
 
     try:
         logs = _event_logs(args.paths)
@@ -98,16 +92,11 @@ def _summary(args: argparse.Namespace) -> int:
     docs = []
     table = []
     for path in logs:
-        notes: list[str] = []
-        try:
-            meta, settings, series, summary = rebuild_from_events(path, notes)
-        except (OutputError, MiscError, KeyError, TypeError, ValueError) as e:
-            where = '' if str(path) in str(e) else f'{path}: '
-            print(f'road2track misc: {where}{e}', file=sys.stderr)
+        rebuilt = _rebuilt(path)
+        if rebuilt is None:
             status = 1
             continue
-        for note in notes:
-            print(f'road2track misc: note: {note}', file=sys.stderr)
+        meta, settings, series, summary = rebuilt
         d = summary.to_dict()
         table.append((meta, summary))
         doc = {'file': str(path), 'session': meta.to_dict(), 'summary': d}
@@ -129,6 +118,23 @@ def _summary(args: argparse.Namespace) -> int:
             return 2
         print(f'wrote {args.csv} ({len(table)} runs)', file=sys.stderr)
     return status
+
+
+def _rebuilt(path: Path) -> tuple | None:
+    """The run of an event log (its notes printed), or None (the reason printed)."""
+    from misc_logger_node.output import OutputError, rebuild_from_events
+    from motion_sickness.misc import MiscError
+
+    notes: list[str] = []
+    try:
+        rebuilt = rebuild_from_events(path, notes)
+    except (OutputError, MiscError, KeyError, TypeError, ValueError) as e:
+        where = '' if str(path) in str(e) else f'{path}: '
+        print(f'road2track misc: {where}{e}', file=sys.stderr)
+        return None
+    for note in notes:  # duplicated event lines, counted once
+        print(f'road2track misc: note: {note}', file=sys.stderr)
+    return rebuilt
 
 
 def _csv_problem(csv: str | None, logs: list) -> str:
