@@ -32,7 +32,7 @@ import numpy as np
 
 from can_bridge_node.decoder import BusDecoder, DecodedState, KeypadEvent
 from can_bridge_node.errors import ConfigError, SafetyError
-from can_bridge_node.mapping import VehicleMapping, load_mapping
+from can_bridge_node.mapping import VehicleMapping, check_own_ids, load_mapping
 from can_bridge_node.plan import normalize_sha256
 from can_bridge_node.safety import SafetyLimits
 from road2track_core.can.codec import Codec, suite_codec
@@ -195,6 +195,7 @@ class BridgeCore:
                  mapping: VehicleMapping | None = None) -> None:
         self.settings = settings
         self.mapping = mapping or load_mapping(settings.mapping, dbc=settings.dbc or None)
+        check_own_ids(self.mapping)  # the car's DBC on the suite's own ids: refused
         self.decoder = BusDecoder(self.mapping)
         self.tx_codec: Codec = suite_codec()
         self.on_state = self._guard(on_state)
@@ -508,6 +509,9 @@ class BridgeCore:
             self.on_frame(msg, True)
 
     def _supervise(self, now: float) -> None:
+        foreign = self.decoder.take_foreign_fault()
+        if foreign is not None:
+            self.on_event(EventLevel.ERROR, foreign)
         for name in self.decoder.check_timeouts(now):
             self.on_event(EventLevel.ERROR if name == self.mapping.trigger else EventLevel.WARNING,
                           f'{name}: no valid frame for '
@@ -887,6 +891,8 @@ class BridgeCore:
             lvl, text = ERROR, f'bus silent (no frame for {s.bus_silence_s:g} s)'
         elif new['bus_off']:
             lvl, text = ERROR, f'bus-off reported ({new["bus_off"]} since last report)'
+        elif new['foreign_frames'] or self.decoder.foreign_active(self.decoder.last_rx_time):
+            lvl, text = ERROR, f'foreign sender: {self.decoder.foreign_fault}'
         elif new['error_frames']:
             lvl, text = WARN, f'{new["error_frames"]} error frames since last report'
         else:
@@ -895,7 +901,8 @@ class BridgeCore:
                     **{k: str(v) for k, v in self.counts.items()
                        if k in ('tx_frames', 'tx_errors', 'connects', 'reconnects',
                                 'interface_down', 'callback_errors')},
-                    **{k: str(d[k]) for k in ('frames_rx', 'error_frames', 'bus_off')},
+                    **{k: str(d[k]) for k in ('frames_rx', 'error_frames', 'bus_off',
+                                              'foreign_frames')},
                     'last_error': self._bus_error}
         return DiagStatus('can_bridge: bus', lvl, text, bus_vals)
 

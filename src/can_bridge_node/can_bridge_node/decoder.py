@@ -16,13 +16,20 @@ the receiver's monotonic clock.
 
 from __future__ import annotations
 
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 import math
 import time
 
-from can_bridge_node.mapping import EXTRA_FIELDS, FIELDS, POSE, FieldMap, VehicleMapping
+from can_bridge_node.mapping import (
+    EXTRA_FIELDS,
+    FIELDS,
+    POSE,
+    FieldMap,
+    VehicleMapping,
+    is_suite_mapping,
+)
 from road2track_core.can.codec import suite_codec
 from road2track_core.can.errors import FrameError
 
@@ -58,7 +65,16 @@ COUNT_KEYS = {
     'keypad_events': 'keypad ratings accepted',
     'keypad_repeats': 'keypad frames repeating an accepted press (same counter)',
     'timeouts': 'message timeouts (a listed message stopped arriving)',
+    'foreign_frames': "frames on one of the suite's own ids from another sender (a length "
+                      'the suite never sends, a rate no keypad produces, or an id the suite '
+                      'sends itself); never used',
 }
+
+#: Most keypad frames in any second: a person pressing keys, each press sent a few times. More
+#: is another sender on the keypad's id (a car's cyclic message sends 10-100 per second)
+KEYPAD_MAX_FRAMES_PER_S = 20
+#: A foreign sender's fault ends after this long without a foreign frame [s]
+FOREIGN_QUIET_S = 5.0
 
 
 @dataclass
@@ -132,9 +148,13 @@ class BusDecoder:
     :param suite_keypad: when the mapping has no keypad section, decode the suite's keypad
         frame (``R2T_Keypad`` of road2track.dbc) anyway, unless the mapping's DBC uses its id
         (so a production DBC such as VW MQB still gets the experimenter's keypad).
+    :param own_frames_expected: the frames include the suite's own (an offline decode of a
+        test-track log): a valid suite frame on one of the suite's ids is not a foreign
+        sender.  On the bus the bridge never receives its own frames, so any frame there is.
     """
 
-    def __init__(self, mapping: VehicleMapping, suite_keypad: bool = True) -> None:
+    def __init__(self, mapping: VehicleMapping, suite_keypad: bool = True,
+                 own_frames_expected: bool = False) -> None:
         self.mapping = mapping
         self.codec = mapping.codec
         self.counts: Counter[str] = Counter({k: 0 for k in COUNT_KEYS})
@@ -149,6 +169,7 @@ class BusDecoder:
             m = mapping.codec.message(n)
             self._ids[(m.frame_id, bool(m.is_extended_frame))] = n
         self._init_keypad(mapping, suite_keypad)
+        self._init_foreign(mapping, own_frames_expected)
         self._sequence = 0
         self._init_rx(mapping)
         self._has_pose = mapping.has_pose
@@ -168,10 +189,30 @@ class BusDecoder:
             self._keypad_signal = mapping.keypad.signal
         elif suite_keypad:
             suite = suite_codec()
-            kid = suite.message('R2T_Keypad').frame_id
-            if not mapping.codec.has(kid, False):
-                self._keypad_id, self._keypad_codec = kid, suite
+            km = suite.message('R2T_Keypad')
+            dbc_msg = mapping.codec.message(km.frame_id, False) if mapping.codec.has(
+                km.frame_id, False) else None
+            if dbc_msg is None or dbc_msg.name in mapping.absent_messages:
+                self._keypad_id, self._keypad_codec = km.frame_id, suite
                 self._keypad_signal = 'MiscValue'
+        self._keypad_length = (self._keypad_codec.message(self._keypad_id, self._keypad_ext).length
+                               if self._keypad_id is not None else 0)
+        self._keypad_times: deque[float] = deque()
+
+    def _init_foreign(self, mapping: VehicleMapping, own_frames_expected: bool) -> None:
+        """The suite's own ids no other sender may use, and the foreign-sender fault state."""
+        from can_bridge_node.mapping import suite_ids
+
+        self._suite_check = suite_codec().decode if own_frames_expected else None
+
+        listed = set(self._ids)
+        #: (id, extended) -> the suite message the suite itself sends there (not received)
+        self._own_tx = {k: v for k, v in suite_ids(sent_only=True).items() if k not in listed}
+        if is_suite_mapping(mapping):
+            self._own_tx = {}  # the simulated vehicle's bus: the suite's DBC is the car's
+        self.foreign_fault = ''
+        self._foreign_until = -math.inf
+        self._foreign_new = False
 
     def _init_rx(self, mapping: VehicleMapping) -> None:
         """Build the receive path's per-message tables (counters, checks, fields, assembly)."""
@@ -221,9 +262,14 @@ class BusDecoder:
             return self._error_frame(frame_id)
         ext = frame_id > 0x7FF if is_extended is None else bool(is_extended)
         if frame_id == self._keypad_id and ext == self._keypad_ext:
-            return self._keypad(frame_id, data, stamp_s)
+            return self._keypad(frame_id, data, stamp_s, now)
         rx = self._rx.get((frame_id, ext))
         if rx is None:
+            own = self._own_tx.get((frame_id, ext)) if self._own_tx else None
+            if own is not None and not self._is_suite_frame(frame_id, data, ext):
+                self._foreign(now, f'a frame on 0x{frame_id:X}, the id of {own} that the suite '
+                                   f'sends itself: another sender on this bus uses it')
+                return None
             c['ignored'] += 1
             return None
         try:
@@ -306,9 +352,67 @@ class BusDecoder:
             values[key] = v
         return values
 
-    def _keypad(self, frame_id: int, data: bytes | bytearray, stamp_s: float
+    def _is_suite_frame(self, frame_id: int, data: bytes | bytearray, ext: bool) -> bool:
+        """True if a frame is a valid suite frame and the suite's own are expected."""
+        if self._suite_check is None:
+            return False
+        try:
+            self._suite_check(frame_id, bytes(data), ext)
+        except FrameError:
+            return False
+        return True
+
+    def _foreign(self, now: float, text: str) -> None:
+        """A frame of another sender on one of the suite's own ids: counted, a fault."""
+        self.counts['foreign_frames'] += 1
+        if now > self._foreign_until:
+            self._foreign_new = True
+        self._foreign_until = now + FOREIGN_QUIET_S
+        self.foreign_fault = text
+        self.last_error = text
+
+    def take_foreign_fault(self) -> str | None:
+        """Return the fault text once when a foreign sender appears (again), else None.
+
+        A foreign sender is a frame on one of the suite's own ids that the suite's devices do
+        not send (see ``foreign_frames`` in :data:`COUNT_KEYS`); the fault lasts until
+        :data:`FOREIGN_QUIET_S` pass without one (:meth:`foreign_active`).
+        """
+        if not self._foreign_new:
+            return None
+        self._foreign_new = False
+        n = self.counts['foreign_frames']
+        return (f'foreign sender on the suite\'s own CAN id: {self.foreign_fault} '
+                f'({n} such frame{"s" if n != 1 else ""} so far, none used)')
+
+    def foreign_active(self, now: float | None = None) -> bool:
+        """True while a foreign sender's fault lasts (:meth:`take_foreign_fault`)."""
+        return (time.monotonic() if now is None else now) <= self._foreign_until
+
+    def _keypad_foreign(self, data: bytes | bytearray, now: float) -> str | None:
+        """Why a frame on the keypad's id is not from a keypad, or None."""
+        kid = self._keypad_id
+        if len(data) != self._keypad_length:
+            return (f'a frame on 0x{kid:X}, the keypad\'s id, with {len(data)} data bytes (the '
+                    f'keypad sends {self._keypad_length})')
+        times = self._keypad_times
+        times.append(now)
+        while times and times[0] < now - 1.0:
+            times.popleft()
+        if len(times) > KEYPAD_MAX_FRAMES_PER_S:
+            return (f'{len(times)} frames within 1 s on 0x{kid:X}, the keypad\'s id (a keypad '
+                    f'sends at most {KEYPAD_MAX_FRAMES_PER_S}): another sender on this bus')
+        if now <= self._foreign_until:
+            return self.foreign_fault  # every keypad frame is suspect while the fault lasts
+        return None
+
+    def _keypad(self, frame_id: int, data: bytes | bytearray, stamp_s: float, now: float
                 ) -> KeypadEvent | None:
         c = self.counts
+        foreign = self._keypad_foreign(data, now)
+        if foreign is not None:
+            self._foreign(now, foreign)
+            return None
         try:
             _, signals, counter = self._keypad_codec.decode(frame_id, data, self._keypad_ext)
         except FrameError as e:

@@ -16,9 +16,10 @@ holds fewer frames than its header counts (cut short) is an error (:class:`Trunc
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Iterable, Iterator
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import gzip
 import math
 import os
@@ -269,11 +270,25 @@ def write_candump_log(frames: Iterable[can.Message], path: str | os.PathLike,
 
 @dataclass
 class DecodeResult:
-    """Result of decoding a log: states, keypad events and the decoder's counters."""
+    """Result of decoding a log: states, keypad events and the decoder's counters.
+
+    :param ids: frames per ``(CAN id, extended)`` in the log (error frames not counted).
+    :param lengths: the data lengths seen per ``(CAN id, extended)``.
+    :param first_s: the earliest frame time stamp (NaN for an empty log).
+    :param last_s: the latest frame time stamp.
+    :param steps_back: frames stamped earlier than the frame before them.
+    :param largest_step_back_s: the largest such step back [s].
+    """
 
     states: list[DecodedState]
     keypad: list[KeypadEvent]
     decoder: BusDecoder
+    ids: Counter = field(default_factory=Counter)
+    lengths: dict = field(default_factory=dict)
+    first_s: float = math.nan
+    last_s: float = math.nan
+    steps_back: int = 0
+    largest_step_back_s: float = 0.0
 
     def consistency(self) -> dict[str, float]:
         """Sign check of the mapping: a_y against speed * yaw rate while turning.
@@ -297,22 +312,38 @@ class DecodeResult:
 
 
 def decode_frames(frames: Iterable[can.Message], mapping: VehicleMapping) -> DecodeResult:
-    """Decode frames offline with the bridge's own checks; timeouts run on the log's clock."""
-    dec = BusDecoder(mapping)
-    states, keys = [], []
+    """Decode frames offline with the bridge's own checks; timeouts run on the log's clock.
+
+    The log may hold the suite's own frames (a test-track log): valid ones on the suite's ids
+    are not foreign senders here (:class:`BusDecoder` ``own_frames_expected``).
+    """
+    dec = BusDecoder(mapping, own_frames_expected=True)
+    out_ = DecodeResult(states=[], keypad=[], decoder=dec)
     first = True
+    prev = -math.inf
     for m in frames:
+        t = m.timestamp
         if first:
-            dec.reset_timeouts(m.timestamp)
+            dec.reset_timeouts(t)
             first = False
-        out = dec.feed(m.arbitration_id, m.data, m.timestamp, is_error_frame=m.is_error_frame,
-                       rx_time=m.timestamp, is_extended=bool(m.is_extended_id))
-        dec.check_timeouts(m.timestamp)
+            out_.first_s = out_.last_s = t
+        out_.first_s, out_.last_s = min(out_.first_s, t), max(out_.last_s, t)
+        if t < prev:
+            out_.steps_back += 1
+            out_.largest_step_back_s = max(out_.largest_step_back_s, prev - t)
+        prev = t
+        if not m.is_error_frame:
+            key = (m.arbitration_id, bool(m.is_extended_id))
+            out_.ids[key] += 1
+            out_.lengths.setdefault(key, set()).add(len(m.data))
+        out = dec.feed(m.arbitration_id, m.data, t, is_error_frame=m.is_error_frame,
+                       rx_time=t, is_extended=bool(m.is_extended_id))
+        dec.check_timeouts(t)
         if isinstance(out, DecodedState):
-            states.append(out)
+            out_.states.append(out)
         elif isinstance(out, KeypadEvent):
-            keys.append(out)
-    return DecodeResult(states=states, keypad=keys, decoder=dec)
+            out_.keypad.append(out)
+    return out_
 
 
 CSV_COLUMNS = ['stamp_s', 'sequence', *FIELDS, 'has_pose']

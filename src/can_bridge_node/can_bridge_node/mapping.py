@@ -29,7 +29,14 @@ on the suite's own DBC; on a production DBC only where the mapping asks, with
 mapping.  Placeholder ranges never reject (:func:`road2track_core.can.codec.real_range`).
 
 Protection algorithms (``protection.algorithm``): ``crc8_h2f`` (``autosar_crc8``),
-``crc8_j1850``, ``toyota``, ``honda``, ``vw_mqb``, ``hkg_nibble``, ``hkg_can_fd``, ``none``.
+``crc8_j1850``, ``toyota``, ``honda``, ``vw_mqb``, ``hkg_nibble``, ``hkg_can_fd``, ``ford``,
+``none``.
+
+**The suite's own CAN ids** (path follower 0x200-0x211, keypad 0x320): a car DBC with a
+message on one of them is refused by the bridge (:func:`check_own_ids`; ``can decode`` reports
+it), unless the mapping lists that message under ``absent_messages:`` (the car's bus does not
+carry it); a frame on such an id is then a foreign sender, a fault
+(:meth:`can_bridge_node.decoder.BusDecoder.take_foreign_fault`).
 
 The file is read with a bounded YAML loader: at most :data:`MAX_MAPPING_BYTES` and
 :data:`MAX_YAML_NODES` nodes after expanding aliases (an alias bomb is refused, not built).
@@ -74,6 +81,9 @@ UNITS: dict[str, tuple[str, float]] = {
     'm': ('length', 1.0), 'cm': ('length', 0.01), 'mm': ('length', 0.001),
 }
 
+#: the unit a production DBC most often means for a quantity (the hint when it gives none)
+_LIKELY_UNIT = {'accel': 'm/s^2', 'rate': 'deg/s', 'speed': 'km/h', 'angle': 'deg',
+                'length': 'm'}
 #: VehicleState field -> the quantity its unit must be
 FIELDS: dict[str, str] = {
     'ax_mps2': 'accel', 'ay_mps2': 'accel', 'az_mps2': 'accel',
@@ -207,6 +217,8 @@ class VehicleMapping:
     extra: dict[str, Any] = field(default_factory=dict)
     #: required fields the mapping says the car does not send (``field: null``)
     unavailable: tuple[str, ...] = ()
+    #: DBC messages the mapping says this car's bus does not carry (``absent_messages``)
+    absent_messages: tuple[str, ...] = ()
 
     @functools.cached_property
     def has_pose(self) -> bool:
@@ -325,7 +337,8 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
         codec = Codec(db, prots, enforce_ranges=True if is_suite_dbc(dbc_path) else enforce)
     return VehicleMapping(dbc_path=dbc_path, codec=codec, trigger=trigger, messages=timings,
                           fields=fmaps, keypad=keypad, source=where,
-                          unavailable=tuple(unavailable))
+                          unavailable=tuple(unavailable),
+                          absent_messages=_absent(doc, where, names, timings, keypad))
 
 
 def _check_top(doc: Any, where: str) -> None:
@@ -334,7 +347,7 @@ def _check_top(doc: Any, where: str) -> None:
         raise ConfigError(f'{where}: expected a mapping with dbc, trigger, messages, fields; '
                           f'got {type(doc).__name__}')
     known = {'dbc', 'trigger', 'messages', 'fields', 'keypad', 'description', 'notes',
-             'plausibility', 'enforce_dbc_range'}
+             'plausibility', 'enforce_dbc_range', 'absent_messages'}
     unknown = sorted(str(k) for k in set(doc) - known)
     if unknown:
         raise ConfigError(f'{where}: unknown key(s) {unknown}; expected some of {sorted(known)}')
@@ -345,6 +358,81 @@ def _check_top(doc: Any, where: str) -> None:
         v = doc.get(key)
         if v is not None and not isinstance(v, str):
             raise ConfigError(f'{where}.{key}: expected a string, got {_short(v)}')
+
+
+def _absent(doc: dict, where: str, names: dict[str, Any], timings: dict[str, Any],
+            keypad: FieldMap | None) -> tuple[str, ...]:
+    """The ``absent_messages`` list: DBC messages, none of them used by the mapping."""
+    absent = doc.get('absent_messages') or []
+    w = f'{where}.absent_messages'
+    if not isinstance(absent, list) or not all(isinstance(a, str) for a in absent):
+        raise ConfigError(f'{w}: expected a list of DBC message names, got {_short(absent)}')
+    for a in absent:
+        if a not in names:
+            raise ConfigError(f'{w}: the DBC has no message {a!r}')
+        if a in timings or (keypad is not None and keypad.message == a):
+            raise ConfigError(f'{w}: {a} is used by the mapping; it cannot be absent')
+    return tuple(absent)
+
+
+def suite_ids(sent_only: bool = False) -> dict[tuple[int, bool], str]:
+    """Return the suite's own CAN ids: ``(id, extended) -> description``.
+
+    The frames the suite sends (path, command, heartbeat, plan info: ``R2T_SUITE`` in
+    road2track.dbc) and, unless ``sent_only``, the experimenter's keypad it reads (0x320).
+    """
+    from road2track_core.can.codec import suite_codec
+
+    out = {}
+    for m in suite_codec().db.messages:
+        sent = 'R2T_SUITE' in (m.senders or ())
+        if sent or (not sent_only and m.name == 'R2T_Keypad'):
+            out[(m.frame_id, bool(m.is_extended_frame))] = f'{m.name} (0x{m.frame_id:X})'
+    return out
+
+
+def is_suite_mapping(mapping: VehicleMapping) -> bool:
+    """True for a mapping of the suite's own DBC (the simulated vehicle's bus)."""
+    return is_suite_dbc(mapping.dbc_path)
+
+
+def own_id_collisions(mapping: VehicleMapping) -> list[tuple[str, str]]:
+    """Return ``(DBC message, suite message)`` for every car message on one of the suite's ids.
+
+    Messages listed under ``absent_messages`` do not count, nor does the keypad id when the
+    mapping has a keypad of its own (the suite then does not read 0x320).  Empty for the
+    suite's own DBC.
+    """
+    if is_suite_mapping(mapping):
+        return []
+    own = suite_ids(sent_only=mapping.keypad is not None)
+    out = []
+    for m in mapping.codec.db.messages:
+        suite = own.get((m.frame_id, bool(m.is_extended_frame)))
+        if suite is not None and m.name not in mapping.absent_messages:
+            out.append((m.name, suite))
+    return out
+
+
+def check_own_ids(mapping: VehicleMapping) -> None:
+    """Refuse a mapping whose car's DBC has a message on one of the suite's own CAN ids.
+
+    On one bus the suite's frames (to the path follower) and the car's would be mixed up, and
+    a car frame on the keypad's id could be read as a MISC rating.
+
+    :raises ConfigError: naming every collision and the remedy.
+    """
+    hits = own_id_collisions(mapping)
+    if not hits:
+        return
+    used = [m for m, _ in hits if m in mapping.messages]
+    text = ', '.join(f'{m} on {s}' for m, s in hits)
+    remedy = (f'{", ".join(used)} {"is" if len(used) == 1 else "are"} used by the mapping: this '
+              f'car cannot share its bus with the suite' if used else
+              'if the car does not send them, list them under "absent_messages:" in the '
+              'mapping (a frame on them then raises a fault)')
+    raise ConfigError(f'{mapping.source}: the DBC {mapping.dbc_path.name} has messages on the '
+                      f'suite\'s own CAN ids: {text}; {remedy}')
 
 
 def _plausibility(doc: dict, where: str) -> dict[str, tuple[float, float]]:
@@ -474,8 +562,13 @@ def _unit_factor(unit: Any, fname: str, quantity: str, signal: str, w: str) -> f
     if not isinstance(unit, str):
         raise ConfigError(f'{w}.unit: expected a unit string, got {_short(unit)}')
     if unit not in UNITS:
+        fits = [u for u, (q, _) in UNITS.items() if q == quantity and '_' not in u]
+        if not unit.strip():
+            raise ConfigError(f'{w}: the DBC gives {signal} no unit; give it in the mapping: '
+                              f'"unit: {_LIKELY_UNIT[quantity]}" (or one of {fits}, whichever '
+                              f'the signal is in)')
         raise ConfigError(f'{w}.unit: unknown unit {unit!r} of {signal}; give "unit:" '
-                          f'as one of {sorted(u for u in UNITS if "_" not in u)}')
+                          f'as one of {fits}')
     q, factor = UNITS[unit]
     if q != quantity:
         raise ConfigError(f'{w}.unit: {unit!r} is a unit of {q}, but {fname} is a '

@@ -249,7 +249,9 @@ def _toyota_doc(**fields):
            'fields': {'ax_mps2': {'message': 'KINEMATICS', 'signal': 'ACCEL_X'},
                       'ay_mps2': {'message': 'KINEMATICS', 'signal': 'ACCEL_Y'},
                       'yaw_rate_radps': {'message': 'KINEMATICS', 'signal': 'YAW_RATE'},
-                      'speed_mps': {'message': 'SPEED', 'signal': 'SPEED'}}}
+                      'speed_mps': {'message': 'SPEED', 'signal': 'SPEED'}},
+           # the DBC's VSC1S07 is on the keypad's 0x320; this bus does not carry it
+           'absent_messages': ['VSC1S07']}
     for k, v in fields.items():
         doc['fields'][k].update(v)
     return doc

@@ -27,6 +27,7 @@ inside the functions that need them.
 from __future__ import annotations
 
 from collections.abc import Callable
+import contextlib
 from dataclasses import dataclass, field
 import json
 import math
@@ -93,6 +94,11 @@ class DemoSettings:
         if self.extra_time_s < 0 or self.start_timeout_s <= 0:
             raise ValueError('extra_time_s must be >= 0 and start_timeout_s > 0, got '
                              f'{self.extra_time_s}, {self.start_timeout_s}')
+        from road2track_ros.files import check_output_folder, check_own_folder
+
+        # a folder that holds a user's files is refused (FileCheckError, a ValueError)
+        check_output_folder('-o', self.out_dir)
+        check_own_folder('-o', self.out_dir, 'demo')
 
 
 @dataclass
@@ -712,10 +718,74 @@ def path_figure(run: Path, plan: Path, out: Path, track=(175.0, 70.0)) -> Path:
 def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
     """Run the whole demo; see the module docstring.
 
+    The folder gets a manifest of what the demo wrote (:func:`road2track_ros.files.
+    write_manifest`), also after a failure. A folder that holds an earlier demo is replaced
+    as a whole when the new run is complete: the run is written into a temporary folder
+    beside it and swapped in atomically; a failed run leaves the earlier one as it was.
+
     :raises DemoError: a step failed (the message names the step and what went wrong).
+    :raises road2track_ros.files.FileCheckError: the folder holds files the demo did not write.
     """
-    out = Path(settings.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from road2track_ros import files
+
+    final = Path(settings.out_dir)
+    with files.OutputSet() as outs:
+        replacing = files.check_own_folder('-o', final, 'demo')
+        out = outs.folder(final, command='demo') if replacing else final
+        out.mkdir(parents=True, exist_ok=True)
+        try:
+            result = _run_demo_in(settings, out, progress)
+        except BaseException:
+            _keep_failed(out, final, replacing, progress)
+            raise
+        if replacing:
+            result = _moved(result, out, final)
+        (out / 'demo_summary.json').write_text(json.dumps(result.summary(), indent=2,
+                                                          default=str) + '\n')
+        if not replacing:
+            files.write_manifest(out, 'demo')
+    return result
+
+
+def _keep_failed(out: Path, final: Path, replacing: bool, progress: Progress) -> None:
+    """Mark a failed run's folder as the demo's (a rerun may replace it); keep its logs.
+
+    A failed run that was to replace an earlier one moves to ``<DIR>.failed-<UTC time>``
+    beside it (the earlier run stays in ``DIR``).
+    """
+    import datetime as _dt
+
+    from road2track_ros import files
+
+    with contextlib.suppress(OSError):
+        if replacing:
+            stamp = _dt.datetime.now(_dt.UTC).strftime('%Y%m%d_%H%M%S')
+            kept = final.with_name(f'{final.name}.failed-{stamp}')
+            os.rename(out, kept)
+            progress(f'  the failed run is kept in {kept} (its logs); {final} holds the '
+                     'earlier run, as it was')
+            out = kept
+        files.write_manifest(out, 'demo')
+
+
+def _moved(result: DemoResult, old: Path, new: Path) -> DemoResult:
+    """Return ``result`` with its paths below ``old`` moved below ``new``."""
+    import dataclasses
+
+    def move(p: Any) -> Any:
+        try:
+            return type(p)(new / Path(p).relative_to(old))
+        except ValueError:
+            return p
+
+    return dataclasses.replace(
+        result, out_dir=new, onroad=move(result.onroad), plan=move(result.plan),
+        run=move(result.run), figure=move(result.figure),
+        files={k: move(v) for k, v in result.files.items()})
+
+
+def _run_demo_in(settings: DemoSettings, out: Path, progress: Progress) -> DemoResult:
+    """Run the demo's four steps with every file in ``out`` (see :func:`run_demo`)."""
     t0 = time.monotonic()
     onroad, participant = _write_onroad(settings, out, progress)
     progress('[2/4] planning it onto the 175 m x 70 m track (MPC, Np = 90, Ts = 0.1 s)')
@@ -753,8 +823,6 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
     progress('[4/4] MSDV table and path figure')
     result = _compare(onroad, run, plan, out, participant, drive)
     result.drive['total_s'] = time.monotonic() - t0
-    (out / 'demo_summary.json').write_text(json.dumps(result.summary(), indent=2,
-                                                      default=str) + '\n')
     return result
 
 

@@ -207,6 +207,11 @@ class RecorderSettings:
                 Path(self.output).iterdir()):
             raise ConfigError(f'output: the bag directory {self.output} exists and is not '
                               'empty; pick a new one')
+        if not is_bag_output(self.output):
+            for p in (Path(self.output), split_path(self.output, 0)):
+                if p.exists() or p.is_symlink():
+                    raise ConfigError(f'output: {p} exists; pick a new file name (a recording '
+                                      'never overwrites a file)')
         if self.metadata_interval_s <= 0:
             raise ConfigError(
                 f'metadata_interval_s: expected > 0 s, got {self.metadata_interval_s}')
@@ -437,7 +442,7 @@ class McapRecorder:
         self._file_index += 1
         try:
             writer = mcap_io.Writer(path, chunk_size=self.settings.chunk_size_bytes,
-                                    compression=self.settings.compression)
+                                    compression=self.settings.compression, exclusive=True)
             with self._lock:
                 records = dict(self._metadata)
                 self._pending_metadata.clear()
@@ -745,6 +750,54 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike | None = None) -> dic
     return result
 
 
+def recording_files(path: str | os.PathLike) -> list[Path]:
+    """Return the MCAP files of a recording: a bag's, a loose file, or its numbered splits."""
+    p = Path(path)
+    if p.is_dir() or p.is_file():
+        return bag.mcap_files(p)
+    return sorted(p.parent.glob(f'{p.stem}_[0-9][0-9][0-9]{p.suffix or ".mcap"}'),
+                  key=bag.split_key)
+
+
+def repair(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """Make a crashed recording readable by every tool, in place; return what was repaired.
+
+    Each file without its end (a recorder killed, a power cut) is rewritten complete, with
+    every message that had reached the disk (:func:`road2track_ros.mcap_io.recover`, checked
+    by counting the new file's messages), and put in the old one's place; a bag's
+    ``metadata.yaml`` is then rebuilt from its files. Complete files are not touched. The
+    launcher (:mod:`road2track.bringup.launch`) calls this when a recorder dies.
+
+    :returns: per repaired file ``{"file", "messages", "stopped_at"}``.
+    :raises OSError: a file cannot be rewritten (a full disk): the crashed file stays as it
+        was (the suite's readers still read it, ``record --recover`` later).
+    """
+    files = recording_files(path)
+    repaired = []
+    for f in files:
+        if mcap_io.is_complete(f):
+            continue
+        tmp = f.with_name(f'.{f.name}.repairing')
+        try:
+            r = mcap_io.recover(f, tmp)
+            kept = sum(1 for _ in mcap_io.iter_records(tmp, on_damage=None,
+                                                       log_time_order=False))
+            if kept != r['messages']:
+                raise OSError(f'{f}: the repaired copy holds {kept} of {r["messages"]} '
+                              'messages; left as it was')
+            os.replace(tmp, f)
+        finally:
+            tmp.unlink(missing_ok=True)
+            Path(f'{tmp}.partial').unlink(missing_ok=True)
+        fsync_dir(f.parent)
+        repaired.append({'file': str(f), 'messages': r['messages'],
+                         'stopped_at': r['stopped_at']})
+    p = Path(path)
+    if p.is_dir() and files and (repaired or not bag.is_bag(p)):
+        bag.write_metadata(p, bag.metadata_from_files(p, files))
+    return repaired
+
+
 def _recover_bag(src: Path, out: Path) -> dict[str, Any]:
     files = bag.mcap_files(src)
     if out.exists() and any(out.iterdir()):
@@ -769,6 +822,59 @@ def _recover_bag(src: Path, out: Path) -> dict[str, Any]:
     total['output'] = str(out)
     total['files'] = [str(f) for f in written]
     return total
+
+
+#: The fields that name a session; a ``session`` message that changes one is another session.
+SESSION_IDENTITY = ('participant_id', 'condition', 'session_number', 'run_id')
+
+
+class RunIdentity:
+    """The one session and the one plan of a run; a second of either is refused.
+
+    The first ``session`` message names the run's session (its identity fields, filled in as
+    they come: an empty field may get a value later; its ``state`` changes freely), the first
+    ``plan`` message its plan (by SHA-256). A message naming another session or another plan
+    (a second run on the same graph) is refused: the recorder does not write it, and says why,
+    so a bag never mixes two runs' sessions or plans.
+    """
+
+    def __init__(self) -> None:
+        self.session: dict[str, Any] = {}
+        self.plan: tuple[str, str] | None = None  # (sha256, plan_id)
+        self.refused: list[str] = []
+
+    def check_session(self, values: Mapping[str, Any]) -> str | None:
+        """Return why a session message is refused (None: it is this run's session)."""
+        for key in SESSION_IDENTITY:
+            given, known = values.get(key), self.session.get(key)
+            if given in ('', 0, None) or known in ('', 0, None) or given == known:
+                continue
+            ours = ' '.join(str(self.session.get(k, '')) for k in SESSION_IDENTITY)
+            theirs = ' '.join(str(values.get(k, '')) for k in SESSION_IDENTITY)
+            return self._refuse(f'a second session on the session topic ({theirs}; this run '
+                                f'records {ours}): not recorded; is another run on this '
+                                'ROS domain?')
+        for key in SESSION_IDENTITY:
+            if values.get(key) not in ('', 0, None):
+                self.session[key] = values[key]
+        return None
+
+    def check_plan(self, sha256: str, plan_id: str) -> str | None:
+        """Return why a plan message is refused (None: it is this run's plan)."""
+        key = (sha256 or plan_id, plan_id)
+        if self.plan is None:
+            self.plan = key
+            return None
+        if key[0] == self.plan[0]:
+            return None
+        return self._refuse(f'a second plan on the plan topic ({plan_id}, sha256 '
+                            f'{sha256[:12]}; this run records {self.plan[1]}, sha256 '
+                            f'{self.plan[0][:12]}): not recorded; is another run on this ROS '
+                            'domain?')
+
+    def _refuse(self, text: str) -> str:
+        self.refused.append(text)
+        return text
 
 
 def topic_matches(topic: str, include: Iterable[str], exclude: Iterable[str]) -> bool:

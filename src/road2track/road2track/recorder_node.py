@@ -123,7 +123,8 @@ class _Taker:
     stays quiet).
 
     :param put: ``put(topic, cdr_bytes, log_time_ns, publish_time_ns)``.
-    :param on_special: topics whose bytes are also handed to a callback (the session).
+    :param on_special: topics whose bytes are first handed to a callback (the session, the
+        plan); a callback returning False refuses the message: it is not recorded.
     :param now_ns: the receive time [ns] (the system clock; the node clock with simulated
         time, which is 0 until the first ``/clock``: nothing is taken before it, the messages
         wait in the subscriptions' queues).
@@ -193,10 +194,10 @@ class _Taker:
                             msg = take(msg_type, True)
                             if msg is None:
                                 break
-                            put(topic, msg[0], now_ns(), msg[1].get('source_timestamp'))
                             n += 1
-                            if special is not None:
-                                special(msg[0])
+                            if special is not None and special(msg[0]) is False:
+                                continue  # refused (another run's session or plan)
+                            put(topic, msg[0], now_ns(), msg[1].get('source_timestamp'))
                 except Exception:  # noqa: BLE001 - a destroyed subscription at shutdown
                     if self._stop.is_set():
                         return
@@ -243,12 +244,14 @@ class RecorderNode(Node):
                               start_parameter_services=False)
         self._skipped: set[str] = set()
         self._session_topic = self.resolve_topic_name(names.SESSION)
+        self._identity = core.RunIdentity()  # one session, one plan per run (from the topics)
         self._collect = bool(v['parameters.collect'])
         self._asked: set[str] = {self.get_fully_qualified_name(),
                                  self._raw_node.get_fully_qualified_name()}
         self._ask_rounds: dict[str, int] = {}
         clock = self.get_clock()
-        self._taker = _Taker(self._rec.put, {self._session_topic: self._on_session},
+        self._taker = _Taker(self._rec.put, {self._session_topic: self._on_session,
+                                             self.resolve_topic_name(names.PLAN): self._on_plan},
                              on_lost=self._rec.note_lost_upstream,
                              now_ns=(lambda: clock.now().nanoseconds) if uses_sim_time(self)
                              else time.time_ns)
@@ -354,15 +357,38 @@ class RecorderNode(Node):
 
     # --- messages ------------------------------------------------------------------------
 
-    def _on_session(self, data: bytes) -> None:
+    def _refused(self, text: str | None) -> bool:
+        """Log and count a refusal (another run's message); return True if ``text`` is None."""
+        if text is None:
+            return True
+        self._on_event(EventLevel.ERROR, text)  # /diagnostics: ERROR at its next period
+        return False
+
+    def _on_plan(self, data: bytes) -> bool:
+        from road2track_interfaces.msg import Plan
+
+        try:
+            msg = deserialize_message(data, Plan)
+        except Exception as e:  # noqa: BLE001 - a bad message must not stop the recording
+            self.get_logger().warn(f'cannot decode a plan message: {e}')
+            return True
+        return self._refused(self._identity.check_plan(msg.sha256, msg.plan_id))
+
+    def _on_session(self, data: bytes) -> bool:
         try:
             msg = deserialize_message(data, SessionInfo)
         except Exception as e:  # noqa: BLE001 - a bad message must not stop the recording
             self.get_logger().warn(f'cannot decode the session message: {e}')
-            return
+            return True
         topic_values = {'participant_id': msg.participant_id, 'condition': msg.condition,
                         'session_number': int(msg.session_number), 'run_id': msg.run_id,
                         'planned_duration_s': float(msg.planned_duration_s)}
+        if not self._refused(self._identity.check_session(topic_values)):
+            return False
+        self._merge_session(topic_values)
+        return True
+
+    def _merge_session(self, topic_values: dict[str, Any]) -> None:
         merged = dict(self._session_params)
         for key, value in topic_values.items():
             if value in ('', 0, 0.0):
@@ -475,6 +501,9 @@ class RecorderNode(Node):
                     f'recorder, {s.lost_upstream} before it)')
         if s.queued >= self._rec.settings.queue_warn_messages:
             level, text = Level.WARN, f'back-pressure: {s.queued} messages wait'
+        refused = self._identity.refused
+        if refused:  # another run on this graph: its session or plan was not recorded
+            level, text = Level.ERROR, f'{len(refused)} refused: {refused[-1]}'
         if self._rec.current_file is None:
             level, text = Level.ERROR, s.last_error or 'not writing'
         elif s.last_flush_age_s > 3 * self._rec.settings.chunk_interval_s + 1.0:
@@ -490,7 +519,8 @@ class RecorderNode(Node):
                   # subscribed topics with nothing written yet (a publisher not matched yet)
                   'silent_topics': ','.join(sorted(t for t in self._subs
                                                    if not s.per_topic.get(t))),
-                  'last_error': s.last_error}
+                  'last_error': s.last_error, 'refused': len(refused),
+                  'last_refused': refused[-1] if refused else ''}
         self._diag.publish(self._diag.status('recording', level, text, values,
                                              hardware_id=str(self._rec.current_file or '')))
 

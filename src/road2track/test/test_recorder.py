@@ -228,37 +228,76 @@ def test_split_by_duration(tmp_path):
     assert counts == [20, 20, 10]
 
 
-def test_disk_full_is_reported_and_recording_resumes(tmp_path):
-    """The second split file lands on /dev/full (a real ENOSPC from the kernel)."""
-    if not os.path.exists('/dev/full'):
-        pytest.skip('no /dev/full on this system')
-    (tmp_path / 'run_001.mcap').symlink_to('/dev/full')
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 512 kB tmpfs (root only), unmounted afterwards."""
+    import subprocess
+
+    if os.geteuid() != 0:
+        pytest.skip('mounting a tmpfs needs root')
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=512k', 'tmpfs', str(disk)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs: {r.stderr.strip()}')
+    try:
+        yield disk
+    finally:
+        subprocess.run(['umount', '-l', str(disk)], check=False)
+
+
+def _put_until(r, start, done, timeout_s=20.0):
+    i, deadline = start, time.monotonic() + timeout_s
+    while time.monotonic() < deadline and not done(r.stats()):
+        for _ in range(100):
+            r.put('/can/rx', can_bytes(i), 1_000 + i)
+            i += 1
+        time.sleep(0.01)
+    return i
+
+
+def test_disk_full_is_reported_and_recording_resumes(small_disk):
+    """A real ENOSPC (a small tmpfs fills up); space freed: recording resumes by itself."""
+    filler = small_disk / 'filler'
+    with open(filler, 'wb') as f:
+        f.write(b'\0' * (300 << 10))
     events = []
-    r = make(tmp_path, events=events, max_file_bytes=64 * 1024, chunk_size_bytes=8192,
+    r = make(small_disk, events=events, max_file_bytes=64 * 1024, chunk_size_bytes=8192,
              chunk_interval_s=0.05, disk_retry_s=0.2, compression='none')
-    i = 0
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline:
-        r.put('/can/rx', can_bytes(i), 1_000 + i)
-        i += 1
-        if i % 200 == 0:
-            time.sleep(0.01)
-            s = r.stats()
-            if len(s.files) >= 2 and s.written > 3000:
-                break
+    i = _put_until(r, 0, lambda s: s.disk_full)
+    assert r.stats().disk_full, events
+    filler.unlink()  # space freed
+    i = _put_until(r, i, lambda s: not s.disk_full and s.dropped_write_error > 0)
+    written_after = r.stats().written
+    _put_until(r, i, lambda s: s.written > written_after + 1000)
     stats = r.close()
     errors = [t for lvl, t in events if lvl == 'error']
-    assert any('disk full' in t and 'run_001.mcap' in t for t in errors), events
-    assert any('continues in' in t and 'run_002.mcap' in t for _, t in events), events
+    assert any('disk full' in t and str(small_disk) in t for t in errors), events
+    assert any('continues in' in t for _, t in events), events
     assert 'disk full' in stats.last_error and not stats.disk_full  # resumed
-    # the file on the full disk is not listed as written; the next one is
-    assert stats.files[:2] == [str(tmp_path / 'run_000.mcap'), str(tmp_path / 'run_002.mcap')]
     assert stats.dropped_write_error > 0
     assert stats.received == stats.written + stats.dropped
     # every message reported as written is readable, before and after the full disk
-    readable = sum(len(rosbags_messages(f)[0]) for f in stats.files
-                   if Path(f).resolve() != Path('/dev/full'))
-    assert readable == stats.written
+    readable = sum(1 for f in stats.files for _ in mcap_io.iter_records(
+        f, on_damage=lambda text: None, log_time_order=False))
+    # a chunk that reached the disk just before the write that failed is readable, though
+    # counted as lost: the count errs on the safe side
+    assert stats.written <= readable <= stats.received
+
+
+def test_a_split_never_overwrites_a_file(tmp_path):
+    """A file where the next split would go (a user's, a symlink) is skipped, never written."""
+    (tmp_path / 'run_001.mcap').symlink_to('/dev/full')
+    (tmp_path / 'run_002.mcap').write_bytes(b'the user\'s file')
+    events = []
+    r = make(tmp_path, events=events, max_file_bytes=64 * 1024, chunk_size_bytes=8192,
+             chunk_interval_s=0.05, disk_retry_s=0.2, compression='none')
+    _put_until(r, 0, lambda s: len(s.files) >= 2 and s.written > 3000)
+    stats = r.close()
+    assert stats.files[:2] == [str(tmp_path / 'run_000.mcap'), str(tmp_path / 'run_003.mcap')]
+    assert (tmp_path / 'run_002.mcap').read_bytes() == b'the user\'s file'
+    assert any('run_001.mcap' in t for lvl, t in events if lvl == 'error'), events
 
 
 def test_full_queue_drops_are_counted_and_reported(tmp_path):
@@ -438,3 +477,46 @@ def test_bag_output_must_be_new(tmp_path):
     assert rec.is_bag_output('recordings/run') and not rec.is_bag_output('run.mcap')
     assert rec.default_output_path().suffix == '' and rec.default_output_path().parent.name == (
         'recordings')
+
+
+def test_a_second_session_or_plan_is_refused():
+    ident = rec.RunIdentity()
+    assert ident.check_session({'participant_id': 'P01', 'condition': 'test-track',
+                                'session_number': 1, 'run_id': ''}) is None
+    # the same session again, its run id filled in later, its state changing: this run's
+    assert ident.check_session({'participant_id': 'P01', 'condition': 'test-track',
+                                'session_number': 1, 'run_id': 'P01-s1'}) is None
+    assert ident.check_session({'participant_id': 'P01', 'run_id': 'P01-s1'}) is None
+    why = ident.check_session({'participant_id': 'P02', 'condition': 'test-track',
+                               'session_number': 1, 'run_id': 'P02-s1'})
+    assert why is not None and 'a second session' in why and 'P02' in why and 'P01' in why
+    assert ident.check_session({'participant_id': 'P01', 'run_id': 'P01-s2'}) is not None
+    assert ident.check_plan('a' * 64, 'plan-A') is None
+    assert ident.check_plan('a' * 64, 'plan-A') is None  # latched again: the same plan
+    why = ident.check_plan('b' * 64, 'plan-B')
+    assert why is not None and 'a second plan' in why and 'plan-B' in why and 'plan-A' in why
+    assert len(ident.refused) == 3
+
+
+@pytest.mark.parametrize('output', ['run', 'run.mcap'])
+def test_repair_makes_a_crashed_recording_readable_in_place(tmp_path, output):
+    """What the launcher does after a recorder crash: every tool then opens the recording."""
+    r = make(tmp_path, name=output, chunk_size_bytes=4096, chunk_interval_s=0.05)
+    _put_until(r, 0, lambda s: s.written > 2000)
+    written = r.close().written
+    (f,) = rec.recording_files(tmp_path / output)
+    # as a kill -9 leaves it: cut inside the data section (no summary, no footer)
+    raw = f.read_bytes()
+    cut = raw[:len(raw) // 2]
+    f.write_bytes(cut)
+    assert not mcap_io.is_complete(f)
+    with pytest.raises(Exception):  # noqa: B017, PT011 - rosbags: "File end magic is invalid"
+        rosbags_messages(tmp_path / output if output == 'run' else f)
+    streamed = sum(1 for _ in mcap_io.iter_records(f, on_damage=lambda t: None))
+    assert 0 < streamed < written
+    fixed = rec.repair(tmp_path / output)
+    assert [x['messages'] for x in fixed] == [streamed] and mcap_io.is_complete(f)
+    msgs, _ = rosbags_messages(tmp_path / output if output == 'run' else f)
+    assert len([m for m in msgs if m[0] == '/can/rx']) == streamed
+    assert rec.repair(tmp_path / output) == []  # complete now: nothing to do
+    assert sorted(p.name for p in f.parent.iterdir() if p.name.startswith('.')) == []

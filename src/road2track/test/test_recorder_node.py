@@ -283,3 +283,105 @@ def test_messages_lost_before_the_recorder_are_counted_not_silent(tmp_path):
     assert recorded + lost == 30000, (recorded, lost)
     if lost:
         assert 'lost before the recorder got them' in out
+
+
+def test_the_launcher_repairs_its_recorders_bag_after_kill_9(tmp_path):
+    """A recorder killed under the suite's launcher (the demo's, launch_xml's): its bag is
+    made complete in place, so rosbags opens it as it is, without record --recover."""
+    from rosbags.rosbag2 import Reader
+
+    from road2track.bringup import launch
+    from road2track_ros import bag
+
+    path = tmp_path / 'run'
+    pub = start_publisher(rate=100, duration=12)
+    lau = launch.Launcher(tmp_path / 'logs')
+    try:
+        rec = lau.start(launch.NodeSpec(
+            'recorder', 'recorder_node', 'road2track',
+            parameters={'output.path': str(path), 'discovery.interval_s': 0.2,
+                        'storage.chunk_interval_s': 0.2}))
+        wait_for_messages(path / 'run_0.mcap', 200)
+        time.sleep(1.0)
+        rec.process.send_signal(signal.SIGKILL)
+        rec.process.wait(timeout=10)
+        on_disk = seqs_streaming(path / 'run_0.mcap')
+        with pytest.raises(Exception):  # noqa: B017, PT011 - "File end magic is invalid"
+            with Reader(path) as reader:
+                list(reader.messages())
+        with pytest.raises(launch.LaunchError, match=r'exited with status -9; its recording '
+                           r'.*run was repaired in place \(1 file\(s\) without an end'):
+            lau.check()
+    finally:
+        lau.stop_all()
+        pub.kill()
+        pub.wait()
+    (f,) = bag.mcap_files(path)
+    assert mcap_io.is_complete(f)
+    with Reader(path) as reader:
+        got = [t for c, t, _ in reader.messages() if c.topic == '/can/rx']
+    assert len(got) == len(on_disk) > 200
+    assert got == on_disk  # every message that had reached the disk, nothing else
+
+
+PUB_RUN = textwrap.dedent('''
+    import sys, time, rclpy
+    from road2track_interfaces.msg import Plan, SessionInfo
+    from road2track_ros import qos
+    who, sha = sys.argv[1], sys.argv[2]
+    rclpy.init()
+    node = rclpy.create_node(f'run_{who}')
+    session = node.create_publisher(SessionInfo, 'session', qos.LATCHED)
+    plan = node.create_publisher(Plan, 'plan', qos.LATCHED)
+    session.publish(SessionInfo(participant_id=who, condition='test-track', session_number=1,
+                                run_id=f'{who}-s1'))
+    plan.publish(Plan(plan_id=f'plan-{who}', sha256=sha * 64))
+    print('ready', flush=True)
+    time.sleep(float(sys.argv[3]))
+''')
+
+
+def test_a_second_runs_session_and_plan_are_refused(tmp_path):
+    """Two runs on one graph: the recorder keeps the first run's session and plan only."""
+    path = tmp_path / 'run.mcap'
+    first = subprocess.Popen([sys.executable, '-c', PUB_RUN, 'P01', 'a', '12'],
+                             stdout=subprocess.PIPE, text=True)
+    assert first.stdout.readline().strip() == 'ready'
+    recorder = start_recorder(path, '-p', 'diagnostics.period_s:=0.5')
+    try:
+        wait_for_topic(path, '/plan')
+        second = subprocess.Popen([sys.executable, '-c', PUB_RUN, 'P02', 'b', '4'],
+                                  stdout=subprocess.PIPE, text=True)
+        assert second.stdout.readline().strip() == 'ready'
+        time.sleep(3.0)
+        second.kill()
+        second.wait()
+    finally:
+        recorder.send_signal(signal.SIGINT)
+        log, _ = recorder.communicate(timeout=30)
+        first.kill()
+        first.wait()
+    assert 'a second session on the session topic (P02' in log, log
+    assert 'a second plan on the plan topic (plan-P02' in log, log
+    msgs = list(mcap_io.read_messages(path))
+    assert {m.participant_id for t, m, _ in msgs if t == '/session'} == {'P01'}
+    assert {m.plan_id for t, m, _ in msgs if t == '/plan'} == {'plan-P01'}
+    diags = [{kv.key: kv.value for kv in st.values} for t, m, _ in msgs
+             if t == '/diagnostics' for st in m.status if st.name == 'recorder: recording']
+    assert int(diags[-1]['refused']) >= 2 and 'a second' in diags[-1]['last_refused']
+    assert mcap_io.read_metadata(path)['road2track.session']['participant_id'] == 'P01'
+
+
+def wait_for_topic(path, topic, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists():
+            with open(path, 'rb') as f:
+                try:
+                    for _s, ch, _m in NonSeekingReader(f).iter_messages(log_time_order=False):
+                        if ch.topic == topic:
+                            return
+                except Exception:  # noqa: BLE001, S110 - the end of an open file
+                    pass
+        time.sleep(0.2)
+    raise AssertionError(f'no {topic} recorded in {timeout} s')

@@ -32,3 +32,8 @@ fields:
   # steering-wheel angle (deg) -> road-wheel angle (rad): scale = 1 / steering ratio (~15;
   # set your car's)
   steering_angle_rad: {message: STEERING_SENSORS, signal: STEERING_ANGLE, scale: 0.0667}
+# The DBC's ADAS messages on 0x200, 0x201, 0x210, 0x211 share the suite's path-follower ids
+# (command, heartbeat, path). They are on the ADAS bus of these cars, not on the bus the
+# bridge and the path follower use (UNCONFIRMED here): declared absent; `road2track can decode`
+# reports frames on these ids in a log, and the bridge raises a fault if it sees them.
+absent_messages: [ADRV_0x200, RADAR_0x201, RADAR_0x210, RADAR_0x211]

@@ -30,3 +30,7 @@ fields:
   # steering-wheel angle (deg) -> road-wheel angle (rad): scale = 1 / steering ratio (~15;
   # set your car's)
   steering_angle_rad: {message: STEER_ANGLE_SENSOR, signal: STEER_ANGLE, scale: 0.0667}
+# The DBC's VSC1S07 is on 0x320, the experimenter keypad's id. UNCONFIRMED that this car's bus
+# carries it: declared absent so the keypad works; `road2track can decode` reports frames on
+# 0x320 in a log, and the bridge raises a fault (and uses no keypad frame) if it sees them.
+absent_messages: [VSC1S07]

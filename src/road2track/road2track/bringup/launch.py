@@ -133,6 +133,7 @@ class Launcher:
         self.env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
         self.nodes: list[Running] = []
         self._reported: set[str] = set()
+        self._repaired: dict[str, str] = {}  # recorder name -> what repair_recording said
 
     def command(self, spec: NodeSpec) -> list[str]:
         """Return the command line that starts ``spec``."""
@@ -185,10 +186,42 @@ class Launcher:
         :raises LaunchError: naming the node, its exit status and the end of its log.
         """
         for r in self.dead():
+            repaired = self.repair_recording(r.spec.name)
             if r.spec.critical and r.spec.name not in self._reported:
                 self._reported.add(r.spec.name)
-                raise LaunchError(f'{r.spec.name} exited with status {r.process.returncode}; '
-                                  f'last lines of {r.log_path}:\n{self.tail(r.spec.name)}')
+                raise LaunchError(f'{r.spec.name} exited with status {r.process.returncode}'
+                                  f'{"; " + repaired if repaired else ""}; last lines of '
+                                  f'{r.log_path}:\n{self.tail(r.spec.name)}')
+
+    def repair_recording(self, name: str) -> str:
+        """After a recorder died (not a clean exit 0): repair its recording in place, once.
+
+        The files the recorder left without their end (a ``kill -9``, a crash) are rewritten
+        complete (:func:`road2track.recorder.repair`), so rosbags, ``ros2 bag`` and Foxglove
+        open the bag as it is. Other nodes, running recorders and clean exits: nothing done.
+
+        :returns: a sentence for the user ('' if there was nothing to do).
+        """
+        r = next((r for r in self.nodes if r.spec.name == name), None)
+        if r is None or r.process.poll() in (0, None) or name in self._repaired:
+            return self._repaired.get(name, '')
+        path = recording_of(r.spec, r.log_path)
+        if path is None:
+            return ''
+        from road2track import recorder
+
+        try:
+            fixed = recorder.repair(path)
+        except (OSError, ValueError) as e:
+            text = (f'its recording {path} could not be repaired ({e}); the suite reads it as '
+                    f'it is, road2track record --recover {path} writes a complete copy')
+        else:
+            text = (f'its recording {path} was repaired in place ({len(fixed)} file(s) without '
+                    f'an end, {sum(f["messages"] for f in fixed)} messages kept): rosbags, '
+                    'ros2 bag and Foxglove open it' if fixed else
+                    f'its recording {path} is complete')
+        self._repaired[name] = text
+        return text
 
     def tail(self, name: str, lines: int = 12) -> str:
         """Return the last ``lines`` lines of a node's log."""
@@ -206,16 +239,51 @@ class Launcher:
         return None
 
     def stop_all(self, timeout_s: float = 10.0, last: tuple[str, ...] = ()) -> dict[str, int]:
-        """Stop every node in reverse start order, the ``last`` ones at the very end."""
+        """Stop every node in reverse start order, the ``last`` ones at the very end.
+
+        A recorder that did not exit cleanly gets its recording repaired
+        (:meth:`repair_recording`).
+        """
         order = [r for r in reversed(self.nodes) if r.spec.name not in last]
         order += [r for r in self.nodes if r.spec.name in last]
-        return {r.spec.name: _stop_process(r.process, timeout_s) for r in order}
+        codes = {r.spec.name: _stop_process(r.process, timeout_s) for r in order}
+        for name in codes:
+            self.repair_recording(name)
+        return codes
 
     def __enter__(self) -> Launcher:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.stop_all()
+
+
+#: Executables whose recording the launcher repairs after a crash.
+RECORDERS = ('recorder_node',)
+
+
+def recording_of(spec: NodeSpec, log_path: Path | None = None) -> Path | None:
+    """Return the recording a recorder node writes (its ``output.path``, else from its log).
+
+    The recorder logs ``recording to <file>`` at its start; a bag's file ``<bag>/<bag>_0.mcap``
+    gives the bag. None: not a recorder, or nothing recorded yet.
+    """
+    import re
+
+    if Path(spec.executable).name not in RECORDERS:
+        return None
+    out = str(spec.parameters.get('output.path', '') or '')
+    if out:
+        return Path(out).expanduser()
+    try:
+        text = log_path.read_text(errors='replace') if log_path is not None else ''
+    except OSError:
+        return None
+    m = re.search(r'recording to (\S+\.mcap)\b', text)
+    if m is None:
+        return None
+    f = Path(m.group(1))
+    return f.parent if f.name.startswith(f'{f.parent.name}_') else f
 
 
 def _stop_process(proc: subprocess.Popen, timeout_s: float) -> int:

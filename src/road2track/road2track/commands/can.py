@@ -85,6 +85,9 @@ def _decode(args: argparse.Namespace) -> int:
         print(f'warning: {truncated}; decoded the {truncated.frames_read} frames read',
               file=sys.stderr)
     _print_decoded(args.log, mapping, result)
+    _print_own_ids(mapping, result)
+    if not result.states:
+        return _decode_failed(f'{args.log}: 0 vehicle states: {_why_no_states(mapping, result)}')
     _print_sign_check(result.consistency())
     if args.csv:
         try:
@@ -159,9 +162,7 @@ def _print_decoded(log: str, mapping, result) -> None:
         print(f'not on this bus (NaN): {", ".join(mapping.unavailable)}')
     print(f'states   {len(result.states)}   keypad ratings {len(result.keypad)}')
     if result.states:
-        t0, t1 = result.states[0].stamp_s, result.states[-1].stamp_s
-        rate = (len(result.states) - 1) / (t1 - t0) if t1 > t0 else math.nan
-        print(f'span     {t1 - t0:.3f} s   state rate {rate:.1f} Hz')
+        _print_span(result)
     for k in _COUNTERS:
         print(f'  {k:16s} {c[k]}')
     for k in sorted(c):
@@ -169,6 +170,91 @@ def _print_decoded(log: str, mapping, result) -> None:
             print(f'    {k:29s} {c[k]}')
     if result.decoder.last_error:
         print(f'last rejected: {result.decoder.last_error}')
+
+
+def _print_span(result) -> None:
+    """Print the states' time span and rate (from the earliest and latest stamp)."""
+    stamps = [st.stamp_s for st in result.states]
+    t0, t1 = min(stamps), max(stamps)
+    rate = (len(stamps) - 1) / (t1 - t0) if t1 > t0 else math.nan
+    print(f'span     {t1 - t0:.3f} s   state rate {rate:.1f} Hz')
+    if result.steps_back:
+        n = result.steps_back
+        print(f'note: the time stamps are out of order: {n} frame{"s" if n != 1 else ""} '
+              f'stamped earlier than the frame before (by up to '
+              f'{result.largest_step_back_s:.3f} s); span and rate are from the earliest and '
+              f'latest state')
+
+
+def _ids_text(keys, limit: int = 6) -> str:
+    """``0x101, 0x0CF00400 (ext), ...`` of ``(id, extended)`` keys."""
+    keys = list(keys)
+    text = ', '.join(f'0x{i:08X} (ext)' if ext else f'0x{i:03X}' for i, ext in keys[:limit])
+    return text + (f' and {len(keys) - limit} more' if len(keys) > limit else '')
+
+
+def _why_no_states(mapping, result) -> str:
+    """Why a decode produced no vehicle state, in one sentence."""
+    msgs = {}
+    for name in mapping.messages:
+        m = mapping.codec.message(name)
+        msgs[(m.frame_id, bool(m.is_extended_frame))] = name
+    listed = ', '.join(f'{n} ({_ids_text([k])})' for k, n in msgs.items())
+    n = sum(result.ids.values())
+    if not n:
+        return 'the log holds no CAN frames'
+    trigger = mapping.codec.message(mapping.trigger)
+    tkey = (trigger.frame_id, bool(trigger.is_extended_frame))
+    if not set(msgs) & set(result.ids):
+        seen = [k for k, _ in result.ids.most_common()]
+        if all(ext for _, ext in seen) and not any(ext for _, ext in msgs):
+            return (f'the log holds only extended (29-bit) ids ({n} frames: {_ids_text(seen)}), '
+                    f'the mapping\'s messages are standard ids: {listed}; another bus or '
+                    f'another car?')
+        return (f'none of the mapping\'s messages ({listed}) is in the log ({n} frames on '
+                f'{len(seen)} other ids: {_ids_text(seen)}); another car or another bus?')
+    if tkey not in result.ids:
+        return (f'the trigger message {mapping.trigger} ({_ids_text([tkey])}) is not in the log '
+                f'(the log has {", ".join(msgs[k] for k in msgs if k in result.ids)})')
+    c = result.decoder.counts
+    bad = ', '.join(f'{k} {c[k]}' for k in ('dlc_errors', 'crc_errors', 'counter_errors',
+                                           'resync_frames', 'range_errors',
+                                           'plausibility_errors', 'decode_errors') if c[k])
+    return (f'all {result.ids[tkey]} frames of the trigger {mapping.trigger} were rejected '
+            f'({bad or "none counted"}); last rejected: {result.decoder.last_error or "-"}')
+
+
+def _print_own_ids(mapping, result) -> None:
+    """Report the car's messages and the log's frames on the suite's own CAN ids."""
+    from can_bridge_node.mapping import is_suite_mapping, own_id_collisions, suite_ids
+
+    if is_suite_mapping(mapping):
+        return
+    for dbc_msg, suite in own_id_collisions(mapping):
+        print(f'own ids: the DBC\'s {dbc_msg} is on {suite}, the suite\'s own id: the bridge '
+              f'refuses this mapping (list {dbc_msg} under absent_messages if the car does '
+              f'not send it)')
+    suite_c = _suite_codec()
+    for key, suite in suite_ids(sent_only=mapping.keypad is not None).items():
+        n = result.ids.get(key, 0)
+        if not n:
+            continue
+        lengths = sorted(result.lengths.get(key, ()))
+        want = suite_c.message(key[0], key[1]).length
+        span = result.last_s - result.first_s
+        rate = f', {n / span:.1f} per second' if span > 0 else ''
+        print(f'own ids: {n} frames on {suite} (lengths {lengths}{rate}; the suite sends '
+              f'{want} bytes)')
+    if result.decoder.counts['foreign_frames']:
+        print(f'own ids: {result.decoder.counts["foreign_frames"]} frames on the suite\'s own '
+              f'ids came from another sender (the bridge raises a fault on them): '
+              f'{result.decoder.foreign_fault}')
+
+
+def _suite_codec():
+    from road2track_core.can.codec import suite_codec
+
+    return suite_codec()
 
 
 def _print_sign_check(cons: dict[str, float]) -> None:

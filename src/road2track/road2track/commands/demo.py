@@ -24,7 +24,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              '(MCAP or bag folder with vehicle/state) or a CSV (t, ax, ay[, v, '
                              'yaw_rate]; SI units); its first --duration seconds')
     parser.add_argument('-o', '--output', type=Path, metavar='DIR',
-                        help='folder for the run (default road2track_demo/<UTC time>)')
+                        help='folder for the run (default road2track_demo/<UTC time>): a new '
+                             'or empty folder, or one an earlier demo wrote (replaced as a whole '
+                             'when the new run is complete); a folder holding any other file is '
+                             'refused (exit 2)')
     parser.add_argument('--speed', type=float, default=None, metavar='N',
                         help='drive in simulated time at N times real time (also N < 1; 0: as '
                              'fast as the nodes allow); default: real time on the wall clock, '

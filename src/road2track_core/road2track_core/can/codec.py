@@ -171,7 +171,8 @@ class Protection:
     :param crc_signal: name of the checksum signal, or None (no checksum).
     :param algorithm: ``crc8_h2f`` (AUTOSAR, also ``autosar_crc8``), ``crc8_j1850`` (SAE
         J1850), a production car's checksum (``toyota``, ``honda``, ``vw_mqb``,
-        ``hkg_nibble``, ``hkg_can_fd``; see :mod:`road2track_core.can.crc`) or ``none``.
+        ``hkg_nibble``, ``hkg_can_fd``, ``ford``; see :mod:`road2track_core.can.crc`) or
+        ``none``.
     :param data_ids: E2E data id bytes: () none, (c,) constant, or one per counter value
         (``vw_mqb``: default opendbc's table for the message's id).
     :param max_counter_jump: largest counter step still accepted (steps above 1 count the
@@ -686,6 +687,7 @@ def _check_layout(m: Any, sig: Any, mask: int, algorithm: str) -> int:
         'vw_mqb': (whole_byte and byte == 0, 'the whole byte 0'),
         'hkg_nibble': (sig.length == 4, '4 bits'),
         'hkg_can_fd': (mask == 0xFFFF, 'bytes 0 and 1 (16 bits)'),
+        'ford': _ford_layout(m, whole_byte, byte),
     }
     if algorithm in need:
         ok, what = need[algorithm]
@@ -695,6 +697,17 @@ def _check_layout(m: Any, sig: Any, mask: int, algorithm: str) -> int:
         raise CanConfigError(f'{m.name}.{sig.name}: a CRC must be one whole byte (8 bits, '
                           f'byte-aligned, scale 1)')
     return byte
+
+
+def _ford_layout(m: Any, whole_byte: bool, byte: int) -> tuple[bool, str]:
+    """Whether a message's checksum fits the ``ford`` algorithm, and what it must be."""
+    from road2track_core.can.crc import FORD_CHECKSUMS
+
+    known = FORD_CHECKSUMS.get(m.frame_id)
+    if known is None or m.is_extended_frame:
+        ids = ', '.join(f'{n} (0x{i:X})' for i, (_, n, _) in sorted(FORD_CHECKSUMS.items()))
+        return False, f'on one of the messages opendbc defines it for: {ids}'
+    return whole_byte and byte == known[0], f'the whole byte {known[0]}'
 
 
 def suite_codec() -> Codec:

@@ -24,6 +24,12 @@ Beside them, the checksums of production cars exactly as opendbc defines them
   the checksum field zeroed (TCS13, 0x394, leaves out byte 7, as in opendbc).
 * ``hkg_can_fd`` — Hyundai/Kia/Genesis CAN FD: CRC-16/XMODEM over bytes 2..n-1 and the two
   low bytes of the id, XORed with a length constant; in bytes 0..1.
+* ``ford`` — Ford: ``0xFF - (sum of the protected signals' raw bytes) mod 256`` in a whole
+  byte, for the three messages opendbc defines it for (``opendbc/safety/modes/ford.h``
+  ``ford_compute_checksum`` and ``opendbc/safety/tests/test_ford.py``): BrakeSysFeatures
+  (0x415: speed, quality flag, counter; in byte 3), Yaw_Data_FD1 (0x91: roll and yaw rate,
+  counter, quality flags; byte 4) and EngVehicleSpThrottle2 (0x202: counter, quality flag,
+  speed; byte 1), see :data:`FORD_CHECKSUMS`.  Another id is a configuration error.
 """
 
 from __future__ import annotations
@@ -220,6 +226,38 @@ def hkg_can_fd_checksum(address: int, data: bytes | bytearray) -> int:
     return crc ^ {8: 0x5F29, 16: 0x041D, 24: 0x819D, 32: 0x9F5B}.get(len(data), 0)
 
 
+#: Ford checksums as opendbc defines them: CAN id -> (checksum byte, name, the summed terms
+#: ``(byte, shift, mask)``: ``(data[byte] >> shift) & mask``)
+FORD_CHECKSUMS: dict[int, tuple[int, str, tuple[tuple[int, int, int], ...]]] = {
+    0x415: (3, 'BrakeSysFeatures', (
+        (0, 0, 0xFF), (1, 0, 0xFF),        # Veh_V_ActlBrk
+        (2, 6, 0x3),                        # VehVActlBrk_D_Qf
+        (2, 2, 0xF))),                      # VehVActlBrk_No_Cnt
+    0x91: (4, 'Yaw_Data_FD1', (
+        (0, 0, 0xFF), (1, 0, 0xFF),        # VehRol_W_Actl
+        (2, 0, 0xFF), (3, 0, 0xFF),        # VehYaw_W_Actl
+        (5, 0, 0xFF),                       # VehRollYaw_No_Cnt
+        (6, 6, 0x3),                        # VehRolWActl_D_Qf
+        (6, 4, 0x3))),                      # VehYawWActl_D_Qf
+    0x202: (1, 'EngVehicleSpThrottle2', (
+        (2, 3, 0xF),                        # VehVActlEng_No_Cnt
+        (4, 5, 0x3),                        # VehVActlEng_D_Qf
+        (6, 0, 0xFF), (7, 0, 0xFF))),      # Veh_V_ActlEng
+}
+
+
+def ford_checksum(address: int, data: bytes | bytearray) -> int:
+    """Return Ford's checksum byte (opendbc ``ford_compute_checksum``).
+
+    :raises KeyError: ``address`` is not one of :data:`FORD_CHECKSUMS`.
+    """
+    _, _, terms = FORD_CHECKSUMS[address]
+    s = 0
+    for byte, shift, mask in terms:
+        s += (data[byte] >> shift) & mask
+    return 0xFF - (s & 0xFF)
+
+
 #: algorithm -> (checksum bits, where it must be, description); the CRC8 family of
 #: :data:`ALGORITHMS` (any whole byte) and ``autosar_crc8`` (= ``crc8_h2f``) besides
 CHECKSUMS: dict[str, tuple[int, str, str]] = {
@@ -228,6 +266,8 @@ CHECKSUMS: dict[str, tuple[int, str, str]] = {
     'vw_mqb': (8, 'byte0', 'VW MQB/MEB CRC8H2F with data ids'),
     'hkg_nibble': (4, 'any', 'Hyundai/Kia nibble-sum checksum'),
     'hkg_can_fd': (16, 'bytes01', 'Hyundai/Kia CAN FD CRC-16'),
+    'ford': (8, 'ford_byte', 'Ford sum checksum (BrakeSysFeatures, Yaw_Data_FD1, '
+                             'EngVehicleSpThrottle2)'),
 }
 #: other names accepted for an algorithm
 ALIASES = {'autosar_crc8': 'crc8_h2f'}
@@ -258,4 +298,6 @@ def frame_checksum(algorithm: str, address: int, data: bytes | bytearray, counte
         return hkg_nibble_checksum(address, zeroed)
     if algorithm == 'hkg_can_fd':
         return hkg_can_fd_checksum(address, data)
+    if algorithm == 'ford':
+        return ford_checksum(address, data)
     raise KeyError(algorithm)
