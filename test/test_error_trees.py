@@ -6,6 +6,7 @@ A configuration error of any package is one line on stderr and exit status 2; a 
 
 import importlib
 import os
+from pathlib import Path
 import subprocess
 import sys
 
@@ -179,3 +180,91 @@ def test_a_package_config_error_exits_2_in_one_line_as_a_process():
     assert p.returncode == 2
     assert p.stderr.splitlines() == [
         '-c: configuration error: session.participant_id is required'], p.stderr
+
+
+THREAD_SCRIPT = '''
+import sys, threading, time
+import rclpy
+from road2track_ros.node_main import run_node
+{error}
+class N(rclpy.node.Node):
+    def __init__(self):
+        super().__init__('thread_death_test')
+        threading.Thread(target=self._loop, name='sim-loop', daemon=True).start()
+    def _loop(self):
+        time.sleep(0.5)
+        raise {raise_}
+sys.exit(run_node(N, args=[]))
+'''
+
+
+@pytest.mark.parametrize('error, raise_, status, traceback', [
+    ('', "ZeroDivisionError('step of 0 s')", 1, True),       # a bug: its traceback too
+    ('from road2track_ros.errors import ConfigError', "ConfigError('sim.x0_m: nan')", 1, False),
+])
+def test_a_thread_that_dies_ends_its_node_with_a_clear_message(error, raise_, status,
+                                                               traceback):
+    # before: the thread died, the process stayed up sending nothing, forever
+    p = subprocess.run([sys.executable, '-c', THREAD_SCRIPT.format(error=error, raise_=raise_)],
+                       env=os.environ, capture_output=True, text=True, timeout=60)
+    assert p.returncode == status, p.stderr
+    assert 'thread sim-loop died: ' in p.stderr and 'stopping the node' in p.stderr, p.stderr
+    assert ('Traceback' in p.stderr) is traceback, p.stderr
+
+
+@pytest.mark.parametrize('argv, needle', [
+    (['--ros-arg', '-p', 'rate_hz:=5.0'], 'did you mean --ros-args?'),
+    (['rate_hz:=5.0'], 'unexpected argument rate_hz:=5.0'),
+    (['--ros-args', '-p', 'rate_hz'], 'bad ROS arguments'),
+    (['--ros-args', '-p', 'rate_hz:=5.0', '--', 'extra'], 'unexpected argument extra'),
+])
+def test_run_node_refuses_what_ros_would_drop(argv, needle, capsys):
+    built = []
+    assert node_main.run_node(lambda: built.append(1), args=argv) == node_main.EXIT_CONFIG
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and needle in err[0], err
+    assert not built, 'the node was built'
+
+
+def test_unknown_and_nan_parameters_are_refused_by_declare_all():
+    from road2track_ros.params import Param, ParamError, declare_all
+
+    rows = [Param('safety.max_speed_mps', 11.1, 'limit [m/s]', min_value=0.0, max_value=20.0),
+            Param('sim.x0_m', 20.0, 'start X [m]'), Param('gain', [1.0, 2.0], 'gains'),
+            Param('offset_m', float('nan'), 'offset, NaN: none [m]')]
+    rclpy.init()
+    try:
+        for overrides, match in (
+                ({'safety.max_sped_mps': 5.0}, 'unknown parameter safety.max_sped_mps '
+                                              r'\(did you mean safety.max_speed_mps\?\)'),
+                ({'sim.x0_m': float('nan')}, 'parameter sim.x0_m: expected a finite number'),
+                ({'sim.x0_m': float('inf')}, 'parameter sim.x0_m: expected a finite number'),
+                ({'gain': [1.0, float('nan')]}, r'parameter gain\[1\]: expected a finite')):
+            from rclpy.parameter import Parameter
+
+            node = rclpy.create_node('declare_test', parameter_overrides=[
+                Parameter(k, value=v) for k, v in overrides.items()])
+            try:
+                with pytest.raises(ParamError, match=match):
+                    declare_all(node, rows)
+            finally:
+                node.destroy_node()
+        node = rclpy.create_node('declare_test', parameter_overrides=[
+            Parameter('offset_m', value=float('nan')), Parameter('sim.x0_m', value=3.0)])
+        try:  # NaN where the row's default is NaN ("not set"); every other value as given
+            v = declare_all(node, rows)
+            assert v['sim.x0_m'] == 3.0 and v['gain'] == [1.0, 2.0]
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+def test_vehicle_sim_refuses_a_nan_start_before_its_thread_runs():
+    p = subprocess.run([str(Path(sys.executable).parent / 'vehicle_sim_node'), '--ros-args',
+                        '-p', 'sim.x0_m:=nan'], env=os.environ, capture_output=True, text=True,
+                       timeout=60, stdin=subprocess.DEVNULL)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert lines == [lines[0]] and 'parameter sim.x0_m: expected a finite number, got nan' in \
+        lines[0], p.stderr

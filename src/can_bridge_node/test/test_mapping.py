@@ -189,3 +189,21 @@ def test_cli_decodes_a_vw_mqb_left_turn_and_the_sign_check_agrees(mqb, tmp_path,
     assert 'states   59' in out and 'crc_errors       0' in out
     sign = [ln for ln in out.splitlines() if ln.startswith('sign check')][0]
     assert sign.endswith(': OK'), sign
+
+
+def test_a_field_named_twice_is_refused_with_the_line(tmp_path):
+    # PyYAML kept the last entry: every ax was decoded from the lateral signal
+    from can_bridge_node.mapping import bundled
+
+    text = bundled('mapping_road2track.yaml').read_text()
+    line = '  ay_mps2:            {message: VEH_Accel, signal: AccelY}\n'
+    assert line in text
+    dup = text.replace(line, line + '  ax_mps2:            {message: VEH_Accel, signal: AccelY}\n')
+    f = tmp_path / 'mapping_dup.yaml'
+    f.write_text(dup)
+    where = text[:text.index(line)].count('\n') + 2
+    with pytest.raises(ConfigError, match=rf"mapping_dup.yaml:{where}: duplicate key 'ax_mps2' "
+                                          rf"\(first at line {where - 2}\)"):
+        load_mapping(f, dbc=str(resolve_dbc('road2track.dbc')))
+    f.write_text(text)   # the file without the second entry loads
+    assert load_mapping(f, dbc=str(resolve_dbc('road2track.dbc'))).fields['ax_mps2'] is not None

@@ -73,3 +73,53 @@ def test_minimum_track_follows_the_turning_radius():
     with pytest.raises(ConfigError, match='too small'):
         PlannerConfig.from_dict({'track': {'width_y_m': need - 0.1},
                                  'mpc': {'x_init': [15, need / 2, 2, 0, 0, 0, 0, 0]}})
+
+
+def test_two_bounds_sections_are_refused_with_the_line(tmp_path):
+    # PyYAML kept the second section only: vx_max_mps 5.0 was dropped and the plan reached 8 m/s
+    f = tmp_path / 'c.yaml'
+    f.write_text('bounds:\n  vx_max_mps: 5.0\nmpc:\n  horizon: 90\nbounds:\n'
+                 '  ax_max_mps2: 2.0\n')
+    with pytest.raises(ConfigError, match=rf"{f}:5: duplicate key 'bounds' \(first at line 1\)"):
+        load_config(f)
+    f.write_text('bounds:\n  vx_max_mps: 5.0\n  vx_max_mps: 8.0\n')
+    with pytest.raises(ConfigError, match=r"c.yaml:3: duplicate key 'vx_max_mps'"):
+        load_config(f)
+    f.write_text('bounds:\n  vx_max_mps: 5.0\n  ax_max_mps2: 2.0\n')   # the fixed file
+    assert load_config(f).bounds.vx_max_mps == 5.0
+
+
+@pytest.mark.parametrize('mpc, match', [
+    ({'horizon': 900}, 'mpc.horizon: expected at most 300, got 900'),       # steps for seconds
+    ({'horizon': 100000}, 'mpc.horizon: expected at most 300'),              # asked for 5.8 TiB
+    ({'substeps': 100000}, 'mpc.substeps: expected at most 100'),           # never ended
+    ({'prediction_substeps': 10**6}, 'mpc.prediction_substeps: expected at most 100'),
+    ({'horizon': 300, 'ts_s': 0.2}, 'look 60 s ahead; expected at most 30 s'),
+])
+def test_sizes_have_an_upper_bound_checked_before_anything_is_built(mpc, match, tmp_path):
+    import tracemalloc
+
+    f = tmp_path / 'c.yaml'
+    f.write_text('mpc:\n' + ''.join(f'  {k}: {v}\n' for k, v in mpc.items()))
+    tracemalloc.start()
+    try:
+        with pytest.raises(ConfigError, match=match):
+            load_config(f)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 5e6   # refused from the numbers, nothing sized by them allocated
+
+
+@pytest.mark.parametrize('solver, match', [
+    ({'init_iterations': 10**6}, 'solver.init_iterations: expected an integer 1-1000'),
+    ({'ipopt_max_iter': 10**7}, 'solver.ipopt_max_iter: expected an integer 1-10000'),
+])
+def test_iteration_counts_are_bounded(solver, match):
+    with pytest.raises(ConfigError, match=match):
+        PlannerConfig.from_dict({'solver': solver})
+
+
+def test_largest_sizes_still_configure():
+    c = PlannerConfig.from_dict({'mpc': {'horizon': 300, 'substeps': 100}})
+    assert (c.mpc.horizon, c.mpc.substeps) == (300, 100)

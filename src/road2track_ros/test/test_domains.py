@@ -98,3 +98,111 @@ def test_firewall_covers_exactly_the_vehicle_domains_ports():
     assert 'hook input' in script and 'policy accept' in script
     with pytest.raises(domains.DomainError):
         domains.vehicle_firewall_nft(102)
+
+
+def _bind_udp(port):
+    import socket
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(('127.0.0.1', port))
+    return s
+
+
+def test_a_domain_with_a_bound_port_is_busy_and_not_chosen(own_domain):
+    lo, hi = domains.dds_port_range(own_domain)
+    assert domains.domain_ports_in_use(own_domain) == []
+    domains.check_domain_empty(own_domain)
+    with _bind_udp(lo + 10 + 2 * 3):   # participant 3's discovery port, as Fast DDS binds it
+        assert domains.domain_ports_in_use(own_domain) == [lo + 16]
+        with pytest.raises(domains.DomainBusyError, match=f'ROS domain {own_domain} is not '
+                                                          f'empty.*{lo + 16}'):
+            domains.check_domain_empty(own_domain)
+    # not reserved by this test's fixture lock alone: a lock is a second, separate reason
+
+
+def test_reserve_skips_used_and_reserved_domains_and_releases(own_domain):
+    pool = [d for d in domains.OWN_DOMAIN_CANDIDATES if d != own_domain]
+    free = [d for d in pool if not domains.domain_ports_in_use(d)][:3]
+    assert len(free) == 3
+    a = domains.reserve_free_domain(candidates=free, start=0)
+    b = domains.reserve_free_domain(candidates=free, start=0)
+    try:
+        assert a.domain_id != b.domain_id and {a.domain_id, b.domain_id} <= set(free)
+        lo, _ = domains.dds_port_range(free[2])
+        with _bind_udp(lo + 10):   # the last free one now has a participant
+            with pytest.raises(domains.DomainBusyError, match='no free ROS domain'):
+                domains.reserve_free_domain(candidates=free, start=0)
+    finally:
+        a.release()
+        b.release()
+        b.release()   # idempotent
+    with domains.reserve_free_domain(candidates=free, start=0) as again:
+        assert again.domain_id == free[0]   # released: free again
+
+
+def test_reserve_never_takes_the_excluded_or_the_experimenter_domain():
+    assert 0 not in domains.OWN_DOMAIN_CANDIDATES
+    assert domains.EXPERIMENTER_DOMAIN_ID not in domains.OWN_DOMAIN_CANDIDATES
+    with pytest.raises(domains.DomainBusyError, match='no domain id'):
+        domains.reserve_free_domain(exclude={5}, candidates=[5])
+
+
+def test_the_test_session_runs_on_a_reserved_free_domain():
+    import fcntl
+
+    d = int(os.environ['ROS_DOMAIN_ID'])
+    lock = Path(domains.tempfile.gettempdir()) / 'road2track-domains' / f'domain-{d}.lock'
+    fd = os.open(lock, os.O_RDWR)
+    try:   # the root conftest holds it: nobody else can take this domain
+        with pytest.raises(OSError):
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    finally:
+        os.close(fd)
+
+
+@pytest.mark.ros
+def test_a_node_refuses_to_start_beside_a_node_of_its_name(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    exe = str(Path(sys.executable).parent / 'msdv_monitor_node')
+    first = subprocess.Popen([exe], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             env=os.environ)
+    try:
+        end = time.monotonic() + 60
+        while not domains.domain_ports_in_use(int(os.environ['ROS_DOMAIN_ID'])):
+            assert time.monotonic() < end and first.poll() is None
+            time.sleep(0.2)
+        time.sleep(1.0)
+        second = subprocess.run([exe], capture_output=True, text=True, env=os.environ,
+                                timeout=60)
+        assert second.returncode == 2, second.stderr
+        lines = second.stderr.strip().splitlines()
+        assert len(lines) == 1 and 'a node named /msdv_monitor already runs on ROS domain' in \
+            lines[0], second.stderr
+        log = tmp_path / 'other.log'
+        with open(log, 'w') as f:   # another name is welcome
+            other = subprocess.Popen([exe, '--ros-args', '-r', '__node:=msdv_monitor_2'],
+                                     stdout=f, stderr=subprocess.STDOUT, env=os.environ)
+        end = time.monotonic() + 60
+        while 'MSDV of' not in log.read_text():
+            assert time.monotonic() < end and other.poll() is None, log.read_text()
+            time.sleep(0.2)
+        other.send_signal(signal.SIGINT)
+        assert other.wait(timeout=30) == 0, log.read_text()
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.wait(timeout=30)
+
+
+def test_bag_metadata_with_a_key_twice_is_refused_with_the_line(tmp_path):
+    from road2track_ros import bag
+
+    (tmp_path / 'metadata.yaml').write_text(
+        'rosbag2_bagfile_information:\n  version: 9\n  relative_file_paths: [a_0.mcap]\n'
+        '  relative_file_paths: [b_0.mcap]\n')
+    with pytest.raises(bag.BagError, match=r"metadata.yaml:4: duplicate key "
+                                           r"'relative_file_paths' \(first at line 3\)"):
+        bag.read_metadata(tmp_path)
