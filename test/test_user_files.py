@@ -270,3 +270,54 @@ def test_demo_summary_and_manifest_on_a_full_disk(tiny_disk):
     with pytest.raises(files.WriteError, match='disk is full'):
         files.write_manifest(tiny_disk / 'run', 'demo')
     assert tree(tiny_disk) == before
+
+
+# --- one line, never a traceback ----------------------------------------------------------
+
+@pytest.mark.parametrize('text, words', [
+    ('mpc:\n  x_init: 3.0\n', ['cfg.yaml', 'mpc.x_init', 'expected 8 values', 'got 3.0']),
+    ('mpc:\n  x_init: {X: 1}\n', ['cfg.yaml', 'mpc.x_init', 'expected 8 values']),
+    ('solver:\n  cache_dir: CACHE\n', ['cfg.yaml', 'solver.cache_dir', 'a file']),
+])
+def test_planner_config_errors_name_the_file_and_the_key(text, words, drive, tmp_path,
+                                                         capsys):
+    cfg = tmp_path / 'cfg.yaml'
+    cfg.write_text(text.replace('CACHE', str(drive)))
+    code, _, err = run(capsys, 'plan', drive, '-o', tmp_path / 'p.mcap', '--config', cfg,
+                       '--quiet', '--no-figure')
+    one_line(code, err, *words)
+    assert str(drive) not in err.split('solver.cache_dir')[0]  # not reported as the reference
+    assert not (tmp_path / 'p.mcap').exists()
+
+
+def test_a_bom_csv_is_read_alike_by_plan_and_msdv(drive, tmp_path, capsys):
+    """Excel's "CSV UTF-8" starts with a byte order mark: msdv read it, plan refused it."""
+    bom = tmp_path / 'bom.csv'
+    bom.write_bytes(b'\xef\xbb\xbf' + drive.read_bytes())
+    code, out_bom, err = run(capsys, 'msdv', bom, '--json')
+    assert code == 0, err
+    code, out, err = run(capsys, 'msdv', drive, '--json')
+    assert code == 0 and out == out_bom.replace(str(bom), str(drive))
+    code, _, err = run(capsys, 'plan', bom, '-o', tmp_path / 'p.mcap', '--quiet',
+                       '--no-figure', '--duration', '15')
+    assert code == 0, err
+    from road2track_ros.plan_files import load_plan
+
+    assert load_plan(tmp_path / 'p.mcap').duration_s > 10
+
+
+def test_demo_drive_that_is_not_text_is_one_line(tmp_path, capsys):
+    bad = tmp_path / 'latin.csv'
+    bad.write_bytes(b't,ax,ay\n0.0,0.1,0.2\n0.02,\xe9,0\n')
+    code, _, err = run(capsys, 'demo', '--drive', bad, '-o', tmp_path / 'd', '--duration', '20',
+                       '--speed', '0')
+    one_line(code, err, 'latin.csv', 'line 3', 'not UTF-8')
+
+
+def test_player_node_without_a_bag_is_one_line(tmp_path):
+    import sys
+
+    exe = Path(sys.executable).parent / 'player_node'
+    r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60, env=os.environ)
+    assert r.returncode == 2 and 'Traceback' not in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and 'bag.path' in r.stderr

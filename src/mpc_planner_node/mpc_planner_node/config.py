@@ -344,6 +344,11 @@ class SolverSettings:
         if self.qp_solver not in ('hpipm', 'qpoases', 'daqp', 'osqp'):
             raise ConfigError("solver.qp_solver: expected one of 'hpipm', 'qpoases', 'daqp', "
                               f"'osqp', got {self.qp_solver!r}")
+        cache = Path(str(self.cache_dir)).expanduser()
+        if not isinstance(self.cache_dir, str) or (cache.exists() and not cache.is_dir()):
+            raise ConfigError(f'solver.cache_dir: expected a folder (for the compiled solver '
+                              f'functions), got {self.cache_dir!r}'
+                              + (', a file' if cache.is_file() else ''))
         for name in ('compile', 'ipopt_fallback'):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f'solver.{name}: expected true/false, got '
@@ -434,6 +439,10 @@ class PlannerConfig:
                     raise ConfigError(str(e)) from e
             else:
                 if name == 'mpc' and value and 'x_init' in value:
+                    if not isinstance(value['x_init'], (list, tuple)):
+                        raise ConfigError(
+                            'mpc.x_init: expected 8 values [X, Y, vx, vy, psi, r, delta, ax], '
+                            f'got {value["x_init"]!r:.80}')
                     value = dict(value, x_init=tuple(value['x_init']))
                 kwargs[name] = _from_dict(klass, name, value)
         return cls(**kwargs)

@@ -347,7 +347,7 @@ def _compile(fun, cfg: PlannerConfig) -> Any:
         key = hashlib.sha256(src.read_bytes() + tag.encode()).hexdigest()[:20]
         lib = cache / f'{fun.name()}_{key}.so'
         if not lib.is_file():
-            cache.mkdir(parents=True, exist_ok=True)
+            _make_cache(cache)
             part = lib.with_suffix(f'.{os.getpid()}.part')
             cmd = [cc, *flags, '-fPIC', '-shared', '-o', str(part), str(src), '-lm']
             try:
@@ -358,6 +358,23 @@ def _compile(fun, cfg: PlannerConfig) -> Any:
                                   f'{detail.decode(errors="replace")[:500]}') from e
             os.replace(part, lib)
     return ca.external(fun.name(), str(lib))
+
+
+def _make_cache(cache: Path) -> None:
+    """Create the compiled-function cache folder (``solver.cache_dir``).
+
+    :raises mpc_planner_node.errors.ConfigError: it is a file, or cannot be created.
+    """
+    from mpc_planner_node.errors import ConfigError
+
+    if cache.exists() and not cache.is_dir():
+        raise ConfigError(f'solver.cache_dir {cache}: is a file, expected a folder (for the '
+                          'compiled solver functions)')
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f'solver.cache_dir {cache}: cannot create the folder '
+                          f'({e.strerror or e})') from e
 
 
 def _qp_solver(cfg: PlannerConfig, h_sp: Any, a_sp: Any) -> Any:

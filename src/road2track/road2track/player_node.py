@@ -335,7 +335,9 @@ class PlayerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the player node (``ros2 run road2track player_node``); it ends with the recording."""
-    return run_node(lambda: PlayerNode(autostart=True, shutdown_when_done=True), args)
+    # a recording that cannot be played as asked (no bag.path, not MCAP): one line, exit 2
+    return run_node(lambda: PlayerNode(autostart=True, shutdown_when_done=True), args,
+                    config_errors=(core.ReplayError,))
 
 
 if __name__ == '__main__':

@@ -607,6 +607,8 @@ def iter_text_lines(path: str | os.PathLike, max_line_bytes: int = MAX_LINE_BYTE
                     what: str = '') -> Iterator[tuple[int, str]]:
     """Yield ``(line_number, line)`` of a UTF-8 text file, line ends kept.
 
+    A byte order mark at the start is dropped (as ``utf-8-sig``, as the MSDV reader does).
+
     Memory stays bounded by ``max_line_bytes`` whatever the file holds.
 
     :raises FileCheckError: a line is longer than ``max_line_bytes``, holds NUL bytes, or is not
@@ -622,8 +624,8 @@ def iter_text_lines(path: str | os.PathLike, max_line_bytes: int = MAX_LINE_BYTE
             if b'\0' in raw:
                 raise FileCheckError(f'{label}: line {lineno} holds NUL bytes; expected a text '
                                      'file')
-            try:
-                yield lineno, raw.decode('utf-8')
+            try:  # a byte order mark (Excel's "CSV UTF-8") is not part of the text
+                yield lineno, raw.decode('utf-8-sig' if lineno == 1 else 'utf-8')
             except UnicodeDecodeError as e:
                 raise FileCheckError(f'{label}: line {lineno}, byte {e.start + 1}: not UTF-8 '
                                      f'text ({shorten(raw[e.start:e.start + 4])})') from None

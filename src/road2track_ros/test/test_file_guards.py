@@ -153,6 +153,8 @@ def test_text_lines_are_bounded_and_name_file_and_line(tmp_path):
         list(files.iter_text_lines(f))
     f.write_text('a\nb')
     assert list(files.iter_text_lines(f)) == [(1, 'a\n'), (2, 'b')]
+    f.write_bytes(b'\xef\xbb\xbft,ax\n\xef\xbb\xbf1,2\n')  # Excel's CSV UTF-8: a BOM first
+    assert list(files.iter_text_lines(f)) == [(1, 't,ax\n'), (2, '\ufeff1,2\n')]
     assert files.shorten('y' * 1000, 20) == 'y' * 20 + '... (1000 characters)'
 
 

@@ -55,11 +55,16 @@ def run(args: argparse.Namespace) -> int:
     def progress(text: str) -> None:
         print(text, flush=True)
 
+    from road2track_ros.errors import ConfigError
+
     try:
         result = demo.run_demo(settings, progress)
     except demo.DemoError as e:
         print(f'road2track demo: {e}', file=sys.stderr)
         return 1
+    except (ConfigError, OSError) as e:  # bad input (a --drive that is not text, a full disk)
+        print(f'road2track demo: {e}', file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print('road2track demo: interrupted; the nodes were stopped', file=sys.stderr)
         return 130
