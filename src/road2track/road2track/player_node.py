@@ -140,6 +140,8 @@ class PlayerNode(Node):
                                                  if p)]
         if not self.paths:
             raise core.ReplayError('bag.path: expected the MCAP file to play, got ""')
+        if len(self.paths) > 1:
+            core.check_splits(self.paths)  # unrelated recordings are not joined
         self.path = ', '.join(self.paths)
         self.rate = float(v['rate'])
         recorded: dict[str, str] = {}

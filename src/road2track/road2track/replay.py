@@ -30,6 +30,89 @@ class ReplayError(Error, ValueError):
     """A recording cannot be replayed as asked (bad rate, unknown topic, bad frame)."""
 
 
+#: Longest pause between two files played as one recording [s]: one run's split files follow
+#: each other at once (a stalled disk, a recorder restart: seconds), unrelated recordings not
+MAX_SPLIT_GAP_S = 60.0
+#: Longest overlap of two consecutive split files [s] (the writer's batches)
+MAX_SPLIT_OVERLAP_S = 1.0
+
+
+def file_span_ns(path: str | os.PathLike) -> tuple[int, int] | None:
+    """Return ``(first, last)`` log time [ns] of an MCAP file, None if it holds no message.
+
+    From the summary; for a file cut short (no summary) from its readable messages.
+    """
+    span = mcap_io.time_span_ns(path) if mcap_io.is_complete(path) else None
+    if span is not None:
+        return span
+    first = last = None
+    for m in iter_raw(path, on_damage=lambda _text: None):
+        first = m.log_time_ns if first is None else min(first, m.log_time_ns)
+        last = m.log_time_ns if last is None else max(last, m.log_time_ns)
+    return None if first is None else (first, last)
+
+
+def _run_id(path: str | os.PathLike) -> str:
+    """The run id of the recorder's ``road2track.session`` record ('' if none)."""
+    try:
+        return mcap_io.read_metadata(path).get('road2track.session', {}).get('run_id', '')
+    except (OSError, ValueError):
+        return ''
+
+
+def _duration_text(seconds: float) -> str:
+    """``3.2 s``, ``12.5 min``, ``4.1 h`` or ``212 days``."""
+    s = abs(seconds)
+    if s < 120:
+        return f'{s:.1f} s'
+    if s < 7200:
+        return f'{s / 60:.1f} min'
+    return f'{s / 3600:.1f} h' if s < 2 * 86400 else f'{s / 86400:.0f} days'
+
+
+def check_splits(paths: Iterable[str | os.PathLike]) -> None:
+    """Refuse MCAP files that are not one run's splits, in order.
+
+    Consecutive files must carry the same run id (where the recorder wrote one) and follow
+    each other in time: the next one starts at most :data:`MAX_SPLIT_GAP_S` after the previous
+    one ends, and overlaps it by at most :data:`MAX_SPLIT_OVERLAP_S`.  Files without messages
+    are skipped.
+
+    :raises ReplayError: naming the two files and how they differ.
+    """
+    prev: tuple[str, tuple[int, int], str] | None = None
+    for p in map(str, paths):
+        span = file_span_ns(p)
+        if span is None:
+            continue
+        run = _run_id(p)
+        if prev is not None:
+            _check_follows(prev, (p, span, run))
+        prev = (p, span, run)
+
+
+def _check_follows(a: tuple[str, tuple[int, int], str], b: tuple[str, tuple[int, int], str]
+                   ) -> None:
+    """Refuse ``b`` as the split after ``a`` (see :func:`check_splits`)."""
+    (pa, (a0, a1), ra), (pb, (b0, b1), rb) = a, b
+    hint = 'replay them one at a time'
+    if ra and rb and ra != rb:
+        raise ReplayError(f'{pb} is not a split of the run of {pa}: run ids {rb!r} and {ra!r}; '
+                          f'{hint}')
+    if b1 < a0:
+        raise ReplayError(f'{pb} was recorded before {pa} (it ends '
+                          f'{_duration_text((a0 - b1) * 1e-9)} before it starts); give one run\'s '
+                          f'splits in recorded order')
+    gap_s = (b0 - a1) * 1e-9
+    if gap_s > MAX_SPLIT_GAP_S:
+        raise ReplayError(f'{pb} does not continue {pa}: it starts {_duration_text(gap_s)} after '
+                          f'{pa} ends (one run\'s splits follow each other within '
+                          f'{MAX_SPLIT_GAP_S:g} s); {hint}')
+    if -gap_s > MAX_SPLIT_OVERLAP_S:
+        raise ReplayError(f'{pb} overlaps {pa} by {_duration_text(-gap_s)}: they are not one '
+                          f'run\'s splits (or not in recorded order); {hint}')
+
+
 @dataclass(frozen=True)
 class RawMessage:
     """One recorded message, still serialized.

@@ -165,6 +165,10 @@ def _recording_files(first: str, more: list[str]) -> list[str]:
             raise mcap_io.McapReadError(
                 f'{f}: not closed cleanly and no topic is readable before the damage; '
                 'nothing to replay')
+    if len(files) > 1:
+        from road2track.replay import check_splits
+
+        check_splits(files)  # one run's splits only: unrelated recordings are refused
     return files
 
 
@@ -191,6 +195,18 @@ def _player_overrides(args: argparse.Namespace) -> dict:
     return overrides
 
 
+def _sigterm_as_interrupt() -> None:
+    """Let SIGTERM stop the replay as Ctrl-C does: the player closed, the summary printed."""
+    import signal
+
+    def stop(signum: int, _frame: object) -> None:
+        print(f'road2track replay: stopped by {signal.Signals(signum).name} before the end of '
+              f'the recording', file=sys.stderr)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+
+
 def _play(overrides: dict, quiet: bool) -> tuple | None:
     """Run a player node to the recording's end (or Ctrl-C), printing progress.
 
@@ -207,6 +223,7 @@ def _play(overrides: dict, quiet: bool) -> tuple | None:
 
     apply_vehicle_discovery()
     rclpy.init()
+    _sigterm_as_interrupt()
     node = None
     try:
         try:
@@ -225,6 +242,9 @@ def _play(overrides: dict, quiet: bool) -> tuple | None:
                 next_print += 2.0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise  # a bug; a signal's shutdown between the loop's check and spin_once is not
     finally:
         summary = None
         if node is not None:
