@@ -50,3 +50,21 @@ def test_bridge_declares_the_rows_its_settings_check():
                    'plan.allow_unverified': True})
     s = node.settings_from_params(values)
     assert (s.stream.lookahead_s, s.bus_silence_s) == (3.0, 1.5)
+
+
+NODE_MODULES = ['can_bridge_node.node', 'experimenter_relay_node.node', 'misc_logger_node.node',
+                'misc_logger_node.participant_node', 'mpc_planner_node.node',
+                'msdv_monitor_node.node', 'vehicle_sim_node.node', 'vehicle_sim_node.clock_node',
+                'road2track.recorder_node', 'road2track.player_node']
+
+
+@pytest.mark.parametrize('module', NODE_MODULES)
+def test_every_size_and_count_has_an_upper_bound(module):
+    # a size without a bound was refused only by the allocation (or never)
+    import importlib
+
+    rows = importlib.import_module(module).PARAMS
+    unbounded = [p.name for p in rows if isinstance(p.default, int)
+                 and not isinstance(p.default, bool) and p.max_value is None
+                 and not p.name.endswith('seed')]
+    assert not unbounded, f'{module}: integer parameters without max_value: {unbounded}'

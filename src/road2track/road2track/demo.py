@@ -449,6 +449,7 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
     from road2track_ros.plan_files import load_plan
 
     plan = load_plan(plan_path)
+    domain = own_domain(launcher, progress)  # a graph of its own: a free, empty domain
     server = start_remote_server(port=_free_port())
     progress(f'  CAN bus: python-can-remote server at {server.url}')
     apply_vehicle_discovery()
@@ -477,10 +478,64 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
             mon.close()
         rclpy.try_shutdown()
         server.close()
+        domain.release()
     if codes.get('recorder') not in (0, None):
         raise DemoError(f'the recorder exited with status {codes["recorder"]}:\n'
                         f'{launcher.tail("recorder")}')
     return stats
+
+
+class OwnDomain:
+    """The demo's own ROS domain: reserved, checked empty, set for this process and the nodes.
+
+    :meth:`release` frees it and gives this process its ``ROS_DOMAIN_ID`` back.
+    """
+
+    def __init__(self, lease: Any, previous: str | None) -> None:
+        self.lease, self.previous = lease, previous
+        self.domain_id = lease.domain_id
+
+    def release(self) -> None:
+        """Free the domain; restore ``ROS_DOMAIN_ID``."""
+        from road2track_ros.domains import DOMAIN
+
+        self.lease.release()
+        if self.previous is None:
+            os.environ.pop(DOMAIN, None)
+        else:
+            os.environ[DOMAIN] = self.previous
+
+
+def own_domain(launcher: Launcher, progress: Progress) -> OwnDomain:
+    """Put the demo's graph on a ROS domain of its own; return it.
+
+    The domain (:func:`road2track_ros.domains.reserve_free_domain`) has no participant of this
+    machine on it and is reserved against other runs. Never this shell's ``ROS_DOMAIN_ID`` (a
+    vehicle PC's session may run there) nor 0 or the experimenter's 73: two demos at once, or a
+    demo beside a session, share no topic.
+
+    :raises DemoError: no free domain.
+    """
+    from road2track_ros.domains import (
+        DOMAIN,
+        DomainError,
+        reserve_free_domain,
+        vehicle_domain_id,
+    )
+
+    previous = os.environ.get(DOMAIN)
+    try:
+        shell = vehicle_domain_id()
+    except DomainError:
+        shell = 0
+    try:
+        lease = reserve_free_domain(exclude={0, shell})
+    except DomainError as e:
+        raise DemoError(f'the demo needs a ROS domain of its own: {e}') from e
+    os.environ[DOMAIN] = launcher.env[DOMAIN] = str(lease.domain_id)
+    progress(f'  ROS domain {lease.domain_id}: a graph of its own (empty when checked, '
+             f'reserved for this run; this shell\'s domain {shell} is left alone)')
+    return OwnDomain(lease, previous)
 
 
 def vehicle_timing(status: Any) -> dict[str, float]:
