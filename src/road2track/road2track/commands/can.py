@@ -33,7 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                                'opendbc:NAME.dbc for an opendbc DBC')
     d.add_argument('--mapping', default='mapping_road2track.yaml',
                    help='YAML mapping (bundled name or path; default %(default)s)')
-    d.add_argument('--csv', default=None, metavar='OUT', help='write the states to this CSV')
+    d.add_argument('--csv', default=None, metavar='OUT',
+                   help='write the states to this CSV (an existing file is replaced whole; '
+                        'never an input)')
     d.add_argument('--allow-truncated', action='store_true',
                    help='decode the frames of a BLF log cut short (a warning, not an error)')
     s = sub.add_parser('serve', help='serve a virtual CAN bus over python-can-remote',

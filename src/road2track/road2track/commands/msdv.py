@@ -80,7 +80,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        'MSDV kept is printed beside')
     parser.add_argument('--series', metavar='CSV', default=None,
                         help='also write the cumulative MSDV per axis and total over time '
-                             '(one row per second) to this CSV file')
+                             '(one row per second) to this CSV file (an existing file is '
+                             'replaced whole; never an input)')
 
 
 def _pairs(items: list[str], what: str) -> dict[str, str]:

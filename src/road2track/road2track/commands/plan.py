@@ -23,7 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              '(SI) or an MCAP recorded by the suite (topic vehicle/state); '
                              'several are aligned and averaged')
     parser.add_argument('-o', '--output', metavar='PLAN.mcap',
-                        help='plan file to write (MCAP, topic "plan")')
+                        help='plan file to write (MCAP, topic "plan"); the outputs replace '
+                             'existing files of their names as a set (all or none), never an '
+                             'input')
     parser.add_argument('--csv', metavar='PLAN.csv', help='also write the plan as CSV')
     parser.add_argument('--config', metavar='FILE',
                         help='planner YAML (vehicle, track, weights, bounds, mpc, standstill, '
