@@ -26,6 +26,7 @@ import os
 from pathlib import Path
 import re
 from typing import Any
+import zlib
 
 import can
 import numpy as np
@@ -224,7 +225,7 @@ def read_log(path: str | os.PathLike) -> Iterator[can.Message]:
         while True:
             try:
                 line = f._f.readline(MAX_LINE + 1)
-            except (OSError, EOFError, UnicodeDecodeError) as e:  # a broken .gz
+            except (OSError, EOFError, UnicodeDecodeError, zlib.error) as e:  # a broken .gz
                 raise ConfigError(f'{p}:{n + 1}: cannot read: {e}') from e
             if not line:
                 break

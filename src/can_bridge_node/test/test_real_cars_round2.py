@@ -381,3 +381,13 @@ def test_can_decode_span_and_rate_for_out_of_order_stamps(tmp_path, capsys):
     assert float(got[0]) == pytest.approx(float(want[0]), abs=0.05)
     assert float(got[1]) == pytest.approx(float(want[1]), rel=0.02)
     assert 'time stamps are out of order: 1 frame stamped' in cap.out
+
+
+def test_can_decode_of_a_corrupt_gz_is_one_line(tmp_path, capsys):
+    from road2track.cli import main
+
+    log = tmp_path / 'drive.log.gz'
+    log.write_bytes(b'\x1f\x8b\x08\x00' + b'\x00' * 40)  # a gzip header, then no deflate data
+    assert main(['can', 'decode', str(log), '--mapping', 'mapping_honda.yaml']) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and 'drive.log.gz:1: cannot read' in err
