@@ -265,7 +265,7 @@ def test_plan_outputs_replace_all_or_none(data, tmp_path, capsys, monkeypatch):
 
     monkeypatch.setattr(fidelity, 'plot', broken_plot)
     code, _, err = run(capsys, *_plan_argv(data, out))
-    assert_clean_refusal(code, err, name='No space left on device')
+    assert_clean_refusal(code, err, name=f'cannot write {out / "p.png"}: the disk is full')
     assert 'no file replaced' in err
     assert _tree(out) == before  # the plan id holds the time: a new plan would differ
     monkeypatch.undo()
