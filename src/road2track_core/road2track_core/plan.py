@@ -262,7 +262,7 @@ def _read_csv(path: Path) -> tuple[dict[str, str], list[str], list[list[str]]]:
     meta: dict[str, str] = {}
     header = None
     rows = []
-    with open(path) as f:
+    with open(path, encoding='utf-8-sig') as f:  # a byte order mark (Excel) is not text
         for line in f:
             line = line.strip()
             if not line:

@@ -69,6 +69,13 @@ def load_plan(path: str | os.PathLike) -> TrackPlan:
         raise FileNotFoundError(f'no such plan file: {path}')
     if path.suffix.lower() == '.mcap':
         return _load_mcap(path)
+    from road2track_ros.files import FileCheckError, iter_text_lines
+
+    try:  # text first: a line that is not UTF-8 is named with the file and the line
+        for _ in iter_text_lines(path, what='plan'):
+            pass
+    except FileCheckError as e:
+        raise PlanError(str(e)) from None
     return load_plan_csv(path)
 
 

@@ -60,3 +60,21 @@ def test_mcap_without_a_plan_and_missing_file(tmp_path):
         load_plan(path)
     with pytest.raises(FileNotFoundError):
         load_plan(tmp_path / 'nope.mcap')
+
+
+def test_a_plan_csv_that_is_not_text_names_file_and_line_and_a_bom_is_read(tmp_path):
+    p = _plan()
+    good = save_plan_csv(p, tmp_path / 'plan.csv').read_bytes()
+    bom = tmp_path / 'bom.csv'
+    bom.write_bytes(b'\xef\xbb\xbf' + good)  # saved again by Excel as "CSV UTF-8"
+    assert load_plan(bom).sha256 == p.sha256
+    lines = good.split(b'\n')
+    lines[7] = lines[7] + b'\xe9'
+    bad = tmp_path / 'latin1.csv'
+    bad.write_bytes(b'\n'.join(lines))
+    with pytest.raises(PlanError, match=r'plan .*latin1.csv: line 8, byte \d+: not UTF-8'):
+        load_plan(bad)
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(save_plan(p, tmp_path / 'plan.mcap').read_bytes()[:600])
+    with pytest.raises(Exception, match='cut.mcap: ends early'):  # noqa: PT011 - strict
+        load_plan(cut)
