@@ -14,8 +14,8 @@ executable, in a fresh folder, as a subprocess with a time limit.  A case is
 
 Usage (from the repository, with its venv)::
 
-    .venv/bin/python test/sweep_bad_input.py            # every case (about 15 min on 2 cores)
-    .venv/bin/python test/sweep_bad_input.py --quick    # a subset of every class (~2 min)
+    .venv/bin/python test/sweep_bad_input.py            # every case (about 4 min on 2 cores)
+    .venv/bin/python test/sweep_bad_input.py --quick    # a subset of every class (~30 s)
     .venv/bin/python test/sweep_bad_input.py --only plan --jobs 2 -v
     .venv/bin/python test/sweep_bad_input.py --json sweep.json
 
@@ -112,7 +112,7 @@ def _write_csv(path: Path, t, ax, ay, v, bom: bool = False) -> None:
 def _write_mcap(path: Path, start_ns: int, seconds: float, run_id: str = '') -> None:
     from road2track_ros.mcap_io import Writer
 
-    with Writer(path) as w:
+    with Writer(path, chunk_size=32 * 1024) as w:  # a cut file keeps whole chunks
         if run_id:
             w.add_metadata('road2track.session', {'run_id': run_id})
         for i in range(int(seconds * 50)):

@@ -1,6 +1,6 @@
 """The bad-input sweep (``test/sweep_bad_input.py``): its classifier, and a quick subset.
 
-The whole sweep is a script (about 15 minutes); this runs its classifier on cases whose
+The whole sweep is a script (about 4 minutes); this runs its classifier on cases whose
 outcome is known and the issue-26 §4 and §7 cases of ``--quick``, which must be clean.
 """
 
