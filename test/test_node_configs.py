@@ -251,3 +251,29 @@ def test_record_refuses_a_bad_params_file_in_one_line(tmp_path, bad_params_files
     _one_line_exit_2(code, out, 'unknown parameter storage.chunk_intervall_s',
                      'did you mean storage.chunk_interval_s?')
     assert not (tmp_path / 'run').exists()
+
+
+def test_a_params_file_with_no_section_for_the_node_is_refused(tmp_path):
+    # ROS applies a section only to the node it names: a typo in the name drops the whole file
+    f = tmp_path / 'monitor.yaml'
+    f.write_text('msdv_monitr:\n  ros__parameters:\n    input.fs_hz: 100.0\n')
+    code, out = _run([str(BIN / 'msdv_monitor_node'), '--ros-args', '--params-file', str(f)])
+    _one_line_exit_2(code, out, f'--params-file {f}: no section for the node /msdv_monitor',
+                     'the file has msdv_monitr')
+    # a file for several nodes is fine as long as one section is the node's (or /**)
+    f.write_text('other_node:\n  ros__parameters: {a: 1}\n'
+                 'msdv_monitor:\n  ros__parameters:\n    input.fs_hz: 100.0\n')
+    log = tmp_path / 'monitor.log'
+    with open(log, 'w') as fh:
+        proc = subprocess.Popen([str(BIN / 'msdv_monitor_node'), '--ros-args', '--params-file',
+                                 str(f), '-r', '__node:=msdv_monitor'], stdout=fh,
+                                stderr=subprocess.STDOUT, env=os.environ)
+    try:
+        end = time.monotonic() + 90
+        while 'MSDV of' not in log.read_text():
+            assert proc.poll() is None and time.monotonic() < end, log.read_text()
+            time.sleep(0.2)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+    assert proc.returncode == 0 and 'MSDV of x, y at 100 Hz' in log.read_text(), log.read_text()

@@ -54,6 +54,12 @@ EXIT_THREAD = 1
 GRAPH_WAIT_S = 1.0
 
 
+#: The ``--params-file`` arguments of this process with their documents, as
+#: :func:`check_node_args` read them (:func:`road2track_ros.params.refuse_unknown` checks that
+#: each has a section for the node).
+PARAMS_FILES: list[tuple[str, dict]] = []
+
+
 class NodeArgsError(ConfigError):
     """The command line of a node is not ROS arguments, or a ``--params-file`` is bad."""
 
@@ -103,6 +109,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     try:
         init_vehicle_graph(args)
     except ConfigError as e:
+        PARAMS_FILES.clear()
         print(f'{sys.argv[0]}: configuration error: {_one_line(e)}', file=sys.stderr)
         return EXIT_CONFIG
     node = None
@@ -126,6 +133,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
             node.destroy_node()
         rclpy.try_shutdown()
         guard.uninstall()
+        PARAMS_FILES.clear()
     return EXIT_THREAD if guard.failed else 0
 
 
@@ -147,8 +155,10 @@ def check_node_args(argv: list[str], has_program: bool = True) -> None:
         params file that is missing or malformed (:func:`check_params_file`).
     """
     argv = [str(a) for a in argv]
-    for path in params_files(argv):  # before rcl, which parses them with a terse message
-        check_params_file(path)
+    PARAMS_FILES.clear()
+    # before rcl, which parses them with a terse message
+    files = [(path, check_params_file(path)) for path in params_files(argv)]
+    PARAMS_FILES.extend(files)
     try:
         rest = remove_ros_args(argv)
     except RCLError as e:
@@ -195,6 +205,18 @@ def check_params_file(path: str) -> dict:
             f'--params-file {path}: not a ROS parameters file (expected NODE_NAME: '
             f'{{ros__parameters: {{NAME: VALUE, ...}}}}, or /**: for every node)')
     return doc
+
+
+def section_node_names(doc: dict) -> list[str]:
+    """Return the node names (last path token) of the sections of a parameters file."""
+    out = []
+    for key, value in doc.items():
+        if isinstance(value, dict):
+            if 'ros__parameters' in value:
+                out.append(str(key).rstrip('/').rsplit('/', 1)[-1])
+            else:
+                out += section_node_names(value)
+    return out
 
 
 def _has_ros_parameters(doc: dict, depth: int = 0) -> bool:

@@ -140,6 +140,7 @@ def refuse_unknown(node: Node) -> None:
     """
     import difflib
 
+    refuse_foreign_files(node)
     overrides = getattr(node, '_parameter_overrides', {}) or {}
     unknown = sorted(n for n in overrides if not node.has_parameter(n))
     if not unknown:
@@ -188,6 +189,27 @@ def out_of_range(p: Param, value: Any) -> str | None:
     if p.max_value is not None and value > p.max_value:
         return f'expected <= {p.max_value:g}, got {value:g}'
     return None
+
+
+def refuse_foreign_files(node: Node) -> None:
+    """Refuse a ``--params-file`` with no section for ``node``: ROS would ignore all of it.
+
+    A section applies when its node name (the last token of its key) is the node's name,
+    ``*`` or ``**`` (lenient on the namespace): ``mpc_planer:`` for the node ``mpc_planner`` is
+    refused, with the sections the file has.
+
+    :raises ParamError: naming the file, the node and the file's sections.
+    """
+    from road2track_ros.node_main import PARAMS_FILES, section_node_names
+
+    name = node.get_name()
+    for path, doc in PARAMS_FILES:
+        names = section_node_names(doc)
+        if not any(n in (name, '*', '**') for n in names):
+            raise ParamError(
+                f'--params-file {path}: no section for the node {node.get_fully_qualified_name()}'
+                f' (the file has {", ".join(sorted(set(names)))}); ROS would ignore all of it '
+                f'(a section is NODE_NAME: {{ros__parameters: ...}}, or /**: for every node)')
 
 
 def check_fields(settings: Any, params: Iterable[Param],

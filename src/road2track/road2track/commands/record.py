@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
 
     from road2track.recorder_node import RecorderNode
     from road2track_ros.domains import apply_vehicle_discovery
-    from road2track_ros.node_main import CONFIG_ERRORS, NodeArgsError
+    from road2track_ros.node_main import CONFIG_ERRORS, PARAMS_FILES, NodeArgsError
 
     try:
         overrides = _overrides(args)
@@ -122,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
             stats = node.close()
             node.destroy_node()
         rclpy.try_shutdown()
+        PARAMS_FILES.clear()
     if stats is None:
         return 2
     for f in stats.files:
