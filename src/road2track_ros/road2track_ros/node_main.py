@@ -71,9 +71,13 @@ class GraphError(ConfigError):
 def init_vehicle_graph(args: list[str] | None = None) -> None:
     """``rclpy.init`` for a vehicle-graph process (loopback-only Fast DDS profile).
 
+    The command line is checked first (:func:`check_node_args`).
+
     :raises road2track_ros.domains.VehicleGraphError: (a ``ConfigError``) the rmw is not Fast
         DDS (checked on ``RMW_IMPLEMENTATION`` before and on the loaded rmw after init; rclpy
         is shut down again then).
+    :raises NodeArgsError: (a ``ConfigError``) a stray argument, a bad ``--params-file``, or
+        ROS arguments rcl cannot parse.
     """
     check_node_args(sys.argv if args is None else args, has_program=args is None)
     apply_vehicle_discovery()
