@@ -480,8 +480,9 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
         server.close()
         domain.release()
     if codes.get('recorder') not in (0, None):
-        raise DemoError(f'the recorder exited with status {codes["recorder"]}:\n'
-                        f'{launcher.tail("recorder")}')
+        repaired = launcher.repair_recording('recorder')  # done by stop_all; what it said
+        raise DemoError(f'the recorder exited with status {codes["recorder"]}'
+                        f'{"; " + repaired if repaired else ""}:\n{launcher.tail("recorder")}')
     return stats
 
 
