@@ -303,6 +303,7 @@ def test_the_launcher_repairs_its_recorders_bag_after_kill_9(tmp_path):
                         'storage.chunk_interval_s': 0.2}))
         wait_for_messages(path / 'run_0.mcap', 200)
         time.sleep(1.0)
+        t_kill = time.time_ns()
         rec.process.send_signal(signal.SIGKILL)
         rec.process.wait(timeout=10)
         on_disk = seqs_streaming(path / 'run_0.mcap')
@@ -322,6 +323,9 @@ def test_the_launcher_repairs_its_recorders_bag_after_kill_9(tmp_path):
         got = [t for c, t, _ in reader.messages() if c.topic == '/can/rx']
     assert len(got) == len(on_disk) > 200
     assert got == on_disk  # every message that had reached the disk, nothing else
+    lost_s = (t_kill - got[-1]) / 1e9
+    print(f'kill -9 under the launcher: {lost_s:.3f} s of 100 Hz lost, {len(got)} kept')
+    assert lost_s <= 1.0
 
 
 PUB_RUN = textwrap.dedent('''
