@@ -470,9 +470,52 @@ def _first_sweep_cases() -> list[Case]:
     return out
 
 
-def cases() -> list[Case]:
-    """Every case of the sweep (ids unique)."""
+def _full_disk_cases() -> list[Case]:
+    """§5: writers on a full disk (a 64 kB tmpfs, filled; skipped where none can be mounted)."""
+    full = 'full disk'
+    return [
+        Case('§5 misc summary --csv on a full disk', f'§5 {full}',
+             ('road2track', 'misc', 'summary', '{d}/ev', '--csv', '{d}/full/study.csv'),
+             ('study.csv', 'disk is full'), quick=True),
+        Case('§5 msdv --series on a full disk', f'§5 {full}',
+             ('road2track', 'msdv', '{d}/rec.csv', '--series', '{d}/full/s.csv'),
+             ('s.csv', 'disk is full')),
+        Case('§5 plan -o on a full disk', f'§5 {full}',
+             ('road2track', 'plan', '{d}/rec.csv', '-o', '{d}/full/p.mcap', '--quiet',
+              '--no-figure'),
+             ('p.mcap', 'disk is full'), timeout=300),
+        Case('§5 record --recover -o on a full disk', f'§5 {full}',
+             ('road2track', 'record', '--recover', '{d}/cut.mcap', '-o', '{d}/full/r.mcap'),
+             ('r.mcap',)),
+    ]
+
+
+def mount_full_disk(d: Path) -> bool:
+    """Mount a 64 kB tmpfs at ``d/full`` and fill it; False where that is not possible."""
+    target = d / 'full'
+    target.mkdir(exist_ok=True)
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=64k', 'road2track-sweep',
+                        str(target)], capture_output=True)
+    if r.returncode != 0:
+        return False
+    try:
+        with open(target / 'filler', 'wb') as f:
+            f.write(b'\0' * (1 << 20))
+    except OSError:
+        pass  # full: as wanted
+    return True
+
+
+def unmount_full_disk(d: Path) -> None:
+    """Undo :func:`mount_full_disk`."""
+    subprocess.run(['umount', str(d / 'full')], capture_output=True, check=False)
+
+
+def cases(full_disk: bool = True) -> list[Case]:
+    """Every case of the sweep (ids unique); ``full_disk``: with the §5 full-disk cases."""
     out = _issue26_cases() + _node_cases() + _first_sweep_cases()
+    if full_disk:
+        out += _full_disk_cases()
     ids = Counter(c.cid for c in out)
     dup = [i for i, n in ids.items() if n > 1]
     if dup:
@@ -597,16 +640,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--json', default='', help='also write the results as JSON')
     p.add_argument('-v', '--verbose', action='store_true', help='a line per case as it ends')
     args = p.parse_args(argv)
-    selected = [c for c in cases() if (c.quick or not args.quick) and args.only in c.cid]
     with tempfile.TemporaryDirectory(prefix='sweep-data-') as tmp:
         d = build_data(Path(tmp) / 'data')
+        full = mount_full_disk(d)
+        if not full:
+            print('(no tmpfs could be mounted: the §5 full-disk cases are left out)')
+        selected = [c for c in cases(full) if (c.quick or not args.quick)
+                    and args.only in c.cid]
         t0 = time.monotonic()
 
         def show(r: Result) -> None:
             if args.verbose:
                 print(f'{r.status:6s} {r.seconds:6.1f} s  {r.case.cid}', flush=True)
 
-        results = sweep(selected, d, args.jobs, args.timeout, show)
+        try:
+            results = sweep(selected, d, args.jobs, args.timeout, show)
+        finally:
+            if full:
+                unmount_full_disk(d)
     print(summary(results))
     print(f'({len(results)} cases in {time.monotonic() - t0:.0f} s)')
     if args.json:

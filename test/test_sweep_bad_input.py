@@ -44,7 +44,7 @@ def test_the_classifier(tmp_path, argv, status, why):
 def test_every_case_has_a_class_and_the_quick_set_covers_every_section():
     cases = sweep.cases()
     quick = {c.klass.split()[0] for c in cases if c.quick}
-    assert {'§3', '§4', '§6', '§7', 'first'} <= quick
+    assert {'§3', '§4', '§5', '§6', '§7', 'first'} <= quick
     assert len(cases) >= 100 and all(c.names or c.check for c in cases)
 
 
