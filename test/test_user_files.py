@@ -321,3 +321,28 @@ def test_player_node_without_a_bag_is_one_line(tmp_path):
     r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60, env=os.environ)
     assert r.returncode == 2 and 'Traceback' not in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and 'bag.path' in r.stderr
+
+
+def test_can_decode_csv_on_a_full_disk(tmp_path, tiny_disk, capsys):
+    pytest.importorskip('opendbc')
+    from can_bridge_node.real_cars import car_frames, write_log
+
+    mapping = tmp_path / 'toyota.yaml'
+    mapping.write_text(
+        'dbc: opendbc:toyota_nodsu_pt_generated.dbc\ntrigger: KINEMATICS\n'
+        'messages: {KINEMATICS: {protection: none}, SPEED: {protection: none}}\n'
+        'fields:\n'
+        '  ax_mps2: {message: KINEMATICS, signal: ACCEL_X}\n'
+        '  ay_mps2: {message: KINEMATICS, signal: ACCEL_Y}\n'
+        '  yaw_rate_radps: {message: KINEMATICS, signal: YAW_RATE}\n'
+        '  speed_mps: {message: SPEED, signal: SPEED}\n')
+    log = tmp_path / 'drive.log'
+    write_log(car_frames('toyota', seconds=10.0).frames, log)
+    out = tiny_disk / 'states.csv'
+    out.write_text('the old states\n')
+    _fill(tiny_disk, leave=0)
+    before = tree(tiny_disk)
+    code, _, err = run(capsys, 'can', 'decode', log, '--mapping', mapping, '--csv', out)
+    assert code == 2 and 'Traceback' not in err, err
+    assert str(out) in err and ('No space left' in err or 'disk is full' in err), err
+    assert tree(tiny_disk) == before
