@@ -94,8 +94,12 @@ def test_sigterm_stops_a_replay_with_its_summary_not_a_traceback(tmp_path):
                              str(path), '--delay', '0'], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=os.environ)
     try:
-        line = proc.stderr.readline()  # the player is up
-        assert 'playing' in line, line
+        seen = []
+        for line in proc.stderr:  # the player is up and playing (its progress lines)
+            seen.append(line)
+            if line.startswith('[replay]'):
+                break
+        assert any('playing' in ln for ln in seen), seen
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=60)
     finally:
