@@ -166,7 +166,11 @@ def test_a_demo_beside_a_running_session_goes_to_another_domain(tmp_path):
         second = _session(tmp_path, 'P08', env)
         outs = [_finish(p, timeout=120) for p in second]
         assert second[1].returncode == 2, outs[1]
-        assert 'another session already publishes /session' in outs[1], outs[1]
+        assert ('another session already publishes /session' in outs[1]
+                or 'a node named /misc_logger already runs' in outs[1]), outs[1]
+        assert second[0].returncode == 2, outs[0]   # its recorder records nothing of P07
+        assert 'a node named /recorder already runs' in outs[0], outs[0]
+        assert not (tmp_path / 'P08_run').exists()
         assert not (tmp_path / 'P08_misc').exists() or not any(
             (tmp_path / 'P08_misc').rglob('*.csv'))
         assert all(p.poll() is None for p in session), 'the running session was disturbed'

@@ -550,7 +550,7 @@ class RecorderNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the recorder node (``ros2 run road2track recorder_node``)."""
-    return run_node(RecorderNode, args)
+    return run_node(RecorderNode, args, node_name='recorder')
 
 
 if __name__ == '__main__':

@@ -256,6 +256,16 @@ def domain_ports_in_use(domain_id: int, ports: set[int] | None = None) -> list[i
     return sorted(p for p in ports if lo <= p <= hi)
 
 
+def participant_ids(domain_id: int, ports: set[int] | None = None) -> list[int]:
+    """Return the participant ids on ``domain_id`` on this machine (their bound discovery ports).
+
+    Participant ``i`` binds the metatraffic unicast port ``7400 + 250 d + 10 + 2 i``.
+    """
+    lo, _ = dds_port_range(domain_id)
+    ports = bound_udp_ports() if ports is None else ports
+    return [i for i in range(120) if lo + 10 + 2 * i in ports]
+
+
 def _lock_dir() -> Path:
     d = Path(tempfile.gettempdir()) / 'road2track-domains'
     d.mkdir(exist_ok=True)

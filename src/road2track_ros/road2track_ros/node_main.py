@@ -50,8 +50,11 @@ CONFIG_ERRORS: tuple[type[BaseException], ...] = (ConfigError, OSError, Paramete
                                                   YamlError)
 #: Exit status when a thread of the node died.
 EXIT_THREAD = 1
-#: How long a guarded node watches the graph for a node of its own name before it starts [s].
-GRAPH_WAIT_S = 1.0
+#: Longest a guarded node watches the graph for a node of its own name before it starts [s].
+GRAPH_WAIT_S = 10.0
+#: How long it watches on once it has seen a node of every participant of the domain [s]
+#: (their endpoints, the ``session`` publisher among them, follow the node names).
+GRAPH_SETTLE_S = 0.5
 
 
 #: The ``--params-file`` arguments of this process with their documents, as
@@ -276,29 +279,37 @@ def graph_guard(node_name: str, sole_session: bool = False,
     """Refuse to start when this node's name, or another session, is already on the domain.
 
     A probe node of the default name (so the command line's remapping applies to it) watches
-    the graph for ``wait_s``. ROS itself only warns about two nodes of one name; two of the
-    suite's are another session's graph on this domain (or the node started twice).
+    the graph until it has seen a node of every other participant on this machine's domain
+    (:func:`road2track_ros.domains.participant_ids`), then :data:`GRAPH_SETTLE_S` more, at most
+    ``wait_s``. ROS itself only warns about two nodes of one name; two of the suite's are
+    another session's graph on this domain (or the node started twice).
 
     :raises GraphError: naming the domain and what is there.
     """
     from road2track_ros import names
-    from road2track_ros.domains import vehicle_domain_id
+    from road2track_ros.domains import participant_ids, vehicle_domain_id
 
+    domain = vehicle_domain_id()
     probe = rclpy.create_node(node_name, enable_rosout=False, start_parameter_services=False)
     try:
         me = probe.get_fully_qualified_name()
         session = probe.resolve_topic_name(names.SESSION)
-        end = time.monotonic() + wait_s
+        others = max(0, len(participant_ids(domain)) - 1)   # this process' own is one
+        start, seen_all = time.monotonic(), None
         while True:
-            fqns = [(ns.rstrip('/') + '/' + n) for n, ns in probe.get_node_names_and_namespaces()]
-            if fqns.count(me) > 1:
-                raise GraphError(f'a node named {me} already runs on ROS domain '
-                                 f'{vehicle_domain_id()}: another session\'s graph (or this '
-                                 f'node twice); stop it, or run on another ROS_DOMAIN_ID')
             if sole_session and probe.count_publishers(session):
                 raise GraphError(f'another session already publishes {session} on ROS domain '
-                                 f'{vehicle_domain_id()}; one session per domain')
-            if time.monotonic() >= end:
+                                 f'{domain}; one session per domain')
+            fqns = [(ns.rstrip('/') + '/' + n) for n, ns in probe.get_node_names_and_namespaces()]
+            if fqns.count(me) > 1:
+                raise GraphError(f'a node named {me} already runs on ROS domain {domain}: '
+                                 f'another session\'s graph (or this node twice); stop it, or '
+                                 f'run on another ROS_DOMAIN_ID')
+            now = time.monotonic()
+            if seen_all is None and len(fqns) - 1 >= others:
+                seen_all = now
+            if (seen_all is not None and now - seen_all >= GRAPH_SETTLE_S) or \
+                    now - start >= wait_s:
                 return
             time.sleep(0.05)
     finally:

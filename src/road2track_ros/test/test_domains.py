@@ -114,6 +114,7 @@ def test_a_domain_with_a_bound_port_is_busy_and_not_chosen(own_domain):
     domains.check_domain_empty(own_domain)
     with _bind_udp(lo + 10 + 2 * 3):   # participant 3's discovery port, as Fast DDS binds it
         assert domains.domain_ports_in_use(own_domain) == [lo + 16]
+        assert domains.participant_ids(own_domain) == [3]
         with pytest.raises(domains.DomainBusyError, match=f'ROS domain {own_domain} is not '
                                                           f'empty.*{lo + 16}'):
             domains.check_domain_empty(own_domain)
