@@ -21,6 +21,7 @@ run_id), so runs concatenate into one table.
 
 from collections.abc import Callable
 import csv
+import errno
 import io
 import json
 import os
@@ -44,15 +45,22 @@ SUMMARY_COLUMNS = SESSION_COLUMNS + (
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file, fsync and rename (never half a file)."""
-    path = Path(path)
-    tmp = path.with_name(f'.{path.name}.tmp{os.getpid()}')
-    with open(tmp, 'w', encoding='utf-8', newline='') as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    fsync_dir(path.parent)
+    """Write ``text`` to ``path`` via a temporary file, fsync and rename (never half a file).
+
+    :raises OutputError: the file cannot be written (a full disk): one line naming it; the
+        temporary file is removed and an older file of that name kept.
+    """
+    from road2track_core.io import files
+
+    try:
+        files.atomic_write_text(path, text)
+    except OSError as e:
+        raise OutputError(str(e) if isinstance(e, files.WriteError)
+                          else f'cannot write {path}: {e.strerror or e}') from e
+
+
+#: The files of run ``R`` in the output folder (the incremental ones, then the results).
+RUN_FILES = ('events.jsonl', 'ratings.csv', 'misc.csv', 'summary.csv', 'summary.json')
 
 
 def _csv_text(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
@@ -104,16 +112,36 @@ def write_results(folder: Path, meta: SessionMeta, settings: LoggerSettings,
     paths = {'series': folder / f'{rid}_misc.csv',
              'summary_csv': folder / f'{rid}_summary.csv',
              'summary_json': folder / f'{rid}_summary.json'}
-    atomic_write_text(paths['series'], _csv_text(SERIES_COLUMNS, series_rows(meta, series)))
-    atomic_write_text(paths['summary_csv'], summary_csv_text([(meta, summary)]))
     doc = {'session': meta.to_dict(), 'summary': summary.to_dict(),
            'series': [{'minute': m.minute, 'prompt_time_s': m.prompt_time_s, 'misc': m.value,
                        'source': m.source, 'rating_time_s': m.rating_time_s} for m in series],
            'settings': settings_dict(settings)}
     if extra:
         doc.update(extra)
-    atomic_write_text(paths['summary_json'], json.dumps(_rounded(doc), indent=2) + '\n')
+    _write_set({paths['series']: _csv_text(SERIES_COLUMNS, series_rows(meta, series)),
+                paths['summary_csv']: summary_csv_text([(meta, summary)]),
+                paths['summary_json']: json.dumps(_rounded(doc), indent=2) + '\n'})
     return paths
+
+
+def _write_set(texts: dict[Path, str]) -> None:
+    """Write the files as a set (all or none; no temporary left after a failure).
+
+    :raises OutputError: a file cannot be written (a full disk): one line naming it.
+    """
+    from road2track_core.io.files import OutputSet
+
+    path = next(iter(texts))
+    try:
+        with OutputSet() as outs:
+            for path, text in texts.items():
+                with open(outs.file(path), 'w', encoding='utf-8', newline='') as f:
+                    f.write(text)
+    except OSError as e:
+        what = 'the disk is full' if e.errno in (errno.ENOSPC, errno.EDQUOT) else (
+            e.strerror or str(e))
+        raise OutputError(f'cannot write {path} (and the other result files of the run): '
+                          f'{what}; none was written') from e
 
 
 def _rounded(obj: Any, ndigits: int = 3) -> Any:
@@ -171,8 +199,8 @@ class RunRecorder:
         rid = meta.run_id
         self.paths = {'events': self.folder / f'{rid}_events.jsonl',
                       'ratings': self.folder / f'{rid}_ratings.csv'}
-        for p in self.paths.values():
-            if p.exists():
+        for p in (self.folder / f'{rid}_{name}' for name in RUN_FILES):  # results too
+            if p.exists() or p.is_symlink():
                 raise OutputError(f'{p} exists: run id {rid!r} was used before; choose another '
                                   'session.run_id (a run is never overwritten)')
         try:
@@ -240,13 +268,22 @@ class RunRecorder:
 MAX_EVENT_LOG_BYTES = 256 * 10**6
 
 
-def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
+def _read_numbered(path: str | os.PathLike
+                   ) -> tuple[list[tuple[int, dict[str, Any]]], list[tuple[int, int]]]:
+    """Return the log's ``(line number, event)`` and its duplicated lines ``(line, first)``.
+
+    An event line equal to an earlier one (the same JSON object: every event carries its wall
+    time, so the logger never writes one twice; a copy tool or a resumed transfer does) is
+    dropped, so that it is counted once.
+    """
     from road2track_core.io.files import FileCheckError, check_input, iter_text_lines, shorten
 
     def bad_json(text: str) -> float:
         raise ValueError(f'{text} is not a number in an event log')
 
     out: list[tuple[int, dict[str, Any]]] = []
+    seen: dict[str, int] = {}
+    duplicates: list[tuple[int, int]] = []
     pending: tuple[int, str, Exception] | None = None
     try:
         check_input(path, 'event log', max_bytes=MAX_EVENT_LOG_BYTES)
@@ -263,6 +300,11 @@ def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
             if not isinstance(obj, dict):
                 raise OutputError(f'{path}: line {lineno}: expected a JSON object, got '
                                   f'{shorten(line.strip(), 60)}')
+            key = json.dumps(obj, sort_keys=True)
+            if key in seen:
+                duplicates.append((lineno, seen[key]))
+                continue
+            seen[key] = lineno
             out.append((lineno, obj))
     except FileCheckError as e:
         raise OutputError(str(e)) from None
@@ -270,7 +312,17 @@ def _read_numbered(path: str | os.PathLike) -> list[tuple[int, dict[str, Any]]]:
         raise
     except OSError as e:
         raise OutputError(f'cannot read event log {path}: {e}') from e
-    return out
+    return out, duplicates
+
+
+def duplicates_note(path: str | os.PathLike, duplicates: list[tuple[int, int]]) -> str:
+    """Return the one-line note on an event log's duplicated lines ('' if none)."""
+    if not duplicates:
+        return ''
+    shown = ', '.join(f'{n} (= line {first})' for n, first in duplicates[:5])
+    more = f' and {len(duplicates) - 5} more' if len(duplicates) > 5 else ''
+    return (f'{path}: {len(duplicates)} duplicated event line{"s" if len(duplicates) > 1 else ""}'
+            f' counted once: line {shown}{more}')
 
 
 def read_events(path: str | os.PathLike) -> list[dict[str, Any]]:
@@ -281,20 +333,25 @@ def read_events(path: str | os.PathLike) -> list[dict[str, Any]]:
     :raises OutputError: the file cannot be read, is not UTF-8 text, or a line other than the
         last is not a JSON object.
     """
-    return [obj for _, obj in _read_numbered(path)]
+    return [obj for _, obj in _read_numbered(path)[0]]
 
 
-def rebuild_from_events(path: str | os.PathLike) -> tuple[SessionMeta, LoggerSettings,
-                                                          list[rules.MinuteValue],
-                                                          rules.MiscSummary]:
+def rebuild_from_events(path: str | os.PathLike, notes: list[str] | None = None
+                        ) -> tuple[SessionMeta, LoggerSettings, list[rules.MinuteValue],
+                                   rules.MiscSummary]:
     """Recompute series and summary from an event log (e.g. after a crash).
 
     A log without an ``end`` event is taken to end at its last event (reason ``shutdown``).
+    A duplicated event line is counted once (:func:`_read_numbered`).
+
+    :param notes: gets a line about the log's duplicated event lines, if it has any.
 
     :raises OutputError: not an event log of this logger, or an event with a missing or
         mistyped field (the message names the line).
     """
-    numbered = _read_numbered(path)
+    numbered, duplicates = _read_numbered(path)
+    if duplicates and notes is not None:
+        notes.append(duplicates_note(path, duplicates))
     start = next(((n, e) for n, e in numbered if e.get('kind') == 'start' and 'session' in e),
                  None)
     if start is None:

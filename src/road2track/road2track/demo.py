@@ -27,6 +27,7 @@ inside the functions that need them.
 from __future__ import annotations
 
 from collections.abc import Callable
+import contextlib
 from dataclasses import dataclass, field
 import json
 import math
@@ -93,6 +94,11 @@ class DemoSettings:
         if self.extra_time_s < 0 or self.start_timeout_s <= 0:
             raise ValueError('extra_time_s must be >= 0 and start_timeout_s > 0, got '
                              f'{self.extra_time_s}, {self.start_timeout_s}')
+        from road2track_core.io.files import check_output_folder, check_own_folder
+
+        # a folder that holds a user's files is refused (FileCheckError, a ValueError)
+        check_output_folder('-o', self.out_dir)
+        check_own_folder('-o', self.out_dir, 'demo')
 
 
 @dataclass
@@ -446,6 +452,7 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
     from road2track_ros.domains import apply_vehicle_discovery
 
     plan = load_plan(plan_path)
+    domain = own_domain(launcher, progress)  # a graph of its own: a free, empty domain
     server = start_remote_server(port=_free_port())
     progress(f'  CAN bus: python-can-remote server at {server.url}')
     apply_vehicle_discovery()
@@ -474,10 +481,65 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
             mon.close()
         rclpy.try_shutdown()
         server.close()
+        domain.release()
     if codes.get('recorder') not in (0, None):
-        raise DemoError(f'the recorder exited with status {codes["recorder"]}:\n'
-                        f'{launcher.tail("recorder")}')
+        repaired = launcher.repair_recording('recorder')  # done by stop_all; what it said
+        raise DemoError(f'the recorder exited with status {codes["recorder"]}'
+                        f'{"; " + repaired if repaired else ""}:\n{launcher.tail("recorder")}')
     return stats
+
+
+class OwnDomain:
+    """The demo's own ROS domain: reserved, checked empty, set for this process and the nodes.
+
+    :meth:`release` frees it and gives this process its ``ROS_DOMAIN_ID`` back.
+    """
+
+    def __init__(self, lease: Any, previous: str | None) -> None:
+        self.lease, self.previous = lease, previous
+        self.domain_id = lease.domain_id
+
+    def release(self) -> None:
+        """Free the domain; restore ``ROS_DOMAIN_ID``."""
+        from road2track_ros.domains import DOMAIN
+
+        self.lease.release()
+        if self.previous is None:
+            os.environ.pop(DOMAIN, None)
+        else:
+            os.environ[DOMAIN] = self.previous
+
+
+def own_domain(launcher: Launcher, progress: Progress) -> OwnDomain:
+    """Put the demo's graph on a ROS domain of its own; return it.
+
+    The domain (:func:`road2track_ros.domains.reserve_free_domain`) has no participant of this
+    machine on it and is reserved against other runs. Never this shell's ``ROS_DOMAIN_ID`` (a
+    vehicle PC's session may run there) nor 0 or the experimenter's 73: two demos at once, or a
+    demo beside a session, share no topic.
+
+    :raises DemoError: no free domain.
+    """
+    from road2track_ros.domains import (
+        DOMAIN,
+        DomainError,
+        reserve_free_domain,
+        vehicle_domain_id,
+    )
+
+    previous = os.environ.get(DOMAIN)
+    try:
+        shell = vehicle_domain_id()
+    except DomainError:
+        shell = 0
+    try:
+        lease = reserve_free_domain(exclude={0, shell})
+    except DomainError as e:
+        raise DemoError(f'the demo needs a ROS domain of its own: {e}') from e
+    os.environ[DOMAIN] = launcher.env[DOMAIN] = str(lease.domain_id)
+    progress(f'  ROS domain {lease.domain_id}: a graph of its own (empty when checked, '
+             f'reserved for this run; this shell\'s domain {shell} is left alone)')
+    return OwnDomain(lease, previous)
 
 
 def vehicle_timing(status: Any) -> dict[str, float]:
@@ -722,10 +784,74 @@ def path_figure(run: Path, plan: Path, out: Path, track=(175.0, 70.0)) -> Path:
 def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
     """Run the whole demo; see the module docstring.
 
+    The folder gets a manifest of what the demo wrote (:func:`road2track_core.io.files.
+    write_manifest`), also after a failure. A folder that holds an earlier demo is replaced
+    as a whole when the new run is complete: the run is written into a temporary folder
+    beside it and swapped in atomically; a failed run leaves the earlier one as it was.
+
     :raises DemoError: a step failed (the message names the step and what went wrong).
+    :raises road2track_core.io.files.FileCheckError: the folder holds files the demo did not write.
     """
-    out = Path(settings.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from road2track_core.io import files
+
+    final = Path(settings.out_dir)
+    with files.OutputSet() as outs:
+        replacing = files.check_own_folder('-o', final, 'demo')
+        out = outs.folder(final, command='demo') if replacing else final
+        out.mkdir(parents=True, exist_ok=True)
+        try:
+            result = _run_demo_in(settings, out, progress)
+        except BaseException:
+            _keep_failed(out, final, replacing, progress)
+            raise
+        if replacing:
+            result = _moved(result, out, final)
+        (out / 'demo_summary.json').write_text(json.dumps(result.summary(), indent=2,
+                                                          default=str) + '\n')
+        if not replacing:
+            files.write_manifest(out, 'demo')
+    return result
+
+
+def _keep_failed(out: Path, final: Path, replacing: bool, progress: Progress) -> None:
+    """Mark a failed run's folder as the demo's (a rerun may replace it); keep its logs.
+
+    A failed run that was to replace an earlier one moves to ``<DIR>.failed-<UTC time>``
+    beside it (the earlier run stays in ``DIR``).
+    """
+    import datetime as _dt
+
+    from road2track_core.io import files
+
+    with contextlib.suppress(OSError):
+        if replacing:
+            stamp = _dt.datetime.now(_dt.UTC).strftime('%Y%m%d_%H%M%S')
+            kept = final.with_name(f'{final.name}.failed-{stamp}')
+            os.rename(out, kept)
+            progress(f'  the failed run is kept in {kept} (its logs); {final} holds the '
+                     'earlier run, as it was')
+            out = kept
+        files.write_manifest(out, 'demo')
+
+
+def _moved(result: DemoResult, old: Path, new: Path) -> DemoResult:
+    """Return ``result`` with its paths below ``old`` moved below ``new``."""
+    import dataclasses
+
+    def move(p: Any) -> Any:
+        try:
+            return type(p)(new / Path(p).relative_to(old))
+        except ValueError:
+            return p
+
+    return dataclasses.replace(
+        result, out_dir=new, onroad=move(result.onroad), plan=move(result.plan),
+        run=move(result.run), figure=move(result.figure),
+        files={k: move(v) for k, v in result.files.items()})
+
+
+def _run_demo_in(settings: DemoSettings, out: Path, progress: Progress) -> DemoResult:
+    """Run the demo's four steps with every file in ``out`` (see :func:`run_demo`)."""
     t0 = time.monotonic()
     onroad, participant = _write_onroad(settings, out, progress)
     progress('[2/4] planning it onto the 175 m x 70 m track (MPC, Np = 90, Ts = 0.1 s)')
@@ -763,8 +889,6 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
     progress('[4/4] MSDV table and path figure')
     result = _compare(onroad, run, plan, out, participant, drive)
     result.drive['total_s'] = time.monotonic() - t0
-    (out / 'demo_summary.json').write_text(json.dumps(result.summary(), indent=2,
-                                                      default=str) + '\n')
     return result
 
 

@@ -48,7 +48,9 @@ def save_plan(plan: TrackPlan, path: str | os.PathLike, config_yaml: str = '',
 
 
 def _load_mcap(path: Path) -> TrackPlan:
-    msgs = [m for topic, m, _ in read_messages(path) if topic.lstrip('/') == PLAN_TOPIC]
+    # a plan is written whole (atomically): one cut short is refused, never half driven
+    msgs = [m for topic, m, _ in read_messages(path, on_damage=None)
+            if topic.lstrip('/') == PLAN_TOPIC]
     if not msgs:
         raise PlanError(f'{path}: no message on topic {PLAN_TOPIC!r}')
     m = msgs[-1]
@@ -67,6 +69,13 @@ def load_plan(path: str | os.PathLike) -> TrackPlan:
         raise FileNotFoundError(f'no such plan file: {path}')
     if path.suffix.lower() == '.mcap':
         return _load_mcap(path)
+    from road2track_core.io.files import FileCheckError, iter_text_lines
+
+    try:  # text first: a line that is not UTF-8 is named with the file and the line
+        for _ in iter_text_lines(path, what='plan'):
+            pass
+    except FileCheckError as e:
+        raise PlanError(str(e)) from None
     return load_plan_csv(path)
 
 
