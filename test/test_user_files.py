@@ -154,9 +154,8 @@ def test_report_keeps_a_users_file_in_its_folder(study, tmp_path, capsys):
 
 
 def test_the_recorder_never_overwrites_a_file(tmp_path):
+    from recorder_node.errors import ConfigError
     from recorder_node.recorder import RecorderSettings
-
-    from road2track.errors import ConfigError
 
     for name in ('run.mcap', 'run_000.mcap'):
         (tmp_path / name).write_bytes(b'the user\'s file')

@@ -94,7 +94,9 @@ def read_rosbags(path):
 
 def test_records_latched_session_stream_and_parameters(tmp_path):
     path = tmp_path / 'run.mcap'
-    pub = start_publisher(rate=100, duration=8)
+    # long enough for the recorder's start-up: its check that no other recorder is on the
+    # domain (node_main.graph_guard) takes up to a few seconds on a loaded machine
+    pub = start_publisher(rate=100, duration=25)
     try:
         time.sleep(0.5)  # the session is published before the recorder exists
         recorder = start_recorder(path, '-p', 'session.condition:=test-track')
