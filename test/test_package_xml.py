@@ -39,6 +39,8 @@ ROSDEP = {
     'mcap': 'mcap-ros2-support',
     'mcap_ros2': 'mcap-ros2-support',
     'rosbags': 'python3-rosbags-pip',
+    'shapely': 'python3-shapely',
+    'pyproj': 'python3-pyproj',
 }
 
 #: Every rosdep key (not a ROS package) a package.xml may use: those of ROSDEP and the test

@@ -12,6 +12,9 @@
   <exec_depend>python3-cantools-pip</exec_depend>  <!-- road2track_core.can: DBCs -->
   <!-- python-can-remote (the remote bus) has no rosdep key: pip, requirements/vehicle-pc.txt -->
 
+  <exec_depend>python3-shapely</exec_depend>
+  <exec_depend>python3-pyproj</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -4,7 +4,7 @@ The YAML file has one section per dataclass below (all keys optional)::
 
     vehicle:    {m_kg: 1615.0, izz_kgm2: 2500.0, lf_m: 1.05, lr_m: 1.58,
                  cf_npr: 90000.0, cr_npr: 90000.0}
-    track:      {length_x_m: 175.0, width_y_m: 70.0, margin_m: 1.0}
+    track:      {length_x_m: 175.0, width_y_m: 70.0, margin_m: 1.0}   # or {area: FILE}
     weights:    {ax: 300.0, ay: 500.0, x: 0.05, y: 0.25, ddelta: 0.2, dax: 0.2}
     bounds:     {vx_min_mps: 1.0, vx_max_mps: 11.1, delta_max_deg: 20.0, ax_min_mps2: -4.1,
                  ax_max_mps2: 2.5, ddelta_max_degps: 14.4, dax_min_mps3: -4.1,
@@ -21,13 +21,16 @@ naming the key.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from mpc_planner_node.errors import ConfigError
-from road2track_core.errors import VehicleParamError
+from road2track_core.area import Area, paper_rectangle
+from road2track_core.errors import AreaError, VehicleParamError
 from road2track_core.vehicle import VehicleParams
 
 __all__ = [
@@ -62,17 +65,29 @@ def _from_dict(cls: type, section: str, data: dict[str, Any] | None) -> Any:
 
 @dataclass(frozen=True)
 class Track:
-    """The test area: a rectangle ``[0, length_x_m] x [0, width_y_m]`` in the track frame.
+    """The test area: the paper's rectangle by default, or a polygon with no-go zones.
 
-    :param length_x_m: extent along X [m] (paper: 175).
-    :param width_y_m: extent along Y [m] (paper: 70).
+    The area is, in this order of precedence: ``polygon`` (an inline mapping: ``outer``,
+    ``holes``, and as a plan records it ``frame``, ``origin_lonlat``, ``offset_m``, ``sha256``),
+    ``area`` (a GeoJSON or YAML file, see :func:`road2track_core.area.load_area`; relative to
+    the config file), or the rectangle ``[0, length_x_m] x [0, width_y_m]``.
+    :attr:`shape` is the resolved :class:`road2track_core.area.Area`.
+
+    :param length_x_m: extent along X of the rectangle [m] (paper: 175).
+    :param width_y_m: extent along Y of the rectangle [m] (paper: 70).
     :param margin_m: every plan point keeps at least this distance from the edges [m]; the
         paper's bounds are the edges themselves (margin 0); 1 m keeps the car body inside.
+    :param area: an area file (GeoJSON: WGS84 Polygon; YAML: local metric polygon).
+    :param frame: the metric frame of a GeoJSON area: ``enu`` (tangent plane) or ``utm``.
+    :param polygon: an inline area (the form a plan's config records).
     """
 
     length_x_m: float = 175.0
     width_y_m: float = 70.0
     margin_m: float = 1.0
+    area: str | None = None
+    frame: str = 'enu'
+    polygon: dict | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'length_x_m',
@@ -81,11 +96,44 @@ class Track:
                            _check_number('track', 'width_y_m', self.width_y_m, 0, lo_open=True))
         object.__setattr__(self, 'margin_m',
                            _check_number('track', 'margin_m', self.margin_m, 0))
+        object.__setattr__(self, '_shape', self._resolve())
+
+    def _resolve(self) -> Area:
+        from road2track_core.area import area_from_mapping, load_area, rectangle
+
+        try:
+            if self.polygon is not None:
+                return area_from_mapping(self.polygon, source='track.polygon')
+            if self.area is not None:
+                if not isinstance(self.area, str) or not self.area:
+                    raise ConfigError(f'track.area: expected a file name, got {self.area!r}')
+                return load_area(self.area, frame=self.frame)
+        except AreaError as e:
+            raise ConfigError(f'track: {e}') from e
+        except FileNotFoundError as e:
+            raise ConfigError(f'track.area: {e}') from e
+        if (self.length_x_m, self.width_y_m) == (175.0, 70.0):
+            return paper_rectangle()
+        return rectangle(self.length_x_m, self.width_y_m)
+
+    @property
+    def shape(self) -> Area:
+        """The resolved test area (:class:`road2track_core.area.Area`)."""
+        return self._shape
 
     @property
     def centre(self) -> tuple[float, float]:
-        """``(X_centre, Y_centre)`` [m]."""
-        return self.length_x_m / 2, self.width_y_m / 2
+        """The centre of the area's bounding box ``(X, Y)`` [m]."""
+        x0, y0, x1, y1 = self.shape.bounds
+        return (x0 + x1) / 2, (y0 + y1) / 2
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the section as the YAML records it: a non-default area inline."""
+        d = {'length_x_m': self.length_x_m, 'width_y_m': self.width_y_m,
+             'margin_m': self.margin_m}
+        if self.polygon is not None or self.area is not None:
+            d['polygon'] = self.shape.to_dict()
+        return d
 
 
 @dataclass(frozen=True)
@@ -344,6 +392,40 @@ class SolverSettings:
                                                            self.norm4_cap, 0.5, 0.9999))
 
 
+#: The paper's start state (its rectangle); on any other area it means "choose one inside".
+PAPER_X_INIT = (15.0, 65.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def auto_start(area: Area, x_init: tuple[float, ...]) -> tuple[float, ...]:
+    """Return a start state inside ``area``, placed as the paper's start is on its rectangle.
+
+    The paper starts 15 m along a long edge, 5 m inside it, heading along it.  Here: the
+    longest edge of the outer ring, 15 m from its end (or its middle, if shorter than 30 m),
+    5 m inside, heading against the ring's direction (the edge on the car's left, as the paper's
+    top edge is).  Where that point is less than 4 m from every edge or in a no-go zone, the
+    centre of the largest inscribed circle, heading along the area's long axis.  The speed,
+    steering and acceleration of ``x_init`` are kept.
+    """
+    import shapely
+
+    ring = np.asarray(area.outer)
+    seg = np.roll(ring, -1, axis=0) - ring
+    lengths = np.hypot(seg[:, 0], seg[:, 1])
+    i = int(np.argmax(lengths))
+    d = -seg[i] / lengths[i]                     # driving direction: against the ring
+    start = ring[(i + 1) % len(ring)]            # the edge's end is where the car starts
+    along = 15.0 if lengths[i] >= 30.0 else lengths[i] / 2
+    inward = np.array([d[1], -d[0]])             # the ring is CCW: inside is left of seg
+    p = start + along * d + 5.0 * inward
+    psi = math.atan2(d[1], d[0])
+    if float(area.edge_distance(p[0], p[1])[0]) < 4.0:
+        c = shapely.maximum_inscribed_circle(area.polygon, tolerance=0.05)
+        p = np.asarray(c.coords[0])
+        ax, ay = area.principal_axis()
+        psi = math.atan2(ay, ax)
+    return (float(p[0]), float(p[1]), x_init[2], 0.0, psi, 0.0, x_init[6], x_init[7])
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
     """The whole planner configuration (see the module docstring for the YAML layout).
@@ -363,20 +445,12 @@ class PlannerConfig:
 
     def __post_init__(self) -> None:
         t, b = self.track, self.bounds
+        self._check_area_size()
+        if self.mpc.x_init == PAPER_X_INIT and not t.shape.is_paper_rectangle():
+            object.__setattr__(self, 'mpc', replace(
+                self.mpc, x_init=auto_start(t.shape, self.mpc.x_init)))
         x0 = self.mpc.x_init
-        lo = t.margin_m
-        r_min = self.vehicle.wheelbase_m / math.tan(math.radians(b.delta_max_deg))
-        need = 2 * t.margin_m + 2 * r_min
-        for name, size in (('length_x_m', t.length_x_m), ('width_y_m', t.width_y_m)):
-            if size < need:
-                raise ConfigError(
-                    f'track.{name}: the track is too small: {size} m, but turning at the '
-                    f'steering limit ({b.delta_max_deg} deg, radius {r_min:.1f} m) with the '
-                    f'{t.margin_m} m margin needs at least {need:.1f} m')
-        if not (lo <= x0[0] <= t.length_x_m - lo and lo <= x0[1] <= t.width_y_m - lo):
-            raise ConfigError(
-                f'mpc.x_init: the start ({x0[0]}, {x0[1]}) m is outside the track '
-                f'[{lo}, {t.length_x_m - lo}] x [{lo}, {t.width_y_m - lo}] m (edges minus margin)')
+        self._check_start(x0)
         if not b.vx_min_mps <= x0[2] <= b.vx_max_mps:
             raise ConfigError(f'mpc.x_init: initial speed {x0[2]} m/s is outside the bounds '
                               f'[{b.vx_min_mps}, {b.vx_max_mps}] m/s')
@@ -386,6 +460,61 @@ class PlannerConfig:
         if not b.ax_min_mps2 <= x0[7] <= b.ax_max_mps2:
             raise ConfigError(f'mpc.x_init: initial ax {x0[7]} m/s^2 is outside '
                               f'[{b.ax_min_mps2}, {b.ax_max_mps2}]')
+
+    def _check_area_size(self) -> None:
+        """Refuse an area too small to turn in, or to hold a drive (one line, no solver run).
+
+        A drive needs room to turn back both ways at the terminal turning radius ``R``
+        (:func:`mpc_planner_node.ocp.terminal_radius`): the area's largest inscribed circle,
+        no-go zones avoided, must be at least ``4 R + 2 margin`` across (38 m with the paper's
+        car; the paper's track has 70 m).
+        """
+        t, b = self.track, self.bounds
+        r_min = self.vehicle.wheelbase_m / math.tan(math.radians(b.delta_max_deg))
+        need = 2 * t.margin_m + 2 * r_min
+        if t.shape.is_axis_aligned_rectangle():
+            x0, y0, x1, y1 = t.shape.bounds
+            for name, size in (('length_x_m', x1 - x0), ('width_y_m', y1 - y0)):
+                if size < need:
+                    raise ConfigError(
+                        f'track.{name}: the track is too small: {size:g} m, but turning at the '
+                        f'steering limit ({b.delta_max_deg} deg, radius {r_min:.1f} m) with the '
+                        f'{t.margin_m} m margin needs at least {need:.1f} m')
+        radius = (self.solver.terminal_radius_m if self.solver.terminal_radius_m is not None
+                  else 1.25 * r_min)
+        hold = 4 * radius + 2 * t.margin_m
+        across = 2 * t.shape.inscribed_radius()
+        if across < hold - 0.1:
+            where = t.shape.source or 'the area'
+            raise ConfigError(
+                f'track: {where} is too small to hold a drive: its largest inscribed circle '
+                f'(no-go zones avoided) is {across:.1f} m across, but turning back both ways at '
+                f'R = {radius:.1f} m with the {t.margin_m:g} m margin needs {hold:.1f} m')
+
+    def _check_start(self, x0: tuple[float, ...]) -> None:
+        """Refuse a start pose outside the area (with its margin) or in a no-go zone."""
+        t = self.track
+        area = t.shape
+        if area.is_axis_aligned_rectangle():
+            bx0, by0, bx1, by1 = area.bounds
+            lo = t.margin_m
+            if not (bx0 + lo <= x0[0] <= bx1 - lo and by0 + lo <= x0[1] <= by1 - lo):
+                raise ConfigError(
+                    f'mpc.x_init: the start ({x0[0]}, {x0[1]}) m is outside the track '
+                    f'[{bx0 + lo:g}, {bx1 - lo:g}] x [{by0 + lo:g}, {by1 - lo:g}] m (edges minus '
+                    'margin)')
+            return
+        for i, hole in enumerate(area.holes):
+            from shapely import Point, Polygon
+
+            if Polygon(hole).intersects(Point(x0[0], x0[1]).buffer(t.margin_m)):
+                raise ConfigError(f'mpc.x_init: the start ({x0[0]:.1f}, {x0[1]:.1f}) m is in '
+                                  f'no-go zone {i + 1} (or within its {t.margin_m:g} m margin)')
+        d = float(area.edge_distance(x0[0], x0[1])[0])
+        if d < t.margin_m:
+            raise ConfigError(f'mpc.x_init: the start ({x0[0]:.1f}, {x0[1]:.1f}) m is outside the '
+                              f'track: {d:.1f} m from its nearest edge, the margin is '
+                              f'{t.margin_m:g} m')
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> PlannerConfig:
@@ -421,6 +550,9 @@ class PlannerConfig:
         """Return the nested mapping (YAML layout) of every value."""
         out = {}
         for f in fields(self):
+            if f.name == 'track':
+                out['track'] = self.track.to_dict()
+                continue
             d = asdict(getattr(self, f.name))
             if 'x_init' in d:
                 d['x_init'] = list(d['x_init'])
@@ -434,17 +566,41 @@ class PlannerConfig:
         return yaml.safe_dump(self.to_dict(), sort_keys=False)
 
 
-def load_config(path: str | Path | None) -> PlannerConfig:
-    """Read a planner YAML file (``None``: the defaults).
+def load_config(path: str | Path | None, area: str | Path | None = None,
+                frame: str | None = None) -> PlannerConfig:
+    """Read a planner YAML file (``None``: the defaults), optionally on another test area.
 
     The file may also be a ROS params file for the planner (``mpc_planner_node:
     ros__parameters: {planner: {...}}``) or have the sections under a top-level ``planner:``.
 
+    A ``track.area`` file name is relative to the config file.
+
+    :param area: an area file that replaces the config's area (``road2track plan --area``).
+    :param frame: the metric frame of a GeoJSON area (``enu`` or ``utm``).
     :raises FileNotFoundError: the file does not exist.
     :raises ConfigError: the YAML is malformed or a value is bad (named in the message).
     """
-    if path is None:
-        return PlannerConfig()
+    data = _read_config(path) if path is not None else {}
+    track = dict(data.get('track') or {}) if isinstance(data.get('track'), dict) else None
+    if track is not None and track.get('area') and path is not None:
+        track['area'] = str(Path(path).parent / str(track['area']))
+    if area is not None or frame is not None:
+        track = dict(track or {})
+        if area is not None:
+            track.pop('polygon', None)
+            track['area'] = str(area)
+        if frame is not None:
+            track['frame'] = frame
+    if track is not None:
+        data = dict(data, track=track)
+    try:
+        return PlannerConfig.from_dict(data)
+    except ConfigError as e:
+        raise ConfigError(f'{path}: {e}' if path is not None else str(e)) from e
+
+
+def _read_config(path: str | Path) -> dict[str, Any]:
+    """Return the sections of a planner YAML file (see :func:`load_config`)."""
     import yaml
 
     path = Path(path)
@@ -458,7 +614,4 @@ def load_config(path: str | Path | None) -> PlannerConfig:
         raise ConfigError(f'{path}: expected a mapping of sections, got {type(data).__name__}')
     if 'planner' in data and isinstance(data['planner'], dict):
         data = data['planner']
-    try:
-        return PlannerConfig.from_dict(data)
-    except ConfigError as e:
-        raise ConfigError(f'{path}: {e}') from e
+    return data

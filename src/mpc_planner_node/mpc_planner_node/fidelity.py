@@ -69,8 +69,7 @@ def tracking_by_phase(result: PlanResult, cfg: PlannerConfig) -> dict[str, dict[
     """
     plan = result.plan
     tr = cfg.track
-    edge = np.minimum.reduce([plan.x_m, tr.length_x_m - plan.x_m, plan.y_m,
-                              tr.width_y_m - plan.y_m])
+    edge = tr.shape.edge_distance(plan.x_m, plan.y_m)  # no-go zones included
     mpc = result.phase == PHASE_MPC
     floor = mpc & (plan.v_mps < cfg.bounds.vx_min_mps + AT_FLOOR_MPS)
     near = mpc & ~floor & (edge < NEAR_EDGE_M)
@@ -141,8 +140,7 @@ def fidelity_report(result: PlanResult, cfg: PlannerConfig,
     """Return the report as a JSON-able dict (keys documented in the module docstring)."""
     plan = result.plan
     tr = cfg.track
-    edge = np.minimum.reduce([plan.x_m, tr.length_x_m - plan.x_m, plan.y_m,
-                              tr.width_y_m - plan.y_m])
+    edge = tr.shape.edge_distance(plan.x_m, plan.y_m)  # no-go zones included
     driving = result.phase == PHASE_MPC
     v = plan.v_mps
     stats = result.stats.summary()
@@ -165,7 +163,8 @@ def fidelity_report(result: PlanResult, cfg: PlannerConfig,
         'speed_mps': {'min': float(v.min()), 'max': float(v.max()), 'mean': float(v.mean()),
                       'min_while_driving': float(v[driving].min()) if driving.any() else None},
         'track': {'length_x_m': tr.length_x_m, 'width_y_m': tr.width_y_m,
-                  'margin_m': tr.margin_m, 'min_edge_distance_m': float(edge.min())},
+                  'margin_m': tr.margin_m, 'min_edge_distance_m': float(edge.min()),
+                  'area': tr.shape.describe(), 'area_sha256': tr.shape.sha256},
         'stops': {'found': result.stats.stops_found, 'inserted': result.stats.stops_inserted,
                   'events': [{'t_start_s': e.t_start_s, 't_end_s': e.t_end_s,
                               'decel_mps2': e.decel_mps2, 'accel_mps2': e.accel_mps2}

@@ -40,13 +40,14 @@ from typing import Any
 import numpy as np
 
 from mpc_planner_node.config import PlannerConfig
+from mpc_planner_node.corridor import HP_ROWS, SLOTS, Corridor
 from mpc_planner_node.errors import Error
 from road2track_core.vehicle import NU, NX, VehicleParams, min_stable_substeps, rk4_step
 
 NZS = NX + NU  # variables per stage
 NPC = 12  # length of the cost parameter vector
 #: Version of the generated code; part of the compiled-function cache key.
-CODE_VERSION = 7
+CODE_VERSION = 8
 #: Compiler flags of the generated code (-O3 / -march=native measured no faster here).
 CFLAGS = ('-O2',)
 
@@ -76,7 +77,8 @@ def bounds_vectors(cfg: PlannerConfig, relaxed: bool = False, free_position: boo
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(lbz, ubz)`` for the decision vector (the initial state is set per step).
 
-    Positions are limited to the track minus the margin and ``solver.tighten_m``; the speed floor
+    Positions are limited to the area's bounding box minus the margin and ``solver.tighten_m``
+    (on a polygon the corridor rows, :func:`corridor_offsets`, do the rest); the speed floor
     is raised by ``solver.tighten_mps``.  ``relaxed`` drops the tightening (a retry after a
     failed QP); ``free_position`` also drops the position bounds of the predicted stages after
     the first second (the recovery QP: the adaptive position weights, infinite at the edges,
@@ -90,9 +92,10 @@ def bounds_vectors(cfg: PlannerConfig, relaxed: bool = False, free_position: boo
     dmax = math.radians(b.delta_max_deg)
     ddmax = math.radians(b.ddelta_max_degps)
     inf = np.inf
-    xl = np.array([pad, pad, b.vx_min_mps + tv, -inf, -inf, -inf, -dmax, b.ax_min_mps2])
-    xu = np.array([t.length_x_m - pad, t.width_y_m - pad, b.vx_max_mps, inf, inf, inf, dmax,
-                   b.ax_max_mps2])
+    x0, y0, x1, y1 = t.shape.bounds  # the area's bounding box (the rectangle itself)
+    xl = np.array([x0 + pad, y0 + pad, b.vx_min_mps + tv, -inf, -inf, -inf, -dmax,
+                   b.ax_min_mps2])
+    xu = np.array([x1 - pad, y1 - pad, b.vx_max_mps, inf, inf, inf, dmax, b.ax_max_mps2])
     ul = np.array([-ddmax, b.dax_min_mps3])
     uu = np.array([ddmax, b.dax_max_mps3])
     lbz = np.concatenate([np.tile(np.concatenate([xl, ul]), n), xl])
@@ -103,6 +106,28 @@ def bounds_vectors(cfg: PlannerConfig, relaxed: bool = False, free_position: boo
             lbz[k * NZS:k * NZS + 2] = -inf
             ubz[k * NZS:k * NZS + 2] = inf
     return lbz, ubz
+
+
+def corridor_offsets(cfg: PlannerConfig, relaxed: bool = False, free_position: bool = False
+                     ) -> np.ndarray:
+    """Return the corridor margins ``goff`` (``SLOTS x N``, stages 1..N) of the QP [m].
+
+    ``track.margin_m`` plus ``solver.tighten_m`` (not when ``relaxed``); ``free_position``
+    frees the stages after the first second (``-inf``), as :func:`bounds_vectors` does.
+    """
+    n = cfg.mpc.horizon
+    pad = cfg.track.margin_m + (0.0 if relaxed else cfg.solver.tighten_m)
+    off = np.full((SLOTS, n), pad)
+    if free_position:
+        keep = min(n, max(1, int(round(1.0 / cfg.mpc.ts_s))))
+        off[:, keep - 1:] = -np.inf
+    return off
+
+
+def make_corridor(cfg: PlannerConfig) -> Corridor:
+    """Return the corridor builder of the configured area (:mod:`mpc_planner_node.corridor`)."""
+    area = cfg.track.shape
+    return Corridor(area.segments, area.principal_axis(), cfg.weights.x, cfg.weights.y)
 
 
 def terminal_radius(cfg: PlannerConfig) -> float:
@@ -123,7 +148,7 @@ def terminal_radius(cfg: PlannerConfig) -> float:
         radius = s.terminal_radius_m
     else:
         radius = 1.25 * cfg.vehicle.wheelbase_m / math.tan(math.radians(cfg.bounds.delta_max_deg))
-    half = min(t.length_x_m, t.width_y_m) / 2 - t.margin_m - s.tighten_m - 0.5
+    half = t.shape.inscribed_radius() - t.margin_m - s.tighten_m - 0.5
     return float(max(0.0, min(radius, half)))
 
 
@@ -157,33 +182,37 @@ def _symbolic_parts(cfg: PlannerConfig, substeps: int | None = None):
         substeps = prediction_substeps(cfg)
     xn = rk4_step(x, u, veh, cfg.mpc.ts_s, substeps, lib=ca)
     f = ca.Function('f', [x, u, pv], [xn], ['x', 'u', 'pv'], ['xn'])
-    w_ax, w_ay, w_x, w_y, w_dd, w_da, xc, yc, cap, w_t, rad, pad = (pc[i] for i in range(NPC))
-    nx_ = (x[0] - xc) / xc
-    ny_ = (x[1] - yc) / yc
-    nx2, ny2 = nx_ * nx_, ny_ * ny_
-    nx4 = ca.fmin(nx2 * nx2, cap)
-    ny4 = ca.fmin(ny2 * ny2, cap)
-    cx = 1 - 0.99 * nx4 * nx4
-    cy = 1 - 0.99 * ny4 * ny4
+    hp = ca.SX.sym('hp', HP_ROWS)
+    w_ax, w_ay, _, _, w_dd, w_da, _, _, cap, w_t, rad, pad = (pc[i] for i in range(NPC))
+    nrm_x, nrm_y, c0, half, w_pos = (hp[i * SLOTS:(i + 1) * SLOTS] for i in range(5))
+    # the paper's normalised coordinate, per half-plane: 1 at its edge, 0 at the corridor's
+    # middle (on the rectangle: |X - X_c| / X_c for the short sides, |Y - Y_c| / Y_c for the long)
+    dist = nrm_x * x[0] + nrm_y * x[1] - c0
+    e = ca.fmax(0, 1 - dist / half)
+    e2 = e * e
+    e4 = ca.fmin(e2 * e2, cap)
+    c_track = 1
+    for j in range(SLOTS):
+        c_track = c_track * (1 - 0.99 * e4[j] * e4[j])
     ay = x[2] ** 2 * x[6] / (pv[2] + pv[3])
     r_state = ca.vertcat(
-        ca.sqrt(cx * cy * w_ax) * (x[7] - ref[0]),
-        ca.sqrt(cx * cy * w_ay) * (ay - ref[1]),
-        nx2 * ca.sqrt(w_x / (1 - nx4)) * (x[0] - xc),
-        ny2 * ca.sqrt(w_y / (1 - ny4)) * (x[1] - yc),
+        ca.sqrt(c_track * w_ax) * (x[7] - ref[0]),
+        ca.sqrt(c_track * w_ay) * (ay - ref[1]),
+        # sqrt(w) apart: w is 0 in an unused slot, and d sqrt(w / x) would be 0 * inf there
+        e2 * ca.sqrt(w_pos) / ca.sqrt(1 - e4) * half * e,
     )
     r_input = ca.vertcat(ca.sqrt(w_dd) * u[0], ca.sqrt(w_da) * u[1])
-    # terminal turning circle on the side facing the track centre (see terminal_radius)
+    # terminal turning circle on the side facing the corridor's middle (see terminal_radius)
     sp, cp = ca.sin(x[4]), ca.cos(x[4])
-    side = ca.sign(cp * (yc - x[1]) - sp * (xc - x[0]))
+    toward = ca.vertcat(ca.dot(nrm_x, half - dist), ca.dot(nrm_y, half - dist))
+    side = ca.sign(cp * toward[1] - sp * toward[0])
     side = ca.if_else(side == 0, 1, side)
     ccx = x[0] - side * rad * sp
     ccy = x[1] + side * rad * cp
-    r_term = ca.sqrt(w_t) * ca.vertcat(ca.fmax(0, ca.fabs(ccx - xc) - (xc - pad - rad)),
-                                       ca.fmax(0, ca.fabs(ccy - yc) - (yc - pad - rad)))
-    rs = ca.Function('rs', [x, ref, pv, pc], [r_state])
+    r_term = ca.sqrt(w_t) * ca.fmax(0, c0 + pad + rad - (nrm_x * ccx + nrm_y * ccy))
+    rs = ca.Function('rs', [x, ref, pv, pc, hp], [r_state])
     ri = ca.Function('ri', [u, pc], [r_input])
-    rt = ca.Function('rt', [x, pc], [r_term])
+    rt = ca.Function('rt', [x, pc, hp], [r_term])
     return f, rs, ri, rt
 
 
@@ -202,9 +231,10 @@ class _SymVehicle:
 def _stage_functions(cfg: PlannerConfig):
     """Return the per-stage pieces ``(stage, final)`` of the Gauss-Newton QP, in SX.
 
-    ``stage(x, u, ref, pv, pc) -> (H_k, g_k, [A_k B_k], x_{k+1}, cost_k)`` and
-    ``final(x, ref, pv, pc) -> (H_N, g_N, cost_N)``; they are mapped over the horizon and the
-    block-sparse QP matrices are assembled from them.
+    ``stage(x, u, ref, pv, pc, hp) -> (H_k, g_k, [A_k B_k], x_{k+1}, cost_k)`` and
+    ``final(x, ref, pv, pc, hp) -> (H_N, g_N, cost_N)`` (``hp``: the stage's corridor,
+    :mod:`mpc_planner_node.corridor`); they are mapped over the horizon and the block-sparse QP
+    matrices are assembled from them.
     """
     import casadi as ca
 
@@ -214,30 +244,101 @@ def _stage_functions(cfg: PlannerConfig):
     rk = ca.SX.sym('ref', 2)
     pvk = ca.SX.sym('pv', 6)
     pck = ca.SX.sym('pc', NPC)
+    hpk = ca.SX.sym('hp', HP_ROWS)
     wk = ca.vertcat(xk, uk)
-    res = ca.vertcat(rs(xk, rk, pvk, pck), ri(uk, pck))
+    res = ca.vertcat(rs(xk, rk, pvk, pck, hpk), ri(uk, pck))
     jres = ca.jacobian(res, wk)
     xn = f(xk, uk, pvk)
-    stage = ca.Function('r2t_stage', [xk, uk, rk, pvk, pck],
+    stage = ca.Function('r2t_stage', [xk, uk, rk, pvk, pck, hpk],
                         [2 * ca.mtimes(jres.T, jres), 2 * ca.mtimes(jres.T, res),
                          ca.jacobian(xn, wk), xn, ca.sumsqr(res)])
-    res_n = ca.vertcat(rs(xk, rk, pvk, pck), rt(xk, pck))
+    res_n = ca.vertcat(rs(xk, rk, pvk, pck, hpk), rt(xk, pck, hpk))
     jres_n = ca.jacobian(res_n, xk)
-    final = ca.Function('r2t_final', [xk, rk, pvk, pck],
+    final = ca.Function('r2t_final', [xk, rk, pvk, pck, hpk],
                         [2 * ca.mtimes(jres_n.T, jres_n), 2 * ca.mtimes(jres_n.T, res_n),
                          ca.sumsqr(res_n)])
     return stage, final
 
 
+def constraint_slots(cfg: PlannerConfig) -> int:
+    """Return the corridor rows per stage of the QP: 0 on an axis-aligned rectangle.
+
+    An axis-aligned rectangle's corridor is the rectangle itself, which the QP's simple
+    position bounds hold exactly (the paper's formulation, and HPIPM's cheapest form); every
+    other area gets :data:`~mpc_planner_node.corridor.SLOTS` half-plane rows per stage.
+    """
+    return 0 if cfg.track.shape.is_axis_aligned_rectangle() else SLOTS
+
+
+def _corridor_rows(cfg: PlannerConfig, z: Any, hp: Any, goff: Any) -> tuple[Any, Any]:
+    """Return the corridor rows ``C`` (``N * slots`` x ``nz``) and their lower bounds.
+
+    Row ``(k - 1) * slots + j`` holds half-plane ``j`` of stage ``k`` (1..N):
+    ``n . (p_k + dp_k) >= c + goff``, i.e. ``n . dp_k >= c + goff - n . p_k``.
+    """
+    import casadi as ca
+
+    n, ns = cfg.mpc.horizon, constraint_slots(cfg)
+    rows, cols = [], []
+    for k in range(1, n + 1):
+        for col in (0, 1):
+            for j in range(ns):
+                rows.append((k - 1) * ns + j)
+                cols.append(k * NZS + col)
+    sp = ca.Sparsity.triplet(n * ns, n * NZS + NX, rows, cols)
+    # nonzeros in column-major order: per stage the n_x of every slot, then the n_y
+    vals = ca.vec(ca.vertcat(hp[0:ns, 1:], hp[SLOTS:SLOTS + ns, 1:]))
+    cmat = ca.MX(sp, vals)
+    xs = ca.horzcat(ca.reshape(z[:n * NZS], NZS, n)[:2, 1:], z[n * NZS:n * NZS + 2])
+    px = ca.repmat(xs[0, :], ns, 1)
+    py = ca.repmat(xs[1, :], ns, 1)
+    nxm, nym = hp[0:ns, 1:], hp[SLOTS:SLOTS + ns, 1:]
+    lower = hp[2 * SLOTS:2 * SLOTS + ns, 1:] + goff[0:ns, :] - (nxm * px + nym * py)
+    return cmat, ca.vec(lower)
+
+
+def _interleave(cfg: PlannerConfig, dyn: Any, con: Any) -> Any:
+    """Stack dynamics rows and corridor rows in HPIPM's stage order (dyn_0, dyn_1, C_1, ...).
+
+    CasADi's HPIPM interface expects, per stage ``k``, the ``nx`` gap rows of ``k -> k+1``
+    followed by the ``ng`` rows acting on stage ``k``; stage 0 has none (its state is fixed).
+    """
+    n, ns = cfg.mpc.horizon, constraint_slots(cfg)
+    order = list(range(NX))
+    for k in range(1, n):
+        order += list(range(k * NX, (k + 1) * NX))
+        order += [n * NX + (k - 1) * ns + j for j in range(ns)]
+    order += [n * NX + (n - 1) * ns + j for j in range(ns)]
+    import casadi as ca
+
+    return ca.vertcat(dyn, con)[order, :]
+
+
+def _dynamics_jacobian(n: int, abs_: Any) -> Any:
+    """Return ``A = [blockdiag(A_k B_k) 0] - E``, ``E`` picking ``x_{k+1}`` in each gap row."""
+    import casadi as ca
+
+    shift = np.zeros((n * NX, n * NZS + NX))
+    for k in range(n):
+        c0 = (k + 1) * NZS
+        shift[k * NX:(k + 1) * NX, c0:c0 + NX] = np.eye(NX)
+    jac = ca.horzcat(ca.diagcat(*ca.horzsplit(abs_, NZS)), ca.MX(n * NX, NX))
+    return jac - ca.DM(ca.sparsify(ca.DM(shift)))
+
+
 def build_qp_function(cfg: PlannerConfig):
-    """Return the CasADi function ``lin(z, x0, ref, pv, pc) -> (H, g, A, b, cost)``.
+    """Return ``lin(z, x0, ref, pv, pc, hp, goff) -> (H, g, A, b, cost, lba, uba)``.
 
-    ``ref`` is ``2 x (N+1)`` (ax_ref; ay_ref).  The QP in the step ``dz`` is::
+    ``ref`` is ``2 x (N+1)`` (ax_ref; ay_ref), ``hp`` the corridor ``HP_ROWS x (N+1)``
+    (:mod:`mpc_planner_node.corridor`), ``goff`` ``SLOTS x N`` the corridor's margin per stage
+    1..N (``-inf``: unconstrained).  The QP in the step ``dz`` is::
 
-        min 1/2 dz' H dz + g' dz   s.t.   A dz = b,  lbz - z <= dz <= ubz - z
+        min 1/2 dz' H dz + g' dz   s.t.   lba <= A dz <= uba,  lbz - z <= dz <= ubz - z
 
-    with ``A`` the dynamics' Jacobian (gap rows ``f(x_k, u_k) - x_{k+1}``) and ``b`` minus the
-    gaps; the initial-state row is handled by fixing ``dx_0`` through the bounds.
+    with ``A`` the dynamics' Jacobian (gap rows ``f(x_k, u_k) - x_{k+1}``; ``b`` minus the gaps,
+    ``lba = uba = b`` on these rows) and, when :func:`constraint_slots` is not 0, the
+    corridor rows interleaved per stage; the initial-state row is handled by fixing ``dx_0``
+    through the bounds.
     """
     import casadi as ca
 
@@ -248,28 +349,32 @@ def build_qp_function(cfg: PlannerConfig):
     ref = ca.MX.sym('ref', 2, n + 1)
     pv = ca.MX.sym('pv', 6)
     pc = ca.MX.sym('pc', NPC)
+    hp = ca.MX.sym('hp', HP_ROWS, n + 1)
+    goff = ca.MX.sym('goff', SLOTS, n)
     stages = ca.reshape(z[:n * NZS], NZS, n)
     xs = stages[:NX, :]
     us = stages[NX:, :]
     xlast = z[n * NZS:]
     hs, gs, abs_, xns, cs = stage.map(n, 'serial')(xs, us, ref[:, :n], ca.repmat(pv, 1, n),
-                                                  ca.repmat(pc, 1, n))
-    h_n, g_n, c_n = final(xlast, ref[:, n], pv, pc)
+                                                  ca.repmat(pc, 1, n), hp[:, :n])
+    h_n, g_n, c_n = final(xlast, ref[:, n], pv, pc, hp[:, n])
     hess = ca.diagcat(*ca.horzsplit(hs, NZS), h_n)
     grad = ca.vertcat(ca.vec(gs), g_n)
     xnext = ca.horzcat(xs[:, 1:], xlast)
     gap = ca.vec(xns - xnext)
-    # A = [blockdiag(A_k B_k) 0] - E, E picking x_{k+1} in each gap row
-    shift = np.zeros((n * NX, n * NZS + NX))
-    for k in range(n):
-        c0 = (k + 1) * NZS
-        shift[k * NX:(k + 1) * NX, c0:c0 + NX] = np.eye(NX)
-    jac = ca.horzcat(ca.diagcat(*ca.horzsplit(abs_, NZS)), ca.MX(n * NX, NX))
-    ja = jac - ca.DM(ca.sparsify(ca.DM(shift)))
+    ja = _dynamics_jacobian(n, abs_)
     cost = ca.sum2(cs) + c_n
+    lba = uba = -gap
+    if constraint_slots(cfg):
+        cmat, lower = _corridor_rows(cfg, z, hp, goff)
+        ja = _interleave(cfg, ja, cmat)
+        lba = _interleave(cfg, lba, lower)
+        uba = _interleave(cfg, uba, ca.DM.inf(lower.numel()))
     _ = x0  # the initial state enters through the bounds; kept as an input for a stable API
-    return ca.Function('r2t_lin', [z, x0, ref, pv, pc], [hess, grad, ja, -gap, cost],
-                       ['z', 'x0', 'ref', 'pv', 'pc'], ['H', 'g', 'A', 'b', 'cost'])
+    return ca.Function('r2t_lin', [z, x0, ref, pv, pc, hp, goff],
+                       [hess, grad, ja, -gap, cost, lba, uba],
+                       ['z', 'x0', 'ref', 'pv', 'pc', 'hp', 'goff'],
+                       ['H', 'g', 'A', 'b', 'cost', 'lba', 'uba'])
 
 
 def build_step_function(cfg: PlannerConfig):
@@ -284,10 +389,10 @@ def build_rti_functions(cfg: PlannerConfig, lin):
     vector's size (more than the linearisation's arithmetic), so the solver keeps the decision
     vector as a CasADi matrix and does the per-step bookkeeping in these (compiled) functions:
 
-    * ``qp_data(z, x0, ref, pv, pc, lbz, ubz) -> (H, g, A, b, lb, ub, z0, bad)``: the QP of
-      :func:`build_qp_function` at ``z`` with its first state replaced by ``x0`` (``z0``), its
-      step bounds ``lbz - z0 .. ubz - z0`` (the initial state fixed) and ``bad``, the number of
-      non-finite entries of ``b``;
+    * ``qp_data(z, x0, ref, pv, pc, lbz, ubz, hp, goff) -> (H, g, A, lba, uba, lb, ub, z0,
+      bad)``: the QP of :func:`build_qp_function` at ``z`` with its first state replaced by
+      ``x0`` (``z0``), its step bounds ``lbz - z0 .. ubz - z0`` (the initial state fixed) and
+      ``bad``, the number of non-finite entries of ``b``;
     * ``update(z0, dz) -> (z0 + dz, max |dz|, bad)``, ``bad`` the non-finite entries of ``dz``;
     * ``shift(z, pv) -> z'``: one stage forward, the last input held and the last state
       simulated (the next step's warm start).
@@ -303,14 +408,16 @@ def build_rti_functions(cfg: PlannerConfig, lin):
     pc = ca.MX.sym('pc', NPC)
     lbz = ca.MX.sym('lbz', nz)
     ubz = ca.MX.sym('ubz', nz)
+    hp = ca.MX.sym('hp', HP_ROWS, n + 1)
+    goff = ca.MX.sym('goff', SLOTS, n)
     z0 = ca.vertcat(x0, z[NX:])
-    h, g, a, b, _ = lin(z0, x0, ref, pv, pc)
+    h, g, a, b, _, lba, uba = lin(z0, x0, ref, pv, pc, hp, goff)
     still = ca.MX.zeros(NX)
     lb = ca.vertcat(still, lbz[NX:] - z[NX:])
     ub = ca.vertcat(still, ubz[NX:] - z[NX:])
     bad_b = ca.sum1(1 - (ca.fabs(b) < ca.inf))
-    qp_data = ca.Function('r2t_qp_data', [z, x0, ref, pv, pc, lbz, ubz],
-                          [h, g, a, b, lb, ub, z0, bad_b])
+    qp_data = ca.Function('r2t_qp_data', [z, x0, ref, pv, pc, lbz, ubz, hp, goff],
+                          [h, g, a, lba, uba, lb, ub, z0, bad_b])
     dz = ca.MX.sym('dz', nz)
     update = ca.Function('r2t_update', [z, dz],
                          [z + dz, ca.mmax(ca.fabs(dz)), ca.sum1(1 - (ca.fabs(dz) < ca.inf))])
@@ -372,7 +479,7 @@ def _qp_solver(cfg: PlannerConfig, h_sp: Any, a_sp: Any) -> Any:
     name = cfg.solver.qp_solver
     if name == 'hpipm':
         opts.update({'N': n, 'nx': [NX] * (n + 1), 'nu': [NU] * n + [0],
-                     'ng': [0] * (n + 1),
+                     'ng': [0] + [constraint_slots(cfg)] * n,
                      # 'speed_abs': the interior point without the residual computations
                      # (it stops on the duality measure): 7 instead of 9 iterations a step,
                      # each cheaper, and steps within 6e-3 of 'speed' on the real drive's
@@ -470,6 +577,42 @@ class _Horizon:
         return np.vstack([xs, z[n * NZS:]])
 
 
+class _CorridorSource:
+    """The corridor parameter ``hp`` of each QP (:mod:`mpc_planner_node.corridor`).
+
+    On an axis-aligned rectangle the corridor of every point is the rectangle's four edges,
+    so ``hp`` is computed once; on any other area it is rebuilt from the iterate before each
+    QP (the previous solution, shifted, with the plant state as stage 0).
+    """
+
+    def __init__(self, cfg: PlannerConfig) -> None:
+        import casadi as ca
+
+        self.n = cfg.mpc.horizon
+        self.builder = make_corridor(cfg)
+        self.static = None
+        if constraint_slots(cfg) == 0:
+            x0, y0, x1, y1 = cfg.track.shape.bounds
+            one = self.builder.halfplanes(np.array([[(x0 + x1) / 2, (y0 + y1) / 2]]))
+            self.static = ca.DM(np.repeat(one, self.n + 1, axis=1))
+
+    def points(self, z: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """Return the predicted positions ``(N+1) x 2`` of ``z`` with stage 0 at ``x0``."""
+        n = self.n
+        pts = np.vstack([z[:n * NZS].reshape(n, NZS)[:, :2], z[n * NZS:n * NZS + 2]])
+        pts[0] = x0[:2]
+        return pts
+
+    def at(self, zd: Any, x0: np.ndarray) -> Any:
+        """Return ``hp`` (CasADi) for the iterate ``zd`` (CasADi) at plant state ``x0``."""
+        import casadi as ca
+
+        if self.static is not None:
+            return self.static
+        z = np.asarray(zd.full(), dtype=float).ravel()
+        return ca.DM(self.builder.halfplanes(self.points(z, x0)))
+
+
 class RtiSolver(_Horizon):
     """Real-time-iteration SQP for the paper's MPC (see the module docstring).
 
@@ -504,7 +647,10 @@ class RtiSolver(_Horizon):
         self._bounds = {
             key: tuple(ca.DM(v) for v in bounds_vectors(cfg, relaxed=key is not False,
                                                         free_position=key == 'free'))
+            + (ca.DM(corridor_offsets(cfg, relaxed=key is not False,
+                                      free_position=key == 'free')),)
             for key in (False, True, 'free')}
+        self._corridor = _CorridorSource(cfg)
         self._qp = _qp_solver(cfg, lin.sparsity_out(0), lin.sparsity_out(2))
         self._zd = ca.DM.zeros(self.nz, 1)
         self._dz_max = math.inf
@@ -536,14 +682,15 @@ class RtiSolver(_Horizon):
     def _qp_step(self, x0: np.ndarray, ref: np.ndarray, relaxed: bool | str
                  ) -> tuple[bool, str, float, float]:
         t0 = time.perf_counter()
-        lbz, ubz = self._bounds[relaxed]
-        h, g, a, b, lb, ub, z0, bad = self._qp_data(self._zd, x0, ref, self._pvd, self._pcd,
-                                                   lbz, ubz)
+        lbz, ubz, goff = self._bounds[relaxed]
+        hp = self._corridor.at(self._zd, x0)
+        h, g, a, lba, uba, lb, ub, z0, bad = self._qp_data(self._zd, x0, ref, self._pvd,
+                                                          self._pcd, lbz, ubz, hp, goff)
         t1 = time.perf_counter()
         if float(bad) > 0:
             return False, 'non-finite linearisation', t1 - t0, 0.0
         try:
-            sol = self._qp(h=h, g=g, a=a, lba=b, uba=b, lbx=lb, ubx=ub)
+            sol = self._qp(h=h, g=g, a=a, lba=lba, uba=uba, lbx=lb, ubx=ub)
         except RuntimeError as e:  # CasADi refuses an ill-posed QP
             return False, f'QP error: {str(e).splitlines()[-1][:120]}', t1 - t0, 0.0
         t2 = time.perf_counter()
@@ -680,21 +827,7 @@ class IpoptSolver(_Horizon):
         f, rs, ri, rt = _symbolic_parts(cfg)
         step = build_step_function(cfg)
         self._f = _compile(step, cfg) if cfg.solver.compile else step
-        z = ca.MX.sym('z', self.nz)
-        par = ca.MX.sym('p', 2 * (n + 1) + 6 + NPC)
-        ref = ca.reshape(par[:2 * (n + 1)], 2, n + 1)
-        pv = par[2 * (n + 1):2 * (n + 1) + 6]
-        pc = par[2 * (n + 1) + 6:]
-        stages = ca.reshape(z[:n * NZS], NZS, n)
-        xs, us = stages[:NX, :], stages[NX:, :]
-        xall = ca.horzcat(xs, z[n * NZS:])
-        xnext = ca.horzcat(xs[:, 1:], z[n * NZS:])
-        gaps = f.map(n, 'serial')(xs, us, ca.repmat(pv, 1, n)) - xnext
-        res_x = rs.map(n + 1, 'serial')(xall, ref, ca.repmat(pv, 1, n + 1),
-                                        ca.repmat(pc, 1, n + 1))
-        res_u = ri.map(n, 'serial')(us, ca.repmat(pc, 1, n))
-        cost = ca.sumsqr(res_x) + ca.sumsqr(res_u) + ca.sumsqr(rt(z[n * NZS:], pc))
-        nlp = {'x': z, 'p': par, 'f': cost, 'g': ca.vec(gaps)}
+        nlp = self._nlp_problem(rs, ri, rt, f)
         opts = {'ipopt': {'print_level': 0, 'max_iter': cfg.solver.ipopt_max_iter,
                           'tol': 1e-6, 'warm_start_init_point': 'yes',
                           'mu_init': 1e-3, 'sb': 'yes', 'max_cpu_time': 5.0},
@@ -704,11 +837,42 @@ class IpoptSolver(_Horizon):
         self.pv = vehicle_vector(cfg.vehicle)
         self.pc = cost_vector(cfg)
         self.lbz, self.ubz = bounds_vectors(cfg)
+        self._corridor = _CorridorSource(cfg)
+        self._goff = corridor_offsets(cfg)[:constraint_slots(cfg)].ravel(order='F')
         self.z = np.zeros(self.nz)
-        self._lam_g = np.zeros(n * NX)
+        self._lam_g = np.zeros(n * NX + len(self._goff))
         self._lam_x = np.zeros(self.nz)
         self.cold = True
         self.last_iterations = 0
+
+    def _nlp_problem(self, rs: Any, ri: Any, rt: Any, f: Any) -> dict[str, Any]:
+        """Return the NLP: the cost, the dynamics gaps and the corridor rows (``g >= 0``)."""
+        import casadi as ca
+
+        n = self.n
+        ns = constraint_slots(self.cfg)
+        z = ca.MX.sym('z', self.nz)
+        par = ca.MX.sym('p', 2 * (n + 1) + 6 + NPC + HP_ROWS * (n + 1) + ns * n)
+        ref = ca.reshape(par[:2 * (n + 1)], 2, n + 1)
+        pv = par[2 * (n + 1):2 * (n + 1) + 6]
+        o = 2 * (n + 1) + 6
+        pc = par[o:o + NPC]
+        hp = ca.reshape(par[o + NPC:o + NPC + HP_ROWS * (n + 1)], HP_ROWS, n + 1)
+        goff = ca.reshape(par[o + NPC + HP_ROWS * (n + 1):], ns, n)
+        stages = ca.reshape(z[:n * NZS], NZS, n)
+        xs, us = stages[:NX, :], stages[NX:, :]
+        xall = ca.horzcat(xs, z[n * NZS:])
+        xnext = ca.horzcat(xs[:, 1:], z[n * NZS:])
+        gaps = f.map(n, 'serial')(xs, us, ca.repmat(pv, 1, n)) - xnext
+        res_x = rs.map(n + 1, 'serial')(xall, ref, ca.repmat(pv, 1, n + 1),
+                                        ca.repmat(pc, 1, n + 1), hp)
+        res_u = ri.map(n, 'serial')(us, ca.repmat(pc, 1, n))
+        cost = (ca.sumsqr(res_x) + ca.sumsqr(res_u)
+                + ca.sumsqr(rt(z[n * NZS:], pc, hp[:, n])))
+        nxm, nym = hp[0:ns, 1:], hp[SLOTS:SLOTS + ns, 1:]
+        corr = (nxm * ca.repmat(xnext[0, :], ns, 1) + nym * ca.repmat(xnext[1, :], ns, 1)
+                - hp[2 * SLOTS:2 * SLOTS + ns, 1:] - goff)
+        return {'x': z, 'p': par, 'f': cost, 'g': ca.vertcat(ca.vec(gaps), ca.vec(corr))}
 
     def solve_from(self, z_init: np.ndarray, x0: np.ndarray, ref: np.ndarray,
                    lam: bool = False) -> tuple[bool, str, float]:
@@ -717,7 +881,9 @@ class IpoptSolver(_Horizon):
         :param lam: warm-start the multipliers from the previous solve as well.
         :returns: ``(ok, IPOPT return status, seconds)``.
         """
-        par = np.concatenate([np.asarray(ref, dtype=float).ravel(order='F'), self.pv, self.pc])
+        hp = np.asarray(self._corridor.at(_as_dm(z_init), x0).full())
+        par = np.concatenate([np.asarray(ref, dtype=float).ravel(order='F'), self.pv, self.pc,
+                              hp.ravel(order='F'), self._goff])
         lb = self.lbz.copy()
         ub = self.ubz.copy()
         lb[:NX] = x0
@@ -725,7 +891,9 @@ class IpoptSolver(_Horizon):
         z0 = np.clip(np.asarray(z_init, dtype=float), lb, ub)
         kw = {'lam_g0': self._lam_g, 'lam_x0': self._lam_x} if lam else {}
         t0 = time.perf_counter()
-        sol = self._nlp(x0=z0, p=par, lbx=lb, ubx=ub, lbg=0, ubg=0, **kw)
+        ngap = self.n * NX
+        ubg = np.concatenate([np.zeros(ngap), np.full(len(self._goff), np.inf)])
+        sol = self._nlp(x0=z0, p=par, lbx=lb, ubx=ub, lbg=0, ubg=ubg, **kw)
         dt = time.perf_counter() - t0
         stats = self._nlp.stats()
         ok = bool(stats.get('success', False))
@@ -757,6 +925,12 @@ class IpoptSolver(_Horizon):
             self.z[:NX] = x0
         return StepStats(ok=ok, qp_status=status, t_lin_s=0.0, t_qp_s=dt,
                          iterations=self.last_iterations, retried=retried, fallback=not ok)
+
+
+def _as_dm(z: np.ndarray) -> Any:
+    import casadi as ca
+
+    return ca.DM(np.asarray(z, dtype=float).reshape(-1))
 
 
 def make_solver(cfg: PlannerConfig) -> RtiSolver:

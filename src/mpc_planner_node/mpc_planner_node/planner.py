@@ -46,6 +46,7 @@ import numpy as np
 
 from mpc_planner_node.config import PlannerConfig
 from mpc_planner_node.reference import Reference, StopEvent, find_stops
+from road2track_core.area import Area
 from road2track_core.plan import TrackPlan
 from road2track_core.vehicle import IAX, IDELTA, IPSI, IR, IVX, IVY, IX, IY, NX
 
@@ -310,7 +311,7 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
                     enabled=rs.dose_match)
     gains = _drive(ref, stops, dose, solver, cfg, tr, stats, progress)
     stats.n_points = total
-    plan = tr.plan(ts, plan_id, ax_ref, ay_ref, gains)
+    plan = tr.plan(ts, plan_id, ax_ref, ay_ref, gains, area=cfg.track.shape)
     stats.violations = check_plan(plan, tr.phase, cfg)
     stats.wall_time_s = time.perf_counter() - t_wall
     if progress is not None:
@@ -379,7 +380,7 @@ class _Trace:
                    *(np.zeros(total) for _ in range(4)))
 
     def plan(self, ts: float, plan_id: str, ax_ref: np.ndarray, ay_ref: np.ndarray,
-             gains: np.ndarray) -> TrackPlan:
+             gains: np.ndarray, area: Area | None = None) -> TrackPlan:
         """Return the plan of the trace (with the reference and dose gains as extras)."""
         st = self.states
         return TrackPlan(
@@ -389,7 +390,8 @@ class _Trace:
             curvature_1pm=self.curv, stop=self.phase == PHASE_STOP, ts_s=ts, plan_id=plan_id,
             extras={'phase': self.phase.astype(float), 'ax_ref': ax_ref.copy(),
                     'ay_ref': ay_ref.copy(), 'vy': st[:, IVY], 'yaw_rate': st[:, IR],
-                    'delta': st[:, IDELTA], 'gain_x': gains[:, 0], 'gain_y': gains[:, 1]})
+                    'delta': st[:, IDELTA], 'gain_x': gains[:, 0], 'gain_y': gains[:, 1]},
+            area=area)
 
     def place(self, idx: int, p: np.ndarray, v: float, a: float, ph: int,
               wheelbase: float) -> None:
@@ -470,15 +472,35 @@ def _pull_away_speed(v0: float, d_brake: float, path_length: float, ev: StopEven
                cfg.bounds.vx_max_mps)
 
 
+def _area_violations(plan: TrackPlan, cfg: PlannerConfig) -> list[str]:
+    """Return the points closer than ``track.margin_m`` to an edge, no-go zones included."""
+    from shapely import Polygon, contains_xy
+
+    area, m = cfg.track.shape, cfg.track.margin_m
+    if not np.all(np.isfinite(plan.x_m)) or not np.all(np.isfinite(plan.y_m)):
+        return []
+    d = area.edge_distance(plan.x_m, plan.y_m)
+    bad = np.flatnonzero(d < m - 1e-6)
+    if not bad.size:
+        return []
+    i = int(bad[0])
+    where = 'outside the area'
+    for z, hole in enumerate(area.holes):
+        if contains_xy(Polygon(hole).buffer(m), plan.x_m[i], plan.y_m[i]):
+            where = f'in no-go zone {z + 1} or its margin'
+    return [f'{bad.size} point(s) closer than the {m:g} m margin to an edge (first at t = '
+            f'{plan.t_s[i]:.1f} s: ({plan.x_m[i]:.2f}, {plan.y_m[i]:.2f}) m, {d[i]:.3f} m from '
+            f'the nearest edge, {where})']
+
+
 def check_plan(plan: TrackPlan, phase: np.ndarray, cfg: PlannerConfig) -> list[str]:
     """Return the guarantee violations of ``plan`` (empty when it is fine).
 
-    Checked: every point inside the track minus the margin; speed within the bounds while the
+    Checked: every point inside the area at least the margin from every edge, no-go zones
+    included; speed within the bounds while the
     MPC drives (brake / stand / pull-away points go below the floor by design, and must be
     within ``[0, vx_max]``); a constant-rate time grid; finite values.
     """
-    t = cfg.track
-    m = t.margin_m
     out = []
     eps = 1e-6
     arrays = {'t': plan.t_s, 'X': plan.x_m, 'Y': plan.y_m, 'psi': plan.psi_rad,
@@ -486,13 +508,7 @@ def check_plan(plan: TrackPlan, phase: np.ndarray, cfg: PlannerConfig) -> list[s
     for name, arr in arrays.items():
         if not np.all(np.isfinite(arr)):
             out.append(f'{name} has non-finite values')
-    for name, arr, lo, hi in (('X', plan.x_m, m, t.length_x_m - m),
-                              ('Y', plan.y_m, m, t.width_y_m - m)):
-        bad = np.flatnonzero((arr < lo - eps) | (arr > hi + eps))
-        if bad.size:
-            i = int(bad[0])
-            out.append(f'{bad.size} point(s) with {name} outside [{lo:g}, {hi:g}] m '
-                       f'(first at t = {plan.t_s[i]:.1f} s: {arr[i]:.3f} m)')
+    out += _area_violations(plan, cfg)
     b = cfg.bounds
     driving = phase == PHASE_MPC
     v = plan.v_mps

@@ -66,10 +66,13 @@ def test_bad_yaml_file(tmp_path):
 
 
 def test_minimum_track_follows_the_turning_radius():
-    r = 2.63 / math.tan(math.radians(20))
-    need = 2 * 1.0 + 2 * r
-    PlannerConfig.from_dict({'track': {'width_y_m': need + 0.1},
+    """An area must hold two turning circles side by side (4 R + 2 margin across)."""
+    r = 1.25 * 2.63 / math.tan(math.radians(20))
+    need = 2 * 1.0 + 4 * r
+    PlannerConfig.from_dict({'track': {'width_y_m': need + 0.2},
                              'mpc': {'x_init': [15, need / 2, 2, 0, 0, 0, 0, 0]}})
-    with pytest.raises(ConfigError, match='too small'):
-        PlannerConfig.from_dict({'track': {'width_y_m': need - 0.1},
+    with pytest.raises(ConfigError, match='too small to hold a drive'):
+        PlannerConfig.from_dict({'track': {'width_y_m': need - 0.5},
                                  'mpc': {'x_init': [15, need / 2, 2, 0, 0, 0, 0, 0]}})
+    with pytest.raises(ConfigError, match='too small'):
+        PlannerConfig.from_dict({'track': {'width_y_m': 12.0}})

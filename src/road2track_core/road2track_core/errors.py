@@ -11,3 +11,7 @@ class PlanError(Error, ValueError):
 
 class VehicleParamError(Error, ValueError):
     """A vehicle-model parameter or integration setting is missing or out of range."""
+
+
+class AreaError(Error, ValueError):
+    """A test area (GeoJSON or YAML polygon) is malformed, invalid or cannot hold a drive."""

@@ -18,9 +18,14 @@ and ``ts_s`` are not part of it.  :attr:`TrackPlan.declared_sha256` is what the 
 claimed (a message's ``sha256`` field, a file's metadata); :meth:`TrackPlan.verified` checks
 the claim.
 
+**Area.** :attr:`TrackPlan.area` is the test area the plan was made for; files carry it as
+``area`` (JSON, :meth:`road2track_core.area.Area.to_dict`) and ``area_sha256`` metadata.
+
 **CSV** (:func:`save_plan_csv`, :func:`load_plan_csv`): ``#``-comment lines with the metadata
 (:func:`plan_metadata`), then the columns ``t, X, Y, psi, v, ax, ay, curvature, stop`` and any
-extra columns, written with 17 significant digits so that the hash survives the round trip.
+extra columns (``lon``, ``lat`` in WGS84 degrees when the plan's area is geographic, so the
+path opens in any GIS), written with 17 significant digits so that the hash survives the
+round trip.
 The plan MCAP file (one ``road2track_interfaces/msg/Plan`` message and the same metadata) is
 written and read by :mod:`road2track_ros.plan_files`, which holds the MCAP reader.
 """
@@ -39,7 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from road2track_core.errors import PlanError
+from road2track_core.area import Area, area_from_mapping
+from road2track_core.errors import AreaError, PlanError
 
 #: The point columns, in order: ``(PlanPoint field, CSV column)``.
 COLUMNS = (('t_s', 't'), ('x_m', 'X'), ('y_m', 'Y'), ('psi_rad', 'psi'), ('v_mps', 'v'),
@@ -56,9 +62,9 @@ CSV_REQUIRED = CSV_COLUMNS[:7]
 #: The metadata keys of a plan file, in the order the CSV writes them (``config`` and
 #: ``stats`` are in the MCAP record only).
 METADATA_KEYS = ('plan_id', 'sha256', 'ts_s', 'n_points', 'duration_s', 'created_utc',
-                 'config', 'references', 'stats')
+                 'config', 'references', 'stats', 'area', 'area_sha256')
 _CSV_METADATA = ('plan_id', 'sha256', 'ts_s', 'n_points', 'duration_s', 'created_utc',
-                 'references')
+                 'references', 'area_sha256', 'area')
 _HEX64 = re.compile(r'^[0-9a-f]{64}$')
 
 
@@ -94,6 +100,8 @@ class TrackPlan:
     :param declared_sha256: the SHA-256 the plan's source declared ('' = none); not checked
         here (:meth:`verified` does).
     :param source: where the plan was read from (a file, a topic), for messages; not hashed.
+    :param area: the test area the plan was made for (:mod:`road2track_core.area`); not in the
+        point hash, it has its own (``area_sha256`` in the file's metadata).
     :raises PlanError: arrays of different lengths, non-finite values, or a time grid that
         is not ``t_s[0] + i * ts_s``.
     """
@@ -112,6 +120,7 @@ class TrackPlan:
     extras: dict[str, np.ndarray] = field(default_factory=dict)
     declared_sha256: str = ''
     source: str = ''
+    area: Area | None = None
 
     def __post_init__(self) -> None:
         n = len(np.asarray(self.t_s))
@@ -235,7 +244,29 @@ def plan_metadata(plan: TrackPlan, config_yaml: str = '', references: list[str] 
         'created_utc': _dt.datetime.now(_dt.UTC).isoformat(timespec='seconds'),
         'config': config_yaml, 'references': json.dumps(list(references or [])),
         'stats': json.dumps(stats or {}),
+        'area': plan.area.to_json() if plan.area is not None else '',
+        'area_sha256': plan.area.sha256 if plan.area is not None else '',
     }
+
+
+def area_from_metadata(meta: dict[str, str], where: str) -> Area | None:
+    """Return the area a plan file's metadata carries (None if it has none).
+
+    :raises PlanError: the record is not valid JSON, its geometry is invalid, or it does not
+        hash to ``area_sha256``.
+    """
+    text = (meta.get('area') or '').strip()
+    if not text:
+        return None
+    try:
+        area = area_from_mapping(json.loads(text), source=f'{where}: area')
+    except (json.JSONDecodeError, AreaError) as e:
+        raise PlanError(f'{where}: the plan\'s area record is unreadable: {e}') from e
+    claim = (meta.get('area_sha256') or '').strip()
+    if claim and claim != area.sha256:
+        raise PlanError(f'{where}: the area hashes to {area.sha256}, the file says {claim}; '
+                        'the plan was altered or corrupted')
+    return area
 
 
 def save_plan_csv(plan: TrackPlan, path: str | os.PathLike, config_yaml: str = '',
@@ -244,13 +275,18 @@ def save_plan_csv(plan: TrackPlan, path: str | os.PathLike, config_yaml: str = '
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     meta = plan_metadata(plan, config_yaml, references, stats)
-    extra_names = list(plan.extras)
+    extras = dict(plan.extras)
+    if plan.area is not None and plan.area.geographic:
+        lon, lat = plan.area.to_lonlat(plan.x_m, plan.y_m)
+        extras.update(lon=np.asarray(lon), lat=np.asarray(lat))
+    extra_names = list(extras)
     cols = [getattr(plan, f) for f in FLOAT_FIELDS] + [plan.stop.astype(int)]
-    cols += [plan.extras[k] for k in extra_names]
+    cols += [extras[k] for k in extra_names]
     i_stop = len(FLOAT_FIELDS)
     with open(path, 'w') as f:
         for key in _CSV_METADATA:
-            f.write(f'# {key}: {meta[key]}\n')
+            if meta[key] or key not in ('area', 'area_sha256'):
+                f.write(f'# {key}: {meta[key]}\n')
         f.write(','.join(list(CSV_COLUMNS) + extra_names) + '\n')
         for row in zip(*cols, strict=True):
             f.write(','.join(repr(int(v)) if i == i_stop else repr(float(v))
@@ -307,8 +343,9 @@ def load_plan_csv(path: str | os.PathLike) -> TrackPlan:
         col['curvature'] = np.divide(col['ay'], col['v'] ** 2, out=np.zeros_like(t),
                                      where=col['v'] > 0.1)
     col['stop'] = col['stop'] > 0.5 if 'stop' in col else col['v'] <= 1e-3
-    extras = {h: col[h] for h in header if h not in CSV_COLUMNS}
+    extras = {h: col[h] for h in header if h not in CSV_COLUMNS + ('lon', 'lat')}
     plan = TrackPlan(**{f: col[c] for f, c in COLUMNS}, ts_s=ts,
                      plan_id=meta.get('plan_id', path.stem), extras=extras,
-                     declared_sha256=meta.get('sha256', ''), source=str(path))
+                     declared_sha256=meta.get('sha256', ''), source=str(path),
+                     area=area_from_metadata(meta, str(path)))
     return plan.verified()

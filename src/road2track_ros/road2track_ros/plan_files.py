@@ -4,18 +4,21 @@ The plan type, its hash and its CSV form are :mod:`road2track_core.plan`; this m
 MCAP form, which needs the suite's MCAP reader and writer: one
 ``road2track_interfaces/msg/Plan`` message on topic ``plan`` and a metadata record
 ``road2track.plan`` with ``plan_id``, ``sha256``, ``ts_s``, ``n_points``, ``duration_s``,
-``created_utc``, ``config`` (the planner YAML), ``references`` (JSON list) and ``stats``
-(JSON).  :func:`load_plan` reads either form, by suffix.
+``created_utc``, ``config`` (the planner YAML), ``references`` (JSON list), ``stats``
+(JSON) and, for a plan made on a test area, ``area`` (JSON) and ``area_sha256``.
+:func:`load_plan` reads either form, by suffix.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 import os
 from pathlib import Path
 
 from road2track_core.errors import PlanError
 from road2track_core.plan import (
     TrackPlan,
+    area_from_metadata,
     load_plan_csv,
     plan_from_points,
     plan_metadata,
@@ -52,8 +55,10 @@ def _load_mcap(path: Path) -> TrackPlan:
     if not msgs:
         raise PlanError(f'{path}: no message on topic {PLAN_TOPIC!r}')
     m = msgs[-1]
-    return plan_from_points(m.points, ts_s=m.ts_s, plan_id=m.plan_id,
+    plan = plan_from_points(m.points, ts_s=m.ts_s, plan_id=m.plan_id,
                             declared_sha256=m.sha256, source=str(path)).verified()
+    area = area_from_metadata(read_plan_metadata(path), str(path))
+    return plan if area is None else replace(plan, area=area)
 
 
 def load_plan(path: str | os.PathLike) -> TrackPlan:

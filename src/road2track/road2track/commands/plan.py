@@ -28,6 +28,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', metavar='FILE',
                         help='planner YAML (vehicle, track, weights, bounds, mpc, standstill, '
                              'solver); default: the paper\'s values')
+    parser.add_argument('--area', metavar='FILE',
+                        help='the test area: GeoJSON (a WGS84 Polygon; holes are no-go zones) '
+                             'or a local metric polygon in YAML (outer, holes); overrides the '
+                             'config\'s track section; default: the paper\'s 175 m x 70 m')
+    parser.add_argument('--area-frame', choices=('enu', 'utm'), default=None,
+                        help='metric frame of a GeoJSON area (default enu: the tangent plane '
+                             'at its south-west corner)')
     parser.add_argument('--report', metavar='REPORT.json', help='write the report as JSON')
     parser.add_argument('--figure', metavar='FIG.png',
                         help='figure to write (default: next to the plan, .png)')
@@ -180,7 +187,9 @@ def _plan(args: argparse.Namespace, figure):
     for ref in args.references:  # MCAP is read streaming; a CSV is held in memory
         if not str(ref).lower().endswith('.mcap'):
             check_input(ref, 'reference', max_bytes=MAX_CSV_BYTES)
-    cfg = load_config(args.config)
+    if args.area:
+        check_input(args.area, 'area')
+    cfg = load_config(args.config, area=args.area, frame=args.area_frame)
     if args.solver:
         cfg = dataclasses.replace(
             cfg, solver=dataclasses.replace(cfg.solver, method=args.solver))

@@ -1,0 +1,164 @@
+"""Planning on test areas other than the paper's rectangle: shapes, hashes and refusals.
+
+Each shape plans the same seeded urban drive (2 minutes) and must keep every point inside the
+area, outside every no-go zone, at least the margin from every edge, with no failed step, and
+stay near the road's dose; the rotated geographic rectangle must give the axis-aligned one's
+MSDV within 2 %.  The refusals must come as one line, exit 2, within seconds.
+"""
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+from mpc_planner_node.config import PlannerConfig
+from mpc_planner_node.pipeline import plan_urban
+from road2track.cli import main
+from road2track_core.area import lonlat_of
+from road2track_ros.plan_files import load_plan
+
+DURATION_S = 120.0
+SEED = 3
+ORIGIN = (8.41, 49.01)
+
+L_SHAPE = {'name': 'L', 'outer': [[0, 0], [126, 0], [126, 50], [50, 50], [50, 120], [0, 120]]}
+ISLAND = {'name': 'island', 'outer': [[0, 0], [150, 0], [150, 90], [0, 90]],
+          'holes': [[[50, 35], [100, 35], [100, 55], [50, 55]]]}
+
+
+def circle(radius, n=64):
+    a = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    return {'name': 'skid pad',
+            'outer': [[radius + radius * math.cos(t), radius + radius * math.sin(t)] for t in a]}
+
+
+def geojson(ring, theta_deg):
+    th = math.radians(theta_deg)
+    a = np.asarray(ring, dtype=float)
+    e = a[:, 0] * math.cos(th) - a[:, 1] * math.sin(th)
+    n = a[:, 0] * math.sin(th) + a[:, 1] * math.cos(th)
+    lon, lat = lonlat_of('enu', ORIGIN, e, n)
+    pts = [[float(x), float(y)] for x, y in zip(lon, lat, strict=True)]
+    return {'type': 'Polygon', 'coordinates': [pts + [pts[0]]]}
+
+
+def plan_on(polygon=None, area_file=None):
+    track = {'polygon': polygon} if polygon else ({'area': str(area_file)} if area_file else {})
+    cfg = PlannerConfig.from_dict({'track': track})
+    return cfg, plan_urban(DURATION_S, SEED, cfg)
+
+
+def msdv(out):
+    return {k: v['generated'] for k, v in out.report['msdv_mps1_5'].items()}
+
+
+def check_inside(cfg, out):
+    plan = out.result.plan
+    area = cfg.track.shape
+    d = area.edge_distance(plan.x_m, plan.y_m)
+    assert d.min() >= cfg.track.margin_m - 1e-6, d.min()
+    from shapely import Polygon, contains_xy
+    for hole in area.holes:
+        assert not contains_xy(Polygon(hole), plan.x_m, plan.y_m).any()
+    rep = out.report
+    assert rep['violations'] == []
+    assert rep['solver']['failed_steps'] == 0
+    assert plan.area is not None and plan.area.sha256 == area.sha256
+    m = rep['msdv_mps1_5']
+    # a 2-minute drive, 20 s of it before the dose gain starts: looser than the benchmark's
+    assert abs(m['y']['difference_pct']) <= 15 and abs(m['total']['difference_pct']) <= 15
+    assert abs(m['x']['difference_pct']) <= 25
+
+
+@pytest.mark.parametrize('polygon', [L_SHAPE, ISLAND, circle(60.0)],
+                         ids=['non-convex L', 'hole', 'circle'])
+def test_shapes_plan_inside_with_the_margin(polygon):
+    cfg, out = plan_on(polygon)
+    assert not cfg.track.shape.is_axis_aligned_rectangle()
+    check_inside(cfg, out)
+    # the start was chosen inside the area, away from the edges
+    x0 = cfg.mpc.x_init
+    assert cfg.track.shape.edge_distance(x0[0], x0[1])[0] >= 4.0
+
+
+def test_rotated_geographic_rectangle_matches_the_axis_aligned_one(tmp_path):
+    ring = [[0, 0], [175, 0], [175, 70], [0, 70]]
+    f = tmp_path / 'rotated.geojson'
+    f.write_text(json.dumps(geojson(ring, 37.0)))
+    cfg_r, out_r = plan_on(area_file=f)
+    assert cfg_r.track.shape.geographic
+    assert not cfg_r.track.shape.is_axis_aligned_rectangle()  # the corridor rows at work
+    check_inside(cfg_r, out_r)
+    _, out_a = plan_on()
+    a, r = msdv(out_a), msdv(out_r)
+    for key in ('x', 'y', 'total'):
+        assert r[key] == pytest.approx(a[key], rel=0.02), key
+
+
+def test_plan_files_carry_the_area_and_lon_lat(tmp_path, capsys):
+    ref = tmp_path / 'urban.csv'
+    assert main(['plan', '--make-urban-reference', str(ref), '--urban-duration', '40']) == 0
+    area = tmp_path / 'site.geojson'
+    area.write_text(json.dumps({'type': 'FeatureCollection', 'features': [
+        {'type': 'Feature', 'properties': {'name': 'site'},
+         'geometry': geojson([[0, 0], [120, 0], [120, 80], [0, 80]], 20.0)}]}))
+    out = tmp_path / 'p.mcap'
+    csv = tmp_path / 'p.csv'
+    rc = main(['plan', str(ref), '-o', str(out), '--csv', str(csv), '--area', str(area),
+               '--no-figure', '--quiet'])
+    assert rc == 0, capsys.readouterr().err
+    plan, again = load_plan(out), load_plan(csv)
+    assert plan.area is not None and plan.area.name == 'site'
+    assert again.area.sha256 == plan.area.sha256
+    header = [line for line in csv.read_text().splitlines() if not line.startswith('#')][0]
+    cols = header.split(',')
+    assert 'lon' in cols and 'lat' in cols
+    data = np.genfromtxt(csv, delimiter=',', comments='#', names=True)
+    lon, lat = plan.area.to_lonlat(data['X'], data['Y'])
+    assert np.allclose(data['lon'], lon) and np.allclose(data['lat'], lat)
+    assert abs(data['lon'] - ORIGIN[0]).max() < 0.01 and abs(data['lat'] - ORIGIN[1]).max() < 0.01
+
+
+def write_yaml(path, text):
+    path.write_text(text)
+    return path
+
+
+REFUSALS = {
+    'small': ('outer: [[0, 0], [30, 0], [30, 20], [0, 20]]\n', 'too small to hold a drive'),
+    'bowtie': ('outer: [[0, 0], [100, 100], [100, 0], [0, 100]]\n', 'Self-intersection'),
+    'hole outside': ('outer: [[0, 0], [150, 0], [150, 90], [0, 90]]\n'
+                     'holes: [[[140, 80], [160, 80], [160, 95], [140, 95]]]\n', 'not inside'),
+}
+
+
+@pytest.mark.parametrize('name', list(REFUSALS))
+def test_area_refusals_are_fast_one_line_errors(name, tmp_path, capsys):
+    text, match = REFUSALS[name]
+    area = write_yaml(tmp_path / 'area.yaml', text)
+    ref = tmp_path / 'r.csv'
+    np.savetxt(ref, np.c_[np.arange(0, 30, 0.1), np.zeros(300), np.zeros(300)], delimiter=',',
+               header='t,ax,ay', comments='')
+    t0 = time.perf_counter()
+    rc = main(['plan', str(ref), '-o', str(tmp_path / 'p.mcap'), '--area', str(area),
+               '--quiet', '--no-figure'])
+    took = time.perf_counter() - t0
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and match in err and len(err.splitlines()) == 1, err
+    assert 'Traceback' not in err
+    assert took < 30  # no solver run: the refusal is made before planning
+    assert not (tmp_path / 'p.mcap').exists()
+
+
+def test_start_in_a_no_go_zone_is_refused(tmp_path):
+    cfg = {'track': {'polygon': ISLAND}, 'mpc': {'x_init': [75, 45, 2, 0, 0, 0, 0, 0]}}
+    from mpc_planner_node.config import ConfigError
+    with pytest.raises(ConfigError, match='no-go zone 1'):
+        PlannerConfig.from_dict(cfg)
+    cfg['mpc']['x_init'] = [75, 34.5, 2, 0, 0, 0, 0, 0]   # within the margin of the island
+    with pytest.raises(ConfigError, match='no-go zone 1'):
+        PlannerConfig.from_dict(cfg)
+    cfg['mpc']['x_init'] = [75, 20, 2, 0, 0, 0, 0, 0]
+    assert PlannerConfig.from_dict(cfg).mpc.x_init[1] == 20
