@@ -18,7 +18,9 @@ QP constrains stage ``k`` with ``n . p_k >= n . q + margin``: linear, so the pro
 and on a convex polygon with at most :data:`SLOTS` edges (the paper's rectangle) the corridor is
 exactly the polygon.
 
-Each half-plane also carries what the adaptive weights need (see :mod:`mpc_planner_node.ocp`):
+Each half-plane also carries what the adaptive weights need (and whether it counts in them:
+one of several almost parallel half-planes, the nearest segments of a curved edge, counts
+once, :data:`SAME_DIRECTION_DEG`) (see :mod:`mpc_planner_node.ocp`):
 the local half-width ``h`` (half the free length of the ray from the edge along its inward
 normal, at the nearest point: on the paper's rectangle 87.5 m and 35 m, the normalisation
 ``X_c``, ``Y_c`` of the paper) and the
@@ -34,8 +36,12 @@ __all__ = ['SLOTS', 'HP_ROWS', 'Corridor']
 
 #: Half-planes per predicted point.
 SLOTS = 4
-#: Rows of the per-stage parameter: ``[n_x (SLOTS), n_y, c, h, w]``.
-HP_ROWS = 5 * SLOTS
+#: Rows of the per-stage parameter: ``[n_x (SLOTS), n_y, c, h, w, s]``.
+HP_ROWS = 6 * SLOTS
+#: A half-plane whose normal is within this angle of an earlier one's constrains, but does not
+#: count again in the adaptive weights (``s = 0``): on a curved edge the nearest few segments
+#: are almost parallel, and each would otherwise repeat the edge's pull and its damping.
+SAME_DIRECTION_DEG = 45.0
 #: An unused slot repeats the first half-plane this far [m] behind it: its row never binds,
 #: its weights vanish, and the QP sees no huge numbers (a -1e6 bound made HPIPM return NaN).
 UNUSED_BACK_M = 1000.0
@@ -124,8 +130,10 @@ class Corridor:
         m = len(p)
         idx, tt, q, dist = self._nearest(p)
         sign = np.where(self.inside(p), 1.0, -1.0)
-        out = np.zeros((5, SLOTS, m))
+        out = np.zeros((6, SLOTS, m))
         out[3] = 1.0
+        cos_same = np.cos(np.radians(SAME_DIRECTION_DEG))
+        seen: list[tuple[np.ndarray, np.ndarray]] = []
         avail = np.ones(idx.shape, dtype=bool)
         rows = np.arange(m)
         ends = (self.a[idx, 0], self.a[idx, 1], self.b[idx, 0], self.b[idx, 1])
@@ -151,10 +159,14 @@ class Corridor:
             h = self.width[e, np.rint(tt[rows, col] * (WIDTH_SAMPLES - 1)).astype(int)]
             w = (self.w_long * (nx * ax_ + ny * ay_) ** 2
                  + self.w_short * (ny * ax_ - nx * ay_) ** 2)
-            out[:, j, ok] = np.vstack([nx, ny, c - 1e-9, h, w])[:, ok]
+            share = np.ones(m)
+            for sx, sy in seen:
+                share[nx * sx + ny * sy > cos_same] = 0.0
+            seen.append((np.where(share > 0, nx, 0.0), np.where(share > 0, ny, 0.0)))
+            out[:, j, ok] = np.vstack([nx, ny, c - 1e-9, h, w, share])[:, ok]
             if j == 0:
                 out[:, 1:] = np.vstack([nx, ny, c - 1e-9 - UNUSED_BACK_M, np.ones(m),
-                                        np.zeros(m)])[:, None, :]
+                                        np.zeros(m), np.zeros(m)])[:, None, :]
         return out.reshape(HP_ROWS, m)
 
     def _ray(self, q: np.ndarray, n: np.ndarray, own: np.ndarray) -> np.ndarray:

@@ -290,16 +290,22 @@ def plot(result: PlanResult, cfg: PlannerConfig, path: str | Path) -> Path:
     return path
 
 
+def draw_area(ax: Any, area: Any, margin_m: float = 0.0) -> None:
+    """Draw a test area on a matplotlib axis: its edge, no-go zones (hatched) and margin."""
+    rings = area.outlines(margin_m)
+    for i, r in enumerate(rings['edge']):
+        ax.plot(r[:, 0], r[:, 1], 'k-', lw=2, label='track edge' if i == 0 else None)
+    for i, r in enumerate(rings['nogo']):
+        ax.fill(r[:, 0], r[:, 1], facecolor='none', edgecolor='firebrick', hatch='//', lw=1.5,
+                label='no-go zone' if i == 0 else None)
+    for i, r in enumerate(rings['margin']):
+        ax.plot(r[:, 0], r[:, 1], ls='--', color='grey',
+                label=f'margin {margin_m:g} m' if i == 0 else None)
+
+
 def _plot_track(fig: Any, ax0: Any, plan: Any, tr: Any) -> None:
     """The plan's path on the track (coloured by speed), its edges, margin and standstills."""
-    import matplotlib.pyplot as plt
-
-    ax0.add_patch(plt.Rectangle((0, 0), tr.length_x_m, tr.width_y_m, fill=False, lw=2,
-                                color='k', label='track edge'))
-    m = tr.margin_m
-    if m > 0:
-        ax0.add_patch(plt.Rectangle((m, m), tr.length_x_m - 2 * m, tr.width_y_m - 2 * m,
-                                    fill=False, ls='--', color='grey', label=f'margin {m:g} m'))
+    draw_area(ax0, tr.shape, tr.margin_m)
     sc = ax0.scatter(plan.x_m, plan.y_m, c=plan.v_mps, s=2, cmap='viridis')
     stops = plan.stop
     if stops.any():
@@ -307,11 +313,13 @@ def _plot_track(fig: Any, ax0: Any, plan: Any, tr: Any) -> None:
     ax0.plot(plan.x_m[0], plan.y_m[0], 'k>', ms=9, label='start')
     fig.colorbar(sc, ax=ax0, label='speed [m/s]', shrink=0.6)
     ax0.set_aspect('equal')
-    ax0.set_xlim(-5, tr.length_x_m + 5)
-    ax0.set_ylim(-5, tr.width_y_m + 5)
+    x0, y0, x1, y1 = tr.shape.bounds
+    ax0.set_xlim(x0 - 5, x1 + 5)
+    ax0.set_ylim(y0 - 5, y1 + 5)
     ax0.set_xlabel('X [m]')
     ax0.set_ylabel('Y [m]')
-    ax0.set_title(f'plan {plan.plan_id} on the {tr.length_x_m:g} m x {tr.width_y_m:g} m track')
+    name = tr.shape.name or f'{x1 - x0:.0f} m x {y1 - y0:.0f} m area'
+    ax0.set_title(f'plan {plan.plan_id} on the {name}')
     ax0.legend(loc='lower right', fontsize=8)
 
 

@@ -184,11 +184,11 @@ def _symbolic_parts(cfg: PlannerConfig, substeps: int | None = None):
     f = ca.Function('f', [x, u, pv], [xn], ['x', 'u', 'pv'], ['xn'])
     hp = ca.SX.sym('hp', HP_ROWS)
     w_ax, w_ay, _, _, w_dd, w_da, _, _, cap, w_t, rad, pad = (pc[i] for i in range(NPC))
-    nrm_x, nrm_y, c0, half, w_pos = (hp[i * SLOTS:(i + 1) * SLOTS] for i in range(5))
+    nrm_x, nrm_y, c0, half, w_pos, share = (hp[i * SLOTS:(i + 1) * SLOTS] for i in range(6))
     # the paper's normalised coordinate, per half-plane: 1 at its edge, 0 at the corridor's
     # middle (on the rectangle: |X - X_c| / X_c for the short sides, |Y - Y_c| / Y_c for the long)
     dist = nrm_x * x[0] + nrm_y * x[1] - c0
-    e = ca.fmax(0, 1 - dist / half)
+    e = share * ca.fmax(0, 1 - dist / half)
     e2 = e * e
     e4 = ca.fmin(e2 * e2, cap)
     c_track = 1
@@ -204,7 +204,7 @@ def _symbolic_parts(cfg: PlannerConfig, substeps: int | None = None):
     r_input = ca.vertcat(ca.sqrt(w_dd) * u[0], ca.sqrt(w_da) * u[1])
     # terminal turning circle on the side facing the corridor's middle (see terminal_radius)
     sp, cp = ca.sin(x[4]), ca.cos(x[4])
-    toward = ca.vertcat(ca.dot(nrm_x, half - dist), ca.dot(nrm_y, half - dist))
+    toward = ca.vertcat(ca.dot(nrm_x * share, half - dist), ca.dot(nrm_y * share, half - dist))
     side = ca.sign(cp * toward[1] - sp * toward[0])
     side = ca.if_else(side == 0, 1, side)
     ccx = x[0] - side * rad * sp

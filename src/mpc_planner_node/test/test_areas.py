@@ -112,10 +112,11 @@ def test_plan_files_carry_the_area_and_lon_lat(tmp_path, capsys):
     plan, again = load_plan(out), load_plan(csv)
     assert plan.area is not None and plan.area.name == 'site'
     assert again.area.sha256 == plan.area.sha256
-    header = [line for line in csv.read_text().splitlines() if not line.startswith('#')][0]
-    cols = header.split(',')
+    lines = [line for line in csv.read_text().splitlines() if not line.startswith('#')]
+    cols = lines[0].split(',')
     assert 'lon' in cols and 'lat' in cols
-    data = np.genfromtxt(csv, delimiter=',', comments='#', names=True)
+    rows = np.array([[float(v) for v in line.split(',')] for line in lines[1:]])
+    data = {c: rows[:, i] for i, c in enumerate(cols)}
     lon, lat = plan.area.to_lonlat(data['X'], data['Y'])
     assert np.allclose(data['lon'], lon) and np.allclose(data['lat'], lat)
     assert abs(data['lon'] - ORIGIN[0]).max() < 0.01 and abs(data['lat'] - ORIGIN[1]).max() < 0.01

@@ -677,6 +677,7 @@ def path_figure(run: Path, plan: Path, out: Path, track=(175.0, 70.0)) -> Path:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
+    from road2track_core.area import rectangle
     from road2track_ros import bag, mcap_io
     from road2track_ros.plan_files import load_plan
 
@@ -689,19 +690,27 @@ def path_figure(run: Path, plan: Path, out: Path, track=(175.0, 70.0)) -> Path:
             if msg.speed_mps < 0.1:
                 stops.append((msg.x_m, msg.y_m))
     fig, ax = plt.subplots(figsize=(10, 4.8))
-    ax.add_patch(plt.Rectangle((0, 0), track[0], track[1], fill=False, lw=2, color='k'))
+    area = p.area if p.area is not None else rectangle(*track)  # the plan's own test area
+    rings = area.outlines()
+    for r in rings['edge']:
+        ax.plot(r[:, 0], r[:, 1], 'k-', lw=2)
+    for i, r in enumerate(rings['nogo']):
+        ax.fill(r[:, 0], r[:, 1], facecolor='none', edgecolor='firebrick', hatch='//',
+                label='no-go zone' if i == 0 else None)
     ax.plot(p.x_m, p.y_m, '--', color='tab:blue', lw=1.2, label='plan')
     ax.plot(xs, ys, '-', color='tab:orange', lw=1.5, label='driven (simulated vehicle)')
     if stops:
         sx, sy = zip(*stops, strict=True)
         ax.plot(sx, sy, 'o', color='tab:red', ms=4, label='standstill')
     ax.plot(p.x_m[0], p.y_m[0], 'k^', ms=8, label='start')
-    ax.set_xlim(-5, track[0] + 5)
-    ax.set_ylim(-5, track[1] + 5)
+    x0, y0, x1, y1 = area.bounds
+    ax.set_xlim(x0 - 5, x1 + 5)
+    ax.set_ylim(y0 - 5, y1 + 5)
     ax.set_aspect('equal')
     ax.set_xlabel('X [m]')
     ax.set_ylabel('Y [m]')
-    ax.set_title(f'Driven path on the {track[0]:g} m x {track[1]:g} m track ({p.plan_id})')
+    name = area.name or f'{x1 - x0:g} m x {y1 - y0:g} m area'
+    ax.set_title(f'Driven path on the {name} ({p.plan_id})')
     ax.legend(loc='upper right', fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=120)

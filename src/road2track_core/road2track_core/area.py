@@ -250,6 +250,28 @@ class Area:
         """Return :meth:`to_dict` as compact JSON (the plan file's ``area`` record)."""
         return json.dumps(self.to_dict(), separators=(',', ':'))
 
+    def outlines(self, margin_m: float = 0.0) -> dict[str, list[np.ndarray]]:
+        """Return closed rings to draw: ``edge`` (outer), ``nogo`` (holes), ``margin``.
+
+        ``margin`` is the boundary of the drivable area shrunk by ``margin_m`` (every ring of
+        it, holes grown); each ring is an ``n x 2`` array whose last point repeats the first.
+        """
+        def closed(ring: Any) -> np.ndarray:
+            a = np.asarray(ring, dtype=float)
+            return np.vstack([a, a[:1]])
+
+        out: dict[str, list[np.ndarray]] = {'edge': [closed(self.outer)],
+                                            'nogo': [closed(h) for h in self.holes],
+                                            'margin': []}
+        if margin_m > 0:
+            inner = self.polygon.buffer(-margin_m, join_style='mitre')
+            for poly in getattr(inner, 'geoms', [inner]):
+                if poly.is_empty:
+                    continue
+                out['margin'].append(np.asarray(poly.exterior.coords))
+                out['margin'] += [np.asarray(r.coords) for r in poly.interiors]
+        return out
+
     def describe(self) -> str:
         """Return a one-line summary (size, holes, frame, hash prefix)."""
         x0, y0, x1, y1 = self.bounds
