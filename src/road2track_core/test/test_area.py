@@ -136,3 +136,15 @@ def test_bad_files(tmp_path):
         load_area(y)
     with pytest.raises(FileNotFoundError):
         load_area(tmp_path / 'missing.geojson')
+
+
+def test_outlines_for_the_figures():
+    outer = [(0, 0), (150, 0), (150, 90), (0, 90)]
+    hole = [(50, 35), (100, 35), (100, 55), (50, 55)]
+    rings = Area(outer, [hole]).outlines(margin_m=1.0)
+    assert len(rings['edge']) == 1 and len(rings['nogo']) == 1
+    assert np.array_equal(rings['edge'][0][0], rings['edge'][0][-1])  # closed
+    # the margin: the boundary shrunk by 1 m and the island grown by 1 m
+    margin = sorted(rings['margin'], key=lambda r: -np.ptp(r[:, 0]))
+    assert np.ptp(margin[0][:, 0]) == pytest.approx(148) and np.ptp(margin[1][:, 0]) == \
+        pytest.approx(52)
