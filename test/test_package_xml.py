@@ -51,6 +51,8 @@ ROSDEP = {
     'catkin_pkg': 'python3-catkin-pkg',      # tests: this file's package.xml parser
     'pytest': 'python3-pytest',
     'websockets': 'python3-websockets',
+    'shapely': 'python3-shapely',
+    'pyproj': 'python3-pyproj',
 }
 
 #: Every rosdep key (not a ROS package) a package.xml may use: those of ROSDEP. ``xterm``

@@ -16,6 +16,9 @@
   <exec_depend>mcap-ros2-support</exec_depend>  <!-- io/mcap_io.py: pip mcap-ros2-support, pulls mcap -->
   <exec_depend>road2track_interfaces</exec_depend>  <!-- io/mcap_io.py: the .msg definitions it embeds -->
 
+  <exec_depend>python3-shapely</exec_depend>
+  <exec_depend>python3-pyproj</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>motion_sickness</test_depend>

@@ -26,3 +26,7 @@ class ConfigError(Error, ValueError):
     The base of every package's ``ConfigError``; :func:`~road2track_ros.node_main.run_node`
     prints it as one line and exits 2.
     """
+
+
+class AreaError(Error, ValueError):
+    """A test area (GeoJSON or YAML polygon) is malformed, invalid or cannot hold a drive."""
