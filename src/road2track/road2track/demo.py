@@ -37,7 +37,7 @@ import time
 from typing import Any
 
 from road2track.bringup.launch import Launcher, LaunchError, NodeSpec
-from road2track.errors import Error
+from road2track.errors import ConfigError, Error
 
 #: Participant id of the demo (on-road drive and simulated test-track run).
 PARTICIPANT = 'P00'
@@ -47,6 +47,10 @@ RUN_NAME = 'run'  # a rosbag2 bag directory: run/metadata.yaml, run/run_0.mcap
 
 class DemoError(Error, RuntimeError):
     """The demo could not finish (a component missing or failing); the message says which."""
+
+
+class InputError(ConfigError, ValueError):
+    """A file the demo was given is not what it needs (the message names it): exit status 2."""
 
 
 @dataclass(frozen=True)
@@ -69,10 +73,17 @@ class DemoSettings:
     :param plan_cache: a folder of plans made before (:func:`cached_plan`): the plan of this
         on-road drive is taken from there if the planner's code is the same, else made and
         kept there. None: always plan.
+    :param plan: drive this plan file instead of planning (the on-road drive of the table is
+        ``drive``, else the plan's own reference, found beside the plan file).
+    :param sim_params: a ROS parameter file for the simulated vehicle: its ``follower.*`` and
+        ``vehicle.*`` parameters (:func:`load_sim_params`), e.g. a follower like the car's.
+
+    ``duration_s`` None: the plan's length with ``plan``, the whole drive with ``drive``, else
+    :data:`DEFAULT_DURATION_S`.
     """
 
     out_dir: Path
-    duration_s: float = 180.0
+    duration_s: float | None = None
     seed: int = 1
     drive: Path | None = None
     profile: str = 'medium'
@@ -80,12 +91,18 @@ class DemoSettings:
     start_timeout_s: float = 60.0
     speed: float | None = None
     plan_cache: Path | None = None
+    plan: Path | None = None
+    sim_params: Path | None = None
 
     def __post_init__(self) -> None:
-        if not 20.0 <= self.duration_s <= 1800.0:
+        if self.duration_s is not None and not 20.0 <= self.duration_s <= 1800.0:
             raise ValueError(f'duration_s: expected 20-1800 s, got {self.duration_s}')
         if self.drive is not None and not Path(self.drive).exists():
             raise FileNotFoundError(f'drive: no such recording: {self.drive}')
+        if self.plan is not None and not Path(self.plan).is_file():
+            raise FileNotFoundError(f'--plan: no such plan file: {self.plan}')
+        if self.sim_params is not None:
+            load_sim_params(Path(self.sim_params))
         if self.speed is not None and not (math.isfinite(self.speed)
                                            and 0 <= self.speed <= 1000):
             raise ValueError(f'speed: expected a rate factor 0-1000 (0: as fast as possible), '
@@ -93,6 +110,69 @@ class DemoSettings:
         if self.extra_time_s < 0 or self.start_timeout_s <= 0:
             raise ValueError('extra_time_s must be >= 0 and start_timeout_s > 0, got '
                              f'{self.extra_time_s}, {self.start_timeout_s}')
+
+
+#: Length of the synthetic on-road drive when no duration is given [s].
+DEFAULT_DURATION_S = 180.0
+#: Parameter groups of the simulated vehicle a ``sim_params`` file may set.
+SIM_PARAM_GROUPS = ('follower.', 'vehicle.')
+
+
+def _flatten(d: dict[str, Any], prefix: str = '') -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f'{prefix}{k}.'))
+        else:
+            out[f'{prefix}{k}'] = v
+    return out
+
+
+def load_sim_params(path: Path) -> dict[str, Any]:
+    """Read the simulated vehicle's ``follower.*`` and ``vehicle.*`` parameters from a file.
+
+    The file is a ROS parameter file (``<node name or /**>: {ros__parameters: {...}}``, dotted
+    or nested names); each parameter must be one of ``vehicle_sim_node``'s in those groups, a
+    number inside its declared range.
+
+    :raises ValueError: the file is not such a file, or a parameter is unknown, of another
+        group, not a number or out of range (the message names the file and the parameter).
+    :raises FileNotFoundError: no such file.
+    """
+    import yaml
+
+    from vehicle_sim_node.node import PARAMS
+
+    where = f'--sim-params {path}'
+    try:
+        doc = yaml.safe_load(Path(path).read_text())
+    except yaml.YAMLError as e:
+        raise ValueError(f'{where}: not YAML ({str(e).splitlines()[0]})') from e
+    blocks = [v.get('ros__parameters') for v in doc.values()
+              if isinstance(v, dict)] if isinstance(doc, dict) else []
+    if not blocks or not all(isinstance(b, dict) for b in blocks):
+        raise ValueError(f'{where}: expected a ROS parameter file (<node>: ros__parameters: '
+                         '{follower.lookahead_min_m: 3.0, ...})')
+    rows = {p.name: p for p in PARAMS if p.name.startswith(SIM_PARAM_GROUPS)}
+    params: dict[str, Any] = {}
+    for b in blocks:
+        params.update(_flatten(b))
+    for name, value in params.items():
+        p = rows.get(name)
+        if p is None:
+            raise ValueError(f'{where}: {name} is not a parameter of the simulated vehicle\'s '
+                             f'follower or model (expected one of {", ".join(sorted(rows))})')
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(
+            value)
+        lo = -math.inf if p.min_value is None else p.min_value
+        hi = math.inf if p.max_value is None else p.max_value
+        if name.startswith('vehicle.'):
+            lo = max(lo, 1e-9)  # masses, inertia, lengths, stiffnesses
+        if not ok or not lo <= value <= hi:
+            raise ValueError(f'{where}: {name} = {value!r}; expected a number in [{lo:g}, '
+                             f'{hi:g}] ({p.description})')
+        params[name] = float(value)
+    return params
 
 
 @dataclass
@@ -399,6 +479,14 @@ CLOCK_STALL_S = 60.0
 SIM_TIME_OVERRIDES = {'can_bridge_node': {'publish.frames': False}}
 
 
+def with_sim_params(specs: list[NodeSpec], params: dict[str, Any]) -> list[NodeSpec]:
+    """Return ``specs`` with ``params`` set on the simulated vehicle (over its params file)."""
+    from dataclasses import replace
+
+    return [replace(s, parameters={**s.parameters, **params})
+            if s.executable == 'vehicle_sim_node' else s for s in specs]
+
+
 def sim_time_specs(specs: list[NodeSpec], speed: float) -> list[NodeSpec]:
     """Return ``specs`` on simulated time: ``clock_node`` first, ``use_sim_time`` for each.
 
@@ -454,6 +542,8 @@ def drive_plan(plan_path: Path, out: Path, settings: DemoSettings, progress: Pro
         specs = _specs(out, plan_path, plan.sha256, server.url, plan.x_m[0], plan.y_m[0],
                        plan.psi_rad[0], plan.duration_s, settings.profile, participant,
                        use_sim_time=settings.speed is not None)
+        if settings.sim_params is not None:
+            specs = with_sim_params(specs, load_sim_params(Path(settings.sim_params)))
         if settings.speed is not None:
             specs = sim_time_specs(specs, settings.speed)
         _start_graph(mon, specs, out, settings, progress, launcher)
@@ -717,15 +807,18 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
     out = Path(settings.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    onroad, participant = _write_onroad(settings, out, progress)
+    duration = _duration(settings)
+    onroad, participant = _write_onroad(settings, out, progress, duration)
     progress('[2/4] planning it onto the 175 m x 70 m track (MPC, Np = 90, Ts = 0.1 s)')
     t_plan = time.monotonic()
     cached = False
-    if settings.plan_cache is None:
-        plan = plan_drive(onroad, out, settings.duration_s, progress)
+    if settings.plan is not None:
+        plan = Path(settings.plan)
+        progress(f'  the given plan {plan} (no planning)')
+    elif settings.plan_cache is None:
+        plan = plan_drive(onroad, out, duration, progress)
     else:
-        plan, cached = cached_plan(onroad, out, settings.duration_s, settings.plan_cache,
-                                   progress)
+        plan, cached = cached_plan(onroad, out, duration, settings.plan_cache, progress)
     planning_s = time.monotonic() - t_plan
     progress('[3/4] closed-loop drive: bus, simulated vehicle, bridge, planner, MSDV monitor, '
              'MISC logger + scripted participant, recorder')
@@ -758,26 +851,78 @@ def run_demo(settings: DemoSettings, progress: Progress = print) -> DemoResult:
     return result
 
 
-def _write_onroad(settings: DemoSettings, out: Path, progress: Progress) -> tuple[Path, str]:
+def _duration(settings: DemoSettings) -> float | None:
+    """Return the length of the drive to recreate [s]; None: the whole drive."""
+    if settings.duration_s is not None:
+        return settings.duration_s
+    if settings.plan is not None:
+        from road2track_core.errors import PlanError
+        from road2track_ros.plan_files import load_plan
+
+        try:
+            return load_plan(settings.plan).duration_s
+        except PlanError as e:
+            raise InputError(f'--plan: {e}') from e
+    return None if settings.drive is not None else DEFAULT_DURATION_S
+
+
+def plan_reference_file(plan: Path) -> Path:
+    """Return the on-road drive a plan was made from, found beside the plan file.
+
+    :raises DemoError: the plan names several references or none, or it is not there.
+    """
+    import json as _json
+
+    from road2track_ros.plan_files import read_plan_metadata
+
+    try:
+        refs = _json.loads(read_plan_metadata(plan).get('references', '[]'))
+    except ValueError:
+        refs = []
+    if len(refs) != 1:
+        raise InputError(f'--plan {plan}: the plan names {len(refs)} references '
+                        f'({", ".join(refs) or "none"}); pass the on-road drive with --drive')
+    found = Path(plan).parent / Path(refs[0]).name
+    if not found.exists():
+        raise InputError(f'--plan {plan}: its reference {refs[0]} is not beside it ({found}); '
+                        'pass the on-road drive with --drive FILE')
+    return found
+
+
+def _write_onroad(settings: DemoSettings, out: Path, progress: Progress,
+                  duration: float | None) -> tuple[Path, str]:
     """Write the on-road drive (step 1); return its file and the participant id."""
-    progress(f'[1/4] on-road drive ({settings.duration_s:.0f} s)')
-    if settings.drive is None:
+    progress('[1/4] on-road drive (' + ('the whole drive' if duration is None else
+                                        f'{duration:.0f} s') + ')')
+    src = settings.drive
+    if src is None and settings.plan is not None:
+        src = plan_reference_file(Path(settings.plan))
+        progress(f'  the plan\'s reference: {src}')
+    if src is None:
         from road2track.onroad import write_onroad_mcap
 
-        onroad = write_onroad_mcap(out / 'onroad.mcap', settings.duration_s, settings.seed)
+        onroad = write_onroad_mcap(out / 'onroad.mcap', duration, settings.seed)
         progress(f'  synthetic urban drive, seed {settings.seed}: {onroad}')
         return onroad, PARTICIPANT
-    src = Path(settings.drive)
+    return _copy_onroad(Path(src), out, progress, duration)
+
+
+def _copy_onroad(src: Path, out: Path, progress: Progress,
+                 duration: float | None) -> tuple[Path, str]:
+    """Write the first ``duration`` s (None: all) of the on-road drive ``src`` to the folder."""
+    if src.resolve() == (out / 'onroad.mcap').resolve():
+        return src, onroad_participant(src)  # the plan's reference is the demo's own
     if src.suffix.lower() == '.csv':
-        from mpc_planner_node.reference import ReferenceDataError
+        from mpc_planner_node.reference import ReferenceDataError, read_reference
         from road2track.onroad import write_csv_onroad
 
         try:
-            onroad = write_csv_onroad(src, out / 'onroad.mcap', settings.duration_s)
+            duration = read_reference(src).duration_s if duration is None else duration
+            onroad = write_csv_onroad(src, out / 'onroad.mcap', duration)
         except ReferenceDataError as e:
             raise DemoError(f'--drive: {e} (expected the planner\'s CSV: t, ax, ay[, v, '
                             f'yaw_rate] in s, m/s^2, m/s, rad/s)') from e
-        progress(f'  first {settings.duration_s:.0f} s of {src} (CSV, participant '
+        progress(f'  first {duration:.0f} s of {src} (CSV, participant '
                  f'{PARTICIPANT}): {onroad}')
         return onroad, PARTICIPANT
     from road2track_ros.bag import BagError
@@ -785,13 +930,25 @@ def _write_onroad(settings: DemoSettings, out: Path, progress: Progress) -> tupl
 
     try:
         participant = onroad_participant(src)
-        onroad = trim_recording(src, out / 'onroad.mcap', settings.duration_s, participant)
+        duration = _recording_span_s(src) if duration is None else duration
+        onroad = trim_recording(src, out / 'onroad.mcap', duration, participant)
     except (McapReadError, BagError) as e:
         raise DemoError(f'--drive: {e}; expected an on-road recording (MCAP or bag folder '
                         f'with vehicle/state) or a CSV (t, ax, ay[, v, yaw_rate])') from e
-    progress(f'  first {settings.duration_s:.0f} s of {src} (participant '
+    progress(f'  first {duration:.0f} s of {src} (participant '
              f'{participant}): {onroad}')
     return onroad, participant
+
+
+def _recording_span_s(src: Path) -> float:
+    """Return the time a recording spans [s] (its files' first to last message)."""
+    from road2track_ros import bag, mcap_io
+
+    spans = [mcap_io.time_span_ns(f) for f in bag.mcap_files(src)]
+    spans = [sp for sp in spans if sp is not None]
+    if not spans:
+        raise DemoError(f'--drive {src}: an empty recording')
+    return (max(b for _, b in spans) - min(a for a, _ in spans)) * 1e-9
 
 
 def _compare(onroad: Path, run: Path, plan: Path, out: Path, participant: str,

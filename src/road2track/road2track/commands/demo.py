@@ -14,15 +14,24 @@ HELP = ('Recreate a bundled on-road drive on the 175 m x 70 m track in closed lo
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the command's options."""
-    parser.add_argument('--duration', type=float, default=180.0, metavar='S',
-                        help='length of the on-road drive to recreate [s] (default 180; the '
-                             'drive runs in real time)')
+    parser.add_argument('--duration', type=float, default=None, metavar='S',
+                        help='length of the on-road drive to recreate [s] (20-1800; default: '
+                             'the whole --drive or --plan, else 180 s of the synthetic drive)')
     parser.add_argument('--seed', type=int, default=1,
                         help='seed of the synthetic urban on-road drive (default 1)')
     parser.add_argument('--drive', type=Path, metavar='FILE',
                         help='use this on-road drive instead of the synthetic one: a recording '
                              '(MCAP or bag folder with vehicle/state) or a CSV (t, ax, ay[, v, '
-                             'yaw_rate]; SI units); its first --duration seconds')
+                             'yaw_rate]; SI units); its first --duration seconds (default: '
+                             'all of it); with --plan, the on-road drive of the MSDV table')
+    parser.add_argument('--plan', type=Path, metavar='PLAN.mcap',
+                        help='drive this plan (from road2track plan) instead of planning; the '
+                             'MSDV table compares it with --drive, else with the plan\'s own '
+                             'reference (found beside the plan file)')
+    parser.add_argument('--sim-params', type=Path, metavar='FILE',
+                        help='ROS parameter file for the simulated vehicle: its follower.* and '
+                             'vehicle.* parameters (e.g. follower.lookahead_min_m: 3.0), to try '
+                             'a follower like your car\'s')
     parser.add_argument('-o', '--output', type=Path, metavar='DIR',
                         help='folder for the run (default road2track_demo/<UTC time>)')
     parser.add_argument('--speed', type=float, default=None, metavar='N',
@@ -44,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         settings = demo.DemoSettings(out_dir=args.output or demo.default_out_dir(),
                                      duration_s=args.duration, seed=args.seed, drive=args.drive,
-                                     profile=args.profile, speed=args.speed)
+                                     profile=args.profile, speed=args.speed,
+                                     plan=args.plan, sim_params=args.sim_params)
     except (ValueError, OSError) as e:
         print(f'road2track demo: {e}', file=sys.stderr)
         return 2
@@ -54,6 +64,9 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         result = demo.run_demo(settings, progress)
+    except demo.InputError as e:
+        print(f'road2track demo: {e}', file=sys.stderr)
+        return 2
     except demo.DemoError as e:
         print(f'road2track demo: {e}', file=sys.stderr)
         return 1

@@ -43,6 +43,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--allow-violations', action='store_true',
                         help='write the plan even if a point breaks a guarantee (track margin, '
                              'speed bounds); exit status stays 1')
+    parser.add_argument('--pilot', action='append', default=[], metavar='RUN',
+                        help='a recorded test-track run (bag folder or MCAP) of an earlier plan '
+                             'of this reference: the plan is corrected so that the ride, not '
+                             'the plan, reproduces the road\'s dose; repeat it for a further '
+                             'pilot of the corrected plan, in order (see mpc_planner_node.pilot)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.add_argument('--make-urban-reference', metavar='CSV',
                         help='instead of planning: write the seeded synthetic urban drive as '
@@ -124,6 +129,10 @@ def run(args: argparse.Namespace) -> int:
         print(f'road2track plan: {e}', file=sys.stderr)
         return EXIT_INPUT
     print(format_report(out.report))
+    if 'pilot' in out.report:
+        from mpc_planner_node.pilot import format_pilot
+
+        print(format_pilot(out.report['pilot']))
     refused = _refusal(out, args.allow_violations)
     if refused:
         print(f'road2track plan: {refused}', file=sys.stderr)
@@ -175,7 +184,7 @@ def _plan(args: argparse.Namespace, figure):
     from mpc_planner_node.pipeline import check_plan_outputs, plan_files
     from road2track_ros.files import check_input
 
-    check_plan_outputs(args.references, args.output, csv_path=args.csv,
+    check_plan_outputs([*args.references, *args.pilot], args.output, csv_path=args.csv,
                        report_path=args.report, figure_path=figure, config_path=args.config)
     for ref in args.references:  # MCAP is read streaming; a CSV is held in memory
         if not str(ref).lower().endswith('.mcap'):
@@ -186,6 +195,12 @@ def _plan(args: argparse.Namespace, figure):
             cfg, solver=dataclasses.replace(cfg.solver, method=args.solver))
     update, close = _progress_bar(args.quiet)
     try:
+        if args.pilot:
+            from mpc_planner_node.pilot import plan_with_pilots
+
+            return plan_with_pilots(args.references, args.pilot, cfg=cfg, align=args.align,
+                                    plan_id=args.plan_id, progress=update,
+                                    max_duration_s=args.duration)
         return plan_files(args.references, cfg=cfg, align=args.align, plan_id=args.plan_id,
                           progress=update, max_duration_s=args.duration)
     finally:
