@@ -56,6 +56,8 @@ reference:
   dose_match: true            # scale ax, ay so the plan's running MSDV follows the road's
   dose_gain_max: 1.5
   dose_warmup_s: 20.0
+  dose_horizon_s: 60.0        # the plan's running dose meets the road's this far ahead
+  dose_memory_s: 60.0         # time constant of the planner's delivered share of the asked dose
 solver:
   method: rti
   qp_solver: hpipm

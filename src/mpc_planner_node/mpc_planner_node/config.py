@@ -247,6 +247,10 @@ class ReferenceSettings:
         drive); the gain compensates.  ``false``: the paper's literal tracking.
     :param dose_gain_max: the gain stays in ``[1 / dose_gain_max, dose_gain_max]``.
     :param dose_warmup_s: planned time before the gain starts to adapt [s].
+    :param dose_horizon_s: the plan's cumulative dose is steered to meet the road's this far
+        ahead [s]: a shortfall or an excess is made up within about this time.
+    :param dose_memory_s: time constant over which the planner's delivered share of the asked
+        dose is estimated [s].
     """
 
     lowpass: str = 'equiripple'
@@ -254,6 +258,8 @@ class ReferenceSettings:
     dose_match: bool = True
     dose_gain_max: float = 1.5
     dose_warmup_s: float = 20.0
+    dose_horizon_s: float = 60.0
+    dose_memory_s: float = 60.0
 
     def __post_init__(self) -> None:
         from motion_sickness.filters import LOWPASS_DESIGNS
@@ -270,6 +276,9 @@ class ReferenceSettings:
             'reference', 'dose_gain_max', self.dose_gain_max, 1, 3))
         object.__setattr__(self, 'dose_warmup_s', _check_number(
             'reference', 'dose_warmup_s', self.dose_warmup_s, 0, 600))
+        for name in ('dose_horizon_s', 'dose_memory_s'):
+            object.__setattr__(self, name, _check_number(
+                'reference', name, getattr(self, name), 1, 3600))
 
 
 @dataclass(frozen=True)

@@ -147,14 +147,22 @@ def _ref_window(ax: np.ndarray, ay: np.ndarray, k: int, n: int,
 
 
 class DoseGain:
-    """The per-axis reference gain that makes the plan's MSDV follow the road's.
+    """The per-axis reference gain that makes the plan's running MSDV follow the road's.
 
-    All energies are Wf-weighted and summed over the points planned so far: ``E_road`` of the
-    road (unfiltered), ``E_ref`` of the tracked reference, ``E_cmd`` of the reference times the
-    gain the MPC was given, ``E_plan`` of the plan.  ``T^2 = E_plan / E_cmd`` is how much of
-    what it is asked for the planner delivers; the gain is ``sqrt(E_road / E_ref) / T``, the
-    gain at which it delivers the road's dose.  Ratios of sums over the whole past, so the gain
-    moves smoothly; it is 1 during the warm-up and stays in ``[1 / gain_max, gain_max]``.
+    All energies are Wf-weighted (``a_w^2`` summed over plan points).  The road's (unfiltered)
+    and the tracked reference's are known for the whole drive in advance; the plan's is known
+    for the points planned so far, ``E_plan(k)``.  Once a second the gain is chosen so that the
+    plan's cumulative dose meets the road's ``horizon_s`` ahead:
+
+    ``g^2 = (E_road(k + H) - E_plan(k)) / (T^2 E_ref(k .. k + H))``
+
+    where ``T^2 = E_plan / E_cmd`` is how much of what it was asked (the reference times the
+    gain it was given) the planner delivered lately (sums forgotten with the time constant
+    ``memory_s``).  A plan that fell behind the road's dose (the track's speed floor, its
+    edges) is asked for more until it has caught up; one ahead of it (the MPC's own turning
+    and speed keeping while the road is quiet, e.g. on a motorway) for less.  So the running
+    dose, not only the total, follows the road's.  The gain is 1 during the warm-up and stays
+    in ``[1 / gain_max, gain_max]``.
 
     :param road: the road's ``(ax, ay)`` on the plan grid (unfiltered) [m/s^2].
     :param tracked: the reference the MPC tracks, ``(ax, ay)`` [m/s^2].
@@ -162,33 +170,38 @@ class DoseGain:
     :param gain_max: bound of the gains.
     :param warmup_s: planned time before the gains adapt [s].
     :param enabled: ``False``: the gains stay 1.
+    :param horizon_s: how far ahead the plan's dose is to meet the road's [s].
+    :param memory_s: time constant of the delivered share ``T^2`` [s].
     """
 
     def __init__(self, road: tuple[np.ndarray, np.ndarray],
                  tracked: tuple[np.ndarray, np.ndarray], ts_s: float, gain_max: float = 1.5,
-                 warmup_s: float = 20.0, enabled: bool = True) -> None:
-        from scipy import signal
-
+                 warmup_s: float = 20.0, enabled: bool = True, horizon_s: float = 60.0,
+                 memory_s: float = 60.0) -> None:
         from motion_sickness.weighting import design_sos
 
         self.enabled = enabled
         self.gain = [1.0, 1.0]
         self._lo, self._hi = 1.0 / gain_max, gain_max
         self._warmup = int(round(warmup_s / ts_s))
+        self._horizon = max(1, int(round(horizon_s / ts_s)))
+        self._memory_s = memory_s
+        self._ts = ts_s
         self._sos = design_sos('wf', 1.0 / ts_s)
         self._every = max(1, int(round(1.0 / ts_s)))  # adapt once a second
-
-        def energy(x: np.ndarray) -> np.ndarray:
-            w = signal.sosfilt(self._sos, x, zi=signal.sosfilt_zi(self._sos) * x[0])[0]
-            return w * w
-
-        self._road = [np.cumsum(energy(x)) for x in road]
-        self._ref_e = [energy(x) for x in tracked]
-        self._ref = [np.cumsum(e) for e in self._ref_e]
+        self._road = [np.cumsum(self._energy(x)) for x in road]
+        self._ref_e = [self._energy(x) for x in tracked]
+        self._ref = [np.concatenate([[0.0], np.cumsum(e)]) for e in self._ref_e]
         self._zi: list[np.ndarray | None] = [None, None]
-        self._plan = [0.0, 0.0]
-        self._cmd = [0.0, 0.0]
+        self._plan = [0.0, 0.0]  # cumulative
+        self._recent = [[0.0, 0.0], [0.0, 0.0]]  # per axis: forgotten sums of plan, command
         self._done = 0
+
+    def _energy(self, x: np.ndarray) -> np.ndarray:
+        from scipy import signal
+
+        w = signal.sosfilt(self._sos, x, zi=signal.sosfilt_zi(self._sos) * x[0])[0]
+        return w * w
 
     def update(self, k: int, plan_x: np.ndarray, plan_y: np.ndarray) -> None:
         """Take the plan's points ``[.., k)`` (final by now) into account and adapt.
@@ -199,24 +212,35 @@ class DoseGain:
 
         if not self.enabled or k < self._done + self._every:
             return
+        forget = math.exp(-(k - self._done) * self._ts / self._memory_s)
         for i, x in enumerate((plan_x, plan_y)):
             seg = x[self._done:k]
             if self._zi[i] is None:
                 self._zi[i] = signal.sosfilt_zi(self._sos) * seg[0]
             w, self._zi[i] = signal.sosfilt(self._sos, seg, zi=self._zi[i])
-            self._plan[i] += float(np.dot(w, w))
-            self._cmd[i] += self.gain[i] ** 2 * float(self._ref_e[i][self._done:k].sum())
+            e_plan = float(np.dot(w, w))
+            e_cmd = self.gain[i] ** 2 * float(self._ref_e[i][self._done:k].sum())
+            self._plan[i] += e_plan
+            rec = self._recent[i]
+            rec[0], rec[1] = rec[0] * forget + e_plan, rec[1] * forget + e_cmd
         self._done = k
         if k < self._warmup:
             return
         for i in range(2):
-            j = min(k, len(self._road[i])) - 1
-            road, ref = float(self._road[i][j]), float(self._ref[i][j])
-            if road <= 0 or ref <= 0 or self._plan[i] <= 1e-12 or self._cmd[i] <= 1e-12:
-                continue
-            transfer2 = self._plan[i] / self._cmd[i]
-            g = math.sqrt(road / ref / transfer2)
-            self.gain[i] = min(self._hi, max(self._lo, g))
+            self._adapt(i, k)
+
+    def _adapt(self, i: int, k: int) -> None:
+        """Set axis ``i``'s gain so the plan's dose meets the road's ``horizon`` ahead."""
+        plan_recent, cmd_recent = self._recent[i]
+        n = len(self._road[i])
+        end = min(k + self._horizon, n)
+        ahead = float(self._ref[i][end] - self._ref[i][min(k, n)])
+        if plan_recent <= 1e-12 or cmd_recent <= 1e-12 or ahead <= 1e-12:
+            return
+        need = float(self._road[i][end - 1]) - self._plan[i]
+        transfer2 = plan_recent / cmd_recent
+        g = math.sqrt(need / (transfer2 * ahead)) if need > 0 else self._lo
+        self.gain[i] = min(self._hi, max(self._lo, g))
 
 
 def _stop_profile(v0: float, v1: float, a_desired: float, ts: float) -> tuple[np.ndarray, float]:
@@ -307,7 +331,8 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     road = (ax_ref if ref.ax_raw_mps2 is None else ref.ax_raw_mps2,
             ay_ref if ref.ay_raw_mps2 is None else ref.ay_raw_mps2)
     dose = DoseGain(road, (ax_ref, ay_ref), ts, rs.dose_gain_max, rs.dose_warmup_s,
-                    enabled=rs.dose_match)
+                    enabled=rs.dose_match, horizon_s=rs.dose_horizon_s,
+                    memory_s=rs.dose_memory_s)
     gains = _drive(ref, stops, dose, solver, cfg, tr, stats, progress)
     stats.n_points = total
     plan = tr.plan(ts, plan_id, ax_ref, ay_ref, gains)
