@@ -23,6 +23,17 @@ phase (:func:`tracking_by_phase`: MPC driving free, at the speed floor, near an 
 standing, pulling away), the speed range and mean, the smallest distance to a track edge, the
 solver's time per step (median, p95, max), failures, retries and bounded recoveries with their
 time.  :func:`plot` draws the path on the track and reference vs generated ``ax`` and ``ay``.
+
+``fidelity`` (:func:`plan_fidelity`): the plan against the road beyond the total dose, from the
+one implementation, :func:`motion_sickness.fidelity.compare`: per axis (``x``, ``y``, ``yaw``)
+the dose per octave band (0.0625-1 Hz) with its share of the road's and the plan/road ratio,
+the running MSDV against the road's and its worst deviation from the third minute on, the
+correlation of the weighted signals at the best lag (within 5 s); and ``targets``, the
+open-loop targets (:data:`motion_sickness.fidelity.OPEN_LOOP_TARGETS`) as met or not.  The yaw
+dose is the paper's MSDV of the yaw acceleration (Wf on the derivative of the yaw rate); the
+road's yaw rate is the recorded one, or, for a reference without it, estimated as
+``a_y v / (v^2 + (2 m/s)^2)`` (``yaw_source``).  :func:`plot` adds the band doses and the running
+MSDV.
 """
 
 from __future__ import annotations
@@ -126,6 +137,60 @@ def msdv_table(result: PlanResult, cfg: PlannerConfig) -> dict[str, dict[str, An
     return out
 
 
+#: Speed below which the yaw rate estimated from ``a_y / v`` is damped [m/s].
+YAW_ESTIMATE_V0_MPS = 2.0
+
+
+def road_yaw_rate(result: PlanResult) -> tuple[np.ndarray | None, str]:
+    """Return the road's yaw rate on the plan grid [rad/s] and where it comes from.
+
+    ``'recorded'``: the reference's own; ``'estimated from a_y / v'``: ``a_y v / (v^2 + v0^2)``
+    from the unfiltered ``a_y`` and the speed (``v0`` = :data:`YAW_ESTIMATE_V0_MPS` keeps the
+    standstills finite); ``'none'``: neither is known.
+    """
+    n = len(result.plan)
+    if result.yaw_rate_road is not None and len(result.yaw_rate_road) >= n:
+        return np.asarray(result.yaw_rate_road[:n], dtype=float), 'recorded'
+    ay = result.ay_ref if result.ay_raw is None else result.ay_raw
+    if result.v_road is None or len(result.v_road) < n:
+        return None, 'none'
+    v = np.asarray(result.v_road[:n], dtype=float)
+    return ay[:n] * v / (v * v + YAW_ESTIMATE_V0_MPS ** 2), 'estimated from a_y / v'
+
+
+def plan_fidelity(result: PlanResult, settings: Any = None) -> Any:
+    """Return the plan against the road (:class:`motion_sickness.fidelity.Fidelity`).
+
+    The road is the unfiltered reference on the plan grid (``x``, ``y``) and its yaw rate
+    (:func:`road_yaw_rate`); the plan's yaw rate is its model state.
+    """
+    from motion_sickness.fidelity import compare
+
+    plan = result.plan
+    n = len(plan)
+    road = {'x': (result.ax_ref if result.ax_raw is None else result.ax_raw)[:n],
+            'y': (result.ay_ref if result.ay_raw is None else result.ay_raw)[:n]}
+    ride = {'x': plan.ax_mps2, 'y': plan.ay_mps2}
+    yaw, _ = road_yaw_rate(result)
+    if yaw is not None and 'yaw_rate' in plan.extras:
+        road['yaw'], ride['yaw'] = yaw, plan.extras['yaw_rate']
+    return compare(plan.t_s, road, plan.t_s, ride, settings)
+
+
+def fidelity_section(result: PlanResult) -> dict[str, Any]:
+    """Return the report's ``fidelity`` section (module docstring), targets included."""
+    from motion_sickness.fidelity import check_targets
+
+    fid = plan_fidelity(result)
+    out = fid.to_dict()
+    out['yaw_source'] = road_yaw_rate(result)[1]
+    checks = check_targets(fid)
+    out['targets'] = [{'name': c.name, 'value': c.value, 'limit': c.limit, 'met': c.met,
+                       'text': c.text} for c in checks]
+    out['targets_met'] = all(c.met for c in checks)
+    return out
+
+
 def _dose_gain(result: PlanResult, cfg: PlannerConfig) -> dict[str, Any]:
     out: dict[str, Any] = {'enabled': cfg.reference.dose_match}
     for axis in ('x', 'y'):
@@ -157,6 +222,7 @@ def fidelity_report(result: PlanResult, cfg: PlannerConfig,
                              'drift_highpass_hz': cfg.reference.drift_highpass_hz},
         'dose_gain': _dose_gain(result, cfg),
         'msdv_mps1_5': msdv_table(result, cfg),
+        'fidelity': fidelity_section(result),
         'tracking_rms': {
             'ax_mps2': float(np.sqrt(np.mean((plan.ax_mps2 - result.ax_ref) ** 2))),
             'ay_mps2': float(np.sqrt(np.mean((plan.ay_mps2 - result.ay_ref) ** 2))),
@@ -199,6 +265,7 @@ def format_report(rep: dict[str, Any]) -> str:
         f"plan {rep['plan_id']}  ({rep['duration_s']:.1f} s, {rep['n_points']} points, "
         f"sha256 {rep['sha256'][:16]}...)",
         *_msdv_lines(rep),
+        *fidelity_lines(rep.get('fidelity')),
         *_plan_lines(rep),
         _solver_line(rep['solver']),
     ]
@@ -230,6 +297,39 @@ def _msdv_lines(rep: dict[str, Any]) -> list[str]:
             f"{dg[a]['mean']:.2f} mean ({dg[a]['min']:.2f}-{dg[a]['max']:.2f})"
             for a in ('x', 'y')))
     return lines
+
+
+def fidelity_lines(fid: dict[str, Any] | None, what: str = 'plan') -> list[str]:
+    """The fidelity table (bands, correlation, running MSDV) and the targets, as text."""
+    if not fid:
+        return []
+    f = _num
+    centres = fid['settings']['band_centres_hz']
+    lines = [f'fidelity, {what} vs road (Wf): MSDV diff %, correlation at the best lag '
+             f"(within {fid['settings']['max_lag_s']:g} s), worst running-MSDV diff from "
+             f"{fid['settings']['running_from_s']:g} s; per octave band "
+             f"({', '.join(f'{c:g}' for c in centres)} Hz): road share % / diff %"]
+    for axis, r in fid['axes'].items():
+        bands = '  '.join(f"{f(100 * b['road_share'], 0)}/{f(b['difference_pct'], 0)}"
+                          for b in r['bands'][:len(centres)])
+        at = r['running_worst_at_s']
+        lines.append(f"  {axis:<4}{_signed(r['difference_pct']):>7} %  r {f(r['correlation'])} "
+                     f"at {_signed(r['lag_s'])} s  running {_signed(r['running_worst_pct'])} % "
+                     f"(t = {f(at, 0)} s)  bands {bands}")
+    if 'yaw' in fid['axes']:
+        lines.append(f"  (yaw: MSDV of the yaw acceleration, rad/s^1.5; road's yaw rate "
+                     f"{fid.get('yaw_source', '?')})")
+    if 'targets' in fid:
+        bad = [t['text'] for t in fid['targets'] if not t['met']]
+        n = len(fid['targets'])
+        lines.append(f'open-loop targets: {n - len(bad)} of {n} met'
+                     + ('' if not bad else '; NOT MET: ' + '; '.join(bad)))
+    return lines
+
+
+def _signed(v: float | None) -> str:
+    """``v`` with a sign and one decimal, '-' for None."""
+    return '-' if v is None else f'{v:+.1f}'
 
 
 def _plan_lines(rep: dict[str, Any]) -> list[str]:
@@ -270,9 +370,9 @@ def plot(result: PlanResult, cfg: PlannerConfig, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     plan = result.plan
-    fig = plt.figure(figsize=(17, 7), layout='constrained')
-    gs = fig.add_gridspec(2, 3, width_ratios=[1.3, 1, 0.7])
-    _plot_track(fig, fig.add_subplot(gs[:, 0]), plan, cfg.track)
+    fig = plt.figure(figsize=(17, 10.5), layout='constrained')
+    gs = fig.add_gridspec(3, 3, width_ratios=[1.3, 1, 0.7])
+    _plot_track(fig, fig.add_subplot(gs[:2, 0]), plan, cfg.track)
     for row, (name, ref, gen) in enumerate((('a_x', result.ax_ref, plan.ax_mps2),
                                             ('a_y', result.ay_ref, plan.ay_mps2))):
         a = fig.add_subplot(gs[row, 1])
@@ -284,6 +384,10 @@ def plot(result: PlanResult, cfg: PlannerConfig, path: str | Path) -> Path:
         if row == 1:
             a.set_xlabel('t [s]')
         _plot_spectra(fig.add_subplot(gs[row, 2]), name, ref, gen, 1.0 / plan.ts_s, row)
+    fid = plan_fidelity(result)
+    plot_bands(fig.add_subplot(gs[2, 0]), fid, ('x', 'y'), 'plan')
+    plot_running(fig.add_subplot(gs[2, 1]), fid, 'plan')
+    plot_bands(fig.add_subplot(gs[2, 2]), fid, ('yaw',), 'plan')
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -331,3 +435,44 @@ def _plot_spectra(sp: Any, name: str, ref: Any, gen: Any, fs: float, row: int) -
         sp.set_title('amplitude spectrum (0-1 Hz)')
     else:
         sp.set_xlabel('f [Hz]')
+
+
+def plot_bands(ax: Any, fid: Any, axes: tuple[str, ...], what: str = 'plan') -> None:
+    """Bars of the dose per octave band, road vs ``what``, for ``axes`` of ``fid``."""
+    axes = tuple(a for a in axes if a in fid.axes)
+    if not axes:
+        ax.set_axis_off()
+        ax.set_title('no yaw rate in the road' if axes == () else '')
+        return
+    labels = [b.label for b in next(iter(fid.axes.values())).bands]
+    x = np.arange(len(labels))
+    width = 0.8 / (2 * len(axes))
+    for j, a in enumerate(axes):
+        r = fid.axes[a]
+        for k, (name, vals) in enumerate((('road', [b.road for b in r.bands]),
+                                          (what, [b.ride for b in r.bands]))):
+            ax.bar(x + (2 * j + k - len(axes) + 0.5) * width, vals, width,
+                   label=f'{a} {name}', alpha=0.6 if k == 0 else 1.0)
+    ax.set_xticks(x, labels, fontsize=8)
+    unit = fid.axes[axes[0]].unit
+    ax.set_ylabel(f'MSDV in the band [{unit}]')
+    ax.set_title(f'dose per octave band (Wf), {", ".join(axes)}')
+    ax.grid(alpha=0.3, axis='y')
+    ax.legend(fontsize=8)
+
+
+def plot_running(ax: Any, fid: Any, what: str = 'plan') -> None:
+    """The running MSDV(t) of ``x`` and ``y``, road (dashed) vs ``what``."""
+    for a in ('x', 'y'):
+        r = fid.axes.get(a)
+        if r is None:
+            continue
+        line = ax.plot(r.running_t_s, r.running_ride, lw=1.2, label=f'{a} {what}')[0]
+        ax.plot(r.running_t_s, r.running_road, '--', lw=1, color=line.get_color(),
+                label=f'{a} road')
+    ax.axvline(fid.settings.running_from_s, color='grey', lw=0.8, ls=':')
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('MSDV(t) [m/s$^{1.5}$]')
+    ax.set_title('running MSDV (Wf); the dotted line: where the target starts')
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)

@@ -134,6 +134,9 @@ class PlanResult:
     #: the reference resampled but unfiltered (the road's ISO 2631-1 dose), if known
     ax_raw: np.ndarray | None = None
     ay_raw: np.ndarray | None = None
+    #: the road's yaw rate [rad/s] and speed [m/s] on the plan grid, if the reference has them
+    yaw_rate_road: np.ndarray | None = None
+    v_road: np.ndarray | None = None
 
 
 def _ref_window(ax: np.ndarray, ay: np.ndarray, k: int, n: int,
@@ -341,7 +344,8 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     if progress is not None:
         progress(total, total)
     return PlanResult(plan=plan, ax_ref=ax_ref, ay_ref=ay_ref, phase=tr.phase, states=tr.states,
-                      stats=stats, stops=stops, ax_raw=ref.ax_raw_mps2, ay_raw=ref.ay_raw_mps2)
+                      stats=stats, stops=stops, ax_raw=ref.ax_raw_mps2, ay_raw=ref.ay_raw_mps2,
+                      yaw_rate_road=ref.yaw_rate_radps, v_road=ref.v_mps)
 
 
 def _drive(ref: Reference, stops: list[StopEvent], dose: DoseGain, solver, cfg: PlannerConfig,
