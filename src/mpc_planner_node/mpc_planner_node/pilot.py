@@ -79,6 +79,12 @@ class PilotSettings:
     :param min_match: least correlation of the pilot's plan with the reference (a plan of
         another reference correlates near 0).
     :param moving_mps: a state at this speed or more is matched to the plan by position [m/s].
+    :param max_abs_ax_mps2: the vehicle's limit of ``|a_x|`` in a plan (the CAN bridge's
+        ``safety.max_abs_ax_mps2``, default 4.1) [m/s^2].
+    :param max_abs_ay_mps2: the same for ``|a_y|`` (``safety.max_abs_ay_mps2``, 4.5) [m/s^2].
+    :param headroom: the correction boosts the road no higher than this share of the limits
+        (the plan overshoots its reference a little); the corrected plan is checked against the
+        limits themselves.
     """
 
     frame_s: float = 60.0
@@ -88,11 +94,16 @@ class PilotSettings:
     min_coverage: float = 0.95
     min_match: float = 0.5
     moving_mps: float = 0.5
+    max_abs_ax_mps2: float = 4.1
+    max_abs_ay_mps2: float = 4.5
+    headroom: float = 0.85
 
     def __post_init__(self) -> None:
         checks = {'frame_s': (10.0, 600.0), 'gain_max': (1.0, 3.0), 'band_prior': (0.0, 1.0),
                   'frame_prior': (0.0, 100.0), 'min_coverage': (0.0, 1.0),
-                  'min_match': (-1.0, 1.0), 'moving_mps': (0.05, 5.0)}
+                  'min_match': (-1.0, 1.0), 'moving_mps': (0.05, 5.0),
+                  'max_abs_ax_mps2': (0.1, 20.0), 'max_abs_ay_mps2': (0.1, 20.0),
+                  'headroom': (0.1, 1.0)}
         for name, (lo, hi) in checks.items():
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
@@ -444,8 +455,10 @@ class Correction:
         """
         raw = {'x': ref.ax_raw_mps2 if ref.ax_raw_mps2 is not None else ref.ax_mps2,
                'y': ref.ay_raw_mps2 if ref.ay_raw_mps2 is not None else ref.ay_mps2}
-        return Reference(t_s=ref.t_s, ax_mps2=self.scale('x', raw['x']),
-                         ay_mps2=self.scale('y', raw['y']), v_mps=ref.v_mps,
+        s = self.settings
+        out = {a: _boost_limited(raw[a], self.scale(a, raw[a]), s.headroom * lim)
+               for a, lim in (('x', s.max_abs_ax_mps2), ('y', s.max_abs_ay_mps2))}
+        return Reference(t_s=ref.t_s, ax_mps2=out['x'], ay_mps2=out['y'], v_mps=ref.v_mps,
                          yaw_rate_radps=ref.yaw_rate_radps, sources=ref.sources)
 
     def summary(self) -> dict[str, Any]:
@@ -467,6 +480,26 @@ class Correction:
                                     max(float(np.median(h[i])), 0.0)) - 1.0))}
                           for i, lab in enumerate(self.frames.labels)}}
         return out
+
+
+def _boost_limited(x: np.ndarray, y: np.ndarray, limit: float) -> np.ndarray:
+    """Return the corrected ``y`` of ``x``, boosted nowhere above ``limit`` (or ``|x|``)."""
+    over = (np.abs(y) > limit) & (np.abs(y) > np.abs(x))
+    return np.where(over, np.sign(y) * np.maximum(np.abs(x), limit), y)
+
+
+def limit_violations(plan: Any, settings: PilotSettings) -> list[str]:
+    """Return the points of ``plan`` beyond the vehicle's acceleration limits (the bridge's)."""
+    out = []
+    for name, arr, lim in (('a_x', plan.ax_mps2, settings.max_abs_ax_mps2),
+                           ('a_y', plan.ay_mps2, settings.max_abs_ay_mps2)):
+        bad = np.flatnonzero(np.abs(arr) > lim + 1e-9)
+        if bad.size:
+            i = int(bad[np.argmax(np.abs(arr[bad]))])
+            out.append(f'{bad.size} point(s) with |{name}| above {lim:g} m/s^2, the CAN '
+                       f'bridge\'s safety limit (largest at t = {plan.t_s[i]:.1f} s: '
+                       f'{abs(arr[i]):.3f} m/s^2)')
+    return out
 
 
 def correction_from_pilots(ref: Reference, runs: list[PilotRun],
@@ -600,6 +633,8 @@ def plan_with_pilots(paths: list[str | Path], pilots: list[str | Path], cfg: Any
     report['reference_lags_s'] = lags
     report['notes'] = list(ref.notes)
     report['pilot'] = pilot_section(ref, runs, corr, res.plan)
+    report['violations'] = list(report.get('violations') or []) + limit_violations(
+        res.plan, corr.settings)
     out.report, out.lags_s = report, lags
     return out
 

@@ -194,3 +194,19 @@ def test_a_run_that_stopped_early_is_refused():
                                                   'yaw_rate')))
     with pytest.raises(pilot.PilotError, match='drove (5[5-9]|6[0-5])% of its plan'):
         pilot.correction_from_pilots(road, [cut])
+
+
+def test_the_correction_never_boosts_beyond_the_vehicles_limits():
+    road = _road(6)
+    run = _drive(_plan(road.ax_raw_mps2, road.ay_raw_mps2))
+    weak = pilot.PilotRun(run.source, run.plan, run.t_s, run.ax, run.ay * 0.5, run.speed,
+                          run.x_m, run.y_m, run.yaw_rate)
+    s = pilot.PilotSettings(max_abs_ay_mps2=2.0, headroom=0.8)
+    fixed = pilot.correction_from_pilots(road, [weak], s).apply(road)
+    raw = np.abs(road.ay_raw_mps2)
+    assert np.max(np.abs(fixed.ay_mps2)) > 1.5  # boosted (1.5x) where the road is gentle
+    assert np.all(np.abs(fixed.ay_mps2) <= np.maximum(raw, 1.6) + 1e-9)
+    loud = _plan(road.ax_raw_mps2, road.ay_raw_mps2 * 0 + 2.5)
+    (msg,) = pilot.limit_violations(loud, s)
+    assert 'a_y' in msg and '2.500' in msg
+    assert pilot.limit_violations(_plan(road.ax_raw_mps2 * 0, road.ay_raw_mps2 * 0), s) == []

@@ -668,6 +668,10 @@ def _progress_line(mon: _Monitor, t: float, duration_s: float, planner_state: st
             f'MISC = {mon.misc[-1] if mon.misc else "-"}  planner: {planner_state}')
 
 
+#: A drive in which the car was never faster than this did not drive the plan [m/s].
+MOVED_MPS = 0.5
+
+
 def _watch_drive(mon: _Monitor, duration_s: float, settings: DemoSettings,
                  progress: Progress, launcher: Launcher, out: Path) -> dict[str, Any]:
     """Watch the drive until the plan's end (standstill), an abort or the limit; return stats."""
@@ -678,6 +682,7 @@ def _watch_drive(mon: _Monitor, duration_s: float, settings: DemoSettings,
     next_print = t_start
     stopped_since = None
     finished = False
+    v_max = 0.0
     while mon.now() - t_start < limit:
         mon.spin(0.25)
         launcher.check()
@@ -691,17 +696,22 @@ def _watch_drive(mon: _Monitor, duration_s: float, settings: DemoSettings,
         if mon.aborts:
             progress(f'  abort: {mon.aborts[-1]}')
             break
+        st = mon.state
+        v_max = max(v_max, st.speed_mps if st is not None else 0.0)
         if planner_state in ('finished', 'aborted', 'stopped'):
-            st = mon.state
             if st is not None and st.speed_mps < 0.2:
                 stopped_since = stopped_since or now
                 if now - stopped_since > 1.5:
-                    finished = planner_state == 'finished'
+                    finished = planner_state == 'finished' and v_max >= MOVED_MPS
                     break
             else:
                 stopped_since = None
-    return _drive_stats(mon, mon.now() - t_start, time.monotonic() - wall_start, finished,
-                        limit)
+    stats = _drive_stats(mon, mon.now() - t_start, time.monotonic() - wall_start, finished,
+                         limit)
+    if v_max < MOVED_MPS:
+        stats['note'] = (f'the car never moved (at most {v_max:.2f} m/s): the bridge did not '
+                         f'stream the plan; see {out / "logs" / "can_bridge_node.log"}')
+    return stats
 
 
 def _drive_stats(mon: _Monitor, driven: float, wall: float, finished: bool,
