@@ -611,7 +611,6 @@ def plan_with_pilots(paths: list[str | Path], pilots: list[str | Path], cfg: Any
     """
     from mpc_planner_node.config import PlannerConfig
     from mpc_planner_node.fidelity import fidelity_report
-    from mpc_planner_node.pipeline import plan_references
     from mpc_planner_node.reference import average, preprocess, read_reference
 
     cfg = cfg or PlannerConfig()
@@ -623,8 +622,7 @@ def plan_with_pilots(paths: list[str | Path], pilots: list[str | Path], cfg: Any
         ref = ref.head(int(max_duration_s / cfg.mpc.ts_s) + 1)
     runs = [read_pilot_run(p) for p in pilots]
     corr = correction_from_pilots(ref, runs, settings)
-    out = plan_references([corr.apply(ref)], cfg, align='time', plan_id=plan_id,
-                          progress=progress)
+    out, retries = _plan_within_limits(ref, corr, cfg, plan_id, progress)
     res = out.result
     n = len(res.plan)
     res.ax_raw, res.ay_raw = ref.ax_raw_mps2[:n], ref.ay_raw_mps2[:n]
@@ -633,10 +631,38 @@ def plan_with_pilots(paths: list[str | Path], pilots: list[str | Path], cfg: Any
     report['reference_lags_s'] = lags
     report['notes'] = list(ref.notes)
     report['pilot'] = pilot_section(ref, runs, corr, res.plan)
+    report['pilot']['limit_replans'] = retries
     report['violations'] = list(report.get('violations') or []) + limit_violations(
         res.plan, corr.settings)
     out.report, out.lags_s = report, lags
     return out
+
+
+#: Re-plans with less headroom when a corrected plan overshoots the acceleration limits.
+LIMIT_REPLANS = 2
+
+
+def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str | None,
+                        progress: Any) -> tuple[Any, int]:
+    """Plan the corrected road; where the plan overshoots a limit, boost less and re-plan.
+
+    The plan overshoots its reference a little (edges, the speed floor); each re-plan lowers
+    the headroom by what the plan overshot (at most :data:`LIMIT_REPLANS` times).
+    """
+    import dataclasses
+
+    from mpc_planner_node.pipeline import plan_references
+
+    for retry in range(LIMIT_REPLANS + 1):
+        out = plan_references([corr.apply(ref)], cfg, align='time', plan_id=plan_id,
+                              progress=progress)
+        s, plan = corr.settings, out.result.plan
+        over = max(float(np.max(np.abs(plan.ax_mps2))) / s.max_abs_ax_mps2,
+                   float(np.max(np.abs(plan.ay_mps2))) / s.max_abs_ay_mps2)
+        if over <= 1.0 or retry == LIMIT_REPLANS:
+            break
+        corr.settings = dataclasses.replace(s, headroom=max(0.1, s.headroom / over * 0.97))
+    return out, retry
 
 
 def pilot_section(ref: Reference, runs: list[PilotRun], corr: Correction,
