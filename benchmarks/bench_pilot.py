@@ -3,7 +3,7 @@
 For a drive (the seeded synthetic urban drive of ``--minutes``, or ``--drive FILE``), with the
 simulated vehicle in closed loop (every node, ``--speed 0``):
 
-1. plan it (timed: the baseline) and drive the plan: the pilot run;
+1. plan it (the demo's planning, timed: the baseline) and drive the plan: the pilot run;
 2. correct the plan from the pilot (``mpc_planner_node.pilot.plan_with_pilots``: reading the
    run, the analysis, the re-plan; timed, target at most 60 s for 25 min, and as a ratio to
    the plain planning of step 1);
@@ -73,15 +73,6 @@ def correct(csv: Path, run: Path, out: Path) -> tuple[Path, dict, dict]:
     return plan, res.report, {'read_s': t1 - t0, 'analysis_s': t2 - t1, 'total_s': t3 - t2}
 
 
-def plan_time(csv: Path) -> float:
-    """Plan ``csv`` once and return the wall time [s] (the baseline of the ratio)."""
-    from mpc_planner_node.pipeline import plan_files
-
-    t0 = time.perf_counter()
-    plan_files([str(csv)])
-    return time.perf_counter() - t0
-
-
 def open_loop(report: dict) -> dict[str, float]:
     """Plan vs road [%] per axis, from a plan report."""
     return {a: report['msdv_mps1_5'][a]['difference_pct'] for a in AXES}
@@ -98,18 +89,23 @@ def row(label: str, pct: dict[str, float]) -> str:
     return f'  {label:34s}' + ''.join(f'{pct[a]:+9.1f} %' for a in AXES)
 
 
-def follower_case(name: str, csv: Path, root: Path, sim_params: Path | None) -> dict:
-    """Pilot, correction and corrected ride with one follower; return the numbers."""
+def follower_case(name: str, csv: Path, root: Path, sim_params: Path | None,
+                  plan0: Path | None) -> dict:
+    """Pilot (of ``plan0``, or of a plan made here), correction and corrected ride."""
     import json
 
-    pilot_res = drive(root / f'{name}_pilot', None, csv, sim_params)
+    pilot_res = drive(root / f'{name}_pilot', plan0, csv, sim_params)
+    if not pilot_res.drive['finished']:
+        raise SystemExit(f'{name} follower: the pilot did not drive the plan to its end: '
+                         f'{pilot_res.drive.get("note")}')
     before_plan = json.loads((pilot_res.out_dir / 'plan_report.json').read_text())
     plan1, report, times = correct(csv, pilot_res.run, pilot_res.out_dir)
     after = drive(root / f'{name}_corrected', plan1, csv, sim_params)
     return {'open_before': open_loop(before_plan), 'open_after': open_loop(report),
             'closed_before': closed_loop(pilot_res), 'closed_after': closed_loop(after),
             'expected': report['pilot']['expected_ride_difference_pct'], 'times': times,
-            'drive_wall_s': pilot_res.drive['driven_wall_s'],
+            'drive_wall_s': pilot_res.drive['driven_wall_s'], 'plan0': pilot_res.plan,
+            'planning_s': pilot_res.drive['planning_s'],
             'finished': pilot_res.drive['finished'] and after.drive['finished']}
 
 
@@ -157,13 +153,15 @@ def main() -> int:
     minutes = read_reference(csv).duration_s / 60.0
     print(f'{cpu_model()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f} at start; '
           f'drive {csv} ({minutes:.1f} min); output {root}')
-    baseline = plan_time(csv)
     cases = [('default', None)]
     if a.sloppy:
         (root / 'sloppy.yaml').write_text(SLOPPY)
         cases.append(('sloppy', root / 'sloppy.yaml'))
+    plan0, baseline = None, None
     for name, params in cases:
-        show(name, minutes, follower_case(name, csv, root, params), baseline)
+        c = follower_case(name, csv, root, params, plan0)
+        plan0, baseline = plan0 or c['plan0'], baseline or c['planning_s']  # the same run's
+        show(name, minutes, c, baseline)
     print(f'\nload {os.getloadavg()[0]:.1f} at the end')
     return 0
 

@@ -380,6 +380,18 @@ class Transfer:
     plan_msdv: dict[str, float]
     coverage: float
     rest: dict[str, float] = field(default_factory=dict)
+    v_end_mps: float = 0.0
+
+    def rest_for(self, axis: str, v_end_mps: float) -> float:
+        """The energy outside a plan that ends at ``v_end_mps``: the car then stops from it.
+
+        The stop after the plan's end is short against the weighting's time scales, so its
+        energy goes with the speed change squared (the pilot's, scaled).
+        """
+        e = self.rest.get(axis, 0.0)
+        if self.v_end_mps < 0.5:
+            return e
+        return e * (max(v_end_mps, 0.0) ** 2 + 1.0) / (self.v_end_mps ** 2 + 1.0)
 
 
 def estimate_transfer(run: PilotRun, frames: Frames, settings: PilotSettings) -> Transfer:
@@ -402,7 +414,7 @@ def estimate_transfer(run: PilotRun, frames: Frames, settings: PilotSettings) ->
         h[a] = _shrunk_ratio(frames.band_energy(ride[a]), frames.band_energy(wp[a]), settings)
         rm[a] = math.sqrt(float(np.dot(ride[a], ride[a])) * p.ts_s)
         pm[a] = math.sqrt(float(np.dot(wp[a], wp[a])) * p.ts_s)
-    return Transfer(h, rm, pm, covered, rest)
+    return Transfer(h, rm, pm, covered, rest, float(p.v_mps[-1]))
 
 
 def _energy(x: np.ndarray, ts: float) -> float:
@@ -552,7 +564,8 @@ def expected_ride(plan: Any, corr: Correction) -> dict[str, float]:
     """Return the ride MSDV per axis (and ``total`` of x, y) expected for ``plan``.
 
     The plan's Wf-weighted energy per band and frame times the last pilot's transfer, plus
-    the last pilot's ride outside its plan (pulling away to it, stopping after it).
+    the ride outside the plan (pulling away to it, stopping after it from the plan's last
+    speed: :meth:`Transfer.rest_for`).
     """
     from motion_sickness.fidelity import weighted_signals
 
@@ -565,7 +578,7 @@ def expected_ride(plan: Any, corr: Correction) -> dict[str, float]:
         k = min(e.shape[1], h.shape[1])
         share = float((h[:, :k] * e[:, :k]).sum()) / max(float(e[:, :k].sum()), 1e-300)
         out[a] = math.sqrt(float(np.dot(wp[a], wp[a])) * plan.ts_s * share
-                           + corr.transfers[-1].rest.get(a, 0.0))
+                           + corr.transfers[-1].rest_for(a, float(plan.v_mps[-1])))
     out['total'] = math.hypot(out['x'], out['y'])
     return out
 
@@ -631,38 +644,68 @@ def plan_with_pilots(paths: list[str | Path], pilots: list[str | Path], cfg: Any
     report['reference_lags_s'] = lags
     report['notes'] = list(ref.notes)
     report['pilot'] = pilot_section(ref, runs, corr, res.plan)
-    report['pilot']['limit_replans'] = retries
+    report['pilot']['replans'] = retries
     report['violations'] = list(report.get('violations') or []) + limit_violations(
         res.plan, corr.settings)
     out.report, out.lags_s = report, lags
     return out
 
 
-#: Re-plans with less headroom when a corrected plan overshoots the acceleration limits.
+#: Re-plans when a corrected plan overshoots the acceleration limits or its expected ride.
 LIMIT_REPLANS = 2
+#: A corrected plan whose expected ride is further than this from the road is re-planned.
+EXPECTED_TOLERANCE = 0.04
 
 
 def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str | None,
-                        progress: Any) -> tuple[Any, int]:
-    """Plan the corrected road; where the plan overshoots a limit, boost less and re-plan.
+                        progress: Any) -> tuple[Any, dict[str, int]]:
+    """Plan the corrected road; re-plan (at most :data:`LIMIT_REPLANS` times) when needed.
 
-    The plan overshoots its reference a little (edges, the speed floor); each re-plan lowers
-    the headroom by what the plan overshot (at most :data:`LIMIT_REPLANS` times).
+    The plan overshoots its reference a little (edges, the speed floor): where it overshoots
+    a limit the headroom is lowered by what it overshot.  And the ride outside the plan
+    depends on the speed the plan ends at: where the expected ride (:func:`expected_ride`) is
+    more than :data:`EXPECTED_TOLERANCE` from the road, each axis' gains are scaled by what
+    is missing.  The plan kept is the best of them (within the limits, then the nearest
+    expected ride); the speed a plan ends at can jump between re-plans.
+
+    :returns: the plan's output and ``{'plans': made, 'chosen': which}``.
     """
     import dataclasses
 
     from mpc_planner_node.pipeline import plan_references
 
+    road = {a: _energy(x, float(ref.t_s[1] - ref.t_s[0]))
+            for a, x in (('x', ref.ax_raw_mps2), ('y', ref.ay_raw_mps2))}
+    best = None
     for retry in range(LIMIT_REPLANS + 1):
         out = plan_references([corr.apply(ref)], cfg, align='time', plan_id=plan_id,
                               progress=progress)
         s, plan = corr.settings, out.result.plan
         over = max(float(np.max(np.abs(plan.ax_mps2))) / s.max_abs_ax_mps2,
                    float(np.max(np.abs(plan.ay_mps2))) / s.max_abs_ay_mps2)
-        if over <= 1.0 or retry == LIMIT_REPLANS:
+        exp = expected_ride(plan, corr)
+        off = max(abs(math.sqrt(exp[a] ** 2 / road[a]) - 1.0) for a in AXES)
+        if best is None or (over <= 1.0, -off) > (best[0] <= 1.0, -best[1]):
+            best = (over, off, out, s, {a: g.copy() for a, g in corr.gains.items()}, retry)
+        if over <= 1.0 and off <= EXPECTED_TOLERANCE:
             break
-        corr.settings = dataclasses.replace(s, headroom=max(0.1, s.headroom / over * 0.97))
-    return out, retry
+        if over > 1.0:
+            corr.settings = dataclasses.replace(s, headroom=max(0.1, s.headroom / over * 0.97))
+        _rescale(corr, plan, exp, road)
+    _, _, out, corr.settings, corr.gains, chosen = best
+    return out, {'plans': retry + 1, 'chosen': chosen + 1}
+
+
+def _rescale(corr: Correction, plan: Any, exp: dict[str, float], road: dict[str, float]
+             ) -> None:
+    """Scale each axis' gains so that the expected ride of ``plan`` becomes the road's."""
+    tr = corr.transfers[-1]
+    g = corr.settings.gain_max
+    for a in AXES:
+        tail = tr.rest_for(a, float(plan.v_mps[-1]))
+        inside = max(exp[a] ** 2 - tail, 1e-12)
+        f = min(4.0, max(0.25, (road[a] - tail) / inside))
+        corr.gains[a] = np.clip(corr.gains[a] * math.sqrt(f), 1.0 / g, g)
 
 
 def pilot_section(ref: Reference, runs: list[PilotRun], corr: Correction,
