@@ -70,7 +70,8 @@ def correct(csv: Path, run: Path, out: Path) -> tuple[Path, dict, dict]:
     t3 = time.perf_counter()
     plan = out / 'corrected.mcap'
     write_outputs(res, plan)
-    return plan, res.report, {'read_s': t1 - t0, 'analysis_s': t2 - t1, 'total_s': t3 - t2}
+    return plan, res.report, {'read_s': t1 - t0, 'analysis_s': t2 - t1, 'total_s': t3 - t2,
+                              'plans': res.report['pilot']['replans']['plans']}
 
 
 def open_loop(report: dict) -> dict[str, float]:
@@ -124,7 +125,8 @@ def show(name: str, minutes: float, c: dict, baseline_s: float) -> None:
           + ('' if c['finished'] else ' (a drive did not reach the end of its plan)'))
     per25 = t['total_s'] / minutes * 25.0
     print(f'  correction: reading the run {t["read_s"]:.1f} s, analysis {t["analysis_s"]:.2f} s, '
-          f'analysis + re-plan {t["total_s"]:.1f} s ({per25:.0f} s per 25 min: '
+          f'analysis + re-plan {t["total_s"]:.1f} s ({t["plans"]} plan(s); '
+          f'{per25:.0f} s per 25 min: '
           f'{"MET" if per25 <= 60 else "NOT MET"}, target 60 s); '
           f'{t["total_s"] / baseline_s:.2f}x the plain planning of the drive '
           f'({baseline_s:.1f} s, same run)')

@@ -18,6 +18,7 @@ bounds.
 """
 
 import json
+import math
 import os
 from pathlib import Path
 import subprocess
@@ -49,12 +50,36 @@ def _table_pct(result) -> dict[str, float]:
     return {a: float(t[a]) for a in AXES}
 
 
-def _independent_pct(run: Path) -> dict[str, float]:
-    """MSDV of the ride (rosbags) against the road (the CSV), Wf at each record's own rate."""
-    from rosbags.highlevel import AnyReader
-
+def _road_msdv() -> dict[str, float]:
     from motion_sickness.msdv import compute_msdv
 
+    csv = np.genfromtxt(REAL_DRIVE, delimiter=',', names=True)
+    r = compute_msdv(csv['t'], {'x': csv['ax'], 'y': csv['ay']})
+    return {'x': r.axes['x'].msdv, 'y': r.axes['y'].msdv, 'total': r.msdv_total}
+
+
+def _during_plan_pct(run: Path) -> dict[str, float]:
+    """The ride during its plan (mpc_planner_node.pilot, the suite's reader) vs the road [%]."""
+    from mpc_planner_node.pilot import read_pilot_run, ride_during_plan
+
+    ride, road = ride_during_plan(read_pilot_run(run)), _road_msdv()
+    return {a: 100.0 * (ride[a] / road[a] - 1.0) for a in AXES}
+
+
+def _independent_pct(run: Path) -> dict[str, float]:
+    """The same from the bag read with rosbags and motion_sickness.msdv's cumulative MSDV.
+
+    Only the window (the car at the plan's first point, at its last) comes from the suite's
+    matching of the ride to the plan.
+    """
+    from rosbags.highlevel import AnyReader
+
+    from motion_sickness.msdv import msdv_over_time
+    from mpc_planner_node.pilot import PilotSettings, plan_progress, read_pilot_run
+
+    rec = read_pilot_run(run)
+    prog = plan_progress(rec, PilotSettings())
+    inside = rec.t_s[(prog > 0) & (prog < len(rec.plan) - 1)]
     rows = []
     with AnyReader([run]) as reader:
         conns = [c for c in reader.connections if c.topic == '/vehicle/state']
@@ -64,11 +89,13 @@ def _independent_pct(run: Path) -> dict[str, float]:
                          m.ay_mps2))
     a = np.array(sorted(rows))
     t = np.arange(a[0, 0], a[-1, 0], 0.02)
-    ride = compute_msdv(t, {'x': np.interp(t, a[:, 0], a[:, 1]),
-                            'y': np.interp(t, a[:, 0], a[:, 2])})
-    csv = np.genfromtxt(REAL_DRIVE, delimiter=',', names=True)
-    road = compute_msdv(csv['t'], {'x': csv['ax'], 'y': csv['ay']})
-    return {a: 100.0 * (ride[a] / road[a] - 1.0) for a in AXES}
+    cum = msdv_over_time(t, {'x': np.interp(t, a[:, 0], a[:, 1]),
+                             'y': np.interp(t, a[:, 0], a[:, 2])})
+    i0, i1 = np.searchsorted(t, [inside[0], inside[-1]])
+    ride = {ax: math.sqrt(cum.axes[ax][i1] ** 2 - cum.axes[ax][i0] ** 2) for ax in ('x', 'y')}
+    ride['total'] = math.hypot(ride['x'], ride['y'])
+    road = _road_msdv()
+    return {ax: 100.0 * (ride[ax] / road[ax] - 1.0) for ax in AXES}
 
 
 def _correct(pilot_run: Path, out: Path) -> tuple[Path, dict]:
@@ -93,12 +120,14 @@ def rides(tmp_path_factory):
     plan0 = None
     for name, params in (('default', None), ('sloppy', sloppy)):
         pilot = _demo(root / f'{name}_pilot', plan0, params)
+        assert pilot.drive['finished'], (name, pilot.drive.get('note'), pilot.drive)
         plan0 = plan0 or pilot.plan
         plan1, report = _correct(pilot.run, root / f'{name}_pilot')
         ride = _demo(root / f'{name}_corrected', plan1, params)
-        errs = {'before': _table_pct(pilot), 'after': _table_pct(ride),
+        errs = {'before': _during_plan_pct(pilot.run), 'after': _during_plan_pct(ride.run),
                 'before_rosbags': _independent_pct(pilot.run),
-                'after_rosbags': _independent_pct(ride.run)}
+                'after_rosbags': _independent_pct(ride.run),
+                'before_table': _table_pct(pilot), 'after_table': _table_pct(ride)}
         print(f'\n{name} follower: ' + '; '.join(
             f'{k} ' + ', '.join(f'{a} {v[a]:+.1f} %' for a in AXES) for k, v in errs.items()))
         out[name] = (pilot, ride, report, errs)
@@ -116,6 +145,9 @@ def test_one_pilot_brings_the_ride_within_10_percent_of_the_road(rides, follower
         worst_before = max(abs(v) for v in errs['before' + kind].values())
         worst_after = max(abs(v) for v in errs['after' + kind].values())
         assert worst_after < worst_before, (follower, errs)
+    # the whole recording (the MSDV table) has no stop after the plan's end in a_y
+    assert abs(errs['after_table']['y']) <= TARGET_PCT
+    assert abs(errs['after_table']['y']) < abs(errs['before_table']['y'])
 
 
 @pytest.mark.parametrize('follower', ['default', 'sloppy'])
@@ -126,10 +158,14 @@ def test_the_corrected_plan_keeps_every_guarantee(rides, follower):
     lo, hi = sec['gain_bounds']
     for a in ('x', 'y'):
         assert lo - 1e-9 <= sec['axes'][a]['gain_min'] <= sec['axes'][a]['gain_max'] <= hi + 1e-9
-    gmax = report['dose_gain'].get('gain_max') if isinstance(report.get('dose_gain'), dict) \
-        else None
-    if gmax is not None:
-        assert gmax <= 1.5 + 1e-9
+    from mpc_planner_node.config import PlannerConfig
+
+    dmax = PlannerConfig().reference.dose_gain_max  # the planner's own dose gains, too
+    for a in ('x', 'y'):
+        g = report['dose_gain'][a]
+        assert 1 / dmax - 1e-9 <= g['min'] <= g['max'] <= dmax + 1e-9, (a, g)
+    assert report['speed_mps']['max'] <= PlannerConfig().bounds.vx_max_mps + 1e-6
+    assert report['track']['min_edge_distance_m'] >= report['track']['margin_m']
     # the run it was learnt from is named with its plan's hash, and the corrected plan differs
     from road2track_ros.plan_files import load_plan
 

@@ -541,9 +541,7 @@ def correction_from_pilots(ref: Reference, runs: list[PilotRun],
         tr = estimate_transfer(run, corr.frames, s)
         target = {a: _energy(corr.scale(a, raw[a]), ts) for a in AXES}
         for a in AXES:
-            road = _energy(raw[a], ts)
-            room = max(0.25, 1.0 - tr.rest[a] / road) if road > 0 else 1.0
-            m = target[a] / max(tr.plan_msdv[a] ** 2, 1e-12) * room
+            m = target[a] / max(tr.plan_msdv[a] ** 2, 1e-12)
             corr.planner_m[a] = m
             corr.gains[a] = np.clip(np.sqrt(m / np.maximum(tr.h[a], 1e-6)),
                                     1.0 / s.gain_max, s.gain_max)
@@ -563,9 +561,9 @@ def _pct(a: float, b: float) -> float | None:
 def expected_ride(plan: Any, corr: Correction) -> dict[str, float]:
     """Return the ride MSDV per axis (and ``total`` of x, y) expected for ``plan``.
 
-    The plan's Wf-weighted energy per band and frame times the last pilot's transfer, plus
-    the ride outside the plan (pulling away to it, stopping after it from the plan's last
-    speed: :meth:`Transfer.rest_for`).
+    The plan's Wf-weighted energy per band and frame times the last pilot's transfer: the
+    ride during the plan (:func:`ride_during_plan`).  ``*_with_end_stop`` add the car's stop
+    after the plan's end, from the plan's last speed (:meth:`Transfer.rest_for`).
     """
     from motion_sickness.fidelity import weighted_signals
 
@@ -577,9 +575,11 @@ def expected_ride(plan: Any, corr: Correction) -> dict[str, float]:
         h = corr.transfers[-1].h[a]
         k = min(e.shape[1], h.shape[1])
         share = float((h[:, :k] * e[:, :k]).sum()) / max(float(e[:, :k].sum()), 1e-300)
-        out[a] = math.sqrt(float(np.dot(wp[a], wp[a])) * plan.ts_s * share
-                           + corr.transfers[-1].rest_for(a, float(plan.v_mps[-1])))
+        out[a] = math.sqrt(float(np.dot(wp[a], wp[a])) * plan.ts_s * share)
+        out[f'{a}_with_end_stop'] = math.sqrt(
+            out[a] ** 2 + corr.transfers[-1].rest_for(a, float(plan.v_mps[-1])))
     out['total'] = math.hypot(out['x'], out['y'])
+    out['total_with_end_stop'] = math.hypot(out['x_with_end_stop'], out['y_with_end_stop'])
     return out
 
 
@@ -651,22 +651,17 @@ def plan_with_pilots(paths: list[str | Path], pilots: list[str | Path], cfg: Any
     return out
 
 
-#: Re-plans when a corrected plan overshoots the acceleration limits or its expected ride.
+#: Re-plans when a corrected plan overshoots the vehicle's acceleration limits.
 LIMIT_REPLANS = 2
-#: A corrected plan whose expected ride is further than this from the road is re-planned.
-EXPECTED_TOLERANCE = 0.04
 
 
 def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str | None,
                         progress: Any) -> tuple[Any, dict[str, int]]:
-    """Plan the corrected road; re-plan (at most :data:`LIMIT_REPLANS` times) when needed.
+    """Plan the corrected road; re-plan (at most :data:`LIMIT_REPLANS` times) over a limit.
 
     The plan overshoots its reference a little (edges, the speed floor): where it overshoots
-    a limit the headroom is lowered by what it overshot.  And the ride outside the plan
-    depends on the speed the plan ends at: where the expected ride (:func:`expected_ride`) is
-    more than :data:`EXPECTED_TOLERANCE` from the road, each axis' gains are scaled by what
-    is missing.  The plan kept is the best of them (within the limits, then the nearest
-    expected ride); the speed a plan ends at can jump between re-plans.
+    a limit the headroom is lowered by what it overshot.  The plan kept is the one nearest
+    the limits (within them if any is).
 
     :returns: the plan's output and ``{'plans': made, 'chosen': which}``.
     """
@@ -674,8 +669,6 @@ def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str
 
     from mpc_planner_node.pipeline import plan_references
 
-    road = {a: _energy(x, float(ref.t_s[1] - ref.t_s[0]))
-            for a, x in (('x', ref.ax_raw_mps2), ('y', ref.ay_raw_mps2))}
     best = None
     for retry in range(LIMIT_REPLANS + 1):
         out = plan_references([corr.apply(ref)], cfg, align='time', plan_id=plan_id,
@@ -683,29 +676,37 @@ def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str
         s, plan = corr.settings, out.result.plan
         over = max(float(np.max(np.abs(plan.ax_mps2))) / s.max_abs_ax_mps2,
                    float(np.max(np.abs(plan.ay_mps2))) / s.max_abs_ay_mps2)
-        exp = expected_ride(plan, corr)
-        off = max(abs(math.sqrt(exp[a] ** 2 / road[a]) - 1.0) for a in AXES)
-        if best is None or (over <= 1.0, -off) > (best[0] <= 1.0, -best[1]):
-            best = (over, off, out, s, {a: g.copy() for a, g in corr.gains.items()}, retry)
-        if over <= 1.0 and off <= EXPECTED_TOLERANCE:
+        if best is None or over < best[0]:
+            best = (over, out, s, retry)
+        if over <= 1.0:
             break
-        if over > 1.0:
-            corr.settings = dataclasses.replace(s, headroom=max(0.1, s.headroom / over * 0.97))
-        _rescale(corr, plan, exp, road)
-    _, _, out, corr.settings, corr.gains, chosen = best
+        corr.settings = dataclasses.replace(s, headroom=max(0.1, s.headroom / over * 0.97))
+    _, out, corr.settings, chosen = best
     return out, {'plans': retry + 1, 'chosen': chosen + 1}
 
 
-def _rescale(corr: Correction, plan: Any, exp: dict[str, float], road: dict[str, float]
-             ) -> None:
-    """Scale each axis' gains so that the expected ride of ``plan`` becomes the road's."""
-    tr = corr.transfers[-1]
-    g = corr.settings.gain_max
-    for a in AXES:
-        tail = tr.rest_for(a, float(plan.v_mps[-1]))
-        inside = max(exp[a] ** 2 - tail, 1e-12)
-        f = min(4.0, max(0.25, (road[a] - tail) / inside))
-        corr.gains[a] = np.clip(corr.gains[a] * math.sqrt(f), 1.0 / g, g)
+def ride_during_plan(run: PilotRun, settings: PilotSettings | None = None
+                     ) -> dict[str, float]:
+    """Return the ride's MSDV (x, y, total) from the plan's first point to its last.
+
+    The Wf weighting runs over the whole recording; its energy is summed from the time the
+    car left the plan's first point to the time it reached its last (:func:`plan_progress`).
+    What comes after (the car stopping from the plan's last speed) is the follower's
+    end-of-plan behaviour, not the plan's ride (:attr:`Transfer.rest`).
+    """
+    from motion_sickness.fidelity import weighted_signals
+
+    s = settings or PilotSettings()
+    t = run.t_s
+    dt = float(np.median(np.diff(t)))
+    tu = t[0] + np.arange(int((t[-1] - t[0]) / dt) + 1) * dt
+    w = weighted_signals(tu, {'x': np.interp(tu, t, run.ax), 'y': np.interp(tu, t, run.ay)}
+                         ).signals
+    prog = np.interp(tu, t, plan_progress(run, s))
+    inside = (prog > 0) & (prog < len(run.plan) - 1)
+    out = {a: math.sqrt(float(np.dot(w[a][inside], w[a][inside])) * dt) for a in AXES}
+    out['total'] = math.hypot(out['x'], out['y'])
+    return out
 
 
 def pilot_section(ref: Reference, runs: list[PilotRun], corr: Correction,
@@ -723,7 +724,9 @@ def pilot_section(ref: Reference, runs: list[PilotRun], corr: Correction,
     sec = corr.summary()
     sec['road_msdv'] = road_msdv
     sec['expected_ride_msdv'] = exp
-    sec['expected_ride_difference_pct'] = {k: _pct(exp[k], road_msdv[k]) for k in exp}
+    sec['expected_ride_difference_pct'] = {k: _pct(v, road_msdv[k.split('_')[0]])
+                                           for k, v in exp.items()}
+    sec['plan_end_speed_mps'] = float(plan.v_mps[-1])
     for info, run in zip(sec['pilots'], runs, strict=True):
         info['fidelity'] = pilot_fidelity(ref, run)
     return sec
@@ -754,7 +757,10 @@ def format_pilot(sec: dict[str, Any]) -> str:
                      f'({s["at_bound_pct"]:.0f} % of band-frames at a bound), planner '
                      f'shortfall m {s["planner_m"]:.3f}; median per band: {bands}')
     e, d = sec['expected_ride_msdv'], sec['expected_ride_difference_pct']
-    lines.append('  expected ride: ' + ', '.join(
+    lines.append('  expected ride during the plan: ' + ', '.join(
         f'MSDV_{k} {e[k]:.2f} m/s^1.5 ({d[k]:+.1f} % vs road {sec["road_msdv"][k]:.2f})'
         for k in ('x', 'y', 'total')))
+    lines.append(f'  with the stop after the plan\'s end (from {sec["plan_end_speed_mps"]:.1f} '
+                 'm/s): ' + ', '.join(f'MSDV_{k} {d[k + "_with_end_stop"]:+.1f} %'
+                                      for k in ('x', 'y', 'total')))
     return '\n'.join(lines)
