@@ -7,7 +7,9 @@ compiled linearisation; the equiripple low-pass and the 0.02 Hz drift removal):
 * the **real drive** in ``test/data/real_drives`` (291 s, Toyota Corolla, phone
   accelerometer; ``--real-repeat N`` plans it N times end to end, 5 x = 24 min, for the speed
   target), and
-* the seeded **synthetic urban drive** (:mod:`mpc_planner_node.urban`, ``--minutes``),
+* the seeded **synthetic urban drive** (:mod:`mpc_planner_node.urban`, ``--minutes``), and
+* drives that start at **motorway speed** (27 m/s) and go urban
+  (:func:`mpc_planner_node.urban.motorway_start_drive`, ``--motorway-seeds``, 5.5 min each),
 
 then prints, per drive, the MSDV table against the raw on-road reference (ISO 2631-1 Wf, no
 low-pass), the filters' kept share, the solver statistics and the targets of issue 13 as met or
@@ -16,7 +18,13 @@ not met:
 * MSDV_y and MSDV_total within +-10 % of the road, MSDV_x within +-25 %;
 * zero failed steps, every point inside the track with its margin;
 * 25 min of driving planned in <= 60 s on 2 cores, p95 step <= 10 ms;
-* no step, recovered ones included, longer than 100 ms of recovery.
+* no step, recovered ones included, longer than 100 ms of recovery;
+
+and, at the end, the **open-loop fidelity table** of every drive (issue 25, via
+:mod:`motion_sickness.fidelity`): MSDV_x, MSDV_y within +-10 % of the road, the correlation of
+the weighted signals at the best lag (>= 0.7 for x, >= 0.85 for y), the worst octave band of
+those holding >= 10 % of the road's dose (+-20 %), the worst running MSDV from 180 s (+-15 %),
+and the yaw dose (MSDV of the yaw acceleration) against the road's.
 
     .venv/bin/python benchmarks/bench_planner.py                      # real 1x + synthetic 5 min
     .venv/bin/python benchmarks/bench_planner.py --real-repeat 5 --minutes 25   # the targets
@@ -140,12 +148,44 @@ def show(r: dict) -> None:
           f'(CPU per 25 min: {r["cpu_s"] / r["minutes"] * 25:.0f} s)')
 
 
+def fidelity_row(r: dict) -> str:
+    """One drive's row of the open-loop fidelity table."""
+    fid = r['rep']['fidelity']
+    ax = fid['axes']
+
+    def pct(v):
+        return '-' if v is None else f'{v:+.1f}'
+
+    def worst_band(a):
+        big = [b for b in ax[a]['bands'][:5] if b['road_share'] >= 0.1]
+        w = max(big, key=lambda b: abs(b['difference_pct'] or 0), default=None)
+        return '-' if w is None else f"{w['label']} {pct(w['difference_pct'])}"
+
+    yaw = pct(ax['yaw']['difference_pct']) if 'yaw' in ax else '-'
+    met = sum(t['met'] for t in fid['targets'])
+    return (f"| {r['name']} | {pct(ax['x']['difference_pct'])} / {pct(ax['y']['difference_pct'])}"
+            f" | {ax['x']['correlation']:.2f} / {ax['y']['correlation']:.2f} | "
+            f"{worst_band('x')} / {worst_band('y')} | {pct(ax['x']['running_worst_pct'])} / "
+            f"{pct(ax['y']['running_worst_pct'])} | {yaw} ({fid.get('yaw_source', '?')}) | "
+            f"{met} of {len(fid['targets'])} |")
+
+
+def print_fidelity_table(rows: list[dict]) -> None:
+    """Print the open-loop fidelity table of every drive."""
+    print('\nopen-loop fidelity, plan vs road (ISO 2631-1 Wf, unfiltered):')
+    print('| drive | MSDV x / y % | corr x / y | worst band x / y % | running x / y % | '
+          'yaw dose % | targets met |')
+    print('|---|---|---|---|---|---|---|')
+    for r in rows:
+        print(fidelity_row(r))
+
+
 def main() -> None:
     """Run the benchmark and print the tables and verdicts."""
     from mpc_planner_node.config import PlannerConfig
     from mpc_planner_node.ocp import make_solver
     from mpc_planner_node.reference import Reference
-    from mpc_planner_node.urban import urban_drive
+    from mpc_planner_node.urban import motorway_start_drive, urban_drive
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--real', type=Path, default=REAL, help='real drive CSV (t, ax, ay, v)')
@@ -153,6 +193,8 @@ def main() -> None:
     p.add_argument('--minutes', type=float, default=5.0, help='synthetic drive length [min]')
     p.add_argument('--seed', type=int, default=1, help='synthetic drive seed')
     p.add_argument('--skip-synthetic', action='store_true')
+    p.add_argument('--motorway-seeds', default='1',
+                   help='comma-separated seeds of motorway-start drives ("" for none)')
     a = p.parse_args()
     note = f'{cpu_model()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f} at start'
     t0 = time.perf_counter()
@@ -170,8 +212,14 @@ def main() -> None:
         rows.append(run(f'synthetic urban drive seed {a.seed}',
                         Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps, d.yaw_rate_radps,
                                   sources=('urban',)), solver))
+    for seed in (int(x) for x in a.motorway_seeds.split(',') if x.strip()):
+        d = motorway_start_drive(seed=seed)
+        rows.append(run(f'motorway start seed {seed}',
+                        Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps, d.yaw_rate_radps,
+                                  sources=(f'motorway-{seed}',)), solver))
     for r in rows:
         show(r)
+    print_fidelity_table(rows)
     print(f'\nload at the end: {os.getloadavg()[0]:.1f}')
 
 

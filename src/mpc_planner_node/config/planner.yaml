@@ -57,7 +57,8 @@ reference:
   dose_gain_max: 1.5
   dose_warmup_s: 20.0
   dose_horizon_s: 60.0        # the plan's running dose meets the road's this far ahead
-  dose_memory_s: 60.0         # time constant of the planner's delivered share of the asked dose
+  dose_memory_s: 60.0         # window of the planner's delivered share of the asked dose
+  dose_bands: false           # true: match per octave band too (experimental, see the README)
 solver:
   method: rti
   qp_solver: hpipm

@@ -249,8 +249,10 @@ class ReferenceSettings:
     :param dose_warmup_s: planned time before the gain starts to adapt [s].
     :param dose_horizon_s: the plan's cumulative dose is steered to meet the road's this far
         ahead [s]: a shortfall or an excess is made up within about this time.
-    :param dose_memory_s: time constant over which the planner's delivered share of the asked
-        dose is estimated [s].
+    :param dose_memory_s: window over which the planner's delivered share of the asked dose is
+        estimated [s].
+    :param dose_bands: match the dose per octave band (0.0625-1 Hz), not only per axis
+        (:mod:`mpc_planner_node.dose`).
     """
 
     lowpass: str = 'equiripple'
@@ -260,6 +262,7 @@ class ReferenceSettings:
     dose_warmup_s: float = 20.0
     dose_horizon_s: float = 60.0
     dose_memory_s: float = 60.0
+    dose_bands: bool = False
 
     def __post_init__(self) -> None:
         from motion_sickness.filters import LOWPASS_DESIGNS
@@ -269,9 +272,10 @@ class ReferenceSettings:
                               f'{", ".join((*LOWPASS_DESIGNS, "none"))}, got {self.lowpass!r}')
         object.__setattr__(self, 'drift_highpass_hz', _check_number(
             'reference', 'drift_highpass_hz', self.drift_highpass_hz, 0, 0.2))
-        if not isinstance(self.dose_match, bool):
-            raise ConfigError(f'reference.dose_match: expected true/false, got '
-                              f'{self.dose_match!r}')
+        for name in ('dose_match', 'dose_bands'):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f'reference.{name}: expected true/false, got '
+                                  f'{getattr(self, name)!r}')
         object.__setattr__(self, 'dose_gain_max', _check_number(
             'reference', 'dose_gain_max', self.dose_gain_max, 1, 3))
         object.__setattr__(self, 'dose_warmup_s', _check_number(

@@ -201,6 +201,13 @@ def _dose_gain(result: PlanResult, cfg: PlannerConfig) -> dict[str, Any]:
     return out
 
 
+def _stops(result: PlanResult) -> dict[str, Any]:
+    return {'found': result.stats.stops_found, 'inserted': result.stats.stops_inserted,
+            'events': [{'t_start_s': e.t_start_s, 't_end_s': e.t_end_s,
+                        'decel_mps2': e.decel_mps2, 'accel_mps2': e.accel_mps2}
+                       for e in result.stops]}
+
+
 def fidelity_report(result: PlanResult, cfg: PlannerConfig,
                     references: list[str] | None = None) -> dict[str, Any]:
     """Return the report as a JSON-able dict (keys documented in the module docstring)."""
@@ -232,10 +239,7 @@ def fidelity_report(result: PlanResult, cfg: PlannerConfig,
                       'min_while_driving': float(v[driving].min()) if driving.any() else None},
         'track': {'length_x_m': tr.length_x_m, 'width_y_m': tr.width_y_m,
                   'margin_m': tr.margin_m, 'min_edge_distance_m': float(edge.min())},
-        'stops': {'found': result.stats.stops_found, 'inserted': result.stats.stops_inserted,
-                  'events': [{'t_start_s': e.t_start_s, 't_end_s': e.t_end_s,
-                              'decel_mps2': e.decel_mps2, 'accel_mps2': e.accel_mps2}
-                             for e in result.stops]},
+        'stops': _stops(result),
         'solver': {
             'method': stats['solver'], 'mpc_steps': stats['mpc_steps'],
             'step_ms_median': stats['step_ms_median'], 'step_ms_p95': stats['step_ms_p95'],

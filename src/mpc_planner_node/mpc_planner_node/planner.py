@@ -19,11 +19,11 @@ term), and ``s`` is interpolated on the predicted path for ``X, Y, psi``.
 
 Dose matching (``reference.dose_match``, not in the paper): the MPC's trade-offs (edges, the
 speed floor, steering limits) make a plan that tracks the reference fall short of the road's
-MSDV, by about 14 % per axis on the real drive.  :class:`DoseGain` scales the tracked ``ax`` and
-``ay`` so that the plan's MSDV per axis follows the road's (the unfiltered reference, Wf): the
-gain at which the planner, by what it has delivered of what it was asked so far, delivers the
-road's dose, within ``[1 / dose_gain_max, dose_gain_max]``.  The gains over time are part
-of the plan (extras ``gain_x``, ``gain_y``) and of the report.
+MSDV, by about 14 % per axis on the real drive.  :class:`mpc_planner_node.dose.DoseGain` scales
+the tracked ``ax`` and ``ay``, per axis and octave band, so that the plan's running dose follows
+the road's (the unfiltered reference, Wf), within ``[1 / dose_gain_max, dose_gain_max]``.  The
+broadband gains over time are part of the plan (extras ``gain_x``, ``gain_y``) and of the
+report.
 
 Failed steps: a failed QP is retried with the un-tightened bounds; if that fails the step is
 recovered in bounded time (:meth:`mpc_planner_node.ocp.RtiSolver.step`: the QP without the later
@@ -45,6 +45,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mpc_planner_node.config import PlannerConfig
+from mpc_planner_node.dose import BandDoseGain, DoseGain
 from mpc_planner_node.reference import Reference, StopEvent, find_stops
 from road2track_core.plan import TrackPlan
 from road2track_core.vehicle import IAX, IDELTA, IPSI, IR, IVX, IVY, IX, IY, NX
@@ -149,103 +150,6 @@ def _ref_window(ax: np.ndarray, ay: np.ndarray, k: int, n: int,
     return out
 
 
-class DoseGain:
-    """The per-axis reference gain that makes the plan's running MSDV follow the road's.
-
-    All energies are Wf-weighted (``a_w^2`` summed over plan points).  The road's (unfiltered)
-    and the tracked reference's are known for the whole drive in advance; the plan's is known
-    for the points planned so far, ``E_plan(k)``.  Once a second the gain is chosen so that the
-    plan's cumulative dose meets the road's ``horizon_s`` ahead:
-
-    ``g^2 = (E_road(k + H) - E_plan(k)) / (T^2 E_ref(k .. k + H))``
-
-    where ``T^2 = E_plan / E_cmd`` is how much of what it was asked (the reference times the
-    gain it was given) the planner delivered lately (sums forgotten with the time constant
-    ``memory_s``).  A plan that fell behind the road's dose (the track's speed floor, its
-    edges) is asked for more until it has caught up; one ahead of it (the MPC's own turning
-    and speed keeping while the road is quiet, e.g. on a motorway) for less.  So the running
-    dose, not only the total, follows the road's.  The gain is 1 during the warm-up and stays
-    in ``[1 / gain_max, gain_max]``.
-
-    :param road: the road's ``(ax, ay)`` on the plan grid (unfiltered) [m/s^2].
-    :param tracked: the reference the MPC tracks, ``(ax, ay)`` [m/s^2].
-    :param ts_s: plan step [s].
-    :param gain_max: bound of the gains.
-    :param warmup_s: planned time before the gains adapt [s].
-    :param enabled: ``False``: the gains stay 1.
-    :param horizon_s: how far ahead the plan's dose is to meet the road's [s].
-    :param memory_s: time constant of the delivered share ``T^2`` [s].
-    """
-
-    def __init__(self, road: tuple[np.ndarray, np.ndarray],
-                 tracked: tuple[np.ndarray, np.ndarray], ts_s: float, gain_max: float = 1.5,
-                 warmup_s: float = 20.0, enabled: bool = True, horizon_s: float = 60.0,
-                 memory_s: float = 60.0) -> None:
-        from motion_sickness.weighting import design_sos
-
-        self.enabled = enabled
-        self.gain = [1.0, 1.0]
-        self._lo, self._hi = 1.0 / gain_max, gain_max
-        self._warmup = int(round(warmup_s / ts_s))
-        self._horizon = max(1, int(round(horizon_s / ts_s)))
-        self._memory_s = memory_s
-        self._ts = ts_s
-        self._sos = design_sos('wf', 1.0 / ts_s)
-        self._every = max(1, int(round(1.0 / ts_s)))  # adapt once a second
-        self._road = [np.cumsum(self._energy(x)) for x in road]
-        self._ref_e = [self._energy(x) for x in tracked]
-        self._ref = [np.concatenate([[0.0], np.cumsum(e)]) for e in self._ref_e]
-        self._zi: list[np.ndarray | None] = [None, None]
-        self._plan = [0.0, 0.0]  # cumulative
-        self._recent = [[0.0, 0.0], [0.0, 0.0]]  # per axis: forgotten sums of plan, command
-        self._done = 0
-
-    def _energy(self, x: np.ndarray) -> np.ndarray:
-        from scipy import signal
-
-        w = signal.sosfilt(self._sos, x, zi=signal.sosfilt_zi(self._sos) * x[0])[0]
-        return w * w
-
-    def update(self, k: int, plan_x: np.ndarray, plan_y: np.ndarray) -> None:
-        """Take the plan's points ``[.., k)`` (final by now) into account and adapt.
-
-        Does nothing until a second of new points is there.
-        """
-        from scipy import signal
-
-        if not self.enabled or k < self._done + self._every:
-            return
-        forget = math.exp(-(k - self._done) * self._ts / self._memory_s)
-        for i, x in enumerate((plan_x, plan_y)):
-            seg = x[self._done:k]
-            if self._zi[i] is None:
-                self._zi[i] = signal.sosfilt_zi(self._sos) * seg[0]
-            w, self._zi[i] = signal.sosfilt(self._sos, seg, zi=self._zi[i])
-            e_plan = float(np.dot(w, w))
-            e_cmd = self.gain[i] ** 2 * float(self._ref_e[i][self._done:k].sum())
-            self._plan[i] += e_plan
-            rec = self._recent[i]
-            rec[0], rec[1] = rec[0] * forget + e_plan, rec[1] * forget + e_cmd
-        self._done = k
-        if k < self._warmup:
-            return
-        for i in range(2):
-            self._adapt(i, k)
-
-    def _adapt(self, i: int, k: int) -> None:
-        """Set axis ``i``'s gain so the plan's dose meets the road's ``horizon`` ahead."""
-        plan_recent, cmd_recent = self._recent[i]
-        n = len(self._road[i])
-        end = min(k + self._horizon, n)
-        ahead = float(self._ref[i][end] - self._ref[i][min(k, n)])
-        if plan_recent <= 1e-12 or cmd_recent <= 1e-12 or ahead <= 1e-12:
-            return
-        need = float(self._road[i][end - 1]) - self._plan[i]
-        transfer2 = plan_recent / cmd_recent
-        g = math.sqrt(need / (transfer2 * ahead)) if need > 0 else self._lo
-        self.gain[i] = min(self._hi, max(self._lo, g))
-
-
 def _stop_profile(v0: float, v1: float, a_desired: float, ts: float) -> tuple[np.ndarray, float]:
     """Return the speeds after each step of a constant-acceleration change ``v0 -> v1``.
 
@@ -333,9 +237,9 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     rs = cfg.reference
     road = (ax_ref if ref.ax_raw_mps2 is None else ref.ax_raw_mps2,
             ay_ref if ref.ay_raw_mps2 is None else ref.ay_raw_mps2)
-    dose = DoseGain(road, (ax_ref, ay_ref), ts, rs.dose_gain_max, rs.dose_warmup_s,
-                    enabled=rs.dose_match, horizon_s=rs.dose_horizon_s,
-                    memory_s=rs.dose_memory_s)
+    dose = (BandDoseGain if rs.dose_bands else DoseGain)(
+        road, (ax_ref, ay_ref), ts, rs.dose_gain_max, rs.dose_warmup_s, enabled=rs.dose_match,
+        horizon_s=rs.dose_horizon_s, memory_s=rs.dose_memory_s)
     gains = _drive(ref, stops, dose, solver, cfg, tr, stats, progress)
     stats.n_points = total
     plan = tr.plan(ts, plan_id, ax_ref, ay_ref, gains)
@@ -353,7 +257,6 @@ def _drive(ref: Reference, stops: list[StopEvent], dose: DoseGain, solver, cfg: 
     """Drive the MPC along ``ref`` into ``tr``, inserting ``stops``; return the dose gains."""
     ts, n = cfg.mpc.ts_s, cfg.mpc.horizon
     wheelbase = cfg.vehicle.wheelbase_m
-    ax_ref, ay_ref = ref.ax_mps2, ref.ay_mps2
     total = len(ref.t_s)
     gains = np.ones((total, 2))
     x = np.array(cfg.mpc.x_init, dtype=float)
@@ -370,7 +273,7 @@ def _drive(ref: Reference, stops: list[StopEvent], dose: DoseGain, solver, cfg: 
         dose.update(k, tr.ax, tr.ay)
         gains[k:] = dose.gain
         t0 = time.perf_counter()
-        st = solver.step(x, _ref_window(ax_ref, ay_ref, k, n, tuple(dose.gain)))
+        st = solver.step(x, dose.command(k, n))
         stats.count(st, time.perf_counter() - t0, round(k * ts, 3))
         tr.record(k, x, wheelbase)
         if next_stop < len(stops) and _stop_due(stops[next_stop], k, x, ts):

@@ -8,7 +8,9 @@ waiting, pulling away), a 90-degree turn at a junction (slowing to ~5 m/s), a ro
 planner's low-pass matters.  The same ``seed`` and ``duration_s`` always give the same drive.
 
 :func:`urban_drive` returns a :class:`UrbanDrive` (50 Hz arrays); :func:`write_csv` writes it in
-the planner's reference CSV format (``t, ax, ay, v, yaw_rate``).
+the planner's reference CSV format (``t, ax, ay, v, yaw_rate``).  :func:`motorway_start_drive`
+starts at motorway speed (27 m/s: gentle curves, speed wander, lane changes), leaves by an
+off-ramp and goes on in town: a drive whose first minutes the track cannot hold at speed.
 """
 
 from __future__ import annotations
@@ -118,6 +120,56 @@ class _Pieces:
         m = max(2, int(round(big_t / self.dt)))
         tt = (np.arange(m) + 0.5) / m
         self.add(np.full(m, v_turn), math.copysign(kmax, angle) * np.sin(np.pi * tt) ** 2)
+
+
+def motorway_start_drive(duration_s: float = 330.0, seed: int = 1, motorway_s: float = 120.0,
+                         v_motorway_mps: float = 27.0, fs_hz: float = 50.0,
+                         noise_mps2: float = 0.05) -> UrbanDrive:
+    """Return a drive that starts on a motorway at ``v_motorway_mps`` and then goes urban.
+
+    The motorway stretch has curves of 800-1500 m radius, a speed wander of about 1 m/s and a
+    lane change every 25 s or so (``a_y`` about 3.5 m/s^2 peak to peak over 4-7 s); then an
+    off-ramp (braking to 13 m/s, a long bend) and city blocks as in :func:`urban_drive`.
+
+    :raises ConfigError: an argument is out of range.
+    """
+    if not 10 < motorway_s < duration_s:
+        raise ConfigError(f'motorway_s: expected in (10, duration_s), got {motorway_s!r}')
+    if not 15 <= v_motorway_mps <= 40:
+        raise ConfigError(f'v_motorway_mps: expected in [15, 40] m/s, got {v_motorway_mps!r}')
+    rng = np.random.default_rng(seed)
+    d = _Pieces(1.0 / fs_hz)
+    tt = np.arange(int(motorway_s * fs_hz)) / fs_hz
+    kap = np.sin(2 * np.pi * tt / rng.uniform(40, 70)) / rng.uniform(800, 1500)
+    for tc in rng.uniform(10, motorway_s - 10, size=int(motorway_s // 25)):
+        w = rng.uniform(4, 7)
+        lane = rng.choice([-1.0, 1.0]) * 1.75 / v_motorway_mps ** 2
+        kap += lane * np.sin(2 * np.pi * (tt - tc) / w) * ((tt > tc) & (tt < tc + w))
+    d.add(v_motorway_mps + 0.8 * np.sin(2 * np.pi * tt / rng.uniform(15, 30))
+          + 0.4 * np.sin(2 * np.pi * tt / rng.uniform(6, 9)), kap)
+    d.ramp(13.0, rng.uniform(1.0, 1.6))  # the off-ramp
+    d.turn(-1.2, 13.0, 0.012)
+    n_total = int(round(duration_s * fs_hz)) + 1
+    while d.n < n_total:
+        _block(d, rng, 13.9, fs_hz)
+    return _finish(d, n_total, fs_hz, rng, noise_mps2, seed)
+
+
+def _finish(d: _Pieces, n_total: int, fs_hz: float, rng: np.random.Generator,
+            noise_mps2: float, seed: int) -> UrbanDrive:
+    """Smooth the pieces to a realistic jerk, derive ``ax``, ``ay``, yaw rate, add noise."""
+    dt = 1.0 / fs_hz
+    vs = np.concatenate(d.v_parts)[:n_total]
+    ks = np.concatenate(d.k_parts)[:n_total]
+    w = int(fs_hz)
+    vs_s = np.maximum(_moving_average(vs, w), 0.0)
+    ks_s = _moving_average(ks, w)
+    ax = np.gradient(vs_s, dt) + rng.normal(0, noise_mps2, n_total)
+    ay = vs_s ** 2 * ks_s + rng.normal(0, noise_mps2, n_total)
+    stop_times = tuple((a * dt, min(b, n_total - 1) * dt) for a, b in d.stops if a < n_total)
+    return UrbanDrive(t_s=np.arange(n_total) * dt, ax_mps2=ax, ay_mps2=ay, v_mps=vs_s,
+                      yaw_rate_radps=vs_s * ks_s, fs_hz=float(fs_hz), seed=int(seed),
+                      stops=stop_times)
 
 
 def _block(d: _Pieces, rng: np.random.Generator, max_speed_mps: float, fs_hz: float) -> None:

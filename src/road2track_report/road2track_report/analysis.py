@@ -40,6 +40,7 @@ from road2track_core.plan import TrackPlan
 from road2track_core.vocabulary import REPORT_CONDITIONS, AbortSource, MiscSource
 from road2track_report import AnalysisError, InputError, stats
 from road2track_report import signals as sig
+from road2track_report.fidelity import fidelity_tables
 from road2track_report.runs import Run, Study, is_complete, natural_key
 
 TABLE_AXES = ('x', 'y', 'z', 'yaw', 'roll', 'pitch')
@@ -174,6 +175,10 @@ class Analysis:
     ndrt_summary: pd.DataFrame
     speed_summary: pd.DataFrame = field(default_factory=pd.DataFrame)
     notes: list[str] = field(default_factory=list)
+    #: fidelity beyond the total dose, test-track vs on-road (:mod:`road2track_report.fidelity`)
+    fidelity_runs: pd.DataFrame = field(default_factory=pd.DataFrame)
+    fidelity_bands: pd.DataFrame = field(default_factory=pd.DataFrame)
+    fidelity_running: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 # --- preparing the signals -----------------------------------------------------------------
@@ -257,10 +262,12 @@ def analyse(study: Study, settings: Settings | None = None) -> Analysis:
     anova = _anova(misc_series, study, notes)
     ndrt_runs, ndrt_summary = _ndrt(study)
     tests = _tests(msdv_runs, misc_runs, misc_pairs, settings)
+    fid_runs, fid_bands, fid_running = fidelity_tables(prepared, notes)
     return Analysis(settings, study, example, prepared, generated, msdv_runs, table_one,
                     table_mean, event, alignments, spectra, msdv_time, misc_series, misc_runs,
                     misc_mean, misc_pairs, misc_fit, duplicates, tests, anova, ndrt_runs,
-                    ndrt_summary, _speed(prepared, generated), notes)
+                    ndrt_summary, _speed(prepared, generated), notes, fid_runs, fid_bands,
+                    fid_running)
 
 
 def _prepare_runs(study: Study, settings: Settings) -> dict[tuple[str, str], Prepared]:

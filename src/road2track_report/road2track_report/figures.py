@@ -18,6 +18,7 @@ import numpy as np  # noqa: E402
 
 from road2track_core.vocabulary import REPORT_CONDITIONS  # noqa: E402
 from road2track_report.analysis import ROTATIONAL, TABLE_AXES, Analysis  # noqa: E402
+from road2track_report.fidelity import figure as _fidelity_figure  # noqa: E402
 
 COLORS = {'on-road': '#1f4e9c', 'test-track': '#9acd32', 'generated': '#d9541e'}
 LABELS = {'on-road': 'On-road', 'test-track': 'Test-track', 'generated': 'Generated'}
@@ -248,5 +249,7 @@ FIGURES = {
     'misc_over_time': misc_over_time,
     'misc_max_correlation': misc_max_scatter,
     'ndrt_counts': ndrt_counts,
+    'fidelity': lambda a: _fidelity_figure(a.fidelity_runs, a.fidelity_bands,
+                                           a.fidelity_running),
 }
 """Figure name -> function; the name is the PNG's file stem."""

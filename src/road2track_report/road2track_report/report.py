@@ -31,6 +31,7 @@ from road2track_report import Error, InputError
 from road2track_report import figures as figs
 from road2track_report import render as R
 from road2track_report.analysis import Analysis, Settings, analyse
+from road2track_report.fidelity import summary as fidelity_summary
 from road2track_report.runs import Study, collect, is_complete
 from road2track_ros.files import OutputSet
 
@@ -248,6 +249,9 @@ def _tables(a: Analysis, settings: Settings) -> dict[str, pd.DataFrame]:
         'misc_max_fit': pd.DataFrame([a.misc_fit]) if a.misc_fit else pd.DataFrame(),
         'tests': a.tests, 'anova': a.anova, 'ndrt_runs': a.ndrt_runs,
         'ndrt_summary': a.ndrt_summary, 'speed_summary': a.speed_summary,
+        'fidelity_runs': a.fidelity_runs, 'fidelity_bands': a.fidelity_bands,
+        'fidelity_running': a.fidelity_running,
+        'fidelity_summary': fidelity_summary(a.fidelity_runs, a.fidelity_bands),
     }
 
 
@@ -457,8 +461,40 @@ def _ndrt_section(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, 
 
 
 #: The report's sections in page order (the method section comes last, from the analysis).
+def _fidelity_section(a: Analysis, tables: dict[str, pd.DataFrame],
+                      pngs: dict[str, bytes | None], folder: str) -> Section:
+    s = tables['fidelity_summary']
+    if s.empty:
+        body = '<p class="note">No participant with both an on-road and a test-track run.</p>'
+    else:
+        cols = [('axis', 'axis', None), ('n', 'n', R.fmt),
+                ('difference_pct_median', 'MSDV diff % (median)', R.fmt_pct),
+                ('correlation_median', 'correlation (median)', R.fmt),
+                ('correlation_min', 'correlation (lowest)', R.fmt),
+                ('lag_s_median', 'lag s (median)', R.fmt),
+                ('running_worst_pct_median', 'worst running diff % (median)', R.fmt_pct)]
+        cols += [(c, f'{c[5:]} diff % (median)', R.fmt_pct) for c in s.columns
+                 if c.startswith('diff_')]
+        body = R.table(s, cols)
+    return ('fidelity', 'Fidelity beyond the total dose', (
+        '<p>Per participant, the test-track run against the same participant&#39;s on-road run '
+        '(ISO 2631-1 Wf, unfiltered): the dose per octave band (0.0625-1 Hz; its share of the '
+        'on-road dose and the difference), the running MSDV against the on-road one and its '
+        'worst difference from the third minute on, and the correlation of the weighted '
+        'signals at the best lag (searched within 5 s; positive: the test-track run later). '
+        'Yaw: MSDV of the yaw acceleration. The median over participants is shown; every '
+        'participant is in the CSV.</p>'
+        + R.csv_link('fidelity_summary', folder) + R.csv_link('fidelity_runs', folder)
+        + R.csv_link('fidelity_bands', folder) + R.csv_link('fidelity_running', folder) + body
+        + R.figure_html('fidelity', pngs.get('fidelity'),
+                        'Test-track vs on-road per participant: dose per octave band, '
+                        'correlation at the best lag, running MSDV.', folder,
+                        ['fidelity_bands', 'fidelity_runs', 'fidelity_running'])))
+
+
 _SECTIONS = (_runs_section, _problems_section, _msdv_section, _time_section, _spectra_section,
-             _msdv_time_section, _misc_section, _misc_max_section, _stats_section, _ndrt_section)
+             _msdv_time_section, _fidelity_section, _misc_section, _misc_max_section,
+             _stats_section, _ndrt_section)
 
 
 def _plan_text(a: Analysis) -> str:
