@@ -651,7 +651,7 @@ def plan_with_pilots(paths: list[str | Path], pilots: list[str | Path], cfg: Any
     return out
 
 
-#: Re-plans when a corrected plan overshoots the vehicle's acceleration limits.
+#: Re-plans when a corrected plan overshoots the acceleration limits or breaks a guarantee.
 LIMIT_REPLANS = 2
 
 
@@ -660,8 +660,10 @@ def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str
     """Plan the corrected road; re-plan (at most :data:`LIMIT_REPLANS` times) over a limit.
 
     The plan overshoots its reference a little (edges, the speed floor): where it overshoots
-    a limit the headroom is lowered by what it overshot.  The plan kept is the one nearest
-    the limits (within them if any is).
+    a limit the headroom is lowered by what it overshot; a plan that breaks one of the
+    planner's guarantees (the track margin) is made again with the gains halved in the log
+    (``sqrt``: half the boost).  The plan kept is the best: without violations if any is,
+    then nearest the limits.
 
     :returns: the plan's output and ``{'plans': made, 'chosen': which}``.
     """
@@ -676,12 +678,16 @@ def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str
         s, plan = corr.settings, out.result.plan
         over = max(float(np.max(np.abs(plan.ax_mps2))) / s.max_abs_ax_mps2,
                    float(np.max(np.abs(plan.ay_mps2))) / s.max_abs_ay_mps2)
-        if best is None or over < best[0]:
-            best = (over, out, s, retry)
-        if over <= 1.0:
+        bad = bool(out.report.get('violations'))  # e.g. off the track: boost less
+        if best is None or (bad, over) < (best[0], best[1]):
+            best = (bad, over, out, s, {a: g.copy() for a, g in corr.gains.items()}, retry)
+        if over <= 1.0 and not bad:
             break
-        corr.settings = dataclasses.replace(s, headroom=max(0.1, s.headroom / over * 0.97))
-    _, out, corr.settings, chosen = best
+        if over > 1.0:
+            corr.settings = dataclasses.replace(s, headroom=max(0.1, s.headroom / over * 0.97))
+        if bad:
+            corr.gains = {a: np.sqrt(g) for a, g in corr.gains.items()}
+    _, _, out, corr.settings, corr.gains, chosen = best
     return out, {'plans': retry + 1, 'chosen': chosen + 1}
 
 
