@@ -170,11 +170,11 @@ def test_shipped_params_file_is_complete_and_accepted(index, tmp_path, remote_bu
     assert 'Traceback' not in out, out[-3000:]
 
 
-@pytest.mark.parametrize('key, applies', [('/**', True), ('msdv_monitor', False)])
-def test_a_renamed_namespaced_node_keeps_its_file_only_under_the_wildcard_key(key, applies,
-                                                                            tmp_path):
+@pytest.mark.parametrize('key', ['/**', 'msdv_monitor'])
+def test_a_renamed_namespaced_node_keeps_its_file_only_under_the_wildcard_key(key, tmp_path):
     """The shipped file's structure, one value changed: a renamed node in a namespace takes it
-    under ``/**`` and silently loses it under its default name (why the files use ``/**``)."""
+    under ``/**``; under its default name ROS would drop the whole file without a word, so the
+    node refuses to start, naming the file's sections (why the shipped files use ``/**``)."""
     text = (SHARE / 'msdv_monitor_node' / 'config' / 'msdv_monitor_node.yaml').read_text()
     # edited as text: yaml.safe_dump would write axes [x, y] as a list of YAML 1.1 booleans
     text, n_rate = re.subn(r'(?m)^(\s+publish\.rate_hz:) [0-9.]+', r'\1 4.0', text)
@@ -183,10 +183,14 @@ def test_a_renamed_namespaced_node_keeps_its_file_only_under_the_wildcard_key(ke
     assert yamlio.loads(text, "monitor.yaml")[key]['ros__parameters']['publish.rate_hz'] == 4.0
     path = tmp_path / 'monitor.yaml'
     path.write_text(text)
-    proc = subprocess.Popen([str(BIN / 'msdv_monitor_node'), '--ros-args', '-r',
-                             '__node:=monitor_b', '-r', f'__ns:={NAMESPACE}/car',
-                             '--params-file', str(path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    cmd = [str(BIN / 'msdv_monitor_node'), '--ros-args', '-r', '__node:=monitor_b', '-r',
+           f'__ns:={NAMESPACE}/car', '--params-file', str(path)]
+    if key != '/**':
+        code, out = _run(cmd)
+        _one_line_exit_2(code, out, f'--params-file {path}: no section for the node '
+                         f'{NAMESPACE}/car/monitor_b', 'the file has msdv_monitor')
+        return
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env=os.environ)
     rclpy.init()
     probe = rclpy.create_node('config_probe')
@@ -203,7 +207,7 @@ def test_a_renamed_namespaced_node_keeps_its_file_only_under_the_wildcard_key(ke
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.communicate()
-    assert (got == 4.0) is applies, f'{key}: publish.rate_hz = {got}'
+    assert got == 4.0, f'{key}: publish.rate_hz = {got}'
 
 
 #: Every node executable of the suite: (executable, overrides it needs to get as far as its

@@ -12,6 +12,7 @@ import importlib.util
 import json
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -85,9 +86,16 @@ def test_foxglove_serves_a_live_demo_and_the_layout_opens_its_recording(tmp_path
     demo = subprocess.Popen([str(BIN / 'road2track'), 'demo', '--duration', '40', '--speed', '0',
                              '-o', str(out)], stdout=log, stderr=subprocess.STDOUT,
                             env=os.environ)
+    # the demo puts its graph on a ROS domain of its own and says which: join that one
+    domain, deadline = None, time.monotonic() + 120
+    while domain is None and demo.poll() is None and time.monotonic() < deadline:
+        found = re.search(r'ROS domain (\d+): a graph of its own',
+                          (tmp_path / 'demo.log').read_text())
+        domain = found.group(1) if found else time.sleep(0.2)
+    assert domain is not None, (tmp_path / 'demo.log').read_text()[-3000:]
     server = subprocess.Popen([str(BIN / 'road2track'), 'foxglove', '--vehicle', '--port', '0'],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                              env=os.environ)
+                              env=dict(os.environ, ROS_DOMAIN_ID=domain))
     client = None
     try:
         port, _ = fc.wait_for_port(server)

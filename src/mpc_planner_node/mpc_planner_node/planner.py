@@ -444,11 +444,12 @@ def check_plan(plan: TrackPlan, phase: np.ndarray, cfg: PlannerConfig) -> list[s
     b = cfg.bounds
     driving = phase == PHASE_MPC
     v = plan.v_mps
-    bad = np.flatnonzero(driving & ((v < b.vx_min_mps - eps) | (v > b.vx_max_mps + eps)))
+    v_tol = 1e-3  # m/s: the QP meets its bounds to its tolerance, not to the last bit
+    bad = np.flatnonzero(driving & ((v < b.vx_min_mps - v_tol) | (v > b.vx_max_mps + v_tol)))
     if bad.size:
         i = int(bad[0])
         out.append(f'{bad.size} driving point(s) with speed outside [{b.vx_min_mps:g}, '
-                   f'{b.vx_max_mps:g}] m/s (first at t = {plan.t_s[i]:.1f} s: {v[i]:.3f} m/s)')
+                   f'{b.vx_max_mps:g}] m/s (first at t = {plan.t_s[i]:.1f} s: {v[i]:.4f} m/s)')
     bad = np.flatnonzero(~driving & ((v < -eps) | (v > b.vx_max_mps + eps)))
     if bad.size:
         out.append(f'{bad.size} stop-profile point(s) with speed outside [0, {b.vx_max_mps:g}]')

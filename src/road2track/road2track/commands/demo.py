@@ -81,6 +81,12 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print('road2track demo: interrupted; the nodes were stopped', file=sys.stderr)
         return 130
+    _print_result(result, args.profile)
+    return 0 if result.drive.get('finished') else 1
+
+
+def _print_result(result, profile: str) -> None:
+    """Print the demo's table, the scripted participant's ratings and where its files are."""
     print()
     print('MSDV per axis (ISO 2631-1 Wf, unfiltered, 10 Hz), participant '
           f'{result.participant}:')
@@ -88,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     for note in result.notes:
         print(f'note: {note}')
     ratings = result.drive.get('misc_ratings') or []
-    print(f'MISC ratings of the scripted participant ({args.profile}): '
+    print(f'MISC ratings of the scripted participant ({profile}): '
           + (', '.join(str(v) for v in ratings) if ratings else 'none'))
     if result.drive.get('aborts'):
         print(f'the run was aborted: {result.drive["aborts"][-1]}')
@@ -98,4 +104,3 @@ def run(args: argparse.Namespace) -> int:
     print(f'plan:                     {result.plan}')
     print(f'on-road drive:            {result.onroad}')
     print(f'everything:               {result.out_dir} ({result.drive["total_s"]:.0f} s)')
-    return 0 if result.drive.get('finished') else 1
