@@ -27,9 +27,10 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 VENV=${ROAD2TRACK_VPC_VENV:-$ROOT/.venv-vehicle-pc}
 # Ubuntu 24.04 (noble) versions: python3-numpy 1:1.26.4, python3-scipy 1.11.4, python3-pandas
 # 2.1.4, python3-matplotlib 3.6.3, python3-yaml 6.0.1, and matplotlib's and pandas' own
-# python3-pyparsing 3.1.1, python3-dateutil 2.8.2, python3-pil 10.2.0.
+# python3-pyparsing 3.1.1, python3-dateutil 2.8.2, python3-pil 10.2.0; the test areas'
+# python3-shapely 2.0.3 and python3-pyproj 3.6.1.
 NOBLE=(numpy==1.26.4 scipy==1.11.4 pandas==2.1.4 pyyaml==6.0.1 pyparsing==3.1.1
-       python-dateutil==2.8.2 pillow==10.2.0)
+       python-dateutil==2.8.2 pillow==10.2.0 shapely==2.0.3 pyproj==3.6.1)
 MPL=${ROAD2TRACK_VPC_MATPLOTLIB:-3.6.3}
 TESTS=(src/motion_sickness/test src/road2track_core/test src/mpc_planner_node/test
        src/road2track_report/test
@@ -45,7 +46,7 @@ DESELECT=(src/road2track_core/test/test_plan.py::test_plan_point_fields_are_the_
   src/road2track_core/test/test_vocabulary.py::test_axes_are_the_msdv_axes_and_each_has_its_vehicle_state_field
   src/can_bridge_node/test/test_transport.py::test_road2track_can_serve_serves_until_terminated)
 PKGS=(motion_sickness road2track_core road2track_ros mpc_planner_node road2track_report
-      can_bridge_node)
+      can_bridge_node recorder_node)
 
 say() { printf '[vehicle-pc] %s\n' "$*" >&2; }
 die() { printf '[vehicle-pc] ERROR: %s\n' "$*" >&2; exit 1; }
@@ -137,7 +138,7 @@ import sys
 
 print(f'[vehicle-pc]   python {sys.version.split()[0]}')
 for name in ('numpy', 'scipy', 'pandas', 'matplotlib', 'PyYAML', 'pyparsing', 'python-dateutil',
-             'pillow', 'casadi', 'python-can',
+             'pillow', 'shapely', 'pyproj', 'casadi', 'python-can',
              'cantools', 'mcap', 'mcap-ros2-support', 'rosbags', 'statsmodels', 'pingouin'):
     try:
         print(f'[vehicle-pc]   {name} {md.version(name)}')
