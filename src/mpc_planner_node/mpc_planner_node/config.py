@@ -445,8 +445,6 @@ def auto_start(area: Area, x_init: tuple[float, ...]) -> tuple[float, ...]:
     centre of the largest inscribed circle, heading along the area's long axis.  The speed,
     steering and acceleration of ``x_init`` are kept.
     """
-    import shapely
-
     ring = np.asarray(area.outer)
     seg = np.roll(ring, -1, axis=0) - ring
     lengths = np.hypot(seg[:, 0], seg[:, 1])
@@ -458,8 +456,7 @@ def auto_start(area: Area, x_init: tuple[float, ...]) -> tuple[float, ...]:
     p = start + along * d + 5.0 * inward
     psi = math.atan2(d[1], d[0])
     if float(area.edge_distance(p[0], p[1])[0]) < 4.0:
-        c = shapely.maximum_inscribed_circle(area.polygon, tolerance=0.05)
-        p = np.asarray(c.coords[0])
+        p = np.asarray(area.inscribed_circle()[:2])
         ax, ay = area.principal_axis()
         psi = math.atan2(ay, ax)
     return (float(p[0]), float(p[1]), x_init[2], 0.0, psi, 0.0, x_init[6], x_init[7])

@@ -205,12 +205,21 @@ class Area:
         """True when ``(x, y)`` is in the drivable area at least ``margin_m`` from every edge."""
         return bool(self.edge_distance(x, y)[0] >= margin_m)
 
+    def inscribed_circle(self) -> tuple[float, float, float]:
+        """``(x, y, r)`` [m] of the largest circle inside the area that avoids every no-go zone.
+
+        The pole of inaccessibility (``shapely.ops.polylabel``, to 5 cm), which shapely 2.0,
+        Ubuntu 24.04's, has as well as 2.1 (whose ``maximum_inscribed_circle`` 2.0 lacks).
+        """
+        from shapely.ops import polylabel
+
+        centre = polylabel(self.polygon, tolerance=0.05)
+        return (float(centre.x), float(centre.y),
+                float(self.polygon.boundary.distance(centre)))
+
     def inscribed_radius(self) -> float:
         """The radius [m] of the largest circle inside the area that avoids every no-go zone."""
-        import shapely
-
-        circle = shapely.maximum_inscribed_circle(self.polygon, tolerance=0.05)
-        return float(circle.length)
+        return self.inscribed_circle()[2]
 
     def principal_axis(self) -> tuple[float, float]:
         """The unit direction of the long side of the area's minimum rotated rectangle."""
