@@ -115,18 +115,22 @@ def test_demo_bag_holds_odometry_and_imu_that_agree_with_the_drive(demo):
 
     # one of each per state, none lost, from the moment the recorder subscribed (it discovers
     # topics every 0.5 s, so it may join them a few states apart)
-    # (and the recording may end between a state and its odometry: the recorder stops at once)
+    # (topics one by one, so either stream may start first; and the recording may end between a
+    # state and its odometry): over the stretch both were recorded, one of each per state
     assert len(states) >= 0.8 * 30 * 50 and min(len(odom), len(imu)) >= len(states) - 100
-    stamps = [t(s) for s in states]
 
     def matching(ms):
-        first = stamps.index(t(ms[0]))
-        return states[first:first + len(ms)]
+        stamps = [t(s) for s in states]
+        common = sorted(set(stamps) & {t(m) for m in ms})
+        first, last = stamps.index(common[0]), stamps.index(common[-1])
+        ms = [m for m in ms if common[0] <= t(m) <= common[-1]]
+        assert [t(m) for m in ms] == stamps[first:last + 1]      # none lost, none extra
+        assert len(ms) >= len(states) - 100
+        return states[first:last + 1], ms
 
-    assert [t(m) for m in odom] == [t(s) for s in matching(odom)]
-    assert [t(m) for m in imu] == [t(s) for s in matching(imu)]
-    assert len(states) - (stamps.index(t(odom[0])) + len(odom)) <= 2   # at most the last two
-    states, imu_states = matching(odom), matching(imu)
+    states_o, odom = matching(odom)
+    imu_states, imu = matching(imu)
+    states = states_o
     x = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in odom])
     assert x == pytest.approx(np.array([[s.x_m, s.y_m] for s in states]))
     yaw = np.unwrap([2 * math.atan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w)
