@@ -272,7 +272,9 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
         assert m.twist.twist.angular.z == pytest.approx(s.yaw_rate_radps)
         assert m.pose.covariance[0] == pytest.approx(0.02 ** 2)      # noise.position_m
     imu = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in got['imu']}
-    for key, s in list(states.items())[-100:]:
+    # the last 100 states up to the last imu received (it follows its state on the wire, so the
+    # subscriber may stop between the two)
+    for key, s in [kv for kv in states.items() if kv[0] <= max(imu)][-100:]:
         m = imu[key]
         assert m.header.frame_id == 'base_link' and m.orientation_covariance[0] == -1.0
         assert m.linear_acceleration.x == pytest.approx(s.ax_mps2)
