@@ -10,6 +10,7 @@ the same folder name, nothing left beside it).
 
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -85,6 +86,7 @@ def test_a_recorder_killed_mid_demo_leaves_a_readable_bag_and_a_replaceable_fold
     assert r.returncode == 0, r.stderr
     assert {p.name for p in tmp_path.iterdir()} == before  # no temporary, no sibling
     assert f'recording (rosbag2 bag):  {out / "run"}' in r.stdout
-    assert 'drive: 2' in r.stdout and _states(out / 'run') != kept
+    # the second run drove (its simulated length varies with the nodes' start-up)
+    assert re.search(r'drive: \d+ s simulated', r.stdout) and _states(out / 'run') != kept
     assert not any(p.name.startswith('.') and p.name != '.road2track-manifest.json'
                    for p in out.iterdir())
