@@ -54,21 +54,21 @@ def drive(out: Path, plan: Path | None, csv: Path, sim_params: Path | None):
                     progress=lambda s: None)
 
 
-def correct(csv: Path, run: Path, out: Path) -> tuple[Path, dict, dict]:
-    """Correct the plan of ``csv`` from ``run``; return the plan, its report and the times."""
+def correct(csv: Path, runs: list[Path], out: Path) -> tuple[Path, dict, dict]:
+    """Correct the plan of ``csv`` from ``runs``; return the plan, its report and the times."""
     from mpc_planner_node import pilot
     from mpc_planner_node.pipeline import write_outputs
     from mpc_planner_node.reference import average, preprocess, read_reference
 
     t0 = time.perf_counter()
     ref, _ = average([preprocess(read_reference(csv))])
-    rec = pilot.read_pilot_run(run)
+    recs = [pilot.read_pilot_run(r) for r in runs]
     t1 = time.perf_counter()
-    pilot.correction_from_pilots(ref, [rec])
+    pilot.correction_from_pilots(ref, recs)
     t2 = time.perf_counter()
-    res = pilot.plan_with_pilots([csv], [run], plan_id=f'{csv.stem}-corrected')
+    res = pilot.plan_with_pilots([csv], runs, plan_id=f'{csv.stem}-corrected{len(runs)}')
     t3 = time.perf_counter()
-    plan = out / 'corrected.mcap'
+    plan = out / f'corrected{len(runs)}.mcap'
     write_outputs(res, plan)
     return plan, res.report, {'read_s': t1 - t0, 'analysis_s': t2 - t1, 'total_s': t3 - t2,
                               'plans': res.report['pilot']['replans']['plans']}
@@ -90,9 +90,26 @@ def row(label: str, pct: dict[str, float]) -> str:
     return f'  {label:34s}' + ''.join(f'{pct[a]:+9.1f} %' for a in AXES)
 
 
+def during_plan(result, csv: Path) -> dict[str, float]:
+    """Ride during its plan vs the road ``csv`` [%] (``mpc_planner_node.pilot``)."""
+    from motion_sickness.msdv import compute_msdv
+    from mpc_planner_node.pilot import read_pilot_run, ride_during_plan
+    from mpc_planner_node.reference import read_reference
+
+    ride = ride_during_plan(read_pilot_run(result.run))
+    r = read_reference(csv)
+    road = compute_msdv(r.t_s, {'x': r.ax_mps2, 'y': r.ay_mps2})
+    ref = {'x': road.axes['x'].msdv, 'y': road.axes['y'].msdv, 'total': road.msdv_total}
+    return {a: 100.0 * (ride[a] / ref[a] - 1.0) for a in AXES}
+
+
 def follower_case(name: str, csv: Path, root: Path, sim_params: Path | None,
-                  plan0: Path | None) -> dict:
-    """Pilot (of ``plan0``, or of a plan made here), correction and corrected ride."""
+                  plan0: Path | None, second: bool) -> dict:
+    """Pilot (of ``plan0``, or of a plan made here), correction and corrected ride.
+
+    With ``second``: a second pilot (the corrected ride), the correction from both, and the
+    ride of that plan.
+    """
     import json
 
     pilot_res = drive(root / f'{name}_pilot', plan0, csv, sim_params)
@@ -100,14 +117,23 @@ def follower_case(name: str, csv: Path, root: Path, sim_params: Path | None,
         raise SystemExit(f'{name} follower: the pilot did not drive the plan to its end: '
                          f'{pilot_res.drive.get("note")}')
     before_plan = json.loads((pilot_res.out_dir / 'plan_report.json').read_text())
-    plan1, report, times = correct(csv, pilot_res.run, pilot_res.out_dir)
+    plan1, report, times = correct(csv, [pilot_res.run], pilot_res.out_dir)
     after = drive(root / f'{name}_corrected', plan1, csv, sim_params)
-    return {'open_before': open_loop(before_plan), 'open_after': open_loop(report),
-            'closed_before': closed_loop(pilot_res), 'closed_after': closed_loop(after),
-            'expected': report['pilot']['expected_ride_difference_pct'], 'times': times,
-            'drive_wall_s': pilot_res.drive['driven_wall_s'], 'plan0': pilot_res.plan,
-            'planning_s': pilot_res.drive['planning_s'],
-            'finished': pilot_res.drive['finished'] and after.drive['finished']}
+    c = {'open_before': open_loop(before_plan), 'open_after': open_loop(report),
+         'closed_before': closed_loop(pilot_res), 'closed_after': closed_loop(after),
+         'during_before': during_plan(pilot_res, csv), 'during_after': during_plan(after, csv),
+         'expected': report['pilot']['expected_ride_difference_pct'], 'times': times,
+         'drive_wall_s': pilot_res.drive['driven_wall_s'], 'plan0': pilot_res.plan,
+         'planning_s': pilot_res.drive['planning_s'],
+         'finished': pilot_res.drive['finished'] and after.drive['finished']}
+    if second:
+        plan2, report2, c['times2'] = correct(csv, [pilot_res.run, after.run], after.out_dir)
+        after2 = drive(root / f'{name}_corrected2', plan2, csv, sim_params)
+        c.update({'open_after2': open_loop(report2), 'closed_after2': closed_loop(after2),
+                  'during_after2': during_plan(after2, csv),
+                  'expected2': report2['pilot']['expected_ride_difference_pct']})
+        c['finished'] = c['finished'] and after2.drive['finished']
+    return c
 
 
 def show(name: str, minutes: float, c: dict, baseline_s: float) -> None:
@@ -116,12 +142,26 @@ def show(name: str, minutes: float, c: dict, baseline_s: float) -> None:
     print(f'\n{name} follower ({minutes:.1f} min drive)      ' +
           ''.join(f'{"MSDV_" + a:>11s}' for a in AXES))
     print(row('open loop, plan before', c['open_before']))
-    print(row('open loop, plan after', c['open_after']))
-    print(row('closed loop, ride before (pilot)', c['closed_before']))
-    print(row('closed loop, ride expected', c['expected']))
-    print(row('closed loop, ride after', c['closed_after']))
-    ok = all(abs(c['closed_after'][a]) <= 10.0 for a in AXES)
-    print(f'  ride after within +-10 % of the road: {"MET" if ok else "NOT MET"}'
+    print(row('open loop, plan after 1 pilot', c['open_after']))
+    print(row('ride during plan, before (pilot)', c['during_before']))
+    print(row('ride during plan, expected', c['expected']))
+    print(row('ride during plan, after 1 pilot', c['during_after']))
+    print(row('whole recording, before (pilot)', c['closed_before']))
+    print(row('whole recording, after 1 pilot', c['closed_after']))
+    if 'closed_after2' in c:
+        print(row('open loop, plan after 2 pilots', c['open_after2']))
+        print(row('ride during plan, expected (2)', c['expected2']))
+        print(row('ride during plan, after 2 pilots', c['during_after2']))
+        print(row('whole recording, after 2 pilots', c['closed_after2']))
+        worst = {k: max(abs(c[k][a]) for a in AXES)
+                 for k in ('during_after', 'during_after2', 'closed_after', 'closed_after2')}
+        print(f'  worst axis error, 1 -> 2 pilots: during the plan {worst["during_after"]:.1f}'
+              f' -> {worst["during_after2"]:.1f} %, whole recording '
+              f'{worst["closed_after"]:.1f} -> {worst["closed_after2"]:.1f} %')
+    ok = all(abs(c['closed_after'][a]) <= 10.0 and abs(c['during_after'][a]) <= 10.0
+             for a in AXES)
+    print(f'  ride after 1 pilot within +-10 % of the road (during the plan and the whole '
+          f'recording): {"MET" if ok else "NOT MET"}'
           + ('' if c['finished'] else ' (a drive did not reach the end of its plan)'))
     per25 = t['total_s'] / minutes * 25.0
     print(f'  correction: reading the run {t["read_s"]:.1f} s, analysis {t["analysis_s"]:.2f} s, '
@@ -139,6 +179,8 @@ def main() -> int:
     p.add_argument('--seed', type=int, default=1, help='synthetic drive seed')
     p.add_argument('--drive', type=Path, help='use this reference CSV instead')
     p.add_argument('--sloppy', action='store_true', help='also the sloppier follower')
+    p.add_argument('--second', action='store_true',
+                   help='also a second pilot (the corrected ride) and its correction')
     p.add_argument('-o', '--output', type=Path, help='folder (default: a temporary one)')
     a = p.parse_args()
     os.environ.setdefault('ROS_DOMAIN_ID', '32')
@@ -161,7 +203,7 @@ def main() -> int:
         cases.append(('sloppy', root / 'sloppy.yaml'))
     plan0, baseline = None, None
     for name, params in cases:
-        c = follower_case(name, csv, root, params, plan0)
+        c = follower_case(name, csv, root, params, plan0, a.second)
         plan0, baseline = plan0 or c['plan0'], baseline or c['planning_s']  # the same run's
         show(name, minutes, c, baseline)
     print(f'\nload {os.getloadavg()[0]:.1f} at the end')

@@ -59,13 +59,11 @@ PUB = textwrap.dedent('''
 
 def bench_writer(n: int, folder: Path) -> tuple[float, int]:
     """Return (messages/s, messages read back) for the writer alone."""
-    from mcap_ros2._dynamic import serialize_dynamic
     from recorder_node.recorder import McapRecorder, RecorderSettings
-
-    from road2track_core.io import mcap_io
+    from road2track_core import io as mcap_io
 
     t = 'road2track_interfaces/msg/CanFrame'
-    enc = serialize_dynamic(t, mcap_io.message_definition(t))[t]
+    enc = mcap_io.type_encoder(t)
     data = [enc({'header': {'stamp': {'sec': i, 'nanosec': 0}, 'frame_id': 'can0'},
                  'id': i & 0x7FF, 'is_extended_id': False, 'is_fd': False,
                  'is_error_frame': False, 'is_remote_frame': False, 'is_rx': True, 'dlc': 8,
@@ -90,9 +88,9 @@ def bench_dds(rate: float, n: int, folder: Path, in_process: bool,
     """Publish ``n`` messages at ``rate``; return sent rate, recorded count and loss."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from recorder_node.node import RecorderNode
 
-    from road2track_core.io import mcap_io
+    from recorder_node.node import RecorderNode
+    from road2track_core import io as mcap_io
 
     path = folder / f'dds_{int(rate)}.mcap'
     if not rclpy.ok():

@@ -6,7 +6,7 @@ states) is written once into ``--study`` and reused.  Prints the wall time of th
 ``road2track report`` command (a fresh process: imports, reading, analysis, figures, writing),
 its CPU time and the load average around it; target (issue 19): at most 120 s on the 2-core
 machine.  Beside it, the reading of a few runs through the fast path (message index +
-vectorised CDR, :func:`road2track_core.io.mcap_io.read_file`) against the plain one (every message
+vectorised CDR, :func:`road2track_core.io.read_file`) against the plain one (every message
 parsed and decoded) is timed in this process, as a ratio measured in the same run.
 """
 

@@ -110,7 +110,7 @@ def _write_csv(path: Path, t, ax, ay, v, bom: bool = False) -> None:
 
 
 def _write_mcap(path: Path, start_ns: int, seconds: float, run_id: str = '') -> None:
-    from road2track_core.io.mcap_io import Writer
+    from road2track_core.io import Writer
 
     with Writer(path, chunk_size=32 * 1024) as w:  # a cut file keeps whole chunks
         if run_id:

@@ -65,7 +65,7 @@ def assert_clean_refusal(code, err, expect=2, name=None):
 @pytest.fixture(scope='module')
 def data(tmp_path_factory):
     """A 40 s drive as CSV and MCAP, damaged copies, bad text files and MISC event logs."""
-    from road2track_core.io.mcap_io import Writer
+    from road2track_core.io import Writer
 
     d = tmp_path_factory.mktemp('bad_input')
     t = np.arange(0, 40, 0.02)
@@ -258,12 +258,12 @@ def test_plan_outputs_replace_all_or_none(data, tmp_path, capsys, monkeypatch):
     assert code == 0, err
     before = _tree(out)
     assert set(before) == {'p.mcap', 'csv/p.csv', 'r.json', 'p.png'}
-    import mpc_planner_node.fidelity as fidelity
+    import mpc_planner_node.pipeline as pipeline  # it draws the figure (fidelity.plot)
 
     def broken_plot(*args, **kwargs):
         raise OSError(28, 'No space left on device')
 
-    monkeypatch.setattr(fidelity, 'plot', broken_plot)
+    monkeypatch.setattr(pipeline, 'plot', broken_plot)
     code, _, err = run(capsys, *_plan_argv(data, out))
     assert_clean_refusal(code, err, name=f'cannot write {out / "p.png"}: the disk is full')
     assert 'no file replaced' in err
@@ -289,16 +289,16 @@ def test_plan_csv_folder_turning_read_only_replaces_nothing(data, tmp_path, caps
         code, _, err = run(capsys, *_plan_argv(data, out))
         assert code == 0, err
         before = _tree(out)
-        import mpc_planner_node.pipeline as pipeline
+        import road2track.commands.plan as plan_command  # the name the command calls
 
-        plan_files = pipeline.plan_files
+        plan_files = plan_command.plan_files
 
         def plan_then_lose_the_folder(*args, **kwargs):
             result = plan_files(*args, **kwargs)  # checked writable before, read-only now
             subprocess.run(['mount', '-o', 'remount,ro', str(out / 'csv')], check=True)
             return result
 
-        monkeypatch.setattr(pipeline, 'plan_files', plan_then_lose_the_folder)
+        monkeypatch.setattr(plan_command, 'plan_files', plan_then_lose_the_folder)
         code, _, err = run(capsys, *_plan_argv(data, out))
         assert_clean_refusal(code, err, name='Read-only file system')
         assert _tree(out) == before
@@ -474,7 +474,7 @@ def test_a_recording_cut_short_is_read_up_to_the_damage(data, tmp_path, capsys):
     assert code == 0 and 'Traceback' not in err, err
     warnings = [ln for ln in err.splitlines() if ln.startswith('warning: ')]
     assert len(warnings) == 1 and str(cut) in warnings[0] and 'record --recover' in warnings[0]
-    from road2track_core.io.plan_files import load_plan
+    from road2track_core.io import load_plan
 
     assert 10 < load_plan(tmp_path / 'p.mcap').duration_s < 60
     code, out, err = run(capsys, 'record', '--recover', cut, '-o', tmp_path / 'fixed.mcap')
@@ -635,7 +635,7 @@ def sparse(tmp_path_factory):
     with open(d / 'zeros_400mb.csv', 'wb') as f:  # below the size limit: read line by line
         f.truncate(400 << 20)
     hdr = d / 'header_then_zeros.mcap'
-    from road2track_core.io.mcap_io import Writer
+    from road2track_core.io import Writer
 
     with Writer(d / 'tiny.mcap') as w:
         w.add_metadata('x', {'a': 'b'})

@@ -18,20 +18,21 @@ from road2track_core.errors import ConfigError
 from road2track_ros import node_main
 
 #: (module, error class) of each package's configuration errors.
+#: A package raises the suite's one ``ConfigError`` itself, or a subclass with a name of its own.
 PACKAGE_CONFIG_ERRORS = [
-    ('can_bridge_node.errors', 'ConfigError'),
+    ('road2track_core.errors', 'ConfigError'),
     ('experimenter_relay_node.errors', 'RelayConfigError'),
-    ('misc_logger_node.errors', 'ConfigError'),
     ('misc_logger_node.errors', 'BeepError'),
     ('misc_logger_node.errors', 'ScriptError'),
-    ('mpc_planner_node.errors', 'ConfigError'),
-    ('msdv_monitor_node.errors', 'ConfigError'),
-    ('road2track.errors', 'ConfigError'),
-    ('recorder_node.errors', 'ConfigError'),
+    ('mpc_planner_node.pilot', 'PilotError'),
+    ('road2track.demo', 'InputError'),
+    ('motion_sickness.errors', 'SettingsError'),
+    ('road2track.foxglove_view', 'AreaError'),
+    ('road2track_ros.params', 'ParamError'),
     ('road2track_core.io.bag', 'BagError'),
     ('road2track_ros.domains', 'DomainError'),
     ('road2track_core.io.files', 'FileCheckError'),
-    ('road2track_core.io.mcap_io', 'McapReadError'),
+    ('road2track_core.io.mcap_repair', 'McapReadError'),
     ('vehicle_sim_node.errors', 'ConfigError'),
     ('vehicle_sim_node.errors', 'ClockConfigError'),
 ]
@@ -52,14 +53,16 @@ PACKAGE_TREES = {
     'road2track.bringup.launch': 'road2track.errors',
     'road2track.bringup.launch_xml': 'road2track.errors',
     'road2track.demo': 'road2track.errors',
+    'road2track.foxglove_view': 'road2track.errors',
     'recorder_node.errors': 'recorder_node.errors',
     'recorder_node.recorder': 'recorder_node.errors',
     'recorder_node.replay': 'recorder_node.errors',
+    'road2track_report.errors': 'road2track_report.errors',
     'road2track_core.can.errors': 'road2track_core.can.errors',
     'road2track_core.io.bag': 'road2track_core.errors',
     'road2track_ros.domains': 'road2track_core.errors',
     'road2track_core.io.files': 'road2track_core.errors',
-    'road2track_core.io.mcap_io': 'road2track_core.errors',
+    'road2track_core.io.mcap_repair': 'road2track_core.errors',
     'vehicle_sim_node.sim': 'vehicle_sim_node.errors',
     'vehicle_sim_node.sim_clock': 'vehicle_sim_node.errors',
 }
@@ -142,15 +145,26 @@ def test_run_node_reports_an_out_of_range_override_and_a_missing_file(tmp_path, 
         InvalidParameterValueException, node_main.CONFIG_ERRORS)
 
 
-def test_run_node_takes_the_pure_libraries_errors_when_named():
-    from motion_sickness.errors import ConfigError as MsConfigError
+def test_run_node_takes_the_msdv_librarys_settings_error_as_a_configuration_error():
+    from motion_sickness.errors import SettingsError
 
     def factory():
-        raise MsConfigError('weighting.x: expected wf, got wq')
+        raise SettingsError('weighting.x: expected wf, got wq')
 
-    with pytest.raises(MsConfigError):  # not named: a bug as far as run_node knows
+    assert issubclass(SettingsError, ConfigError)
+    assert node_main.run_node(factory, args=[]) == 2  # the suite's one ConfigError: one line
+
+
+def test_run_node_takes_other_errors_only_when_named():
+    class OtherError(ValueError):
+        pass
+
+    def factory():
+        raise OtherError('weighting.x: expected wf, got wq')
+
+    with pytest.raises(OtherError):  # not named: a bug as far as run_node knows
         node_main.run_node(factory, args=[])
-    assert node_main.run_node(factory, args=[], config_errors=(MsConfigError,)) == 2
+    assert node_main.run_node(factory, args=[], config_errors=(OtherError,)) == 2
 
 
 SCRIPT = '''

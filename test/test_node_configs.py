@@ -62,7 +62,7 @@ def remote_bus():
 
 @pytest.fixture(scope='module')
 def plan_file(tmp_path_factory):
-    from road2track_core.io.plan_files import save_plan
+    from road2track_core.io import save_plan
     from road2track_core.plan import TrackPlan
 
     n = 100
@@ -77,7 +77,7 @@ def plan_file(tmp_path_factory):
 @pytest.fixture(scope='module')
 def bag_file(tmp_path_factory):
     """A 60 s recording with one message a second: the player is still playing when asked."""
-    from road2track_core.io import mcap_io
+    from road2track_core import io as mcap_io
 
     path = tmp_path_factory.mktemp('bag') / 'run.mcap'
     t0 = time.time_ns()

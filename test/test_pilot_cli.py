@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from road2track_core.io import mcap_io
-from road2track_core.io.plan_files import PLAN_TYPE, save_plan
+from road2track_core import io as mcap_io
+from road2track_core.io import PLAN_TYPE, save_plan
 from road2track_core.plan import TrackPlan, plan_to_msg_dict
 
 cli = pytest.importorskip('road2track.cli')

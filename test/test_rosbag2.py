@@ -14,7 +14,8 @@ import pytest
 from rosbags.rosbag2 import Reader
 
 from recorder_node import recorder as rec
-from road2track_core.io import bag, mcap_io
+from road2track_core import io as mcap_io
+from road2track_core.io import bag
 
 BIN = Path(sys.executable).parent
 STRING = 'std_msgs/msg/String'
@@ -25,9 +26,8 @@ def _bag(tmp_path, name='run', n=200, **kw):
                          metadata={rec.SESSION_RECORD: rec.session_record(
                              'P07', 'test-track', 1, f'P07-{name}', 60.0)})
     r.add_topic('/chatter', STRING, mcap_io.qos_profiles_yaml([{'depth': 5}]))
-    from mcap_ros2._dynamic import serialize_dynamic
 
-    encode = serialize_dynamic(STRING, mcap_io.message_definition(STRING))[STRING]
+    encode = mcap_io.type_encoder(STRING)
     for i in range(n):
         r.put('/chatter', encode({'data': f'tick {i}'}), 1_000_000_000 + i * 10_000_000)
     r.close()
@@ -35,7 +35,7 @@ def _bag(tmp_path, name='run', n=200, **kw):
 
 
 def test_plan_file_carries_the_latched_qos(tmp_path):
-    from road2track_core.io.plan_files import load_plan, save_plan
+    from road2track_core.io import load_plan, save_plan
     from road2track_core.plan import TrackPlan
 
     n = 20

@@ -38,7 +38,7 @@ def test_road2track_help_from_root_without_sourcing():
 
 
 def test_venv_python_imports_the_suite_without_sourcing():
-    code = ('import rclpy, road2track_interfaces.msg as m, road2track_core.io.mcap_io as io; '
+    code = ('import rclpy, road2track_interfaces.msg as m, road2track_core.io as io; '
             'print(m.Plan.__name__, rclpy.get_rmw_implementation_identifier())')
     proc = subprocess.run([str(VENV_BIN / 'python'), '-c', code], cwd='/', env=_clean_env(),
                           capture_output=True, text=True, timeout=120)

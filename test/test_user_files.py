@@ -301,7 +301,7 @@ def test_a_bom_csv_is_read_alike_by_plan_and_msdv(drive, tmp_path, capsys):
     code, _, err = run(capsys, 'plan', bom, '-o', tmp_path / 'p.mcap', '--quiet',
                        '--no-figure', '--duration', '15')
     assert code == 0, err
-    from road2track_core.io.plan_files import load_plan
+    from road2track_core.io import load_plan
 
     assert load_plan(tmp_path / 'p.mcap').duration_s > 10
 

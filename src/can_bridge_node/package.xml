@@ -16,6 +16,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>road2track_core</exec_depend>  <!-- the plan type and its SHA-256 -->
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-shapely</exec_depend>  <!-- the geofence on the test area -->
   <exec_depend>lifecycle_msgs</exec_depend>  <!-- the managed (lifecycle) bridge -->
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-cantools-pip</exec_depend>

@@ -9,6 +9,7 @@
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>road2track_core</exec_depend>  <!-- the Param rows (params), the message shortener (text) -->
 
   <test_depend>python3-pytest</test_depend>
 

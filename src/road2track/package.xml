@@ -47,6 +47,7 @@
   <test_depend>geometry_msgs</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>  <!-- test/test_package_xml.py -->
   <test_depend>python3-websockets</test_depend>  <!-- the Foxglove client of the tests -->
+  <test_depend>python3-shapely</test_depend>  <!-- test_demo_area: the recorded path against the area -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -13,15 +13,14 @@
   <exec_depend>python3-yaml</exec_depend>  <!-- road2track_core.yamlio: the strict YAML loader -->
   <!-- python-can-remote (the remote bus) has no rosdep key: pip, requirements/vehicle-pc.txt -->
   <exec_depend>python3-yaml</exec_depend>  <!-- io/bag.py: metadata.yaml -->
-  <exec_depend>mcap-ros2-support</exec_depend>  <!-- io/mcap_io.py: pip mcap-ros2-support, pulls mcap -->
-  <exec_depend>road2track_interfaces</exec_depend>  <!-- io/mcap_io.py: the .msg definitions it embeds -->
+  <exec_depend>mcap-ros2-support</exec_depend>  <!-- io (its MCAP modules): pip mcap-ros2-support, pulls mcap -->
+  <exec_depend>road2track_interfaces</exec_depend>  <!-- io/mcap_schema.py: the .msg definitions it embeds -->
 
   <exec_depend>python3-shapely</exec_depend>
   <exec_depend>python3-pyproj</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
-  <test_depend>motion_sickness</test_depend>
   <test_depend>road2track_interfaces</test_depend>  <!-- the vocabulary matches the messages -->
 
   <export>

@@ -12,7 +12,8 @@ from mcap.reader import make_reader
 import pytest
 from rosbags.highlevel import AnyReader
 
-from road2track_core.io import bag, mcap_io
+from road2track_core import io as mcap_io
+from road2track_core.io import bag
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -86,7 +87,7 @@ def test_demo_bag_is_read_by_the_rosbag2_reader_with_every_topic_and_qos(demo):
     states = [m for t, m, _ in mcap_io.read_messages(files[0], ['/vehicle/state'])]
     assert all(0 <= s.x_m <= 175 and 0 <= s.y_m <= 70 for s in states if s.has_pose)
     plan = next(m for _, m, _ in mcap_io.read_messages(files[0], ['/plan']))
-    from road2track_core.io.plan_files import load_plan
+    from road2track_core.io import load_plan
 
     assert plan.sha256 == load_plan(out / 'plan.mcap').sha256
 
@@ -192,14 +193,21 @@ def test_demo_msdv_table(demo):
         r = rows[axis]
         for case in ('generated', 'test-track', 'on-road'):
             assert r[case] is not None and math.isfinite(r[case]) and r[case] > 0
-        # the simulated vehicle follows the plan: its exposure is the plan's within a factor 2
-        # (a 30 s excerpt is dominated by the start and the final stop; see the README). The
-        # stop at the plan's end is the car's, not the plan's: unfiltered (ISO 2631-1, the
-        # report's default) that braking alone puts MSDV_x at about twice the plan's
-        upper = 3.0 if axis == 'x' else 2.0
-        assert 0.5 < r['test-track'] / r['generated'] < upper, (axis, r)
         assert r['test-track_pct'] == pytest.approx(
             100 * (r['test-track'] - r['on-road']) / r['on-road'], rel=1e-6)
+    # the simulated vehicle follows the plan: during the plan its exposure is the plan's
+    # within a factor 2 (a 30 s excerpt is dominated by the start; see the README). The
+    # table's whole recording also holds the car's stop after the plan's end: a 30 s excerpt
+    # ends at the road's speed there (the plan ends as the road does, and this road goes on),
+    # and unfiltered (ISO 2631-1, the report's default) that braking is most of the excerpt's
+    # MSDV_x, so the table's x is only bounded from below
+    from mpc_planner_node.pilot import read_pilot_run, ride_during_plan
+
+    ride = ride_during_plan(read_pilot_run(out / 'run'))
+    for axis in ('x', 'y', 'total'):
+        assert 0.5 < ride[axis] / rows[axis]['generated'] < 2.0, (axis, ride, rows[axis])
+        assert rows[axis]['test-track'] >= 0.9 * ride[axis], (axis, ride, rows[axis])
+    assert rows['y']['test-track'] / rows['y']['generated'] < 2.0, rows['y']
     for axis in ('z', 'roll', 'pitch'):
         assert rows[axis]['generated'] is None  # the plan has no such motion: "x"
     assert 'MSDV_total (x, y)' in proc.stdout and 'on-road' in proc.stdout

@@ -46,7 +46,8 @@ def _states(bag_dir: Path) -> int:
 
 
 def test_a_recorder_killed_mid_demo_leaves_a_readable_bag_and_a_replaceable_folder(tmp_path):
-    from road2track_core.io import bag, mcap_io
+    from road2track_core import io as mcap_io
+    from road2track_core.io import bag
 
     out = tmp_path / 'demo'
     demo = subprocess.Popen([str(BIN / 'road2track'), 'demo', '-o', str(out), '--duration', '60',

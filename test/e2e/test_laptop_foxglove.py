@@ -53,7 +53,7 @@ def _stop(proc):
 
 
 def _plan(path):
-    from road2track_core.io.plan_files import save_plan
+    from road2track_core.io import save_plan
     from road2track_core.plan import TrackPlan
 
     t = np.arange(40) * 0.1

@@ -17,7 +17,7 @@ import textwrap
 
 import pytest
 
-from road2track_core.io import mcap_io
+from road2track_core import io as mcap_io
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

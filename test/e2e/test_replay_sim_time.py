@@ -22,8 +22,8 @@ import time
 
 import pytest
 
+from road2track_core import io as mcap_io
 from road2track_core.io import bag as bags
-from road2track_core.io import mcap_io
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

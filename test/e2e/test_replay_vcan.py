@@ -21,7 +21,7 @@ import warnings
 
 import pytest
 
-from road2track_core.io import mcap_io
+from road2track_core import io as mcap_io
 
 pytestmark = [pytest.mark.vcan, pytest.mark.ros, pytest.mark.slow]
 

@@ -24,7 +24,8 @@ import math
 import numpy as np
 import pytest
 
-from road2track_core.io import bag, mcap_io
+from road2track_core import io as mcap_io
+from road2track_core.io import bag
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -101,7 +102,7 @@ def _distance_to_polyline(xy, px, py):
 
 
 def test_the_25_min_drive_follows_the_plan_through_every_standstill(demo, truth):
-    from road2track_core.io.plan_files import load_plan
+    from road2track_core.io import load_plan
 
     res, _ = demo
     plan = load_plan(res.plan)
@@ -110,9 +111,14 @@ def test_the_25_min_drive_follows_the_plan_through_every_standstill(demo, truth)
     assert len(truth) >= 0.9 * DURATION_S / 0.5, len(truth)
     moving = np.flatnonzero(truth[:, 1] >= 0.1)
     drive = truth[moving[0]:moving[-1] + 1]   # from pulling away to the final stop
-    d = _distance_to_polyline(drive[:, 2:], px, py)
+    # on the plan: up to the closest approach to its last point; after it the car brakes from
+    # the plan's last speed (the plan ends as the road does, here still moving), past the end
+    end = int(np.argmin(np.hypot(drive[:, 2] - px[-1], drive[:, 3] - py[-1])))
+    d = _distance_to_polyline(drive[:end + 1, 2:], px, py)
     assert np.percentile(d, 95) <= 0.8, np.percentile(d, 95)
     assert d.max() <= 1.5, d.max()
+    past = float(np.hypot(drive[-1, 2] - px[-1], drive[-1, 3] - py[-1]))
+    assert past <= v[-1] ** 2 / (2 * 2.0) + 1.0, (past, v[-1])   # braking at >= 2 m/s^2
     starts = np.flatnonzero((v[1:] < 0.05) & (v[:-1] >= 0.05)) + 1
     assert len(starts) >= 5, len(starts)
     for k in list(starts) + [len(v) - 1]:

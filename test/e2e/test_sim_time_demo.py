@@ -26,7 +26,8 @@ import sys
 import numpy as np
 import pytest
 
-from road2track_core.io import bag, mcap_io
+from road2track_core import io as mcap_io
+from road2track_core.io import bag
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -30,7 +30,8 @@ import numpy as np
 import pytest
 
 from road2track.demo import SIM_CLOCK_STEP_S
-from road2track_core.io import bag, mcap_io
+from road2track_core import io as mcap_io
+from road2track_core.io import bag
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -88,7 +89,7 @@ def test_long_demo_records_every_bus_state_on_simulated_time(demo):
 
 
 def test_long_demo_follows_the_plan(demo):
-    from road2track_core.io.plan_files import load_plan
+    from road2track_core.io import load_plan
 
     out, _ = demo
     plan = load_plan(out / 'plan.mcap')

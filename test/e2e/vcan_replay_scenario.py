@@ -16,10 +16,10 @@ import threading
 import time
 
 import can
-from recorder_node.replay import can_frames, replay_frames
 
 from can_bridge_node.decoder import BusDecoder, DecodedState
 from can_bridge_node.mapping import load_mapping
+from recorder_node.replay import can_frames, replay_frames
 
 FIELDS = ('ax_mps2', 'ay_mps2', 'az_mps2', 'roll_rate_radps', 'pitch_rate_radps',
           'yaw_rate_radps', 'speed_mps', 'steering_angle_rad', 'x_m', 'y_m', 'heading_rad')

@@ -83,7 +83,7 @@ class Proc:
 
 
 def _plan_file(folder):
-    from road2track_core.io.plan_files import save_plan
+    from road2track_core.io import save_plan
     from road2track_core.plan import TrackPlan
 
     n = 100

@@ -29,6 +29,7 @@ from can_bridge_node.mapping import (
     FieldMap,
     VehicleMapping,
     is_suite_mapping,
+    suite_ids,
 )
 from road2track_core.can.codec import suite_codec
 from road2track_core.can.errors import FrameError
@@ -201,8 +202,6 @@ class BusDecoder:
 
     def _init_foreign(self, mapping: VehicleMapping, own_frames_expected: bool) -> None:
         """The suite's own ids no other sender may use, and the foreign-sender fault state."""
-        from can_bridge_node.mapping import suite_ids
-
         self._suite_check = suite_codec().decode if own_frames_expected else None
 
         listed = set(self._ids)

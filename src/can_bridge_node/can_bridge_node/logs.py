@@ -32,7 +32,7 @@ import can
 import numpy as np
 
 from can_bridge_node.decoder import BusDecoder, DecodedState, KeypadEvent
-from can_bridge_node.errors import ConfigError
+from can_bridge_node.errors import ConfigError, Error
 from can_bridge_node.mapping import FIELDS, VehicleMapping
 
 CAN_ERR_FLAG = 0x20000000
@@ -43,7 +43,7 @@ MAX_LINE = 4096
 PYTHON_CAN_FORMATS = ('.asc', '.blf', '.csv', '.trc', '.mf4', '.db')
 
 
-class TruncatedLogError(ConfigError):
+class TruncatedLogError(Error, ConfigError):
     """A log file holds fewer frames than its header says (cut short)."""
 
     def __init__(self, message: str, frames_read: int, frames_expected: int) -> None:

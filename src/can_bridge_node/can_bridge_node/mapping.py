@@ -62,8 +62,10 @@ from road2track_core.can.codec import (
     is_suite_dbc,
     load_database,
     resolve_dbc,
+    suite_codec,
 )
 from road2track_core.can.errors import CanConfigError
+from road2track_core.params import Param, check_fields
 
 G0 = 9.80665
 
@@ -182,6 +184,21 @@ class FieldMap:
         return not (value < lo or value > hi)
 
 
+#: The limits of :class:`MessageTiming` (a mapping file's ``messages.<name>`` keys; no node
+#: declares them). The defaults are the loader's for a message whose DBC gives no cycle time
+#: (``timeout_s``: 5 x ``period_s``; ``test_mapping.py`` checks it). ``period_s > 0`` and
+#: ``timeout_s >= period_s`` are checked by hand.
+TIMING_PARAMS = (
+    Param('period_s', 0.02, 'Nominal cycle time of the message [s] (> 0; default: the DBC '
+          'cycle time).', min_value=0.0, field='period_s'),
+    Param('timeout_s', 0.1, 'No accepted frame for this long is a timeout [s] (>= period_s; '
+          'default 5 x period_s).', min_value=0.0, field='timeout_s'),
+)
+
+_DEFAULT_PERIOD_S = TIMING_PARAMS[0].default
+_TIMEOUT_PERIODS = 5
+
+
 @dataclass(frozen=True)
 class MessageTiming:
     """Timing and protection of one received message.
@@ -196,9 +213,10 @@ class MessageTiming:
     protection: Protection
 
     def __post_init__(self) -> None:
-        if not (self.period_s > 0 and math.isfinite(self.period_s)):
+        check_fields(self, TIMING_PARAMS, ConfigError)
+        if not self.period_s > 0:
             raise ConfigError(f'period_s: expected > 0 s, got {self.period_s!r}')
-        if not (self.timeout_s >= self.period_s and math.isfinite(self.timeout_s)):
+        if not self.timeout_s >= self.period_s:
             raise ConfigError(f'timeout_s: expected >= period_s ({self.period_s}), got '
                               f'{self.timeout_s!r}')
 
@@ -381,8 +399,6 @@ def suite_ids(sent_only: bool = False) -> dict[tuple[int, bool], str]:
     The frames the suite sends (path, command, heartbeat, plan info: ``R2T_SUITE`` in
     road2track.dbc) and, unless ``sent_only``, the experimenter's keypad it reads (0x320).
     """
-    from road2track_core.can.codec import suite_codec
-
     out = {}
     for m in suite_codec().db.messages:
         sent = 'R2T_SUITE' in (m.senders or ())
@@ -474,10 +490,11 @@ def _messages(msgs_doc: Any, where: str, names: dict[str, Any], dbc_name: str,
         if enforce_all or _bool(mdoc, 'enforce_dbc_range', False, w):
             enforce.setdefault(name, set()).add('*')
         cycle = names[name].cycle_time
-        period = _num(mdoc, 'period_s', (cycle / 1000.0) if cycle else 0.02, w)
+        period = _num(mdoc, 'period_s', (cycle / 1000.0) if cycle else _DEFAULT_PERIOD_S, w)
         prot = Protection.from_dict(mdoc.get('protection'), f'{w}.protection')
         try:
-            timings[name] = MessageTiming(period, _num(mdoc, 'timeout_s', 5 * period, w), prot)
+            timings[name] = MessageTiming(
+                period, _num(mdoc, 'timeout_s', _TIMEOUT_PERIODS * period, w), prot)
         except ConfigError as e:
             raise ConfigError(f'{w}.{e}') from e
         prots[name] = prot

@@ -30,11 +30,16 @@ from can_bridge_node.motion import (
     imu_fields,
     odometry_fields,
 )
-from can_bridge_node.plan import expected_sha256_of_file, normalize_sha256, plan_from_msg
-from can_bridge_node.safety import SAFETY_PARAMS, SafetyLimits
+from can_bridge_node.plan import (
+    area_sha256_of_msg,
+    load_expected_plan,
+    normalize_sha256,
+    plan_from_msg,
+)
+from can_bridge_node.safety import AREA_PARAMS, SAFETY_PARAMS, SafetyLimits, configured_area
 from can_bridge_node.simtime import SimTimeDriver, check_sim_time_bus
 from road2track_core.can.errors import CanConfigError
-from road2track_core.can.transport import BITRATE_RANGE, DEFAULT_REMOTE_URL, BusSettings
+from road2track_core.can.transport import BITRATE_PARAM, DEFAULT_REMOTE_URL, BusSettings
 from road2track_core.params import Param, settings_kwargs
 from road2track_core.status import Level, Status
 from road2track_core.vocabulary import EventLevel
@@ -65,15 +70,13 @@ STOP = names.BRIDGE_STOP        # std_srvs/Trigger: latch an operator stop
 
 RO = True
 #: The ``bus.*`` parameters, one row per :class:`BusSettings` field; BusSettings checks the
-#: values (the bit-rate row takes its range from the transport's ``BITRATE_RANGE``).
+#: values (the bit-rate row is the transport's ``BITRATE_PARAM``).
 BUS_PARAMS = (
     Param('bus.interface', 'remote', 'CAN backend: socketcan (can0 on the car, vcan0 in tests), '
           'virtual, or remote (python-can-remote server on loopback)', RO, field='interface'),
     Param('bus.channel', 'vcan0', 'SocketCAN / virtual channel name (unused for remote)', RO,
           field='channel'),
-    Param('bus.bitrate', 500000, 'nominal CAN bit rate [bit/s] (SocketCAN: set by the system '
-          'with ip link; recorded and sent in the remote bus request)', RO, *BITRATE_RANGE,
-          field='bitrate'),
+    BITRATE_PARAM,  # road2track_core.can.transport: BusSettings checks it
     Param('bus.fd', False, 'use CAN FD frames', RO, field='fd'),
     Param('bus.remote_url', DEFAULT_REMOTE_URL, 'python-can-remote server URL (bus.interface '
           'remote); start the server with: road2track can serve', RO, field='remote_url'),
@@ -93,6 +96,7 @@ PARAMS = [
           'plan (simulation and demo only; never on the test vehicle)', RO),
     *STREAM_PARAMS,  # declared, checked by StreamSettings and mapped from one row each
     *SAFETY_PARAMS,  # declared here, checked by SafetyLimits
+    *AREA_PARAMS,  # safety.area_file, safety.area_frame: the test area (configured_area)
     Param('engage.require_planner_target', True, 'engage only while the planner publishes '
           'plan/target (planner/start); its silence after engaging stops the vehicle', RO),
     REQUIRE_MISC,  # engage.require_misc_logger: can_bridge_node.misc_watch
@@ -122,20 +126,28 @@ CLOCK_PARAMS = [
 def settings_from_params(v: dict) -> BridgeSettings:
     """Map the declared parameter values onto :class:`BridgeSettings`.
 
-    :raises ConfigError: inconsistent values (e.g. both expected hash and file, and they differ).
+    The test area is ``safety.area_file``, else the area recorded in ``plan.expected_file``,
+    else the ``safety.x/y`` box (:func:`can_bridge_node.safety.configured_area`).
+
+    :raises ConfigError: inconsistent values (e.g. both expected hash and file, and they differ;
+        an area file and the expected plan's area differ).
     """
     expected = normalize_sha256(v['plan.expected_sha256'], 'plan.expected_sha256')
+    plan_area = None
     if v['plan.expected_file']:
-        from_file = expected_sha256_of_file(v['plan.expected_file'])
+        expected_plan = load_expected_plan(v['plan.expected_file'])
+        from_file = expected_plan.sha256
         if expected and expected != from_file:
             raise ConfigError(f'plan.expected_sha256 {expected[:12]}... and plan.expected_file '
                               f'({from_file[:12]}...) name different plans')
-        expected = from_file
+        expected, plan_area = from_file, expected_plan.area
+    area = configured_area(v['safety.area_file'], v['safety.area_frame'], plan_area,
+                           v['plan.expected_file'])
     return BridgeSettings(
         bus=BusSettings(**settings_kwargs(BUS_PARAMS, v)),
         mapping=v['mapping.file'], dbc=v['mapping.dbc'],
         stream=StreamSettings(**settings_kwargs(STREAM_PARAMS, v)),
-        safety=SafetyLimits(**settings_kwargs(SAFETY_PARAMS, v)),
+        safety=SafetyLimits(**settings_kwargs(SAFETY_PARAMS, v), area=area),
         expected_sha256=expected, allow_unverified_plan=v['plan.allow_unverified'],
         require_planner_target=v['engage.require_planner_target'],
         require_misc_logger=v['engage.require_misc_logger'],
@@ -242,7 +254,8 @@ class CanBridgeNode(LifecycleNode):
             self.core.start()
         self.get_logger().info(
             f'configured: CAN bridge on {s.bus.describe()}, mapping {self.core.mapping.source}, '
-            f'expected plan {s.expected_sha256[:12] or "(none)"}')
+            f'expected plan {s.expected_sha256[:12] or "(none)"}, test area '
+            f'{s.safety.guarded.describe()}')
         self._diag_now.trigger()
         return super().on_configure(state)
 
@@ -416,10 +429,11 @@ class CanBridgeNode(LifecycleNode):
             return
         try:
             plan = plan_from_msg(msg)
+            area = area_sha256_of_msg(msg)
         except ConfigError as e:
             self.core.reject_plan(str(e))
             return
-        self.core.offer_plan(plan)
+        self.core.offer_plan(plan, area)
 
     def _on_target(self, msg: PlanTarget) -> None:
         if self.core is None:

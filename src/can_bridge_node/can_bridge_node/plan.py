@@ -3,7 +3,8 @@
 The plan type and its hash are :mod:`road2track_core.plan` (:class:`TrackPlan`, the same type
 the planner writes).  A message becomes a plan with its ``sha256`` field kept as
 ``declared_sha256``; :meth:`BridgeCore.offer_plan` refuses it unless its points hash to that
-(and to the expected SHA-256).  Both functions raise the bridge's :class:`ConfigError`.
+(and to the expected SHA-256), and unless its ``area_sha256`` names the bridge's test area
+(:func:`area_sha256_of_msg`).  Every function raises the bridge's :class:`ConfigError`.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from typing import Any
 
 from can_bridge_node.errors import ConfigError
 from road2track_core.errors import PlanError
+from road2track_core.io import load_plan
 from road2track_core.plan import TrackPlan, parse_sha256, plan_from_points
 
 
@@ -28,17 +30,33 @@ def plan_from_msg(msg: Any) -> TrackPlan:
         raise ConfigError(f'plan message refused: {e}') from e
 
 
+def area_sha256_of_msg(msg: Any) -> str:
+    """Return the ``area_sha256`` field of a ``Plan`` message ('' if it has none).
+
+    '' (older recordings and look-alikes have no such field) means the paper's rectangle.
+
+    :raises ConfigError: the field is not a SHA-256.
+    """
+    return normalize_sha256(str(getattr(msg, 'area_sha256', '') or ''), 'plan area_sha256')
+
+
+def load_expected_plan(path: str | os.PathLike) -> TrackPlan:
+    """Return the plan file at ``path`` (plan MCAP or CSV), its area included if it has one.
+
+    :raises ConfigError: the file cannot be loaded or fails its own hash checks.
+    """
+    try:
+        return load_plan(path)
+    except (OSError, ValueError, LookupError) as e:
+        raise ConfigError(f'plan.expected_file {path}: cannot load: {e}') from e
+
+
 def expected_sha256_of_file(path: str | os.PathLike) -> str:
     """Return the SHA-256 of the plan file at ``path`` (plan MCAP or CSV).
 
     :raises ConfigError: the file cannot be loaded or fails its own hash check.
     """
-    from road2track_core.io.plan_files import load_plan
-
-    try:
-        return load_plan(path).sha256
-    except (OSError, ValueError, LookupError) as e:
-        raise ConfigError(f'plan.expected_file {path}: cannot load: {e}') from e
+    return load_expected_plan(path).sha256
 
 
 def normalize_sha256(value: str, where: str) -> str:

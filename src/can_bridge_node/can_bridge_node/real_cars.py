@@ -21,6 +21,8 @@ from typing import Any
 import can
 import numpy as np
 
+from road2track_core.can.codec import load_database, resolve_dbc
+
 G0 = 9.80665
 DEG = math.pi / 180
 
@@ -185,7 +187,6 @@ class CarLog:
 
 
 def _db(car: CarBus) -> Any:
-    from road2track_core.can.codec import load_database, resolve_dbc
 
     return load_database(resolve_dbc(car.dbc))
 

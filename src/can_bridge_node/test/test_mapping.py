@@ -7,7 +7,13 @@ import pytest
 
 from can_bridge_node.decoder import BusDecoder
 from can_bridge_node.errors import ConfigError
-from can_bridge_node.mapping import G0, load_mapping, mapping_from_dict
+from can_bridge_node.mapping import (
+    G0,
+    TIMING_PARAMS,
+    MessageTiming,
+    load_mapping,
+    mapping_from_dict,
+)
 from road2track_core.can.codec import resolve_dbc
 
 
@@ -128,6 +134,23 @@ def variant(**fields):
 def test_mapping_errors_name_what_is_wrong(doc, match):
     with pytest.raises(ConfigError, match=match):
         mapping_from_dict(doc, where='m.yaml')
+
+
+def test_timing_rows_defaults_are_the_loaders_defaults():
+    # the loader: period_s the DBC's cycle time (else the row's default), timeout_s 5 periods
+    from can_bridge_node import mapping
+    period, timeout = (row.default for row in TIMING_PARAMS)
+    assert mapping._DEFAULT_PERIOD_S == period
+    assert timeout == pytest.approx(mapping._TIMEOUT_PERIODS * period)
+    m = mapping_from_dict(BASE, where='m.yaml')  # no period given: the DBC's 20 ms
+    for name, timing in m.messages.items():
+        cycle_s = m.codec.db.get_message_by_name(name).cycle_time / 1000.0
+        assert (timing.period_s, timing.timeout_s) == pytest.approx((cycle_s, 5 * cycle_s))
+    prot = next(iter(m.messages.values())).protection
+    with pytest.raises(ConfigError, match=r'timeout_s .*expected float'):
+        MessageTiming(0.02, True, prot)
+    with pytest.raises(ConfigError, match=r'period_s: expected > 0'):
+        MessageTiming(0.0, 0.1, prot)
 
 
 def test_qualifier_signal_makes_a_field_nan_not_a_wrong_value():

@@ -8,7 +8,8 @@ import pytest
 from can_bridge_node.bridge import BridgeCore, BridgeSettings
 from can_bridge_node.errors import ConfigError
 from can_bridge_node.plan import expected_sha256_of_file, normalize_sha256, plan_from_msg
-from road2track_core.plan import points_sha256, save_plan_csv
+from road2track_core.io import save_plan_csv
+from road2track_core.plan import points_sha256
 from road2track_core.testing import FakePlanMsg, circle_plan, with_changes
 
 

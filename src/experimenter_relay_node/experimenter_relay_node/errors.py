@@ -4,7 +4,7 @@ A configuration error derives from :class:`road2track_core.errors.ConfigError` t
 ``main`` reports it as one line with exit status 2 (``docs/CONVENTIONS.md``, *Errors*).
 """
 
-from road2track_core.errors import ConfigError as _SuiteConfigError
+from road2track_core import ConfigError as _SuiteConfigError
 
 
 class Error(Exception):

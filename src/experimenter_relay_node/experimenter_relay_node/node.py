@@ -30,28 +30,23 @@ from rclpy.node import Node
 
 from experimenter_relay_node import pipe
 from experimenter_relay_node.policy import (
+    DOMAIN_PARAM,
     MISC_INPUT_TOPIC,
     RelaySettings,
     check_misc_input,
 )
-from road2track_core.errors import ConfigError
-from road2track_core.params import Param
+from road2track_core import ConfigError, Param
 from road2track_interfaces.msg import MiscRating
 from road2track_interfaces.srv import SubmitMisc
-from road2track_ros import names, qos
+from road2track_ros import declare_all, names, qos
 from road2track_ros.domains import (
-    EXPERIMENTER_DOMAIN_ID,
     experimenter_environ,
     vehicle_domain_id,
 )
 from road2track_ros.node_main import CONFIG_ERRORS, EXIT_CONFIG, init_vehicle_graph
-from road2track_ros.params import declare_all
 
 PARAMS = (
-    Param('experimenter.domain_id', EXPERIMENTER_DOMAIN_ID,
-          'DDS domain id of the experimenter domain (the laptop running road2track watch); '
-          'must differ from the vehicle domain (ROS_DOMAIN_ID).',
-          read_only=True, min_value=0, max_value=101),
+    DOMAIN_PARAM,  # checked by RelaySettings
     Param('misc_input.enabled', False,
           'Accept MISC ratings (0-10) from the experimenter domain on misc/input and hand them '
           'to the MISC logger (misc/submit). Off: the relay subscribes to nothing there.',

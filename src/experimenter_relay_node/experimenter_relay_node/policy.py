@@ -12,6 +12,8 @@ MISC rating through the logger's ``misc/submit`` service, after :func:`check_mis
 from dataclasses import dataclass
 
 from experimenter_relay_node.errors import RelayConfigError
+from road2track_core.params import Param, check_fields
+from road2track_ros.domains import EXPERIMENTER_DOMAIN_ID
 
 #: The only experimenter-side topic the relay ever subscribes to (and only when enabled).
 MISC_INPUT_TOPIC = 'misc/input'
@@ -31,6 +33,15 @@ RELAYED: tuple[tuple[str, str, str], ...] = (
 #: Topics that must never appear in :data:`RELAYED` in either direction: they command the car.
 FORBIDDEN = frozenset({'plan', 'plan/target', 'can/tx', 'vehicle/engage', 'vehicle/stop'})
 
+#: The node's ``experimenter.domain_id`` parameter: it sets, and checks,
+#: :attr:`RelaySettings.experimenter_domain_id` (the vehicle domain, ``ROS_DOMAIN_ID``, is no
+#: parameter; it is held to the same limits).
+DOMAIN_PARAM = Param(
+    'experimenter.domain_id', EXPERIMENTER_DOMAIN_ID,
+    'DDS domain id of the experimenter domain (the laptop running road2track watch); must '
+    'differ from the vehicle domain (ROS_DOMAIN_ID).', read_only=True, min_value=0,
+    max_value=101, field='experimenter_domain_id')
+
 
 @dataclass(frozen=True)
 class RelaySettings:
@@ -48,21 +59,23 @@ class RelaySettings:
     topics: tuple[str, ...] = tuple(t for t, _, _ in RELAYED)
 
     def __post_init__(self) -> None:
-        for name in ('vehicle_domain_id', 'experimenter_domain_id'):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 101:
-                raise RelayConfigError(f'{name}: expected a domain id in 0..101, got {v!r}')
+        check_fields(self, (DOMAIN_PARAM,), RelayConfigError)
+        domain, low, high = self.vehicle_domain_id, DOMAIN_PARAM.min_value, DOMAIN_PARAM.max_value
+        if isinstance(domain, bool) or not isinstance(domain, int) or not low <= domain <= high:
+            raise RelayConfigError(f'vehicle_domain_id (ROS_DOMAIN_ID): expected a domain id '
+                                   f'in {low}..{high}, got {domain!r}')
         if self.vehicle_domain_id == self.experimenter_domain_id:
             raise RelayConfigError(
                 f'experimenter domain {self.experimenter_domain_id} is the vehicle domain; '
                 'the two must differ')
-        known = {t for t, _, _ in RELAYED}
-        for t in self.topics:
-            if t in FORBIDDEN:
-                raise RelayConfigError(f'topic {t!r} commands the vehicle and is never relayed')
-            if t not in known:
+        known = {name for name, _, _ in RELAYED}
+        for topic in self.topics:
+            if topic in FORBIDDEN:
                 raise RelayConfigError(
-                    f'topic {t!r} is not relayable; expected some of {sorted(known)}')
+                    f'topic {topic!r} commands the vehicle and is never relayed')
+            if topic not in known:
+                raise RelayConfigError(
+                    f'topic {topic!r} is not relayable; expected some of {sorted(known)}')
 
     def rows(self) -> list[tuple[str, str, str]]:
         """Return the :data:`RELAYED` rows selected by :attr:`topics`."""

@@ -28,8 +28,15 @@ def test_same_domain_is_refused():
 def test_unknown_topic_and_bad_domain():
     with pytest.raises(RelayConfigError, match='not relayable'):
         RelaySettings(1, 2, topics=('vehicle/state_typo',))
-    with pytest.raises(RelayConfigError, match='0..101'):
+    with pytest.raises(RelayConfigError, match=r'^experimenter_domain_id \(parameter '
+                                               r'experimenter\.domain_id\): expected <= 101, '
+                                               r'got 230 \(range 0 to 101\)$'):
         RelaySettings(1, 230)
+    with pytest.raises(RelayConfigError, match=r"experimenter_domain_id .*expected int, got '4'"):
+        RelaySettings(1, '4')
+    with pytest.raises(RelayConfigError, match=r'^vehicle_domain_id \(ROS_DOMAIN_ID\): '
+                                               r'expected a domain id in 0..101, got -1$'):
+        RelaySettings(-1, 2)
 
 
 @pytest.mark.parametrize('value', [-1, 11, 255, 3.0, True, '4', None])

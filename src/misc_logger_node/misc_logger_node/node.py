@@ -20,9 +20,9 @@ from misc_logger_node.output import RunRecorder
 from misc_logger_node.session import (
     CHANNEL_KEYPAD,
     CHANNEL_SERVICE,
-    DEFAULT_CONDITIONS,
-    DEFAULT_PARTICIPANT_PATTERN,
+    LOGGER_PARAMS,
     ROLE_PROMPT,
+    SESSION_PARAMS,
     ConfigError,
     Event,
     LoggerSettings,
@@ -32,49 +32,19 @@ from misc_logger_node.session import (
     SystemClock,
 )
 from misc_logger_node.tui import TerminalUI, render
-from motion_sickness.misc import END_ABORT, END_STOP_KEY
-from road2track_core.params import Param
-from road2track_core.status import Level
-from road2track_core.vocabulary import AbortSource, EventLevel
+from motion_sickness.misc import END_ABORT, END_STOP_KEY, SERIES_PARAMS
+from road2track_core import AbortSource, EventLevel, Level, Param
 from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, SessionInfo
 from road2track_interfaces.srv import SubmitMisc
-from road2track_ros import names, qos
+from road2track_ros import check_ranges, declare_all, names, qos
 from road2track_ros.clock import node_clock, uses_sim_time
 from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import check_ranges, declare_all
 
 PARAMS = [
-    Param('session.participant_id', '', 'Participant id, e.g. P07 (required; must match '
-          'session.participant_id_pattern).', read_only=True),
-    Param('session.participant_id_pattern', DEFAULT_PARTICIPANT_PATTERN,
-          'Regular expression the participant id must match in full.', read_only=True),
-    Param('session.condition', '', 'Condition of this run (required), one of '
-          'session.conditions, e.g. on-road or test-track.', read_only=True),
-    Param('session.conditions', list(DEFAULT_CONDITIONS), 'Allowed conditions.',
-          read_only=True),
-    Param('session.session_number', 1, 'Session number of this participant (1, 2, ...).',
-          read_only=True, min_value=1, max_value=1000),
-    Param('session.planned_duration_s', 1500.0, 'Planned ride length [s]; prompts run to it '
-          'and the series is filled to it.', read_only=True, min_value=1.0, max_value=86400.0),
-    Param('session.run_id', '', 'Run id (file-name safe); empty = '
-          '<participant>-s<session>-<condition>-<UTC start>.', read_only=True),
-    Param('prompt.period_s', 60.0, 'Time between MISC prompts [s].', read_only=True,
-          min_value=1.0, max_value=3600.0),
-    Param('prompt.window_s', 20.0, 'A rating within this time after a prompt answers it [s] '
-          '(< prompt.period_s).', read_only=True, min_value=0.1, max_value=3600.0),
-    Param('stop.level', 6, 'A MISC rating at or above this level aborts and ends the run.',
-          read_only=True, min_value=1, max_value=10),
-    Param('stop.confirm_s', 3.0, 'The stop key must be pressed again within this time [s]; '
-          '0 = a single press stops.', read_only=True, min_value=0.0, max_value=30.0),
-    Param('input.debounce_s', 0.25, 'The same key (or keypad value) again within this time is '
-          'a bounce and ignored [s].', read_only=True, min_value=0.0, max_value=5.0),
-    Param('input.chord_s', 0.08, 'Two different keys within this time are refused as two keys '
-          'at once [s] (< input.debounce_s).', read_only=True, min_value=0.0, max_value=1.0),
-    Param('clock.jump_threshold_s', 1.0, 'Report a wall-clock step larger than this [s].',
-          read_only=True, min_value=0.0, max_value=3600.0),
-    Param('clock.stall_threshold_s', 2.0, 'Report ticks further apart than this [s].',
-          read_only=True, min_value=0.1, max_value=3600.0),
+    *SESSION_PARAMS,  # misc_logger_node.session: SessionMeta checks the numbers
+    *SERIES_PARAMS,  # prompt.period_s, prompt.window_s, stop.level: SeriesConfig checks them
+    *LOGGER_PARAMS,  # misc_logger_node.session: LoggerSettings checks them
     Param('output.dir', '~/road2track/misc', 'Directory for the run files (event log, series '
           'CSV, summary CSV/JSON); created if missing.', read_only=True),
     Param('ui.mode', 'auto', 'Terminal UI: auto (if stdin and stdout are a terminal), terminal '

@@ -31,7 +31,15 @@ from typing import Any
 from misc_logger_node.errors import OutputError
 from misc_logger_node.session import Event, LoggerSettings, SessionMeta
 from motion_sickness import misc as rules
-from road2track_core.io.files import fsync_dir
+from road2track_core.io import files
+from road2track_core.io.files import (
+    FileCheckError,
+    OutputSet,
+    check_input,
+    fsync_dir,
+    iter_text_lines,
+    shorten,
+)
 
 SESSION_COLUMNS = ('participant_id', 'condition', 'session_number', 'run_id')
 SERIES_COLUMNS = SESSION_COLUMNS + ('minute', 'prompt_time_s', 'misc', 'source',
@@ -50,8 +58,6 @@ def atomic_write_text(path: Path, text: str) -> None:
     :raises OutputError: the file cannot be written (a full disk): one line naming it; the
         temporary file is removed and an older file of that name kept.
     """
-    from road2track_core.io import files
-
     try:
         files.atomic_write_text(path, text)
     except OSError as e:
@@ -129,8 +135,6 @@ def _write_set(texts: dict[Path, str]) -> None:
 
     :raises OutputError: a file cannot be written (a full disk): one line naming it.
     """
-    from road2track_core.io.files import OutputSet
-
     path = next(iter(texts))
     try:
         with OutputSet() as outs:
@@ -276,7 +280,6 @@ def _read_numbered(path: str | os.PathLike
     time, so the logger never writes one twice; a copy tool or a resumed transfer does) is
     dropped, so that it is counted once.
     """
-    from road2track_core.io.files import FileCheckError, check_input, iter_text_lines, shorten
 
     def bad_json(text: str) -> float:
         raise ValueError(f'{text} is not a number in an event log')

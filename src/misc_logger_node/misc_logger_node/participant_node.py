@@ -13,13 +13,12 @@ from rclpy.node import Node
 
 from misc_logger_node.scripted import PROFILES, ScriptedParticipant, SusceptibilityProfile
 from misc_logger_node.session import ConfigError
-from road2track_core.params import Param
+from road2track_core import Param
 from road2track_interfaces.msg import MiscPrompt, MiscRating, MsdvState
 from road2track_interfaces.srv import SubmitMisc
-from road2track_ros import names, qos
+from road2track_ros import check_ranges, declare_all, names, qos
 from road2track_ros.clock import node_clock
 from road2track_ros.node_main import run_node
-from road2track_ros.params import check_ranges, declare_all
 
 PARAMS = [
     Param('participant.profile', 'medium', f'Susceptibility profile: one of {sorted(PROFILES)}.',

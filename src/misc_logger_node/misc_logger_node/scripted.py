@@ -25,7 +25,21 @@ import math
 import random
 
 from misc_logger_node.errors import ScriptError
-from motion_sickness.misc import MiscError, check_misc_value
+from motion_sickness import MiscError, check_misc_value
+from road2track_core.params import Param, check_fields
+
+#: The limits of :class:`SusceptibilityProfile`'s answering fields (no node declares them; the
+#: defaults are the dataclass's: ``test_scripted.py`` checks it). ``onset_msdv`` (``inf``
+#: allowed), ``msdv_per_level`` (> 0) and ``max_level`` (a MISC value) are checked by hand.
+PROFILE_PARAMS = (
+    Param('answer_delay_s', 3.0, 'Time from the beep to the answer [s].', min_value=0.0,
+          field='answer_delay_s'),
+    Param('miss_probability', 0.0, 'Chance of not answering a prompt [0-1].', min_value=0.0,
+          max_value=1.0, field='miss_probability'),
+    Param('self_report', True, 'Report a rise between prompts.', field='self_report'),
+    Param('self_report_delay_s', 8.0, 'Time from a rise to its self-report [s].',
+          min_value=0.0, field='self_report_delay_s'),
+)
 
 
 @dataclass(frozen=True)
@@ -60,12 +74,7 @@ class SusceptibilityProfile:
             check_misc_value(self.max_level, 'max_level')
         except MiscError as e:
             raise ScriptError(str(e)) from e
-        if not 0.0 <= self.miss_probability <= 1.0:
-            raise ScriptError(f'miss_probability: expected 0-1, got {self.miss_probability}')
-        for name in ('answer_delay_s', 'self_report_delay_s'):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ScriptError(f'{name}: expected seconds >= 0, got {v}')
+        check_fields(self, PROFILE_PARAMS, ScriptError)
 
     def level(self, msdv_total: float) -> int:
         """Return the MISC level at an accumulated ``msdv_total`` [m/s^1.5]."""

@@ -15,9 +15,10 @@ Rules (see also :mod:`motion_sickness.misc` for the per-minute series):
 * A rating >= ``stop_level`` ends the run (abort, source ``misc``); so does the stop key
   (pressed twice within ``stop_confirm_s``, source ``stop_key``) and an abort from elsewhere.
 * After the last planned prompt's window closes the run is complete.
-* Keyboard: the same key again within ``debounce_s`` is a key bounce (ignored); two different
-  keys within ``chord_s`` are "two keys at once" (both refused). A rating key is taken
-  ``chord_s`` after it was pressed, time-stamped at the press.
+* Keyboard (:mod:`misc_logger_node.keyboard`): the same key again within ``debounce_s`` is a
+  key bounce (ignored); two different keys within ``chord_s`` are "two keys at once" (both
+  refused). A rating key is taken ``chord_s`` after it was pressed, time-stamped at the press.
+* Clocks (:mod:`misc_logger_node.clocks`): the sources, and the watch that reports jumps.
 * Nothing is refused or ignored without a ``notice`` event saying what and why.
 """
 
@@ -25,17 +26,35 @@ import bisect
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 import datetime as _dt
-import math
 import re
-import time
-from typing import Any, Protocol
+from typing import Any
 
-from misc_logger_node.errors import ConfigError, Error  # noqa: F401 - re-exported
+from misc_logger_node.clocks import Clock, ClockWatch, FakeClock, NodeClock, SystemClock
+from misc_logger_node.errors import ConfigError, Error
+from misc_logger_node.keyboard import (
+    ABORT_STOP_KEY,
+    CHANNEL_KEYBOARD,
+    KEY_HELP,
+    KEY_STOP,
+    KEY_TEN,
+    KEYS_NDRT,
+    KEYS_START,
+    Keyboard,
+)
 from motion_sickness import misc as rules
+from road2track_core.params import Param, check_fields
 from road2track_core.vocabulary import SESSION_CONDITIONS, AbortSource, EventLevel
 
+__all__ = [
+    'ABORT_MISC', 'ABORT_STOP_KEY', 'CHANNELS', 'CHANNEL_KEYBOARD', 'CHANNEL_KEYPAD',
+    'CHANNEL_SERVICE', 'DEFAULT_CONDITIONS', 'DEFAULT_PARTICIPANT_PATTERN', 'KEYS_NDRT',
+    'KEYS_START', 'KEY_HELP', 'KEY_STOP', 'KEY_TEN', 'LOGGER_PARAMS', 'ROLE_PROMPT',
+    'ROLE_SELF_REPORT', 'SESSION_PARAMS',
+    'Clock', 'ConfigError', 'Error', 'Event', 'FakeClock', 'LoggerSettings', 'MiscSession',
+    'NodeClock', 'SessionMeta', 'Sink', 'SystemClock',
+]
+
 #: Input channels (``MiscRating.header.frame_id`` of the published ratings).
-CHANNEL_KEYBOARD = 'keyboard'
 CHANNEL_KEYPAD = 'keypad'
 CHANNEL_SERVICE = 'service'
 CHANNELS = (CHANNEL_KEYBOARD, CHANNEL_KEYPAD, CHANNEL_SERVICE)
@@ -44,94 +63,53 @@ CHANNELS = (CHANNEL_KEYBOARD, CHANNEL_KEYPAD, CHANNEL_SERVICE)
 ROLE_PROMPT = 'prompt'
 ROLE_SELF_REPORT = 'self_report'
 
-#: Abort sources as the session writes them (``AbortSource.key``).
+#: Abort sources as the session writes them (``AbortSource.key``; the stop key's is the
+#: keyboard's).
 ABORT_MISC = AbortSource.MISC.key
-ABORT_STOP_KEY = AbortSource.STOP_KEY.key
-
-#: Keyboard map: keys 0-9 are MISC 0-9.
-KEY_TEN = 't'             # MISC 10
-KEYS_NDRT = ('n', ' ')    # one NDRT event
-KEY_STOP = 's'            # stop the run (press twice)
-KEYS_START = ('\r', '\n')  # start the run (when it does not start by itself)
-KEY_HELP = '0-9 = MISC 0-9, t = MISC 10, n/space = NDRT event, s s = stop the run'
 
 DEFAULT_PARTICIPANT_PATTERN = r'^P\d{2,3}$'
 DEFAULT_CONDITIONS = tuple(str(c) for c in SESSION_CONDITIONS)
 _RUN_ID_RE = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$')
 
+#: The logger node's ``session.*`` parameters: the one place of their names, defaults, ranges
+#: and descriptions (the node declares them, :class:`SessionMeta` checks the rows with a
+#: ``field``).
+SESSION_PARAMS = (
+    Param('session.participant_id', '', 'Participant id, e.g. P07 (required; must match '
+          'session.participant_id_pattern).', read_only=True),
+    Param('session.participant_id_pattern', DEFAULT_PARTICIPANT_PATTERN,
+          'Regular expression the participant id must match in full.', read_only=True),
+    Param('session.condition', '', 'Condition of this run (required), one of '
+          'session.conditions, e.g. on-road or test-track.', read_only=True),
+    Param('session.conditions', list(DEFAULT_CONDITIONS), 'Allowed conditions.',
+          read_only=True),
+    Param('session.session_number', 1, 'Session number of this participant (1, 2, ...).',
+          read_only=True, min_value=1, max_value=1000, field='session_number'),
+    Param('session.planned_duration_s', 1500.0, 'Planned ride length [s]; prompts run to it '
+          'and the series is filled to it.', read_only=True, min_value=1.0, max_value=86400.0,
+          field='planned_duration_s'),
+    Param('session.run_id', '', 'Run id (file-name safe); empty = '
+          '<participant>-s<session>-<condition>-<UTC start>.', read_only=True),
+)
 
-class Clock(Protocol):
-    """Where the session gets its time from."""
-
-    def monotonic(self) -> float:
-        """Return seconds on a clock that never jumps (run time, prompts)."""
-
-    def time(self) -> float:
-        """Return wall-clock seconds since the epoch (stamps, file names)."""
-
-
-class SystemClock:
-    """The machine's clocks (``time.monotonic`` and ``time.time``)."""
-
-    def monotonic(self) -> float:
-        """Return ``time.monotonic()``."""
-        return time.monotonic()
-
-    def time(self) -> float:
-        """Return ``time.time()``."""
-        return time.time()
-
-
-class NodeClock:
-    """One injected clock for both readings: the ROS node's clock in simulated time.
-
-    With ``use_sim_time`` the node hands the session its ROS clock (``/clock``): run time,
-    prompts and stamps then all follow simulated time, which never jumps back.
-
-    :param now: zero-argument clock [s].
-    """
-
-    def __init__(self, now: Callable[[], float]) -> None:
-        self._now = now
-
-    def monotonic(self) -> float:
-        """Return the injected clock."""
-        return self._now()
-
-    def time(self) -> float:
-        """Return the injected clock."""
-        return self._now()
-
-
-class FakeClock:
-    """A clock for tests and simulations: advances only when told to."""
-
-    def __init__(self, wall_start: float = 1.8e9, mono_start: float = 1000.0) -> None:
-        self._mono = float(mono_start)
-        self._wall = float(wall_start)
-
-    def monotonic(self) -> float:
-        """Return the fake monotonic time."""
-        return self._mono
-
-    def time(self) -> float:
-        """Return the fake wall time."""
-        return self._wall
-
-    def advance(self, dt_s: float) -> None:
-        """Move both clocks forward by ``dt_s``."""
-        if dt_s < 0:
-            raise ValueError(f'advance: expected dt_s >= 0, got {dt_s}')
-        self._mono += dt_s
-        self._wall += dt_s
-
-    def jump_wall(self, dt_s: float) -> None:
-        """Step only the wall clock (an NTP correction, a manual clock set)."""
-        self._wall += dt_s
-
-    def step_monotonic(self, dt_s: float) -> None:
-        """Step only the monotonic clock (negative: a broken clock source)."""
-        self._mono += dt_s
+#: The logger node's input and clock parameters: :class:`LoggerSettings` checks them (their
+#: defaults are the dataclass's: ``test_session.py`` checks it). ``prompt.period_s``,
+#: ``prompt.window_s`` and ``stop.level`` are :data:`motion_sickness.misc.SERIES_PARAMS`.
+LOGGER_PARAMS = (
+    Param('stop.confirm_s', 3.0, 'The stop key must be pressed again within this time [s]; '
+          '0 = a single press stops.', read_only=True, min_value=0.0, max_value=30.0,
+          field='stop_confirm_s'),
+    Param('input.debounce_s', 0.25, 'The same key (or keypad value) again within this time is '
+          'a bounce and ignored [s].', read_only=True, min_value=0.0, max_value=5.0,
+          field='debounce_s'),
+    Param('input.chord_s', 0.08, 'Two different keys within this time are refused as two keys '
+          'at once [s] (< input.debounce_s).', read_only=True, min_value=0.0, max_value=1.0,
+          field='chord_s'),
+    Param('clock.jump_threshold_s', 1.0, 'Report a wall-clock step larger than this [s].',
+          read_only=True, min_value=0.0, max_value=3600.0, field='clock_jump_threshold_s'),
+    Param('clock.stall_threshold_s', 2.0, 'Report ticks further apart than this [s].',
+          read_only=True, min_value=0.1, max_value=3600.0, field='stall_threshold_s'),
+)
 
 
 @dataclass(frozen=True)
@@ -169,15 +147,8 @@ class SessionMeta:
         if self.condition not in self.conditions:
             raise ConfigError(f'condition: expected one of {list(self.conditions)}, '
                               f'got {self.condition!r}')
-        if (isinstance(self.session_number, bool) or not isinstance(self.session_number, int)
-                or self.session_number < 1):
-            raise ConfigError(f'session number: expected an integer >= 1, '
-                              f'got {self.session_number!r}')
-        d = self.planned_duration_s
-        if (isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d)
-                or d <= 0):
-            raise ConfigError(f'planned duration: expected seconds > 0, got {d!r}')
-        object.__setattr__(self, 'planned_duration_s', float(d))
+        check_fields(self, SESSION_PARAMS, ConfigError)  # session_number, planned_duration_s
+        object.__setattr__(self, 'planned_duration_s', float(self.planned_duration_s))
         if self.run_id and not _RUN_ID_RE.match(self.run_id):
             raise ConfigError(f'run id: expected letters, digits, ".", "_" or "-" (a file name), '
                               f'got {self.run_id!r}')
@@ -224,12 +195,7 @@ class LoggerSettings:
     stall_threshold_s: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ('debounce_s', 'chord_s', 'stop_confirm_s', 'clock_jump_threshold_s',
-                     'stall_threshold_s'):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                    or v < 0:
-                raise ConfigError(f'{name}: expected seconds >= 0, got {v!r}')
+        check_fields(self, LOGGER_PARAMS, ConfigError)
         if self.chord_s >= self.debounce_s > 0:
             raise ConfigError(f'chord_s ({self.chord_s}) must be shorter than debounce_s '
                               f'({self.debounce_s})')
@@ -286,13 +252,6 @@ class Event:
 Sink = Callable[[Event], None]
 
 
-@dataclass
-class _PendingKey:
-    key: str
-    value: int | None     # None = NDRT
-    t_mono: float
-
-
 class MiscSession:
     """One run of the MISC protocol.
 
@@ -316,14 +275,10 @@ class MiscSession:
         self.end_event: Event | None = None
         self.notices: list[Event] = []
         self._t0_mono: float | None = None
-        self._last_mono: float | None = None
-        self._mono_went_back = False
-        self._wall_offset: float | None = None
-        self._pending: _PendingKey | None = None
-        self._burst_until = -math.inf           # keys before this are part of a refused chord
-        self._last_key: tuple[str, float] | None = None
+        self._clocks = ClockWatch(self.clock, self.settings.clock_jump_threshold_s,
+                                  self.settings.stall_threshold_s, self.quiet_notice)
+        self._keys = Keyboard(self)
         self._last_keypad: tuple[int, float] | None = None
-        self._stop_armed_until = -math.inf
 
     # -- state -----------------------------------------------------------------------------
     @property
@@ -347,7 +302,7 @@ class MiscSession:
             return None
         if self.end_event is not None:
             return self.end_event.run_time_s
-        return self._mono() - self._t0_mono
+        return self.now_mono() - self._t0_mono
 
     @property
     def next_prompt_index(self) -> int:
@@ -374,42 +329,21 @@ class MiscSession:
     @property
     def stop_armed(self) -> bool:
         """True while a second press of the stop key would stop the run."""
-        return self.running and self._mono() <= self._stop_armed_until
+        return self.running and self._keys.stop_armed(self.now_mono())
 
     # -- time ------------------------------------------------------------------------------
-    def _mono(self) -> float:
-        """Return a monotonic time that never goes back (reports a clock that does)."""
-        m = self.clock.monotonic()
-        if self._last_mono is not None and m < self._last_mono:
-            if not self._mono_went_back:
-                self._mono_went_back = True
-                self._notice(EventLevel.WARNING,
-                             f'monotonic clock went back by {self._last_mono - m:.3f} s; '
-                             'holding run time until it catches up', check=False)
-            return self._last_mono
-        self._mono_went_back = False
-        self._last_mono = m
-        return m
+    def now_mono(self) -> float:
+        """Return the session's monotonic time now [s] (never goes back; :class:`ClockWatch`)."""
+        return self._clocks.mono()
 
-    def _check_clocks(self) -> None:
-        """Report a wall-clock step or a stall (ticks too far apart)."""
-        last = self._last_mono
-        m = self._mono()
-        wall = self.clock.time()
-        offset = wall - m
-        if self._wall_offset is not None:
-            jump = offset - self._wall_offset
-            if abs(jump) > self.settings.clock_jump_threshold_s:
-                self._notice(EventLevel.WARNING,
-                             f'wall clock jumped by {jump:+.1f} s; run time and prompts '
-                             'follow the monotonic clock, stamps the wall clock', check=False)
-                self._wall_offset = offset
-        else:
-            self._wall_offset = offset
-        if (self.running and last is not None
-                and m - last > self.settings.stall_threshold_s):
-            self._notice(EventLevel.WARNING, f'no update for {m - last:.1f} s (process stalled or '
-                                    'machine suspended); late prompts follow', check=False)
+    def check_clocks(self) -> None:
+        """Report a wall-clock step or a stall (ticks too far apart) as a notice."""
+        self._clocks.check(lambda: self.running)
+
+    @property
+    def start_mono(self) -> float | None:
+        """The monotonic time of the start [s] (None before it)."""
+        return self._t0_mono
 
     def _emit(self, event: Event) -> Event:
         for sink in self.sinks:
@@ -423,9 +357,13 @@ class MiscSession:
         """Emit a ``notice`` (``info``/``warning``/``error``) from outside, e.g. the node."""
         return self._notice(level, text)
 
+    def quiet_notice(self, level: EventLevel, text: str) -> Event:
+        """Emit a ``notice`` without looking at the clocks first (the session's parts)."""
+        return self._notice(level, text, check=False)
+
     def _notice(self, level: EventLevel, text: str, check: bool = True) -> Event:
         if check:
-            self._check_clocks()
+            self.check_clocks()
         ev = self._event('notice', level=level, text=text)
         self.notices.append(ev)
         del self.notices[:-50]
@@ -447,9 +385,9 @@ class MiscSession:
         """
         if self.started:
             raise Error('start: the run has already been started')
-        self._check_clocks()
+        self.check_clocks()
         self.meta = self.meta.with_run_id(self.clock.time())
-        self._t0_mono = self._mono()
+        self._t0_mono = self.now_mono()
         ev = self._emit(self._event('start', text=f'run {self.meta.run_id} started'))
         self.tick()
         return ev
@@ -458,10 +396,10 @@ class MiscSession:
         """Advance the session: take pending keys, issue due prompts, complete the run."""
         if not self.running:
             return
-        self._check_clocks()
-        if self._pending is not None and self._mono() - self._pending.t_mono >= \
+        self.check_clocks()
+        if self._keys.pending is not None and self.now_mono() - self._keys.pending.t_mono >= \
                 self.settings.chord_s:
-            self._commit_pending()
+            self._keys.commit_pending()
         if not self.running:
             return
         t = self.run_time()
@@ -493,7 +431,7 @@ class MiscSession:
             self._notice(EventLevel.WARNING, f'stop ({reason}) ignored: '
                          f'{self.not_running_reason()}')
             return False
-        self._check_clocks()
+        self.check_clocks()
         self._emit(self._event('abort', source=source, text=reason))
         self._end(rules.END_STOP_KEY if source == ABORT_STOP_KEY else rules.END_ABORT, reason)
         return True
@@ -512,7 +450,7 @@ class MiscSession:
             self._notice(EventLevel.INFO, f'abort from {sender} ({reason}) while '
                                  f'{self.not_running_reason()}')
             return False
-        self._check_clocks()
+        self.check_clocks()
         rules.outcome_of(end_reason)
         self._emit(self._event('external_abort', source=sender, text=reason))
         self._end(end_reason, f'abort from {sender}: {reason}')
@@ -524,9 +462,9 @@ class MiscSession:
             self._end(rules.END_SHUTDOWN, 'logger shut down before the planned end')
 
     def _end(self, end_reason: str, text: str) -> None:
-        if self._pending is not None:
+        if self._keys.pending is not None:
             # A key pressed before the end is still taken (it may itself end the run).
-            self._commit_pending()
+            self._keys.commit_pending()
             if self.end_event is not None:
                 return
         t = self.run_time()
@@ -536,7 +474,7 @@ class MiscSession:
         ev = self._event('end', end_reason=end_reason, text=f'run ended: {text} '
                          f'({summary.outcome})', series=series, summary=summary)
         self.end_event = ev
-        self._pending = None
+        self._keys.pending = None
         self._emit(ev)
 
     def not_running_reason(self) -> str:
@@ -544,6 +482,15 @@ class MiscSession:
         return 'the run has not started' if not self.started else 'the run has ended'
 
     # -- input -----------------------------------------------------------------------------
+    def key(self, ch: str, at: float | None = None) -> None:
+        """Handle one key press of the experimenter's keyboard (:class:`Keyboard`).
+
+        :param ch: the key (one character).
+        :param at: when it was pressed, on this session's monotonic clock (default: now); a
+            reader thread passes the time it read the key, so a late drain is not a chord.
+        """
+        self._keys.key(ch, at)
+
     def submit(self, value: Any, channel: str = CHANNEL_SERVICE) -> tuple[bool, str]:
         """Enter a rating (keypad, service; the keyboard goes through :meth:`key`).
 
@@ -553,7 +500,7 @@ class MiscSession:
             msg = f'rating {value!r} refused: unknown channel {channel!r} (expected {CHANNELS})'
             self._notice(EventLevel.ERROR, msg)
             return False, msg
-        self._check_clocks()
+        self.check_clocks()
         try:
             v = rules.check_misc_value(value)
         except rules.MiscError as e:
@@ -561,7 +508,7 @@ class MiscSession:
             self._notice(EventLevel.ERROR, msg, check=False)
             return False, msg
         if channel == CHANNEL_KEYPAD:
-            now = self._mono()
+            now = self.now_mono()
             last = self._last_keypad
             self._last_keypad = (v, now)
             if last is not None and last[0] == v and now - last[1] < self.settings.debounce_s:
@@ -569,9 +516,10 @@ class MiscSession:
                        'previous one (bounce)')
                 self._notice(EventLevel.WARNING, msg, check=False)
                 return False, msg
-        return self._accept(v, channel, self._mono())
+        return self.take_rating(v, channel, self.now_mono())
 
-    def _accept(self, value: int, channel: str, t_mono: float) -> tuple[bool, str]:
+    def take_rating(self, value: int, channel: str, t_mono: float) -> tuple[bool, str]:
+        """Log MISC ``value`` from ``channel`` pressed at ``t_mono``; a prompt's answer or not."""
         if not self.running:
             msg = f'MISC {value} from {channel} not logged: {self.not_running_reason()}'
             self._notice(EventLevel.ERROR, msg, check=False)
@@ -599,10 +547,11 @@ class MiscSession:
 
     def ndrt(self, channel: str = CHANNEL_SERVICE) -> bool:
         """Count one NDRT event (keyboard goes through :meth:`key`)."""
-        self._check_clocks()
-        return self._count_ndrt(channel)
+        self.check_clocks()
+        return self.count_ndrt(channel)
 
-    def _count_ndrt(self, channel: str) -> bool:
+    def count_ndrt(self, channel: str) -> bool:
+        """Count one NDRT event from ``channel`` (no clock check; :meth:`ndrt` does one)."""
         if not self.running:
             self._notice(EventLevel.ERROR, f'NDRT event from {channel} not counted: '
                                   f'{self.not_running_reason()}', check=False)
@@ -612,104 +561,3 @@ class MiscSession:
                                text=f'NDRT event {self.ndrt_count}'))
         return True
 
-    def key(self, ch: str, at: float | None = None) -> None:
-        """Handle one key press of the experimenter's keyboard.
-
-        :param ch: the key (one character).
-        :param at: when it was pressed, on this session's monotonic clock (default: now); a
-            reader thread passes the time it read the key, so a late drain is not a chord.
-        """
-        self._check_clocks()
-        now = self._mono()
-        if at is not None:
-            now = min(now, max(at, self._t0_mono if self._t0_mono is not None else at))
-        if not self.started and ch in KEYS_START:
-            self.start()
-            return
-        if ch == KEY_STOP or ch == KEY_STOP.upper():
-            self._stop_key(now)
-            return
-        if ch.isdigit() and len(ch) == 1:
-            value: int | None = int(ch)
-        elif ch in (KEY_TEN, KEY_TEN.upper()):
-            value = 10
-        elif ch in KEYS_NDRT:
-            value = None
-        else:
-            self._notice(EventLevel.WARNING, f'key {ch!r} is not a command ({KEY_HELP})',
-                         check=False)
-            return
-        key = 'n' if value is None else ch.lower()
-        if self._refused_key(ch, key, value, now):
-            return
-        self._take_key(ch, key, value, now)
-
-    def _refused_key(self, ch: str, key: str, value: int | None, now: float) -> bool:
-        """Return True (with a notice) if a key is refused: no run, or a bounce."""
-        if not self.running:
-            what = 'NDRT event' if value is None else f'MISC {value}'
-            self._notice(EventLevel.ERROR, f'{what} from keyboard not '
-                                  f'{"counted" if value is None else "logged"}: '
-                                  f'{self.not_running_reason()}', check=False)
-            return True
-        last = self._last_key
-        self._last_key = (key, now)
-        if last is not None and last[0] == key and now - last[1] < self.settings.debounce_s:
-            self._notice(EventLevel.WARNING, f'key {ch!r} ignored: pressed again after '
-                                    f'{(now - last[1]) * 1e3:.0f} ms (key bounce)', check=False)
-            return True
-        return False
-
-    def _take_key(self, ch: str, key: str, value: int | None, now: float) -> None:
-        """Hold a key for the chord window (two keys at once are refused), then commit it."""
-        if self._pending is not None and now - self._pending.t_mono < self.settings.chord_s:
-            first = self._pending.key
-            self._pending = None
-            self._burst_until = now + self.settings.chord_s
-            self._notice(EventLevel.ERROR, f'two keys at once ({first!r} and {ch!r}): neither '
-                         'taken, enter the rating again', check=False)
-            return
-        if now < self._burst_until:
-            self._burst_until = now + self.settings.chord_s
-            self._notice(EventLevel.ERROR, f'key {ch!r} refused: part of several keys at once',
-                         check=False)
-            return
-        if self._pending is not None:
-            self._commit_pending()
-        self._pending = _PendingKey(key, value, now)
-        if self.settings.chord_s == 0:
-            self._commit_pending()
-
-    def _commit_pending(self) -> None:
-        p, self._pending = self._pending, None
-        if p is None:
-            return
-        if p.value is None:
-            self._count_ndrt(CHANNEL_KEYBOARD)
-        else:
-            self._accept(p.value, CHANNEL_KEYBOARD, p.t_mono)
-
-    def _stop_key(self, now: float) -> None:
-        if not self.running:
-            self._notice(EventLevel.WARNING, f'stop key ignored: {self.not_running_reason()}',
-                         check=False)
-            return
-        if self._pending is not None:
-            self._commit_pending()
-            if not self.running:
-                return
-        if self.settings.stop_confirm_s <= 0 or now <= self._stop_armed_until:
-            if self._last_key is not None and self._last_key[0] == KEY_STOP and \
-                    now - self._last_key[1] < self.settings.debounce_s:
-                self._notice(EventLevel.WARNING, 'stop key pressed again within '
-                                        f'{self.settings.debounce_s * 1e3:.0f} ms (key bounce); '
-                                        'press it once more to stop', check=False)
-                self._last_key = (KEY_STOP, now)
-                return
-            self._stop_armed_until = -math.inf
-            self.stop(ABORT_STOP_KEY, 'stop key: participant asked to stop')
-            return
-        self._stop_armed_until = now + self.settings.stop_confirm_s
-        self._last_key = (KEY_STOP, now)
-        self._notice(EventLevel.INFO, f'press s again within {self.settings.stop_confirm_s:.0f} s '
-                             'to STOP the run', check=False)

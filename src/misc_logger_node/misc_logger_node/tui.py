@@ -17,7 +17,7 @@ import tty
 
 from misc_logger_node.session import KEY_HELP, MiscSession
 from motion_sickness import misc as rules
-from road2track_core.vocabulary import EventLevel
+from road2track_core import EventLevel
 
 #: Line styles understood by :class:`TerminalUI`.
 STYLES = {None: '', 'bold': '\x1b[1m', 'reverse': '\x1b[7m', 'alert': '\x1b[1;37;41m',

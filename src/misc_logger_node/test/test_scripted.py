@@ -5,6 +5,7 @@ import math
 import pytest
 
 from misc_logger_node.scripted import (
+    PROFILE_PARAMS,
     PROFILES,
     ScriptedParticipant,
     ScriptError,
@@ -109,3 +110,13 @@ def test_bad_profile_is_refused(kwargs, match):
     base.update(kwargs)
     with pytest.raises(ScriptError, match=match):
         SusceptibilityProfile(**base)
+
+
+def test_profile_rows_defaults_are_the_profile_defaults():
+    d = SusceptibilityProfile('x', onset_msdv=1.0, msdv_per_level=1.0)
+    for row in PROFILE_PARAMS:
+        assert getattr(d, row.field) == row.default, row.name
+    with pytest.raises(ScriptError, match=r'miss_probability .*0 to 1'):
+        SusceptibilityProfile('x', 1.0, 1.0, miss_probability=-0.1)
+    with pytest.raises(ScriptError, match=r'self_report_delay_s .*finite'):
+        SusceptibilityProfile('x', 1.0, 1.0, self_report_delay_s=math.inf)

@@ -7,6 +7,8 @@ import pytest
 
 from misc_logger_node.output import RunRecorder, rebuild_from_events
 from misc_logger_node.session import (
+    LOGGER_PARAMS,
+    SESSION_PARAMS,
     ConfigError,
     FakeClock,
     LoggerSettings,
@@ -319,8 +321,8 @@ def test_an_hour_long_session_runs_fast():
     ({'participant_id': 'p7'}, 'participant id: expected the format'),
     ({'participant_id': 'P1234'}, 'participant id'),
     ({'condition': 'track'}, 'condition: expected one of'),
-    ({'session_number': 0}, 'session number'),
-    ({'planned_duration_s': 0.0}, 'planned duration'),
+    ({'session_number': 0}, r'session_number .*>= 1'),
+    ({'planned_duration_s': 0.0}, r'planned_duration_s .*1 to 86400'),
     ({'run_id': 'a/b'}, 'run id'),
     ({'participant_id_pattern': '('}, 'not a regular expression'),
 ])
@@ -345,6 +347,18 @@ def test_custom_participant_pattern():
 def test_bad_settings_are_refused(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         LoggerSettings(**kwargs)
+
+
+def test_rows_defaults_are_the_settings_defaults():
+    d = LoggerSettings()
+    rows = [row for row in LOGGER_PARAMS if row.field is not None]
+    assert len(rows) == len(LOGGER_PARAMS)
+    for row in rows:
+        assert getattr(d, row.field) == row.default, row.name
+    assert {row.field for row in SESSION_PARAMS if row.field} == {'session_number',
+                                                                   'planned_duration_s'}
+    with pytest.raises(ConfigError, match=r'stall_threshold_s .*0\.1 to 3600'):
+        LoggerSettings(stall_threshold_s=0.05)
 
 
 def test_run_id_is_made_from_the_session_and_the_utc_start():

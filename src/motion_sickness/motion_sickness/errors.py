@@ -1,14 +1,19 @@
 """The package's errors: one base, each subclass also a stdlib error.
 
-See *Errors* in ``docs/CONVENTIONS.md``.
+See *Errors* in ``docs/CONVENTIONS.md``.  The library's only suite dependency is the ROS-free
+ground floor :mod:`road2track_core` (its ``Param`` rows and the suite's one ``ConfigError``): a
+bad setting is a :class:`SettingsError`, which is that ``ConfigError`` too, so a node or the CLI
+reports it as one line.
 """
+
+from road2track_core.errors import ConfigError
 
 
 class Error(Exception):
     """Base of every error raised by :mod:`motion_sickness`."""
 
 
-class ConfigError(Error, ValueError):
+class SettingsError(Error, ConfigError):
     """A setting is invalid (unknown axis or weighting, negative k factor, ...)."""
 
 

@@ -50,14 +50,27 @@ from typing import Any
 
 import numpy as np
 
-from motion_sickness.errors import ConfigError, InputError
+from motion_sickness.errors import InputError, SettingsError
 from motion_sickness.filters import weight
 from motion_sickness.msdv import AXES, ROTATIONAL_AXES, MsdvConfig, _prepare
+from road2track_core.params import Param, check_fields
 
 #: Centres of the octave bands of the motion-sickness range [Hz] (0.0625-1 Hz).
 OCTAVE_CENTRES_HZ = (0.0625, 0.125, 0.25, 0.5, 1.0)
 #: Axes compared by default.
 DEFAULT_AXES = ('x', 'y', 'yaw')
+
+
+#: The limits of :class:`FidelitySettings`' times (no node declares them; the defaults are the
+#: dataclass's: ``test_fidelity.py`` checks it). ``running_step_s`` must also be > 0.
+FIDELITY_PARAMS = (
+    Param('max_lag_s', 5.0, 'The correlation\'s lag search covers [-max_lag_s, max_lag_s] [s].',
+          min_value=0.0, field='max_lag_s'),
+    Param('running_from_s', 180.0, 'The worst running-MSDV deviation counts from this time '
+          'on [s].', min_value=0.0, field='running_from_s'),
+    Param('running_step_s', 1.0, 'Step of the running-MSDV time base [s] (> 0).',
+          min_value=0.0, field='running_step_s'),
+)
 
 
 @dataclass(frozen=True)
@@ -86,20 +99,18 @@ class FidelitySettings:
             vals = tuple(getattr(self, name))
             bad = [a for a in vals if a not in AXES]
             if bad or not vals:
-                raise ConfigError(f'{name}: expected some of {", ".join(AXES)}, got {vals!r}')
+                raise SettingsError(f'{name}: expected some of {", ".join(AXES)}, got {vals!r}')
             object.__setattr__(self, name, vals)
         c = tuple(float(v) for v in self.band_centres_hz)
         octaves = all(b >= 2 * a * (1 - 1e-9) for a, b in zip(c, c[1:], strict=False))
         if not c or c[0] <= 0 or not octaves:
-            raise ConfigError(f'band_centres_hz: expected positive, increasing octave centres '
+            raise SettingsError(f'band_centres_hz: expected positive, increasing octave centres '
                               f'(each at least twice the last), got {self.band_centres_hz!r}')
         object.__setattr__(self, 'band_centres_hz', c)
-        for name in ('max_lag_s', 'running_from_s', 'running_step_s'):
-            v = getattr(self, name)
-            ok = isinstance(v, (int, float)) and math.isfinite(v) and v >= 0
-            if not ok or (name == 'running_step_s' and v <= 0):
-                raise ConfigError(f'{name}: expected a finite number of seconds >= 0 '
-                                  f'(> 0 for the step), got {v!r}')
+        check_fields(self, FIDELITY_PARAMS, SettingsError)
+        if self.running_step_s <= 0:
+            raise SettingsError(f'running_step_s: expected a step > 0 s, got '
+                                f'{self.running_step_s!r}')
 
     def band_edges_hz(self) -> np.ndarray:
         """Return the ``n + 1`` band edges [Hz]: ``f_c / sqrt 2`` and the last ``f_c sqrt 2``."""
@@ -278,7 +289,7 @@ def weighted_signals(t: np.ndarray, signals: Mapping[str, Any],
     :param signals: axis -> samples (accelerations [m/s^2], angular rates [rad/s]).
     :param config: weightings and filter start (default Wf, steady start).
     :raises InputError: bad samples or time stamps (named).
-    :raises ConfigError: an unknown axis.
+    :raises SettingsError: an unknown axis.
     """
     config = config or MsdvConfig()
     t, fs, arrays = _prepare(t, signals, config)
@@ -442,7 +453,7 @@ def compare(t_road: np.ndarray, road: Mapping[str, Any], t_ride: np.ndarray,
         :class:`FidelitySettings`).
     :raises InputError: bad samples or time stamps (named, with ``road:`` or ``ride:``), or no
         axis of ``settings.axes`` in both records.
-    :raises ConfigError: an unknown axis.
+    :raises SettingsError: an unknown axis.
     """
     s = settings or FidelitySettings()
     present = [a for a in AXES if a in s.axes and a in road and a in ride]

@@ -47,8 +47,8 @@ import math
 import numpy as np
 from scipy import signal
 
-from motion_sickness import weighting as _w
-from motion_sickness.errors import ConfigError, InputError, SampleRateError
+from motion_sickness.errors import InputError, SampleRateError, SettingsError
+import motion_sickness.weighting as _w
 
 #: The paper's filter table.
 PAPER_LOWPASS = {
@@ -112,7 +112,7 @@ def _lowpass_fir(fs: float, fp: float, fst: float, rp: float, rs: float) -> tupl
             continue
         if _fir_meets(h, fs, fp, fst, rp, rs):
             return tuple(float(v) for v in h)
-    raise ConfigError(f'paper_lowpass: no equiripple FIR up to order {first + 59} meets '
+    raise SettingsError(f'paper_lowpass: no equiripple FIR up to order {first + 59} meets '
                       f'{fp:g}/{fst:g} Hz, {rp:g} dB / {rs:g} dB at {fs:g} Hz')
 
 
@@ -125,20 +125,20 @@ def _check_spec(fs: float, passband_hz: float, stopband_hz: float, ripple_db: fl
         raise SampleRateError(f'paper_lowpass: fs must be at most {MAX_LOWPASS_FS_HZ:g} Hz '
                               f'(resample first), got {fs:g} Hz')
     if not 0 < passband_hz < stopband_hz:
-        raise ConfigError(f'paper_lowpass: expected 0 < passband edge < stopband edge, got '
+        raise SettingsError(f'paper_lowpass: expected 0 < passband edge < stopband edge, got '
                           f'{passband_hz!r} Hz and {stopband_hz!r} Hz')
     if stopband_hz >= fs / 2:
         raise SampleRateError(f'paper_lowpass: the stopband edge {stopband_hz:g} Hz must be below '
                               f'the Nyquist frequency {fs / 2:g} Hz (fs = {fs:g} Hz)')
     if ripple_db <= 0 or attenuation_db <= ripple_db:
-        raise ConfigError(f'paper_lowpass: expected 0 < ripple < attenuation, got '
+        raise SettingsError(f'paper_lowpass: expected 0 < ripple < attenuation, got '
                           f'{ripple_db!r} dB and {attenuation_db!r} dB')
     return fs
 
 
 def _check_design(design: str) -> str:
     if design not in LOWPASS_DESIGNS:
-        raise ConfigError(f'paper_lowpass: design must be one of {", ".join(LOWPASS_DESIGNS)}, '
+        raise SettingsError(f'paper_lowpass: design must be one of {", ".join(LOWPASS_DESIGNS)}, '
                           f'got {design!r}')
     return design
 
@@ -156,12 +156,13 @@ def paper_lowpass_sos(fs: float = 10.0, passband_hz: float = 0.05, stopband_hz: 
     :param ripple_db: passband ripple [dB].
     :param attenuation_db: stopband attenuation [dB].
     :param match: ``'stopband'`` (MATLAB designfilt default) or ``'passband'`` (scipy).
-    :raises ConfigError: inconsistent edges or unknown ``match``.
+    :raises SettingsError: inconsistent edges or unknown ``match``.
     :raises SampleRateError: the stopband edge is not below Nyquist.
     """
     fs = _check_spec(fs, passband_hz, stopband_hz, ripple_db, attenuation_db)
     if match not in ('stopband', 'passband'):
-        raise ConfigError(f"paper_lowpass: match must be 'stopband' or 'passband', got {match!r}")
+        raise SettingsError(
+            f"paper_lowpass: match must be 'stopband' or 'passband', got {match!r}")
     return np.array(_lowpass_sos(fs, float(passband_hz), float(stopband_hz), float(ripple_db),
                                  float(attenuation_db), match))
 
@@ -244,14 +245,15 @@ def remove_drift(x: np.ndarray, fs: float, corner_hz: float = DRIFT_CORNER_HZ,
     :param x: finite samples at ``fs``.
     :param fs: sample rate [Hz].
     :param corner_hz: -3 dB (one pass) corner [Hz]; ``0`` returns ``x`` unchanged.
-    :raises ConfigError: a negative corner or one at or above Nyquist.
+    :raises SettingsError: a negative corner or one at or above Nyquist.
     :raises InputError: non-finite samples or too few of them.
     """
     arr = np.asarray(x, dtype=float)
     if corner_hz == 0:
         return arr.copy()
     if not (math.isfinite(corner_hz) and 0 < corner_hz < fs / 2):
-        raise ConfigError(f'remove_drift: corner must be in (0, {fs / 2:g}) Hz, got {corner_hz!r}')
+        raise SettingsError(
+            f'remove_drift: corner must be in (0, {fs / 2:g}) Hz, got {corner_hz!r}')
     if not np.all(np.isfinite(arr)):
         raise InputError('remove_drift: expected finite samples')
     sos = signal.butter(2, corner_hz, btype='high', fs=fs, output='sos')
@@ -302,6 +304,6 @@ def weight(x: np.ndarray, fs: float, weighting: str = 'wf', rotational: bool = F
     elif initial == 'zero':
         zi = np.zeros((len(sos), 2))
     else:
-        raise ConfigError(f"initial: expected 'steady' or 'zero', got {initial!r}")
+        raise SettingsError(f"initial: expected 'steady' or 'zero', got {initial!r}")
     y, _ = signal.sosfilt(sos, arr, zi=zi)
     return y

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from motion_sickness.errors import InputError
+from road2track_core.text import shorten
 
 #: CSV column -> MSDV axis.
 CSV_COLUMNS = {'ax': 'x', 'ay': 'y', 'az': 'z', 'roll_rate': 'roll', 'pitch_rate': 'pitch',
@@ -49,10 +50,6 @@ def _text_lines(path: Path, max_line_bytes: int = MAX_LINE_BYTES):
                                  f'({raw[e.start:e.start + 4]!r})') from None
 
 
-def _short(text: str, limit: int = 40) -> str:
-    return repr(text) if len(text) <= limit else f'{text[:limit]!r}... ({len(text)} characters)'
-
-
 def load_csv(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Return ``(t, {axis: samples})`` from a CSV file (see the module doc for the columns).
 
@@ -75,40 +72,43 @@ def load_csv(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarray]
             lineno = reader.line_num
             if header is None:
                 header = _check_header(path, row)
-                data = {h: array('d') for h in header if h == 't' or h in CSV_COLUMNS}
+                data = {name: array('d') for name in header if name == 't' or name in CSV_COLUMNS}
                 continue
             if len(row) != len(header):
                 raise InputError(f'{path}: line {lineno}: expected {len(header)} fields, got '
                                  f'{len(row)}')
-            for h, v in zip(header, row, strict=True):
-                if h in data:
+            for name, field in zip(header, row, strict=True):
+                if name in data:
                     try:
-                        data[h].append(float(v))
-                    except ValueError as e:
-                        raise InputError(f'{path}: line {lineno}, column {h!r}: expected a '
-                                         f'number, got {_short(v)}') from e
-    except csv.Error as e:
-        raise InputError(f'{path}: line {reader.line_num}: not CSV ({e})') from None
+                        data[name].append(float(field))
+                    except ValueError as error:
+                        raise InputError(f'{path}: line {lineno}, column {name!r}: expected a '
+                                         f'number, got {shorten(field, 40, quote=True)}'
+                                         ) from error
+    except csv.Error as error:
+        raise InputError(f'{path}: line {reader.line_num}: not CSV ({error})') from None
     if header is None:
         raise InputError(f'{path}: empty file, expected a header with t and signal columns')
-    t = np.array(data.pop('t'))
-    return t, {CSV_COLUMNS[h]: np.array(v) for h, v in data.items()}
+    times = np.array(data.pop('t'))
+    return times, {CSV_COLUMNS[name]: np.array(values) for name, values in data.items()}
 
 
 def _check_header(path: Path, row: list[str]) -> list[str]:
-    header = [h.strip().lower() for h in row]
-    shown = header if sum(len(h) for h in header) < 200 else f'{_short(",".join(header), 80)}'
+    header = [name.strip().lower() for name in row]
+    shown = header if sum(len(name) for name in header) < 200 else \
+        shorten(','.join(header), 80, quote=True)
     if 't' not in header:
         raise InputError(f'{path}: expected a column "t" (time in s), got header {shown}')
-    for h in header:
-        if h != 't' and h not in CSV_COLUMNS and h not in IGNORED_COLUMNS:
+    for name in header:
+        if name != 't' and name not in CSV_COLUMNS and name not in IGNORED_COLUMNS:
             raise InputError(
-                f'{path}: unknown column {_short(h)}; expected t [s] and any of ax, ay, az '
-                f'[m/s^2], roll_rate, pitch_rate, yaw_rate [rad/s] (convert other units first)')
+                f'{path}: unknown column {shorten(name, 40, quote=True)}; expected t [s] and '
+                'any of ax, ay, az [m/s^2], roll_rate, pitch_rate, yaw_rate [rad/s] (convert '
+                'other units first)')
     if len(set(header)) != len(header):
         raise InputError(f'{path}: repeated column in header {shown}')
-    cols = [h for h in header if h == 't' or h in CSV_COLUMNS]
-    if len(cols) < 2:
+    columns = [name for name in header if name == 't' or name in CSV_COLUMNS]
+    if len(columns) < 2:
         raise InputError(f'{path}: expected at least one signal column besides t, got {shown}')
     return header
 

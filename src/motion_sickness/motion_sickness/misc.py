@@ -50,6 +50,7 @@ import math
 from typing import Any
 
 from motion_sickness.errors import InputError
+from road2track_core.params import Param, check_fields
 
 #: Lowest and highest MISC level.
 MISC_MIN = 0
@@ -158,6 +159,19 @@ class Rating:
         return cls(t_s=get('run_time_s'), value=get('value'), channel=channel or '')
 
 
+#: The protocol's timing and stop rule as parameter rows: the MISC logger declares them,
+#: :class:`SeriesConfig` checks its fields against them.
+SERIES_PARAMS = (
+    Param('prompt.period_s', 60.0, 'Time between MISC prompts [s].', read_only=True,
+          min_value=1.0, max_value=3600.0, field='period_s'),
+    Param('prompt.window_s', 20.0, 'A rating within this time after a prompt answers it [s] '
+          '(< prompt.period_s).', read_only=True, min_value=0.1, max_value=3600.0,
+          field='window_s'),
+    Param('stop.level', 6, 'A MISC rating at or above this level aborts and ends the run.',
+          read_only=True, min_value=1, max_value=10, field='stop_level'),
+)
+
+
 @dataclass(frozen=True)
 class SeriesConfig:
     """The protocol's timing: prompt period, window, planned duration and stop level.
@@ -174,21 +188,18 @@ class SeriesConfig:
     stop_level: int = 6
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, 'stop_level', check_misc_value(self.stop_level, 'stop_level'))
+        check_fields(self, SERIES_PARAMS, MiscError)  # period_s, window_s, stop_level
+        duration = self.planned_duration_s  # the session's own (0: not known)
+        if isinstance(duration, bool) or not isinstance(duration, (int, float)) \
+                or not math.isfinite(duration) or duration < 0.0:
+            raise MiscError(f'planned_duration_s: expected a finite number of seconds >= 0, '
+                            f'got {duration!r}')
         for name in ('period_s', 'window_s', 'planned_duration_s'):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise MiscError(f'{name}: expected a finite number of seconds, got {v!r}')
-            object.__setattr__(self, name, float(v))
-        if self.period_s < 1.0:
-            raise MiscError(f'period_s: expected >= 1 s, got {self.period_s}')
-        if not 0.0 < self.window_s < self.period_s:
+            object.__setattr__(self, name, float(getattr(self, name)))
+        if not self.window_s < self.period_s:
             raise MiscError(f'window_s: expected 0 < window_s < period_s ({self.period_s} s), '
                             f'got {self.window_s}')
-        if self.planned_duration_s < 0.0:
-            raise MiscError(f'planned_duration_s: expected >= 0 s, got {self.planned_duration_s}')
-        object.__setattr__(self, 'stop_level', check_misc_value(self.stop_level, 'stop_level'))
-        if self.stop_level < 1:
-            raise MiscError(f'stop_level: expected 1-10, got {self.stop_level}')
 
     @property
     def planned_minutes(self) -> int:

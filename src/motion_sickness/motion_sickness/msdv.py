@@ -63,8 +63,9 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
-from motion_sickness import weighting as _w
-from motion_sickness.errors import ConfigError, InputError, SampleRateError
+from motion_sickness.errors import InputError, SampleRateError, SettingsError
+import motion_sickness.weighting as _w
+from road2track_core.params import Param, check_fields
 
 #: Every axis, in the suite's order.
 AXES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
@@ -73,10 +74,24 @@ ROTATIONAL_AXES = frozenset({'roll', 'pitch', 'yaw'})
 #: ISO 2631-1 Annex D constant for a mixed population of adult men and women.
 KM_MIXED = 1.0 / 3.0
 
+#: The streaming input policy of :class:`MsdvConfig` as parameter rows: the one place of their
+#: names, defaults, ranges and descriptions (the MSDV monitor declares them, the config checks
+#: its fields against them).
+INPUT_PARAMS = (
+    Param('input.gap_s', 1.0, 'An input interval longer than this restarts the filters (the '
+          'dose is kept) [s]; shorter dropouts are interpolated.', read_only=True,
+          min_value=0.05, max_value=3600.0, field='gap_s'),
+    Param('input.rate_tolerance', 0.2, 'Largest relative error of the median input interval '
+          'before the rate counts as mismatched.', read_only=True, min_value=0.01,
+          max_value=0.49, field='rate_tolerance'),
+    Param('input.rate_window_s', 10.0, 'Input time over which the input rate is checked [s].',
+          read_only=True, min_value=1.0, max_value=600.0, field='rate_window_s'),
+)
+
 
 def _check_axis(axis: str) -> str:
     if axis not in AXES:
-        raise ConfigError(f'axis: expected one of {", ".join(AXES)}, got {axis!r}')
+        raise SettingsError(f'axis: expected one of {", ".join(AXES)}, got {axis!r}')
     return axis
 
 
@@ -106,33 +121,30 @@ class MsdvConfig:
     km: float = KM_MIXED
 
     def __post_init__(self) -> None:
-        weighting = {a: 'wf' for a in AXES}
+        weighting = {axis: 'wf' for axis in AXES}
         for axis, name in dict(self.weighting).items():
             weighting[_check_axis(axis)] = _w.check_weighting(name)
-        k = {a: 1.0 for a in AXES}
+        factors = {axis: 1.0 for axis in AXES}
         for axis, value in dict(self.k).items():
             try:
-                v = float(value)
-            except (TypeError, ValueError) as e:
-                raise ConfigError(f'k[{axis!r}]: expected a number, got {value!r}') from e
-            if not math.isfinite(v) or v < 0:
-                raise ConfigError(f'k[{axis!r}]: expected a finite number >= 0, got {value!r}')
-            k[_check_axis(axis)] = v
+                factor = float(value)
+            except (TypeError, ValueError) as error:
+                raise SettingsError(f'k[{axis!r}]: expected a number, got {value!r}') from error
+            if not math.isfinite(factor) or factor < 0:
+                raise SettingsError(f'k[{axis!r}]: expected a finite number >= 0, got {value!r}')
+            factors[_check_axis(axis)] = factor
         object.__setattr__(self, 'weighting', MappingProxyType(weighting))
-        object.__setattr__(self, 'k', MappingProxyType(k))
+        object.__setattr__(self, 'k', MappingProxyType(factors))
         if self.initial_state not in ('steady', 'zero'):
-            raise ConfigError(
+            raise SettingsError(
                 f"initial_state: expected 'steady' or 'zero', got {self.initial_state!r}")
-        for name, lo, hi in (('max_jitter', 0.0, 0.5), ('rate_tolerance', 0.0, 0.5)):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and lo < v < hi):
-                raise ConfigError(f'{name}: expected a fraction between {lo} and {hi}, got {v!r}')
-        for name in ('gap_s', 'rate_window_s'):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ConfigError(f'{name}: expected a positive number of seconds, got {v!r}')
+        jitter = self.max_jitter
+        if not (isinstance(jitter, (int, float)) and 0.0 < jitter < 0.5):
+            raise SettingsError(f'max_jitter: expected a fraction between 0.0 and 0.5, got '
+                              f'{jitter!r}')
+        check_fields(self, INPUT_PARAMS, SettingsError)
         if not (isinstance(self.km, (int, float)) and math.isfinite(self.km) and self.km >= 0):
-            raise ConfigError(f'km: expected a finite number >= 0, got {self.km!r}')
+            raise SettingsError(f'km: expected a finite number >= 0, got {self.km!r}')
 
     def __hash__(self) -> int:
         return hash((tuple(self.weighting.items()), tuple(self.k.items()), self.initial_state,
@@ -242,7 +254,7 @@ def _prepare(t: np.ndarray, signals: Mapping[str, Any], config: MsdvConfig
         arrays[axis] = x
     unknown = [a for a in signals if a not in AXES]
     if unknown:
-        raise ConfigError(f'signals: unknown axis {unknown[0]!r}; expected {", ".join(AXES)}')
+        raise SettingsError(f'signals: unknown axis {unknown[0]!r}; expected {", ".join(AXES)}')
     fs = check_uniform(t, config.max_jitter)
     return t, fs, arrays
 
@@ -284,7 +296,7 @@ def compute_msdv(t: np.ndarray, signals: Mapping[str, Any], config: MsdvConfig |
     :param config: weightings, k factors; default Wf and k = 1 everywhere.
     :raises InputError: bad samples or time stamps (message names the sample).
     :raises SampleRateError: sample rate outside 10 Hz to 1 kHz.
-    :raises ConfigError: unknown axis.
+    :raises SettingsError: unknown axis.
     """
     config = config or MsdvConfig()
     t, fs, arrays = _prepare(t, signals, config)
@@ -351,7 +363,7 @@ class StreamingMsdv:
     :param fs_hz: the input's nominal sample rate [Hz], 10 Hz to 1 kHz.
     :param axes: the axes pushed, in the order :meth:`push` takes values.
     :param config: weightings, k factors, bad-input policy.
-    :raises ConfigError: unknown or repeated axis, bad config.
+    :raises SettingsError: unknown or repeated axis, bad config.
     :raises SampleRateError: unsupported rate.
     """
 
@@ -361,9 +373,9 @@ class StreamingMsdv:
         self.fs_hz = _w.check_fs(fs_hz)
         self.axes = tuple(_check_axis(a) for a in axes)
         if not self.axes:
-            raise ConfigError('axes: expected at least one axis')
+            raise SettingsError('axes: expected at least one axis')
         if len(set(self.axes)) != len(self.axes):
-            raise ConfigError(f'axes: expected each axis once, got {list(self.axes)}')
+            raise SettingsError(f'axes: expected each axis once, got {list(self.axes)}')
         self.period_s = 1.0 / self.fs_hz
         self._coef: list[list[tuple[float, float, float, float, float]]] = []
         self._zi: list[list[tuple[float, float]]] = []

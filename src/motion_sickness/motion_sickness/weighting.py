@@ -71,7 +71,7 @@ import math
 
 import numpy as np
 
-from motion_sickness.errors import ConfigError, SampleRateError
+from motion_sickness.errors import SampleRateError, SettingsError
 
 #: Supported sample rates [Hz] of the digital weightings.
 FS_MIN_HZ = 10.0
@@ -135,11 +135,11 @@ WEIGHTING_NAMES = (*WEIGHTINGS, 'none')
 def check_weighting(name: str) -> str:
     """Return the normalised (lower-case) weighting name.
 
-    :raises ConfigError: unknown name.
+    :raises SettingsError: unknown name.
     """
     key = str(name).strip().lower()
     if key not in WEIGHTING_NAMES:
-        raise ConfigError(
+        raise SettingsError(
             f'weighting: expected one of {", ".join(WEIGHTING_NAMES)}, got {name!r}')
     return key
 
@@ -166,7 +166,7 @@ def analog_sections(name: str, rotational: bool = False) -> list[tuple[np.ndarra
     ``rotational=True`` one factor ``s`` (rate to acceleration) is folded into the low-pass
     section (for ``none``: a section ``s / 1``).
 
-    :raises ConfigError: unknown weighting.
+    :raises SettingsError: unknown weighting.
     """
     key = check_weighting(name)
     secs: list[tuple[np.ndarray, np.ndarray]] = []
@@ -317,7 +317,7 @@ def _fit_magnitude(w: np.ndarray, target: np.ndarray, deg: int, dc: float, fs: f
                    ) -> np.ndarray:
     """Return the cosine coefficients of |zeros|^2 fitted to ``target`` with the DC fixed.
 
-    :raises ConfigError: the fit is negative at DC (no section realises it).
+    :raises SettingsError: the fit is negative at DC (no section realises it).
     """
     if deg == 0:
         r = np.array([dc])
@@ -329,7 +329,7 @@ def _fit_magnitude(w: np.ndarray, target: np.ndarray, deg: int, dc: float, fs: f
         kkt = np.block([[2 * rows.T @ rows, c_eq[:, None]], [c_eq[None, :], np.zeros((1, 1))]])
         r = np.linalg.solve(kkt, np.concatenate([2 * rows.T @ rhs, [dc]]))[:-1]
     if float(r[0] + 2 * np.sum(r[1:])) <= 0:
-        raise ConfigError(f'cannot realise a weighting section at fs = {fs:g} Hz '
+        raise SettingsError(f'cannot realise a weighting section at fs = {fs:g} Hz '
                           f'(magnitude fit negative at DC)')
     return r
 
@@ -337,14 +337,14 @@ def _fit_magnitude(w: np.ndarray, target: np.ndarray, deg: int, dc: float, fs: f
 def _min_phase_roots(r: np.ndarray, deg: int, fs: float) -> np.ndarray:
     """Return the ``deg`` roots inside the unit circle of the fitted |zeros|^2.
 
-    :raises ConfigError: the fit does not factor into a minimum-phase polynomial.
+    :raises SettingsError: the fit does not factor into a minimum-phase polynomial.
     """
     if deg == 0:
         return np.array([], dtype=complex)
     roots = np.roots(np.concatenate([r[::-1], r[1:]]))
     inside = roots[np.abs(roots) < 1.0]
     if len(inside) != deg:
-        raise ConfigError(f'cannot realise a weighting section at fs = {fs:g} Hz '
+        raise SettingsError(f'cannot realise a weighting section at fs = {fs:g} Hz '
                           f'(magnitude fit not factorable)')
     return inside
 
@@ -386,7 +386,7 @@ def _best_fit(num: np.ndarray, den: np.ndarray, fs: float) -> list[tuple[np.ndar
     for extra in (0, _EXTRA_ZEROS):
         try:
             sections = _fit_section(num, den, fs, extra)
-        except ConfigError:
+        except SettingsError:
             continue
         hd = np.ones(len(f), dtype=complex)
         for b, a in sections:
@@ -395,7 +395,7 @@ def _best_fit(num: np.ndarray, den: np.ndarray, fs: float) -> list[tuple[np.ndar
         if err < best_err:
             best, best_err = sections, err
     if best is None:
-        raise ConfigError(f'cannot realise a weighting section at fs = {fs:g} Hz')
+        raise SettingsError(f'cannot realise a weighting section at fs = {fs:g} Hz')
     return best
 
 
@@ -426,7 +426,7 @@ def design_sos(name: str, fs_hz: float, rotational: bool = False) -> np.ndarray:
     :param fs_hz: sample rate, 10 Hz to 1 kHz.
     :param rotational: the input is an angular rate; the filter includes ``s`` (see module doc).
     :returns: array of shape ``(n_sections, 6)``, rows ``b0 b1 b2 a0 a1 a2`` with ``a0 = 1``.
-    :raises ConfigError: unknown weighting.
+    :raises SettingsError: unknown weighting.
     :raises SampleRateError: unsupported sample rate.
     """
     key = check_weighting(name)

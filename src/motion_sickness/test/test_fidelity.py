@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from motion_sickness.errors import ConfigError, InputError
+from motion_sickness.errors import InputError, SettingsError
 from motion_sickness.fidelity import (
     OCTAVE_CENTRES_HZ,
     FidelitySettings,
@@ -208,10 +208,21 @@ def test_bad_input_is_named():
         compare(t, {'x': x}, t, {'y': x})
     with pytest.raises(InputError, match='^road: time stamps'):
         compare(t[::-1], {'x': x}, t, {'x': x})
-    with pytest.raises(ConfigError, match='band_centres_hz'):
+    with pytest.raises(SettingsError, match='band_centres_hz'):
         FidelitySettings(band_centres_hz=(0.1, 0.15))
-    with pytest.raises(ConfigError, match='axes'):
+    with pytest.raises(SettingsError, match='axes'):
         FidelitySettings(axes=('q',))
+
+
+def test_fidelity_rows_defaults_are_the_settings_defaults():
+    from motion_sickness.fidelity import FIDELITY_PARAMS
+    d = FidelitySettings()
+    for row in FIDELITY_PARAMS:
+        assert getattr(d, row.field) == row.default, row.name
+    with pytest.raises(SettingsError, match=r'max_lag_s .*>= 0'):
+        FidelitySettings(max_lag_s=-1.0)
+    with pytest.raises(SettingsError, match=r'running_step_s.*> 0'):
+        FidelitySettings(running_step_s=0.0)
 
 
 def test_targets_name_the_failing_band():

@@ -73,9 +73,9 @@ def test_lowpass_response_matches_the_filtered_signal():
 
 
 def test_lowpass_design_is_checked():
-    from motion_sickness.errors import ConfigError
+    from motion_sickness.errors import SettingsError
 
-    with pytest.raises(ConfigError, match='design must be one of'):
+    with pytest.raises(SettingsError, match='design must be one of'):
         paper_lowpass(np.zeros(1000), design='chebyshev')
 
 

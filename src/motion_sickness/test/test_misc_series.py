@@ -185,6 +185,19 @@ def test_bad_config_is_refused(kwargs, match):
         SeriesConfig(**kwargs)
 
 
+def test_the_config_checks_the_loggers_rows():
+    with pytest.raises(MiscError, match=r'^period_s \(parameter prompt\.period_s\): expected >= '
+                                        r'1, got 0\.5 \(range 1 to 3600\)$'):
+        SeriesConfig(period_s=0.5)
+    with pytest.raises(MiscError, match=r"^window_s .*: expected float, got '20'$"):
+        SeriesConfig(window_s='20')
+    with pytest.raises(MiscError, match=r'^stop_level \(parameter stop\.level\): expected >= 1'):
+        SeriesConfig(stop_level=0)
+    assert SeriesConfig(stop_level=6.0).stop_level == 6
+    assert SeriesConfig(period_s=60).period_s == 60.0
+    assert SeriesConfig(planned_duration_s=0).planned_duration_s == 0.0  # not known
+
+
 def test_unknown_end_reason_is_refused():
     with pytest.raises(MiscError, match='end reason'):
         misc.summarize([], [], 0.0, 'tired')

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from motion_sickness import weighting as W
-from motion_sickness.errors import ConfigError, InputError, SampleRateError
+from motion_sickness.errors import InputError, SampleRateError, SettingsError
 from motion_sickness.msdv import (
     AXES,
     MsdvConfig,
@@ -131,21 +131,29 @@ def test_offline_bad_input_is_named():
         compute_msdv(np.arange(100) / 5.0, {'x': np.zeros(100)})
     with pytest.raises(InputError, match='expected 500 samples'):
         compute_msdv(t, {'x': sig['x'][:-1]})
-    with pytest.raises(ConfigError, match="unknown axis 'ax'"):
+    with pytest.raises(SettingsError, match="unknown axis 'ax'"):
         compute_msdv(t, {'ax': sig['x']})
     with pytest.raises(InputError, match='at least one axis'):
         compute_msdv(t, {})
 
 
 def test_config_validation():
-    with pytest.raises(ConfigError, match="axis: expected one of"):
+    with pytest.raises(SettingsError, match="axis: expected one of"):
         MsdvConfig(weighting={'w': 'wf'})
-    with pytest.raises(ConfigError, match=r"k\['x'\]: expected a finite number >= 0"):
+    with pytest.raises(SettingsError, match=r"k\['x'\]: expected a finite number >= 0"):
         MsdvConfig(k={'x': -1})
-    with pytest.raises(ConfigError, match='initial_state'):
+    with pytest.raises(SettingsError, match='initial_state'):
         MsdvConfig(initial_state='warm')
-    with pytest.raises(ConfigError, match='gap_s'):
+    with pytest.raises(SettingsError, match=r'^gap_s \(parameter input\.gap_s\): expected >= '
+                                          r'0\.05, got 0 \(range 0\.05 to 3600\)$'):
         MsdvConfig(gap_s=0)
+    with pytest.raises(SettingsError, match=r'^rate_tolerance \(parameter input\.rate_tolerance'
+                                          r'\): expected <= 0\.49, got 0\.5 '):
+        MsdvConfig(rate_tolerance=0.5)
+    with pytest.raises(SettingsError, match=r"^rate_window_s .*: expected float, got '10'$"):
+        MsdvConfig(rate_window_s='10')
+    with pytest.raises(SettingsError, match='max_jitter: expected a fraction between 0.0 and 0.5'):
+        MsdvConfig(max_jitter=0.5)
     assert MsdvConfig(weighting={'x': 'WD'}).weighting['x'] == 'wd'
     a, b = MsdvConfig(k={'x': 2}), MsdvConfig(k={'x': 2.0})
     assert a == b and hash(a) == hash(b) and a != MsdvConfig()
@@ -247,7 +255,7 @@ def test_stream_lost_frames_and_nan_are_not_a_rate_error():
 
 
 def test_stream_input_validation():
-    with pytest.raises(ConfigError, match='each axis once'):
+    with pytest.raises(SettingsError, match='each axis once'):
         StreamingMsdv(50.0, ('x', 'x'))
     with pytest.raises(SampleRateError):
         StreamingMsdv(2000.0, ('x',))

@@ -91,7 +91,7 @@ def test_non_uniform_csv_is_resampled_and_gap_refused(tmp_path, capsys):
 
 
 def test_mcap_vehicle_state(tmp_path, capsys):
-    from road2track_core.io.mcap_io import Writer
+    from road2track_core.io import Writer
 
     fs = 50.0
     n = int(120 * fs)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from motion_sickness import weighting as W
-from motion_sickness.errors import ConfigError, SampleRateError
+from motion_sickness.errors import SampleRateError, SettingsError
 
 
 @pytest.mark.parametrize('fs', [10.0, 50.0, 100.0])
@@ -68,7 +68,7 @@ def test_rotational_is_derivative():
 
 
 def test_bad_names_and_rates():
-    with pytest.raises(ConfigError, match='weighting: expected one of'):
+    with pytest.raises(SettingsError, match='weighting: expected one of'):
         W.design_sos('wx', 50.0)
     with pytest.raises(SampleRateError, match='10 Hz to 1000 Hz'):
         W.design_sos('wf', 5.0)

@@ -14,6 +14,9 @@ The YAML file has one section per dataclass below (all keys optional)::
     reference:  {lowpass: equiripple, drift_highpass_hz: 0.02}
     solver:     {method: rti, qp_solver: hpipm, compile: true, ...}
 
+Each key's default, description and limits are written once, as a row of
+:mod:`mpc_planner_node.config_rows`: the dataclasses check their fields against the rows, and
+the shipped ``config/planner.yaml`` is generated from them (``scripts/gen_params.py``).
 Every value is checked when the file is read; an unknown key, a wrong type or an infeasible
 combination (start outside the track, a track too small to turn in) is a :class:`ConfigError`
 naming the key.
@@ -28,30 +31,66 @@ from typing import Any
 
 import numpy as np
 
+from motion_sickness.filters import LOWPASS_DESIGNS
+from mpc_planner_node.area_frame import AreaFrame
+from mpc_planner_node.config_rows import (  # noqa: F401 (the rows and limits, re-exported)
+    BOUNDS_PARAMS,
+    CONFIG_ROWS,
+    MAX_HORIZON_S,
+    MPC_PARAMS,
+    MPC_SIZE_LIMITS,
+    MPC_SIZE_WHY,
+    PAPER_X_INIT,
+    REFERENCE_PARAMS,
+    SOLVER_ITERATION_LIMITS,
+    SOLVER_PARAMS,
+    STANDSTILL_PARAMS,
+    TRACK_PARAMS,
+    WEIGHTS_PARAMS,
+    render_config_yaml,
+)
 from mpc_planner_node.errors import ConfigError
-from road2track_core.area import Area, paper_rectangle
+from road2track_core import yamlio
+from road2track_core.area import Area, area_from_mapping, load_area, paper_rectangle, rectangle
 from road2track_core.errors import AreaError, VehicleParamError
+from road2track_core.params import Param, check_fields
 from road2track_core.vehicle import VehicleParams
 
 __all__ = [
     'Bounds', 'ConfigError', 'MpcSettings', 'PlannerConfig', 'ReferenceSettings',
     'SolverSettings', 'StandstillSettings', 'Track', 'Weights', 'load_config',
+    'render_config_yaml',
 ]
 
 
-def _check_number(section: str, name: str, value: Any, lo: float | None = None,
-                  hi: float | None = None, lo_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f'{section}.{name}: expected a number, got {value!r}')
-    value = float(value)
-    if not math.isfinite(value):
-        raise ConfigError(f'{section}.{name}: expected a finite number, got {value!r}')
-    if lo is not None and (value <= lo if lo_open else value < lo):
-        op = '>' if lo_open else '>='
-        raise ConfigError(f'{section}.{name}: expected {op} {lo}, got {value}')
-    if hi is not None and value > hi:
-        raise ConfigError(f'{section}.{name}: expected <= {hi}, got {value}')
-    return value
+def _check(settings: Any, rows: tuple[Param, ...]) -> None:
+    """Check a section's fields against its rows (:func:`road2track_core.params.check_fields`).
+
+    The message starts with the row's name, the section and key of the file
+    (``weights.ax: expected float, got 'lots'``). A row with a ``None`` default (a value that
+    may be left unset) has its type in ``type_hint`` and is checked when set. A float field is
+    stored as a float (``ay: 800`` reads as 800.0), so a plan records the same config.
+    """
+    checked = []
+    for row in rows:
+        value = getattr(settings, row.field)
+        if row.default is None:
+            if value is None:
+                continue
+            row = replace(row, default=row.type_hint(1))
+        checked.append(row)
+    check_fields(settings, checked, ConfigError, label='{name}')
+    for row in checked:
+        if isinstance(row.default, float):
+            object.__setattr__(settings, row.field, float(getattr(settings, row.field)))
+
+
+def _check_positive(section: str, settings: Any, names: tuple[str, ...]) -> None:
+    """Refuse 0 in fields whose lower limit is open (a row's ``min_value`` is inclusive)."""
+    for name in names:
+        value = getattr(settings, name)
+        if value <= 0:
+            raise ConfigError(f'{section}.{name}: expected > 0, got {value}')
 
 
 def _from_dict(cls: type, section: str, data: dict[str, Any] | None) -> Any:
@@ -90,17 +129,11 @@ class Track:
     polygon: dict | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'length_x_m',
-                           _check_number('track', 'length_x_m', self.length_x_m, 0, lo_open=True))
-        object.__setattr__(self, 'width_y_m',
-                           _check_number('track', 'width_y_m', self.width_y_m, 0, lo_open=True))
-        object.__setattr__(self, 'margin_m',
-                           _check_number('track', 'margin_m', self.margin_m, 0))
+        _check(self, TRACK_PARAMS)
+        _check_positive('track', self, ('length_x_m', 'width_y_m'))
         object.__setattr__(self, '_shape', self._resolve())
 
     def _resolve(self) -> Area:
-        from road2track_core.area import area_from_mapping, load_area, rectangle
-
         try:
             if self.polygon is not None:
                 return area_from_mapping(self.polygon, source='track.polygon')
@@ -155,9 +188,7 @@ class Weights:
     dax: float = 0.2
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            object.__setattr__(self, f.name,
-                               _check_number('weights', f.name, getattr(self, f.name), 0))
+        _check(self, WEIGHTS_PARAMS)
         if self.ddelta <= 0 or self.dax <= 0:
             raise ConfigError('weights.ddelta and weights.dax: expected > 0 (the QP needs a '
                               f'positive input weight), got {self.ddelta}, {self.dax}')
@@ -177,9 +208,7 @@ class Bounds:
     dax_max_mps3: float = 2.3
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            object.__setattr__(self, f.name,
-                               _check_number('bounds', f.name, getattr(self, f.name)))
+        _check(self, BOUNDS_PARAMS)
         if not 0 < self.vx_min_mps < self.vx_max_mps:
             raise ConfigError('bounds: expected 0 < vx_min_mps < vx_max_mps, got '
                               f'{self.vx_min_mps}, {self.vx_max_mps}')
@@ -195,20 +224,6 @@ class Bounds:
         if not self.dax_min_mps3 < 0 < self.dax_max_mps3:
             raise ConfigError('bounds: expected dax_min_mps3 < 0 < dax_max_mps3, got '
                               f'{self.dax_min_mps3}, {self.dax_max_mps3}')
-
-
-#: Largest sizes of :class:`MpcSettings` (no real use comes near them; the paper's are 90 and
-#: 10). A bigger size is refused before anything is allocated: ``horizon: 900`` (steps taken
-#: for seconds) took 4.5 GB and ``horizon: 100000`` asked for 5.8 TiB.
-MPC_SIZE_LIMITS = {'horizon': 300, 'substeps': 100, 'prediction_substeps': 100}
-MPC_SIZE_WHY = {'horizon': 'steps of ts_s, the paper: 90; the QP grows with it',
-                'substeps': 'RK4 sub-steps per ts_s, 10 by default; the time grows with it',
-                'prediction_substeps': 'RK4 sub-steps per ts_s of the prediction, 6 by '
-                'default; the linearisation grows with it'}
-#: Longest look-ahead ``horizon * ts_s`` [s].
-MAX_HORIZON_S = 30.0
-#: Largest iteration counts of :class:`SolverSettings`.
-SOLVER_ITERATION_LIMITS = {'init_iterations': 1000, 'ipopt_max_iter': 10_000}
 
 
 @dataclass(frozen=True)
@@ -235,29 +250,31 @@ class MpcSettings:
     prediction_substeps: int | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'ts_s', _check_number('mpc', 'ts_s', self.ts_s, 0.005, 1.0))
-        names = ('horizon', 'substeps') + (
-            () if self.prediction_substeps is None else ('prediction_substeps',))
-        for name in names:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f'mpc.{name}: expected an integer >= 1, got {v!r}')
-            if v > MPC_SIZE_LIMITS[name]:
-                raise ConfigError(f'mpc.{name}: expected at most {MPC_SIZE_LIMITS[name]}, got '
-                                  f'{v} ({MPC_SIZE_WHY[name]})')
-        if self.horizon < 5:
-            raise ConfigError(f'mpc.horizon: expected >= 5 steps, got {self.horizon}')
+        try:
+            xi = tuple(self.x_init)
+        except TypeError:
+            xi = None
+        if xi is None or len(xi) != 8:
+            got = f'{self.x_init!r:.80}' if xi is None else len(xi)
+            raise ConfigError('mpc.x_init: expected 8 values [X, Y, vx, vy, psi, r, delta, ax], '
+                              f'got {got}')
+        object.__setattr__(self, 'x_init', xi)
+        try:
+            _check(self, MPC_PARAMS)
+        except ConfigError as e:   # a size too big: say what grows with it
+            name, _, why = str(e).partition(': ')
+            name = name.removeprefix('mpc.')
+            if name in MPC_SIZE_WHY and why.startswith('expected <='):
+                raise ConfigError(f'{e} ({MPC_SIZE_WHY[name]})') from None
+            raise
+        for i, v in enumerate(xi):
+            if not math.isfinite(v):
+                raise ConfigError(f'mpc.x_init[{i}]: expected a finite number, got {v!r}')
+        object.__setattr__(self, 'x_init', tuple(float(v) for v in xi))
         if self.horizon * self.ts_s > MAX_HORIZON_S:
             raise ConfigError(f'mpc.horizon: {self.horizon} steps of {self.ts_s} s look '
                               f'{self.horizon * self.ts_s:g} s ahead; expected at most '
                               f'{MAX_HORIZON_S:g} s (the paper: 90 steps, 9 s)')
-        xi = tuple(self.x_init)
-        if len(xi) != 8:
-            raise ConfigError(f'mpc.x_init: expected 8 values [X, Y, vx, vy, psi, r, delta, ax],'
-                              f' got {len(xi)}')
-        object.__setattr__(self, 'x_init',
-                           tuple(_check_number('mpc', f'x_init[{i}]', v) for i, v in
-                                 enumerate(xi)))
 
 
 @dataclass(frozen=True)
@@ -278,6 +295,11 @@ class StandstillSettings:
     :param min_rate_mps2: smallest desired deceleration/acceleration used [m/s^2].
     :param default_decel_mps2: desired deceleration when the reference shows none [m/s^2].
     :param default_accel_mps2: desired acceleration when the reference shows none [m/s^2].
+    :param end_as_road: end the plan as the road ends (not in the paper): at standstill if
+        the reference comes to rest at its end, else at its final speed within the speed
+        bounds, by a constant-rate speed change (see :func:`mpc_planner_node.reference.
+        find_end`).  Without it the plan ends at whatever speed the MPC had, and the car
+        brakes from it after the plan (dose the road does not have).
     """
 
     enabled: bool = True
@@ -287,14 +309,12 @@ class StandstillSettings:
     min_rate_mps2: float = 0.5
     default_decel_mps2: float = 1.5
     default_accel_mps2: float = 1.0
+    end_as_road: bool = True
 
     def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ConfigError(f'standstill.enabled: expected true/false, got {self.enabled!r}')
-        for f in fields(self):
-            if f.name != 'enabled':
-                object.__setattr__(self, f.name, _check_number(
-                    'standstill', f.name, getattr(self, f.name), 0, lo_open=True))
+        _check(self, STANDSTILL_PARAMS)
+        _check_positive('standstill', self, tuple(
+            f.name for f in fields(self) if f.name not in ('enabled', 'end_as_road')))
 
 
 @dataclass(frozen=True)
@@ -321,7 +341,15 @@ class ReferenceSettings:
     :param dose_memory_s: window over which the planner's delivered share of the asked dose is
         estimated [s].
     :param dose_bands: match the dose per octave band (0.0625-1 Hz), not only per axis
-        (:mod:`mpc_planner_node.dose`).
+        (:class:`mpc_planner_node.dose.BandDoseGain`; experimental, off by default: it meets
+        every open-loop target on 10 of 11 drives where the broadband gain meets them on 4, but
+        it drove the 25-minute urban drive into the corner trap, 1173 failed steps from
+        t = 1334 s, and failed 3 steps on ``test_planner_corner_trap``).  ``false``: one gain
+        per axis (:class:`mpc_planner_node.dose.DoseGain`).
+    :param dose_ay_max_mps2: the gains boost the tracked ``a_y`` nowhere above this [m/s^2]
+        (never below the reference itself); ``None`` (the default): no cap.  A pilot's
+        corrected plan sets it below the CAN bridge's ``safety.max_abs_ay_mps2`` (4.5), which
+        refuses a plan beyond it (:func:`mpc_planner_node.pilot.plan_with_pilots`).
     """
 
     lowpass: str = 'equiripple'
@@ -332,26 +360,13 @@ class ReferenceSettings:
     dose_horizon_s: float = 60.0
     dose_memory_s: float = 60.0
     dose_bands: bool = False
+    dose_ay_max_mps2: float | None = None
 
     def __post_init__(self) -> None:
-        from motion_sickness.filters import LOWPASS_DESIGNS
-
         if self.lowpass not in (*LOWPASS_DESIGNS, 'none'):
             raise ConfigError(f'reference.lowpass: expected one of '
                               f'{", ".join((*LOWPASS_DESIGNS, "none"))}, got {self.lowpass!r}')
-        object.__setattr__(self, 'drift_highpass_hz', _check_number(
-            'reference', 'drift_highpass_hz', self.drift_highpass_hz, 0, 0.2))
-        for name in ('dose_match', 'dose_bands'):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f'reference.{name}: expected true/false, got '
-                                  f'{getattr(self, name)!r}')
-        object.__setattr__(self, 'dose_gain_max', _check_number(
-            'reference', 'dose_gain_max', self.dose_gain_max, 1, 3))
-        object.__setattr__(self, 'dose_warmup_s', _check_number(
-            'reference', 'dose_warmup_s', self.dose_warmup_s, 0, 600))
-        for name in ('dose_horizon_s', 'dose_memory_s'):
-            object.__setattr__(self, name, _check_number(
-                'reference', name, getattr(self, name), 1, 3600))
+        _check(self, REFERENCE_PARAMS)
 
 
 @dataclass(frozen=True)
@@ -410,33 +425,22 @@ class SolverSettings:
             raise ConfigError(f'solver.cache_dir: expected a folder (for the compiled solver '
                               f'functions), got {self.cache_dir!r}'
                               + (', a file' if cache.is_file() else ''))
-        for name in ('compile', 'ipopt_fallback'):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f'solver.{name}: expected true/false, got '
-                                  f'{getattr(self, name)!r}')
-        for name, most in SOLVER_ITERATION_LIMITS.items():
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= most:
-                raise ConfigError(f'solver.{name}: expected an integer 1-{most}, got {v!r}')
-        object.__setattr__(self, 'tighten_m', _check_number('solver', 'tighten_m',
-                                                           self.tighten_m, 0, 5))
-        object.__setattr__(self, 'tighten_mps', _check_number('solver', 'tighten_mps',
-                                                             self.tighten_mps, 0, 1))
-        if self.terminal_radius_m is not None:
-            object.__setattr__(self, 'terminal_radius_m', _check_number(
-                'solver', 'terminal_radius_m', self.terminal_radius_m, 0))
-        object.__setattr__(self, 'terminal_weight', _check_number(
-            'solver', 'terminal_weight', self.terminal_weight, 0))
-        object.__setattr__(self, 'norm4_cap', _check_number('solver', 'norm4_cap',
-                                                           self.norm4_cap, 0.5, 0.9999))
+        _check(self, SOLVER_PARAMS)
 
-
-#: The paper's start state (its rectangle); on any other area it means "choose one inside".
-PAPER_X_INIT = (15.0, 65.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def auto_start(area: Area, x_init: tuple[float, ...]) -> tuple[float, ...]:
     """Return a start state inside ``area``, placed as the paper's start is on its rectangle.
+
+    Placed in the area's canonical pose (:mod:`mpc_planner_node.area_frame`, where the planner
+    plans) and returned in the area's frame, so that a turned area gets the turned start.
+    """
+    frame = AreaFrame.of(area)
+    return frame.pose_from_canonical(_placed_start(frame.area(area), x_init))
+
+
+def _placed_start(area: Area, x_init: tuple[float, ...]) -> tuple[float, ...]:
+    """Return the start state of :func:`auto_start` in ``area``'s own frame.
 
     The paper starts 15 m along a long edge, 5 m inside it, heading along it.  Here: the
     longest edge of the outer ring, 15 m from its end (or its middle, if shorter than 30 m),
@@ -642,8 +646,6 @@ def load_config(path: str | Path | None, area: str | Path | None = None,
 
 def _read_config(path: str | Path) -> dict[str, Any]:
     """Return the sections of a planner YAML file (see :func:`load_config`)."""
-    from road2track_core import yamlio
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f'planner config not found: {path}')

@@ -125,49 +125,75 @@ class Corridor:
         return idx, tt, q, np.sqrt(dist2[rows, idx])
 
     def halfplanes(self, p: np.ndarray) -> np.ndarray:
-        """Return the corridor parameters of the points ``p`` (M x 2): shape ``(HP_ROWS, M)``."""
+        """Return the corridor parameters of the points ``p`` (M x 2): shape ``(HP_ROWS, M)``.
+
+        Every candidate's half-plane and which candidates lie beyond it are computed at once;
+        the greedy choice then only walks the ``M x C`` masks (:meth:`_choose`).
+        """
         p = np.asarray(p, dtype=float)
         m = len(p)
         idx, tt, q, dist = self._nearest(p)
         sign = np.where(self.inside(p), 1.0, -1.0)
-        out = np.zeros((6, SLOTS, m))
-        out[3] = 1.0
-        cos_same = np.cos(np.radians(SAME_DIRECTION_DEG))
-        seen: list[tuple[np.ndarray, np.ndarray]] = []
-        avail = np.ones(idx.shape, dtype=bool)
-        rows = np.arange(m)
-        ends = (self.a[idx, 0], self.a[idx, 1], self.b[idx, 0], self.b[idx, 1])
-        px, py = p[:, 0], p[:, 1]
+        far = dist > 1e-9
+        scale = np.where(far, sign[:, None] / np.where(far, dist, 1.0), 0.0)
+        nx = np.where(far, (p[:, None, 0] - q[..., 0]) * scale, self.left[idx, 0])
+        ny = np.where(far, (p[:, None, 1] - q[..., 1]) * scale, self.left[idx, 1])
+        c = nx * q[..., 0] + ny * q[..., 1] + 1e-9
+        # beyond[m, i, k]: candidate k's edge lies wholly beyond candidate i's half-plane
+        ea, eb = self.a[idx], self.b[idx]                              # M x C x 2
+        n3x, n3y, c3 = nx[:, :, None], ny[:, :, None], c[:, :, None]
+        beyond = ((n3x * ea[:, None, :, 0] + n3y * ea[:, None, :, 1] <= c3)
+                  & (n3x * eb[:, None, :, 0] + n3y * eb[:, None, :, 1] <= c3))
+        cols, ok = self._choose(beyond)
+        rows = np.arange(m)[:, None]
+        nxs, nys, cs = nx[rows, cols], ny[rows, cols], c[rows, cols] - 1e-9
+        e = idx[rows, cols]
+        h = self.width[e, np.rint(tt[rows, cols] * (WIDTH_SAMPLES - 1)).astype(int)]
         ax_, ay_ = self.axis
+        w = (self.w_long * (nxs * ax_ + nys * ay_) ** 2
+             + self.w_short * (nys * ax_ - nxs * ay_) ** 2)
+        share = self._shares(nxs, nys, ok)
+        out = np.stack([nxs, nys, cs, h, w, share])                     # 6 x M x SLOTS
+        unused = np.stack([nxs[:, 0], nys[:, 0], cs[:, 0] - UNUSED_BACK_M, np.ones(m),
+                           np.zeros(m), np.zeros(m)])
+        out = np.where(ok[None], out, unused[..., None])
+        return out.transpose(0, 2, 1).reshape(HP_ROWS, m)
+
+    @staticmethod
+    def _choose(beyond: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return the chosen candidate per slot (``M x SLOTS``) and whether the slot is used.
+
+        Slot ``j`` takes the nearest candidate that no earlier choice cuts off (``beyond``).
+        """
+        m, nc = beyond.shape[:2]
+        avail = np.ones((m, nc), dtype=bool)
+        rows = np.arange(m)
+        cols = np.zeros((m, SLOTS), dtype=int)
+        ok = np.zeros((m, SLOTS), dtype=bool)
         for j in range(SLOTS):
-            col = np.argmax(avail, axis=1)          # the nearest edge still available
-            ok = avail[rows, col]
-            if not ok.any():
+            col = np.argmax(avail, axis=1)
+            ok[:, j] = avail[rows, col]
+            if not ok[:, j].any():
                 break
-            e = idx[rows, col]
-            qx, qy = q[rows, col, 0], q[rows, col, 1]
-            de = dist[rows, col]
-            far = de > 1e-9
-            scale = np.where(far, sign / np.where(far, de, 1.0), 0.0)
-            nx = np.where(far, (px - qx) * scale, self.left[e, 0])
-            ny = np.where(far, (py - qy) * scale, self.left[e, 1])
-            c = nx * qx + ny * qy + 1e-9
-            beyond = ((ends[0] * nx[:, None] + ends[1] * ny[:, None] <= c[:, None])
-                      & (ends[2] * nx[:, None] + ends[3] * ny[:, None] <= c[:, None]))
-            avail &= ~beyond
+            cols[:, j] = col
+            avail &= ~beyond[rows, col]
             avail[rows, col] = False
-            h = self.width[e, np.rint(tt[rows, col] * (WIDTH_SAMPLES - 1)).astype(int)]
-            w = (self.w_long * (nx * ax_ + ny * ay_) ** 2
-                 + self.w_short * (ny * ax_ - nx * ay_) ** 2)
-            share = np.ones(m)
-            for sx, sy in seen:
-                share[nx * sx + ny * sy > cos_same] = 0.0
-            seen.append((np.where(share > 0, nx, 0.0), np.where(share > 0, ny, 0.0)))
-            out[:, j, ok] = np.vstack([nx, ny, c - 1e-9, h, w, share])[:, ok]
-            if j == 0:
-                out[:, 1:] = np.vstack([nx, ny, c - 1e-9 - UNUSED_BACK_M, np.ones(m),
-                                        np.zeros(m), np.zeros(m)])[:, None, :]
-        return out.reshape(HP_ROWS, m)
+        return cols, ok
+
+    @staticmethod
+    def _shares(nx: np.ndarray, ny: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        """Return per slot 1 if it counts in the adaptive weights, else 0 (``M x SLOTS``).
+
+        A used slot counts unless its normal is within :data:`SAME_DIRECTION_DEG` of an
+        earlier slot's that counts.
+        """
+        cos_same = np.cos(np.radians(SAME_DIRECTION_DEG))
+        share = ok.astype(float)
+        for j in range(1, SLOTS):
+            dots = nx[:, :j] * nx[:, j:j + 1] + ny[:, :j] * ny[:, j:j + 1]
+            same = ((dots > cos_same) & (share[:, :j] > 0)).any(axis=1)
+            share[same, j] = 0.0
+        return share
 
     def _ray(self, q: np.ndarray, n: np.ndarray, own: np.ndarray) -> np.ndarray:
         """Return the free length [m] of the rays ``q + s n`` (s > 0) to the next edge."""

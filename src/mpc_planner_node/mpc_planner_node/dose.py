@@ -4,10 +4,10 @@ The MPC's trade-offs (the track's edges, the speed floor, the steering limits, i
 and speed keeping) make a plan that tracks the reference itself miss the road's MSDV, and miss
 it differently per frequency: on the real drive literal tracking lost 14 % of the dose, and the
 slow longitudinal band (0.0625 Hz, long accelerations the speed range of the track cannot hold)
-more than the others.  :class:`DoseGain` (the default) scales the tracked ``ax`` and ``ay``
-while the plan is made, one gain per axis, so that the plan's running dose meets the road's a
-minute ahead (its docstring).  :class:`BandDoseGain` (``reference.dose_bands: true``,
-experimental) does the same per axis and per octave band of :mod:`motion_sickness.fidelity`
+more than the others.  :class:`DoseGain` (``dose_bands: false``) scales the tracked ``ax``
+and ``ay`` while the plan is made, one gain per axis, so that the plan's running dose meets
+the road's a minute ahead (its docstring).  :class:`BandDoseGain` (``reference.dose_bands:
+true``, the default) does the same per axis and per octave band of :mod:`motion_sickness.fidelity`
 (0.0625, 0.125, 0.25, 0.5 and 1 Hz; the lowest band takes everything below it, the highest
 everything above), as follows.
 
@@ -35,6 +35,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from motion_sickness.fidelity import FidelitySettings, band_energy
+from motion_sickness.weighting import design_sos
 
 #: A band below this share of the axis' reference dose ahead takes the broadband gain.
 MIN_BAND_SHARE = 0.05
@@ -85,15 +88,15 @@ class DoseGain:
     :param enabled: ``False``: the gains stay 1.
     :param horizon_s: how far ahead the plan's dose is to meet the road's [s].
     :param memory_s: time constant of the delivered share ``T^2`` [s].
+    :param ay_max: the gain boosts ``a_y`` nowhere above this (:func:`limit_boost`) [m/s^2].
     """
 
     def __init__(self, road: tuple[np.ndarray, np.ndarray],
                  tracked: tuple[np.ndarray, np.ndarray], ts_s: float, gain_max: float = 1.5,
                  warmup_s: float = 20.0, enabled: bool = True, horizon_s: float = 60.0,
-                 memory_s: float = 60.0) -> None:
-        from motion_sickness.weighting import design_sos
-
+                 memory_s: float = 60.0, ay_max: float = math.inf) -> None:
         self.enabled = enabled
+        self.ay_max = ay_max
         self.gain = [1.0, 1.0]
         self._lo, self._hi = 1.0 / gain_max, gain_max
         self._warmup = int(round(warmup_s / ts_s))
@@ -117,6 +120,8 @@ class DoseGain:
         m = max(0, min(n + 1, len(self._tracked[0]) - k))
         for i in range(2):
             out[i, :m] = self._tracked[i][k:k + m] * self.gain[i]
+        if self.ay_max < math.inf:  # a pilot's plan (no cap otherwise: nothing to do)
+            out[1, :m] = limit_boost(self._tracked[1][k:k + m], out[1, :m], self.ay_max)
         return out
 
     def _energy(self, x: np.ndarray) -> np.ndarray:
@@ -176,16 +181,16 @@ class BandDoseGain:
     :param enabled: ``False``: the gains stay 1.
     :param horizon_s: how far ahead the plan's dose is to meet the road's [s].
     :param memory_s: window of the delivered share ``T^2`` [s].
+    :param ay_max: the gains boost ``a_y`` nowhere above this (:func:`limit_boost`) [m/s^2].
     """
 
     def __init__(self, road: tuple[np.ndarray, np.ndarray],
                  tracked: tuple[np.ndarray, np.ndarray], ts_s: float, gain_max: float = 1.5,
                  warmup_s: float = 20.0, enabled: bool = True, horizon_s: float = 60.0,
-                 memory_s: float = 60.0) -> None:
-        from motion_sickness.fidelity import FidelitySettings
-        from motion_sickness.weighting import design_sos
-
+                 memory_s: float = 60.0, ay_max: float = math.inf) -> None:
         self.enabled = enabled
+        self.ay_max = ay_max
+        self._tracked = tracked
         self._lo, self._hi = 1.0 / gain_max, gain_max
         self._warmup = int(round(warmup_s / ts_s))
         self._horizon = max(1, int(round(horizon_s / ts_s)))
@@ -220,6 +225,8 @@ class BandDoseGain:
         m = max(0, min(n + 1, self._split[0].shape[1] - k))
         for i in range(2):
             out[i, :m] = self.band_gains[i] @ self._split[i][:, k:k + m]
+        if self.ay_max < math.inf:  # a pilot's plan (no cap otherwise: nothing to do)
+            out[1, :m] = limit_boost(self._tracked[1][k:k + m], out[1, :m], self.ay_max)
         if m and k < self._cmd.shape[1]:
             self._cmd[:, k] = out[:, 0]
         return out
@@ -247,8 +254,6 @@ class BandDoseGain:
 
     def _adapt(self, i: int, k: int) -> None:
         """Set axis ``i``'s band gains so its dose meets the road's ``horizon`` ahead."""
-        from motion_sickness.fidelity import band_energy
-
         n = self._plan_w.shape[1]
         end = min(k + self._horizon, n)
         ahead = self._ref_cum[i][:, end] - self._ref_cum[i][:, min(k, n)]
@@ -268,8 +273,9 @@ class BandDoseGain:
             else:
                 g[b] = wide
         total = float(ahead.sum())
-        self.gain[i] = (math.sqrt(float(np.dot(g * g, ahead)) / total) if total > 1e-12
-                        else wide)
+        broad = math.sqrt(float(np.dot(g * g, ahead)) / total) if total > 1e-12 else wide
+        # a mean of bounded gains, so bounded too (the clip only removes rounding)
+        self.gain[i] = min(self._hi, max(self._lo, broad))
 
     def _gain(self, need: float, plan_e: float, cmd_e: float, ahead: float,
               old: float) -> float:
@@ -287,3 +293,9 @@ def signal_weight(sos: np.ndarray, x: np.ndarray, x0: float) -> np.ndarray:
     from scipy import signal
 
     return signal.sosfilt(sos, x, zi=signal.sosfilt_zi(sos) * x0)[0]
+
+
+def limit_boost(ref: np.ndarray, cmd: np.ndarray, limit: float) -> np.ndarray:
+    """Return ``cmd`` (the gained ``ref``) boosted nowhere above ``limit``, nor below |ref|."""
+    over = (np.abs(cmd) > limit) & (np.abs(cmd) > np.abs(ref))
+    return np.where(over, np.sign(cmd) * np.maximum(np.abs(ref), limit), cmd)

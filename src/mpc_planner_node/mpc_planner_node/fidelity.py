@@ -44,6 +44,10 @@ from typing import Any
 
 import numpy as np
 
+from motion_sickness.fidelity import check_targets, compare
+from motion_sickness.filters import paper_lowpass
+from motion_sickness.msdv import compute_msdv
+from motion_sickness.spectra import amplitude_spectrum
 from mpc_planner_node.config import PlannerConfig
 from mpc_planner_node.planner import (
     PHASE_BRAKE,
@@ -104,9 +108,6 @@ def tracking_by_phase(result: PlanResult, cfg: PlannerConfig) -> dict[str, dict[
 
 def msdv_table(result: PlanResult, cfg: PlannerConfig) -> dict[str, dict[str, Any]]:
     """Return the MSDV rows ``x``, ``y``, ``total`` (keys in the module docstring)."""
-    from motion_sickness.filters import paper_lowpass
-    from motion_sickness.msdv import compute_msdv
-
     plan = result.plan
     t = plan.t_s
     raw_x = result.ax_ref if result.ax_raw is None else result.ax_raw
@@ -163,8 +164,6 @@ def plan_fidelity(result: PlanResult, settings: Any = None) -> Any:
     The road is the unfiltered reference on the plan grid (``x``, ``y``) and its yaw rate
     (:func:`road_yaw_rate`); the plan's yaw rate is its model state.
     """
-    from motion_sickness.fidelity import compare
-
     plan = result.plan
     n = len(plan)
     road = {'x': (result.ax_ref if result.ax_raw is None else result.ax_raw)[:n],
@@ -178,8 +177,6 @@ def plan_fidelity(result: PlanResult, settings: Any = None) -> Any:
 
 def fidelity_section(result: PlanResult) -> dict[str, Any]:
     """Return the report's ``fidelity`` section (module docstring), targets included."""
-    from motion_sickness.fidelity import check_targets
-
     fid = plan_fidelity(result)
     out = fid.to_dict()
     out['yaw_source'] = road_yaw_rate(result)[1]
@@ -433,8 +430,6 @@ def _plot_track(fig: Any, ax0: Any, plan: Any, tr: Any) -> None:
 
 def _plot_spectra(sp: Any, name: str, ref: Any, gen: Any, fs: float, row: int) -> None:
     """Amplitude spectra (0-1 Hz) of the reference and the generated signal ``name``."""
-    from motion_sickness.spectra import amplitude_spectrum
-
     for sig, label in ((ref, 'reference'), (gen, 'generated')):
         f, amp = amplitude_spectrum(np.asarray(sig), fs)
         keep = (f > 0) & (f <= 1.0)

@@ -25,7 +25,7 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from mpc_planner_node.errors import ConfigError
-from road2track_core.io.plan_files import load_plan
+from road2track_core.io import load_plan
 from road2track_core.params import Param
 from road2track_core.plan import TrackPlan
 from road2track_core.status import Level
@@ -60,6 +60,7 @@ def plan_message(plan: TrackPlan, stamp) -> Plan:
     msg.header.frame_id = FRAME
     msg.plan_id = plan.plan_id
     msg.sha256 = plan.sha256
+    msg.area_sha256 = plan.area_sha256  # '': the paper's rectangle
     msg.ts_s = plan.ts_s
     msg.points = [PlanPoint(**plan.point(i)) for i in range(len(plan))]
     return msg

@@ -24,7 +24,10 @@ aims the plan at the corrected dose (``reference.dose_match``), so the ride that
 delivers the road's.  A second pilot of the corrected plan measures ``H`` again on a plan
 closer to the next one, and the correction is recomputed from it (with ``m`` against that
 plan's corrected target), so the iteration converges as the plan stops changing: iterative
-learning control on the planner's dose targets.
+learning control on the planner's dose targets.  The ride outside the plan (the car stopping
+after the plan's end) is part of the participant's dose: the target is the road's energy less
+the pilot's outside-the-plan energy (at most :data:`MAX_REST_SHARE` of it), so the whole
+recording, not only the ride during the plan, meets the road.
 
 Why this method: the follower is unknown (every car's is different), so a model of it would
 have to be identified anyway, and a pure-pursuit model would be wrong for the next car.  Dose
@@ -46,6 +49,7 @@ suite's MCAP reader.  For a notebook::
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
@@ -53,16 +57,51 @@ from typing import Any
 
 import numpy as np
 
+from motion_sickness.fidelity import FidelitySettings, compare, weighted_signals
+from mpc_planner_node.config import PlannerConfig
+from mpc_planner_node.dose import limit_boost
 from mpc_planner_node.errors import Error
-from mpc_planner_node.reference import Reference
+from mpc_planner_node.fidelity import fidelity_report
+from mpc_planner_node.pipeline import plan_references
+from mpc_planner_node.reference import Reference, average, preprocess, read_reference
+from road2track_core import io as mcap_io
 from road2track_core.errors import ConfigError as _SuiteConfigError
+from road2track_core.errors import PlanError
+from road2track_core.io import bag
+from road2track_core.params import Param, check_fields
+from road2track_core.plan import plan_from_points
 
 #: Translational axes the correction works on (the dose targets of the study).
 AXES = ('x', 'y')
+#: The most of the road's energy the ride outside the plan may take from the plan's target
+#: (10 %: the ride during the plan then stays within about 5 % of the road's MSDV).
+MAX_REST_SHARE = 0.10
 
 
 class PilotError(Error, _SuiteConfigError, ValueError):
     """A pilot run cannot be used: not a recording, not a run of a plan of this reference."""
+
+
+#: The rows of :class:`PilotSettings` (``pilot.<field>``): the one source of each default,
+#: description and range.
+PILOT_PARAMS = tuple(
+    Param(f'pilot.{name}', default, description, True, low, high, field=name)
+    for name, default, description, low, high in (
+        ('frame_s', 60.0, 'length of a time frame of the estimate [s]', 10.0, 600.0),
+        ('gain_max', 1.5, 'the amplitude gain stays in [1 / gain_max, gain_max]', 1.0, 3.0),
+        ('band_prior', 0.02, 'weight of the axis\' whole-record ratio in a band\'s estimate',
+         0.0, 1.0),
+        ('frame_prior', 1.0, 'weight of the band\'s ratio in a frame\'s estimate [frames]',
+         0.0, 100.0),
+        ('min_coverage', 0.95, 'least share of the plan the pilot must have driven', 0.0, 1.0),
+        ('min_match', 0.5, 'least correlation of the pilot\'s plan with the reference', -1.0,
+         1.0),
+        ('moving_mps', 0.5, 'a state at this speed or more is matched by position [m/s]', 0.05,
+         5.0),
+        ('max_abs_ax_mps2', 4.1, 'the vehicle\'s |a_x| limit in a plan [m/s^2]', 0.1, 20.0),
+        ('max_abs_ay_mps2', 4.5, 'the vehicle\'s |a_y| limit in a plan [m/s^2]', 0.1, 20.0),
+        ('headroom', 0.85, 'the correction boosts the road no higher than this share of the '
+         'limits', 0.1, 1.0)))
 
 
 @dataclass(frozen=True)
@@ -99,15 +138,7 @@ class PilotSettings:
     headroom: float = 0.85
 
     def __post_init__(self) -> None:
-        checks = {'frame_s': (10.0, 600.0), 'gain_max': (1.0, 3.0), 'band_prior': (0.0, 1.0),
-                  'frame_prior': (0.0, 100.0), 'min_coverage': (0.0, 1.0),
-                  'min_match': (-1.0, 1.0), 'moving_mps': (0.05, 5.0),
-                  'max_abs_ax_mps2': (0.1, 20.0), 'max_abs_ay_mps2': (0.1, 20.0),
-                  'headroom': (0.1, 1.0)}
-        for name, (lo, hi) in checks.items():
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
-                raise PilotError(f'pilot settings: {name} expected {lo:g}-{hi:g}, got {v!r}')
+        check_fields(self, PILOT_PARAMS, PilotError, label='pilot settings: {field}')
 
 
 @dataclass(frozen=True)
@@ -148,8 +179,6 @@ def _topic_key(topic: str) -> str | None:
 
 def _read_messages(path: Path) -> tuple[Any, list[tuple]]:
     """Return the last plan message and ``(t, ax, ay, v, x, y, has_pose, r)`` per state."""
-    from road2track_core.io import bag, mcap_io
-
     plan_msg, rows = None, []
     try:
         files = bag.mcap_files(path)
@@ -177,9 +206,6 @@ def read_pilot_run(path: str | Path) -> PilotRun:
     :raises PilotError: not a recording, no plan recorded, a plan whose points do not match
         its recorded SHA-256, or fewer than 100 vehicle states.
     """
-    from road2track_core.errors import PlanError
-    from road2track_core.plan import plan_from_points
-
     path = Path(path)
     plan_msg, rows = _read_messages(path)
     if plan_msg is None:
@@ -286,8 +312,6 @@ def ride_on_plan_time(run: PilotRun, settings: PilotSettings
     it, and stopping after the plan's end from its last speed): part of the ride, not of the
     plan.
     """
-    from motion_sickness.fidelity import weighted_signals
-
     t = run.t_s
     dt = float(np.median(np.diff(t)))
     tu = t[0] + np.arange(int((t[-1] - t[0]) / dt) + 1) * dt
@@ -319,8 +343,6 @@ class Frames:
     @classmethod
     def for_grid(cls, ts_s: float, settings: PilotSettings) -> Frames:
         """Return the frames of a grid of step ``ts_s`` (bands of the fidelity metrics)."""
-        from motion_sickness.fidelity import FidelitySettings
-
         fs = 1.0 / ts_s
         nper = max(16, int(round(settings.frame_s * fs)) // 2 * 2)
         edges = FidelitySettings().band_edges_hz()
@@ -399,8 +421,6 @@ def estimate_transfer(run: PilotRun, frames: Frames, settings: PilotSettings) ->
 
     :raises PilotError: the run covers less than ``settings.min_coverage`` of its plan.
     """
-    from motion_sickness.fidelity import weighted_signals
-
     ride, covered, rest = ride_on_plan_time(run, settings)
     if covered < settings.min_coverage:
         raise PilotError(f'--pilot {run.source}: the car drove {covered:.0%} of its plan '
@@ -418,8 +438,6 @@ def estimate_transfer(run: PilotRun, frames: Frames, settings: PilotSettings) ->
 
 
 def _energy(x: np.ndarray, ts: float) -> float:
-    from motion_sickness.fidelity import weighted_signals
-
     w = weighted_signals(np.arange(len(x)) * ts, {'x': x}).signals['x']
     return float(np.dot(w, w)) * ts
 
@@ -439,6 +457,8 @@ class Correction:
     frames: Frames
     gains: dict[str, np.ndarray]
     planner_m: dict[str, float] = field(default_factory=dict)
+    #: axis -> the last pilot's ride outside its plan, as a share of the road's energy
+    rest_share: dict[str, float] = field(default_factory=dict)
     transfers: list[Transfer] = field(default_factory=list)
     runs: list[dict[str, Any]] = field(default_factory=list)
     settings: PilotSettings = field(default_factory=PilotSettings)
@@ -468,7 +488,7 @@ class Correction:
         raw = {'x': ref.ax_raw_mps2 if ref.ax_raw_mps2 is not None else ref.ax_mps2,
                'y': ref.ay_raw_mps2 if ref.ay_raw_mps2 is not None else ref.ay_mps2}
         s = self.settings
-        out = {a: _boost_limited(raw[a], self.scale(a, raw[a]), s.headroom * lim)
+        out = {a: limit_boost(raw[a], self.scale(a, raw[a]), s.headroom * lim)
                for a, lim in (('x', s.max_abs_ax_mps2), ('y', s.max_abs_ay_mps2))}
         return Reference(t_s=ref.t_s, ax_mps2=out['x'], ay_mps2=out['y'], v_mps=ref.v_mps,
                          yaw_rate_radps=ref.yaw_rate_radps, sources=ref.sources)
@@ -485,6 +505,7 @@ class Correction:
             h = self.transfers[-1].h[a] if self.transfers else np.ones_like(g)
             out['axes'][a] = {
                 'planner_m': self.planner_m.get(a, 1.0),
+                'outside_plan_share_pct': 100.0 * self.rest_share.get(a, 0.0),
                 'gain_min': float(g.min()), 'gain_max': float(g.max()),
                 'at_bound_pct': float(100.0 * np.mean((g <= lo + 1e-9) | (g >= hi - 1e-9))),
                 'bands': {lab: {'gain_median': float(np.median(g[i])),
@@ -492,12 +513,6 @@ class Correction:
                                     max(float(np.median(h[i])), 0.0)) - 1.0))}
                           for i, lab in enumerate(self.frames.labels)}}
         return out
-
-
-def _boost_limited(x: np.ndarray, y: np.ndarray, limit: float) -> np.ndarray:
-    """Return the corrected ``y`` of ``x``, boosted nowhere above ``limit`` (or ``|x|``)."""
-    over = (np.abs(y) > limit) & (np.abs(y) > np.abs(x))
-    return np.where(over, np.sign(y) * np.maximum(np.abs(x), limit), y)
 
 
 def limit_violations(plan: Any, settings: PilotSettings) -> list[str]:
@@ -541,7 +556,12 @@ def correction_from_pilots(ref: Reference, runs: list[PilotRun],
         tr = estimate_transfer(run, corr.frames, s)
         target = {a: _energy(corr.scale(a, raw[a]), ts) for a in AXES}
         for a in AXES:
-            m = target[a] / max(tr.plan_msdv[a] ** 2, 1e-12)
+            # the ride outside the plan (the stop after its end) is part of what the
+            # participant feels: the plan's ride aims at the road's dose less that
+            share = min(MAX_REST_SHARE, tr.rest_for(a, tr.v_end_mps)
+                        / max(_energy(raw[a], ts), 1e-12))
+            corr.rest_share[a] = share
+            m = target[a] * (1.0 - share) / max(tr.plan_msdv[a] ** 2, 1e-12)
             corr.planner_m[a] = m
             corr.gains[a] = np.clip(np.sqrt(m / np.maximum(tr.h[a], 1e-6)),
                                     1.0 / s.gain_max, s.gain_max)
@@ -565,8 +585,6 @@ def expected_ride(plan: Any, corr: Correction) -> dict[str, float]:
     ride during the plan (:func:`ride_during_plan`).  ``*_with_end_stop`` add the car's stop
     after the plan's end, from the plan's last speed (:meth:`Transfer.rest_for`).
     """
-    from motion_sickness.fidelity import weighted_signals
-
     tp = np.arange(len(plan)) * plan.ts_s
     wp = weighted_signals(tp, {'x': plan.ax_mps2, 'y': plan.ay_mps2}).signals
     out = {}
@@ -588,8 +606,6 @@ def pilot_fidelity(ref: Reference, run: PilotRun) -> dict[str, Any]:
 
     :func:`motion_sickness.fidelity.compare`, the ride from the car's first motion on.
     """
-    from motion_sickness.fidelity import compare
-
     ts = float(ref.t_s[1] - ref.t_s[0])
     road = {'x': ref.ax_raw_mps2 if ref.ax_raw_mps2 is not None else ref.ax_mps2,
             'y': ref.ay_raw_mps2 if ref.ay_raw_mps2 is not None else ref.ay_mps2}
@@ -622,10 +638,6 @@ def plan_with_pilots(paths: list[str | Path], pilots: list[str | Path], cfg: Any
     :returns: a :class:`mpc_planner_node.pipeline.PlanOutput`.
     :raises PilotError: a pilot run cannot be used.
     """
-    from mpc_planner_node.config import PlannerConfig
-    from mpc_planner_node.fidelity import fidelity_report
-    from mpc_planner_node.reference import average, preprocess, read_reference
-
     cfg = cfg or PlannerConfig()
     rs = cfg.reference
     pre = [preprocess(read_reference(p), cfg.mpc.ts_s, lowpass=rs.lowpass,
@@ -655,6 +667,12 @@ def plan_with_pilots(paths: list[str | Path], pilots: list[str | Path], cfg: Any
 LIMIT_REPLANS = 2
 
 
+def _ay_cap(configured: float | None, s: PilotSettings) -> float:
+    """The dose gains' ``a_y`` cap of a corrected plan: the headroom of the limit, or lower."""
+    cap = s.headroom * s.max_abs_ay_mps2
+    return cap if configured is None else min(cap, configured)
+
+
 def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str | None,
                         progress: Any) -> tuple[Any, dict[str, int]]:
     """Plan the corrected road; re-plan (at most :data:`LIMIT_REPLANS` times) over a limit.
@@ -665,17 +683,19 @@ def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str
     (``sqrt``: half the boost).  The plan kept is the best: without violations if any is,
     then nearest the limits.
 
+    The dose gains of the planner boost ``a_y`` no higher than the same headroom of the limit
+    (``reference.dose_ay_max_mps2``): they act on the pre-compensated road and would undo it.
+
     :returns: the plan's output and ``{'plans': made, 'chosen': which}``.
     """
-    import dataclasses
-
-    from mpc_planner_node.pipeline import plan_references
-
     best = None
     for retry in range(LIMIT_REPLANS + 1):
-        out = plan_references([corr.apply(ref)], cfg, align='time', plan_id=plan_id,
+        s = corr.settings
+        capped = dataclasses.replace(cfg, reference=dataclasses.replace(
+            cfg.reference, dose_ay_max_mps2=_ay_cap(cfg.reference.dose_ay_max_mps2, s)))
+        out = plan_references([corr.apply(ref)], capped, align='time', plan_id=plan_id,
                               progress=progress)
-        s, plan = corr.settings, out.result.plan
+        plan = out.result.plan
         over = max(float(np.max(np.abs(plan.ax_mps2))) / s.max_abs_ax_mps2,
                    float(np.max(np.abs(plan.ay_mps2))) / s.max_abs_ay_mps2)
         bad = bool(out.report.get('violations'))  # e.g. off the track: boost less
@@ -700,8 +720,6 @@ def ride_during_plan(run: PilotRun, settings: PilotSettings | None = None
     What comes after (the car stopping from the plan's last speed) is the follower's
     end-of-plan behaviour, not the plan's ride (:attr:`Transfer.rest`).
     """
-    from motion_sickness.fidelity import weighted_signals
-
     s = settings or PilotSettings()
     t = run.t_s
     dt = float(np.median(np.diff(t)))
@@ -718,8 +736,6 @@ def ride_during_plan(run: PilotRun, settings: PilotSettings | None = None
 def pilot_section(ref: Reference, runs: list[PilotRun], corr: Correction,
                   plan: Any) -> dict[str, Any]:
     """Return the report's ``pilot`` section (see :func:`plan_with_pilots`)."""
-    from motion_sickness.fidelity import compare
-
     ts = float(ref.t_s[1] - ref.t_s[0])
     road = {'x': ref.ax_raw_mps2, 'y': ref.ay_raw_mps2}
     fid = compare(np.arange(len(road['x'])) * ts, road, np.arange(len(road['x'])) * ts, road,

@@ -19,9 +19,13 @@ from typing import Any
 
 from mpc_planner_node.config import PlannerConfig, load_config
 from mpc_planner_node.errors import Error
+from mpc_planner_node.fidelity import fidelity_report, plot
 from mpc_planner_node.planner import PlanResult, ProgressFn, plan_reference
 from mpc_planner_node.reference import Reference, average, preprocess, read_reference
 from mpc_planner_node.reference_checks import MAX_GAP_S, check_length, check_references
+from mpc_planner_node.urban import urban_drive
+from road2track_core.io.files import atomic_path, atomic_write_text, check_outputs
+from road2track_core.io.plan_files import save_plan, save_plan_csv
 
 
 @dataclass
@@ -59,8 +63,6 @@ def plan_references(refs: list[Reference], cfg: PlannerConfig | None = None,
     :raises ReferenceDataError: a reference with a gap, without motion or too short (also
         the aligned common stretch and the ``max_duration_s`` cut), before planning.
     """
-    from mpc_planner_node.fidelity import fidelity_report
-
     cfg = cfg or PlannerConfig()
     ref, lags = _prepared_reference(refs, cfg, align, max_duration_s, max_gap_s)
     names = list(ref.sources)
@@ -106,8 +108,6 @@ def plan_files(paths: list[str | Path], config_path: str | Path | None = None,
 def plan_urban(duration_s: float = 300.0, seed: int = 1, cfg: PlannerConfig | None = None,
                **kwargs: Any) -> PlanOutput:
     """Plan the seeded synthetic urban drive of :mod:`mpc_planner_node.urban`."""
-    from mpc_planner_node.urban import urban_drive
-
     d = urban_drive(duration_s, seed=seed)
     ref = Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps, d.yaw_rate_radps,
                     sources=(f'urban-seed{seed}-{duration_s:g}s',))
@@ -125,11 +125,6 @@ def write_outputs(out: PlanOutput, plan_path: str | Path, csv_path: str | Path |
 
     :raises PlanFailedError: the solver failed at every MPC step (no plan is written).
     """
-    from mpc_planner_node.fidelity import plot
-    from road2track_core.io.files import atomic_path
-    from road2track_core.io.plan_files import save_plan
-    from road2track_core.plan import save_plan_csv
-
     check_solved(out)
     yaml_text = out.config.to_yaml()
     summary = {k: out.report['solver'][k] for k in
@@ -186,8 +181,6 @@ def _json_safe(value: Any) -> Any:
 
 def write_report(out: PlanOutput, path: str | Path) -> Path:
     """Write the fidelity report as JSON (non-finite numbers as null) through a temporary file."""
-    from road2track_core.io.files import atomic_write_text
-
     text = json.dumps(_json_safe(out.report), indent=2, allow_nan=False, default=str)
     return atomic_write_text(path, text + '\n')
 
@@ -202,8 +195,6 @@ def check_plan_outputs(references: list[str | Path], plan_path: str | Path,
     :raises road2track_core.io.files.FileCheckError: see
         :func:`road2track_core.io.files.check_outputs`.
     """
-    from road2track_core.io.files import check_outputs
-
     inputs = [*references, *([config_path] if config_path else [])]
     check_outputs([('-o', plan_path), ('--csv', csv_path), ('--report', report_path),
                    ('--figure', figure_path)], inputs=inputs)

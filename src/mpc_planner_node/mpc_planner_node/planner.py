@@ -25,6 +25,12 @@ the road's (the unfiltered reference, Wf), within ``[1 / dose_gain_max, dose_gai
 broadband gains over time are part of the plan (extras ``gain_x``, ``gain_y``) and of the
 report.
 
+Area frame: the MPC plans in the area's canonical pose (:mod:`mpc_planner_node.area_frame`:
+long side along x, bounding box at the origin; the identity on the paper's rectangle and any
+area already so oriented), so a turned rectangle takes the paper's box bounds and weights.  The
+start pose goes in by the rigid motion, the plan's ``X, Y, psi`` come back by its inverse; the
+plan records the configured area, and every check runs on the final plan against it.
+
 Failed steps: a failed QP is retried with the un-tightened bounds; if that fails the step is
 recovered in bounded time (:meth:`mpc_planner_node.ocp.RtiSolver.step`: the QP without the later
 stages' position bounds, then from a fresh rollout); if that fails the previous solution's next
@@ -37,16 +43,25 @@ planning every point is checked against the track (with the margin) and the spee
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import math
 import time
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mpc_planner_node.area_frame import AreaFrame
 from mpc_planner_node.config import PlannerConfig
 from mpc_planner_node.dose import BandDoseGain, DoseGain
-from mpc_planner_node.reference import Reference, StopEvent, find_stops
+from mpc_planner_node.ocp import make_solver
+from mpc_planner_node.reference import (
+    EndEvent,
+    Reference,
+    ReferenceDataError,
+    StopEvent,
+    find_end,
+    find_stops,
+)
 from road2track_core.area import Area
 from road2track_core.plan import TrackPlan
 from road2track_core.vehicle import IAX, IDELTA, IPSI, IR, IVX, IVY, IX, IY, NX
@@ -196,7 +211,12 @@ class _PathOnPrediction:
 
 
 def _stop_due(ev: StopEvent, k: int, x: np.ndarray, ts: float) -> bool:
-    """True if braking for ``ev`` from state ``x`` must begin at point ``k``."""
+    """True if braking for ``ev`` from state ``x`` must begin at point ``k``.
+
+    Decided one step early (``k T + t_brake``): the rest may begin up to a step late. Deciding
+    it a step later (``(k + 1) T``) put the broadband dose controller into the corner trap on
+    a 90 s urban drive (156 failed steps; ``test_bridge_closed_loop``).
+    """
     t_brake = max(ts, round(float(x[IVX]) / ev.decel_mps2 / ts) * ts)
     return k * ts + t_brake >= ev.t_start_s - 1e-9
 
@@ -209,22 +229,23 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     :param cfg: planner configuration.
     :param progress: called as ``progress(done_steps, total_steps)`` now and then.
     :param solver: a prebuilt solver from :func:`mpc_planner_node.ocp.make_solver` (reuse
-        between plans); built from ``cfg`` when ``None``.
+        between plans); built from ``cfg`` when ``None``, or from the canonical config
+        (:func:`planning_config`) when the area is not in its canonical pose and ``solver``
+        was built for another area.
     :param plan_id: id written into the plan.
     :raises mpc_planner_node.reference.ReferenceDataError: the reference grid differs from
         ``Ts``.
     """
-    from mpc_planner_node.ocp import make_solver
-    from mpc_planner_node.reference import ReferenceDataError
-
     ts = cfg.mpc.ts_s
     if abs(float(ref.t_s[1] - ref.t_s[0]) - ts) > 1e-9:
         raise ReferenceDataError(f'plan_reference: the reference step is '
                              f'{ref.t_s[1] - ref.t_s[0]:g} s, the planner step {ts:g} s; '
                              'preprocess the reference first')
     t_wall = time.perf_counter()
-    if solver is None:
-        solver = make_solver(cfg)
+    frame = AreaFrame.of(cfg.track.shape)
+    pcfg = planning_config(cfg, frame)
+    if solver is None or (pcfg is not cfg and solver.cfg.track.shape != pcfg.track.shape):
+        solver = make_solver(pcfg)
     stats = PlanStats(solver=cfg.solver.method + (
         f'/{cfg.solver.qp_solver}' if cfg.solver.method == 'rti' else ''),
         build_time_s=getattr(solver, 'build_time_s', 0.0))
@@ -232,16 +253,13 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
     stops = find_stops(ref, cfg.standstill, decel_max_mps2=-b.ax_min_mps2,
                        accel_max_mps2=b.ax_max_mps2)
     stats.stops_found = len(stops)
+    end = find_end(ref, cfg.standstill, (b.vx_min_mps, b.vx_max_mps),
+                   decel_max_mps2=-b.ax_min_mps2, accel_max_mps2=b.ax_max_mps2)
     total = len(ref.t_s)
     ax_ref, ay_ref = ref.ax_mps2, ref.ay_mps2
     tr = _Trace.empty(total)
-    rs = cfg.reference
-    road = (ax_ref if ref.ax_raw_mps2 is None else ref.ax_raw_mps2,
-            ay_ref if ref.ay_raw_mps2 is None else ref.ay_raw_mps2)
-    dose = (BandDoseGain if rs.dose_bands else DoseGain)(
-        road, (ax_ref, ay_ref), ts, rs.dose_gain_max, rs.dose_warmup_s, enabled=rs.dose_match,
-        horizon_s=rs.dose_horizon_s, memory_s=rs.dose_memory_s)
-    gains = _drive(ref, stops, dose, solver, cfg, tr, stats, progress)
+    gains = _drive(ref, (stops, end), _dose_gain(ref, cfg), solver, pcfg, tr, stats, progress)
+    tr.states = frame.states_from_canonical(tr.states)
     stats.n_points = total
     plan = tr.plan(ts, plan_id, ax_ref, ay_ref, gains, area=cfg.track.shape)
     stats.violations = check_plan(plan, tr.phase, cfg)
@@ -253,9 +271,42 @@ def plan_reference(ref: Reference, cfg: PlannerConfig, progress: ProgressFn | No
                       yaw_rate_road=ref.yaw_rate_radps, v_road=ref.v_mps)
 
 
-def _drive(ref: Reference, stops: list[StopEvent], dose: DoseGain, solver, cfg: PlannerConfig,
-           tr: _Trace, stats: PlanStats, progress: ProgressFn | None) -> np.ndarray:
-    """Drive the MPC along ``ref`` into ``tr``, inserting ``stops``; return the dose gains."""
+def _dose_gain(ref: Reference, cfg: PlannerConfig) -> DoseGain:
+    """Return the dose controller of ``ref`` (``reference.dose_*``; see the module docstring)."""
+    rs = cfg.reference
+    ax_ref, ay_ref = ref.ax_mps2, ref.ay_mps2
+    road = (ax_ref if ref.ax_raw_mps2 is None else ref.ax_raw_mps2,
+            ay_ref if ref.ay_raw_mps2 is None else ref.ay_raw_mps2)
+    return (BandDoseGain if rs.dose_bands else DoseGain)(
+        road, (ax_ref, ay_ref), cfg.mpc.ts_s, rs.dose_gain_max, rs.dose_warmup_s,
+        enabled=rs.dose_match, horizon_s=rs.dose_horizon_s, memory_s=rs.dose_memory_s,
+        ay_max=math.inf if rs.dose_ay_max_mps2 is None else rs.dose_ay_max_mps2)
+
+
+def planning_config(cfg: PlannerConfig, frame: AreaFrame) -> PlannerConfig:
+    """Return ``cfg`` in the area's canonical pose ``frame`` (``cfg`` itself if the identity).
+
+    The area and the start pose ``mpc.x_init`` are moved by the rigid motion
+    (:mod:`mpc_planner_node.area_frame`); everything else is the same.
+    """
+    if frame.is_identity:
+        return cfg
+    x0 = frame.pose_to_canonical(cfg.mpc.x_init)
+    track = replace(cfg.track, area=None, polygon=frame.area(cfg.track.shape).to_dict())
+    out = replace(cfg, track=track, mpc=replace(cfg.mpc, x_init=x0))
+    if out.mpc.x_init != x0:  # the paper's start value by chance: auto_start took over
+        object.__setattr__(out, 'mpc', replace(out.mpc, x_init=x0))
+    return out
+
+
+def _drive(ref: Reference, events: tuple[list[StopEvent], EndEvent | None], dose: DoseGain,
+           solver, cfg: PlannerConfig, tr: _Trace, stats: PlanStats,
+           progress: ProgressFn | None) -> np.ndarray:
+    """Drive the MPC along ``ref`` into ``tr``, inserting the stops and the end ``events``.
+
+    Returns the dose gains.
+    """
+    stops, end = events
     ts, n = cfg.mpc.ts_s, cfg.mpc.horizon
     wheelbase = cfg.vehicle.wheelbase_m
     total = len(ref.t_s)
@@ -277,7 +328,9 @@ def _drive(ref: Reference, stops: list[StopEvent], dose: DoseGain, solver, cfg: 
         st = solver.step(x, dose.command(k, n))
         stats.count(st, time.perf_counter() - t0, round(k * ts, 3))
         tr.record(k, x, wheelbase)
-        if next_stop < len(stops) and _stop_due(stops[next_stop], k, x, ts):
+        if end is not None and next_stop >= len(stops) and _end_due(end, k, x, solver, cfg):
+            k = _insert_end(k, x, end, solver, cfg, tr)
+        elif next_stop < len(stops) and _stop_due(stops[next_stop], k, x, ts):
             k = _insert_stop(k, x, stops[next_stop], solver, cfg, tr)
             stats.stops_inserted += 1
             next_stop += 1
@@ -347,6 +400,74 @@ class _Trace:
         self.ax[k] = x[IAX]
         self.curv[k] = x[IDELTA] / wheelbase
         self.ay[k] = x[IVX] ** 2 * self.curv[k]
+
+
+def _end_target(ev: EndEvent, v0: float, path_length: float, cfg: PlannerConfig
+                ) -> tuple[float, float]:
+    """Return the speed [m/s] and rate [m/s^2] of the end's speed change from ``v0``.
+
+    The points are placed on the path the MPC predicts, so the change must fit into 90 % of
+    it: the desired rate of ``ev`` is raised (within the ``ax`` bounds) until it does.  A
+    speed-up ends no faster than leaves room on that path, after it, to stop at the end's
+    deceleration (the car stops after the plan's end; the predicted path is inside the track).
+    """
+    room = max(0.9 * path_length, 1e-3)
+    up = ev.v_end_mps > v0
+    bound = cfg.bounds.ax_max_mps2 if up else -cfg.bounds.ax_min_mps2
+    v_end = ev.v_end_mps
+    if up:
+        v_fit = math.sqrt((room + v0 ** 2 / (2.0 * bound))
+                          / (1.0 / (2.0 * bound) + 1.0 / (2.0 * ev.decel_mps2)))
+        v_end = max(v0, min(v_end, v_fit))
+    rate = ev.accel_mps2 if up else ev.decel_mps2
+    return v_end, min(max(rate, abs(v_end ** 2 - v0 ** 2) / (2.0 * room)), bound)
+
+
+def _end_due(ev: EndEvent, k: int, x: np.ndarray, solver, cfg: PlannerConfig) -> bool:
+    """True if the speed change that ends the plan (``ev``) must begin at point ``k``.
+
+    Never while the speed is within 0.05 m/s of a moving end: the MPC drives to the end.
+    """
+    ts = cfg.mpc.ts_s
+    v0 = float(x[IVX])
+    dv = ev.v_end_mps - v0
+    if ev.v_end_mps > 0 and abs(dv) < 0.05:
+        return False
+    slowest = abs(dv) / min(ev.accel_mps2, ev.decel_mps2)
+    if k * ts + slowest + ts < ev.t_done_s:
+        return False  # not yet, whatever the rate (spares the prediction's conversion)
+    v_end, rate = _end_target(ev, v0, _PathOnPrediction(solver.predicted_states()).length,
+                              cfg)
+    return k * ts + max(ts, round(abs(v_end - v0) / rate / ts) * ts) >= ev.t_done_s - 1e-9
+
+
+def _insert_end(k: int, x: np.ndarray, ev: EndEvent, solver, cfg: PlannerConfig,
+                tr: _Trace) -> int:
+    """Fill the points after ``k`` with the plan's end: a speed change to ``ev.v_end_mps``.
+
+    At a constant rate along the path the MPC has just predicted (:func:`_end_target`), done
+    by ``ev.t_done_s`` (faster if the time left is shorter, within the ``ax`` bounds),
+    then, for a standstill, standing to the last point.  Returns the number of points.
+    """
+    total, ts = len(tr.v), cfg.mpc.ts_s
+    b = cfg.bounds
+    path = _PathOnPrediction(solver.predicted_states())
+    v0 = float(x[IVX])
+    v_end, rate = _end_target(ev, v0, path.length, cfg)
+    dv = v_end - v0
+    left = max(ts, ev.t_done_s - k * ts)
+    rate = min(max(rate, abs(dv) / left), b.ax_max_mps2 if dv > 0 else -b.ax_min_mps2)
+    speeds, a = _stop_profile(v0, v_end, rate, ts)
+    phase = PHASE_PULL_AWAY if dv > 0 else PHASE_BRAKE
+    s, v_prev = 0.0, v0
+    for idx in range(k + 1, total):
+        j = idx - k - 1
+        v, acc, ph = ((float(speeds[j]), a, phase) if j < len(speeds)
+                      else (v_end, 0.0, PHASE_STOP if v_end == 0 else phase))
+        s += max(0.0, v_prev * ts + 0.5 * acc * ts * ts)
+        v_prev = v
+        tr.place(idx, path.at(s), v, acc, ph, cfg.vehicle.wheelbase_m)
+    return total
 
 
 def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfig,

@@ -37,8 +37,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mpc_planner_node.config import StandstillSettings
+from motion_sickness.filters import DEFAULT_LOWPASS, paper_lowpass, remove_drift
+from mpc_planner_node.config import ReferenceSettings, StandstillSettings
 from mpc_planner_node.errors import Error
+from road2track_core.io import read_messages
+from road2track_core.io.files import iter_text_lines, shorten
 
 ALIASES = {
     't': ('t', 't_s', 'time', 'time_s'),
@@ -144,6 +147,24 @@ class StopEvent:
         return self.t_end_s - self.t_start_s
 
 
+@dataclass(frozen=True)
+class EndEvent:
+    """How the reference ends, and the speed change that ends the plan the same way.
+
+    :param t_done_s: reference time the plan is to reach ``v_end_mps`` [s] (the time it
+        comes to rest, or its last point).
+    :param v_end_mps: the speed to end at: 0 if the reference stops, else its final speed
+        within the speed bounds [m/s].
+    :param decel_mps2: desired rate of a speed change down (positive) [m/s^2].
+    :param accel_mps2: desired rate of a speed change up [m/s^2].
+    """
+
+    t_done_s: float
+    v_end_mps: float
+    decel_mps2: float
+    accel_mps2: float
+
+
 def _column(header: list[str], key: str, required: bool, path: Path) -> int | None:
     names = [h.strip().lower() for h in header]
     for alias in ALIASES[key]:
@@ -161,8 +182,6 @@ def read_csv(path: str | Path) -> Reference:
     :raises FileNotFoundError: no such file.
     :raises ReferenceDataError: missing columns, non-numeric or non-finite values, bad time.
     """
-    from road2track_core.io.files import iter_text_lines, shorten
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f'no such reference file: {path}')
@@ -204,8 +223,6 @@ def read_mcap(path: str | Path, topic: str = 'vehicle/state') -> Reference:
     :raises ReferenceDataError: the topic is absent or has fewer than 2 messages; a value that
         is NaN in some states only.
     """
-    from road2track_core.io.mcap_io import read_messages
-
     path = Path(path)
     t, ax, ay, v, r = [], [], [], [], []
     candidates = {topic, '/' + topic.lstrip('/')}
@@ -296,9 +313,6 @@ def preprocess(ref: Reference, ts_s: float = 0.1, lowpass: bool | str = True,
         ``None``: the default of :class:`~mpc_planner_node.config.ReferenceSettings`; 0: keep.
     :raises ReferenceDataError: the drive is shorter than 20 steps or sampled slower than ``ts_s``.
     """
-    from motion_sickness.filters import DEFAULT_LOWPASS, paper_lowpass, remove_drift
-    from mpc_planner_node.config import ReferenceSettings
-
     if ref.duration_s < 20 * ts_s:
         raise ReferenceDataError(f'reference {ref.sources}: {ref.duration_s:.2f} s is too short '
                                  f'(expected at least {20 * ts_s:g} s)')
@@ -453,3 +467,39 @@ def find_stops(ref: Reference, settings: StandstillSettings, decel_max_mps2: flo
             events.append(StopEvent(float(t[i]), float(t[j]), dec, acc))
         i = j
     return events
+
+
+def find_end(ref: Reference, settings: StandstillSettings, v_bounds: tuple[float, float],
+             decel_max_mps2: float, accel_max_mps2: float) -> EndEvent | None:
+    """Return how the plan of ``ref`` is to end (``settings.end_as_road``), or None.
+
+    A reference that comes to rest before its end (speed below ``speed_threshold_mps`` from
+    some point on) ends in a standstill at the time it came to rest, reached at its final
+    braking phase's mean deceleration (as a stop of :func:`find_stops`); any other ends at its
+    final speed, limited to ``v_bounds``, reached on its last point at the road's mean ``|a_x|``
+    over its last 10 s, within ``[min_rate_mps2, default_decel_mps2]`` (``default_accel_mps2``
+    up).  None without speeds or when disabled.
+    """
+    if not (settings.enabled and settings.end_as_road) or ref.v_mps is None:
+        return None
+    v, t, ax = ref.v_mps, ref.t_s, ref.ax_mps2
+    still = v < settings.speed_threshold_mps
+    if not still[-1]:
+        # the road's own rate over its last 10 s (gentle: the car's follower lags a hard one)
+        tail = np.abs(ax[t >= t[-1] - 10.0])
+        rate = float(np.mean(tail)) if tail.size else settings.default_decel_mps2
+        rate = max(settings.min_rate_mps2, rate)
+        return EndEvent(float(t[-1]), float(np.clip(v[-1], *v_bounds)),
+                        min(rate, settings.default_decel_mps2, decel_max_mps2),
+                        min(rate, settings.default_accel_mps2, accel_max_mps2))
+    accel = float(min(settings.default_accel_mps2, accel_max_mps2))
+    i = len(v) - 1
+    while i > 0 and still[i - 1]:
+        i -= 1
+    b = i - 1
+    while b > 0 and not still[b - 1] and ax[b - 1] < -settings.phase_ax_mps2 * 0.5:
+        b -= 1
+    dec = _phase_mean(ax, np.arange(max(b, 0), i), -1.0, settings.phase_ax_mps2)
+    dec = settings.default_decel_mps2 if dec is None else dec
+    return EndEvent(float(t[i]), 0.0,
+                    float(np.clip(dec, settings.min_rate_mps2, decel_max_mps2)), accel)

@@ -28,6 +28,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from motion_sickness.filters import DEFAULT_LOWPASS, paper_lowpass_fir, paper_lowpass_sos
+from mpc_planner_node.config import ReferenceSettings
 from mpc_planner_node.reference import Reference, ReferenceDataError
 
 #: Longest interval between two reference samples planned by default [s] (``road2track msdv``'s)
@@ -124,9 +126,6 @@ def min_samples(ts_s: float = 0.1, lowpass: bool | str = True,
     :param drift_highpass_hz: as :func:`~mpc_planner_node.reference.preprocess` (None: the
         default, 0: no drift high-pass).
     """
-    from motion_sickness.filters import DEFAULT_LOWPASS, paper_lowpass_fir, paper_lowpass_sos
-    from mpc_planner_node.config import ReferenceSettings
-
     design = DEFAULT_LOWPASS if lowpass is True else (lowpass or 'none')
     if drift_highpass_hz is None:
         drift_highpass_hz = ReferenceSettings().drift_highpass_hz

@@ -13,11 +13,15 @@ import time
 import numpy as np
 import pytest
 
+from mpc_planner_node.area_frame import AreaFrame
 from mpc_planner_node.config import PlannerConfig
-from mpc_planner_node.pipeline import plan_urban
+from mpc_planner_node.ocp import make_solver
+from mpc_planner_node.pipeline import plan_references, plan_urban
+from mpc_planner_node.reference import Reference
+from mpc_planner_node.urban import urban_drive
 from road2track.cli import main
-from road2track_core.area import lonlat_of
-from road2track_core.io.plan_files import load_plan
+from road2track_core.area import area_from_geojson, lonlat_of
+from road2track_core.io import load_plan
 
 DURATION_S = 120.0
 SEED = 3
@@ -91,12 +95,60 @@ def test_rotated_geographic_rectangle_matches_the_axis_aligned_one(tmp_path):
     f.write_text(json.dumps(geojson(ring, 37.0)))
     cfg_r, out_r = plan_on(area_file=f)
     assert cfg_r.track.shape.geographic
-    assert not cfg_r.track.shape.is_axis_aligned_rectangle()  # the corridor rows at work
+    # turned in its own frame; the planner plans in the canonical one, the box bounds' case
+    assert not cfg_r.track.shape.is_axis_aligned_rectangle()
+    assert not AreaFrame.of(cfg_r.track.shape).is_identity
     check_inside(cfg_r, out_r)
     _, out_a = plan_on()
     a, r = msdv(out_a), msdv(out_r)
     for key in ('x', 'y', 'total'):
         assert r[key] == pytest.approx(a[key], rel=0.02), key
+
+
+def test_the_rotated_paper_track_plans_the_papers_plan_turned_on_the_5_minute_drive():
+    """The benchmark's drive (bench_area.py: urban, 5 min, seed 1) on the paper's track turned
+    37 degrees in WGS84: the axis-aligned track's plan, turned (issue 27), inside the area."""
+    d = urban_drive(300.0, seed=1)
+    ref = Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps, d.yaw_rate_radps, sources=('urban',))
+    area = area_from_geojson(geojson([[0, 0], [175, 0], [175, 70], [0, 70]], 37.0))
+    cfg = PlannerConfig.from_dict({'track': {'polygon': area.to_dict()}})
+    out_r = plan_references([ref], cfg, plan_id='rotated')
+    out_a = plan_references([ref], PlannerConfig(), plan_id='paper')
+    plan = out_r.result.plan
+    assert out_r.report['solver']['failed_steps'] == 0
+    assert out_r.report['violations'] == []
+    assert area.edge_distance(plan.x_m, plan.y_m).min() >= cfg.track.margin_m - 1e-6
+    assert plan.area == area and plan.area.sha256 == area.sha256   # the user's area, his frame
+    assert plan.x_m[0] == pytest.approx(cfg.mpc.x_init[0], abs=1e-9)
+    a, r = msdv(out_a), msdv(out_r)
+    for key in ('x', 'y', 'total'):
+        assert r[key] == pytest.approx(a[key], rel=0.02), key
+    # point by point: in the canonical frame the plan is the paper's (or its half turn about
+    # the centre: the start is placed on one of the two long edges, which tie)
+    f = AreaFrame.of(area)
+    xc, yc = f.to_canonical(plan.x_m, plan.y_m)
+    psi = plan.psi_rad - f.angle_rad
+    paper = out_a.result.plan
+    if abs(xc[0] - paper.x_m[0]) > 1.0:
+        xc, yc, psi = 175.0 - xc, 70.0 - yc, psi + math.pi
+    # (the same to 0.4 micrometres with this venv's numpy 2; Ubuntu 24.04's numpy 1.26 and
+    # scipy 1.11 round differently, and 3,000 MPC steps grow that to 2.1 cm: the bounds allow it)
+    assert np.hypot(xc - paper.x_m, yc - paper.y_m).max() < 0.1
+    assert np.abs(np.angle(np.exp(1j * (psi - paper.psi_rad)))).max() < 0.01
+    assert np.abs(plan.v_mps - paper.v_mps).max() < 0.02   # body-frame values unchanged
+    assert np.abs(plan.ay_mps2 - paper.ay_mps2).max() < 0.1
+
+
+def test_a_given_start_on_a_turned_area_is_where_the_plan_starts():
+    area = area_from_geojson(geojson([[0, 0], [120, 0], [120, 80], [0, 80]], 20.0))
+    cfg = PlannerConfig.from_dict({'track': {'polygon': area.to_dict()},
+                                   'mpc': {'x_init': [60, 50, 3, 0, 1.2, 0, 0, 0]}})
+    # a solver built for another area is not used for this one's canonical pose
+    out = plan_urban(40.0, SEED, cfg, solver=make_solver(PlannerConfig()))
+    plan = out.result.plan
+    assert (plan.x_m[0], plan.y_m[0]) == pytest.approx((60.0, 50.0), abs=1e-9)
+    assert plan.psi_rad[0] == pytest.approx(1.2, abs=1e-9)
+    assert out.report['violations'] == [] and out.report['solver']['failed_steps'] == 0
 
 
 def test_plan_files_carry_the_area_and_lon_lat(tmp_path, capsys):

@@ -3,7 +3,13 @@ from pathlib import Path
 
 import pytest
 
-from mpc_planner_node.config import ConfigError, PlannerConfig, load_config
+from mpc_planner_node.config import (
+    CONFIG_ROWS,
+    ConfigError,
+    PlannerConfig,
+    load_config,
+    render_config_yaml,
+)
 
 PKG = Path(__file__).resolve().parents[1]
 
@@ -28,6 +34,56 @@ def test_bundled_yaml_is_the_defaults_and_round_trips(tmp_path):
     f.write_text(c.to_yaml())
     assert load_config(f) == c
     assert load_config(f).weights.ay == 800 and load_config(f).weights.ax == 300
+
+
+def test_the_dataclass_defaults_are_the_rows_defaults():
+    defaults = PlannerConfig().to_dict()
+    for section, rows in CONFIG_ROWS:
+        keys = sorted(f'{section}.{key}' for key in defaults[section])
+        assert sorted(row.name for row in rows) == keys
+        for row in rows:
+            assert row.field == row.name.partition('.')[2]
+            assert defaults[section][row.field] == row.default, row.name
+            assert type(defaults[section][row.field]) is type(row.default), row.name
+
+
+def test_the_bundled_yaml_is_generated_from_the_rows():
+    assert (PKG / 'config' / 'planner.yaml').read_text(encoding='utf-8') == render_config_yaml()
+
+
+@pytest.mark.parametrize('data, match', [
+    ({'track': {'length_x_m': 0.0}}, r'^track\.length_x_m: expected > 0, got 0\.0$'),
+    ({'track': {'margin_m': -1.0}}, r'^track\.margin_m: expected >= 0, got -1$'),
+    ({'weights': {'ay': -1}}, r'^weights\.ay: expected >= 0, got -1$'),
+    ({'bounds': {'vx_max_mps': float('nan')}}, r'^bounds\.vx_max_mps: expected a finite number'),
+    ({'mpc': {'ts_s': 2.0}}, r'^mpc\.ts_s: expected <= 1, got 2 \(range 0\.005 to 1\)$'),
+    ({'mpc': {'horizon': 4}}, r'^mpc\.horizon: expected >= 5, got 4 \(range 5 to 300\)'),
+    ({'mpc': {'horizon': 90.0}}, r'^mpc\.horizon: expected int, got 90\.0$'),
+    ({'mpc': {'x_init': [15, 65, 2, 0, 0, 0, 0, True]}}, r'^mpc\.x_init: expected a list of '),
+    ({'standstill': {'min_duration_s': 0}}, r'^standstill\.min_duration_s: expected > 0'),
+    ({'standstill': {'enabled': 1}}, r'^standstill\.enabled: expected bool, got 1$'),
+    ({'reference': {'drift_highpass_hz': 0.3}}, r'^reference\.drift_highpass_hz: expected <= '
+                                                r'0\.2, got 0\.3'),
+    ({'reference': {'dose_ay_max_mps2': 0.4}}, r'^reference\.dose_ay_max_mps2: expected >= 0\.5'),
+    ({'reference': {'dose_ay_max_mps2': 'high'}}, r'^reference\.dose_ay_max_mps2: expected '
+                                                  r'float'),
+    ({'solver': {'norm4_cap': 1.0}}, r'^solver\.norm4_cap: expected <= 0\.9999, got 1'),
+    ({'solver': {'terminal_radius_m': -1}}, r'^solver\.terminal_radius_m: expected >= 0'),
+    ({'solver': {'compile': 'yes'}}, r"^solver\.compile: expected bool, got 'yes'$"),
+])
+def test_a_value_outside_its_row_is_refused_naming_the_key_and_the_limit(data, match):
+    with pytest.raises(ConfigError, match=match):
+        PlannerConfig.from_dict(data)
+
+
+def test_numbers_are_stored_as_floats_and_nulls_stay_null():
+    c = PlannerConfig.from_dict({'weights': {'ay': 800}, 'solver': {'terminal_radius_m': 16},
+                                 'mpc': {'x_init': [15, 65, 2, 0, 0, 0, 0, 0]}})
+    assert type(c.weights.ay) is float and type(c.solver.terminal_radius_m) is float
+    assert all(type(v) is float for v in c.mpc.x_init)
+    assert PlannerConfig().reference.dose_ay_max_mps2 is None
+    assert PlannerConfig.from_dict({'mpc': {'prediction_substeps': 6}}).mpc.prediction_substeps \
+        == 6
 
 
 def test_sections_under_planner_key(tmp_path):
@@ -93,10 +149,10 @@ def test_two_bounds_sections_are_refused_with_the_line(tmp_path):
 
 
 @pytest.mark.parametrize('mpc, match', [
-    ({'horizon': 900}, 'mpc.horizon: expected at most 300, got 900'),       # steps for seconds
-    ({'horizon': 100000}, 'mpc.horizon: expected at most 300'),              # asked for 5.8 TiB
-    ({'substeps': 100000}, 'mpc.substeps: expected at most 100'),           # never ended
-    ({'prediction_substeps': 10**6}, 'mpc.prediction_substeps: expected at most 100'),
+    ({'horizon': 900}, 'mpc.horizon: expected <= 300, got 900'),            # steps for seconds
+    ({'horizon': 100000}, 'mpc.horizon: expected <= 300'),                   # asked for 5.8 TiB
+    ({'substeps': 100000}, 'mpc.substeps: expected <= 100'),                # never ended
+    ({'prediction_substeps': 10**6}, 'mpc.prediction_substeps: expected <= 100'),
     ({'horizon': 300, 'ts_s': 0.2}, 'look 60 s ahead; expected at most 30 s'),
 ])
 def test_sizes_have_an_upper_bound_checked_before_anything_is_built(mpc, match, tmp_path):
@@ -115,8 +171,8 @@ def test_sizes_have_an_upper_bound_checked_before_anything_is_built(mpc, match, 
 
 
 @pytest.mark.parametrize('solver, match', [
-    ({'init_iterations': 10**6}, 'solver.init_iterations: expected an integer 1-1000'),
-    ({'ipopt_max_iter': 10**7}, 'solver.ipopt_max_iter: expected an integer 1-10000'),
+    ({'init_iterations': 10**6}, 'solver.init_iterations: expected <= 1000'),
+    ({'ipopt_max_iter': 10**7}, 'solver.ipopt_max_iter: expected <= 10000'),
 ])
 def test_iteration_counts_are_bounded(solver, match):
     with pytest.raises(ConfigError, match=match):

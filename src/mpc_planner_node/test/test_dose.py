@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from motion_sickness.fidelity import compare
-from mpc_planner_node.dose import BandDoseGain, DoseGain, band_split
+from mpc_planner_node.dose import BandDoseGain, DoseGain, band_split, limit_boost
 
 TS = 0.1
 
@@ -82,3 +82,28 @@ def test_gains_stay_in_bounds_and_start_at_one():
     seen = np.array(seen)
     assert np.all(seen[:200] == 1.0)
     assert seen.max() == pytest.approx(1.5) and seen.min() >= 1 / 1.5
+
+
+@pytest.mark.parametrize('cls', [DoseGain, BandDoseGain])
+def test_the_gains_never_boost_a_y_beyond_the_limit(cls):
+    """A boosted command stops at ``ay_max``; where the reference itself is beyond, it stays."""
+    t = np.arange(0, 120, 0.1)
+    ay = 4.2 * np.sin(2 * np.pi * t / 20)
+    ax = 0.5 * np.sin(2 * np.pi * t / 15)
+    dose = cls((ax, ay), (ax, ay), 0.1, gain_max=1.5, ay_max=3.0)
+    dose.gain = [1.5, 1.5]
+    if cls is BandDoseGain:
+        dose.band_gains[:] = 1.5
+    cmd = dose.command(0, len(t) - 1)
+    big = np.abs(ay) > 3.0
+    np.testing.assert_allclose(np.abs(cmd[1][big]), np.abs(ay[big]))  # not cut below |ref|
+    small = np.abs(ay) < 1.5
+    np.testing.assert_allclose(cmd[1][small], 1.5 * ay[small], atol=1e-6)  # boosted in full
+    assert np.max(np.abs(cmd[1])) <= 4.2 + 1e-9 and np.all(np.abs(cmd[1][~big]) <= 3.0 + 1e-9)
+
+
+def test_limit_boost_caps_only_a_boost_and_keeps_the_sign():
+    ref = np.array([2.0, -2.0, 4.0, -4.0, 4.0, 1.0])
+    cmd = np.array([3.0, -3.0, 5.0, -5.0, 3.5, 1.2])
+    np.testing.assert_allclose(limit_boost(ref, cmd, 2.5),
+                               [2.5, -2.5, 4.0, -4.0, 3.5, 1.2])

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from road2track_core.io.plan_files import save_plan
+from road2track_core.io import save_plan
 from road2track_core.plan import TrackPlan
 
 pytestmark = pytest.mark.ros

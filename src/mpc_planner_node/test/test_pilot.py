@@ -147,6 +147,21 @@ def test_the_gains_stay_in_their_bounds():
         assert g.min() >= 1 / 1.3 - 1e-12 and g.max() <= 1.3 + 1e-12
 
 
+def test_the_settings_defaults_and_limits_are_their_rows():
+    from dataclasses import asdict
+
+    assert asdict(pilot.PilotSettings()) == {row.field: row.default for row in pilot.PILOT_PARAMS}
+    with pytest.raises(pilot.PilotError, match=r'^pilot settings: frame_s: expected >= 10, '
+                                               r'got 5 \(range 10 to 600\)$'):
+        pilot.PilotSettings(frame_s=5.0)
+    with pytest.raises(pilot.PilotError, match=r'^pilot settings: headroom: expected <= 1, '):
+        pilot.PilotSettings(headroom=1.5)
+    with pytest.raises(pilot.PilotError, match=r'^pilot settings: gain_max: expected a finite'):
+        pilot.PilotSettings(gain_max=math.nan)
+    with pytest.raises(pilot.PilotError, match=r'^pilot settings: min_match: expected float'):
+        pilot.PilotSettings(min_match='high')
+
+
 def test_no_correction_changes_nothing():
     road = _road(4)
     corr = pilot.Correction.none(len(road.t_s), TS, pilot.PilotSettings())
@@ -210,3 +225,26 @@ def test_the_correction_never_boosts_beyond_the_vehicles_limits():
     (msg,) = pilot.limit_violations(loud, s)
     assert 'a_y' in msg and '2.500' in msg
     assert pilot.limit_violations(_plan(road.ax_raw_mps2 * 0, road.ay_raw_mps2 * 0), s) == []
+
+
+def test_the_ride_outside_the_plan_is_left_room_for():
+    """A car that brakes hard after the plan's end: the whole recording meets the road."""
+    road = _road(1)
+
+    def braking(plan):
+        run = _drive(plan)
+        end = run.t_s[np.flatnonzero(run.speed > 0)[-1]]
+        ax = run.ax - 2.5 * ((run.t_s > end + 0.5) & (run.t_s < end + 2.0))
+        return pilot.PilotRun(run.source, plan, run.t_s, ax, run.ay, run.speed, run.x_m,
+                              run.y_m, run.yaw_rate)
+
+    run1 = braking(_plan(road.ax_raw_mps2, road.ay_raw_mps2, 'p0'))
+    corr = pilot.correction_from_pilots(road, [run1])
+    share = corr.summary()['axes']['x']['outside_plan_share_pct']
+    assert 0.5 < share <= 100 * pilot.MAX_REST_SHARE
+    fixed = corr.apply(road)
+    run2 = braking(_plan(fixed.ax_mps2, fixed.ay_mps2, 'p1'))
+    whole = _errors(road, run2)['x']
+    during = pilot.ride_during_plan(run2)['x'] / _msdv(road.t_s, road.ax_raw_mps2) * 100 - 100
+    assert abs(whole) < 3.0, (whole, during, share)
+    assert during < whole - 0.2  # the plan's ride left room for the stop after it

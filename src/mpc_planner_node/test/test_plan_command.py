@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from road2track.cli import main
-from road2track_core.io.plan_files import load_plan, read_plan_metadata
+from road2track_core.io import load_plan, read_plan_metadata
 
 
 @pytest.fixture(scope='module')

@@ -192,3 +192,42 @@ def test_failed_steps_are_counted_and_listed_not_hidden(monkeypatch):
     rep = fidelity_report(r, cfg)
     assert rep['solver']['fallback_steps'] == s.fallback_steps
     assert 'fallback' in format_report(rep)
+
+
+@pytest.mark.parametrize('cut_s, stands', [(90.0, True), (70.0, False)])
+def test_the_plan_ends_as_the_road_ends(cut_s, stands):
+    """A road that stops at its end gives a plan that stops when it does and stands; one that
+    ends moving gives a plan that ends at its final speed (within the bounds)."""
+    from mpc_planner_node.planner import plan_reference
+    from mpc_planner_node.reference import find_end
+
+    d = urban_drive(180.0, seed=SEED)  # stands 83.4-101.6 s
+    n = int(cut_s * 50)
+    ref = preprocess(Reference(d.t_s[:n], d.ax_mps2[:n], d.ay_mps2[:n], d.v_mps[:n],
+                               sources=('urban',)), 0.1)
+    cfg = PlannerConfig()
+    end = find_end(ref, cfg.standstill, (1.0, 11.1), 4.1, 2.5)
+    r = plan_reference(ref, cfg)
+    assert r.stats.violations == []
+    v = r.plan.v_mps
+    if stands:
+        assert end.v_end_mps == 0.0 and abs(end.t_done_s - 83.4) < 1.5
+        rest = np.flatnonzero(r.plan.stop)
+        assert rest.size and rest[-1] == len(v) - 1 and np.all(v[rest[0]:] == 0)
+        assert abs(r.plan.t_s[rest[0]] - end.t_done_s) <= 0.15
+        brake = np.flatnonzero(r.phase[:rest[0]] == PHASE_BRAKE)
+        assert brake.size and brake[-1] == rest[0] - 1
+        assert np.ptp(r.plan.ax_mps2[brake]) < 1e-9
+        assert -r.plan.ax_mps2[brake[0]] == pytest.approx(end.decel_mps2, rel=0.3)
+    else:
+        want = float(np.clip(ref.v_mps[-1], 1.0, 11.1))
+        assert end.v_end_mps == pytest.approx(want)
+        # at its final speed, or, speeding up to it, as fast as leaves room to stop after
+        # the end on the path the MPC predicted (the car stops after the plan)
+        assert v[-1] <= want + 0.05 and not r.plan.stop.any()
+        ramp = np.flatnonzero(r.phase != PHASE_MPC)
+        assert ramp.size and ramp[-1] == len(v) - 1
+        assert abs(v[-1] - want) < 0.05 or (r.phase[-1] == PHASE_PULL_AWAY
+                                            and v[-1] > v[ramp[0] - 1] + 1.0)
+    off = PlannerConfig.from_dict({'standstill': {'end_as_road': False}}).standstill
+    assert find_end(ref, off, (1.0, 11.1), 4.1, 2.5) is None

@@ -123,7 +123,7 @@ def test_urban_drive_is_seeded_and_urban():
 
 
 def test_mcap_and_csv_readers(tmp_path):
-    from road2track_core.io.mcap_io import Writer
+    from road2track_core.io import Writer
     d = urban_drive(30, seed=2)
     csv = write_csv(d, tmp_path / 'u.csv')
     r = read_reference(csv)
@@ -152,7 +152,7 @@ def test_mcap_and_csv_readers(tmp_path):
 
 
 def _states(path, n, yaw, speed):
-    from road2track_core.io.mcap_io import Writer
+    from road2track_core.io import Writer
     with Writer(path) as w:
         for i in range(n):
             ns = int(round((1000 + 0.05 * i) * 1e9))

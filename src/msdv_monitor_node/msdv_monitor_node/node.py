@@ -15,20 +15,16 @@ import sys
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from motion_sickness.errors import Error as MsError
-from motion_sickness.errors import SampleRateError
-from motion_sickness.msdv import AXES, MsdvConfig, StreamingMsdv
-from motion_sickness.weighting import WEIGHTING_NAMES
+from motion_sickness import AXES, WEIGHTING_NAMES, MsdvConfig, SampleRateError, StreamingMsdv
+from motion_sickness import Error as MsError
+from motion_sickness.msdv import INPUT_PARAMS
 from msdv_monitor_node.errors import ConfigError
-from road2track_core.params import Param
-from road2track_core.status import Level
-from road2track_core.vocabulary import AXIS_FIELDS
+from road2track_core import AXIS_FIELDS, Level, Param
 from road2track_interfaces.msg import MsdvAxis, MsdvState, SessionInfo, VehicleState
-from road2track_ros import names, qos
+from road2track_ros import check_ranges, declare_all, names, qos
 from road2track_ros.clock import node_seconds
 from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import check_ranges, declare_all
 from road2track_ros.stamps import from_stamp, to_stamp
 
 #: Diagnostics: the status is ``'msdv_monitor: msdv'`` (road2track_ros.diagnostics).
@@ -40,14 +36,7 @@ PARAMS = [
     Param('input.fs_hz', 50.0, 'Nominal rate of vehicle/state [Hz]; the weighting filters are '
           'designed for it and a different input rate is an error.', read_only=True,
           min_value=10.0, max_value=1000.0),
-    Param('input.gap_s', 1.0, 'An input interval longer than this restarts the filters (the '
-          'dose is kept) [s]; shorter dropouts are interpolated.', read_only=True,
-          min_value=0.05, max_value=3600.0),
-    Param('input.rate_tolerance', 0.2, 'Largest relative error of the median input interval '
-          'before the rate counts as mismatched.', read_only=True, min_value=0.01,
-          max_value=0.49),
-    Param('input.rate_window_s', 10.0, 'Input time over which the input rate is checked [s].',
-          read_only=True, min_value=1.0, max_value=600.0),
+    *INPUT_PARAMS,  # input.gap_s, input.rate_tolerance, input.rate_window_s: MsdvConfig
     Param('input.stale_s', 2.0, 'Warn when no vehicle/state arrived for this long [s].',
           read_only=True, min_value=0.1, max_value=3600.0),
     Param('filter.initial_state', 'steady', 'Filter start: steady (as if the first sample had '

@@ -23,16 +23,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from recorder_node import recorder as core
-from road2track_core.io import bag, mcap_io
-from road2track_core.params import Param, settings_kwargs
-from road2track_core.status import Level
-from road2track_core.vocabulary import EventLevel
-from road2track_interfaces.msg import SessionInfo
-from road2track_ros import names
+from road2track_core import EventLevel, Level, Param, settings_kwargs
+from road2track_core import io as mcap_io
+from road2track_core.io import bag
+from road2track_interfaces.msg import Plan, SessionInfo
+from road2track_ros import declare_all, names
 from road2track_ros.clock import uses_sim_time
 from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import declare_all
 
 PARAMS = [
     Param('output.path', '', 'rosbag2 bag directory to write (metadata.yaml and '
@@ -353,7 +351,7 @@ class RecorderNode(Node):
         try:
             msg_type = _message_class(type_name)
             mcap_io.message_definition(type_name)
-        except (ImportError, AttributeError, mcap_io.Error) as e:
+        except (ImportError, AttributeError, mcap_io.SchemaError) as e:
             self._skip(topic, f'type {type_name} is not installed here ({e})')
             return
         reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
@@ -384,8 +382,6 @@ class RecorderNode(Node):
         return False
 
     def _on_plan(self, data: bytes) -> bool:
-        from road2track_interfaces.msg import Plan
-
         try:
             msg = deserialize_message(data, Plan)
         except Exception as e:  # noqa: BLE001 - a bad message must not stop the recording

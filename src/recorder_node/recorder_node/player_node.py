@@ -27,12 +27,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from recorder_node import replay as core
 from recorder_node.node import _message_class
+from recorder_node.recorder import topic_matches
+from road2track_core import Param
+from road2track_core import io as mcap_io
+from road2track_core.can import BusSettings, close_bus, open_bus
 from road2track_core.io import bag
-from road2track_core.params import Param
-from road2track_ros import names, qos
+from road2track_ros import declare_all, names, qos
 from road2track_ros.clock import CLOCK, node_clock, uses_sim_time
 from road2track_ros.node_main import run_node
-from road2track_ros.params import declare_all
 
 #: Topics a CAN bridge derives from the bus: not published while frames are replayed.
 BUS_DERIVED_TOPICS = (names.VEHICLE_STATE, names.CAN_RX, names.CAN_TX, names.MISC_KEYPAD)
@@ -163,8 +165,6 @@ class PlayerNode(Node):
     def _select_topics(self, recorded: dict[str, str], include: list[str],
                        exclude: list[str], replay_can: bool, skip_bus: bool) -> None:
         """Choose the topics to play (``_selected``) and to publish (``_pubs``)."""
-        from recorder_node.recorder import topic_matches
-
         for topic, type_name in sorted(recorded.items()):
             bare = topic.lstrip('/')
             if replay_can and bare in self._can_topics:
@@ -202,19 +202,9 @@ class PlayerNode(Node):
                       else core.Pacer(self.rate))
 
     def _open_bus(self, interface: str, channel: str, url: str) -> Any:
-        try:
-            from road2track_core.can.transport import BusSettings, open_bus
-        except ImportError:  # the bridge package is not installed: plain python-can
-            import can
-
-            if interface == 'remote':
-                return can.Bus(interface='remote', channel=url, ignore_config=True)
-            return can.Bus(interface=interface, channel=channel, ignore_config=True)
         return open_bus(BusSettings(interface=interface, channel=channel, remote_url=url))
 
     def _create_publishers(self) -> None:
-        from road2track_core.io import mcap_io
-
         qos_yaml: dict[str, str] = {}
         for p in self.paths:
             for topic, qos_text in mcap_io.recorded_qos(p).items():
@@ -305,8 +295,6 @@ class PlayerNode(Node):
                                        f'({self.frame_errors} so far): {e}')
 
     def _recorded_span(self) -> float:
-        from road2track_core.io import mcap_io
-
         start = end = None
         for p in self.paths:
             if not mcap_io.is_complete(p):
@@ -328,12 +316,7 @@ class PlayerNode(Node):
         if self._thread is not None:
             self._thread.join(2.0)
         if self._owns_bus and self._bus is not None:
-            try:
-                from road2track_core.can.transport import close_bus
-            except ImportError:
-                self._bus.shutdown()
-            else:
-                close_bus(self._bus)
+            close_bus(self._bus)
             self._bus = None
 
 

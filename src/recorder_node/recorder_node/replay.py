@@ -20,7 +20,9 @@ import time
 from typing import Any
 
 from recorder_node.errors import Error
-from road2track_core.io import mcap_io
+from road2track_core import io as mcap_io
+from road2track_core import yamlio
+from road2track_core.io import bag
 
 #: Longest single sleep of :class:`Pacer` [s]; longer waits loop.
 MAX_SLEEP_S = 60.0
@@ -148,7 +150,6 @@ def iter_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
     """
     path = Path(path)
     if path.is_dir():  # a rosbag2 bag: its MCAP files one after the other
-        from road2track_core.io import bag
 
         for f in bag.mcap_files(path):
             yield from iter_raw(f, topics, on_damage)
@@ -184,7 +185,6 @@ def parse_qos(qos_yaml: str) -> dict[str, Any]:
     """
     if not qos_yaml.strip():
         return {}
-    from road2track_core import yamlio
 
     try:
         profiles = yamlio.loads(qos_yaml, 'offered QoS')

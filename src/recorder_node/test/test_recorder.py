@@ -5,12 +5,17 @@ from pathlib import Path
 import time
 
 from mcap.reader import NonSeekingReader, make_reader
-from mcap_ros2._dynamic import serialize_dynamic
 import pytest
 from rosbags.highlevel import AnyReader
 
 from recorder_node import recorder as rec
-from road2track_core.io import mcap_io
+from road2track_core.io import (
+    is_complete,
+    iter_records,
+    qos_profiles_yaml,
+    read_metadata,
+    type_encoder,
+)
 from road2track_core.vocabulary import EventLevel
 
 CAN = 'road2track_interfaces/msg/CanFrame'
@@ -18,7 +23,7 @@ VS = 'road2track_interfaces/msg/VehicleState'
 
 
 def _encoder(type_name):
-    return serialize_dynamic(type_name, mcap_io.message_definition(type_name))[type_name]
+    return type_encoder(type_name)
 
 
 ENC_CAN = _encoder(CAN)
@@ -67,7 +72,7 @@ def make(tmp_path, name='run.mcap', events=None, **kw):
     r = rec.McapRecorder(settings, metadata=meta,
                          on_event=(lambda lvl, txt: events.append((lvl, txt)))
                          if events is not None else None)
-    r.add_topic('/can/rx', CAN, mcap_io.qos_profiles_yaml(
+    r.add_topic('/can/rx', CAN, qos_profiles_yaml(
         [{'depth': 200, 'reliability': 'reliable', 'durability': 'volatile'}]))
     r.add_topic('/vehicle/state', VS)
     return r
@@ -84,7 +89,7 @@ def test_file_is_ros2_mcap_with_definitions_zstd_and_session(tmp_path):
     path = tmp_path / 'run.mcap'
     assert stats.received == stats.written == 600 and stats.dropped == 0
     assert stats.files == [str(path)]
-    assert mcap_io.is_complete(path)
+    assert is_complete(path)
 
     with open(path, 'rb') as f:
         reader = make_reader(f)
@@ -110,7 +115,7 @@ def test_file_is_ros2_mcap_with_definitions_zstd_and_session(tmp_path):
     vs = [m for topic, _, m in msgs if topic == '/vehicle/state']
     assert vs[-1].sequence == 495 and vs[-1].ax_mps2 == pytest.approx(4.95)
 
-    meta = mcap_io.read_metadata(path)
+    meta = read_metadata(path)
     session = meta[rec.SESSION_RECORD]
     assert session['participant_id'] == 'P33' and session['condition'] == 'test-track'
     assert session['session_number'] == '2' and float(session['planned_duration_s']) == 300.0
@@ -143,12 +148,12 @@ def test_open_file_is_durable_within_the_chunk_interval(tmp_path):
     snapshot = tmp_path / 'snapshot.mcap'
     snapshot.write_bytes((tmp_path / 'run.mcap').read_bytes())  # the file as a crash leaves it
     r.close()
-    assert not mcap_io.is_complete(snapshot)
+    assert not is_complete(snapshot)
     on_disk = streaming_messages(snapshot)
     assert len(on_disk) == len(sent)
     result = rec.recover(snapshot)
     assert result['messages'] == len(sent) and not result['complete']
-    assert mcap_io.read_metadata(result['output'])[rec.SESSION_RECORD]['participant_id'] == 'P33'
+    assert read_metadata(result['output'])[rec.SESSION_RECORD]['participant_id'] == 'P33'
     msgs, _ = rosbags_messages(result['output'])
     assert [t for _, t, _ in msgs] == sent
 
@@ -171,7 +176,7 @@ def test_recover_truncated_file_keeps_every_complete_chunk(tmp_path, fraction):
     assert len(msgs) == result['messages'] == len(streaming_messages(cut))
     assert len(msgs) >= int(3000 * fraction) - 400  # at most about one chunk lost
     assert types == {'/can/rx': CAN, '/vehicle/state': VS}
-    assert mcap_io.is_complete(tmp_path / 'fixed.mcap')
+    assert is_complete(tmp_path / 'fixed.mcap')
 
 
 def test_recover_complete_file_and_bad_inputs(tmp_path):
@@ -203,8 +208,8 @@ def test_split_by_size_numbers_files_and_loses_nothing(tmp_path):
     assert [f.name for f in files] == [f'run_{k:03d}.mcap' for k in range(len(files))]
     total = []
     for f in files:
-        assert mcap_io.is_complete(f)
-        assert mcap_io.read_metadata(f)[rec.SESSION_RECORD]['run_id'] == 'P33-s2'
+        assert is_complete(f)
+        assert read_metadata(f)[rec.SESSION_RECORD]['run_id'] == 'P33-s2'
         msgs, _ = rosbags_messages(f)
         total += [t for _, t, _ in msgs]
     assert total == [1_000 + i for i in range(n)]
@@ -279,7 +284,7 @@ def test_disk_full_is_reported_and_recording_resumes(small_disk):
     assert stats.dropped_write_error > 0
     assert stats.received == stats.written + stats.dropped
     # every message reported as written is readable, before and after the full disk
-    readable = sum(1 for f in stats.files for _ in mcap_io.iter_records(
+    readable = sum(1 for f in stats.files for _ in iter_records(
         f, on_damage=lambda text: None, log_time_order=False))
     # a chunk that reached the disk just before the write that failed is readable, though
     # counted as lost: the count errs on the safe side
@@ -319,7 +324,7 @@ def test_session_metadata_update_supersedes(tmp_path):
     r.put('/can/rx', can_bytes(0), 1)
     r.add_metadata(rec.SESSION_RECORD, rec.session_record('P07', 'on-road', 1, 'P07-s1', 1500))
     r.close()
-    assert mcap_io.read_metadata(tmp_path / 'run.mcap')[rec.SESSION_RECORD][
+    assert read_metadata(tmp_path / 'run.mcap')[rec.SESSION_RECORD][
         'participant_id'] == 'P07'
 
 
@@ -359,7 +364,7 @@ def test_helpers():
 
 
 # -- rosbag2 bags -----------------------------------------------------------------------------
-LATCHED_QOS = mcap_io.qos_profiles_yaml(
+LATCHED_QOS = qos_profiles_yaml(
     [{'depth': 1, 'reliability': 'reliable', 'durability': 'transient_local'}])
 
 
@@ -399,7 +404,7 @@ def test_bag_is_a_rosbag2_directory_with_metadata_and_qos(tmp_path):
         n = sum(1 for _ in reader.messages())
         assert n == reader.message_count == 301
     # the session metadata is in the MCAP file as before
-    assert mcap_io.read_metadata(d / 'run_0.mcap')[rec.SESSION_RECORD]['participant_id'] == 'P33'
+    assert read_metadata(d / 'run_0.mcap')[rec.SESSION_RECORD]['participant_id'] == 'P33'
 
 
 ENC_STR = _encoder('std_msgs/msg/String')
@@ -455,7 +460,7 @@ def test_a_killed_recording_leaves_a_bag_and_recover_completes_it(tmp_path):
     r.close()
     info = bag.read_metadata(snap)
     (f,) = bag.mcap_files(snap)
-    assert not mcap_io.is_complete(f)
+    assert not is_complete(f)
     assert info['message_count'] == len(streaming_messages(f)) == sent
     result = rec.recover(snap)
     out = tmp_path / 'snap' / 'crash_recovered'
@@ -509,13 +514,13 @@ def test_repair_makes_a_crashed_recording_readable_in_place(tmp_path, output):
     raw = f.read_bytes()
     cut = raw[:len(raw) // 2]
     f.write_bytes(cut)
-    assert not mcap_io.is_complete(f)
+    assert not is_complete(f)
     with pytest.raises(Exception):  # noqa: B017, PT011 - rosbags: "File end magic is invalid"
         rosbags_messages(tmp_path / output if output == 'run' else f)
-    streamed = sum(1 for _ in mcap_io.iter_records(f, on_damage=lambda t: None))
+    streamed = sum(1 for _ in iter_records(f, on_damage=lambda t: None))
     assert 0 < streamed < written
     fixed = rec.repair(tmp_path / output)
-    assert [x['messages'] for x in fixed] == [streamed] and mcap_io.is_complete(f)
+    assert [x['messages'] for x in fixed] == [streamed] and is_complete(f)
     msgs, _ = rosbags_messages(tmp_path / output if output == 'run' else f)
     assert len([m for m in msgs if m[0] == '/can/rx']) == streamed
     assert rec.repair(tmp_path / output) == []  # complete now: nothing to do

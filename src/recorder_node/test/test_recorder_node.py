@@ -12,7 +12,7 @@ from mcap.reader import NonSeekingReader
 import pytest
 from rosbags.highlevel import AnyReader
 
-from road2track_core.io import mcap_io
+from road2track_core.io import is_complete, read_messages, read_metadata
 
 pytestmark = pytest.mark.ros
 
@@ -109,7 +109,7 @@ def test_records_latched_session_stream_and_parameters(tmp_path):
         pub.kill()
         pub.wait()
     assert recorder.returncode == 0, out
-    assert mcap_io.is_complete(path), out
+    assert is_complete(path), out
     msgs, topics = read_rosbags(path)
     assert {'/can/rx', '/session', '/rosout'} <= topics
     sessions = [m for t, _, m in msgs if t == '/session']
@@ -117,7 +117,7 @@ def test_records_latched_session_stream_and_parameters(tmp_path):
     seqs = [int.from_bytes(bytes(m.data), 'little') for t, _, m in msgs if t == '/can/rx']
     assert len(seqs) >= 150
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # nothing lost once subscribed
-    meta = mcap_io.read_metadata(path)
+    meta = read_metadata(path)
     session = meta['road2track.session']
     assert session['participant_id'] == 'P33' and session['run_id'] == 'P33-s2-test'
     assert session['condition'] == 'test-track' and session['session_number'] == '2'
@@ -150,7 +150,7 @@ def test_kill_9_loses_at_most_one_second_and_recovers(tmp_path):
         recorder.kill()
         pub.kill()
         pub.wait()
-    assert not mcap_io.is_complete(path)
+    assert not is_complete(path)
     on_disk = seqs_streaming(path)  # readable as it is, up to the cut
     assert on_disk and t_kill - on_disk[-1] <= 1_000_000_000
 
@@ -167,7 +167,7 @@ def test_kill_9_loses_at_most_one_second_and_recovers(tmp_path):
     assert t_kill - last_log <= 1_000_000_000, f'{(t_kill - last_log) / 1e9:.2f} s lost'
     seqs = [int.from_bytes(bytes(m.data), 'little') for _, m in can]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
-    meta = mcap_io.read_metadata(fixed)
+    meta = read_metadata(fixed)
     assert meta['road2track.session']['participant_id'] == 'P33'
 
 
@@ -191,7 +191,7 @@ def test_kill_9_of_a_bag_recording_leaves_a_bag_that_recover_completes(tmp_path)
         pub.kill()
         pub.wait()
     (f,) = bag.mcap_files(path)
-    assert f == path / 'crash_0.mcap' and not mcap_io.is_complete(f)
+    assert f == path / 'crash_0.mcap' and not is_complete(f)
     on_disk = seqs_streaming(f)
     counts = {t['topic_metadata']['name']: t['message_count']
               for t in bag.read_metadata(path)['topics_with_message_count']}
@@ -236,11 +236,11 @@ def test_record_command_topic_filter_split_and_session_options(tmp_path):
     assert [f.name for f in files] == [f'cmd_{k:03d}.mcap' for k in range(len(files))]
     seqs = []
     for f in files:
-        assert mcap_io.is_complete(f)
+        assert is_complete(f)
         msgs, topics = read_rosbags(f)
         assert topics <= {'/can/rx'}
         seqs += [int.from_bytes(bytes(m.data), 'little') for _, _, m in msgs]
-        meta = mcap_io.read_metadata(f)['road2track.session']
+        meta = read_metadata(f)['road2track.session']
         # the topic's session fills what the options leave empty; the options' values stay
         assert meta['participant_id'] in ('', 'P33') and float(meta['planned_duration_s']) == 60
     assert seqs and seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # no gap across files
@@ -280,8 +280,8 @@ def test_messages_lost_before_the_recorder_are_counted_not_silent(tmp_path):
         recorder.send_signal(signal.SIGINT)
         out, _ = recorder.communicate(timeout=30)
     assert recorder.returncode == 0, out
-    recorded = sum(1 for t, _, _ in mcap_io.read_messages(path) if t == '/burst/can')
-    lost = int(mcap_io.read_metadata(path)['road2track.recorder.end']['lost_before_recorder'])
+    recorded = sum(1 for t, _, _ in read_messages(path) if t == '/burst/can')
+    lost = int(read_metadata(path)['road2track.recorder.end']['lost_before_recorder'])
     assert recorded + lost == 30000, (recorded, lost)
     if lost:
         assert 'lost before the recorder got them' in out
@@ -320,7 +320,7 @@ def test_the_launcher_repairs_its_recorders_bag_after_kill_9(tmp_path):
         pub.kill()
         pub.wait()
     (f,) = bag.mcap_files(path)
-    assert mcap_io.is_complete(f)
+    assert is_complete(f)
     with Reader(path) as reader:
         got = [t for c, t, _ in reader.messages() if c.topic == '/can/rx']
     assert len(got) == len(on_disk) > 200
@@ -359,7 +359,9 @@ def test_a_second_runs_session_and_plan_are_refused(tmp_path):
         second = subprocess.Popen([sys.executable, '-c', PUB_RUN, 'P02', 'b', '4'],
                                   stdout=subprocess.PIPE, text=True)
         assert second.stdout.readline().strip() == 'ready'
-        time.sleep(3.0)
+        # DDS discovery of the second run can take seconds on a loaded machine: wait for a
+        # recorded diagnostics status that counts both refusals (chunks close every 0.5 s)
+        wait_for_refusals(path, 2)
         second.kill()
         second.wait()
     finally:
@@ -369,13 +371,30 @@ def test_a_second_runs_session_and_plan_are_refused(tmp_path):
         first.wait()
     assert 'a second session on the session topic (P02' in log, log
     assert 'a second plan on the plan topic (plan-P02' in log, log
-    msgs = list(mcap_io.read_messages(path))
+    msgs = list(read_messages(path))
     assert {m.participant_id for t, m, _ in msgs if t == '/session'} == {'P01'}
     assert {m.plan_id for t, m, _ in msgs if t == '/plan'} == {'plan-P01'}
     diags = [{kv.key: kv.value for kv in st.values} for t, m, _ in msgs
              if t == '/diagnostics' for st in m.status if st.name == 'recorder: recording']
     assert int(diags[-1]['refused']) >= 2 and 'a second' in diags[-1]['last_refused']
-    assert mcap_io.read_metadata(path)['road2track.session']['participant_id'] == 'P01'
+    assert [int(d['refused']) for d in diags] == sorted(int(d['refused']) for d in diags)
+    assert read_metadata(path)['road2track.session']['participant_id'] == 'P01'
+
+
+def _refused(path):
+    """The recorder's ``refused`` counts in its recorded diagnostics so far (an open file)."""
+    return [int(kv.value) for t, m, _ in read_messages(path, on_damage=lambda _text: None)
+            if t == '/diagnostics' for st in m.status if st.name == 'recorder: recording'
+            for kv in st.values if kv.key == 'refused']
+
+
+def wait_for_refusals(path, count, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and max(_refused(path), default=0) >= count:
+            return
+        time.sleep(0.3)
+    raise AssertionError(f'no diagnostics with {count} refusals recorded in {timeout} s')
 
 
 def wait_for_topic(path, topic, timeout=20.0):

@@ -11,7 +11,7 @@ import can
 import pytest
 
 from recorder_node import replay
-from road2track_core.io import mcap_io
+from road2track_core.io import Writer, qos_profiles_yaml
 
 CAN = 'road2track_interfaces/msg/CanFrame'
 VS = 'road2track_interfaces/msg/VehicleState'
@@ -38,8 +38,8 @@ def vehicle_state(i):
 def bag(tmp_path):
     """A 2 s recording: 100 rx frames (50 Hz), 10 tx frames, 40 vehicle states, a session."""
     path = tmp_path / 'bag.mcap'
-    latched = mcap_io.qos_profiles_yaml([{'depth': 1, 'durability': 'transient_local'}])
-    with mcap_io.Writer(path) as w:
+    latched = qos_profiles_yaml([{'depth': 1, 'durability': 'transient_local'}])
+    with Writer(path) as w:
         w.channel('/session', SESSION, latched)
         w.write('/session', SESSION, {'participant_id': 'P33', 'condition': 'test-track',
                                       'session_number': 1, 'planned_duration_s': 60.0,
@@ -281,7 +281,7 @@ def test_replay_command_puts_frames_on_the_remote_bus(bag):
 @pytest.mark.ros
 def test_replay_plays_split_files_as_one_recording(bag, tmp_path):
     parts = [tmp_path / 'run_000.mcap', tmp_path / 'run_001.mcap']
-    writers = [mcap_io.Writer(p) for p in parts]
+    writers = [Writer(p) for p in parts]
     for m in replay.iter_raw(bag):
         w = writers[0 if m.log_time_ns < T0 + 1_000_000_000 else 1]
         w.channel(m.topic, m.type_name, m.qos)

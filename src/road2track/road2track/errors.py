@@ -1,16 +1,17 @@
 """The error tree of :mod:`road2track`: one base; each subclass also a stdlib error.
 
-The recorder, replay, launcher and demo errors all derive from :class:`Error`; a configuration
-error also derives from :class:`road2track_core.errors.ConfigError`, so ``run_node`` reports it
-as one line with exit status 2 (*Errors* in ``docs/CONVENTIONS.md``).
+The recorder, replay, launcher and demo errors all derive from :class:`Error`.
+
+A bad setting is raised as the suite's one :class:`road2track_core.errors.ConfigError`
+(re-exported here), so ``run_node`` reports it as one line with exit status 2; a
+configuration error its callers tell apart has a name of its own and derives from both
+:class:`Error` and that ``ConfigError`` (*Errors* in ``docs/CONVENTIONS.md``).
 """
 
-from road2track_core.errors import ConfigError as _SuiteConfigError
+from road2track_core import ConfigError
+
+__all__ = ['Error', 'ConfigError']
 
 
 class Error(Exception):
     """Base of every error raised by :mod:`road2track`."""
-
-
-class ConfigError(Error, _SuiteConfigError):
-    """A setting is out of range or inconsistent (the message names it)."""

@@ -23,7 +23,8 @@ from collections.abc import Iterable, Mapping
 import math
 from typing import Any
 
-from road2track.errors import ConfigError
+from road2track.errors import Error
+from road2track_core import ConfigError
 
 #: The track frame (plan, path and vehicle pose; REP 103: x along the long side, z up).
 TRACK_FRAME = 'track'
@@ -56,7 +57,7 @@ OPTIONAL: tuple[tuple[str, str, str], ...] = (
 )
 
 
-class AreaError(ConfigError):
+class AreaError(Error, ConfigError):
     """The plan's configuration names an outline that is not a polygon."""
 
 

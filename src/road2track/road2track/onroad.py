@@ -27,6 +27,12 @@ import os
 from pathlib import Path
 
 import numpy as np
+from scipy.signal import butter, sosfiltfilt
+
+from mpc_planner_node import read_reference, urban_drive
+from recorder_node import SESSION_RECORD, session_record
+from road2track_core import io as mcap_io
+from road2track_core.vocabulary import Condition
 
 #: Body roll per lateral acceleration [rad per m/s^2] (about 4 deg/g).
 ROLL_GRADIENT = 0.007
@@ -40,8 +46,6 @@ PARTICIPANT = 'P00'
 
 def _band_noise(rng: np.random.Generator, n: int, fs: float, lo: float, hi: float,
                 rms: float) -> np.ndarray:
-    from scipy.signal import butter, sosfiltfilt
-
     sos = butter(2, [lo, hi], btype='bandpass', fs=fs, output='sos')
     x = sosfiltfilt(sos, rng.normal(0.0, 1.0, n))
     return x * (rms / max(float(np.sqrt(np.mean(x ** 2))), 1e-12))
@@ -54,8 +58,6 @@ def onroad_signals(duration_s: float, seed: int = 1, fs_hz: float = 50.0) -> dic
 
     :raises ValueError: ``duration_s`` or ``fs_hz`` out of range (from the generator).
     """
-    from mpc_planner_node.urban import urban_drive
-
     d = urban_drive(duration_s, seed=seed, fs_hz=fs_hz)
     n = len(d.t_s)
     rng = np.random.default_rng(10_000 + int(seed))
@@ -97,8 +99,6 @@ def write_csv_onroad(src: str | os.PathLike, path: str | os.PathLike, duration_s
     :raises FileNotFoundError: no such file.
     :raises mpc_planner_node.reference.ReferenceDataError: a bad column, value or unit.
     """
-    from mpc_planner_node.reference import read_reference
-
     src = Path(src)
     ref = read_reference(src)
     t = ref.t_s - ref.t_s[0]
@@ -120,12 +120,8 @@ def write_csv_onroad(src: str | os.PathLike, path: str | os.PathLike, duration_s
 def _write_states(path: Path, participant: str, run_id: str, duration_s: float,
                   generator: str, s: dict[str, np.ndarray]) -> Path:
     """Write ``s`` (``t`` and the state columns) as an on-road recording, as the recorder does."""
-    from recorder_node.recorder import SESSION_RECORD, session_record
-
-    from road2track_core.io import mcap_io
-
     t0_ns = int(START_UTC.timestamp()) * 1_000_000_000
-    session = {'participant_id': participant, 'condition': 'on-road', 'session_number': 1,
+    session = {'participant_id': participant, 'condition': Condition.ON_ROAD, 'session_number': 1,
                'planned_duration_s': float(duration_s), 'run_id': run_id}
     meta = session_record(**session, start_time_utc=START_UTC.isoformat().replace(
         '+00:00', 'Z'))

@@ -1,7 +1,7 @@
 """The demo's plan cache: a plan is made once per on-road drive and planner code, then reused."""
 
 from road2track import demo, onroad
-from road2track_core.io.plan_files import load_plan
+from road2track_core.io import load_plan
 
 
 def test_a_plan_is_made_once_then_taken_from_the_cache(tmp_path):

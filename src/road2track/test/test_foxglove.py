@@ -202,7 +202,7 @@ def test_a_port_in_use_is_one_line_and_exit_2():
 
 
 def _plan_file(tmp_path: Path, config_yaml: str) -> Path:
-    from road2track_core.io.plan_files import save_plan
+    from road2track_core.io import save_plan
     from road2track_core.plan import TrackPlan
 
     n = 50
@@ -319,7 +319,7 @@ def test_server_advertises_forwards_and_draws_the_track(live):
     from nav_msgs.msg import Path as PathMsg
     from rclpy.serialization import deserialize_message
 
-    from road2track_core.io.mcap_io import message_definition
+    from road2track_core.io import message_definition
     from road2track_interfaces.msg import MiscRating, MsdvState, VehicleState
 
     _feeder, _proc, client = live

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from road2track import demo, onroad
-from road2track_core.io import mcap_io
+from road2track_core import io as mcap_io
 
 
 def messages(path):

@@ -10,7 +10,7 @@ import pytest
 
 from recorder_node import replay
 from road2track.cli import main
-from road2track_core.io import mcap_io
+from road2track_core import io as mcap_io
 
 VS = 'road2track_interfaces/msg/VehicleState'
 T0 = 1_800_000_000_000_000_000

@@ -17,7 +17,8 @@ import time
 
 import pytest
 
-from road2track_core.io import bag, mcap_io
+from road2track_core import io as mcap_io
+from road2track_core.io import bag
 
 
 @pytest.mark.parametrize('hashes, want', [

@@ -2,4 +2,33 @@
 
 Node packages depend on this library and never on each other's internals; the import graph is
 checked by ``test/test_import_graph.py``.
+
+The face names the plain core every package shares: the errors, the plan type, parameter
+rows, status levels and the vocabulary.  The CAN layer (:mod:`road2track_core.can`: cantools,
+python-can) and the file I/O (:mod:`road2track_core.io`: mcap) have faces of their own, and the
+vehicle model (:mod:`road2track_core.vehicle`) and ``yamlio`` are imported by module, so that
+importing the library does not load them.
 """
+
+from road2track_core.errors import AreaError, ConfigError, Error, PlanError, VehicleParamError
+from road2track_core.params import Param, check_fields, out_of_range, settings_kwargs
+from road2track_core.plan import TrackPlan, plan_from_points
+from road2track_core.status import Level, Status, status_name
+from road2track_core.vocabulary import (
+    AXIS_FIELDS,
+    FIELD_AXES,
+    REPORT_CONDITIONS,
+    SESSION_CONDITIONS,
+    AbortSource,
+    Axis,
+    Condition,
+    EventLevel,
+    MiscSource,
+)
+
+__all__ = [
+    'AXIS_FIELDS', 'FIELD_AXES', 'REPORT_CONDITIONS', 'SESSION_CONDITIONS', 'AbortSource',
+    'AreaError', 'Axis', 'Condition', 'ConfigError', 'Error', 'EventLevel', 'Level', 'MiscSource',
+    'Param', 'PlanError', 'Status', 'TrackPlan', 'VehicleParamError', 'check_fields',
+    'out_of_range', 'plan_from_points', 'settings_kwargs', 'status_name',
+]

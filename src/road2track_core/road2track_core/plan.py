@@ -1,4 +1,4 @@
-"""The track plan: one type, its canonical hash, its CSV file and its message form (no ROS).
+"""The track plan: one type, its canonical hash and its message form (no ROS).
 
 A :class:`TrackPlan` is a constant-rate sequence of points (``t, X, Y, psi, v, ax, ay,
 curvature, stop``; SI units, track frame: origin at the lower-left corner, X along the long
@@ -6,8 +6,8 @@ side).  Every package that holds a plan holds this type: the planner writes it, 
 streams it, the report reads the generated case from it.
 
 **Columns.** :data:`COLUMNS` is the one list of the point columns: the ``PlanPoint`` field name
-and the CSV column name of each, in order.  :data:`POINT_FIELDS` / :data:`CSV_COLUMNS` are read
-from it.
+and the CSV column name of each, in order.  :data:`POINT_FIELDS` and the plan files'
+``CSV_COLUMNS`` (:mod:`road2track_core.io.plan_files`) are read from it.
 
 **SHA-256.** :attr:`TrackPlan.sha256` is the hex SHA-256 of the canonical byte form of the
 points: for each point in order, the eight numbers ``t_s, x_m, y_m, psi_rad, v_mps, ax_mps2,
@@ -18,34 +18,24 @@ and ``ts_s`` are not part of it.  :attr:`TrackPlan.declared_sha256` is what the 
 claimed (a message's ``sha256`` field, a file's metadata); :meth:`TrackPlan.verified` checks
 the claim.
 
-**Area.** :attr:`TrackPlan.area` is the test area the plan was made for; files carry it as
-``area`` (JSON, :meth:`road2track_core.area.Area.to_dict`) and ``area_sha256`` metadata.
+**Area.** :attr:`TrackPlan.area` is the test area the plan was made for.
 
-**CSV** (:func:`save_plan_csv`, :func:`load_plan_csv`): ``#``-comment lines with the metadata
-(:func:`plan_metadata`), then the columns ``t, X, Y, psi, v, ax, ay, curvature, stop`` and any
-extra columns (``lon``, ``lat`` in WGS84 degrees when the plan's area is geographic, so the
-path opens in any GIS), written with 17 significant digits so that the hash survives the
-round trip.
-The plan MCAP file (one ``road2track_interfaces/msg/Plan`` message and the same metadata) is
-written and read by :mod:`road2track_core.io.plan_files`, which holds the MCAP reader.
+**Files.** The plan file format, both forms (CSV and MCAP) with their metadata record, is
+:mod:`road2track_core.io.plan_files`, and only there.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import datetime as _dt
 from functools import cached_property
 import hashlib
-import json
-import os
-from pathlib import Path
 import re
 from typing import Any
 
 import numpy as np
 
-from road2track_core.area import Area, area_from_mapping
-from road2track_core.errors import AreaError, PlanError
+from road2track_core.area import Area, paper_rectangle
+from road2track_core.errors import PlanError
 
 #: The point columns, in order: ``(PlanPoint field, CSV column)``.
 COLUMNS = (('t_s', 't'), ('x_m', 'X'), ('y_m', 'Y'), ('psi_rad', 'psi'), ('v_mps', 'v'),
@@ -55,16 +45,6 @@ COLUMNS = (('t_s', 't'), ('x_m', 'X'), ('y_m', 'Y'), ('psi_rad', 'psi'), ('v_mps
 POINT_FIELDS = tuple(f for f, _ in COLUMNS)
 #: The float columns, in hash order.
 FLOAT_FIELDS = POINT_FIELDS[:-1]
-#: The CSV header of the point columns.
-CSV_COLUMNS = tuple(c for _, c in COLUMNS)
-#: The CSV columns a plan file must have (curvature and stop can be derived).
-CSV_REQUIRED = CSV_COLUMNS[:7]
-#: The metadata keys of a plan file, in the order the CSV writes them (``config`` and
-#: ``stats`` are in the MCAP record only).
-METADATA_KEYS = ('plan_id', 'sha256', 'ts_s', 'n_points', 'duration_s', 'created_utc',
-                 'config', 'references', 'stats', 'area', 'area_sha256')
-_CSV_METADATA = ('plan_id', 'sha256', 'ts_s', 'n_points', 'duration_s', 'created_utc',
-                 'references', 'area_sha256', 'area')
 _HEX64 = re.compile(r'^[0-9a-f]{64}$')
 
 
@@ -180,6 +160,16 @@ class TrackPlan:
         return int(self.sha256[:8], 16)
 
     @property
+    def test_area(self) -> Area:
+        """The area the plan was made for: :attr:`area`, or the paper's rectangle if none."""
+        return self.area if self.area is not None else paper_rectangle()
+
+    @property
+    def area_sha256(self) -> str:
+        """The SHA-256 of :attr:`area` as the plan's file and message carry it ('': none)."""
+        return self.area.sha256 if self.area is not None else ''
+
+    @property
     def yaw_rate_rps(self) -> np.ndarray:
         """The yaw rate of the plan ``v * curvature`` [rad/s]."""
         return self.v_mps * self.curvature_1pm
@@ -210,6 +200,7 @@ def plan_to_msg_dict(plan: TrackPlan, stamp_s: float = 0.0) -> dict[str, Any]:
                    'frame_id': 'track'},
         'plan_id': plan.plan_id,
         'sha256': plan.sha256,
+        'area_sha256': plan.area_sha256,  # '': the paper's rectangle
         'ts_s': plan.ts_s,
         'points': [plan.point(i) for i in range(len(plan))],
     }
@@ -233,119 +224,3 @@ def plan_from_points(points: list[Any], ts_s: float, plan_id: str = 'plan',
     stop = np.array([bool(get(p, 'stop')) for p in points], dtype=bool)
     return TrackPlan(**cols, stop=stop, ts_s=ts_s, plan_id=plan_id,
                      declared_sha256=declared_sha256, source=source)
-
-
-def plan_metadata(plan: TrackPlan, config_yaml: str = '', references: list[str] | None = None,
-                  stats: dict | None = None) -> dict[str, str]:
-    """Return the metadata record of a plan file (:data:`METADATA_KEYS`, all strings)."""
-    return {
-        'plan_id': plan.plan_id, 'sha256': plan.sha256, 'ts_s': repr(plan.ts_s),
-        'n_points': str(len(plan)), 'duration_s': f'{plan.duration_s:.3f}',
-        'created_utc': _dt.datetime.now(_dt.UTC).isoformat(timespec='seconds'),
-        'config': config_yaml, 'references': json.dumps(list(references or [])),
-        'stats': json.dumps(stats or {}),
-        'area': plan.area.to_json() if plan.area is not None else '',
-        'area_sha256': plan.area.sha256 if plan.area is not None else '',
-    }
-
-
-def area_from_metadata(meta: dict[str, str], where: str) -> Area | None:
-    """Return the area a plan file's metadata carries (None if it has none).
-
-    :raises PlanError: the record is not valid JSON, its geometry is invalid, or it does not
-        hash to ``area_sha256``.
-    """
-    text = (meta.get('area') or '').strip()
-    if not text:
-        return None
-    try:
-        area = area_from_mapping(json.loads(text), source=f'{where}: area')
-    except (json.JSONDecodeError, AreaError) as e:
-        raise PlanError(f'{where}: the plan\'s area record is unreadable: {e}') from e
-    claim = (meta.get('area_sha256') or '').strip()
-    if claim and claim != area.sha256:
-        raise PlanError(f'{where}: the area hashes to {area.sha256}, the file says {claim}; '
-                        'the plan was altered or corrupted')
-    return area
-
-
-def save_plan_csv(plan: TrackPlan, path: str | os.PathLike, config_yaml: str = '',
-                  references: list[str] | None = None, stats: dict | None = None) -> Path:
-    """Write ``plan`` as CSV (module docstring) and return the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    meta = plan_metadata(plan, config_yaml, references, stats)
-    extras = dict(plan.extras)
-    if plan.area is not None and plan.area.geographic:
-        lon, lat = plan.area.to_lonlat(plan.x_m, plan.y_m)
-        extras.update(lon=np.asarray(lon), lat=np.asarray(lat))
-    extra_names = list(extras)
-    cols = [getattr(plan, f) for f in FLOAT_FIELDS] + [plan.stop.astype(int)]
-    cols += [extras[k] for k in extra_names]
-    i_stop = len(FLOAT_FIELDS)
-    with open(path, 'w') as f:
-        for key in _CSV_METADATA:
-            if meta[key] or key not in ('area', 'area_sha256'):
-                f.write(f'# {key}: {meta[key]}\n')
-        f.write(','.join(list(CSV_COLUMNS) + extra_names) + '\n')
-        for row in zip(*cols, strict=True):
-            f.write(','.join(repr(int(v)) if i == i_stop else repr(float(v))
-                             for i, v in enumerate(row)) + '\n')
-    return path
-
-
-def _read_csv(path: Path) -> tuple[dict[str, str], list[str], list[list[str]]]:
-    meta: dict[str, str] = {}
-    header = None
-    rows = []
-    with open(path, encoding='utf-8-sig') as f:  # a byte order mark (Excel) is not text
-        for line in f:
-            line = line.strip()
-            if not line:
-                continue
-            if line.startswith('#'):
-                if ':' in line:
-                    k, v = line[1:].split(':', 1)
-                    meta[k.strip()] = v.strip()
-                continue
-            if header is None:
-                header = [h.strip() for h in line.split(',')]
-                continue
-            rows.append(line.split(','))
-    if header is None or not rows:
-        raise PlanError(f'{path}: expected a header row and plan rows')
-    return meta, header, rows
-
-
-def load_plan_csv(path: str | os.PathLike) -> TrackPlan:
-    """Read a plan CSV and check its SHA-256 where the file carries one.
-
-    A file without ``curvature`` gets ``ay / v^2`` (0 below 0.1 m/s), without ``stop`` gets
-    ``v <= 1 mm/s``; without a ``ts_s`` comment the median time step.
-
-    :raises PlanError: malformed file or hash mismatch.
-    """
-    path = Path(path)
-    meta, header, rows = _read_csv(path)
-    missing = [c for c in CSV_REQUIRED if c not in header]
-    if missing:
-        raise PlanError(f'{path}: missing column(s) {missing}; the header is {header}')
-    try:
-        data = np.array([[float(v) for v in r] for r in rows])
-    except ValueError as e:
-        raise PlanError(f'{path}: a value is not a number: {e}') from e
-    if data.shape[1] != len(header):
-        raise PlanError(f'{path}: {data.shape[1]} values per row, {len(header)} columns')
-    col = {h: data[:, i] for i, h in enumerate(header)}
-    t = col['t']
-    ts = float(meta.get('ts_s', np.median(np.diff(t)) if len(t) > 1 else 0.1))
-    if 'curvature' not in col:
-        col['curvature'] = np.divide(col['ay'], col['v'] ** 2, out=np.zeros_like(t),
-                                     where=col['v'] > 0.1)
-    col['stop'] = col['stop'] > 0.5 if 'stop' in col else col['v'] <= 1e-3
-    extras = {h: col[h] for h in header if h not in CSV_COLUMNS + ('lon', 'lat')}
-    plan = TrackPlan(**{f: col[c] for f, c in COLUMNS}, ts_s=ts,
-                     plan_id=meta.get('plan_id', path.stem), extras=extras,
-                     declared_sha256=meta.get('sha256', ''), source=str(path),
-                     area=area_from_metadata(meta, str(path)))
-    return plan.verified()

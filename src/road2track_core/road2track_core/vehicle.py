@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from road2track_core.errors import VehicleParamError
+from road2track_core.params import Param, check_fields
 
 #: Names of the state and input entries, in order.
 STATE_NAMES = ('X', 'Y', 'vx', 'vy', 'psi', 'r', 'delta', 'ax')
@@ -70,12 +71,8 @@ class VehicleParams:
     cr_npr: float = 90000.0
 
     def __post_init__(self) -> None:
+        check_fields(self, VEHICLE_PARAMS, VehicleParamError)
         for name, value in asdict(self).items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise VehicleParamError(f'vehicle.{name}: expected a number, got {value!r}')
-            if not math.isfinite(value) or value <= 0:
-                raise VehicleParamError(
-                    f'vehicle.{name}: expected a finite value > 0, got {value!r}')
             object.__setattr__(self, name, float(value))
 
     @property
@@ -96,6 +93,18 @@ class VehicleParams:
             raise VehicleParamError(
                 f'vehicle: unknown key(s) {unknown}; expected some of {sorted(known)}')
         return cls(**data)
+
+
+#: The bicycle model's parameters as rows (``vehicle.<field>``): a node with a vehicle model
+#: declares them (the simulated vehicle), :class:`VehicleParams` checks its fields against
+#: them. The limits only keep out what no vehicle has (a mass <= 0, a 100 m axle distance).
+VEHICLE_PARAMS = tuple(
+    Param(f'vehicle.{name}', default, f'bicycle model: {name.rsplit("_", 1)[0]} '
+          f'[{name.rsplit("_", 1)[1]}] (default VW e-Golf)', True, low, high, field=name)
+    for name, default, low, high in (
+        ('m_kg', 1615.0, 1.0, 1e6), ('izz_kgm2', 2500.0, 1.0, 1e8), ('lf_m', 1.05, 0.01, 100.0),
+        ('lr_m', 1.58, 0.01, 100.0), ('cf_npr', 90000.0, 1.0, 1e8),
+        ('cr_npr', 90000.0, 1.0, 1e8)))
 
 
 def _is_casadi(lib: Any) -> bool:

@@ -24,6 +24,8 @@ class Condition(StrEnum):
 SESSION_CONDITIONS = (Condition.ON_ROAD, Condition.TEST_TRACK, Condition.GENERATED)
 #: The conditions in the order of the paper's tables: generated, test-track, on-road.
 REPORT_CONDITIONS = (Condition.GENERATED, Condition.TEST_TRACK, Condition.ON_ROAD)
+#: The two drives of each participant that the report pairs: on-road, then test-track.
+PAIRED_CONDITIONS = (Condition.ON_ROAD, Condition.TEST_TRACK)
 
 
 class AbortSource(IntEnum):

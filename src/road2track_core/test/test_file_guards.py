@@ -7,13 +7,23 @@ import sys
 
 import pytest
 
-from road2track_core.io import files, mcap_io
+from road2track_core.io import (
+    McapReadError,
+    Writer,
+    check_mcap,
+    files,
+    iter_records,
+    read_messages,
+    read_metadata,
+    recover,
+    topic_types,
+)
 
 STATE = 'road2track_interfaces/msg/VehicleState'
 
 
 def _recording(path, n=400, chunk_size=4096):
-    with mcap_io.Writer(path, chunk_size=chunk_size,
+    with Writer(path, chunk_size=chunk_size,
                         metadata={'road2track.session': {'participant_id': 'P01'}}) as w:
         for i in range(n):
             ns = 10**9 + i * 20_000_000
@@ -177,28 +187,28 @@ def test_reader_on_a_recording_cut_short(tmp_path):
     raw = full.read_bytes()
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(raw[:len(raw) // 2])
-    n_full = sum(1 for _ in mcap_io.read_messages(full))
+    n_full = sum(1 for _ in read_messages(full))
     assert n_full == 400
     damage = []
-    got = list(mcap_io.read_messages(cut, on_damage=damage.append))
+    got = list(read_messages(cut, on_damage=damage.append))
     assert 0 < len(got) < n_full and len(damage) == 1
     assert 'cut.mcap ends early' in damage[0] and 'record --recover' in damage[0]
     assert [m.ax_mps2 for _, m, _ in got] == pytest.approx([0.01 * i for i in range(len(got))])
-    with pytest.raises(mcap_io.McapReadError, match='cut.mcap: ends early'):
-        list(mcap_io.read_messages(cut, on_damage=None))  # strict: a reader needing it whole
+    with pytest.raises(McapReadError, match='cut.mcap: ends early'):
+        list(read_messages(cut, on_damage=None))  # strict: a reader needing it whole
 
 
 def test_readers_open_a_crashed_split_with_a_warning(tmp_path, capfd):
     raw = _recording(tmp_path / 'full.mcap').read_bytes()
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(raw[:len(raw) * 2 // 3])
-    got = list(mcap_io.read_messages(cut))  # the default: read on, one warning line
+    got = list(read_messages(cut))  # the default: read on, one warning line
     assert 0 < len(got) < 400
     err = capfd.readouterr().err
     assert err.count('\n') == 1 and err.startswith('warning: ') and str(cut) in err
     assert 'record --recover' in err
-    assert mcap_io.topic_types(cut) == {'/vehicle/state': STATE}
-    assert mcap_io.read_metadata(cut) == {'road2track.session': {'participant_id': 'P01'}}
+    assert topic_types(cut) == {'/vehicle/state': STATE}
+    assert read_metadata(cut) == {'road2track.session': {'participant_id': 'P01'}}
 
 
 def test_reader_refuses_what_is_not_mcap(tmp_path):
@@ -207,14 +217,14 @@ def test_reader_refuses_what_is_not_mcap(tmp_path):
              'zeros.mcap': (bytes(100), 'is not an MCAP file')}
     for name, (data, message) in cases.items():
         (tmp_path / name).write_bytes(data)
-        for fn in (lambda p: list(mcap_io.read_messages(p)), mcap_io.topic_types,
-                   mcap_io.read_metadata, lambda p: list(mcap_io.iter_records(p))):
-            with pytest.raises(mcap_io.McapReadError, match=message):
+        for fn in (lambda p: list(read_messages(p)), topic_types,
+                   read_metadata, lambda p: list(iter_records(p))):
+            with pytest.raises(McapReadError, match=message):
                 fn(tmp_path / name)
     with pytest.raises(FileNotFoundError):
-        list(mcap_io.read_messages(tmp_path / 'nope.mcap'))
-    with pytest.raises(mcap_io.McapReadError, match='not a file'):
-        mcap_io.check_mcap(tmp_path)
+        list(read_messages(tmp_path / 'nope.mcap'))
+    with pytest.raises(McapReadError, match='not a file'):
+        check_mcap(tmp_path)
 
 
 def test_reader_stops_at_zeroed_records_and_absurd_lengths(tmp_path):
@@ -225,24 +235,24 @@ def test_reader_stops_at_zeroed_records_and_absurd_lengths(tmp_path):
         f.write(raw[:header_end])
         f.truncate(200 << 20)
     damage = []
-    assert list(mcap_io.read_messages(zeros, on_damage=damage.append)) == []
+    assert list(read_messages(zeros, on_damage=damage.append)) == []
     assert 'opcode 0x00' in damage[0]
     huge = tmp_path / 'huge.mcap'  # a record claiming 1 TB
     huge.write_bytes(raw[:header_end] + b'\x05' + (1 << 40).to_bytes(8, 'little') + b'\x00' * 64)
-    with pytest.raises(mcap_io.McapReadError, match='RecordLengthLimitExceeded'):
-        list(mcap_io.read_messages(huge, on_damage=None))
-    r = mcap_io.recover(zeros, tmp_path / 'fixed.mcap')
+    with pytest.raises(McapReadError, match='RecordLengthLimitExceeded'):
+        list(read_messages(huge, on_damage=None))
+    r = recover(zeros, tmp_path / 'fixed.mcap')
     assert r['messages'] == 0 and 'opcode 0x00' in r['stopped_at']
 
 
 def test_a_message_that_does_not_decode_names_file_and_topic(tmp_path):
     bad = tmp_path / 'bad.mcap'
-    with mcap_io.Writer(bad) as w:
+    with Writer(bad) as w:
         w.write('/vehicle/state', STATE, b'\x00\x01\x00\x00\x01', 10**9)  # 1 byte of CDR
-    with pytest.raises(mcap_io.McapReadError,
+    with pytest.raises(McapReadError,
                        match=r'bad.mcap: topic /vehicle/state: a message at log time 1.000 s '
                              'does not decode'):
-        list(mcap_io.read_messages(bad))
+        list(read_messages(bad))
 
 
 # --- a user's files are never touched -----------------------------------------------------

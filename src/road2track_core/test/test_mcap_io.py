@@ -3,14 +3,14 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
-from road2track_core.io.mcap_io import (
-    SEPARATOR,
+from road2track_core.io import (
     SchemaError,
     Writer,
     message_definition,
     read_messages,
     read_metadata,
 )
+from road2track_core.io.mcap_schema import SEPARATOR
 from road2track_ros.domains import (
     DomainError,
     experimenter_environ,

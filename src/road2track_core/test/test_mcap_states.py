@@ -1,17 +1,21 @@
 import math
 
-from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 import numpy as np
 
-from road2track_core.io import mcap_io
-from road2track_core.io.mcap_io import message_definition
+from road2track_core.io import (
+    STATE_FLOAT_FIELDS,
+    decode_states,
+    message_definition,
+    type_decoder,
+    type_encoder,
+)
 
 VS = 'road2track_interfaces/msg/VehicleState'
 
 
 def _codec():
     text = message_definition(VS)
-    return serialize_dynamic(VS, text)[VS], generate_dynamic(VS, text)[VS]
+    return type_encoder(VS, text), type_decoder(VS, text)
 
 
 def _msg(i, frame):
@@ -30,11 +34,11 @@ def test_vectorised_decode_equals_the_generic_decoder():
     frames = ['base_link', 'b', 'a_much_longer_frame_id']
     data = [enc(_msg(i, frames[i % 3])) for i in range(30)]
     assert len({len(d) for d in data}) == 3
-    t, cols = mcap_io.decode_states(data, dec)
+    t, cols = decode_states(data, dec)
     for i, d in enumerate(data):
         ref = dec(d)
         assert t[i] == ref.header.stamp.sec + ref.header.stamp.nanosec * 1e-9
-        for f in mcap_io.STATE_FLOAT_FIELDS:
+        for f in STATE_FLOAT_FIELDS:
             a = getattr(ref, f)
             assert (math.isnan(a) and math.isnan(cols[f][i])) or a == cols[f][i], (i, f)
 
@@ -42,9 +46,9 @@ def test_vectorised_decode_equals_the_generic_decoder():
 def test_unexpected_layout_is_refused():
     enc, dec = _codec()
     data = [enc(_msg(i, 'base_link')) for i in range(3)]
-    decode = mcap_io.decode_states
+    decode = decode_states
     assert decode([b'\x00\x00' + d[2:] for d in data], dec) is None  # big-endian header
     assert decode([d + b'\x00' * 8 for d in data], dec) is None  # another message version
-    t, cols = mcap_io.decode_states([], dec)
-    assert t.size == 0 and set(cols) == set(mcap_io.STATE_FLOAT_FIELDS)
-    assert np.all(np.isfinite(mcap_io.decode_states(data, dec)[0]))
+    t, cols = decode_states([], dec)
+    assert t.size == 0 and set(cols) == set(STATE_FLOAT_FIELDS)
+    assert np.all(np.isfinite(decode_states(data, dec)[0]))

@@ -2,17 +2,16 @@ import numpy as np
 import pytest
 
 from road2track_core.errors import PlanError
+from road2track_core.io import load_plan_csv, save_plan_csv
+from road2track_core.io.plan_files import CSV_COLUMNS
 from road2track_core.plan import (
     COLUMNS,
-    CSV_COLUMNS,
     POINT_FIELDS,
     TrackPlan,
-    load_plan_csv,
     parse_sha256,
     plan_from_points,
     plan_to_msg_dict,
     points_sha256,
-    save_plan_csv,
 )
 
 

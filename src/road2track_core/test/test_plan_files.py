@@ -4,9 +4,17 @@ import numpy as np
 import pytest
 
 from road2track_core.errors import PlanError
-from road2track_core.io.mcap_io import Writer, read_messages, read_metadata, topic_types
-from road2track_core.io.plan_files import load_plan, read_plan_metadata, save_plan
-from road2track_core.plan import TrackPlan, save_plan_csv
+from road2track_core.io import (
+    Writer,
+    load_plan,
+    read_messages,
+    read_metadata,
+    read_plan_metadata,
+    save_plan,
+    save_plan_csv,
+    topic_types,
+)
+from road2track_core.plan import TrackPlan
 
 
 def _plan(n=50):

@@ -6,6 +6,7 @@ import pytest
 
 from road2track_core.errors import VehicleParamError
 from road2track_core.vehicle import (
+    VEHICLE_PARAMS,
     VehicleParams,
     bicycle_rhs,
     lateral_acceleration,
@@ -26,6 +27,20 @@ def test_bad_params_name_the_field(field):
         VehicleParams(**{field: -1.0})
     with pytest.raises(VehicleParamError, match='unknown'):
         VehicleParams.from_dict({'mass': 1})
+
+
+def test_the_params_check_their_rows_and_keep_floats():
+    fields = VehicleParams.__dataclass_fields__
+    assert [row.field for row in VEHICLE_PARAMS] == list(fields)
+    assert all(fields[row.field].default == row.default for row in VEHICLE_PARAMS)
+    with pytest.raises(VehicleParamError, match=r'^m_kg \(parameter vehicle\.m_kg\): expected '
+                                                r'>= 1, got -1 \(range 1 to 1000000\)$'):
+        VehicleParams(m_kg=-1.0)
+    with pytest.raises(VehicleParamError, match=r"^lf_m .*: expected float, got '1'$"):
+        VehicleParams(lf_m='1')
+    with pytest.raises(VehicleParamError, match='cf_npr .*: expected a finite number, got nan'):
+        VehicleParams(cf_npr=float('nan'))
+    assert type(VehicleParams(m_kg=1500).m_kg) is float
 
 
 def test_straight_line_kinematics():

@@ -35,7 +35,7 @@ def test_misc_sources_are_the_rating_message_constants():
 
 
 def test_abort_descriptions_are_the_message_comments():
-    from road2track_core.io.mcap_io import message_definition
+    from road2track_core.io import message_definition
 
     text = message_definition('road2track_interfaces/msg/Abort')
     comments = dict(re.findall(r'SOURCE_(\w+)=\d+\s*#\s*(.+)', text))

@@ -10,17 +10,20 @@ Plain Python (no rclpy).  Modules:
   the fit y = a x);
 - :mod:`.figures` and :mod:`.render` draw the figures and write the HTML;
 - :mod:`.report` ties them together (:func:`.report.build_report`);
+- :mod:`.errors` holds the one error tree under :class:`Error`;
 - :mod:`.study` generates a small study with known effects as suite MCAP files.
+
+The face names the errors, the report's settings and inputs, and the study generator;
+:func:`road2track_report.report.build_report` is imported from its module, because the report
+module draws with matplotlib and the face stays free of it.
 """
 
+from road2track_report.analysis import Settings
+from road2track_report.errors import AnalysisError, Error, InputError
+from road2track_report.runs import Study, collect, find_mcap_files
+from road2track_report.study import StudySpec, generate_study
 
-class Error(Exception):
-    """Base of the report's errors."""
-
-
-class InputError(Error, ValueError):
-    """The runs, the plan or an option given to the report is not usable."""
-
-
-class AnalysisError(Error, RuntimeError):
-    """An analysis step could not be carried out on the data given."""
+__all__ = [
+    'AnalysisError', 'Error', 'InputError', 'Settings', 'Study', 'StudySpec', 'collect',
+    'find_mcap_files', 'generate_study',
+]

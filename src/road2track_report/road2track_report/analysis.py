@@ -35,13 +35,24 @@ import math
 import numpy as np
 import pandas as pd
 
-from motion_sickness.misc import END_ABORT, END_STOP_KEY, END_STOP_LEVEL
-from road2track_core.plan import TrackPlan
-from road2track_core.vocabulary import REPORT_CONDITIONS, AbortSource, MiscSource
-from road2track_report import AnalysisError, InputError, stats
-from road2track_report import signals as sig
+from motion_sickness import (
+    LOWPASS_DESIGNS,
+    MsdvConfig,
+    amplitude_spectrum,
+    compute_msdv,
+    msdv_over_time,
+    paper_lowpass,
+    weighted_amplitude_spectrum,
+)
+from road2track_core import REPORT_CONDITIONS, TrackPlan
+from road2track_core.params import Param, check_fields
+from road2track_core.vocabulary import PAIRED_CONDITIONS, Condition
+from road2track_report.errors import InputError
 from road2track_report.fidelity import fidelity_tables
+import road2track_report.ratings as ratings
 from road2track_report.runs import Run, Study, is_complete, natural_key
+import road2track_report.signals as sig
+import road2track_report.stats as stats
 
 TABLE_AXES = ('x', 'y', 'z', 'yaw', 'roll', 'pitch')
 """Rows of the MSDV table, in the paper's order (x, y, z, r, phi, theta)."""
@@ -50,9 +61,23 @@ AXIS_CHANNEL = {'x': 'ax', 'y': 'ay', 'z': 'az', 'roll': 'roll_rate', 'pitch': '
                 'yaw': 'yaw_rate'}
 ROTATIONAL = frozenset({'roll', 'pitch', 'yaw'})
 AXIS_UNIT = {a: ('rad/s^1.5' if a in ROTATIONAL else 'm/s^1.5') for a in TABLE_AXES}
-#: How a run that was aborted ended, by the abort's source (motion_sickness.misc END_*).
-END_REASON_OF_ABORT = {AbortSource.MISC: END_STOP_LEVEL, AbortSource.STOP_KEY: END_STOP_KEY,
-                       AbortSource.BRIDGE: END_ABORT, AbortSource.OPERATOR: END_ABORT}
+
+
+#: The limits of :class:`Settings`' inclusive ranges (no node declares them; the defaults are
+#: the dataclass's: ``test_analysis.py`` checks it). The fields that must be > 0, the optional
+#: ``spectra_fs_hz`` and the choices are checked by hand.
+SETTINGS_PARAMS = (
+    Param('fs_hz', 10.0, 'Analysis rate [Hz] (the weighting filters need at least 10 Hz).',
+          min_value=10.0, max_value=1000.0, field='fs_hz'),
+    Param('lowpass', False, "Apply the paper's zero-phase low-pass before MSDV and time traces.",
+          field='lowpass'),
+    Param('event_pre_s', 5.0, 'Time shown before the event anchor [s].', min_value=0.0,
+          field='event_pre_s'),
+    Param('min_stop_s', 1.0, 'A standstill lasts at least this long [s].', min_value=0.0,
+          field='min_stop_s'),
+    Param('complete_tolerance_s', 5.0, 'A run is complete if it ends at most this before its '
+          'planned duration [s].', min_value=0.0, field='complete_tolerance_s'),
+)
 
 
 @dataclass(frozen=True)
@@ -103,11 +128,7 @@ class Settings:
 
     def __post_init__(self) -> None:
         """Validate; raise :class:`InputError` naming the first bad value."""
-        if not 10.0 <= self.fs_hz <= 1000.0:
-            raise InputError(f'fs_hz: expected 10 to 1000 Hz (the weighting filters need at least '
-                             f'10 Hz), got {self.fs_hz!r}')
-        from motion_sickness.filters import LOWPASS_DESIGNS
-
+        check_fields(self, SETTINGS_PARAMS, InputError)
         if self.lowpass_design not in LOWPASS_DESIGNS:
             raise InputError(f'lowpass_design: expected one of {", ".join(LOWPASS_DESIGNS)}, '
                              f'got {self.lowpass_design!r}')
@@ -120,10 +141,6 @@ class Settings:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f'{name}: expected a positive number, got {v!r}')
-        for name in ('event_pre_s', 'min_stop_s', 'complete_tolerance_s'):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise InputError(f'{name}: expected a number >= 0, got {v!r}')
         if self.spectra_fs_hz is not None and not 10.0 <= self.spectra_fs_hz <= 1000.0:
             raise InputError(f'spectra_fs_hz: expected 10 to 1000 Hz, got '
                              f'{self.spectra_fs_hz!r}')
@@ -186,7 +203,6 @@ class Analysis:
 def _lowpass(x: np.ndarray, settings: Settings) -> np.ndarray:
     if not settings.lowpass:
         return x
-    from motion_sickness.filters import paper_lowpass
 
     return np.asarray(paper_lowpass(x, fs=settings.fs_hz, design=settings.lowpass_design),
                       dtype=float)
@@ -222,13 +238,11 @@ def prepare_plan(plan: TrackPlan, settings: Settings) -> Prepared:
 
 
 def _msdv_config():
-    from motion_sickness.msdv import MsdvConfig
 
     return MsdvConfig()
 
 
 def _msdv(p: Prepared, axes: tuple[str, ...] | None = None, raw: bool = False):
-    from motion_sickness.msdv import compute_msdv
 
     src = p.raw if raw else p.proc
     chosen = {a: src[a] for a in (axes or TABLE_AXES) if a in src}
@@ -255,11 +269,11 @@ def analyse(study: Study, settings: Settings | None = None) -> Analysis:
     event, alignments = _event_window(prepared, generated, example, settings, notes)
     spectra = _spectra(prepared, generated, example, notes, study, settings)
     msdv_time = _msdv_time(prepared, generated, settings)
-    misc_series, misc_runs = _misc(study, settings, notes)
-    misc_mean = _misc_mean(misc_series)
-    misc_pairs = _misc_pairs(misc_runs, study)
-    misc_fit, duplicates = _misc_fit(misc_pairs, notes)
-    anova = _anova(misc_series, study, notes)
+    misc_series, misc_runs = ratings.misc_tables(study, settings, notes)
+    misc_mean = ratings.misc_mean(misc_series)
+    misc_pairs = ratings.misc_pairs(misc_runs, study)
+    misc_fit, duplicates = ratings.misc_fit(misc_pairs, notes)
+    anova = ratings.anova(misc_series, study, notes)
     ndrt_runs, ndrt_summary = _ndrt(study)
     tests = _tests(msdv_runs, misc_runs, misc_pairs, settings)
     fid_runs, fid_bands, fid_running = fidelity_tables(prepared, notes)
@@ -282,7 +296,7 @@ def _prepare_runs(study: Study, settings: Settings) -> dict[tuple[str, str], Pre
         try:
             p = prepare_run(run, settings)
         except (ValueError, ArithmeticError) as e:
-            study.problems.append(_problem(run, 'signal', f'signals not usable ({e})',
+            study.problems.append(ratings.problem(run, 'signal', f'signals not usable ({e})',
                                            'no MSDV, spectra or time traces'))
             continue
         if p is not None:
@@ -315,17 +329,10 @@ def _generated_case(study: Study, settings: Settings, notes: list[str]) -> Prepa
         if run is not used_sim:
             why = 'the plan is the generated case' if study.plan is not None else \
                 'another generated run is the generated case'
-            study.problems.append(_problem(run, 'generated-run',
+            study.problems.append(ratings.problem(run, 'generated-run',
                                            'a run of condition "generated" (a simulated drive)',
                                            f'not used: {why}'))
     return generated
-
-
-def _problem(run: Run, kind: str, detail: str, consequence: str):
-    from road2track_report.runs import RunProblem
-
-    return RunProblem(run.path_text, run.participant_id, run.condition, kind, detail,
-                      consequence)
 
 
 def _pick_example(study: Study, prepared: dict[tuple[str, str], Prepared],
@@ -335,15 +342,15 @@ def _pick_example(study: Study, prepared: dict[tuple[str, str], Prepared],
         if pid not in study.participants():
             raise InputError(f'--participant {pid}: no run of that participant (participants: '
                              f'{", ".join(study.participants()) or "none"})')
-        missing = [c for c in ('on-road', 'test-track') if (pid, c) not in prepared]
+        missing = [cond for cond in PAIRED_CONDITIONS if (pid, cond) not in prepared]
         if missing:
             notes.append(f'Participant {pid} has no vehicle data for {" and ".join(missing)}; '
                          'the one-run table, time traces and spectra show what there is.')
         return pid
     both = [pid for pid in study.paired_participants()
-            if all((pid, c) in prepared for c in ('on-road', 'test-track'))]
+            if all((pid, cond) in prepared for cond in PAIRED_CONDITIONS)]
     complete = [pid for pid in both
-                if all(prepared[(pid, c)].complete for c in ('on-road', 'test-track'))]
+                if all(prepared[(pid, cond)].complete for cond in PAIRED_CONDITIONS)]
     if complete:
         return complete[0]
     if both:
@@ -406,12 +413,12 @@ def _table_one(msdv_runs: pd.DataFrame, example: str | None) -> pd.DataFrame:
         rows.append({'axis': axis, 'unit': AXIS_UNIT.get(axis, 'm/s^1.5'),
                      'generated': vals['generated'],
                      'generated_pct': stats.percent_difference(vals['generated'],
-                                                               vals['on-road']),
-                     'test-track': vals['test-track'],
-                     'test-track_pct': stats.percent_difference(vals['test-track'],
-                                                                vals['on-road']),
-                     'on-road': vals['on-road'],
-                     **{f'{c}_kept_pct': kept[c] for c in REPORT_CONDITIONS}})
+                                                               vals[Condition.ON_ROAD]),
+                     Condition.TEST_TRACK: vals[Condition.TEST_TRACK],
+                     'test-track_pct': stats.percent_difference(vals[Condition.TEST_TRACK],
+                                                                vals[Condition.ON_ROAD]),
+                     Condition.ON_ROAD: vals[Condition.ON_ROAD],
+                     **{f'{case}_kept_pct': kept[case] for case in REPORT_CONDITIONS}})
     return pd.DataFrame(rows)
 
 
@@ -422,17 +429,17 @@ def _table_mean(msdv_runs: pd.DataFrame) -> pd.DataFrame:
         row: dict[str, float | str] = {'axis': axis, 'unit': AXIS_UNIT.get(axis, 'm/s^1.5')}
         for cond in REPORT_CONDITIONS:
             sel = complete[(complete.condition == cond) & (complete.axis == axis)]
-            d = stats.describe(sel.msdv.to_numpy(dtype=float))
-            row[cond] = d['mean']
-            row[f'{cond}_sd'] = d['sd']
-            row[f'{cond}_n'] = d['n']
+            spread = stats.describe(sel.msdv.to_numpy(dtype=float))
+            row[cond] = spread['mean']
+            row[f'{cond}_sd'] = spread['sd']
+            row[f'{cond}_n'] = spread['n']
             kept = sel.kept_pct.to_numpy(dtype=float)
             row[f'{cond}_kept_pct'] = float(np.nanmean(kept)) if np.isfinite(kept).any() \
                 else math.nan
         row['generated_pct'] = stats.percent_difference(float(row['generated']),
-                                                        float(row['on-road']))
-        row['test-track_pct'] = stats.percent_difference(float(row['test-track']),
-                                                         float(row['on-road']))
+                                                        float(row[Condition.ON_ROAD]))
+        row['test-track_pct'] = stats.percent_difference(float(row[Condition.TEST_TRACK]),
+                                                         float(row[Condition.ON_ROAD]))
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -443,7 +450,7 @@ def _event_window(prepared: dict[tuple[str, str], Prepared], generated: Prepared
     empty = pd.DataFrame(), pd.DataFrame(columns=['case', 'method', 'shift_s',
                                                   'reference_departure_s', 'departure_s',
                                                   'detail'])
-    ref = prepared.get((example, 'on-road')) if example else None
+    ref = prepared.get((example, Condition.ON_ROAD)) if example else None
     if ref is None:
         notes.append('Time-domain comparison left out: no on-road vehicle data for the '
                      'example participant.')
@@ -462,27 +469,28 @@ def _event_window(prepared: dict[tuple[str, str], Prepared], generated: Prepared
     t_hi = min(anchor + settings.event_duration_s, float(ref.t[-1]))
     grid = ref.t[(ref.t >= t_lo - 1e-9) & (ref.t <= t_hi + 1e-9)]
     data = {'t_s': grid - anchor, 't_reference_s': grid}
-    align_rows = [{'case': 'on-road', 'method': 'reference', 'shift_s': 0.0,
+    align_rows = [{'case': Condition.ON_ROAD, 'method': 'reference', 'shift_s': 0.0,
                    'reference_departure_s': anchor, 'departure_s': anchor,
                    'detail': f'reference: departure at {anchor:.1f} s of {example} on-road'}]
-    cases = [('on-road', ref, [sig.Alignment(0.0, 'reference', anchor, anchor, '')])]
-    others = [('test-track', prepared.get((example, 'test-track'))), ('generated', generated)]
-    for name, p in others:
-        if p is None:
+    cases = [(Condition.ON_ROAD, ref, [sig.Alignment(0.0, 'reference', anchor, anchor, '')])]
+    others = [(Condition.TEST_TRACK, prepared.get((example, Condition.TEST_TRACK))),
+              (Condition.GENERATED, generated)]
+    for name, case in others:
+        if case is None:
             continue
-        als = sig.align_piecewise(ref.t, ref.proc['y'], ref.stops, anchor, p.t,
-                                  p.proc.get('y', np.zeros_like(p.t)), p.stops,
+        als = sig.align_piecewise(ref.t, ref.proc['y'], ref.stops, anchor, case.t,
+                                  case.proc.get('y', np.zeros_like(case.t)), case.stops,
                                   float(t_hi - anchor), settings.max_offset_s, settings.snap_s)
-        cases.append((name, p, als))
-        for al in als:
-            align_rows.append({'case': name, 'method': al.method, 'shift_s': al.shift_s,
-                               'reference_departure_s': al.reference_departure_s,
-                               'departure_s': al.departure_s, 'detail': al.detail})
-    for name, p, als in cases:
+        cases.append((name, case, als))
+        for piece in als:
+            align_rows.append({'case': name, 'method': piece.method, 'shift_s': piece.shift_s,
+                               'reference_departure_s': piece.reference_departure_s,
+                               'departure_s': piece.departure_s, 'detail': piece.detail})
+    for name, case, als in cases:
         shift = sig.shift_at(grid, als)
         for axis, label in (('x', 'ax_mps2'), ('y', 'ay_mps2'), ('yaw', 'yaw_rate_radps')):
-            if axis in p.proc:
-                data[f'{name}_{label}'] = np.interp(grid + shift, p.t, p.proc[axis],
+            if axis in case.proc:
+                data[f'{name}_{label}'] = np.interp(grid + shift, case.t, case.proc[axis],
                                                     left=np.nan, right=np.nan)
     return pd.DataFrame(data), pd.DataFrame(align_rows)
 
@@ -490,37 +498,35 @@ def _event_window(prepared: dict[tuple[str, str], Prepared], generated: Prepared
 def _spectra(prepared: dict[tuple[str, str], Prepared], generated: Prepared | None,
              example: str | None, notes: list[str], study: Study | None = None,
              settings: Settings | None = None) -> pd.DataFrame:
-    from motion_sickness.spectra import amplitude_spectrum, weighted_amplitude_spectrum
-
     cfg = _msdv_config()
     rows = []
     cases: list[tuple[str, tuple[np.ndarray, dict[str, np.ndarray]] | None]] = [
         ('generated', (generated.t, generated.raw) if generated is not None else None)]
     rate = settings.spectra_fs_hz if settings is not None else None
     if example is not None:
-        for cond in ('test-track', 'on-road'):
-            p = prepared.get((example, cond))
+        for cond in (Condition.TEST_TRACK, Condition.ON_ROAD):
+            run_data = prepared.get((example, cond))
             run = study.run(example, cond) if study is not None else None
-            if p is not None and rate and rate != settings.fs_hz and run is not None:
-                channels = {a: run.vehicle.channels[AXIS_CHANNEL[a]] for a in TABLE_AXES}
+            if run_data is not None and rate and rate != settings.fs_hz and run is not None:
+                channels = {key: run.vehicle.channels[AXIS_CHANNEL[key]] for key in TABLE_AXES}
                 res = sig.resample_block_average(run.vehicle.t, channels, rate)
                 cases.append((cond, (res.t, res.values)))
             else:
-                cases.append((cond, (p.t, p.raw) if p is not None else None))
+                cases.append((cond, (run_data.t, run_data.raw) if run_data is not None else None))
     for name, data in cases:
         if data is None:
             continue
-        t, raw = data
-        fs = 1.0 / float(np.median(np.diff(t)))
+        times, raw = data
+        rate_hz = 1.0 / float(np.median(np.diff(times)))
         for axis in TABLE_AXES:
             if axis not in raw:
                 continue
-            x = raw[axis]
+            samples = raw[axis]
             rot = axis in ROTATIONAL
-            f, a_raw = amplitude_spectrum(x, fs, differentiate=rot)
-            _, a_w = weighted_amplitude_spectrum(x, fs, weighting=cfg.weighting[axis],
+            freqs, a_raw = amplitude_spectrum(samples, rate_hz, differentiate=rot)
+            _, a_w = weighted_amplitude_spectrum(samples, rate_hz, weighting=cfg.weighting[axis],
                                                  rotational=rot)
-            rows.append(pd.DataFrame({'case': name, 'axis': axis, 'f_hz': f,
+            rows.append(pd.DataFrame({'case': name, 'axis': axis, 'f_hz': freqs,
                                       'amplitude': a_raw, 'amplitude_weighted': a_w}))
     if not rows:
         notes.append('Spectra left out: no vehicle data and no plan.')
@@ -530,8 +536,6 @@ def _spectra(prepared: dict[tuple[str, str], Prepared], generated: Prepared | No
 
 def _msdv_time(prepared: dict[tuple[str, str], Prepared], generated: Prepared | None,
                settings: Settings) -> pd.DataFrame:
-    from motion_sickness.msdv import msdv_over_time
-
     curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {c: [] for c in REPORT_CONDITIONS}
     t_end = 0.0
     items = list(prepared.values()) + ([generated] if generated is not None else [])
@@ -572,192 +576,6 @@ class _quiet:
         self._w.__exit__(*exc)
 
 
-# --- MISC ----------------------------------------------------------------------------------
-
-_MISC_SERIES_COLUMNS = ['participant', 'condition', 'minute', 'misc', 'source', 'prompt_time_s']
-_MISC_RUN_COLUMNS = [
-    'participant', 'condition', 'misc_max', 'time_to_misc_max_s', 'series_max', 'n_ratings',
-    'n_prompts', 'n_prompts_answered', 'duration_s', 'end_reason', 'outcome',
-    'reached_stop_level']
-
-
-def _misc(study: Study, settings: Settings, notes: list[str]) -> tuple[pd.DataFrame,
-                                                                      pd.DataFrame]:
-    series_rows, run_rows = [], []
-    for run in study.runs:
-        if run.condition == 'generated' or not run.ratings:
-            continue
-        rows = _misc_of_run(run, study, settings, notes)
-        if rows is not None:
-            series_rows += rows[0]
-            run_rows.append(rows[1])
-    series_df = pd.DataFrame(series_rows, columns=_MISC_SERIES_COLUMNS)
-    series_df['misc'] = pd.to_numeric(series_df['misc'], errors='coerce')
-    runs_df = pd.DataFrame(run_rows, columns=_MISC_RUN_COLUMNS)
-    if runs_df.empty:
-        notes.append('No MISC ratings in any run: MISC results left out.')
-    return series_df, runs_df
-
-
-def _misc_of_run(run: Run, study: Study, settings: Settings,
-                 notes: list[str]) -> tuple[list[dict], dict] | None:
-    """One run's per-minute MISC rows and its summary row; None if it has no usable rating."""
-    from motion_sickness import misc as msc
-
-    entered = _usable_ratings(run, study)
-    if not entered:
-        return None
-    end_s = run.duration_s
-    if run.abort is not None:
-        end_s = max(run.abort.t_s, max((r.t_s for r in entered), default=0.0))
-    end_s = max(end_s, max((r.t_s for r in entered), default=0.0))
-    config = _series_config(run, settings, notes, planned=run.planned_duration_s or end_s)
-    prompt_times = _prompt_times(run)
-    try:
-        series = msc.minute_series(entered, end_s, config, prompt_times)
-        reason = _end_reason(run, settings)
-        summary = msc.summarize(entered, series, end_s, reason, config, run.ndrt_final)
-    except msc.MiscError as e:
-        study.problems.append(_problem(run, 'misc', f'MISC ratings not usable ({e})',
-                                       'no MISC series for this run'))
-        return None
-    series_rows = [{'participant': run.participant_id, 'condition': run.condition,
-                    'minute': m.minute, 'misc': m.value, 'source': m.source,
-                    'prompt_time_s': m.prompt_time_s} for m in series]
-    d = summary.to_dict()
-    run_row = {'participant': run.participant_id, 'condition': run.condition,
-               **{k: d[k] for k in _MISC_RUN_COLUMNS[2:]}}
-    return series_rows, run_row
-
-
-def _usable_ratings(run: Run, study: Study) -> list:
-    """The run's entered ratings (``motion_sickness.misc.Rating``) with a valid time and value.
-
-    The others are added to ``study.problems``.
-    """
-    from motion_sickness import misc as msc
-
-    def valid(r) -> bool:
-        return math.isfinite(r.t_s) and r.t_s >= 0 and 0 <= r.value <= 10
-
-    given = [r for r in run.ratings if r.source != MiscSource.CARRIED]
-    entered = [msc.Rating(r.t_s, r.value) for r in given if valid(r)]
-    bad = [r for r in given if not valid(r)]
-    if bad:
-        study.problems.append(_problem(
-            run, 'misc', f'{len(bad)} rating(s) with a negative run time or a value outside '
-            f'0-10 (first: {bad[0].value} at {bad[0].t_s:.1f} s)', 'those ratings not used'))
-    return entered
-
-
-def _series_config(run: Run, settings: Settings, notes: list[str], planned: float):
-    """The run's ``motion_sickness.misc.SeriesConfig``: its prompt window and period.
-
-    A run whose prompts came at another period than the settings' uses theirs (with a note).
-    """
-    from motion_sickness import misc as msc
-
-    windows = [w for _, _, w in run.prompts if math.isfinite(w) and
-               0 < w < settings.misc_period_s]
-    window = windows[0] if windows else settings.misc_window_s
-    period = settings.misc_period_s
-    starts = sorted({t for t, _, _ in run.prompts})
-    if len(starts) >= 3:
-        seen = float(np.median(np.diff(starts)))
-        if abs(seen - period) > 0.5 and seen > window:
-            notes.append(f'{run.label}: prompts every {seen:.1f} s (not '
-                         f'{period:g} s); its MISC series uses {seen:.1f} s minutes.')
-            period = seen
-    return msc.SeriesConfig(period_s=period, window_s=window, planned_duration_s=planned,
-                            stop_level=settings.misc_stop_level)
-
-
-def _prompt_times(run: Run) -> list[float] | None:
-    by_minute: dict[int, float] = {}
-    for t, minute, _ in sorted(run.prompts):
-        by_minute.setdefault(minute, t)
-    out = []
-    for k in range(len(by_minute)):
-        if k not in by_minute or (out and by_minute[k] < out[-1]):
-            break
-        out.append(by_minute[k])
-    return out or None
-
-
-def _end_reason(run: Run, settings: Settings) -> str:
-    if run.abort is not None:
-        return END_REASON_OF_ABORT.get(run.abort.source, END_ABORT)
-    if run.planned_duration_s is None or \
-            run.duration_s >= run.planned_duration_s - settings.complete_tolerance_s:
-        return 'planned_duration'
-    return 'shutdown'
-
-
-def _misc_mean(series: pd.DataFrame) -> pd.DataFrame:
-    rows = []
-    for (cond, minute), g in series.groupby(['condition', 'minute'], sort=True):
-        d = stats.describe(g.misc.to_numpy(dtype=float))
-        rows.append({'condition': cond, 'minute': int(minute), 'mean': d['mean'],
-                     'sd': d['sd'], 'sem': d['sd'] / math.sqrt(d['n']) if d['n'] > 1
-                     else math.nan, 'n': d['n']})
-    return pd.DataFrame(rows, columns=['condition', 'minute', 'mean', 'sd', 'sem', 'n'])
-
-
-def _misc_pairs(misc_runs: pd.DataFrame, study: Study) -> pd.DataFrame:
-    rows = []
-    for pid in study.paired_participants():
-        road = misc_runs[(misc_runs.participant == pid) & (misc_runs.condition == 'on-road')]
-        track = misc_runs[(misc_runs.participant == pid)
-                          & (misc_runs.condition == 'test-track')]
-        if len(road) and len(track) and pd.notna(road.misc_max.iloc[0]) and \
-                pd.notna(track.misc_max.iloc[0]):
-            rows.append({'participant': pid, 'on_road_misc_max': float(road.misc_max.iloc[0]),
-                         'test_track_misc_max': float(track.misc_max.iloc[0])})
-    return pd.DataFrame(rows, columns=['participant', 'on_road_misc_max',
-                                       'test_track_misc_max'])
-
-
-def _misc_fit(pairs: pd.DataFrame, notes: list[str]) -> tuple[dict[str, float], pd.DataFrame]:
-    dup = stats.duplicate_counts(pairs.on_road_misc_max.tolist(),
-                                 pairs.test_track_misc_max.tolist())
-    dup_df = pd.DataFrame(dup, columns=['on_road_misc_max', 'test_track_misc_max', 'count'])
-    try:
-        fit = stats.fit_through_origin(pairs.on_road_misc_max.to_numpy(dtype=float),
-                                       pairs.test_track_misc_max.to_numpy(dtype=float))
-    except AnalysisError as e:
-        notes.append(f'MISC_max fit y = a x left out: {e}.')
-        fit = {}
-    return fit, dup_df
-
-
-def _anova(series: pd.DataFrame, study: Study, notes: list[str]) -> pd.DataFrame:
-    cols = ['effect', 'F', 'df1', 'df2', 'p', 'p_gg', 'eps_gg', 'eta2_partial', 'n_subjects',
-            'library']
-    paired = set(study.paired_participants())
-    df = series[series.participant.isin(paired)
-                & series.condition.isin(['on-road', 'test-track'])]
-    if df.empty:
-        notes.append('Repeated-measures ANOVA left out: no participant has MISC in both '
-                     'conditions.')
-        return pd.DataFrame(columns=cols)
-    # The minutes every run has (the planned durations may differ a little).
-    last = df.groupby(['participant', 'condition']).minute.max().min()
-    df = df[df.minute <= last]
-    cells = df.dropna(subset=['misc']).groupby('participant').misc.count()
-    full = 2 * (int(last) + 1)
-    left_out = sorted(set(df.participant) - set(cells[cells == full].index), key=natural_key)
-    if left_out:
-        notes.append(f'Repeated-measures ANOVA: {", ".join(left_out)} left out (a minute '
-                     'without any rating yet).')
-    try:
-        rows = stats.rm_anova(df, dv='misc', within=['minute', 'condition'],
-                              subject='participant')
-    except AnalysisError as e:
-        notes.append(f'Repeated-measures ANOVA left out: {e}.')
-        return pd.DataFrame(columns=cols)
-    return pd.DataFrame(rows, columns=cols)
-
-
 def _speed(prepared: dict[tuple[str, str], Prepared],
            generated: Prepared | None) -> pd.DataFrame:
     """Mean speed per run (the paper: 2.9 m/s on the track against 8.8 m/s on the road)."""
@@ -783,10 +601,11 @@ def _ndrt(study: Study) -> tuple[pd.DataFrame, pd.DataFrame]:
                          or run.duration_s >= run.planned_duration_s - 5.0)})
     runs = pd.DataFrame(rows, columns=['participant', 'condition', 'ndrt_count', 'complete'])
     summary = []
-    for cond in ('on-road', 'test-track'):
+    for cond in PAIRED_CONDITIONS:
         sel = runs[runs.condition == cond]
-        d = stats.describe(pd.to_numeric(sel.ndrt_count, errors='coerce').to_numpy(dtype=float))
-        summary.append({'condition': cond, **d,
+        counts = pd.to_numeric(sel.ndrt_count, errors='coerce').to_numpy(dtype=float)
+        spread = stats.describe(counts)
+        summary.append({'condition': cond, **spread,
                         'runs_without_ndrt': int(sel.ndrt_count.isna().sum())})
     return runs, pd.DataFrame(summary)
 
@@ -795,31 +614,31 @@ def _tests(msdv_runs: pd.DataFrame, misc_runs: pd.DataFrame, pairs: pd.DataFrame
            settings: Settings) -> pd.DataFrame:
     rows = []
     tot = msdv_runs[(msdv_runs.axis == 'total') & msdv_runs.complete.astype(bool)]
-    road = tot[tot.condition == 'on-road'].set_index('participant').msdv
-    track = tot[tot.condition == 'test-track'].set_index('participant').msdv
+    road = tot[tot.condition == Condition.ON_ROAD].set_index('participant').msdv
+    track = tot[tot.condition == Condition.TEST_TRACK].set_index('participant').msdv
     label = 'MSDV_total (' + ', '.join(settings.total_axes) + '), complete runs'
-    mw = stats.mann_whitney(track.to_numpy(), road.to_numpy())
-    rows.append(_test_row(label, 'Mann-Whitney U', mw['U'], mw['p'], mw['r_rank_biserial'],
-                          int(mw['n_a']), int(mw['n_b']), float(track.mean()),
-                          float(road.mean())))
+    u_test = stats.mann_whitney(track.to_numpy(), road.to_numpy())
+    rows.append(_test_row(label, 'Mann-Whitney U', u_test['U'], u_test['p'],
+                          u_test['r_rank_biserial'], int(u_test['n_a']), int(u_test['n_b']),
+                          float(track.mean()), float(road.mean())))
     common = sorted(set(road.index) & set(track.index), key=natural_key)
-    wx = stats.wilcoxon_paired(track[common].to_numpy(), road[common].to_numpy())
-    rows.append(_test_row(label + ', paired', 'Wilcoxon signed-rank', wx['W'], wx['p'],
-                          wx['r_rank_biserial'], int(wx['n']), int(wx['n']),
+    w_test = stats.wilcoxon_paired(track[common].to_numpy(), road[common].to_numpy())
+    rows.append(_test_row(label + ', paired', 'Wilcoxon signed-rank', w_test['W'], w_test['p'],
+                          w_test['r_rank_biserial'], int(w_test['n']), int(w_test['n']),
                           float(track[common].mean()) if common else math.nan,
                           float(road[common].mean()) if common else math.nan))
-    mm = misc_runs.dropna(subset=['misc_max'])
-    road_m = mm[mm.condition == 'on-road'].misc_max.to_numpy(dtype=float)
-    track_m = mm[mm.condition == 'test-track'].misc_max.to_numpy(dtype=float)
-    mw = stats.mann_whitney(track_m, road_m)
-    rows.append(_test_row('MISC_max, all runs', 'Mann-Whitney U', mw['U'], mw['p'],
-                          mw['r_rank_biserial'], int(mw['n_a']), int(mw['n_b']),
+    rated = misc_runs.dropna(subset=['misc_max'])
+    road_m = rated[rated.condition == Condition.ON_ROAD].misc_max.to_numpy(dtype=float)
+    track_m = rated[rated.condition == Condition.TEST_TRACK].misc_max.to_numpy(dtype=float)
+    u_test = stats.mann_whitney(track_m, road_m)
+    rows.append(_test_row('MISC_max, all runs', 'Mann-Whitney U', u_test['U'], u_test['p'],
+                          u_test['r_rank_biserial'], int(u_test['n_a']), int(u_test['n_b']),
                           float(np.mean(track_m)) if track_m.size else math.nan,
                           float(np.mean(road_m)) if road_m.size else math.nan))
-    wx = stats.wilcoxon_paired(pairs.test_track_misc_max.to_numpy(dtype=float),
+    w_test = stats.wilcoxon_paired(pairs.test_track_misc_max.to_numpy(dtype=float),
                                pairs.on_road_misc_max.to_numpy(dtype=float))
-    rows.append(_test_row('MISC_max, paired', 'Wilcoxon signed-rank', wx['W'], wx['p'],
-                          wx['r_rank_biserial'], int(wx['n']), int(wx['n']),
+    rows.append(_test_row('MISC_max, paired', 'Wilcoxon signed-rank', w_test['W'], w_test['p'],
+                          w_test['r_rank_biserial'], int(w_test['n']), int(w_test['n']),
                           float(pairs.test_track_misc_max.mean()) if len(pairs) else math.nan,
                           float(pairs.on_road_misc_max.mean()) if len(pairs) else math.nan))
     return pd.DataFrame(rows)

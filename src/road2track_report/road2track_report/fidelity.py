@@ -27,6 +27,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from motion_sickness import Error as MsError
+from motion_sickness import compare
+from road2track_core.vocabulary import PAIRED_CONDITIONS
+from road2track_report.runs import natural_key
+
 #: Step of the running-MSDV table [s].
 RUNNING_STEP_S = 10.0
 #: Axes compared (those both runs have).
@@ -43,11 +48,9 @@ RUNNING_COLUMNS = ['participant', 'axis', 't_s', 'msdv_on_road', 'msdv_test_trac
 
 def _pairs(prepared: dict[tuple[str, str], Any]) -> list[tuple[str, Any, Any]]:
     """(participant, on-road, test-track) of every participant with both prepared runs."""
-    from road2track_report.runs import natural_key
-
     out = []
-    for pid in sorted({p for p, _ in prepared}, key=natural_key):
-        road, track = prepared.get((pid, 'on-road')), prepared.get((pid, 'test-track'))
+    for pid in sorted({participant for participant, _ in prepared}, key=natural_key):
+        road, track = (prepared.get((pid, cond)) for cond in PAIRED_CONDITIONS)
         if road is not None and track is not None:
             out.append((pid, road, track))
     return out
@@ -55,8 +58,6 @@ def _pairs(prepared: dict[tuple[str, str], Any]) -> list[tuple[str, Any, Any]]:
 
 def compare_runs(road: Any, track: Any) -> Any:
     """Return :func:`motion_sickness.fidelity.compare` of two prepared runs (unfiltered)."""
-    from motion_sickness.fidelity import compare
-
     axes = [a for a in FIDELITY_AXES if a in road.raw and a in track.raw]
     return compare(road.t, {a: road.raw[a] for a in axes}, track.t,
                    {a: track.raw[a] for a in axes})
@@ -68,8 +69,6 @@ def fidelity_tables(prepared: dict[tuple[str, str], Any], notes: list[str]
 
     A pair whose signals cannot be compared (too short, not uniform) is left out with a note.
     """
-    from motion_sickness.errors import Error as MsError
-
     runs, bands, running = [], [], []
     for pid, road, track in _pairs(prepared):
         try:

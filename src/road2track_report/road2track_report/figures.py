@@ -16,12 +16,14 @@ matplotlib.use('Agg')
 from matplotlib.figure import Figure  # noqa: E402 - after choosing the backend
 import numpy as np  # noqa: E402
 
-from road2track_core.vocabulary import REPORT_CONDITIONS  # noqa: E402
+from road2track_core.vocabulary import REPORT_CONDITIONS, Condition  # noqa: E402
 from road2track_report.analysis import ROTATIONAL, TABLE_AXES, Analysis  # noqa: E402
 from road2track_report.fidelity import figure as _fidelity_figure  # noqa: E402
 
-COLORS = {'on-road': '#1f4e9c', 'test-track': '#9acd32', 'generated': '#d9541e'}
-LABELS = {'on-road': 'On-road', 'test-track': 'Test-track', 'generated': 'Generated'}
+COLORS = {Condition.ON_ROAD: '#1f4e9c', Condition.TEST_TRACK: '#9acd32',
+          Condition.GENERATED: '#d9541e'}
+LABELS = {Condition.ON_ROAD: 'On-road', Condition.TEST_TRACK: 'Test-track',
+          Condition.GENERATED: 'Generated'}
 _AXIS_TITLE = {'x': r'$a_x$ [m/s$^2$]', 'y': r'$a_y$ [m/s$^2$]', 'z': r'$a_z$ [m/s$^2$]',
                'yaw': r'$\dot r$ [rad/s$^2$]', 'roll': r'$\ddot\phi$ [rad/s$^2$]',
                'pitch': r'$\ddot\theta$ [rad/s$^2$]'}
@@ -78,11 +80,11 @@ def event_window(a: Analysis) -> Figure | None:
                                               ('ay_mps2', r'$a_y$ [m/s$^2$]'),
                                               ('yaw_rate_radps', r'$r$ [rad/s]'))):
         axis = ax[row, 0]
-        for cond in ('on-road', 'generated', 'test-track'):
+        for cond in (Condition.ON_ROAD, Condition.GENERATED, Condition.TEST_TRACK):
             col = f'{cond}_{sig_name}'
             if col in e:
                 axis.plot(e.t_s, e[col], color=COLORS[cond], label=LABELS[cond],
-                          lw=1.6 if cond == 'on-road' else 1.2,
+                          lw=1.6 if cond == Condition.ON_ROAD else 1.2,
                           ls='--' if cond == 'generated' else '-')
         axis.set_ylabel(ylabel)
         axis.grid(alpha=0.3)
@@ -142,7 +144,7 @@ def msdv_over_time(a: Analysis) -> Figure | None:
         return None
     fig, ax = _new(7.5, 3.6)
     axis = ax[0, 0]
-    for cond in ('on-road', 'test-track', 'generated'):
+    for cond in (Condition.ON_ROAD, Condition.TEST_TRACK, Condition.GENERATED):
         if f'{cond}_mean' not in m:
             continue
         n = m[f'{cond}_n'].max()
@@ -166,7 +168,7 @@ def misc_over_time(a: Analysis) -> Figure | None:
         return None
     fig, ax = _new(7.5, 3.4)
     axis = ax[0, 0]
-    for cond in ('on-road', 'test-track'):
+    for cond in (Condition.ON_ROAD, Condition.TEST_TRACK):
         sel = m[m.condition == cond]
         if sel.empty:
             continue
@@ -189,7 +191,7 @@ def misc_max_scatter(a: Analysis) -> Figure | None:
     axis = ax[0, 0]
     top = max(6.0, float(d.on_road_misc_max.max()), float(d.test_track_misc_max.max())) + 0.5
     axis.scatter(d.on_road_misc_max, d.test_track_misc_max, s=40 + 60 * (d['count'] - 1),
-                 color=COLORS['on-road'], alpha=0.7, edgecolor='k', lw=0.5, zorder=3)
+                 color=COLORS[Condition.ON_ROAD], alpha=0.7, edgecolor='k', lw=0.5, zorder=3)
     for _, r in d.iterrows():
         if r['count'] > 1:
             axis.annotate(str(int(r['count'])), (r.on_road_misc_max, r.test_track_misc_max),
@@ -220,7 +222,7 @@ def ndrt_counts(a: Analysis) -> Figure | None:
     fig, ax = _new(4.5, 3.2)
     axis = ax[0, 0]
     data, labels, colors = [], [], []
-    for cond in ('on-road', 'test-track'):
+    for cond in (Condition.ON_ROAD, Condition.TEST_TRACK):
         vals = r[r.condition == cond].ndrt_count.to_numpy(dtype=float)
         if vals.size:
             data.append(vals)
@@ -243,8 +245,51 @@ def ndrt_counts(a: Analysis) -> Figure | None:
     return fig
 
 
+#: the planner's default distance to every edge [m], drawn around the area (dashed)
+TRACK_MARGIN_M = 1.0
+
+
+def track_path(a: Analysis) -> Figure | None:
+    """The generated case's path on its test area: edge, no-go zones, margin, standstills.
+
+    The area is the plan's own (a plan file carries it), else the paper's 175 m x 70 m
+    rectangle (a plan recorded in the runs carries only its points).
+    """
+    plan = a.study.plan
+    if plan is None:
+        return None
+    area = plan.test_area
+    x0, y0, x1, y1 = area.bounds
+    fig, ax = _new(7.5, max(2.5, 7.5 * (y1 - y0 + 10) / (x1 - x0 + 10)))
+    axis = ax[0, 0]
+    rings = area.outlines(TRACK_MARGIN_M)
+    for i, r in enumerate(rings['edge']):
+        axis.plot(r[:, 0], r[:, 1], 'k-', lw=1.8, label='area edge' if i == 0 else None)
+    for i, r in enumerate(rings['nogo']):
+        axis.fill(r[:, 0], r[:, 1], facecolor='none', edgecolor='firebrick', hatch='//', lw=1.2,
+                  label='no-go zone' if i == 0 else None)
+    for i, r in enumerate(rings['margin']):
+        axis.plot(r[:, 0], r[:, 1], ls='--', lw=0.8, color='0.5',
+                  label=f'margin {TRACK_MARGIN_M:g} m' if i == 0 else None)
+    axis.plot(plan.x_m, plan.y_m, '-', lw=1.0, color=COLORS['generated'], label='plan')
+    if plan.stop.any():
+        axis.plot(plan.x_m[plan.stop], plan.y_m[plan.stop], 's', ms=3, color='tab:red',
+                  label='standstill')
+    axis.plot(plan.x_m[0], plan.y_m[0], 'k>', ms=7, label='start')
+    axis.set_xlim(x0 - 5, x1 + 5)
+    axis.set_ylim(y0 - 5, y1 + 5)
+    axis.set_aspect('equal')
+    axis.set_xlabel('X [m]')
+    axis.set_ylabel('Y [m]')
+    axis.legend(fontsize=7, loc='upper right')
+    name = area.name or f'{x1 - x0:.0f} m x {y1 - y0:.0f} m area'
+    fig.suptitle(f'Generated case: plan {plan.plan_id} on the {name}', fontsize=10)
+    return fig
+
+
 FIGURES = {
     'msdv_bars': msdv_bars,
+    'track_path': track_path,
     'event_window': event_window,
     'spectra_unweighted': lambda a: spectra(a, weighted=False),
     'spectra_weighted': lambda a: spectra(a, weighted=True),

@@ -14,6 +14,7 @@ from typing import Any
 
 import pandas as pd
 
+from road2track_core.vocabulary import PAIRED_CONDITIONS, Condition
 from road2track_report.analysis import AXIS_UNIT, Analysis
 
 CSS = """
@@ -157,14 +158,14 @@ def msdv_table_html(df: pd.DataFrame, total_axes: Sequence[str], mean: bool,
     the filter kept.
     """
     def cell(row: pd.Series, cond: str) -> str:
-        v = row[cond]
-        if not (isinstance(v, float) and math.isfinite(v)):
+        value = row[cond]
+        if not (isinstance(value, float) and math.isfinite(value)):
             return '<td>x</td>'
-        text = fmt(v)
+        text = fmt(value)
         if mean and cond != 'generated':
-            sd, n = row[f'{cond}_sd'], row[f'{cond}_n']
-            text += f' &plusmn; {fmt(sd, 2)}' if math.isfinite(sd) else ''
-            text += f' <small>(n={int(n)})</small>'
+            spread, count = row[f'{cond}_sd'], row[f'{cond}_n']
+            text += f' &plusmn; {fmt(spread, 2)}' if math.isfinite(spread) else ''
+            text += f' <small>(n={int(count)})</small>'
         kept = row.get(f'{cond}_kept_pct', math.nan)
         if filtered and isinstance(kept, float) and math.isfinite(kept):
             text += f' <small>(kept {kept:.0f} %)</small>'
@@ -173,8 +174,8 @@ def msdv_table_html(df: pd.DataFrame, total_axes: Sequence[str], mean: bool,
     head = ('<tr><th class="text"></th><th>Generated</th><th>%</th><th>Test-track</th>'
             '<th>%</th><th>On-road</th></tr>')
     rows = []
-    for _, r in df.iterrows():
-        axis = r['axis']
+    for _, table_row in df.iterrows():
+        axis = table_row['axis']
         if axis == 'total_all':
             name = 'MSDV<sub>total</sub> (all axes of the case)'
         elif axis == 'total':
@@ -184,10 +185,11 @@ def msdv_table_html(df: pd.DataFrame, total_axes: Sequence[str], mean: bool,
         unit = AXIS_UNIT.get(axis, 'm/s^1.5').replace('^1.5', '<sup>1.5</sup>')
         cls = 'matched' if axis in ('x', 'y', 'yaw') else ''
         rows.append(f'<tr class="{cls}"><td class="text">{name} [{unit}]</td>'
-                    + cell(r, 'generated') + f'<td>{fmt_pct(r["generated_pct"]) or "x"}</td>'
-                    + cell(r, 'test-track')
-                    + f'<td>{fmt_pct(r["test-track_pct"]) or "x"}</td>'
-                    + cell(r, 'on-road') + '</tr>')
+                    + cell(table_row, 'generated')
+                    + f'<td>{fmt_pct(table_row["generated_pct"]) or "x"}</td>'
+                    + cell(table_row, Condition.TEST_TRACK)
+                    + f'<td>{fmt_pct(table_row["test-track_pct"]) or "x"}</td>'
+                    + cell(table_row, Condition.ON_ROAD) + '</tr>')
     return f'<table><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
 
 
@@ -209,7 +211,8 @@ def summary_items(a: Analysis) -> list[str]:
         r = tot.iloc[0]
         axes = ', '.join(a.settings.total_axes)
         out.append(f'MSDV<sub>total</sub> ({axes}), mean over complete '
-                   f'runs: test-track {fmt(r["test-track"])}, on-road {fmt(r["on-road"])} '
+                   f'runs: test-track {fmt(r[Condition.TEST_TRACK])}, '
+                   f'on-road {fmt(r[Condition.ON_ROAD])} '
                    f'm/s<sup>1.5</sup> ({fmt_pct(r["test-track_pct"]) or "n/a"} on the track); '
                    f'generated {fmt(r["generated"])} ({fmt_pct(r["generated_pct"]) or "n/a"}).')
     for _, t in a.tests.iterrows():
@@ -239,8 +242,8 @@ def summary_items(a: Analysis) -> list[str]:
             out.append('Mean speed [m/s]: ' + ', '.join(parts) + '.')
     mr = a.misc_runs
     if len(mr):
-        stops = [f'{c} {int(mr[(mr.condition == c)].reached_stop_level.sum())} of '
-                 f'{int((mr.condition == c).sum())}' for c in ('on-road', 'test-track')]
+        stops = [f'{cond} {int(mr[(mr.condition == cond)].reached_stop_level.sum())} of '
+                 f'{int((mr.condition == cond).sum())}' for cond in PAIRED_CONDITIONS]
         out.append(f'Runs reaching the MISC stop level ({a.settings.misc_stop_level}): '
                    + ', '.join(stops) + '.')
     for _, r in a.ndrt_summary.iterrows():

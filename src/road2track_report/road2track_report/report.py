@@ -26,13 +26,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from road2track_core import REPORT_CONDITIONS
 from road2track_core.io.files import OutputSet
-from road2track_core.vocabulary import REPORT_CONDITIONS
-from road2track_report import Error, InputError
-from road2track_report import figures as figs
-from road2track_report import render as R
+from road2track_core.vocabulary import PAIRED_CONDITIONS, Condition
 from road2track_report.analysis import Analysis, Settings, analyse
+from road2track_report.errors import Error, InputError
 from road2track_report.fidelity import summary as fidelity_summary
+import road2track_report.figures as figs
+import road2track_report.render as R
 from road2track_report.runs import Study, collect, is_complete
 
 CHROMIUM_NAMES = ('chromium', 'chromium-browser', 'google-chrome', 'google-chrome-stable')
@@ -117,24 +118,24 @@ def _json_safe(value: Any) -> Any:
 
 def summary_of(a: Analysis) -> dict[str, Any]:
     """The headline numbers as a JSON-ready dict (also written as ``summary.json``)."""
-    tm = a.table_mean.set_index('axis')
-    t1 = a.table_one.set_index('axis')
+    table_mean = a.table_mean.set_index('axis')
+    table_one = a.table_one.set_index('axis')
     out: dict[str, Any] = {
         'participants': a.study.participants(),
         'paired_participants': a.study.paired_participants(),
-        'runs': {c: len(a.study.by_condition(c)) for c in ('on-road', 'test-track')},
+        'runs': {cond: len(a.study.by_condition(cond)) for cond in PAIRED_CONDITIONS},
         'example_participant': a.example,
         'plan': None if a.study.plan is None else {
             'plan_id': a.study.plan.plan_id, 'sha256': a.study.plan.sha256,
             'source': a.study.plan.source},
-        'msdv_mean': {axis: {c: tm.loc[axis, c] for c in REPORT_CONDITIONS}
-                      | {'test-track_pct': tm.loc[axis, 'test-track_pct'],
-                         'generated_pct': tm.loc[axis, 'generated_pct']}
-                      for axis in tm.index},
-        'msdv_one_run': {axis: {c: t1.loc[axis, c] for c in REPORT_CONDITIONS}
-                         | {'test-track_pct': t1.loc[axis, 'test-track_pct'],
-                            'generated_pct': t1.loc[axis, 'generated_pct']}
-                         for axis in t1.index},
+        'msdv_mean': {axis: {case: table_mean.loc[axis, case] for case in REPORT_CONDITIONS}
+                      | {'test-track_pct': table_mean.loc[axis, 'test-track_pct'],
+                         'generated_pct': table_mean.loc[axis, 'generated_pct']}
+                      for axis in table_mean.index},
+        'msdv_one_run': {axis: {case: table_one.loc[axis, case] for case in REPORT_CONDITIONS}
+                         | {'test-track_pct': table_one.loc[axis, 'test-track_pct'],
+                            'generated_pct': table_one.loc[axis, 'generated_pct']}
+                         for axis in table_one.index},
         'tests': a.tests.to_dict(orient='records'),
         'anova': a.anova.to_dict(orient='records'),
         'misc_max_fit': a.misc_fit,
@@ -143,10 +144,10 @@ def summary_of(a: Analysis) -> dict[str, Any]:
         'ndrt': a.ndrt_summary.to_dict(orient='records'),
         'speed': a.speed_summary.to_dict(orient='records'),
         'alignment': a.alignments.to_dict(orient='records'),
-        'problems': [p.as_row() for p in a.study.problems],
+        'problems': [problem.as_row() for problem in a.study.problems],
         'notes': list(a.notes),
-        'settings': {k: (list(v) if isinstance(v, tuple) else v)
-                     for k, v in asdict(a.settings).items()},
+        'settings': {name: (list(value) if isinstance(value, tuple) else value)
+                     for name, value in asdict(a.settings).items()},
     }
     return _json_safe(out)
 
@@ -271,8 +272,8 @@ def _header_html(a: Analysis) -> str:
     now = _dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')
     n_part = len(study.participants())
     header = (f'<p>Written {now} from {len(study.files)} MCAP file(s): {n_part} participant(s), '
-              f'{len(study.by_condition("on-road"))} on-road and '
-              f'{len(study.by_condition("test-track"))} test-track run(s); '
+              f'{len(study.by_condition(Condition.ON_ROAD))} on-road and '
+              f'{len(study.by_condition(Condition.TEST_TRACK))} test-track run(s); '
               f'{len(study.paired_participants())} participant(s) with both conditions. '
               f'Generated case: {html.escape(_plan_text(a))}.</p>')
     items = ''.join(f'<li>{s}</li>' for s in R.summary_items(a))
@@ -307,7 +308,10 @@ def _runs_section(a: Analysis, tables: dict[str, pd.DataFrame], pngs: dict[str, 
         f'<p>{len(study.runs)} run(s), {n_complete} complete (vehicle data to the planned '
         'duration). Full paths in the CSV.' + R.csv_link('runs', folder) + '</p>'
         f'<details{" open" if len(study.runs) <= 24 else ""}><summary>Every run</summary>'
-        + runs_table + '</details>'))
+        + runs_table + '</details>'
+        + R.figure_html('track_path', pngs.get('track_path'), "The generated case's path on "
+                        'its test area (edge, no-go zones hatched, the 1 m margin dashed).',
+                        folder, [])))
 
 
 def _problems_section(a: Analysis, tables: dict[str, pd.DataFrame],

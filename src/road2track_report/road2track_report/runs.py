@@ -25,15 +25,26 @@ from typing import Any
 
 import numpy as np
 
-from road2track_core.errors import PlanError
-from road2track_core.plan import TrackPlan, plan_from_points
-from road2track_core.vocabulary import REPORT_CONDITIONS, SESSION_CONDITIONS, AbortSource
-from road2track_report import InputError
+from road2track_core import (
+    REPORT_CONDITIONS,
+    SESSION_CONDITIONS,
+    AbortSource,
+    PlanError,
+    TrackPlan,
+    plan_from_points,
+)
+from road2track_core import io as mcap_io
+from road2track_core.io import bag, plan_files
+from road2track_core.io.bag import split_key
+from road2track_core.io.plan_files import load_plan
+from road2track_core.vocabulary import PAIRED_CONDITIONS, Condition
+from road2track_report.errors import InputError
 
 _CONDITION_ALIASES = {
-    'on-road': 'on-road', 'onroad': 'on-road', 'on_road': 'on-road', 'road': 'on-road',
-    'test-track': 'test-track', 'testtrack': 'test-track', 'test_track': 'test-track',
-    'track': 'test-track', 'generated': 'generated', 'simulated': 'generated',
+    **{name: Condition.ON_ROAD for name in (Condition.ON_ROAD, 'onroad', 'on_road', 'road')},
+    **{name: Condition.TEST_TRACK for name in (Condition.TEST_TRACK, 'testtrack', 'test_track',
+                                               'track')},
+    Condition.GENERATED: Condition.GENERATED, 'simulated': Condition.GENERATED,
 }
 
 TOPIC_KEYS = ('vehicle/state', 'misc/rating', 'misc/prompt', 'misc/ndrt', 'abort', 'plan',
@@ -204,8 +215,8 @@ class Study:
 
     def paired_participants(self) -> list[str]:
         """Participants with both an on-road and a test-track run."""
-        road = {r.participant_id for r in self.by_condition('on-road')}
-        track = {r.participant_id for r in self.by_condition('test-track')}
+        road = {run.participant_id for run in self.by_condition(Condition.ON_ROAD)}
+        track = {run.participant_id for run in self.by_condition(Condition.TEST_TRACK)}
         return sorted(road & track, key=natural_key)
 
 
@@ -228,8 +239,6 @@ def find_mcap_files(paths: Iterable[str | os.PathLike]) -> list[Path]:
         raise InputError('no runs given: expected MCAP files or folders of them')
     for p in given:
         if p.is_dir():
-            from road2track_core.io import bag
-
             if bag.is_bag(p):  # a rosbag2 bag: its files, as its metadata.yaml lists them
                 try:
                     found = bag.mcap_files(p)
@@ -244,7 +253,6 @@ def find_mcap_files(paths: Iterable[str | os.PathLike]) -> list[Path]:
             out.append(p)
         else:
             raise InputError(f'{p}: no such file or folder')
-    from road2track_core.io.bag import split_key
 
     # split order (run_10 after run_9), as a bag's metadata.yaml lists its files
     unique = sorted({q.resolve(): q for q in out}.values(), key=split_key)
@@ -274,13 +282,11 @@ class _Raw:
 
 
 def _read_file(path: Path, vectorised: bool = True) -> _Raw:
-    """Read one recording with the suite's reader (:func:`road2track_core.io.mcap_io.read_file`).
+    """Read one recording with the suite's reader (:func:`road2track_core.io.read_file`).
 
     ``vectorised=False`` decodes every vehicle state one by one (the plain path the tests
     compare the fast one with).
     """
-    from road2track_core.io import mcap_io
-
     damage: list[str] = []
     try:
         match = _match_topics(mcap_io.topic_types(path))
@@ -376,7 +382,6 @@ def load_plan_file(path: str | os.PathLike) -> TrackPlan:
     path = Path(path)
     if not path.is_file():
         raise InputError(f'--plan {path}: no such file')
-    from road2track_core.io.plan_files import load_plan
 
     try:
         return load_plan(path)
@@ -427,7 +432,7 @@ def load_run(path: Path, problems: list[RunProblem],
         return None
     ident = _session_from(raw)
     if ident is None and raw.messages.get('plan') and plans is not None and (
-            'road2track.plan' in raw.metadata or not raw.messages.get('vehicle/state')):
+            plan_files.METADATA_NAME in raw.metadata or not raw.messages.get('vehicle/state')):
         _add_plan_file(raw, path, problems, plans)
         return None
     identity = _identity(ident, path, problems)
@@ -693,8 +698,8 @@ def _longest_runs(merged: list[Run], problems: list[RunProblem]) -> list[Run]:
 def _add_unpaired(study: Study) -> None:
     """A problem for every participant with a driven run in only one of the two conditions."""
     for pid in study.participants():
-        have = {r.condition for r in study.runs if r.participant_id == pid}
-        missing = [c for c in ('on-road', 'test-track') if c not in have]
+        have = {run.condition for run in study.runs if run.participant_id == pid}
+        missing = [cond for cond in PAIRED_CONDITIONS if cond not in have]
         if missing and have - {'generated'}:
             study.problems.append(RunProblem('', pid, ', '.join(missing), 'unpaired',
                                              f'no {" and no ".join(missing)} run of {pid}',
@@ -763,7 +768,8 @@ def is_complete(r: Run, tolerance_s: float = 5.0) -> bool:
 def _choose_plan(plan_path: str | os.PathLike | None, runs: list[Run],
                  problems: list[RunProblem], found: list[TrackPlan]) -> TrackPlan | None:
     """The generated case: ``--plan``, else a plan file among the runs, else a recorded plan."""
-    recorded = [r.plan for r in runs if r.condition == 'test-track' and r.plan is not None]
+    recorded = [run.plan for run in runs
+                if run.condition == Condition.TEST_TRACK and run.plan is not None]
     if plan_path is not None:
         plan, origin = load_plan_file(plan_path), '--plan'
     elif found:
@@ -779,11 +785,11 @@ def _choose_plan(plan_path: str | os.PathLike | None, runs: list[Run],
                 f'plan file {other.plan_id} ({other.sha256[:12]}) among the runs differs from '
                 f'{origin} {plan.plan_id} ({plan.sha256[:12]})',
                 f'not used; the generated case is {plan.source}'))
-    for r in runs:
-        if r.plan is not None and r.plan is not plan and r.plan.sha256 != plan.sha256:
+    for run in runs:
+        if run.plan is not None and run.plan is not plan and run.plan.sha256 != plan.sha256:
             problems.append(RunProblem(
-                r.path_text, r.participant_id, r.condition, 'plan',
-                f'recorded plan {r.plan.plan_id} ({r.plan.sha256[:12]}) differs from '
+                run.path_text, run.participant_id, run.condition, 'plan',
+                f'recorded plan {run.plan.plan_id} ({run.plan.sha256[:12]}) differs from '
                 f'{origin} {plan.plan_id} ({plan.sha256[:12]})',
                 f'the run is used; the generated case is {plan.source}'))
     return plan

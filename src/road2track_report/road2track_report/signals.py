@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from road2track_report import AnalysisError, InputError
+from road2track_report.errors import AnalysisError, InputError
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ import warnings
 
 import numpy as np
 
-from road2track_report import AnalysisError
+from road2track_report.errors import AnalysisError
 
 
 def _finite(values: Sequence[float], what: str) -> np.ndarray:

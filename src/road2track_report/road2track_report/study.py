@@ -36,10 +36,46 @@ from pathlib import Path
 
 import numpy as np
 
-from road2track_report import InputError
+from road2track_core.io import Writer, type_encoder
+from road2track_core.io.plan_files import save_plan
+from road2track_core.params import Param, check_fields
+from road2track_core.plan import TrackPlan, plan_to_msg_dict
+from road2track_core.vocabulary import Condition
+from road2track_report.errors import InputError
 
 EPOCH_S = 1_780_000_000.0  # the study's first day (2026-05-28 UTC), ROS time of the first run
 VEHICLE_STATE = 'road2track_interfaces/msg/VehicleState'
+
+
+def _spec(field: str, default, description: str, low=None, high=None) -> Param:
+    return Param(f'StudySpec.{field}', default, description, min_value=low, max_value=high,
+                 field=field)
+
+
+#: The limits of :class:`StudySpec` (no node declares them; the defaults are the dataclass's:
+#: ``test_study.py`` checks it). ``road_gain_spread < 0.5``, ``misc_slope > 0`` and
+#: ``road_misc_max`` are checked by hand.
+SPEC_PARAMS = (
+    _spec('participants', 8, 'Number of participants.', 2),
+    _spec('duration_s', 300.0, 'Planned duration of every run [s].', 120.0, 4 * 3600.0),
+    _spec('vehicle_rate_hz', 50.0, 'Rate of vehicle/state [Hz].', 10.0, 200.0),
+    _spec('track_ratio', 0.88, 'Test-track acceleration relative to the road [-].', 0.1, 2.0),
+    _spec('generated_ratio', 0.90, 'Plan acceleration relative to the road reference [-].',
+          0.1, 2.0),
+    _spec('track_speed_ratio', 0.35, 'Track speed relative to the road [-].', 0.05, 1.0),
+    _spec('road_gain_spread', 0.05, 'On-road participant gains span 1 +- spread [-] (< 0.5).',
+          0.0),
+    _spec('track_stop_delay_s', 0.6, 'Extra hold of each standstill on the track [s].',
+          0.0, 10.0),
+    _spec('traffic_delay_max_s', 3.0, 'On-road standstills last up to this much longer [s].',
+          0.0, 30.0),
+    _spec('misc_slope', 1.0, 'Track MISC_max relative to road MISC_max [-] (> 0).', None, 3.0),
+    _spec('ndrt_interval_s', 90.0, 'Time between NDRT events in the video [s].', 10.0),
+    _spec('noise_mps2', 0.02, 'White noise added to the measured accelerations [m/s^2].',
+          0.0, 1.0),
+    _spec('problems', False, 'Also write the folder of problem runs.'),
+    _spec('seed', 7, 'Random seed.'),
+)
 
 
 @dataclass(frozen=True)
@@ -83,24 +119,12 @@ class StudySpec:
 
     def __post_init__(self) -> None:
         """Check the values; raise :class:`InputError` naming the first bad one."""
-        checks = [
-            ('participants', self.participants >= 2, 'an integer >= 2'),
-            ('duration_s', 120.0 <= self.duration_s <= 4 * 3600, 'between 120 and 14400 s'),
-            ('vehicle_rate_hz', 10.0 <= self.vehicle_rate_hz <= 200.0, 'between 10 and 200 Hz'),
-            ('track_ratio', 0.1 <= self.track_ratio <= 2.0, 'between 0.1 and 2'),
-            ('generated_ratio', 0.1 <= self.generated_ratio <= 2.0, 'between 0.1 and 2'),
-            ('track_speed_ratio', 0.05 <= self.track_speed_ratio <= 1.0, 'between 0.05 and 1'),
-            ('road_gain_spread', 0.0 <= self.road_gain_spread < 0.5, 'in [0, 0.5)'),
-            ('track_stop_delay_s', 0.0 <= self.track_stop_delay_s <= 10.0, 'in [0, 10] s'),
-            ('traffic_delay_max_s', 0.0 <= self.traffic_delay_max_s <= 30.0, 'in [0, 30] s'),
-            ('misc_slope', 0.0 < self.misc_slope <= 3.0, 'in (0, 3]'),
-            ('ndrt_interval_s', 10.0 <= self.ndrt_interval_s, '>= 10 s'),
-            ('noise_mps2', 0.0 <= self.noise_mps2 <= 1.0, 'in [0, 1] m/s^2'),
-        ]
-        for name, ok, expected in checks:
-            if not ok:
-                raise InputError(f'StudySpec.{name}: expected {expected}, got '
-                                 f'{getattr(self, name)!r}')
+        check_fields(self, SPEC_PARAMS, InputError)
+        if not self.road_gain_spread < 0.5:
+            raise InputError(f'StudySpec.road_gain_spread: expected in [0, 0.5), got '
+                             f'{self.road_gain_spread!r}')
+        if not self.misc_slope > 0:
+            raise InputError(f'StudySpec.misc_slope: expected in (0, 3], got {self.misc_slope!r}')
         if self.road_misc_max is not None and (
                 not self.road_misc_max or any(not 0 <= v <= 10 for v in self.road_misc_max)):
             raise InputError('StudySpec.road_misc_max: expected MISC levels 0-10, got '
@@ -346,8 +370,6 @@ def _write_messages(path: Path, rs: _RunSpec, events: list[_Event], n_v: int,
     The session and the plan first, then the first ``n_v`` vehicle states with the
     (time-sorted) ``events`` in between.
     """
-    from road2track_core.io.mcap_io import Writer
-
     sig = rs.signals
     with Writer(path, chunk_size=chunk_size, metadata=metadata) as w:
         if session is not None:
@@ -400,10 +422,6 @@ def _vehicle_states(rs: _RunSpec, n: int) -> tuple[list[bytes], list[int]]:
     Encoded at once with numpy (a 25-minute run at 50 Hz is 75,000 messages); a sample is
     checked byte for byte against the generic encoder, which encodes them all otherwise.
     """
-    from mcap_ros2._dynamic import serialize_dynamic
-
-    from road2track_core.io.mcap_io import message_definition
-
     sig, extra = rs.signals, rs.extra_axes
     t_abs = rs.start_abs + sig['t'][:n]
     sec = np.floor(t_abs)
@@ -424,7 +442,7 @@ def _vehicle_states(rs: _RunSpec, n: int) -> tuple[list[bytes], list[int]]:
     a['seq'] = np.arange(n) % 16
     blob = a.tobytes()
     datas = [blob[i:i + 128] for i in range(0, 128 * n, 128)]
-    encode = serialize_dynamic(VEHICLE_STATE, message_definition(VEHICLE_STATE))[VEHICLE_STATE]
+    encode = type_encoder(VEHICLE_STATE)
     sample = sorted({0, n - 1, *range(0, n, max(1, n // 50))}) if n else []
     if any(encode(d) != datas[i] for i, d in zip(sample, _state_dicts(rs, sample),
                                                   strict=True)):
@@ -454,9 +472,6 @@ def _plan_points(gen: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def _write_plan(path: Path, pts: dict[str, np.ndarray], plan_id: str) -> dict:
     """Write the plan MCAP file; return the Plan message dict."""
-    from road2track_core.io.plan_files import save_plan
-    from road2track_core.plan import TrackPlan, plan_to_msg_dict
-
     plan = TrackPlan(**{k: np.asarray(v) for k, v in pts.items()}, ts_s=0.1, plan_id=plan_id)
     save_plan(plan, path)
     return plan_to_msg_dict(plan, stamp_s=EPOCH_S)
@@ -492,28 +507,29 @@ def generate_study(folder: str | os.PathLike, spec: StudySpec | None = None) -> 
     truth = StudyTruth(spec=spec, folder=folder, plan_path=plan_path, run_paths={},
                        road_gain={}, misc_max={}, ndrt_final={}, aborted={},
                        stop_departures={}, generated_departures=list(gen['dep']))
-    for i, pid in enumerate(pids):
-        road_first = i % 2 == 0
-        for cond in ('on-road', 'test-track'):
-            session_number = 1 if (cond == 'on-road') == road_first else 2
-            start = EPOCH_S + 86400.0 * (4 * i + 5 * (session_number - 1))
-            on_road = cond == 'on-road'
-            rs = _study_run(rng, legs, spec, pid, cond, session_number, start,
-                            gain=float(gains[i]),
-                            misc_top=road_max[i] if on_road else track_max[i],
+    for index, pid in enumerate(pids):
+        road_first = index % 2 == 0
+        for cond in (Condition.ON_ROAD, Condition.TEST_TRACK):
+            session_number = 1 if (cond == Condition.ON_ROAD) == road_first else 2
+            start = EPOCH_S + 86400.0 * (4 * index + 5 * (session_number - 1))
+            on_road = cond == Condition.ON_ROAD
+            run_spec = _study_run(rng, legs, spec, pid, cond, session_number, start,
+                            gain=float(gains[index]),
+                            misc_top=road_max[index] if on_road else track_max[index],
                             plan_msg=None if on_road else plan_msg)
             path = folder / 'runs' / f'{pid}_{cond}.mcap'
-            abort_t, count = _write_run(path, rs, spec)
+            abort_t, count = _write_run(path, run_spec, spec)
             key = (pid, cond)
             truth.run_paths[key] = path
-            misc = rs.misc
-            truth.misc_max[key] = max(misc[:next((j + 1 for j, v in enumerate(misc) if v >= 6),
-                                                 len(misc))])
+            levels = run_spec.misc
+            stop = next((minute + 1 for minute, level in enumerate(levels) if level >= 6),
+                        len(levels))
+            truth.misc_max[key] = max(levels[:stop])
             truth.ndrt_final[key] = count
-            truth.stop_departures[key] = list(rs.signals['dep'])
+            truth.stop_departures[key] = list(run_spec.signals['dep'])
             if abort_t is not None:
                 truth.aborted[key] = abort_t
-        truth.road_gain[pid] = float(gains[i])
+        truth.road_gain[pid] = float(gains[index])
     if spec.problems:
         _write_problems(folder / 'problems', legs, spec, truth, rng)
     return truth
@@ -546,11 +562,11 @@ def _study_run(rng: np.random.Generator, legs: list[_Leg], spec: StudySpec, pid:
     """
     minutes = int(spec.duration_s // 60)
     n_ndrt = len(np.arange(spec.ndrt_interval_s / 2, spec.duration_s, spec.ndrt_interval_s))
-    if cond == 'on-road':
+    if cond == Condition.ON_ROAD:
         delays = list(rng.uniform(0.0, spec.traffic_delay_max_s, len(legs)))
         sig = _render(legs, spec.vehicle_rate_hz, spec.duration_s, delays)
-        for k in ('ax', 'ay', 'yaw_rate'):
-            sig[k] = sig[k] * gain
+        for key in ('ax', 'ay', 'yaw_rate'):
+            sig[key] = sig[key] * gain
         extra_scale, p_ndrt_miss = 1.0, 0.3
     else:
         sig = _render(legs, spec.vehicle_rate_hz, spec.duration_s, [spec.track_stop_delay_s])
@@ -560,16 +576,16 @@ def _study_run(rng: np.random.Generator, legs: list[_Leg], spec: StudySpec, pid:
         sig['yaw_rate'] = sig['yaw_rate'] * spec.track_yaw_gain
         extra_scale, p_ndrt_miss = 0.4, 0.7
     ndrt_missed = {int(rng.integers(0, n_ndrt))} if rng.random() < p_ndrt_miss else set()
-    m = sig['t'].size
-    for k in ('ax', 'ay'):
-        sig[k] = sig[k] + rng.normal(0.0, spec.noise_mps2, m)
+    samples = sig['t'].size
+    for key in ('ax', 'ay'):
+        sig[key] = sig[key] + rng.normal(0.0, spec.noise_mps2, samples)
     extra = {'az': extra_scale * 0.3 * np.sin(2 * np.pi * 0.3 * sig['t'])
-             + rng.normal(0.0, 0.05 * extra_scale, m),
+             + rng.normal(0.0, 0.05 * extra_scale, samples),
              'roll': extra_scale * 0.02 * np.sin(2 * np.pi * 0.4 * sig['t']),
              'pitch': extra_scale * 0.015 * np.sin(2 * np.pi * 0.25 * sig['t'] + 1.0)}
     misc = _misc_levels(misc_top, minutes, rise_frac=float(rng.uniform(0.5, 0.9)))
-    skip = {int(k) for k in rng.choice(np.arange(1, minutes + 1), size=1)}
-    self_rep = {int(k) for k in rng.choice(np.arange(1, minutes + 1), size=2)}
+    skip = {int(key) for key in rng.choice(np.arange(1, minutes + 1), size=1)}
+    self_rep = {int(key) for key in rng.choice(np.arange(1, minutes + 1), size=2)}
     return _RunSpec(pid, cond, session_number, start, sig, extra, misc, skip, self_rep,
                     ndrt_missed, plan_msg)
 
@@ -585,20 +601,20 @@ def _write_problems(folder: Path, legs: list[_Leg], spec: StudySpec, truth: Stud
         return _RunSpec(pid, cond, session, EPOCH_S + 86400.0 * 200, sig, {},
                         _misc_levels(2, minutes, 0.6), set(), set(), set(), None)
 
-    p = folder / 'P90_on-road_nometa.mcap'
-    _write_run(p, run('P90', 'on-road'), spec, with_metadata=False, with_session=False)
-    truth.problem_paths['no-metadata'] = p
-    p = folder / 'P91_on-road_truncated.mcap'
-    _write_run(p, run('P91', 'on-road'), spec, chunk_size=16 * 1024)
-    data = p.read_bytes()
-    p.write_bytes(data[:int(len(data) * 0.6)])
-    truth.problem_paths['truncated'] = p
-    p = folder / 'P92_test-track_novehicle.mcap'
-    _write_run(p, run('P92', 'test-track'), spec, with_vehicle=False)
-    truth.problem_paths['no-vehicle-state'] = p
-    p = folder / 'P93_test-track_short.mcap'
-    _write_run(p, run('P93', 'test-track'), spec, end_s=0.5 * spec.duration_s)
-    truth.problem_paths['partial'] = p
-    p = folder / 'P01_on-road_false-start.mcap'
-    _write_run(p, run('P01', 'on-road', session=9), spec, end_s=40.0)
-    truth.problem_paths['duplicate'] = p
+    path = folder / 'P90_on-road_nometa.mcap'
+    _write_run(path, run('P90', Condition.ON_ROAD), spec, with_metadata=False, with_session=False)
+    truth.problem_paths['no-metadata'] = path
+    path = folder / 'P91_on-road_truncated.mcap'
+    _write_run(path, run('P91', Condition.ON_ROAD), spec, chunk_size=16 * 1024)
+    data = path.read_bytes()
+    path.write_bytes(data[:int(len(data) * 0.6)])
+    truth.problem_paths['truncated'] = path
+    path = folder / 'P92_test-track_novehicle.mcap'
+    _write_run(path, run('P92', Condition.TEST_TRACK), spec, with_vehicle=False)
+    truth.problem_paths['no-vehicle-state'] = path
+    path = folder / 'P93_test-track_short.mcap'
+    _write_run(path, run('P93', Condition.TEST_TRACK), spec, end_s=0.5 * spec.duration_s)
+    truth.problem_paths['partial'] = path
+    path = folder / 'P01_on-road_false-start.mcap'
+    _write_run(path, run('P01', Condition.ON_ROAD, session=9), spec, end_s=40.0)
+    truth.problem_paths['duplicate'] = path

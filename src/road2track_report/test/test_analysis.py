@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from road2track_core.io.mcap_io import Writer
+from road2track_core.io import Writer
 from road2track_report import InputError
 from road2track_report.analysis import Settings, analyse
 from road2track_report.runs import collect
@@ -109,6 +109,17 @@ def test_example_participant_must_exist(small):
     assert (rows.msdv_raw > rows.msdv).all()
     with pytest.raises(InputError, match='lowpass_design'):
         Settings(lowpass_design='chebyshev')
+
+
+def test_settings_rows_defaults_are_the_settings_defaults():
+    from road2track_report.analysis import SETTINGS_PARAMS
+    d = Settings()
+    for row in SETTINGS_PARAMS:
+        assert getattr(d, row.field) == row.default, row.name
+    with pytest.raises(InputError, match=r'fs_hz .*10 to 1000'):
+        Settings(fs_hz=2000.0)
+    with pytest.raises(InputError, match=r'min_stop_s .*>= 0'):
+        Settings(min_stop_s=-1.0)
 
 
 def test_the_prompt_period_is_taken_from_the_recorded_prompts(tmp_path):

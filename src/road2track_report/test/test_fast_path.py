@@ -1,7 +1,7 @@
 """The fast reading path (message index + vectorised CDR) gives the report the plain path gives.
 
 The speed-up of issue 19 must not change a number: a small generated study is analysed once
-read through :func:`road2track_core.io.mcap_io.read_file`'s fast path and once with every message
+read through :func:`road2track_core.io.read_file`'s fast path and once with every message
 parsed by the ``mcap`` reader and decoded one by one, and every table is compared (1e-9).
 """
 
@@ -11,7 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from road2track_core.io import mcap_io
+from road2track_core import io as mcap_io
+from road2track_core.io.mcap_states import indexed_payloads
 from road2track_report.analysis import Settings, analyse
 from road2track_report.report import summary_of
 from road2track_report.runs import collect
@@ -81,5 +82,5 @@ def test_the_fast_path_is_taken_and_reads_what_the_plain_one_reads(study):
     with open(path, 'rb') as fh:  # the message index path itself, not the fallback
         summary = mcap_io.read_summary(path)
         cid = next(c.id for c in summary.channels.values() if c.topic == '/vehicle/state')
-        got = mcap_io._indexed_payloads(fh, summary, [cid])
+        got = indexed_payloads(fh, summary, [cid])
     assert got is not None and len(got[cid][1]) == 6001

@@ -186,14 +186,14 @@ def test_every_table_and_figure_is_written_and_the_csv_matches(study, report):
                  'misc_max_duplicates', 'tests', 'anova', 'ndrt_summary', 'fidelity_runs',
                  'fidelity_bands', 'fidelity_running', 'fidelity_summary'):
         assert f'{name}.csv' in files, name
-    assert len(report.figure_files) == 9
+    assert len(report.figure_files) == 10
     mean = pd.read_csv(report.csv_files['msdv_table_mean'])
     assert float(_row(mean, 'total')['test-track_pct']) == pytest.approx(
         report.summary['msdv_mean']['total']['test-track_pct'], rel=1e-5)
     summary = json.loads((report.folder / 'summary.json').read_text())
     assert summary['example_participant'] == report.analysis.example
     page = report.html_path.read_text()
-    assert len(re.findall(r'<img [^>]*src="data:image/png;base64,', page)) == 9
+    assert len(re.findall(r'<img [^>]*src="data:image/png;base64,', page)) == 10
     assert 'http://' not in page and 'https://' not in page  # self-contained
     for anchor in ('problems', 'msdv', 'time', 'spectra', 'msdv-time', 'fidelity', 'misc',
                    'misc-max', 'stats', 'ndrt'):

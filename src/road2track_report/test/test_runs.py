@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from road2track_core.io.mcap_io import Writer
+from road2track_core.io import Writer
 from road2track_report import InputError
 from road2track_report.runs import collect, find_mcap_files, normalize_condition
 
@@ -207,12 +207,10 @@ def test_normalize_condition(text, expected):
 
 
 def _cdr(type_name, msg):
-    from mcap_ros2._dynamic import serialize_dynamic
-
-    from road2track_core.io.mcap_io import message_definition, normalize_type
+    from road2track_core.io import normalize_type, type_encoder
 
     full = normalize_type(type_name)
-    return serialize_dynamic(full, message_definition(full))[full](msg)
+    return type_encoder(full)(msg)
 
 
 def test_recorder_output_split_over_files_reads_as_one_run(tmp_path):

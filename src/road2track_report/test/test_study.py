@@ -2,7 +2,7 @@ import pytest
 
 from road2track_report import InputError
 from road2track_report.runs import collect
-from road2track_report.study import StudySpec, generate_study
+from road2track_report.study import SPEC_PARAMS, StudySpec, generate_study
 
 
 @pytest.mark.parametrize('field, value', [
@@ -13,6 +13,16 @@ from road2track_report.study import StudySpec, generate_study
 def test_spec_rejects_bad_values_naming_them(field, value):
     with pytest.raises(InputError, match=f'StudySpec.{field}'):
         StudySpec(**{field: value})
+
+
+def test_spec_rows_defaults_are_the_spec_defaults():
+    d = StudySpec()
+    for row in SPEC_PARAMS:
+        assert getattr(d, row.field) == row.default, row.name
+    with pytest.raises(InputError, match=r'StudySpec\.duration_s.*120 to 14400'):
+        StudySpec(duration_s=20000.0)
+    with pytest.raises(InputError, match=r'StudySpec\.road_gain_spread.*0\.5'):
+        StudySpec(road_gain_spread=0.5)
 
 
 def test_study_is_reproducible_and_readable(tmp_path):

@@ -62,7 +62,7 @@ class ProgressReporter:
     def __init__(self, node: Any, name: str | None = None) -> None:
         from std_msgs.msg import Header
 
-        from road2track_ros import qos
+        from road2track_ros import qos  # lazy: qos imports rclpy; this module takes a node
         self._node = node
         self._header = Header
         self.name = name or node.get_name()

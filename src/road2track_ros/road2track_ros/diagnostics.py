@@ -21,8 +21,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
-from road2track_core.status import Level, Status, status_name
-from road2track_ros import names
+from road2track_core import Level, Status, status_name
+import road2track_ros.names as names
 
 if TYPE_CHECKING:
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -61,7 +61,7 @@ class Diagnostics:
         self.hardware_id = hardware_id or node.get_fully_qualified_name()
         from diagnostic_msgs.msg import DiagnosticArray
 
-        from road2track_ros import qos
+        from road2track_ros import qos  # lazy: qos imports rclpy; the status rows need none
 
         self._pub = node.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.STATUS)
 

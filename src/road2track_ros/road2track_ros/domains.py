@@ -51,7 +51,7 @@ from pathlib import Path
 import sys
 import tempfile
 
-from road2track_core.errors import ConfigError
+from road2track_core import ConfigError
 
 DISCOVERY_RANGE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
 STATIC_PEERS = 'ROS_STATIC_PEERS'

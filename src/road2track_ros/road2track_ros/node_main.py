@@ -38,9 +38,15 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import get_rmw_implementation_identifier, remove_ros_args
 
-from road2track_core.errors import ConfigError
+from road2track_core import ConfigError, yamlio
 from road2track_core.yamlio import YamlError
-from road2track_ros.domains import apply_vehicle_discovery, check_vehicle_rmw
+from road2track_ros.domains import (
+    apply_vehicle_discovery,
+    check_vehicle_rmw,
+    participant_ids,
+    vehicle_domain_id,
+)
+import road2track_ros.names as names
 
 #: Exit status for a configuration error (bad parameter, missing file).
 EXIT_CONFIG = 2
@@ -105,7 +111,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     :param args: command line (``--ros-args -p name:=value --params-file f.yaml``); default argv.
     :param multithreaded: spin with a :class:`MultiThreadedExecutor`.
     :param config_errors: more error types that mean a bad configuration (besides
-        :data:`CONFIG_ERRORS`), e.g. ``motion_sickness.errors.ConfigError``.
+        :data:`CONFIG_ERRORS`), e.g. ``motion_sickness.errors.SettingsError``.
     :param node_name: the node's default name: before the node is built, :func:`graph_guard`
         refuses it if a node of that name (after remapping) is already on the domain.
     :param sole_session: (with ``node_name``) also refuse when another node publishes
@@ -201,8 +207,6 @@ def check_params_file(path: str) -> dict:
         not a parameters file (``NODE: {ros__parameters: {NAME: VALUE}}``); the message names
         the file (and the line).
     """
-    from road2track_core import yamlio
-
     try:
         doc = yamlio.load_file(path, f'--params-file {path}')
     except yamlio.YamlError as e:
@@ -286,9 +290,6 @@ def graph_guard(node_name: str, sole_session: bool = False,
 
     :raises GraphError: naming the domain and what is there.
     """
-    from road2track_ros import names
-    from road2track_ros.domains import participant_ids, vehicle_domain_id
-
     domain = vehicle_domain_id()
     probe = rclpy.create_node(node_name, enable_rosout=False, start_parameter_services=False)
     try:

@@ -12,8 +12,7 @@ from collections.abc import Iterable, Mapping
 import math
 from typing import TYPE_CHECKING, Any
 
-from road2track_core.errors import ConfigError
-from road2track_core.params import Param, out_of_range
+from road2track_core import ConfigError, Param, out_of_range
 
 if TYPE_CHECKING:
     from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -157,6 +156,7 @@ def refuse_foreign_files(node: Node) -> None:
 
     :raises ParamError: naming the file, the node and the file's sections.
     """
+    # lazy: node_main imports rclpy; the face imports this module and stays free of it
     from road2track_ros.node_main import PARAMS_FILES, section_node_names
 
     name = node.get_name()

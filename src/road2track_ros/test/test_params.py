@@ -103,8 +103,11 @@ def test_rows_are_the_one_source_of_the_settings_limits():
                                        'name': ''})['lookahead_s']) is float
     Settings(0.5, 200)
     with pytest.raises(ConfigError, match=r'^lookahead_s \(parameter stream.lookahead_s\): '
-                                          r'expected >= 0.5, got 0.1$'):
+                                          r'expected >= 0.5, got 0.1 \(range 0.5 to 30\)$'):
         Settings(lookahead_s=0.1)
+    with pytest.raises(ConfigError, match=r"^max_points \(parameter stream.max_points\): "
+                                          r"expected int, got '7'$"):
+        Settings(max_points='7')
     with pytest.raises(ConfigError, match='max_points .* expected <= 200, got 201'):
         Settings(max_points=201)
     with pytest.raises(ConfigError, match='expected a finite number, got nan'):

@@ -7,7 +7,7 @@ import pytest
 
 from road2track_core.can.codec import suite_codec
 from road2track_core.testing import circle_plan
-from vehicle_sim_node.sim import ConfigError, SimSettings, VehicleSim
+from vehicle_sim_node.sim import SIM_PARAMS, ConfigError, SimSettings, VehicleSim
 
 C = suite_codec()
 
@@ -143,6 +143,17 @@ def test_settings_are_validated():
         SimSettings(rate_hz=0)
     with pytest.raises(ConfigError, match='ax_min_mps2'):
         SimSettings(ax_min_mps2=1.0)
+    with pytest.raises(ConfigError, match=r'min_speed_mps .*>= 0\.1'):
+        SimSettings(min_speed_mps=0.05)     # the node's row, not only > 0
+    with pytest.raises(ConfigError, match=r'noise_pos_m .*<= 5'):
+        SimSettings(noise_pos_m=6.0)
+
+
+def test_rows_defaults_are_the_settings_defaults():
+    d = SimSettings()
+    for row in SIM_PARAMS:
+        if row.field is not None:
+            assert getattr(d, row.field) == row.default, row.name
 
 
 def _plan_with_a_creeping_point_before_its_standstill():

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from vehicle_sim_node.sim_clock import (
+    CLOCK_PARAMS,
     ClockConfigError,
     ClockSettings,
     LockStepClock,
@@ -122,6 +123,16 @@ def test_the_republish_period_follows_slow_participants_not_start_up():
 def test_bad_clock_settings(bad, what):
     with pytest.raises(ClockConfigError, match=what):
         ClockSettings(**bad)
+
+
+def test_clock_rows_defaults_are_the_settings_defaults():
+    d = ClockSettings()
+    fields = [row for row in CLOCK_PARAMS if row.field is not None]
+    assert {row.field for row in fields} == {'speed', 'step_s'}
+    for row in fields:
+        assert getattr(d, row.field) == row.default, row.name
+    with pytest.raises(ClockConfigError, match=r'step_s .*clock\.step_s.*0\.0001 to 1'):
+        ClockSettings(step_s=2.0)
 
 
 @pytest.mark.parametrize('text', ['', ':1', 'planner:x', 'planner:-1', 'planner:inf'])

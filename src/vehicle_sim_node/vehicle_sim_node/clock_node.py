@@ -21,31 +21,18 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
-from road2track_core.params import Param
-from road2track_ros import qos
+from road2track_ros import check_ranges, declare_all, qos
 from road2track_ros.clock import CLOCK, SIM_PROGRESS, parse_progress, to_ns, uses_sim_time
 from road2track_ros.node_main import run_node
-from road2track_ros.params import check_ranges, declare_all
 from vehicle_sim_node.sim_clock import (
+    CLOCK_PARAMS,
     ClockConfigError,
     ClockSettings,
     LockStepClock,
     Participant,
 )
 
-RO = True
-PARAMS = [
-    Param('clock.speed', 1.0, 'rate factor: simulated s per wall s (1 real time, 8 eight '
-          'times faster, 0.25 slower; 0 as fast as the participants allow)', RO, 0.0, 1000.0),
-    Param('clock.step_s', 0.02, 'simulated time per /clock step [s] (the vehicle bus period)',
-          RO, 1e-4, 1.0),
-    Param('clock.start_s', -1.0, 'simulated time at start [s since the epoch]; -1: the '
-          "machine's time at start", RO),
-    Param('clock.republish_s', 0.25, 'while waiting, re-publish the current time this often '
-          '[wall s]', RO, 0.01, 10.0),
-    Param('lockstep.participants', ['vehicle_sim_node', 'can_bridge_node', 'mpc_planner:0.3'],
-          'nodes the clock waits for: name (at most one step behind) or name:lag_s', RO),
-]
+PARAMS = list(CLOCK_PARAMS)  # vehicle_sim_node.sim_clock: ClockSettings checks them
 
 
 class ClockNode(Node):

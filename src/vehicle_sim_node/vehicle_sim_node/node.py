@@ -17,57 +17,28 @@ import math
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from road2track_core.can.errors import CanConfigError
-from road2track_core.can.transport import DEFAULT_REMOTE_URL, BusSettings
-from road2track_core.errors import VehicleParamError
-from road2track_core.params import Param
-from road2track_core.status import Level
-from road2track_core.vehicle import IDELTA, IPSI, IR, IVX, IX, IY, VehicleParams
+from road2track_core import Level, Param, VehicleParamError, settings_kwargs
+from road2track_core.can import DEFAULT_REMOTE_URL, BusSettings, CanConfigError
+from road2track_core.vehicle import IDELTA, IPSI, IR, IVX, IX, IY, VEHICLE_PARAMS, VehicleParams
 from road2track_interfaces.msg import VehicleState
-from road2track_ros import names, qos
+from road2track_ros import check_ranges, declare_all, names, qos
 from road2track_ros.clock import CLOCK, ProgressReporter, to_ns, uses_sim_time
 from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import check_ranges, declare_all
 from vehicle_sim_node.errors import ConfigError
 from vehicle_sim_node.runner import SimRunner
-from vehicle_sim_node.sim import SimSettings
+from vehicle_sim_node.sim import SIM_PARAMS, SimSettings, area_of
 
 SIM_TRUTH = names.SIM_TRUTH   # road2track_interfaces/VehicleState, noise-free, 10 Hz
 
 RO = True
-_D = SimSettings()
 PARAMS = [
     Param('bus.interface', 'remote', 'CAN backend: socketcan, virtual or remote', RO),
     Param('bus.channel', 'vcan0', 'SocketCAN / virtual channel name', RO),
     Param('bus.remote_url', DEFAULT_REMOTE_URL, 'python-can-remote server URL', RO),
-    Param('sim.rate_hz', _D.rate_hz, 'vehicle bus rate and simulation step [Hz]', RO, 1, 1000),
-    Param('sim.x0_m', _D.x0_m, 'start position X, track frame [m]', RO),
-    Param('sim.y0_m', _D.y0_m, 'start position Y, track frame [m]', RO),
-    Param('sim.psi0_rad', _D.psi0_rad, 'start heading, counter-clockwise from +X [rad]', RO),
-    Param('follower.min_speed_mps', _D.min_speed_mps, "the follower's minimum speed while "
-          'driving (commanded stops excepted) [m/s]', RO, 0.1, 5.0),
-    Param('follower.lookahead_min_m', _D.lookahead_min_m, 'pure-pursuit look-ahead at '
-          'standstill [m]', RO, 0.5, 20.0),
-    Param('follower.lookahead_time_s', _D.lookahead_time_s, 'pure-pursuit look-ahead per m/s '
-          '[s]', RO, 0.0, 5.0),
-    Param('follower.speed_gain_1ps', _D.speed_gain_1ps, 'speed controller gain [1/s]', RO,
-          0.01, 20.0),
-    Param('follower.stop_decel_mps2', _D.stop_decel_mps2, 'deceleration on a stop request '
-          '[m/s^2]', RO, 0.1, 10.0),
-    Param('follower.command_timeout_s', _D.command_timeout_s, 'command frame silence after '
-          'which the follower stops by itself [s]', RO, 0.02, 10.0),
-    Param('noise.accel_mps2', _D.noise_accel_mps2, 'accelerometer noise, 1 sigma [m/s^2]', RO,
-          0.0, 5.0),
-    Param('noise.rate_radps', _D.noise_rate_radps, 'gyro noise, 1 sigma [rad/s]', RO, 0.0, 1.0),
-    Param('noise.speed_mps', _D.noise_speed_mps, 'speed noise, 1 sigma [m/s]', RO, 0.0, 2.0),
-    Param('noise.pos_m', _D.noise_pos_m, 'position noise, 1 sigma [m]', RO, 0.0, 5.0),
-    Param('noise.heading_rad', _D.noise_heading_rad, 'heading noise, 1 sigma [rad]', RO,
-          0.0, 1.0),
-    Param('noise.seed', _D.seed, 'random seed of the sensor noise', RO),
-] + [Param(f'vehicle.{k}', float(val), f'bicycle model: {k.rsplit("_", 1)[0]} '
-           f'[{k.rsplit("_", 1)[1]}] (default VW e-Golf)', RO)
-     for k, val in VehicleParams().__dict__.items()]
+    *SIM_PARAMS,  # vehicle_sim_node.sim: SimSettings checks them
+    *VEHICLE_PARAMS,  # road2track_core.vehicle: VehicleParams checks them
+]
 
 
 def settings_from_params(v: dict) -> tuple[BusSettings, SimSettings]:
@@ -78,17 +49,8 @@ def settings_from_params(v: dict) -> tuple[BusSettings, SimSettings]:
         veh = VehicleParams(**{k.split('.', 1)[1]: v[k] for k in v if k.startswith('vehicle.')})
     except VehicleParamError as e:
         raise ConfigError(str(e)) from e
-    sim = SimSettings(
-        rate_hz=v['sim.rate_hz'], x0_m=v['sim.x0_m'], y0_m=v['sim.y0_m'],
-        psi0_rad=v['sim.psi0_rad'], min_speed_mps=v['follower.min_speed_mps'],
-        lookahead_min_m=v['follower.lookahead_min_m'],
-        lookahead_time_s=v['follower.lookahead_time_s'],
-        speed_gain_1ps=v['follower.speed_gain_1ps'],
-        stop_decel_mps2=v['follower.stop_decel_mps2'],
-        command_timeout_s=v['follower.command_timeout_s'],
-        noise_accel_mps2=v['noise.accel_mps2'], noise_rate_radps=v['noise.rate_radps'],
-        noise_speed_mps=v['noise.speed_mps'], noise_pos_m=v['noise.pos_m'],
-        noise_heading_rad=v['noise.heading_rad'], seed=v['noise.seed'], vehicle=veh)
+    sim = SimSettings(area=area_of(v['sim.area']), vehicle=veh,
+                      **settings_kwargs(SIM_PARAMS, v))
     return bus, sim
 
 
@@ -118,7 +80,8 @@ class VehicleSimNode(Node):
         self.create_timer(1.0, self._diag)
         self.create_timer(0.1, self._truth)
         self.get_logger().info(f'simulated vehicle on {bus.describe()} at '
-                               f'({sim.x0_m}, {sim.y0_m}) m, {sim.rate_hz:g} Hz, '
+                               f'({sim.x0_m}, {sim.y0_m}) m on {sim.area.describe()}, '
+                               f'{sim.rate_hz:g} Hz, '
                                f'{"simulated time (/clock)" if self._sim_time else "real time"}')
 
     def _on_clock(self, msg: Clock) -> None:
@@ -156,12 +119,16 @@ class VehicleSimNode(Node):
                     'speed_mps': round(float(s.x[IVX]), 3), 'x_m': round(float(s.x[IX]), 2),
                     'y_m': round(float(s.x[IY]), 2), 'steps': r.steps, 'overruns': r.overruns,
                     'max_late_ms': round(r.max_late_s * 1e3, 1), 'lost_s': round(r.lost_s, 3),
-                    'tx_errors': r.tx_errors, 'last_error': r.last_error, **s.rx_counts}
-            fault = s.fault
+                    'tx_errors': r.tx_errors, 'last_error': r.last_error,
+                    'edge_m': round(s.edge_m, 2), 'min_edge_m': round(s.min_edge_m, 2),
+                    'left_area': s.left_area is not None, **s.rx_counts}
+            fault, left = s.fault, s.left_area
         bad = s.rx_counts['crc_errors'] + s.rx_counts['dlc_errors']
-        level = Level.ERROR if r.last_error else Level.WARN if (fault or bad or r.lost_s) \
-            else Level.OK
-        text = r.last_error or ('follower fault: end of streamed path' if fault else
+        level = Level.ERROR if (r.last_error or left) else \
+            Level.WARN if (fault or bad or r.lost_s) else Level.OK
+        text = r.last_error or (f'left the area at ({left[1]:.1f}, {left[2]:.1f}) m, '
+                                f't = {left[0]:.1f} s: stopped' if left else
+                                'follower fault: end of streamed path' if fault else
                                 f'{bad} bad frames from the suite' if bad else
                                 f'real time not kept: the host stalled the vehicle for '
                                 f'{r.lost_s:.1f} s in all (its drive is that much longer)'

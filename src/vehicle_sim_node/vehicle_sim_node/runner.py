@@ -27,8 +27,7 @@ from typing import Any
 
 import can
 
-from road2track_core.can.errors import TransportError
-from road2track_core.can.transport import BusSettings, close_bus, open_bus
+from road2track_core.can import BusSettings, TransportError, close_bus, open_bus
 from vehicle_sim_node.sim import SimSettings, VehicleSim
 
 #: the real-time loop catches up after running this late at most [s]; later, it goes on from now

@@ -12,17 +12,27 @@ Dynamics: the paper's bicycle model (:mod:`road2track_core.vehicle`, RK4) whenev
 the model's slip angles divide by ``vx``) a kinematic single-track model.  The follower keeps
 ``vx >= min_speed_mps`` (the paper's 1 m/s) except for commanded stops: a stop request, a plan
 standstill point, a stale command frame or the end of the streamed path.
+
+The vehicle drives on a test area (:class:`road2track_core.area.Area`; by default the paper's
+175 m x 70 m rectangle; :func:`area_of` reads the plan's own area from its file).  It refuses a
+start pose outside it, records its distance to the nearest edge (no-go zones included), and
+if it ever leaves the drivable area (crosses the boundary or enters a no-go zone) it stops
+with a follower fault, as a car's own geofence would.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
+from pathlib import Path
 
 import numpy as np
 
-from road2track_core.can.codec import Codec, suite_codec
-from road2track_core.can.errors import FrameError, UnknownFrameError
+from road2track_core.area import Area, AreaError, load_area, paper_rectangle
+from road2track_core.can import Codec, FrameError, UnknownFrameError, suite_codec
+from road2track_core.errors import PlanError
+from road2track_core.io.plan_files import load_plan
+from road2track_core.params import Param, check_fields
 from road2track_core.vehicle import (
     IAX,
     IDELTA,
@@ -38,6 +48,45 @@ from road2track_core.vehicle import (
     rk4_step,
 )
 from vehicle_sim_node.errors import ConfigError, Error  # noqa: F401 - the package's tree
+
+#: The node's parameters that set :class:`SimSettings` fields: the one place of their names,
+#: defaults, ranges and descriptions (``vehicle_sim_node`` declares them, the settings check
+#: them). The defaults are the dataclass's (``test_sim.py`` checks it).
+SIM_PARAMS = (
+    Param('sim.rate_hz', 50.0, 'vehicle bus rate and simulation step [Hz]', True, 1, 1000,
+          field='rate_hz'),
+    Param('sim.x0_m', 15.0, 'start position X, track frame [m]', True, field='x0_m'),
+    Param('sim.y0_m', 65.0, 'start position Y, track frame [m]', True, field='y0_m'),
+    Param('sim.psi0_rad', 0.0, 'start heading, counter-clockwise from +X [rad]', True,
+          field='psi0_rad'),
+    Param('sim.area', '', "the test area: a plan file (.mcap / .csv: the plan's own area), an "
+          "area file (GeoJSON, ENU frame, or a YAML polygon), or '' for the paper's "
+          '175 m x 70 m rectangle; leaving it stops the vehicle with a follower fault', True),
+    Param('follower.min_speed_mps', 1.0, "the follower's minimum speed while "
+          'driving (commanded stops excepted) [m/s]', True, 0.1, 5.0, field='min_speed_mps'),
+    Param('follower.lookahead_min_m', 2.0, 'pure-pursuit look-ahead at '
+          'standstill [m]', True, 0.5, 20.0, field='lookahead_min_m'),
+    Param('follower.lookahead_time_s', 0.4, 'pure-pursuit look-ahead per m/s '
+          '[s]', True, 0.0, 5.0, field='lookahead_time_s'),
+    Param('follower.speed_gain_1ps', 1.5, 'speed controller gain [1/s]', True,
+          0.01, 20.0, field='speed_gain_1ps'),
+    Param('follower.stop_decel_mps2', 2.5, 'deceleration on a stop request '
+          '[m/s^2]', True, 0.1, 10.0, field='stop_decel_mps2'),
+    Param('follower.command_timeout_s', 0.3, 'command frame silence after '
+          'which the follower stops by itself [s]', True, 0.02, 10.0,
+          field='command_timeout_s'),
+    Param('noise.accel_mps2', 0.05, 'accelerometer noise, 1 sigma [m/s^2]', True,
+          0.0, 5.0, field='noise_accel_mps2'),
+    Param('noise.rate_radps', 0.002, 'gyro noise, 1 sigma [rad/s]', True, 0.0, 1.0,
+          field='noise_rate_radps'),
+    Param('noise.speed_mps', 0.01, 'speed noise, 1 sigma [m/s]', True, 0.0, 2.0,
+          field='noise_speed_mps'),
+    Param('noise.pos_m', 0.02, 'position noise, 1 sigma [m]', True, 0.0, 5.0,
+          field='noise_pos_m'),
+    Param('noise.heading_rad', 0.002, 'heading noise, 1 sigma [rad]', True,
+          0.0, 1.0, field='noise_heading_rad'),
+    Param('noise.seed', 1, 'random seed of the sensor noise', True, field='seed'),
+)
 
 
 @dataclass(frozen=True)
@@ -68,6 +117,7 @@ class SimSettings:
     :param noise_heading_rad: heading noise [rad].
     :param seed: random seed of the noise.
     :param vehicle: bicycle-model parameters.
+    :param area: the test area (``None``: the paper's 175 m x 70 m rectangle).
     """
 
     rate_hz: float = 50.0
@@ -93,22 +143,23 @@ class SimSettings:
     noise_heading_rad: float = 0.002
     seed: int = 1
     vehicle: VehicleParams = field(default_factory=VehicleParams)
+    area: Area | None = None
 
     def __post_init__(self) -> None:
-        if not 1 <= self.rate_hz <= 1000:
-            raise ConfigError(f'rate_hz: expected 1..1000 Hz, got {self.rate_hz}')
-        for k in ('min_speed_mps', 'dynamic_min_speed_mps', 'lookahead_min_m',
-                  'speed_gain_1ps', 'ax_max_mps2', 'jerk_max_mps3', 'steer_max_rad',
-                  'steer_rate_max_radps', 'stop_decel_mps2', 'command_timeout_s'):
+        check_fields(self, SIM_PARAMS, ConfigError)  # the node's rows; the rest follow
+        if self.area is None:
+            object.__setattr__(self, 'area', paper_rectangle())
+        edge = float(self.area.edge_distance(self.x0_m, self.y0_m)[0])
+        if not edge > 0:
+            raise ConfigError(f'x0_m, y0_m: the start ({self.x0_m:g}, {self.y0_m:g}) m is '
+                              f'{-edge:.1f} m outside the area ({self.area.describe()})')
+        for k in ('dynamic_min_speed_mps', 'ax_max_mps2', 'jerk_max_mps3', 'steer_max_rad',
+                  'steer_rate_max_radps'):  # not parameters of the node: no rows
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f'{k}: expected a number > 0, got {v!r}')
         if not self.ax_min_mps2 < 0:
             raise ConfigError(f'ax_min_mps2: expected < 0, got {self.ax_min_mps2}')
-        for k in ('lookahead_time_s', 'noise_accel_mps2', 'noise_rate_radps', 'noise_speed_mps',
-                  'noise_pos_m', 'noise_heading_rad'):
-            if not getattr(self, k) >= 0:
-                raise ConfigError(f'{k}: expected >= 0, got {getattr(self, k)!r}')
 
 
 @dataclass
@@ -165,6 +216,12 @@ class VehicleSim:
         self.plan_step_s = 0.1
         self._hold_until: float | None = None
         self.holds = 0
+        self.area = self.s.area
+        #: distance to the nearest edge of the area, now and the smallest so far [m]
+        self.edge_m = float(self.area.edge_distance(self.s.x0_m, self.s.y0_m)[0])
+        self.min_edge_m = self.edge_m
+        #: ``(t, x, y)`` where the vehicle left the drivable area (``None``: it never did)
+        self.left_area: tuple[float, float, float] | None = None
 
     # -- frames in ------------------------------------------------------------------------------
     def on_frame(self, frame_id: int, data: bytes | bytearray) -> None:
@@ -224,7 +281,7 @@ class VehicleSim:
                 self.max_cross_track_index = best
         tx, ty = self._lookahead_point(best, x, y,
                                        self.s.lookahead_min_m + self.s.lookahead_time_s * v)
-        end_of_path = pts.get(best + 1) is None
+        end_of_path = pts.get(best + 1) is None or self.left_area is not None
         self.fault = end_of_path and drive
         dx, dy = tx - x, ty - y
         alpha = math.atan2(dy, dx) - psi
@@ -389,6 +446,15 @@ class VehicleSim:
             self.meas_ay = float(v * r)
             self.x = nx
         self.t += dt
+        self._check_area()
+
+    def _check_area(self) -> None:
+        """Update the distance to the area's edges; note where the vehicle left the area."""
+        x, y = float(self.x[IX]), float(self.x[IY])
+        self.edge_m = float(self.area.edge_distance(x, y)[0])
+        self.min_edge_m = min(self.min_edge_m, self.edge_m)
+        if self.edge_m < 0 and self.left_area is None:
+            self.left_area = (self.t, x, y)
 
     # -- frames out -----------------------------------------------------------------------------
     def _encode(self, name: str, sig: dict[str, float]) -> tuple[int, bytes]:
@@ -428,6 +494,31 @@ class VehicleSim:
                 'AccelY': self.meas_ay + n(0, s.noise_accel_mps2),
                 'AccelZ': n(0, s.noise_accel_mps2)}),
         ]
+
+
+def area_of(source: str | Path, frame: str = 'enu') -> Area:
+    """Return the test area named by ``source``.
+
+    ``''``: the paper's rectangle; a plan file (``.mcap``, ``.csv``): the area it was planned
+    on (the paper's rectangle if it carries none); any other file: an area file (GeoJSON or a
+    local YAML polygon, :func:`road2track_core.area.load_area`, GeoJSON in ``frame``).
+
+    :raises ConfigError: the file is missing or malformed (named in the message).
+    """
+    source = str(source).strip()
+    if not source:
+        return paper_rectangle()
+    path = Path(source)
+    try:
+        if path.suffix.lower() in ('.mcap', '.csv'):
+            try:
+                plan = load_plan(path)
+            except (PlanError, FileNotFoundError) as e:
+                raise ConfigError(f'sim.area: {e}') from e
+            return plan.test_area
+        return load_area(path, frame=frame)
+    except (AreaError, FileNotFoundError) as e:
+        raise ConfigError(f'sim.area: {e}') from e
 
 
 def _wrap(a: float) -> float:

@@ -28,7 +28,25 @@ import math
 import statistics
 import time
 
+from road2track_core.params import Param, check_fields
 from vehicle_sim_node.errors import ClockConfigError, Error  # noqa: F401 - the package's tree
+
+#: ``sim_clock``'s parameters: the one place of their names, defaults, ranges and descriptions
+#: (the node declares them; :class:`ClockSettings` checks the rows with a ``field``, whose
+#: defaults are the dataclass's: ``test_sim_clock.py`` checks it).
+CLOCK_PARAMS = (
+    Param('clock.speed', 1.0, 'rate factor: simulated s per wall s (1 real time, 8 eight '
+          'times faster, 0.25 slower; 0 as fast as the participants allow)', True, 0.0, 1000.0,
+          field='speed'),
+    Param('clock.step_s', 0.02, 'simulated time per /clock step [s] (the vehicle bus period)',
+          True, 1e-4, 1.0, field='step_s'),
+    Param('clock.start_s', -1.0, 'simulated time at start [s since the epoch]; -1: the '
+          "machine's time at start", True),
+    Param('clock.republish_s', 0.25, 'while waiting, re-publish the current time this often '
+          '[wall s]', True, 0.01, 10.0),
+    Param('lockstep.participants', ['vehicle_sim_node', 'can_bridge_node', 'mpc_planner:0.3'],
+          'nodes the clock waits for: name (at most one step behind) or name:lag_s', True),
+)
 
 
 @dataclass(frozen=True)
@@ -78,11 +96,8 @@ class ClockSettings:
     participants: tuple[Participant, ...] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.speed) and 0 <= self.speed <= 1000):
-            raise ClockConfigError(f'clock.speed: expected 0 (unlimited) or a factor up to '
-                                   f'1000, got {self.speed}')
-        if not (math.isfinite(self.step_s) and 1e-4 <= self.step_s <= 1.0):
-            raise ClockConfigError(f'clock.step_s: expected 0.0001-1 s, got {self.step_s}')
+        check_fields(self, CLOCK_PARAMS, ClockConfigError)  # speed, step_s
+        # clock.start_s's -1 (now) is the node's to resolve: here a time >= 0
         if not (math.isfinite(self.start_s) and self.start_s >= 0):
             raise ClockConfigError(f'clock.start_s: expected >= 0 s, got {self.start_s}')
         names = [p.name for p in self.participants]

@@ -21,6 +21,7 @@ import sys
 import time
 from typing import Any
 
+from recorder_node import recorder
 from road2track.errors import Error
 
 
@@ -208,7 +209,6 @@ class Launcher:
         path = recording_of(r.spec, r.log_path)
         if path is None:
             return ''
-        from recorder_node import recorder
 
         try:
             fixed = recorder.repair(path)

@@ -33,7 +33,8 @@ import shlex
 from typing import Any
 import xml.etree.ElementTree as ET
 
-from road2track.bringup.launch import Error, NodeSpec
+from road2track.bringup.launch import Error, NodeSpec, find_executable
+from road2track_core import yamlio
 
 #: Attributes each tag may carry here (every one is also an attribute launch_xml knows).
 ACTION_ATTRS = {'if', 'unless'}
@@ -134,7 +135,6 @@ class _Interpreter:
         if kind == 'exec-in-pkg':
             if len(a) != 2:
                 raise LaunchFileError(f'{where}: $(exec-in-pkg EXE PKG) expected, got $({body})')
-            from road2track.bringup.launch import find_executable
 
             return find_executable(a[0], a[1])
         if kind == 'dirname':
@@ -295,8 +295,6 @@ class _Interpreter:
 
 def _typed(value: str, kind: str | None, where: str) -> Any:
     """Return a parameter value as launch_ros types it (YAML unless ``type`` says otherwise)."""
-    from road2track_core import yamlio
-
     if kind == 'str':
         return value
     if kind in ('int', 'float', 'bool'):

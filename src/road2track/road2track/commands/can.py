@@ -16,6 +16,20 @@ import argparse
 import math
 import sys
 
+from can_bridge_node import (
+    Error,
+    TruncatedLogError,
+    decode_frames,
+    is_suite_mapping,
+    load_mapping,
+    own_id_collisions,
+    read_log,
+    suite_ids,
+    write_states_csv,
+)
+from road2track_core import ConfigError
+from road2track_core.can import CanError, TransportError, start_remote_server, suite_codec
+
 NAME = 'can'
 HELP = 'CAN tools: decode a log with a mapping (check a new car), serve the default bus'
 
@@ -64,10 +78,6 @@ def _same_file(a: str, b: object) -> bool:
 
 
 def _decode(args: argparse.Namespace) -> int:
-    from can_bridge_node.errors import Error
-    from can_bridge_node.logs import write_states_csv
-    from can_bridge_node.mapping import load_mapping
-    from road2track_core.can.errors import CanError
 
     problem = _csv_target_problem(args.csv)
     if problem:
@@ -78,7 +88,7 @@ def _decode(args: argparse.Namespace) -> int:
         if problem:
             return _decode_failed(problem)
         result, truncated = _decode_log(args.log, mapping)
-    except (Error, CanError, OSError) as e:
+    except (Error, ConfigError, CanError, OSError) as e:
         return _decode_failed(e)
     if truncated is not None and not args.allow_truncated:
         return _decode_failed(f'{truncated} (--allow-truncated decodes the '
@@ -136,8 +146,6 @@ def _decode_log(log: str, mapping):
 
     A BLF cut short is decoded as far as it goes; the caller decides whether that is enough.
     """
-    from can_bridge_node.logs import TruncatedLogError, decode_frames, read_log
-
     cut: list[TruncatedLogError] = []
 
     def frames():  # noqa: ANN202 - a BLF cut short: decode what it holds, then decide
@@ -228,8 +236,6 @@ def _why_no_states(mapping, result) -> str:
 
 def _print_own_ids(mapping, result) -> None:
     """Report the car's messages and the log's frames on the suite's own CAN ids."""
-    from can_bridge_node.mapping import is_suite_mapping, own_id_collisions, suite_ids
-
     if is_suite_mapping(mapping):
         return
     for dbc_msg, suite in own_id_collisions(mapping):
@@ -254,7 +260,6 @@ def _print_own_ids(mapping, result) -> None:
 
 
 def _suite_codec():
-    from road2track_core.can.codec import suite_codec
 
     return suite_codec()
 
@@ -272,8 +277,6 @@ def _print_sign_check(cons: dict[str, float]) -> None:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from road2track_core.can.errors import TransportError
-    from road2track_core.can.transport import start_remote_server
 
     try:
         server = start_remote_server(host=args.host, port=args.port)

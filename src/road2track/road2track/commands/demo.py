@@ -6,10 +6,13 @@ import argparse
 from pathlib import Path
 import sys
 
+from road2track import demo
+from road2track_core.errors import ConfigError
+
 NAME = 'demo'
-HELP = ('Recreate a bundled on-road drive on the 175 m x 70 m track in closed loop (planner, '
-        'CAN bridge, simulated vehicle, MSDV monitor, scripted MISC participant, recorder) and '
-        'print the paper-style MSDV table')
+HELP = ('Recreate a bundled on-road drive on the 175 m x 70 m track (or the test area of '
+        '--area) in closed loop (planner, CAN bridge, simulated vehicle, MSDV monitor, '
+        'scripted MISC participant, recorder) and print the paper-style MSDV table')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,6 +31,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='drive this plan (from road2track plan) instead of planning; the '
                              'MSDV table compares it with --drive, else with the plan\'s own '
                              'reference (found beside the plan file)')
+    parser.add_argument('--area', type=Path, metavar='FILE',
+                        help='the test area: GeoJSON (a WGS84 Polygon; holes are no-go zones) '
+                             'or a local metric polygon in YAML (outer, holes), as road2track '
+                             'plan --area: the drive is planned on it, the simulated vehicle '
+                             'drives on it and the bridge guards it; default: the paper\'s '
+                             '175 m x 70 m, with --plan the plan\'s own area (a --plan made '
+                             'for another area is refused)')
+    parser.add_argument('--area-frame', choices=('enu', 'utm'), default=None,
+                        help='metric frame of a GeoJSON area (default enu: the tangent plane '
+                             'at its south-west corner)')
     parser.add_argument('--sim-params', type=Path, metavar='FILE',
                         help='ROS parameter file for the simulated vehicle: its follower.* and '
                              'vehicle.* parameters (e.g. follower.lookahead_min_m: 3.0), to try '
@@ -47,9 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo and print the table, the figure and the MCAP path."""
-    from road2track import demo
-
-    why = demo._env_ok()
+    why = demo.env_ok()
     if why:
         print(f'road2track demo: {why}', file=sys.stderr)
         return 2
@@ -57,15 +68,14 @@ def run(args: argparse.Namespace) -> int:
         settings = demo.DemoSettings(out_dir=args.output or demo.default_out_dir(),
                                      duration_s=args.duration, seed=args.seed, drive=args.drive,
                                      profile=args.profile, speed=args.speed,
-                                     plan=args.plan, sim_params=args.sim_params)
+                                     plan=args.plan, sim_params=args.sim_params,
+                                     area=args.area, area_frame=args.area_frame)
     except (ValueError, OSError) as e:
         print(f'road2track demo: {e}', file=sys.stderr)
         return 2
 
     def progress(text: str) -> None:
         print(text, flush=True)
-
-    from road2track_core.errors import ConfigError
 
     try:
         result = demo.run_demo(settings, progress)
@@ -99,6 +109,8 @@ def _print_result(result, profile: str) -> None:
     if result.drive.get('aborts'):
         print(f'the run was aborted: {result.drive["aborts"][-1]}')
     print()
+    if result.area:
+        print(f'test area:                {result.area}')
     print(f'driven path on the track: {result.figure}')
     print(f'recording (rosbag2 bag):  {result.run}')
     print(f'plan:                     {result.plan}')

@@ -23,6 +23,23 @@ import time
 from typing import Any
 
 from road2track.commands._options import bounded_int, duration
+from road2track.commands.watch import join_domain
+from road2track.foxglove_view import (
+    DEFAULT_AREA,
+    SCENE_TOPIC,
+    TRACK_FRAME,
+    AreaError,
+    area_outline,
+    car_pose,
+    forwarded_topics,
+    path_points,
+    yaw_from_quaternion,
+    yaw_quaternion,
+)
+from road2track_core import ConfigError, PlanError
+from road2track_core.io import message_definition
+from road2track_core.io.plan_files import load_plan, read_plan_metadata
+from road2track_ros import domains, names, qos
 
 NAME = 'foxglove'
 HELP = ('serve the run live to the Foxglove app (WebSocket, read-only): MSDV per axis, MISC, '
@@ -80,14 +97,9 @@ def read_plan_scene(path: str | None) -> tuple[list[tuple[float, float]],
     :raises road2track_core.errors.ConfigError: unreadable plan or outline (names the file).
     :raises OSError: no such file.
     """
-    from road2track.foxglove_view import DEFAULT_AREA, AreaError, area_outline
-
     if path is None:
         return list(DEFAULT_AREA), []
     import yaml
-
-    from road2track_core.errors import ConfigError, PlanError
-    from road2track_core.io.plan_files import load_plan, read_plan_metadata
 
     try:
         plan = load_plan(path)
@@ -108,7 +120,6 @@ def run(args: argparse.Namespace) -> int:
         import foxglove
     except ImportError:
         return _fail(f'the foxglove-sdk package is not installed (pip install {SDK_PIN})')
-    from road2track_core.errors import ConfigError
 
     try:
         outline, plan_xy = read_plan_scene(args.plan)
@@ -116,11 +127,8 @@ def run(args: argparse.Namespace) -> int:
         return _fail(str(e))
     import rclpy
 
-    from road2track.commands.watch import _join_domain
-    from road2track_ros import domains
-
     try:
-        domain = _join_domain(args)
+        domain = join_domain(args)
     except domains.DomainError as e:
         return _fail(str(e))
     try:
@@ -210,10 +218,6 @@ class Forwarder:
         import foxglove
         from foxglove.channels import SceneUpdateChannel
 
-        from road2track.foxglove_view import SCENE_TOPIC, forwarded_topics
-        from road2track_core.io.mcap_io import message_definition
-        from road2track_ros import names, qos
-
         self.outline, self.plan_xy = outline, plan_xy
         self.car: tuple[float, float, float] | None = None
         self.car_sent: tuple[float, float, float] | None = None
@@ -249,8 +253,6 @@ class Forwarder:
     def _look_at(self, topic: str, data: bytes) -> None:
         """Take the car's pose and the plan path for the scene from what arrived."""
         from rclpy.serialization import deserialize_message
-
-        from road2track.foxglove_view import car_pose, yaw_from_quaternion
 
         kind = topic.rsplit('/', 2)[-2:]
         if kind == ['vehicle', 'state']:
@@ -298,8 +300,6 @@ def static_update(outline: list[tuple[float, float]], plan_xy: list[tuple[float,
         SceneUpdate,
     )
 
-    from road2track.foxglove_view import TRACK_FRAME, path_points
-
     area = SceneEntity(frame_id=TRACK_FRAME, id='area', lines=[LinePrimitive(
         type=LinePrimitiveLineType.LineLoop, thickness=0.5, points=_points(outline, 0.0),
         color=Color(r=1.0, g=0.85, b=0.1, a=1.0))])
@@ -324,8 +324,6 @@ def car_update(car: tuple[float, float, float]) -> Any:
         SceneUpdate,
         Vector3,
     )
-
-    from road2track.foxglove_view import TRACK_FRAME, yaw_quaternion
 
     x, y, yaw = car
     qx, qy, qz, qw = yaw_quaternion(yaw)

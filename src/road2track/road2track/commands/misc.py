@@ -17,6 +17,24 @@ from pathlib import Path
 import sys
 from typing import Any
 
+from misc_logger_node import (
+    Beeper,
+    LoggerSettings,
+    MiscSession,
+    OutputError,
+    RunRecorder,
+    SessionMeta,
+    TerminalUI,
+    atomic_write_text,
+    rebuild_from_events,
+    render,
+    summary_csv_text,
+    write_results,
+)
+from motion_sickness import MiscError
+from road2track_core import ConfigError
+from road2track_core.io.files import check_outputs
+
 NAME = 'misc'
 HELP = 'MISC runs: series and summary from event logs (crash recovery); offline practice UI'
 
@@ -77,7 +95,6 @@ def _event_logs(paths: list[str]) -> list[Path]:
 
 
 def _summary(args: argparse.Namespace) -> int:
-    from misc_logger_node.output import OutputError, atomic_write_text, summary_csv_text
 
     try:
         logs = _event_logs(args.paths)
@@ -122,9 +139,6 @@ def _summary(args: argparse.Namespace) -> int:
 
 def _rebuilt(path: Path) -> tuple | None:
     """The run of an event log (its notes printed), or None (the reason printed)."""
-    from misc_logger_node.output import OutputError, rebuild_from_events
-    from motion_sickness.misc import MiscError
-
     notes: list[str] = []
     try:
         rebuilt = rebuild_from_events(path, notes)
@@ -139,8 +153,6 @@ def _rebuilt(path: Path) -> tuple | None:
 
 def _csv_problem(csv: str | None, logs: list) -> str:
     """Return why ``--csv`` cannot be written ('' if it can): it exists, or is an input."""
-    from road2track_core.io.files import check_outputs
-
     if csv and Path(csv).exists():
         return f'{csv} exists; choose a new file'
     try:
@@ -155,8 +167,6 @@ def _write_rebuilt(path: Path, meta: Any, settings: Any, series: list, summary: 
 
     :returns: False if writing them failed (a full disk; said on stderr in one line).
     """
-    from misc_logger_node.output import OutputError, write_results
-
     folder = path.parent
     targets = [folder / f'{meta.run_id}_{n}' for n in ('misc.csv', 'summary.csv', 'summary.json')]
     existing = [t for t in targets if t.exists()]
@@ -190,11 +200,6 @@ def _practice(args: argparse.Namespace) -> int:
     import os
     import tempfile
     import time
-
-    from misc_logger_node.beep import Beeper
-    from misc_logger_node.output import RunRecorder
-    from misc_logger_node.session import ConfigError, LoggerSettings, MiscSession, SessionMeta
-    from misc_logger_node.tui import TerminalUI
 
     if not (os.isatty(sys.stdin.fileno()) and os.isatty(sys.stdout.fileno())):
         print('road2track misc practice: needs a terminal (stdin and stdout)', file=sys.stderr)
@@ -236,8 +241,6 @@ def _practice(args: argparse.Namespace) -> int:
 def _practice_loop(session: Any, ui: Any, out: str) -> None:
     """Feed the keys to the session and redraw, every 50 ms, until Ctrl-C."""
     import time
-
-    from misc_logger_node.tui import render
 
     while True:
         for key, t in ui.drain():

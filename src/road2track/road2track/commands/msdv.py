@@ -23,8 +23,24 @@ import math
 from pathlib import Path
 import sys
 
+from motion_sickness import (
+    AXES,
+    Error,
+    InputError,
+    MsdvConfig,
+    check_fs,
+    compute_msdv,
+    is_uniform,
+    load_csv,
+    msdv_over_time,
+    paper_lowpass,
+    resample_uniform,
+)
 from road2track.commands._options import add_lowpass_option, finite_float
-from road2track_core.vocabulary import FIELD_AXES
+from road2track_core import FIELD_AXES
+from road2track_core import io as mcap_io
+from road2track_core.io import read_metadata, topic_types
+from road2track_core.io.files import atomic_write_text, check_input, check_outputs
 
 NAME = 'msdv'
 HELP = 'MSDV per axis (ISO 2631-1, Wf) and MSDV_total of a CSV or MCAP record'
@@ -95,7 +111,6 @@ def _pairs(items: list[str], what: str) -> dict[str, str]:
 
 
 def _mcap_topics(path: Path) -> list[str]:
-    from road2track_core.io.mcap_io import topic_types
 
     return sorted(topic_types(path))
 
@@ -108,9 +123,6 @@ def load_mcap(path: Path, topic: str = 'vehicle/state', on_damage=None
         the messages before the damage are used); without it that is an error.
     """
     import numpy as np
-
-    from motion_sickness.errors import InputError
-    from road2track_core.io import mcap_io
 
     want = topic.strip('/')
     topics = [tp for tp in _mcap_topics(path)
@@ -159,9 +171,6 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
     Samples with NaN/inf in a kept axis are dropped and bridged by linear interpolation, the
     live monitor's policy, so the offline number is the one the experimenter saw.
     """
-    from motion_sickness.io import is_uniform, resample_uniform
-    from motion_sickness.weighting import check_fs
-
     if fs is not None:
         check_fs(fs)  # before any reading: a wild --fs must not cost the resampling
     path = Path(path)
@@ -180,9 +189,6 @@ def load_record(path: str | Path, fs: float | None = None, max_gap_s: float = 0.
 
 def _read_record(path: Path, topic: str, on_damage) -> tuple[object, dict, list, str, dict]:
     """``(t, signals, omitted axes, 'mcap' or 'csv', session metadata)`` of the file."""
-    from motion_sickness.errors import InputError
-    from motion_sickness.io import load_csv
-
     if not path.exists():
         raise FileNotFoundError(f'no such file: {path}')
     if not path.is_file():
@@ -190,11 +196,8 @@ def _read_record(path: Path, topic: str, on_damage) -> tuple[object, dict, list,
     with open(path, 'rb') as f:
         magic = f.read(8)
     if path.suffix.lower() == '.mcap' or magic.startswith(b'\x89MCAP'):
-        from road2track_core.io.mcap_io import read_metadata
-
         t, signals, omitted = load_mcap(path, topic, on_damage)
         return t, signals, omitted, 'mcap', read_metadata(path).get('road2track.session', {})
-    from road2track_core.io.files import check_input
 
     check_input(path, 'CSV', max_bytes=MAX_CSV_BYTES)
     t, signals = load_csv(path)
@@ -203,8 +206,6 @@ def _read_record(path: Path, topic: str, on_damage) -> tuple[object, dict, list,
 
 def _select_axes(signals: dict, axes: list[str], path: Path) -> dict:
     """``signals`` of ``axes`` only; ValueError naming an unknown or missing axis."""
-    from motion_sickness.msdv import AXES
-
     for a in axes:
         if a not in AXES:
             raise ValueError(f'--axes: expected names from {", ".join(AXES)}, got {a!r}')
@@ -233,8 +234,6 @@ def _drop_non_finite(t, signals: dict, path: Path) -> tuple[object, dict, int]:
 
 def _check_resampled_size(t, fs: float, n_axes: int, path: Path) -> None:
     """Refuse an ``fs`` that would resample the record to more than MAX_RESAMPLED_VALUES."""
-    from motion_sickness.errors import InputError
-
     if len(t) < 2:
         return
     n_new = (float(t[-1]) - float(t[0])) * fs * max(1, n_axes)
@@ -252,7 +251,6 @@ def _write_series(path: str, series) -> None:
     fs = (len(t) - 1) / t[-1] if t[-1] > 0 else 1.0
     step = max(1, int(round(fs)))
     idx = np.unique(np.concatenate([np.arange(step - 1, len(t), step), [len(t) - 1]]))
-    from road2track_core.io.files import atomic_write_text
 
     axes = list(series.axes)
     lines = [','.join(['t_s'] + [f'msdv_{a}' for a in axes] + ['msdv_total'])]
@@ -265,8 +263,6 @@ def _write_series(path: str, series) -> None:
 def _check_finite(result, record: Record, signals: dict) -> None:
     """Raise if an MSDV is not finite (samples so large that their squares overflow)."""
     import numpy as np
-
-    from motion_sickness.errors import InputError
 
     for a, r in result.axes.items():
         if math.isfinite(r.msdv) and math.isfinite(r.rms):
@@ -299,9 +295,6 @@ def _fmt(v: float) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Compute and print the MSDV of ``args.file``; 0 on success, 2 on bad input."""
-    from motion_sickness.errors import Error
-    from motion_sickness.msdv import MsdvConfig
-    from road2track_core.io.files import check_outputs
 
     def damaged(text: str) -> None:
         print(f'road2track msdv: note: {text}', file=sys.stderr)
@@ -351,9 +344,6 @@ def _compute(record: Record, config, lowpass: str | None, series: str | None):
     ``raw`` is the MSDV of the unfiltered signals with ``lowpass``, else None. ``series``: the
     CSV to write the cumulative MSDV to.
     """
-    from motion_sickness.filters import paper_lowpass
-    from motion_sickness.msdv import compute_msdv, msdv_over_time
-
     signals = record.signals
     raw = None
     if lowpass:

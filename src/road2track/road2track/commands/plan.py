@@ -3,7 +3,22 @@
 import argparse
 import sys
 
+from mpc_planner_node import Error as PlannerError
+from mpc_planner_node import (
+    check_plan_outputs,
+    check_solved,
+    format_pilot,
+    format_report,
+    load_config,
+    plan_files,
+    plan_with_pilots,
+    urban_drive,
+    write_outputs,
+    write_report,
+    write_urban_csv,
+)
 from road2track.commands._options import bounded_int, duration, finite_float
+from road2track_core.io.files import OutputSet, atomic_path, check_input, check_outputs
 
 NAME = 'plan'
 HELP = ('plan on-road reference drive(s) (CSV t,ax,ay[,v,yaw_rate] or suite MCAP) onto the '
@@ -123,8 +138,6 @@ def _write_all(out, write_outputs, plan_path, csv_path, report_path, figure_path
     """
     from pathlib import Path
 
-    from road2track_core.io.files import OutputSet
-
     with OutputSet() as outs:
         tmp = {name: outs.file(path) if path else None for name, path in
                (('plan', plan_path), ('csv', csv_path), ('report', report_path),
@@ -138,15 +151,11 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; 0 ok, 1 guarantee violations, 2 bad input or configuration."""
     from pathlib import Path
 
-    from mpc_planner_node.errors import Error as PlannerError
-
     if args.make_urban_reference:
         return _make_urban_reference(args)
     if not args.references or not args.output:
         print('road2track plan: expected REFERENCE... and -o PLAN.mcap', file=sys.stderr)
         return EXIT_INPUT
-    from mpc_planner_node.fidelity import format_report
-    from mpc_planner_node.pipeline import write_outputs
 
     figure = None if args.no_figure else (args.figure or Path(args.output).with_suffix('.png'))
     try:
@@ -156,15 +165,11 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_INPUT
     print(format_report(out.report))
     if 'pilot' in out.report:
-        from mpc_planner_node.pilot import format_pilot
-
         print(format_pilot(out.report['pilot']))
     refused = _refusal(out, args.allow_violations)
     if refused:
         print(f'road2track plan: {refused}', file=sys.stderr)
         if args.report:
-            from mpc_planner_node.pipeline import write_report
-
             write_report(out, args.report)
         return EXIT_VIOLATIONS
     try:
@@ -180,16 +185,12 @@ def run(args: argparse.Namespace) -> int:
 
 def _make_urban_reference(args: argparse.Namespace) -> int:
     """Write the seeded synthetic urban drive as a reference CSV (``--make-urban-reference``)."""
-    from mpc_planner_node.errors import Error as PlannerError
-    from mpc_planner_node.urban import urban_drive, write_csv
-    from road2track_core.io.files import atomic_path, check_outputs
-
     try:
         check_outputs([('--make-urban-reference', args.make_urban_reference)],
                       inputs=list(args.references) + ([args.config] if args.config else []))
         d = urban_drive(args.urban_duration, seed=args.urban_seed)
         with atomic_path(args.make_urban_reference) as tmp:
-            write_csv(d, tmp)
+            write_urban_csv(d, tmp)
     except (PlannerError, OSError, ValueError) as e:
         print(f'road2track plan: {e}', file=sys.stderr)
         return EXIT_INPUT
@@ -206,10 +207,6 @@ def _plan(args: argparse.Namespace, figure):
     """
     import dataclasses
 
-    from mpc_planner_node.config import load_config
-    from mpc_planner_node.pipeline import check_plan_outputs, plan_files
-    from road2track_core.io.files import check_input
-
     check_plan_outputs([*args.references, *args.pilot], args.output, csv_path=args.csv,
                        report_path=args.report, figure_path=figure, config_path=args.config)
     for ref in args.references:  # MCAP is read streaming; a CSV is held in memory
@@ -224,8 +221,6 @@ def _plan(args: argparse.Namespace, figure):
     update, close = _progress_bar(args.quiet)
     try:
         if args.pilot:
-            from mpc_planner_node.pilot import plan_with_pilots
-
             return plan_with_pilots(args.references, args.pilot, cfg=cfg, align=args.align,
                                     plan_id=args.plan_id, progress=update,
                                     max_duration_s=args.duration)
@@ -238,9 +233,6 @@ def _plan(args: argparse.Namespace, figure):
 
 def _refusal(out, allow_violations: bool) -> str | None:
     """Why the plan is not written (the solver failed, or it breaks a guarantee), or None."""
-    from mpc_planner_node.errors import Error as PlannerError
-    from mpc_planner_node.pipeline import check_solved
-
     try:
         check_solved(out)
     except PlannerError as e:

@@ -6,7 +6,13 @@ import argparse
 import sys
 from typing import Any
 
+from recorder_node import recover
+from recorder_node.node import RecorderNode
 from road2track.commands._options import bounded_int, duration, finite_float, topic_pattern
+from road2track_core.io import check_mcap
+from road2track_core.io.files import check_outputs
+from road2track_ros import apply_vehicle_discovery
+from road2track_ros.node_main import CONFIG_ERRORS, PARAMS_FILES, NodeArgsError, check_node_args
 
 NAME = 'record'
 HELP = ('Record topics (all by default) to a crash-safe MCAP file with the session metadata; '
@@ -58,11 +64,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _recover(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from recorder_node.recorder import recover
-
-    from road2track_core.io.files import check_outputs
-    from road2track_core.io.mcap_io import check_mcap
-
     src = Path(args.recover)
     out = args.output or src.with_name(f'{src.stem}.recovered.mcap')
     if src.is_dir():  # a rosbag2 bag: every file rewritten, metadata.yaml rebuilt
@@ -92,10 +93,6 @@ def run(args: argparse.Namespace) -> int:
         return _recover(args)
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from recorder_node.node import RecorderNode
-
-    from road2track_ros.domains import apply_vehicle_discovery
-    from road2track_ros.node_main import CONFIG_ERRORS, PARAMS_FILES, NodeArgsError
 
     try:
         overrides = _overrides(args)
@@ -140,8 +137,6 @@ def _ros_args(params_files: list[str]) -> list[str]:
     :raises road2track_ros.node_main.NodeArgsError: a ``--params-file`` is missing or malformed
         (one line naming it and the line, not rcl's traceback).
     """
-    from road2track_ros.node_main import check_node_args
-
     ros_args = ['--ros-args']
     for f in params_files:
         ros_args += ['--params-file', f]
@@ -167,8 +162,6 @@ def _overrides(args: argparse.Namespace) -> dict:
     }
     if args.output:
         from pathlib import Path
-
-        from road2track_core.io.files import check_outputs
 
         out = Path(args.output)
         if out.is_file():

@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 
+from recorder_node import check_splits, iter_raw, topics_of
+from recorder_node.player_node import PlayerNode
 from road2track.commands._options import finite_float, topic_pattern
+from road2track_core import io as mcap_io
+from road2track_core.io import bag
+from road2track_ros import apply_vehicle_discovery
 
 #: Slowest and fastest replay rate besides 0 (as fast as possible).
 MIN_RATE, MAX_RATE = 1e-3, 1e3
@@ -92,10 +97,6 @@ def can_target(spec: str, url: str) -> tuple[str, str, str]:
 def _list(path: str) -> int:
     from collections import Counter
 
-    from recorder_node.replay import iter_raw
-
-    from road2track_core.io import mcap_io
-
     counts: Counter[str] = Counter()
     types: dict[str, str] = {}
     first = last = None
@@ -105,7 +106,6 @@ def _list(path: str) -> int:
         types[m.topic] = m.type_name
         first = m.log_time_ns if first is None else min(first, m.log_time_ns)
         last = m.log_time_ns if last is None else max(last, m.log_time_ns)
-    from recorder_node.replay import topics_of
 
     if mcap_io.is_complete(path):  # topics subscribed but silent are listed too
         for topic, type_name in topics_of(path).items():
@@ -155,8 +155,6 @@ def _recording_files(first: str, more: list[str]) -> list[str]:
     """
     import os
 
-    from road2track_core.io import bag, mcap_io
-
     files = [str(f) for f in bag.expand([first, *more])]
     for f in files:
         if not os.path.isfile(f):
@@ -167,8 +165,6 @@ def _recording_files(first: str, more: list[str]) -> list[str]:
                 f'{f}: not closed cleanly and no topic is readable before the damage; '
                 'nothing to replay')
     if len(files) > 1:
-        from recorder_node.replay import check_splits
-
         check_splits(files)  # one run's splits only: unrelated recordings are refused
     return files
 
@@ -218,9 +214,6 @@ def _play(overrides: dict, quiet: bool) -> tuple | None:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    from recorder_node.player_node import PlayerNode
-
-    from road2track_ros.domains import apply_vehicle_discovery
 
     apply_vehicle_discovery()
     rclpy.init()

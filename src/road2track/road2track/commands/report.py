@@ -14,12 +14,23 @@ import argparse
 from pathlib import Path
 import sys
 
-from road2track.commands._options import (
-    add_lowpass_option,
-    bounded_int,
-    duration,
-    finite_float,
+from road2track.commands._options import add_lowpass_option, bounded_int, duration, finite_float
+from road2track_core.io.files import (
+    FileCheckError,
+    check_output_folder,
+    check_outputs,
+    check_own_folder,
 )
+from road2track_core.vocabulary import Condition
+from road2track_report import (
+    Error,
+    InputError,
+    Settings,
+    StudySpec,
+    find_mcap_files,
+    generate_study,
+)
+from road2track_report.report import build_report
 
 NAME = 'report'
 HELP = "write the study report (the paper's results) from MCAP recordings"
@@ -40,9 +51,6 @@ def check_report_outputs(runs: list[str], output: str, plan: str | None, pdf: bo
     :raises road2track_core.io.files.FileCheckError: see
         :func:`road2track_core.io.files.check_outputs`.
     """
-    from road2track_core.io.files import check_output_folder, check_outputs, check_own_folder
-    from road2track_report import InputError
-
     html = Path(output)
     if html.suffix.lower() not in ('.html', '.htm'):
         raise InputError(f'-o {html}: expected an .html file name')
@@ -65,8 +73,6 @@ def check_demo_folder(folder: str) -> None:
     :raises road2track_core.io.files.FileCheckError: the folder exists, is not empty and was not
         written by an earlier --demo-study.
     """
-    from road2track_core.io.files import FileCheckError
-
     p = Path(folder)
     if p.exists() and not p.is_dir():
         raise FileCheckError(f'--demo-study {p}: is a file, expected a folder')
@@ -145,9 +151,6 @@ def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the report; 0 on success, 2 on bad input."""
-    from road2track_report import Error
-    from road2track_report.report import build_report
-
     try:
         runs = list(args.runs)
         settings = _settings(args)
@@ -170,9 +173,6 @@ def _settings(args: argparse.Namespace):
     :raises road2track_report.InputError: no runs and no demo study, contradicting options or
         a bad setting.
     """
-    from road2track_report import InputError
-    from road2track_report.analysis import Settings
-
     if not args.runs and not args.demo_study:
         raise InputError('give MCAP files or folders (or --demo-study DIR)')
     axes = tuple(a.strip() for a in args.total_axes.split(',') if a.strip())
@@ -191,14 +191,11 @@ def _check_paths(args: argparse.Namespace, runs: list[str]) -> None:
 
     :raises road2track_report.InputError, road2track_core.io.files.FileCheckError: what is wrong.
     """
-    from road2track_report import InputError
-
     if args.demo_study:
         check_demo_folder(args.demo_study)
     if Path(args.output).suffix.lower() not in ('.html', '.htm'):
         raise InputError(f'-o {args.output}: expected an .html file name')
     if runs:  # input errors first (no such file, no .mcap files), then the outputs
-        from road2track_report.runs import find_mcap_files
 
         find_mcap_files(runs)
     check_report_outputs(runs, args.output, args.plan, args.pdf,
@@ -207,8 +204,6 @@ def _check_paths(args: argparse.Namespace, runs: list[str]) -> None:
 
 def _write_demo_study(folder: str) -> None:
     """Write the synthetic study (with its problem runs) into ``folder``, marked as a demo."""
-    from road2track_report.study import StudySpec, generate_study
-
     Path(folder).mkdir(parents=True, exist_ok=True)
     (Path(folder) / DEMO_MARKER).write_text('written by road2track report --demo-study\n')
     truth = generate_study(folder, StudySpec(problems=True))
@@ -219,22 +214,25 @@ def _write_demo_study(folder: str) -> None:
 
 def _print_summary(result) -> None:
     """Print what was written and the headline numbers of a ``ReportResult``."""
-    s = result.summary
+    summary = result.summary
     print(f'report   {result.html_path}')
     print(f'tables   {result.folder}/ ({len(result.csv_files)} CSV, '
           f'{len(result.figure_files)} figures, summary.json)')
     if result.pdf_path is not None:
         print(f'pdf      {result.pdf_path} ({result.pdf_method})')
-    print(f'runs     {s["runs"]["on-road"]} on-road, {s["runs"]["test-track"]} test-track; '
-          f'{len(s["paired_participants"])} paired participants')
-    total = s['msdv_mean'].get('total', {})
-    if total.get('on-road') is not None and total.get('test-track') is not None:
+    runs = summary['runs']
+    print(f'runs     {runs[Condition.ON_ROAD]} on-road, {runs[Condition.TEST_TRACK]} test-track; '
+          f'{len(summary["paired_participants"])} paired participants')
+    total = summary['msdv_mean'].get('total', {})
+    if total.get(Condition.ON_ROAD) is not None and total.get(Condition.TEST_TRACK) is not None:
         pct = total.get('test-track_pct')
-        print(f'MSDV     test-track {total["test-track"]:.3g}, on-road {total["on-road"]:.3g} '
+        print(f'MSDV     test-track {total[Condition.TEST_TRACK]:.3g}, '
+              f'on-road {total[Condition.ON_ROAD]:.3g} '
               f'm/s^1.5' + (f' ({pct:+.1f} %)' if pct is not None else ''))
-    problems = s['problems']
+    problems = summary['problems']
     if problems:
         print(f'problems {len(problems)} (listed in the report):')
-        for p in problems:
-            who = ' / '.join(x for x in (p['participant'], p['condition']) if x) or p['file']
-            print(f'  {p["problem"]:18s} {who}: {p["detail"]}')
+        for problem in problems:
+            who = ' / '.join(part for part in (problem['participant'], problem['condition'])
+                             if part) or problem['file']
+            print(f'  {problem["problem"]:18s} {who}: {problem["detail"]}')

@@ -20,6 +20,12 @@ import sys
 import time
 from typing import Any
 
+from msdv_monitor_node import AxisView, WatchModel, render
+from road2track_interfaces.msg import MiscRating, MsdvState
+from road2track_ros import domains, names, qos
+from road2track_ros.diagnostics import from_msg
+from road2track_ros.node_main import init_vehicle_graph
+
 NAME = 'watch'
 HELP = 'live terminal view: MSDV per axis, latest MISC, bus and node status'
 
@@ -61,11 +67,8 @@ def run(args: argparse.Namespace) -> int:
     from rclpy.executors import ExternalShutdownException
     from rich.console import Console
 
-    from msdv_monitor_node.watch_view import WatchModel, render
-    from road2track_ros import domains
-
     try:
-        domain = _join_domain(args)
+        domain = join_domain(args)
     except domains.DomainError as e:
         print(f'road2track watch: {e}', file=sys.stderr)
         return 2
@@ -105,15 +108,12 @@ def _bad_args(args: argparse.Namespace) -> str:
     return ''
 
 
-def _join_domain(args: argparse.Namespace) -> int:
+def join_domain(args: argparse.Namespace) -> int:
     """Init rclpy on the watched domain and return its id.
 
     :raises road2track_ros.domains.DomainError: the vehicle graph cannot be joined.
     """
     import rclpy
-
-    from road2track_ros import domains
-    from road2track_ros.node_main import init_vehicle_graph
 
     if args.vehicle:
         domain = domains.vehicle_domain_id()
@@ -132,11 +132,6 @@ def _join_domain(args: argparse.Namespace) -> int:
 def _subscribe(node: Any, namespace: str, model: Any) -> None:
     """Feed ``model`` from msdv/state, misc/rating and /diagnostics."""
     from diagnostic_msgs.msg import DiagnosticArray
-
-    from msdv_monitor_node.watch_view import AxisView
-    from road2track_interfaces.msg import MiscRating, MsdvState
-    from road2track_ros import names, qos
-    from road2track_ros.diagnostics import from_msg
 
     def on_msdv(m: MsdvState) -> None:
         model.set_msdv([AxisView(a.axis, a.weighting, a.k, a.msdv, a.rms) for a in m.axes],
@@ -176,8 +171,6 @@ def _live(node: Any, model: Any, args: argparse.Namespace, console: Any) -> None
     """Redraw the view ``args.rate`` times a second until ``args.duration`` (or Ctrl-C)."""
     import rclpy
     from rich.live import Live
-
-    from msdv_monitor_node.watch_view import render
 
     start = time.monotonic()
     period = 1.0 / args.rate

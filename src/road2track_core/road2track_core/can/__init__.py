@@ -8,3 +8,25 @@
 * :mod:`~road2track_core.can.errors` — one tree under :class:`~road2track_core.can.errors.
   CanError`.
 """
+
+from road2track_core.can.codec import Codec, load_database, suite_codec
+from road2track_core.can.errors import (
+    CanConfigError,
+    CanError,
+    FrameError,
+    TransportError,
+    UnknownFrameError,
+)
+from road2track_core.can.transport import (
+    DEFAULT_REMOTE_URL,
+    BusSettings,
+    close_bus,
+    open_bus,
+    start_remote_server,
+)
+
+__all__ = [
+    'DEFAULT_REMOTE_URL', 'BusSettings', 'CanConfigError', 'CanError', 'Codec', 'FrameError',
+    'TransportError', 'UnknownFrameError', 'close_bus', 'load_database', 'open_bus',
+    'start_remote_server', 'suite_codec',
+]

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
+import functools
 import importlib.resources
 import math
 import os
@@ -28,8 +29,9 @@ import cantools
 import cantools.database
 from cantools.database import conversion as _conversion
 
-from road2track_core.can.crc import ALGORITHMS, ALIASES, CHECKSUMS, frame_checksum
+from road2track_core.can.crc import ALGORITHMS, ALIASES, CHECKSUMS, FORD_CHECKSUMS, frame_checksum
 from road2track_core.can.errors import CanConfigError, FrameError, UnknownFrameError
+from road2track_core.text import shorten
 
 #: The suite's own DBC, bundled in ``road2track_core/data``.
 SUITE_DBC = 'road2track.dbc'
@@ -255,12 +257,9 @@ class Protection:
 ALGORITHM_NAMES = sorted([*ALGORITHMS, *CHECKSUMS, *ALIASES, 'none'])
 
 
-def _short(v: Any, n: int = 60) -> str:
-    """``repr`` of a YAML value, cut to ``n`` characters (never builds a huge string)."""
-    if isinstance(v, (dict, list, tuple, set)):
-        return f'a {type(v).__name__} of {len(v)} item(s)'
-    r = repr(v) if isinstance(v, (str, int, float, bool, type(None))) else type(v).__name__
-    return r if len(r) <= n else r[:n] + '...'
+#: A YAML value in a mapping-file message (:func:`road2track_core.text.shorten`, quoted, at
+#: most 60 characters); the name mapping files' checks import.
+_short = functools.partial(shorten, limit=60, quote=True)
 
 
 def real_range(sig: Any) -> tuple[float, float] | None:
@@ -701,8 +700,6 @@ def _check_layout(m: Any, sig: Any, mask: int, algorithm: str) -> int:
 
 def _ford_layout(m: Any, whole_byte: bool, byte: int) -> tuple[bool, str]:
     """Whether a message's checksum fits the ``ford`` algorithm, and what it must be."""
-    from road2track_core.can.crc import FORD_CHECKSUMS
-
     known = FORD_CHECKSUMS.get(m.frame_id)
     if known is None or m.is_extended_frame:
         ids = ', '.join(f'{n} (0x{i:X})' for i, (_, n, _) in sorted(FORD_CHECKSUMS.items()))

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import can
 
 from road2track_core.can.errors import CanConfigError, TransportError
+from road2track_core.params import Param, check_fields
 
 if TYPE_CHECKING:
     from road2track_core.can.remote import RemoteServer
@@ -29,8 +30,12 @@ DEFAULT_REMOTE_PORT = 54701
 DEFAULT_REMOTE_URL = f'ws://127.0.0.1:{DEFAULT_REMOTE_PORT}/'
 #: the virtual channel a remote server serves
 REMOTE_VIRTUAL_CHANNEL = 'road2track'
-#: the bit rates :class:`BusSettings` accepts [bit/s] (a node's ``bus.bitrate`` row uses them)
+#: the bit rates :class:`BusSettings` accepts [bit/s]
 BITRATE_RANGE = (10000, 8000000)
+#: The ``bus.bitrate`` parameter: a node declares it, :class:`BusSettings` checks its field.
+BITRATE_PARAM = Param('bus.bitrate', 500000, 'nominal CAN bit rate [bit/s] (SocketCAN: set by '
+                      'the system with ip link; recorded and sent in the remote bus request)',
+                      True, *BITRATE_RANGE, field='bitrate')
 
 
 @dataclass(frozen=True)
@@ -59,10 +64,7 @@ class BusSettings:
                                  f'{self.interface!r}')
         if not self.channel and self.interface != 'remote':
             raise CanConfigError('bus.channel: expected a channel name like can0, got ""')
-        lo, hi = BITRATE_RANGE
-        if not lo <= int(self.bitrate) <= hi:
-            raise CanConfigError(f'bus.bitrate: expected {lo}..{hi} bit/s, got '
-                                 f'{self.bitrate!r}')
+        check_fields(self, (BITRATE_PARAM,), CanConfigError)
         if self.interface == 'remote' and not self.remote_url.startswith(('ws://', 'wss://')):
             raise CanConfigError(f'bus.remote_url: expected ws://host:port/, got '
                                  f'{self.remote_url!r}')
@@ -88,8 +90,7 @@ def _remote(s: BusSettings) -> can.BusABC:
     # The config dict is sent to the server as the bus request; the server's own settings win.
     bus = can.Bus(interface='remote', channel=s.remote_url, ignore_config=True,
                   bitrate=s.bitrate, receive_own_messages=s.receive_own_messages)
-    # python-can-remote is needed only for this backend: imported when it is used.
-    from road2track_core.can.remote import buffered
+    from road2track_core.can.remote import buffered  # lazy: python-can-remote (optional)
 
     buffered(bus.remote_protocol._ws)
     return bus
@@ -156,6 +157,6 @@ def start_remote_server(host: str = '127.0.0.1', port: int = DEFAULT_REMOTE_PORT
 
     :raises TransportError: the port is taken.
     """
-    from road2track_core.can.remote import RemoteServer  # python-can-remote: only when serving
+    from road2track_core.can.remote import RemoteServer  # lazy: python-can-remote (optional)
 
     return RemoteServer(host, port, channel)

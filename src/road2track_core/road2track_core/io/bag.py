@@ -18,7 +18,13 @@ import os
 from pathlib import Path
 from typing import Any
 
+from mcap.records import Channel, Message, Schema
+import yaml
+
+from road2track_core import yamlio
 from road2track_core.errors import ConfigError, Error  # noqa: F401 - Error: the tree's base
+from road2track_core.io.files import fsync_dir
+from road2track_core.io.mcap_repair import stream_reader
 
 #: rosbag2's bag information file.
 METADATA = 'metadata.yaml'
@@ -45,8 +51,6 @@ def read_metadata(bag_dir: str | os.PathLike) -> dict[str, Any]:
 
     :raises BagError: no readable ``metadata.yaml`` with that record.
     """
-    from road2track_core import yamlio
-
     path = Path(bag_dir) / METADATA
     try:  # strict: a key given twice is refused with its line, not read as the last one
         info = yamlio.load_file(path)['rosbag2_bagfile_information']
@@ -130,8 +134,6 @@ def topic_entry(name: str, type_name: str, qos_yaml: str, count: int,
 
     :param type_hash: ``type_description_hash`` (``RIHS01_...``; '' unknown).
     """
-    from road2track_core import yamlio
-
     qos = yamlio.loads(qos_yaml, f'offered QoS of {name}') if qos_yaml else []
     return {'topic_metadata': {'name': name, 'type': type_name, 'serialization_format': 'cdr',
                                'offered_qos_profiles': qos or [],
@@ -178,10 +180,6 @@ def write_metadata(bag_dir: str | os.PathLike, information: Mapping[str, Any],
 
     A crash at any moment leaves either the previous or the new complete file.
     """
-    import yaml
-
-    from road2track_core.io.files import fsync_dir
-
     path = Path(bag_dir) / METADATA
     tmp = path.with_name(f'.{METADATA}.tmp')
     with open(tmp, 'w') as f:
@@ -230,15 +228,11 @@ def _scan(path: Path) -> Iterable[tuple[str, str, str, str, int | None]]:
     ``(topic, type, qos_yaml, type_hash, None)`` per channel, ``(topic, '', '', '',
     log_time_ns)`` per message; a file cut short yields what it holds.
     """
-    from mcap.records import Channel, Message, Schema
-
-    from road2track_core.io import mcap_io
-
     schemas: dict[int, str] = {}
     channels: dict[int, str] = {}
     with open(path, 'rb') as f:
         try:
-            for record in mcap_io.stream_reader(f).records:
+            for record in stream_reader(f).records:
                 if isinstance(record, Schema):
                     schemas[record.id] = record.name
                 elif isinstance(record, Channel) and record.id not in channels:

@@ -32,12 +32,16 @@ from collections.abc import Iterable, Iterator
 import contextlib
 import ctypes
 import errno
+import hashlib
+import json
 import os
 from pathlib import Path
+import re
 import shutil
 import tempfile
 
 from road2track_core.errors import ConfigError, Error  # noqa: F401 - Error: the tree's base
+from road2track_core.text import shorten  # noqa: F401 - the one message shortener, named here too
 
 #: Longest text line :func:`iter_text_lines` reads by default [bytes].
 MAX_LINE_BYTES = 1 << 20
@@ -53,14 +57,6 @@ class WriteError(Error, OSError):
 
 #: The manifest a command writes into an output folder it fills: what it wrote there.
 MANIFEST = '.road2track-manifest.json'
-
-
-def shorten(text: object, limit: int = 120) -> str:
-    """Return ``repr``-like text of ``text`` cut to about ``limit`` characters."""
-    s = text if isinstance(text, str) else repr(text)
-    if len(s) <= limit:
-        return s
-    return f'{s[:limit]}... ({len(s)} characters)'
 
 
 def format_size(n: int) -> str:
@@ -252,8 +248,6 @@ _WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO, errno.EFBIG
 
 
 def _write_error(target: Path, e: OSError) -> WriteError:
-    import re
-
     m = re.match(r'^\.(.+?)\.r2t\d+\.', target.name)  # an OutputSet temporary: its target
     if m is not None:
         target = target.with_name(m.group(1))
@@ -315,8 +309,6 @@ def remove_stale_temporaries(target: str | os.PathLike) -> list[Path]:
     Temporaries carry their writer's process id; only those of processes no longer running
     are removed, so a concurrent run writing the same target is not disturbed.
     """
-    import re
-
     target = Path(target)
     pattern = re.compile(re.escape(f'.{target.name}.r2t') + r'(\d+)\..*\.(tmp.*|old)$')
     removed = []
@@ -505,8 +497,6 @@ class OutputSet:
 
 
 def _sha256(path: Path) -> str:
-    import hashlib
-
     h = hashlib.sha256()
     with open(path, 'rb') as f:
         for block in iter(lambda: f.read(1 << 20), b''):
@@ -528,8 +518,6 @@ def write_manifest(folder: str | os.PathLike, command: str) -> Path:
     Call when ``command`` has written the folder (also after a failure, for what it wrote):
     a later run of the same command may then replace the folder (:func:`check_own_folder`).
     """
-    import json
-
     folder = Path(folder)
     entries = {p.relative_to(folder).as_posix(): {'bytes': p.stat().st_size, 'sha256': _sha256(p)}
                for p in _tree(folder) if p.is_file() and not p.is_symlink()}
@@ -539,8 +527,6 @@ def write_manifest(folder: str | os.PathLike, command: str) -> Path:
 
 def _foreign_files(folder: Path, command: str) -> list[str]:
     """Return the files in ``folder`` that ``command`` did not write there (by its manifest)."""
-    import json
-
     listed: dict = {}
     try:
         doc = json.loads((folder / MANIFEST).read_text(encoding='utf-8'))
