@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 BIN = Path(sys.executable).parent
@@ -72,3 +73,24 @@ def bus_bag(tmp_path_factory):
     return path
 
 
+
+
+def _distance_to_polyline(xy, px, py):
+    """Distance of each point of ``xy`` (n x 2) to the polyline (px, py), segment by segment."""
+    px, py = np.asarray(px, float), np.asarray(py, float)
+    ax, ay = px[:-1], py[:-1]
+    sx, sy = px[1:] - ax, py[1:] - ay
+    seg2 = np.maximum(sx * sx + sy * sy, 1e-12)
+    d = np.empty(len(xy))
+    for i in range(0, len(xy), 500):
+        x, y = xy[i:i + 500, :1], xy[i:i + 500, 1:]
+        u = np.clip(((x - ax) * sx + (y - ay) * sy) / seg2, 0.0, 1.0)
+        d[i:i + 500] = np.min(np.hypot(ax + u * sx - x, ay + u * sy - y), axis=1)
+    return d
+
+
+@pytest.fixture(scope='session')
+def distance_to_polyline():
+    """``f(xy, px, py)``: each point's distance to a driven path (to its segments, not to its
+    samples: samples 0.1 s apart at 10 m/s would add up to 0.5 m on their own)."""
+    return _distance_to_polyline

@@ -88,20 +88,8 @@ def test_the_recording_holds_every_bus_state_on_simulated_time(demo):
     assert end['dropped'] == '0' and end['final'] == 'true', end
 
 
-def _distance_to_polyline(xy, px, py):
-    """Distance of each point of ``xy`` to the polyline (px, py)."""
-    ax, ay = px[:-1], py[:-1]
-    sx, sy = px[1:] - ax, py[1:] - ay
-    seg2 = np.maximum(sx * sx + sy * sy, 1e-12)
-    d = np.empty(len(xy))
-    for i in range(0, len(xy), 500):
-        x, y = xy[i:i + 500, :1], xy[i:i + 500, 1:]
-        u = np.clip(((x - ax) * sx + (y - ay) * sy) / seg2, 0.0, 1.0)
-        d[i:i + 500] = np.min(np.hypot(ax + u * sx - x, ay + u * sy - y), axis=1)
-    return d
-
-
-def test_the_25_min_drive_follows_the_plan_through_every_standstill(demo, truth):
+def test_the_25_min_drive_follows_the_plan_through_every_standstill(demo, truth,
+                                                                  distance_to_polyline):
     from road2track_core.io import load_plan
 
     res, _ = demo
@@ -114,7 +102,7 @@ def test_the_25_min_drive_follows_the_plan_through_every_standstill(demo, truth)
     # on the plan: up to the closest approach to its last point; after it the car brakes from
     # the plan's last speed (the plan ends as the road does, here still moving), past the end
     end = int(np.argmin(np.hypot(drive[:, 2] - px[-1], drive[:, 3] - py[-1])))
-    d = _distance_to_polyline(drive[:end + 1, 2:], px, py)
+    d = distance_to_polyline(drive[:end + 1, 2:], px, py)
     assert np.percentile(d, 95) <= 0.8, np.percentile(d, 95)
     assert d.max() <= 1.5, d.max()
     past = float(np.hypot(drive[-1, 2] - px[-1], drive[-1, 3] - py[-1]))

@@ -3,8 +3,9 @@
 One plan of the synthetic drive, driven three times with every node: on the wall clock, on the
 wall clock while a host stalls every process of the run, and at 8x on ``/clock``; and one plan
 of the bundled real drive (its first 40 s, ``--drive`` with the CSV), in real time and at 8x.
-The driven path agrees within 0.5 m (each position of one run to the nearest of the other's
-path) and the MSDV table's test-track column within 2 % for MSDV_x, MSDV_y and MSDV_total
+The driven path agrees within 0.5 m (each position of one run to the other's path, its
+segments: to its nearest sample, 0.1 s apart, was up to 0.36 m at 7 m/s where the paths were
+8 cm apart) and the MSDV table's test-track column within 2 % for MSDV_x, MSDV_y and MSDV_total
 (x, y).
 
 The stalled run stops the whole process tree (this test's process with the bus server and the
@@ -137,23 +138,22 @@ def test_msdv_table_matches_the_real_time_run(runs, other):
 
 
 @pytest.mark.parametrize('other', ['fast', 'stalled'])
-def test_path_matches_the_real_time_run(runs, other):
+def test_path_matches_the_real_time_run(runs, other, distance_to_polyline):
     real, b = _path(runs['real'].run), _path(runs[other].run)
     assert len(real) > 100 and len(b) > 100
-    d = np.min(np.hypot(b[:, None, 0] - real[None, ::5, 0],
-                        b[:, None, 1] - real[None, ::5, 1]), axis=1)
+    d = distance_to_polyline(b, real[:, 0], real[:, 1])
     assert d.max() <= 0.5, d.max()
 
 
-def test_a_plan_of_the_real_drive_driven_fast_matches_real_time(real_drive_runs):
+def test_a_plan_of_the_real_drive_driven_fast_matches_real_time(real_drive_runs,
+                                                                distance_to_polyline):
     real, fast = real_drive_runs['real'], real_drive_runs['fast']
     a, b = _msdv(real), _msdv(fast)
     for axis in ('x', 'y', 'total'):
         assert abs(float(b[axis]) - float(a[axis])) <= 0.02 * abs(float(a[axis])), (
             axis, float(a[axis]), float(b[axis]), real.drive.get('vehicle_timing'))
     pr, pf = _path(real.run), _path(fast.run)
-    d = np.min(np.hypot(pf[:, None, 0] - pr[None, ::5, 0], pf[:, None, 1] - pr[None, ::5, 1]),
-               axis=1)
+    d = distance_to_polyline(pf, pr[:, 0], pr[:, 1])
     assert d.max() <= 0.5, d.max()
 
 

@@ -16,16 +16,17 @@ from road2track.bringup import launch
 FAKE = textwrap.dedent('''\
     #!{python}
     import signal, sys, time
-    print('args', ' '.join(sys.argv[1:]), flush=True)
-    if '--die' in sys.argv:
-        print('fatal: cannot open the bus', flush=True)
-        sys.exit(3)
     def bye(*_):
         print('stopped by', sys.argv[0].rsplit('/', 1)[-1], flush=True)
         with open({order!r}, 'a') as f:
             f.write(sys.argv[0].rsplit('/', 1)[-1] + '\\n')
         sys.exit(0)
+    # the handler first: a test that waits for 'args' may send SIGINT at once
     signal.signal(signal.SIGINT, bye)
+    print('args', ' '.join(sys.argv[1:]), flush=True)
+    if '--die' in sys.argv:
+        print('fatal: cannot open the bus', flush=True)
+        sys.exit(3)
     while True:
         time.sleep(0.05)
 ''')
@@ -101,6 +102,7 @@ def test_a_dead_critical_node_is_reported_with_its_log(tmp_path, fake_bin):
     import time
 
     deadline = time.monotonic() + 20  # a loaded machine: wait until extra handles SIGINT
+    # ('args' is printed once its handler is installed)
     while 'args' not in lau.tail('extra') and time.monotonic() < deadline:
         time.sleep(0.1)
     assert lau.stop_all() == {'bridge': 3, 'extra': 0}
