@@ -5,6 +5,9 @@
 * Exactly one class in ``src/`` (outside the tests) is named ``ConfigError``:
   :class:`road2track_core.errors.ConfigError`. A package raises it, or a subclass with a name of
   its own where callers tell it apart (``motion_sickness``'s ``SettingsError``).
+* Another package's code is imported through its face: a cross-package ``from pkg.mod import
+  name`` where ``pkg``'s face names ``name`` fails, and the modules imported by module instead
+  are the few in :data:`BY_MODULE`, each with its reason (rclpy, matplotlib, shapely, a node).
 * At most :data:`MAX_LAZY_IMPORTS` imports of the suite's own modules stand inside functions,
   each with a ``# lazy: <reason>`` comment on its line or the line above (an optional
   dependency, a module kept free of rclpy, the CLI's one dispatch is ``importlib``).
@@ -123,6 +126,85 @@ def test_few_imports_inside_functions_each_with_its_reason():
     assert len(found) <= MAX_LAZY_IMPORTS and not unexplained, (
         f'{len(found)} in-function imports of the suite (at most {MAX_LAZY_IMPORTS}); '
         f'{len(unexplained)} without a "# lazy: <reason>" comment:\n' + '\n'.join(unexplained))
+
+
+#: Modules that other packages import by module, not through their package's face, and why.
+BY_MODULE = {
+    'road2track_core.area': 'the test area: shapely, loaded where an area is used',
+    'road2track_core.vehicle': "the vehicle model: its state indices (IX, IY, ...) read as "
+                               "the model's own names",
+    'road2track_core.yamlio': 'the YAML reader: PyYAML, loaded where a file is read',
+    'road2track_core.io.files': 'a namespace of the io face (files.check_outputs)',
+    'road2track_core.io.bag': 'a namespace of the io face (bag.mcap_files)',
+    'road2track_report.report': 'the report: matplotlib, kept out of the face',
+    'road2track_ros.clock': 'rclpy: the ROS face stays free of it',
+    'road2track_ros.diagnostics': 'rclpy messages: the ROS face stays free of them',
+    'road2track_ros.node_main': 'rclpy: the ROS face stays free of it',
+    'road2track_ros.stamps': 'rclpy messages: the ROS face stays free of them',
+    'recorder_node.node': 'a node (rclpy): the CLI runs it in-process',
+    'recorder_node.player_node': 'a node (rclpy): the CLI runs it in-process',
+    'vehicle_sim_node.node': "a node (rclpy): the demo reads its parameter rows",
+}
+
+
+def _past_faces(src: Path = SRC) -> list[str]:
+    """``file:line: what`` of every cross-package import that goes past a face.
+
+    A ``from pkg.mod import names`` in another package is past a face when ``pkg.mod`` is a
+    module (not a package face) and either its package's face names every one of ``names`` or
+    ``pkg.mod`` is not in :data:`BY_MODULE`.
+    """
+    faces = {package: set(_declared_all(path) or []) for package, path in _faces(src).items()}
+    bad = []
+    for path in _sources(src):
+        own = path.relative_to(src).parts[1]
+        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                modules = [(node.module, [a.name for a in node.names])]
+            elif isinstance(node, ast.Import):
+                modules = [(a.name, []) for a in node.names]
+            else:
+                continue
+            for module, names in modules:
+                package = module.rpartition('.')[0]
+                if module.split('.')[0] == own or module in faces or package not in faces:
+                    continue
+                where = f'{path.relative_to(src.parent)}:{node.lineno}'
+                if names and set(names) <= faces[package]:
+                    bad.append(f'{where}: {module} -> from {package} import {", ".join(names)}')
+                elif module not in BY_MODULE:
+                    bad.append(f'{where}: {module} is not imported through {package}, and '
+                               'not listed in BY_MODULE')
+    return sorted(bad)
+
+
+def test_other_packages_are_imported_through_their_faces():
+    bad = _past_faces()
+    assert not bad, 'imports past a package face:\n' + '\n'.join(bad)
+
+
+def test_the_face_check_sees_an_import_past_a_face(tmp_path):
+    src = tmp_path / 'src'
+    files = {
+        'a_pkg/a_pkg/__init__.py': '__all__ = ["x"]\nfrom a_pkg.m import x\n',
+        'a_pkg/a_pkg/m.py': 'x = 1\ny = 2\n',
+        'a_pkg/a_pkg/own.py': 'from a_pkg.m import x\n',            # its own package: fine
+        'b_pkg/b_pkg/__init__.py': '__all__ = []\n',
+        'b_pkg/b_pkg/k.py': ('from a_pkg import x\nfrom a_pkg.m import x\n'
+                             'from a_pkg.m import y\nimport a_pkg.m\n'),
+    }
+    for rel, text in files.items():
+        (src / rel).parent.mkdir(parents=True, exist_ok=True)
+        (src / rel).write_text(text)
+    assert _past_faces(src) == [
+        'src/b_pkg/b_pkg/k.py:2: a_pkg.m -> from a_pkg import x',
+        'src/b_pkg/b_pkg/k.py:3: a_pkg.m is not imported through a_pkg, and not listed in '
+        'BY_MODULE',
+        'src/b_pkg/b_pkg/k.py:4: a_pkg.m is not imported through a_pkg, and not listed in '
+        'BY_MODULE']
+    for module, reason in BY_MODULE.items():   # every exception is a module that exists
+        assert (SRC / module.split('.')[0] / (module.replace('.', '/') + '.py')).is_file(), module
+        assert reason
 
 
 #: The largest module and class the house allows outside the tests [lines].

@@ -60,9 +60,7 @@ from can_bridge_node.streamer import (
     PlanStreamer,
     plan_area_sha256,
 )
-from road2track_core.plan import TrackPlan
-from road2track_core.status import Status
-from road2track_core.vocabulary import EventLevel
+from road2track_core import EventLevel, Status, TrackPlan
 
 __all__ = ['BRIDGE_STATES', 'ERROR', 'OK', 'STATE_FRESH_S', 'STOP_REASONS', 'STREAM_PARAMS',
            'SUPERVISION_PARAMS', 'WARN', 'BridgeCore', 'BridgeSettings', 'DiagStatus',

@@ -23,9 +23,8 @@ import can
 
 from can_bridge_node.decoder import BusDecoder, DecodedState, KeypadEvent
 from can_bridge_node.mapping import VehicleMapping
-from road2track_core.can.errors import TransportError
-from road2track_core.can.transport import BusSettings, close_bus, open_bus
-from road2track_core.vocabulary import EventLevel
+from road2track_core import EventLevel
+from road2track_core.can import BusSettings, TransportError, close_bus, open_bus
 
 #: the receive thread supervises timeouts and the bus at least this often while frames
 #: arrive (and after every vehicle state) [s]

@@ -31,8 +31,7 @@ from can_bridge_node.mapping import (
     is_suite_mapping,
     suite_ids,
 )
-from road2track_core.can.codec import suite_codec
-from road2track_core.can.errors import FrameError
+from road2track_core.can import FrameError, suite_codec
 
 #: SocketCAN error-frame class bits (linux/can/error.h), in the frame's CAN id
 CAN_ERR_TX_TIMEOUT = 0x001

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from road2track_core.status import Level, Status
+from road2track_core import Level, Status
 
 #: Status levels of the statuses (``diagnostic_msgs/DiagnosticStatus``).
 OK, WARN, ERROR = Level.OK, Level.WARN, Level.ERROR

@@ -54,18 +54,19 @@ from pathlib import Path
 from typing import Any
 
 from can_bridge_node.errors import ConfigError
-from road2track_core import yamlio
-from road2track_core.can.codec import (
+from road2track_core import Param, check_fields, shorten, yamlio
+from road2track_core.can import (
+    CanConfigError,
     Codec,
     Protection,
-    _short,
     is_suite_dbc,
     load_database,
     resolve_dbc,
     suite_codec,
 )
-from road2track_core.can.errors import CanConfigError
-from road2track_core.params import Param, check_fields
+
+#: a value as a message names it (the DBC layer's own length)
+_short = functools.partial(shorten, limit=60, quote=True)
 
 G0 = 9.80665
 

@@ -27,8 +27,7 @@ from dataclasses import dataclass, field
 import math
 import time
 
-from road2track_core.params import Param
-from road2track_core.status import Level, Status
+from road2track_core import Level, Param, Status
 
 #: ``engage.require_misc_logger``: the interlock on or off (sets ``require_misc_logger``).
 REQUIRE_PARAM = Param(

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import math
 
 from can_bridge_node.errors import ConfigError
-from road2track_core.params import Param, check_fields
+from road2track_core import Param, check_fields
 
 #: Standard gravity [m/s^2] (the specific force of a car at rest on a level track).
 STANDARD_GRAVITY = 9.80665

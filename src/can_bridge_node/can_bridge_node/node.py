@@ -38,11 +38,8 @@ from can_bridge_node.plan import (
 )
 from can_bridge_node.safety import AREA_PARAMS, SAFETY_PARAMS, SafetyLimits, configured_area
 from can_bridge_node.simtime import SimTimeDriver, check_sim_time_bus
-from road2track_core.can.errors import CanConfigError
-from road2track_core.can.transport import BITRATE_PARAM, DEFAULT_REMOTE_URL, BusSettings
-from road2track_core.params import Param, settings_kwargs
-from road2track_core.status import Level, Status
-from road2track_core.vocabulary import EventLevel
+from road2track_core import EventLevel, Level, Param, Status, settings_kwargs
+from road2track_core.can import BITRATE_PARAM, DEFAULT_REMOTE_URL, BusSettings, CanConfigError
 from road2track_interfaces.msg import (
     Abort,
     CanFrame,
@@ -52,7 +49,7 @@ from road2track_interfaces.msg import (
     SessionInfo,
     VehicleState,
 )
-from road2track_ros import names, qos
+from road2track_ros import check_ranges, declare_all, names, qos
 from road2track_ros.clock import (
     SIM_PROGRESS,
     ProgressReporter,
@@ -62,7 +59,6 @@ from road2track_ros.clock import (
 )
 from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import check_ranges, declare_all
 from road2track_ros.stamps import to_stamp
 
 REARM = names.BRIDGE_REARM      # std_srvs/Trigger: clear a latched stop (operator)

@@ -13,9 +13,8 @@ import os
 from typing import Any
 
 from can_bridge_node.errors import ConfigError
-from road2track_core.errors import PlanError
+from road2track_core import PlanError, TrackPlan, parse_sha256, plan_from_points
 from road2track_core.io import load_plan
-from road2track_core.plan import TrackPlan, parse_sha256, plan_from_points
 
 
 def plan_from_msg(msg: Any) -> TrackPlan:

@@ -21,7 +21,7 @@ from typing import Any
 import can
 import numpy as np
 
-from road2track_core.can.codec import load_database, resolve_dbc
+from road2track_core.can import load_database, resolve_dbc
 
 G0 = 9.80665
 DEG = math.pi / 180

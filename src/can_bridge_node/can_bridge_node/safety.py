@@ -17,8 +17,8 @@ import math
 from can_bridge_node.errors import ConfigError, SafetyError
 from can_bridge_node.geofence import Geofence
 from can_bridge_node.plan import normalize_sha256
+from road2track_core import Param, check_fields
 from road2track_core.area import Area, AreaError, load_area
-from road2track_core.params import Param, check_fields
 
 #: tolerance for the track bounds (solver round-off, frame quantisation of 0.005 m) [m]
 POSITION_TOL_M = 0.005

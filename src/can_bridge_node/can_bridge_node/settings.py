@@ -13,8 +13,8 @@ from can_bridge_node.errors import ConfigError
 from can_bridge_node.misc_watch import TIMEOUT_PARAM as MISC_TIMEOUT_PARAM
 from can_bridge_node.plan import normalize_sha256
 from can_bridge_node.safety import SafetyLimits
-from road2track_core.can.transport import BusSettings
-from road2track_core.params import Param, check_fields
+from road2track_core import Param, check_fields
+from road2track_core.can import BusSettings
 
 #: The ``stream.*`` parameters: the one place of their names, defaults, ranges and descriptions
 #: (the node declares them, :class:`StreamSettings` checks its fields against them).

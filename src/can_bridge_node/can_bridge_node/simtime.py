@@ -19,7 +19,7 @@ from typing import Any
 
 from can_bridge_node.bridge import BridgeCore
 from can_bridge_node.errors import ConfigError
-from road2track_core.can.transport import BusSettings, open_bus
+from road2track_core.can import BusSettings, open_bus
 
 
 def is_virtual_interface(channel: str, sys_net: str = '/sys/class/net') -> bool:

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable
 
-from road2track_core.vocabulary import EventLevel
+from road2track_core import EventLevel
 
 #: StopReason values of the R2T_Command frame
 STOP_REASONS = {'none': 0, 'abort': 1, 'plan_lost': 2, 'bus_lost': 3, 'safety_limit': 4,

@@ -22,9 +22,9 @@ from can_bridge_node.decoder import DecodedState
 from can_bridge_node.errors import SafetyError
 from can_bridge_node.safety import SafetyLimits
 from can_bridge_node.stoplatch import STOP_REASONS
+from road2track_core import TrackPlan
 from road2track_core.area import paper_rectangle
-from road2track_core.can.codec import Codec, suite_codec
-from road2track_core.plan import TrackPlan
+from road2track_core.can import Codec, suite_codec
 
 #: BridgeState values of the R2T_Heartbeat frame
 BRIDGE_STATES = {'init': 0, 'waiting_plan': 1, 'ready': 2, 'streaming': 3, 'stopping': 4,

@@ -150,12 +150,15 @@ BOMB = textwrap.dedent('''\
 
 def run_measured(args, tmp_path, timeout=120):
     """Run ``road2track`` in a child; return (exit code, stderr, peak RSS [MB], seconds)."""
-    code = ('import resource, sys\n'
+    # the child's own peak (VmHWM, its address space since exec): ru_maxrss would also count
+    # the parent's RSS at the fork (1.1 GB when this runs late in a long pytest session)
+    code = ('import sys\n'
             'from road2track.cli import main\n'
             'try:\n'
             '    rc = main(sys.argv[1:])\n'
             'finally:\n'
-            '    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n'
+            '    hwm = [ln for ln in open("/proc/self/status") if ln.startswith("VmHWM:")]\n'
+            '    rss = int(hwm[0].split()[1]) / 1024\n'
             f'    open({str(tmp_path / "rss.json")!r}, "w").write(str(rss))\n'
             'sys.exit(rc)\n')
     t0 = time.monotonic()

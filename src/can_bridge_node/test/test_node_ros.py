@@ -256,8 +256,20 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
         assert st.yaw_rate_radps == pytest.approx(o.values['yaw_rate_radps'])
         assert st.x_m == pytest.approx(o.values['x_m'])
     assert matched > 150
-    # the same states as nav_msgs/Odometry and sensor_msgs/Imu, stamped alike (REP 103/105/145)
+    # the same states as nav_msgs/Odometry and sensor_msgs/Imu, stamped alike (REP 103/105/145);
+    # a field the state leaves NaN (its message was stale: one CI run had such a yaw rate) is 0
+    # there with the unmeasured variance (can_bridge_node.motion)
+    from can_bridge_node.motion import UNMEASURED_VARIANCE
+
+    def reported(v):
+        return 0.0 if math.isnan(v) else v
+
+    def variance(v, measured):
+        return UNMEASURED_VARIANCE if math.isnan(v) else measured
+
     assert all(s.header.frame_id == 'track' for s in got['state'])   # the pose's frame
+    stale = sum(math.isnan(s.yaw_rate_radps) for s in got['state'])
+    assert stale <= 0.05 * len(got['state']), (stale, len(got['state']))
     states = {(s.header.stamp.sec, s.header.stamp.nanosec): s for s in got['state']}
     pairs = [(states[(m.header.stamp.sec, m.header.stamp.nanosec)], m) for m in got['odom']
              if (m.header.stamp.sec, m.header.stamp.nanosec) in states]
@@ -268,8 +280,9 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
         assert (p.x, p.y) == pytest.approx((s.x_m, s.y_m))
         assert math.remainder(2 * math.atan2(q.z, q.w) - s.heading_rad, 2 * math.pi) == \
             pytest.approx(0.0, abs=1e-9)
-        assert m.twist.twist.linear.x == pytest.approx(s.speed_mps)
-        assert m.twist.twist.angular.z == pytest.approx(s.yaw_rate_radps)
+        assert m.twist.twist.linear.x == pytest.approx(reported(s.speed_mps))
+        assert m.twist.twist.angular.z == pytest.approx(reported(s.yaw_rate_radps))
+        assert m.twist.covariance[35] == pytest.approx(variance(s.yaw_rate_radps, 0.002 ** 2))
         assert m.pose.covariance[0] == pytest.approx(0.02 ** 2)      # noise.position_m
     imu = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in got['imu']}
     # the last 100 states up to the last imu received (it follows its state on the wire, so the
@@ -277,11 +290,12 @@ def test_bridge_node_end_to_end_on_the_remote_bus(tmp_path):
     for key, s in [kv for kv in states.items() if kv[0] <= max(imu)][-100:]:
         m = imu[key]
         assert m.header.frame_id == 'base_link' and m.orientation_covariance[0] == -1.0
-        assert m.linear_acceleration.x == pytest.approx(s.ax_mps2)
-        assert m.linear_acceleration.y == pytest.approx(s.ay_mps2)
-        assert m.linear_acceleration.z == pytest.approx(s.az_mps2 + 9.80665)
-        assert m.angular_velocity.z == pytest.approx(s.yaw_rate_radps)
-        assert m.linear_acceleration_covariance[0] == pytest.approx(0.05 ** 2)
+        assert m.linear_acceleration.x == pytest.approx(reported(s.ax_mps2))
+        assert m.linear_acceleration.y == pytest.approx(reported(s.ay_mps2))
+        assert m.linear_acceleration.z == pytest.approx(reported(s.az_mps2) + 9.80665)
+        assert m.angular_velocity.z == pytest.approx(reported(s.yaw_rate_radps))
+        assert m.linear_acceleration_covariance[0] == pytest.approx(variance(s.ax_mps2,
+                                                                             0.05 ** 2))
     assert 'configuration error' not in out_b + out_s
 
 

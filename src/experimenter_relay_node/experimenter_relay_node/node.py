@@ -38,9 +38,11 @@ from experimenter_relay_node.policy import (
 from road2track_core import ConfigError, Param
 from road2track_interfaces.msg import MiscRating
 from road2track_interfaces.srv import SubmitMisc
-from road2track_ros import declare_all, names, qos
-from road2track_ros.domains import (
+from road2track_ros import (
+    declare_all,
     experimenter_environ,
+    names,
+    qos,
     vehicle_domain_id,
 )
 from road2track_ros.node_main import CONFIG_ERRORS, EXIT_CONFIG, init_vehicle_graph

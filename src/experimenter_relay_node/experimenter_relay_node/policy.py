@@ -12,8 +12,8 @@ MISC rating through the logger's ``misc/submit`` service, after :func:`check_mis
 from dataclasses import dataclass
 
 from experimenter_relay_node.errors import RelayConfigError
-from road2track_core.params import Param, check_fields
-from road2track_ros.domains import EXPERIMENTER_DOMAIN_ID
+from road2track_core import Param, check_fields
+from road2track_ros import EXPERIMENTER_DOMAIN_ID
 
 #: The only experimenter-side topic the relay ever subscribes to (and only when enabled).
 MISC_INPUT_TOPIC = 'misc/input'

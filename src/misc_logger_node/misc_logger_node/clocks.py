@@ -9,7 +9,7 @@ from collections.abc import Callable
 import time
 from typing import Any, Protocol
 
-from road2track_core.vocabulary import EventLevel
+from road2track_core import EventLevel
 
 
 class Clock(Protocol):

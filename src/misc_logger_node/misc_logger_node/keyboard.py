@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import math
 from typing import Any, Protocol
 
-from road2track_core.vocabulary import AbortSource, EventLevel
+from road2track_core import AbortSource, EventLevel
 
 #: The keyboard's input channel (``MiscRating.header.frame_id``).
 CHANNEL_KEYBOARD = 'keyboard'

@@ -32,7 +32,7 @@ from misc_logger_node.session import (
     SystemClock,
 )
 from misc_logger_node.tui import TerminalUI, render
-from motion_sickness.misc import END_ABORT, END_STOP_KEY, SERIES_PARAMS
+from motion_sickness import END_ABORT, END_STOP_KEY, SERIES_PARAMS
 from road2track_core import AbortSource, EventLevel, Level, Param
 from road2track_interfaces.msg import Abort, MiscPrompt, MiscRating, NdrtCount, SessionInfo
 from road2track_interfaces.srv import SubmitMisc

@@ -26,7 +26,7 @@ import random
 
 from misc_logger_node.errors import ScriptError
 from motion_sickness import MiscError, check_misc_value
-from road2track_core.params import Param, check_fields
+from road2track_core import Param, check_fields
 
 #: The limits of :class:`SusceptibilityProfile`'s answering fields (no node declares them; the
 #: defaults are the dataclass's: ``test_scripted.py`` checks it). ``onset_msdv`` (``inf``

@@ -42,8 +42,7 @@ from misc_logger_node.keyboard import (
     Keyboard,
 )
 from motion_sickness import misc as rules
-from road2track_core.params import Param, check_fields
-from road2track_core.vocabulary import SESSION_CONDITIONS, AbortSource, EventLevel
+from road2track_core import SESSION_CONDITIONS, AbortSource, EventLevel, Param, check_fields
 
 __all__ = [
     'ABORT_MISC', 'ABORT_STOP_KEY', 'CHANNELS', 'CHANNEL_KEYBOARD', 'CHANNEL_KEYPAD',

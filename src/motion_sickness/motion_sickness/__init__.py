@@ -8,18 +8,47 @@ vomiting incidence; :class:`~motion_sickness.msdv.StreamingMsdv`),
 """
 
 from motion_sickness.errors import Error, InputError, SampleRateError, SettingsError
-from motion_sickness.fidelity import FidelitySettings, compare
-from motion_sickness.filters import LOWPASS_DESIGNS, paper_lowpass, remove_drift
+from motion_sickness.fidelity import (
+    FidelitySettings,
+    band_energy,
+    check_targets,
+    compare,
+    weighted_signals,
+)
+from motion_sickness.filters import (
+    DEFAULT_LOWPASS,
+    LOWPASS_DESIGNS,
+    paper_lowpass,
+    paper_lowpass_fir,
+    paper_lowpass_sos,
+    remove_drift,
+)
 from motion_sickness.io import is_uniform, load_csv, resample_uniform
-from motion_sickness.misc import MiscError, check_misc_value
-from motion_sickness.msdv import AXES, MsdvConfig, StreamingMsdv, compute_msdv, msdv_over_time
+from motion_sickness.misc import (
+    END_ABORT,
+    END_STOP_KEY,
+    END_STOP_LEVEL,
+    SERIES_PARAMS,
+    MiscError,
+    check_misc_value,
+)
+from motion_sickness.msdv import (
+    AXES,
+    INPUT_PARAMS,
+    MsdvConfig,
+    StreamingMsdv,
+    compute_msdv,
+    msdv_over_time,
+)
 from motion_sickness.spectra import amplitude_spectrum, weighted_amplitude_spectrum
-from motion_sickness.weighting import WEIGHTING_NAMES, check_fs
+from motion_sickness.weighting import WEIGHTING_NAMES, check_fs, design_sos
 
 __all__ = [
-    'AXES', 'LOWPASS_DESIGNS', 'WEIGHTING_NAMES', 'Error', 'FidelitySettings', 'InputError',
-    'MiscError', 'MsdvConfig', 'SampleRateError', 'SettingsError', 'StreamingMsdv',
-    'amplitude_spectrum', 'check_fs', 'check_misc_value', 'compare', 'compute_msdv', 'is_uniform',
-    'load_csv', 'msdv_over_time', 'paper_lowpass', 'remove_drift', 'resample_uniform',
-    'weighted_amplitude_spectrum',
+    'AXES', 'DEFAULT_LOWPASS', 'END_ABORT', 'END_STOP_KEY', 'END_STOP_LEVEL', 'INPUT_PARAMS',
+    'LOWPASS_DESIGNS', 'SERIES_PARAMS', 'WEIGHTING_NAMES', 'Error', 'FidelitySettings',
+    'InputError', 'MiscError', 'MsdvConfig', 'SampleRateError', 'SettingsError', 'StreamingMsdv',
+    'amplitude_spectrum', 'band_energy', 'check_fs', 'check_misc_value', 'check_targets',
+    'compare', 'compute_msdv', 'design_sos', 'is_uniform', 'load_csv', 'msdv_over_time',
+    'paper_lowpass', 'paper_lowpass_fir', 'paper_lowpass_sos', 'remove_drift', 'resample_uniform',
+    'weighted_amplitude_spectrum', 'weighted_signals',
 ]

@@ -6,7 +6,7 @@ bad setting is a :class:`SettingsError`, which is that ``ConfigError`` too, so a
 reports it as one line.
 """
 
-from road2track_core.errors import ConfigError
+from road2track_core import ConfigError
 
 
 class Error(Exception):

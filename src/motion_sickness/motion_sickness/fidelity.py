@@ -53,7 +53,7 @@ import numpy as np
 from motion_sickness.errors import InputError, SettingsError
 from motion_sickness.filters import weight
 from motion_sickness.msdv import AXES, ROTATIONAL_AXES, MsdvConfig, _prepare
-from road2track_core.params import Param, check_fields
+from road2track_core import Param, check_fields
 
 #: Centres of the octave bands of the motion-sickness range [Hz] (0.0625-1 Hz).
 OCTAVE_CENTRES_HZ = (0.0625, 0.125, 0.25, 0.5, 1.0)

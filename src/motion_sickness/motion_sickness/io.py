@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from motion_sickness.errors import InputError
-from road2track_core.text import shorten
+from road2track_core import shorten
 
 #: CSV column -> MSDV axis.
 CSV_COLUMNS = {'ax': 'x', 'ay': 'y', 'az': 'z', 'roll_rate': 'roll', 'pitch_rate': 'pitch',

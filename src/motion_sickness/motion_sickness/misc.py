@@ -50,7 +50,7 @@ import math
 from typing import Any
 
 from motion_sickness.errors import InputError
-from road2track_core.params import Param, check_fields
+from road2track_core import Param, check_fields
 
 #: Lowest and highest MISC level.
 MISC_MIN = 0

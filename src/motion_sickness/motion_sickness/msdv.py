@@ -65,7 +65,7 @@ from scipy import signal
 
 from motion_sickness.errors import InputError, SampleRateError, SettingsError
 import motion_sickness.weighting as _w
-from road2track_core.params import Param, check_fields
+from road2track_core import Param, check_fields
 
 #: Every axis, in the suite's order.
 AXES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from motion_sickness.filters import LOWPASS_DESIGNS
+from motion_sickness import LOWPASS_DESIGNS
 from mpc_planner_node.area_frame import AreaFrame
 from mpc_planner_node.config_rows import (  # noqa: F401 (the rows and limits, re-exported)
     BOUNDS_PARAMS,
@@ -50,10 +50,8 @@ from mpc_planner_node.config_rows import (  # noqa: F401 (the rows and limits, r
     render_config_yaml,
 )
 from mpc_planner_node.errors import ConfigError
-from road2track_core import yamlio
+from road2track_core import AreaError, Param, VehicleParamError, check_fields, yamlio
 from road2track_core.area import Area, area_from_mapping, load_area, paper_rectangle, rectangle
-from road2track_core.errors import AreaError, VehicleParamError
-from road2track_core.params import Param, check_fields
 from road2track_core.vehicle import VehicleParams
 
 __all__ = [

@@ -11,7 +11,7 @@ so the shipped file never drifts from the defaults (``test/test_params_files.py`
 
 from __future__ import annotations
 
-from road2track_core.params import Param, render_sections
+from road2track_core import Param, render_sections
 from road2track_core.vehicle import VEHICLE_PARAMS
 
 

@@ -36,8 +36,7 @@ import math
 
 import numpy as np
 
-from motion_sickness.fidelity import FidelitySettings, band_energy
-from motion_sickness.weighting import design_sos
+from motion_sickness import FidelitySettings, band_energy, design_sos
 
 #: A band below this share of the axis' reference dose ahead takes the broadband gain.
 MIN_BAND_SHARE = 0.05

@@ -10,7 +10,7 @@ configuration error its callers tell apart has a name of its own and derives fro
 :class:`Error` and that ``ConfigError`` (*Errors* in ``docs/CONVENTIONS.md``).
 """
 
-from road2track_core.errors import ConfigError
+from road2track_core import ConfigError
 
 __all__ = ['Error', 'ConfigError']
 

@@ -44,10 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from motion_sickness.fidelity import check_targets, compare
-from motion_sickness.filters import paper_lowpass
-from motion_sickness.msdv import compute_msdv
-from motion_sickness.spectra import amplitude_spectrum
+from motion_sickness import amplitude_spectrum, check_targets, compare, compute_msdv, paper_lowpass
 from mpc_planner_node.config import PlannerConfig
 from mpc_planner_node.planner import (
     PHASE_BRAKE,

@@ -25,17 +25,13 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from mpc_planner_node.errors import ConfigError
+from road2track_core import AbortSource, Level, Param, TrackPlan
 from road2track_core.io import load_plan
-from road2track_core.params import Param
-from road2track_core.plan import TrackPlan
-from road2track_core.status import Level
-from road2track_core.vocabulary import AbortSource
 from road2track_interfaces.msg import Abort, Plan, PlanPoint, PlanTarget
-from road2track_ros import names, qos
+from road2track_ros import check_ranges, declare_all, names, qos
 from road2track_ros.clock import ProgressReporter, node_seconds, uses_sim_time
 from road2track_ros.diagnostics import Diagnostics
 from road2track_ros.node_main import run_node
-from road2track_ros.params import check_ranges, declare_all
 from road2track_ros.stamps import to_stamp
 
 FRAME = 'track'

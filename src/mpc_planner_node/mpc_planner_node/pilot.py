@@ -57,19 +57,17 @@ from typing import Any
 
 import numpy as np
 
-from motion_sickness.fidelity import FidelitySettings, compare, weighted_signals
+from motion_sickness import FidelitySettings, compare, weighted_signals
 from mpc_planner_node.config import PlannerConfig
 from mpc_planner_node.dose import limit_boost
 from mpc_planner_node.errors import Error
 from mpc_planner_node.fidelity import fidelity_report
 from mpc_planner_node.pipeline import plan_references
 from mpc_planner_node.reference import Reference, average, preprocess, read_reference
+from road2track_core import ConfigError as _SuiteConfigError
+from road2track_core import Param, PlanError, check_fields, plan_from_points
 from road2track_core import io as mcap_io
-from road2track_core.errors import ConfigError as _SuiteConfigError
-from road2track_core.errors import PlanError
 from road2track_core.io import bag
-from road2track_core.params import Param, check_fields
-from road2track_core.plan import plan_from_points
 
 #: Translational axes the correction works on (the dose targets of the study).
 AXES = ('x', 'y')

@@ -24,8 +24,8 @@ from mpc_planner_node.planner import PlanResult, ProgressFn, plan_reference
 from mpc_planner_node.reference import Reference, average, preprocess, read_reference
 from mpc_planner_node.reference_checks import MAX_GAP_S, check_length, check_references
 from mpc_planner_node.urban import urban_drive
+from road2track_core.io import save_plan, save_plan_csv
 from road2track_core.io.files import atomic_path, atomic_write_text, check_outputs
-from road2track_core.io.plan_files import save_plan, save_plan_csv
 
 
 @dataclass

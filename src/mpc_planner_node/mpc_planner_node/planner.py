@@ -62,8 +62,8 @@ from mpc_planner_node.reference import (
     find_end,
     find_stops,
 )
+from road2track_core import TrackPlan
 from road2track_core.area import Area
-from road2track_core.plan import TrackPlan
 from road2track_core.vehicle import IAX, IDELTA, IPSI, IR, IVX, IVY, IX, IY, NX
 
 if TYPE_CHECKING:

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from motion_sickness.filters import DEFAULT_LOWPASS, paper_lowpass, remove_drift
+from motion_sickness import DEFAULT_LOWPASS, paper_lowpass, remove_drift
 from mpc_planner_node.config import ReferenceSettings, StandstillSettings
 from mpc_planner_node.errors import Error
 from road2track_core.io import read_messages

@@ -28,7 +28,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from motion_sickness.filters import DEFAULT_LOWPASS, paper_lowpass_fir, paper_lowpass_sos
+from motion_sickness import DEFAULT_LOWPASS, paper_lowpass_fir, paper_lowpass_sos
 from mpc_planner_node.config import ReferenceSettings
 from mpc_planner_node.reference import Reference, ReferenceDataError
 

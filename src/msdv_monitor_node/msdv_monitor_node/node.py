@@ -15,9 +15,15 @@ import sys
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from motion_sickness import AXES, WEIGHTING_NAMES, MsdvConfig, SampleRateError, StreamingMsdv
+from motion_sickness import (
+    AXES,
+    INPUT_PARAMS,
+    WEIGHTING_NAMES,
+    MsdvConfig,
+    SampleRateError,
+    StreamingMsdv,
+)
 from motion_sickness import Error as MsError
-from motion_sickness.msdv import INPUT_PARAMS
 from msdv_monitor_node.errors import ConfigError
 from road2track_core import AXIS_FIELDS, Level, Param
 from road2track_interfaces.msg import MsdvAxis, MsdvState, SessionInfo, VehicleState

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 import time
 
-from road2track_core.vocabulary import EventLevel
+from road2track_core import EventLevel
 
 
 class QueueWatch:

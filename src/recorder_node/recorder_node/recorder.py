@@ -71,8 +71,8 @@ from recorder_node.settings import (
     topic_matches,
 )
 from recorder_node.topics import TopicTable
+from road2track_core import EventLevel
 from road2track_core.io import SchemaError, Writer
-from road2track_core.vocabulary import EventLevel
 
 __all__ = [
     'CONDITIONS', 'PARAMETERS_RECORD', 'RECORDER_RECORD', 'SESSION_IDENTITY', 'SESSION_KEYS',

@@ -16,7 +16,7 @@ import json
 from typing import Any
 
 from recorder_node.errors import ConfigError
-from road2track_core.vocabulary import SESSION_CONDITIONS
+from road2track_core import SESSION_CONDITIONS
 
 #: Metadata record with the session of the run (see the cross-package contract).
 SESSION_RECORD = 'road2track.session'

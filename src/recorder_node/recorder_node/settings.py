@@ -14,7 +14,7 @@ from pathlib import Path
 import re
 
 from recorder_node.errors import ConfigError
-from road2track_core.params import Param, check_fields
+from road2track_core import Param, check_fields
 
 
 def default_output_path(folder: str | os.PathLike = 'recordings') -> Path:

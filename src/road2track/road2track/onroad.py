@@ -31,8 +31,8 @@ from scipy.signal import butter, sosfiltfilt
 
 from mpc_planner_node import read_reference, urban_drive
 from recorder_node import SESSION_RECORD, session_record
+from road2track_core import Condition
 from road2track_core import io as mcap_io
-from road2track_core.vocabulary import Condition
 
 #: Body roll per lateral acceleration [rad per m/s^2] (about 4 deg/g).
 ROLL_GRADIENT = 0.007

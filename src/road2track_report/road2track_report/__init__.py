@@ -13,17 +13,17 @@ Plain Python (no rclpy).  Modules:
 - :mod:`.errors` holds the one error tree under :class:`Error`;
 - :mod:`.study` generates a small study with known effects as suite MCAP files.
 
-The face names the errors, the report's settings and inputs, and the study generator;
+The face names the errors, the report's settings, inputs and analysis, and the study generator;
 :func:`road2track_report.report.build_report` is imported from its module, because the report
 module draws with matplotlib and the face stays free of it.
 """
 
-from road2track_report.analysis import Settings
+from road2track_report.analysis import Settings, analyse
 from road2track_report.errors import AnalysisError, Error, InputError
 from road2track_report.runs import Study, collect, find_mcap_files
 from road2track_report.study import StudySpec, generate_study
 
 __all__ = [
-    'AnalysisError', 'Error', 'InputError', 'Settings', 'Study', 'StudySpec', 'collect',
+    'AnalysisError', 'Error', 'InputError', 'Settings', 'Study', 'StudySpec', 'analyse', 'collect',
     'find_mcap_files', 'generate_study',
 ]

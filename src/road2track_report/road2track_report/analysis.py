@@ -44,9 +44,14 @@ from motion_sickness import (
     paper_lowpass,
     weighted_amplitude_spectrum,
 )
-from road2track_core import REPORT_CONDITIONS, TrackPlan
-from road2track_core.params import Param, check_fields
-from road2track_core.vocabulary import PAIRED_CONDITIONS, Condition
+from road2track_core import (
+    PAIRED_CONDITIONS,
+    REPORT_CONDITIONS,
+    Condition,
+    Param,
+    TrackPlan,
+    check_fields,
+)
 from road2track_report.errors import InputError
 from road2track_report.fidelity import fidelity_tables
 import road2track_report.ratings as ratings

@@ -29,7 +29,7 @@ import pandas as pd
 
 from motion_sickness import Error as MsError
 from motion_sickness import compare
-from road2track_core.vocabulary import PAIRED_CONDITIONS
+from road2track_core import PAIRED_CONDITIONS
 from road2track_report.runs import natural_key
 
 #: Step of the running-MSDV table [s].

@@ -16,7 +16,7 @@ matplotlib.use('Agg')
 from matplotlib.figure import Figure  # noqa: E402 - after choosing the backend
 import numpy as np  # noqa: E402
 
-from road2track_core.vocabulary import REPORT_CONDITIONS, Condition  # noqa: E402
+from road2track_core import REPORT_CONDITIONS, Condition  # noqa: E402
 from road2track_report.analysis import ROTATIONAL, TABLE_AXES, Analysis  # noqa: E402
 from road2track_report.fidelity import figure as _fidelity_figure  # noqa: E402
 

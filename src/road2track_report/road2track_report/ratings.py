@@ -14,10 +14,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from motion_sickness import END_ABORT, END_STOP_KEY, END_STOP_LEVEL
 from motion_sickness import misc as msc
-from motion_sickness.misc import END_ABORT, END_STOP_KEY, END_STOP_LEVEL
-from road2track_core import AbortSource, MiscSource
-from road2track_core.vocabulary import PAIRED_CONDITIONS, Condition
+from road2track_core import PAIRED_CONDITIONS, AbortSource, Condition, MiscSource
 from road2track_report.errors import AnalysisError
 from road2track_report.runs import Run, RunProblem, Study, natural_key
 import road2track_report.stats as stats

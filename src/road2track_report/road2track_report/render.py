@@ -14,7 +14,7 @@ from typing import Any
 
 import pandas as pd
 
-from road2track_core.vocabulary import PAIRED_CONDITIONS, Condition
+from road2track_core import PAIRED_CONDITIONS, Condition
 from road2track_report.analysis import AXIS_UNIT, Analysis
 
 CSS = """

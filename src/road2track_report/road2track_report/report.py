@@ -26,9 +26,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from road2track_core import REPORT_CONDITIONS
+from road2track_core import PAIRED_CONDITIONS, REPORT_CONDITIONS, Condition
 from road2track_core.io.files import OutputSet
-from road2track_core.vocabulary import PAIRED_CONDITIONS, Condition
 from road2track_report.analysis import Analysis, Settings, analyse
 from road2track_report.errors import Error, InputError
 from road2track_report.fidelity import summary as fidelity_summary

@@ -26,18 +26,18 @@ from typing import Any
 import numpy as np
 
 from road2track_core import (
+    PAIRED_CONDITIONS,
     REPORT_CONDITIONS,
     SESSION_CONDITIONS,
     AbortSource,
+    Condition,
     PlanError,
     TrackPlan,
     plan_from_points,
 )
 from road2track_core import io as mcap_io
-from road2track_core.io import bag, plan_files
+from road2track_core.io import bag, load_plan, plan_files
 from road2track_core.io.bag import split_key
-from road2track_core.io.plan_files import load_plan
-from road2track_core.vocabulary import PAIRED_CONDITIONS, Condition
 from road2track_report.errors import InputError
 
 _CONDITION_ALIASES = {

@@ -36,11 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from road2track_core.io import Writer, type_encoder
-from road2track_core.io.plan_files import save_plan
-from road2track_core.params import Param, check_fields
-from road2track_core.plan import TrackPlan, plan_to_msg_dict
-from road2track_core.vocabulary import Condition
+from road2track_core import Condition, Param, TrackPlan, check_fields, plan_to_msg_dict
+from road2track_core.io import Writer, save_plan, type_encoder
 from road2track_report.errors import InputError
 
 EPOCH_S = 1_780_000_000.0  # the study's first day (2026-05-28 UTC), ROS time of the first run

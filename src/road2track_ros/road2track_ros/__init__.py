@@ -9,15 +9,20 @@ are imported by module (``from road2track_ros import qos``), and importing this 
 
 from road2track_ros import names
 from road2track_ros.domains import (
+    DOMAIN,
+    EXPERIMENTER_DOMAIN_ID,
     DomainBusyError,
     DomainError,
     VehicleGraphError,
     apply_vehicle_discovery,
+    experimenter_environ,
+    reserve_free_domain,
     vehicle_domain_id,
 )
 from road2track_ros.params import ParamError, check_ranges, declare_all
 
 __all__ = [
-    'DomainBusyError', 'DomainError', 'ParamError', 'VehicleGraphError',
-    'apply_vehicle_discovery', 'check_ranges', 'declare_all', 'names', 'vehicle_domain_id',
+    'DOMAIN', 'EXPERIMENTER_DOMAIN_ID', 'DomainBusyError', 'DomainError', 'ParamError',
+    'VehicleGraphError', 'apply_vehicle_discovery', 'check_ranges', 'declare_all',
+    'experimenter_environ', 'names', 'reserve_free_domain', 'vehicle_domain_id',
 ]

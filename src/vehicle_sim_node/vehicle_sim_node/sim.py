@@ -28,11 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
+from road2track_core import Param, PlanError, check_fields
 from road2track_core.area import Area, AreaError, load_area, paper_rectangle
 from road2track_core.can import Codec, FrameError, UnknownFrameError, suite_codec
-from road2track_core.errors import PlanError
-from road2track_core.io.plan_files import load_plan
-from road2track_core.params import Param, check_fields
+from road2track_core.io import load_plan
 from road2track_core.vehicle import (
     IAX,
     IDELTA,

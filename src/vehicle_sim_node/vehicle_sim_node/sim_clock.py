@@ -28,7 +28,7 @@ import math
 import statistics
 import time
 
-from road2track_core.params import Param, check_fields
+from road2track_core import Param, check_fields
 from vehicle_sim_node.errors import ClockConfigError, Error  # noqa: F401 - the package's tree
 
 #: ``sim_clock``'s parameters: the one place of their names, defaults, ranges and descriptions

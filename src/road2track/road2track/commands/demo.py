@@ -7,7 +7,7 @@ from pathlib import Path
 import sys
 
 from road2track import demo
-from road2track_core.errors import ConfigError
+from road2track_core import ConfigError
 
 NAME = 'demo'
 HELP = ('Recreate a bundled on-road drive on the 175 m x 70 m track (or the test area of '

@@ -37,8 +37,7 @@ from road2track.foxglove_view import (
     yaw_quaternion,
 )
 from road2track_core import ConfigError, PlanError
-from road2track_core.io import message_definition
-from road2track_core.io.plan_files import load_plan, read_plan_metadata
+from road2track_core.io import load_plan, message_definition, read_plan_metadata
 from road2track_ros import domains, names, qos
 
 NAME = 'foxglove'

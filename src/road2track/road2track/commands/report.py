@@ -15,13 +15,13 @@ from pathlib import Path
 import sys
 
 from road2track.commands._options import add_lowpass_option, bounded_int, duration, finite_float
+from road2track_core import Condition
 from road2track_core.io.files import (
     FileCheckError,
     check_output_folder,
     check_outputs,
     check_own_folder,
 )
-from road2track_core.vocabulary import Condition
 from road2track_report import (
     Error,
     InputError,

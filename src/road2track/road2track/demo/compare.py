@@ -13,8 +13,7 @@ from road2track.demo.settings import PARTICIPANT, DemoResult
 from road2track_core import io as mcap_io
 from road2track_core.area import Area, rectangle
 from road2track_core.io import bag, load_plan
-from road2track_report.analysis import Settings, analyse
-from road2track_report.runs import collect
+from road2track_report import Settings, analyse, collect
 
 
 def msdv_table(onroad: Path, run: Path, plan: Path, participant: str = PARTICIPANT

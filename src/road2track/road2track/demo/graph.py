@@ -36,9 +36,9 @@ from road2track.demo.settings import (
     Progress,
     load_sim_params,
 )
-from road2track_core.can.transport import start_remote_server
+from road2track_core.can import start_remote_server
 from road2track_core.io import load_plan
-from road2track_ros.domains import (
+from road2track_ros import (
     DOMAIN,
     DomainError,
     apply_vehicle_discovery,

@@ -10,9 +10,8 @@ import json as _json
 from pathlib import Path
 import re
 
-from mpc_planner_node.reference import ReferenceDataError, read_reference
-from recorder_node.recorder import SESSION_RECORD, session_record
-from recorder_node.replay import iter_raw
+from mpc_planner_node import ReferenceDataError, read_reference
+from recorder_node import SESSION_RECORD, iter_raw, session_record
 from road2track.demo.settings import (
     DEFAULT_DURATION_S,
     PARTICIPANT,
@@ -22,8 +21,8 @@ from road2track.demo.settings import (
     Progress,
 )
 from road2track.onroad import write_csv_onroad, write_onroad_mcap
+from road2track_core import PlanError
 from road2track_core import io as mcap_io
-from road2track_core.errors import PlanError
 from road2track_core.io import McapReadError, bag, load_plan, read_plan_metadata
 from road2track_core.io.bag import BagError
 

@@ -10,7 +10,7 @@ import time
 from typing import Any
 
 import mpc_planner_node
-from mpc_planner_node.pipeline import plan_files, write_outputs
+from mpc_planner_node import plan_files, write_outputs
 from road2track.demo.settings import Progress
 import road2track_core
 from road2track_core.area import Area, paper_rectangle

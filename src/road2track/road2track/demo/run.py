@@ -25,8 +25,8 @@ from road2track.demo.settings import (
     Progress,
     planner_config,
 )
+from road2track_core import PlanError
 from road2track_core.area import Area
-from road2track_core.errors import PlanError
 from road2track_core.io import files, load_plan
 
 

@@ -16,7 +16,7 @@ from typing import Any
 import yaml
 
 from road2track.errors import ConfigError, Error
-from road2track_core.errors import PlanError
+from road2track_core import PlanError
 from road2track_core.io import load_plan
 from road2track_core.io.files import check_output_folder, check_own_folder
 
@@ -134,7 +134,7 @@ def planner_config(settings: DemoSettings) -> Any:
     if settings.area is None:
         return None
     # lazy: the planner's configuration module (numpy, shapely) only when an area is given
-    from mpc_planner_node.config import load_config
+    from mpc_planner_node import load_config
 
     path = Path(settings.area)
     if not path.is_file():

@@ -9,7 +9,14 @@
   CanError`.
 """
 
-from road2track_core.can.codec import Codec, load_database, suite_codec
+from road2track_core.can.codec import (
+    Codec,
+    Protection,
+    is_suite_dbc,
+    load_database,
+    resolve_dbc,
+    suite_codec,
+)
 from road2track_core.can.errors import (
     CanConfigError,
     CanError,
@@ -18,6 +25,7 @@ from road2track_core.can.errors import (
     UnknownFrameError,
 )
 from road2track_core.can.transport import (
+    BITRATE_PARAM,
     DEFAULT_REMOTE_URL,
     BusSettings,
     close_bus,
@@ -26,7 +34,7 @@ from road2track_core.can.transport import (
 )
 
 __all__ = [
-    'DEFAULT_REMOTE_URL', 'BusSettings', 'CanConfigError', 'CanError', 'Codec', 'FrameError',
-    'TransportError', 'UnknownFrameError', 'close_bus', 'load_database', 'open_bus',
-    'start_remote_server', 'suite_codec',
+    'BITRATE_PARAM', 'DEFAULT_REMOTE_URL', 'BusSettings', 'CanConfigError', 'CanError', 'Codec',
+    'FrameError', 'Protection', 'TransportError', 'UnknownFrameError', 'close_bus', 'is_suite_dbc',
+    'load_database', 'open_bus', 'resolve_dbc', 'start_remote_server', 'suite_codec',
 ]
