@@ -109,14 +109,24 @@ def _cases(tmp, bus_url, plan, bag):
     ]
 
 
-def _call(node, client, request, timeout=20.0):
+def _call(node, client, request, timeout=20.0, resend_s=5.0):
+    """Call a (read-only) parameter service; resend when no answer came within ``resend_s``.
+
+    A request sent just after the service appeared can be lost while the reply's endpoints
+    are still matching (one loaded CI run: no answer in 20 s); asking again is harmless.
+    """
     assert client.wait_for_service(timeout_sec=timeout), f'{client.srv_name} never appeared'
-    fut = client.call_async(request)
-    deadline = time.monotonic() + timeout
-    while not fut.done() and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    assert fut.done(), f'{client.srv_name} did not answer'
-    return fut.result()
+    deadline = time.monotonic() + 2 * timeout
+    futures = []
+    while time.monotonic() < deadline:
+        futures.append(client.call_async(request))
+        resend = time.monotonic() + resend_s
+        while not any(f.done() for f in futures) and time.monotonic() < min(resend, deadline):
+            rclpy.spin_once(node, timeout_sec=0.05)
+        done = [f for f in futures if f.done()]
+        if done:
+            return done[0].result()
+    raise AssertionError(f'{client.srv_name} did not answer ({len(futures)} requests)')
 
 
 @pytest.mark.parametrize('index', range(8))

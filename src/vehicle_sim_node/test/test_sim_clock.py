@@ -217,8 +217,10 @@ def test_vehicle_and_bridge_in_lock_step_on_clock():
         lambda m: bridge.append(to_ns(m.stamp))
         if parse_progress(m.frame_id)[0] == 'can_bridge_node' else None, qos.STREAM)
     try:
+        # until the probe has seen 300 states and 60 clock steps: its /clock subscription may
+        # match late (one loaded CI run saw 4 clock values by the 300th state)
         end = time.monotonic() + 90
-        while time.monotonic() < end and len(stamps) < 300:
+        while time.monotonic() < end and (len(stamps) < 300 or len(set(clocks)) < 60):
             ex.spin_once(timeout_sec=0.1)
             assert all(p.poll() is None for p in procs), [p.poll() for p in procs]
         assert len(stamps) >= 300, f'only {len(stamps)} vehicle states in 90 s'
