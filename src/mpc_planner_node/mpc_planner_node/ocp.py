@@ -133,6 +133,24 @@ class _Horizon:
         new[n * NZS:] = self.simulate(z[n * NZS:], u_last)
         self.z = new
 
+    def resume_along(self, x0: np.ndarray, s_m: float) -> None:
+        """Start again at ``x0``, ``s_m`` along the current prediction (after an inserted stop).
+
+        The guess is the rest of the prediction, from the first stage at least ``s_m`` along
+        it, shifted (:meth:`shift`) to the front: a path known to stay inside the corridor and
+        to end where the car can still turn (the terminal circle). A rollout from ``x0``
+        instead runs straight on, and a stop made facing a near edge (an arm of a U) left the
+        QP no way out. The steps after it start cold (``solver.init_iterations``).
+        """
+        xy = self.predicted_states()[:, :2]
+        arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+        for _ in range(min(int(np.searchsorted(arc, s_m - 1e-9)), self.n)):
+            self.shift()
+        z = self.z
+        z[:NX] = x0
+        self.z = z
+        self.cold = True
+
     @property
     def u0(self) -> np.ndarray:
         """The first input of the current solution."""

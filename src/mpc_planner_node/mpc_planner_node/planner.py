@@ -331,12 +331,12 @@ def _drive(ref: Reference, events: tuple[list[StopEvent], EndEvent | None], dose
         if end is not None and next_stop >= len(stops) and _end_due(end, k, x, solver, cfg):
             k = _insert_end(k, x, end, solver, cfg, tr)
         elif next_stop < len(stops) and _stop_due(stops[next_stop], k, x, ts):
-            k = _insert_stop(k, x, stops[next_stop], solver, cfg, tr)
+            k, s_used = _insert_stop(k, x, stops[next_stop], solver, cfg, tr)
             stats.stops_inserted += 1
             next_stop += 1
             if k < total:
                 x = tr.states[k].copy()
-                solver.reset(x)
+                solver.resume_along(x, s_used)
         else:
             u0 = solver.u0
             x = solver.simulate(x, u0)
@@ -471,8 +471,11 @@ def _insert_end(k: int, x: np.ndarray, ev: EndEvent, solver, cfg: PlannerConfig,
 
 
 def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfig,
-                 tr: _Trace) -> int:
-    """Fill the brake / stand / pull-away points after point ``k``; return the resume index."""
+                 tr: _Trace) -> tuple[int, float]:
+    """Fill the brake / stand / pull-away points after point ``k``.
+
+    Returns the index the MPC resumes at and how far along the prediction it is [m].
+    """
     total = len(tr.v)
     ts = cfg.mpc.ts_s
     wheelbase = cfg.vehicle.wheelbase_m
@@ -507,7 +510,7 @@ def _insert_stop(k: int, x: np.ndarray, ev: StopEvent, solver, cfg: PlannerConfi
     resume = idx if idx < total else total
     if resume < total:
         tr.states[resume, IAX] = min(a_pull, cfg.bounds.ax_max_mps2)
-    return resume
+    return resume, s
 
 
 def _pull_away_speed(v0: float, d_brake: float, path_length: float, ev: StopEvent,

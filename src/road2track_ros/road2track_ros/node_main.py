@@ -61,6 +61,10 @@ GRAPH_WAIT_S = 10.0
 #: How long it watches on once it has seen a node of every participant of the domain [s]
 #: (their endpoints, the ``session`` publisher among them, follow the node names).
 GRAPH_SETTLE_S = 0.5
+#: The topic every node publishes: its endpoints tell the participants the graph knows.
+PARAMETER_EVENTS = '/parameter_events'
+#: The node name of an endpoint whose node the graph does not know yet (rmw_dds_common).
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
 #: The ``--params-file`` arguments of this process with their documents, as
@@ -283,10 +287,12 @@ def graph_guard(node_name: str, sole_session: bool = False,
     """Refuse to start when this node's name, or another session, is already on the domain.
 
     A probe node of the default name (so the command line's remapping applies to it) watches
-    the graph until it has seen a node of every other participant on this machine's domain
+    the graph until it knows the nodes of every participant on this machine's domain
     (:func:`road2track_ros.domains.participant_ids`), then :data:`GRAPH_SETTLE_S` more, at most
-    ``wait_s``. ROS itself only warns about two nodes of one name; two of the suite's are
-    another session's graph on this domain (or the node started twice).
+    ``wait_s``. It counts participants, not nodes (:func:`participants_heard`), so a process
+    of many nodes cannot stand in for one not heard yet. ROS itself only warns about two nodes
+    of one name; two of the suite's are another session's graph on this domain (or the node
+    started twice).
 
     :raises GraphError: naming the domain and what is there.
     """
@@ -295,7 +301,6 @@ def graph_guard(node_name: str, sole_session: bool = False,
     try:
         me = probe.get_fully_qualified_name()
         session = probe.resolve_topic_name(names.SESSION)
-        others = max(0, len(participant_ids(domain)) - 1)   # this process' own is one
         start, seen_all = time.monotonic(), None
         while True:
             if sole_session and probe.count_publishers(session):
@@ -307,7 +312,9 @@ def graph_guard(node_name: str, sole_session: bool = False,
                                  f'another session\'s graph (or this node twice); stop it, or '
                                  f'run on another ROS_DOMAIN_ID')
             now = time.monotonic()
-            if seen_all is None and len(fqns) - 1 >= others:
+            # this process' own participant is among both
+            if seen_all is None and \
+                    len(participants_heard(probe)) >= len(participant_ids(domain)):
                 seen_all = now
             if (seen_all is not None and now - seen_all >= GRAPH_SETTLE_S) or \
                     now - start >= wait_s:
@@ -315,6 +322,22 @@ def graph_guard(node_name: str, sole_session: bool = False,
             time.sleep(0.05)
     finally:
         probe.destroy_node()
+
+
+def participants_heard(node: Node) -> dict[bytes, set[str]]:
+    """Return the participants whose nodes ``node``'s graph knows: GUID prefix -> node names.
+
+    Every node (rclpy's and rclcpp's) publishes ``/parameter_events``; the GUID prefix of an
+    endpoint (its gid's first 12 bytes) is its participant's, one per process. An endpoint
+    whose node is not known yet (the participant's node list, ``ros_discovery_info``, has not
+    arrived) does not count.
+    """
+    out: dict[bytes, set[str]] = {}
+    for e in node.get_publishers_info_by_topic(PARAMETER_EVENTS):
+        if e.node_name and e.node_name != UNKNOWN_NODE:
+            out.setdefault(bytes(e.endpoint_gid[:12]), set()).add(
+                e.node_namespace.rstrip('/') + '/' + e.node_name)
+    return out
 
 
 def _one_line(e: BaseException) -> str:

@@ -207,3 +207,56 @@ def test_bag_metadata_with_a_key_twice_is_refused_with_the_line(tmp_path):
     with pytest.raises(bag.BagError, match=r"metadata.yaml:4: duplicate key "
                                            r"'relative_file_paths' \(first at line 3\)"):
         bag.read_metadata(tmp_path)
+
+
+_LATE_NODE = '''
+import sys, time, rclpy
+rclpy.init()
+nodes = [rclpy.create_node(f'crowd_{i}') for i in range(int(sys.argv[1]))]
+print('participant', flush=True)
+time.sleep(float(sys.argv[2]))
+if sys.argv[3]:
+    nodes.append(rclpy.create_node(sys.argv[3]))
+    print('node', flush=True)
+time.sleep(120)
+'''
+
+
+@pytest.mark.ros
+def test_the_guard_hears_every_participant_not_just_as_many_nodes():
+    """A process of many nodes cannot stand in for a participant whose node list is late.
+
+    Before, the guard counted node names against participants: a crowd of 6 nodes in one
+    process made it think it had heard everyone, and a node of its own name that another
+    process created 3 s after its participant started ran beside it.
+    """
+    import subprocess
+    import sys
+    import time
+
+    d = int(os.environ['ROS_DOMAIN_ID'])
+    crowd = subprocess.Popen([sys.executable, '-c', _LATE_NODE, '6', '0', ''],
+                             stdout=subprocess.PIPE, text=True, env=os.environ)
+    late = subprocess.Popen([sys.executable, '-c', _LATE_NODE, '0', '4', 'msdv_monitor'],
+                            stdout=subprocess.PIPE, text=True, env=os.environ)
+    try:
+        assert crowd.stdout.readline().strip() == 'participant'
+        assert late.stdout.readline().strip() == 'participant'
+        end = time.monotonic() + 30
+        while len(domains.participant_ids(d)) < 2:
+            assert time.monotonic() < end
+            time.sleep(0.1)
+        exe = str(Path(sys.executable).parent / 'msdv_monitor_node')
+        try:
+            second = subprocess.run([exe], capture_output=True, text=True, env=os.environ,
+                                    timeout=40)
+        except subprocess.TimeoutExpired as e:
+            pytest.fail(f'a second /msdv_monitor started beside the late one: {e.stderr}')
+        assert second.returncode == 2, second.stderr
+        assert 'a node named /msdv_monitor already runs on ROS domain' in second.stderr, \
+            second.stderr
+        assert late.poll() is None
+    finally:
+        for p in (crowd, late):
+            p.kill()
+            p.wait(timeout=30)
