@@ -139,6 +139,49 @@ def test_the_rotated_paper_track_plans_the_papers_plan_turned_on_the_5_minute_dr
     assert np.abs(plan.ay_mps2 - paper.ay_mps2).max() < 0.1
 
 
+U_SHAPE = {'name': 'U', 'outer': [[0, 0], [150, 0], [150, 110], [100, 110], [100, 45],
+                                  [50, 45], [50, 110], [0, 110]]}
+
+
+def test_a_stop_facing_an_inner_edge_pulls_away_along_the_prediction():
+    """The benchmark's urban drive (5 min, seed 1) on a U with 50 m arms: it stops at
+    t = 232-251 s in the left arm, facing the arm's inner edge 7 m ahead.  The MPC resumed
+    from a straight rollout there, which left its QP no way out: 194 failed steps and the plan
+    25 m outside the area.  It now resumes along the rest of the prediction it stopped on."""
+    d = urban_drive(300.0, seed=1)
+    ref = Reference(d.t_s, d.ax_mps2, d.ay_mps2, d.v_mps, d.yaw_rate_radps, sources=('urban',))
+    cfg = PlannerConfig.from_dict({'track': {'polygon': U_SHAPE}})
+    out = plan_references([ref], cfg, plan_id='U')
+    res = out.result
+    assert any(230 < s.t_start_s < 235 for s in res.stops), res.stops   # the stop is there
+    plan = res.plan
+    assert out.report['solver']['failed_steps'] == 0, out.report['solver']
+    assert out.report['violations'] == []
+    assert cfg.track.shape.edge_distance(plan.x_m, plan.y_m).min() >= cfg.track.margin_m - 1e-6
+    m = out.report['msdv_mps1_5']
+    assert all(abs(m[k]['difference_pct']) <= 10 for k in ('x', 'y', 'total')), m
+
+
+def test_resume_along_takes_the_rest_of_the_prediction():
+    cfg = PlannerConfig.from_dict({'track': {'polygon': U_SHAPE}})
+    solver = make_solver(cfg)
+    x0 = np.array(cfg.mpc.x_init, dtype=float)
+    solver.reset(x0)
+    for _ in range(3):
+        solver.step(x0, np.zeros((2, cfg.mpc.horizon + 1)))
+    before = solver.predicted_states()
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(before[:, :2], axis=0).T))])
+    s = 0.4 * arc[-1]
+    j = int(np.searchsorted(arc, s))
+    x = before[j].copy()
+    x[2] = 1.3   # the pull-away's speed, not the prediction's
+    solver.resume_along(x, s)
+    after = solver.predicted_states()
+    assert solver.cold
+    np.testing.assert_array_equal(after[0], x)
+    np.testing.assert_allclose(after[1:len(before) - j], before[j + 1:], atol=1e-12)
+
+
 def test_a_given_start_on_a_turned_area_is_where_the_plan_starts():
     area = area_from_geojson(geojson([[0, 0], [120, 0], [120, 80], [0, 80]], 20.0))
     cfg = PlannerConfig.from_dict({'track': {'polygon': area.to_dict()},
