@@ -6,9 +6,9 @@ least 0.85 for y and 0.7 for x, every octave band that holds at least 10 % of th
 within +-20 %, the running MSDV within +-15 % from the third minute on
 (:data:`motion_sickness.fidelity.OPEN_LOOP_TARGETS`).  The drives: the bundled real drive
 (20 Hz, a phone's tilt, a bump, a hill), the same resampled at 16.7 Hz and cut to its first
-200 s, the synthetic urban drive (seed 4), and a drive that starts at 27 m/s on a motorway and
-then goes urban (:func:`mpc_planner_node.urban.motorway_start_drive`).  The drives that miss a
-target are named in the README (Reading the paper, 3).
+200 s, the synthetic urban drive (seeds 4 and 2), and a drive that starts at 27 m/s on a
+motorway and then goes urban (:func:`mpc_planner_node.urban.motorway_start_drive`).  The drives
+that miss a target are named in the README (Reading the paper, 5).
 """
 
 from pathlib import Path
@@ -44,6 +44,8 @@ DRIVES = {
     'real': lambda: read_reference(REAL),
     'real_16.7Hz_200s': lambda: _real_resampled(16.7, 0.0, 200.0),
     'urban_seed4': lambda: _synthetic(urban_drive(300.0, seed=4), 'urban seed 4'),
+    # met since the MPC resumes a stop along its prediction (before: 0.0625 Hz of x -23 %)
+    'urban_seed2': lambda: _synthetic(urban_drive(300.0, seed=2), 'urban seed 2'),
     'motorway_start': lambda: _synthetic(motorway_start_drive(seed=1), 'motorway start seed 1'),
 }
 
