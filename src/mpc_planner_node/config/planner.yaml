@@ -23,10 +23,12 @@ vehicle:
   #   range 1 to 100000000
   cr_npr: 90000.0
 track:
-  # extent along X of the rectangle [m] (> 0; the paper: 175); or give area: FILE (GeoJSON or
-  # YAML polygon, relative to this file)
+  # extent along X of the rectangle [m] (the paper: 175); or give area: FILE (GeoJSON or YAML
+  # polygon, relative to this file)
+  #   range > 0
   length_x_m: 175.0
-  # extent along Y of the rectangle [m] (> 0; the paper: 70)
+  # extent along Y of the rectangle [m] (the paper: 70)
+  #   range > 0
   width_y_m: 70.0
   # every plan point keeps at least this distance from the edges [m]
   #   range >= 0
@@ -44,11 +46,11 @@ weights:
   # constant part w_c,Y of the adaptive Y position weight
   #   range >= 0
   y: 0.25
-  # weight of the squared steering rate [per (rad/s)^2] (> 0)
-  #   range >= 0
+  # weight of the squared steering rate [per (rad/s)^2]
+  #   range > 0
   ddelta: 0.2
-  # weight of the squared jerk [per (m/s^3)^2] (> 0)
-  #   range >= 0
+  # weight of the squared jerk [per (m/s^3)^2]
+  #   range > 0
   dax: 0.2
 bounds:
   # speed floor [m/s] (0 < vx_min_mps < vx_max_mps)
@@ -88,17 +90,23 @@ mpc:
 standstill:
   # insert the reference's stops into the plan (the paper)
   enabled: true
-  # reference speed below which the car counts as standing [m/s] (> 0)
+  # reference speed below which the car counts as standing [m/s]
+  #   range > 0
   speed_threshold_mps: 0.3
-  # shortest standstill that is reproduced [s] (> 0)
+  # shortest standstill that is reproduced [s]
+  #   range > 0
   min_duration_s: 1.0
-  # |a_x| above which the reference is braking or pulling away [m/s^2] (> 0)
+  # |a_x| above which the reference is braking or pulling away [m/s^2]
+  #   range > 0
   phase_ax_mps2: 0.2
-  # smallest desired deceleration or acceleration used [m/s^2] (> 0)
+  # smallest desired deceleration or acceleration used [m/s^2]
+  #   range > 0
   min_rate_mps2: 0.5
-  # desired deceleration when the reference shows none [m/s^2] (> 0)
+  # desired deceleration when the reference shows none [m/s^2]
+  #   range > 0
   default_decel_mps2: 1.5
-  # desired acceleration when the reference shows none [m/s^2] (> 0)
+  # desired acceleration when the reference shows none [m/s^2]
+  #   range > 0
   default_accel_mps2: 1.0
   # the plan ends as the road does (at standstill, or at its last speed)
   end_as_road: true

@@ -83,14 +83,6 @@ def _check(settings: Any, rows: tuple[Param, ...]) -> None:
             object.__setattr__(settings, row.field, float(getattr(settings, row.field)))
 
 
-def _check_positive(section: str, settings: Any, names: tuple[str, ...]) -> None:
-    """Refuse 0 in fields whose lower limit is open (a row's ``min_value`` is inclusive)."""
-    for name in names:
-        value = getattr(settings, name)
-        if value <= 0:
-            raise ConfigError(f'{section}.{name}: expected > 0, got {value}')
-
-
 def _from_dict(cls: type, section: str, data: dict[str, Any] | None) -> Any:
     data = dict(data or {})
     known = {f.name for f in fields(cls)}
@@ -128,7 +120,6 @@ class Track:
 
     def __post_init__(self) -> None:
         _check(self, TRACK_PARAMS)
-        _check_positive('track', self, ('length_x_m', 'width_y_m'))
         object.__setattr__(self, '_shape', self._resolve())
 
     def _resolve(self) -> Area:
@@ -187,9 +178,6 @@ class Weights:
 
     def __post_init__(self) -> None:
         _check(self, WEIGHTS_PARAMS)
-        if self.ddelta <= 0 or self.dax <= 0:
-            raise ConfigError('weights.ddelta and weights.dax: expected > 0 (the QP needs a '
-                              f'positive input weight), got {self.ddelta}, {self.dax}')
 
 
 @dataclass(frozen=True)
@@ -311,8 +299,6 @@ class StandstillSettings:
 
     def __post_init__(self) -> None:
         _check(self, STANDSTILL_PARAMS)
-        _check_positive('standstill', self, tuple(
-            f.name for f in fields(self) if f.name not in ('enabled', 'end_as_road')))
 
 
 @dataclass(frozen=True)

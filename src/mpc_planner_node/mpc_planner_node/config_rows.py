@@ -3,8 +3,8 @@
 One tuple of :class:`road2track_core.params.Param` rows per section of the planner file
 (``section.key``, ``field`` the key): the settings dataclasses of :mod:`mpc_planner_node.config`
 check their fields against them (:func:`road2track_core.params.check_fields`; what a row cannot
-say, an open lower limit, a choice of names or one key against another, is checked there), and
-``config/planner.yaml`` is written from them by ``scripts/gen_params.py``
+say, a choice of names or one key against another, is checked there; an open lower limit is
+:class:`Above`), and ``config/planner.yaml`` is written from them by ``scripts/gen_params.py``
 (:func:`render_config_yaml`), as generate_parameter_library generates a node's parameters,
 so the shipped file never drifts from the defaults (``test/test_params_files.py``).
 """
@@ -15,32 +15,41 @@ from road2track_core import Param, render_sections
 from road2track_core.vehicle import VEHICLE_PARAMS
 
 
+class Above(float):
+    """An open lower limit in a row: ``Above(0.0)`` is ``> 0`` (``Param.min_exclusive``)."""
+
+
 def _rows(section: str, *rows: tuple) -> tuple[Param, ...]:
-    """Return a section's rows from ``(key, default, description, min, max[, type_hint])``."""
-    return tuple(Param(f'{section}.{key}', default, description, True, low, high,
-                       *hint, field=key) for key, default, description, low, high, *hint in rows)
+    """Return a section's rows from ``(key, default, description, min, max[, type_hint])``.
+
+    ``min`` is inclusive, or open when given as :class:`Above`.
+    """
+    return tuple(Param(f'{section}.{key}', default, description, True,
+                       None if low is None else float(low), high, *hint, field=key,
+                       min_exclusive=isinstance(low, Above))
+                 for key, default, description, low, high, *hint in rows)
 
 
 #: The rows of :class:`Track` (the rectangle; ``area``, ``frame`` and ``polygon`` are files
-#: and mappings, checked when the area is read). Its sides' lower limit is open (> 0).
+#: and mappings, checked when the area is read).
 TRACK_PARAMS = _rows(
     'track',
-    ('length_x_m', 175.0, 'extent along X of the rectangle [m] (> 0; the paper: 175); or give '
-     'area: FILE (GeoJSON or YAML polygon, relative to this file)', None, None),
-    ('width_y_m', 70.0, 'extent along Y of the rectangle [m] (> 0; the paper: 70)', None, None),
+    ('length_x_m', 175.0, 'extent along X of the rectangle [m] (the paper: 175); or give '
+     'area: FILE (GeoJSON or YAML polygon, relative to this file)', Above(0.0), None),
+    ('width_y_m', 70.0, 'extent along Y of the rectangle [m] (the paper: 70)', Above(0.0), None),
     ('margin_m', 1.0, 'every plan point keeps at least this distance from the edges [m]', 0.0,
      None))
 
 
-#: The rows of :class:`Weights`; ``ddelta`` and ``dax`` must be > 0 (the QP needs them).
+#: The rows of :class:`Weights`; ``ddelta`` and ``dax`` are > 0 (the QP needs them).
 WEIGHTS_PARAMS = _rows(
     'weights',
     ('ax', 300.0, 'constant part w_c,ax of the adaptive a_x tracking weight', 0.0, None),
     ('ay', 500.0, 'constant part w_c,ay of the adaptive a_y tracking weight', 0.0, None),
     ('x', 0.05, 'constant part w_c,X of the adaptive X position weight', 0.0, None),
     ('y', 0.25, 'constant part w_c,Y of the adaptive Y position weight', 0.0, None),
-    ('ddelta', 0.2, 'weight of the squared steering rate [per (rad/s)^2] (> 0)', 0.0, None),
-    ('dax', 0.2, 'weight of the squared jerk [per (m/s^3)^2] (> 0)', 0.0, None))
+    ('ddelta', 0.2, 'weight of the squared steering rate [per (rad/s)^2]', Above(0.0), None),
+    ('dax', 0.2, 'weight of the squared jerk [per (m/s^3)^2]', Above(0.0), None))
 
 
 #: The rows of :class:`Bounds`: numbers whose limits are each other (checked in
@@ -97,16 +106,16 @@ STANDSTILL_PARAMS = _rows(
     'standstill',
     ('enabled', True, 'insert the reference\'s stops into the plan (the paper)', None, None),
     ('speed_threshold_mps', 0.3, 'reference speed below which the car counts as standing '
-     '[m/s] (> 0)', None, None),
-    ('min_duration_s', 1.0, 'shortest standstill that is reproduced [s] (> 0)', None, None),
+     '[m/s]', Above(0.0), None),
+    ('min_duration_s', 1.0, 'shortest standstill that is reproduced [s]', Above(0.0), None),
     ('phase_ax_mps2', 0.2, '|a_x| above which the reference is braking or pulling away '
-     '[m/s^2] (> 0)', None, None),
-    ('min_rate_mps2', 0.5, 'smallest desired deceleration or acceleration used [m/s^2] (> 0)',
-     None, None),
-    ('default_decel_mps2', 1.5, 'desired deceleration when the reference shows none [m/s^2] '
-     '(> 0)', None, None),
-    ('default_accel_mps2', 1.0, 'desired acceleration when the reference shows none [m/s^2] '
-     '(> 0)', None, None),
+     '[m/s^2]', Above(0.0), None),
+    ('min_rate_mps2', 0.5, 'smallest desired deceleration or acceleration used [m/s^2]',
+     Above(0.0), None),
+    ('default_decel_mps2', 1.5, 'desired deceleration when the reference shows none [m/s^2]',
+     Above(0.0), None),
+    ('default_accel_mps2', 1.0, 'desired acceleration when the reference shows none [m/s^2]',
+     Above(0.0), None),
     ('end_as_road', True, 'the plan ends as the road does (at standstill, or at its last speed)',
      None, None))
 

@@ -52,7 +52,9 @@ def test_the_bundled_yaml_is_generated_from_the_rows():
 
 
 @pytest.mark.parametrize('data, match', [
-    ({'track': {'length_x_m': 0.0}}, r'^track\.length_x_m: expected > 0, got 0\.0$'),
+    ({'track': {'length_x_m': 0.0}}, r'^track\.length_x_m: expected > 0, got 0$'),
+    ({'weights': {'ddelta': 0.0}}, r'^weights\.ddelta: expected > 0, got 0$'),
+    ({'weights': {'dax': -0.1}}, r'^weights\.dax: expected > 0, got -0\.1$'),
     ({'track': {'margin_m': -1.0}}, r'^track\.margin_m: expected >= 0, got -1$'),
     ({'weights': {'ay': -1}}, r'^weights\.ay: expected >= 0, got -1$'),
     ({'bounds': {'vx_max_mps': float('nan')}}, r'^bounds\.vx_max_mps: expected a finite number'),

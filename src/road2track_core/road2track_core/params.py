@@ -36,11 +36,14 @@ class Param:
         for arrays (an empty list cannot carry a type; give ``type_hint`` then).
     :param description: what it does, in the user's words, with the unit.
     :param read_only: cannot be changed after start-up.
-    :param min_value: inclusive lower limit (numbers only).
+    :param min_value: lower limit (numbers only), inclusive unless ``min_exclusive``.
     :param max_value: inclusive upper limit (numbers only).
     :param type_hint: ``rclpy.Parameter.Type`` for an empty-list default.
     :param field: the settings-dataclass field this parameter sets (see
         :func:`settings_kwargs` and :func:`check_fields`).
+    :param min_exclusive: the lower limit is open: ``min_value`` itself is refused (a weight
+        the QP divides by, a duration). A ROS range is inclusive, so the node's descriptor
+        says ``min_value`` and its set-parameter check refuses the limit itself.
     """
 
     name: str
@@ -51,6 +54,7 @@ class Param:
     max_value: float | None = None
     type_hint: Any = None
     field: str | None = None
+    min_exclusive: bool = False
 
     def __post_init__(self) -> None:
         """Refuse a range on a bool row (a programming error, caught where the row is written)."""
@@ -65,6 +69,8 @@ def out_of_range(p: Param, value: Any) -> str | None:
         return None
     if not math.isfinite(value):
         return f'expected a finite number, got {value}'
+    if p.min_value is not None and p.min_exclusive and value <= p.min_value:
+        return f'expected > {_number(p.min_value)}, got {_number(value)}'
     if p.min_value is not None and value < p.min_value:
         return f'expected >= {_number(p.min_value)}, got {_number(value)}'
     if p.max_value is not None and value > p.max_value:
@@ -153,9 +159,11 @@ def yaml_value(value: Any) -> str:
 
 
 def describe_range(row: Param) -> str:
-    """Return a row's limits in words (``'0.5 to 120'``, ``'>= 0'``), or '' without limits."""
+    """Return a row's limits in words (``'0.5 to 120'``, ``'>= 0'``, ``'> 0'``), or ''."""
     low, high = (None if limit is None else _number(limit)
                  for limit in (row.min_value, row.max_value))
+    if low is not None and row.min_exclusive:
+        return f'> {low}' + ('' if high is None else f', <= {high}')
     if low is not None and high is not None:
         return f'{low} to {high}'
     if low is not None:

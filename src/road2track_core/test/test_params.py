@@ -10,6 +10,8 @@ from road2track_core.params import (
     Param,
     check_fields,
     check_profile,
+    describe_range,
+    out_of_range,
     render_sections,
     render_yaml,
     wrong_type,
@@ -104,3 +106,16 @@ def test_bus_settings_check_the_bitrate_against_its_row():
         BusSettings(bitrate=9999)
     with pytest.raises(CanConfigError, match=r"^bitrate .*: expected int, got '500000'$"):
         BusSettings(bitrate='500000')
+
+
+def test_an_open_lower_limit_refuses_the_limit_itself_and_says_so():
+    row = Param('weights.dax', 0.2, 'weight of the squared jerk', min_value=0.0,
+                min_exclusive=True)
+    assert out_of_range(row, 0.0) == 'expected > 0, got 0'
+    assert out_of_range(row, -1) == 'expected > 0, got -1'
+    assert out_of_range(row, 1e-9) is None
+    assert describe_range(row) == '> 0'
+    assert describe_range(Param('a', 1.0, '', min_value=0.0, max_value=5.0,
+                                min_exclusive=True)) == '> 0, <= 5'
+    closed = Param('weights.ax', 300.0, '', min_value=0.0)
+    assert out_of_range(closed, 0.0) is None and describe_range(closed) == '>= 0'

@@ -136,14 +136,10 @@ def check_ranges(params: Mapping[str, Param], changes: list[Parameter]) -> SetPa
         if p.read_only:
             return SetParametersResult(
                 successful=False, reason=f'{change.name} is read-only (set it at start-up)')
-        v = change.value
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            if p.min_value is not None and v < p.min_value:
-                return SetParametersResult(
-                    successful=False, reason=f'{change.name}: expected >= {p.min_value}, got {v}')
-            if p.max_value is not None and v > p.max_value:
-                return SetParametersResult(
-                    successful=False, reason=f'{change.name}: expected <= {p.max_value}, got {v}')
+        try:   # the start-up check: limits (an open one too), NaN only where it means unset
+            check_values([p], {p.name: change.value})
+        except ParamError as e:
+            return SetParametersResult(successful=False, reason=str(e))
     return SetParametersResult(successful=True)
 
 

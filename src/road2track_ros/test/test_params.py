@@ -72,6 +72,23 @@ def test_check_ranges_refuses_read_only_and_out_of_range():
     assert ok.successful
 
 
+def test_check_ranges_refuses_an_open_limit_and_nan_at_run_time():
+    """The start-up check's rules at run time too: before, ``ros2 param set`` took NaN in any
+    float (every comparison with it is false) and the limit of an open range."""
+    import math
+
+    rows = {p.name: p for p in (
+        Param('weights.dax', 0.2, 'jerk weight', min_value=0.0, min_exclusive=True),
+        Param('sim.x0_m', math.nan, 'NaN: not set'))}
+    zero = check_ranges(rows, [Parameter('weights.dax', value=0.0)])
+    assert not zero.successful and 'weights.dax: expected > 0, got 0' in zero.reason
+    nan = check_ranges(rows, [Parameter('weights.dax', value=math.nan)])
+    assert not nan.successful and 'finite' in nan.reason
+    assert check_ranges(rows, [Parameter('weights.dax', value=1e-6)]).successful
+    assert check_ranges(rows, [Parameter('sim.x0_m', value=math.nan)]).successful   # unset
+    assert not check_ranges(rows, [Parameter('sim.x0_m', value=math.inf)]).successful
+
+
 def test_range_on_a_bool_is_a_programming_error():
     with pytest.raises(TypeError, match='bool'):
         Param('x', True, 'flag', min_value=0)
