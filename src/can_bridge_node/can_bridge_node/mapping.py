@@ -54,7 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from can_bridge_node.errors import ConfigError
-from road2track_core import Param, check_fields, shorten, yamlio
+from road2track_core import Param, check_fields, file_value, yamlio
 from road2track_core.can import (
     CanConfigError,
     Codec,
@@ -64,9 +64,6 @@ from road2track_core.can import (
     resolve_dbc,
     suite_codec,
 )
-
-#: a value as a message names it (the DBC layer's own length)
-_short = functools.partial(shorten, limit=60, quote=True)
 
 G0 = 9.80665
 
@@ -248,7 +245,7 @@ class VehicleMapping:
 def _num(d: Mapping[str, Any], key: str, default: float, where: str) -> float:
     v = d.get(key, default)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ConfigError(f'{where}.{key}: expected a finite number, got {_short(v)}')
+        raise ConfigError(f'{where}.{key}: expected a finite number, got {file_value(v)}')
     return float(v)
 
 
@@ -338,8 +335,8 @@ def mapping_from_dict(doc: Any, where: str = 'mapping', base_dir: str | os.PathL
                                enforce)
     trigger = doc['trigger']
     if not isinstance(trigger, str) or trigger not in timings:
-        raise ConfigError(f'{where}.trigger: {_short(trigger)} must be one of the listed messages '
-                          f'{sorted(timings)} (a message name)')
+        raise ConfigError(f'{where}.trigger: {file_value(trigger)} must be one of the listed '
+                          f'messages {sorted(timings)} (a message name)')
     fmaps, unavailable = _fields(doc['fields'], where, names, timings, plausibility,
                                  enforce_all, enforce)
     codec = Codec(db, prots, enforce_ranges=True if is_suite_dbc(dbc_path) else enforce)
@@ -376,7 +373,7 @@ def _check_top(doc: Any, where: str) -> None:
     for key in ('dbc', 'trigger', 'description', 'notes'):
         v = doc.get(key)
         if v is not None and not isinstance(v, str):
-            raise ConfigError(f'{where}.{key}: expected a string, got {_short(v)}')
+            raise ConfigError(f'{where}.{key}: expected a string, got {file_value(v)}')
 
 
 def _absent(doc: dict, where: str, names: dict[str, Any], timings: dict[str, Any],
@@ -385,7 +382,7 @@ def _absent(doc: dict, where: str, names: dict[str, Any], timings: dict[str, Any
     absent = doc.get('absent_messages') or []
     w = f'{where}.absent_messages'
     if not isinstance(absent, list) or not all(isinstance(a, str) for a in absent):
-        raise ConfigError(f'{w}: expected a list of DBC message names, got {_short(absent)}')
+        raise ConfigError(f'{w}: expected a list of DBC message names, got {file_value(absent)}')
     for a in absent:
         if a not in names:
             raise ConfigError(f'{w}: the DBC has no message {a!r}')
@@ -457,7 +454,7 @@ def _plausibility(doc: dict, where: str) -> dict[str, tuple[float, float]]:
     plaus_doc = doc.get('plausibility') or {}
     if not isinstance(plaus_doc, dict):
         raise ConfigError(f'{where}.plausibility: expected a mapping field -> [lo, hi], got '
-                          f'{_short(plaus_doc)}')
+                          f'{file_value(plaus_doc)}')
     plausibility = dict(PLAUSIBLE)
     for fname, rng in plaus_doc.items():
         if fname not in PLAUSIBLE:
@@ -478,10 +475,10 @@ def _messages(msgs_doc: Any, where: str, names: dict[str, Any], dbc_name: str,
     for name, mdoc in msgs_doc.items():
         w = f'{where}.messages.{name}'
         if not isinstance(name, str) or name not in names:
-            raise ConfigError(f'{w}: the DBC {dbc_name} has no message {_short(name)}')
+            raise ConfigError(f'{w}: the DBC {dbc_name} has no message {file_value(name)}')
         if mdoc is not None and not isinstance(mdoc, dict):
             raise ConfigError(f'{w}: expected a mapping {{period_s, timeout_s, protection}}, '
-                              f'got {_short(mdoc)}')
+                              f'got {file_value(mdoc)}')
         mdoc = dict(mdoc or {})
         bad = sorted(str(k) for k in set(mdoc) - {'period_s', 'timeout_s', 'protection',
                                                    'enforce_dbc_range'})
@@ -509,7 +506,7 @@ def _fields(fields_doc: Any, where: str, names: dict[str, Any],
     """The mapped fields and the required ones the car does not send (``FIELD: null``)."""
     if not isinstance(fields_doc, dict):
         raise ConfigError(f'{where}.fields: expected a mapping field -> signal, got '
-                          f'{_short(fields_doc)}')
+                          f'{file_value(fields_doc)}')
     fmaps: dict[str, FieldMap] = {}
     unavailable: list[str] = []
     allowed = {**FIELDS, **EXTRA_FIELDS}
@@ -534,10 +531,10 @@ def _keypad(kd: Any, where: str, names: dict[str, Any], prots: dict[str, Protect
     """The keypad section (its message's protection goes into ``prots``)."""
     if not isinstance(kd, dict):
         raise ConfigError(f'{where}.keypad: expected {{message, signal, protection}}, got '
-                          f'{_short(kd)}')
+                          f'{file_value(kd)}')
     msg = kd.get('message')
     if not isinstance(msg, str) or msg not in names:
-        raise ConfigError(f'{where}.keypad.message: the DBC has no message {_short(msg)}')
+        raise ConfigError(f'{where}.keypad.message: the DBC has no message {file_value(msg)}')
     prots[msg] = Protection.from_dict(kd.get('protection'), f'{where}.keypad.protection')
     return _field('misc', {'message': msg, 'signal': kd.get('signal')}, f'{where}.keypad',
                   names, None, 'count')
@@ -546,7 +543,7 @@ def _keypad(kd: Any, where: str, names: dict[str, Any], prots: dict[str, Protect
 def _bool(d: Any, key: str, default: bool, where: str) -> bool:
     v = d.get(key, default) if isinstance(d, dict) else default
     if not isinstance(v, bool):
-        raise ConfigError(f'{where}.{key}: expected true or false, got {_short(v)}')
+        raise ConfigError(f'{where}.{key}: expected true or false, got {file_value(v)}')
     return v
 
 
@@ -554,7 +551,7 @@ def _range(v: Any, where: str) -> tuple[float, float]:
     if (not isinstance(v, (list, tuple)) or len(v) != 2
             or any(isinstance(x, bool) or not isinstance(x, (int, float)) or math.isnan(x)
                    for x in v) or not v[0] < v[1]):
-        raise ConfigError(f'{where}: expected [lo, hi] with lo < hi (SI), got {_short(v)}')
+        raise ConfigError(f'{where}: expected [lo, hi] with lo < hi (SI), got {file_value(v)}')
     return float(v[0]), float(v[1])
 
 
@@ -566,7 +563,7 @@ def _field_signals(sig: Any, sigs: dict[str, Any], msg: str, w: str
         sig, more = sig[0], tuple(sig[1:])
     for k in (sig, *more):
         if not isinstance(k, str) or k not in sigs:
-            raise ConfigError(f'{w}.signal: message {msg} has no signal {_short(k)} '
+            raise ConfigError(f'{w}.signal: message {msg} has no signal {file_value(k)} '
                               f'(signals: {sorted(sigs)})')
     units = {sigs[k].unit or '' for k in (sig, *more)}
     if len(units) > 1:
@@ -578,7 +575,7 @@ def _field_signals(sig: Any, sigs: dict[str, Any], msg: str, w: str
 def _unit_factor(unit: Any, fname: str, quantity: str, signal: str, w: str) -> float:
     """The factor from ``unit`` to the SI unit of ``fname`` (a ``quantity``)."""
     if not isinstance(unit, str):
-        raise ConfigError(f'{w}.unit: expected a unit string, got {_short(unit)}')
+        raise ConfigError(f'{w}.unit: expected a unit string, got {file_value(unit)}')
     if unit not in UNITS:
         fits = [u for u, (q, _) in UNITS.items() if q == quantity and '_' not in u]
         if not unit.strip():
@@ -598,7 +595,7 @@ def _field(fname: str, fdoc: Any, w: str, names: dict[str, Any],
            timings: dict[str, MessageTiming] | None, quantity: str,
            plausible: tuple[float, float] = (-math.inf, math.inf)) -> FieldMap:
     if not isinstance(fdoc, dict):
-        raise ConfigError(f'{w}: expected {{message: ..., signal: ...}}, got {_short(fdoc)}')
+        raise ConfigError(f'{w}: expected {{message: ..., signal: ...}}, got {file_value(fdoc)}')
     bad = sorted(str(k) for k in set(fdoc) - {
         'message', 'signal', 'unit', 'scale', 'offset', 'sign', 'sign_signal', 'negative_when',
         'invalid_signal', 'invalid_when', 'plausible', 'enforce_dbc_range'})
@@ -606,7 +603,7 @@ def _field(fname: str, fdoc: Any, w: str, names: dict[str, Any],
         raise ConfigError(f'{w}: unknown key(s) {bad}')
     msg, sig = fdoc.get('message'), fdoc.get('signal')
     if not isinstance(msg, str) or msg not in names:
-        raise ConfigError(f'{w}.message: the DBC has no message {_short(msg)}')
+        raise ConfigError(f'{w}.message: the DBC has no message {file_value(msg)}')
     if timings is not None and msg not in timings:
         raise ConfigError(f'{w}.message: {msg!r} is not listed under messages')
     sigs = {s.name: s for s in names[msg].signals}
@@ -619,15 +616,16 @@ def _field(fname: str, fdoc: Any, w: str, names: dict[str, Any],
                               f'{msg}.{sig}', w)
     sign = fdoc.get('sign', 1)
     if isinstance(sign, bool) or sign not in (1, -1):
-        raise ConfigError(f'{w}.sign: expected 1 or -1, got {_short(sign)}')
+        raise ConfigError(f'{w}.sign: expected 1 or -1, got {file_value(sign)}')
     sign_signal = fdoc.get('sign_signal')
     if sign_signal is not None and (not isinstance(sign_signal, str) or sign_signal not in sigs):
-        raise ConfigError(f'{w}.sign_signal: message {msg} has no signal {_short(sign_signal)}')
+        raise ConfigError(f'{w}.sign_signal: message {msg} has no signal '
+                          f'{file_value(sign_signal)}')
     invalid_signal = fdoc.get('invalid_signal')
     if invalid_signal is not None and (not isinstance(invalid_signal, str)
                                        or invalid_signal not in sigs):
         raise ConfigError(f'{w}.invalid_signal: message {msg} has no signal '
-                          f'{_short(invalid_signal)}')
+                          f'{file_value(invalid_signal)}')
     return FieldMap(field=fname, message=msg, signal=sig,
                     factor=factor * _num(fdoc, 'scale', 1.0, w),
                     offset=_num(fdoc, 'offset', 0.0, w), sign=float(sign),

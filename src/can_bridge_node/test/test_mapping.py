@@ -230,3 +230,11 @@ def test_a_field_named_twice_is_refused_with_the_line(tmp_path):
         load_mapping(f, dbc=str(resolve_dbc('road2track.dbc')))
     f.write_text(text)   # the file without the second entry loads
     assert load_mapping(f, dbc=str(resolve_dbc('road2track.dbc'))).fields['ax_mps2'] is not None
+
+
+def test_the_mapping_names_a_files_value_as_the_dbc_layer_does():
+    from can_bridge_node import mapping
+    from road2track_core import file_value
+    from road2track_core.can import codec
+
+    assert mapping.file_value is file_value is codec.file_value

@@ -22,7 +22,7 @@ from road2track_core.params import (
 )
 from road2track_core.plan import TrackPlan, parse_sha256, plan_from_points, plan_to_msg_dict
 from road2track_core.status import Level, Status, status_name
-from road2track_core.text import shorten
+from road2track_core.text import file_value, shorten
 from road2track_core.vocabulary import (
     AXIS_FIELDS,
     FIELD_AXES,
@@ -41,5 +41,5 @@ __all__ = [
     'AbortSource', 'AreaError', 'Axis', 'Condition', 'ConfigError', 'Error', 'EventLevel', 'Level',
     'MiscSource', 'Param', 'PlanError', 'Status', 'TrackPlan', 'VehicleParamError', 'check_fields',
     'out_of_range', 'parse_sha256', 'plan_from_points', 'plan_to_msg_dict', 'render_sections',
-    'settings_kwargs', 'shorten', 'status_name',
+    'settings_kwargs', 'shorten', 'file_value', 'status_name',
 ]

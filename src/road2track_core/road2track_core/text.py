@@ -32,3 +32,12 @@ def shorten(value: object, limit: int = 120, quote: bool = False) -> str:
             f'{head}... ({len(value)} characters)'
     text = repr(value) if isinstance(value, _SCALARS) else type(value).__name__
     return text if len(text) <= limit else f'{text[:limit]}... ({len(text)} characters)'
+
+
+def file_value(value: object) -> str:
+    """Return a value read from a user's file as a message names it: quoted, at most 60 characters.
+
+    The DBC layer and the CAN mapping file's checks name values this way
+    (:func:`shorten` with ``limit=60, quote=True``).
+    """
+    return shorten(value, limit=60, quote=True)

@@ -1,7 +1,7 @@
 """The suite's one message shortener, :func:`road2track_core.text.shorten`."""
 
 from road2track_core.can import codec
-from road2track_core.text import shorten
+from road2track_core.text import file_value, shorten
 
 
 def test_a_short_value_is_shown_whole():
@@ -22,6 +22,7 @@ def test_a_container_or_an_object_is_described_not_printed():
     assert shorten(object()) == 'object'
 
 
-def test_the_mapping_files_name_is_the_same_helper():
-    assert codec._short('x' * 100) == shorten('x' * 100, 60, quote=True)
-    assert codec._short(['a', 'b']) == 'a list of 2 item(s)'
+def test_a_files_value_is_named_one_way_by_the_dbc_layer_and_the_mapping():
+    assert file_value('x' * 100) == shorten('x' * 100, 60, quote=True)
+    assert file_value(['a', 'b']) == 'a list of 2 item(s)'
+    assert codec.file_value is file_value   # and can_bridge_node.mapping's (its own test)

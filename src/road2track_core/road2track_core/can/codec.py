@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
-import functools
 import importlib.resources
 import math
 import os
@@ -31,7 +30,7 @@ from cantools.database import conversion as _conversion
 
 from road2track_core.can.crc import ALGORITHMS, ALIASES, CHECKSUMS, FORD_CHECKSUMS, frame_checksum
 from road2track_core.can.errors import CanConfigError, FrameError, UnknownFrameError
-from road2track_core.text import shorten
+from road2track_core.text import file_value
 
 #: The suite's own DBC, bundled in ``road2track_core/data``.
 SUITE_DBC = 'road2track.dbc'
@@ -232,20 +231,20 @@ class Protection:
         if not isinstance(ids, (list, tuple)) or any(
                 isinstance(i, bool) or not isinstance(i, int) for i in ids):
             raise CanConfigError(f'{where}.data_ids: expected a list of bytes, got '
-                              f'{_short(ids)}')
+                              f'{file_value(ids)}')
         counter = d.get('counter', 'Counter')
         crc = d.get('checksum', d.get('crc', 'CRC'))
         algorithm = d.get('algorithm', 'crc8_h2f')
         jump = d.get('max_counter_jump', 3)
         for key, v in (('counter', counter), ('crc', crc)):
             if v is not None and not isinstance(v, str):
-                raise CanConfigError(f'{where}.{key}: expected a signal name, got {_short(v)}')
+                raise CanConfigError(f'{where}.{key}: expected a signal name, got {file_value(v)}')
         if not isinstance(algorithm, str):
             raise CanConfigError(f'{where}.algorithm: expected one of {ALGORITHM_NAMES}, got '
-                              f'{_short(algorithm)}')
+                              f'{file_value(algorithm)}')
         if isinstance(jump, bool) or not isinstance(jump, int):
             raise CanConfigError(f'{where}.max_counter_jump: expected an integer 1..15, got '
-                              f'{_short(jump)}')
+                              f'{file_value(jump)}')
         try:
             return cls(counter_signal=counter, crc_signal=crc, algorithm=algorithm,
                        data_ids=tuple(ids), max_counter_jump=jump)
@@ -257,9 +256,6 @@ class Protection:
 ALGORITHM_NAMES = sorted([*ALGORITHMS, *CHECKSUMS, *ALIASES, 'none'])
 
 
-#: A YAML value in a mapping-file message (:func:`road2track_core.text.shorten`, quoted, at
-#: most 60 characters); the name mapping files' checks import.
-_short = functools.partial(shorten, limit=60, quote=True)
 
 
 def real_range(sig: Any) -> tuple[float, float] | None:
