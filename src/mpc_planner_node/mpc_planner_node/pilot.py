@@ -663,6 +663,10 @@ def plan_with_pilots(paths: list[str | Path], pilots: list[str | Path], cfg: Any
 
 #: Re-plans when a corrected plan overshoots the acceleration limits or breaks a guarantee.
 LIMIT_REPLANS = 2
+#: A plan that left the track margin is made again with half the boost first only in the
+#: frames from this long before its first point off the margin to its last [s]: the boost
+#: that put the car there came in the seconds before (:func:`_halve_boost_near`).
+MARGIN_LOOKBACK_S = 45.0
 
 
 def _ay_cap(configured: float | None, s: PilotSettings) -> float:
@@ -677,9 +681,10 @@ def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str
 
     The plan overshoots its reference a little (edges, the speed floor): where it overshoots
     a limit the headroom is lowered by what it overshot; a plan that breaks one of the
-    planner's guarantees (the track margin) is made again with the gains halved in the log
-    (``sqrt``: half the boost).  The plan kept is the best: without violations if any is,
-    then nearest the limits.
+    planner's guarantees is made again with the gains halved in the log (``sqrt``: half the
+    boost): first, when it only left the track margin, in the frames before and at the points
+    off the margin (:func:`_halve_boost_near`), then everywhere.  The plan kept is the best:
+    without violations if any is, then nearest the limits.
 
     The dose gains of the planner boost ``a_y`` no higher than the same headroom of the limit
     (``reference.dose_ay_max_mps2``): they act on the pre-compensated road and would undo it.
@@ -687,6 +692,7 @@ def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str
     :returns: the plan's output and ``{'plans': made, 'chosen': which}``.
     """
     best = None
+    local_done = False
     for retry in range(LIMIT_REPLANS + 1):
         s = corr.settings
         capped = dataclasses.replace(cfg, reference=dataclasses.replace(
@@ -704,9 +710,47 @@ def _plan_within_limits(ref: Reference, corr: Correction, cfg: Any, plan_id: str
         if over > 1.0:
             corr.settings = dataclasses.replace(s, headroom=max(0.1, s.headroom / over * 0.97))
         if bad:
-            corr.gains = {a: np.sqrt(g) for a, g in corr.gains.items()}
+            off = None if local_done else _off_margin_times(out, cfg)
+            if off is not None:
+                _halve_boost_near(corr, off)
+                local_done = True
+            else:
+                corr.gains = {a: np.sqrt(g) for a, g in corr.gains.items()}
     _, _, out, corr.settings, corr.gains, chosen = best
     return out, {'plans': retry + 1, 'chosen': chosen + 1}
+
+
+def _off_margin_times(out: Any, cfg: Any) -> np.ndarray | None:
+    """Return the times [s] of the plan's points inside the track margin.
+
+    None when it has no violation, or another kind as well: that halves the boost everywhere.
+    """
+    violations = out.report.get('violations') or []
+    if not violations or not all('margin' in v for v in violations):
+        return None
+    plan = out.result.plan
+    d = cfg.track.shape.edge_distance(plan.x_m, plan.y_m)
+    bad = d < cfg.track.margin_m - 1e-6
+    return plan.t_s[bad] if bad.any() else None
+
+
+def _halve_boost_near(corr: Correction, times_s: np.ndarray) -> None:
+    """Halve the boost (the gains' square root) in the frames near ``times_s``.
+
+    The frames are those that overlap the stretch from :data:`MARGIN_LOOKBACK_S` before the
+    first of ``times_s`` to its last.  Before, a plan off the margin was made again with half
+    the boost over the whole drive: whether a pilot run led there depended on a hair (the
+    bundled drive with the sloppier follower), and such a run's ride kept 10 % less MSDV_y.
+    """
+    hop_s = corr.frames.nperseg // 2 / corr.frames.fs_hz
+    half_s = corr.frames.nperseg / corr.frames.fs_hz / 2
+    lo, hi = float(times_s.min()) - MARGIN_LOOKBACK_S, float(times_s.max())
+    for a, g in corr.gains.items():
+        centres = np.arange(g.shape[1]) * hop_s
+        near = (centres + half_s > lo) & (centres - half_s < hi)
+        g = g.copy()
+        g[:, near] = np.sqrt(g[:, near])
+        corr.gains[a] = g
 
 
 def ride_during_plan(run: PilotRun, settings: PilotSettings | None = None

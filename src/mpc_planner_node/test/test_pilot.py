@@ -248,3 +248,59 @@ def test_the_ride_outside_the_plan_is_left_room_for():
     during = pilot.ride_during_plan(run2)['x'] / _msdv(road.t_s, road.ax_raw_mps2) * 100 - 100
     assert abs(whole) < 3.0, (whole, during, share)
     assert during < whole - 0.2  # the plan's ride left room for the stop after it
+
+
+def test_a_plan_off_the_margin_halves_the_boost_only_near_it_first():
+    """Frames of 60 s, 30 s apart: points off the margin at 200-210 s halve the boost in the
+    frames that overlap 155-210 s (centred at 150-240 s), and nowhere else."""
+    corr = pilot.Correction.none(3000, 0.1, pilot.PilotSettings())
+    for a in pilot.AXES:
+        corr.gains[a][:] = 1.5
+        corr.gains[a][2, :] = 0.8   # a cut stays a cut, halved in the log too
+    pilot._halve_boost_near(corr, np.array([200.0, 205.0, 210.0]))
+    centres = np.arange(corr.gains['x'].shape[1]) * 30.0
+    near = (centres > 155.0 - 30.0) & (centres < 210.0 + 30.0)
+    assert list(centres[near]) == [150.0, 180.0, 210.0]
+    for a in pilot.AXES:
+        g = corr.gains[a]
+        np.testing.assert_allclose(g[0, near], math.sqrt(1.5))
+        np.testing.assert_allclose(g[2, near], math.sqrt(0.8))
+        np.testing.assert_allclose(g[0, ~near], 1.5)
+        np.testing.assert_allclose(g[2, ~near], 0.8)
+
+
+def test_a_corrected_plan_off_the_margin_is_made_again_with_less_boost_near_it_then_everywhere(
+        monkeypatch):
+    """The re-plan sequence of ``_plan_within_limits``, with the planner replaced by one whose
+    plans all leave the margin at t = 200 s: half the boost near it, then everywhere, and the
+    best plan is kept (here the last, as every one is equally bad)."""
+    from types import SimpleNamespace
+
+    from mpc_planner_node.config import PlannerConfig
+
+    ref = pilot.preprocess(_road(1, 300.0), 0.1)
+    corr = pilot.Correction.none(len(ref.t_s), 0.1, pilot.PilotSettings())
+    for a in pilot.AXES:
+        corr.gains[a][:] = 1.5
+    seen = []
+
+    def fake_plan(refs, cfg, **kw):
+        seen.append({a: g.copy() for a, g in corr.gains.items()})
+        t = ref.t_s
+        x = np.full(len(t), 50.0)
+        x[(t > 199.5) & (t < 200.5)] = 0.5   # 0.5 m from the left edge: inside the margin
+        plan = SimpleNamespace(t_s=t, x_m=x, y_m=np.full(len(t), 35.0),
+                               ax_mps2=np.zeros(len(t)), ay_mps2=np.zeros(len(t)))
+        return SimpleNamespace(result=SimpleNamespace(plan=plan), report={
+            'violations': ['10 point(s) closer than the 1 m margin to an edge (...)']})
+
+    monkeypatch.setattr(pilot, 'plan_references', fake_plan)
+    _, info = pilot._plan_within_limits(ref, corr, PlannerConfig(), 'p', None)
+    assert info['plans'] == 3 and len(seen) == 3
+    centres = np.arange(seen[0]['x'].shape[1]) * 30.0
+    near = (centres > 155.0 - 30.0) & (centres < 200.5 + 30.0)
+    assert np.all(seen[0]['x'] == 1.5)
+    np.testing.assert_allclose(seen[1]['x'][:, near], math.sqrt(1.5))   # near it first
+    np.testing.assert_allclose(seen[1]['x'][:, ~near], 1.5)
+    np.testing.assert_allclose(seen[2]['x'][:, near], 1.5 ** 0.25)      # then everywhere
+    np.testing.assert_allclose(seen[2]['x'][:, ~near], math.sqrt(1.5))
