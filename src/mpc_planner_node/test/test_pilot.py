@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from motion_sickness.fidelity import weighted_signals
-from mpc_planner_node import pilot
+from mpc_planner_node import pilot, pilot_limits
 from mpc_planner_node.reference import Reference
 from mpc_planner_node.urban import urban_drive
 from road2track_core.plan import TrackPlan
@@ -257,7 +257,7 @@ def test_a_plan_off_the_margin_halves_the_boost_only_near_it_first():
     for a in pilot.AXES:
         corr.gains[a][:] = 1.5
         corr.gains[a][2, :] = 0.8   # a cut stays a cut, halved in the log too
-    pilot._halve_boost_near(corr, np.array([200.0, 205.0, 210.0]))
+    pilot_limits._halve_boost_near(corr, np.array([200.0, 205.0, 210.0]))
     centres = np.arange(corr.gains['x'].shape[1]) * 30.0
     near = (centres > 155.0 - 30.0) & (centres < 210.0 + 30.0)
     assert list(centres[near]) == [150.0, 180.0, 210.0]
@@ -294,8 +294,8 @@ def test_a_corrected_plan_off_the_margin_is_made_again_with_less_boost_near_it_t
         return SimpleNamespace(result=SimpleNamespace(plan=plan), report={
             'violations': ['10 point(s) closer than the 1 m margin to an edge (...)']})
 
-    monkeypatch.setattr(pilot, 'plan_references', fake_plan)
-    _, info = pilot._plan_within_limits(ref, corr, PlannerConfig(), 'p', None)
+    monkeypatch.setattr(pilot_limits, 'plan_references', fake_plan)
+    _, info = pilot_limits.plan_within_limits(ref, corr, PlannerConfig(), 'p', None)
     assert info['plans'] == 3 and len(seen) == 3
     centres = np.arange(seen[0]['x'].shape[1]) * 30.0
     near = (centres > 155.0 - 30.0) & (centres < 200.5 + 30.0)
