@@ -177,6 +177,34 @@ def test_clock_node_refuses_use_sim_time():
     assert 'use_sim_time' in p.stderr + p.stdout
 
 
+@pytest.mark.ros
+def test_a_clock_that_waits_says_for_whom(tmp_path):
+    """A participant that never reports: after STALL_WARN_S the clock names it, once.
+
+    A demo in CI stalled at its first step ("0 steps, 1 waited for a participant") with no
+    word of which one; now its log says."""
+    import time
+
+    from vehicle_sim_node.clock_node import STALL_WARN_S
+
+    log = tmp_path / 'clock.log'
+    with open(log, 'w') as f:
+        proc = subprocess.Popen([_exe('clock_node'), '--ros-args', '-p', 'clock.speed:=0.0',
+                                 '-p', 'lockstep.participants:=[ghost_node]'],
+                                stdout=f, stderr=subprocess.STDOUT, env=os.environ)
+    try:
+        end = time.monotonic() + STALL_WARN_S + 30
+        while 'waits at' not in log.read_text():
+            assert proc.poll() is None and time.monotonic() < end, log.read_text()
+            time.sleep(0.2)
+        time.sleep(1.0)
+    finally:
+        _stop([proc])
+    text = log.read_text()
+    assert text.count('waits at') == 1, text
+    assert 'for ghost_node (no progress this far' in text and 'heard: nobody' in text, text
+
+
 def test_vehicle_and_bridge_in_lock_step_on_clock():
     """Every vehicle step reaches vehicle/state once, 20 ms of /clock apart, at any rate."""
     import rclpy

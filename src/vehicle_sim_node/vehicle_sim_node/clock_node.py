@@ -32,6 +32,9 @@ from vehicle_sim_node.sim_clock import (
     Participant,
 )
 
+#: After this long waiting at one step [wall s], the clock says whom it waits for.
+STALL_WARN_S = 10.0
+
 PARAMS = list(CLOCK_PARAMS)  # vehicle_sim_node.sim_clock: ClockSettings checks them
 
 
@@ -84,6 +87,7 @@ class ClockNode(Node):
         self._publish()
         last_pub = time.monotonic()
         stalled = False
+        stalled_since, told = 0.0, False
         while not self._stop.is_set():
             delay = core.wall_delay()  # the rate factor first, then the participants
             if delay > 0:
@@ -92,8 +96,11 @@ class ClockNode(Node):
             with self._cond:
                 if core.waiting_for():
                     if not stalled:
-                        stalled = True
+                        stalled, stalled_since, told = True, time.monotonic(), False
                         core.note_stall()
+                    elif not told and time.monotonic() - stalled_since >= STALL_WARN_S:
+                        told = True
+                        self._warn_stall()
                     every = core.republish_after(self._republish_s)
                     self._cond.wait(max(0.0, every - (time.monotonic() - last_pub)))
                     if core.waiting_for() and time.monotonic() - last_pub >= every:
@@ -104,6 +111,15 @@ class ClockNode(Node):
             stalled = False
             self._publish()
             last_pub = time.monotonic()
+
+    def _warn_stall(self) -> None:
+        """Say once per step, after :data:`STALL_WARN_S`, whom the clock is waiting for."""
+        core = self.core
+        heard = ', '.join(f'{n} at {core.progress_ns[n] / 1e9:.3f} s'
+                          for n in sorted(core.progress_ns)) or 'nobody'
+        self.get_logger().warn(
+            f'/clock waits at {core.now_s:.3f} s for {", ".join(core.waiting_for())} '
+            f'(no progress this far after {STALL_WARN_S:g} s; heard: {heard})')
 
     def close(self) -> None:
         """Stop publishing (called by run_node on shutdown)."""
