@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mpc_planner_node.pipeline import plan_references
+from mpc_planner_node.planner import margin_points
 
 if TYPE_CHECKING:
     from mpc_planner_node.pilot import Correction, PilotSettings
@@ -87,9 +88,8 @@ def _off_margin_times(out: Any, cfg: Any) -> np.ndarray | None:
     if not violations or not all('margin' in v for v in violations):
         return None
     plan = out.result.plan
-    d = cfg.track.shape.edge_distance(plan.x_m, plan.y_m)
-    bad = d < cfg.track.margin_m - 1e-6
-    return plan.t_s[bad] if bad.any() else None
+    bad = margin_points(plan, cfg)
+    return plan.t_s[bad] if bad.size else None
 
 
 def _halve_boost_near(corr: Correction, times_s: np.ndarray) -> None:

@@ -528,24 +528,33 @@ def _pull_away_speed(v0: float, d_brake: float, path_length: float, ev: StopEven
                cfg.bounds.vx_max_mps)
 
 
+def margin_points(plan: TrackPlan, cfg: PlannerConfig) -> np.ndarray:
+    """Return the indices of the plan's points closer than ``track.margin_m`` to an edge.
+
+    No-go zones included; empty for a plan with non-finite positions (reported apart).
+    """
+    if not np.all(np.isfinite(plan.x_m)) or not np.all(np.isfinite(plan.y_m)):
+        return np.zeros(0, dtype=int)
+    d = cfg.track.shape.edge_distance(plan.x_m, plan.y_m)
+    return np.flatnonzero(d < cfg.track.margin_m - 1e-6)
+
+
 def _area_violations(plan: TrackPlan, cfg: PlannerConfig) -> list[str]:
     """Return the points closer than ``track.margin_m`` to an edge, no-go zones included."""
     from shapely import Polygon, contains_xy
 
     area, m = cfg.track.shape, cfg.track.margin_m
-    if not np.all(np.isfinite(plan.x_m)) or not np.all(np.isfinite(plan.y_m)):
-        return []
-    d = area.edge_distance(plan.x_m, plan.y_m)
-    bad = np.flatnonzero(d < m - 1e-6)
+    bad = margin_points(plan, cfg)
     if not bad.size:
         return []
     i = int(bad[0])
-    where = 'outside the area'
+    d_i = float(area.edge_distance(plan.x_m[i:i + 1], plan.y_m[i:i + 1])[0])
+    where = 'inside its margin' if area.contains(plan.x_m[i], plan.y_m[i]) else 'outside the area'
     for z, hole in enumerate(area.holes):
         if contains_xy(Polygon(hole).buffer(m), plan.x_m[i], plan.y_m[i]):
             where = f'in no-go zone {z + 1} or its margin'
     return [f'{bad.size} point(s) closer than the {m:g} m margin to an edge (first at t = '
-            f'{plan.t_s[i]:.1f} s: ({plan.x_m[i]:.2f}, {plan.y_m[i]:.2f}) m, {d[i]:.3f} m from '
+            f'{plan.t_s[i]:.1f} s: ({plan.x_m[i]:.2f}, {plan.y_m[i]:.2f}) m, {d_i:.3f} m from '
             f'the nearest edge, {where})']
 
 

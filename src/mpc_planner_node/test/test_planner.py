@@ -35,6 +35,27 @@ def planned():
     return cfg, ref, result, seen
 
 
+def test_a_point_inside_the_margin_is_named_and_found(planned):
+    """check_plan and the pilot's re-plan read the same points (planner.margin_points)."""
+    import dataclasses
+
+    from mpc_planner_node.planner import margin_points
+
+    cfg, _, r, _ = planned
+    x = r.plan.x_m.copy()
+    x[100:103] = 0.5   # 0.5 m from the left edge: inside the 1 m margin
+    bad = dataclasses.replace(r.plan, x_m=x)
+    assert list(margin_points(bad, cfg)) == [100, 101, 102]
+    assert list(margin_points(r.plan, cfg)) == []
+    (v,) = [v for v in check_plan(bad, r.phase, cfg) if 'margin' in v]
+    assert v.startswith('3 point(s) closer than the 1 m margin to an edge (first at t = 10.0 s')
+    assert '0.500 m from the nearest edge, inside its margin' in v
+    x[100:103] = -2.0   # past the edge: outside
+    (v,) = [v for v in check_plan(dataclasses.replace(r.plan, x_m=x), r.phase, cfg)
+            if 'margin' in v]
+    assert '2.000 m from the nearest edge, outside the area' in v
+
+
 def test_plan_is_inside_the_track_with_margin(planned):
     cfg, _, r, _ = planned
     p, m = r.plan, cfg.track.margin_m

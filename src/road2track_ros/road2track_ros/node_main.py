@@ -324,20 +324,16 @@ def graph_guard(node_name: str, sole_session: bool = False,
         probe.destroy_node()
 
 
-def participants_heard(node: Node) -> dict[bytes, set[str]]:
-    """Return the participants whose nodes ``node``'s graph knows: GUID prefix -> node names.
+def participants_heard(node: Node) -> set[bytes]:
+    """Return the participants whose nodes ``node``'s graph knows (their GUID prefixes).
 
     Every node (rclpy's and rclcpp's) publishes ``/parameter_events``; the GUID prefix of an
     endpoint (its gid's first 12 bytes) is its participant's, one per process. An endpoint
     whose node is not known yet (the participant's node list, ``ros_discovery_info``, has not
     arrived) does not count.
     """
-    out: dict[bytes, set[str]] = {}
-    for e in node.get_publishers_info_by_topic(PARAMETER_EVENTS):
-        if e.node_name and e.node_name != UNKNOWN_NODE:
-            out.setdefault(bytes(e.endpoint_gid[:12]), set()).add(
-                e.node_namespace.rstrip('/') + '/' + e.node_name)
-    return out
+    return {bytes(e.endpoint_gid[:12]) for e in node.get_publishers_info_by_topic(PARAMETER_EVENTS)
+            if e.node_name and e.node_name != UNKNOWN_NODE}
 
 
 def _one_line(e: BaseException) -> str:

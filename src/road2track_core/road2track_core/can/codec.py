@@ -256,8 +256,6 @@ class Protection:
 ALGORITHM_NAMES = sorted([*ALGORITHMS, *CHECKSUMS, *ALIASES, 'none'])
 
 
-
-
 def real_range(sig: Any) -> tuple[float, float] | None:
     """Return the DBC range a signal's value is checked against, or None (no real range).
 
